@@ -1,0 +1,40 @@
+cmake_minimum_required(VERSION 3.22)
+project(flexid VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(BUILD_TESTING "Build the unit tests" ON)
+option(FLEXID_BUILD_BENCHMARKS "Build the Google Benchmark programs in bench/" ON)
+option(FLEXID_SANITIZERS "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(FlexidDependencies)
+include(FlexidHelpers)
+
+if(FLEXID_SANITIZERS)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+# Dependencies flow one way: datasets, model -> ident, control -> rig -> cli.
+add_subdirectory(model)
+add_subdirectory(datasets)
+add_subdirectory(ident)
+add_subdirectory(control)
+add_subdirectory(rig)
+add_subdirectory(cli)
+
+if(BUILD_TESTING)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(FLEXID_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

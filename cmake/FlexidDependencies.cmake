@@ -1,0 +1,24 @@
+# Every dependency is a Debian 12 package installed by scripts/setup.sh.
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(Ceres 2.1 REQUIRED)
+find_package(SUNDIALS 6.4 REQUIRED COMPONENTS cvodes nvecserial sunmatrixdense sunlinsoldense)
+find_package(CLI11 2.1 REQUIRED)
+find_package(Threads REQUIRED)
+
+# libopencv-core-dev ships no CMake config: find the library and headers ourselves and wrap
+# them in one imported target. OpenCV is used only for matrix/YAML file IO (cv::FileStorage).
+find_library(FLEXID_OPENCV_CORE_LIBRARY NAMES opencv_core REQUIRED)
+find_path(FLEXID_OPENCV_INCLUDE_DIR NAMES opencv2/core.hpp PATHS /usr/include/opencv4 REQUIRED)
+if(NOT TARGET flexid::opencv_core)
+  add_library(flexid::opencv_core UNKNOWN IMPORTED)
+  set_target_properties(flexid::opencv_core PROPERTIES
+    IMPORTED_LOCATION "${FLEXID_OPENCV_CORE_LIBRARY}"
+    INTERFACE_INCLUDE_DIRECTORIES "${FLEXID_OPENCV_INCLUDE_DIR}")
+endif()
+
+if(BUILD_TESTING)
+  find_package(GTest REQUIRED)
+endif()
+if(FLEXID_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+endif()

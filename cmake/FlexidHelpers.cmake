@@ -1,0 +1,40 @@
+# flexid_add_library(NAME SOURCES ... DEPS ...) creates flexid_NAME with alias flexid::NAME,
+# public headers in NAME/include.
+function(flexid_add_library name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;PRIVATE_DEPS" ${ARGN})
+  if(ARG_SOURCES)
+    add_library(flexid_${name} ${ARG_SOURCES})
+    target_include_directories(flexid_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+    target_link_libraries(flexid_${name} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+    target_compile_definitions(flexid_${name} PUBLIC FLEXID_VERSION="${PROJECT_VERSION}")
+  else()
+    # A folder whose sources have not landed yet is a header-only target.
+    add_library(flexid_${name} INTERFACE)
+    target_include_directories(flexid_${name} INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+    target_link_libraries(flexid_${name} INTERFACE ${ARG_DEPS})
+    target_compile_definitions(flexid_${name} INTERFACE FLEXID_VERSION="${PROJECT_VERSION}")
+  endif()
+  add_library(flexid::${name} ALIAS flexid_${name})
+endfunction()
+
+# flexid_add_test(NAME SOURCES ... DEPS ... [LABELS ...]) registers one GoogleTest binary; every
+# TEST in it becomes a ctest test.
+function(flexid_add_test name)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} flexid_test_support GTest::gtest GTest::gtest_main)
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 300)
+  endif()
+  gtest_discover_tests(${name}
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+    PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}"
+    DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# flexid_add_benchmark(NAME SOURCES ... DEPS ...)
+function(flexid_add_benchmark name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} benchmark::benchmark)
+endfunction()

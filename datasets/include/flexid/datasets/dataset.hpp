@@ -1,0 +1,61 @@
+#pragma once
+// In-memory experiment log: uniformly sampled columns with names that carry their units.
+// Files (CSV + YAML sidecar) are read and written by log_io.hpp; algorithms take a Dataset.
+#include <map>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Dense>
+
+namespace flexid::datasets {
+
+/// Canonical column names of the flexid log format (docs/log-format.md).
+namespace columns {
+inline constexpr std::string_view kTime = "time_s";
+inline constexpr std::string_view kTorqueCommand = "torque_cmd_Nm";  ///< Requested by the controller.
+inline constexpr std::string_view kTorque = "torque_Nm";             ///< Applied (after limits).
+inline constexpr std::string_view kJointReference = "joint_ref_rad";
+inline constexpr std::string_view kJointAngle = "joint_angle_rad";   ///< Encoder, quantized.
+inline constexpr std::string_view kGauge1 = "gauge1_per_m";          ///< Curvature nu'' at gauge 1.
+inline constexpr std::string_view kGauge2 = "gauge2_per_m";
+inline constexpr std::string_view kGauge3 = "gauge3_per_m";
+inline constexpr std::string_view kTip = "tip_m";                    ///< Simulation truth only.
+inline constexpr std::string_view kTipReference = "tip_ref_m";
+}  // namespace columns
+
+class Dataset {
+ public:
+  Dataset() = default;
+  /// data: one row per sample, one column per name. Throws std::invalid_argument on a size
+  /// mismatch, duplicate names, a non-positive sample period or non-finite values.
+  Dataset(std::vector<std::string> names, Eigen::MatrixXd data, double sample_period_s);
+
+  double sample_period_s() const { return ts_; }
+  int samples() const { return static_cast<int>(data_.rows()); }
+  int column_count() const { return static_cast<int>(data_.cols()); }
+  const std::vector<std::string>& names() const { return names_; }
+  const Eigen::MatrixXd& data() const { return data_; }
+
+  bool has(std::string_view name) const;
+  /// Index of a column; throws std::out_of_range naming the column and listing those present.
+  int index(std::string_view name) const;
+  Eigen::VectorXd column(std::string_view name) const;
+  /// Sample times: the time_s column when present, otherwise k * Ts.
+  Eigen::VectorXd time() const;
+
+  /// Samples with t0 <= t < t1 (by the time column). Throws when the range holds no sample.
+  Dataset slice_time(double t0_s, double t1_s) const;
+  /// Adds (or replaces) a column.
+  void set_column(std::string_view name, const Eigen::Ref<const Eigen::VectorXd>& values);
+
+  /// Free-form metadata (rig parameters, controller, flexid version, ...), kept with the log.
+  std::map<std::string, std::string> metadata;
+
+ private:
+  std::vector<std::string> names_;
+  Eigen::MatrixXd data_;
+  double ts_ = 0.0;
+};
+
+}  // namespace flexid::datasets

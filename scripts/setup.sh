@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Installs every Debian package flexid needs (only what is missing, so a second run is fast),
+# then configures and builds flexid in Release into ./build.
+# Usage: scripts/setup.sh [extra cmake -D options]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+
+packages=(
+  build-essential cmake pkg-config git
+  libeigen3-dev libceres-dev libsundials-dev libopencv-core-dev libcli11-dev
+  libgtest-dev libgmock-dev googletest libbenchmark-dev
+  gnuplot-nox
+)
+missing=()
+for p in "${packages[@]}"; do
+  status=$(dpkg-query -W -f='${db:Status-Status}' "$p" 2>/dev/null || true)
+  [ "$status" = "installed" ] || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing ${missing[*]}"
+  sudo_cmd=""
+  [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+jobs=$(nproc 2>/dev/null || echo 2)
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=ON -DFLEXID_BUILD_BENCHMARKS=ON "$@" >/dev/null
+cmake --build build -j"$jobs"
+echo "setup: flexid built in $root/build (binary: build/flexid)"

@@ -1,0 +1,14 @@
+include(GoogleTest)
+add_library(flexid_test_support INTERFACE)
+target_include_directories(flexid_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(flexid_test_support INTERFACE Eigen3::Eigen GTest::gtest)
+target_compile_definitions(flexid_test_support INTERFACE
+  FLEXID_SOURCE_DIR="${PROJECT_SOURCE_DIR}" FLEXID_BINARY="$<TARGET_FILE:flexid>")
+
+# tests/ mirrors the source folders: one GoogleTest binary per folder.
+foreach(folder model datasets ident control rig cli)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
+  if(sources)
+    add_subdirectory(${folder})
+  endif()
+endforeach()

@@ -1,0 +1,96 @@
+#include "flexid/model/flexible_link.hpp"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "flexid_test/matrix_compare.hpp"
+
+namespace flexid::model {
+namespace {
+
+using flexid::test::matrices_near;
+using flexid::test::roots_near;
+
+PhysicalParams clamped_hub() {
+  PhysicalParams p = preset("ist");
+  p.hub_inertia_kg_m2 = 1e9;
+  p.hub_radius_m = 0.0;
+  return p;
+}
+
+TEST(FlexibleLink, ClampedHubLimitConvergesToTable21FromAbove) {
+  const double table[3] = {20.95, 131.28, 367.6};
+  double previous[3] = {INFINITY, INFINITY, INFINITY};
+  for (int n = 2; n <= 10; ++n) {
+    const Eigen::VectorXd w = FlexibleLinkModel(clamped_hub(), n).natural_frequencies_rad_s();
+    for (int i = 0; i < 3; ++i) {
+      // Consistent-mass Hermite elements are a Rayleigh-Ritz method: upper bounds that decrease.
+      EXPECT_GE(w(i), table[i] * (1 - 1e-3)) << "N=" << n << " mode " << i;
+      EXPECT_LE(w(i), previous[i] * (1 + 1e-12)) << "N=" << n << " mode " << i;
+      previous[i] = w(i);
+      if (n >= 6) EXPECT_NEAR(w(i), table[i], 0.005 * table[i]) << "N=" << n << " mode " << i;
+    }
+  }
+}
+
+TEST(FlexibleLink, ZeroHubInertiaGivesPinnedFreeFirstFrequency) {
+  PhysicalParams p = preset("ist");
+  p.hub_inertia_kg_m2 = 0.0;
+  p.hub_radius_m = 0.0;
+  const double beta_l = 3.9266023120;  // root of tan(bL) = tanh(bL)
+  const double expected = beta_l * beta_l / (p.beam_length_m * p.beam_length_m) *
+                          std::sqrt(p.flexural_rigidity_n_m2() / p.mass_per_length_kg_m());
+  const Eigen::VectorXd w = FlexibleLinkModel(p, 12).natural_frequencies_rad_s();
+  EXPECT_NEAR(w(0), expected, 1e-4 * expected);
+}
+
+TEST(FlexibleLink, RigidInertiaEqualsClosedForm) {
+  PhysicalParams p = preset("ist");
+  p.tip_mass_kg = 0.05;
+  p.tip_inertia_kg_m2 = 2e-5;
+  const double r = p.hub_radius_m, l = p.beam_length_m;
+  const double expected = p.hub_inertia_kg_m2 +
+                          p.mass_per_length_kg_m() * (std::pow(r + l, 3) - std::pow(r, 3)) / 3.0 +
+                          p.tip_mass_kg * (r + l) * (r + l) + p.tip_inertia_kg_m2;
+  for (int n : {1, 3, 7}) {
+    EXPECT_NEAR(FlexibleLinkModel(p, n).mass()(0, 0), expected, 1e-12 * expected);
+  }
+  EXPECT_NEAR(p.rigid_inertia_kg_m2(), expected, 1e-12 * expected);
+}
+
+TEST(FlexibleLink, IstTorqueToTipMatchesSeedEq316PolesAndZeros) {
+  const LinearModel g = FlexibleLinkModel(preset("ist"), 1).state_space();
+  Eigen::VectorXcd poles(6), zeros(4);
+  poles << 0.0, 0.0, std::complex<double>(0, 49.0463), std::complex<double>(0, -49.0463),
+      std::complex<double>(0, 233.18), std::complex<double>(0, -233.18);
+  zeros << 49.7712, -49.7712, 225.2893, -225.2893;
+  EXPECT_TRUE(roots_near(g.poles(), poles, 0.005, 1e-3));
+  EXPECT_TRUE(roots_near(g.zeros(), zeros, 0.005, 1e-3));
+}
+
+TEST(FlexibleLink, IstInSeedCoordinatesMatchesSeedEq423) {
+  const PhysicalParams p = preset("ist");
+  const LinearModel g = to_seed_coordinates(FlexibleLinkModel(p, 1).state_space(), p.beam_length_m);
+  Eigen::MatrixXd a(6, 6);
+  a << 0, 0, 0, 0, 16040.41, 9038.62,  //
+      0, 0, 0, 0, 1143.68, 2422.93,    //
+      0, 0, 0, 0, -81331.5, -57923.19, //
+      1, 0, 0, 0, 0, 0,                //
+      0, 1, 0, 0, 0, 0,                //
+      0, 0, 1, 0, 0, 0;
+  Eigen::VectorXd b(6);
+  b << 607.9, -296.4, -364.7, 0, 0, 0;
+  Eigen::RowVectorXd c(6);
+  c << 0, 0, 0, 0.575, 1, 0;
+  EXPECT_TRUE(matrices_near(g.a(), a, 0.03, 1e-9));
+  EXPECT_TRUE(matrices_near(g.b(), b, 0.03));
+  EXPECT_TRUE(matrices_near(g.c(), c, 1e-12, 1e-12));
+}
+
+TEST(FlexibleLink, RejectsZeroElements) {
+  EXPECT_THROW(FlexibleLinkModel(preset("ist"), 0), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace flexid::model
