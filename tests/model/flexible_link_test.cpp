@@ -88,6 +88,23 @@ TEST(FlexibleLink, IstInSeedCoordinatesMatchesSeedEq423) {
   EXPECT_TRUE(matrices_near(g.c(), c, 1e-12, 1e-12));
 }
 
+TEST(FlexibleLink, NumeratorGainAgreesWithSeedEq423NotEq316) {
+  // The leading numerator coefficient is the Markov parameter C A B. From eq. (4.23):
+  // 0.575 * 607.9 - 296.4 = 53.14; eq. (3.16) prints 92.5 for the same poles and zeros.
+  const PhysicalParams p = preset("ist");
+  const TransferFunction tf = FlexibleLinkModel(p, 1).state_space().transfer_function();
+  const double lead = tf.num(2);  // s^4 coefficient of a degree-6 denominator
+  EXPECT_NEAR(lead, 0.575 * 607.9 - 296.4, 0.03 * 53.14);
+  EXPECT_NEAR(92.5 / lead, 1.74, 0.03);
+  // Independent check: at low frequency the arm is a rigid body, y/tau -> (r+L)/(J s^2) with J
+  // the rigid inertia, i.e. num(0)/den(s^2 coefficient) = (r+L)/J. Eq. (3.16) gives
+  // 1.163e10/1.307e8 = 89.0, which would need J = 6.5e-3 kg m^2: less than the beam alone
+  // (9.9e-3 kg m^2). Ours: 0.575 / 0.01125 = 51.1.
+  const double rigid = tf.num(6) / tf.den(4);
+  EXPECT_NEAR(rigid, (p.hub_radius_m + p.beam_length_m) / p.rigid_inertia_kg_m2(), 1e-6 * rigid);
+  EXPECT_GT(1.163e10 / 1.307e8 / rigid, 1.7);
+}
+
 TEST(FlexibleLink, RejectsZeroElements) {
   EXPECT_THROW(FlexibleLinkModel(preset("ist"), 0), std::invalid_argument);
 }
