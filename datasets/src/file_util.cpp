@@ -1,0 +1,104 @@
+#include "file_util.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <charconv>
+#include <chrono>
+#include <cstring>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+
+namespace flexid::datasets::detail {
+namespace fs = std::filesystem;
+
+namespace {
+std::string sys_error(const std::string& what, const std::string& path) {
+  return what + " '" + path + "': " + std::strerror(errno);
+}
+}  // namespace
+
+void write_file_atomically(const std::string& path, std::string_view contents, bool overwrite) {
+  if (!overwrite && fs::exists(path)) {
+    throw std::runtime_error("refusing to overwrite existing file '" + path +
+                             "' (pass overwrite/--force to replace it)");
+  }
+  const fs::path target(path);
+  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  std::random_device rd;
+  const std::string tmp =
+      (dir / ("." + target.filename().string() + ".tmp" + std::to_string(rd()))).string();
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  if (fd < 0) throw std::runtime_error(sys_error("cannot create", tmp));
+  std::size_t done = 0;
+  while (done < contents.size()) {
+    const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const std::string msg = sys_error("cannot write", tmp);
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      throw std::runtime_error(msg);
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+    const std::string msg = sys_error("cannot write", tmp);
+    ::unlink(tmp.c_str());
+    throw std::runtime_error(msg);
+  }
+  if (overwrite) {
+    if (::rename(tmp.c_str(), path.c_str()) != 0) {
+      const std::string msg = sys_error("cannot replace", path);
+      ::unlink(tmp.c_str());
+      throw std::runtime_error(msg);
+    }
+    return;
+  }
+  // link() fails with EEXIST when path appeared meanwhile: no race can clobber a user's file.
+  if (::link(tmp.c_str(), path.c_str()) != 0) {
+    const bool existed = errno == EEXIST;
+    const std::string msg = existed ? "refusing to overwrite existing file '" + path +
+                                          "' (pass overwrite/--force to replace it)"
+                                    : sys_error("cannot create", path);
+    ::unlink(tmp.c_str());
+    throw std::runtime_error(msg);
+  }
+  ::unlink(tmp.c_str());
+}
+
+std::string read_whole_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(sys_error("cannot open", path));
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) throw std::runtime_error(sys_error("cannot read", path));
+  return ss.str();
+}
+
+std::string format_double(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
+std::string utc_timestamp_now() {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t t = std::chrono::system_clock::to_time_t(now);
+  const auto ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[40];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &tm);
+  char out[48];
+  std::snprintf(out, sizeof out, "%s.%03dZ", buf, static_cast<int>(ms));
+  return out;
+}
+
+}  // namespace flexid::datasets::detail
