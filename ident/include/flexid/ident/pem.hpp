@@ -1,0 +1,117 @@
+#pragma once
+// Black-box polynomial identification (MATLAB's arx / armax / oe):
+//  - ARX by batch least squares (Householder QR of the regressor matrix, never the normal
+//    equations) or by recursive least squares;
+//  - ARMAX and OE by the prediction-error method: Levenberg-Marquardt on the one-step
+//    prediction error, started from a two-stage (Hannan-Rissanen) high-order-ARX estimate for
+//    ARMAX and from ARX for OE; C (ARMAX) and F (OE) are kept stable by reflecting roots.
+// Parameter covariance sigma^2 (J^T J)^-1 and standard deviations; an order scan with
+// AIC/BIC/FPE. Seed ch. 5 uses ARMAX(6,6,4,1) at 1 ms from joint angle to tip.
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "flexid/datasets/dataset.hpp"
+#include "flexid/ident/polynomial_model.hpp"
+#include "flexid/ident/rls.hpp"
+#include "flexid/ident/validation.hpp"
+
+namespace flexid::ident {
+
+struct ArxOptions {
+  int na = 2, nb = 2, nk = 1;
+  /// Residual tests (whiteness, input correlation) in the report.
+  bool residual_tests = true;
+  ResidualTestOptions residual_options{};
+};
+
+struct ArmaxOptions {
+  int na = 2, nb = 2, nc = 2, nk = 1;
+  int max_iterations = 100;
+  /// Converged when the relative cost decrease of an accepted step is below this...
+  double function_tolerance = 1e-10;
+  /// ... or the step is below parameter_tolerance * (|theta| + parameter_tolerance).
+  double parameter_tolerance = 1e-9;
+  /// Order of each polynomial of the high-order ARX used to start; 0 chooses
+  /// min(max(20, 2 (na + nc)), N / 20).
+  int initial_arx_order = 0;
+  bool residual_tests = true;
+  ResidualTestOptions residual_options{};
+};
+
+struct OeOptions {
+  int nb = 2, nf = 2, nk = 1;
+  int max_iterations = 100;
+  double function_tolerance = 1e-10;
+  double parameter_tolerance = 1e-9;
+  bool residual_tests = true;
+  ResidualTestOptions residual_options{};
+};
+
+/// A fitted polynomial model with its uncertainty and report.
+struct PolynomialFit {
+  PolynomialModel model;
+  /// Covariance of model.parameters() (order [a, b, c, f]) and its square-root diagonal.
+  Eigen::MatrixXd covariance;
+  Eigen::VectorXd standard_deviations;
+  /// Innovation variance estimate: sum e^2 / (N - d).
+  double noise_variance = 0.0;
+  FitReport report;
+};
+using ArxFit = PolynomialFit;
+using ArmaxFit = PolynomialFit;
+using OeFit = PolynomialFit;
+
+/// Throws std::invalid_argument for bad input: lengths differ, non-finite samples, orders out
+/// of range (na >= 0, nb >= 1, nk >= 0), fewer samples than the orders need, constant input.
+ArxFit fit_arx(const Eigen::Ref<const Eigen::VectorXd>& u, const Eigen::Ref<const Eigen::VectorXd>& y,
+               double ts, const ArxOptions& options = {});
+/// The same regression by RLS (one pass over the log); with forgetting_factor = 1 and a large
+/// initial covariance it agrees with fit_arx up to the prior.
+ArxFit fit_arx_rls(const Eigen::Ref<const Eigen::VectorXd>& u,
+                   const Eigen::Ref<const Eigen::VectorXd>& y, double ts,
+                   const ArxOptions& options = {}, const RlsOptions& rls = {});
+ArmaxFit fit_armax(const Eigen::Ref<const Eigen::VectorXd>& u,
+                   const Eigen::Ref<const Eigen::VectorXd>& y, double ts,
+                   const ArmaxOptions& options = {});
+OeFit fit_oe(const Eigen::Ref<const Eigen::VectorXd>& u, const Eigen::Ref<const Eigen::VectorXd>& y,
+             double ts, const OeOptions& options = {});
+
+/// Dataset overloads: columns by name (std::out_of_range names a missing column), Ts from the
+/// dataset.
+ArxFit fit_arx(const datasets::Dataset& data, std::string_view input, std::string_view output,
+               const ArxOptions& options = {});
+ArmaxFit fit_armax(const datasets::Dataset& data, std::string_view input,
+                   std::string_view output, const ArmaxOptions& options = {});
+OeFit fit_oe(const datasets::Dataset& data, std::string_view input, std::string_view output,
+             const OeOptions& options = {});
+
+/// Validates fit.model on held-out data and stores the result in fit.report.validation_*.
+void attach_validation(PolynomialFit& fit, const Eigen::Ref<const Eigen::VectorXd>& u,
+                       const Eigen::Ref<const Eigen::VectorXd>& y,
+                       const ResidualTestOptions& options = {});
+
+struct OrderScanEntry {
+  std::string structure;
+  int na = 0, nb = 0, nc = 0, nf = 0, nk = 0, parameters = 0;
+  double loss = 0.0, aic = 0.0, bic = 0.0, fpe = 0.0;
+  /// Simulation fit on the validation data when given, else on the estimation data.
+  double fit_percent = 0.0;
+  Termination termination = Termination::kDirect;
+};
+struct OrderScan {
+  std::vector<OrderScanEntry> entries;
+  int best_aic = -1, best_bic = -1, best_fpe = -1;  ///< Indices into entries.
+};
+/// ARX over na in [na_min, na_max], nb in [nb_min, nb_max], fixed nk; one common sample range
+/// (from the largest orders) so the criteria compare like with like.
+OrderScan scan_arx_orders(const Eigen::Ref<const Eigen::VectorXd>& u,
+                          const Eigen::Ref<const Eigen::VectorXd>& y, double ts, int na_min,
+                          int na_max, int nb_min, int nb_max, int nk = 1);
+/// ARMAX for each candidate structure.
+OrderScan scan_armax_orders(const Eigen::Ref<const Eigen::VectorXd>& u,
+                            const Eigen::Ref<const Eigen::VectorXd>& y, double ts,
+                            const std::vector<ArmaxOptions>& candidates);
+
+}  // namespace flexid::ident

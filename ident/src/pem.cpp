@@ -1,0 +1,705 @@
+#include "flexid/ident/pem.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace flexid::ident {
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+void check_signals(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
+                   double ts, const char* who) {
+  if (u.size() != y.size()) {
+    throw std::invalid_argument(std::string(who) + ": input has " + std::to_string(u.size()) +
+                                " samples, output " + std::to_string(y.size()));
+  }
+  if (!(ts > 0.0) || !std::isfinite(ts)) {
+    throw std::invalid_argument(std::string(who) + ": sample period must be > 0 s, got " +
+                                std::to_string(ts));
+  }
+  for (Eigen::Index t = 0; t < u.size(); ++t) {
+    if (!std::isfinite(u(t)) || !std::isfinite(y(t))) {
+      throw std::invalid_argument(std::string(who) + ": non-finite " +
+                                  (std::isfinite(u(t)) ? "output" : "input") + " at sample " +
+                                  std::to_string(t));
+    }
+  }
+  if (u.size() > 0 && (u.array() == u(0)).all()) {
+    throw std::invalid_argument(std::string(who) +
+                                ": the input is constant: no excitation, B cannot be identified");
+  }
+  if (y.size() > 0 && (y.array() == y(0)).all()) {
+    throw std::invalid_argument(std::string(who) + ": the output is constant");
+  }
+}
+
+void check_orders(int na, int nb, int nc, int nf, int nk, const char* who) {
+  if (na < 0 || nb < 1 || nc < 0 || nf < 0 || nk < 0) {
+    throw std::invalid_argument(std::string(who) + ": orders must satisfy na >= 0, nb >= 1, " +
+                                "nc >= 0, nf >= 0, nk >= 0 (got na " + std::to_string(na) +
+                                ", nb " + std::to_string(nb) + ", nc " + std::to_string(nc) +
+                                ", nf " + std::to_string(nf) + ", nk " + std::to_string(nk) +
+                                ")");
+  }
+}
+
+void check_samples(Eigen::Index n, int t0, int d, const char* who) {
+  // At least twice as many equations as parameters, and 10 more.
+  if (n - t0 < 2 * d + 10) {
+    throw std::invalid_argument(std::string(who) + ": " + std::to_string(n) +
+                                " samples are too few for " + std::to_string(d) +
+                                " parameters with a start-up of " + std::to_string(t0) +
+                                " samples (need at least " + std::to_string(t0 + 2 * d + 10) +
+                                ")");
+  }
+}
+
+/// Columns sign * x(t - lag - i), i = 0..count-1, of a Jacobian or regressor matrix.
+struct Block {
+  const VectorXd* x;
+  int lag;
+  int count;
+  double sign;
+};
+
+inline double at(const VectorXd& x, Eigen::Index k) {
+  return k >= 0 && k < x.size() ? x(k) : 0.0;
+}
+
+/// sum_{t=t0}^{n-1} x(t-a) z(t-b); samples before 0 are zero.
+double lagged_dot(const VectorXd& x, int a, const VectorXd& z, int b, int t0) {
+  const Eigen::Index n = x.size();
+  const Eigen::Index start = std::max<Eigen::Index>({t0, a, b});
+  if (start >= n) return 0.0;
+  return x.segment(start - a, n - start).dot(z.segment(start - b, n - start));
+}
+
+int total_columns(const std::vector<Block>& blocks) {
+  int d = 0;
+  for (const auto& b : blocks) d += b.count;
+  return d;
+}
+
+/// J^T J for the lagged-block J without forming J: border entries by dot products, the rest by
+/// the shift recursion S(i,j) = S(i-1,j-1) - (t0-1 term) + (n-1 term). O(N d) instead of
+/// O(N d^2).
+MatrixXd lagged_gram(const std::vector<Block>& blocks, int t0) {
+  const int d = total_columns(blocks);
+  MatrixXd g(d, d);
+  int op = 0;
+  for (std::size_t p = 0; p < blocks.size(); ++p) {
+    const Block& bp = blocks[p];
+    int oq = op;
+    for (std::size_t q = p; q < blocks.size(); ++q) {
+      const Block& bq = blocks[q];
+      if (bp.count == 0 || bq.count == 0) continue;
+      const VectorXd &x = *bp.x, &z = *bq.x;
+      const Eigen::Index n = x.size();
+      MatrixXd s(bp.count, bq.count);
+      for (int j = 0; j < bq.count; ++j) s(0, j) = lagged_dot(x, bp.lag, z, bq.lag + j, t0);
+      for (int i = 1; i < bp.count; ++i) s(i, 0) = lagged_dot(x, bp.lag + i, z, bq.lag, t0);
+      for (int i = 1; i < bp.count; ++i) {
+        for (int j = 1; j < bq.count; ++j) {
+          s(i, j) = s(i - 1, j - 1) -
+                    at(x, t0 - 1 - bp.lag - i) * at(z, t0 - 1 - bq.lag - j) +
+                    at(x, n - 1 - bp.lag - i) * at(z, n - 1 - bq.lag - j);
+        }
+      }
+      s *= bp.sign * bq.sign;
+      g.block(op, oq, bp.count, bq.count) = s;
+      g.block(oq, op, bq.count, bp.count) = s.transpose();
+      oq += bq.count;
+    }
+    op += bp.count;
+  }
+  return g;
+}
+
+/// J^T r.
+VectorXd lagged_gradient(const std::vector<Block>& blocks, const VectorXd& r, int t0) {
+  VectorXd g(total_columns(blocks));
+  int k = 0;
+  for (const auto& b : blocks) {
+    for (int i = 0; i < b.count; ++i) g(k++) = b.sign * lagged_dot(*b.x, b.lag + i, r, 0, t0);
+  }
+  return g;
+}
+
+/// Solves (G + mu diag(G)) x = rhs with Jacobi scaling; false when not positive definite.
+bool solve_scaled(const MatrixXd& g, const VectorXd& rhs, double mu, VectorXd& x) {
+  const Eigen::Index d = g.rows();
+  VectorXd scale(d);
+  for (Eigen::Index i = 0; i < d; ++i) scale(i) = g(i, i) > 0.0 ? 1.0 / std::sqrt(g(i, i)) : 1.0;
+  MatrixXd h = scale.asDiagonal() * g * scale.asDiagonal();
+  h.diagonal().array() += mu;
+  Eigen::LLT<MatrixXd> llt(h);
+  if (llt.info() != Eigen::Success) return false;
+  x = scale.asDiagonal() * llt.solve(scale.asDiagonal() * rhs);
+  return x.allFinite();
+}
+
+/// Reciprocal condition estimate of the Jacobi-scaled Gram matrix (eigenvalue ratio).
+double scaled_rcond(const MatrixXd& g) {
+  const Eigen::Index d = g.rows();
+  if (d == 0) return 1.0;
+  VectorXd scale(d);
+  for (Eigen::Index i = 0; i < d; ++i) scale(i) = g(i, i) > 0.0 ? 1.0 / std::sqrt(g(i, i)) : 1.0;
+  const MatrixXd h = scale.asDiagonal() * g * scale.asDiagonal();
+  Eigen::SelfAdjointEigenSolver<MatrixXd> es(h, Eigen::EigenvaluesOnly);
+  const double mx = es.eigenvalues().maxCoeff();
+  return mx > 0.0 ? std::max(0.0, es.eigenvalues().minCoeff()) / mx : 0.0;
+}
+
+/// sigma^2 G^-1 (scaled); infinity on the diagonal when G is singular.
+MatrixXd covariance_from_gram(const MatrixXd& g, double sigma2) {
+  const Eigen::Index d = g.rows();
+  VectorXd scale(d);
+  for (Eigen::Index i = 0; i < d; ++i) scale(i) = g(i, i) > 0.0 ? 1.0 / std::sqrt(g(i, i)) : 1.0;
+  const MatrixXd h = scale.asDiagonal() * g * scale.asDiagonal();
+  Eigen::LDLT<MatrixXd> ldlt(h);
+  if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().array() > 0.0).all()) {
+    return MatrixXd::Constant(d, d, std::numeric_limits<double>::infinity());
+  }
+  const MatrixXd inv = ldlt.solve(MatrixXd::Identity(d, d));
+  return sigma2 * scale.asDiagonal() * inv * scale.asDiagonal();
+}
+
+VectorXd fir(const VectorXd& p, const VectorXd& x) {
+  return filter(p, VectorXd::Ones(1), x);
+}
+
+/// Least squares by the lagged Gram matrix: used only for starting values of the iterative
+/// fits (fit_arx itself uses QR).
+bool gram_least_squares(const std::vector<Block>& blocks, const VectorXd& y, int t0, VectorXd& x) {
+  const MatrixXd g = lagged_gram(blocks, t0);
+  const VectorXd rhs = lagged_gradient(blocks, y, t0);
+  if (solve_scaled(g, rhs, 0.0, x)) return true;
+  return solve_scaled(g, rhs, 1e-10, x);
+}
+
+PolynomialModel make_structure(int na, int nb, int nc, int nf, int nk, double ts) {
+  PolynomialModel m;
+  m.a = VectorXd::Zero(na + 1);
+  m.a(0) = 1.0;
+  m.b = VectorXd::Zero(nk + nb);
+  m.c = VectorXd::Zero(nc + 1);
+  m.c(0) = 1.0;
+  m.f = VectorXd::Zero(nf + 1);
+  m.f(0) = 1.0;
+  m.nk = nk;
+  m.sample_period_s = ts;
+  return m;
+}
+
+/// Everything a report holds that depends only on the final model and the data.
+void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
+                   const Eigen::Ref<const VectorXd>& y, int t0, const MatrixXd& gram,
+                   bool residual_tests, const ResidualTestOptions& ro) {
+  FitReport& r = fit.report;
+  const PolynomialModel& m = fit.model;
+  r.structure = m.structure();
+  const int d = m.parameter_count();
+  const int ns = static_cast<int>(y.size()) - t0;
+  r.samples = ns;
+  r.parameters = d;
+  const VectorXd yhat1 = predict(m, u, y, 1);
+  const VectorXd e = (y - yhat1).tail(ns);
+  const double sse = e.squaredNorm();
+  r.final_cost = 0.5 * sse;
+  r.loss = sse / ns;
+  const double lv = std::log(std::max(r.loss, std::numeric_limits<double>::min()));
+  r.aic = ns * lv + 2.0 * d;
+  r.bic = ns * lv + d * std::log(static_cast<double>(ns));
+  r.fpe = r.loss * (1.0 + static_cast<double>(d) / ns) / (1.0 - static_cast<double>(d) / ns);
+  fit.noise_variance = sse / std::max(1, ns - d);
+  if (gram.rows() == d) {
+    fit.covariance = covariance_from_gram(gram, fit.noise_variance);
+    fit.standard_deviations = fit.covariance.diagonal().cwiseSqrt();
+    const double rc = scaled_rcond(gram);
+    if (rc < 1e-12) {
+      r.warnings.push_back("poor excitation: the information matrix is (nearly) singular "
+                           "(reciprocal condition " + std::to_string(rc) +
+                           "); parameters are not all identifiable from these data");
+    }
+  }
+  r.prediction_fit = {fit_percent(y.tail(ns), yhat1.tail(ns)), 1};
+  const VectorXd ysim = simulate(m, u);
+  r.simulation_fit = {fit_percent(y.tail(ns), ysim.tail(ns)), 0};
+  if (residual_tests) {
+    ResidualTestOptions o = ro;
+    o.max_lag = std::min(o.max_lag, std::max(1, (ns - 10) / 2));
+    r.residuals = residual_test(e, u.tail(ns), o);
+  }
+  add_model_warnings(input_transfer_function(m), r.warnings);
+  if (m.nc() > 0 && max_root_modulus(m.c) > 0.999) {
+    r.warnings.push_back("noise polynomial C has a root on the unit circle");
+  }
+}
+
+struct ArxCore {
+  VectorXd theta;
+  MatrixXd gram;  ///< Phi^T Phi, for the covariance.
+  double rank_ratio = 1.0;
+  int rank = 0;
+};
+
+/// ARX by column-pivoted Householder QR of the (column-scaled) regressor matrix, rows t0..N-1.
+ArxCore arx_qr(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y, int na,
+               int nb, int nk, int t0) {
+  const Eigen::Index n = y.size(), rows = n - t0;
+  const int d = na + nb;
+  MatrixXd phi(rows, d);
+  for (Eigen::Index r = 0; r < rows; ++r) {
+    const Eigen::Index t = t0 + r;
+    for (int i = 0; i < na; ++i) phi(r, i) = -y(t - 1 - i);
+    for (int i = 0; i < nb; ++i) phi(r, na + i) = t - nk - i >= 0 ? u(t - nk - i) : 0.0;
+  }
+  VectorXd scale = phi.colwise().norm().transpose();
+  for (int j = 0; j < d; ++j) scale(j) = scale(j) > 0.0 ? 1.0 / scale(j) : 1.0;
+  const MatrixXd phis = phi * scale.asDiagonal();
+  Eigen::ColPivHouseholderQR<MatrixXd> qr(phis);
+  qr.setThreshold(1e-13);
+  ArxCore core;
+  core.rank = static_cast<int>(qr.rank());
+  core.theta = scale.asDiagonal() * qr.solve(y.tail(rows));
+  core.gram = MatrixXd::Zero(d, d);
+  core.gram.selfadjointView<Eigen::Lower>().rankUpdate(phi.transpose());
+  core.gram = core.gram.selfadjointView<Eigen::Lower>();
+  const VectorXd rdiag = qr.matrixR().diagonal().cwiseAbs();
+  core.rank_ratio = rdiag.size() ? rdiag.minCoeff() / std::max(1e-300, rdiag.maxCoeff()) : 1.0;
+  return core;
+}
+
+int arx_start(int na, int nb, int nk) { return std::max(na, nk + nb - 1); }
+
+}  // namespace
+
+ArxFit fit_arx(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y, double ts,
+               const ArxOptions& o) {
+  check_signals(u, y, ts, "fit_arx");
+  check_orders(o.na, o.nb, 0, 0, o.nk, "fit_arx");
+  const int t0 = arx_start(o.na, o.nb, o.nk), d = o.na + o.nb;
+  check_samples(y.size(), t0, d, "fit_arx");
+  const ArxCore core = arx_qr(u, y, o.na, o.nb, o.nk, t0);
+  ArxFit fit;
+  fit.model = with_parameters(make_structure(o.na, o.nb, 0, 0, o.nk, ts), core.theta);
+  fit.report.method = "arx (least squares, QR)";
+  fit.report.termination = Termination::kDirect;
+  if (core.rank < d) {
+    fit.report.message = "rank-deficient regressor (rank " + std::to_string(core.rank) + " of " +
+                         std::to_string(d) + "): minimum-norm-like basic solution";
+    fit.report.warnings.push_back("poor excitation: regressor rank " + std::to_string(core.rank) +
+                                  " < " + std::to_string(d) + " parameters");
+  }
+  finish_report(fit, u, y, t0, core.gram, o.residual_tests, o.residual_options);
+  fit.report.initial_cost = fit.report.final_cost;
+  return fit;
+}
+
+ArxFit fit_arx_rls(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
+                   double ts, const ArxOptions& o, const RlsOptions& ropt) {
+  check_signals(u, y, ts, "fit_arx_rls");
+  check_orders(o.na, o.nb, 0, 0, o.nk, "fit_arx_rls");
+  const int t0 = arx_start(o.na, o.nb, o.nk), d = o.na + o.nb;
+  check_samples(y.size(), t0, d, "fit_arx_rls");
+  RlsXd rls(d, 1, ropt);
+  VectorXd phi(d), yt(1);
+  for (Eigen::Index t = t0; t < y.size(); ++t) {
+    for (int i = 0; i < o.na; ++i) phi(i) = -y(t - 1 - i);
+    for (int i = 0; i < o.nb; ++i) phi(o.na + i) = t - o.nk - i >= 0 ? u(t - o.nk - i) : 0.0;
+    yt(0) = y(t);
+    rls.update(phi, yt);
+  }
+  ArxFit fit;
+  fit.model = with_parameters(make_structure(o.na, o.nb, 0, 0, o.nk, ts), rls.parameters().col(0));
+  fit.report.method = "arx (recursive least squares, UD)";
+  fit.report.termination = Termination::kDirect;
+  if (rls.frozen_updates() > (y.size() - t0) / 2) {
+    fit.report.warnings.push_back("poor excitation: forgetting was suspended (covariance bound) in " +
+                                  std::to_string(rls.frozen_updates()) + " of " +
+                                  std::to_string(y.size() - t0) + " updates");
+  }
+  finish_report(fit, u, y, t0, MatrixXd(), o.residual_tests, o.residual_options);
+  fit.covariance = rls.parameter_covariance(0);
+  fit.standard_deviations = fit.covariance.diagonal().cwiseSqrt();
+  fit.report.initial_cost = fit.report.final_cost;
+  return fit;
+}
+
+ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const VectorXd>& y_in,
+                   double ts, const ArmaxOptions& o) {
+  check_signals(u_in, y_in, ts, "fit_armax");
+  check_orders(o.na, o.nb, o.nc, 0, o.nk, "fit_armax");
+  if (o.max_iterations < 0) throw std::invalid_argument("fit_armax: max_iterations must be >= 0");
+  const VectorXd u = u_in, y = y_in;
+  const Eigen::Index n = y.size();
+  const int na = o.na, nb = o.nb, nc = o.nc, nk = o.nk, d = na + nb + nc;
+  const int t0 = std::max(arx_start(na, nb, nk), nc);
+  check_samples(n, t0, d, "fit_armax");
+  PolynomialModel structure = make_structure(na, nb, nc, 0, nk, ts);
+
+  ArmaxFit fit;
+  fit.report.method = "armax (prediction error, Levenberg-Marquardt)";
+  // Starting value, Hannan-Rissanen: a high-order ARX gives innovation estimates e_hat; then
+  // y = -A y + B u + (C - 1) e_hat is linear in [a b c].
+  VectorXd theta = VectorXd::Zero(d);
+  {
+    int nh = o.initial_arx_order > 0
+                 ? o.initial_arx_order
+                 : std::min<int>(std::max(20, 2 * (na + nc)), static_cast<int>(n / 20));
+    nh = std::max({nh, na, nb, 1});
+    const int th = std::max(nh, nk + nh - 1);
+    VectorXd x;
+    bool ok = n - th > 2 * (2 * nh) + 10 &&
+              gram_least_squares({{&y, 1, nh, -1.0}, {&u, nk, nh, 1.0}}, y, th, x);
+    if (ok && nc > 0) {
+      PolynomialModel high = make_structure(nh, nh, 0, 0, nk, ts);
+      high = with_parameters(high, x);
+      const VectorXd ehat = fir(high.a, y) - fir(high.b, u);
+      VectorXd x2;
+      ok = gram_least_squares({{&y, 1, na, -1.0}, {&u, nk, nb, 1.0}, {&ehat, 1, nc, 1.0}}, y,
+                              th + nc, x2);
+      if (ok) theta = x2;
+    }
+    if (!ok || nc == 0) {
+      const ArxCore core = arx_qr(u, y, na, nb, nk, arx_start(na, nb, nk));
+      theta.head(na + nb) = core.theta;
+      theta.tail(nc).setZero();
+    }
+  }
+  const auto enforce_stable_c = [&](VectorXd& th) {
+    if (nc == 0) return;
+    VectorXd c(nc + 1);
+    c(0) = 1.0;
+    c.tail(nc) = th.tail(nc);
+    if (max_root_modulus(c) > 1.0 - 1e-4) th.tail(nc) = stabilize(c, 1e-4).tail(nc);
+  };
+  enforce_stable_c(theta);
+
+  // One-step prediction error e = (A y - B u)/C, computed as A (y/C) - B (u/C).
+  VectorXd yf, uf, e, ef;
+  const auto evaluate = [&](const VectorXd& th, VectorXd& yf_out, VectorXd& uf_out,
+                            VectorXd& e_out) {
+    const PolynomialModel m = with_parameters(structure, th);
+    const VectorXd one = VectorXd::Ones(1);
+    yf_out = nc ? filter(one, m.c, y) : y;
+    uf_out = nc ? filter(one, m.c, u) : u;
+    e_out = fir(m.a, yf_out) - fir(m.b, uf_out);
+    const double cost = 0.5 * e_out.tail(n - t0).squaredNorm();
+    return std::isfinite(cost) ? cost : std::numeric_limits<double>::infinity();
+  };
+  const auto linearize = [&](const VectorXd& th, MatrixXd& gram, VectorXd& grad) {
+    const PolynomialModel m = with_parameters(structure, th);
+    ef = nc ? filter(VectorXd::Ones(1), m.c, e) : e;
+    const std::vector<Block> blocks = {{&yf, 1, na, 1.0}, {&uf, nk, nb, -1.0}, {&ef, 1, nc, -1.0}};
+    gram = lagged_gram(blocks, t0);
+    grad = lagged_gradient(blocks, e, t0);
+  };
+
+  double cost = evaluate(theta, yf, uf, e);
+  fit.report.initial_cost = cost;
+  MatrixXd gram;
+  VectorXd grad;
+  linearize(theta, gram, grad);
+  double mu = 1e-4;
+  Termination term = Termination::kMaxIterations;
+  std::string message;
+  int it = 0;
+  VectorXd yf_t, uf_t, e_t, step;
+  for (; it < o.max_iterations; ++it) {
+    bool accepted = false;
+    while (!accepted) {
+      if (!solve_scaled(gram, -grad, mu, step)) {
+        mu *= 10.0;
+        if (mu > 1e12) break;
+        continue;
+      }
+      VectorXd trial = theta + step;
+      enforce_stable_c(trial);
+      const double c_trial = evaluate(trial, yf_t, uf_t, e_t);
+      if (c_trial < cost) {
+        const double decrease = cost - c_trial;
+        const double step_norm = (trial - theta).norm();
+        theta = trial;
+        std::swap(yf, yf_t);
+        std::swap(uf, uf_t);
+        std::swap(e, e_t);
+        const double old = cost;
+        cost = c_trial;
+        mu = std::max(mu * 0.3, 1e-12);
+        accepted = true;
+        linearize(theta, gram, grad);
+        if (decrease <= o.function_tolerance * old) {
+          term = Termination::kConverged;
+          message = "relative cost decrease " + std::to_string(decrease / old) +
+                    " <= function_tolerance";
+        } else if (step_norm <= o.parameter_tolerance * (theta.norm() + o.parameter_tolerance)) {
+          term = Termination::kConverged;
+          message = "step below parameter_tolerance";
+        }
+      } else {
+        mu *= 10.0;
+        if (mu > 1e12) break;
+      }
+    }
+    if (!accepted) {
+      // Damping saturated without a decrease: at (numerical) convergence this is normal.
+      const double gnorm = grad.cwiseAbs().maxCoeff();
+      term = gnorm <= 1e-8 * std::max(1.0, cost) ? Termination::kConverged : Termination::kNoProgress;
+      message = term == Termination::kConverged ? "no further decrease at a stationary point"
+                                                : "no step reduced the cost";
+      ++it;
+      break;
+    }
+    if (term == Termination::kConverged) {
+      ++it;
+      break;
+    }
+  }
+  if (term == Termination::kMaxIterations) message = "stopped at max_iterations";
+  fit.report.iterations = it;
+  fit.report.termination = term;
+  fit.report.message = message;
+  fit.model = with_parameters(structure, theta);
+  finish_report(fit, u, y, t0, gram, o.residual_tests, o.residual_options);
+  if (term != Termination::kConverged) {
+    fit.report.warnings.push_back("not converged (" + to_string(term) + "): " + message);
+  }
+  return fit;
+}
+
+OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const VectorXd>& y_in,
+             double ts, const OeOptions& o) {
+  check_signals(u_in, y_in, ts, "fit_oe");
+  check_orders(0, o.nb, 0, o.nf, o.nk, "fit_oe");
+  if (o.max_iterations < 0) throw std::invalid_argument("fit_oe: max_iterations must be >= 0");
+  const VectorXd u = u_in, y = y_in;
+  const Eigen::Index n = y.size();
+  const int nb = o.nb, nf = o.nf, nk = o.nk, d = nb + nf;
+  const int t0 = arx_start(nf, nb, nk);
+  check_samples(n, t0, d, "fit_oe");
+  const PolynomialModel structure = make_structure(0, nb, 0, nf, nk, ts);
+  OeFit fit;
+  fit.report.method = "oe (prediction error, Levenberg-Marquardt)";
+
+  const auto enforce_stable_f = [&](VectorXd& th) {
+    if (nf == 0) return;
+    VectorXd f(nf + 1);
+    f(0) = 1.0;
+    f.tail(nf) = th.tail(nf);
+    if (max_root_modulus(f) > 1.0 - 1e-4) th.tail(nf) = stabilize(f, 1e-4).tail(nf);
+  };
+  VectorXd yhat, e, uf, yhf;
+  const auto evaluate = [&](const VectorXd& th, VectorXd& yhat_out, VectorXd& e_out) {
+    const PolynomialModel m = with_parameters(structure, th);
+    yhat_out = filter(m.b, m.f, u);
+    e_out = y - yhat_out;
+    const double cost = 0.5 * e_out.tail(n - t0).squaredNorm();
+    return std::isfinite(cost) ? cost : std::numeric_limits<double>::infinity();
+  };
+
+  // Start: ARX(nf, nb, nk), then Steiglitz-McBride passes (ARX on data prefiltered by 1/F),
+  // keeping the best output-error cost.
+  VectorXd theta(d);
+  {
+    const ArxCore core = arx_qr(u, y, nf, nb, nk, t0);
+    theta << core.theta.tail(nb), core.theta.head(nf);
+    enforce_stable_f(theta);
+  }
+  double cost = evaluate(theta, yhat, e);
+  for (int pass = 0; pass < 5 && nf > 0; ++pass) {
+    VectorXd f(nf + 1);
+    f(0) = 1.0;
+    f.tail(nf) = theta.tail(nf);
+    const VectorXd one = VectorXd::Ones(1);
+    const VectorXd yfl = filter(one, f, y), ufl = filter(one, f, u);
+    VectorXd x;
+    if (!gram_least_squares({{&yfl, 1, nf, -1.0}, {&ufl, nk, nb, 1.0}}, yfl, t0, x)) break;
+    VectorXd cand(d);
+    cand << x.tail(nb), x.head(nf);
+    enforce_stable_f(cand);
+    VectorXd yh, ee;
+    const double c = evaluate(cand, yh, ee);
+    if (!(c < cost)) break;
+    theta = cand;
+    cost = c;
+  }
+  cost = evaluate(theta, yhat, e);
+  fit.report.initial_cost = cost;
+
+  MatrixXd gram;
+  VectorXd grad;
+  const auto linearize = [&](const VectorXd& th) {
+    const PolynomialModel m = with_parameters(structure, th);
+    const VectorXd one = VectorXd::Ones(1);
+    uf = nf ? filter(one, m.f, u) : u;
+    yhf = nf ? filter(one, m.f, yhat) : yhat;
+    const std::vector<Block> blocks = {{&uf, nk, nb, -1.0}, {&yhf, 1, nf, 1.0}};
+    gram = lagged_gram(blocks, t0);
+    grad = lagged_gradient(blocks, e, t0);
+  };
+  linearize(theta);
+  double mu = 1e-4;
+  Termination term = Termination::kMaxIterations;
+  std::string message;
+  int it = 0;
+  VectorXd yhat_t, e_t, step;
+  for (; it < o.max_iterations; ++it) {
+    bool accepted = false;
+    while (!accepted) {
+      if (!solve_scaled(gram, -grad, mu, step)) {
+        mu *= 10.0;
+        if (mu > 1e12) break;
+        continue;
+      }
+      VectorXd trial = theta + step;
+      enforce_stable_f(trial);
+      const double c_trial = evaluate(trial, yhat_t, e_t);
+      if (c_trial < cost) {
+        const double decrease = cost - c_trial, old = cost;
+        const double step_norm = (trial - theta).norm();
+        theta = trial;
+        std::swap(yhat, yhat_t);
+        std::swap(e, e_t);
+        cost = c_trial;
+        mu = std::max(mu * 0.3, 1e-12);
+        accepted = true;
+        linearize(theta);
+        if (decrease <= o.function_tolerance * old) {
+          term = Termination::kConverged;
+          message = "relative cost decrease below function_tolerance";
+        } else if (step_norm <= o.parameter_tolerance * (theta.norm() + o.parameter_tolerance)) {
+          term = Termination::kConverged;
+          message = "step below parameter_tolerance";
+        }
+      } else {
+        mu *= 10.0;
+        if (mu > 1e12) break;
+      }
+    }
+    if (!accepted) {
+      const double gnorm = grad.cwiseAbs().maxCoeff();
+      term = gnorm <= 1e-8 * std::max(1.0, cost) ? Termination::kConverged : Termination::kNoProgress;
+      message = term == Termination::kConverged ? "no further decrease at a stationary point"
+                                                : "no step reduced the cost";
+      ++it;
+      break;
+    }
+    if (term == Termination::kConverged) {
+      ++it;
+      break;
+    }
+  }
+  if (term == Termination::kMaxIterations) message = "stopped at max_iterations";
+  fit.report.iterations = it;
+  fit.report.termination = term;
+  fit.report.message = message;
+  fit.model = with_parameters(structure, theta);
+  finish_report(fit, u, y, t0, gram, o.residual_tests, o.residual_options);
+  if (term != Termination::kConverged) {
+    fit.report.warnings.push_back("not converged (" + to_string(term) + "): " + message);
+  }
+  return fit;
+}
+
+ArxFit fit_arx(const datasets::Dataset& data, std::string_view input, std::string_view output,
+               const ArxOptions& options) {
+  return fit_arx(data.column(input), data.column(output), data.sample_period_s(), options);
+}
+ArmaxFit fit_armax(const datasets::Dataset& data, std::string_view input, std::string_view output,
+                   const ArmaxOptions& options) {
+  return fit_armax(data.column(input), data.column(output), data.sample_period_s(), options);
+}
+OeFit fit_oe(const datasets::Dataset& data, std::string_view input, std::string_view output,
+             const OeOptions& options) {
+  return fit_oe(data.column(input), data.column(output), data.sample_period_s(), options);
+}
+
+void attach_validation(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
+                       const Eigen::Ref<const VectorXd>& y, const ResidualTestOptions& options) {
+  check_signals(u, y, fit.model.sample_period_s, "attach_validation");
+  const Validation v = validate(fit.model, u, y, options);
+  fit.report.validation_simulation_fit = v.simulation;
+  fit.report.validation_prediction_fit = v.prediction;
+  fit.report.validation_residuals = v.residuals;
+}
+
+OrderScan scan_arx_orders(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
+                          double ts, int na_min, int na_max, int nb_min, int nb_max, int nk) {
+  check_signals(u, y, ts, "scan_arx_orders");
+  if (na_min > na_max || nb_min > nb_max) {
+    throw std::invalid_argument("scan_arx_orders: empty order range");
+  }
+  check_orders(na_min, nb_min, 0, 0, nk, "scan_arx_orders");
+  const int t0 = arx_start(na_max, nb_max, nk);
+  check_samples(y.size(), t0, na_max + nb_max, "scan_arx_orders");
+  OrderScan scan;
+  const int ns = static_cast<int>(y.size()) - t0;
+  for (int na = na_min; na <= na_max; ++na) {
+    for (int nb = nb_min; nb <= nb_max; ++nb) {
+      const ArxCore core = arx_qr(u, y, na, nb, nk, t0);
+      const PolynomialModel m = with_parameters(make_structure(na, nb, 0, 0, nk, ts), core.theta);
+      OrderScanEntry e;
+      e.structure = m.structure();
+      e.na = na;
+      e.nb = nb;
+      e.nk = nk;
+      e.parameters = na + nb;
+      const VectorXd r = (y - predict(m, u, y, 1)).tail(ns);
+      e.loss = r.squaredNorm() / ns;
+      const double lv = std::log(std::max(e.loss, std::numeric_limits<double>::min()));
+      e.aic = ns * lv + 2.0 * e.parameters;
+      e.bic = ns * lv + e.parameters * std::log(static_cast<double>(ns));
+      e.fpe = e.loss * (1.0 + double(e.parameters) / ns) / (1.0 - double(e.parameters) / ns);
+      e.fit_percent = fit_percent(y.tail(ns), simulate(m, u).tail(ns));
+      scan.entries.push_back(e);
+    }
+  }
+  for (int i = 0; i < static_cast<int>(scan.entries.size()); ++i) {
+    const auto& e = scan.entries[i];
+    if (scan.best_aic < 0 || e.aic < scan.entries[scan.best_aic].aic) scan.best_aic = i;
+    if (scan.best_bic < 0 || e.bic < scan.entries[scan.best_bic].bic) scan.best_bic = i;
+    if (scan.best_fpe < 0 || e.fpe < scan.entries[scan.best_fpe].fpe) scan.best_fpe = i;
+  }
+  return scan;
+}
+
+OrderScan scan_armax_orders(const Eigen::Ref<const VectorXd>& u,
+                            const Eigen::Ref<const VectorXd>& y, double ts,
+                            const std::vector<ArmaxOptions>& candidates) {
+  if (candidates.empty()) throw std::invalid_argument("scan_armax_orders: no candidates");
+  OrderScan scan;
+  for (const auto& c : candidates) {
+    ArmaxOptions o = c;
+    o.residual_tests = false;
+    const ArmaxFit f = fit_armax(u, y, ts, o);
+    OrderScanEntry e;
+    e.structure = f.model.structure();
+    e.na = c.na;
+    e.nb = c.nb;
+    e.nc = c.nc;
+    e.nk = c.nk;
+    e.parameters = f.report.parameters;
+    e.loss = f.report.loss;
+    e.aic = f.report.aic;
+    e.bic = f.report.bic;
+    e.fpe = f.report.fpe;
+    e.fit_percent = f.report.simulation_fit.percent;
+    e.termination = f.report.termination;
+    scan.entries.push_back(e);
+  }
+  for (int i = 0; i < static_cast<int>(scan.entries.size()); ++i) {
+    const auto& e = scan.entries[i];
+    if (scan.best_aic < 0 || e.aic < scan.entries[scan.best_aic].aic) scan.best_aic = i;
+    if (scan.best_bic < 0 || e.bic < scan.entries[scan.best_bic].bic) scan.best_bic = i;
+    if (scan.best_fpe < 0 || e.fpe < scan.entries[scan.best_fpe].fpe) scan.best_fpe = i;
+  }
+  return scan;
+}
+
+}  // namespace flexid::ident

@@ -1,0 +1,270 @@
+#include "flexid/ident/validation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+#include <stdexcept>
+
+#include "flexid/model/lsim.hpp"
+#include "flexid/model/polynomial.hpp"
+
+namespace flexid::ident {
+namespace {
+
+std::string fmt(const char* f, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, f, v);
+  return buf;
+}
+
+}  // namespace
+
+std::string Fit::label() const {
+  return horizon == 0 ? std::string("simulation") : std::to_string(horizon) + "-step prediction";
+}
+
+double fit_percent(const Eigen::Ref<const Eigen::VectorXd>& y,
+                   const Eigen::Ref<const Eigen::VectorXd>& yhat) {
+  if (y.size() != yhat.size()) {
+    throw std::invalid_argument("fit_percent: y has " + std::to_string(y.size()) +
+                                " samples, yhat " + std::to_string(yhat.size()));
+  }
+  if (y.size() < 2) throw std::invalid_argument("fit_percent: needs at least 2 samples");
+  if (!y.allFinite()) throw std::invalid_argument("fit_percent: y is not finite");
+  const double spread = (y.array() - y.mean()).matrix().norm();
+  if (!(spread > 0.0)) throw std::invalid_argument("fit_percent: y is constant (fit undefined)");
+  if (!yhat.allFinite()) return -std::numeric_limits<double>::infinity();
+  return 100.0 * (1.0 - (y - yhat).norm() / spread);
+}
+
+double normal_quantile(double p) {
+  if (!(p > 0.0 && p < 1.0)) throw std::invalid_argument("normal_quantile: p must be in (0, 1)");
+  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
+                             1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
+  static const double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
+                             6.680131188771972e+01,  -1.328068155288572e+01};
+  static const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
+                             -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
+  static const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
+                             3.754408661907416e+00};
+  const double plow = 0.02425;
+  if (p < plow) {
+    const double q = std::sqrt(-2 * std::log(p));
+    return (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
+           ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1);
+  }
+  if (p > 1 - plow) return -normal_quantile(1 - p);
+  const double q = p - 0.5, r = q * q;
+  return (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q /
+         (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1);
+}
+
+double chi_square_quantile(double p, int dof) {
+  if (dof < 1) throw std::invalid_argument("chi_square_quantile: dof must be >= 1");
+  const double z = normal_quantile(p), k = dof;
+  const double t = 1.0 - 2.0 / (9.0 * k) + z * std::sqrt(2.0 / (9.0 * k));
+  return k * t * t * t;
+}
+
+ResidualTest residual_test(const Eigen::Ref<const Eigen::VectorXd>& e_all,
+                           const Eigen::Ref<const Eigen::VectorXd>& u_all,
+                           const ResidualTestOptions& o) {
+  if (o.max_lag < 1) throw std::invalid_argument("residual_test: max_lag must be >= 1");
+  if (!(o.confidence > 0.0 && o.confidence < 1.0)) {
+    throw std::invalid_argument("residual_test: confidence must be in (0, 1)");
+  }
+  const Eigen::Index skip = std::max(0, o.skip_samples);
+  if (u_all.size() != 0 && u_all.size() != e_all.size()) {
+    throw std::invalid_argument("residual_test: input and residuals have different lengths");
+  }
+  const Eigen::Index n = e_all.size() - skip;
+  if (n < 2 * o.max_lag + 10) {
+    throw std::invalid_argument("residual_test: " + std::to_string(n) +
+                                " samples are too few for max_lag " + std::to_string(o.max_lag));
+  }
+  if (!e_all.allFinite() || !u_all.allFinite()) {
+    throw std::invalid_argument("residual_test: non-finite residuals or input");
+  }
+  ResidualTest r;
+  r.samples = static_cast<int>(n);
+  r.max_lag = o.max_lag;
+  r.confidence = o.confidence;
+  const Eigen::VectorXd e = e_all.tail(n).array() - e_all.tail(n).mean();
+  const double ee = e.squaredNorm();
+  const int m = o.max_lag;
+  r.bound = normal_quantile(0.5 + o.confidence / 2.0) / std::sqrt(static_cast<double>(n));
+  r.autocorrelation.resize(m + 1);
+  for (int k = 0; k <= m; ++k) {
+    r.autocorrelation(k) = ee > 0.0 ? e.head(n - k).dot(e.tail(n - k)) / ee : (k == 0 ? 1.0 : 0.0);
+  }
+  double q = 0.0;
+  for (int k = 1; k <= m; ++k) {
+    const double rk = r.autocorrelation(k);
+    q += rk * rk / static_cast<double>(n - k);
+    if (std::abs(rk) > r.bound) ++r.autocorrelation_violations;
+  }
+  r.ljung_box_statistic = static_cast<double>(n) * (n + 2.0) * q;
+  r.ljung_box_threshold = chi_square_quantile(o.confidence, m);
+  r.white = r.ljung_box_statistic <= r.ljung_box_threshold;
+  if (u_all.size() != 0) {
+    const Eigen::VectorXd u = u_all.tail(n).array() - u_all.tail(n).mean();
+    const double uu = u.squaredNorm();
+    r.cross_correlation.setZero(2 * m + 1);
+    const double scale = std::sqrt(uu * ee);
+    double s = 0.0;
+    for (int k = -m; k <= m; ++k) {
+      // r_ue(k) = sum_t u(t) e(t + k).
+      const Eigen::Index len = n - std::abs(k);
+      const double v = scale > 0.0 ? (k >= 0 ? u.head(len).dot(e.tail(len))
+                                              : u.tail(len).dot(e.head(len))) / scale
+                                   : 0.0;
+      r.cross_correlation(k + m) = v;
+      s += v * v;
+      if (std::abs(v) > r.bound) ++r.cross_correlation_violations;
+    }
+    r.cross_statistic = static_cast<double>(n) * s;
+    r.cross_threshold = chi_square_quantile(o.confidence, 2 * m + 1);
+    r.independent = r.cross_statistic <= r.cross_threshold;
+  }
+  return r;
+}
+
+std::string ResidualTest::brief() const {
+  std::ostringstream os;
+  os << "residuals " << (white ? "white" : "NOT white") << " (Ljung-Box "
+     << fmt("%.1f", ljung_box_statistic) << " vs " << fmt("%.1f", ljung_box_threshold) << ", "
+     << autocorrelation_violations << "/" << max_lag << " lags outside "
+     << fmt("%.0f", confidence * 100) << "% bounds)";
+  if (cross_correlation.size()) {
+    os << ", input-residual " << (independent ? "uncorrelated" : "CORRELATED") << " ("
+       << cross_correlation_violations << "/" << cross_correlation.size() << " lags outside)";
+  }
+  return os.str();
+}
+
+std::string to_string(Termination t) {
+  switch (t) {
+    case Termination::kConverged: return "converged";
+    case Termination::kMaxIterations: return "max iterations";
+    case Termination::kNoProgress: return "no progress";
+    case Termination::kDirect: return "direct";
+    case Termination::kFailed: return "failed";
+  }
+  return "?";
+}
+
+std::string FitReport::brief() const {
+  std::ostringstream os;
+  os << method << " " << structure << ": " << to_string(termination);
+  if (termination != Termination::kDirect) os << " after " << iterations << " iterations";
+  os << ", cost " << fmt("%.6g", initial_cost) << " -> " << fmt("%.6g", final_cost) << ", fit "
+     << fmt("%.2f", prediction_fit.percent) << "% (" << prediction_fit.label() << "), "
+     << fmt("%.2f", simulation_fit.percent) << "% (" << simulation_fit.label() << ")";
+  if (validation_simulation_fit) {
+    os << ", validation " << fmt("%.2f", validation_simulation_fit->percent) << "% ("
+       << validation_simulation_fit->label() << ")";
+  }
+  if (residuals) os << ", residuals " << (residuals->white ? "white" : "not white");
+  if (!warnings.empty()) os << ", " << warnings.size() << " warning(s)";
+  return os.str();
+}
+
+std::string FitReport::full_report() const {
+  std::ostringstream os;
+  os << "method       " << method << "\n";
+  os << "structure    " << structure << " (" << parameters << " parameters, " << samples
+     << " samples)\n";
+  os << "termination  " << to_string(termination) << (message.empty() ? "" : ": " + message)
+     << "\n";
+  os << "iterations   " << iterations << "\n";
+  os << "cost         " << fmt("%.9g", initial_cost) << " -> " << fmt("%.9g", final_cost) << "\n";
+  os << "loss         " << fmt("%.6g", loss) << "  AIC " << fmt("%.6g", aic) << "  BIC "
+     << fmt("%.6g", bic) << "  FPE " << fmt("%.6g", fpe) << "\n";
+  os << "fit (estimation data)  " << fmt("%.2f", prediction_fit.percent) << "% "
+     << prediction_fit.label() << ", " << fmt("%.2f", simulation_fit.percent) << "% "
+     << simulation_fit.label() << "\n";
+  if (residuals) os << "estimation   " << residuals->brief() << "\n";
+  if (validation_simulation_fit) {
+    os << "fit (validation data)  " << fmt("%.2f", validation_simulation_fit->percent) << "% "
+       << validation_simulation_fit->label();
+    if (validation_prediction_fit) {
+      os << ", " << fmt("%.2f", validation_prediction_fit->percent) << "% "
+         << validation_prediction_fit->label();
+    }
+    os << "\n";
+  }
+  if (validation_residuals) os << "validation   " << validation_residuals->brief() << "\n";
+  for (const auto& w : warnings) os << "warning: " << w << "\n";
+  return os.str();
+}
+
+void add_model_warnings(const model::TransferFunction& g, std::vector<std::string>& warnings,
+                        double cancel_tolerance) {
+  const Eigen::VectorXcd p = g.poles(), z = g.zeros();
+  for (Eigen::Index i = 0; i < p.size(); ++i) {
+    if (std::abs(p(i)) >= 1.0) {
+      warnings.push_back("unstable model: pole at z = " + fmt("%.6g", p(i).real()) +
+                         (p(i).imag() != 0.0 ? fmt("%+.6gj", p(i).imag()) : "") + " (|z| = " +
+                         fmt("%.6g", std::abs(p(i))) + ")");
+    }
+  }
+  for (Eigen::Index i = 0; i < p.size(); ++i) {
+    if (p(i).imag() < 0.0) continue;
+    for (Eigen::Index j = 0; j < z.size(); ++j) {
+      if (std::abs(p(i) - z(j)) <= cancel_tolerance * std::max(1e-3, std::abs(p(i)))) {
+        warnings.push_back("near-cancelling pole/zero pair at z = " + fmt("%.6g", p(i).real()) +
+                           (p(i).imag() != 0.0 ? fmt("%+.6gj", p(i).imag()) : "") +
+                           ": the order may be too high");
+        break;
+      }
+    }
+  }
+}
+
+Fit fit_at_horizon(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
+                   const Eigen::Ref<const Eigen::VectorXd>& y, int k) {
+  Fit f;
+  f.horizon = k;
+  f.percent = fit_percent(y, k == 0 ? simulate(m, u) : predict(m, u, y, k));
+  return f;
+}
+
+Validation validate(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
+                    const Eigen::Ref<const Eigen::VectorXd>& y, const ResidualTestOptions& o) {
+  m.validate();
+  if (u.size() != y.size()) throw std::invalid_argument("validate: u and y lengths differ");
+  Validation v;
+  v.simulated = simulate(m, u);
+  v.predicted = predict(m, u, y, 1);
+  v.simulation = {fit_percent(y, v.simulated), 0};
+  v.prediction = {fit_percent(y, v.predicted), 1};
+  ResidualTestOptions ro = o;
+  // The one-step predictor starts from zero initial conditions: skip the regressor start-up
+  // and the transient of its filters 1/(C F) (decayed to 1e-3).
+  const double rho = std::max(max_root_modulus(m.c), max_root_modulus(m.f));
+  int transient = rho > 0.0 ? static_cast<int>(std::ceil(std::log(1e-3) / std::log(std::min(rho, 0.9999))))
+                            : 0;
+  transient = std::min<int>(transient, static_cast<int>(y.size() / 10));
+  ro.skip_samples = std::max({o.skip_samples, m.na(), m.nb() + m.nk, m.nc(), m.nf()}) + transient;
+  v.residuals = residual_test(y - v.predicted, u, ro);
+  return v;
+}
+
+Validation validate(const model::LinearModel& m, const Eigen::Ref<const Eigen::MatrixXd>& u,
+                    const Eigen::Ref<const Eigen::VectorXd>& y, const ResidualTestOptions& o) {
+  if (m.is_continuous()) throw std::invalid_argument("validate: model must be discrete");
+  if (u.rows() != y.size() || u.cols() != m.inputs()) {
+    throw std::invalid_argument("validate: u must be samples x " + std::to_string(m.inputs()) +
+                                " and match y's length");
+  }
+  Validation v;
+  v.simulated = model::lsim(m, u).y.col(0);
+  v.predicted = v.simulated;
+  v.simulation = {fit_percent(y, v.simulated), 0};
+  v.prediction = v.simulation;
+  v.residuals = residual_test(y - v.simulated, u.col(0), o);
+  return v;
+}
+
+}  // namespace flexid::ident

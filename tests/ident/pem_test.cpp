@@ -1,0 +1,186 @@
+#include "flexid/ident/pem.hpp"
+
+#include <gtest/gtest.h>
+
+#include "flexid_test/matrix_compare.hpp"
+#include "ident_test_support.hpp"
+
+namespace flexid::ident {
+namespace {
+
+using sim::gaussian;
+using sim::random_binary;
+
+PolynomialModel ljung_armax_2221() {
+  // Ljung (System Identification, 2nd ed., ex. 9.1 style): A = 1 - 1.5q^-1 + 0.7q^-2,
+  // B = q^-1 (1 + 0.5 q^-1), C = 1 - q^-1 + 0.2 q^-2.
+  PolynomialModel m;
+  m.a = Eigen::Vector3d(1.0, -1.5, 0.7);
+  m.b = Eigen::Vector3d(0.0, 1.0, 0.5);
+  m.c = Eigen::Vector3d(1.0, -1.0, 0.2);
+  m.nk = 1;
+  m.sample_period_s = 1e-3;
+  return m;
+}
+
+PolynomialModel armax_6641() {
+  PolynomialModel m;
+  m.a = sim::poly_q(sim::conj_pairs({{0.95, 0.3}, {0.9, 0.9}, {0.8, 1.8}}));
+  Eigen::VectorXd b(7);
+  b << 0.0, 0.5, -0.3, 0.25, 0.1, -0.05, 0.02;
+  m.b = b;
+  m.c = sim::poly_q(sim::conj_pairs({{0.6, 0.5}, {0.5, 2.2}}));
+  m.nk = 1;
+  m.sample_period_s = 1e-3;
+  return m;
+}
+
+::testing::AssertionResult within_sigmas(const PolynomialFit& fit, const PolynomialModel& truth,
+                                         double sigmas) {
+  const Eigen::VectorXd est = fit.model.parameters(), tru = truth.parameters();
+  for (Eigen::Index i = 0; i < est.size(); ++i) {
+    const double z = std::abs(est(i) - tru(i)) / fit.standard_deviations(i);
+    if (!(z <= sigmas)) {
+      return ::testing::AssertionFailure()
+             << "parameter " << i << ": estimate " << est(i) << " truth " << tru(i) << " sd "
+             << fit.standard_deviations(i) << " (" << z << " sd)";
+    }
+  }
+  return ::testing::AssertionSuccess();
+}
+
+TEST(FitArx, NoiseFreeDataIsRecoveredExactly) {
+  PolynomialModel truth = ljung_armax_2221();
+  truth.c = Eigen::VectorXd::Ones(1);
+  const Eigen::VectorXd u = gaussian(400, 1.0, 1);
+  const Eigen::VectorXd y = simulate(truth, u);
+  const ArxFit fit = fit_arx(u, y, 1e-3, {.na = 2, .nb = 2, .nk = 1});
+  EXPECT_TRUE(flexid::test::matrices_near(fit.model.parameters(), truth.parameters(), 0.0, 1e-9));
+  EXPECT_EQ(fit.report.termination, Termination::kDirect);
+  EXPECT_GT(fit.report.simulation_fit.percent, 99.9999);
+}
+
+TEST(FitArx, RlsAgreesWithQrOnNoisyData) {
+  PolynomialModel truth = ljung_armax_2221();
+  truth.c = Eigen::VectorXd::Ones(1);
+  const Eigen::VectorXd u = random_binary(3000, 1.0, 2);
+  const Eigen::VectorXd y = sim::simulate_armax(truth, u, gaussian(3000, 0.1, 3));
+  const ArxFit qr = fit_arx(u, y, 1e-3, {.na = 2, .nb = 2, .nk = 1});
+  const ArxFit rls = fit_arx_rls(u, y, 1e-3, {.na = 2, .nb = 2, .nk = 1},
+                                 {.forgetting_factor = 1.0, .initial_covariance = 1e8});
+  EXPECT_TRUE(flexid::test::matrices_near(rls.model.parameters(), qr.model.parameters(), 0.0, 1e-6));
+  EXPECT_TRUE(flexid::test::matrices_near(rls.standard_deviations, qr.standard_deviations, 1e-3));
+  EXPECT_TRUE(within_sigmas(qr, truth, 3.0));
+}
+
+TEST(FitArmax, RecoversKnownSecondOrderSystemFromNoisyData) {
+  const PolynomialModel truth = ljung_armax_2221();
+  for (std::uint64_t seed : {11u, 12u, 13u, 14u, 15u}) {
+    const Eigen::VectorXd u = random_binary(2000, 1.0, seed);
+    const Eigen::VectorXd y = sim::simulate_armax(truth, u, gaussian(2000, 1.0, seed + 100));
+    const ArmaxFit fit = fit_armax(u, y, 1e-3, {.na = 2, .nb = 2, .nc = 2, .nk = 1});
+    EXPECT_EQ(fit.report.termination, Termination::kConverged) << fit.report.full_report();
+    EXPECT_TRUE(within_sigmas(fit, truth, 3.0)) << "seed " << seed;
+    ASSERT_TRUE(fit.report.residuals.has_value());
+    EXPECT_TRUE(fit.report.residuals->white) << fit.report.residuals->brief();
+    EXPECT_NEAR(fit.noise_variance, 1.0, 0.1);
+  }
+}
+
+TEST(FitArmax, RecoversSixthOrderSystemOfSeedChapter5Structure) {
+  const PolynomialModel truth = armax_6641();
+  for (std::uint64_t seed : {21u, 22u, 23u}) {
+    const Eigen::VectorXd u = random_binary(8000, 1.0, seed);
+    const Eigen::VectorXd y = sim::simulate_armax(truth, u, gaussian(8000, 0.05, seed + 100));
+    const ArmaxFit fit = fit_armax(u, y, 1e-3, {.na = 6, .nb = 6, .nc = 4, .nk = 1});
+    EXPECT_EQ(fit.report.termination, Termination::kConverged) << fit.report.full_report();
+    EXPECT_TRUE(within_sigmas(fit, truth, 3.0)) << "seed " << seed << "\n"
+                                                << fit.report.full_report();
+  }
+}
+
+TEST(FitOe, RecoversOutputErrorSystemWithWhiteMeasurementNoise) {
+  PolynomialModel truth;
+  truth.b = Eigen::Vector3d(0.0, 0.2, 0.1);
+  truth.f = sim::poly_q(sim::conj_pairs({{0.95, 0.2}}));
+  truth.nk = 1;
+  truth.sample_period_s = 1e-3;
+  for (std::uint64_t seed : {31u, 32u, 33u}) {
+    const Eigen::VectorXd u = random_binary(4000, 1.0, seed, 5);
+    const Eigen::VectorXd y = simulate(truth, u) + gaussian(4000, 0.1, seed + 7);
+    const OeFit fit = fit_oe(u, y, 1e-3, {.nb = 2, .nf = 2, .nk = 1});
+    EXPECT_EQ(fit.report.termination, Termination::kConverged) << fit.report.full_report();
+    EXPECT_TRUE(within_sigmas(fit, truth, 3.0)) << "seed " << seed;
+  }
+}
+
+TEST(FitArmax, ConstantInputIsRejected) {
+  const Eigen::VectorXd u = Eigen::VectorXd::Constant(500, 0.3);
+  const Eigen::VectorXd y = gaussian(500, 1.0, 5);
+  EXPECT_THROW(fit_armax(u, y, 1e-3), std::invalid_argument);
+  EXPECT_THROW(fit_arx(u, y, 1e-3), std::invalid_argument);
+}
+
+TEST(FitArmax, NanInDataIsRejectedNamingTheSample) {
+  Eigen::VectorXd u = gaussian(500, 1.0, 6), y = gaussian(500, 1.0, 7);
+  y(123) = std::nan("");
+  try {
+    fit_armax(u, y, 1e-3);
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("sample 123"), std::string::npos) << e.what();
+  }
+}
+
+TEST(FitArmax, TooFewSamplesForTheOrdersIsRejected) {
+  const Eigen::VectorXd u = gaussian(30, 1.0, 8), y = gaussian(30, 1.0, 9);
+  EXPECT_THROW(fit_armax(u, y, 1e-3, {.na = 6, .nb = 6, .nc = 4, .nk = 1}), std::invalid_argument);
+  EXPECT_THROW(fit_arx(u, y, 1e-3, {.na = 0, .nb = 0, .nk = 1}), std::invalid_argument);
+  EXPECT_THROW(fit_arx(u, y, 1e-3, {.na = -1, .nb = 2, .nk = 1}), std::invalid_argument);
+}
+
+TEST(FitArmax, NonConvergenceIsReportedNotThrown) {
+  const PolynomialModel truth = ljung_armax_2221();
+  const Eigen::VectorXd u = random_binary(2000, 1.0, 41);
+  const Eigen::VectorXd y = sim::simulate_armax(truth, u, gaussian(2000, 1.0, 42));
+  ArmaxOptions o{.na = 2, .nb = 2, .nc = 2, .nk = 1};
+  o.max_iterations = 1;
+  o.function_tolerance = 0.0;
+  o.parameter_tolerance = 0.0;
+  const ArmaxFit fit = fit_armax(u, y, 1e-3, o);
+  EXPECT_EQ(fit.report.termination, Termination::kMaxIterations);
+  EXPECT_FALSE(fit.report.converged());
+  EXPECT_FALSE(fit.report.warnings.empty());
+  EXPECT_NE(fit.report.brief().find("max iterations"), std::string::npos) << fit.report.brief();
+}
+
+TEST(OrderScan, AicAndBicPickTheTrueArxOrder) {
+  PolynomialModel truth = ljung_armax_2221();
+  truth.c = Eigen::VectorXd::Ones(1);
+  const Eigen::VectorXd u = random_binary(4000, 1.0, 51);
+  const Eigen::VectorXd y = sim::simulate_armax(truth, u, gaussian(4000, 0.5, 52));
+  const OrderScan scan = scan_arx_orders(u, y, 1e-3, 1, 5, 1, 5, 1);
+  ASSERT_EQ(scan.entries.size(), 25u);
+  EXPECT_EQ(scan.entries[scan.best_bic].na, 2);
+  EXPECT_EQ(scan.entries[scan.best_bic].nb, 2);
+  // AIC may overfit by a little but never underfits this system.
+  EXPECT_GE(scan.entries[scan.best_aic].na, 2);
+  EXPECT_GE(scan.entries[scan.best_aic].nb, 2);
+}
+
+TEST(Validation, HeldOutDataFitIsHighForTheTrueStructure) {
+  const PolynomialModel truth = ljung_armax_2221();
+  const Eigen::VectorXd u = random_binary(4000, 1.0, 61);
+  const Eigen::VectorXd y = sim::simulate_armax(truth, u, gaussian(4000, 0.1, 62));
+  ArmaxFit fit = fit_armax(u.head(2000), y.head(2000), 1e-3, {.na = 2, .nb = 2, .nc = 2, .nk = 1});
+  attach_validation(fit, u.tail(2000), y.tail(2000));
+  ASSERT_TRUE(fit.report.validation_simulation_fit.has_value());
+  EXPECT_EQ(fit.report.validation_simulation_fit->label(), "simulation");
+  EXPECT_EQ(fit.report.validation_prediction_fit->label(), "1-step prediction");
+  EXPECT_GT(fit.report.validation_simulation_fit->percent, 90.0);
+  EXPECT_TRUE(fit.report.validation_residuals->white);
+  EXPECT_TRUE(fit.report.validation_residuals->independent);
+}
+
+}  // namespace
+}  // namespace flexid::ident
