@@ -77,6 +77,15 @@ struct SimStep {
   long integrator_steps = 0;            ///< CVODES internal steps taken in this call.
 };
 
+/// CVODES counters (steps, rhs evaluations and restarts are totals since construction).
+struct IntegratorStatistics {
+  long steps = 0, rhs_evaluations = 0, restarts = 0;
+  long error_test_failures = 0, nonlinear_convergence_failures = 0, jacobian_evaluations = 0;
+  double last_step_s = 0.0;
+  int last_order = 0;
+  bool adams = false;  ///< Method in use: Adams (true) or BDF.
+};
+
 class Simulator {
  public:
   /// Throws std::invalid_argument for invalid parameters or options.
@@ -112,6 +121,8 @@ class Simulator {
   double energy_j() const;
   /// Whether the hub is currently held by stiction.
   bool stuck() const;
+
+  IntegratorStatistics integrator_statistics() const;
 
   const FlexibleLinkModel& link() const;
   const SimulatorOptions& options() const;

@@ -1,0 +1,543 @@
+#include "flexid/model/simulator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "cvodes_integrator.hpp"
+
+namespace flexid::model {
+namespace {
+
+using Vec = Eigen::VectorXd;
+using Mat = Eigen::MatrixXd;
+using ConstMapVec = Eigen::Map<const Eigen::VectorXd>;
+
+// Auto method choice: Adams (non-stiff) while the highest natural frequency of the
+// discretization is moderate; BDF once the finite-element modes make the system stiff.
+constexpr double kAdamsMaxFrequencyRadS = 5000.0;
+constexpr int kMaxFrictionSwitchesPerStep = 200;
+
+std::string format_double(double v) {
+  std::ostringstream os;
+  os.precision(6);
+  os << v;
+  return os.str();
+}
+
+void validate_options(const SimulatorOptions& o) {
+  auto bad = [](const std::string& name, const std::string& expected, double v) {
+    throw std::invalid_argument("simulator option '" + name + "': expected " + expected +
+                                ", got " + format_double(v));
+  };
+  if (o.elements < 1) bad("elements", "an integer >= 1", o.elements);
+  if (!(std::isfinite(o.sample_period_s) && o.sample_period_s > 0.0)) {
+    bad("sample_period_s", "a finite number > 0", o.sample_period_s);
+  }
+  if (!(std::isfinite(o.relative_tolerance) && o.relative_tolerance > 0.0 &&
+        o.relative_tolerance < 1.0)) {
+    bad("relative_tolerance", "a number in (0, 1)", o.relative_tolerance);
+  }
+  if (!(std::isfinite(o.absolute_tolerance) && o.absolute_tolerance > 0.0)) {
+    bad("absolute_tolerance", "a finite number > 0", o.absolute_tolerance);
+  }
+  if (!(std::isfinite(o.max_tip_deflection_fraction) && o.max_tip_deflection_fraction > 0.0)) {
+    bad("max_tip_deflection_fraction", "a finite number > 0", o.max_tip_deflection_fraction);
+  }
+  if (!(std::isfinite(o.min_mass_determinant_ratio) && o.min_mass_determinant_ratio > 0.0 &&
+        o.min_mass_determinant_ratio < 1.0)) {
+    bad("min_mass_determinant_ratio", "a number in (0, 1)", o.min_mass_determinant_ratio);
+  }
+}
+
+}  // namespace
+
+struct Simulator::Impl final : detail::OdeSystem {
+  enum class Mode { kSlip, kStick };
+
+  PhysicalParams params;
+  SimulatorOptions opts;
+  FlexibleLinkModel link;
+  int n, ne, ny;
+
+  // Constant matrices of the quadratic model (see simulator.hpp / docs/simulator.md).
+  Mat m, k, c;      // M(0), K, C (structural damping only; joint friction is separate)
+  Mat g;            // G = M_nn - K_g on the elastic coordinates (zero if linear)
+  Mat m_inv;        // M(0)^-1
+  Mat mee_inv;      // M_ee^-1 (the hub held still)
+  Vec u;            // M(0)^-1 e_0
+  Vec b;            // M_e0: rigid-elastic coupling
+  double u0 = 0.0;  // e_0^T M(0)^-1 e_0
+  Eigen::RowVectorXd tip_row, deflection_tip_row;
+
+  double viscous = 0.0, coulomb = 0.0, breakaway = 0.0;
+  bool stick_slip = false;  // Coulomb or stiction present: hybrid friction with root finding
+
+  // Hybrid friction state.
+  Mode mode = Mode::kSlip;
+  double slip_direction = 0.0;  // sign of theta' while slipping against Coulomb friction
+  double input = 0.0;           // held torque at the joint: saturated command + disturbance
+  bool need_restart = true;
+  bool adams = false;
+
+  // Workspace (no allocation in step()).
+  mutable Vec f, qdd, gw, gwd, tmp_n, y, ydot_scratch;
+  mutable Mat a, dfdq, dfdqd, dq, dqd;
+
+  SimState state;
+  Vec acceleration;
+  long step_index = 0;
+  double start_time = 0.0;
+  double last_friction = 0.0;
+
+  std::unique_ptr<detail::CvodesIntegrator> integrator;
+
+  Impl(const PhysicalParams& p, const SimulatorOptions& o)
+      : params(p), opts((validate_options(o), o)), link(p, o.elements) {
+    n = link.dofs();
+    ne = n - 1;
+    ny = 2 * n;
+    m = link.mass();
+    k = link.stiffness();
+    c = link.damping();
+    c(0, 0) -= params.joint_viscous_friction_n_m_s_per_rad;  // joint friction handled below
+    if (!opts.structural_damping) c.setZero();
+    g = Mat::Zero(ne, ne);
+    if (opts.nonlinear) {
+      // The hub-inertia growth comes from the distance nu of each beam point from the radial
+      // line: int rho A nu^2 (+ m_tip nu(L)^2). elastic_mass() also carries the tip's rotary
+      // inertia on the tip slope, which turns with the hub and does not move off-axis.
+      Mat mnn = link.elastic_mass();
+      mnn(ne - 1, ne - 1) -= params.tip_inertia_kg_m2;
+      g = mnn - link.geometric_stiffness_per_rate2().bottomRightCorner(ne, ne);
+      g = 0.5 * (g + g.transpose());
+    }
+    m_inv = m.llt().solve(Mat::Identity(n, n));
+    m_inv = 0.5 * (m_inv + m_inv.transpose());
+    const Mat mee = m.bottomRightCorner(ne, ne);
+    mee_inv = mee.llt().solve(Mat::Identity(ne, ne));
+    u = m_inv.col(0);
+    u0 = u(0);
+    b = m.col(0).tail(ne);
+    tip_row = link.tip_displacement_row();
+    deflection_tip_row = link.deflection_row(params.beam_length_m);
+
+    if (opts.friction) {
+      viscous = params.joint_viscous_friction_n_m_s_per_rad;
+      coulomb = params.joint_coulomb_friction_n_m;
+      breakaway = params.joint_static_friction_n_m > 0.0 ? params.joint_static_friction_n_m
+                                                         : coulomb;
+      stick_slip = coulomb > 0.0 || breakaway > 0.0;
+    }
+
+    f.resize(n);
+    qdd.resize(n);
+    gw.resize(ne);
+    gwd.resize(ne);
+    tmp_n.resize(n);
+    y.resize(ny);
+    ydot_scratch.resize(ny);
+    a.resize(n, n);
+    dfdq.resize(n, n);
+    dfdqd.resize(n, n);
+    dq.resize(n, n);
+    dqd.resize(n, n);
+    acceleration = Vec::Zero(n);
+
+    detail::CvodesSettings settings;
+    settings.relative_tolerance = opts.relative_tolerance;
+    settings.absolute_tolerance = opts.absolute_tolerance;
+    IntegrationMethod method = opts.method;
+    if (method == IntegrationMethod::kAuto) {
+      const double w_max = link.natural_frequencies_rad_s().maxCoeff();
+      method = w_max <= kAdamsMaxFrequencyRadS ? IntegrationMethod::kAdams : IntegrationMethod::kBdf;
+    }
+    adams = method == IntegrationMethod::kAdams;
+    settings.method = method == IntegrationMethod::kAdams ? detail::LinearMultistep::kAdams
+                                                          : detail::LinearMultistep::kBdf;
+    integrator = std::make_unique<detail::CvodesIntegrator>(ny, stick_slip ? 2 : 0, this, settings);
+  }
+
+  // --- Equations of motion --------------------------------------------------------------------
+
+  // Generalized forces without joint friction: f = e0 input - K q - C q' - h(q, q'), and the
+  // quadratic-model quantities delta = w^T G w, G w, G w'.
+  template <typename Q, typename QD>
+  double forces(const Q& q, const QD& qd, double tau) const {
+    const auto w = q.tail(ne);
+    const auto wd = qd.tail(ne);
+    const double thd = qd(0);
+    f.noalias() = -k * q;
+    f.noalias() -= c * qd;
+    f(0) += tau;
+    double delta = 0.0;
+    if (opts.nonlinear) {
+      gw.noalias() = g * w;
+      gwd.noalias() = g * wd;
+      delta = w.dot(gw);
+      f(0) -= 2.0 * thd * w.dot(gwd);  // Coriolis: d/dt (w^T G w) theta'
+      f.tail(ne) += thd * thd * gw;    // centrifugal softening (M_nn) and stiffening (K_g)
+    } else {
+      gw.setZero();
+      gwd.setZero();
+    }
+    return delta;
+  }
+
+  // Friction torque while slipping.
+  double slip_friction(double thd) const { return -viscous * thd - coulomb * slip_direction; }
+
+  // q'' for the given mode; returns the joint friction torque (the holding reaction if stuck).
+  template <typename Q, typename QD>
+  double accelerations(const Q& q, const QD& qd, Mode md, double* delta_out = nullptr) const {
+    const double delta = forces(q, qd, input);
+    if (delta_out) *delta_out = delta;
+    if (md == Mode::kStick) {
+      qdd(0) = 0.0;
+      qdd.tail(ne).noalias() = mee_inv * f.tail(ne);
+      return b.dot(qdd.tail(ne)) - f(0);
+    }
+    const double fr = slip_friction(qd(0));
+    f(0) += fr;
+    // M(q) = M(0) + delta e0 e0^T: Sherman-Morrison on the constant inverse.
+    qdd.noalias() = m_inv * f;
+    qdd -= (delta * u.dot(f) / (1.0 + delta * u0)) * u;
+    return fr;
+  }
+
+  // Friction torque that would hold the hub still at state (q, q') with the current input.
+  template <typename Q, typename QD>
+  double holding_torque(const Q& q, const QD& qd) const {
+    return accelerations(q, qd, Mode::kStick);
+  }
+
+  // The Jacobian of [q'; q''] w.r.t. [q; q'] in mode md, column-major into jac (ny x ny).
+  template <typename Q, typename QD>
+  void jacobian_into(const Q& q, const QD& qd, Mode md, double* jac) const {
+    Eigen::Map<Mat> j(jac, ny, ny);
+    j.setZero();
+    j.topRightCorner(n, n).setIdentity();
+    double delta = 0.0;
+    accelerations(q, qd, md, &delta);  // fills f (with friction if slipping), gw, gwd
+    const double thd = qd(0);
+    dfdq = -k;
+    dfdqd = -c;
+    if (opts.nonlinear) {
+      dfdq.row(0).tail(ne) -= 2.0 * thd * gwd.transpose();
+      dfdq.bottomRightCorner(ne, ne) += thd * thd * g;
+      const auto w = q.tail(ne);
+      dfdqd(0, 0) -= 2.0 * w.dot(gwd);
+      dfdqd.row(0).tail(ne) -= 2.0 * thd * gw.transpose();
+      dfdqd.col(0).tail(ne) += 2.0 * thd * gw;
+    }
+    if (md == Mode::kStick) {
+      j.block(n + 1, 0, ne, n).noalias() = mee_inv * dfdq.bottomRows(ne);
+      j.block(n + 1, n, ne, n).noalias() = mee_inv * dfdqd.bottomRows(ne);
+      return;
+    }
+    dfdqd(0, 0) -= viscous;
+    const double s = delta / (1.0 + delta * u0);
+    a = m_inv;
+    a.noalias() -= s * u * u.transpose();
+    dq.noalias() = a * dfdq;
+    dqd.noalias() = a * dfdqd;
+    if (opts.nonlinear) {
+      // d/dw of -delta/(1 + delta u0) u (u^T f) with d delta/dw = 2 G w.
+      const double scale = -u.dot(f) / ((1.0 + delta * u0) * (1.0 + delta * u0));
+      dq.rightCols(ne).noalias() += (scale * 2.0) * u * gw.transpose();
+    }
+    j.bottomLeftCorner(n, n) = dq;
+    j.bottomRightCorner(n, n) = dqd;
+  }
+
+  // --- OdeSystem ------------------------------------------------------------------------------
+
+  int rhs(double, const double* yp, double* ydot) override {
+    const ConstMapVec yv(yp, ny);
+    Eigen::Map<Vec> yd(ydot, ny);
+    accelerations(yv.head(n), yv.tail(n), mode);
+    yd.head(n) = yv.tail(n);
+    if (mode == Mode::kStick) yd(0) = 0.0;
+    yd.tail(n) = qdd;
+    return 0;
+  }
+
+  int jacobian(double, const double* yp, const double*, double* jac) override {
+    const ConstMapVec yv(yp, ny);
+    jacobian_into(yv.head(n), yv.tail(n), mode, jac);
+    if (mode == Mode::kStick) jac[0 + n * ny] = 0.0;  // d theta_dot/d theta' held at 0
+    return 0;
+  }
+
+  int roots(double, const double* yp, double* gout) override {
+    const ConstMapVec yv(yp, ny);
+    if (mode == Mode::kSlip) {
+      gout[0] = yv(n);  // theta' crossing zero: stick or reverse
+      gout[1] = 1.0;
+    } else {
+      const double hold = holding_torque(yv.head(n), yv.tail(n));
+      gout[0] = breakaway - hold;
+      gout[1] = breakaway + hold;
+    }
+    return 0;
+  }
+
+  // --- Hybrid friction logic ------------------------------------------------------------------
+
+  // Decides stick or slip at a state with theta' = 0 (or when stuck): stick while the holding
+  // torque is within the break-away level, else slip in the direction the net torque drives.
+  void decide_mode_at_rest() {
+    const double hold = holding_torque(y.head(n), y.tail(n));
+    if (std::abs(hold) <= breakaway) {
+      mode = Mode::kStick;
+      slip_direction = 0.0;
+      y(n) = 0.0;
+    } else {
+      mode = Mode::kSlip;
+      slip_direction = hold > 0.0 ? -1.0 : 1.0;
+    }
+  }
+
+  void prepare_restart() {
+    if (!stick_slip) {
+      mode = Mode::kSlip;
+      slip_direction = 0.0;
+      return;
+    }
+    const double thd = y(n);
+    if (mode == Mode::kStick || thd == 0.0) {
+      decide_mode_at_rest();
+    } else {
+      mode = Mode::kSlip;
+      slip_direction = thd > 0.0 ? 1.0 : -1.0;
+    }
+  }
+
+  void load_state() {
+    y.head(n) = state.q;
+    y.tail(n) = state.qdot;
+  }
+
+  void store_state(double t) {
+    state.q = y.head(n);
+    state.qdot = y.tail(n);
+    state.time_s = t;
+  }
+
+  double mass_determinant_ratio(const Vec& q) const {
+    if (!opts.nonlinear) return 1.0;
+    const auto w = q.tail(ne);
+    return 1.0 + w.dot(g * w) * u0;
+  }
+
+  void check_validity(const Vec& q, double t) const {
+    const double nu_l = deflection_tip_row.dot(q);
+    const double limit = opts.max_tip_deflection_fraction * params.beam_length_m;
+    if (!(std::abs(nu_l) <= limit)) {
+      throw ValidityError("simulator: at t = " + format_double(t) + " s the tip deflection |nu(L)| = " +
+                          format_double(std::abs(nu_l)) + " m exceeds " +
+                          format_double(opts.max_tip_deflection_fraction) + " x L = " +
+                          format_double(limit) +
+                          " m, beyond which the model quadratic in the deformation is not valid "
+                          "(reduce the torque or raise max_tip_deflection_fraction)");
+    }
+    const double ratio = mass_determinant_ratio(q);
+    if (!(ratio >= opts.min_mass_determinant_ratio)) {
+      throw ValidityError("simulator: at t = " + format_double(t) +
+                          " s the mass matrix M(q) is losing positive definiteness (det M(q) / "
+                          "det M(0) = " + format_double(ratio) + " < " +
+                          format_double(opts.min_mass_determinant_ratio) +
+                          "): the deformation is outside the quadratic model's validity");
+    }
+  }
+
+  void finish_sample() {
+    last_friction = accelerations(state.q, state.qdot, mode);
+    acceleration = qdd;
+  }
+};
+
+Simulator::Simulator(const PhysicalParams& p, const SimulatorOptions& o)
+    : impl_(std::make_unique<Impl>(p, o)) {
+  reset();
+}
+
+Simulator::~Simulator() = default;
+Simulator::Simulator(Simulator&&) noexcept = default;
+Simulator& Simulator::operator=(Simulator&&) noexcept = default;
+
+void Simulator::reset(const SimState& s) {
+  Impl& im = *impl_;
+  const int n = im.n;
+  auto check_size = [n](const Eigen::VectorXd& v, const char* name) {
+    if (v.size() != 0 && v.size() != n) {
+      throw std::invalid_argument(std::string("Simulator::reset: state ") + name + " has " +
+                                  std::to_string(v.size()) + " entries, expected " +
+                                  std::to_string(n) + " (theta and 2 per element) or none");
+    }
+    if (!v.allFinite()) {
+      throw std::invalid_argument(std::string("Simulator::reset: state ") + name +
+                                  " has a non-finite entry");
+    }
+  };
+  check_size(s.q, "q");
+  check_size(s.qdot, "qdot");
+  if (!std::isfinite(s.time_s)) {
+    throw std::invalid_argument("Simulator::reset: time_s must be finite");
+  }
+  SimState next;
+  next.q = s.q.size() ? s.q : Eigen::VectorXd::Zero(n);
+  next.qdot = s.qdot.size() ? s.qdot : Eigen::VectorXd::Zero(n);
+  next.time_s = s.time_s;
+  im.check_validity(next.q, next.time_s);
+  im.state = std::move(next);
+  im.start_time = s.time_s;
+  im.step_index = 0;
+  im.input = 0.0;
+  im.mode = Impl::Mode::kSlip;
+  im.slip_direction = 0.0;
+  im.load_state();
+  im.prepare_restart();
+  if (im.mode == Impl::Mode::kStick) im.state.qdot(0) = 0.0;
+  im.need_restart = true;
+  im.finish_sample();
+}
+
+SimStep Simulator::step(double torque_command_n_m, double disturbance_torque_n_m) {
+  Impl& im = *impl_;
+  if (!std::isfinite(torque_command_n_m) || !std::isfinite(disturbance_torque_n_m)) {
+    throw std::invalid_argument("Simulator::step: torque command and disturbance must be finite");
+  }
+  SimStep out;
+  const double limit = im.params.torque_limit_n_m;
+  out.commanded_torque_n_m = torque_command_n_m;
+  out.applied_torque_n_m = std::clamp(torque_command_n_m, -limit, limit);
+  out.saturated = out.applied_torque_n_m != torque_command_n_m;
+  out.disturbance_torque_n_m = disturbance_torque_n_m;
+  const double joint_input = out.applied_torque_n_m + disturbance_torque_n_m;
+
+  const double t0 = im.state.time_s;
+  const double t1 = im.start_time + static_cast<double>(im.step_index + 1) * im.opts.sample_period_s;
+  const long steps_before = im.integrator->total_steps();
+  im.load_state();
+  try {
+    // Inputs are held over the period; the integrator keeps its history across samples while
+    // the input stays the same and restarts at the sample instant when it changes (ZOH
+    // discontinuity), so it never integrates across a jump in the right-hand side.
+    if (im.need_restart || joint_input != im.input) {
+      im.input = joint_input;
+      im.prepare_restart();
+      im.integrator->restart(t0, im.y.data());
+      im.need_restart = false;
+    }
+    double t = t0;
+    while (true) {
+      const auto r = im.integrator->advance(t1, im.y.data(), &t);
+      if (r == detail::CvodesIntegrator::Result::kReachedTime) break;
+      if (++out.friction_switches > kMaxFrictionSwitchesPerStep) {
+        throw ValidityError("simulator: at t = " + format_double(t) + " s more than " +
+                            std::to_string(kMaxFrictionSwitchesPerStep) +
+                            " stick/slip switches in one sample period (friction chatter)");
+      }
+      if (im.mode == Impl::Mode::kSlip) im.y(im.n) = 0.0;  // theta' reached zero
+      im.decide_mode_at_rest();
+      im.integrator->restart(t, im.y.data());
+    }
+  } catch (const detail::CvodesError& e) {
+    im.need_restart = true;
+    throw ValidityError(std::string("simulator: integration failed at t = ") +
+                        format_double(t0) + " s: " + e.what());
+  }
+  // Validate before committing: the simulator keeps the last valid state.
+  const Eigen::Map<const Eigen::VectorXd> q_new(im.y.data(), im.n);
+  try {
+    im.check_validity(q_new, t1);
+  } catch (...) {
+    im.need_restart = true;
+    throw;
+  }
+  im.store_state(t1);
+  ++im.step_index;
+  im.finish_sample();
+  out.time_s = t1;
+  out.friction_torque_n_m = im.last_friction;
+  out.stuck = im.mode == Impl::Mode::kStick;
+  out.integrator_steps = im.integrator->total_steps() - steps_before;
+  return out;
+}
+
+const SimState& Simulator::state() const { return impl_->state; }
+const Eigen::VectorXd& Simulator::acceleration() const { return impl_->acceleration; }
+double Simulator::time_s() const { return impl_->state.time_s; }
+double Simulator::hub_angle_rad() const { return impl_->state.q(0); }
+double Simulator::hub_rate_rad_s() const { return impl_->state.qdot(0); }
+double Simulator::tip_displacement_m() const { return impl_->tip_row.dot(impl_->state.q); }
+double Simulator::tip_deflection_m() const {
+  return impl_->deflection_tip_row.dot(impl_->state.q);
+}
+double Simulator::curvature_per_m(double s_from_root_m) const {
+  return impl_->link.curvature_row(s_from_root_m).dot(impl_->state.q);
+}
+double Simulator::energy_j() const {
+  const Impl& im = *impl_;
+  const auto& q = im.state.q;
+  const auto& qd = im.state.qdot;
+  im.tmp_n.noalias() = im.m * qd;
+  double kinetic = 0.5 * qd.dot(im.tmp_n);
+  if (im.opts.nonlinear) {
+    const auto w = q.tail(im.ne);
+    im.gw.noalias() = im.g * w;
+    kinetic += 0.5 * qd(0) * qd(0) * w.dot(im.gw);
+  }
+  im.tmp_n.noalias() = im.k * q;
+  return kinetic + 0.5 * q.dot(im.tmp_n);
+}
+IntegratorStatistics Simulator::integrator_statistics() const {
+  const detail::CvodesStatistics c = impl_->integrator->statistics();
+  IntegratorStatistics s;
+  s.steps = c.steps;
+  s.rhs_evaluations = c.rhs_evaluations;
+  s.restarts = c.restarts;
+  s.error_test_failures = c.error_test_failures;
+  s.nonlinear_convergence_failures = c.nonlinear_convergence_failures;
+  s.jacobian_evaluations = c.jacobian_evaluations;
+  s.last_step_s = c.last_step_s;
+  s.last_order = c.last_order;
+  s.adams = impl_->adams;
+  return s;
+}
+
+bool Simulator::stuck() const { return impl_->mode == Impl::Mode::kStick; }
+const FlexibleLinkModel& Simulator::link() const { return impl_->link; }
+const SimulatorOptions& Simulator::options() const { return impl_->opts; }
+const PhysicalParams& Simulator::params() const { return impl_->params; }
+
+Eigen::VectorXd Simulator::rhs(const Eigen::VectorXd& y, double input_torque_n_m) const {
+  Impl& im = *impl_;
+  if (y.size() != im.ny) {
+    throw std::invalid_argument("Simulator::rhs: y has " + std::to_string(y.size()) +
+                                " entries, expected " + std::to_string(im.ny));
+  }
+  const double saved = im.input;
+  im.input = input_torque_n_m;
+  Eigen::VectorXd out(im.ny);
+  im.rhs(0.0, y.data(), out.data());
+  im.input = saved;
+  return out;
+}
+
+Eigen::MatrixXd Simulator::jacobian(const Eigen::VectorXd& y, double input_torque_n_m) const {
+  Impl& im = *impl_;
+  if (y.size() != im.ny) {
+    throw std::invalid_argument("Simulator::jacobian: y has " + std::to_string(y.size()) +
+                                " entries, expected " + std::to_string(im.ny));
+  }
+  const double saved = im.input;
+  im.input = input_torque_n_m;
+  Eigen::MatrixXd out(im.ny, im.ny);
+  im.jacobian(0.0, y.data(), nullptr, out.data());
+  im.input = saved;
+  return out;
+}
+
+}  // namespace flexid::model
