@@ -1,0 +1,66 @@
+#pragma once
+// Excitation signals for experiments, simulated or on the rig, from one text spec:
+//
+//   KIND[:key=value,key=value,...]
+//
+// torque signals (N m):  step, pulse, square, sine, chirp, prbs, multisine, zero, csv:FILE
+// joint-angle references (rad) under the PD joint loop of seed sec. 3.3.2 (eq. 3.22):
+//   joint-KIND[:...,kp=600,kv=8]   e.g. joint-square:amplitude=0.02,period=64
+//
+// Every signal is 0 before `start` (s, default 0) and has `offset` added (default 0). Frequencies
+// are in Hz, times in s. The full syntax with every parameter is in docs/log-format.md and
+// `flexid simulate --help`; Excitation::spec() gives the spec with all defaults filled in.
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace flexid::datasets {
+
+enum class ExcitationTarget {
+  kTorque,          ///< value() is the torque command in N m.
+  kJointReference,  ///< value() is the joint-angle reference in rad.
+};
+
+/// Gains of the joint PD loop tau = kp (theta_r - theta) - kv theta_dot (seed eq. 3.22); the
+/// defaults are the experimental gains of seed ch. 5.
+struct JointPdGains {
+  double kp_n_m_per_rad = 600.0;
+  double kv_n_m_s_per_rad = 8.0;
+};
+
+class Excitation {
+ public:
+  /// Throws std::invalid_argument naming the spec, the parameter and what was expected.
+  static Excitation parse(std::string_view spec);
+
+  /// Signal value at time t (held by the caller over each sample period).
+  double value(double t_s) const;
+  ExcitationTarget target() const { return target_; }
+  /// "step", "prbs", ... (without the "joint-" prefix).
+  const std::string& kind() const { return kind_; }
+  /// Canonical spec with every parameter, defaults included (recorded in log metadata).
+  const std::string& spec() const { return spec_; }
+  /// PD gains for joint references (defaults when not given in the spec).
+  const JointPdGains& joint_pd() const { return pd_; }
+  /// Largest |value| over the signal (exact for all kinds; multisine: within 0.2 %).
+  double peak() const { return peak_; }
+
+  struct Signal;
+
+ private:
+  std::shared_ptr<const Signal> signal_;
+  ExcitationTarget target_ = ExcitationTarget::kTorque;
+  std::string kind_, spec_;
+  JointPdGains pd_;
+  double peak_ = 0.0;
+};
+
+/// Fills out[k] = e.value(k * ts) for k = 0..n-1.
+std::vector<double> sample_excitation(const Excitation& e, double sample_period_s, long n);
+
+/// Maximum-length pseudo-random binary sequence of a `bits`-bit Fibonacci LFSR (2 <= bits <=
+/// 24), period 2^bits - 1, started from `state` (non-zero, masked to bits); entries 0/1.
+std::vector<unsigned char> mls_sequence(int bits, unsigned state = 1);
+
+}  // namespace flexid::datasets
