@@ -227,7 +227,7 @@ void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
                            "); parameters are not all identifiable from these data");
     }
   }
-  r.prediction_fit = {fit_percent(y.tail(ns), yhat1.tail(ns)), 1};
+  r.prediction_fit = Fit{fit_percent(y.tail(ns), yhat1.tail(ns)), 1};
   const VectorXd ysim = simulate(m, u);
   r.simulation_fit = {fit_percent(y.tail(ns), ysim.tail(ns)), 0};
   if (residual_tests) {

@@ -158,9 +158,11 @@ std::string FitReport::brief() const {
   std::ostringstream os;
   os << method << " " << structure << ": " << to_string(termination);
   if (termination != Termination::kDirect) os << " after " << iterations << " iterations";
-  os << ", cost " << fmt("%.6g", initial_cost) << " -> " << fmt("%.6g", final_cost) << ", fit "
-     << fmt("%.2f", prediction_fit.percent) << "% (" << prediction_fit.label() << "), "
-     << fmt("%.2f", simulation_fit.percent) << "% (" << simulation_fit.label() << ")";
+  os << ", cost " << fmt("%.6g", initial_cost) << " -> " << fmt("%.6g", final_cost) << ", fit ";
+  if (prediction_fit) {
+    os << fmt("%.2f", prediction_fit->percent) << "% (" << prediction_fit->label() << "), ";
+  }
+  os << fmt("%.2f", simulation_fit.percent) << "% (" << simulation_fit.label() << ")";
   if (validation_simulation_fit) {
     os << ", validation " << fmt("%.2f", validation_simulation_fit->percent) << "% ("
        << validation_simulation_fit->label() << ")";
@@ -181,9 +183,11 @@ std::string FitReport::full_report() const {
   os << "cost         " << fmt("%.9g", initial_cost) << " -> " << fmt("%.9g", final_cost) << "\n";
   os << "loss         " << fmt("%.6g", loss) << "  AIC " << fmt("%.6g", aic) << "  BIC "
      << fmt("%.6g", bic) << "  FPE " << fmt("%.6g", fpe) << "\n";
-  os << "fit (estimation data)  " << fmt("%.2f", prediction_fit.percent) << "% "
-     << prediction_fit.label() << ", " << fmt("%.2f", simulation_fit.percent) << "% "
-     << simulation_fit.label() << "\n";
+  os << "fit (estimation data)  ";
+  if (prediction_fit) {
+    os << fmt("%.2f", prediction_fit->percent) << "% " << prediction_fit->label() << ", ";
+  }
+  os << fmt("%.2f", simulation_fit.percent) << "% " << simulation_fit.label() << "\n";
   if (residuals) os << "estimation   " << residuals->brief() << "\n";
   if (validation_simulation_fit) {
     os << "fit (validation data)  " << fmt("%.2f", validation_simulation_fit->percent) << "% "

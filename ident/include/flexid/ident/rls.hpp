@@ -155,7 +155,10 @@ class Rls {
   }
 
   /// P = U D U^T (unscaled; symmetric by construction).
-  Covariance covariance() const { return u_ * d_.asDiagonal() * u_.transpose(); }
+  Covariance covariance() const {
+    const Covariance p = u_ * d_.asDiagonal() * u_.transpose();
+    return 0.5 * (p + p.transpose());  // Bitwise symmetric (the product rounds unevenly).
+  }
   double covariance_trace() const {
     double trace = 0.0;
     for (int j = 0; j < parameter_count(); ++j) {

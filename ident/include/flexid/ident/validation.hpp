@@ -81,8 +81,10 @@ struct FitReport {
   int iterations = 0;
   double initial_cost = 0.0, final_cost = 0.0;  ///< 1/2 sum e^2 over the estimation data.
   int samples = 0, parameters = 0;
-  /// On the estimation data: one-step prediction and simulation.
-  Fit prediction_fit{0.0, 1}, simulation_fit{0.0, 0};
+  /// On the estimation data: one-step prediction (absent for models without a noise model,
+  /// e.g. grey-box state space) and simulation.
+  std::optional<Fit> prediction_fit;
+  Fit simulation_fit{0.0, 0};
   /// Loss V = mean e^2 and the information criteria on the estimation data
   /// (AIC = N ln V + 2d, BIC = N ln V + d ln N, FPE = V (1 + d/N) / (1 - d/N)).
   double loss = 0.0, aic = 0.0, bic = 0.0, fpe = 0.0;
