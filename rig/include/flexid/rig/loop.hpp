@@ -1,0 +1,78 @@
+#pragma once
+// The rig's real-time loop: device-paced (Backend::read blocks until the device's sample),
+// calibrate -> arm -> per tick { read, safety checks, controller, safety filter, write, push
+// the sample into a lock-free ring } -> ramp to zero -> disarm. A writer thread drains the ring
+// into the log (datasets::LogWriter, flushed every 50 ms: a kill -9 loses at most ~100 ms),
+// runs the live RLS and prints progress about once a second. Nothing in the tick allocates,
+// locks or does IO. Timing statistics and faults go to the log's sidecar.
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "flexid/datasets/log_io.hpp"
+#include "flexid/rig/backend.hpp"
+#include "flexid/rig/controller.hpp"
+#include "flexid/rig/live_rls.hpp"
+#include "flexid/rig/realtime.hpp"
+#include "flexid/rig/safety.hpp"
+
+namespace flexid::rig {
+
+struct LoopOptions {
+  double duration_s = 10.0;
+  SafetyLimits limits;
+  bool realtime = true;  ///< Try SCHED_FIFO + mlockall for the loop thread.
+  RealtimeRequest realtime_request;
+  int calibration_samples = 200;
+  std::string log_path;  ///< Required.
+  bool overwrite = false;
+  /// Metadata to record (params, preset, controller file and hash, ...); the loop adds
+  /// backend, limits, timing, faults, calibration.
+  datasets::LogMetadata metadata;
+  bool live_rls = false;
+  LiveRlsOptions live_rls_options;
+  std::string rls_model_path;  ///< Where the last estimate is saved ("" : <log>.rls-model.yaml).
+  /// Progress lines (from the writer thread, about once a second); null: silent.
+  std::function<void(const std::string&)> print;
+  /// Set (e.g. by a signal handler) to ramp to zero and stop. May be null.
+  const std::atomic<bool>* stop_request = nullptr;
+  /// Ring capacity in samples (power of two; 8192 = 8 s at 1 kHz of writer stall).
+  std::size_t ring_capacity = 8192;
+};
+
+struct TimingStats {
+  std::uint64_t ticks = 0;
+  std::uint64_t deadline_misses = 0;  ///< Latency above one period.
+  double p50_us = 0, p99_us = 0, p999_us = 0, max_us = 0;  ///< Sample arrival -> command sent.
+};
+
+struct RunReport {
+  TimingStats timing;
+  Trip trip = Trip::kNone;
+  std::string stop_reason;  ///< Human-readable: "duration reached", the trip message, ...
+  bool clean = false;       ///< Ended by duration or stop request (not a fault).
+  BackendCounters counters;
+  RealtimeStatus realtime;
+  Calibration calibration;
+  std::int64_t rows_logged = 0;
+  std::uint64_t ring_overflows = 0;
+  std::uint64_t first_sequence = 0, last_sequence = 0;
+  double stop_latency_periods = 0;  ///< Timeout trips: periods from the last sample to torque off.
+  std::optional<model::LinearModel> rls_model;
+  std::optional<ModalEstimate> rls_modes;
+  Eigen::Matrix<double, 7, 3> rls_parameters = Eigen::Matrix<double, 7, 3>::Zero();
+  std::string summary() const;
+};
+
+/// Runs one experiment. Throws std::runtime_error for set-up failures (open, calibrate, log
+/// creation); faults during the run are in the report (and the log).
+RunReport run_loop(Backend& backend, RigController& controller, const LoopOptions& options);
+
+/// SHA-256 as lowercase hex; file_sha256 hashes a file (the controller file in the log metadata)
+/// and throws std::runtime_error when it is unreadable.
+std::string sha256_hex(const std::string& data);
+std::string file_sha256(const std::string& path);
+
+}  // namespace flexid::rig

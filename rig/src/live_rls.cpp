@@ -1,0 +1,121 @@
+#include "flexid/rig/live_rls.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "flexid/model/flexible_link.hpp"
+#include "flexid/model/reconstruction.hpp"
+
+namespace flexid::rig {
+
+LiveRls::LiveRls(const model::PhysicalParams& p, double period_s, const LiveRlsOptions& o)
+    : options_(o), period_s_(period_s), rls_(o.grey_box.rls) {
+  if (p.gauge_positions_m.size() != 3) {
+    throw std::invalid_argument("live RLS needs 3 gauges, got " +
+                                std::to_string(p.gauge_positions_m.size()));
+  }
+  const model::FlexibleLinkModel link(p, 1);
+  Eigen::Matrix<double, 3, 2> h;
+  for (int g = 0; g < 3; ++g) h.row(g) = link.curvature_row(p.gauge_positions_m[g]).tail(2);
+  gauge_to_w_ = (h.transpose() * h).ldlt().solve(h.transpose());
+  tip_row_ = link.tip_displacement_row();
+  const int m = o.half_window;
+  w0_ = model::savitzky_golay_weights(m, o.polynomial_order, 0, m);
+  w1_ = model::savitzky_golay_weights(m, o.polynomial_order, 1, m) / period_s;
+  w2_ = model::savitzky_golay_weights(m, o.polynomial_order, 2, m) / (period_s * period_s);
+  window_.setZero(4, 2 * m + 1);
+}
+
+void LiveRls::push(double theta, const std::array<double, 3>& kappa, double tau) {
+  const int n = static_cast<int>(window_.cols());
+  const Eigen::Vector3d k(kappa[0], kappa[1], kappa[2]);
+  window_.col(head_).head<2>().setZero();
+  window_(0, head_) = theta;
+  window_.col(head_).segment<2>(1) = gauge_to_w_ * k;
+  window_(3, head_) = tau;
+  head_ = (head_ + 1) % n;
+  if (count_ < n) ++count_;
+  if (count_ < n) return;
+  // Oldest sample is at head_; weights index 0 .. n-1 from oldest to newest.
+  Eigen::Vector3d q = Eigen::Vector3d::Zero(), qd = q, qdd = q;
+  for (int j = 0; j < n; ++j) {
+    const int c = (head_ + j) % n;
+    q += w0_(j) * window_.col(c).head<3>();
+    qd += w1_(j) * window_.col(c).head<3>();
+    qdd += w2_(j) * window_.col(c).head<3>();
+  }
+  // The torque is held over each period (ZOH): the centre sample's torque is what acted
+  // around the centre instant.
+  const double tau_c = window_(3, (head_ + n / 2) % n);
+  const ident::GreyBoxRegressor phi = ident::grey_box_regressor(q, qd, tau_c, options_.grey_box);
+  rls_.update(phi, qdd);
+}
+
+ModalEstimate LiveRls::modes() const {
+  ModalEstimate e;
+  const ident::GreyBoxModel g = model();
+  Eigen::Matrix<double, 6, 6> a = Eigen::Matrix<double, 6, 6>::Zero();
+  a.topRightCorner<3, 3>().setIdentity();
+  a.bottomLeftCorner<3, 3>() = g.stiffness_part;
+  a.bottomRightCorner<3, 3>() = g.damping_part;
+  const Eigen::VectorXcd lambda = a.eigenvalues();
+  std::vector<std::pair<double, double>> modes;  // (omega, zeta) of complex pairs, Im > 0.
+  for (int i = 0; i < lambda.size(); ++i) {
+    if (lambda(i).imag() > 1e-9) {
+      const double w = std::abs(lambda(i));
+      modes.push_back({w, -lambda(i).real() / w});
+    }
+  }
+  std::sort(modes.begin(), modes.end());
+  for (std::size_t i = 0; i < 2; ++i) {
+    e.frequency_rad_s[i] = i < modes.size() ? modes[i].first : 0.0;
+    e.damping_ratio[i] = i < modes.size() ? modes[i].second : 0.0;
+  }
+  return e;
+}
+
+model::LinearModel LiveRls::discrete_model() const {
+  return model().discrete(period_s_, tip_row_);
+}
+
+Eigen::Matrix<double, 7, 3> LiveRls::model_parameters(const model::PhysicalParams& p) {
+  const model::FlexibleLinkModel link(p, 1);
+  const Eigen::Matrix3d minv = link.mass().inverse();
+  ident::GreyBoxModel g;
+  g.stiffness_part = -minv * link.stiffness();
+  g.damping_part = -minv * link.damping();
+  g.input_part = minv.col(0);
+  return g.parameters();
+}
+
+std::vector<std::string> LiveRls::column_names() {
+  static const char* rows[3] = {"q1", "q2", "q3"};
+  static const char* regs[7] = {"q2", "q3", "dq1", "dq2", "dq3", "tau", "sgn"};
+  std::vector<std::string> names;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 7; ++j) {
+      names.push_back(std::string("ctrl_rls_") + rows[i] + "_" + regs[j] + "_1");
+    }
+  }
+  names.push_back("ctrl_rls_ptrace_1");
+  names.push_back("ctrl_rls_omega1_rad_s");
+  names.push_back("ctrl_rls_zeta1_1");
+  names.push_back("ctrl_rls_omega2_rad_s");
+  names.push_back("ctrl_rls_zeta2_1");
+  return names;
+}
+
+void LiveRls::fill_columns(double* out) const {
+  const auto& th = rls_.parameters();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 7; ++j) *out++ = th(j, i);
+  }
+  *out++ = rls_.covariance_trace();
+  *out++ = last_modes_.frequency_rad_s[0];
+  *out++ = last_modes_.damping_ratio[0];
+  *out++ = last_modes_.frequency_rad_s[1];
+  *out++ = last_modes_.damping_ratio[1];
+}
+
+}  // namespace flexid::rig

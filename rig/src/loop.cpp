@@ -1,0 +1,368 @@
+#include "flexid/rig/loop.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+#include <thread>
+#include <vector>
+
+#include "flexid/datasets/dataset.hpp"
+#include "flexid/datasets/yaml_io.hpp"
+#include "flexid/rig/ring_buffer.hpp"
+#include "time_util.hpp"
+
+namespace flexid::rig {
+namespace {
+
+namespace col = datasets::columns;
+
+// Base columns of every rig log, in order; optional ones are switched off per run.
+enum Column : int {
+  kTime, kTorqueCmd, kTorque, kJointRef, kJointAngle, kGauge1, kGauge2, kGauge3, kTip,
+  kSequence, kLatency, kTipEstimate, kBaseColumns
+};
+
+struct Row {
+  std::array<double, kBaseColumns> v;
+};
+
+// Latency histogram in 1 us bins up to 20 ms; beyond goes to the last bin (max kept exactly).
+class LatencyHistogram {
+ public:
+  static constexpr int kBins = 20000;
+  LatencyHistogram() : bins_(kBins, 0) {}
+  void add(double us) {
+    const int b = std::clamp(static_cast<int>(us), 0, kBins - 1);
+    ++bins_[b];
+    ++count_;
+    max_ = std::max(max_, us);
+  }
+  double percentile(double p) const {
+    if (count_ == 0) return 0.0;
+    const auto target = static_cast<std::uint64_t>(std::ceil(p * static_cast<double>(count_)));
+    std::uint64_t seen = 0;
+    for (int b = 0; b < kBins; ++b) {
+      seen += bins_[b];
+      if (seen >= target) return std::min(b + 1.0, max_);  // Upper edge of the bin.
+    }
+    return max_;
+  }
+  double max() const { return max_; }
+
+ private:
+  std::vector<std::uint64_t> bins_;  // Allocated before the loop starts.
+  std::uint64_t count_ = 0;
+  double max_ = 0.0;
+};
+
+std::string fmt(double v) {
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+}  // namespace
+
+std::string RunReport::summary() const {
+  std::ostringstream s;
+  s.precision(4);
+  s << timing.ticks << " ticks, " << timing.deadline_misses << " deadline misses, latency p50 "
+    << timing.p50_us << " us, p99 " << timing.p99_us << " us, p99.9 " << timing.p999_us
+    << " us, max " << timing.max_us << " us; " << rows_logged << " rows logged; sensor packets: "
+    << counters.sensor.accepted << " accepted, " << counters.sensor.lost << " lost, "
+    << counters.sensor.dropped() << " dropped; " << realtime.summary() << "; stopped: "
+    << stop_reason;
+  return s.str();
+}
+
+RunReport run_loop(Backend& backend, RigController& controller, const LoopOptions& o) {
+  if (o.log_path.empty()) throw std::invalid_argument("run_loop: log_path is required");
+  if (!(o.duration_s > 0.0)) throw std::invalid_argument("run_loop: duration_s must be > 0");
+  RunReport report;
+  const double ts = backend.period_s();
+  SafetySupervisor safety(o.limits,
+                          tip_deflection_weights(o.metadata.has_params ? o.metadata.params
+                                                                       : model::preset("ist")),
+                          ts);
+
+  backend.open();
+  if (o.calibration_samples > 0) report.calibration = backend.calibrate(o.calibration_samples);
+  else report.calibration = backend.calibration();
+
+  // One sample before arming decides the optional columns (simulation truth, reference).
+  SensorSample probe;
+  if (backend.read(probe, 0.5) != ReadStatus::kOk) {
+    backend.close();
+    throw std::runtime_error(backend.describe() + ": no sensor sample before arming");
+  }
+  const bool has_tip = std::isfinite(probe.tip_truth_m);
+  controller.start(probe);
+  const bool has_ref = std::isfinite(controller.reference());
+
+  std::vector<int> base_cols;
+  std::vector<std::string> names;
+  const std::vector<std::pair<Column, std::string_view>> all = {
+      {kTime, col::kTime},         {kTorqueCmd, col::kTorqueCommand}, {kTorque, col::kTorque},
+      {kJointRef, col::kJointReference}, {kJointAngle, col::kJointAngle},
+      {kGauge1, col::kGauge1},     {kGauge2, col::kGauge2},        {kGauge3, col::kGauge3},
+      {kTip, col::kTip},           {kSequence, "ctrl_sequence_counts"},
+      {kLatency, "ctrl_latency_s"}, {kTipEstimate, "ctrl_tip_deflection_m"}};
+  for (const auto& [c, n] : all) {
+    if (c == kTip && !has_tip) continue;
+    if (c == kJointRef && !has_ref) continue;
+    base_cols.push_back(c);
+    names.emplace_back(n);
+  }
+  std::optional<LiveRls> rls;
+  if (o.live_rls) {
+    rls.emplace(o.metadata.has_params ? o.metadata.params : model::preset("ist"), ts,
+                o.live_rls_options);
+    for (auto& n : LiveRls::column_names()) names.push_back(n);
+  }
+
+  datasets::LogMetadata meta = o.metadata;
+  meta.sample_period_s = ts;
+  meta.source = "rig";
+  meta.columns = names;
+  meta.controller.type = controller.type();
+  meta.controller.description = controller.description();
+  meta.extra["rig.backend"] = backend.describe();
+  meta.extra["rig.limits.torque_n_m"] = fmt(o.limits.torque_limit_n_m);
+  meta.extra["rig.limits.torque_rate_n_m_per_s"] = fmt(o.limits.torque_rate_limit_n_m_per_s);
+  meta.extra["rig.limits.joint_min_rad"] = fmt(o.limits.joint_min_rad);
+  meta.extra["rig.limits.joint_max_rad"] = fmt(o.limits.joint_max_rad);
+  meta.extra["rig.limits.tip_deflection_m"] = fmt(o.limits.tip_deflection_limit_m);
+  meta.extra["rig.limits.sensor_timeout_periods"] = std::to_string(o.limits.sensor_timeout_periods);
+  meta.extra["rig.calibration.encoder_zero_counts"] =
+      std::to_string(report.calibration.encoder_zero_counts);
+  for (int g = 0; g < kGaugeCount; ++g) {
+    meta.extra["rig.calibration.gauge" + std::to_string(g + 1) + "_offset"] =
+        fmt(report.calibration.gauge_offsets[g]);
+  }
+  meta.extra["rig.status"] = "running (a log that still says this was not closed cleanly)";
+  meta.sensors.encoder_counts_per_rev = backend.scaling().encoder_counts_per_rev;
+  datasets::LogWriterOptions wo;
+  wo.overwrite = o.overwrite;
+  wo.flush_interval_s = 0.05;
+  auto writer = std::make_unique<datasets::LogWriter>(o.log_path, meta, wo);
+
+  SpscRing<Row> ring(o.ring_capacity);
+  std::atomic<bool> loop_done{false};
+  std::atomic<std::uint64_t> overflows{0};
+  std::string writer_error;
+  std::optional<LiveRls>* rls_ptr = &rls;
+  std::thread writer_thread([&] {
+    std::vector<double> row(names.size());
+    Row r;
+    std::int64_t last_print = detail::monotonic_ns();
+    auto drain = [&] {
+      while (ring.pop(r)) {
+        std::size_t k = 0;
+        for (int c : base_cols) row[k++] = r.v[c];
+        if (*rls_ptr) {
+          auto& e = **rls_ptr;
+          e.push(r.v[kJointAngle], {r.v[kGauge1], r.v[kGauge2], r.v[kGauge3]}, r.v[kTorque]);
+          e.fill_columns(row.data() + k);
+        }
+        if (writer_error.empty()) {
+          try {
+            writer->append(row);
+          } catch (const std::exception& ex) {
+            writer_error = ex.what();
+          }
+        }
+      }
+    };
+    while (!loop_done.load(std::memory_order_acquire)) {
+      drain();
+      const std::int64_t now = detail::monotonic_ns();
+      if (now - last_print > 1000000000LL) {
+        last_print = now;
+        if (*rls_ptr) (**rls_ptr).refresh_modes();
+        if (o.print && !row.empty()) {
+          std::ostringstream s;
+          s.precision(4);
+          s << "t = " << row[0] << " s";
+          if (*rls_ptr) {
+            const auto& e = **rls_ptr;
+            const auto m = e.modes();
+            s << "  RLS: " << e.updates() << " updates, trace(P) " << e.rls().covariance_trace()
+              << ", modes " << m.frequency_rad_s[0] / (2 * M_PI) << " Hz (zeta "
+              << m.damping_ratio[0] << "), " << m.frequency_rad_s[1] / (2 * M_PI) << " Hz (zeta "
+              << m.damping_ratio[1] << ")";
+          }
+          o.print(s.str());
+        }
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    drain();
+  });
+
+  // Everything the tick needs exists now.
+  LatencyHistogram hist;
+  if (o.realtime) {
+    report.realtime = setup_realtime_thread(o.realtime_request);
+    if (!report.realtime.warning.empty() && o.print) o.print("warning: " + report.realtime.warning);
+  }
+
+  const std::int64_t period_ns = static_cast<std::int64_t>(ts * 1e9 + 0.5);
+  const std::int64_t timeout_ns = o.limits.sensor_timeout_periods * period_ns;
+  backend.arm();
+  std::int64_t last_fresh = detail::monotonic_ns();
+  bool first = true;
+  bool clean_stop = false;
+  const char* end_reason = nullptr;
+  char reason[240] = {};
+  SensorSample s;
+  std::uint64_t ticks = 0, misses = 0;
+  for (;;) {
+    const std::int64_t wait = last_fresh + timeout_ns - detail::monotonic_ns();
+    const ReadStatus st = backend.read(s, std::max<std::int64_t>(wait, 0) * 1e-9);
+    if (st == ReadStatus::kTimeout) {
+      backend.write(Command{CommandMode::kTorque, 0.0, false});
+      const std::int64_t off = detail::monotonic_ns();
+      report.stop_latency_periods = static_cast<double>(off - last_fresh) / period_ns;
+      std::snprintf(reason, sizeof reason,
+                    "no fresh sensor data within %d periods (%.1f ms) after sample %llu; "
+                    "torque off after %.2f periods",
+                    o.limits.sensor_timeout_periods, timeout_ns * 1e-6,
+                    static_cast<unsigned long long>(s.sequence), report.stop_latency_periods);
+      safety.trip(Trip::kSensorTimeout, reason);
+      break;
+    }
+    if (st == ReadStatus::kEnd) {
+      backend.write(Command{CommandMode::kTorque, 0.0, false});
+      end_reason = "end of the replayed log";
+      clean_stop = true;
+      break;
+    }
+    if (st == ReadStatus::kFault) {
+      backend.write(Command{CommandMode::kTorque, 0.0, false});
+      safety.trip(Trip::kBackendFault, backend.fault().message);
+      break;
+    }
+    last_fresh = detail::monotonic_ns();
+    if (first) {
+      controller.start(s);
+      report.first_sequence = s.sequence;
+      first = false;
+    }
+    report.last_sequence = s.sequence;
+    const double t = s.time_s;
+    if (safety.tripped() == Trip::kNone &&
+        ((o.stop_request && o.stop_request->load(std::memory_order_relaxed)) ||
+         t >= o.duration_s - 1e-9)) {
+      clean_stop = true;
+      safety.trip(Trip::kStopRequested, t >= o.duration_s - 1e-9
+                                            ? "requested duration reached, ramping to zero"
+                                            : "stop signal received, ramping to zero");
+    }
+    const double requested = controller.update(s, t);
+    double applied = 0.0;
+    Command c;
+    if (controller.mode() == CommandMode::kTorque) {
+      applied = safety.filter_torque(requested, s);
+      c = Command{CommandMode::kTorque, applied, true};
+    } else {
+      const double r = safety.filter_reference(requested, s);
+      c = std::isfinite(r) ? Command{CommandMode::kJointReference, r, true}
+                           : Command{CommandMode::kTorque, 0.0, false};
+      applied = s.applied_torque_n_m;
+    }
+    backend.write(c);
+    const double latency_us =
+        static_cast<double>(detail::realtime_ns() - s.raw.host_receive_ns) * 1e-3;
+    hist.add(latency_us);
+    ++ticks;
+    if (latency_us * 1e-6 > ts) ++misses;
+    Row r;
+    r.v[kTime] = t;
+    r.v[kTorqueCmd] = std::isfinite(requested) ? requested : 0.0;
+    r.v[kTorque] = applied;
+    r.v[kJointRef] = std::isfinite(controller.reference()) ? controller.reference() : 0.0;
+    r.v[kJointAngle] = s.joint_angle_rad;
+    r.v[kGauge1] = s.curvature_per_m[0];
+    r.v[kGauge2] = s.curvature_per_m[1];
+    r.v[kGauge3] = s.curvature_per_m[2];
+    r.v[kTip] = std::isfinite(s.tip_truth_m) ? s.tip_truth_m : 0.0;
+    r.v[kSequence] = static_cast<double>(s.sequence);
+    r.v[kLatency] = latency_us * 1e-6;
+    r.v[kTipEstimate] = safety.estimated_tip_deflection_m();
+    if (!ring.push(r)) overflows.fetch_add(1, std::memory_order_relaxed);
+    if (backend.fault()) {
+      safety.trip(Trip::kBackendFault, backend.fault().message);
+      break;
+    }
+    if (safety.stopped()) break;
+  }
+  backend.disarm();
+  loop_done.store(true, std::memory_order_release);
+  writer_thread.join();
+  report.counters = backend.counters();
+  backend.close();
+
+  report.timing.ticks = ticks;
+  report.timing.deadline_misses = misses;
+  report.timing.p50_us = hist.percentile(0.5);
+  report.timing.p99_us = hist.percentile(0.99);
+  report.timing.p999_us = hist.percentile(0.999);
+  report.timing.max_us = hist.max();
+  report.trip = safety.tripped();
+  report.clean = clean_stop && (safety.tripped() == Trip::kNone ||
+                                safety.tripped() == Trip::kStopRequested);
+  report.stop_reason = end_reason ? end_reason : safety.message();
+  report.ring_overflows = overflows.load();
+  if (rls) {
+    rls->refresh_modes();
+    report.rls_modes = rls->modes();
+    report.rls_parameters = rls->rls().parameters();
+    if (rls->updates() > 0) {
+      report.rls_model = rls->discrete_model();
+      const std::string path =
+          o.rls_model_path.empty() ? o.log_path + ".rls-model.yaml" : o.rls_model_path;
+      datasets::save_linear_model(path, *report.rls_model, true);
+      meta.extra["rig.rls.model_file"] = path;
+    }
+  }
+  if (!writer_error.empty()) report.stop_reason += "; log writer error: " + writer_error;
+  report.rows_logged = writer->rows_written();
+  writer->close();
+
+  // Final metadata: timing, faults, transport counters.
+  meta.start_time_utc = writer->metadata().start_time_utc;
+  meta.extra["rig.status"] = report.clean ? "completed" : "stopped by a fault";
+  meta.extra["rig.stop_reason"] = report.stop_reason;
+  meta.extra["rig.trip"] = to_string(report.trip);
+  meta.extra["rig.timing.ticks"] = std::to_string(ticks);
+  meta.extra["rig.timing.deadline_misses"] = std::to_string(misses);
+  meta.extra["rig.timing.latency_p50_us"] = fmt(report.timing.p50_us);
+  meta.extra["rig.timing.latency_p99_us"] = fmt(report.timing.p99_us);
+  meta.extra["rig.timing.latency_p999_us"] = fmt(report.timing.p999_us);
+  meta.extra["rig.timing.latency_max_us"] = fmt(report.timing.max_us);
+  meta.extra["rig.timing.realtime"] = report.realtime.summary();
+  if (!report.realtime.warning.empty()) meta.extra["rig.timing.warning"] = report.realtime.warning;
+  meta.extra["rig.ring_overflows"] = std::to_string(report.ring_overflows);
+  const auto& sc = report.counters.sensor;
+  meta.extra["rig.sensor.first_sequence"] = std::to_string(report.first_sequence);
+  meta.extra["rig.sensor.last_sequence"] = std::to_string(report.last_sequence);
+  meta.extra["rig.sensor.received"] = std::to_string(sc.received);
+  meta.extra["rig.sensor.accepted"] = std::to_string(sc.accepted);
+  meta.extra["rig.sensor.lost"] = std::to_string(sc.lost);
+  meta.extra["rig.sensor.superseded"] = std::to_string(sc.superseded);
+  meta.extra["rig.sensor.short"] = std::to_string(sc.short_packets);
+  meta.extra["rig.sensor.corrupt"] = std::to_string(sc.corrupt);
+  meta.extra["rig.sensor.wrong_version"] = std::to_string(sc.wrong_version);
+  meta.extra["rig.sensor.foreign_peer"] = std::to_string(sc.foreign_peer);
+  meta.extra["rig.sensor.duplicates"] = std::to_string(sc.duplicates);
+  meta.extra["rig.sensor.out_of_order"] = std::to_string(sc.out_of_order);
+  meta.extra["rig.commands_sent"] = std::to_string(report.counters.commands_sent);
+  datasets::write_log_metadata(datasets::sidecar_path(o.log_path), meta, true);
+  return report;
+}
+
+}  // namespace flexid::rig
