@@ -10,7 +10,7 @@ packages=(
   build-essential cmake pkg-config git
   libeigen3-dev libceres-dev libsundials-dev libopencv-core-dev libcli11-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
-  gnuplot-nox
+  gnuplot-nox chromium
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -1,0 +1,110 @@
+// flexid report model|run: self-contained HTML reports (docs/reports.md).
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <sstream>
+
+#include "command.hpp"
+#include "flexid/datasets/log_io.hpp"
+#include "output_file.hpp"
+#include "report_html.hpp"
+#include "report_model.hpp"
+#include "report_run.hpp"
+
+namespace flexid::cli {
+namespace {
+
+// The command line exactly as the kernel received it (CLI11 does not keep argv).
+std::vector<std::string> own_argv() {
+  std::ifstream f("/proc/self/cmdline", std::ios::binary);
+  std::vector<std::string> argv;
+  std::string arg;
+  while (std::getline(f, arg, '\0')) argv.push_back(arg);
+  if (argv.empty()) argv.push_back("flexid");
+  return argv;
+}
+
+report::Provenance provenance(const std::vector<std::string>& inputs) {
+  report::Provenance p;
+  p.command = report::shell_command_line(own_argv());
+  p.flexid_version = FLEXID_VERSION;
+  p.created_utc = report::utc_now_iso8601();
+  for (const auto& f : inputs) p.inputs.push_back(report::describe_input(f));
+  return p;
+}
+
+struct Args {
+  report::ModelReportOptions model;
+  report::RunReportOptions run;
+  std::string out;
+  bool force = false;
+};
+
+void write(const Args& a, const std::string& html) {
+  write_output_file(a.out, html, a.force);
+  std::cout << "report: wrote " << a.out << " (" << html.size() / 1024 << " KiB)\n";
+}
+
+const bool registered = register_command("report", [](CLI::App& app) {
+  auto args = std::make_shared<Args>();
+  CLI::App* report = app.add_subcommand("report", "Write a self-contained HTML report");
+  report->require_subcommand(1);
+
+  CLI::App* model = report->add_subcommand(
+      "model", "Identified models against a log: fits, residuals, poles/zeros, Bode, parameters");
+  model->add_option("models", args->model.model_files, "Model files (YAML)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  model->add_option("--log", args->model.log_file, "Validation log (CSV + YAML sidecar)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  model->add_option("--input", args->model.input_column, "Input column (default torque_Nm)");
+  model->add_option("--output", args->model.output_column,
+                    "Output column (default: from the model's output name, else tip_m)");
+  model->add_option("--preset", args->model.preset, "Physical model preset for comparison")
+      ->capture_default_str();
+  model->add_option("--params", args->model.params_file, "Physical parameter file instead")
+      ->check(CLI::ExistingFile);
+  model->add_option("--horizon", args->model.horizon, "k of the k-step prediction fit")
+      ->capture_default_str();
+  model->add_option("--max-lag", args->model.max_lag, "Lags of the residual correlations")
+      ->capture_default_str();
+  model->add_option("--out", args->out, "Report file")->required();
+  model->add_flag("--force", args->force, "Overwrite the report file");
+  model->callback([args] {
+    std::vector<std::string> inputs = args->model.model_files;
+    inputs.push_back(args->model.log_file);
+    const std::string sidecar = datasets::sidecar_path(args->model.log_file);
+    if (std::ifstream(sidecar)) inputs.push_back(sidecar);
+    if (!args->model.params_file.empty()) inputs.push_back(args->model.params_file);
+    args->model.provenance = provenance(inputs);
+    write(*args, report::build_model_report(args->model));
+  });
+
+  CLI::App* run = report->add_subcommand(
+      "run", "Closed-loop runs side by side: tip, error, deformation, torque, gamma, timing");
+  run->add_option("logs", args->run.log_files, "Run logs (CSV + YAML sidecar)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  run->add_option("--summary", args->run.summary_csv, "Scenario summary CSV to include")
+      ->check(CLI::ExistingFile);
+  run->add_option("--preset", args->run.preset,
+                  "Arm geometry for the deformation when a log has no parameters")
+      ->capture_default_str();
+  run->add_option("--out", args->out, "Report file")->required();
+  run->add_flag("--force", args->force, "Overwrite the report file");
+  run->callback([args] {
+    std::vector<std::string> inputs;
+    for (const auto& f : args->run.log_files) {
+      inputs.push_back(f);
+      const std::string sidecar = datasets::sidecar_path(f);
+      if (std::ifstream(sidecar)) inputs.push_back(sidecar);
+    }
+    if (!args->run.summary_csv.empty()) inputs.push_back(args->run.summary_csv);
+    args->run.provenance = provenance(inputs);
+    write(*args, report::build_run_report(args->run));
+  });
+});
+
+}  // namespace
+}  // namespace flexid::cli

@@ -1,0 +1,493 @@
+#include "report_html.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <sstream>
+#include <stdexcept>
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace flexid::cli::report {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A private directory for gnuplot's input and output, removed on scope exit.
+class TempDir {
+ public:
+  TempDir() {
+    std::string tmpl = (fs::temp_directory_path() / "flexid-plot-XXXXXX").string();
+    if (mkdtemp(tmpl.data()) == nullptr) {
+      throw std::runtime_error("cannot create a temporary directory for gnuplot in " +
+                               fs::temp_directory_path().string());
+    }
+    path_ = tmpl;
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
+std::string read_whole_file(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  if (!f) throw std::runtime_error(p.string() + ": cannot read");
+  std::ostringstream os;
+  os << f.rdbuf();
+  return os.str();
+}
+
+// gnuplot single-quoted string: only the quote itself needs doubling.
+std::string gp_quote(std::string_view s) {
+  std::string out = "'";
+  for (char c : s) {
+    if (c == '\'') out += "''";
+    else if (c == '\n') out += ' ';
+    else out += c;
+  }
+  return out + "'";
+}
+
+std::string gp_number(double v) {
+  std::ostringstream os;
+  os << std::setprecision(17) << v;
+  return os.str();
+}
+
+std::string rgb(std::uint32_t c) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "#%06x", static_cast<unsigned>(c & 0xffffff));
+  return buf;
+}
+
+bool valid_id(std::string_view id) {
+  if (id.empty()) return false;
+  return std::all_of(id.begin(), id.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '-';
+  });
+}
+
+void replace_all(std::string& s, std::string_view from, std::string_view to) {
+  for (std::size_t pos = 0; (pos = s.find(from, pos)) != std::string::npos; pos += to.size()) {
+    s.replace(pos, from.size(), to);
+  }
+}
+
+bool looks_numeric(const std::string& s) {
+  if (s.empty()) return false;
+  char* end = nullptr;
+  std::strtod(s.c_str(), &end);
+  return end != s.c_str() && (*end == '\0' || *end == ' ' || *end == '%');
+}
+
+}  // namespace
+
+void decimate_min_max(std::vector<double>& x, std::vector<double>& y, int max_points) {
+  const std::size_t n = x.size();
+  if (max_points < 3 || n <= static_cast<std::size_t>(max_points)) return;
+  const std::size_t buckets = static_cast<std::size_t>(max_points) / 3;
+  const std::size_t per = (n + buckets - 1) / buckets;
+  std::vector<double> xo, yo;
+  xo.reserve(3 * buckets);
+  yo.reserve(3 * buckets);
+  for (std::size_t b0 = 0; b0 < n; b0 += per) {
+    const std::size_t b1 = std::min(n, b0 + per);
+    std::size_t imin = b0, imax = b0;
+    for (std::size_t i = b0; i < b1; ++i) {
+      if (!std::isfinite(y[i])) continue;
+      if (!std::isfinite(y[imin]) || y[i] < y[imin]) imin = i;
+      if (!std::isfinite(y[imax]) || y[i] > y[imax]) imax = i;
+    }
+    std::array<std::size_t, 3> keep = {b0, imin, imax};
+    std::sort(keep.begin(), keep.end());
+    for (std::size_t k = 0; k < 3; ++k) {
+      if (k > 0 && keep[k] == keep[k - 1]) continue;
+      xo.push_back(x[keep[k]]);
+      yo.push_back(y[keep[k]]);
+    }
+  }
+  x = std::move(xo);
+  y = std::move(yo);
+}
+
+std::string render_svg(const Plot& plot) {
+  if (!valid_id(plot.id)) {
+    throw std::invalid_argument("plot id '" + plot.id + "': expected [a-z0-9-]+");
+  }
+  for (const Series& s : plot.series) {
+    if (s.x.size() != s.y.size()) {
+      throw std::invalid_argument("plot " + plot.id + ", series '" + s.label + "': x has " +
+                                  std::to_string(s.x.size()) + " values, y " +
+                                  std::to_string(s.y.size()));
+    }
+  }
+  TempDir dir;
+  std::ostringstream gp;
+  const fs::path svg_path = dir.path() / "plot.svg";
+  gp << "set terminal svg size " << plot.width_px << "," << plot.height_px
+     << " dynamic noenhanced font 'sans,11' background '#ffffff'\n";
+  gp << "set output " << gp_quote(svg_path.string()) << "\n";
+  gp << "set encoding utf8\nset termoption noenhanced\n";
+  gp << "set title " << gp_quote(plot.title) << "\n";
+  gp << "set xlabel " << gp_quote(plot.x_label) << "\n";
+  gp << "set ylabel " << gp_quote(plot.y_label) << "\n";
+  gp << "set grid lc rgb '#dddddd'\nset key outside right top box opaque\n";
+  gp << "set border lc rgb '#444444'\nset tics nomirror\n";
+  if (plot.log_x) gp << "set logscale x\nset format x '%g'\n";
+  if (plot.log_y) gp << "set logscale y\n";
+  if (plot.equal_axes) gp << "set size ratio -1\n";
+  if (plot.unit_circle) {
+    gp << "set object 1 circle at first 0,0 radius first 1 fs empty border lc rgb '#999999' "
+          "dt 2 back\n";
+  }
+  int arrow = 1;
+  for (double xv : plot.vertical_lines) {
+    gp << "set arrow " << arrow++ << " from " << gp_number(xv) << ", graph 0 to "
+       << gp_number(xv) << ", graph 1 nohead dt 3 lc rgb '#777777'\n";
+  }
+
+  std::vector<std::string> clauses;
+  int file_index = 0;
+  bool any_point = false;
+  for (const Series& s : plot.series) {
+    std::vector<double> x = s.x, y = s.y;
+    decimate_min_max(x, y, plot.max_points_per_series);
+    const fs::path data = dir.path() / ("s" + std::to_string(file_index++) + ".dat");
+    std::ofstream f(data);
+    f << std::setprecision(10);
+    bool wrote = false;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      const bool ok = std::isfinite(x[i]) && std::isfinite(y[i]) &&
+                      (!plot.log_x || x[i] > 0) && (!plot.log_y || y[i] > 0);
+      if (ok) {
+        f << x[i] << ' ' << y[i] << '\n';
+        wrote = true;
+      } else {
+        f << '\n';  // a blank line breaks the line: a gap, not a jump
+      }
+    }
+    f.close();
+    if (!f) throw std::runtime_error("plot " + plot.id + ": cannot write gnuplot data");
+    if (!wrote) continue;  // gnuplot refuses a data file without a point
+    any_point = true;
+    std::ostringstream c;
+    c << gp_quote(data.string()) << " using 1:2 ";
+    switch (s.style) {
+      case SeriesStyle::kLine: c << "with lines lw 1.5"; break;
+      case SeriesStyle::kPoints: c << "with points pt " << s.marker << " ps 1.4 lw 1.5"; break;
+      case SeriesStyle::kImpulses: c << "with impulses lw 2"; break;
+      case SeriesStyle::kSteps: c << "with steps lw 1.5"; break;
+    }
+    if (s.color != 0) c << " lc rgb '" << rgb(s.color) << "'";
+    if (s.dashed) c << " dt 2";
+    c << (s.label.empty() ? " notitle" : " title " + gp_quote(s.label));
+    clauses.push_back(c.str());
+  }
+  for (std::size_t i = 0; i < plot.horizontal_lines.size(); ++i) {
+    std::ostringstream c;
+    c << gp_number(plot.horizontal_lines[i]) << " with lines dt 2 lw 1.2 lc rgb '#cc3311' ";
+    c << (i == 0 && !plot.horizontal_lines_label.empty()
+              ? "title " + gp_quote(plot.horizontal_lines_label)
+              : std::string("notitle"));
+    clauses.push_back(c.str());
+  }
+  if (!any_point) {
+    gp << "set label 1 'no data' at graph 0.5, graph 0.5 center\n"
+          "set xrange [0:1]\nset yrange [0:1]\n";
+    clauses.push_back("-1 notitle");
+  }
+  gp << "plot ";
+  for (std::size_t i = 0; i < clauses.size(); ++i) gp << (i ? ", \\\n  " : "") << clauses[i];
+  gp << "\nunset output\n";
+
+  const fs::path script = dir.path() / "plot.gp";
+  const fs::path err = dir.path() / "gnuplot.err";
+  {
+    std::ofstream f(script);
+    f << gp.str();
+    if (!f) throw std::runtime_error("plot " + plot.id + ": cannot write the gnuplot script");
+  }
+  const char* env = std::getenv("FLEXID_GNUPLOT");
+  const std::string exe = env && *env ? env : "gnuplot";
+  const std::string cmd = "'" + exe + "' '" + script.string() + "' 2>'" + err.string() + "'";
+  const int rc = std::system(cmd.c_str());
+  std::string diagnostics = fs::exists(err) ? read_whole_file(err) : std::string();
+  if (rc != 0 || !fs::exists(svg_path)) {
+    if (rc != 0 && WIFEXITED(rc) && WEXITSTATUS(rc) == 127) {
+      throw std::runtime_error("plot " + plot.id + ": '" + exe +
+                               "' not found; install Debian's gnuplot-nox (scripts/setup.sh) "
+                               "or set FLEXID_GNUPLOT");
+    }
+    throw std::runtime_error("plot " + plot.id + ": gnuplot failed (exit " +
+                             std::to_string(rc) + "): " + diagnostics);
+  }
+  std::string svg = read_whole_file(svg_path);
+  const std::size_t start = svg.find("<svg");
+  if (start == std::string::npos) {
+    throw std::runtime_error("plot " + plot.id + ": gnuplot wrote no <svg> element: " +
+                             diagnostics);
+  }
+  svg.erase(0, start);
+  // gnuplot uses the same element ids in every file; prefix them so that several inline SVGs
+  // in one document do not collide (the <use> references follow).
+  const std::string prefix = plot.id + "-";
+  replace_all(svg, "id='gp", "id='" + prefix + "gp");
+  replace_all(svg, "href='#gp", "href='#" + prefix + "gp");
+  replace_all(svg, "id=\"gnuplot_", "id=\"" + prefix + "gnuplot_");
+  replace_all(svg, "<svg ", "<svg class=\"gnuplot\" role=\"img\" ");
+  return svg;
+}
+
+std::string html_escape(std::string_view text) {
+  std::string out;
+  out.reserve(text.size());
+  for (char c : text) {
+    switch (c) {
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      case '\'': out += "&#39;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+std::string sha256_hex(std::string_view bytes) {
+  static constexpr std::array<std::uint32_t, 64> k = {
+      0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4,
+      0xab1c5ed5, 0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe,
+      0x9bdc06a7, 0xc19bf174, 0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f,
+      0x4a7484aa, 0x5cb0a9dc, 0x76f988da, 0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7,
+      0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967, 0x27b70a85, 0x2e1b2138, 0x4d2c6dfc,
+      0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85, 0xa2bfe8a1, 0xa81a664b,
+      0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070, 0x19a4c116,
+      0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
+      0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7,
+      0xc67178f2};
+  std::array<std::uint32_t, 8> h = {0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
+                                    0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
+  auto rotr = [](std::uint32_t x, int n) { return (x >> n) | (x << (32 - n)); };
+  std::string msg(bytes);
+  const std::uint64_t bit_length = static_cast<std::uint64_t>(bytes.size()) * 8;
+  msg += static_cast<char>(0x80);
+  while (msg.size() % 64 != 56) msg += '\0';
+  for (int i = 7; i >= 0; --i) msg += static_cast<char>((bit_length >> (8 * i)) & 0xff);
+  std::array<std::uint32_t, 64> w{};
+  for (std::size_t block = 0; block < msg.size(); block += 64) {
+    for (int i = 0; i < 16; ++i) {
+      const auto* p = reinterpret_cast<const unsigned char*>(msg.data() + block + 4 * i);
+      w[i] = (std::uint32_t{p[0]} << 24) | (std::uint32_t{p[1]} << 16) |
+             (std::uint32_t{p[2]} << 8) | std::uint32_t{p[3]};
+    }
+    for (int i = 16; i < 64; ++i) {
+      const std::uint32_t s0 = rotr(w[i - 15], 7) ^ rotr(w[i - 15], 18) ^ (w[i - 15] >> 3);
+      const std::uint32_t s1 = rotr(w[i - 2], 17) ^ rotr(w[i - 2], 19) ^ (w[i - 2] >> 10);
+      w[i] = w[i - 16] + s0 + w[i - 7] + s1;
+    }
+    std::uint32_t a = h[0], b = h[1], c = h[2], d = h[3], e = h[4], f = h[5], g = h[6],
+                  hh = h[7];
+    for (int i = 0; i < 64; ++i) {
+      const std::uint32_t s1 = rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25);
+      const std::uint32_t ch = (e & f) ^ (~e & g);
+      const std::uint32_t t1 = hh + s1 + ch + k[i] + w[i];
+      const std::uint32_t s0 = rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22);
+      const std::uint32_t maj = (a & b) ^ (a & c) ^ (b & c);
+      const std::uint32_t t2 = s0 + maj;
+      hh = g;
+      g = f;
+      f = e;
+      e = d + t1;
+      d = c;
+      c = b;
+      b = a;
+      a = t1 + t2;
+    }
+    h[0] += a; h[1] += b; h[2] += c; h[3] += d;
+    h[4] += e; h[5] += f; h[6] += g; h[7] += hh;
+  }
+  std::ostringstream os;
+  for (std::uint32_t v : h) os << std::hex << std::setw(8) << std::setfill('0') << v;
+  return os.str();
+}
+
+std::string sha256_file(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw std::runtime_error(path + ": cannot read (to hash it for the report)");
+  std::ostringstream os;
+  os << f.rdbuf();
+  return sha256_hex(os.str());
+}
+
+InputFile describe_input(const std::string& path) {
+  InputFile in;
+  in.path = path;
+  in.sha256 = sha256_file(path);
+  std::error_code ec;
+  in.bytes = fs::file_size(path, ec);
+  return in;
+}
+
+std::string shell_command_line(const std::vector<std::string>& argv) {
+  std::string out;
+  for (const std::string& a : argv) {
+    if (!out.empty()) out += ' ';
+    const bool plain = !a.empty() && std::all_of(a.begin(), a.end(), [](char c) {
+      return std::isalnum(static_cast<unsigned char>(c)) || std::string_view("_./=:,+-@%").find(c) !=
+                                                                  std::string_view::npos;
+    });
+    if (plain) {
+      out += a;
+    } else {
+      out += '\'';
+      for (char c : a) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+      out += '\'';
+    }
+  }
+  return out;
+}
+
+std::string utc_now_iso8601() {
+  const std::time_t t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+std::string format_number(double v, int digits) {
+  if (std::isnan(v)) return "\u2014";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+  return buf;
+}
+
+HtmlReport::HtmlReport(std::string title) : title_(std::move(title)) {}
+
+void HtmlReport::heading(std::string_view text, int level, std::string_view id) {
+  level = std::clamp(level, 1, 4);
+  body_ += "<h" + std::to_string(level);
+  if (!id.empty()) body_ += " id=\"" + html_escape(id) + "\"";
+  body_ += ">" + html_escape(text) + "</h" + std::to_string(level) + ">\n";
+}
+
+void HtmlReport::paragraph(std::string_view text, std::string_view css_class) {
+  body_ += "<p";
+  if (!css_class.empty()) body_ += " class=\"" + html_escape(css_class) + "\"";
+  body_ += ">" + html_escape(text) + "</p>\n";
+}
+
+void HtmlReport::raw(std::string_view html) { body_ += html; }
+
+std::string HtmlReport::figure(const Plot& plot, std::string_view caption) {
+  if (std::find(plot_ids_.begin(), plot_ids_.end(), plot.id) != plot_ids_.end()) {
+    throw std::invalid_argument("plot id '" + plot.id + "' used twice in one report");
+  }
+  std::string svg = render_svg(plot);
+  plot_ids_.push_back(plot.id);
+  std::string html = "<figure class=\"plot\" id=\"" + plot.id + "\" data-series=\"" +
+                     std::to_string(plot.series.size()) + "\">\n" + svg;
+  if (!caption.empty()) html += "<figcaption>" + html_escape(caption) + "</figcaption>\n";
+  return html + "</figure>\n";
+}
+
+void HtmlReport::plot(const Plot& p, std::string_view caption) { body_ += figure(p, caption); }
+
+void HtmlReport::plot_row(const std::vector<Plot>& plots) {
+  body_ += "<div class=\"plot-row\">\n";
+  for (const Plot& p : plots) body_ += figure(p, {});
+  body_ += "</div>\n";
+}
+
+void HtmlReport::table(const std::vector<std::string>& header,
+                       const std::vector<std::vector<std::string>>& rows, std::string_view id,
+                       std::string_view caption) {
+  body_ += "<table";
+  if (!id.empty()) body_ += " id=\"" + html_escape(id) + "\"";
+  body_ += ">\n";
+  if (!caption.empty()) body_ += "<caption>" + html_escape(caption) + "</caption>\n";
+  body_ += "<thead><tr>";
+  for (const auto& h : header) body_ += "<th>" + html_escape(h) + "</th>";
+  body_ += "</tr></thead>\n<tbody>\n";
+  for (const auto& row : rows) {
+    body_ += "<tr>";
+    for (const auto& cell : row) {
+      if (cell == "pass" || cell == "fail") {
+        body_ += "<td class=\"" + cell + "\">";
+      } else {
+        body_ += looks_numeric(cell) ? "<td class=\"num\">" : "<td>";
+      }
+      body_ += html_escape(cell) + "</td>";
+    }
+    body_ += "</tr>\n";
+  }
+  body_ += "</tbody></table>\n";
+}
+
+void HtmlReport::warnings(const std::vector<std::string>& items, std::string_view id) {
+  body_ += "<ul class=\"warnings\"";
+  if (!id.empty()) body_ += " id=\"" + html_escape(id) + "\"";
+  body_ += ">\n";
+  if (items.empty()) body_ += "<li class=\"none\">No warnings.</li>\n";
+  for (const auto& w : items) body_ += "<li class=\"warning\">" + html_escape(w) + "</li>\n";
+  body_ += "</ul>\n";
+}
+
+void HtmlReport::provenance(const Provenance& p) {
+  body_ += "<section id=\"provenance\">\n<h2>How this report was made</h2>\n<dl>\n";
+  body_ += "<dt>Command</dt><dd><code id=\"command\">" + html_escape(p.command) + "</code></dd>\n";
+  body_ += "<dt>flexid version</dt><dd id=\"flexid-version\">" + html_escape(p.flexid_version) +
+           "</dd>\n";
+  body_ += "<dt>Created (UTC)</dt><dd id=\"created\">" + html_escape(p.created_utc) + "</dd>\n";
+  body_ += "</dl>\n<table id=\"inputs\"><thead><tr><th>Input file</th><th>Bytes</th>"
+           "<th>SHA-256</th></tr></thead><tbody>\n";
+  for (const auto& in : p.inputs) {
+    body_ += "<tr class=\"input\"><td class=\"path\">" + html_escape(in.path) +
+             "</td><td class=\"num\">" + std::to_string(in.bytes) +
+             "</td><td class=\"sha256\"><code>" + in.sha256 + "</code></td></tr>\n";
+  }
+  body_ += "</tbody></table>\n</section>\n";
+}
+
+std::string HtmlReport::str() const {
+  std::string html =
+      "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
+      "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n"
+      "<meta name=\"generator\" content=\"flexid " FLEXID_VERSION "\">\n<title>" +
+      html_escape(title_) +
+      "</title>\n<style>\n"
+      "body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;margin:1.5em auto;"
+      "max-width:1200px;padding:0 1em;color:#222;background:#fff}\n"
+      "h1{font-size:1.6em}h2{font-size:1.3em;border-bottom:1px solid #ccc;margin-top:1.6em}\n"
+      "figure.plot{margin:0.8em 0}figure.plot svg{width:100%;height:auto;display:block}\n"
+      ".plot-row{display:flex;flex-wrap:wrap;gap:1em}.plot-row figure.plot{flex:1 1 480px;"
+      "margin:0}\n"
+      "table{border-collapse:collapse;margin:0.6em 0;font-size:0.92em}"
+      "th,td{border:1px solid #ccc;padding:0.25em 0.6em}th{background:#f3f3f3}"
+      "td.num{text-align:right;font-variant-numeric:tabular-nums}\n"
+      "caption{text-align:left;font-weight:600;padding:0.3em 0}\n"
+      "ul.warnings li.warning{color:#8a4b00}ul.warnings li.none{color:#3a7a3a}\n"
+      "td.pass{color:#1d6b1d;font-weight:600}td.fail{color:#b00020;font-weight:600}\n"
+      "code{font-size:0.9em;word-break:break-all}figcaption{font-size:0.9em;color:#555}\n"
+      "</style>\n</head>\n<body>\n<h1>" +
+      html_escape(title_) + "</h1>\n";
+  return html + body_ + "</body>\n</html>\n";
+}
+
+}  // namespace flexid::cli::report

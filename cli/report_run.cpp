@@ -1,0 +1,236 @@
+#include "report_run.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "flexid/datasets/log_io.hpp"
+#include "flexid/model/params.hpp"
+
+namespace flexid::cli::report {
+namespace {
+
+namespace col = datasets::columns;
+
+std::vector<double> to_std(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
+
+constexpr std::uint32_t kPalette[] = {0x0072b2, 0xd55e00, 0x009e73, 0xcc79a7,
+                                      0xe69f00, 0x56b4e9, 0x000000};
+std::uint32_t color(std::size_t i) { return kPalette[i % std::size(kPalette)]; }
+
+bool contains(const std::string& s, std::string_view part) {
+  return s.find(part) != std::string::npos;
+}
+bool ends_with(const std::string& s, std::string_view suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+// Loop-timing columns written by the rig loop (e.g. ctrl_loop_period_s, ctrl_compute_time_s).
+bool is_timing_column(const std::string& c) {
+  return c != col::kTime && ends_with(c, "_s") &&
+         (contains(c, "loop") || contains(c, "cycle") || contains(c, "latency") ||
+          contains(c, "jitter") || contains(c, "compute") || contains(c, "overrun"));
+}
+bool is_safety_column(const std::string& c) {
+  return contains(c, "safety") || contains(c, "fault") || contains(c, "trip");
+}
+bool is_gamma_column(const std::string& c) { return c.rfind("ctrl_gamma", 0) == 0; }
+bool is_reference(const std::string& c) {
+  return contains(c, "ref") || contains(c, "desired") || contains(c, "_d_");
+}
+
+struct Run {
+  std::string name, file;
+  datasets::Dataset data;
+  double reach_m = 0.0;  ///< r + L of the arm, for the deformation.
+};
+
+}  // namespace
+
+void read_csv_table(const std::string& path, std::vector<std::string>& header,
+                    std::vector<std::vector<std::string>>& rows) {
+  std::ifstream f(path);
+  if (!f) throw std::runtime_error(path + ": cannot read the summary table");
+  auto split = [](const std::string& line) {
+    std::vector<std::string> cells;
+    std::string cell;
+    std::istringstream is(line);
+    while (std::getline(is, cell, ',')) cells.push_back(cell);
+    if (!line.empty() && line.back() == ',') cells.emplace_back();
+    return cells;
+  };
+  std::string line;
+  header.clear();
+  rows.clear();
+  while (std::getline(f, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (header.empty()) {
+      header = split(line);
+    } else {
+      rows.push_back(split(line));
+    }
+  }
+  if (header.empty()) throw std::invalid_argument(path + ": empty summary table");
+}
+
+std::string build_run_report(const RunReportOptions& o) {
+  if (o.log_files.empty()) throw std::invalid_argument("report run: no log file given");
+  std::vector<Run> runs;
+  std::vector<std::string> warnings;
+  const model::PhysicalParams fallback = model::preset(o.preset);
+  for (const auto& f : o.log_files) {
+    Run r;
+    r.file = f;
+    r.name = std::filesystem::path(f).stem().string();
+    for (const auto& other : runs) {
+      if (other.name == r.name) r.name += " (" + std::to_string(runs.size() + 1) + ")";
+    }
+    datasets::LoadedLog log = datasets::load_log(f);
+    for (const auto& w : log.warnings) warnings.push_back(r.name + ": " + w);
+    r.data = std::move(log.data);
+    const model::PhysicalParams& p = log.metadata.has_params ? log.metadata.params : fallback;
+    r.reach_m = p.hub_radius_m + p.beam_length_m;
+    runs.push_back(std::move(r));
+  }
+
+  Plot tip{"tip-trajectory", "Tip trajectory: desired vs actual", "time [s]", "tip [m]"};
+  Plot err{"tracking-error", "Tracking error (desired - actual tip)", "time [s]", "error [m]"};
+  Plot def{"tip-deformation", "Tip deformation nu(L)", "time [s]", "deflection [m]"};
+  Plot torque{"torque", "Torque", "time [s]", "torque [N m]"};
+  Plot joint{"joint-angle", "Joint angle", "time [s]", "angle [rad]"};
+  Plot gamma{"gamma", "Path variable: gamma vs desired gamma", "time [s]", "gamma"};
+  Plot timing{"loop-timing", "Loop timing", "time [s]", "time [ms]"};
+  Plot safety{"safety-events", "Safety events", "time [s]", "active"};
+  std::vector<std::vector<std::string>> rows;
+  std::vector<std::vector<std::string>> events;
+  bool have_gamma = false, have_timing = false, have_safety = false;
+
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const Run& r = runs[i];
+    const datasets::Dataset& d = r.data;
+    const std::vector<double> t = to_std(d.time());
+    const std::uint32_t c = color(i);
+    const std::string& n = r.name;
+    RunMetrics m;
+    m.name = n;
+    m.duration_s = t.empty() ? 0.0 : t.back() - t.front();
+    m.max_loop_time_s = std::nan("");
+    if (d.has(col::kTip)) {
+      tip.series.push_back({n + ": actual", t, to_std(d.column(col::kTip)), SeriesStyle::kLine, 2, c});
+    }
+    if (d.has(col::kTipReference)) {
+      tip.series.push_back({n + ": desired", t, to_std(d.column(col::kTipReference)),
+                            SeriesStyle::kLine, 2, c, true});
+    }
+    if (d.has(col::kTip) && d.has(col::kTipReference)) {
+      const Eigen::VectorXd e = d.column(col::kTipReference) - d.column(col::kTip);
+      err.series.push_back({n, t, to_std(e), SeriesStyle::kLine, 2, c});
+      m.rms_tracking_error_m = std::sqrt(e.squaredNorm() / std::max<Eigen::Index>(1, e.size()));
+      m.peak_tracking_error_m = e.cwiseAbs().maxCoeff();
+    } else {
+      m.rms_tracking_error_m = m.peak_tracking_error_m = std::nan("");
+      warnings.push_back(n + ": no " + std::string(col::kTip) + " and " +
+                         std::string(col::kTipReference) + " columns: no tracking error");
+    }
+    if (d.has("sim_tip_deflection_m")) {
+      def.series.push_back({n, t, to_std(d.column("sim_tip_deflection_m")), SeriesStyle::kLine, 2, c});
+    } else if (d.has(col::kTip) && d.has(col::kJointAngle)) {
+      const Eigen::VectorXd nu = d.column(col::kTip) - r.reach_m * d.column(col::kJointAngle);
+      def.series.push_back({n, t, to_std(nu), SeriesStyle::kLine, 2, c});
+    }
+    for (auto name : {col::kTorque, col::kTorqueCommand}) {
+      if (!d.has(name)) continue;
+      const Eigen::VectorXd v = d.column(name);
+      const bool cmd = name == col::kTorqueCommand;
+      torque.series.push_back({n + (cmd ? ": commanded" : ": applied"), t, to_std(v),
+                               SeriesStyle::kSteps, 2, c, cmd});
+      if (!cmd || !d.has(col::kTorque)) m.peak_torque_n_m = v.cwiseAbs().maxCoeff();
+    }
+    if (d.has(col::kJointAngle)) {
+      joint.series.push_back({n + ": measured", t, to_std(d.column(col::kJointAngle)),
+                              SeriesStyle::kLine, 2, c});
+    }
+    if (d.has(col::kJointReference)) {
+      joint.series.push_back({n + ": reference", t, to_std(d.column(col::kJointReference)),
+                              SeriesStyle::kLine, 2, c, true});
+    }
+    int safety_events = 0;
+    for (const std::string& cname : d.names()) {
+      if (is_gamma_column(cname)) {
+        have_gamma = true;
+        gamma.series.push_back({n + ": " + cname, t, to_std(d.column(cname)), SeriesStyle::kLine, 2,
+                                c, is_reference(cname)});
+      } else if (is_timing_column(cname)) {
+        have_timing = true;
+        const Eigen::VectorXd v = d.column(cname);
+        timing.series.push_back({n + ": " + cname, t, to_std(v * 1e3), SeriesStyle::kLine, 2, c});
+        if (contains(cname, "period") || contains(cname, "loop") || contains(cname, "compute")) {
+          m.max_loop_time_s = std::isnan(m.max_loop_time_s) ? v.maxCoeff()
+                                                            : std::max(m.max_loop_time_s, v.maxCoeff());
+        }
+      } else if (is_safety_column(cname)) {
+        have_safety = true;
+        const Eigen::VectorXd v = d.column(cname);
+        safety.series.push_back({n + ": " + cname, t, to_std(v), SeriesStyle::kSteps, 2, c});
+        for (Eigen::Index k = 0; k < v.size(); ++k) {
+          const bool rising = v(k) != 0.0 && (k == 0 || v(k - 1) == 0.0);
+          if (!rising) continue;
+          ++safety_events;
+          events.push_back({n, cname, format_number(t[k], 6), format_number(v(k), 6)});
+        }
+      }
+    }
+    m.safety_events = safety_events;
+    for (const auto& [key, value] : d.metadata) {
+      if (contains(key, "safety") || contains(key, "fault")) {
+        events.push_back({n, key, "\u2014", value});
+        ++m.safety_events;
+      }
+    }
+    rows.push_back({m.name, format_number(m.duration_s, 5), format_number(m.rms_tracking_error_m, 4),
+                    format_number(m.peak_tracking_error_m, 4), format_number(m.peak_torque_n_m, 4),
+                    std::isnan(m.max_loop_time_s) ? "\u2014" : format_number(m.max_loop_time_s * 1e3, 4),
+                    std::to_string(m.safety_events)});
+  }
+
+  HtmlReport html("flexid run report");
+  html.paragraph(std::to_string(runs.size()) + " run(s): solid lines are measured, dashed lines "
+                 "desired/commanded; one colour per run.");
+  html.table({"run", "duration [s]", "RMS tracking error [m]", "peak tracking error [m]",
+              "peak torque [N m]", "max loop time [ms]", "safety events"},
+             rows, "run-table");
+  html.heading("Tip", 2, "tip");
+  html.plot(tip);
+  html.plot(err);
+  html.plot(def, "nu(L) = tip - (r + L) theta unless the log records the simulated deflection.");
+  html.heading("Actuation and joint", 2, "actuation");
+  html.plot_row({torque, joint});
+  html.heading("Path following", 2, "path-following");
+  if (!have_gamma) {
+    html.paragraph("No run logs the path variable (ctrl_gamma* columns): no path-following "
+                   "controller in these runs.");
+    gamma.series.clear();
+  }
+  html.plot(gamma);
+  html.heading("Loop timing and safety", 2, "loop");
+  if (!have_timing) html.paragraph("No loop-timing columns in these logs.");
+  html.plot(timing);
+  if (!have_safety) html.paragraph("No safety-event columns in these logs.");
+  html.plot(safety);
+  html.table({"run", "event", "time [s]", "value"}, events, "safety-table");
+  if (!o.summary_csv.empty()) {
+    std::vector<std::string> header;
+    std::vector<std::vector<std::string>> srows;
+    read_csv_table(o.summary_csv, header, srows);
+    html.heading("Scenario summary", 2, "scenario-summary");
+    html.table(header, srows, "summary-table", o.summary_csv);
+  }
+  html.heading("Warnings", 2, "warnings-heading");
+  html.warnings(warnings, "warnings");
+  html.provenance(o.provenance);
+  return html.str();
+}
+
+}  // namespace flexid::cli::report

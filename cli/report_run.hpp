@@ -1,0 +1,42 @@
+#pragma once
+// `flexid report run`: closed-loop runs (logs of the rig or the simulated rig) side by side, as
+// one HTML report (docs/reports.md).
+#include <string>
+#include <vector>
+
+#include "flexid/datasets/dataset.hpp"
+#include "report_html.hpp"
+
+namespace flexid::cli::report {
+
+struct RunReportOptions {
+  std::vector<std::string> log_files;
+  /// For the tip deformation when a log has no sim_tip_deflection_m column and no parameters
+  /// in its sidecar: nu(L) = tip - (r + L) theta with r + L from this preset.
+  std::string preset = "ist-rig";
+  /// Optional scenario summary CSV (flexid scenarios run) shown as a table.
+  std::string summary_csv;
+  /// Tracking-error band for the settling time in the per-run table [m].
+  double settle_band_m = 0.005;
+  Provenance provenance;
+};
+
+/// Per-run figures shown in the report's table (also used by tests).
+struct RunMetrics {
+  std::string name;
+  double duration_s = 0.0;
+  double rms_tracking_error_m = 0.0, peak_tracking_error_m = 0.0;
+  double peak_torque_n_m = 0.0;
+  double max_loop_time_s = 0.0;  ///< NaN when the log has no timing column.
+  int safety_events = 0;
+};
+
+/// Builds the report. Throws std::invalid_argument for unreadable logs (naming the file),
+/// std::runtime_error when gnuplot fails.
+std::string build_run_report(const RunReportOptions& options);
+
+/// Reads a CSV (header line + rows) into header and rows of text cells.
+void read_csv_table(const std::string& path, std::vector<std::string>& header,
+                    std::vector<std::vector<std::string>>& rows);
+
+}  // namespace flexid::cli::report
