@@ -1,0 +1,166 @@
+// flexid model: print (or save) the linear model of a rig from its physical parameters.
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+
+#include "command.hpp"
+#include "flexid/datasets/params_io.hpp"
+#include "flexid/datasets/yaml_io.hpp"
+#include "flexid/model/flexible_link.hpp"
+#include "output_file.hpp"
+
+namespace flexid::cli {
+namespace {
+
+struct ModelArgs {
+  std::string preset = "ist";
+  std::string params_file;
+  int elements = 1;
+  std::string output = "tip";
+  std::string format = "text";
+  std::string out;
+  bool force = false;
+};
+
+Eigen::MatrixXd roots_matrix(const Eigen::VectorXcd& r) {
+  Eigen::MatrixXd m(r.size(), 2);
+  for (Eigen::Index i = 0; i < r.size(); ++i) m.row(i) << r(i).real(), r(i).imag();
+  return m;
+}
+
+// Coefficients below 1e-9 of the largest are round-off of exactly-zero terms (undamped
+// models have even polynomials): print them as 0 so that people and tools see the structure.
+Eigen::VectorXd clean(Eigen::VectorXd p) {
+  const double scale = p.cwiseAbs().maxCoeff();
+  for (auto& c : p) {
+    if (std::abs(c) < 1e-9 * scale) c = 0.0;
+  }
+  return p;
+}
+Eigen::VectorXcd clean(Eigen::VectorXcd r) {
+  double scale = 0.0;
+  for (const auto& z : r) scale = std::max(scale, std::abs(z));
+  for (auto& z : r) {
+    z = {std::abs(z.real()) < 1e-9 * scale ? 0.0 : z.real(),
+         std::abs(z.imag()) < 1e-9 * scale ? 0.0 : z.imag()};
+  }
+  return r;
+}
+
+std::string complex_list(const Eigen::VectorXcd& r) {
+  std::ostringstream os;
+  os << std::setprecision(6);
+  for (Eigen::Index i = 0; i < r.size(); ++i) {
+    os << "  ";
+    if (r(i).imag() == 0.0) {
+      os << r(i).real();
+    } else {
+      os << r(i).real() << (r(i).imag() < 0 ? " - " : " + ") << std::abs(r(i).imag()) << "j";
+    }
+    if (r(i).real() > 0.0) os << "  (unstable / non-minimum phase)";
+    os << "\n";
+  }
+  return os.str();
+}
+
+void print_matrix(std::ostream& os, const char* name, const Eigen::MatrixXd& m) {
+  const Eigen::IOFormat fmt(6, 0, "  ", "\n", "    ", "");
+  os << name << " (" << m.rows() << "x" << m.cols() << "):\n" << m.format(fmt) << "\n";
+}
+
+void run(const ModelArgs& a) {
+  const model::PhysicalParams p =
+      a.params_file.empty() ? model::preset(a.preset) : datasets::load_params(a.params_file);
+  const model::FlexibleLinkModel link(p, a.elements);
+  const model::OutputChannel channel = model::parse_output_channel(a.output);
+  const model::LinearModel ss = link.state_space({channel});
+  const model::TransferFunction tf = ss.transfer_function();
+  const Eigen::VectorXd num = clean(tf.num), den = clean(tf.den);
+  const Eigen::VectorXcd poles = clean(ss.poles()), zeros = clean(ss.zeros());
+  const std::string source = a.params_file.empty() ? "preset " + a.preset : a.params_file;
+
+  if (a.format == "yaml") {
+    datasets::YamlWriter w;
+    w.write("source", source);
+    w.write("elements", a.elements);
+    w.write("output", a.output);
+    w.write("M", link.mass());
+    w.write("K", link.stiffness());
+    w.write("C", link.damping());
+    w.write("A", ss.a());
+    w.write("B", ss.b());
+    w.write("Cy", ss.c());
+    w.write("D", ss.d());
+    w.write("num", Eigen::MatrixXd(num.transpose()));
+    w.write("den", Eigen::MatrixXd(den.transpose()));
+    w.write("poles", roots_matrix(poles));
+    w.write("zeros", roots_matrix(zeros));
+    w.write("natural_frequencies_rad_s", Eigen::MatrixXd(link.natural_frequencies_rad_s().transpose()));
+    w.write("rigid_inertia_kg_m2", p.rigid_inertia_kg_m2());
+    if (a.out.empty()) {
+      std::cout << w.str();
+    } else {
+      w.save(a.out, a.force);
+      std::cerr << "flexid model: wrote " << a.out << "\n";
+    }
+    return;
+  }
+  if (a.format != "text") {
+    throw UsageError("--format: expected text or yaml, got '" + a.format + "'");
+  }
+  std::ostringstream os;
+  os << std::setprecision(6);
+  os << "flexid model: " << source << ", " << a.elements << " Hermite element"
+     << (a.elements == 1 ? "" : "s") << ", torque -> " << a.output << "\n\n";
+  os << "beam: L = " << p.beam_length_m << " m, EI = " << p.flexural_rigidity_n_m2()
+     << " N m^2, rho A = " << p.mass_per_length_kg_m() << " kg/m; hub: r = " << p.hub_radius_m
+     << " m, I_H = " << p.hub_inertia_kg_m2 << " kg m^2; rigid inertia J = "
+     << p.rigid_inertia_kg_m2() << " kg m^2\n";
+  os << "flexible modes (hub free to rotate):";
+  for (double w : link.natural_frequencies_rad_s()) {
+    os << "  " << w << " rad/s (" << w / (2 * M_PI) << " Hz)";
+  }
+  os << "\n\n";
+  print_matrix(os, "M", link.mass());
+  print_matrix(os, "K", link.stiffness());
+  print_matrix(os, "C", link.damping());
+  print_matrix(os, "A", ss.a());
+  print_matrix(os, "B", ss.b());
+  print_matrix(os, "Cy", ss.c());
+  const Eigen::IOFormat row(6, 0, "  ", "", "", "");
+  os << "\ntransfer function " << a.output << "/torque (descending powers of s):\n";
+  os << "  num: " << num.transpose().format(row) << "\n";
+  os << "  den: " << den.transpose().format(row) << "\n";
+  os << "poles:\n" << complex_list(poles) << "zeros:\n" << complex_list(zeros);
+  const double dc = ss.dc_gain();
+  os << "DC gain: " << dc << (std::isinf(dc) ? " (integrator: the arm is free to rotate)" : "") << "\n";
+  if (a.out.empty()) {
+    std::cout << os.str();
+  } else {
+    write_output_file(a.out, os.str(), a.force);
+    std::cerr << "flexid model: wrote " << a.out << "\n";
+  }
+}
+
+const bool registered = register_command("model", [](CLI::App& app) {
+  auto args = std::make_shared<ModelArgs>();
+  auto* cmd = app.add_subcommand("model", "Linear model of a rig from its physical parameters");
+  auto* preset_opt = cmd->add_option("--preset", args->preset, "Parameter preset (ist, ist-rig)")
+                         ->capture_default_str();
+  cmd->add_option("--params", args->params_file, "Physical parameters YAML (see `flexid model --help`)")
+      ->excludes(preset_opt)
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--elements", args->elements, "Number of Hermite finite elements N (>= 1)")
+      ->capture_default_str();
+  cmd->add_option("--output", args->output, "Output: tip, hub, gauge1, gauge2, gauge3")
+      ->capture_default_str();
+  cmd->add_option("--format", args->format, "text (for people) or yaml (keys M K C A B Cy D num den poles zeros)")
+      ->capture_default_str();
+  cmd->add_option("--out", args->out, "Write to this file instead of standard output");
+  cmd->add_flag("--force", args->force, "Overwrite --out if it exists");
+  cmd->callback([args] { run(*args); });
+});
+
+}  // namespace
+}  // namespace flexid::cli

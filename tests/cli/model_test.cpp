@@ -1,0 +1,79 @@
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "cli_runner.hpp"
+#include "flexid/datasets/yaml_io.hpp"
+#include "flexid_test/matrix_compare.hpp"
+
+namespace flexid {
+namespace {
+
+using test::run_flexid;
+
+TEST(FlexidModel, TextOutputShowsSeedPolesAndNonMinimumPhaseZeros) {
+  const auto r = run_flexid("model --preset ist");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("49.0"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("non-minimum phase"), std::string::npos) << r.output;
+}
+
+TEST(FlexidModel, YamlOutputHoldsTheDocumentedKeysAndSeedNumbers) {
+  test::TempDir dir;
+  const std::string out = dir.file("ist.yaml");
+  const auto r = run_flexid("model --preset ist --format yaml --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto doc = datasets::YamlReader::open(out);
+  for (const char* key : {"M", "K", "C", "A", "B", "Cy", "D", "num", "den", "poles", "zeros"}) {
+    EXPECT_TRUE(doc.has(key)) << key;
+  }
+  // Zeros of seed eq. (3.16): +-49.77, +-225.29 (real, imaginary part 0).
+  const Eigen::MatrixXd z = doc.matrix("zeros");
+  ASSERT_EQ(z.rows(), 4);
+  ASSERT_EQ(z.cols(), 2);
+  Eigen::VectorXcd zeros(4), expected(4);
+  for (int i = 0; i < 4; ++i) zeros(i) = {z(i, 0), z(i, 1)};
+  expected << 49.7712, -49.7712, 225.2893, -225.2893;
+  EXPECT_TRUE(test::roots_near(zeros, expected, 0.005));
+  EXPECT_EQ(doc.matrix("A").rows(), 6);
+  // Refuses to overwrite without --force.
+  const auto again = run_flexid("model --preset ist --format yaml --out " + out);
+  EXPECT_NE(again.exit_code, 0);
+  EXPECT_NE(again.output.find("--force"), std::string::npos) << again.output;
+  EXPECT_EQ(run_flexid("model --preset ist --format yaml --force --out " + out).exit_code, 0);
+}
+
+TEST(FlexidModel, MoreElementsAddStatesAndGaugeOutputsWork) {
+  test::TempDir dir;
+  const auto r = run_flexid("model --preset ist --elements 4 --output gauge1 --format yaml --out " +
+                            dir.file("m.yaml"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto doc = datasets::YamlReader::open(dir.file("m.yaml"));
+  EXPECT_EQ(doc.matrix("A").rows(), 2 * (1 + 2 * 4));
+  EXPECT_EQ(doc.matrix("Cy").cols(), 2 * (1 + 2 * 4));
+}
+
+TEST(FlexidModel, BadInputEndsWithAClearErrorAndNonZeroExit) {
+  const auto bad_preset = run_flexid("model --preset nope");
+  EXPECT_NE(bad_preset.exit_code, 0);
+  EXPECT_NE(bad_preset.output.find("unknown preset 'nope'"), std::string::npos) << bad_preset.output;
+  const auto bad_n = run_flexid("model --elements 0");
+  EXPECT_NE(bad_n.exit_code, 0);
+  EXPECT_NE(bad_n.output.find("elements"), std::string::npos) << bad_n.output;
+  const auto bad_output = run_flexid("model --output elbow");
+  EXPECT_NE(bad_output.exit_code, 0);
+  EXPECT_NE(bad_output.output.find("elbow"), std::string::npos) << bad_output.output;
+
+  test::TempDir dir;
+  const std::string params = dir.file("p.yaml");
+  {
+    std::ofstream f(params);
+    f << "beam_lenght_m: 0.5\n";
+  }
+  const auto misspelled = run_flexid("model --params " + params);
+  EXPECT_NE(misspelled.exit_code, 0);
+  EXPECT_NE(misspelled.output.find("beam_lenght_m"), std::string::npos) << misspelled.output;
+}
+
+}  // namespace
+}  // namespace flexid
