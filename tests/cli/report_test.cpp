@@ -1,0 +1,325 @@
+// flexid report model|run end to end: numbers in the report against independent computations,
+// provenance hashes against sha256sum, and every report opened in headless Chromium.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <random>
+#include <regex>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "cli_runner.hpp"
+#include "flexid/datasets/log_io.hpp"
+#include "flexid/datasets/yaml_io.hpp"
+
+namespace {
+
+using flexid::test::run_flexid;
+using flexid::test::TempDir;
+namespace ds = flexid::datasets;
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::ostringstream os;
+  os << f.rdbuf();
+  return os.str();
+}
+
+std::string shell(const std::string& cmd) {
+  std::string out;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return out;
+  char buf[4096];
+  std::size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  pclose(p);
+  return out;
+}
+
+bool have_chromium() { return !shell("command -v chromium 2>/dev/null").empty(); }
+
+std::string chromium(const std::string& args) {
+  return "timeout 120 chromium --headless --no-sandbox --disable-gpu --disable-quic "
+         "--no-first-run --disable-background-networking --disable-component-update "
+         "--disable-sync --user-data-dir=$(mktemp -d) " +
+         args;
+}
+
+struct BrowserResult {
+  std::string dom;
+  std::vector<std::string> console;  ///< Console messages (the reports hold no script at all).
+};
+
+BrowserResult open_in_browser(const std::string& html_path, const TempDir& dir) {
+  const std::string err = dir.file("chromium.err");
+  BrowserResult r;
+  r.dom = shell(chromium("--enable-logging=stderr --v=0 --dump-dom 'file://" + html_path +
+                         "' 2>'" + err + "'"));
+  std::istringstream is(slurp(err));
+  for (std::string line; std::getline(is, line);) {
+    if (line.find(":CONSOLE") != std::string::npos) r.console.push_back(line);
+  }
+  return r;
+}
+
+struct PixelStats {
+  long width = 0, height = 0, non_white = 0, colours = 0;
+};
+
+// Screenshot of the page, then a second page that draws the PNG into a canvas and counts
+// pixels: Chromium is the only dependency, no image library needed.
+PixelStats screenshot_stats(const std::string& html_path, const TempDir& dir) {
+  const std::string png = dir.file("shot.png");
+  shell(chromium("--window-size=1280,2400 --hide-scrollbars --screenshot='" + png + "' 'file://" +
+                 html_path + "' >/dev/null 2>&1"));
+  const std::string b64 = shell("base64 -w0 '" + png + "'");
+  const std::string checker = dir.file("pixels.html");
+  std::ofstream(checker)
+      << "<!DOCTYPE html><html><body><pre id=\"result\">pending</pre><script>\n"
+         "const img = new Image();\n"
+         "img.onload = () => { const c = document.createElement('canvas');\n"
+         " c.width = img.width; c.height = img.height; const g = c.getContext('2d');\n"
+         " g.drawImage(img, 0, 0); const d = g.getImageData(0, 0, c.width, c.height).data;\n"
+         " let nonwhite = 0; const colours = new Set();\n"
+         " for (let i = 0; i < d.length; i += 4) {\n"
+         "  if (d[i] < 245 || d[i+1] < 245 || d[i+2] < 245) nonwhite++;\n"
+         "  if (colours.size < 100000) colours.add((d[i] << 16) | (d[i+1] << 8) | d[i+2]); }\n"
+         " document.getElementById('result').textContent = 'RESULT ' + c.width + ' ' +\n"
+         "  c.height + ' ' + nonwhite + ' ' + colours.size + ' END'; };\n"
+         "img.src = 'data:image/png;base64,"
+      << b64 << "';\n</script></body></html>\n";
+  const std::string dom =
+      shell(chromium("--virtual-time-budget=10000 --dump-dom 'file://" + checker + "' 2>/dev/null"));
+  PixelStats s;
+  const std::size_t at = dom.find("RESULT ");
+  if (at != std::string::npos) {
+    std::istringstream is(dom.substr(at + 7));
+    is >> s.width >> s.height >> s.non_white >> s.colours;
+  }
+  return s;
+}
+
+void expect_plots_in_dom(const std::string& dom, const std::vector<std::string>& ids) {
+  for (const auto& id : ids) {
+    const std::regex figure("<figure class=\"plot\" id=\"" + id + "\"[^>]*>\\s*<svg");
+    EXPECT_TRUE(std::regex_search(dom, figure)) << "plot " << id << " missing from the DOM";
+    // Drawn content: gnuplot draws every data series as a <path> inside the plot's <svg>.
+    const std::size_t start = dom.find("id=\"" + id + "\"");
+    const std::size_t end = dom.find("</figure>", start);
+    ASSERT_NE(start, std::string::npos);
+    const std::string svg = dom.substr(start, end - start);
+    EXPECT_NE(svg.find("<path"), std::string::npos) << "plot " << id << " has no drawn path";
+  }
+}
+
+// A known discrete second-order system, y = B/A u + e, with a random binary input.
+struct KnownSystem {
+  double a1 = -1.5, a2 = 0.7, b1 = 1.0, b2 = 0.5;  // poles 0.75 +- 0.37j
+  double noise = 0.05;
+};
+
+// The log: time_s, torque_Nm, tip_m (tip_m is the output channel the models name).
+void write_identification_log(const std::string& path, const KnownSystem& s, int n,
+                              double* expected_fit) {
+  std::mt19937 rng(7);
+  std::bernoulli_distribution coin(0.5);
+  std::normal_distribution<double> gauss(0.0, s.noise);
+  Eigen::MatrixXd d(n, 3);
+  Eigen::VectorXd clean(n), noisy(n);
+  double u1 = 0, u2 = 0, y1 = 0, y2 = 0;
+  for (int k = 0; k < n; ++k) {
+    const double u = (k / 7) % 2 == 0 ? (coin(rng) ? 0.1 : -0.1) : (coin(rng) ? 0.1 : -0.1);
+    const double y = -s.a1 * y1 - s.a2 * y2 + s.b1 * u1 + s.b2 * u2;
+    clean(k) = y;
+    noisy(k) = y + gauss(rng);
+    d.row(k) << k * 1e-3, u, noisy(k);
+    u2 = u1;
+    u1 = u;
+    y2 = y1;
+    y1 = y;
+  }
+  // The true model's simulation is the noise-free output: its fit is 100 (1 - |e| / |y - mean|).
+  const double mean = noisy.mean();
+  *expected_fit = 100.0 * (1.0 - (noisy - clean).norm() /
+                                     (noisy.array() - mean).matrix().norm());
+  ds::Dataset data({"time_s", "torque_Nm", "tip_m"}, d, 1e-3);
+  ds::LogMetadata meta;
+  meta.sample_period_s = 1e-3;
+  ds::write_log(path, data, meta);
+}
+
+void write_polynomial_model(const std::string& path, const KnownSystem& s, double scale_b) {
+  ds::YamlWriter w;
+  w.write("name", scale_b == 1.0 ? "true_arx" : "wrong_gain");
+  w.write("method", "test fixture");
+  w.write("a", std::vector<double>{1.0, s.a1, s.a2});
+  w.write("b", std::vector<double>{0.0, s.b1 * scale_b, s.b2 * scale_b});
+  w.write("nk", 1);
+  w.write("Ts", 1e-3);
+  w.write("parameter_std", std::vector<double>{0.01, 0.02, 0.03, 0.04});
+  w.write("warnings", std::vector<std::string>{"fixture warning: excitation is binary"});
+  w.save(path);
+}
+
+double table_number(const std::string& html, const std::string& row_start, int column,
+                    const std::string& table_id = {}) {
+  const std::size_t table = table_id.empty() ? 0 : html.find("id=\"" + table_id + "\"");
+  if (table == std::string::npos) return std::nan("");
+  const std::size_t at = html.find("<td>" + row_start + "</td>", table);
+  if (at == std::string::npos) return std::nan("");
+  std::size_t pos = at;
+  for (int c = 0; c < column; ++c) pos = html.find("<td", pos + 1);
+  const std::size_t open = html.find('>', pos) + 1;
+  return std::stod(html.substr(open, html.find('<', open) - open));
+}
+
+class ReportModel : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    log_ = dir_.file("ident.csv");
+    write_identification_log(log_, system_, 3000, &expected_fit_);
+    write_polynomial_model(dir_.file("true_arx.yaml"), system_, 1.0);
+    write_polynomial_model(dir_.file("wrong_gain.yaml"), system_, 1.3);
+    out_ = dir_.file("model.html");
+    const auto r = run_flexid("report model " + dir_.file("true_arx.yaml") + " " +
+                              dir_.file("wrong_gain.yaml") + " --log " + log_ + " --out " + out_);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    html_ = slurp(out_);
+  }
+  TempDir dir_;
+  KnownSystem system_;
+  std::string log_, out_, html_;
+  double expected_fit_ = 0;
+  const std::vector<std::string> plots_ = {"fit-simulation", "fit-kstep",
+                                           "residual-autocorrelation",
+                                           "residual-cross-correlation", "pole-zero",
+                                           "bode-magnitude", "bode-phase"};
+};
+
+TEST_F(ReportModel, TrueModelSimulationFitEqualsTheNoiseLimit) {
+  // Column 3 of the fit table is the simulation fit %.
+  EXPECT_NEAR(table_number(html_, "true_arx", 3), expected_fit_, 0.01);
+  // 30 % too much gain fits clearly worse.
+  EXPECT_LT(table_number(html_, "wrong_gain", 3), expected_fit_ - 5.0);
+}
+
+TEST_F(ReportModel, ListsParametersWithStandardDeviationsAndFitWarnings) {
+  EXPECT_NE(html_.find("id=\"parameter-table\""), std::string::npos);
+  EXPECT_NEAR(table_number(html_, "true_arx", 2, "parameter-table"), -1.5, 1e-12);  // a1
+  EXPECT_NEAR(table_number(html_, "true_arx", 3, "parameter-table"), 0.01, 1e-12);  // its std
+  EXPECT_NE(html_.find("fixture warning: excitation is binary"), std::string::npos);
+  for (const auto& id : plots_) EXPECT_NE(html_.find("id=\"" + id + "\""), std::string::npos) << id;
+  EXPECT_NE(html_.find("simulation fit"), std::string::npos);
+  EXPECT_NE(html_.find("5-step prediction fit"), std::string::npos);
+}
+
+TEST_F(ReportModel, ProvenanceHashesMatchSha256sum) {
+  for (const std::string f : {dir_.file("true_arx.yaml"), log_, ds::sidecar_path(log_)}) {
+    const std::string expected = shell("sha256sum '" + f + "'").substr(0, 64);
+    ASSERT_EQ(expected.size(), 64u);
+    EXPECT_NE(html_.find("<td class=\"path\">" + f + "</td>"), std::string::npos) << f;
+    EXPECT_NE(html_.find("<code>" + expected + "</code>"), std::string::npos) << f;
+  }
+  EXPECT_NE(html_.find("report model"), std::string::npos);
+  EXPECT_NE(html_.find(std::string("id=\"flexid-version\">") + FLEXID_VERSION),
+            std::string::npos);
+}
+
+TEST_F(ReportModel, OpensInHeadlessChromiumWithEveryPlotAndNoConsoleError) {
+  if (!have_chromium()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
+  const BrowserResult b = open_in_browser(out_, dir_);
+  EXPECT_TRUE(b.console.empty()) << b.console.front();
+  expect_plots_in_dom(b.dom, plots_);
+  const PixelStats px = screenshot_stats(out_, dir_);
+  ASSERT_GT(px.width, 0) << "no screenshot";
+  EXPECT_GT(px.non_white, px.width * px.height / 50) << "screenshot is (nearly) blank";
+  EXPECT_GT(px.colours, 16);
+}
+
+TEST(ReportBrowserCheck, DetectsConsoleErrorsAndBlankPages) {
+  // The checks above would be vacuous if they could not fail: a page with a script error and
+  // a blank page must be caught.
+  if (!have_chromium()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
+  TempDir dir;
+  const std::string bad = dir.file("bad.html");
+  std::ofstream(bad) << "<!DOCTYPE html><html><body><script>undefined_function();</script>"
+                        "</body></html>";
+  EXPECT_FALSE(open_in_browser(bad, dir).console.empty());
+  const PixelStats px = screenshot_stats(bad, dir);
+  ASSERT_GT(px.width, 0);
+  EXPECT_LT(px.non_white, px.width * px.height / 50);
+}
+
+TEST(ReportModelErrors, MissingColumnFailsNamingIt) {
+  TempDir dir;
+  double fit;
+  write_identification_log(dir.file("l.csv"), KnownSystem{}, 200, &fit);
+  write_polynomial_model(dir.file("m.yaml"), KnownSystem{}, 1.0);
+  const auto r = run_flexid("report model " + dir.file("m.yaml") + " --log " + dir.file("l.csv") +
+                            " --output gauge2_per_m --out " + dir.file("r.html"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("gauge2_per_m"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::ifstream(dir.file("r.html")).good());
+}
+
+// Two closed-loop runs with known error signals.
+void write_run_log(const std::string& path, double error_amplitude, bool with_gamma) {
+  const int n = 2000;
+  std::vector<std::string> names = {"time_s", "torque_cmd_Nm", "torque_Nm", "joint_angle_rad",
+                                    "tip_m", "tip_ref_m", "ctrl_loop_period_s", "ctrl_safety_1"};
+  if (with_gamma) {
+    names.push_back("ctrl_gamma_1");
+    names.push_back("ctrl_gamma_ref_1");
+  }
+  Eigen::MatrixXd d(n, names.size());
+  for (int k = 0; k < n; ++k) {
+    const double t = k * 1e-3;
+    const double ref = -0.35 * std::min(1.0, t / 1.5);
+    const double e = error_amplitude * std::sin(2 * M_PI * 3 * t);
+    d(k, 0) = t;
+    d(k, 1) = 0.2 * std::cos(t);
+    d(k, 2) = std::clamp(d(k, 1), -0.15, 0.15);
+    d(k, 3) = (ref - e) / 0.575;
+    d(k, 4) = ref - e;
+    d(k, 5) = ref;
+    d(k, 6) = 1e-3 + 1e-5 * (k % 3);
+    d(k, 7) = (k >= 1200 && k < 1300) ? 1.0 : 0.0;
+    if (with_gamma) {
+      d(k, 8) = std::min(1.0, 0.6 * t);
+      d(k, 9) = std::min(1.0, 0.5 * t);
+    }
+  }
+  ds::LogMetadata meta;
+  meta.sample_period_s = 1e-3;
+  ds::write_log(path, ds::Dataset(names, d, 1e-3), meta);
+}
+
+TEST(ReportRun, ShowsRunsSideBySideWithTheirTrackingErrorsAndOpensInChromium) {
+  TempDir dir;
+  write_run_log(dir.file("inversion.csv"), 0.002, false);
+  write_run_log(dir.file("pf_imc.csv"), 0.004, true);
+  std::ofstream(dir.file("summary.csv")) << "controller,scenario,rms_error_m,pass\n"
+                                            "inversion,nominal,0.0014,pass\n";
+  const std::string out = dir.file("run.html");
+  const auto r = run_flexid("report run " + dir.file("inversion.csv") + " " + dir.file("pf_imc.csv") +
+                            " --summary " + dir.file("summary.csv") + " --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string html = slurp(out);
+  // RMS of a sine of amplitude A over whole periods is A / sqrt(2) (2 s = 6 periods of 3 Hz).
+  EXPECT_NEAR(table_number(html, "inversion", 2), 0.002 / std::sqrt(2.0), 2e-6);
+  EXPECT_NEAR(table_number(html, "pf_imc", 3), 0.004, 1e-6);
+  EXPECT_NEAR(table_number(html, "inversion", 4), 0.15, 1e-12);  // peak applied torque
+  EXPECT_EQ(table_number(html, "inversion", 6), 1.0);             // one safety event
+  EXPECT_NE(html.find("id=\"summary-table\""), std::string::npos);
+  if (!have_chromium()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
+  const BrowserResult b = open_in_browser(out, dir);
+  EXPECT_TRUE(b.console.empty()) << b.console.front();
+  expect_plots_in_dom(b.dom, {"tip-trajectory", "tracking-error", "tip-deformation", "torque",
+                              "joint-angle", "gamma", "loop-timing", "safety-events"});
+  const PixelStats px = screenshot_stats(out, dir);
+  EXPECT_GT(px.non_white, px.width * px.height / 50);
+}
+
+}  // namespace
