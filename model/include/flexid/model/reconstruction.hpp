@@ -87,7 +87,9 @@ class CausalSavitzkyGolay {
   Eigen::VectorXd value_, first_, second_;
 };
 
-/// q, q', q'' over a log (rows: samples) from encoder angles and gauge readings.
+/// q, q', q'' over a log (rows: samples) from encoder angles and gauge readings: q is the
+/// per-sample least-squares reconstruction smoothed by the same Savitzky-Golay fit that gives the
+/// derivatives (zero lag; choose the window to pass the highest bending mode of interest).
 struct ReconstructedTrajectory {
   Eigen::MatrixXd q, qdot, qddot;  ///< samples x dofs
 };
