@@ -122,6 +122,24 @@ std::string YamlWriter::str() {
     std::string s = impl_->fs.releaseAndGetString();
     // Drop OpenCV's "%YAML:1.0" directive (not valid YAML 1.1/1.2); keep the "---" marker.
     if (s.rfind("%YAML", 0) == 0) s.erase(0, s.find('\n') + 1);
+    // OpenCV escapes ' as \' inside double quotes, which YAML does not allow (PyYAML rejects
+    // it); an apostrophe needs no escape there.
+    std::string clean;
+    clean.reserve(s.size());
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      if (s[i] == '\\' && i + 1 < s.size()) {
+        if (s[i + 1] == '\'') {
+          clean += '\'';
+          ++i;
+          continue;
+        }
+        clean += s[i];
+        clean += s[++i];
+        continue;
+      }
+      clean += s[i];
+    }
+    s = std::move(clean);
     impl_->result = std::move(s);
     impl_->finished = true;
   }

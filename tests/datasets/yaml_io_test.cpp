@@ -62,6 +62,15 @@ TEST(YamlDocument, FileIsStandardYamlWithoutOpenCvDirective) {
   EXPECT_NE(s.find("a: 1.5"), std::string::npos) << s;
 }
 
+TEST(YamlDocument, TextWithQuotesBackslashesAndColonsRoundTripsAsValidYaml) {
+  const std::string tricky = "the encoder's \"count\": C:\\rig\\log, 50 % \\'";
+  YamlWriter w;
+  w.write("t", tricky);
+  const std::string doc = w.str();
+  EXPECT_NE(doc.find("encoder's"), std::string::npos) << doc;  // no \' escape (invalid YAML)
+  EXPECT_EQ(YamlReader::parse(doc).text("t"), tricky) << doc;
+}
+
 TEST(YamlDocument, ReadsFilesWrittenByCvFileStorageWithDirectiveAndPlainSequenceMatrices) {
   const YamlReader r = YamlReader::parse(
       "%YAML:1.0\n---\nK: [[1, 2], [3, 4]]\nv: [1, 2, 3]\nn: 5\n", "legacy.yaml");

@@ -1,0 +1,78 @@
+---
+format: flexid-log
+format_version: 1
+flexid_version: "0.1.0"
+source: simulation
+start_time_utc: "2026-12-13T13:42:44.347Z"
+sample_period_s: 5.0000000000000001e-04
+columns:
+   - time_s
+   - torque_cmd_Nm
+   - torque_Nm
+   - joint_angle_rad
+   - gauge1_per_m
+   - gauge2_per_m
+   - gauge3_per_m
+   - tip_m
+units:
+   time_s: s
+   torque_cmd_Nm: N m
+   torque_Nm: N m
+   joint_angle_rad: rad
+   gauge1_per_m: "1/m"
+   gauge2_per_m: "1/m"
+   gauge3_per_m: "1/m"
+   tip_m: m
+preset: ist-rig
+elements: 1
+input: "step:amplitude=-0.0575,start=0.1,offset=0"
+seed: "2"
+controller:
+   type: none
+   description: open-loop torque
+   gains:
+      {}
+sensors:
+   encoder_counts_per_rev: 8000.
+   gauge_positions_m:
+      - 4.4999999999999998e-02
+      - 1.7999999999999999e-01
+      - 3.2000000000000001e-01
+   gauge_gain:
+      - 1.
+      - 1.
+      - 1.
+   gauge_offset_per_m:
+      - 0.
+      - 0.
+      - 0.
+   gauge_noise_std_per_m:
+      - 1.0000000000000000e-03
+      - 1.0000000000000000e-03
+      - 1.0000000000000000e-03
+params:
+   beam_length_m: 5.0000000000000000e-01
+   beam_width_m: 1.0000000000000000e-03
+   beam_height_m: 2.0000000000000000e-02
+   beam_density_kg_m3: 7850.
+   youngs_modulus_pa: 2.0900000000000000e+11
+   hub_radius_m: 7.4999999999999997e-02
+   hub_inertia_kg_m2: 1.3200000000000000e-03
+   tip_mass_kg: 0.
+   tip_inertia_kg_m2: 0.
+   damping_model: modal
+   modal_damping_ratios:
+      - 1.0000000000000000e-02
+      - 2.0000000000000000e-02
+   rayleigh_mass_coefficient_per_s: 0.
+   rayleigh_stiffness_coefficient_s: 0.
+   joint_viscous_friction_n_m_s_per_rad: 2.0000000000000000e-03
+   joint_coulomb_friction_n_m: 5.0000000000000001e-03
+   joint_static_friction_n_m: 6.0000000000000001e-03
+   torque_limit_n_m: 2.
+   gauge_positions_m:
+      - 4.4999999999999998e-02
+      - 1.7999999999999999e-01
+      - 3.2000000000000001e-01
+extra:
+   simulator: "nonlinear, CVODES, torque held over each sample period"
