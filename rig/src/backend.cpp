@@ -85,6 +85,7 @@ void Backend::arm() {
   first_command_ = true;
   have_last_ = false;
   arm_time_s_ = 0.0;
+  on_arm();
 }
 
 ReadStatus Backend::read(SensorSample& out, double timeout_s) {

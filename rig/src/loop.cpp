@@ -130,20 +130,20 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   meta.columns = names;
   meta.controller.type = controller.type();
   meta.controller.description = controller.description();
-  meta.extra["rig.backend"] = backend.describe();
-  meta.extra["rig.limits.torque_n_m"] = fmt(o.limits.torque_limit_n_m);
-  meta.extra["rig.limits.torque_rate_n_m_per_s"] = fmt(o.limits.torque_rate_limit_n_m_per_s);
-  meta.extra["rig.limits.joint_min_rad"] = fmt(o.limits.joint_min_rad);
-  meta.extra["rig.limits.joint_max_rad"] = fmt(o.limits.joint_max_rad);
-  meta.extra["rig.limits.tip_deflection_m"] = fmt(o.limits.tip_deflection_limit_m);
-  meta.extra["rig.limits.sensor_timeout_periods"] = std::to_string(o.limits.sensor_timeout_periods);
-  meta.extra["rig.calibration.encoder_zero_counts"] =
+  meta.extra["rig_backend"] = backend.describe();
+  meta.extra["rig_limits_torque_n_m"] = fmt(o.limits.torque_limit_n_m);
+  meta.extra["rig_limits_torque_rate_n_m_per_s"] = fmt(o.limits.torque_rate_limit_n_m_per_s);
+  meta.extra["rig_limits_joint_min_rad"] = fmt(o.limits.joint_min_rad);
+  meta.extra["rig_limits_joint_max_rad"] = fmt(o.limits.joint_max_rad);
+  meta.extra["rig_limits_tip_deflection_m"] = fmt(o.limits.tip_deflection_limit_m);
+  meta.extra["rig_limits_sensor_timeout_periods"] = std::to_string(o.limits.sensor_timeout_periods);
+  meta.extra["rig_calibration_encoder_zero_counts"] =
       std::to_string(report.calibration.encoder_zero_counts);
   for (int g = 0; g < kGaugeCount; ++g) {
-    meta.extra["rig.calibration.gauge" + std::to_string(g + 1) + "_offset"] =
+    meta.extra["rig_calibration_gauge" + std::to_string(g + 1) + "_offset"] =
         fmt(report.calibration.gauge_offsets[g]);
   }
-  meta.extra["rig.status"] = "running (a log that still says this was not closed cleanly)";
+  meta.extra["rig_status"] = "running (a log that still says this was not closed cleanly)";
   meta.sensors.encoder_counts_per_rev = backend.scaling().encoder_counts_per_rev;
   datasets::LogWriterOptions wo;
   wo.overwrite = o.overwrite;
@@ -266,7 +266,9 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
     double applied = 0.0;
     Command c;
     if (controller.mode() == CommandMode::kTorque) {
-      applied = safety.filter_torque(requested, s);
+      // Bumpless: the first command equals the state the amplifier is in (off: zero torque);
+      // the rate limiter takes the torque to the controller's value from there.
+      applied = safety.filter_torque(ticks == 0 ? 0.0 : requested, s);
       c = Command{CommandMode::kTorque, applied, true};
     } else {
       const double r = safety.filter_reference(requested, s);
@@ -326,7 +328,7 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
       const std::string path =
           o.rls_model_path.empty() ? o.log_path + ".rls-model.yaml" : o.rls_model_path;
       datasets::save_linear_model(path, *report.rls_model, true);
-      meta.extra["rig.rls.model_file"] = path;
+      meta.extra["rig_rls_model_file"] = path;
     }
   }
   if (!writer_error.empty()) report.stop_reason += "; log writer error: " + writer_error;
@@ -335,32 +337,32 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
 
   // Final metadata: timing, faults, transport counters.
   meta.start_time_utc = writer->metadata().start_time_utc;
-  meta.extra["rig.status"] = report.clean ? "completed" : "stopped by a fault";
-  meta.extra["rig.stop_reason"] = report.stop_reason;
-  meta.extra["rig.trip"] = to_string(report.trip);
-  meta.extra["rig.timing.ticks"] = std::to_string(ticks);
-  meta.extra["rig.timing.deadline_misses"] = std::to_string(misses);
-  meta.extra["rig.timing.latency_p50_us"] = fmt(report.timing.p50_us);
-  meta.extra["rig.timing.latency_p99_us"] = fmt(report.timing.p99_us);
-  meta.extra["rig.timing.latency_p999_us"] = fmt(report.timing.p999_us);
-  meta.extra["rig.timing.latency_max_us"] = fmt(report.timing.max_us);
-  meta.extra["rig.timing.realtime"] = report.realtime.summary();
-  if (!report.realtime.warning.empty()) meta.extra["rig.timing.warning"] = report.realtime.warning;
-  meta.extra["rig.ring_overflows"] = std::to_string(report.ring_overflows);
+  meta.extra["rig_status"] = report.clean ? "completed" : "stopped by a fault";
+  meta.extra["rig_stop_reason"] = report.stop_reason;
+  meta.extra["rig_trip"] = to_string(report.trip);
+  meta.extra["rig_timing_ticks"] = std::to_string(ticks);
+  meta.extra["rig_timing_deadline_misses"] = std::to_string(misses);
+  meta.extra["rig_timing_latency_p50_us"] = fmt(report.timing.p50_us);
+  meta.extra["rig_timing_latency_p99_us"] = fmt(report.timing.p99_us);
+  meta.extra["rig_timing_latency_p999_us"] = fmt(report.timing.p999_us);
+  meta.extra["rig_timing_latency_max_us"] = fmt(report.timing.max_us);
+  meta.extra["rig_timing_realtime"] = report.realtime.summary();
+  if (!report.realtime.warning.empty()) meta.extra["rig_timing_warning"] = report.realtime.warning;
+  meta.extra["rig_ring_overflows"] = std::to_string(report.ring_overflows);
   const auto& sc = report.counters.sensor;
-  meta.extra["rig.sensor.first_sequence"] = std::to_string(report.first_sequence);
-  meta.extra["rig.sensor.last_sequence"] = std::to_string(report.last_sequence);
-  meta.extra["rig.sensor.received"] = std::to_string(sc.received);
-  meta.extra["rig.sensor.accepted"] = std::to_string(sc.accepted);
-  meta.extra["rig.sensor.lost"] = std::to_string(sc.lost);
-  meta.extra["rig.sensor.superseded"] = std::to_string(sc.superseded);
-  meta.extra["rig.sensor.short"] = std::to_string(sc.short_packets);
-  meta.extra["rig.sensor.corrupt"] = std::to_string(sc.corrupt);
-  meta.extra["rig.sensor.wrong_version"] = std::to_string(sc.wrong_version);
-  meta.extra["rig.sensor.foreign_peer"] = std::to_string(sc.foreign_peer);
-  meta.extra["rig.sensor.duplicates"] = std::to_string(sc.duplicates);
-  meta.extra["rig.sensor.out_of_order"] = std::to_string(sc.out_of_order);
-  meta.extra["rig.commands_sent"] = std::to_string(report.counters.commands_sent);
+  meta.extra["rig_sensor_first_sequence"] = std::to_string(report.first_sequence);
+  meta.extra["rig_sensor_last_sequence"] = std::to_string(report.last_sequence);
+  meta.extra["rig_sensor_received"] = std::to_string(sc.received);
+  meta.extra["rig_sensor_accepted"] = std::to_string(sc.accepted);
+  meta.extra["rig_sensor_lost"] = std::to_string(sc.lost);
+  meta.extra["rig_sensor_superseded"] = std::to_string(sc.superseded);
+  meta.extra["rig_sensor_short"] = std::to_string(sc.short_packets);
+  meta.extra["rig_sensor_corrupt"] = std::to_string(sc.corrupt);
+  meta.extra["rig_sensor_wrong_version"] = std::to_string(sc.wrong_version);
+  meta.extra["rig_sensor_foreign_peer"] = std::to_string(sc.foreign_peer);
+  meta.extra["rig_sensor_duplicates"] = std::to_string(sc.duplicates);
+  meta.extra["rig_sensor_out_of_order"] = std::to_string(sc.out_of_order);
+  meta.extra["rig_commands_sent"] = std::to_string(report.counters.commands_sent);
   datasets::write_log_metadata(datasets::sidecar_path(o.log_path), meta, true);
   return report;
 }

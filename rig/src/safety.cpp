@@ -89,7 +89,7 @@ double SafetySupervisor::filter_torque(double requested, const SensorSample& s) 
   }
   if (trip_ != Trip::kNone) {
     // Ramp towards zero at the rate fixed when the trip latched.
-    if (std::abs(last_torque_) <= ramp_step_) {
+    if (std::abs(last_torque_) <= ramp_step_ * (1.0 + 1e-9)) {
       last_torque_ = 0.0;
     } else {
       last_torque_ -= std::copysign(ramp_step_, last_torque_);

@@ -143,6 +143,8 @@ class Backend {
   /// Device primitives. read_raw blocks until a fresh sample or timeout.
   virtual ReadStatus read_raw(RawSample& out, double timeout_s) = 0;
   virtual void write_raw(const Command& c) = 0;
+  /// Called by arm() (replay rewinds to the first row).
+  virtual void on_arm() {}
   /// Latches a fault (first one wins) from real-time code.
   void latch_fault(FaultCode code, const char* message);
 

@@ -19,7 +19,9 @@ struct SafetyLimits {
   double torque_rate_limit_n_m_per_s = 400.0; ///< |dtau/dt| clamped to this.
   double joint_min_rad = -1.8;                ///< Soft limits: trip outside [min, max].
   double joint_max_rad = 1.8;
-  double tip_deflection_limit_m = 0.04;       ///< |nu(L)| from the gauges; trip above.
+  /// |nu(L)| from the gauges; trip above. 45 mm: 90 % of the 10 %-of-L validity bound of the
+  /// quadratic model (model/simulator.hpp), about what the 1 mm IST beam bears elastically.
+  double tip_deflection_limit_m = 0.045;
   int sensor_timeout_periods = 2;             ///< No fresh sample within this many periods.
   double stop_ramp_s = 0.05;                  ///< Ramp to zero after a trip or stop request.
 };

@@ -1,0 +1,564 @@
+#include "flexid/rig/scenario.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+#include "flexid/control/controller.hpp"
+#include "flexid/model/flexible_link.hpp"
+#include "flexid/model/params.hpp"
+#include "flexid/model/simulator.hpp"
+
+namespace flexid::rig {
+namespace {
+
+using datasets::YamlReader;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Scalar PhysicalParams members a parameter spread may perturb.
+const std::vector<std::pair<std::string, double model::PhysicalParams::*>>& spread_members() {
+  using P = model::PhysicalParams;
+  static const std::vector<std::pair<std::string, double P::*>> m = {
+      {"beam_length_m", &P::beam_length_m},
+      {"beam_width_m", &P::beam_width_m},
+      {"beam_height_m", &P::beam_height_m},
+      {"beam_density_kg_m3", &P::beam_density_kg_m3},
+      {"youngs_modulus_pa", &P::youngs_modulus_pa},
+      {"hub_radius_m", &P::hub_radius_m},
+      {"hub_inertia_kg_m2", &P::hub_inertia_kg_m2},
+      {"tip_mass_kg", &P::tip_mass_kg},
+      {"joint_viscous_friction_n_m_s_per_rad", &P::joint_viscous_friction_n_m_s_per_rad},
+      {"joint_coulomb_friction_n_m", &P::joint_coulomb_friction_n_m},
+  };
+  return m;
+}
+
+void require_known_keys(const YamlReader& in, const std::vector<std::string>& known) {
+  for (const auto& k : in.keys()) {
+    if (std::find(known.begin(), known.end(), k) != known.end()) continue;
+    const std::string near = datasets::closest_key(k, known);
+    throw std::invalid_argument(in.where(k) + ": unknown key" +
+                                (near.empty() ? "" : " (did you mean '" + near + "'?)"));
+  }
+}
+
+void require_keys(const YamlReader& in, const std::vector<std::string>& required) {
+  for (const auto& k : required) {
+    if (!in.has(k)) throw std::invalid_argument(in.where(k) + ": missing (required)");
+  }
+}
+
+double positive(const YamlReader& in, const std::string& key) {
+  const double v = in.number(key);
+  if (!(v > 0.0) || !std::isfinite(v)) {
+    throw std::invalid_argument(in.where(key) + ": must be a positive duration/number, got " +
+                                std::to_string(v));
+  }
+  return v;
+}
+double non_negative(const YamlReader& in, const std::string& key) {
+  const double v = in.number(key);
+  if (!(v >= 0.0) || !std::isfinite(v)) {
+    throw std::invalid_argument(in.where(key) + ": must be >= 0, got " + std::to_string(v));
+  }
+  return v;
+}
+double finite(const YamlReader& in, const std::string& key) {
+  const double v = in.number(key);
+  if (!std::isfinite(v)) throw std::invalid_argument(in.where(key) + ": must be finite");
+  return v;
+}
+
+ScenarioController parse_controller(const YamlReader& in, const std::string& name) {
+  require_known_keys(in, {"type", "kp", "kv", "joint_pole_rad_s", "q_weight", "r_weight", "k1",
+                          "k2"});
+  require_keys(in, {"type"});
+  ScenarioController c;
+  c.name = name;
+  c.type = in.text("type");
+  const auto& types = scenario_controller_types();
+  if (std::find(types.begin(), types.end(), c.type) == types.end()) {
+    std::string list;
+    for (const auto& t : types) list += (list.empty() ? "" : ", ") + t;
+    throw std::invalid_argument(in.where("type") + ": unknown controller type '" + c.type +
+                                "' (known: " + list + ")");
+  }
+  if (in.has("kp")) c.kp = non_negative(in, "kp");
+  if (in.has("kv")) c.kv = non_negative(in, "kv");
+  if (in.has("joint_pole_rad_s")) {
+    c.joint_pole_rad_s = finite(in, "joint_pole_rad_s");
+    if (c.joint_pole_rad_s >= 0) {
+      throw std::invalid_argument(in.where("joint_pole_rad_s") + ": must be < 0 (stable pole)");
+    }
+  }
+  if (in.has("q_weight")) c.q_weight = positive(in, "q_weight");
+  if (in.has("r_weight")) c.r_weight = positive(in, "r_weight");
+  if (in.has("k1")) c.k1 = positive(in, "k1");
+  if (in.has("k2")) c.k2 = positive(in, "k2");
+  return c;
+}
+
+DisturbanceWindow parse_window(const YamlReader& in) {
+  require_known_keys(in, {"start_s", "end_s", "torque_Nm"});
+  require_keys(in, {"start_s", "end_s", "torque_Nm"});
+  DisturbanceWindow w{non_negative(in, "start_s"), non_negative(in, "end_s"),
+                      finite(in, "torque_Nm")};
+  if (!(w.end_s > w.start_s)) {
+    throw std::invalid_argument(in.where("end_s") + ": must be after start_s (" +
+                                std::to_string(w.start_s) + " s)");
+  }
+  return w;
+}
+
+Scenario parse_scenario(const YamlReader& in, const std::string& name) {
+  require_known_keys(in, {"disturbance", "disturbance_windows", "step_torque",
+                          "white_noise_torque", "measurement_noise", "model_error",
+                          "repetitions"});
+  Scenario s;
+  s.name = name;
+  Perturbation& p = s.perturbation;
+  if (in.has("disturbance")) p.windows.push_back(parse_window(in.child("disturbance")));
+  if (in.has("disturbance_windows")) {
+    const YamlReader w = in.child("disturbance_windows");
+    for (const auto& k : w.keys()) p.windows.push_back(parse_window(w.child(k)));
+  }
+  if (in.has("step_torque")) {
+    const YamlReader st = in.child("step_torque");
+    require_known_keys(st, {"amplitude_Nm", "period_s"});
+    require_keys(st, {"amplitude_Nm", "period_s"});
+    p.step_torque_n_m = finite(st, "amplitude_Nm");
+    p.step_period_s = positive(st, "period_s");
+  }
+  if (in.has("white_noise_torque")) {
+    const YamlReader wn = in.child("white_noise_torque");
+    require_known_keys(wn, {"power", "hold_s"});
+    require_keys(wn, {"power"});
+    p.noise_power = non_negative(wn, "power");
+    if (wn.has("hold_s")) p.noise_hold_s = positive(wn, "hold_s");
+  }
+  if (in.has("measurement_noise")) {
+    const YamlReader mn = in.child("measurement_noise");
+    require_known_keys(mn, {"fraction"});
+    require_keys(mn, {"fraction"});
+    p.measurement_noise_fraction = non_negative(mn, "fraction");
+  }
+  if (in.has("model_error")) {
+    const YamlReader me = in.child("model_error");
+    require_known_keys(me, {"numerator_scale", "parameter_spread"});
+    if (me.has("numerator_scale")) p.numerator_scale = positive(me, "numerator_scale");
+    if (me.has("parameter_spread")) {
+      const YamlReader ps = me.child("parameter_spread");
+      std::vector<std::string> known;
+      for (const auto& m : spread_members()) known.push_back(m.first);
+      require_known_keys(ps, known);
+      for (const auto& k : ps.keys()) p.parameter_spread[k] = non_negative(ps, k);
+    }
+  }
+  if (in.has("repetitions")) {
+    s.repetitions = in.integer("repetitions");
+    if (s.repetitions < 1) throw std::invalid_argument(in.where("repetitions") + ": must be >= 1");
+  }
+  return s;
+}
+
+control::PathSpec parse_path(const YamlReader& in) {
+  require_known_keys(in, {"kind", "yf", "wd", "speed", "a1", "a2", "ms"});
+  require_keys(in, {"kind", "yf"});
+  control::PathSpec p;
+  const std::string kind = in.text("kind");
+  if (kind == "smooth_step") {
+    p.kind = control::PathKind::kSmoothStep;
+  } else if (kind == "arc") {
+    p.kind = control::PathKind::kArc;
+  } else {
+    throw std::invalid_argument(in.where("kind") + ": expected smooth_step (seed eq. 4.21) or arc "
+                                "(seed eq. 4.22), got '" + kind + "'");
+  }
+  p.yf = finite(in, "yf");
+  if (in.has("wd")) p.wd = positive(in, "wd");
+  if (in.has("speed")) p.speed = positive(in, "speed");
+  if (in.has("a1")) p.a1 = positive(in, "a1");
+  if (in.has("a2")) p.a2 = positive(in, "a2");
+  if (in.has("ms")) p.ms = positive(in, "ms");
+  return p;
+}
+
+// splitmix64: independent, well-mixed seeds from (file seed, controller, scenario, repetition).
+std::uint64_t mix(std::uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+std::uint64_t run_seed(std::uint64_t seed, std::size_t c, std::size_t s, int r) {
+  return mix(mix(mix(mix(seed) ^ c) ^ (s + 0x1000)) ^ static_cast<std::uint64_t>(r + 0x100000));
+}
+
+model::LinearModel design_model(const model::PhysicalParams& p, double numerator_scale) {
+  using model::OutputChannel;
+  model::LinearModel m = model::FlexibleLinkModel(p, 1).state_space(
+      {OutputChannel::kTip, OutputChannel::kHub, OutputChannel::kGauge1, OutputChannel::kGauge2,
+       OutputChannel::kGauge3});
+  if (numerator_scale != 1.0) {
+    Eigen::MatrixXd c = m.c();
+    c.row(0) *= numerator_scale;  // every tip numerator coefficient scaled: seed eq. 3.21's words
+    const auto names = m.output_names;
+    m = m.with_output(c, m.d());
+    m.output_names = names;
+  }
+  return m;
+}
+
+std::shared_ptr<const control::Controller> design(const ScenarioFile& f,
+                                                  const ScenarioController& c,
+                                                  const model::LinearModel& plant) {
+  if (c.type == "pf-imc") {
+    if (!f.task.has_path) {
+      throw std::invalid_argument("controllers." + c.name +
+                                  ": type pf-imc needs task.path (the path to follow)");
+    }
+    control::ImcDesignOptions o;
+    o.path = f.task.path;
+    o.q_weight = c.q_weight;
+    o.r_weight = c.r_weight;
+    o.k1 = c.k1;
+    o.k2 = c.k2;
+    return control::design_pf_imc(plant, o).controller;
+  }
+  control::InversionDesignOptions o;
+  o.task.tf_s = f.task.tf_s;
+  o.task.yf = f.task.tip_final_m;
+  o.kp = c.kp;
+  o.kv = c.kv;
+  o.joint_input = c.type == "inversion-joint";
+  o.joint_pole_rad_s = c.joint_pole_rad_s;
+  return control::design_inversion(plant, o).controller;
+}
+
+struct NoiseScales {
+  double joint_rad = 0, torque_n_m = 0;
+  std::array<double, 3> gauge_per_m{};
+};
+
+// One closed-loop run on the nonlinear simulator. Returns the per-tick log.
+Eigen::MatrixXd simulate(const ScenarioFile& f, const control::Controller& ctrl,
+                         const model::PhysicalParams& rig, const Perturbation& p,
+                         const NoiseScales& noise, std::uint64_t seed, std::string& status) {
+  model::SimulatorOptions so;
+  so.elements = f.elements;
+  so.sample_period_s = ctrl.sample_period_s();
+  model::Simulator sim(rig, so);
+  const double ts = so.sample_period_s;
+  const int n = static_cast<int>(std::llround(f.task.duration_s / ts)) + 1;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const double white_std = p.noise_power > 0 ? std::sqrt(p.noise_power / p.noise_hold_s) : 0.0;
+  double white_value = 0.0;
+  double next_white_s = 0.0;
+  auto workspace = ctrl.make_workspace();
+  Eigen::MatrixXd log(n, 7);
+  const auto& gauges = rig.gauge_positions_m;
+  control::Measurement m;
+  auto measure = [&](double t) {
+    m.time_s = t;
+    m.joint_angle_rad = sim.hub_angle_rad() + noise.joint_rad * gauss(rng);
+    for (int g = 0; g < 3; ++g) {
+      const double s = g < static_cast<int>(gauges.size()) ? gauges[g] : 0.0;
+      m.gauge_curvature_per_m[g] = sim.curvature_per_m(s) + noise.gauge_per_m[g] * gauss(rng);
+    }
+  };
+  measure(0.0);
+  ctrl.reset(m, *workspace);
+  int k = 0;
+  try {
+    for (; k < n; ++k) {
+      const double t = k * ts;
+      if (k > 0) measure(t);
+      double torque = ctrl.update(m, *workspace) + noise.torque_n_m * gauss(rng);
+      double dist = 0.0;
+      for (const auto& w : p.windows) {
+        if (t >= w.start_s && t < w.end_s) dist += w.torque_n_m;
+      }
+      if (p.step_torque_n_m != 0.0 && std::fmod(t, p.step_period_s) < 0.5 * p.step_period_s) {
+        dist += p.step_torque_n_m;
+      }
+      if (white_std > 0.0) {
+        if (t + 0.5 * ts >= next_white_s) {  // zero-order hold of the noise sample
+          white_value = white_std * gauss(rng);
+          next_white_s += p.noise_hold_s;
+        }
+        dist += white_value;
+      }
+      log(k, 0) = t;
+      log(k, 1) = sim.tip_displacement_m();
+      log(k, 2) = workspace->reference_m;
+      log(k, 4) = sim.tip_deflection_m();
+      log(k, 5) = sim.hub_angle_rad();
+      log(k, 6) = workspace->gamma;
+      const model::SimStep step = sim.step(torque, dist);
+      log(k, 3) = step.applied_torque_n_m;
+    }
+  } catch (const model::ValidityError& e) {
+    status = std::string("fault: ") + e.what();
+    log.conservativeResize(k, Eigen::NoChange);
+  }
+  return log;
+}
+
+}  // namespace
+
+const std::vector<std::string>& scenario_controller_types() {
+  static const std::vector<std::string> t = {"inversion", "inversion-joint", "pf-imc"};
+  return t;
+}
+
+ScenarioFile parse_scenario_file(const YamlReader& doc) {
+  require_known_keys(doc, {"name", "plant", "design", "task", "controllers", "scenarios",
+                           "limits", "monte_carlo", "settle_band_m"});
+  require_keys(doc, {"task", "controllers", "scenarios"});
+  ScenarioFile f;
+  f.name = doc.has("name") ? doc.text("name") : doc.file();
+  if (doc.has("plant")) {
+    const YamlReader p = doc.child("plant");
+    require_known_keys(p, {"preset", "elements"});
+    if (p.has("preset")) f.plant_preset = p.text("preset");
+    if (p.has("elements")) f.elements = p.integer("elements");
+    try {
+      model::preset(f.plant_preset);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(p.where("preset") + ": " + e.what());
+    }
+    if (f.elements < 1) throw std::invalid_argument(p.where("elements") + ": must be >= 1");
+  }
+  if (doc.has("design")) {
+    const YamlReader d = doc.child("design");
+    require_known_keys(d, {"preset"});
+    if (d.has("preset")) f.design_preset = d.text("preset");
+    try {
+      model::preset(f.design_preset);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(d.where("preset") + ": " + e.what());
+    }
+  }
+  const YamlReader task = doc.child("task");
+  require_known_keys(task, {"tip_final_m", "tf_s", "duration_s", "path"});
+  require_keys(task, {"tip_final_m", "tf_s", "duration_s"});
+  f.task.tip_final_m = finite(task, "tip_final_m");
+  f.task.tf_s = positive(task, "tf_s");
+  f.task.duration_s = positive(task, "duration_s");
+  if (task.has("path")) {
+    f.task.has_path = true;
+    f.task.path = parse_path(task.child("path"));
+  }
+  const YamlReader cs = doc.child("controllers");
+  for (const auto& k : cs.keys()) f.controllers.push_back(parse_controller(cs.child(k), k));
+  if (f.controllers.empty()) throw std::invalid_argument(doc.where("controllers") + ": empty");
+  for (const auto& c : f.controllers) {
+    if (c.type == "pf-imc" && !f.task.has_path) {
+      throw std::invalid_argument(cs.where(c.name) + ": type pf-imc needs task.path");
+    }
+  }
+  const YamlReader ss = doc.child("scenarios");
+  for (const auto& k : ss.keys()) f.scenarios.push_back(parse_scenario(ss.child(k), k));
+  if (f.scenarios.empty()) throw std::invalid_argument(doc.where("scenarios") + ": empty");
+  for (const auto& s : f.scenarios) {
+    for (const auto& w : s.perturbation.windows) {
+      if (w.start_s >= f.task.duration_s) {
+        throw std::invalid_argument(ss.where(s.name) + ": disturbance starts at " +
+                                    std::to_string(w.start_s) + " s, after task.duration_s");
+      }
+    }
+  }
+  if (doc.has("limits")) {
+    const YamlReader l = doc.child("limits");
+    require_known_keys(l, {"rms_error_m", "peak_error_m", "residual_vibration_m",
+                           "peak_torque_Nm", "settling_time_s"});
+    if (l.has("rms_error_m")) f.limits.rms_error_m = positive(l, "rms_error_m");
+    if (l.has("peak_error_m")) f.limits.peak_error_m = positive(l, "peak_error_m");
+    if (l.has("residual_vibration_m")) {
+      f.limits.residual_vibration_m = positive(l, "residual_vibration_m");
+    }
+    if (l.has("peak_torque_Nm")) f.limits.peak_torque_n_m = positive(l, "peak_torque_Nm");
+    if (l.has("settling_time_s")) f.limits.settling_time_s = positive(l, "settling_time_s");
+  }
+  if (doc.has("monte_carlo")) {
+    const YamlReader mc = doc.child("monte_carlo");
+    require_known_keys(mc, {"seed", "repetitions"});
+    if (mc.has("seed")) {
+      const int s = mc.integer("seed");
+      if (s < 0) throw std::invalid_argument(mc.where("seed") + ": must be >= 0");
+      f.seed = static_cast<std::uint64_t>(s);
+    }
+    if (mc.has("repetitions")) {
+      const int r = mc.integer("repetitions");
+      if (r < 1) throw std::invalid_argument(mc.where("repetitions") + ": must be >= 1");
+      for (auto& s : f.scenarios) {
+        if (!ss.child(s.name).has("repetitions")) s.repetitions = r;
+      }
+    }
+  }
+  if (doc.has("settle_band_m")) f.settle_band_m = positive(doc, "settle_band_m");
+  return f;
+}
+
+ScenarioFile load_scenario_file(const std::string& path) {
+  return parse_scenario_file(YamlReader::open(path));
+}
+
+void scenario_metrics(const Eigen::Ref<const Eigen::VectorXd>& t,
+                      const Eigen::Ref<const Eigen::VectorXd>& tip,
+                      const Eigen::Ref<const Eigen::VectorXd>& reference,
+                      const Eigen::Ref<const Eigen::VectorXd>& torque,
+                      const Eigen::Ref<const Eigen::VectorXd>& deflection, double tf_s,
+                      double settle_band_m, ScenarioResult& out) {
+  const Eigen::Index n = t.size();
+  if (n == 0) {
+    out.rms_error_m = out.peak_error_m = out.residual_vibration_m = out.peak_torque_n_m = kInf;
+    out.settling_time_s = kInf;
+    return;
+  }
+  const Eigen::VectorXd e = reference - tip;
+  out.rms_error_m = std::sqrt(e.squaredNorm() / static_cast<double>(n));
+  out.peak_error_m = e.cwiseAbs().maxCoeff();
+  out.peak_torque_n_m = torque.cwiseAbs().maxCoeff();
+  out.residual_vibration_m = 0.0;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    if (t(k) >= tf_s) out.residual_vibration_m = std::max(out.residual_vibration_m, std::abs(deflection(k)));
+  }
+  // Settling time: the first instant after which |tip - final reference| stays in the band.
+  const double target = reference(n - 1);
+  Eigen::Index last_out = -1;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    if (std::abs(tip(k) - target) > settle_band_m) last_out = k;
+  }
+  if (last_out == n - 1) {
+    out.settling_time_s = kInf;
+  } else {
+    out.settling_time_s = last_out < 0 ? t(0) : t(last_out + 1);
+  }
+}
+
+std::vector<ScenarioResult> run_scenarios(const ScenarioFile& f, const ScenarioRunOptions& o) {
+  struct Job {
+    std::size_t c, s;
+    int r;
+  };
+  std::vector<Job> jobs;
+  for (std::size_t c = 0; c < f.controllers.size(); ++c) {
+    for (std::size_t s = 0; s < f.scenarios.size(); ++s) {
+      for (int r = 0; r < f.scenarios[s].repetitions; ++r) jobs.push_back({c, s, r});
+    }
+  }
+  const model::PhysicalParams design_params = model::preset(f.design_preset);
+  const model::PhysicalParams plant_params = model::preset(f.plant_preset);
+  // Nominal designs first (also checks that every controller can be designed before running).
+  std::vector<std::shared_ptr<const control::Controller>> nominal(f.controllers.size());
+  const model::LinearModel nominal_model = design_model(design_params, 1.0);
+  for (std::size_t c = 0; c < f.controllers.size(); ++c) {
+    try {
+      nominal[c] = design(f, f.controllers[c], nominal_model);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument("controllers." + f.controllers[c].name + ": cannot design: " +
+                                  e.what());
+    }
+  }
+  std::vector<ScenarioResult> results(jobs.size());
+  std::atomic<std::size_t> next{0};
+  std::vector<std::string> errors(jobs.size());
+  auto worker = [&] {
+    for (std::size_t i; (i = next.fetch_add(1)) < jobs.size();) {
+      const Job& j = jobs[i];
+      const Scenario& sc = f.scenarios[j.s];
+      const Perturbation& p = sc.perturbation;
+      ScenarioResult& res = results[i];
+      res.controller = f.controllers[j.c].name;
+      res.scenario = sc.name;
+      res.repetition = j.r;
+      res.seed = run_seed(f.seed, j.c, j.s, j.r);
+      try {
+        std::shared_ptr<const control::Controller> ctrl = nominal[j.c];
+        if (p.numerator_scale != 1.0) {
+          ctrl = design(f, f.controllers[j.c], design_model(design_params, p.numerator_scale));
+        }
+        model::PhysicalParams rig = plant_params;
+        std::mt19937_64 prng(mix(res.seed ^ 0x5eed));
+        std::normal_distribution<double> gauss(0.0, 1.0);
+        for (const auto& [name, rel] : p.parameter_spread) {  // std::map: fixed order
+          for (const auto& [member_name, member] : spread_members()) {
+            if (member_name == name) rig.*member *= std::max(0.05, 1.0 + rel * gauss(prng));
+          }
+        }
+        NoiseScales noise;
+        if (p.measurement_noise_fraction > 0.0) {
+          // "1 % of the maximum" of each signal: the maxima of the unperturbed run.
+          std::string nominal_status;
+          Perturbation clean;
+          const Eigen::MatrixXd ref_log =
+              simulate(f, *ctrl, plant_params, clean, {}, res.seed, nominal_status);
+          const double frac = p.measurement_noise_fraction;
+          noise.joint_rad = frac * ref_log.col(5).cwiseAbs().maxCoeff();
+          noise.torque_n_m = frac * ref_log.col(3).cwiseAbs().maxCoeff();
+          // Gauges: curvature scales with the deflection; the simulator gives it directly.
+          const double peak_deflection = ref_log.col(4).cwiseAbs().maxCoeff();
+          const double l = plant_params.beam_length_m;
+          for (int g = 0; g < 3; ++g) {
+            // Static-shape estimate: nu'' ~ 3 nu(L) (L - s) / L^3 for a tip-loaded cantilever.
+            const double s = g < static_cast<int>(plant_params.gauge_positions_m.size())
+                                 ? plant_params.gauge_positions_m[g]
+                                 : 0.0;
+            noise.gauge_per_m[g] = frac * 3.0 * peak_deflection * (l - s) / (l * l * l);
+          }
+        }
+        const Eigen::MatrixXd log = simulate(f, *ctrl, rig, p, noise, res.seed, res.status);
+        scenario_metrics(log.col(0), log.col(1), log.col(2), log.col(3), log.col(4), f.task.tf_s,
+                         f.settle_band_m, res);
+        std::vector<std::string> failed;
+        if (res.status != "ok") failed.push_back("fault");
+        if (!(res.rms_error_m <= f.limits.rms_error_m)) failed.push_back("rms_error_m");
+        if (!(res.peak_error_m <= f.limits.peak_error_m)) failed.push_back("peak_error_m");
+        if (!(res.residual_vibration_m <= f.limits.residual_vibration_m)) {
+          failed.push_back("residual_vibration_m");
+        }
+        if (!(res.peak_torque_n_m <= f.limits.peak_torque_n_m)) failed.push_back("peak_torque_Nm");
+        if (!(res.settling_time_s <= f.limits.settling_time_s)) failed.push_back("settling_time_s");
+        res.pass = failed.empty();
+        for (const auto& s : failed) res.failed += (res.failed.empty() ? "" : ";") + s;
+        if (o.keep_logs) res.log = log;
+      } catch (const std::exception& e) {
+        errors[i] = res.controller + " x " + res.scenario + ": " + e.what();
+      }
+    }
+  };
+  const int threads = std::max(1, std::min<int>(o.jobs, static_cast<int>(jobs.size())));
+  std::vector<std::thread> pool;
+  for (int k = 1; k < threads; ++k) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  for (const auto& e : errors) {
+    if (!e.empty()) throw std::invalid_argument(e);
+  }
+  return results;
+}
+
+std::string scenario_summary_csv(const std::vector<ScenarioResult>& results) {
+  std::ostringstream os;
+  os.precision(9);
+  os << "controller,scenario,repetition,seed,rms_error_m,peak_error_m,residual_vibration_m,"
+        "peak_torque_Nm,settling_time_s,pass,failed,status\n";
+  for (const auto& r : results) {
+    std::string status = r.status;
+    std::replace(status.begin(), status.end(), ',', ';');
+    std::replace(status.begin(), status.end(), '\n', ' ');
+    os << r.controller << ',' << r.scenario << ',' << r.repetition << ',' << r.seed << ','
+       << r.rms_error_m << ',' << r.peak_error_m << ',' << r.residual_vibration_m << ','
+       << r.peak_torque_n_m << ',' << r.settling_time_s << ',' << (r.pass ? "pass" : "fail")
+       << ',' << r.failed << ',' << status << '\n';
+  }
+  return os.str();
+}
+
+}  // namespace flexid::rig
