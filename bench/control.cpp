@@ -1,0 +1,63 @@
+// Time to design each controller from a model (target < 1 ms each, issue 5).
+#include <benchmark/benchmark.h>
+
+#include "flexid/control/designs.hpp"
+#include "flexid/control/riccati.hpp"
+#include "flexid/control/stable_inversion.hpp"
+#include "flexid/model/flexible_link.hpp"
+
+namespace {
+
+using namespace flexid;
+
+model::LinearModel ist() {
+  using model::OutputChannel;
+  return model::FlexibleLinkModel(model::preset("ist"), 1)
+      .state_space({OutputChannel::kTip, OutputChannel::kHub, OutputChannel::kGauge1,
+                    OutputChannel::kGauge2, OutputChannel::kGauge3});
+}
+
+void BM_InversionPlan(benchmark::State& s) {
+  const model::TransferFunction tf = ist().transfer_function(0, 0);
+  control::InversionTask t;
+  t.tf_s = 2.7;
+  t.yf = -0.35;
+  for (auto _ : s) benchmark::DoNotOptimize(control::plan_stable_inversion(tf, t));
+}
+BENCHMARK(BM_InversionPlan)->Unit(benchmark::kMicrosecond);
+
+void BM_InversionDesignWithTables(benchmark::State& s) {
+  const model::LinearModel g = ist();
+  control::InversionDesignOptions o;
+  o.task.tf_s = 2.7;
+  o.task.yf = -0.35;
+  for (auto _ : s) benchmark::DoNotOptimize(control::design_inversion(g, o));
+}
+BENCHMARK(BM_InversionDesignWithTables)->Unit(benchmark::kMillisecond);
+
+void BM_Lqr(benchmark::State& s) {
+  const model::LinearModel g = ist();
+  const Eigen::MatrixXd c = g.c().row(0);
+  for (auto _ : s)
+    benchmark::DoNotOptimize(control::lqr(g.a(), g.b(), 100 * c.transpose() * c,
+                                          Eigen::MatrixXd::Constant(1, 1, 1e-3)));
+}
+BENCHMARK(BM_Lqr)->Unit(benchmark::kMicrosecond);
+
+void BM_PfImcDesign(benchmark::State& s) {
+  const model::LinearModel g = ist();
+  control::ImcDesignOptions o;
+  o.path.kind = control::PathKind::kArc;
+  for (auto _ : s) benchmark::DoNotOptimize(control::design_pf_imc(g, o));
+}
+BENCHMARK(BM_PfImcDesign)->Unit(benchmark::kMicrosecond);
+
+void BM_SpecialCoordinateBasis(benchmark::State& s) {
+  const model::LinearModel g = ist().select({0}, {0});
+  for (auto _ : s) benchmark::DoNotOptimize(control::special_coordinate_basis(g));
+}
+BENCHMARK(BM_SpecialCoordinateBasis)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
