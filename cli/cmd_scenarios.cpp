@@ -1,0 +1,76 @@
+// flexid scenarios run FILE [--jobs N] [--out DIR]: robustness scenarios on the simulated rig
+// (docs/scenarios.md). The whole file is validated before anything runs.
+#include <chrono>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <thread>
+
+#include "command.hpp"
+#include "flexid/rig/scenario.hpp"
+#include "output_file.hpp"
+
+namespace flexid::cli {
+namespace {
+
+struct Args {
+  std::string file;
+  int jobs = 0;
+  std::string out = "scenario-results";
+  bool force = false;
+  bool check_only = false;
+};
+
+void run(const Args& a) {
+  const rig::ScenarioFile f = rig::load_scenario_file(a.file);
+  std::size_t runs = 0;
+  for (const auto& s : f.scenarios) runs += static_cast<std::size_t>(s.repetitions);
+  runs *= f.controllers.size();
+  std::cout << "scenarios: " << a.file << ": " << f.controllers.size() << " controller(s) x "
+            << f.scenarios.size() << " scenario(s) = " << runs << " run(s)\n";
+  if (a.check_only) return;
+  rig::ScenarioRunOptions o;
+  o.jobs = a.jobs > 0 ? a.jobs : std::max(1u, std::thread::hardware_concurrency());
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto results = rig::run_scenarios(f, o);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::filesystem::create_directories(a.out);
+  const std::string csv = (std::filesystem::path(a.out) / "summary.csv").string();
+  write_output_file(csv, rig::scenario_summary_csv(results), a.force);
+  int passed = 0;
+  std::cout << std::left << std::setw(18) << "controller" << std::setw(22) << "scenario"
+            << std::right << std::setw(5) << "rep" << std::setw(12) << "rms [m]" << std::setw(12)
+            << "peak [m]" << std::setw(12) << "vib [m]" << std::setw(10) << "tau [Nm]"
+            << std::setw(10) << "settle" << "  result\n";
+  for (const auto& r : results) {
+    passed += r.pass;
+    std::cout << std::left << std::setw(18) << r.controller << std::setw(22) << r.scenario
+              << std::right << std::setw(5) << r.repetition << std::setprecision(3)
+              << std::setw(12) << r.rms_error_m << std::setw(12) << r.peak_error_m
+              << std::setw(12) << r.residual_vibration_m << std::setw(10) << r.peak_torque_n_m
+              << std::setw(10) << r.settling_time_s << "  "
+              << (r.pass ? "pass" : "FAIL " + r.failed) << "\n";
+  }
+  std::cout << "scenarios: " << passed << "/" << results.size() << " passed in "
+            << std::setprecision(3) << wall << " s with " << o.jobs << " job(s); wrote " << csv
+            << "\n";
+}
+
+const bool registered = register_command("scenarios", [](CLI::App& app) {
+  auto args = std::make_shared<Args>();
+  CLI::App* sc = app.add_subcommand("scenarios", "Robustness scenarios on the simulated rig");
+  sc->require_subcommand(1);
+  CLI::App* r = sc->add_subcommand("run", "Run every controller x scenario of a scenario file");
+  r->add_option("file", args->file, "Scenario file (YAML, docs/scenarios.md)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  r->add_option("--jobs,-j", args->jobs, "Parallel runs (default: the machine's cores)");
+  r->add_option("--out", args->out, "Output directory (summary.csv)")->capture_default_str();
+  r->add_flag("--force", args->force, "Overwrite an existing summary.csv");
+  r->add_flag("--check", args->check_only, "Validate the file and stop");
+  r->callback([args] { run(*args); });
+});
+
+}  // namespace
+}  // namespace flexid::cli
