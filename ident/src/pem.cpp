@@ -86,8 +86,8 @@ int total_columns(const std::vector<Block>& blocks) {
 }
 
 /// J^T J for the lagged-block J without forming J: border entries by dot products, the rest by
-/// the shift recursion S(i,j) = S(i-1,j-1) - (t0-1 term) + (n-1 term). O(N d) instead of
-/// O(N d^2).
+/// the shift recursion S(i,j) = S(i-1,j-1) + x(t0-a-i) z(t0-b-j) - x(n-a-i) z(n-b-j) (the sum
+/// window slides by one sample). O(N d) instead of O(N d^2).
 MatrixXd lagged_gram(const std::vector<Block>& blocks, int t0) {
   const int d = total_columns(blocks);
   MatrixXd g(d, d);
@@ -105,9 +105,8 @@ MatrixXd lagged_gram(const std::vector<Block>& blocks, int t0) {
       for (int i = 1; i < bp.count; ++i) s(i, 0) = lagged_dot(x, bp.lag + i, z, bq.lag, t0);
       for (int i = 1; i < bp.count; ++i) {
         for (int j = 1; j < bq.count; ++j) {
-          s(i, j) = s(i - 1, j - 1) -
-                    at(x, t0 - 1 - bp.lag - i) * at(z, t0 - 1 - bq.lag - j) +
-                    at(x, n - 1 - bp.lag - i) * at(z, n - 1 - bq.lag - j);
+          s(i, j) = s(i - 1, j - 1) + at(x, t0 - bp.lag - i) * at(z, t0 - bq.lag - j) -
+                    at(x, n - bp.lag - i) * at(z, n - bq.lag - j);
         }
       }
       s *= bp.sign * bq.sign;
@@ -180,6 +179,16 @@ bool gram_least_squares(const std::vector<Block>& blocks, const VectorXd& y, int
   const VectorXd rhs = lagged_gradient(blocks, y, t0);
   if (solve_scaled(g, rhs, 0.0, x)) return true;
   return solve_scaled(g, rhs, 1e-10, x);
+}
+
+/// Size of a step in the metric of the parameter covariance sigma^2 G^-1: sqrt(d^T G d / sigma^2)
+/// with sigma^2 = 2 cost / (N - d). Iterating on once steps are a small fraction of the
+/// statistical uncertainty changes nothing that the data can tell apart.
+double step_in_standard_deviations(const MatrixXd& gram, const VectorXd& step, double cost,
+                                   Eigen::Index samples) {
+  const double sigma2 = 2.0 * cost / std::max<Eigen::Index>(1, samples - step.size());
+  if (!(sigma2 > 0.0)) return 0.0;
+  return std::sqrt(std::max(0.0, step.dot(gram * step)) / sigma2);
 }
 
 PolynomialModel make_structure(int na, int nb, int nc, int nf, int nk, double ts) {
@@ -425,6 +434,7 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
       if (c_trial < cost) {
         const double decrease = cost - c_trial;
         const double step_norm = (trial - theta).norm();
+        const VectorXd applied = trial - theta;
         theta = trial;
         std::swap(yf, yf_t);
         std::swap(uf, uf_t);
@@ -441,6 +451,10 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
         } else if (step_norm <= o.parameter_tolerance * (theta.norm() + o.parameter_tolerance)) {
           term = Termination::kConverged;
           message = "step below parameter_tolerance";
+        } else if (const double sd = step_in_standard_deviations(gram, applied, cost, n - t0);
+                   sd <= o.step_tolerance_sd) {
+          term = Termination::kConverged;
+          message = "step of " + std::to_string(sd) + " parameter standard deviations";
         }
       } else {
         mu *= 10.0;
@@ -563,6 +577,7 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
       if (c_trial < cost) {
         const double decrease = cost - c_trial, old = cost;
         const double step_norm = (trial - theta).norm();
+        const VectorXd applied = trial - theta;
         theta = trial;
         std::swap(yhat, yhat_t);
         std::swap(e, e_t);
@@ -576,6 +591,10 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
         } else if (step_norm <= o.parameter_tolerance * (theta.norm() + o.parameter_tolerance)) {
           term = Termination::kConverged;
           message = "step below parameter_tolerance";
+        } else if (const double sd = step_in_standard_deviations(gram, applied, cost, n - t0);
+                   sd <= o.step_tolerance_sd) {
+          term = Termination::kConverged;
+          message = "step of " + std::to_string(sd) + " parameter standard deviations";
         }
       } else {
         mu *= 10.0;

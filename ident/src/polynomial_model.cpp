@@ -79,13 +79,25 @@ Eigen::VectorXd filter(const Eigen::Ref<const Eigen::VectorXd>& num,
   const Eigen::Index n = x.size(), nb = num.size(), na = den.size();
   const double d0 = den(0);
   Eigen::VectorXd y(n);
-  for (Eigen::Index t = 0; t < n; ++t) {
+  const Eigen::Index warm = std::min<Eigen::Index>(n, std::max(nb, na));
+  const double* xp = x.data();
+  const double* bp = num.data();
+  const double* ap = den.data();
+  for (Eigen::Index t = 0; t < warm; ++t) {
     double acc = 0.0;
     const Eigen::Index jb = std::min<Eigen::Index>(nb - 1, t);
     for (Eigen::Index j = 0; j <= jb; ++j) acc += num(j) * x(t - j);
     const Eigen::Index ja = std::min<Eigen::Index>(na - 1, t);
     for (Eigen::Index j = 1; j <= ja; ++j) acc -= den(j) * y(t - j);
     y(t) = acc / d0;
+  }
+  // Steady part without bounds (the hot loop of every PEM iteration).
+  double* yp = y.data();
+  for (Eigen::Index t = warm; t < n; ++t) {
+    double acc = 0.0;
+    for (Eigen::Index j = 0; j < nb; ++j) acc += bp[j] * xp[t - j];
+    for (Eigen::Index j = 1; j < na; ++j) acc -= ap[j] * yp[t - j];
+    yp[t] = acc / d0;
   }
   return y;
 }

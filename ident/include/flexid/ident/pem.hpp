@@ -33,6 +33,10 @@ struct ArmaxOptions {
   double function_tolerance = 1e-10;
   /// ... or the step is below parameter_tolerance * (|theta| + parameter_tolerance).
   double parameter_tolerance = 1e-9;
+  /// ... or the step, measured in parameter standard deviations (sqrt(d^T J^T J d) / sigma),
+  /// is below this: further iterations move the estimate by a negligible fraction of its own
+  /// uncertainty (MATLAB stops far earlier, at a 0.01 % expected improvement).
+  double step_tolerance_sd = 1e-3;
   /// Order of each polynomial of the high-order ARX used to start; 0 chooses
   /// min(max(20, 2 (na + nc)), N / 20).
   int initial_arx_order = 0;
@@ -45,6 +49,7 @@ struct OeOptions {
   int max_iterations = 100;
   double function_tolerance = 1e-10;
   double parameter_tolerance = 1e-9;
+  double step_tolerance_sd = 1e-3;  ///< As in ArmaxOptions.
   bool residual_tests = true;
   ResidualTestOptions residual_options{};
 };

@@ -1,0 +1,121 @@
+// Identification speed: RLS updates (the 1 kHz loop's budget is 1 ms) and ARMAX(6,6,4,1) by the
+// prediction-error method (seed ch. 5 structure).
+#include <cmath>
+#include <random>
+
+#include <benchmark/benchmark.h>
+
+#include "flexid/ident/grey_box.hpp"
+#include "flexid/ident/pem.hpp"
+#include "flexid/ident/rls.hpp"
+#include "flexid/model/polynomial.hpp"
+
+namespace {
+
+using namespace flexid;
+
+void BM_RlsStructured3x7(benchmark::State& state) {
+  ident::GreyBoxRls rls;
+  Eigen::Matrix<double, 7, 1> phi;
+  Eigen::Vector3d y;
+  long t = 0;
+  for (auto _ : state) {
+    const double s = std::sin(1e-3 * t), c = std::cos(0.7 * t);
+    phi << s, c, s * c, 0.5 * s, c - s, 1.0, (t & 1) ? 1.0 : -1.0;
+    y << s + c, c - 2.0 * s, 0.3 * s;
+    benchmark::DoNotOptimize(rls.update(phi, y));
+    ++t;
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_RlsStructured3x7);
+
+void BM_RlsArx16(benchmark::State& state) {
+  ident::Rls<16, 1> rls;
+  Eigen::Matrix<double, 16, 1> phi = Eigen::Matrix<double, 16, 1>::Zero();
+  Eigen::Matrix<double, 1, 1> y;
+  long t = 0;
+  for (auto _ : state) {
+    // Shift register of past outputs/inputs, like an ARX(8,8) regressor.
+    for (int i = 7; i > 0; --i) {
+      phi(i) = phi(i - 1);
+      phi(8 + i) = phi(8 + i - 1);
+    }
+    phi(8) = std::sin(0.37 * t) + std::cos(1.1 * t);
+    phi(0) = -0.5 * phi(1) + phi(9);
+    y(0) = -phi(0) * 0.9 + phi(8);
+    benchmark::DoNotOptimize(rls.update(phi, y));
+    ++t;
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_RlsArx16);
+
+void BM_RlsDynamicArx16(benchmark::State& state) {
+  ident::RlsXd rls(16, 1);
+  Eigen::VectorXd phi = Eigen::VectorXd::Zero(16), y(1);
+  long t = 0;
+  for (auto _ : state) {
+    phi(t % 16) = std::sin(0.37 * t) + std::cos(1.1 * t);
+    y(0) = phi.sum();
+    benchmark::DoNotOptimize(rls.update(phi, y));
+    ++t;
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_RlsDynamicArx16);
+
+struct ArmaxData {
+  Eigen::VectorXd u, y;
+};
+
+ArmaxData armax_6641_data(int n) {
+  // Flexible-arm-like ARMAX(6,6,4,1): three resonant pole pairs, a noise model with two pairs.
+  const auto pairs = [](std::initializer_list<std::pair<double, double>> ma) {
+    Eigen::VectorXcd r(2 * ma.size());
+    int k = 0;
+    for (auto [m, a] : ma) {
+      r(k++) = std::polar(m, a);
+      r(k++) = std::polar(m, -a);
+    }
+    return model::poly_from_roots(r);
+  };
+  const Eigen::VectorXd a = pairs({{0.95, 0.3}, {0.9, 0.9}, {0.8, 1.8}});
+  const Eigen::VectorXd c = pairs({{0.6, 0.5}, {0.5, 2.2}});
+  Eigen::VectorXd b(7);
+  b << 0.0, 0.5, -0.3, 0.25, 0.1, -0.05, 0.02;
+  std::mt19937_64 g(1);
+  std::normal_distribution<double> nd(0.0, 0.05);
+  ArmaxData d{Eigen::VectorXd(n), Eigen::VectorXd(n)};
+  Eigen::VectorXd e(n);
+  for (int i = 0; i < n; ++i) {
+    d.u(i) = (g() & 1u) ? 1.0 : -1.0;
+    e(i) = nd(g);
+  }
+  d.y = ident::filter(b, a, d.u) + ident::filter(c, a, e);
+  return d;
+}
+
+void BM_Armax6641(benchmark::State& state) {
+  const ArmaxData d = armax_6641_data(static_cast<int>(state.range(0)));
+  ident::ArmaxOptions o;
+  o.na = 6;
+  o.nb = 6;
+  o.nc = 4;
+  o.nk = 1;
+  int iterations = 0;
+  bool converged = true;
+  for (auto _ : state) {
+    const ident::ArmaxFit fit = ident::fit_armax(d.u, d.y, 1e-3, o);
+    iterations = fit.report.iterations;
+    converged = converged && fit.report.termination == ident::Termination::kConverged;
+    benchmark::DoNotOptimize(fit.model.a.data());
+  }
+  state.counters["lm_iterations"] = iterations;
+  state.counters["converged"] = converged ? 1 : 0;
+}
+BENCHMARK(BM_Armax6641)->Arg(1024)->Arg(64000)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
