@@ -132,7 +132,15 @@ class Params {
     known_.push_back(key);
     const auto it = values_.find(key);
     if (it == values_.end()) {
-      if (!fallback) fail("missing parameter '" + key + "' for " + kind_);
+      if (!fallback) {
+        // A misspelt parameter shows up as a missing one: name the typo instead.
+        for (const auto& given : order_) {
+          if (closest_key(given, {key}) == key) {
+            fail("unknown parameter '" + given + "' for " + kind_ + " (did you mean '" + key + "'?)");
+          }
+        }
+        fail("missing parameter '" + key + "' for " + kind_);
+      }
       canonical_.emplace_back(key, detail::format_double(*fallback));
       return *fallback;
     }
