@@ -207,6 +207,10 @@ TEST(LiveRls, ConvergesToTheModelParametersOnASimulatedRun) {
   SimBackendOptions so = fast_sim();
   so.rig.params = model::preset("ist");
   so.rig.simulator.nonlinear = false;
+  // A 2^24-count encoder: with the rig's 8000 counts the quantization noise, differentiated
+  // twice over an 11-sample window, biases the joint row (equation-error RLS is not
+  // errors-in-variables robust); this test is about the estimator, not the encoder.
+  so.rig.scaling.encoder_counts_per_rev = 16777216.0;
   SimBackend b(so);
   auto ctrl = make_excitation_controller(
       "joint-prbs:amplitude=0.005,hold=0.02,bits=8,kp=600,kv=8", 1e-3);

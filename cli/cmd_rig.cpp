@@ -1,0 +1,161 @@
+// flexid rig run / rig excite: run a controller or an identification experiment on a rig
+// backend (sim, udp://HOST:PORT, replay:LOG) through the real-time loop (rig/loop.hpp).
+#include <csignal>
+#include <iostream>
+#include <memory>
+
+#include "command.hpp"
+#include "flexid/datasets/params_io.hpp"
+#include "flexid/rig/loop.hpp"
+#include "flexid/rig/replay_backend.hpp"
+#include "flexid/rig/sim_backend.hpp"
+#include "flexid/rig/udp_backend.hpp"
+
+namespace flexid::cli {
+namespace {
+
+std::atomic<bool> g_stop{false};
+extern "C" void on_stop_signal(int) { g_stop.store(true); }
+
+struct RigArgs {
+  std::string backend = "sim";
+  std::string controller;  // run
+  std::string input;       // excite
+  double duration_s = 10.0;
+  bool live_rls = false;
+  std::string out;
+  bool force = false;
+  std::string preset = "ist-rig";
+  std::string params_file;
+  double period_s = 1e-3;
+  double torque_limit = 2.0, rate_limit = 400.0, joint_min = -1.8, joint_max = 1.8;
+  double tip_limit = 0.045;
+  int timeout_periods = 2;
+  int calibration_samples = 200;
+  bool no_realtime = false;
+  double gauge_noise = 0.0;
+  std::string rls_model;
+};
+
+std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::PhysicalParams& p) {
+  const rig::BackendSpec spec = rig::parse_backend_spec(a.backend);
+  switch (spec.kind) {
+    case rig::BackendSpec::Kind::kSim: {
+      rig::SimBackendOptions o;
+      o.realtime = spec.realtime;
+      o.rig.params = p;
+      o.rig.simulator.sample_period_s = a.period_s;
+      o.rig.gauge_noise_std = a.gauge_noise;
+      return std::make_unique<rig::SimBackend>(o);
+    }
+    case rig::BackendSpec::Kind::kUdp: {
+      rig::UdpBackendOptions o;
+      o.host = spec.host;
+      o.port = spec.port;
+      o.period_s = a.period_s;
+      return std::make_unique<rig::UdpBackend>(o);
+    }
+    case rig::BackendSpec::Kind::kReplay:
+      return std::make_unique<rig::ReplayBackend>(rig::ReplayBackendOptions{spec.path, false});
+  }
+  throw UsageError("unreachable backend kind");
+}
+
+void run(const RigArgs& a, bool excite) {
+  if (a.out.empty()) throw UsageError("rig: --out LOG is required");
+  const model::PhysicalParams p =
+      a.params_file.empty() ? model::preset(a.preset) : datasets::load_params(a.params_file);
+  std::unique_ptr<rig::Backend> backend = make_backend(a, p);
+  const double ts = backend->period_s();
+  std::unique_ptr<rig::RigController> controller =
+      excite ? rig::make_excitation_controller(a.input, ts) : rig::load_controller(a.controller, ts);
+
+  rig::LoopOptions o;
+  o.duration_s = a.duration_s;
+  o.limits.torque_limit_n_m = a.torque_limit;
+  o.limits.torque_rate_limit_n_m_per_s = a.rate_limit;
+  o.limits.joint_min_rad = a.joint_min;
+  o.limits.joint_max_rad = a.joint_max;
+  o.limits.tip_deflection_limit_m = a.tip_limit;
+  o.limits.sensor_timeout_periods = a.timeout_periods;
+  o.realtime = !a.no_realtime;
+  o.calibration_samples = backend->describe().rfind("replay:", 0) == 0 ? 0 : a.calibration_samples;
+  o.log_path = a.out;
+  o.overwrite = a.force;
+  o.live_rls = a.live_rls;
+  o.rls_model_path = a.rls_model;
+  o.metadata.has_params = true;
+  o.metadata.params = p;
+  o.metadata.preset = a.params_file.empty() ? a.preset : "";
+  o.metadata.elements = 1;
+  if (excite) {
+    o.metadata.input = a.input;
+  } else {
+    o.metadata.extra["rig_controller_file"] = a.controller;
+    o.metadata.extra["rig_controller_sha256"] = rig::file_sha256(a.controller);
+  }
+  o.print = [](const std::string& line) { std::cerr << "flexid rig: " << line << "\n"; };
+  o.stop_request = &g_stop;
+  std::signal(SIGINT, on_stop_signal);
+  std::signal(SIGTERM, on_stop_signal);
+  const rig::RunReport r = rig::run_loop(*backend, *controller, o);
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+  std::cout << "log: " << a.out << "\n" << r.summary() << "\n";
+  if (r.rls_model) {
+    std::cout << "live RLS: modes " << r.rls_modes->frequency_rad_s[0] << " rad/s (zeta "
+              << r.rls_modes->damping_ratio[0] << "), " << r.rls_modes->frequency_rad_s[1]
+              << " rad/s (zeta " << r.rls_modes->damping_ratio[1] << "); model saved to "
+              << (a.rls_model.empty() ? a.out + ".rls-model.yaml" : a.rls_model) << "\n";
+  }
+  if (!r.clean) {
+    std::cerr << "flexid rig: stopped: " << r.stop_reason << "\n";
+    std::exit(3);
+  }
+}
+
+void add_common(CLI::App* cmd, RigArgs& a) {
+  cmd->add_option("--backend", a.backend, "sim, sim:fast, udp://HOST:PORT or replay:LOG")
+      ->capture_default_str();
+  cmd->add_option("--duration", a.duration_s, "Run length [s]")->capture_default_str();
+  cmd->add_flag("--live-rls", a.live_rls,
+                "Run the grey-box RLS (seed eq. 4.50) on the live samples; estimates logged as "
+                "ctrl_rls_* columns, last model saved");
+  cmd->add_option("--rls-model", a.rls_model, "Where to save the last RLS model (default LOG.rls-model.yaml)");
+  cmd->add_option("--out", a.out, "Log to write (CSV + YAML sidecar)")->required();
+  cmd->add_flag("--force", a.force, "Overwrite an existing log");
+  cmd->add_option("--preset", a.preset, "Rig parameters for sim (ist, ist-rig)")->capture_default_str();
+  cmd->add_option("--params", a.params_file, "Rig parameters YAML instead of a preset");
+  cmd->add_option("--period", a.period_s, "Loop period [s] (sim; udp: the target's)")->capture_default_str();
+  cmd->add_option("--torque-limit", a.torque_limit, "|torque| clamp [N m]")->capture_default_str();
+  cmd->add_option("--rate-limit", a.rate_limit, "|dtorque/dt| limit [N m/s]")->capture_default_str();
+  cmd->add_option("--joint-min", a.joint_min, "Joint soft limit [rad]")->capture_default_str();
+  cmd->add_option("--joint-max", a.joint_max, "Joint soft limit [rad]")->capture_default_str();
+  cmd->add_option("--tip-limit", a.tip_limit, "Tip deflection limit from the gauges [m]")->capture_default_str();
+  cmd->add_option("--sensor-timeout", a.timeout_periods, "Periods without fresh data before stopping")
+      ->capture_default_str();
+  cmd->add_option("--calibration-samples", a.calibration_samples, "Samples averaged for encoder zero and gauge offsets")
+      ->capture_default_str();
+  cmd->add_option("--gauge-noise", a.gauge_noise, "sim: gauge noise std [1/m]")->capture_default_str();
+  cmd->add_flag("--no-realtime", a.no_realtime, "Do not request SCHED_FIFO / mlockall");
+}
+
+const bool registered = register_command("rig", [](CLI::App& app) {
+  auto* rig_cmd = app.add_subcommand("rig", "Run controllers and experiments on a rig (sim, udp, replay)");
+  rig_cmd->require_subcommand(1);
+  auto run_args = std::make_shared<RigArgs>();
+  auto* run_cmd = rig_cmd->add_subcommand("run", "Run a controller file on a backend");
+  add_common(run_cmd, *run_args);
+  run_cmd->add_option("--controller", run_args->controller, "Controller YAML")->required();
+  run_cmd->callback([run_args] { run(*run_args, false); });
+  auto ex_args = std::make_shared<RigArgs>();
+  auto* ex_cmd = rig_cmd->add_subcommand(
+      "excite", "Identification experiment: step, prbs, multisine, ... or joint-square (PD)");
+  add_common(ex_cmd, *ex_args);
+  ex_cmd->add_option("--input", ex_args->input, "Excitation spec, e.g. prbs:amplitude=0.05,hold=0.01")
+      ->required();
+  ex_cmd->callback([ex_args] { run(*ex_args, true); });
+});
+
+}  // namespace
+}  // namespace flexid::cli

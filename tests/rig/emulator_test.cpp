@@ -1,0 +1,159 @@
+// Against the emulator on loopback (127.0.0.1 only), served from a thread of this process.
+#include "flexid/rig/emulator.hpp"
+
+#include <cmath>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "flexid/datasets/log_io.hpp"
+#include "flexid/rig/sim_backend.hpp"
+#include "flexid/rig/udp_backend.hpp"
+#include "../../rig/src/udp_socket.hpp"
+#include "rig_test_support.hpp"
+
+namespace flexid::rig {
+namespace {
+
+namespace col = datasets::columns;
+
+class EmulatorThread {
+ public:
+  explicit EmulatorThread(EmulatorOptions o) : emulator_(o) {
+    thread_ = std::thread([this] { emulator_.run(stop_); });
+  }
+  ~EmulatorThread() {
+    stop_ = true;
+    thread_.join();
+  }
+  int port() const { return emulator_.port(); }
+  EmulatorStats stats() const { return emulator_.stats(); }
+
+ private:
+  Emulator emulator_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+UdpBackendOptions udp_to(int port) {
+  UdpBackendOptions u;
+  u.host = "127.0.0.1";
+  u.port = port;
+  u.local_host = "127.0.0.1";
+  return u;
+}
+
+TEST(Emulator, OpenLoopRunOverUdpLogsEverySampleAndMatchesTheInProcessSim) {
+  const auto dir = test::scratch_dir("emu-run");
+  EmulatorThread emu(EmulatorOptions{});
+  UdpBackend udp(udp_to(emu.port()));
+  const std::string input = "multisine:amplitude=0.02,f0=0.5,f1=20,count=8";
+  auto c1 = make_excitation_controller(input, 1e-3);
+  LoopOptions o = test::quick_options(dir + "/udp.csv", 2.0);
+  const RunReport r = run_loop(udp, *c1, o);
+  ASSERT_TRUE(r.clean) << r.stop_reason;
+  const datasets::Dataset d = datasets::read_log(o.log_path);
+  EXPECT_EQ(d.samples(), r.rows_logged);
+  // Every sensor sequence accounted for: logged rows + lost + superseded span first..last.
+  const auto& sc = r.counters.sensor;
+  const Eigen::VectorXd seq = d.column("ctrl_sequence_counts");
+  const double span = seq(seq.size() - 1) - seq(0) + 1;
+  std::uint64_t gaps = 0;
+  for (int k = 1; k < seq.size(); ++k) gaps += static_cast<std::uint64_t>(seq(k) - seq(k - 1) - 1);
+  EXPECT_EQ(static_cast<double>(d.samples() + gaps), span);
+  EXPECT_LE(gaps, sc.lost + sc.superseded);
+  EXPECT_LT(gaps, 20u) << "loopback at 1 kHz should lose almost nothing";
+
+  SimBackendOptions so;
+  so.realtime = false;
+  SimBackend sim(so);
+  auto c2 = make_excitation_controller(input, 1e-3);
+  LoopOptions o2 = test::quick_options(dir + "/sim.csv", 2.0);
+  ASSERT_TRUE(run_loop(sim, *c2, o2).clean);
+  const datasets::Dataset s = datasets::read_log(o2.log_path);
+  const Eigen::VectorXd tip_u = d.column(col::kTip), tip_s = s.column(col::kTip);
+  const Eigen::VectorXd t_u = d.column(col::kTime);
+  const int n = std::min<int>(tip_u.size(), tip_s.size());
+  double worst = 0.0;
+  for (int k = 0; k < n; ++k) {
+    const int j = static_cast<int>(std::lround(t_u(k) / 1e-3));
+    if (j < tip_s.size()) worst = std::max(worst, std::abs(tip_u(k) - tip_s(j)));
+  }
+  const double peak = tip_s.cwiseAbs().maxCoeff();
+  ASSERT_GT(peak, 1e-4);
+  EXPECT_LT(worst, 0.05 * peak) << "peak tip " << peak << " m";
+}
+
+TEST(Emulator, TurnsTorqueOffWhenCommandsStop) {
+  EmulatorOptions eo;
+  eo.rig.watchdog_s = 0.02;
+  EmulatorThread emu(eo);
+  detail::UdpSocket sock;
+  sock.bind("127.0.0.1", 0);
+  const sockaddr_in peer = detail::resolve_ipv4("127.0.0.1", emu.port());
+  std::array<std::uint8_t, 64> buf{};
+  protocol::CommandPacket c{0, 0, CommandMode::kTorque, true, 0.0};
+  const auto n = protocol::encode(c, buf);
+  ASSERT_TRUE(sock.send_to({buf.data(), n}, peer));
+  // Then silence: sensor packets must report the watchdog trip within 20 ms + a period.
+  protocol::SensorPacket s;
+  bool armed_seen = false, tripped = false;
+  double trip_time = 0.0;
+  for (int i = 0; i < 200 && !tripped; ++i) {
+    sockaddr_in from{};
+    std::int64_t rx = 0;
+    std::array<std::uint8_t, 256> in{};
+    const long m = sock.receive(in, from, rx, 50000000);
+    ASSERT_GT(m, 0);
+    ASSERT_EQ(protocol::decode({in.data(), static_cast<std::size_t>(m)}, s), protocol::DecodeError::kNone);
+    armed_seen |= (s.status & protocol::kStatusTorqueOn) != 0;
+    if (s.status & protocol::kStatusWatchdogTripped) {
+      tripped = true;
+      trip_time = s.target_time_ns * 1e-9;
+      EXPECT_EQ(s.status & protocol::kStatusTorqueOn, 0u);
+    }
+  }
+  EXPECT_TRUE(armed_seen);
+  ASSERT_TRUE(tripped);
+  EXPECT_LE(trip_time, 0.02 + 0.003);
+  EXPECT_GE(emu.stats().watchdog_trips, 1u);
+}
+
+TEST(Emulator, RigStopsWithinTwoPeriodsWhenTheDeviceStalls) {
+  const auto dir = test::scratch_dir("emu-stall");
+  EmulatorOptions eo;
+  eo.faults.stall_at_s = 0.6;  // Device time: after calibration (0.02 s) and some run.
+  eo.faults.stall_duration_s = 0.3;
+  EmulatorThread emu(eo);
+  UdpBackend udp(udp_to(emu.port()));
+  auto c = make_excitation_controller("sine:amplitude=0.02,frequency=2", 1e-3);
+  LoopOptions o = test::quick_options(dir + "/stall.csv", 5.0);
+  const RunReport r = run_loop(udp, *c, o);
+  EXPECT_FALSE(r.clean);
+  EXPECT_EQ(r.trip, Trip::kSensorTimeout);
+  EXPECT_NE(r.stop_reason.find("no fresh sensor data within 2 periods"), std::string::npos)
+      << r.stop_reason;
+  // Torque off no later than 2 periods after the last sample (+ scheduling slack).
+  EXPECT_LE(r.stop_latency_periods, 2.5);
+}
+
+TEST(Emulator, InjectedLossAndDuplicatesAreDroppedAndCounted) {
+  const auto dir = test::scratch_dir("emu-loss");
+  EmulatorOptions eo;
+  eo.faults.loss_probability = 0.05;
+  eo.faults.duplicate_probability = 0.05;
+  EmulatorThread emu(eo);
+  UdpBackend udp(udp_to(emu.port()));
+  auto c = make_excitation_controller("zero", 1e-3);
+  LoopOptions o = test::quick_options(dir + "/loss.csv", 1.0);
+  o.limits.sensor_timeout_periods = 5;  // Isolated losses must not stop the run.
+  const RunReport r = run_loop(udp, *c, o);
+  EXPECT_TRUE(r.clean) << r.stop_reason;
+  EXPECT_GT(r.counters.sensor.duplicates, 0u);
+  EXPECT_GT(r.counters.sensor.lost, 0u);
+  const EmulatorStats s = emu.stats();
+  EXPECT_GT(s.sensor_lost_injected, 0u);
+}
+
+}  // namespace
+}  // namespace flexid::rig

@@ -1,0 +1,191 @@
+// Scenario files and the scenario runner: metrics against closed forms, validation of bad
+// files (naming the key), determinism for a seed and independence of the number of jobs.
+#include "flexid/rig/scenario.hpp"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+namespace {
+
+using flexid::datasets::YamlReader;
+using namespace flexid::rig;
+
+const char* kSmallFile = R"(
+name: small
+task:
+  tip_final_m: -0.1
+  tf_s: 0.6
+  duration_s: 0.8
+controllers:
+  joint:
+    type: inversion-joint
+scenarios:
+  nominal: {}
+  noisy:
+    measurement_noise:
+      fraction: 0.01
+    white_noise_torque:
+      power: 0.0001
+      hold_s: 0.1
+    repetitions: 2
+  spread:
+    model_error:
+      parameter_spread:
+        hub_inertia_kg_m2: 0.05
+limits:
+  rms_error_m: 0.01
+monte_carlo:
+  seed: 11
+)";
+
+ScenarioFile small(const std::string& text = kSmallFile) {
+  return parse_scenario_file(YamlReader::parse(text, "small.yaml"));
+}
+
+std::string error_of(const std::string& text) {
+  try {
+    small(text);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+std::string replace(std::string s, const std::string& from, const std::string& to) {
+  const auto at = s.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  return s.replace(at, from.size(), to);
+}
+
+TEST(ScenarioMetrics, MatchClosedFormsForSineErrorAndExponentialSettling) {
+  const int n = 4001;
+  const double ts = 1e-3, tau = 0.3, yf = -0.35, band = 0.005;
+  Eigen::VectorXd t(n), tip(n), ref(n), torque(n), defl(n);
+  for (int k = 0; k < n; ++k) {
+    t(k) = k * ts;
+    ref(k) = yf;
+    tip(k) = yf * (1.0 - std::exp(-t(k) / tau));
+    torque(k) = -0.7 * std::sin(2 * M_PI * t(k));
+    defl(k) = t(k) >= 2.0 ? 1e-4 * std::cos(40 * t(k)) : 0.05;
+  }
+  ScenarioResult r;
+  scenario_metrics(t, tip, ref, torque, defl, 2.0, band, r);
+  // |yf| e^{-t/tau} = band  =>  t = tau ln(|yf| / band).
+  EXPECT_NEAR(r.settling_time_s, tau * std::log(0.35 / band), 1.5 * ts);
+  EXPECT_NEAR(r.peak_error_m, 0.35, 1e-12);
+  // RMS of yf e^{-t/tau} over [0, T]: sqrt(yf^2 tau (1 - e^{-2T/tau}) / (2 T)).
+  const double T = 4.0;
+  EXPECT_NEAR(r.rms_error_m, std::sqrt(yf * yf * tau * (1 - std::exp(-2 * T / tau)) / (2 * T)),
+              2e-3 * r.rms_error_m);
+  EXPECT_NEAR(r.peak_torque_n_m, 0.7, 1e-6);
+  EXPECT_NEAR(r.residual_vibration_m, 1e-4, 1e-7);
+}
+
+TEST(ScenarioMetrics, NeverSettlingIsInfinite) {
+  Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(100, 0, 0.099);
+  Eigen::VectorXd ref = Eigen::VectorXd::Constant(100, 1.0), tip = Eigen::VectorXd::Zero(100);
+  ScenarioResult r;
+  scenario_metrics(t, tip, ref, tip, tip, 0.05, 0.01, r);
+  EXPECT_TRUE(std::isinf(r.settling_time_s));
+}
+
+TEST(ScenarioFileParse, ReadsTaskControllersPerturbationsAndSeeds) {
+  const ScenarioFile f = small();
+  EXPECT_EQ(f.name, "small");
+  EXPECT_EQ(f.task.tf_s, 0.6);
+  ASSERT_EQ(f.controllers.size(), 1u);
+  EXPECT_EQ(f.controllers[0].type, "inversion-joint");
+  ASSERT_EQ(f.scenarios.size(), 3u);
+  EXPECT_EQ(f.scenarios[1].name, "noisy");
+  EXPECT_EQ(f.scenarios[1].repetitions, 2);
+  EXPECT_EQ(f.scenarios[1].perturbation.measurement_noise_fraction, 0.01);
+  EXPECT_EQ(f.scenarios[1].perturbation.noise_power, 0.0001);
+  EXPECT_EQ(f.scenarios[2].perturbation.parameter_spread.at("hub_inertia_kg_m2"), 0.05);
+  EXPECT_EQ(f.seed, 11u);
+  EXPECT_EQ(f.limits.rms_error_m, 0.01);
+  EXPECT_TRUE(std::isinf(f.limits.peak_torque_n_m));
+}
+
+TEST(ScenarioFileParse, ShippedFilesAreValid) {
+  for (const char* name : {"seed-validation.yaml", "path-following.yaml"}) {
+    const ScenarioFile f = load_scenario_file(std::string(FLEXID_SOURCE_DIR) + "/scenarios/" + name);
+    EXPECT_FALSE(f.controllers.empty()) << name;
+    EXPECT_FALSE(f.scenarios.empty()) << name;
+  }
+}
+
+TEST(ScenarioFileParse, UnknownControllerTypeNamesTheKeyAndTheKnownTypes) {
+  const std::string e = error_of(replace(kSmallFile, "type: inversion-joint", "type: lqr"));
+  EXPECT_NE(e.find("controllers.joint.type"), std::string::npos) << e;
+  EXPECT_NE(e.find("'lqr'"), std::string::npos) << e;
+  EXPECT_NE(e.find("pf-imc"), std::string::npos) << e;
+}
+
+TEST(ScenarioFileParse, NegativeDurationNamesTheKey) {
+  const std::string e = error_of(replace(kSmallFile, "duration_s: 0.8", "duration_s: -1"));
+  EXPECT_NE(e.find("task.duration_s"), std::string::npos) << e;
+}
+
+TEST(ScenarioFileParse, MissingKeyNamesIt) {
+  const std::string e = error_of(replace(kSmallFile, "  tf_s: 0.6\n", ""));
+  EXPECT_NE(e.find("task.tf_s"), std::string::npos) << e;
+  EXPECT_NE(e.find("missing"), std::string::npos) << e;
+}
+
+TEST(ScenarioFileParse, MisspelledKeySuggestsTheClosest) {
+  const std::string e = error_of(replace(kSmallFile, "repetitions: 2", "repetiitons: 2"));
+  EXPECT_NE(e.find("scenarios.noisy.repetiitons"), std::string::npos) << e;
+  EXPECT_NE(e.find("repetitions"), std::string::npos) << e;
+}
+
+TEST(ScenarioFileParse, DisturbanceEndingBeforeItStartsIsRejected) {
+  std::string text = replace(kSmallFile, "  nominal: {}\n",
+                             "  nominal:\n    disturbance:\n      start_s: 0.5\n      end_s: 0.2\n"
+                             "      torque_Nm: 0.1\n");
+  const std::string e = error_of(text);
+  EXPECT_NE(e.find("scenarios.nominal.disturbance.end_s"), std::string::npos) << e;
+}
+
+TEST(ScenarioFileParse, PathFollowingWithoutPathIsRejected) {
+  const std::string e = error_of(replace(kSmallFile, "type: inversion-joint", "type: pf-imc"));
+  EXPECT_NE(e.find("task.path"), std::string::npos) << e;
+}
+
+TEST(ScenarioRunner, DeterministicForASeedAndIndependentOfJobs) {
+  const ScenarioFile f = small();
+  ScenarioRunOptions one, two;
+  two.jobs = 2;
+  const std::string a = scenario_summary_csv(run_scenarios(f, one));
+  const std::string b = scenario_summary_csv(run_scenarios(f, one));
+  const std::string c = scenario_summary_csv(run_scenarios(f, two));
+  EXPECT_EQ(a, b);
+  EXPECT_EQ(a, c);
+  // Another seed changes the noisy runs (not the nominal one).
+  ScenarioFile g = f;
+  g.seed = 12;
+  const auto r1 = run_scenarios(f, one), r2 = run_scenarios(g, one);
+  EXPECT_EQ(r1[0].rms_error_m, r2[0].rms_error_m);
+  EXPECT_NE(r1[1].rms_error_m, r2[1].rms_error_m);
+  // Repetitions of a noisy scenario differ from each other.
+  EXPECT_NE(r1[1].rms_error_m, r1[2].rms_error_m);
+}
+
+TEST(ScenarioRunner, NominalJointInversionTracksAndDisturbanceWindowRaisesTheError) {
+  std::string text = replace(kSmallFile, "  spread:\n",
+                             "  push:\n    disturbance:\n      start_s: 0.2\n      end_s: 0.5\n"
+                             "      torque_Nm: 0.05\n  spread:\n");
+  ScenarioRunOptions o;
+  o.keep_logs = true;
+  const auto r = run_scenarios(small(text), o);
+  ASSERT_EQ(r.size(), 5u);
+  EXPECT_EQ(r[0].status, "ok");
+  EXPECT_TRUE(r[0].pass) << r[0].failed;
+  EXPECT_LT(r[0].rms_error_m, 1e-3);
+  EXPECT_EQ(r[3].scenario, "push");
+  EXPECT_GT(r[3].peak_error_m, 2 * r[0].peak_error_m);
+  // The log's reference ends at the task's target.
+  EXPECT_NEAR(r[0].log(r[0].log.rows() - 1, 2), -0.1, 1e-9);
+}
+
+}  // namespace
