@@ -4,6 +4,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "flexid/control/controller.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 
 namespace flexid::rig {
@@ -64,6 +65,37 @@ std::unique_ptr<RigController> make_excitation_controller(const std::string& spe
   return std::make_unique<OpenLoopController>(e, period_s);
 }
 
+namespace {
+
+// A controller from control/ (a `flexid design` file) on the rig loop.
+class DesignedController final : public RigController {
+ public:
+  explicit DesignedController(std::unique_ptr<control::Controller> c)
+      : c_(std::move(c)), w_(c_->make_workspace()) {}
+  std::string type() const override { return c_->type(); }
+  std::string description() const override { return c_->description(); }
+  void start(const SensorSample& s) override {
+    t0_ = s.time_s;
+    c_->reset(measurement(s), *w_);
+  }
+  double update(const SensorSample& s, double) override { return c_->update(measurement(s), *w_); }
+  double reference() const override { return w_->joint_reference_rad; }
+
+ private:
+  control::Measurement measurement(const SensorSample& s) const {
+    control::Measurement m;
+    m.time_s = s.time_s - t0_;
+    m.joint_angle_rad = s.joint_angle_rad;
+    m.gauge_curvature_per_m = s.curvature_per_m;
+    return m;
+  }
+  std::unique_ptr<control::Controller> c_;
+  std::unique_ptr<control::Workspace> w_;
+  double t0_ = 0.0;
+};
+
+}  // namespace
+
 std::unique_ptr<RigController> load_controller(const std::string& path, double period_s) {
   const auto doc = datasets::YamlReader::open(path);
   if (!doc.has("type")) {
@@ -81,8 +113,15 @@ std::unique_ptr<RigController> load_controller(const std::string& path, double p
                                                doc.has("rate_filter_s") ? doc.number("rate_filter_s")
                                                                         : 0.002);
   }
-  throw std::invalid_argument(doc.where("type") + ": unknown controller type '" + type +
-                              "' (expected open-loop or joint-pd)");
+  // Everything else is a designed controller (`flexid design ...`).
+  std::unique_ptr<control::Controller> c =
+      control::load_controller(control::YamlRecordReader<datasets::YamlReader>(doc));
+  if (std::abs(c->sample_period_s() - period_s) > 1e-12 * period_s) {
+    throw std::invalid_argument(path + ": controller designed for a " +
+                                std::to_string(c->sample_period_s()) + " s period, the backend runs at " +
+                                std::to_string(period_s) + " s");
+  }
+  return std::make_unique<DesignedController>(std::move(c));
 }
 
 }  // namespace flexid::rig

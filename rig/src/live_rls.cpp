@@ -45,9 +45,10 @@ void LiveRls::push(double theta, const std::array<double, 3>& kappa, double tau)
     qd += w1_(j) * window_.col(c).head<3>();
     qdd += w2_(j) * window_.col(c).head<3>();
   }
-  // The torque is held over each period (ZOH): the centre sample's torque is what acted
-  // around the centre instant.
-  const double tau_c = window_(3, (head_ + n / 2) % n);
+  // The torque is held over each period (ZOH): u_c acts on [t_c, t_c+1), u_c-1 before t_c.
+  // The centred fit's q''(t_c) averages both sides, so the regressor is their mean.
+  const double tau_c =
+      0.5 * (window_(3, (head_ + n / 2) % n) + window_(3, (head_ + n / 2 - 1) % n));
   const ident::GreyBoxRegressor phi = ident::grey_box_regressor(q, qd, tau_c, options_.grey_box);
   rls_.update(phi, qdd);
 }

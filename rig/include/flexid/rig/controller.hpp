@@ -68,7 +68,9 @@ std::unique_ptr<RigController> make_excitation_controller(const std::string& spe
                                                           double period_s);
 
 /// Loads a controller file (YAML with `type`): "open-loop" (key input: excitation spec),
-/// "joint-pd" (kp, kv, reference: spec). Throws std::invalid_argument naming the file and key.
+/// "joint-pd" (kp, kv, reference: spec), or any controller written by `flexid design`
+/// (control::load_controller; its period must equal period_s). Throws std::invalid_argument
+/// naming the file and key.
 std::unique_ptr<RigController> load_controller(const std::string& path, double period_s);
 
 }  // namespace flexid::rig

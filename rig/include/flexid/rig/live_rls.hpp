@@ -18,7 +18,9 @@
 namespace flexid::rig {
 
 struct LiveRlsOptions {
-  int half_window = 12;
+  /// Window 2 m + 1 = 11 samples: short against the second mode's period (~27 ms on the IST
+  /// arm), so the fitted q'' is not attenuated; order 4 keeps the fit exact for quartics.
+  int half_window = 5;
   int polynomial_order = 4;
   ident::GreyBoxOptions grey_box{.coulomb_friction = false};
 };
