@@ -1,0 +1,144 @@
+// End-to-end: `flexid rig-emulator` as a separate process, `flexid rig run/excite` against it on
+// loopback, SIGSTOP of the emulator, kill -9 of the rig.
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "cli_runner.hpp"
+#include "flexid/datasets/log_io.hpp"
+
+namespace flexid::test {
+namespace {
+
+// Spawns `flexid args...` with output to a file; returns the pid.
+pid_t spawn_flexid(const std::vector<std::string>& args, const std::string& output_file) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int fd = ::open(output_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(fd, 1);
+    dup2(fd, 2);
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(FLEXID_BINARY));
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(FLEXID_BINARY, argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path);
+  return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+
+int free_udp_port() {
+  // The pid keeps parallel test processes apart.
+  return 20000 + static_cast<int>(getpid() % 20000);
+}
+
+long csv_rows(const std::string& path) {
+  std::ifstream f(path);
+  long n = -1;
+  std::string line;
+  while (std::getline(f, line)) ++n;
+  return n;
+}
+
+void write_pd_controller(const std::string& path) {
+  std::ofstream(path) << "type: joint-pd\nkp: 2.0\nkv: 0.1\nreference: \"joint-square:amplitude=0.02,period=1\"\n";
+}
+
+TEST(CliRig, RunsAControllerAgainstTheEmulatorProcessAndLogsEverySample) {
+  TempDir dir;
+  const int port = free_udp_port();
+  const pid_t emu = spawn_flexid({"rig-emulator", "--preset", "ist-rig", "--listen",
+                                  "127.0.0.1:" + std::to_string(port), "--no-realtime"},
+                                 dir.file("emu.txt"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  write_pd_controller(dir.file("pd.yaml"));
+  const CommandResult r = run_flexid("rig run --backend udp://127.0.0.1:" + std::to_string(port) +
+                                     " --controller " + dir.file("pd.yaml") +
+                                     " --duration 2 --no-realtime --out " + dir.file("run.csv"));
+  kill(emu, SIGTERM);
+  waitpid(emu, nullptr, 0);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const datasets::LoadedLog log = datasets::load_log(dir.file("run.csv"));
+  EXPECT_GE(log.data.samples(), 1990);
+  EXPECT_EQ(log.metadata.extra.at("rig_status"), "completed");
+  EXPECT_EQ(log.metadata.extra.at("rig_backend"), "udp://127.0.0.1:" + std::to_string(port));
+  EXPECT_EQ(log.metadata.extra.at("rig_controller_sha256").size(), 64u);
+  EXPECT_TRUE(log.metadata.extra.count("rig_timing_latency_p999_us"));
+  EXPECT_NE(slurp(dir.file("emu.txt")).find("serving"), std::string::npos);
+}
+
+TEST(CliRig, StoppingTheEmulatorWithSigstopStopsTheRigWithinTwoPeriods) {
+  TempDir dir;
+  const int port = free_udp_port() + 1;
+  const pid_t emu = spawn_flexid({"rig-emulator", "--listen", "127.0.0.1:" + std::to_string(port),
+                                  "--no-realtime"},
+                                 dir.file("emu.txt"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  write_pd_controller(dir.file("pd.yaml"));
+  const pid_t rig = spawn_flexid({"rig", "run", "--backend", "udp://127.0.0.1:" + std::to_string(port),
+                                  "--controller", dir.file("pd.yaml"), "--duration", "20",
+                                  "--no-realtime", "--out", dir.file("run.csv")},
+                                 dir.file("rig.txt"));
+  while (csv_rows(dir.file("run.csv")) < 500) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  kill(emu, SIGSTOP);
+  int status = 0;
+  waitpid(rig, &status, 0);
+  kill(emu, SIGCONT);
+  kill(emu, SIGTERM);
+  waitpid(emu, nullptr, 0);
+  const std::string out = slurp(dir.file("rig.txt"));
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 3) << out;
+  EXPECT_NE(out.find("no fresh sensor data within 2 periods"), std::string::npos) << out;
+  const datasets::LoadedLog log = datasets::load_log(dir.file("run.csv"));
+  EXPECT_EQ(log.metadata.extra.at("rig_trip"), "sensor timeout");
+}
+
+TEST(CliRig, KillNineLosesAtMostTheLastHundredMillisecondsAndTheLogStaysReadable) {
+  TempDir dir;
+  const std::string log_path = dir.file("run.csv");
+  const pid_t rig = spawn_flexid({"rig", "excite", "--backend", "sim", "--input",
+                                  "prbs:amplitude=0.02,hold=0.01", "--duration", "30",
+                                  "--no-realtime", "--out", log_path},
+                                 dir.file("rig.txt"));
+  long n0 = 0;
+  auto t0 = std::chrono::steady_clock::now();
+  while ((n0 = csv_rows(log_path)) < 1) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    t0 = std::chrono::steady_clock::now();
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  const auto tk = std::chrono::steady_clock::now();
+  kill(rig, SIGKILL);
+  waitpid(rig, nullptr, 0);
+  const double elapsed_ms = std::chrono::duration<double, std::milli>(tk - t0).count();
+  std::vector<std::string> warnings;
+  const datasets::Dataset d = datasets::read_log(log_path, {}, &warnings);
+  // At least what the file held at t0 plus one sample per ms since, minus 100 ms.
+  EXPECT_GE(d.samples(), n0 + static_cast<long>(elapsed_ms) - 100)
+      << "elapsed " << elapsed_ms << " ms, first rows " << n0;
+}
+
+TEST(CliRig, BadBackendSpecIsAUsageErrorNamingTheForms) {
+  TempDir dir;
+  const CommandResult r =
+      run_flexid("rig excite --backend tcp://x --input zero --out " + dir.file("x.csv"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("udp://HOST:PORT"), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace flexid::test
