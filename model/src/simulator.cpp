@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "cvodes_integrator.hpp"
+#include "simulator_fast.hpp"
 
 namespace flexid::model {
 namespace {
@@ -40,6 +41,16 @@ void validate_options(const SimulatorOptions& o) {
   }
   if (!(std::isfinite(o.absolute_tolerance) && o.absolute_tolerance > 0.0)) {
     bad("absolute_tolerance", "a finite number > 0", o.absolute_tolerance);
+  }
+  if (!(std::isfinite(o.exponential_relative_tolerance) && o.exponential_relative_tolerance > 0.0 &&
+        o.exponential_relative_tolerance < 1.0)) {
+    bad("exponential_relative_tolerance", "a number in (0, 1)", o.exponential_relative_tolerance);
+  }
+  if (!(std::isfinite(o.exponential_absolute_tolerance) && o.exponential_absolute_tolerance > 0.0)) {
+    bad("exponential_absolute_tolerance", "a finite number > 0", o.exponential_absolute_tolerance);
+  }
+  if (o.exponential_max_level < 0 || o.exponential_max_level > 24) {
+    bad("exponential_max_level", "an integer in [0, 24]", o.exponential_max_level);
   }
   if (!(std::isfinite(o.max_tip_deflection_fraction) && o.max_tip_deflection_fraction > 0.0)) {
     bad("max_tip_deflection_fraction", "a finite number > 0", o.max_tip_deflection_fraction);
@@ -85,12 +96,15 @@ struct Simulator::Impl final : detail::OdeSystem {
   mutable Mat a, dfdq, dfdqd, dq, dqd;
 
   SimState state;
-  Vec acceleration;
+  mutable Vec acceleration;
+  mutable bool acceleration_current = false;  // the fast path computes q'' only on request
   long step_index = 0;
   double start_time = 0.0;
   double last_friction = 0.0;
 
-  std::unique_ptr<detail::CvodesIntegrator> integrator;
+  std::unique_ptr<detail::CvodesIntegrator> integrator;    // CVODES methods
+  std::unique_ptr<detail::ExponentialIntegrator> fast;      // kExponential
+  long fast_substeps = 0, fast_evaluations = 0;
 
   Impl(const PhysicalParams& p, const SimulatorOptions& o)
       : params(p), opts((validate_options(o), o)), link(p, o.elements) {
@@ -144,6 +158,30 @@ struct Simulator::Impl final : detail::OdeSystem {
     dqd.resize(n, n);
     acceleration = Vec::Zero(n);
 
+    if (opts.method == IntegrationMethod::kExponential) {
+      detail::ExponentialModel em;
+      em.m = m;
+      em.k = k;
+      em.c = c;
+      em.g = g;
+      em.m_inv = m_inv;
+      em.mee_inv = mee_inv;
+      em.u = u;
+      em.b = b;
+      em.u0 = u0;
+      em.deflection_tip_row = deflection_tip_row;
+      em.nonlinear = opts.nonlinear;
+      em.viscous = viscous;
+      em.coulomb = coulomb;
+      em.breakaway = breakaway;
+      em.stick_slip = stick_slip;
+      em.sample_period_s = opts.sample_period_s;
+      em.relative_tolerance = opts.exponential_relative_tolerance;
+      em.absolute_tolerance = opts.exponential_absolute_tolerance;
+      em.max_accuracy_level = opts.exponential_max_level;
+      fast = detail::make_exponential_integrator(em);
+      return;
+    }
     detail::CvodesSettings settings;
     settings.relative_tolerance = opts.relative_tolerance;
     settings.absolute_tolerance = opts.absolute_tolerance;
@@ -324,14 +362,20 @@ struct Simulator::Impl final : detail::OdeSystem {
     state.time_s = t;
   }
 
-  double mass_determinant_ratio(const Vec& q) const {
+  template <typename Q>
+  double mass_determinant_ratio(const Q& q) const {
     if (!opts.nonlinear) return 1.0;
     const auto w = q.tail(ne);
-    return 1.0 + w.dot(g * w) * u0;
+    gw.noalias() = g * w;
+    return 1.0 + w.dot(gw) * u0;
   }
 
-  void check_validity(const Vec& q, double t) const {
-    const double nu_l = deflection_tip_row.dot(q);
+  template <typename Q>
+  void check_validity(const Q& q, double t) const {
+    check_validity_values(deflection_tip_row.dot(q), mass_determinant_ratio(q), t);
+  }
+
+  void check_validity_values(double nu_l, double ratio, double t) const {
     const double limit = opts.max_tip_deflection_fraction * params.beam_length_m;
     if (!(std::abs(nu_l) <= limit)) {
       throw ValidityError("simulator: at t = " + format_double(t) + " s the tip deflection |nu(L)| = " +
@@ -341,7 +385,6 @@ struct Simulator::Impl final : detail::OdeSystem {
                           " m, beyond which the model quadratic in the deformation is not valid "
                           "(reduce the torque or raise max_tip_deflection_fraction)");
     }
-    const double ratio = mass_determinant_ratio(q);
     if (!(ratio >= opts.min_mass_determinant_ratio)) {
       throw ValidityError("simulator: at t = " + format_double(t) +
                           " s the mass matrix M(q) is losing positive definiteness (det M(q) / "
@@ -354,6 +397,54 @@ struct Simulator::Impl final : detail::OdeSystem {
   void finish_sample() {
     last_friction = accelerations(state.q, state.qdot, mode);
     acceleration = qdd;
+    acceleration_current = true;
+  }
+
+  const Vec& current_acceleration() const {
+    if (!acceleration_current) {
+      accelerations(state.q, state.qdot, mode);
+      acceleration = qdd;
+      acceleration_current = true;
+    }
+    return acceleration;
+  }
+
+  // kExponential: one sample period (same ZOH, saturation and friction-mode logic as CVODES).
+  void fast_step(double joint_input, double t1, SimStep& out) {
+    load_state();
+    if (need_restart || joint_input != input) {
+      input = joint_input;
+      prepare_restart();
+      need_restart = false;
+    }
+    bool is_stuck = mode == Mode::kStick;
+    detail::ExponentialStepResult r;
+    try {
+      r = fast->advance(y.data(), input, is_stuck, slip_direction, kMaxFrictionSwitchesPerStep);
+    } catch (const detail::FrictionChatter& e) {
+      need_restart = true;
+      throw ValidityError("simulator: at t = " + format_double(state.time_s + e.offset_s) +
+                          " s more than " + std::to_string(kMaxFrictionSwitchesPerStep) +
+                          " stick/slip switches in one sample period (friction chatter)");
+    }
+    mode = is_stuck ? Mode::kStick : Mode::kSlip;
+    fast_substeps += r.substeps;
+    fast_evaluations += r.nonlinear_evaluations;
+    try {
+      check_validity_values(r.tip_deflection_m, r.mass_determinant_ratio, t1);
+    } catch (...) {
+      need_restart = true;
+      throw;
+    }
+    if (r.friction_switches > 0) {
+      out.last_friction_switch_time_s = state.time_s + r.last_switch_offset_s;
+    }
+    store_state(t1);
+    ++step_index;
+    last_friction = r.friction_torque_n_m;
+    acceleration_current = false;
+    out.friction_switches = r.friction_switches;
+    out.integrator_steps = r.substeps;
   }
 };
 
@@ -418,6 +509,13 @@ SimStep Simulator::step(double torque_command_n_m, double disturbance_torque_n_m
 
   const double t0 = im.state.time_s;
   const double t1 = im.start_time + static_cast<double>(im.step_index + 1) * im.opts.sample_period_s;
+  if (im.fast) {
+    im.fast_step(joint_input, t1, out);
+    out.time_s = t1;
+    out.friction_torque_n_m = im.last_friction;
+    out.stuck = im.mode == Impl::Mode::kStick;
+    return out;
+  }
   const long steps_before = im.integrator->total_steps();
   im.load_state();
   try {
@@ -439,6 +537,7 @@ SimStep Simulator::step(double torque_command_n_m, double disturbance_torque_n_m
                             std::to_string(kMaxFrictionSwitchesPerStep) +
                             " stick/slip switches in one sample period (friction chatter)");
       }
+      out.last_friction_switch_time_s = t;
       if (im.mode == Impl::Mode::kSlip) im.y(im.n) = 0.0;  // theta' reached zero
       im.decide_mode_at_rest();
       im.integrator->restart(t, im.y.data());
@@ -467,7 +566,9 @@ SimStep Simulator::step(double torque_command_n_m, double disturbance_torque_n_m
 }
 
 const SimState& Simulator::state() const { return impl_->state; }
-const Eigen::VectorXd& Simulator::acceleration() const { return impl_->acceleration; }
+const Eigen::VectorXd& Simulator::acceleration() const {
+  return impl_->current_acceleration();
+}
 double Simulator::time_s() const { return impl_->state.time_s; }
 double Simulator::hub_angle_rad() const { return impl_->state.q(0); }
 double Simulator::hub_rate_rad_s() const { return impl_->state.qdot(0); }
@@ -493,6 +594,13 @@ double Simulator::energy_j() const {
   return kinetic + 0.5 * q.dot(im.tmp_n);
 }
 IntegratorStatistics Simulator::integrator_statistics() const {
+  if (impl_->fast) {
+    IntegratorStatistics s;
+    s.steps = impl_->fast_substeps;
+    s.rhs_evaluations = impl_->fast_evaluations;
+    s.exponential = true;
+    return s;
+  }
   const detail::CvodesStatistics c = impl_->integrator->statistics();
   IntegratorStatistics s;
   s.steps = c.steps;

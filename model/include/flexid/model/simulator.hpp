@@ -3,13 +3,16 @@
 // equations of motion quadratic in the deformation, derived by Lagrange from the same Hermite
 // discretization as FlexibleLinkModel, with joint friction (viscous, Coulomb, stiction: exact
 // stick/slip switching by root finding), actuator saturation and a validity watch. Integrated
-// with SUNDIALS CVODES (private; no SUNDIALS types here). Derivation: docs/simulator.md.
+// with SUNDIALS CVODES (private; no SUNDIALS types here) by default, or opt-in with an
+// exponential integrator 20-100x faster (IntegrationMethod::kExponential). Derivation and
+// accuracy: docs/simulator.md.
 //
 // Generalized coordinates q = [theta, w_1, w'_1, ..., w_N, w'_N] as in FlexibleLinkModel.
 //   T = 1/2 q'^T M q' + 1/2 theta'^2 w^T G w,   G = M_nn - K_g,   V = 1/2 q^T K q
 // (M_nn: elastic mass without the tip's rotary inertia; K_g: geometric stiffness per theta'^2)
 //   (I(w)) theta'' + b^T w'' + 2 theta' w^T G w' + (C q')_0 = tau + tau_d + tau_friction
 //   b theta'' + M_ee w'' + (K_ee - theta'^2 G) w + (C q')_e = 0,   I(w) = M_00 + w^T G w.
+#include <limits>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -31,9 +34,19 @@ class ValidityError : public std::runtime_error {
 };
 
 enum class IntegrationMethod {
-  kAuto,   ///< Adams when the discretization is not stiff (N <= 2), BDF otherwise.
-  kBdf,
-  kAdams,
+  kAuto,   ///< CVODES: Adams when the discretization is not stiff (N <= 2), BDF otherwise.
+  kBdf,    ///< CVODES BDF.
+  kAdams,  ///< CVODES Adams.
+  /// Opt-in fast path (no CVODES): the linear model of the current friction mode integrated
+  /// exactly over the held input (matrix exponentials precomputed at construction for substeps
+  /// T / 2^j), the quadratic remainder (hub-inertia growth, Coriolis, centrifugal) by the
+  /// integrating-factor (Lawson) RK4 scheme with an embedded error estimate that halves or
+  /// doubles the substep against exponential_relative/absolute_tolerance; stick/slip switches
+  /// located by bisection to T / 2^30. While stuck and for nonlinear = false it is exact.
+  /// Accuracy against CVODES at tight tolerances (tests/model/simulator_fast_test.cpp): state
+  /// error <= 1e-6 of the motion's range on step, PRBS and friction spin-up inputs, N = 1, 2, 4;
+  /// switch times within 1e-9 s. Not bit-identical to the CVODES methods.
+  kExponential,
 };
 
 struct SimulatorOptions {
@@ -49,6 +62,13 @@ struct SimulatorOptions {
   bool friction = true;
   /// false: the structural (modal / Rayleigh) damping of the beam is dropped.
   bool structural_damping = true;
+  /// kExponential only: the substep's local error estimate (velocity components) must stay
+  /// below exponential_absolute_tolerance + exponential_relative_tolerance * |q'_i|.
+  /// (relative_tolerance / absolute_tolerance above are CVODES's.)
+  double exponential_relative_tolerance = 1e-7;
+  double exponential_absolute_tolerance = 1e-9;
+  /// kExponential only: the finest substep used for accuracy is sample_period_s / 2^this.
+  int exponential_max_level = 12;
   /// Validity watch: |nu(L)| <= this * L at every sample instant.
   double max_tip_deflection_fraction = 0.1;
   /// Validity watch: the mass matrix must stay positive definite with margin:
@@ -74,16 +94,22 @@ struct SimStep {
   double friction_torque_n_m = 0.0;
   bool stuck = false;                   ///< Hub held by stiction at the end of the step.
   int friction_switches = 0;            ///< Stick/slip/reversal events inside the step.
-  long integrator_steps = 0;            ///< CVODES internal steps taken in this call.
+  /// Time of the last stick/slip/reversal event inside the step; NaN if none.
+  double last_friction_switch_time_s = std::numeric_limits<double>::quiet_NaN();
+  /// CVODES internal steps (kExponential: substeps) taken in this call.
+  long integrator_steps = 0;
 };
 
-/// CVODES counters (steps, rhs evaluations and restarts are totals since construction).
+/// CVODES counters (steps, rhs evaluations and restarts are totals since construction). For
+/// kExponential: steps = substeps, rhs_evaluations = evaluations of the quadratic remainder,
+/// both totals since construction; the other counters stay 0.
 struct IntegratorStatistics {
   long steps = 0, rhs_evaluations = 0, restarts = 0;
   long error_test_failures = 0, nonlinear_convergence_failures = 0, jacobian_evaluations = 0;
   double last_step_s = 0.0;
   int last_order = 0;
   bool adams = false;  ///< Method in use: Adams (true) or BDF.
+  bool exponential = false;  ///< Method in use is kExponential.
 };
 
 class Simulator {
@@ -102,7 +128,8 @@ class Simulator {
 
   /// Advances one sample period with the torque command held; applies saturation and friction;
   /// throws ValidityError if the deflection leaves the model's validity or M loses
-  /// definiteness, or if CVODES fails. Does not allocate.
+  /// definiteness, or if CVODES fails. Does not allocate (kExponential: checked by a test with
+  /// a counting operator new; CVODES itself may allocate on restarts).
   SimStep step(double torque_command_n_m, double disturbance_torque_n_m = 0.0);
 
   const SimState& state() const;
