@@ -1,0 +1,88 @@
+// flexid scenarios run end to end: the summary CSV is the same for --jobs 1 and --jobs 2, and
+// bad files fail before anything runs, naming the key.
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "cli_runner.hpp"
+
+namespace {
+
+using flexid::test::run_flexid;
+using flexid::test::TempDir;
+
+const char* kFile = R"(
+name: cli-small
+task:
+  tip_final_m: -0.1
+  tf_s: 0.5
+  duration_s: 0.7
+controllers:
+  torque:
+    type: inversion
+  joint:
+    type: inversion-joint
+scenarios:
+  nominal: {}
+  noisy:
+    measurement_noise:
+      fraction: 0.01
+    repetitions: 2
+limits:
+  rms_error_m: 0.05
+monte_carlo:
+  seed: 3
+)";
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path);
+  std::ostringstream os;
+  os << f.rdbuf();
+  return os.str();
+}
+
+TEST(ScenariosCli, JobsTwoWritesTheSameSummaryAsJobsOne) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << kFile;
+  const auto r1 = run_flexid("scenarios run " + dir.file("s.yaml") + " --jobs 1 --out " + dir.file("one"));
+  ASSERT_EQ(r1.exit_code, 0) << r1.output;
+  const auto r2 = run_flexid("scenarios run " + dir.file("s.yaml") + " --jobs 2 --out " + dir.file("two"));
+  ASSERT_EQ(r2.exit_code, 0) << r2.output;
+  const std::string a = slurp(dir.file("one/summary.csv")), b = slurp(dir.file("two/summary.csv"));
+  EXPECT_EQ(a, b);
+  // Header + 2 controllers x (1 + 2) runs.
+  EXPECT_EQ(std::count(a.begin(), a.end(), '\n'), 7);
+  EXPECT_EQ(a.rfind("controller,scenario,repetition,seed,rms_error_m,", 0), 0u);
+}
+
+TEST(ScenariosCli, UnknownControllerFailsBeforeAnythingRunsNamingTheKey) {
+  TempDir dir;
+  std::string text = kFile;
+  text.replace(text.find("type: inversion\n"), 16, "type: inversio\n");
+  std::ofstream(dir.file("bad.yaml")) << text;
+  const auto r = run_flexid("scenarios run " + dir.file("bad.yaml") + " --out " + dir.file("out"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("controllers.torque.type"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("out")));
+}
+
+TEST(ScenariosCli, NegativeDurationAndMissingKeyFailNamingTheKey) {
+  TempDir dir;
+  std::string neg = kFile;
+  neg.replace(neg.find("duration_s: 0.7"), 15, "duration_s: -2");
+  std::ofstream(dir.file("neg.yaml")) << neg;
+  auto r = run_flexid("scenarios run " + dir.file("neg.yaml") + " --out " + dir.file("out"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("task.duration_s"), std::string::npos) << r.output;
+  std::string missing = kFile;
+  missing.erase(missing.find("  tip_final_m: -0.1\n"), 20);
+  std::ofstream(dir.file("missing.yaml")) << missing;
+  r = run_flexid("scenarios run " + dir.file("missing.yaml") + " --out " + dir.file("out"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("task.tip_final_m"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("out")));
+}
+
+}  // namespace
