@@ -117,6 +117,7 @@ struct Emulator::Impl {
     bool stalled_done = f.stall_at_s < 0.0;
     bool was_tripped = false;
     while (!stop.load(std::memory_order_relaxed)) {
+      const std::int64_t tick_start = detail::monotonic_ns();
       if (!first && !rig.advance()) local.simulation_fault = true;
       first = false;
       ++local.ticks;
@@ -154,6 +155,8 @@ struct Emulator::Impl {
           }
         }
       }
+      local.max_tick_us =
+          std::max(local.max_tick_us, (detail::monotonic_ns() - tick_start) * 1e-3);
       publish();
       if (!stalled_done && rig.time_s() >= f.stall_at_s) {
         // The device hangs: nothing is served, nothing is read; the clock runs on.

@@ -1,5 +1,8 @@
 #include "flexid/rig/loop.hpp"
 
+#include <pthread.h>
+#include <sched.h>
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -205,6 +208,11 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
 
   // Everything the tick needs exists now.
   LatencyHistogram hist;
+  // The loop thread's scheduling is restored afterwards: the caller (a test, the bench) goes on
+  // with its own policy.
+  int old_policy = SCHED_OTHER;
+  sched_param old_param{};
+  pthread_getschedparam(pthread_self(), &old_policy, &old_param);
   if (o.realtime) {
     report.realtime = setup_realtime_thread(o.realtime_request);
     if (!report.realtime.warning.empty() && o.print) o.print("warning: " + report.realtime.warning);
@@ -303,6 +311,7 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
     if (safety.stopped()) break;
   }
   backend.disarm();
+  if (report.realtime.fifo) pthread_setschedparam(pthread_self(), old_policy, &old_param);
   loop_done.store(true, std::memory_order_release);
   writer_thread.join();
   report.counters = backend.counters();

@@ -72,7 +72,9 @@ TEST(CliRig, RunsAControllerAgainstTheEmulatorProcessAndLogsEverySample) {
   kill(emu, SIGTERM);
   waitpid(emu, nullptr, 0);
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  const datasets::LoadedLog log = datasets::load_log(dir.file("run.csv"));
+  datasets::LogReadOptions gaps_ok;  // A lost packet is a one-period gap in time_s.
+  gaps_ok.jitter_tolerance = 100.0;
+  const datasets::LoadedLog log = datasets::load_log(dir.file("run.csv"), gaps_ok);
   EXPECT_GE(log.data.samples(), 1990);
   EXPECT_EQ(log.metadata.extra.at("rig_status"), "completed");
   EXPECT_EQ(log.metadata.extra.at("rig_backend"), "udp://127.0.0.1:" + std::to_string(port));
@@ -103,7 +105,9 @@ TEST(CliRig, StoppingTheEmulatorWithSigstopStopsTheRigWithinTwoPeriods) {
   const std::string out = slurp(dir.file("rig.txt"));
   EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 3) << out;
   EXPECT_NE(out.find("no fresh sensor data within 2 periods"), std::string::npos) << out;
-  const datasets::LoadedLog log = datasets::load_log(dir.file("run.csv"));
+  datasets::LogReadOptions gaps_ok;
+  gaps_ok.jitter_tolerance = 100.0;
+  const datasets::LoadedLog log = datasets::load_log(dir.file("run.csv"), gaps_ok);
   EXPECT_EQ(log.metadata.extra.at("rig_trip"), "sensor timeout");
 }
 

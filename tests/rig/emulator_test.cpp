@@ -12,6 +12,16 @@
 #include "../../rig/src/udp_socket.hpp"
 #include "rig_test_support.hpp"
 
+namespace flexid::rig::test {
+// Loopback runs need a real-time loop thread when permitted (restored after each run).
+inline LoopOptions udp_options(const std::string& log, double duration_s) {
+  LoopOptions o = quick_options(log, duration_s);
+  o.realtime = true;
+  o.realtime_request.lock_memory = false;
+  return o;
+}
+}  // namespace flexid::rig::test
+
 namespace flexid::rig {
 namespace {
 
@@ -20,7 +30,11 @@ namespace col = datasets::columns;
 class EmulatorThread {
  public:
   explicit EmulatorThread(EmulatorOptions o) : emulator_(o) {
-    thread_ = std::thread([this] { emulator_.run(stop_); });
+    thread_ = std::thread([this] {
+      // Like the emulator process: SCHED_FIFO when permitted (the machine is shared).
+      setup_realtime_thread({.fifo = true, .priority = 81, .lock_memory = false});
+      emulator_.run(stop_);
+    });
   }
   ~EmulatorThread() {
     stop_ = true;
@@ -49,10 +63,14 @@ TEST(Emulator, OpenLoopRunOverUdpLogsEverySampleAndMatchesTheInProcessSim) {
   UdpBackend udp(udp_to(emu.port()));
   const std::string input = "multisine:amplitude=0.02,f0=0.5,f1=20,count=8";
   auto c1 = make_excitation_controller(input, 1e-3);
-  LoopOptions o = test::quick_options(dir + "/udp.csv", 2.0);
+  LoopOptions o = test::udp_options(dir + "/udp.csv", 2.0);
   const RunReport r = run_loop(udp, *c1, o);
-  ASSERT_TRUE(r.clean) << r.stop_reason;
-  const datasets::Dataset d = datasets::read_log(o.log_path);
+  ASSERT_TRUE(r.clean) << r.stop_reason << "; emulator overruns " << emu.stats().overruns
+                       << ", max step " << emu.stats().max_tick_us << " us";
+  // A lost sensor packet leaves a gap of one period in time_s: read with a tolerance for it.
+  datasets::LogReadOptions gaps_ok;
+  gaps_ok.jitter_tolerance = 100.0;
+  const datasets::Dataset d = datasets::read_log(o.log_path, gaps_ok);
   EXPECT_EQ(d.samples(), r.rows_logged);
   // Every sensor sequence accounted for: logged rows + lost + superseded span first..last.
   const auto& sc = r.counters.sensor;
@@ -127,7 +145,7 @@ TEST(Emulator, RigStopsWithinTwoPeriodsWhenTheDeviceStalls) {
   EmulatorThread emu(eo);
   UdpBackend udp(udp_to(emu.port()));
   auto c = make_excitation_controller("sine:amplitude=0.02,frequency=2", 1e-3);
-  LoopOptions o = test::quick_options(dir + "/stall.csv", 5.0);
+  LoopOptions o = test::udp_options(dir + "/stall.csv", 5.0);
   const RunReport r = run_loop(udp, *c, o);
   EXPECT_FALSE(r.clean);
   EXPECT_EQ(r.trip, Trip::kSensorTimeout);
@@ -145,7 +163,7 @@ TEST(Emulator, InjectedLossAndDuplicatesAreDroppedAndCounted) {
   EmulatorThread emu(eo);
   UdpBackend udp(udp_to(emu.port()));
   auto c = make_excitation_controller("zero", 1e-3);
-  LoopOptions o = test::quick_options(dir + "/loss.csv", 1.0);
+  LoopOptions o = test::udp_options(dir + "/loss.csv", 1.0);
   o.limits.sensor_timeout_periods = 5;  // Isolated losses must not stop the run.
   const RunReport r = run_loop(udp, *c, o);
   EXPECT_TRUE(r.clean) << r.stop_reason;

@@ -46,6 +46,7 @@ struct EmulatorStats {
   std::uint64_t watchdog_trips = 0;
   std::uint64_t overruns = 0;  ///< Periods where the emulator itself woke up late (> 1 period).
   std::uint64_t peers = 0;     ///< Distinct sessions served.
+  double max_tick_us = 0.0;    ///< Longest simulator step + sample + send of one period.
   bool simulation_fault = false;
 };
 
