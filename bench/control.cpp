@@ -2,6 +2,7 @@
 #include <benchmark/benchmark.h>
 
 #include "flexid/control/designs.hpp"
+#include "flexid/control/normal_form.hpp"
 #include "flexid/control/riccati.hpp"
 #include "flexid/control/stable_inversion.hpp"
 #include "flexid/model/flexible_link.hpp"
@@ -33,7 +34,45 @@ void BM_InversionDesignWithTables(benchmark::State& s) {
   o.task.yf = -0.35;
   for (auto _ : s) benchmark::DoNotOptimize(control::design_inversion(g, o));
 }
-BENCHMARK(BM_InversionDesignWithTables)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_InversionDesignWithTables)->Unit(benchmark::kMicrosecond);
+
+void BM_PlannedTrajectoryClosedForm(benchmark::State& s) {
+  const model::LinearModel g = ist();
+  control::InversionTask t;
+  t.tf_s = 2.7;
+  t.yf = -0.35;
+  const control::InversionPlan plan = control::plan_stable_inversion(g, t, 0, 0);
+  for (auto _ : s) benchmark::DoNotOptimize(control::planned_trajectory(plan, g, 1e-3, 3700));
+}
+BENCHMARK(BM_PlannedTrajectoryClosedForm)->Unit(benchmark::kMicrosecond);
+
+void BM_PfNormalDesign(benchmark::State& s) {
+  const model::LinearModel g = ist();
+  control::NormalFormDesignOptions o;
+  o.task.tf_s = 2.7;
+  o.task.yf = -0.35;
+  for (auto _ : s) benchmark::DoNotOptimize(control::design_pf_normal(g, o));
+}
+BENCHMARK(BM_PfNormalDesign)->Unit(benchmark::kMicrosecond);
+
+void BM_PfNormalUpdate(benchmark::State& s) {
+  const model::LinearModel g = ist();
+  control::NormalFormDesignOptions o;
+  o.task.tf_s = 2.7;
+  o.task.yf = -0.35;
+  const control::NormalFormDesign d = control::design_pf_normal(g, o);
+  auto ws = d.controller->make_workspace();
+  control::Measurement m;
+  d.controller->reset(m, *ws);
+  long k = 0;
+  for (auto _ : s) {
+    m.time_s = 1e-3 * static_cast<double>(k % 3000);
+    m.joint_angle_rad = 1e-3 * static_cast<double>(k % 7);
+    benchmark::DoNotOptimize(d.controller->update(m, *ws));
+    if (++k % 3000 == 0) d.controller->reset(m, *ws);
+  }
+}
+BENCHMARK(BM_PfNormalUpdate)->Unit(benchmark::kNanosecond);
 
 void BM_Lqr(benchmark::State& s) {
   const model::LinearModel g = ist();

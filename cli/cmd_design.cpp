@@ -6,6 +6,7 @@
 
 #include "command.hpp"
 #include "flexid/control/designs.hpp"
+#include "flexid/control/normal_form.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/model/flexible_link.hpp"
@@ -27,6 +28,9 @@ struct DesignArgs {
   std::string path = "smooth-step";
   double wd = 20, speed = 1.0, a1 = 0.1, a2 = 0.1, ms = 0.1, q = 100, r = 1e-3, k1 = 5, k2 = 5;
   double max_speed = 5.0;
+  // pf-normal
+  double chain_pole = -40.0, zd_decay = 1.0, leader_pole = -20.0, leader_horizon = 0.1,
+         leader_weight = 1.0, min_speed = 0.25, max_path_speed = 2.0;
   bool simulate = false, force = false;
   double duration = 0.0;
 };
@@ -114,6 +118,33 @@ void run(DesignArgs a) {
     c = d.controller;
     default_duration = 15.0;
     motion_end = a.path == "arc" ? 12.0 : 5.0;
+  } else if (a.kind == "pf-normal") {
+    if (!std::isfinite(a.yf) || !std::isfinite(a.tf)) throw UsageError("pf-normal needs --yf and --tf (or --task)");
+    control::NormalFormDesignOptions o;
+    o.task.tf_s = a.tf;
+    o.task.yf = a.yf;
+    o.task.y0 = a.y0;
+    o.sample_period_s = a.ts;
+    o.chain_pole_rad_s = a.chain_pole;
+    o.zero_dynamics_min_decay_rad_s = a.zd_decay;
+    o.leader_pole_rad_s = a.leader_pole;
+    o.leader_horizon_s = a.leader_horizon;
+    o.leader_weight = a.leader_weight;
+    o.min_speed = a.min_speed;
+    o.max_speed = a.max_path_speed;
+    const control::NormalFormDesign d = control::design_pf_normal(g, o);
+    std::fprintf(stderr,
+                 "normal form: relative degree %d, %d unstable zero(s), beta %.4g; path plan %d "
+                 "conditions (cond %.3g); path table %zu rows\n",
+                 d.scb.relative_degree, d.unstable_zeros, d.scb.beta, d.plan.conditions,
+                 d.plan.condition_number, static_cast<size_t>(d.path_table.rows()));
+    std::fprintf(stderr, "zero dynamics with F:");
+    for (Eigen::Index i = 0; i < d.zero_dynamics_poles.size(); ++i)
+      std::fprintf(stderr, " %.4g%+.4gi", d.zero_dynamics_poles(i).real(), d.zero_dynamics_poles(i).imag());
+    std::fprintf(stderr, "\n");
+    c = d.controller;
+    motion_end = a.tf;
+    default_duration = a.tf + 2.0;
   } else {
     throw UsageError("unknown design '" + a.kind + "'");
   }
@@ -189,6 +220,21 @@ const bool registered = register_command("design", [](CLI::App& app) {
     cmd->add_option("--k1", a->k1, "Timing-law gain k1")->capture_default_str();
     cmd->add_option("--k2", a->k2, "Timing-law gain k2")->capture_default_str();
     cmd->add_option("--max-speed", a->max_speed, "L(v) schedule range [1/s]")->capture_default_str();
+    cmd->callback([a] { run(*a); });
+  }
+  {
+    auto a = std::make_shared<DesignArgs>();
+    a->kind = "pf-normal";
+    CLI::App* cmd = design->add_subcommand(
+        "pf-normal", "Normal-form path following (seed sec. 4.2; design in docs/control.md)");
+    add_common(cmd, a);
+    cmd->add_option("--chain-pole", a->chain_pole, "Eigenvalue of A_rm - B_rm k_c (all r) [rad/s]")->capture_default_str();
+    cmd->add_option("--zd-min-decay", a->zd_decay, "Least decay rate of the mirrored unstable zeros [rad/s]")->capture_default_str();
+    cmd->add_option("--leader-pole", a->leader_pole, "Leader speed filter pole [rad/s]")->capture_default_str();
+    cmd->add_option("--leader-horizon", a->leader_horizon, "Leader horizon H of eq. (4.35) [s]")->capture_default_str();
+    cmd->add_option("--leader-weight", a->leader_weight, "Leader weight rho (< 0: nominal timing only)")->capture_default_str();
+    cmd->add_option("--min-speed", a->min_speed, "Lowest path speed, fraction of 1/tf (R2)")->capture_default_str();
+    cmd->add_option("--max-path-speed", a->max_path_speed, "Highest path speed, multiple of 1/tf")->capture_default_str();
     cmd->callback([a] { run(*a); });
   }
 });

@@ -7,7 +7,9 @@
 
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "flexid/control/normal_form.hpp"
 #include "flexid/control/riccati.hpp"
+#include "internal.hpp"
 #include "flexid/model/polynomial.hpp"
 #include "flexid/model/simulator.hpp"
 
@@ -34,7 +36,7 @@ int find_output(const model::LinearModel& m, const std::string& name) {
   return -1;
 }
 
-namespace {
+namespace detail {
 
 int require_output(const model::LinearModel& m, const std::string& name, const char* why) {
   const int i = find_output(m, name);
@@ -70,10 +72,7 @@ model::LinearModel read_model(const RecordReader& in) {
 }
 
 // Observer at run time.
-struct ObserverRuntime {
-  ObserverDesign d;
-  bool enabled = false;
-  void save(RecordWriter& out) const {
+void ObserverRuntime::save(RecordWriter& out) const {
     out.begin("observer");
     out.matrix("Phi", d.phi);
     out.matrix("Gamma", d.gam);
@@ -83,8 +82,8 @@ struct ObserverRuntime {
     for (size_t i = 0; i < d.channels.size(); ++i) ch(0, i) = d.channels[i];
     out.matrix("channels", ch);
     out.end();
-  }
-  void load(const RecordReader& in) {
+}
+void ObserverRuntime::load(const RecordReader& in) {
     const auto r = in.child("observer");
     d.phi = r->matrix("Phi");
     d.gam = r->matrix("Gamma");
@@ -99,22 +98,20 @@ struct ObserverRuntime {
       throw std::invalid_argument(in.where("observer") + ": inconsistent observer sizes");
     }
     enabled = true;
-  }
-};
+}
 
-struct ObserverState {
-  Eigen::VectorXd x_pred, x, meas, innov;
-  void size(const ObserverDesign& d) {
-    x_pred = Eigen::VectorXd::Zero(d.phi.rows());
-    x = x_pred;
-    meas = Eigen::VectorXd::Zero(d.h.rows());
-    innov = meas;
-  }
-};
+void ObserverState::size(const ObserverDesign& d) {
+  x_pred = Eigen::VectorXd::Zero(d.phi.rows());
+  x = x_pred;
+  meas = Eigen::VectorXd::Zero(d.h.rows());
+  innov = meas;
+}
 
+namespace {
 double channel_value(const Measurement& m, int ch) {
   return ch == 0 ? m.joint_angle_rad : m.gauge_curvature_per_m[ch - 1];
 }
+}  // namespace
 
 // x_{k|k} from the measurement (or the given state).
 const Eigen::VectorXd& observer_correct(const ObserverDesign& d, ObserverState& s,
@@ -143,6 +140,11 @@ void observer_reset(const ObserverDesign& d, ObserverState& s, const Measurement
   for (size_t i = 0; i < d.channels.size(); ++i) s.meas(i) = channel_value(m, d.channels[i]);
   s.x_pred = d.h.completeOrthogonalDecomposition().solve(s.meas);
 }
+
+}  // namespace detail
+
+namespace {
+using namespace detail;
 
 // ------------------------------------------------------------------ inversion controller
 class InversionController final : public Controller {
@@ -346,10 +348,13 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
   const double t_end = std::max(out.plan.settle_time_s, o.task.tf_s) + o.tail_s;
   out.u_table = out.plan.tabulate_input(d.ts, t_end);
   const int samples = static_cast<int>(out.u_table.size());
-  // theta_d and theta_d' from the plan replayed through the model (exact to RK4 accuracy).
-  const Eigen::MatrixXd x = simulate_continuous(out.planned_model,
-                                                [&](double t) { return out.plan.input(t); }, d.ts,
-                                                samples, 20);
+  // theta_d and theta_d' from the model state along the plan, in closed form (see
+  // planned_trajectory; an RK4 replay only for plans not exactly trackable from rest). The
+  // joint-input variant needs no state: its planned input is theta_r itself.
+  Eigen::MatrixXd x;
+  if (!o.joint_input && hub >= 0) {
+    x = planned_trajectory(out.plan, out.planned_model, d.ts, samples, tip, 0).x;
+  }
   out.theta_table = Eigen::VectorXd::Zero(samples);
   out.theta_rate_table = Eigen::VectorXd::Zero(samples);
   out.y_table.resize(samples);
@@ -466,6 +471,7 @@ void path_speed(const PathSpec& p, double g, double out[2]) {
 }
 
 namespace {
+using namespace detail;
 
 // ------------------------------------------------------------------ pf-imc controller
 class ImcController final : public Controller {
@@ -768,8 +774,9 @@ std::unique_ptr<Controller> load_controller(const RecordReader& in) {
   const std::string t = in.text("type");
   if (t == "inversion") return InversionController::load(in);
   if (t == "pf-imc") return ImcController::load(in);
+  if (t == "pf-normal") return detail::load_normal_form_controller(in);
   throw std::invalid_argument(in.where("type") + ": unknown controller type '" + t +
-                              "' (known: inversion, pf-imc)");
+                              "' (known: inversion, pf-imc, pf-normal)");
 }
 
 }  // namespace flexid::control

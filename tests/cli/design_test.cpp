@@ -43,6 +43,33 @@ TEST(CliDesign, PathFollowingWritesScheduleAndPath) {
   EXPECT_TRUE(doc.matrix("K").allFinite());
 }
 
+TEST(CliDesign, NormalFormPathFollowingWritesAFiniteControllerAndSimulates) {
+  TempDir dir;
+  const std::string out = (dir.path() / "pfn.yaml").string();
+  const CommandResult r = run_flexid("design pf-normal --preset ist-rig --yf -0.35 --tf 2.7 --out " +
+                                     out + " --simulate --duration 4");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("2 unstable zero(s)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("residual vibration"), std::string::npos) << r.output;
+  std::ifstream f(out);
+  const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(text.find("nan"), std::string::npos);
+  const datasets::YamlReader doc = datasets::YamlReader::open(out);
+  EXPECT_EQ(doc.text("type"), "pf-normal");
+  EXPECT_EQ(doc.integer("relative_degree"), 2);
+  const Eigen::MatrixXd table = doc.matrix("path_table");
+  EXPECT_GT(table.rows(), 2700);
+  EXPECT_EQ(table.cols(), 1 + 3 + 4);
+  EXPECT_TRUE(table.allFinite());
+  EXPECT_TRUE(doc.child("leader").matrix("E_H").allFinite());
+}
+
+TEST(CliDesign, NormalFormWithoutATaskIsAUsageError) {
+  const CommandResult r = run_flexid("design pf-normal --preset ist --out /nonexistent/x.yaml");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--yf and --tf"), std::string::npos) << r.output;
+}
+
 TEST(CliDesign, ImpossiblePlanIsAClearErrorAndWritesNothing) {
   TempDir dir;
   const std::string out = (dir.path() / "bad.yaml").string();

@@ -1,0 +1,93 @@
+#pragma once
+// Closed-form state trajectories of a stable-inversion plan, and normal-form path following
+// (seed sec. 4.2, App. A, eqs. 4.27-4.38; the design is derived in docs/control.md).
+//
+// planned_trajectory(): the model state x_d(kT) along a plan, without integrating the model.
+// In the special coordinate basis (seed App. A) the chain states are the planned output's
+// derivatives (a polynomial) and the zero dynamics x_a' = A_aa x_a + L_ad y_d is solved exactly:
+// the particular solution of a polynomial input is a polynomial (coefficients by repeated solves
+// with A_aa), the homogeneous part lives in the stable invariant subspace only (the plan's
+// unstable-mode conditions make its unstable part vanish at 0 and tf), so it is propagated
+// forward by one small exponential per sample and nothing grows.
+//
+// "pf-normal": the follower u = (-k_c e + y_d^(r)(gamma) - ...)/beta linearizes the integrator
+// chain of a redefined output y~ = y + F x_a (F stabilizes the zero dynamics; with F = 0 this is
+// seed eq. 4.38), the path y_d(gamma) is the stable-inversion output at t = gamma tf, and the
+// leader gamma^(r) = w is a receding-horizon feedback on the sampled unstable zero dynamics
+// (seed eq. 4.35) that chooses the path speed so that the unstable part of x_a stays at the
+// bounded solution along the path.
+#include <memory>
+
+#include <Eigen/Dense>
+
+#include "flexid/control/designs.hpp"
+#include "flexid/control/stable_inversion.hpp"
+#include "flexid/model/linear_model.hpp"
+
+namespace flexid::control {
+
+struct PlannedTrajectory {
+  Eigen::MatrixXd x;  ///< samples x n: model state x_d(kT) along the plan.
+  Eigen::VectorXd u;  ///< samples: open-loop input u_ol(kT).
+  /// true: closed form; false: the plan is not trackable exactly from rest (fewer output
+  /// conditions than states, or no hold after tf, e.g. seed eq. 3.20's set) or the zero
+  /// dynamics is singular, and the state came from an RK4 replay of u_ol (20 substeps).
+  bool closed_form = true;
+  /// Unstable-subspace part of the zero-dynamics initial/final mismatch, relative to the zero
+  /// dynamics' scale (what the closed form drops; ~1e-10 for a good plan).
+  double dropped_unstable_part = 0;
+};
+/// The plan must have been made for channel (output, input) of g. Throws std::invalid_argument
+/// for a discrete or multi-input model, a bad period or samples < 1.
+PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::LinearModel& g,
+                                     double sample_period_s, int samples, int output = 0,
+                                     int input = 0);
+
+struct NormalFormDesignOptions {
+  /// The path geometry: y_d(gamma) is the stable-inversion output planned for this task at
+  /// t = gamma tf (so gamma' = 1/tf is the nominal timing), held at yf for gamma >= 1.
+  InversionTask task;
+  double sample_period_s = 1e-3;
+  /// All r eigenvalues of A_rm - B_rm k_c (seed eq. 4.38) [rad/s].
+  double chain_pole_rad_s = -40.0;
+  /// F places eig(A_aa - L_ad F) at the stable zeros (unchanged) and the mirror images of the
+  /// unstable ones (-|Re z| + j Im z, the minimum-energy stabilization), with decay rate at least
+  /// this [rad/s] (imaginary-axis zeros). Without unstable zeros F = 0: seed eq. 4.38 literally.
+  /// F != 0 is needed because at rest the path has no authority over the zero dynamics.
+  double zero_dynamics_min_decay_rad_s = 1.0;
+  /// Leader: gamma^(r) = w filters the commanded path speed with r - 1 poles here [rad/s].
+  double leader_pole_rad_s = -20.0;
+  /// Leader feedback horizon H (eq. 4.35 with period H) [s] and weight rho (0 = largest
+  /// correction, larger = closer to the nominal timing; < 0 disables the feedback).
+  double leader_horizon_s = 0.1;
+  double leader_weight = 1.0;
+  /// gamma' limits relative to 1/tf while the leader moves (dynamic task R2: gamma' > 0).
+  double min_speed = 0.25, max_speed = 2.0;
+  ObserverOptions observer;
+  /// The path table runs to max(settle time, tf) + this.
+  double tail_s = 0.5;
+};
+
+struct NormalFormDesign {
+  InversionPlan plan;
+  SpecialCoordinateBasis scb;
+  Eigen::RowVectorXd k_c;               ///< Chain gains (r).
+  Eigen::RowVectorXd f;                 ///< Zero-dynamics gain F (n - r).
+  Eigen::VectorXcd zero_dynamics_poles; ///< eig(A_aa - L_ad F).
+  Eigen::MatrixXd a_zd;                 ///< Seed eq. (4.35) at the sample period.
+  Eigen::VectorXd b_zd;
+  int unstable_zeros = 0;
+  /// Rows gamma_i = i T / tf: [y_d, f_0..f_r (gamma-derivatives of y~_d), unstable coordinates
+  /// of x_a along the path (n_u), their gamma-derivative (n_u)].
+  Eigen::MatrixXd path_table;
+  double gamma_step = 0;
+  model::LinearModel model;
+  std::shared_ptr<const Controller> controller;
+};
+/// Throws std::invalid_argument (bad options, discrete model) and std::domain_error (no tip or
+/// measured output, relative degree 0 or above 4, an impossible plan, zero dynamics not
+/// stabilizable through y).
+NormalFormDesign design_pf_normal(const model::LinearModel& plant,
+                                  const NormalFormDesignOptions& o);
+
+}  // namespace flexid::control

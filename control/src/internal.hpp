@@ -1,0 +1,41 @@
+#pragma once
+// Helpers shared by the controller implementations in control/src (not installed): model records,
+// the steady-state Kalman observer at run time, output lookup.
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "flexid/control/controller.hpp"
+#include "flexid/control/designs.hpp"
+#include "flexid/model/linear_model.hpp"
+
+namespace flexid::control::detail {
+
+int require_output(const model::LinearModel& m, const std::string& name, const char* why);
+void write_model(RecordWriter& out, const model::LinearModel& m);
+model::LinearModel read_model(const RecordReader& in);
+
+struct ObserverRuntime {
+  ObserverDesign d;
+  bool enabled = false;
+  void save(RecordWriter& out) const;
+  void load(const RecordReader& in);
+};
+
+struct ObserverState {
+  Eigen::VectorXd x_pred, x, meas, innov;
+  void size(const ObserverDesign& d);
+};
+
+/// x_{k|k} from the measurement (or the state given in the measurement).
+const Eigen::VectorXd& observer_correct(const ObserverDesign& d, ObserverState& s,
+                                        const Measurement& m);
+void observer_predict(const ObserverDesign& d, ObserverState& s, double u);
+/// Initial state: least-squares fit of the measurement at rest.
+void observer_reset(const ObserverDesign& d, ObserverState& s, const Measurement& m);
+
+/// Loader of the pf-normal controller (normal_form.cpp).
+std::unique_ptr<Controller> load_normal_form_controller(const RecordReader& in);
+
+}  // namespace flexid::control::detail

@@ -1,0 +1,593 @@
+#include "flexid/control/normal_form.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include <unsupported/Eigen/MatrixFunctions>
+
+#include "flexid/control/riccati.hpp"
+#include "internal.hpp"
+
+namespace flexid::control {
+
+namespace {
+
+// k-th derivative of sum_i c_i x^i (ascending coefficients).
+double poly_derivative(const Eigen::VectorXd& c, double x, int k) {
+  double acc = 0.0;
+  for (Eigen::Index i = c.size() - 1; i >= k; --i) {
+    double f = 1.0;
+    for (int j = 0; j < k; ++j) f *= static_cast<double>(i - j);
+    acc = acc * x + c(i) * f;
+  }
+  return acc;
+}
+
+// Bound of |P^(k)| on [0, 1].
+double poly_derivative_scale(const Eigen::VectorXd& c, int k) {
+  double s = 0.0;
+  for (Eigen::Index i = k; i < c.size(); ++i) {
+    double f = 1.0;
+    for (int j = 0; j < k; ++j) f *= static_cast<double>(i - j);
+    s += std::abs(c(i)) * f;
+  }
+  return s;
+}
+
+// Stable / unstable split of the zero dynamics: x_a = V_s c_s + V_u c_u, c = W^-1 x_a.
+struct ZeroDynamicsSplit {
+  Eigen::MatrixXd vs, vu, ts, tu, winv;  // ts, tu: c_s' = T_s c_s, c_u' = T_u c_u
+  int ns = 0, nu = 0;
+};
+ZeroDynamicsSplit split_zero_dynamics(const Eigen::MatrixXd& a_aa, double tol = 1e-8) {
+  ZeroDynamicsSplit s;
+  const Eigen::Index na = a_aa.rows();
+  if (na == 0) return s;
+  auto unstable = [tol](std::complex<double> z) {
+    return z.real() >= -tol * std::max(1.0, std::abs(z));
+  };
+  const InvariantSubspace st = invariant_subspace(a_aa, [&](std::complex<double> z) { return !unstable(z); });
+  const InvariantSubspace un = invariant_subspace(a_aa, unstable);
+  s.vs = st.basis;
+  s.vu = un.basis;
+  s.ns = static_cast<int>(st.basis.cols());
+  s.nu = static_cast<int>(un.basis.cols());
+  if (s.ns + s.nu != na) {
+    throw std::domain_error("zero dynamics: stable and unstable subspaces do not span the space");
+  }
+  Eigen::MatrixXd w(na, na);
+  w << s.vs, s.vu;
+  s.winv = w.inverse();
+  s.ts = st.restriction;
+  s.tu = un.restriction;
+  return s;
+}
+
+PlannedTrajectory replay(const InversionPlan& plan, const model::LinearModel& g, double ts,
+                         int samples, int input) {
+  PlannedTrajectory out;
+  out.closed_form = false;
+  out.u = plan.tabulate_input(ts, (samples - 1) * ts);
+  const model::LinearModel gi = g.select({0}, {input});
+  out.x = simulate_continuous(gi, [&](double t) { return plan.input(t); }, ts, samples, 20);
+  return out;
+}
+
+}  // namespace
+
+PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::LinearModel& g,
+                                     double ts, int samples, int output, int input) {
+  if (!g.is_continuous() || input < 0 || input >= g.inputs() || output < 0 ||
+      output >= g.outputs()) {
+    throw std::invalid_argument("planned_trajectory: needs a continuous model and a valid channel");
+  }
+  if (!(ts > 0) || samples < 1) {
+    throw std::invalid_argument("planned_trajectory: sample period must be > 0 and samples >= 1");
+  }
+  const int n = g.states();
+  const Eigen::VectorXd& a = plan.output_coefficients_normalized;
+  const int p = static_cast<int>(a.size()) - 1;
+  // The closed form is the exactly tracked trajectory from rest: needs y_d^(1..n-1) = 0 at both
+  // ends and the unstable modes at their equilibrium after tf (hold).
+  // A D of rounding size (a Tustin/d2c round trip leaves ~1e-20) counts as zero.
+  const double dval = g.d()(output, input);
+  const double cb = g.c().row(output).norm() * g.b().col(input).norm();
+  bool exact = plan.held && std::abs(dval) <= 1e-14 * std::max(1.0, cb) && p >= 0;
+  for (int j = 1; exact && j < n; ++j) {
+    const double sc = poly_derivative_scale(a, j) + 1e-300;
+    if (std::abs(poly_derivative(a, 0.0, j)) > 1e-8 * sc ||
+        std::abs(poly_derivative(a, 1.0, j)) > 1e-8 * sc) {
+      exact = false;
+    }
+  }
+  if (!exact) return replay(plan, g, ts, samples, input);
+  model::LinearModel gz = g;
+  if (dval != 0.0) {
+    Eigen::MatrixXd d = g.d();
+    d(output, input) = 0.0;
+    gz = model::LinearModel(g.a(), g.b(), g.c(), d);
+  }
+  const SpecialCoordinateBasis scb = special_coordinate_basis(gz, output, input);
+  const int r = scb.relative_degree, na = n - r;
+  const double tf = plan.tf_s;
+  ZeroDynamicsSplit sp;
+  Eigen::MatrixXd cz;  // z_p(tau) = sum_i cz.col(i) tau^i
+  Eigen::VectorXd m0;
+  if (na > 0) {
+    const Eigen::MatrixXd at = tf * scb.a_aa;
+    Eigen::PartialPivLU<Eigen::MatrixXd> lu(at);
+    if (!(lu.rcond() > 1e-12)) return replay(plan, g, ts, samples, input);  // zero near s = 0
+    // z_p = sum_j m_j P^(j)(tau), m_j = -(tf A_aa)^-(j+1) tf L_ad.
+    Eigen::MatrixXd m(na, p + 1);
+    m.col(0) = -lu.solve(tf * scb.l_ad);
+    for (int j = 1; j <= p; ++j) m.col(j) = lu.solve(m.col(j - 1));
+    m0 = m.col(0);
+    cz = Eigen::MatrixXd::Zero(na, p + 1);
+    for (int i = 0; i <= p; ++i) {
+      for (int j = 0; i + j <= p; ++j) {
+        double f = 1.0;
+        for (int q = 0; q < j; ++q) f *= static_cast<double>(i + j - q);
+        cz.col(i) += m.col(j) * (a(i + j) * f);
+      }
+    }
+    sp = split_zero_dynamics(scb.a_aa);
+  }
+  PlannedTrajectory out;
+  out.u = plan.tabulate_input(ts, (samples - 1) * ts);
+  out.x.resize(samples, n);
+  const Eigen::MatrixXd tinv = scb.t.inverse();
+  Eigen::VectorXd xs(n), zp(na), eta, eta_post;
+  Eigen::MatrixXd es;
+  const double scale = na > 0 ? std::max({cz.cwiseAbs().maxCoeff(), std::abs(m0.norm() * plan.yf),
+                                          std::abs(m0.norm() * plan.y0), 1e-300})
+                              : 1.0;
+  if (na > 0) {
+    const Eigen::VectorXd d0 = m0 * plan.y0 - cz.col(0);  // rest at y0 minus z_p(0)
+    const Eigen::VectorXd c = sp.winv * d0;
+    eta = c.head(sp.ns);
+    out.dropped_unstable_part = c.tail(sp.nu).norm() / scale;
+    es = sp.ns > 0 ? Eigen::MatrixXd((sp.ts * ts).exp()) : Eigen::MatrixXd();
+  }
+  bool post = false;
+  for (int k = 0; k < samples; ++k) {
+    const double t = k * ts, tau = t / tf;
+    if (tau <= 1.0) {
+      if (na > 0) {
+        zp = cz.col(p);
+        for (int i = p - 1; i >= 0; --i) zp = zp * tau + cz.col(i);
+        if (sp.ns > 0) {
+          zp.noalias() += sp.vs * eta;
+          eta = es * eta;
+        }
+        xs.head(na) = zp;
+      }
+      for (int j = 0; j < r; ++j) xs(na + j) = poly_derivative(a, tau, j) / std::pow(tf, j);
+    } else {
+      if (na > 0) {
+        if (!post) {
+          post = true;
+          Eigen::VectorXd ztf = cz.rowwise().sum();
+          if (sp.ns > 0) {
+            // c_s(0) propagated to tf (decaying) from the start value.
+            const Eigen::VectorXd c0 = (sp.winv * (m0 * plan.y0 - cz.col(0))).head(sp.ns);
+            ztf += sp.vs * ((sp.ts * tf).exp() * c0);
+          }
+          const Eigen::VectorXd c1 = sp.winv * (ztf - m0 * plan.yf);
+          out.dropped_unstable_part =
+              std::max(out.dropped_unstable_part, c1.tail(sp.nu).norm() / scale);
+          eta_post = sp.ns > 0 ? Eigen::VectorXd((sp.ts * (t - tf)).exp() * c1.head(sp.ns))
+                               : Eigen::VectorXd();
+        }
+        zp = m0 * plan.yf;
+        if (sp.ns > 0) {
+          zp.noalias() += sp.vs * eta_post;
+          eta_post = es * eta_post;
+        }
+        xs.head(na) = zp;
+      }
+      xs(na) = plan.yf;
+      for (int j = 1; j < r; ++j) xs(na + j) = 0.0;
+    }
+    out.x.row(k).noalias() = (tinv * xs).transpose();
+  }
+  return out;
+}
+
+// ------------------------------------------------------------------ pf-normal controller
+namespace {
+using namespace detail;
+
+class NormalFormController final : public Controller {
+ public:
+  struct Data {
+    double ts = 1e-3, tf = 1, y0 = 0, yf = 0;
+    int r = 2;
+    double beta = 1;
+    Eigen::RowVectorXd kc;  // r
+    Eigen::MatrixXd ck;     // (r+1) x n: rows C~ A^k
+    Eigen::MatrixXd pu;     // nu x n: unstable coordinates of x_a
+    Eigen::MatrixXd e_h, phi_h;
+    double rho = 0;          // effective leader weight (< 0: feedback off)
+    double leader_lambda = 20;
+    double min_speed = 0.25, max_speed = 2.0;  // relative to 1/tf
+    double gamma_step = 1e-3;
+    Eigen::MatrixXd table;  // rows: [y_d, f_0..f_r, cu (nu), gu (nu)]
+    Eigen::RowVectorXd c_tip, f;
+    double chain_pole = -40;
+    Eigen::VectorXd plan_a;
+    ObserverRuntime obs;
+    model::LinearModel model;
+  };
+  explicit NormalFormController(Data d) : d_(std::move(d)) {
+    const Eigen::Index n = d_.obs.d.phi.rows(), nu = d_.pu.rows();
+    if (d_.r < 1 || d_.r > 4 || d_.kc.size() != d_.r || d_.ck.rows() != d_.r + 1 ||
+        d_.ck.cols() != n || d_.pu.cols() != n || d_.e_h.rows() != nu || d_.e_h.cols() != nu ||
+        d_.phi_h.rows() != nu || d_.phi_h.cols() != nu || d_.table.rows() < 2 ||
+        d_.table.cols() != 1 + (d_.r + 1) + 2 * nu || d_.c_tip.size() != n ||
+        !(d_.gamma_step > 0) || !(d_.ts > 0) || !(d_.tf > 0) || d_.beta == 0.0) {
+      throw std::invalid_argument("pf-normal controller: inconsistent sizes or parameters");
+    }
+    // Leader speed filter (s + lambda)^(r-1) coefficients, ascending.
+    const int m = d_.r - 1;
+    lc_.assign(m + 1, 0.0);
+    for (int j = 0; j <= m; ++j) {
+      double bin = 1.0;
+      for (int q = 0; q < j; ++q) bin = bin * (m - q) / (q + 1);
+      lc_[j] = bin * std::pow(d_.leader_lambda, m - j);  // coefficient of s^(m-j)
+    }
+  }
+  std::string type() const override { return "pf-normal"; }
+  std::string description() const override {
+    std::ostringstream os;
+    os << "normal-form path following to yf = " << d_.yf << " m, nominal tf = " << d_.tf
+       << " s, relative degree " << d_.r << ", chain poles " << d_.chain_pole << " rad/s, "
+       << d_.pu.rows() << " unstable zero(s) held by the leader";
+    return os.str();
+  }
+  double sample_period_s() const override { return d_.ts; }
+  struct Ws : Workspace {
+    ObserverState obs;
+    Eigen::RowVectorXd row;
+    Eigen::VectorXd du, duh, h;
+    std::array<double, 5> g{};  // gamma, gamma', ..., gamma^(r-1)
+  };
+  std::unique_ptr<Workspace> make_workspace() const override {
+    auto w = std::make_unique<Ws>();
+    w->obs.size(d_.obs.d);
+    w->row = Eigen::RowVectorXd::Zero(d_.table.cols());
+    w->du = Eigen::VectorXd::Zero(d_.pu.rows());
+    w->duh = w->du;
+    w->h = w->du;
+    return w;
+  }
+  void reset(const Measurement& m, Workspace& w) const override {
+    auto& ws = static_cast<Ws&>(w);
+    observer_reset(d_.obs.d, ws.obs, m);
+    ws.g.fill(0.0);
+    ws.g[1] = d_.r >= 2 ? 1.0 / d_.tf : 0.0;
+    ws.gamma = 0;
+    ws.gamma_rate = 1.0 / d_.tf;
+    ws.ticks = 0;
+  }
+  double update(const Measurement& m, Workspace& w) const override {
+    auto& ws = static_cast<Ws&>(w);
+    const Eigen::VectorXd& x = observer_correct(d_.obs.d, ws.obs, m);
+    const int r = d_.r;
+    const Eigen::Index nu = d_.pu.rows(), rows = d_.table.rows();
+    const double gamma_end = (rows - 1) * d_.gamma_step;
+    const double gam = ws.g[0];
+    // Path table at gamma (linear interpolation; exact at the nodes of the nominal timing).
+    const double pos = std::clamp(gam / d_.gamma_step, 0.0, static_cast<double>(rows - 1));
+    const Eigen::Index i = std::min<Eigen::Index>(static_cast<Eigen::Index>(pos), rows - 2);
+    const double fr = pos - static_cast<double>(i);
+    ws.row = (1.0 - fr) * d_.table.row(i) + fr * d_.table.row(i + 1);
+    // Leader: commanded path speed from the sampled unstable zero dynamics (eq. 4.35 over the
+    // horizon H): minimize |E_H du - Phi_H g_u mu|^2 + rho mu^2 over the speed change mu.
+    const double v_nom = 1.0 / d_.tf;
+    double v = 0.0;
+    const bool moving = gam < gamma_end;
+    if (moving) {
+      double mu = 0.0;
+      if (d_.rho >= 0.0 && nu > 0) {
+        ws.du.noalias() = d_.pu * x;
+        ws.du -= ws.row.segment(1 + r + 1, nu).transpose();
+        ws.duh.noalias() = d_.e_h * ws.du;
+        ws.h.noalias() = d_.phi_h * ws.row.segment(1 + r + 1 + nu, nu).transpose();
+        const double hh = ws.h.squaredNorm();
+        if (hh + d_.rho > 0) mu = ws.h.dot(ws.duh) / (hh + d_.rho);
+      }
+      v = std::clamp(v_nom + mu, d_.min_speed * v_nom, d_.max_speed * v_nom);
+    }
+    // gamma^(r) = w: (r-1)-th order filter of the commanded speed.
+    double gd[5] = {gam, 0, 0, 0, 0};
+    double wv;
+    if (r == 1) {
+      wv = moving ? v : 0.0;
+      gd[1] = wv;
+    } else {
+      wv = 0.0;
+      if (moving) {
+        wv = lc_[r - 1] * v;
+        for (int j = 1; j < r; ++j) wv -= lc_[r - j] * ws.g[j];
+      }
+      for (int j = 1; j < r; ++j) gd[j] = ws.g[j];
+      gd[r] = wv;
+    }
+    // Time derivatives of y~_d(gamma(t)) (Faa di Bruno), f_k = d^k y~_d / d gamma^k.
+    const double* f = ws.row.data() + 1;
+    double dd[5] = {f[0], 0, 0, 0, 0};
+    const double g1 = gd[1], g2 = gd[2], g3 = gd[3], g4 = gd[4];
+    dd[1] = f[1] * g1;
+    if (r >= 2) dd[2] = f[2] * g1 * g1 + f[1] * g2;
+    if (r >= 3) dd[3] = f[3] * g1 * g1 * g1 + 3 * f[2] * g1 * g2 + f[1] * g3;
+    if (r >= 4) {
+      dd[4] = f[4] * g1 * g1 * g1 * g1 + 6 * f[3] * g1 * g1 * g2 +
+              f[2] * (3 * g2 * g2 + 4 * g1 * g3) + f[1] * g4;
+    }
+    // Follower (seed eq. 4.38 on the chain of y~): e^(r) = -k_c e.
+    double acc = dd[r] - d_.ck.row(r).dot(x);
+    for (int k = 0; k < r; ++k) acc -= d_.kc(k) * (d_.ck.row(k).dot(x) - dd[k]);
+    const double u = acc / d_.beta;
+    ws.reference_m = ws.row(0);
+    ws.estimated_output_m = d_.c_tip.dot(x);
+    ws.gamma = gam;
+    ws.gamma_rate = gd[1];
+    observer_predict(d_.obs.d, ws.obs, u);
+    // Leader chain over the period with w held (exact).
+    const double t = d_.ts;
+    if (moving) {
+      double nxt[5] = {0, 0, 0, 0, 0};
+      for (int j = 0; j < r; ++j) {
+        double s = 0.0, tp = 1.0, fact = 1.0;
+        for (int q = 0; j + q <= r; ++q) {
+          const double val = (j + q == r) ? wv : (j + q == 0 ? gam : ws.g[j + q]);
+          s += val * tp / fact;
+          tp *= t;
+          fact *= (q + 1);
+        }
+        nxt[j] = s;
+      }
+      if (r == 1) nxt[0] = gam + wv * t;
+      for (int j = 0; j < r; ++j) ws.g[j] = nxt[j];
+      if (ws.g[0] >= gamma_end) {
+        ws.g.fill(0.0);
+        ws.g[0] = gamma_end;
+      }
+    }
+    ++ws.ticks;
+    return u;
+  }
+  void save(RecordWriter& out) const override {
+    out.text("type", type());
+    out.number("sample_period_s", d_.ts);
+    out.number("tf_s", d_.tf);
+    out.number("y0_m", d_.y0);
+    out.number("yf_m", d_.yf);
+    out.integer("relative_degree", d_.r);
+    out.number("beta", d_.beta);
+    out.number("chain_pole_rad_s", d_.chain_pole);
+    out.matrix("k_c", d_.kc);
+    out.matrix("F", d_.f);
+    out.matrix("chain_rows", d_.ck);
+    out.matrix("unstable_projection", d_.pu);
+    out.begin("leader");
+    out.number("pole_rad_s", -d_.leader_lambda);
+    out.number("rho", d_.rho);
+    out.matrix("E_H", d_.e_h);
+    out.matrix("Phi_H", d_.phi_h);
+    out.number("min_speed", d_.min_speed);
+    out.number("max_speed", d_.max_speed);
+    out.end();
+    out.number("gamma_step", d_.gamma_step);
+    out.matrix("output_coefficients_normalized", d_.plan_a);
+    out.matrix("path_table", d_.table);
+    out.matrix("C_tip", d_.c_tip);
+    d_.obs.save(out);
+    write_model(out, d_.model);
+  }
+  static std::unique_ptr<Controller> load(const RecordReader& in) {
+    Data d;
+    d.ts = in.number("sample_period_s");
+    d.tf = in.number("tf_s");
+    d.y0 = in.number("y0_m");
+    d.yf = in.number("yf_m");
+    d.r = in.integer("relative_degree");
+    d.beta = in.number("beta");
+    d.chain_pole = in.number("chain_pole_rad_s");
+    d.kc = in.matrix("k_c").reshaped().transpose();
+    d.f = in.matrix("F").reshaped().transpose();
+    d.ck = in.matrix("chain_rows");
+    d.pu = in.matrix("unstable_projection");
+    const auto l = in.child("leader");
+    d.leader_lambda = -l->number("pole_rad_s");
+    d.rho = l->number("rho");
+    d.e_h = l->matrix("E_H");
+    d.phi_h = l->matrix("Phi_H");
+    d.min_speed = l->number("min_speed");
+    d.max_speed = l->number("max_speed");
+    d.gamma_step = in.number("gamma_step");
+    d.plan_a = in.matrix("output_coefficients_normalized").reshaped();
+    d.table = in.matrix("path_table");
+    d.c_tip = in.matrix("C_tip").reshaped().transpose();
+    d.obs.load(in);
+    d.model = read_model(in);
+    if (d.pu.size() == 0) {
+      // An empty matrix may come back as 0 x 0: keep the column count consistent.
+      d.pu.resize(0, d.c_tip.size());
+      d.e_h.resize(0, 0);
+      d.phi_h.resize(0, 0);
+    }
+    try {
+      return std::make_unique<NormalFormController>(std::move(d));
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(in.where("path_table") + ": " + e.what());
+    }
+  }
+
+ private:
+  Data d_;
+  std::vector<double> lc_;
+};
+
+}  // namespace
+
+std::unique_ptr<Controller> detail::load_normal_form_controller(const RecordReader& in) {
+  return NormalFormController::load(in);
+}
+
+NormalFormDesign design_pf_normal(const model::LinearModel& plant,
+                                  const NormalFormDesignOptions& o) {
+  if (!plant.is_continuous() || plant.inputs() != 1) {
+    throw std::invalid_argument("design_pf_normal: needs a continuous single-input model");
+  }
+  if (!(o.sample_period_s > 0) || !(o.chain_pole_rad_s < 0) || !(o.leader_pole_rad_s < 0) ||
+      !(o.leader_horizon_s > 0) || !(o.min_speed > 0) || !(o.min_speed <= 1.0) ||
+      !(o.max_speed >= 1.0) || !(o.zero_dynamics_min_decay_rad_s > 0) || !(o.tail_s >= 0)) {
+    throw std::invalid_argument(
+        "design_pf_normal: needs sample period > 0, chain and leader poles < 0, horizon > 0, "
+        "0 < min_speed <= 1 <= max_speed, zero_dynamics_min_decay_rad_s > 0, tail >= 0");
+  }
+  const int tip = detail::require_output(plant, "tip", "design_pf_normal");
+  NormalFormDesign out;
+  out.model = plant;
+  out.scb = special_coordinate_basis(plant, tip, 0);
+  const int n = plant.states(), r = out.scb.relative_degree, na = n - r;
+  if (r < 1 || r > 4) {
+    throw std::domain_error("design_pf_normal: relative degree " + std::to_string(r) +
+                            " of the tip channel is not supported (1..4)");
+  }
+  out.plan = plan_stable_inversion(plant, o.task, tip, 0);
+  const double tf = o.task.tf_s;
+  const ZeroDynamicsSplit sp = split_zero_dynamics(out.scb.a_aa);
+  out.unstable_zeros = sp.nu;
+  // Zero-dynamics stabilization through the output, F: in the coordinates [c_s; c_u] of the
+  // stable/unstable split, A_aa - L_ad F_u P_u is block triangular, so placing eig(Lambda_u -
+  // b_u F_u) at the mirror images of the unstable zeros (Ackermann on the small unstable block)
+  // leaves the stable zeros exactly where they are.
+  out.f = Eigen::RowVectorXd::Zero(na);
+  if (sp.nu > 0) {
+    const int nu = sp.nu;
+    const Eigen::MatrixXd pz = sp.winv.bottomRows(nu);
+    const Eigen::MatrixXd lu = sp.tu;
+    const Eigen::VectorXd bu = pz * out.scb.l_ad;
+    Eigen::MatrixXd ctrb(nu, nu);
+    ctrb.col(0) = bu;
+    for (int j = 1; j < nu; ++j) ctrb.col(j) = lu * ctrb.col(j - 1);
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(ctrb);
+    const double smin = svd.singularValues()(nu - 1), smax = svd.singularValues()(0);
+    if (!(smin > 1e-10 * smax) || smax == 0.0) {
+      throw std::domain_error(
+          "design_pf_normal: the unstable zero dynamics is not controllable through y "
+          "(the path cannot keep it bounded)");
+    }
+    // Desired characteristic polynomial: mirrored unstable zeros, decay at least the option.
+    const Eigen::VectorXcd lam = Eigen::EigenSolver<Eigen::MatrixXd>(lu).eigenvalues();
+    Eigen::VectorXcd target(nu);
+    for (int i = 0; i < nu; ++i) {
+      target(i) = {-std::max(std::abs(lam(i).real()), o.zero_dynamics_min_decay_rad_s),
+                   lam(i).imag()};
+    }
+    // p(Lambda_u) = prod (Lambda_u - target_i I) (real: targets closed under conjugation).
+    Eigen::MatrixXcd pm = Eigen::MatrixXcd::Identity(nu, nu);
+    for (int i = 0; i < nu; ++i)
+      pm = pm * (lu.cast<std::complex<double>>() -
+                 target(i) * Eigen::MatrixXcd::Identity(nu, nu));
+    Eigen::RowVectorXd en = Eigen::RowVectorXd::Zero(nu);
+    en(nu - 1) = 1.0;
+    const Eigen::RowVectorXd fu = en * ctrb.inverse() * pm.real();
+    out.f = fu * pz;
+  }
+  out.zero_dynamics_poles = na > 0 ? Eigen::VectorXcd(Eigen::EigenSolver<Eigen::MatrixXd>(
+                                         out.scb.a_aa - out.scb.l_ad * out.f).eigenvalues())
+                                   : Eigen::VectorXcd();
+  // k_c: (s - p)^r = s^r + k_{r-1} s^(r-1) + ... + k_0.
+  out.k_c.resize(r);
+  const double lam = -o.chain_pole_rad_s;
+  for (int j = 0; j < r; ++j) {
+    double bin = 1.0;
+    for (int q = 0; q < j; ++q) bin = bin * (r - q) / (q + 1);
+    out.k_c(j) = bin * std::pow(lam, r - j);
+  }
+  sampled_zero_dynamics(out.scb, o.sample_period_s, out.a_zd, out.b_zd);
+  // Redefined output y~ = y + F x_a and its chain rows.
+  const Eigen::MatrixXd ta = out.scb.t.topRows(na);
+  const Eigen::RowVectorXd ctip = plant.c().row(tip);
+  const Eigen::RowVectorXd cy = ctip + out.f * ta;
+  Eigen::MatrixXd ck(r + 1, n);
+  ck.row(0) = cy;
+  for (int k = 1; k <= r; ++k) ck.row(k) = ck.row(k - 1) * plant.a();
+  const double beta = ck.row(r - 1).dot(plant.b().col(0));
+  // Path table along the nominal timing gamma = t / tf.
+  const double t_end = std::max(out.plan.settle_time_s, tf) + o.tail_s;
+  const int samples = static_cast<int>(std::floor(t_end / o.sample_period_s + 1e-9)) + 1;
+  const PlannedTrajectory traj = planned_trajectory(out.plan, plant, o.sample_period_s, samples, tip, 0);
+  const int nu = sp.nu;
+  const Eigen::MatrixXd pz = nu > 0 ? Eigen::MatrixXd(sp.winv.bottomRows(nu)) : Eigen::MatrixXd(0, na);
+  const Eigen::MatrixXd pu = nu > 0 ? Eigen::MatrixXd(pz * ta) : Eigen::MatrixXd(0, n);
+  out.gamma_step = o.sample_period_s / tf;
+  out.path_table.resize(samples, 1 + (r + 1) + 2 * nu);
+  for (int k = 0; k < samples; ++k) {
+    const Eigen::VectorXd x = traj.x.row(k).transpose();
+    out.path_table(k, 0) = out.plan.output(k * o.sample_period_s);
+    for (int j = 0; j <= r; ++j) {
+      double v = ck.row(j).dot(x);
+      if (j == r) v += beta * traj.u(k);
+      out.path_table(k, 1 + j) = v * std::pow(tf, j);
+    }
+    if (nu > 0) {
+      const Eigen::VectorXd z = ta * x;
+      out.path_table.block(k, 2 + r, 1, nu) = (pz * z).transpose();
+      const Eigen::VectorXd zdot = out.scb.a_aa * z + out.scb.l_ad * ctip.dot(x);
+      out.path_table.block(k, 2 + r + nu, 1, nu) = (tf * (pz * zdot)).transpose();
+    }
+  }
+  if (!out.path_table.allFinite()) {
+    throw std::domain_error("design_pf_normal: the path table is not finite");
+  }
+  NormalFormController::Data d;
+  d.ts = o.sample_period_s;
+  d.tf = tf;
+  d.y0 = o.task.y0;
+  d.yf = o.task.yf;
+  d.r = r;
+  d.beta = beta;
+  d.kc = out.k_c;
+  d.ck = ck;
+  d.pu = pu;
+  d.leader_lambda = -o.leader_pole_rad_s;
+  d.min_speed = o.min_speed;
+  d.max_speed = o.max_speed;
+  d.gamma_step = out.gamma_step;
+  d.table = out.path_table;
+  d.c_tip = ctip;
+  d.f = out.f;
+  d.chain_pole = o.chain_pole_rad_s;
+  d.plan_a = out.plan.output_coefficients_normalized;
+  if (nu > 0) {
+    const double h = o.leader_horizon_s;
+    d.e_h = (sp.tu * h).exp();
+    Eigen::MatrixXd big = Eigen::MatrixXd::Zero(2 * nu, 2 * nu);
+    big.topLeftCorner(nu, nu) = sp.tu * h;
+    big.topRightCorner(nu, nu) = Eigen::MatrixXd::Identity(nu, nu) * h;
+    d.phi_h = big.exp().topRightCorner(nu, nu);
+    double href = 0.0;
+    for (int k = 0; k < samples; ++k) {
+      href = std::max(href, (d.phi_h * out.path_table.block(k, 2 + r + nu, 1, nu).transpose())
+                                .squaredNorm());
+    }
+    d.rho = o.leader_weight < 0 ? -1.0 : o.leader_weight * href;
+  } else {
+    d.e_h.resize(0, 0);
+    d.phi_h.resize(0, 0);
+    d.rho = -1.0;
+  }
+  d.obs.d = design_observer(plant, o.sample_period_s, o.observer);
+  d.obs.enabled = true;
+  d.model = plant;
+  out.controller = std::make_shared<NormalFormController>(std::move(d));
+  return out;
+}
+
+}  // namespace flexid::control
