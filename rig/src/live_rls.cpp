@@ -45,10 +45,17 @@ void LiveRls::push(double theta, const std::array<double, 3>& kappa, double tau)
     qd += w1_(j) * window_.col(c).head<3>();
     qdd += w2_(j) * window_.col(c).head<3>();
   }
-  // The torque is held over each period (ZOH): u_c acts on [t_c, t_c+1), u_c-1 before t_c.
-  // The centred fit's q''(t_c) averages both sides, so the regressor is their mean.
-  const double tau_c =
-      0.5 * (window_(3, (head_ + n / 2) % n) + window_(3, (head_ + n / 2 - 1) % n));
+  // The fitted q'' at the centre is a smoothed acceleration: with a torque that steps every
+  // period (ZOH), q'' jumps at every sample, and the window's polynomial averages them. The
+  // same smoothing applied to the torque keeps the regression consistent (filtering both sides
+  // of a linear ODE with one linear filter preserves it); u_j acts on [t_j, t_j+1), so the
+  // value at t_j is the mean of u_j-1 and u_j.
+  double tau_c = 0.0;
+  for (int j = 0; j < n; ++j) {
+    const int c = (head_ + j) % n;
+    const int prev = (head_ + std::max(j - 1, 0)) % n;
+    tau_c += w0_(j) * 0.5 * (window_(3, c) + window_(3, prev));
+  }
   const ident::GreyBoxRegressor phi = ident::grey_box_regressor(q, qd, tau_c, options_.grey_box);
   rls_.update(phi, qdd);
 }

@@ -18,9 +18,10 @@
 namespace flexid::rig {
 
 struct LiveRlsOptions {
-  /// Window 2 m + 1 = 11 samples: short against the second mode's period (~27 ms on the IST
+  /// Window 2 m + 1 = 7 samples: short against the second mode's period (~27 ms on the IST
   /// arm), so the fitted q'' is not attenuated; order 4 keeps the fit exact for quartics.
-  int half_window = 5;
+  /// (Longer windows bias the estimate: measured 5: ~5-15 %, 8: ~15 %, 12: > 50 %.)
+  int half_window = 3;
   int polynomial_order = 4;
   ident::GreyBoxOptions grey_box{.coulomb_friction = false};
 };
