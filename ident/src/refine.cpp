@@ -265,6 +265,7 @@ struct PreparedLog {
   Eigen::VectorXd input;  // applied torque [N m] or joint reference [rad]
   double kp = 0.0, kv = 0.0, filter_a = 0.0;
   double half_count = 0.0;
+  bool exact_encoder = false;
   double theta0 = 0.0;
   std::vector<int> gauge;  // per channel: -1 encoder, else gauge index
   std::vector<std::string> channels;
@@ -376,7 +377,11 @@ PreparedLog prepare(const RefineLog& in, const model::PhysicalParams& p, int ind
   // The rig starts at rest; under the PD loop the hub rests on average half a count above the
   // reading (the floor-quantizing encoder reads half a count low).
   const double enc0 = d.has(datasets::columns::kJointAngle) ? d.column(datasets::columns::kJointAngle)(0) : 0.0;
-  L.theta0 = enc0 + (L.pd ? L.half_count : 0.0);
+  L.theta0 = std::isnan(in.initial_angle_rad) ? enc0 + (L.pd ? L.half_count : 0.0) : in.initial_angle_rad;
+  L.exact_encoder = in.exact_encoder;
+  if (L.exact_encoder && !(cpr > 0.0)) {
+    throw std::invalid_argument("refine: log '" + L.name + "': exact_encoder needs encoder_counts_per_rev");
+  }
   return L;
 }
 
@@ -413,13 +418,19 @@ void simulate_prepared(const model::PhysicalParams& p_in, const RefineCalibratio
   }
   out.resize(L.n, nc);
   double velocity = 0.0, prev = 0.0;
+  const double quantum = 2.0 * L.half_count;
+  auto encoder = [&](double theta) {
+    return L.exact_encoder ? std::floor(theta / quantum) * quantum : theta - L.half_count;
+  };
   for (int k = 0; k < L.n; ++k) {
     const Eigen::VectorXd& q = sim.state().q;
-    for (int c = 0; c < nc; ++c) out(k, c) = gain(c) * rows.row(c).dot(q) + offset(c);
+    for (int c = 0; c < nc; ++c) {
+      out(k, c) = L.gauge[c] < 0 ? encoder(q(0)) : gain(c) * rows.row(c).dot(q) + offset(c);
+    }
     if (k + 1 == L.n) break;
     double applied = L.input(k);
     if (L.pd) {
-      const double enc = q(0) - L.half_count;
+      const double enc = encoder(q(0));
       if (k > 0) velocity = L.filter_a * velocity + (1.0 - L.filter_a) * (enc - prev) / L.ts;
       prev = enc;
       applied = std::clamp(L.kp * (L.input(k) - enc) - L.kv * velocity, -limit, limit);
@@ -539,6 +550,11 @@ std::unique_ptr<RefineProblem::Impl> make_impl(const model::PhysicalParams& star
   if (impl->specs.empty()) throw std::invalid_argument("refine: no free parameters");
   int offset = 0;
   for (std::size_t i = 0; i < logs.size(); ++i) {
+    if (logs[i].exact_encoder) {
+      throw std::invalid_argument("refine: log '" + logs[i].name +
+                                  "': exact_encoder is for simulate_log() only (the quantized "
+                                  "prediction is piecewise constant in the parameters)");
+    }
     PreparedLog L = prepare(logs[i], start, static_cast<int>(i));
     L.offset = offset;
     offset += L.n * static_cast<int>(L.channels.size());

@@ -27,15 +27,19 @@ ModalEstimate modal_estimate(const model::TransferFunction& g) {
   }
   const Eigen::VectorXcd p = c.poles();
   ModalEstimate e;
+  std::vector<int> order(static_cast<std::size_t>(p.size()));
+  for (Eigen::Index i = 0; i < p.size(); ++i) order[static_cast<std::size_t>(i)] = static_cast<int>(i);
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return std::abs(p(a)) < std::abs(p(b)); });
+  // Rigid mode: the two poles nearest to s = 0 (a double integrator, or 0 and -b/J with joint
+  // friction; a discrete model's may come back as a pair with a tiny imaginary part), well
+  // separated from the rest.
+  std::size_t first_flexible = 0;
+  if (order.size() >= 3 && std::abs(p(order[1])) < 0.3 * std::abs(p(order[2]))) first_flexible = 2;
   std::vector<std::pair<double, double>> modes;  // (omega, zeta)
-  std::vector<int> real_idx;
-  for (Eigen::Index i = 0; i < p.size(); ++i) {
-    const double w = std::abs(p(i));
-    if (p(i).imag() > 1e-9 * std::max(1.0, w)) {
-      modes.emplace_back(w, -p(i).real() / w);
-    } else if (std::abs(p(i).imag()) <= 1e-9 * std::max(1.0, w)) {
-      real_idx.push_back(static_cast<int>(i));
-    }
+  for (std::size_t k = first_flexible; k < order.size(); ++k) {
+    const std::complex<double> z = p(order[k]);
+    const double w = std::abs(z);
+    if (z.imag() > 1e-9 * std::max(1.0, w)) modes.emplace_back(w, -z.real() / w);
   }
   if (modes.empty()) {
     throw std::invalid_argument(
@@ -46,15 +50,10 @@ ModalEstimate modal_estimate(const model::TransferFunction& g) {
     e.frequencies_rad_s.push_back(w);
     e.damping_ratios.push_back(z);
   }
-  // Rigid mode: the two real poles nearest to 0, both well below the first flexible mode.
-  std::sort(real_idx.begin(), real_idx.end(),
-            [&](int a, int b) { return std::abs(p(a)) < std::abs(p(b)); });
-  if (real_idx.size() >= 2 && std::abs(p(real_idx[1])) < 0.3 * modes.front().first) {
+  if (first_flexible == 2) {
     // tau -> theta = c / ((s - p1)(s - p2)) * (rest, normalized to 1 at s = 0): c = 1 / J.
     std::complex<double> rest = c.den(0);
-    for (Eigen::Index i = 0; i < p.size(); ++i) {
-      if (i != real_idx[0] && i != real_idx[1]) rest *= -p(i);
-    }
+    for (std::size_t k = 2; k < order.size(); ++k) rest *= -p(order[k]);
     const double n0 = c.num(c.num.size() - 1);
     const double gain = n0 / rest.real();
     if (gain > 0.0 && std::isfinite(gain)) e.rigid_inertia_kg_m2 = 1.0 / gain;

@@ -62,6 +62,16 @@ struct RefineLog {
   /// sensors.encoder_counts_per_rev in the metadata, else 0. The floor-quantizing encoder reads
   /// on average half a count low; the prediction (and the simulated PD loop) includes that mean.
   double encoder_counts_per_rev = std::numeric_limits<double>::quiet_NaN();
+  /// true: the encoder is simulated exactly as the rig's floor-quantizing counter, in the PD
+  /// loop and in the predicted joint angle. Piecewise constant in the parameters, so for
+  /// simulate_log() (validation) only; refine() rejects it. With a joint PD loop the
+  /// quantization dithers the torque (kv / Ts times a count), which the smooth mean model
+  /// does not reproduce.
+  bool exact_encoder = false;
+  /// Initial joint angle; NaN: the log's first joint_angle_rad sample (plus half a count
+  /// under the PD loop). A noisy first sample biases every later prediction by its error: set
+  /// it when the encoder was zeroed at the start.
+  double initial_angle_rad = std::numeric_limits<double>::quiet_NaN();
   /// Per-channel noise standard deviation used as the initial weight (empty: from the metadata
   /// where known, else 1 % of the channel's standard deviation).
   std::vector<double> noise_std;
