@@ -29,7 +29,7 @@ struct DesignArgs {
   double wd = 20, speed = 1.0, a1 = 0.1, a2 = 0.1, ms = 0.1, q = 100, r = 1e-3, k1 = 5, k2 = 5;
   double max_speed = 5.0;
   // pf-normal
-  double chain_pole = -40.0, zd_decay = 1.0, leader_pole = -20.0, leader_horizon = 0.1,
+  double chain_pole = -120.0, zd_decay = 1.0, leader_pole = -20.0, leader_horizon = 0.1,
          leader_weight = 1.0, min_speed = 0.25, max_path_speed = 2.0;
   bool simulate = false, force = false;
   double duration = 0.0;

@@ -166,7 +166,7 @@ TEST(NormalForm, ClosedLoopPolesAreTheChainPolesAndTheStabilizedZeroDynamics) {
   k /= d.scb.beta;
   const Eigen::VectorXcd cl = Eigen::EigenSolver<Eigen::MatrixXd>(g.a() - g.b() * k).eigenvalues();
   Eigen::VectorXcd expected(n);
-  expected << d.zero_dynamics_poles, -40.0, -40.0;
+  expected << d.zero_dynamics_poles, -120.0, -120.0;
   // Double roots (stable zero and mirrored unstable zero coincide for the beam's +-a pairs):
   // sqrt(eps)-level splitting.
   EXPECT_TRUE(roots_near(cl, expected, 1e-5, 1e-3));

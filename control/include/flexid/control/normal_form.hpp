@@ -49,7 +49,9 @@ struct NormalFormDesignOptions {
   InversionTask task;
   double sample_period_s = 1e-3;
   /// All r eigenvalues of A_rm - B_rm k_c (seed eq. 4.38) [rad/s].
-  double chain_pole_rad_s = -40.0;
+  /// -120: on the ist-rig simulator -40 lets a 1 N m step bend the beam past 0.1 L
+  /// (docs/control.md); faster still helps in simulation but amplifies sensor noise on the rig.
+  double chain_pole_rad_s = -120.0;
   /// F places eig(A_aa - L_ad F) at the stable zeros (unchanged) and the mirror images of the
   /// unstable ones (-|Re z| + j Im z, the minimum-energy stabilization), with decay rate at least
   /// this [rad/s] (imaginary-axis zeros). Without unstable zeros F = 0: seed eq. 4.38 literally.
