@@ -4,3 +4,7 @@ add_executable(flexid ${cli_sources})
 target_link_libraries(flexid PRIVATE flexid::model flexid::datasets flexid::ident flexid::control
   flexid::rig CLI11::CLI11)
 set_target_properties(flexid PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+# Where `flexid pipeline` finds the shipped data by default (overridable with --data/--scenarios).
+target_compile_definitions(flexid PRIVATE
+  FLEXID_DATASETS_DIR="${PROJECT_SOURCE_DIR}/datasets"
+  FLEXID_SCENARIOS_DIR="${PROJECT_SOURCE_DIR}/scenarios")

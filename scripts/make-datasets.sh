@@ -20,4 +20,8 @@ sim --input joint-square:amplitude=0.02,period=64,kp=45,kv=1 --duration 4 --ts 0
 # (c) PRBS torque for ARMAX and grey-box work: one full period of a 10-bit sequence.
 sim --input prbs:amplitude=0.02,bits=10,hold=0.005 --duration 5.115 --ts 0.001 --seed 5 \
     --out $OUT/ist-prbs.csv
+# (d) PRBS joint-angle reference under the PD joint loop (Kp = 45, Kv = 1): the rich
+# counterpart of (b) for ARMAX joint reference -> tip (seed ch. 5 used a single square wave).
+sim --input joint-prbs:amplitude=0.02,bits=9,hold=0.01,kp=45,kv=1 --duration 5.11 --ts 0.001 \
+    --seed 6 --out $OUT/ist-joint-prbs-kp45.csv
 du -ch $OUT/*.csv $OUT/*.yaml | tail -1

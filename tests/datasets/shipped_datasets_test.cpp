@@ -14,7 +14,7 @@ namespace {
 
 const std::vector<std::string> kShipped = {
     "ist-step-identification.csv", "ist-step-validation.csv", "ist-joint-square-kp600.csv",
-    "ist-joint-square-kp45.csv", "ist-prbs.csv"};
+    "ist-joint-square-kp45.csv", "ist-prbs.csv", "ist-joint-prbs-kp45.csv"};
 
 std::string shipped(const std::string& name) {
   return std::string(FLEXID_SOURCE_DIR) + "/datasets/" + name;

@@ -1,0 +1,293 @@
+// flexid pipeline: the main job. From the identification logs to validated models, to controllers
+// regenerated from the identified model, to runs on the rig, with the two HTML reports and the
+// scenario summary. Each stage is one flexid command run as a child process, so every stage can
+// be re-run by hand: the exact commands are written to OUT/commands.sh and each stage's output
+// to OUT/stages/NN-name.txt.
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+
+#include "command.hpp"
+#include "flexid/datasets/log_io.hpp"
+#include "flexid/datasets/yaml_io.hpp"
+#include "output_file.hpp"
+
+namespace flexid::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct PipelineArgs {
+  std::string data;
+  std::string backend = "sim:fast";
+  std::string out = "flexid-out";
+  std::string scenarios;
+  int jobs = 2;
+  bool force = false;
+  bool quick = false;
+};
+
+struct Stage {
+  std::string name;   ///< file-name friendly
+  std::string title;  ///< for people
+  std::vector<std::string> args;
+  /// One line for the summary, from the stage's outputs (empty: none).
+  std::function<std::string()> summarize;
+};
+
+std::string self_executable() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  if (ec) throw std::runtime_error("pipeline: cannot locate the flexid executable: " + ec.message());
+  return p.string();
+}
+
+std::string quote(const std::string& s) {
+  if (s.find_first_of(" \t'\"$\\;&|<>*?()") == std::string::npos && !s.empty()) return s;
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+/// Runs `flexid args...` with stdout and stderr into log_path; returns the exit code.
+int run_child(const std::string& exe, const std::vector<std::string>& args,
+              const std::string& log_path) {
+  std::vector<std::string> argv_s = {exe};
+  argv_s.insert(argv_s.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& s : argv_s) argv.push_back(s.data());
+  argv.push_back(nullptr);
+  const pid_t pid = fork();
+  if (pid < 0) throw std::runtime_error("pipeline: fork failed");
+  if (pid == 0) {
+    const int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd >= 0) {
+      dup2(fd, STDOUT_FILENO);
+      dup2(fd, STDERR_FILENO);
+      close(fd);
+    }
+    execv(exe.c_str(), argv.data());
+    _exit(127);
+  }
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0) {
+    if (errno != EINTR) throw std::runtime_error("pipeline: waitpid failed");
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+std::string tail_of(const std::string& path, int lines) {
+  std::ifstream f(path);
+  std::vector<std::string> all;
+  for (std::string l; std::getline(f, l);) all.push_back(l);
+  std::string out;
+  for (std::size_t i = all.size() > static_cast<std::size_t>(lines) ? all.size() - lines : 0;
+       i < all.size(); ++i) {
+    out += "    " + all[i] + "\n";
+  }
+  return out;
+}
+
+std::string fmt(double v, int digits = 3) {
+  std::ostringstream os;
+  os << std::setprecision(digits) << v;
+  return os.str();
+}
+
+std::string model_fit(const std::string& path) {
+  const auto doc = datasets::YamlReader::open(path);
+  std::string s;
+  if (doc.has("fit_percent")) s += "fit " + fmt(doc.number("fit_percent"), 4) + " %";
+  if (doc.has("fit_kind")) s += " (" + doc.text("fit_kind") + ")";
+  return s;
+}
+
+/// Tracking error and residual vibration of a closed-loop run, from its log.
+std::string run_metrics(const std::string& log, double tf_s) {
+  const datasets::Dataset d = datasets::read_log(log);
+  std::ostringstream os;
+  if (!d.has(datasets::columns::kTip)) return "no tip channel";
+  const Eigen::VectorXd tip = d.column(datasets::columns::kTip), t = d.time();
+  if (d.has(datasets::columns::kTipReference)) {
+    const Eigen::VectorXd e = d.column(datasets::columns::kTipReference) - tip;
+    os << "tracking RMS " << fmt(std::sqrt(e.squaredNorm() / e.size())) << " m, peak "
+       << fmt(e.cwiseAbs().maxCoeff()) << " m; ";
+  }
+  double lo = INFINITY, hi = -INFINITY;
+  for (Eigen::Index i = 0; i < t.size(); ++i) {
+    if (t(i) >= tf_s) {
+      lo = std::min(lo, tip(i));
+      hi = std::max(hi, tip(i));
+    }
+  }
+  if (std::isfinite(lo)) os << "residual vibration after tf " << fmt((hi - lo) / 2) << " m; ";
+  if (d.has(datasets::columns::kTorque)) {
+    os << "peak torque " << fmt(d.column(datasets::columns::kTorque).cwiseAbs().maxCoeff()) << " N m";
+  }
+  return os.str();
+}
+
+std::string scenario_summary(const std::string& csv) {
+  std::ifstream f(csv);
+  std::string header, line;
+  std::getline(f, header);
+  int runs = 0, passed = 0;
+  while (std::getline(f, line)) {
+    if (line.empty()) continue;
+    ++runs;
+    if (line.find(",pass") != std::string::npos || line.find(",true") != std::string::npos) ++passed;
+  }
+  return std::to_string(runs) + " runs, " + std::to_string(passed) + " within the file's limits";
+}
+
+void run(const PipelineArgs& a) {
+  const auto t_start = std::chrono::steady_clock::now();
+  const fs::path data = a.data.empty() ? fs::path(FLEXID_DATASETS_DIR) : fs::path(a.data);
+  const fs::path scenario_file =
+      a.scenarios.empty() ? fs::path(FLEXID_SCENARIOS_DIR) / "seed-validation.yaml"
+                          : fs::path(a.scenarios);
+  const char* required[] = {"ist-step-identification.csv", "ist-step-validation.csv",
+                            "ist-prbs.csv", "ist-joint-square-kp45.csv"};
+  for (const char* f : required) {
+    if (!fs::exists(data / f)) {
+      throw UsageError("pipeline: " + (data / f).string() +
+                       " not found (--data must name a folder with the shipped datasets)");
+    }
+  }
+  if (!fs::exists(scenario_file)) {
+    throw UsageError("pipeline: scenario file " + scenario_file.string() + " not found (--scenarios)");
+  }
+  const fs::path out(a.out);
+  if (fs::exists(out) && !fs::is_empty(out) && !a.force) {
+    throw UsageError("pipeline: " + out.string() +
+                     " exists and is not empty; pass --force to replace its results or choose --out");
+  }
+  for (const char* sub : {"models", "controllers", "runs", "stages", "scenarios"}) {
+    fs::create_directories(out / sub);
+  }
+  const std::string exe = self_executable();
+  const auto o = [&](const std::string& rel) { return (out / rel).string(); };
+  const auto d = [&](const std::string& f) { return (data / f).string(); };
+  std::vector<std::string> force;
+  if (a.force) force.push_back("--force");
+  const double duration_s = a.quick ? 3.5 : 5.0, tf_s = 2.7, yf_m = -0.35;
+
+  std::vector<Stage> stages;
+  const auto add = [&](std::string name, std::string title, std::vector<std::string> args,
+                       std::function<std::string()> summarize = {}) {
+    args.insert(args.end(), force.begin(), force.end());
+    stages.push_back({std::move(name), std::move(title), std::move(args), std::move(summarize)});
+  };
+
+  add("physical-model", "physical model of the IST rig (preset ist-rig, seed Table 2.1)",
+      {"model", "--preset", "ist-rig", "--format", "yaml", "--out", o("models/physical.yaml")});
+  add("armax-torque", "ARMAX(6,6,4,1) torque -> tip on the PRBS log, Tustin to continuous time",
+      {"identify", "armax", d("ist-prbs.csv"), "--orders", "6,6,4,1", "--input", "torque_Nm",
+       "--output", "tip_m", "--estimate", "0:4", "--validate", "4:5.2", "--out",
+       o("models/armax-torque.yaml")},
+      [&] { return model_fit(o("models/armax-torque.yaml")); });
+  add("armax-joint", "ARMAX(6,6,4,1) joint reference -> tip on the joint-loop log (seed ch. 5)",
+      {"identify", "armax", d("ist-joint-square-kp45.csv"), "--orders", "6,6,4,1", "--input",
+       "joint_ref_rad", "--output", "tip_m", "--out", o("models/armax-joint.yaml")},
+      [&] { return model_fit(o("models/armax-joint.yaml")); });
+  add("validate-armax", "validate the torque ARMAX model on the validation step",
+      {"validate", o("models/armax-torque.yaml"), d("ist-step-validation.csv")});
+  add("model-report", "model report (fits, residuals, pole-zero map, Bode)",
+      {"report", "model", o("models/armax-torque.yaml"), "--log", d("ist-prbs.csv"), "--out",
+       o("model-report.html")});
+  add("design-inversion", "stable inversion + joint PD (seed ch. 3) from the physical model",
+      {"design", "inversion", "--preset", "ist", "--yf", fmt(yf_m), "--tf", fmt(tf_s), "--out",
+       o("controllers/inversion-torque.yaml")});
+  add("design-inversion-joint", "stable inversion with joint-angle input (seed sec. 3.3.2)",
+      {"design", "inversion", "--preset", "ist", "--joint-input", "--yf", fmt(yf_m), "--tf",
+       fmt(tf_s), "--out", o("controllers/inversion-joint.yaml")});
+  add("design-pf-imc", "path following with internal model control (seed sec. 4.1)",
+      {"design", "pf-imc", "--preset", "ist", "--yf", fmt(yf_m), "--tf", fmt(tf_s), "--out",
+       o("controllers/pf-imc.yaml")});
+  for (const std::string c : {"inversion-torque", "inversion-joint", "pf-imc"}) {
+    add("run-" + c, c + " on the rig (" + a.backend + ")",
+        {"rig", "run", "--backend", a.backend, "--controller", o("controllers/" + c + ".yaml"),
+         "--duration", fmt(duration_s), "--no-realtime", "--out", o("runs/" + c + ".csv")},
+        [&, c] { return run_metrics(o("runs/" + c + ".csv"), tf_s); });
+  }
+  add("run-report", "run report (tip, error, deformation, torque, timing)",
+      {"report", "run", o("runs/inversion-torque.csv"), o("runs/inversion-joint.csv"),
+       o("runs/pf-imc.csv"), "--out", o("run-report.html")});
+  add("scenarios", "robustness scenarios (" + scenario_file.filename().string() + ")",
+      {"scenarios", "run", scenario_file.string(), "--jobs", std::to_string(a.jobs), "--out",
+       o("scenarios")},
+      [&] { return scenario_summary(o("scenarios/summary.csv")); });
+
+  std::ostringstream commands;
+  commands << "#!/bin/sh\n# The commands flexid pipeline ran, in order.\nset -e\n";
+  std::vector<std::string> summary;
+  const int n = static_cast<int>(stages.size());
+  std::cerr << "flexid pipeline: " << n << " stages; data " << data.string() << ", backend "
+            << a.backend << ", results in " << out.string() << "\n";
+  for (int k = 0; k < n; ++k) {
+    const Stage& s = stages[k];
+    std::ostringstream num;
+    num << std::setw(2) << std::setfill('0') << k + 1;
+    const std::string log = o("stages/" + num.str() + "-" + s.name + ".txt");
+    std::string line = "flexid";
+    for (const auto& arg : s.args) line += " " + quote(arg);
+    commands << line << "\n";
+    std::cerr << "[" << k + 1 << "/" << n << "] " << s.title << " ... " << std::flush;
+    const auto t0 = std::chrono::steady_clock::now();
+    const int code = run_child(exe, s.args, log);
+    const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (code != 0) {
+      std::cerr << "FAILED (exit " << code << ", " << fmt(dt, 2) << " s)\n"
+                << tail_of(log, 15) << "  full output: " << log << "\n  command: " << line << "\n";
+      write_output_file(o("commands.sh"), commands.str(), true);
+      throw std::runtime_error("pipeline stopped at stage " + std::to_string(k + 1) + " (" +
+                               s.name + ")");
+    }
+    std::string result = s.summarize ? s.summarize() : "";
+    std::cerr << "done (" << fmt(dt, 2) << " s)" << (result.empty() ? "" : ": " + result) << "\n";
+    if (!result.empty()) summary.push_back(s.name + ": " + result);
+  }
+  write_output_file(o("commands.sh"), commands.str(), true);
+  const double total =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  std::cout << "\nflexid pipeline: " << n << " stages in " << fmt(total, 3) << " s\n";
+  for (const auto& l : summary) std::cout << "  " << l << "\n";
+  std::cout << "reports:     " << o("model-report.html") << "\n             "
+            << o("run-report.html") << "\n"
+            << "scenarios:   " << o("scenarios/summary.csv") << "\n"
+            << "models:      " << o("models") << "\n"
+            << "controllers: " << o("controllers") << "\n"
+            << "rig logs:    " << o("runs") << "\n"
+            << "commands:    " << o("commands.sh") << " (each stage's output in "
+            << o("stages") << ")\n";
+}
+
+const bool registered = register_command("pipeline", [](CLI::App& app) {
+  auto args = std::make_shared<PipelineArgs>();
+  auto* cmd = app.add_subcommand(
+      "pipeline",
+      "The main job: logs -> identified and validated models -> regenerated controllers -> runs "
+      "on the rig -> reports and scenario summary");
+  cmd->add_option("--data", args->data, "Folder with the identification logs (default: shipped datasets/)");
+  cmd->add_option("--backend", args->backend, "Rig backend: sim, sim:fast, udp://HOST:PORT")
+      ->capture_default_str();
+  cmd->add_option("--out", args->out, "Results folder")->capture_default_str();
+  cmd->add_option("--scenarios", args->scenarios,
+                  "Scenario file (default: shipped scenarios/seed-validation.yaml)");
+  cmd->add_option("--jobs", args->jobs, "Parallel scenario runs")->capture_default_str();
+  cmd->add_flag("--force", args->force, "Replace the results in an existing --out folder");
+  cmd->add_flag("--quick", args->quick, "Shorter rig runs (for tests)");
+  cmd->callback([args] { run(*args); });
+});
+
+}  // namespace
+}  // namespace flexid::cli
