@@ -43,8 +43,12 @@ bool hermite_dips_below_zero(double ga, double gb, double ma, double mb) {
 }
 
 // Whether g (>= 0 at the start) crosses zero over the substep.
+// The Hermite basis functions for the slopes are bounded by 4/27 on [0, 1], so the interpolant
+// stays >= min(ga, gb) - 4/27 (|ma| + |mb|): most substeps need no root search.
 bool crosses(double ga, double gb, double ma, double mb) {
-  return gb < 0.0 || hermite_dips_below_zero(ga, gb, ma, mb);
+  if (gb < 0.0) return true;
+  if (std::min(ga, gb) > (4.0 / 27.0) * (std::abs(ma) + std::abs(mb))) return false;
+  return hermite_dips_below_zero(ga, gb, ma, mb);
 }
 
 template <int NDOF>
@@ -60,14 +64,20 @@ class ExponentialCore final : public ExponentialIntegrator {
   using MatEE = Eigen::Matrix<double, kNe, kNe>;
   using MatNE = Eigen::Matrix<double, NDOF, kNe>;
   using MatYN = Eigen::Matrix<double, kNy, NDOF>;
+  static constexpr int kNy3 = NDOF == Eigen::Dynamic ? Eigen::Dynamic : 6 * NDOF;
+  using Mat3YN = Eigen::Matrix<double, kNy3, NDOF>;
+  using Vec3Y = Eigen::Matrix<double, kNy3, 1>;
   using MatYYList = std::vector<MatYY, Eigen::aligned_allocator<MatYY>>;
   // Everything one substep length tau needs; B = [0; I] (the remainder enters the velocities).
   struct Level {
-    MatYY phi;         // exp(A tau)
-    VecY gamma;        // tau phi1(A tau) c: the held input's response
-    MatYN h1;          // tau phi1(A tau) B
-    MatYN w1, w2, w3;  // ETDRK4 weights tau (phi1 - 3 phi2 + 4 phi3) B, 2 tau (phi2 - 2 phi3) B,
-                       // tau (4 phi3 - phi2) B
+    MatYY phi;    // exp(A tau)
+    VecY gamma;   // tau phi1(A tau) c: the held input's response
+    MatYN h1;     // tau phi1(A tau) B
+    // The ETDRK4 step of length tau (half-step quantities from the next level):
+    // [h1(tau/2); exp(A tau/2) h1(tau/2) - h1(tau/2); tau (phi1 - 3 phi2 + 4 phi3) B], applied
+    // to N(y) at once, and 2 tau (phi2 - 2 phi3) B, tau (4 phi3 - phi2) B.
+    Mat3YN n0_map;
+    MatYN w2, w3;
     EIGEN_MAKE_ALIGNED_OPERATOR_NEW
   };
   using LevelList = std::vector<Level, Eigen::aligned_allocator<Level>>;
@@ -154,7 +164,8 @@ class ExponentialCore final : public ExponentialIntegrator {
       l.phi = e.leftCols(ny) * d.cwiseInverse().asDiagonal();
       l.h1 = e.block(0, ny, ny, n);
       const MatrixXd f2 = e.block(0, ny + n, ny, n), f3 = e.block(0, ny + 2 * n, ny, n);
-      l.w1 = l.h1 - 3.0 * f2 + 4.0 * f3;
+      l.n0_map.resize(3 * ny, n);
+      l.n0_map.bottomRows(ny) = l.h1 - 3.0 * f2 + 4.0 * f3;
       l.w2 = 2.0 * (f2 - 2.0 * f3);
       l.w3 = 4.0 * f3 - f2;
       l.gamma = l.h1 * md.u;
@@ -164,11 +175,19 @@ class ExponentialCore final : public ExponentialIntegrator {
       }
     }
     (void)c0;
+    // c-stage: exp(A tau/2) a = exp(A tau) y + (gamma(tau) - gamma(tau/2)) tau_total
+    //          + exp(A tau/2) h1(tau/2) N(y), so no third full-state product is needed.
+    for (int j = 0; j + 1 < levels_; ++j) {
+      const Level& half = slip_[j + 1];
+      slip_[j].n0_map.topRows(ny) = half.h1;
+      slip_[j].n0_map.middleRows(ny, ny) = half.phi * half.h1 - half.h1;
+    }
     resize(y_);
     resize(trial_);
     resize(eh_);
     resize(y2_);
     resize(y3_);
+    v3_.resize(3 * ny);
     n_cur_.resize(n);
     n_next_.resize(n);
     k2_.resize(n);
@@ -182,14 +201,22 @@ class ExponentialCore final : public ExponentialIntegrator {
                                 int max_switches) override {
     ExponentialStepResult out;
     Eigen::Map<VecY> ym(yp, ny_);
-    y_ = ym;
     long pos = 0;
     int bracket = 0;  // > 0 while bisecting a switch: the level of the bracket's halves
     double tau_total = input - coulomb_ * direction;
     if (!stuck && nonlinear_) {
-      remainder(y_, tau_total, n_cur_);
-      ++out.nonlinear_evaluations;
+      if (cache_valid_ && ym == y_) {
+        n_cur_ -= (cache_sm_ * u0_ * (tau_total - cache_tau_)) * u_;
+        sm_cur_ = cache_sm_;
+      } else {
+        y_ = ym;
+        sm_cur_ = remainder(y_, tau_total, n_cur_, delta_cur_);
+        ++out.nonlinear_evaluations;
+      }
+    } else {
+      y_ = ym;
     }
+    cache_valid_ = false;
     while (pos < kTicks) {
       int j = stuck ? bracket : std::max(level_, bracket);
       while (pos & ((kTicks >> j) - 1)) ++j;  // steps stay on the binary grid
@@ -202,7 +229,10 @@ class ExponentialCore final : public ExponentialIntegrator {
         event = crosses(breakaway_ - ha, breakaway_ - hb, -ma, -mb) ||
                 crosses(breakaway_ + ha, breakaway_ + hb, ma, mb);
       } else {
-        err = etd_step(j, tau_total, out);
+        // Below the accuracy levels (bisecting a switch, tau <= T / 2^13) the exponential Euler
+        // step is enough; ETDRK4 takes over if its estimate says otherwise.
+        err = j > max_accuracy_level_ ? etd1_step(j, tau_total, out) : 2.0;
+        if (err > 1.0) err = etd_step(j, tau_total, out);
         if (err > 1.0 && j < max_accuracy_level_) {
           level_ = j + 1;  // reject: halve the substep
           continue;
@@ -221,7 +251,11 @@ class ExponentialCore final : public ExponentialIntegrator {
       y_ = trial_;
       pos += kTicks >> j;
       ++out.substeps;
-      if (!stuck && nonlinear_) n_cur_ = n_next_;
+      if (!stuck && nonlinear_) {
+        n_cur_ = n_next_;
+        sm_cur_ = sm_next_;
+        delta_cur_ = delta_next_;
+      }
       if (event) {
         if (++out.friction_switches > max_switches) {
           throw FrictionChatter{static_cast<double>(pos) / kTicks * period_};
@@ -231,7 +265,7 @@ class ExponentialCore final : public ExponentialIntegrator {
         decide(y_, input, stuck, direction);
         tau_total = input - coulomb_ * direction;
         if (!stuck && nonlinear_) {
-          remainder(y_, tau_total, n_cur_);
+          sm_cur_ = remainder(y_, tau_total, n_cur_, delta_cur_);
           ++out.nonlinear_evaluations;
         }
         bracket = 0;
@@ -248,10 +282,17 @@ class ExponentialCore final : public ExponentialIntegrator {
     } else {
       out.friction_torque_n_m = -viscous_ * y_(n_) - coulomb_ * direction;
     }
-    out.tip_deflection_m = tip_row_.dot(y_.head(n_));
+    out.tip_deflection_m = tip_row_.dot(y_.template head<NDOF>(n_));
     if (nonlinear_) {
-      gw_.noalias() = g_ * y_.template segment<kNe>(1, ne_);
-      out.mass_determinant_ratio = 1.0 + y_.template segment<kNe>(1, ne_).dot(gw_) * u0_;
+      if (stuck) {
+        gw_.noalias() = g_ * y_.template segment<kNe>(1, ne_);
+        delta_cur_ = y_.template segment<kNe>(1, ne_).dot(gw_);
+      } else {
+        cache_valid_ = true;
+        cache_tau_ = tau_total;
+        cache_sm_ = sm_cur_;
+      }
+      out.mass_determinant_ratio = 1.0 + delta_cur_ * u0_;
     }
     return out;
   }
@@ -285,17 +326,22 @@ class ExponentialCore final : public ExponentialIntegrator {
   // e0 e0^T, delta = w^T G w, Sherman-Morrison gives
   //   q'' = M(0)^-1 (f_lin + f_nl) - delta (u^T f) / (1 + delta u0) u
   // and f_nl = e0 a + [0; theta'^2 G w], a = -2 theta' w^T G w'.
-  void remainder(const VecY& y, double tau_total, VecN& out) const {
+  // Returns sm = delta / (1 + delta u0); delta = w^T G w into delta_out.
+  double remainder(const VecY& y, double tau_total, VecN& out, double& delta_out) const {
     const auto w = y.template segment<kNe>(1, ne_);
     const auto wd = y.template segment<kNe>(n_ + 1, ne_);
     const double thd = y(n_);
-    gw_.noalias() = g_ * w;
-    const double delta = w.dot(gw_);
-    const double a = -2.0 * thd * gw_.dot(wd);
-    const double uf = kc_row_.dot(y) + u0_ * (tau_total + a) + thd * thd * ue_.dot(gw_);
+    VecE local;  // fixed sizes: on the stack; dynamic: the preallocated member
+    VecE& gw = NDOF == Eigen::Dynamic ? gw_ : local;
+    gw.noalias() = g_ * w;
+    const double delta = w.dot(gw);
+    const double a = -2.0 * thd * gw.dot(wd);
+    const double uf = kc_row_.dot(y) + u0_ * (tau_total + a) + thd * thd * ue_.dot(gw);
     const double sm = delta / (1.0 + delta * u0_);
     out = (a - sm * uf) * u_;
-    out.noalias() += (thd * thd) * (p_ * gw_);
+    out.noalias() += (thd * thd) * (p_ * gw);
+    delta_out = delta;
+    return sm;
   }
 
   double hub_acceleration(const VecY& y, double tau_total, const VecN& rem) const {
@@ -311,33 +357,50 @@ class ExponentialCore final : public ExponentialIntegrator {
     const Level& l0 = slip_[j];
     const Level& l1 = slip_[j + 1];
     trial_.noalias() = l0.phi * y_;
-    trial_ += l0.gamma * tau_total;
+    trial_ += l0.gamma * tau_total;  // exact affine flow over tau
     if (!nonlinear_) return 0.0;
+    const int ny = ny_;
+    double delta = 0.0;
+    v3_.noalias() = l0.n0_map * n_cur_;
     eh_.noalias() = l1.phi * y_;
-    eh_ += l1.gamma * tau_total;
-    y2_ = eh_;
-    y2_.noalias() += l1.h1 * n_cur_;
-    remainder(y2_, tau_total, k2_);  // N(a)
+    eh_ += l1.gamma * tau_total;  // exact affine flow over tau / 2
+    y2_ = eh_ + v3_.template segment<kNy>(0, ny);
+    remainder(y2_, tau_total, k2_, delta);  // N(a)
     y3_ = eh_;
     y3_.noalias() += l1.h1 * k2_;
-    remainder(y3_, tau_total, k3_);  // N(b)
-    sum_ = 2.0 * k3_ - n_cur_;
-    eh_.noalias() = l1.phi * y2_;
-    eh_ += l1.gamma * tau_total;
-    eh_.noalias() += l1.h1 * sum_;
-    remainder(eh_, tau_total, k4_);  // N(c)
+    remainder(y3_, tau_total, k3_, delta);  // N(b)
+    y2_ = trial_ + v3_.template segment<kNy>(ny, ny);
+    y2_.noalias() += l1.h1 * (2.0 * k3_);
+    remainder(y2_, tau_total, k4_, delta);  // N(c)
     sum_ = k2_ + k3_;
-    trial_.noalias() += l0.w1 * n_cur_;
+    trial_ += v3_.template segment<kNy>(2 * ny, ny);
     trial_.noalias() += l0.w2 * sum_;
     trial_.noalias() += l0.w3 * k4_;
-    remainder(trial_, tau_total, n_next_);
+    sm_next_ = remainder(trial_, tau_total, n_next_, delta_next_);
     out.nonlinear_evaluations += 4;
     // Embedded third-order estimate from the FSAL stage (in the non-stiff limit the classical
     // RK4 pair with weights 1/6, 1/3, 1/3, 0, 1/6): tau / 6 (N(c) - N(y_new)), velocities.
-    const double tau = tau_[j];
+    return error_norm(tau_[j] / 6.0, k4_, n_next_);
+  }
+
+  // Exponential Euler: y+ = exp(A tau) y + gamma tau_total + tau phi1(A tau) B N(y), local error
+  // ~ tau^2/2 N'; estimated as tau/2 |N(y+) - N(y)| (the second-order correction).
+  double etd1_step(int j, double tau_total, ExponentialStepResult& out) {
+    const Level& l0 = slip_[j];
+    trial_.noalias() = l0.phi * y_;
+    trial_ += l0.gamma * tau_total;
+    if (!nonlinear_) return 0.0;
+    trial_.noalias() += l0.h1 * n_cur_;
+    sm_next_ = remainder(trial_, tau_total, n_next_, delta_next_);
+    out.nonlinear_evaluations += 1;
+    return error_norm(0.5 * tau_[j], n_cur_, n_next_);
+  }
+
+  // max_i c |x_i - y_i| / (atol + rtol max(|q'_i| before, after)).
+  double error_norm(double c, const VecN& x, const VecN& y) const {
     double worst = 0.0;
     for (int i = 0; i < n_; ++i) {
-      const double e = (tau / 6.0) * std::abs(k4_(i) - n_next_(i));
+      const double e = c * std::abs(x(i) - y(i));
       const double scale =
           atol_ + rtol_ * std::max(std::abs(y_(n_ + i)), std::abs(trial_(n_ + i)));
       worst = std::max(worst, e / scale);
@@ -363,6 +426,12 @@ class ExponentialCore final : public ExponentialIntegrator {
   std::vector<double> tau_;
 
   VecY y_, trial_, eh_, y2_, y3_;
+  Vec3Y v3_;
+  // N(y_) at the end of the last advance() for cache_tau_: reused by the next sample (the
+  // remainder is affine in tau_total with slope -sm u0 u).
+  bool cache_valid_ = false;
+  double cache_tau_ = 0.0, cache_sm_ = 0.0, sm_cur_ = 0.0, sm_next_ = 0.0, delta_cur_ = 0.0,
+         delta_next_ = 0.0;
   VecN n_cur_, n_next_, k2_, k3_, k4_, sum_;
   mutable VecE gw_;
 };
