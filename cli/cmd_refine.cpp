@@ -1,0 +1,148 @@
+// flexid refine: grey-box refinement of the physical parameters against one or several logs
+// (ident/refine.hpp); writes a parameter file that `flexid model --params` and
+// `flexid simulate --params` read back.
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "command.hpp"
+#include "flexid/datasets/log_io.hpp"
+#include "flexid/datasets/params_io.hpp"
+#include "flexid/ident/refine.hpp"
+
+namespace flexid::cli {
+namespace {
+
+struct RefineArgs {
+  std::vector<std::string> logs;
+  std::string preset = "ist-rig";
+  std::string params_file;
+  std::string free = "EI,rhoA,hub_inertia";
+  std::string out;
+  std::string loss = "none";
+  double loss_scale = 3.0;
+  std::vector<std::string> bounds;
+  std::vector<std::string> channels;
+  int max_iterations = 50;
+  int threads = 0;
+  bool force = false;
+  bool quiet = false;
+  bool full = false;
+};
+
+std::vector<std::string> split(const std::string& s, char sep) {
+  std::vector<std::string> v;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, sep)) {
+    if (!item.empty()) v.push_back(item);
+  }
+  return v;
+}
+
+// NAME=LO:HI, either side may be empty.
+ident::ParameterBound parse_bound(const std::string& text) {
+  const auto eq = text.find('=');
+  const auto colon = text.find(':', eq == std::string::npos ? 0 : eq);
+  if (eq == std::string::npos || colon == std::string::npos) {
+    throw UsageError("--bound '" + text + "': expected NAME=LOWER:UPPER (either may be empty)");
+  }
+  ident::ParameterBound b;
+  b.name = text.substr(0, eq);
+  const std::string lo = text.substr(eq + 1, colon - eq - 1), hi = text.substr(colon + 1);
+  try {
+    if (!lo.empty()) b.lower = std::stod(lo);
+    if (!hi.empty()) b.upper = std::stod(hi);
+  } catch (const std::exception&) {
+    throw UsageError("--bound '" + text + "': the bounds must be numbers");
+  }
+  return b;
+}
+
+void run(const RefineArgs& a) {
+  if (!a.out.empty() && !a.force && std::filesystem::exists(a.out)) {
+    throw UsageError("'" + a.out + "' exists (use --force to replace it)");
+  }
+  const model::PhysicalParams start =
+      a.params_file.empty() ? model::preset(a.preset) : datasets::load_params(a.params_file);
+  std::vector<ident::RefineLog> logs;
+  for (const auto& path : a.logs) {
+    std::vector<std::string> warnings;
+    ident::RefineLog l = ident::make_refine_log(datasets::read_log(path, {}, &warnings),
+                                                std::filesystem::path(path).filename().string());
+    for (const auto& w : warnings) std::fprintf(stderr, "flexid refine: warning: %s\n", w.c_str());
+    l.channels = a.channels;
+    logs.push_back(std::move(l));
+  }
+  ident::RefineOptions o;
+  o.free = split(a.free, ',');
+  for (const auto& b : a.bounds) o.bounds.push_back(parse_bound(b));
+  if (a.loss == "huber") {
+    o.loss = ident::RobustLoss::kHuber;
+  } else if (a.loss == "cauchy") {
+    o.loss = ident::RobustLoss::kCauchy;
+  } else if (a.loss != "none") {
+    throw UsageError("--loss '" + a.loss + "': expected none, huber or cauchy");
+  }
+  o.loss_scale = a.loss_scale;
+  o.max_iterations = a.max_iterations;
+  o.threads = a.threads;
+  if (!a.quiet) {
+    o.progress = [](const ident::RefineProgress& p) {
+      std::fprintf(stderr, "refine: pass %d iteration %3d  cost %.6e  |gradient| %.3e  %.2f s\n",
+                   p.pass, p.iteration, p.cost, p.gradient_max_norm, p.seconds);
+      std::fflush(stderr);
+    };
+  }
+  ident::RefineResult r;
+  try {
+    r = ident::refine(start, logs, o);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  std::printf("%s", r.table().c_str());
+  std::printf("torque_gain %.6g, gauge gains", r.torque_gain);
+  for (double g : r.gauge_gain) std::printf(" %.6g", g);
+  std::printf(", gauge offsets [1/m]");
+  for (double g : r.gauge_offset_per_m) std::printf(" %.6g", g);
+  std::printf("\n");
+  if (a.full) std::printf("%s\n", r.ceres_full.c_str());
+  if (!a.quiet) std::fprintf(stderr, "%s\n", r.ceres_brief.c_str());
+  if (!a.out.empty()) {
+    datasets::save_params(a.out, r.params, a.force);
+    if (!a.quiet) std::fprintf(stderr, "wrote %s\n", a.out.c_str());
+  }
+}
+
+const bool registered = register_command("refine", [](CLI::App& app) {
+  auto args = std::make_shared<RefineArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "refine",
+      "Refine physical parameters (EI, rho A, hub inertia, damping, friction, calibration) by "
+      "output error against one or several logs, fitted jointly");
+  cmd->add_option("logs", args->logs, "Logs (.csv with YAML sidecar)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--preset", args->preset, "Start parameters: ist or ist-rig")->capture_default_str();
+  cmd->add_option("--params", args->params_file, "Start parameter file (YAML) instead of a preset");
+  cmd->add_option("--free", args->free,
+                  "Comma-separated free parameters: EI, rhoA, hub_inertia, zeta1, zeta2, "
+                  "viscous_friction, coulomb_friction, static_friction, tip_mass, torque_gain, "
+                  "gaugeN_gain, gaugeN_offset")
+      ->capture_default_str();
+  cmd->add_option("--bound", args->bounds, "Bounds NAME=LOWER:UPPER in physical units (repeatable)");
+  cmd->add_option("--channels", args->channels,
+                  "Channels to fit (default joint_angle_rad and every gaugeN_per_m)")
+      ->delimiter(',');
+  cmd->add_option("--loss", args->loss, "Robust loss: none, huber or cauchy")->capture_default_str();
+  cmd->add_option("--loss-scale", args->loss_scale, "Robust loss scale in noise standard deviations")
+      ->capture_default_str();
+  cmd->add_option("--max-iterations", args->max_iterations, "Ceres iterations per pass")->capture_default_str();
+  cmd->add_option("--threads", args->threads, "Parallel simulations (0: all cores)")->capture_default_str();
+  cmd->add_option("--out", args->out, "Write the refined parameters (YAML, datasets::save_params)");
+  cmd->add_flag("--force", args->force, "Replace an existing --out file");
+  cmd->add_flag("--full-report", args->full, "Print Ceres' full report");
+  cmd->add_flag("--quiet", args->quiet, "No progress on stderr");
+  cmd->callback([args] { run(*args); });
+});
+
+}  // namespace
+}  // namespace flexid::cli
