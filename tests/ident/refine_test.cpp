@@ -176,6 +176,7 @@ TEST(Refine, ReportsTheTorqueGainAndMassStiffnessScalingAsUnidentifiable) {
   SCOPED_TRACE(r.table());
   EXPECT_FALSE(r.identifiable);
   EXPECT_GT(r.condition_number, 1e8);
+  std::printf("condition number %.3g\n", r.condition_number);
   ASSERT_FALSE(r.warnings.empty());
   EXPECT_NE(r.warnings.front().find("not identifiable"), std::string::npos);
   const Eigen::Vector4d expected = Eigen::Vector4d::Constant(0.5);
