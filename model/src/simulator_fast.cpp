@@ -10,8 +10,10 @@
 namespace flexid::model::detail {
 namespace {
 
-// Friction switches are located on the binary grid T / 2^kEventLevels (1e-12 s at 1 kHz).
-constexpr int kEventLevels = 30;
+// Friction switches are located on the binary grid T / 2^kEventLevels (3.7 ps at 1 kHz): the
+// state lands up to one tick past the switch, an error ~ omega_max * tick relative (2e-8 for
+// N = 4; 24 levels gave 4e-8 for N = 2 on the PRBS case).
+constexpr int kEventLevels = 28;
 constexpr long kTicks = 1L << kEventLevels;
 
 // Whether the cubic Hermite interpolant on [0, 1] with p(0) = ga >= 0, p(1) = gb >= 0,
@@ -229,9 +231,11 @@ class ExponentialCore final : public ExponentialIntegrator {
         event = crosses(breakaway_ - ha, breakaway_ - hb, -ma, -mb) ||
                 crosses(breakaway_ + ha, breakaway_ + hb, ma, mb);
       } else {
-        // Below the accuracy levels (bisecting a switch, tau <= T / 2^13) the exponential Euler
-        // step is enough; ETDRK4 takes over if its estimate says otherwise.
-        err = j > max_accuracy_level_ ? etd1_step(j, tau_total, out) : 2.0;
+        // Substeps finer than the accuracy level (bisecting a switch, or back to the coarse
+        // grid after one) try the exponential Euler step first: accepted if its own estimate
+        // meets 1/16 of the tolerance (its first-order estimate is cruder than the ETDRK4 one;
+        // at the full tolerance the PRBS case lost a factor 10 in accuracy), else ETDRK4.
+        err = j > level_ ? 16.0 * etd1_step(j, tau_total, out) : 2.0;
         if (err > 1.0) err = etd_step(j, tau_total, out);
         if (err > 1.0 && j < max_accuracy_level_) {
           level_ = j + 1;  // reject: halve the substep

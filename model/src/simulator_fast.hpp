@@ -1,16 +1,15 @@
 #pragma once
-// Private: the exponential (Lawson RK4) integration path of the nonlinear simulator,
+// Private: the exponential integration path of the nonlinear simulator,
 // IntegrationMethod::kExponential. See docs/simulator.md, "Fast path".
 //
 // y' = A y + c tau_total + N(y): A is the linear model of the current friction mode (viscous
 // joint friction included while slipping; the hub clamped while stuck), c = [0; M(0)^-1 e0],
 // tau_total = held joint torque - Coulomb level * slip direction, and N the quadratic remainder
 // (hub-inertia growth, Coriolis, centrifugal terms: zero while stuck since theta' = 0). The linear
-// part is integrated exactly with precomputed transitions exp(A tau) and ZOH input vectors for
-// tau = T / 2^j (T the sample period, j = 0 .. kEventLevels); N by the integrating-factor
-// (Lawson) form of classical RK4, with a free embedded third-order error estimate (the FSAL
-// stage) choosing the level j per substep. Friction switches are located by bisection on the
-// binary grid down to T / 2^kEventLevels.
+// part is integrated exactly with transitions exp(A tau) and phi-functions precomputed for
+// tau = T / 2^j (T the sample period); N by ETDRK4 (Cox & Matthews) with an embedded estimate
+// (the FSAL stage) choosing the level j per substep. Friction switches are located by bisection
+// on the binary grid down to T / 2^28.
 #include <memory>
 
 #include <Eigen/Dense>

@@ -120,22 +120,22 @@ double prbs_input(int k) {
   return u;
 }
 
-TEST(SimulatorFast, MatchesCvodesOnTorqueStepWithinOnePpmOfRange) {
+TEST(SimulatorFast, MatchesCvodesOnTorqueStepWithinOneTenthPpmOfRange) {
   const PhysicalParams p = preset("ist-rig");
   for (int elements : {1, 2, 4}) {
     auto u = [](int) { return 0.05; };
     const Trace fast = run(p, fast_options(elements), u, 1000);
     const Trace ref = run(p, reference_options(elements), u, 1000);
-    EXPECT_LT(worst_relative_error(fast, ref), 1e-6) << "elements " << elements;
+    EXPECT_LT(worst_relative_error(fast, ref), 1e-7) << "elements " << elements;
   }
 }
 
-TEST(SimulatorFast, MatchesCvodesOnPrbsWithinOnePpmOfRange) {
+TEST(SimulatorFast, MatchesCvodesOnPrbsWithinOneTenthPpmOfRange) {
   const PhysicalParams p = preset("ist-rig");
   for (int elements : {1, 2, 4}) {
     const Trace fast = run(p, fast_options(elements), prbs_input, 2000);
     const Trace ref = run(p, reference_options(elements), prbs_input, 2000);
-    EXPECT_LT(worst_relative_error(fast, ref), 1e-6) << "elements " << elements;
+    EXPECT_LT(worst_relative_error(fast, ref), 1e-7) << "elements " << elements;
   }
 }
 
@@ -157,7 +157,7 @@ TEST(SimulatorFast, SpinUpWithStickSlipMatchesCvodesStatesAndSwitchTimes) {
       worst_dt = std::max(worst_dt, std::abs(fast.switch_times[i] - ref.switch_times[i]));
     }
     EXPECT_LT(worst_dt, 1e-9) << "elements " << elements;
-    EXPECT_LT(worst_relative_error(fast, ref), 1e-6) << "elements " << elements;
+    EXPECT_LT(worst_relative_error(fast, ref), 1e-7) << "elements " << elements;
   }
 }
 
@@ -292,7 +292,7 @@ TEST(SimulatorFast, OtherElementCountsUseTheDynamicKernelWithTheSameAccuracy) {
   const PhysicalParams p = preset("ist-rig");
   const Trace fast = run(p, fast_options(3), prbs_input, 500);
   const Trace ref = run(p, reference_options(3), prbs_input, 500);
-  EXPECT_LT(worst_relative_error(fast, ref), 1e-6);
+  EXPECT_LT(worst_relative_error(fast, ref), 1e-7);
 }
 
 TEST(SimulatorFast, SameInputsGiveBitIdenticalTrajectories) {

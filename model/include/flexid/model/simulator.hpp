@@ -40,12 +40,13 @@ enum class IntegrationMethod {
   /// Opt-in fast path (no CVODES): the linear model of the current friction mode integrated
   /// exactly over the held input (matrix exponentials precomputed at construction for substeps
   /// T / 2^j), the quadratic remainder (hub-inertia growth, Coriolis, centrifugal) by the
-  /// integrating-factor (Lawson) RK4 scheme with an embedded error estimate that halves or
+  /// exponential time-differencing RK4 (ETDRK4) with an embedded error estimate that halves or
   /// doubles the substep against exponential_relative/absolute_tolerance; stick/slip switches
-  /// located by bisection to T / 2^30. While stuck and for nonlinear = false it is exact.
-  /// Accuracy against CVODES at tight tolerances (tests/model/simulator_fast_test.cpp): state
-  /// error <= 1e-6 of the motion's range on step, PRBS and friction spin-up inputs, N = 1, 2, 4;
-  /// switch times within 1e-9 s. Not bit-identical to the CVODES methods.
+  /// located by bisection to T / 2^28. While stuck and for nonlinear = false it is exact.
+  /// Accuracy against CVODES at rtol 1e-11 (tests/model/simulator_fast_test.cpp): state error
+  /// < 1e-7 of each component's range on step, PRBS and friction spin-up inputs, N = 1, 2, 4
+  /// (measured <= 2.5e-8); switch times within 1e-9 s (measured <= 4e-11 s); energy drift
+  /// < 1e-6 over 10 s undamped. Not bit-identical to the CVODES methods.
   kExponential,
 };
 
