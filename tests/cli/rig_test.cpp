@@ -58,17 +58,20 @@ void write_pd_controller(const std::string& path) {
   std::ofstream(path) << "type: joint-pd\nkp: 2.0\nkv: 0.1\nreference: \"joint-square:amplitude=0.02,period=1\"\n";
 }
 
+// The 2-period sensor watchdog is tested below; here it is relaxed to 20 periods because on a
+// shared, loaded machine loopback packets can wait several ms in ksoftirqd (SCHED_OTHER) even
+// when both processes run SCHED_FIFO.
 TEST(CliRig, RunsAControllerAgainstTheEmulatorProcessAndLogsEverySample) {
   TempDir dir;
   const int port = free_udp_port();
   const pid_t emu = spawn_flexid({"rig-emulator", "--preset", "ist-rig", "--listen",
-                                  "127.0.0.1:" + std::to_string(port), "--no-realtime"},
+                                  "127.0.0.1:" + std::to_string(port)},
                                  dir.file("emu.txt"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   write_pd_controller(dir.file("pd.yaml"));
   const CommandResult r = run_flexid("rig run --backend udp://127.0.0.1:" + std::to_string(port) +
                                      " --controller " + dir.file("pd.yaml") +
-                                     " --duration 2 --no-realtime --out " + dir.file("run.csv"));
+                                     " --duration 2 --sensor-timeout 20 --out " + dir.file("run.csv"));
   kill(emu, SIGTERM);
   waitpid(emu, nullptr, 0);
   ASSERT_EQ(r.exit_code, 0) << r.output;
@@ -86,14 +89,13 @@ TEST(CliRig, RunsAControllerAgainstTheEmulatorProcessAndLogsEverySample) {
 TEST(CliRig, StoppingTheEmulatorWithSigstopStopsTheRigWithinTwoPeriods) {
   TempDir dir;
   const int port = free_udp_port() + 1;
-  const pid_t emu = spawn_flexid({"rig-emulator", "--listen", "127.0.0.1:" + std::to_string(port),
-                                  "--no-realtime"},
+  const pid_t emu = spawn_flexid({"rig-emulator", "--listen", "127.0.0.1:" + std::to_string(port)},
                                  dir.file("emu.txt"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   write_pd_controller(dir.file("pd.yaml"));
   const pid_t rig = spawn_flexid({"rig", "run", "--backend", "udp://127.0.0.1:" + std::to_string(port),
                                   "--controller", dir.file("pd.yaml"), "--duration", "20",
-                                  "--no-realtime", "--out", dir.file("run.csv")},
+                                  "--out", dir.file("run.csv")},
                                  dir.file("rig.txt"));
   while (csv_rows(dir.file("run.csv")) < 500) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   kill(emu, SIGSTOP);

@@ -64,6 +64,8 @@ TEST(Emulator, OpenLoopRunOverUdpLogsEverySampleAndMatchesTheInProcessSim) {
   const std::string input = "multisine:amplitude=0.02,f0=0.5,f1=20,count=8";
   auto c1 = make_excitation_controller(input, 1e-3);
   LoopOptions o = test::udp_options(dir + "/udp.csv", 2.0);
+  // The watchdog has its own test; a loaded shared machine can delay loopback packets by ms.
+  o.limits.sensor_timeout_periods = 20;
   const RunReport r = run_loop(udp, *c1, o);
   ASSERT_TRUE(r.clean) << r.stop_reason << "; emulator overruns " << emu.stats().overruns
                        << ", max step " << emu.stats().max_tick_us << " us";
