@@ -45,7 +45,7 @@ enum class IntegrationMethod {
   /// located by bisection to T / 2^28. While stuck and for nonlinear = false it is exact.
   /// Accuracy against CVODES at rtol 1e-11 (tests/model/simulator_fast_test.cpp): state error
   /// < 1e-7 of each component's range on step, PRBS and friction spin-up inputs, N = 1, 2, 4
-  /// (measured <= 2.5e-8); switch times within 1e-9 s (measured <= 4e-11 s); energy drift
+  /// (measured <= 2.5e-8); switch times within 1e-9 s (measured <= 5e-11 s); energy drift
   /// < 1e-6 over 10 s undamped. Not bit-identical to the CVODES methods.
   kExponential,
 };
