@@ -5,14 +5,14 @@
 //   prbs:  +-0.02 N m PRBS with a 20 ms clock (an identification experiment)
 // The exponential cases also report their largest deviation from the CVODES trajectory of the
 // same input, per state component relative to its range (max_rel_dev_vs_cvodes).
+#include "flexid/model/simulator.hpp"
+
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
-
-#include "flexid/model/simulator.hpp"
 
 namespace {
 
@@ -96,7 +96,9 @@ void BM_SimulatePulseRtol1e6(benchmark::State& s) { run(s, false, IntegrationMet
 void BM_ExponentialPulse(benchmark::State& s) {
   run(s, false, IntegrationMethod::kExponential, 1e-8);
 }
-void BM_ExponentialPrbs(benchmark::State& s) { run(s, true, IntegrationMethod::kExponential, 1e-8); }
+void BM_ExponentialPrbs(benchmark::State& s) {
+  run(s, true, IntegrationMethod::kExponential, 1e-8);
+}
 
 // Construction cost (matrix exponentials for 32 substep levels): matters for callers that build
 // one simulator per parameter set (the Ceres refinement).

@@ -3,9 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <vector>
-
 #include <unsupported/Eigen/MatrixFunctions>
+#include <vector>
 
 namespace flexid::model::detail {
 namespace {
@@ -72,9 +71,9 @@ class ExponentialCore final : public ExponentialIntegrator {
   using MatYYList = std::vector<MatYY, Eigen::aligned_allocator<MatYY>>;
   // Everything one substep length tau needs; B = [0; I] (the remainder enters the velocities).
   struct Level {
-    MatYY phi;    // exp(A tau)
-    VecY gamma;   // tau phi1(A tau) c: the held input's response
-    MatYN h1;     // tau phi1(A tau) B
+    MatYY phi;   // exp(A tau)
+    VecY gamma;  // tau phi1(A tau) c: the held input's response
+    MatYN h1;    // tau phi1(A tau) B
     // The ETDRK4 step of length tau (half-step quantities from the next level):
     // [h1(tau/2); exp(A tau/2) h1(tau/2) - h1(tau/2); tau (phi1 - 3 phi2 + 4 phi3) B], applied
     // to N(y) at once, and 2 tau (phi2 - 2 phi3) B, tau (4 phi3 - phi2) B.
@@ -147,8 +146,10 @@ class ExponentialCore final : public ExponentialIntegrator {
     // The exponentials are taken in scaled coordinates [q; q' / s], s ~ the highest natural
     // frequency: A = [[0, I], [-M^-1 K, -M^-1 C]] has a norm ~ omega_max^2 and would need ~15
     // squarings at 1 ms for N = 4 (measured: 4e-7 relative error against CVODES); scaled, its
-    // norm is ~ omega_max and the error is at rounding level. phi_k(A t) = D phi_k(D^-1 A D t) D^-1.
-    const double s = std::sqrt(std::max(1.0, (md.m_inv * md.k).cwiseAbs().rowwise().sum().maxCoeff()));
+    // norm is ~ omega_max and the error is at rounding level. phi_k(A t) = D phi_k(D^-1 A D t)
+    // D^-1.
+    const double s =
+        std::sqrt(std::max(1.0, (md.m_inv * md.k).cwiseAbs().rowwise().sum().maxCoeff()));
     Eigen::VectorXd d = Eigen::VectorXd::Ones(ny);
     d.tail(n).setConstant(s);
     const MatrixXd a_slip_scaled = d.cwiseInverse().asDiagonal() * a_slip * d.asDiagonal();
@@ -172,8 +173,8 @@ class ExponentialCore final : public ExponentialIntegrator {
       l.w3 = 4.0 * f3 - f2;
       l.gamma = l.h1 * md.u;
       if (stick_slip_) {
-        phi_stick_[j] = d.asDiagonal() * (a_stick_scaled * tau_[j]).exp() *
-                        d.cwiseInverse().asDiagonal();
+        phi_stick_[j] =
+            d.asDiagonal() * (a_stick_scaled * tau_[j]).exp() * d.cwiseInverse().asDiagonal();
       }
     }
     (void)c0;
@@ -227,7 +228,8 @@ class ExponentialCore final : public ExponentialIntegrator {
       if (stuck) {
         trial_.noalias() = phi_stick_[j] * y_;
         const double ha = hold_row_.dot(y_) - input, hb = hold_row_.dot(trial_) - input;
-        const double ma = tau_[j] * hold_rate_row_.dot(y_), mb = tau_[j] * hold_rate_row_.dot(trial_);
+        const double ma = tau_[j] * hold_rate_row_.dot(y_),
+                     mb = tau_[j] * hold_rate_row_.dot(trial_);
         event = crosses(breakaway_ - ha, breakaway_ - hb, -ma, -mb) ||
                 crosses(breakaway_ + ha, breakaway_ + hb, ma, mb);
       } else {
@@ -405,8 +407,7 @@ class ExponentialCore final : public ExponentialIntegrator {
     double worst = 0.0;
     for (int i = 0; i < n_; ++i) {
       const double e = c * std::abs(x(i) - y(i));
-      const double scale =
-          atol_ + rtol_ * std::max(std::abs(y_(n_ + i)), std::abs(trial_(n_ + i)));
+      const double scale = atol_ + rtol_ * std::max(std::abs(y_(n_ + i)), std::abs(trial_(n_ + i)));
       worst = std::max(worst, e / scale);
     }
     return worst;

@@ -10,9 +10,8 @@
 // tau = T / 2^j (T the sample period); N by ETDRK4 (Cox & Matthews) with an embedded estimate
 // (the FSAL stage) choosing the level j per substep. Friction switches are located by bisection
 // on the binary grid down to T / 2^28.
-#include <memory>
-
 #include <Eigen/Dense>
+#include <memory>
 
 namespace flexid::model::detail {
 
@@ -39,8 +38,8 @@ struct ExponentialStepResult {
   double last_switch_offset_s = -1.0;  ///< From the start of the sample; < 0: none.
   long substeps = 0;
   long nonlinear_evaluations = 0;
-  double friction_torque_n_m = 0.0;  ///< At the end (holding reaction if stuck).
-  double tip_deflection_m = 0.0;     ///< nu(L) at the end (validity watch).
+  double friction_torque_n_m = 0.0;     ///< At the end (holding reaction if stuck).
+  double tip_deflection_m = 0.0;        ///< nu(L) at the end (validity watch).
   double mass_determinant_ratio = 1.0;  ///< det M(q) / det M(0) at the end (validity watch).
 };
 

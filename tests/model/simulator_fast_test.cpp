@@ -1,14 +1,14 @@
 // IntegrationMethod::kExponential against the CVODES reference at tight tolerances, closed
 // forms and invariants. The accuracy bounds asserted here are the ones documented in
 // simulator.hpp and docs/simulator.md.
+#include <gtest/gtest.h>
+
 #include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <functional>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/simulator.hpp"
@@ -66,7 +66,7 @@ SimulatorOptions reference_options(int elements) {
 }
 
 struct Trace {
-  std::vector<VectorXd> y;            // [q; q'] after each sample
+  std::vector<VectorXd> y;           // [q; q'] after each sample
   std::vector<double> switch_times;  // last friction switch of each sample that had one
   int switches = 0;
   long substeps = 0;
@@ -212,7 +212,8 @@ TEST(SimulatorFast, LinearModelIsTheExactZohDiscretization) {
       EXPECT_EQ(sim.step(u).integrator_steps, 1);
       ref.step(u);
       x = d.a() * x + d.b() * u;
-      worst_ref = std::max(worst_ref, std::abs(sim.tip_displacement_m() - ref.tip_displacement_m()));
+      worst_ref =
+          std::max(worst_ref, std::abs(sim.tip_displacement_m() - ref.tip_displacement_m()));
       worst_c2d = std::max(worst_c2d, std::abs(sim.tip_displacement_m() - (d.c() * x)(0)));
       scale = std::max(scale, std::abs(ref.tip_displacement_m()));
     }
@@ -244,7 +245,7 @@ TEST(SimulatorFast, CoastingHubStopsAtCvodesRootTimeAndSticks) {
   const double t_stop = j / b * std::log(1.0 + b * w0 / fc);
   EXPECT_NEAR(fast.switch_times[0], ref.switch_times[0], 1e-9);
   EXPECT_NEAR(fast.switch_times[0], t_stop, 1e-4 * t_stop);  // rigid limit of a stiff beam
-  EXPECT_EQ(fast.y.back()(3), 0.0);                           // theta' held at exactly 0
+  EXPECT_EQ(fast.y.back()(3), 0.0);                          // theta' held at exactly 0
 }
 
 TEST(SimulatorFast, HubStaysExactlyStillBelowBreakawayAndMovesAbove) {
@@ -334,8 +335,8 @@ TEST(SimulatorFast, StepDoesNotAllocate) {
     g_count_allocations = true;
     for (int k = 0; k < 3000; ++k) {
       // Slip, stick, break-away and reversals, and input changes every sample.
-      switches += sim.step(0.06 * std::sin(2.0 * M_PI * k * 1e-3) + prbs_input(k) * 0.1)
-                      .friction_switches;
+      switches +=
+          sim.step(0.06 * std::sin(2.0 * M_PI * k * 1e-3) + prbs_input(k) * 0.1).friction_switches;
     }
     g_count_allocations = false;
     EXPECT_EQ(g_allocations.load(), 0) << "elements " << elements;
