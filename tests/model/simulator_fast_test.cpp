@@ -139,6 +139,15 @@ TEST(SimulatorFast, MatchesCvodesOnPrbsWithinOneTenthPpmOfRange) {
   }
 }
 
+// The seed's step experiment samples at 0.5 ms (sec. 4.3): the transitions are per period.
+TEST(SimulatorFast, MatchesCvodesAtHalfMillisecondSampling) {
+  const PhysicalParams p = preset("ist-rig");
+  SimulatorOptions fast = fast_options(2), ref = reference_options(2);
+  fast.sample_period_s = ref.sample_period_s = 5e-4;
+  auto u = [](int k) { return k < 200 ? 0.0 : -0.06; };
+  EXPECT_LT(worst_relative_error(run(p, fast, u, 2800), run(p, ref, u, 2800)), 1e-7);
+}
+
 // A hub spun up and reversed by a sinusoid against strong joint friction: slip, stop, stick,
 // break away, reverse. The switch times agree with CVODES's root finding.
 TEST(SimulatorFast, SpinUpWithStickSlipMatchesCvodesStatesAndSwitchTimes) {
