@@ -26,6 +26,6 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 
 jobs=$(nproc 2>/dev/null || echo 2)
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=ON -DFLEXID_BUILD_BENCHMARKS=ON "$@" >/dev/null
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=ON -DFLEXID_BUILD_BENCHMARKS=OFF "$@" >/dev/null
 cmake --build build -j"$jobs"
 echo "setup: flexid built in $root/build (binary: build/flexid)"
