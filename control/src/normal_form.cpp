@@ -136,62 +136,59 @@ PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::Lin
   }
   PlannedTrajectory out;
   out.u = plan.tabulate_input(ts, (samples - 1) * ts);
-  out.x.resize(samples, n);
-  const Eigen::MatrixXd tinv = scb.t.inverse();
-  Eigen::VectorXd xs(n), zp(na), eta, eta_post;
-  Eigen::MatrixXd es;
+  // Chain states: y_d^(j)(t) = P^(j)(tau) / tf^j, rows of ascending coefficients.
+  Eigen::MatrixXd chain = Eigen::MatrixXd::Zero(r, p + 1);
+  for (int j = 0; j < r; ++j) {
+    for (int i = j; i <= p; ++i) {
+      double f = 1.0;
+      for (int q = 0; q < j; ++q) f *= static_cast<double>(i - q);
+      chain(j, i - j) = a(i) * f / std::pow(tf, j);
+    }
+  }
+  // Samples during the motion: the polynomial parts as one product with the powers of tau.
+  int k1 = 0;
+  while (k1 < samples && k1 * ts / tf <= 1.0) ++k1;
+  Eigen::MatrixXd pw(p + 1, k1);
+  for (int k = 0; k < k1; ++k) {
+    const double tau = k * ts / tf;
+    double v = 1.0;
+    for (int i = 0; i <= p; ++i, v *= tau) pw(i, k) = v;
+  }
+  Eigen::MatrixXd y(n, samples);  // [x_a; xi] per sample
+  y.bottomLeftCorner(r, k1).noalias() = chain * pw;
+  y.bottomRightCorner(r, samples - k1).setZero();
+  y.block(na, k1, 1, samples - k1).setConstant(plan.yf);
   const double scale = na > 0 ? std::max({cz.cwiseAbs().maxCoeff(), std::abs(m0.norm() * plan.yf),
                                           std::abs(m0.norm() * plan.y0), 1e-300})
                               : 1.0;
   if (na > 0) {
-    const Eigen::VectorXd d0 = m0 * plan.y0 - cz.col(0);  // rest at y0 minus z_p(0)
-    const Eigen::VectorXd c = sp.winv * d0;
-    eta = c.head(sp.ns);
-    out.dropped_unstable_part = c.tail(sp.nu).norm() / scale;
-    es = sp.ns > 0 ? Eigen::MatrixXd((sp.ts * ts).exp()) : Eigen::MatrixXd();
-  }
-  bool post = false;
-  for (int k = 0; k < samples; ++k) {
-    const double t = k * ts, tau = t / tf;
-    if (tau <= 1.0) {
-      if (na > 0) {
-        zp = cz.col(p);
-        for (int i = p - 1; i >= 0; --i) zp = zp * tau + cz.col(i);
-        if (sp.ns > 0) {
-          zp.noalias() += sp.vs * eta;
-          eta = es * eta;
-        }
-        xs.head(na) = zp;
-      }
-      for (int j = 0; j < r; ++j) xs(na + j) = poly_derivative(a, tau, j) / std::pow(tf, j);
-    } else {
-      if (na > 0) {
-        if (!post) {
-          post = true;
-          Eigen::VectorXd ztf = cz.rowwise().sum();
-          if (sp.ns > 0) {
-            // c_s(0) propagated to tf (decaying) from the start value.
-            const Eigen::VectorXd c0 = (sp.winv * (m0 * plan.y0 - cz.col(0))).head(sp.ns);
-            ztf += sp.vs * ((sp.ts * tf).exp() * c0);
-          }
-          const Eigen::VectorXd c1 = sp.winv * (ztf - m0 * plan.yf);
-          out.dropped_unstable_part =
-              std::max(out.dropped_unstable_part, c1.tail(sp.nu).norm() / scale);
-          eta_post = sp.ns > 0 ? Eigen::VectorXd((sp.ts * (t - tf)).exp() * c1.head(sp.ns))
-                               : Eigen::VectorXd();
-        }
-        zp = m0 * plan.yf;
-        if (sp.ns > 0) {
-          zp.noalias() += sp.vs * eta_post;
-          eta_post = es * eta_post;
-        }
-        xs.head(na) = zp;
-      }
-      xs(na) = plan.yf;
-      for (int j = 1; j < r; ++j) xs(na + j) = 0.0;
+    y.topLeftCorner(na, k1).noalias() = cz * pw;
+    const Eigen::VectorXd c0 = sp.winv * (m0 * plan.y0 - cz.col(0));  // rest minus z_p(0)
+    out.dropped_unstable_part = c0.tail(sp.nu).norm() / scale;
+    // Homogeneous part in the stable subspace, one small product per sample (decaying).
+    Eigen::MatrixXd h(std::max(sp.ns, 0), samples);
+    if (sp.ns > 0) {
+      const Eigen::MatrixXd es = (sp.ts * ts).exp();
+      h.col(0) = c0.head(sp.ns);
+      for (int k = 1; k < k1; ++k) h.col(k).noalias() = es * h.col(k - 1);
     }
-    out.x.row(k).noalias() = (tinv * xs).transpose();
+    if (k1 < samples) {
+      // After tf: around the equilibrium at yf; the start is z(tf) from the motion's closed form.
+      Eigen::VectorXd ztf = cz.rowwise().sum();
+      if (sp.ns > 0) ztf += sp.vs * ((sp.ts * tf).exp() * c0.head(sp.ns));
+      const Eigen::VectorXd c1 = sp.winv * (ztf - m0 * plan.yf);
+      out.dropped_unstable_part =
+          std::max(out.dropped_unstable_part, c1.tail(sp.nu).norm() / scale);
+      y.topRightCorner(na, samples - k1).colwise() = m0 * plan.yf;
+      if (sp.ns > 0) {
+        const Eigen::MatrixXd es = (sp.ts * ts).exp();
+        h.col(k1) = (sp.ts * (k1 * ts - tf)).exp() * c1.head(sp.ns);
+        for (int k = k1 + 1; k < samples; ++k) h.col(k).noalias() = es * h.col(k - 1);
+      }
+    }
+    if (sp.ns > 0) y.topRows(na).noalias() += sp.vs * h;
   }
+  out.x.noalias() = (scb.t.inverse() * y).transpose();
   return out;
 }
 

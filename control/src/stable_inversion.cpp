@@ -464,7 +464,7 @@ Eigen::VectorXd InversionPlan::tabulate_input(double ts, double t_end) const {
                               : Eigen::MatrixXd();
   Eigen::VectorXd z0 = stable_state_at_0;
   bool post_started = false;
-  Eigen::VectorXd z1;
+  Eigen::VectorXd z1, tmp(k);  // tmp: products without a temporary per sample
   for (Eigen::Index i = 0; i < n; ++i) {
     const double t = i * ts, tau = t / tf_s;
     if (tau <= 1.0 || !held) {
@@ -472,7 +472,8 @@ Eigen::VectorXd InversionPlan::tabulate_input(double ts, double t_end) const {
         double u = poly_asc(particular_coefficients_normalized, tau);
         if (k > 0) {
           u += stable_basis.row(0).dot(z0);
-          z0 = phi * z0;
+          tmp.noalias() = phi * z0;
+          z0.swap(tmp);
         }
         out(i) = u;
       } else {
@@ -487,7 +488,8 @@ Eigen::VectorXd InversionPlan::tabulate_input(double ts, double t_end) const {
       double u = u_final;
       if (k > 0) {
         u += stable_basis.row(0).dot(z1);
-        z1 = phi * z1;
+        tmp.noalias() = phi * z1;
+        z1.swap(tmp);
       }
       out(i) = u;
     }
