@@ -186,8 +186,14 @@ Eigen::VectorXd stabilize(const Eigen::Ref<const Eigen::VectorXd>& p, double mar
     }
   }
   if (!changed) return p;
-  Eigen::VectorXd out = model::poly_from_roots(r);
-  return out / out(0);
+  // Expand prod (z - r_i) in complex arithmetic and keep the real part: eigenvalues of a high-
+  // degree companion matrix are conjugate only to rounding, which poly_from_roots rejects.
+  Eigen::VectorXcd c = Eigen::VectorXcd::Zero(r.size() + 1);
+  c(0) = 1.0;
+  for (Eigen::Index k = 0; k < r.size(); ++k) {
+    for (Eigen::Index i = k + 1; i >= 1; --i) c(i) -= r(k) * c(i - 1);
+  }
+  return c.real();
 }
 
 }  // namespace flexid::ident

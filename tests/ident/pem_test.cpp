@@ -139,6 +139,15 @@ TEST(FitArmax, TooFewSamplesForTheOrdersIsRejected) {
   EXPECT_THROW(fit_arx(u, y, 1e-3, {.na = -1, .nb = 2, .nk = 1}), std::invalid_argument);
 }
 
+TEST(FitArmax, HighOrdersThatFitTheDataGiveAModelNotACrash) {
+  // 160 parameters on 500 samples fit (barely); the start and C stabilization must cope with
+  // nearly conjugate roots of high-degree polynomials.
+  const Eigen::VectorXd u = random_binary(500, 1.0, 43), y = sim::gaussian(500, 1.0, 44);
+  const ArmaxFit fit = fit_armax(u, y, 1e-3, {.na = 60, .nb = 60, .nc = 40, .nk = 1});
+  EXPECT_TRUE(fit.model.parameters().allFinite());
+  EXPECT_LT(max_root_modulus(fit.model.c), 1.0);
+}
+
 TEST(FitArmax, NonConvergenceIsReportedNotThrown) {
   const PolynomialModel truth = ljung_armax_2221();
   const Eigen::VectorXd u = random_binary(2000, 1.0, 41);
