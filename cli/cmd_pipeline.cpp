@@ -113,7 +113,8 @@ std::string model_fit(const std::string& path) {
 
 /// Tracking error and residual vibration of a closed-loop run, from its log.
 std::string run_metrics(const std::string& log, double tf_s) {
-  const datasets::Dataset d = datasets::read_log(log);
+  // A lost packet leaves a one-period gap in a rig log's time stamps.
+  const datasets::Dataset d = datasets::read_log(log, {.jitter_tolerance = 1.5});
   std::ostringstream os;
   if (!d.has(datasets::columns::kTip)) return "no tip channel";
   const Eigen::VectorXd tip = d.column(datasets::columns::kTip), t = d.time();
@@ -136,6 +137,16 @@ std::string run_metrics(const std::string& log, double tf_s) {
   return os.str();
 }
 
+std::string refined_summary(const std::string& path) {
+  const auto doc = datasets::YamlReader::open(path);
+  const double ei = doc.number("youngs_modulus_pa") * doc.number("beam_height_m") *
+                    std::pow(doc.number("beam_width_m"), 3) / 12.0;
+  return "EI " + fmt(ei, 4) + " N m^2, rho A " +
+         fmt(doc.number("beam_density_kg_m3") * doc.number("beam_width_m") *
+                 doc.number("beam_height_m"), 4) +
+         " kg/m, I_H " + fmt(doc.number("hub_inertia_kg_m2"), 4) + " kg m^2";
+}
+
 std::string scenario_summary(const std::string& csv) {
   std::ifstream f(csv);
   std::string header, line;
@@ -156,7 +167,7 @@ void run(const PipelineArgs& a) {
       a.scenarios.empty() ? fs::path(FLEXID_SCENARIOS_DIR) / "seed-validation.yaml"
                           : fs::path(a.scenarios);
   const char* required[] = {"ist-step-identification.csv", "ist-step-validation.csv",
-                            "ist-prbs.csv", "ist-joint-square-kp45.csv"};
+                            "ist-prbs.csv", "ist-joint-prbs-kp45.csv"};
   for (const char* f : required) {
     if (!fs::exists(data / f)) {
       throw UsageError("pipeline: " + (data / f).string() +
@@ -188,32 +199,37 @@ void run(const PipelineArgs& a) {
     stages.push_back({std::move(name), std::move(title), std::move(args), std::move(summarize)});
   };
 
-  add("physical-model", "physical model of the IST rig (preset ist-rig, seed Table 2.1)",
-      {"model", "--preset", "ist-rig", "--format", "yaml", "--out", o("models/physical.yaml")});
-  add("armax-torque", "ARMAX(6,6,4,1) torque -> tip on the PRBS log, Tustin to continuous time",
-      {"identify", "armax", d("ist-prbs.csv"), "--orders", "6,6,4,1", "--input", "torque_Nm",
-       "--output", "tip_m", "--estimate", "0:4", "--validate", "4:5.2", "--out",
-       o("models/armax-torque.yaml")},
-      [&] { return model_fit(o("models/armax-torque.yaml")); });
-  add("armax-joint", "ARMAX(6,6,4,1) joint reference -> tip on the joint-loop log (seed ch. 5)",
-      {"identify", "armax", d("ist-joint-square-kp45.csv"), "--orders", "6,6,4,1", "--input",
-       "joint_ref_rad", "--output", "tip_m", "--out", o("models/armax-joint.yaml")},
+  add("physical-model", "nominal physical model (preset ist-rig: seed Table 2.1 + rig friction)",
+      {"model", "--preset", "ist-rig", "--format", "yaml", "--out", o("models/nominal.yaml")});
+  add("refine", "Ceres refinement of EI, rho A, I_H, damping, friction on the step and PRBS logs",
+      {"refine", d("ist-step-identification.csv"), d("ist-prbs.csv"), "--preset", "ist-rig",
+       "--free", "EI,rhoA,hub_inertia,zeta1,viscous_friction,coulomb_friction", "--quiet",
+       "--out", o("models/refined-params.yaml")},
+      [&] { return refined_summary(o("models/refined-params.yaml")); });
+  add("refined-model", "linear model of the refined parameters (torque -> tip)",
+      {"model", "--params", o("models/refined-params.yaml"), "--format", "yaml", "--out",
+       o("models/refined.yaml")});
+  add("armax-joint", "ARMAX(6,6,4,1) + Tustin, joint reference -> tip, joint-loop PRBS (seed ch. 5)",
+      {"identify", "armax", d("ist-joint-prbs-kp45.csv"), "--orders", "6,6,4,1", "--input",
+       "joint_ref_rad", "--output", "tip_m", "--estimate", "0:3.5", "--validate", "3.5:5.2",
+       "--out", o("models/armax-joint.yaml")},
       [&] { return model_fit(o("models/armax-joint.yaml")); });
-  add("validate-armax", "validate the torque ARMAX model on the validation step",
-      {"validate", o("models/armax-torque.yaml"), d("ist-step-validation.csv")});
   add("model-report", "model report (fits, residuals, pole-zero map, Bode)",
-      {"report", "model", o("models/armax-torque.yaml"), "--log", d("ist-prbs.csv"), "--out",
-       o("model-report.html")});
-  add("design-inversion", "stable inversion + joint PD (seed ch. 3) from the physical model",
-      {"design", "inversion", "--preset", "ist", "--yf", fmt(yf_m), "--tf", fmt(tf_s), "--out",
-       o("controllers/inversion-torque.yaml")});
+      {"report", "model", o("models/armax-joint.yaml"), "--log", d("ist-joint-prbs-kp45.csv"),
+       "--out", o("model-report.html")});
+  add("design-inversion", "stable inversion + joint PD (seed ch. 3) from the refined model",
+      {"design", "inversion", "--model", o("models/refined-params.yaml"), "--yf", fmt(yf_m),
+       "--tf", fmt(tf_s), "--out", o("controllers/inversion-torque.yaml")});
   add("design-inversion-joint", "stable inversion with joint-angle input (seed sec. 3.3.2)",
-      {"design", "inversion", "--preset", "ist", "--joint-input", "--yf", fmt(yf_m), "--tf",
-       fmt(tf_s), "--out", o("controllers/inversion-joint.yaml")});
+      {"design", "inversion", "--model", o("models/refined-params.yaml"), "--joint-input", "--yf",
+       fmt(yf_m), "--tf", fmt(tf_s), "--out", o("controllers/inversion-joint.yaml")});
   add("design-pf-imc", "path following with internal model control (seed sec. 4.1)",
-      {"design", "pf-imc", "--preset", "ist", "--yf", fmt(yf_m), "--tf", fmt(tf_s), "--out",
-       o("controllers/pf-imc.yaml")});
-  for (const std::string c : {"inversion-torque", "inversion-joint", "pf-imc"}) {
+      {"design", "pf-imc", "--model", o("models/refined-params.yaml"), "--yf", fmt(yf_m), "--tf",
+       fmt(tf_s), "--path", "smooth-step", "--wd", "7", "--out", o("controllers/pf-imc.yaml")});
+  add("design-pf-normal", "normal-form path following (seed sec. 4.2, App. A)",
+      {"design", "pf-normal", "--model", o("models/refined-params.yaml"), "--yf", fmt(yf_m),
+       "--tf", fmt(tf_s), "--out", o("controllers/pf-normal.yaml")});
+  for (const std::string c : {"inversion-torque", "inversion-joint", "pf-imc", "pf-normal"}) {
     add("run-" + c, c + " on the rig (" + a.backend + ")",
         {"rig", "run", "--backend", a.backend, "--controller", o("controllers/" + c + ".yaml"),
          "--duration", fmt(duration_s), "--no-realtime", "--out", o("runs/" + c + ".csv")},
@@ -221,7 +237,7 @@ void run(const PipelineArgs& a) {
   }
   add("run-report", "run report (tip, error, deformation, torque, timing)",
       {"report", "run", o("runs/inversion-torque.csv"), o("runs/inversion-joint.csv"),
-       o("runs/pf-imc.csv"), "--out", o("run-report.html")});
+       o("runs/pf-imc.csv"), o("runs/pf-normal.csv"), "--out", o("run-report.html")});
   add("scenarios", "robustness scenarios (" + scenario_file.filename().string() + ")",
       {"scenarios", "run", scenario_file.string(), "--jobs", std::to_string(a.jobs), "--out",
        o("scenarios")},

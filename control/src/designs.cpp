@@ -249,14 +249,26 @@ double rigid_inertia_from_model(const model::LinearModel& m) {
   const int hub = require_output(m, "hub", "rigid_inertia_from_model");
   const model::TransferFunction tf = m.transfer_function(hub, 0);
   const Eigen::VectorXd den = model::poly_trim(tf.den, 1e-14), num = model::poly_trim(tf.num, 1e-14);
-  const Eigen::Index nd = den.size();
-  const double scale = den.cwiseAbs().maxCoeff();
-  if (nd < 3 || std::abs(den(nd - 1)) > 1e-9 * scale || std::abs(den(nd - 2)) > 1e-9 * scale) {
-    throw std::domain_error("rigid_inertia_from_model: theta/tau has no double integrator");
-  }
-  const double n0 = num(num.size() - 1);
+  // At low frequency the arm is a rigid body: tau/theta = D(s)/N(s) = c0 + c1 s + c2 s^2 + ...
+  // with c0 = 0 (no joint spring), c1 = joint viscous friction and c2 = the rigid inertia J.
+  // Taylor coefficients of D/N at s = 0 from the ascending coefficients.
+  const auto asc = [](const Eigen::VectorXd& p, int k) {
+    return k < p.size() ? p(p.size() - 1 - k) : 0.0;
+  };
+  const double n0 = asc(num, 0);
   if (n0 == 0.0) throw std::domain_error("rigid_inertia_from_model: theta/tau has a zero at s = 0");
-  return den(nd - 3) / n0;
+  const double c0 = asc(den, 0) / n0;
+  const double c1 = (asc(den, 1) - c0 * asc(num, 1)) / n0;
+  const double c2 = (asc(den, 2) - c0 * asc(num, 2) - c1 * asc(num, 1)) / n0;
+  const double scale = den.cwiseAbs().maxCoeff() / std::abs(n0);
+  if (std::abs(c0) > 1e-9 * scale) {
+    throw std::domain_error(
+        "rigid_inertia_from_model: theta/tau has no integrator (the joint is held by a spring)");
+  }
+  if (!(c2 > 0.0) || !std::isfinite(c2)) {
+    throw std::domain_error("rigid_inertia_from_model: theta/tau has no rigid-body inertia term");
+  }
+  return c2;
 }
 
 JointPdGains joint_pd_by_pole_placement(double j, double p) {

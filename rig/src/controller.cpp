@@ -80,6 +80,10 @@ class DesignedController final : public RigController {
   }
   double update(const SensorSample& s, double) override { return c_->update(measurement(s), *w_); }
   double reference() const override { return w_->joint_reference_rad; }
+  double tip_reference() const override { return w_->reference_m; }
+  double path_variable() const override {
+    return c_->type().rfind("pf-", 0) == 0 ? w_->gamma : std::numeric_limits<double>::quiet_NaN();
+  }
 
  private:
   control::Measurement measurement(const SensorSample& s) const {

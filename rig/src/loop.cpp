@@ -25,7 +25,7 @@ namespace col = datasets::columns;
 // Base columns of every rig log, in order; optional ones are switched off per run.
 enum Column : int {
   kTime, kTorqueCmd, kTorque, kJointRef, kJointAngle, kGauge1, kGauge2, kGauge3, kTip,
-  kSequence, kLatency, kTipEstimate, kBaseColumns
+  kSequence, kLatency, kTipEstimate, kTipRef, kGamma, kBaseColumns
 };
 
 struct Row {
@@ -105,6 +105,8 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   const bool has_tip = std::isfinite(probe.tip_truth_m);
   controller.start(probe);
   const bool has_ref = std::isfinite(controller.reference());
+  const bool has_tip_ref = std::isfinite(controller.tip_reference());
+  const bool has_gamma = std::isfinite(controller.path_variable());
 
   std::vector<int> base_cols;
   std::vector<std::string> names;
@@ -113,10 +115,13 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
       {kJointRef, col::kJointReference}, {kJointAngle, col::kJointAngle},
       {kGauge1, col::kGauge1},     {kGauge2, col::kGauge2},        {kGauge3, col::kGauge3},
       {kTip, col::kTip},           {kSequence, "ctrl_sequence_counts"},
-      {kLatency, "ctrl_latency_s"}, {kTipEstimate, "ctrl_tip_deflection_m"}};
+      {kLatency, "ctrl_latency_s"}, {kTipEstimate, "ctrl_tip_deflection_m"},
+      {kTipRef, col::kTipReference}, {kGamma, "ctrl_gamma_1"}};
   for (const auto& [c, n] : all) {
     if (c == kTip && !has_tip) continue;
     if (c == kJointRef && !has_ref) continue;
+    if (c == kTipRef && !has_tip_ref) continue;
+    if (c == kGamma && !has_gamma) continue;
     base_cols.push_back(c);
     names.emplace_back(n);
   }
@@ -303,6 +308,8 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
     r.v[kSequence] = static_cast<double>(s.sequence);
     r.v[kLatency] = latency_us * 1e-6;
     r.v[kTipEstimate] = safety.estimated_tip_deflection_m();
+    r.v[kTipRef] = std::isfinite(controller.tip_reference()) ? controller.tip_reference() : 0.0;
+    r.v[kGamma] = std::isfinite(controller.path_variable()) ? controller.path_variable() : 0.0;
     if (!ring.push(r)) overflows.fetch_add(1, std::memory_order_relaxed);
     if (backend.fault()) {
       safety.trip(Trip::kBackendFault, backend.fault().message);

@@ -90,6 +90,16 @@ TEST(JointLoop, PolePlacementWithCorrectRigidInertia) {
   EXPECT_NEAR(cl.dc_gain(1, 0), 1.0, 1e-9);  // theta follows theta_r statically
 }
 
+TEST(JointLoop, RigidInertiaWithJointViscousFrictionAndDampingIsStillTheClosedForm) {
+  // ist-rig: viscous joint friction moves one integrator to -b/J, and modal damping; the
+  // low-frequency expansion tau/theta = b s + J s^2 + ... still gives J.
+  using model::OutputChannel;
+  const model::PhysicalParams p = model::preset("ist-rig");
+  const model::LinearModel g =
+      model::FlexibleLinkModel(p, 1).state_space({OutputChannel::kTip, OutputChannel::kHub});
+  EXPECT_NEAR(rigid_inertia_from_model(g), p.rigid_inertia_kg_m2(), 1e-6 * p.rigid_inertia_kg_m2());
+}
+
 TEST(SpecialCoordinateBasis, ZeroDynamicsEigenvaluesAreTheTransmissionZeros) {
   const model::LinearModel g = ist_model().select({0}, {0});
   const SpecialCoordinateBasis s = special_coordinate_basis(g);

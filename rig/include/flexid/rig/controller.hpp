@@ -25,6 +25,10 @@ class RigController {
   virtual double update(const SensorSample& s, double t_s) = 0;
   /// The reference signal of this tick for the log (joint_ref_rad), NaN when none.
   virtual double reference() const { return std::numeric_limits<double>::quiet_NaN(); }
+  /// The planned / path tip position y_d of this tick for the log (tip_ref_m), NaN when none.
+  virtual double tip_reference() const { return std::numeric_limits<double>::quiet_NaN(); }
+  /// The path variable gamma of this tick (path-following controllers), NaN when none.
+  virtual double path_variable() const { return std::numeric_limits<double>::quiet_NaN(); }
 };
 
 /// Torque = excitation(t) (zero before its start; the first tick is at t = 0 where every

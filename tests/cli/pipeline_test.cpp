@@ -1,0 +1,66 @@
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "cli_runner.hpp"
+#include "flexid/datasets/log_io.hpp"
+#include "flexid/datasets/params_io.hpp"
+#include "flexid/datasets/yaml_io.hpp"
+#include "flexid/model/params.hpp"
+
+namespace flexid {
+namespace {
+
+namespace fs = std::filesystem;
+using test::run_flexid;
+
+// The main job end to end on the shipped data (short rig runs), checked against independent
+// facts: the refined parameters are those that generated the logs (preset ist-rig), the
+// identified model fits its held-out data, the closed loop on the simulated rig reaches the
+// planned tip position, and every output the README promises exists.
+TEST(Pipeline, RunsEndToEndOnShippedDataAndProducesEveryOutput) {
+  test::TempDir dir;
+  const std::string out = dir.file("out");
+  const auto r = run_flexid("pipeline --quick --jobs 2 --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+
+  for (const char* f : {"model-report.html", "run-report.html", "commands.sh",
+                        "scenarios/summary.csv", "models/refined-params.yaml",
+                        "models/armax-joint.yaml", "controllers/inversion-torque.yaml",
+                        "controllers/inversion-joint.yaml", "controllers/pf-imc.yaml",
+                        "runs/inversion-torque.csv", "runs/inversion-joint.csv", "runs/pf-imc.csv"}) {
+    EXPECT_TRUE(fs::exists(fs::path(out) / f)) << f << "\n" << r.output;
+  }
+
+  const model::PhysicalParams truth = model::preset("ist-rig");
+  const model::PhysicalParams refined = datasets::load_params(out + "/models/refined-params.yaml");
+  EXPECT_NEAR(refined.flexural_rigidity_n_m2(), truth.flexural_rigidity_n_m2(),
+              0.01 * truth.flexural_rigidity_n_m2());
+  EXPECT_NEAR(refined.hub_inertia_kg_m2, truth.hub_inertia_kg_m2, 0.02 * truth.hub_inertia_kg_m2);
+
+  const auto armax = datasets::YamlReader::open(out + "/models/armax-joint.yaml");
+  EXPECT_GT(armax.number("fit_percent"), 0.0);
+
+  // The torque-input inversion run ends near the planned yf = -0.35 m.
+  const datasets::Dataset run = datasets::read_log(out + "/runs/inversion-torque.csv",
+                                                   {.jitter_tolerance = 0.5});
+  const Eigen::VectorXd tip = run.column(datasets::columns::kTip);
+  EXPECT_NEAR(tip(tip.size() - 1), -0.35, 0.02);
+
+  // Re-running into the same folder needs --force: nothing is overwritten silently.
+  const auto again = run_flexid("pipeline --quick --out " + out);
+  EXPECT_NE(again.exit_code, 0);
+  EXPECT_NE(again.output.find("--force"), std::string::npos) << again.output;
+}
+
+TEST(Pipeline, MissingDataFolderIsAClearError) {
+  test::TempDir dir;
+  const auto r = run_flexid("pipeline --data " + dir.file("nowhere") + " --out " + dir.file("o"));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("nowhere"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--data"), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace flexid
