@@ -235,13 +235,14 @@ void run(const PipelineArgs& a) {
          "--duration", fmt(duration_s), "--no-realtime", "--out", o("runs/" + c + ".csv")},
         [&, c] { return run_metrics(o("runs/" + c + ".csv"), tf_s); });
   }
-  add("run-report", "run report (tip, error, deformation, torque, timing)",
-      {"report", "run", o("runs/inversion-torque.csv"), o("runs/inversion-joint.csv"),
-       o("runs/pf-imc.csv"), o("runs/pf-normal.csv"), "--out", o("run-report.html")});
   add("scenarios", "robustness scenarios (" + scenario_file.filename().string() + ")",
       {"scenarios", "run", scenario_file.string(), "--jobs", std::to_string(a.jobs), "--out",
        o("scenarios")},
       [&] { return scenario_summary(o("scenarios/summary.csv")); });
+  add("run-report", "run report (tip, error, deformation, torque, gamma, timing, scenario table)",
+      {"report", "run", o("runs/inversion-torque.csv"), o("runs/inversion-joint.csv"),
+       o("runs/pf-imc.csv"), o("runs/pf-normal.csv"), "--summary", o("scenarios/summary.csv"), "--out",
+       o("run-report.html")});
 
   std::ostringstream commands;
   commands << "#!/bin/sh\n# The commands flexid pipeline ran, in order.\nset -e\n";
