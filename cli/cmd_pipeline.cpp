@@ -201,6 +201,9 @@ void run(const PipelineArgs& a) {
 
   add("physical-model", "nominal physical model (preset ist-rig: seed Table 2.1 + rig friction)",
       {"model", "--preset", "ist-rig", "--format", "yaml", "--out", o("models/nominal.yaml")});
+  add("greybox", "grey-box RLS of M, C, K on the torque step (seed sec. 4.3)",
+      {"greybox", d("ist-step-identification.csv"), "--out", o("models/greybox.yaml")},
+      [&] { return model_fit(o("models/greybox.yaml")); });
   add("refine", "Ceres refinement of EI, rho A, I_H, damping, friction on the step and PRBS logs",
       {"refine", d("ist-step-identification.csv"), d("ist-prbs.csv"), "--preset", "ist-rig",
        "--free", "EI,rhoA,hub_inertia,zeta1,viscous_friction,coulomb_friction", "--quiet",

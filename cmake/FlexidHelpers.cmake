@@ -23,6 +23,13 @@ function(flexid_add_test name)
   cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} flexid_test_support GTest::gtest GTest::gtest_main)
+  # Test code only sets up data and checks results (the libraries it calls keep the Release
+  # flags), so it is built at -O1 with a precompiled Eigen + GoogleTest header: this keeps the
+  # fresh-machine build of the suite within its time budget.
+  if(CMAKE_BUILD_TYPE STREQUAL "Release" AND NOT FLEXID_SANITIZERS)
+    target_compile_options(${name} PRIVATE -O1)
+  endif()
+  target_precompile_headers(${name} PRIVATE <Eigen/Dense> <gtest/gtest.h>)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()

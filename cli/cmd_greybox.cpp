@@ -1,0 +1,160 @@
+// flexid greybox: the structured RLS of seed sec. 4.3 (eqs. 4.39-4.51) on a recorded log. The
+// generalized coordinates q = [theta, w, w'] come from the encoder and the gauges (least squares
+// over the gauges, model/reconstruction.hpp), q' and q'' from a Savitzky-Golay filter; the RLS
+// estimates the rows of [-M^-1 K, -M^-1 C, M^-1] and the result is a physical-coordinate model
+// with the outputs the controllers need (tip, hub, gauges).
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+
+#include "command.hpp"
+#include "flexid/datasets/log_io.hpp"
+#include "flexid/datasets/params_io.hpp"
+#include "flexid/datasets/yaml_io.hpp"
+#include "flexid/ident/grey_box.hpp"
+#include "flexid/ident/validation.hpp"
+#include "flexid/model/flexible_link.hpp"
+#include "flexid/model/reconstruction.hpp"
+
+namespace flexid::cli {
+namespace {
+
+struct GreyBoxArgs {
+  std::string log;
+  std::string preset;
+  std::string params_file;
+  std::string out;
+  int half_window = 15;
+  bool force = false;
+};
+
+Eigen::MatrixXd roots_matrix(const Eigen::VectorXcd& r) {
+  Eigen::MatrixXd m(r.size(), 2);
+  for (Eigen::Index i = 0; i < r.size(); ++i) m.row(i) << r(i).real(), r(i).imag();
+  return m;
+}
+
+std::string roots_text(const Eigen::VectorXcd& r) {
+  std::ostringstream os;
+  os << std::setprecision(5);
+  for (const auto& z : r) {
+    os << " " << z.real();
+    if (std::abs(z.imag()) > 1e-9 * std::abs(z)) os << (z.imag() < 0 ? "-" : "+") << std::abs(z.imag()) << "j";
+  }
+  return os.str();
+}
+
+void run(const GreyBoxArgs& a) {
+  const datasets::LoadedLog log = datasets::load_log(a.log);
+  // The beam geometry maps gauge curvatures to the elastic coordinates; it comes from the log's
+  // metadata unless the user gives it.
+  model::PhysicalParams p;
+  if (!a.params_file.empty()) {
+    p = datasets::load_params(a.params_file);
+  } else if (!a.preset.empty()) {
+    p = model::preset(a.preset);
+  } else if (log.metadata.has_params) {
+    p = log.metadata.params;
+  } else {
+    throw UsageError(a.log + ": the sidecar holds no rig parameters; pass --params or --preset");
+  }
+  const model::FlexibleLinkModel link(p, 1);
+  const datasets::SensorInfo& s = log.metadata.sensors;
+  std::vector<model::GaugeCalibration> gauges;
+  std::vector<std::string> gauge_columns;
+  for (std::size_t i = 0; i < s.gauge_positions_m.size(); ++i) {
+    const std::string col = "gauge" + std::to_string(i + 1) + "_per_m";
+    if (!log.data.has(col)) continue;
+    model::GaugeCalibration g;
+    g.position_m = s.gauge_positions_m[i];
+    if (i < s.gauge_gain.size()) g.gain_per_inv_m = s.gauge_gain[i];
+    if (i < s.gauge_offset_per_m.size()) g.offset = s.gauge_offset_per_m[i];
+    if (i < s.gauge_noise_std_per_m.size() && s.gauge_noise_std_per_m[i] > 0) {
+      g.noise_std = s.gauge_noise_std_per_m[i];
+    }
+    gauges.push_back(g);
+    gauge_columns.push_back(col);
+  }
+  if (gauges.size() < 2) {
+    throw UsageError(a.log + ": the grey-box fit needs at least 2 gauge columns with positions in "
+                     "the sidecar (sensors.gauge_positions_m), found " +
+                     std::to_string(gauges.size()));
+  }
+  for (const char* c : {"joint_angle_rad", "torque_Nm"}) {
+    if (!log.data.has(c)) throw UsageError(a.log + ": column '" + c + "' is required");
+  }
+  const double ts = log.data.sample_period_s();
+  Eigen::MatrixXd readings(log.data.samples(), gauges.size());
+  for (std::size_t i = 0; i < gauges.size(); ++i) readings.col(i) = log.data.column(gauge_columns[i]);
+  const model::CoordinateReconstructor rec(link, gauges);
+  model::SavitzkyGolayOptions sg;
+  sg.half_window = a.half_window;
+  const model::ReconstructedTrajectory traj =
+      model::reconstruct_trajectory(rec, log.data.column("joint_angle_rad"), readings, ts, sg);
+
+  using model::OutputChannel;
+  std::vector<OutputChannel> outs = {OutputChannel::kTip, OutputChannel::kHub};
+  for (std::size_t i = 0; i < gauges.size() && i < 3; ++i) {
+    outs.push_back(static_cast<OutputChannel>(static_cast<int>(OutputChannel::kGauge1) + i));
+  }
+  Eigen::MatrixXd rows(outs.size(), 3);
+  for (std::size_t i = 0; i < outs.size(); ++i) rows.row(i) = link.output_row(outs[i]);
+  // The torque goes through the same Savitzky-Golay smoother as q, q', q'': the regression
+  // q'' = H q + J q' + g tau then holds between filtered signals (the filter is linear and
+  // time-invariant), which removes the bias an unfiltered torque against filtered
+  // accelerations gives near the second mode.
+  const Eigen::VectorXd tau =
+      model::savitzky_golay(log.data.column("torque_Nm"), ts, sg).value.col(0);
+  const ident::GreyBoxFit fit = ident::fit_grey_box(traj.q, traj.qdot, traj.qddot, tau, ts, rows);
+  model::LinearModel m = fit.continuous;
+  m.output_names.clear();
+  for (auto o : outs) m.output_names.push_back(model::to_string(o));
+  m.input_names = {"torque_Nm"};
+  const model::LinearModel physical = link.state_space({OutputChannel::kTip});
+
+  std::cout << std::setprecision(5) << "grey-box RLS (seed eqs. 4.39-4.51) on " << a.log << ", "
+            << log.data.samples() << " samples at " << ts * 1e3 << " ms\n"
+            << fit.report.brief() << "\n"
+            << "acceleration (equation-error) fit %: " << fit.acceleration_fit_percent.transpose()
+            << "\nCoulomb friction estimate: " << fit.model.coulomb_friction_n_m() << " N m\n"
+            << "poles:" << roots_text(m.poles()) << "\n"
+            << "tip zeros:" << roots_text(m.zeros(0, 0)) << "\n"
+            << "physical model (" << (a.params_file.empty() ? "sidecar/preset" : a.params_file)
+            << ") poles:" << roots_text(physical.poles()) << "\n"
+            << "physical model tip zeros:" << roots_text(physical.zeros()) << "\n";
+  for (const auto& w : fit.report.warnings) std::cout << "warning: " << w << "\n";
+  if (a.out.empty()) return;
+  datasets::YamlWriter w;
+  datasets::write_linear_model(w, m);
+  w.write("method", "greybox-rls");
+  w.write("fit_percent", fit.report.simulation_fit.percent);
+  w.write("fit_kind", "simulation");
+  w.write("parameters", Eigen::MatrixXd(fit.parameters));
+  w.write("parameter_std", Eigen::MatrixXd(fit.standard_deviations));
+  w.write("poles", roots_matrix(m.poles()));
+  w.write("zeros", roots_matrix(m.zeros(0, 0)));
+  w.write("coulomb_friction_n_m", fit.model.coulomb_friction_n_m());
+  w.save(a.out, a.force);
+  std::cout << "wrote " << a.out << "\n";
+}
+
+const bool registered = register_command("greybox", [](CLI::App& app) {
+  auto args = std::make_shared<GreyBoxArgs>();
+  auto* cmd = app.add_subcommand(
+      "greybox", "Structured RLS of M^-1 K, M^-1 C, M^-1 from a log (seed sec. 4.3): a "
+                 "physical-coordinate model with tip, hub and gauge outputs");
+  cmd->add_option("log", args->log, "flexid log with joint_angle_rad, torque_Nm and gauges")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--preset", args->preset, "Beam geometry for the gauge map (default: the sidecar's)");
+  cmd->add_option("--params", args->params_file, "Beam geometry from a parameter file");
+  cmd->add_option("--half-window", args->half_window,
+                  "Savitzky-Golay half window for q' and q'' [samples]")
+      ->capture_default_str();
+  cmd->add_option("--out", args->out, "Write the model (LinearModel YAML + fit keys)");
+  cmd->add_flag("--force", args->force, "Replace an existing --out file");
+  cmd->callback([args] { run(*args); });
+});
+
+}  // namespace
+}  // namespace flexid::cli
