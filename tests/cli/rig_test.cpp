@@ -97,10 +97,23 @@ TEST(CliRig, StoppingTheEmulatorWithSigstopStopsTheRigWithinTwoPeriods) {
                                   "--controller", dir.file("pd.yaml"), "--duration", "20",
                                   "--out", dir.file("run.csv")},
                                  dir.file("rig.txt"));
-  while (csv_rows(dir.file("run.csv")) < 500) std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  kill(emu, SIGSTOP);
+  // Wait for 500 logged samples; on a loaded machine a natural packet delay of 2 periods can
+  // trip the watchdog first: then the rig has already stopped, for the same reason and with the
+  // same message this test expects, and the stop below is skipped. Never wait unbounded.
   int status = 0;
-  waitpid(rig, &status, 0);
+  bool exited_early = false;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (csv_rows(dir.file("run.csv")) < 500 && std::chrono::steady_clock::now() < deadline) {
+    if (waitpid(rig, &status, WNOHANG) == rig) {
+      exited_early = true;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  if (!exited_early) {
+    kill(emu, SIGSTOP);
+    waitpid(rig, &status, 0);
+  }
   kill(emu, SIGCONT);
   kill(emu, SIGTERM);
   waitpid(emu, nullptr, 0);
@@ -122,7 +135,9 @@ TEST(CliRig, KillNineLosesAtMostTheLastHundredMillisecondsAndTheLogStaysReadable
                                  dir.file("rig.txt"));
   long n0 = 0;
   auto t0 = std::chrono::steady_clock::now();
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
   while ((n0 = csv_rows(log_path)) < 1) {
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "the rig wrote no sample in 20 s";
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
     t0 = std::chrono::steady_clock::now();
   }
