@@ -219,7 +219,7 @@ void run(const PipelineArgs& a) {
       [&] { return model_fit(o("models/armax-joint.yaml")); });
   add("model-report", "model report (fits, residuals, pole-zero map, Bode)",
       {"report", "model", o("models/armax-joint.yaml"), "--log", d("ist-joint-prbs-kp45.csv"),
-       "--out", o("model-report.html")});
+       "--input", "joint_ref_rad", "--output", "tip_m", "--out", o("model-report.html")});
   add("design-inversion", "stable inversion + joint PD (seed ch. 3) from the refined model",
       {"design", "inversion", "--model", o("models/refined-params.yaml"), "--yf", fmt(yf_m),
        "--tf", fmt(tf_s), "--out", o("controllers/inversion-torque.yaml")});

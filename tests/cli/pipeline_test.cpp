@@ -39,6 +39,11 @@ TEST(Pipeline, RunsEndToEndOnShippedDataAndProducesEveryOutput) {
               0.01 * truth.flexural_rigidity_n_m2());
   EXPECT_NEAR(refined.hub_inertia_kg_m2, truth.hub_inertia_kg_m2, 0.02 * truth.hub_inertia_kg_m2);
 
+  // The model report evaluates the joint-reference model with its own input.
+  std::ifstream report(out + "/model-report.html");
+  const std::string html((std::istreambuf_iterator<char>(report)), std::istreambuf_iterator<char>());
+  EXPECT_NE(html.find("input joint_ref_rad"), std::string::npos);
+
   const auto armax = datasets::YamlReader::open(out + "/models/armax-joint.yaml");
   EXPECT_GT(armax.number("fit_percent"), 0.0);
 
