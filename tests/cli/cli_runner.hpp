@@ -8,6 +8,8 @@
 
 #include <sys/wait.h>
 
+#include "flexid_test/temp_dir.hpp"
+
 namespace flexid::test {
 
 struct CommandResult {
@@ -28,23 +30,5 @@ inline CommandResult run_flexid(const std::string& args) {
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;
 }
-
-/// A fresh temporary directory, removed when the object goes out of scope.
-class TempDir {
- public:
-  TempDir() {
-    std::string pattern = (std::filesystem::temp_directory_path() / "flexid-test-XXXXXX").string();
-    path_ = mkdtemp(pattern.data());
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-  const std::filesystem::path& path() const { return path_; }
-
- private:
-  std::filesystem::path path_;
-};
 
 }  // namespace flexid::test

@@ -17,15 +17,9 @@
 namespace {
 
 using flexid::test::run_flexid;
+using flexid::test::slurp;
 using flexid::test::TempDir;
 namespace ds = flexid::datasets;
-
-std::string slurp(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::ostringstream os;
-  os << f.rdbuf();
-  return os.str();
-}
 
 std::string shell(const std::string& cmd) {
   std::string out;

@@ -36,11 +36,6 @@ pid_t spawn_flexid(const std::vector<std::string>& args, const std::string& outp
   return pid;
 }
 
-std::string slurp(const std::string& path) {
-  std::ifstream f(path);
-  return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-}
-
 int free_udp_port() {
   // The pid keeps parallel test processes apart.
   return 20000 + static_cast<int>(getpid() % 20000);

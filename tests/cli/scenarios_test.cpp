@@ -11,6 +11,7 @@
 namespace {
 
 using flexid::test::run_flexid;
+using flexid::test::slurp;
 using flexid::test::TempDir;
 
 const char* kFile = R"(
@@ -35,13 +36,6 @@ limits:
 monte_carlo:
   seed: 3
 )";
-
-std::string slurp(const std::string& path) {
-  std::ifstream f(path);
-  std::ostringstream os;
-  os << f.rdbuf();
-  return os.str();
-}
 
 TEST(ScenariosCli, JobsTwoWritesTheSameSummaryAsJobsOne) {
   TempDir dir;

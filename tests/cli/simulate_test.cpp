@@ -9,12 +9,8 @@
 namespace {
 
 using flexid::test::run_flexid;
+using flexid::test::slurp;
 using flexid::test::TempDir;
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
 
 TEST(SimulateCommand, WritesALogWithTruthTipAndSidecarThatTheReaderAccepts) {
   TempDir dir;

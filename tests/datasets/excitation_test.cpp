@@ -7,7 +7,7 @@
 #include <numbers>
 #include <set>
 
-#include "temp_dir.hpp"
+#include "flexid_test/temp_dir.hpp"
 
 namespace flexid::datasets {
 namespace {

@@ -13,7 +13,7 @@
 
 #include "flexid/datasets/params_io.hpp"
 #include "flexid_test/matrix_compare.hpp"
-#include "temp_dir.hpp"
+#include "flexid_test/temp_dir.hpp"
 
 namespace flexid::datasets {
 namespace {

@@ -4,7 +4,7 @@
 
 #include <regex>
 
-#include "temp_dir.hpp"
+#include "flexid_test/temp_dir.hpp"
 
 namespace flexid::datasets {
 namespace {

@@ -7,7 +7,7 @@
 
 #include "flexid/datasets/experiment.hpp"
 #include "flexid/datasets/log_io.hpp"
-#include "temp_dir.hpp"
+#include "flexid_test/temp_dir.hpp"
 
 namespace flexid::datasets {
 namespace {

@@ -5,7 +5,7 @@
 #include <cmath>
 
 #include "flexid_test/matrix_compare.hpp"
-#include "temp_dir.hpp"
+#include "flexid_test/temp_dir.hpp"
 
 namespace flexid::datasets {
 namespace {

@@ -1,5 +1,5 @@
 #pragma once
-// A fresh directory per test, removed afterwards.
+// The one temporary-directory helper for tests: a fresh directory per test, removed afterwards.
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -23,6 +23,7 @@ class TempDir {
     std::filesystem::remove_all(path_, ec);
   }
   std::string file(const std::string& name) const { return (path_ / name).string(); }
+  const std::filesystem::path& path() const { return path_; }
   /// Writes text to name and returns its path.
   std::string write(const std::string& name, const std::string& text) const {
     std::ofstream(file(name), std::ios::binary) << text;
