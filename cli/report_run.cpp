@@ -87,7 +87,11 @@ std::string build_run_report(const RunReportOptions& o) {
     for (const auto& other : runs) {
       if (other.name == r.name) r.name += " (" + std::to_string(runs.size() + 1) + ")";
     }
-    datasets::LoadedLog log = datasets::load_log(f);
+    // Rig logs skip the samples whose sensor packet was superseded or lost: plotted against
+    // time_s they are fine, and the reader says how many are missing.
+    datasets::LogReadOptions ro;
+    ro.allow_missing_samples = true;
+    datasets::LoadedLog log = datasets::load_log(f, ro);
     for (const auto& w : log.warnings) warnings.push_back(r.name + ": " + w);
     r.data = std::move(log.data);
     const model::PhysicalParams& p = log.metadata.has_params ? log.metadata.params : fallback;
@@ -166,7 +170,8 @@ std::string build_run_report(const RunReportOptions& o) {
         have_timing = true;
         const Eigen::VectorXd v = d.column(cname);
         timing.series.push_back({n + ": " + cname, t, to_std(v * 1e3), SeriesStyle::kLine, 2, c});
-        if (contains(cname, "period") || contains(cname, "loop") || contains(cname, "compute")) {
+        if (contains(cname, "period") || contains(cname, "loop") || contains(cname, "compute") ||
+            contains(cname, "latency")) {
           m.max_loop_time_s = std::isnan(m.max_loop_time_s) ? v.maxCoeff()
                                                             : std::max(m.max_loop_time_s, v.maxCoeff());
         }
@@ -183,6 +188,13 @@ std::string build_run_report(const RunReportOptions& o) {
       }
     }
     m.safety_events = safety_events;
+    if (const auto it = d.metadata.find("extra.rig_timing_deadline_misses"); it != d.metadata.end()) {
+      try {
+        m.deadline_misses = std::stoll(it->second);
+      } catch (const std::exception&) {
+        warnings.push_back(n + ": rig_timing_deadline_misses is not a count: '" + it->second + "'");
+      }
+    }
     for (const auto& [key, value] : d.metadata) {
       if (contains(key, "safety") || contains(key, "fault")) {
         events.push_back({n, key, "\u2014", value});
@@ -192,6 +204,7 @@ std::string build_run_report(const RunReportOptions& o) {
     rows.push_back({m.name, format_number(m.duration_s, 5), format_number(m.rms_tracking_error_m, 4),
                     format_number(m.peak_tracking_error_m, 4), format_number(m.peak_torque_n_m, 4),
                     std::isnan(m.max_loop_time_s) ? "\u2014" : format_number(m.max_loop_time_s * 1e3, 4),
+                    m.deadline_misses < 0 ? "\u2014" : std::to_string(m.deadline_misses),
                     std::to_string(m.safety_events)});
   }
 
@@ -199,7 +212,7 @@ std::string build_run_report(const RunReportOptions& o) {
   html.paragraph(std::to_string(runs.size()) + " run(s): solid lines are measured, dashed lines "
                  "desired/commanded; one colour per run.");
   html.table({"run", "duration [s]", "RMS tracking error [m]", "peak tracking error [m]",
-              "peak torque [N m]", "max loop time [ms]", "safety events"},
+              "peak torque [N m]", "max loop time [ms]", "deadline misses", "safety events"},
              rows, "run-table");
   html.heading("Tip", 2, "tip");
   html.plot(tip);

@@ -27,7 +27,10 @@ struct RunMetrics {
   double duration_s = 0.0;
   double rms_tracking_error_m = 0.0, peak_tracking_error_m = 0.0;
   double peak_torque_n_m = 0.0;
-  double max_loop_time_s = 0.0;  ///< NaN when the log has no timing column.
+  /// Largest loop period, compute time or sensor-to-command latency (ctrl_latency_s) logged;
+  /// NaN when the log has no timing column.
+  double max_loop_time_s = 0.0;
+  long long deadline_misses = -1;  ///< From the rig's metadata; -1 when not a rig log.
   int safety_events = 0;
 };
 

@@ -547,6 +547,8 @@ struct LogReader::Impl {
   bool generated_time = false;
   double ts = 0.0;
   double jitter = 0.01;
+  bool allow_gaps = false;
+  std::int64_t missing_samples = 0, longest_gap_periods = 0;
   bool ts_from_data = false;  // no sidecar and no option: taken from the first interval
   double prev_time = 0.0;
   std::int64_t rows = 0;
@@ -617,6 +619,16 @@ struct LogReader::Impl {
     return true;
   }
 
+  void finish() {
+    finished = true;
+    if (missing_samples > 0) {
+      warnings.push_back(path + ": " + std::to_string(missing_samples) +
+                         " samples missing (gaps in time_s, the longest " +
+                         std::to_string(longest_gap_periods) +
+                         " periods): the rows are not uniformly sampled");
+    }
+  }
+
   // Next complete row into `row` (output layout); false at the end.
   bool next_row(std::vector<double>& row) {
     if (finished) return false;
@@ -624,7 +636,7 @@ struct LogReader::Impl {
     bool terminated = false;
     for (;;) {
       if (!lines->next(line, terminated)) {
-        finished = true;
+        finish();
         return false;
       }
       const std::int64_t ln = lines->line_number();
@@ -643,7 +655,7 @@ struct LogReader::Impl {
                            "short while being written): dropped it, kept " +
                            std::to_string(rows + static_cast<std::int64_t>(pending.size())) +
                            " complete rows");
-        finished = true;
+        finish();
         return false;
       }
       if (!ok) throw std::invalid_argument(error);
@@ -676,6 +688,14 @@ struct LogReader::Impl {
                                   detail::format_double(prev_time) + " to " +
                                   detail::format_double(t) + " s (time stamps must increase)");
     }
+    if (allow_gaps && ts > 0.0) {
+      const double periods = std::round(dt / ts);
+      if (periods >= 2.0 && std::abs(dt - periods * ts) <= jitter * ts) {
+        missing_samples += static_cast<std::int64_t>(periods) - 1;
+        longest_gap_periods = std::max(longest_gap_periods, static_cast<std::int64_t>(periods));
+        return;
+      }
+    }
     if (ts > 0.0 && std::abs(dt - ts) > jitter * ts) {
       throw std::invalid_argument(
           at(ln, tcol) + ": sample interval " + detail::format_double(dt) +
@@ -694,6 +714,7 @@ LogReader LogReader::open(const std::string& path, const LogReadOptions& options
   auto s = std::make_unique<Impl>();
   s->path = path;
   s->jitter = options.jitter_tolerance;
+  s->allow_gaps = options.allow_missing_samples;
   s->lines = std::make_unique<LineReader>(path);
   const std::string side = sidecar_path(path);
   bool have_sidecar = std::filesystem::exists(side);

@@ -305,7 +305,7 @@ TEST(ReportRun, ShowsRunsSideBySideWithTheirTrackingErrorsAndOpensInChromium) {
   EXPECT_NEAR(table_number(html, "inversion", 2), 0.002 / std::sqrt(2.0), 2e-6);
   EXPECT_NEAR(table_number(html, "pf_imc", 3), 0.004, 1e-6);
   EXPECT_NEAR(table_number(html, "inversion", 4), 0.15, 1e-12);  // peak applied torque
-  EXPECT_EQ(table_number(html, "inversion", 6), 1.0);             // one safety event
+  EXPECT_EQ(table_number(html, "inversion", 7), 1.0);             // one safety event
   EXPECT_NE(html.find("id=\"summary-table\""), std::string::npos);
   if (!have_chromium()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
   const BrowserResult b = open_in_browser(out, dir);
@@ -314,6 +314,33 @@ TEST(ReportRun, ShowsRunsSideBySideWithTheirTrackingErrorsAndOpensInChromium) {
                               "joint-angle", "gamma", "loop-timing", "safety-events"});
   const PixelStats px = screenshot_stats(out, dir);
   EXPECT_GT(px.non_white, px.width * px.height / 50);
+}
+
+// A rig log as the udp backend writes it: a sensor-to-command latency column, two samples
+// skipped where packets were superseded (a 3-period step in time_s), the timing statistics in
+// the sidecar.
+TEST(ReportRun, RigLogWithSkippedSamplesShowsItsLatencyAndDeadlineMisses) {
+  TempDir dir;
+  const std::vector<std::string> names = {"time_s", "torque_Nm", "joint_angle_rad", "tip_m",
+                                          "ctrl_latency_s"};
+  const int n = 500;
+  Eigen::MatrixXd d(n, names.size());
+  for (int k = 0; k < n; ++k) {
+    const double t = (k < 200 ? k : k + 2) * 1e-3;
+    d.row(k) << t, 0.01, 0.001 * t, 0.002 * t, (k == 300 ? 850e-6 : 70e-6);
+  }
+  ds::LogMetadata meta;
+  meta.sample_period_s = 1e-3;
+  meta.source = "rig";
+  meta.extra["rig_timing_deadline_misses"] = "4";
+  ds::write_log(dir.file("udp.csv"), ds::Dataset(names, d, 1e-3), meta);
+  const std::string out = dir.file("run.html");
+  const auto r = run_flexid("report run " + dir.file("udp.csv") + " --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string html = slurp(out);
+  EXPECT_NEAR(table_number(html, "udp", 5), 0.85, 1e-9);  // max latency [ms]
+  EXPECT_EQ(table_number(html, "udp", 6), 4.0);           // deadline misses
+  EXPECT_NE(html.find("2 samples missing"), std::string::npos);
 }
 
 }  // namespace

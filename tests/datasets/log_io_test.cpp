@@ -367,6 +367,26 @@ TEST(LogReaderRejects, MissingSamples) {
   EXPECT_CONTAINS(error_of([&] { read_log(path); }), "missing samples");
 }
 
+TEST(LogReaderTolerates, MissingSamplesOfARigLogWhenAskedAndCountsThem) {
+  TempDir dir;
+  const std::string path = raw_log(
+      dir, "time_s,torque_Nm,joint_angle_rad\n0,0,0\n0.001,0,0\n0.003,0,0\n0.004,0,0\n0.008,0,0\n");
+  LogReadOptions gaps;
+  gaps.allow_missing_samples = true;
+  std::vector<std::string> warnings;
+  const Dataset d = read_log(path, gaps, &warnings);
+  EXPECT_EQ(d.samples(), 5);
+  EXPECT_EQ(d.column("time_s")(4), 0.008);
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_CONTAINS(warnings[0], "4 samples missing");  // 1 at 0.002 s, 3 at 0.005-0.007 s
+  EXPECT_CONTAINS(warnings[0], "the longest 4 periods");
+  // A gap that is not a whole number of periods is still jitter, and an error.
+  const std::string odd =
+      raw_log(dir, "time_s,torque_Nm,joint_angle_rad\n0,0,0\n0.001,0,0\n0.0035,0,0\n", 1e-3,
+              "odd.csv");
+  EXPECT_CONTAINS(error_of([&] { read_log(odd, gaps); }), "sample interval 0.0025 s differs");
+}
+
 TEST(LogReaderRejects, HeaderlessFileInLogFormat) {
   TempDir dir;
   const std::string path = dir.write("plain.csv", "0,1,2\n0.001,1,2\n");

@@ -131,6 +131,11 @@ struct LogReadOptions {
   double sample_period_s = 0.0;
   /// false: a missing sidecar is an error.
   bool allow_missing_sidecar = true;
+  /// Accept intervals that are a whole number of sample periods (within jitter_tolerance):
+  /// samples missing from a rig log where the loop skipped a superseded or lost sensor packet.
+  /// The reader then warns once with the count and the longest gap. Off by default: time-series
+  /// identification assumes uniform sampling, so it must not see gaps silently.
+  bool allow_missing_samples = false;
 };
 
 /// Plain numeric files from other rigs: no header, whitespace or comma separated.
