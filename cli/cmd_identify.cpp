@@ -1,59 +1,20 @@
 // flexid identify rls|arx|armax|oe LOG: black-box identification of one input-output channel
 // of a log, with estimation/validation split, a short report and the model as YAML.
+#include <complex>
 #include <cstdio>
 #include <iostream>
 #include <memory>
-#include <sstream>
 #include <optional>
-#include <complex>
+#include <sstream>
 
 #include "command.hpp"
+#include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/ident/continuous.hpp"
 #include "flexid/ident/pem.hpp"
 
 namespace flexid::cli {
-
-// Shared with cmd_validate.cpp (declared there).
-datasets::Dataset load_dataset(const std::string& path, const std::string& columns, double ts) {
-  if (!columns.empty()) {
-    datasets::PlainFormat f;
-    std::stringstream ss(columns);
-    std::string item;
-    while (std::getline(ss, item, ',')) f.columns.push_back(item);
-    if (!(ts > 0.0)) throw UsageError("--columns (plain numeric file) needs --ts");
-    f.sample_period_s = ts;
-    return datasets::read_plain_log(path, f);
-  }
-  datasets::LogReadOptions o;
-  o.sample_period_s = ts;
-  std::vector<std::string> warnings;
-  datasets::Dataset d = datasets::read_log(path, o, &warnings);
-  for (const auto& w : warnings) std::cerr << "flexid: warning: " << w << "\n";
-  return d;
-}
-
-bool looks_like_range(const std::string& text) {
-  const auto colon = text.find(':');
-  if (colon == std::string::npos) return false;
-  try {
-    std::size_t p1 = 0, p2 = 0;
-    std::stod(text.substr(0, colon), &p1);
-    std::stod(text.substr(colon + 1), &p2);
-    return p1 == colon && p2 == text.size() - colon - 1;
-  } catch (const std::exception&) {
-    return false;
-  }
-}
-
-std::pair<double, double> parse_range(const std::string& text, const std::string& option) {
-  if (!looks_like_range(text)) throw UsageError(option + ": expected T0:T1 in seconds, got '" + text + "'");
-  const auto colon = text.find(':');
-  const double t0 = std::stod(text.substr(0, colon)), t1 = std::stod(text.substr(colon + 1));
-  if (!(t1 > t0)) throw UsageError(option + ": T1 must be greater than T0 in '" + text + "'");
-  return {t0, t1};
-}
 
 namespace {
 std::string complex_text(std::complex<double> z) {
@@ -115,10 +76,19 @@ void write_polynomial_fit(datasets::YamlWriter& w, const ident::PolynomialFit& f
   w.write("f", as_vector(m.f));
   w.write("parameter_standard_deviations", as_vector(fit.standard_deviations));
   w.write("noise_variance", fit.noise_variance);
-  const ident::Fit& best = r.validation_simulation_fit ? *r.validation_simulation_fit : r.simulation_fit;
+  const ident::Fit& best =
+      r.validation_simulation_fit ? *r.validation_simulation_fit : r.simulation_fit;
   w.write("fit_percent", best.percent);
   w.write("fit_kind", best.label());
   w.write("fit_data", r.validation_simulation_fit ? "validation" : "estimation");
+  if (r.validation_simulation_fit) {
+    w.write("validation_initial_condition",
+            ident::to_string(r.validation_simulation_fit->initial_condition));
+  }
+  if (r.validation_prediction_fit) {
+    w.write("validation_prediction_fit_percent", r.validation_prediction_fit->percent);
+    w.write("validation_prediction_fit_kind", r.validation_prediction_fit->label());
+  }
   if (r.prediction_fit) w.write("prediction_fit_percent", r.prediction_fit->percent);
   w.write("estimation_fit_percent", r.simulation_fit.percent);
   w.write("termination", ident::to_string(r.termination));
@@ -162,6 +132,7 @@ struct IdentifyArgs {
   std::string continuous = "tustin";
   double prewarp = 0.0;
   bool force = false;
+  std::string initial_condition = "estimate";
 };
 
 std::vector<int> parse_orders(const std::string& text, const std::string& method) {
@@ -219,8 +190,8 @@ void run(const IdentifyArgs& a) {
   const double ts = est.sample_period_s();
   ident::PolynomialFit fit;
   if (a.method == "armax") {
-    const std::vector<int> o = a.orders.empty() ? std::vector<int>{6, 6, 4, 1}
-                                                : parse_orders(a.orders, a.method);
+    const std::vector<int> o =
+        a.orders.empty() ? std::vector<int>{6, 6, 4, 1} : parse_orders(a.orders, a.method);
     ident::ArmaxOptions opt;
     opt.na = o[0];
     opt.nb = o[1];
@@ -228,16 +199,16 @@ void run(const IdentifyArgs& a) {
     opt.nk = o[3];
     fit = ident::fit_armax(u, y, ts, opt);
   } else if (a.method == "oe") {
-    const std::vector<int> o = a.orders.empty() ? std::vector<int>{6, 6, 1}
-                                                : parse_orders(a.orders, a.method);
+    const std::vector<int> o =
+        a.orders.empty() ? std::vector<int>{6, 6, 1} : parse_orders(a.orders, a.method);
     ident::OeOptions opt;
     opt.nb = o[0];
     opt.nf = o[1];
     opt.nk = o[2];
     fit = ident::fit_oe(u, y, ts, opt);
   } else {
-    std::vector<int> o = a.orders.empty() ? std::vector<int>{6, 6, 1}
-                                          : parse_orders(a.orders, a.method);
+    std::vector<int> o =
+        a.orders.empty() ? std::vector<int>{6, 6, 1} : parse_orders(a.orders, a.method);
     if (o.size() == 4) o = {o[0], o[1], o[3]};
     ident::ArxOptions opt;
     opt.na = o[0];
@@ -253,7 +224,9 @@ void run(const IdentifyArgs& a) {
     }
   }
   if (has_validation) {
-    ident::attach_validation(fit, val.column(a.input), val.column(a.output));
+    ident::ValidationOptions vo;
+    vo.initial_condition = parse_initial_condition(a.initial_condition);
+    ident::attach_validation(fit, val.column(a.input), val.column(a.output), vo);
   }
   ident::ContinuousOptions copt;
   if (a.continuous == "zoh") {
@@ -305,15 +278,8 @@ const bool registered = register_command("identify", [](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--prewarp", args->prewarp, "Tustin prewarp frequency [rad/s] (0: none)");
   cmd->add_flag("--force", args->force, "Replace an existing --out file");
-  cmd->callback([args] {
-    try {
-      run(*args);
-    } catch (const std::invalid_argument& e) {
-      throw UsageError(e.what());
-    } catch (const std::out_of_range& e) {
-      throw UsageError(e.what());
-    }
-  });
+  add_initial_condition_option(cmd, args->initial_condition);
+  cmd->callback([args] { run_with_usage_errors([&] { run(*args); }); });
 });
 
 }  // namespace

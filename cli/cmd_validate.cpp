@@ -4,16 +4,12 @@
 #include <memory>
 
 #include "command.hpp"
+#include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/ident/validation.hpp"
 
 namespace flexid::cli {
-
-// Defined in cmd_identify.cpp.
-datasets::Dataset load_dataset(const std::string& path, const std::string& columns, double ts);
-bool looks_like_range(const std::string& text);
-std::pair<double, double> parse_range(const std::string& text, const std::string& option);
 
 namespace {
 
@@ -25,6 +21,7 @@ struct ValidateArgs {
   std::string columns;
   std::string range;
   int horizon = 1;
+  std::string initial_condition = "estimate";
 };
 
 Eigen::VectorXd column_vector(const datasets::YamlReader& r, const char* key) {
@@ -46,6 +43,9 @@ void run(const ValidateArgs& a) {
     if (!data.has(col)) throw UsageError(a.log + ": no column '" + col + "'");
   }
   const Eigen::VectorXd u = data.column(input), y = data.column(output);
+  ident::ValidationOptions vo;
+  vo.initial_condition = parse_initial_condition(a.initial_condition);
+  vo.horizon = a.horizon;
   ident::Validation v;
   std::string what;
   if (doc.has("a") && doc.has("b")) {
@@ -63,27 +63,27 @@ void run(const ValidateArgs& a) {
                        " s differs from the log's " + std::to_string(data.sample_period_s()) +
                        " s");
     }
-    v = ident::validate(m, u, y);
-    if (a.horizon > 1) v.prediction = ident::fit_at_horizon(m, u, y, a.horizon);
+    v = ident::validate(m, u, y, vo);
   } else if (doc.has("A")) {
     const model::LinearModel m = datasets::read_linear_model(doc);
     what = "state space (" + std::to_string(m.states()) + " states)";
-    v = ident::validate(m, u, y);
+    v = ident::validate(m, u, y, vo);
   } else {
-    throw UsageError(a.model + ": neither polynomial keys (a, b, nk) nor a state-space model (A B C D)");
+    throw UsageError(a.model +
+                     ": neither polynomial keys (a, b, nk) nor a state-space model (A B C D)");
   }
   std::cout << "model        " << a.model << ": " << what << "\n";
-  std::cout << "data         " << a.log << " (" << data.samples() << " samples, " << input
-            << " -> " << output << ")\n";
-  std::printf("fit          %.2f%% %s, %.2f%% %s\n", v.simulation.percent,
-              v.simulation.label().c_str(), v.prediction.percent, v.prediction.label().c_str());
-  std::cout << "residuals    " << v.residuals.brief() << "\n";
+  std::cout << "data         " << a.log << " (" << data.samples() << " samples, " << input << " -> "
+            << output << ")\n";
+  std::cout << v.report();
 }
 
 const bool registered = register_command("validate", [](CLI::App& app) {
   auto args = std::make_shared<ValidateArgs>();
-  CLI::App* cmd = app.add_subcommand("validate", "Fit and residual tests of a saved model on a log");
-  cmd->add_option("model", args->model, "Model YAML written by flexid identify (or a state-space model)")
+  CLI::App* cmd =
+      app.add_subcommand("validate", "Fit and residual tests of a saved model on a log");
+  cmd->add_option("model", args->model,
+                  "Model YAML written by flexid identify (or a state-space model)")
       ->required();
   cmd->add_option("log", args->log, "flexid log or plain numeric file")->required();
   cmd->add_option("--input", args->input, "Input column (default: the model's)");
@@ -94,15 +94,8 @@ const bool registered = register_command("validate", [](CLI::App& app) {
   cmd->add_option("--horizon", args->horizon, "Prediction horizon k for the prediction fit")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
-  cmd->callback([args] {
-    try {
-      run(*args);
-    } catch (const std::invalid_argument& e) {
-      throw UsageError(e.what());
-    } catch (const std::out_of_range& e) {
-      throw UsageError(e.what());
-    }
-  });
+  add_initial_condition_option(cmd, args->initial_condition);
+  cmd->callback([args] { run_with_usage_errors([&] { run(*args); }); });
 });
 
 }  // namespace

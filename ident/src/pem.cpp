@@ -43,8 +43,7 @@ void check_orders(int na, int nb, int nc, int nf, int nk, const char* who) {
     throw std::invalid_argument(std::string(who) + ": orders must satisfy na >= 0, nb >= 1, " +
                                 "nc >= 0, nf >= 0, nk >= 0 (got na " + std::to_string(na) +
                                 ", nb " + std::to_string(nb) + ", nc " + std::to_string(nc) +
-                                ", nf " + std::to_string(nf) + ", nk " + std::to_string(nk) +
-                                ")");
+                                ", nf " + std::to_string(nf) + ", nk " + std::to_string(nk) + ")");
   }
 }
 
@@ -54,8 +53,7 @@ void check_samples(Eigen::Index n, int t0, int d, const char* who) {
     throw std::invalid_argument(std::string(who) + ": " + std::to_string(n) +
                                 " samples are too few for " + std::to_string(d) +
                                 " parameters with a start-up of " + std::to_string(t0) +
-                                " samples (need at least " + std::to_string(t0 + 2 * d + 10) +
-                                ")");
+                                " samples (need at least " + std::to_string(t0 + 2 * d + 10) + ")");
   }
 }
 
@@ -67,9 +65,7 @@ struct Block {
   double sign;
 };
 
-inline double at(const VectorXd& x, Eigen::Index k) {
-  return k >= 0 && k < x.size() ? x(k) : 0.0;
-}
+inline double at(const VectorXd& x, Eigen::Index k) { return k >= 0 && k < x.size() ? x(k) : 0.0; }
 
 /// sum_{t=t0}^{n-1} x(t-a) z(t-b); samples before 0 are zero.
 double lagged_dot(const VectorXd& x, int a, const VectorXd& z, int b, int t0) {
@@ -168,9 +164,7 @@ MatrixXd covariance_from_gram(const MatrixXd& g, double sigma2) {
   return sigma2 * scale.asDiagonal() * inv * scale.asDiagonal();
 }
 
-VectorXd fir(const VectorXd& p, const VectorXd& x) {
-  return filter(p, VectorXd::Ones(1), x);
-}
+VectorXd fir(const VectorXd& p, const VectorXd& x) { return filter(p, VectorXd::Ones(1), x); }
 
 /// Least squares by the lagged Gram matrix: used only for starting values of the iterative
 /// fits (fit_arx itself uses QR).
@@ -231,9 +225,10 @@ void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
     fit.standard_deviations = fit.covariance.diagonal().cwiseSqrt();
     const double rc = scaled_rcond(gram);
     if (rc < 1e-12) {
-      r.warnings.push_back("poor excitation: the information matrix is (nearly) singular "
-                           "(reciprocal condition " + std::to_string(rc) +
-                           "); parameters are not all identifiable from these data");
+      r.warnings.push_back(
+          "poor excitation: the information matrix is (nearly) singular "
+          "(reciprocal condition " +
+          std::to_string(rc) + "); parameters are not all identifiable from these data");
     }
   }
   r.prediction_fit = Fit{fit_percent(y.tail(ns), yhat1.tail(ns)), 1};
@@ -247,6 +242,102 @@ void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
   add_model_warnings(input_transfer_function(m), r.warnings);
   if (m.nc() > 0 && max_root_modulus(m.c) > 0.999) {
     r.warnings.push_back("noise polynomial C has a root on the unit circle");
+  }
+}
+
+struct LmTolerances {
+  int max_iterations;
+  double function_tolerance, parameter_tolerance, step_tolerance_sd;
+};
+
+/// Levenberg-Marquardt on 1/2 sum e^2 over `samples` equations with Gauss-Newton Gram matrix
+/// and gradient, shared by ARMAX and OE, which differ only in how they evaluate and linearize:
+///   project(theta&)          keeps a trial admissible (stable C or F);
+///   trial(theta) -> cost     evaluates a trial point into the problem's trial buffers;
+///   accept()                 makes the last trial the current point;
+///   linearize(theta)         J^T J and J^T e at the current point into gram and grad.
+/// On return theta, cost, gram are those of the final point; the outcome goes into the report.
+template <class Project, class Trial, class Accept, class Linearize>
+void levenberg_marquardt(VectorXd& theta, double& cost, const MatrixXd& gram, const VectorXd& grad,
+                         const LmTolerances& o, Eigen::Index samples, FitReport& report,
+                         Project project, Trial trial, Accept accept, Linearize linearize) {
+  linearize(theta);
+  double mu = 1e-4;
+  Termination term = Termination::kMaxIterations;
+  std::string message;
+  int it = 0;
+  VectorXd step;
+  for (; it < o.max_iterations; ++it) {
+    bool accepted = false;
+    while (!accepted) {
+      if (!solve_scaled(gram, -grad, mu, step)) {
+        mu *= 10.0;
+        if (mu > 1e12) break;
+        continue;
+      }
+      VectorXd candidate = theta + step;
+      project(candidate);
+      const double c_trial = trial(candidate);
+      if (!(c_trial < cost)) {
+        mu *= 10.0;
+        if (mu > 1e12) break;
+        continue;
+      }
+      const double decrease = cost - c_trial, old = cost;
+      const VectorXd applied = candidate - theta;
+      theta = candidate;
+      accept();
+      cost = c_trial;
+      mu = std::max(mu * 0.3, 1e-12);
+      accepted = true;
+      linearize(theta);
+      if (decrease <= o.function_tolerance * old) {
+        term = Termination::kConverged;
+        message =
+            "relative cost decrease " + std::to_string(decrease / old) + " <= function_tolerance";
+      } else if (applied.norm() <= o.parameter_tolerance * (theta.norm() + o.parameter_tolerance)) {
+        term = Termination::kConverged;
+        message = "step below parameter_tolerance";
+      } else if (const double sd = step_in_standard_deviations(gram, applied, cost, samples);
+                 sd <= o.step_tolerance_sd) {
+        term = Termination::kConverged;
+        message = "step of " + std::to_string(sd) + " parameter standard deviations";
+      }
+    }
+    if (!accepted) {
+      // Damping saturated without a decrease: at (numerical) convergence this is normal.
+      const double gnorm = grad.cwiseAbs().maxCoeff();
+      term =
+          gnorm <= 1e-8 * std::max(1.0, cost) ? Termination::kConverged : Termination::kNoProgress;
+      message = term == Termination::kConverged ? "no further decrease at a stationary point"
+                                                : "no step reduced the cost";
+      ++it;
+      break;
+    }
+    if (term == Termination::kConverged) {
+      ++it;
+      break;
+    }
+  }
+  if (term == Termination::kMaxIterations) message = "stopped at max_iterations";
+  report.iterations = it;
+  report.termination = term;
+  report.message = message;
+}
+
+void warn_if_not_converged(FitReport& r) {
+  if (r.termination != Termination::kConverged) {
+    r.warnings.push_back("not converged (" + to_string(r.termination) + "): " + r.message);
+  }
+}
+
+/// Indices of the best entries by each criterion.
+void pick_best(OrderScan& scan) {
+  for (int i = 0; i < static_cast<int>(scan.entries.size()); ++i) {
+    const auto& e = scan.entries[i];
+    if (scan.best_aic < 0 || e.aic < scan.entries[scan.best_aic].aic) scan.best_aic = i;
+    if (scan.best_bic < 0 || e.bic < scan.entries[scan.best_bic].bic) scan.best_bic = i;
+    if (scan.best_fpe < 0 || e.fpe < scan.entries[scan.best_fpe].fpe) scan.best_fpe = i;
   }
 }
 
@@ -329,9 +420,9 @@ ArxFit fit_arx_rls(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const V
   fit.report.method = "arx (recursive least squares, UD)";
   fit.report.termination = Termination::kDirect;
   if (rls.frozen_updates() > (y.size() - t0) / 2) {
-    fit.report.warnings.push_back("poor excitation: forgetting was suspended (covariance bound) in " +
-                                  std::to_string(rls.frozen_updates()) + " of " +
-                                  std::to_string(y.size() - t0) + " updates");
+    fit.report.warnings.push_back(
+        "poor excitation: forgetting was suspended (covariance bound) in " +
+        std::to_string(rls.frozen_updates()) + " of " + std::to_string(y.size() - t0) + " updates");
   }
   finish_report(fit, u, y, t0, MatrixXd(), o.residual_tests, o.residual_options);
   fit.covariance = rls.parameter_covariance(0);
@@ -391,7 +482,7 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
   enforce_stable_c(theta);
 
   // One-step prediction error e = (A y - B u)/C, computed as A (y/C) - B (u/C).
-  VectorXd yf, uf, e, ef;
+  VectorXd yf, uf, e, ef, yf_t, uf_t, e_t;
   const auto evaluate = [&](const VectorXd& th, VectorXd& yf_out, VectorXd& uf_out,
                             VectorXd& e_out) {
     const PolynomialModel m = with_parameters(structure, th);
@@ -402,7 +493,9 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
     const double cost = 0.5 * e_out.tail(n - t0).squaredNorm();
     return std::isfinite(cost) ? cost : std::numeric_limits<double>::infinity();
   };
-  const auto linearize = [&](const VectorXd& th, MatrixXd& gram, VectorXd& grad) {
+  MatrixXd gram;
+  VectorXd grad;
+  const auto linearize = [&](const VectorXd& th) {
     const PolynomialModel m = with_parameters(structure, th);
     ef = nc ? filter(VectorXd::Ones(1), m.c, e) : e;
     const std::vector<Block> blocks = {{&yf, 1, na, 1.0}, {&uf, nk, nb, -1.0}, {&ef, 1, nc, -1.0}};
@@ -412,78 +505,20 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
 
   double cost = evaluate(theta, yf, uf, e);
   fit.report.initial_cost = cost;
-  MatrixXd gram;
-  VectorXd grad;
-  linearize(theta, gram, grad);
-  double mu = 1e-4;
-  Termination term = Termination::kMaxIterations;
-  std::string message;
-  int it = 0;
-  VectorXd yf_t, uf_t, e_t, step;
-  for (; it < o.max_iterations; ++it) {
-    bool accepted = false;
-    while (!accepted) {
-      if (!solve_scaled(gram, -grad, mu, step)) {
-        mu *= 10.0;
-        if (mu > 1e12) break;
-        continue;
-      }
-      VectorXd trial = theta + step;
-      enforce_stable_c(trial);
-      const double c_trial = evaluate(trial, yf_t, uf_t, e_t);
-      if (c_trial < cost) {
-        const double decrease = cost - c_trial;
-        const double step_norm = (trial - theta).norm();
-        const VectorXd applied = trial - theta;
-        theta = trial;
+  levenberg_marquardt(
+      theta, cost, gram, grad,
+      {o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.step_tolerance_sd}, n - t0,
+      fit.report, enforce_stable_c,
+      [&](const VectorXd& th) { return evaluate(th, yf_t, uf_t, e_t); },
+      [&] {
         std::swap(yf, yf_t);
         std::swap(uf, uf_t);
         std::swap(e, e_t);
-        const double old = cost;
-        cost = c_trial;
-        mu = std::max(mu * 0.3, 1e-12);
-        accepted = true;
-        linearize(theta, gram, grad);
-        if (decrease <= o.function_tolerance * old) {
-          term = Termination::kConverged;
-          message = "relative cost decrease " + std::to_string(decrease / old) +
-                    " <= function_tolerance";
-        } else if (step_norm <= o.parameter_tolerance * (theta.norm() + o.parameter_tolerance)) {
-          term = Termination::kConverged;
-          message = "step below parameter_tolerance";
-        } else if (const double sd = step_in_standard_deviations(gram, applied, cost, n - t0);
-                   sd <= o.step_tolerance_sd) {
-          term = Termination::kConverged;
-          message = "step of " + std::to_string(sd) + " parameter standard deviations";
-        }
-      } else {
-        mu *= 10.0;
-        if (mu > 1e12) break;
-      }
-    }
-    if (!accepted) {
-      // Damping saturated without a decrease: at (numerical) convergence this is normal.
-      const double gnorm = grad.cwiseAbs().maxCoeff();
-      term = gnorm <= 1e-8 * std::max(1.0, cost) ? Termination::kConverged : Termination::kNoProgress;
-      message = term == Termination::kConverged ? "no further decrease at a stationary point"
-                                                : "no step reduced the cost";
-      ++it;
-      break;
-    }
-    if (term == Termination::kConverged) {
-      ++it;
-      break;
-    }
-  }
-  if (term == Termination::kMaxIterations) message = "stopped at max_iterations";
-  fit.report.iterations = it;
-  fit.report.termination = term;
-  fit.report.message = message;
+      },
+      linearize);
   fit.model = with_parameters(structure, theta);
   finish_report(fit, u, y, t0, gram, o.residual_tests, o.residual_options);
-  if (term != Termination::kConverged) {
-    fit.report.warnings.push_back("not converged (" + to_string(term) + "): " + message);
-  }
+  warn_if_not_converged(fit.report);
   return fit;
 }
 
@@ -557,72 +592,19 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
     gram = lagged_gram(blocks, t0);
     grad = lagged_gradient(blocks, e, t0);
   };
-  linearize(theta);
-  double mu = 1e-4;
-  Termination term = Termination::kMaxIterations;
-  std::string message;
-  int it = 0;
-  VectorXd yhat_t, e_t, step;
-  for (; it < o.max_iterations; ++it) {
-    bool accepted = false;
-    while (!accepted) {
-      if (!solve_scaled(gram, -grad, mu, step)) {
-        mu *= 10.0;
-        if (mu > 1e12) break;
-        continue;
-      }
-      VectorXd trial = theta + step;
-      enforce_stable_f(trial);
-      const double c_trial = evaluate(trial, yhat_t, e_t);
-      if (c_trial < cost) {
-        const double decrease = cost - c_trial, old = cost;
-        const double step_norm = (trial - theta).norm();
-        const VectorXd applied = trial - theta;
-        theta = trial;
+  VectorXd yhat_t, e_t;
+  levenberg_marquardt(
+      theta, cost, gram, grad,
+      {o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.step_tolerance_sd}, n - t0,
+      fit.report, enforce_stable_f, [&](const VectorXd& th) { return evaluate(th, yhat_t, e_t); },
+      [&] {
         std::swap(yhat, yhat_t);
         std::swap(e, e_t);
-        cost = c_trial;
-        mu = std::max(mu * 0.3, 1e-12);
-        accepted = true;
-        linearize(theta);
-        if (decrease <= o.function_tolerance * old) {
-          term = Termination::kConverged;
-          message = "relative cost decrease below function_tolerance";
-        } else if (step_norm <= o.parameter_tolerance * (theta.norm() + o.parameter_tolerance)) {
-          term = Termination::kConverged;
-          message = "step below parameter_tolerance";
-        } else if (const double sd = step_in_standard_deviations(gram, applied, cost, n - t0);
-                   sd <= o.step_tolerance_sd) {
-          term = Termination::kConverged;
-          message = "step of " + std::to_string(sd) + " parameter standard deviations";
-        }
-      } else {
-        mu *= 10.0;
-        if (mu > 1e12) break;
-      }
-    }
-    if (!accepted) {
-      const double gnorm = grad.cwiseAbs().maxCoeff();
-      term = gnorm <= 1e-8 * std::max(1.0, cost) ? Termination::kConverged : Termination::kNoProgress;
-      message = term == Termination::kConverged ? "no further decrease at a stationary point"
-                                                : "no step reduced the cost";
-      ++it;
-      break;
-    }
-    if (term == Termination::kConverged) {
-      ++it;
-      break;
-    }
-  }
-  if (term == Termination::kMaxIterations) message = "stopped at max_iterations";
-  fit.report.iterations = it;
-  fit.report.termination = term;
-  fit.report.message = message;
+      },
+      linearize);
   fit.model = with_parameters(structure, theta);
   finish_report(fit, u, y, t0, gram, o.residual_tests, o.residual_options);
-  if (term != Termination::kConverged) {
-    fit.report.warnings.push_back("not converged (" + to_string(term) + "): " + message);
-  }
+  warn_if_not_converged(fit.report);
   return fit;
 }
 
@@ -640,7 +622,7 @@ OeFit fit_oe(const datasets::Dataset& data, std::string_view input, std::string_
 }
 
 void attach_validation(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
-                       const Eigen::Ref<const VectorXd>& y, const ResidualTestOptions& options) {
+                       const Eigen::Ref<const VectorXd>& y, const ValidationOptions& options) {
   check_signals(u, y, fit.model.sample_period_s, "attach_validation");
   const Validation v = validate(fit.model, u, y, options);
   fit.report.validation_simulation_fit = v.simulation;
@@ -679,12 +661,7 @@ OrderScan scan_arx_orders(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<
       scan.entries.push_back(e);
     }
   }
-  for (int i = 0; i < static_cast<int>(scan.entries.size()); ++i) {
-    const auto& e = scan.entries[i];
-    if (scan.best_aic < 0 || e.aic < scan.entries[scan.best_aic].aic) scan.best_aic = i;
-    if (scan.best_bic < 0 || e.bic < scan.entries[scan.best_bic].bic) scan.best_bic = i;
-    if (scan.best_fpe < 0 || e.fpe < scan.entries[scan.best_fpe].fpe) scan.best_fpe = i;
-  }
+  pick_best(scan);
   return scan;
 }
 
@@ -712,12 +689,7 @@ OrderScan scan_armax_orders(const Eigen::Ref<const VectorXd>& u,
     e.termination = f.report.termination;
     scan.entries.push_back(e);
   }
-  for (int i = 0; i < static_cast<int>(scan.entries.size()); ++i) {
-    const auto& e = scan.entries[i];
-    if (scan.best_aic < 0 || e.aic < scan.entries[scan.best_aic].aic) scan.best_aic = i;
-    if (scan.best_bic < 0 || e.bic < scan.entries[scan.best_bic].bic) scan.best_bic = i;
-    if (scan.best_fpe < 0 || e.fpe < scan.entries[scan.best_fpe].fpe) scan.best_fpe = i;
-  }
+  pick_best(scan);
   return scan;
 }
 

@@ -107,26 +107,36 @@ Eigen::VectorXd simulate(const PolynomialModel& m, const Eigen::Ref<const Eigen:
   return filter(m.b, af, u);
 }
 
-Eigen::VectorXd predict(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
-                        const Eigen::Ref<const Eigen::VectorXd>& y, int k) {
-  if (k < 1) throw std::invalid_argument("predict: horizon k must be >= 1, got " + std::to_string(k));
-  if (u.size() != y.size()) throw std::invalid_argument("predict: u and y lengths differ");
+PredictorFilters predictor_filters(const PolynomialModel& m, int k) {
+  if (k < 1)
+    throw std::invalid_argument("predict: horizon k must be >= 1, got " + std::to_string(k));
   // H = C/A; Hbar_k = first k impulse-response terms of H. The k-step predictor is
   // yhat = Hbar_k B/(C F) u + (C - Hbar_k A)/C y (Ljung, System Identification, eq. 3.31).
   Eigen::VectorXd impulse = Eigen::VectorXd::Zero(k);
   impulse(0) = 1.0;
   const Eigen::VectorXd hbar = filter(m.c, m.a, impulse);
-  const Eigen::VectorXd num_u = model::poly_mul(hbar, m.b);
-  const Eigen::VectorXd den_u = model::poly_mul(m.c, m.f);
-  Eigen::VectorXd num_y = -model::poly_mul(hbar, m.a);
-  Eigen::VectorXd c_pad = Eigen::VectorXd::Zero(std::max(num_y.size(), m.c.size()));
+  PredictorFilters p;
+  p.num_u = model::poly_mul(hbar, m.b);
+  p.den_u = model::poly_mul(m.c, m.f);
+  p.num_y = -model::poly_mul(hbar, m.a);
+  p.den_y = m.c;
+  Eigen::VectorXd c_pad = Eigen::VectorXd::Zero(std::max(p.num_y.size(), m.c.size()));
   c_pad.head(m.c.size()) = m.c;
-  if (num_y.size() < c_pad.size()) num_y.conservativeResizeLike(Eigen::VectorXd::Zero(c_pad.size()));
-  num_y += c_pad;
+  if (p.num_y.size() < c_pad.size()) {
+    p.num_y.conservativeResizeLike(Eigen::VectorXd::Zero(c_pad.size()));
+  }
+  p.num_y += c_pad;
   // The first k coefficients vanish by construction; make that exact so yhat(t|t-k) uses no
   // y(t-j) with j < k.
-  num_y.head(std::min<Eigen::Index>(k, num_y.size())).setZero();
-  return filter(num_u, den_u, u) + filter(num_y, m.c, y);
+  p.num_y.head(std::min<Eigen::Index>(k, p.num_y.size())).setZero();
+  return p;
+}
+
+Eigen::VectorXd predict(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
+                        const Eigen::Ref<const Eigen::VectorXd>& y, int k) {
+  if (u.size() != y.size()) throw std::invalid_argument("predict: u and y lengths differ");
+  const PredictorFilters p = predictor_filters(m, k);
+  return filter(p.num_u, p.den_u, u) + filter(p.num_y, p.den_y, y);
 }
 
 Eigen::VectorXd prediction_errors(const PolynomialModel& m,

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -18,10 +19,23 @@ std::string fmt(const char* f, double v) {
   return buf;
 }
 
+/// "97.50% simulation, x0 estimated; 99.10% 1-step prediction, x0 estimated" (both reports).
+std::string fit_line(const Fit& first, const std::optional<Fit>& second) {
+  std::string s = fmt("%.2f", first.percent) + "% " + first.label();
+  if (second) s += "; " + fmt("%.2f", second->percent) + "% " + second->label();
+  return s;
+}
+
 }  // namespace
 
+std::string to_string(InitialCondition ic) {
+  return ic == InitialCondition::kEstimate ? "estimate" : "zero";
+}
+
 std::string Fit::label() const {
-  return horizon == 0 ? std::string("simulation") : std::to_string(horizon) + "-step prediction";
+  const std::string what =
+      horizon == 0 ? std::string("simulation") : std::to_string(horizon) + "-step prediction";
+  return initial_condition == InitialCondition::kEstimate ? what + ", x0 estimated" : what;
 }
 
 double fit_percent(const Eigen::Ref<const Eigen::VectorXd>& y,
@@ -40,10 +54,10 @@ double fit_percent(const Eigen::Ref<const Eigen::VectorXd>& y,
 
 double normal_quantile(double p) {
   if (!(p > 0.0 && p < 1.0)) throw std::invalid_argument("normal_quantile: p must be in (0, 1)");
-  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
+  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02,  -2.759285104469687e+02,
                              1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
   static const double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
-                             6.680131188771972e+01,  -1.328068155288572e+01};
+                             6.680131188771972e+01, -1.328068155288572e+01};
   static const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
                              -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
   static const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
@@ -116,9 +130,10 @@ ResidualTest residual_test(const Eigen::Ref<const Eigen::VectorXd>& e_all,
     for (int k = -m; k <= m; ++k) {
       // r_ue(k) = sum_t u(t) e(t + k).
       const Eigen::Index len = n - std::abs(k);
-      const double v = scale > 0.0 ? (k >= 0 ? u.head(len).dot(e.tail(len))
-                                              : u.tail(len).dot(e.head(len))) / scale
-                                   : 0.0;
+      const double v =
+          scale > 0.0
+              ? (k >= 0 ? u.head(len).dot(e.tail(len)) : u.tail(len).dot(e.head(len))) / scale
+              : 0.0;
       r.cross_correlation(k + m) = v;
       s += v * v;
       if (std::abs(v) > r.bound) ++r.cross_correlation_violations;
@@ -145,11 +160,16 @@ std::string ResidualTest::brief() const {
 
 std::string to_string(Termination t) {
   switch (t) {
-    case Termination::kConverged: return "converged";
-    case Termination::kMaxIterations: return "max iterations";
-    case Termination::kNoProgress: return "no progress";
-    case Termination::kDirect: return "direct";
-    case Termination::kFailed: return "failed";
+    case Termination::kConverged:
+      return "converged";
+    case Termination::kMaxIterations:
+      return "max iterations";
+    case Termination::kNoProgress:
+      return "no progress";
+    case Termination::kDirect:
+      return "direct";
+    case Termination::kFailed:
+      return "failed";
   }
   return "?";
 }
@@ -190,13 +210,8 @@ std::string FitReport::full_report() const {
   os << fmt("%.2f", simulation_fit.percent) << "% " << simulation_fit.label() << "\n";
   if (residuals) os << "estimation   " << residuals->brief() << "\n";
   if (validation_simulation_fit) {
-    os << "fit (validation data)  " << fmt("%.2f", validation_simulation_fit->percent) << "% "
-       << validation_simulation_fit->label();
-    if (validation_prediction_fit) {
-      os << ", " << fmt("%.2f", validation_prediction_fit->percent) << "% "
-         << validation_prediction_fit->label();
-    }
-    os << "\n";
+    os << "fit (validation data)  "
+       << fit_line(*validation_simulation_fit, validation_prediction_fit) << "\n";
   }
   if (validation_residuals) os << "validation   " << validation_residuals->brief() << "\n";
   for (const auto& w : warnings) os << "warning: " << w << "\n";
@@ -209,8 +224,8 @@ void add_model_warnings(const model::TransferFunction& g, std::vector<std::strin
   for (Eigen::Index i = 0; i < p.size(); ++i) {
     if (std::abs(p(i)) >= 1.0) {
       warnings.push_back("unstable model: pole at z = " + fmt("%.6g", p(i).real()) +
-                         (p(i).imag() != 0.0 ? fmt("%+.6gj", p(i).imag()) : "") + " (|z| = " +
-                         fmt("%.6g", std::abs(p(i))) + ")");
+                         (p(i).imag() != 0.0 ? fmt("%+.6gj", p(i).imag()) : "") +
+                         " (|z| = " + fmt("%.6g", std::abs(p(i))) + ")");
     }
   }
   for (Eigen::Index i = 0; i < p.size(); ++i) {
@@ -226,49 +241,190 @@ void add_model_warnings(const model::TransferFunction& g, std::vector<std::strin
   }
 }
 
+namespace {
+
+/// zero + basis x0 with x0 = argmin ||y - zero - basis x0|| (column-scaled complete orthogonal
+/// decomposition: the minimum-norm x0 when columns are dependent).
+InitialStateFit fit_free_response(const Eigen::VectorXd& zero, Eigen::MatrixXd basis,
+                                  const Eigen::Ref<const Eigen::VectorXd>& y) {
+  InitialStateFit f;
+  f.x0 = Eigen::VectorXd::Zero(basis.cols());
+  f.response = zero;
+  if (basis.cols() == 0) return f;
+  if (!basis.allFinite() || !zero.allFinite()) return f;  // unstable model: free response overflows
+  Eigen::VectorXd scale = basis.colwise().norm().transpose();
+  for (Eigen::Index j = 0; j < scale.size(); ++j) scale(j) = scale(j) > 0.0 ? 1.0 / scale(j) : 0.0;
+  basis *= scale.asDiagonal();
+  Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(basis);
+  // Relative to the largest |R_ii| of unit columns: directions below this move the response
+  // by less than rounding of the data would; leaving them out keeps x0 from blowing up.
+  cod.setThreshold(1e-10);
+  f.rank = static_cast<int>(cod.rank());
+  const Eigen::VectorXd xs = cod.solve(y - zero);
+  f.response = zero + basis * xs;
+  f.x0 = scale.asDiagonal() * xs;
+  return f;
+}
+
+void check_lengths(Eigen::Index u_rows, const Eigen::Ref<const Eigen::VectorXd>& y,
+                   const char* who) {
+  if (u_rows != y.size()) {
+    throw std::invalid_argument(std::string(who) + ": input has " + std::to_string(u_rows) +
+                                " samples, output " + std::to_string(y.size()));
+  }
+}
+
+}  // namespace
+
+InitialStateFit simulate_from_estimated_state(const model::LinearModel& m,
+                                              const Eigen::Ref<const Eigen::MatrixXd>& u,
+                                              const Eigen::Ref<const Eigen::VectorXd>& y) {
+  if (m.is_continuous()) {
+    throw std::invalid_argument("simulate_from_estimated_state: model must be discrete");
+  }
+  check_lengths(u.rows(), y, "simulate_from_estimated_state");
+  if (u.cols() != m.inputs()) {
+    throw std::invalid_argument("simulate_from_estimated_state: u has " + std::to_string(u.cols()) +
+                                " columns for a model with " + std::to_string(m.inputs()) +
+                                " inputs");
+  }
+  const Eigen::Index n = y.size();
+  const int nx = m.states();
+  // Free responses C A^t e_i, all states at once.
+  Eigen::MatrixXd basis(n, nx);
+  Eigen::MatrixXd x = Eigen::MatrixXd::Identity(nx, nx), next(nx, nx);
+  const Eigen::RowVectorXd c = m.c().row(0);
+  for (Eigen::Index t = 0; t < n; ++t) {
+    basis.row(t).noalias() = c * x;
+    next.noalias() = m.a() * x;
+    x.swap(next);
+  }
+  return fit_free_response(model::lsim(m, u).y.col(0), std::move(basis), y);
+}
+
+InitialStateFit simulate_from_estimated_state(const PolynomialModel& m,
+                                              const Eigen::Ref<const Eigen::VectorXd>& u,
+                                              const Eigen::Ref<const Eigen::VectorXd>& y) {
+  m.validate();
+  check_lengths(u.size(), y, "simulate_from_estimated_state");
+  return simulate_from_estimated_state(to_linear_model(m), u, y);
+}
+
+InitialStateFit predict_from_estimated_state(const PolynomialModel& m,
+                                             const Eigen::Ref<const Eigen::VectorXd>& u,
+                                             const Eigen::Ref<const Eigen::VectorXd>& y, int k) {
+  m.validate();
+  check_lengths(u.size(), y, "predict_from_estimated_state");
+  const PredictorFilters p = predictor_filters(m, k);
+  const Eigen::VectorXd zero = filter(p.num_u, p.den_u, u) + filter(p.num_y, p.den_y, y);
+  // Unknown samples before t = 0 change the first max(deg num, deg den) outputs of a filter
+  // num/den, so they add P/den delta with deg P below that. Over the common denominator
+  // den_u = C F, the y branch's P_y/C is P_y F/(C F).
+  const auto deg = [](const Eigen::VectorXd& v) { return static_cast<int>(v.size()) - 1; };
+  const int count =
+      std::max(std::max(deg(p.num_u), deg(p.den_u)), std::max(deg(p.num_y), deg(p.den_y)) + m.nf());
+  const Eigen::Index n = y.size();
+  Eigen::VectorXd impulse = Eigen::VectorXd::Zero(n);
+  if (n > 0) impulse(0) = 1.0;
+  const Eigen::VectorXd h = filter(Eigen::VectorXd::Ones(1), p.den_u, impulse);
+  const int cols = static_cast<int>(std::min<Eigen::Index>(std::max(count, 0), n));
+  Eigen::MatrixXd basis = Eigen::MatrixXd::Zero(n, cols);
+  for (int j = 0; j < cols; ++j) basis.col(j).tail(n - j) = h.head(n - j);
+  return fit_free_response(zero, std::move(basis), y);
+}
+
 Fit fit_at_horizon(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
-                   const Eigen::Ref<const Eigen::VectorXd>& y, int k) {
+                   const Eigen::Ref<const Eigen::VectorXd>& y, int k, InitialCondition ic) {
+  if (k < 0) throw std::invalid_argument("fit_at_horizon: horizon must be >= 0");
   Fit f;
   f.horizon = k;
-  f.percent = fit_percent(y, k == 0 ? simulate(m, u) : predict(m, u, y, k));
+  f.initial_condition = ic;
+  if (ic == InitialCondition::kEstimate) {
+    f.percent = fit_percent(y, k == 0 ? simulate_from_estimated_state(m, u, y).response
+                                      : predict_from_estimated_state(m, u, y, k).response);
+  } else {
+    f.percent = fit_percent(y, k == 0 ? simulate(m, u) : predict(m, u, y, k));
+  }
   return f;
 }
 
 Validation validate(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
-                    const Eigen::Ref<const Eigen::VectorXd>& y, const ResidualTestOptions& o) {
+                    const Eigen::Ref<const Eigen::VectorXd>& y, const ValidationOptions& o) {
   m.validate();
-  if (u.size() != y.size()) throw std::invalid_argument("validate: u and y lengths differ");
+  check_lengths(u.size(), y, "validate");
+  if (o.horizon < 1) {
+    throw std::invalid_argument("validate: prediction horizon must be >= 1, got " +
+                                std::to_string(o.horizon));
+  }
+  if (!u.allFinite() || !y.allFinite()) throw std::invalid_argument("validate: non-finite data");
+  const bool estimate = o.initial_condition == InitialCondition::kEstimate;
   Validation v;
-  v.simulated = simulate(m, u);
-  v.predicted = predict(m, u, y, 1);
-  v.simulation = {fit_percent(y, v.simulated), 0};
-  v.prediction = {fit_percent(y, v.predicted), 1};
-  ResidualTestOptions ro = o;
-  // The one-step predictor starts from zero initial conditions: skip the regressor start-up
-  // and the transient of its filters 1/(C F) (decayed to 1e-3).
+  v.initial_condition = o.initial_condition;
+  Eigen::VectorXd one_step;
+  if (estimate) {
+    InitialStateFit s = simulate_from_estimated_state(m, u, y);
+    v.simulated = std::move(s.response);
+    v.x0 = std::move(s.x0);
+    v.predicted = predict_from_estimated_state(m, u, y, o.horizon).response;
+    one_step = o.horizon == 1 ? v.predicted : predict_from_estimated_state(m, u, y, 1).response;
+  } else {
+    v.simulated = simulate(m, u);
+    v.predicted = predict(m, u, y, o.horizon);
+    one_step = o.horizon == 1 ? v.predicted : predict(m, u, y, 1);
+  }
+  v.simulation = {fit_percent(y, v.simulated), 0, o.initial_condition};
+  v.prediction = {fit_percent(y, v.predicted), o.horizon, o.initial_condition};
+  ResidualTestOptions ro = o.residual_options;
+  // A zero-started predictor has a start-up transient: skip the regressor start-up and the
+  // transient of its filters 1/(C F) (decayed to 1e-3). Kept with an estimated start too,
+  // whose first samples are fitted by the initial condition.
   const double rho = std::max(max_root_modulus(m.c), max_root_modulus(m.f));
-  int transient = rho > 0.0 ? static_cast<int>(std::ceil(std::log(1e-3) / std::log(std::min(rho, 0.9999))))
-                            : 0;
+  int transient =
+      rho > 0.0 ? static_cast<int>(std::ceil(std::log(1e-3) / std::log(std::min(rho, 0.9999)))) : 0;
   transient = std::min<int>(transient, static_cast<int>(y.size() / 10));
-  ro.skip_samples = std::max({o.skip_samples, m.na(), m.nb() + m.nk, m.nc(), m.nf()}) + transient;
-  v.residuals = residual_test(y - v.predicted, u, ro);
+  ro.skip_samples = std::max({ro.skip_samples, m.na(), m.nb() + m.nk, m.nc(), m.nf()}) + transient;
+  v.residuals = residual_test(y - one_step, u, ro);
   return v;
 }
 
 Validation validate(const model::LinearModel& m, const Eigen::Ref<const Eigen::MatrixXd>& u,
-                    const Eigen::Ref<const Eigen::VectorXd>& y, const ResidualTestOptions& o) {
+                    const Eigen::Ref<const Eigen::VectorXd>& y, const ValidationOptions& o) {
   if (m.is_continuous()) throw std::invalid_argument("validate: model must be discrete");
   if (u.rows() != y.size() || u.cols() != m.inputs()) {
     throw std::invalid_argument("validate: u must be samples x " + std::to_string(m.inputs()) +
                                 " and match y's length");
   }
+  if (!u.allFinite() || !y.allFinite()) throw std::invalid_argument("validate: non-finite data");
   Validation v;
-  v.simulated = model::lsim(m, u).y.col(0);
+  v.initial_condition = o.initial_condition;
+  if (o.initial_condition == InitialCondition::kEstimate) {
+    InitialStateFit s = simulate_from_estimated_state(m, u, y);
+    v.simulated = std::move(s.response);
+    v.x0 = std::move(s.x0);
+  } else {
+    v.simulated = model::lsim(m, u).y.col(0);
+  }
   v.predicted = v.simulated;
-  v.simulation = {fit_percent(y, v.simulated), 0};
+  v.simulation = {fit_percent(y, v.simulated), 0, o.initial_condition};
   v.prediction = v.simulation;
-  v.residuals = residual_test(y - v.simulated, u.col(0), o);
+  v.residuals = residual_test(y - v.simulated, u.col(0), o.residual_options);
   return v;
+}
+
+std::string Validation::report() const {
+  std::ostringstream os;
+  const std::optional<Fit> second =
+      prediction.horizon != simulation.horizon ? std::optional<Fit>(prediction) : std::nullopt;
+  os << "fit          " << fit_line(simulation, second) << "\n";
+  os << "initial      " << to_string(initial_condition);
+  if (x0.size()) {
+    os << " (x0 =";
+    for (Eigen::Index i = 0; i < x0.size(); ++i) os << " " << fmt("%.6g", x0(i));
+    os << ")";
+  }
+  os << "\n";
+  os << "residuals    " << residuals.brief() << "\n";
+  return os.str();
 }
 
 }  // namespace flexid::ident

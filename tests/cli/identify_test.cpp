@@ -1,12 +1,16 @@
 // End-to-end: flexid identify / flexid validate on a log simulated from a known ARMAX system.
+#include <gtest/gtest.h>
+
+#include <algorithm>
 #include <fstream>
 #include <random>
-
-#include <gtest/gtest.h>
+#include <vector>
 
 #include "cli_runner.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
+#include "flexid/model/flexible_link.hpp"
+#include "flexid/model/params.hpp"
 
 namespace flexid {
 namespace {
@@ -36,9 +40,11 @@ TEST(IdentifyCli, ArmaxRecoversTheSystemAndWritesAModelThatValidates) {
   test::TempDir dir;
   const std::string log = dir.file("run.csv"), model = dir.file("model.yaml");
   write(log, armax_log(6000, 1));
-  const test::CommandResult r = test::run_flexid(
-      "identify armax " + log + " --orders 2,2,2,1 --input torque_Nm --output tip_m "
-      "--estimate 0:3 --validate 3:6 --out " + model);
+  const test::CommandResult r =
+      test::run_flexid("identify armax " + log +
+                       " --orders 2,2,2,1 --input torque_Nm --output tip_m "
+                       "--estimate 0:3 --validate 3:6 --out " +
+                       model);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("ARMAX(2,2,2,1)"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("converged"), std::string::npos) << r.output;
@@ -67,8 +73,9 @@ TEST(IdentifyCli, ArxAndRlsAgreeAndOeRuns) {
   const std::string log = dir.file("run.csv");
   write(log, armax_log(3000, 3));
   for (const char* m : {"arx", "rls"}) {
-    const test::CommandResult r = test::run_flexid(std::string("identify ") + m + " " + log +
-                                                   " --orders 4,4,1 --out " + dir.file(m) + ".yaml");
+    const test::CommandResult r =
+        test::run_flexid(std::string("identify ") + m + " " + log + " --orders 4,4,1 --out " +
+                         dir.file(m) + ".yaml");
     ASSERT_EQ(r.exit_code, 0) << r.output;
   }
   const Eigen::MatrixXd a1 = datasets::YamlReader::open(dir.file("arx.yaml")).matrix("a");
@@ -76,6 +83,83 @@ TEST(IdentifyCli, ArxAndRlsAgreeAndOeRuns) {
   EXPECT_LT((a1 - a2).cwiseAbs().maxCoeff(), 1e-5);
   const test::CommandResult oe = test::run_flexid("identify oe " + log + " --orders 2,2,1");
   EXPECT_EQ(oe.exit_code, 0) << oe.output;
+}
+
+// Non-minimum-phase zeros (rad/s, by modulus) of joint reference -> tip of the shipped log's
+// plant: ist-rig (one element) under tau = Kp (r - theta) - Kv theta'. PD on the joint is state
+// feedback, which leaves the transmission zeros of torque -> tip where they are; the rig's
+// filtered velocity estimate adds only a left-half-plane zero at its filter pole. The closed
+// loop is formed here anyway, so the truth does not rest on that argument.
+std::vector<double> joint_reference_to_tip_nmp_zeros(double kp, double kv) {
+  const model::FlexibleLinkModel link(model::preset("ist-rig"), 1);
+  const model::LinearModel plant = link.state_space({model::OutputChannel::kTip});
+  const int dofs = link.dofs();
+  Eigen::RowVectorXd k = Eigen::RowVectorXd::Zero(2 * dofs);
+  k(0) = kp;     // theta
+  k(dofs) = kv;  // theta'
+  const model::LinearModel loop(plant.a() - plant.b() * k, kp * plant.b(), plant.c(), plant.d());
+  const Eigen::VectorXcd z = loop.zeros();
+  std::vector<double> nmp;
+  for (Eigen::Index i = 0; i < z.size(); ++i) {
+    if (z(i).real() > 0.0 && z(i).imag() >= 0.0) nmp.push_back(std::abs(z(i)));
+  }
+  std::sort(nmp.begin(), nmp.end());
+  return nmp;
+}
+
+TEST(FlexidIdentify,
+     ArmaxTustinOfTheJointPrbsLogFindsTheNonMinimumPhaseZerosAndValidatesOnHeldOutData) {
+  // Seed ch. 5: ARMAX(6,6,4,1) at 1 ms, joint angle (reference) -> tip, Tustin to continuous.
+  test::TempDir dir;
+  const std::string log = std::string(FLEXID_SOURCE_DIR) + "/datasets/ist-joint-prbs-kp45.csv";
+  const std::string model = dir.file("joint.yaml");
+  const std::string common = "identify armax " + log +
+                             " --orders 6,6,4,1 --input joint_ref_rad --output tip_m "
+                             "--estimate 0:3.5 --validate 3.5:5.1";
+  const test::CommandResult r = test::run_flexid(common + " --out " + model);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("simulation, x0 estimated"), std::string::npos) << r.output;
+
+  const std::vector<double> truth = joint_reference_to_tip_nmp_zeros(45.0, 1.0);
+  ASSERT_EQ(truth.size(), 2u);
+  const datasets::YamlReader doc = datasets::YamlReader::open(model);
+  const Eigen::MatrixXd zeros = doc.matrix("zeros");  // rows: real, imaginary
+  const Eigen::MatrixXd nmp = doc.matrix("zeros_non_minimum_phase");
+  const Eigen::MatrixXd artifact = doc.matrix("zeros_tustin_artifact");
+  std::vector<double> found;
+  for (Eigen::Index i = 0; i < zeros.rows(); ++i) {
+    if (nmp(i) != 0.0 && artifact(i) == 0.0 && zeros(i, 1) >= 0.0) {
+      found.push_back(std::hypot(zeros(i, 0), zeros(i, 1)));
+    }
+  }
+  std::sort(found.begin(), found.end());
+  ASSERT_EQ(found.size(), truth.size()) << r.output;
+  for (std::size_t i = 0; i < truth.size(); ++i) {
+    EXPECT_NEAR(found[i], truth[i], 0.05 * truth[i]) << "NMP zero " << i << "\n" << r.output;
+  }
+
+  EXPECT_EQ(doc.text("fit_data"), "validation");
+  EXPECT_EQ(doc.text("fit_kind"), "simulation, x0 estimated");
+  EXPECT_EQ(doc.text("validation_initial_condition"), "estimate");
+  const double held_out = doc.number("fit_percent");
+  EXPECT_GE(held_out, 90.0) << r.output;
+
+  // From a zero state in mid-motion the same model scores far lower: the start, not the model.
+  const std::string zero_model = dir.file("zero.yaml");
+  const test::CommandResult z =
+      test::run_flexid(common + " --initial-condition zero --out " + zero_model);
+  ASSERT_EQ(z.exit_code, 0) << z.output;
+  const datasets::YamlReader zdoc = datasets::YamlReader::open(zero_model);
+  EXPECT_EQ(zdoc.text("fit_kind"), "simulation");
+  EXPECT_LT(zdoc.number("fit_percent"), held_out);
+
+  // flexid validate on the same range reproduces the held-out fit.
+  const test::CommandResult v =
+      test::run_flexid("validate " + model + " " + log + " --range 3.5:5.1");
+  ASSERT_EQ(v.exit_code, 0) << v.output;
+  char expected[64];
+  std::snprintf(expected, sizeof expected, "%.2f%% simulation, x0 estimated", held_out);
+  EXPECT_NE(v.output.find(expected), std::string::npos) << expected << "\n" << v.output;
 }
 
 TEST(IdentifyCli, MissingColumnAndBadOrdersAreClearErrors) {
@@ -88,7 +172,8 @@ TEST(IdentifyCli, MissingColumnAndBadOrdersAreClearErrors) {
   const test::CommandResult o = test::run_flexid("identify armax " + log + " --orders 2,x,2,1");
   EXPECT_EQ(o.exit_code, 2);
   EXPECT_NE(o.output.find("--orders"), std::string::npos) << o.output;
-  const test::CommandResult big = test::run_flexid("identify armax " + log + " --orders 100,100,40,1");
+  const test::CommandResult big =
+      test::run_flexid("identify armax " + log + " --orders 100,100,40,1");
   EXPECT_EQ(big.exit_code, 2);
   EXPECT_NE(big.output.find("too few"), std::string::npos) << big.output;
 }

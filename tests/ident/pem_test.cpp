@@ -68,7 +68,8 @@ TEST(FitArx, RlsAgreesWithQrOnNoisyData) {
   const ArxFit qr = fit_arx(u, y, 1e-3, {.na = 2, .nb = 2, .nk = 1});
   const ArxFit rls = fit_arx_rls(u, y, 1e-3, {.na = 2, .nb = 2, .nk = 1},
                                  {.forgetting_factor = 1.0, .initial_covariance = 1e8});
-  EXPECT_TRUE(flexid::test::matrices_near(rls.model.parameters(), qr.model.parameters(), 0.0, 1e-6));
+  EXPECT_TRUE(
+      flexid::test::matrices_near(rls.model.parameters(), qr.model.parameters(), 0.0, 1e-6));
   EXPECT_TRUE(flexid::test::matrices_near(rls.standard_deviations, qr.standard_deviations, 1e-3));
   EXPECT_TRUE(within_sigmas(qr, truth, 3.0));
 }
@@ -184,8 +185,8 @@ TEST(Validation, HeldOutDataFitIsHighForTheTrueStructure) {
   ArmaxFit fit = fit_armax(u.head(2000), y.head(2000), 1e-3, {.na = 2, .nb = 2, .nc = 2, .nk = 1});
   attach_validation(fit, u.tail(2000), y.tail(2000));
   ASSERT_TRUE(fit.report.validation_simulation_fit.has_value());
-  EXPECT_EQ(fit.report.validation_simulation_fit->label(), "simulation");
-  EXPECT_EQ(fit.report.validation_prediction_fit->label(), "1-step prediction");
+  EXPECT_EQ(fit.report.validation_simulation_fit->label(), "simulation, x0 estimated");
+  EXPECT_EQ(fit.report.validation_prediction_fit->label(), "1-step prediction, x0 estimated");
   EXPECT_GT(fit.report.validation_simulation_fit->percent, 90.0);
   EXPECT_TRUE(fit.report.validation_residuals->white);
   EXPECT_TRUE(fit.report.validation_residuals->independent);

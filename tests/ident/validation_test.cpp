@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "flexid/model/lsim.hpp"
+#include "flexid_test/matrix_compare.hpp"
 #include "ident_test_support.hpp"
 
 namespace flexid::ident {
@@ -68,6 +70,125 @@ TEST(Predict, OutputErrorPredictionIsSimulationAtEveryHorizon) {
   const Eigen::VectorXd s = simulate(m, u);
   EXPECT_LT((predict(m, u, y, 1) - s).cwiseAbs().maxCoeff(), 1e-12);
   EXPECT_LT((predict(m, u, y, 5) - s).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(Fit, LabelSaysHowTheRunWasStarted) {
+  EXPECT_EQ((Fit{50.0, 0, InitialCondition::kZero}).label(), "simulation");
+  EXPECT_EQ((Fit{50.0, 0, InitialCondition::kEstimate}).label(), "simulation, x0 estimated");
+  EXPECT_EQ((Fit{50.0, 3, InitialCondition::kEstimate}).label(), "3-step prediction, x0 estimated");
+  EXPECT_EQ(to_string(InitialCondition::kEstimate), "estimate");
+  EXPECT_EQ(to_string(InitialCondition::kZero), "zero");
+}
+
+// A lightly damped oscillator and a slow real mode, observable through y = x1 + 0.5 x2 - x3.
+model::LinearModel three_state_system() {
+  Eigen::Matrix3d a;
+  a << 0.95, 0.25, 0.0,  //
+      -0.25, 0.95, 0.0,  //
+      0.0, 0.0, 0.98;
+  return model::LinearModel(a, Eigen::Vector3d(1.0, 0.0, 0.5), Eigen::RowVector3d(1.0, 0.5, -1.0),
+                            Eigen::MatrixXd::Zero(1, 1), 1e-3);
+}
+
+TEST(InitialState, AStateSpaceSystemStartedAwayFromRestFitsExactlyOnlyWithX0Estimated) {
+  const model::LinearModel m = three_state_system();
+  const Eigen::VectorXd u = sim::gaussian(600, 0.2, 81);
+  const Eigen::Vector3d x0(3.0, -2.0, 4.0);
+  const Eigen::VectorXd y = model::lsim(m, u, 0.0, x0).y.col(0);
+
+  const Validation est = validate(m, u, y);
+  EXPECT_EQ(est.initial_condition, InitialCondition::kEstimate);
+  EXPECT_EQ(est.simulation.label(), "simulation, x0 estimated");
+  EXPECT_GT(est.simulation.percent, 100.0 - 1e-7);
+  EXPECT_TRUE(flexid::test::matrices_near(est.x0, x0, 0.0, 1e-9));
+
+  const Validation zero = validate(m, u, y, {.initial_condition = InitialCondition::kZero});
+  EXPECT_EQ(zero.simulation.label(), "simulation");
+  EXPECT_EQ(zero.x0.size(), 0);
+  // The free response C A^t x0 is most of y here: without it the fit is poor.
+  EXPECT_LT(zero.simulation.percent, 50.0);
+}
+
+TEST(InitialState, UnobservableStatesGetTheMinimumNormEstimateAndTheObservableOnesAreExact) {
+  // x3 does not reach the output: only x1 and x2 are identifiable.
+  const model::LinearModel m(Eigen::Vector3d(0.9, 0.5, 0.7).asDiagonal(),
+                             Eigen::Vector3d(1.0, 1.0, 1.0), Eigen::RowVector3d(1.0, 1.0, 0.0),
+                             Eigen::MatrixXd::Zero(1, 1), 1e-3);
+  const Eigen::VectorXd u = sim::gaussian(300, 0.1, 82);
+  const Eigen::Vector3d x0(2.0, -1.0, 5.0);
+  const Eigen::VectorXd y = model::lsim(m, u, 0.0, x0).y.col(0);
+  const InitialStateFit f = simulate_from_estimated_state(m, u, y);
+  EXPECT_EQ(f.rank, 2);
+  EXPECT_NEAR(f.x0(0), 2.0, 1e-9);
+  EXPECT_NEAR(f.x0(1), -1.0, 1e-9);
+  EXPECT_NEAR(f.x0(2), 0.0, 1e-12);
+  EXPECT_GT(fit_percent(y, f.response), 100.0 - 1e-7);
+}
+
+PolynomialModel lightly_damped_armax() {
+  PolynomialModel m;
+  m.a = sim::poly_q(sim::conj_pairs({{0.995, 0.05}, {0.98, 0.4}}));
+  m.b = (Eigen::VectorXd(5) << 0.0, 0.02, -0.01, 0.015, 0.005).finished();
+  m.c = sim::poly_q(sim::conj_pairs({{0.5, 0.8}}));
+  m.nk = 1;
+  m.sample_period_s = 1e-3;
+  return m;
+}
+
+TEST(InitialState, APolynomialModelValidatedMidMotionFitsFullyWithX0EstimatedAndMatchesTheState) {
+  const PolynomialModel m = lightly_damped_armax();
+  const int n = 3000, cut = 2000;
+  const Eigen::VectorXd u = sim::random_binary(n, 1.0, 83, 50);
+  const Eigen::VectorXd y = simulate(m, u);  // noise free
+  const Eigen::VectorXd uv = u.tail(n - cut), yv = y.tail(n - cut);
+
+  const Validation est = validate(m, uv, yv);
+  EXPECT_GT(est.simulation.percent, 100.0 - 1e-6);
+  EXPECT_GT(est.prediction.percent, 100.0 - 1e-6);
+  EXPECT_EQ(est.prediction.label(), "1-step prediction, x0 estimated");
+  // x0 is the state of to_linear_model(m) at the cut, where the whole-record run has it.
+  const model::LinearModel ss = to_linear_model(m);
+  const Eigen::VectorXd x_cut = model::lsim(ss, u).x.row(cut).transpose();
+  ASSERT_EQ(est.x0.size(), x_cut.size());
+  EXPECT_TRUE(flexid::test::matrices_near(est.x0, x_cut, 1e-6 * x_cut.norm(), 1e-6));
+
+  const Validation zero = validate(m, uv, yv, {.initial_condition = InitialCondition::kZero});
+  EXPECT_LT(zero.simulation.percent, 80.0);
+
+  // The k-step predictor's own initial condition: exact with it estimated, worse from zero.
+  for (int k : {1, 10, 200}) {
+    const Fit fe = fit_at_horizon(m, uv, yv, k, InitialCondition::kEstimate);
+    const Fit fz = fit_at_horizon(m, uv, yv, k, InitialCondition::kZero);
+    EXPECT_GT(fe.percent, 100.0 - 1e-6) << k;
+    EXPECT_GE(fe.percent, fz.percent) << k;
+  }
+  EXPECT_LT(fit_at_horizon(m, uv, yv, 200, InitialCondition::kZero).percent, 90.0);
+}
+
+TEST(InitialState, ValidationOnNoisyDataStillScoresTheModelNotTheStart) {
+  // With measurement noise the estimated start cannot fit the noise away: the fit stays that
+  // of the model (close to the whole-record fit), not 100 %.
+  const PolynomialModel m = lightly_damped_armax();
+  const int n = 4000, cut = 2500;
+  const Eigen::VectorXd u = sim::random_binary(n, 1.0, 84, 50);
+  const Eigen::VectorXd clean = simulate(m, u);
+  const Eigen::VectorXd y =
+      clean + sim::gaussian(n, 0.05 * clean.norm() / std::sqrt(double(n)), 85);
+  const Fit whole = fit_at_horizon(m, u.tail(n - cut), clean.tail(n - cut), 0);
+  const Fit noisy = fit_at_horizon(m, u.tail(n - cut), y.tail(n - cut), 0);
+  EXPECT_GT(whole.percent, 99.999);
+  EXPECT_LT(noisy.percent, 99.0);
+  EXPECT_GT(noisy.percent, 85.0);
+}
+
+TEST(Validate, RejectsMismatchedLengthsAndNonFiniteData) {
+  const PolynomialModel m = lightly_damped_armax();
+  const Eigen::VectorXd u = sim::gaussian(200, 1.0, 86);
+  Eigen::VectorXd y = simulate(m, u);
+  EXPECT_THROW(validate(m, u.head(199), y), std::invalid_argument);
+  y(50) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(validate(m, u, y), std::invalid_argument);
+  EXPECT_THROW(validate(m, u, simulate(m, u), {.horizon = 0}), std::invalid_argument);
 }
 
 }  // namespace

@@ -7,10 +7,9 @@
 //    ARMAX and from ARX for OE; C (ARMAX) and F (OE) are kept stable by reflecting roots.
 // Parameter covariance sigma^2 (J^T J)^-1 and standard deviations; an order scan with
 // AIC/BIC/FPE. Seed ch. 5 uses ARMAX(6,6,4,1) at 1 ms from joint angle to tip.
+#include <Eigen/Dense>
 #include <string_view>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/datasets/dataset.hpp"
 #include "flexid/ident/polynomial_model.hpp"
@@ -70,8 +69,9 @@ using OeFit = PolynomialFit;
 
 /// Throws std::invalid_argument for bad input: lengths differ, non-finite samples, orders out
 /// of range (na >= 0, nb >= 1, nk >= 0), fewer samples than the orders need, constant input.
-ArxFit fit_arx(const Eigen::Ref<const Eigen::VectorXd>& u, const Eigen::Ref<const Eigen::VectorXd>& y,
-               double ts, const ArxOptions& options = {});
+ArxFit fit_arx(const Eigen::Ref<const Eigen::VectorXd>& u,
+               const Eigen::Ref<const Eigen::VectorXd>& y, double ts,
+               const ArxOptions& options = {});
 /// The same regression by RLS (one pass over the log); with forgetting_factor = 1 and a large
 /// initial covariance it agrees with fit_arx up to the prior.
 ArxFit fit_arx_rls(const Eigen::Ref<const Eigen::VectorXd>& u,
@@ -87,15 +87,17 @@ OeFit fit_oe(const Eigen::Ref<const Eigen::VectorXd>& u, const Eigen::Ref<const 
 /// dataset.
 ArxFit fit_arx(const datasets::Dataset& data, std::string_view input, std::string_view output,
                const ArxOptions& options = {});
-ArmaxFit fit_armax(const datasets::Dataset& data, std::string_view input,
-                   std::string_view output, const ArmaxOptions& options = {});
+ArmaxFit fit_armax(const datasets::Dataset& data, std::string_view input, std::string_view output,
+                   const ArmaxOptions& options = {});
 OeFit fit_oe(const datasets::Dataset& data, std::string_view input, std::string_view output,
              const OeOptions& options = {});
 
-/// Validates fit.model on held-out data and stores the result in fit.report.validation_*.
+/// Validates fit.model on held-out data and stores the result in fit.report.validation_*. The
+/// initial condition is estimated by default (ValidationOptions): held-out data start in
+/// motion. Throws std::invalid_argument for bad data (as fit_arx) or too few samples.
 void attach_validation(PolynomialFit& fit, const Eigen::Ref<const Eigen::VectorXd>& u,
                        const Eigen::Ref<const Eigen::VectorXd>& y,
-                       const ResidualTestOptions& options = {});
+                       const ValidationOptions& options = {});
 
 struct OrderScanEntry {
   std::string structure;

@@ -5,9 +5,8 @@
 //   a = [1 a1 ... a_na], b = [0 ... 0 b1 ... b_nb] (nk leading zeros), c = [1 c1 ... c_nc],
 //   f = [1 f1 ... f_nf].
 // ARX: C = F = 1; ARMAX: F = 1; OE: A = C = 1.
-#include <string>
-
 #include <Eigen/Dense>
+#include <string>
 
 #include "flexid/model/linear_model.hpp"
 
@@ -53,6 +52,14 @@ Eigen::VectorXd simulate(const PolynomialModel& m, const Eigen::Ref<const Eigen:
 /// Zero initial conditions.
 Eigen::VectorXd predict(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
                         const Eigen::Ref<const Eigen::VectorXd>& y, int k = 1);
+
+/// The k-step predictor as two filters, yhat = num_u/den_u u + num_y/den_y y, with
+/// den_u = C F and den_y = C (what predict() runs; also the basis of its initial-condition
+/// response, see validation.hpp). Throws std::invalid_argument unless k >= 1.
+struct PredictorFilters {
+  Eigen::VectorXd num_u, den_u, num_y, den_y;
+};
+PredictorFilters predictor_filters(const PolynomialModel& m, int k);
 
 /// One-step prediction errors e(t) = y(t) - yhat(t | t-1).
 Eigen::VectorXd prediction_errors(const PolynomialModel& m,

@@ -1,0 +1,31 @@
+#pragma once
+// What `flexid identify` and `flexid validate` share: reading the log, time ranges, the
+// initial-condition option and the mapping of bad input to usage errors.
+#include <CLI/CLI.hpp>
+#include <functional>
+#include <string>
+#include <utility>
+
+#include "flexid/datasets/dataset.hpp"
+#include "flexid/ident/validation.hpp"
+
+namespace flexid::cli {
+
+/// A flexid log (CSV + sidecar; ts > 0 checks its period) or, with `columns` (comma-separated
+/// roles), a plain numeric file at period ts. Sidecar warnings go to stderr.
+datasets::Dataset load_dataset(const std::string& path, const std::string& columns, double ts);
+/// "T0:T1" with two numbers.
+bool looks_like_range(const std::string& text);
+/// Throws UsageError naming `option` unless text is T0:T1 with T1 > T0.
+std::pair<double, double> parse_range(const std::string& text, const std::string& option);
+
+/// Adds --initial-condition (estimate | zero, default estimate as MATLAB's compare) to cmd.
+void add_initial_condition_option(CLI::App* cmd, std::string& value);
+/// "estimate" or "zero" -> the enum; throws UsageError otherwise.
+ident::InitialCondition parse_initial_condition(const std::string& text);
+
+/// Runs a subcommand body; std::invalid_argument and std::out_of_range (bad data, missing
+/// columns) become UsageError (exit code 2 with the message).
+void run_with_usage_errors(const std::function<void()>& body);
+
+}  // namespace flexid::cli
