@@ -176,6 +176,16 @@ Eigen::RowVectorXd FlexibleLinkModel::curvature_row(double s_m) const {
   return row;
 }
 
+double FlexibleLinkModel::curvature_at(double s_m, const Eigen::Ref<const Eigen::VectorXd>& q) const {
+  const auto [e, xi] = locate(s_m, params_.beam_length_m, elements_);
+  const Shape s = hermite(xi, params_.beam_length_m / elements_);
+  double kappa = 0.0;
+  for (int a = 0; a < 4; ++a) {
+    if (global_dof(e, a) >= 0) kappa += s.ddn(a) * q(global_dof(e, a));
+  }
+  return kappa;
+}
+
 Eigen::RowVectorXd FlexibleLinkModel::tip_displacement_row() const {
   Eigen::RowVectorXd row = deflection_row(params_.beam_length_m);
   row(0) = params_.hub_radius_m + params_.beam_length_m;

@@ -577,7 +577,7 @@ double Simulator::tip_deflection_m() const {
   return impl_->deflection_tip_row.dot(impl_->state.q);
 }
 double Simulator::curvature_per_m(double s_from_root_m) const {
-  return impl_->link.curvature_row(s_from_root_m).dot(impl_->state.q);
+  return impl_->link.curvature_at(s_from_root_m, impl_->state.q);
 }
 double Simulator::energy_j() const {
   const Impl& im = *impl_;

@@ -19,6 +19,20 @@ PhysicalParams clamped_hub() {
   return p;
 }
 
+// The gauge reading the rig takes every tick equals the curvature row of the model applied to
+// q, at element ends and inside elements, for any mesh.
+TEST(FlexibleLink, CurvatureAtEqualsCurvatureRowTimesQ) {
+  for (int n : {1, 2, 4}) {
+    const FlexibleLinkModel link(preset("ist"), n);
+    const Eigen::VectorXd q = Eigen::VectorXd::Random(link.dofs());
+    const double l = preset("ist").beam_length_m;
+    for (double s : {0.0, 0.045, 0.18, 0.25, 0.32, l}) {
+      EXPECT_NEAR(link.curvature_at(s, q), link.curvature_row(s).dot(q), 1e-12)
+          << n << " elements, s = " << s;
+    }
+  }
+}
+
 TEST(FlexibleLink, ClampedHubLimitConvergesToTable21FromAbove) {
   const double table[3] = {20.95, 131.28, 367.6};
   double previous[3] = {INFINITY, INFINITY, INFINITY};

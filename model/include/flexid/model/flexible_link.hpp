@@ -51,6 +51,9 @@ class FlexibleLinkModel {
   Eigen::RowVectorXd deflection_row(double s_m) const; ///< nu(s), s from the beam root [m]
   Eigen::RowVectorXd slope_row(double s_m) const;      ///< nu'(s)
   Eigen::RowVectorXd curvature_row(double s_m) const;  ///< nu''(s) [1/m]
+  /// curvature_row(s_m) . q without forming the row (no allocation: the rig samples its gauges
+  /// with it every tick).
+  double curvature_at(double s_m, const Eigen::Ref<const Eigen::VectorXd>& q) const;
   Eigen::RowVectorXd output_row(OutputChannel c) const;
 
   /// State space of seed eq. (2.12) with x = [q; q'] and input tau [N m]; outputs in the

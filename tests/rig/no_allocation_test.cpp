@@ -1,0 +1,200 @@
+// The 1 kHz loop never allocates (issue 6): counted, not assumed. malloc and friends are
+// interposed for this test binary (forwarding to glibc's __libc_* entry points, as Drake's
+// LimitMalloc does) and counted on the calling thread only, which is the loop thread of
+// run_loop. Set-up and tear-down allocate about the same in every run; a loop that allocated
+// per tick would allocate 1500 times more in a run 1.5 s longer. Eigen's heap goes through
+// malloc too, so it is seen.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstddef>
+#include <cstdlib>
+#include <fstream>
+#include <optional>
+#include <thread>
+
+#include "flexid/control/controller.hpp"
+#include "flexid/control/designs.hpp"
+#include "flexid/control/normal_form.hpp"
+#include "flexid/datasets/yaml_io.hpp"
+#include "flexid/model/flexible_link.hpp"
+#include "flexid/rig/emulator.hpp"
+#include "flexid/rig/loop.hpp"
+#include "flexid/rig/sim_backend.hpp"
+#include "flexid/rig/udp_backend.hpp"
+#include "rig_test_support.hpp"
+
+#if defined(__SANITIZE_ADDRESS__)
+#define FLEXID_COUNT_MALLOC 0  // ASan owns malloc.
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define FLEXID_COUNT_MALLOC 0
+#endif
+#endif
+#ifndef FLEXID_COUNT_MALLOC
+#define FLEXID_COUNT_MALLOC 1
+#endif
+
+namespace {
+// Initial-exec TLS in the executable: reading it never allocates (no recursion into malloc).
+thread_local bool t_counting = false;
+thread_local long t_allocations = 0;
+}  // namespace
+
+#if FLEXID_COUNT_MALLOC
+extern "C" {
+void* __libc_malloc(std::size_t);
+void* __libc_calloc(std::size_t, std::size_t);
+void* __libc_realloc(void*, std::size_t);
+void* __libc_memalign(std::size_t, std::size_t);
+void __libc_free(void*);
+
+void* malloc(std::size_t n) noexcept {
+  if (t_counting) ++t_allocations;
+  return __libc_malloc(n);
+}
+void* calloc(std::size_t n, std::size_t s) noexcept {
+  if (t_counting) ++t_allocations;
+  return __libc_calloc(n, s);
+}
+void* realloc(void* p, std::size_t n) noexcept {
+  if (t_counting) ++t_allocations;
+  return __libc_realloc(p, n);
+}
+void* memalign(std::size_t a, std::size_t n) noexcept {
+  if (t_counting) ++t_allocations;
+  return __libc_memalign(a, n);
+}
+void* aligned_alloc(std::size_t a, std::size_t n) noexcept {
+  if (t_counting) ++t_allocations;
+  return __libc_memalign(a, n);
+}
+int posix_memalign(void** out, std::size_t a, std::size_t n) noexcept {
+  if (t_counting) ++t_allocations;
+  *out = __libc_memalign(a, n);
+  return *out ? 0 : 12;  // ENOMEM
+}
+void free(void* p) noexcept { __libc_free(p); }
+}
+#endif
+
+namespace flexid::rig {
+namespace {
+
+// Allocations made by this thread while f runs.
+template <class F>
+long allocations_of(F&& f) {
+  t_allocations = 0;
+  t_counting = true;
+  f();
+  t_counting = false;
+  return t_allocations;
+}
+
+TEST(AllocationCounter, SeesMallocNewAndEigen) {
+  if (!FLEXID_COUNT_MALLOC) GTEST_SKIP() << "malloc belongs to the sanitizer in this build";
+  // volatile: the compiler may elide a malloc/free or new/delete pair it can see through.
+  void* volatile p = nullptr;
+  const long n = allocations_of([&] {
+    p = std::malloc(16);
+    std::free(p);
+    p = new int(1);
+    delete static_cast<int*>(p);
+    Eigen::MatrixXd m = Eigen::MatrixXd::Random(40, 40);
+    p = m.data();
+  });
+  EXPECT_GE(n, 3);
+}
+
+std::unique_ptr<RigController> designed(const std::string& type, const std::string& dir) {
+  const model::LinearModel plant =
+      model::FlexibleLinkModel(model::preset("ist-rig"), 1)
+          .state_space({model::OutputChannel::kTip, model::OutputChannel::kHub,
+                        model::OutputChannel::kGauge1, model::OutputChannel::kGauge2,
+                        model::OutputChannel::kGauge3});
+  std::shared_ptr<const control::Controller> c;
+  if (type == "pf-imc") {
+    control::ImcDesignOptions o;
+    o.path.yf = -0.2;
+    o.path.wd = 7.0;
+    c = control::design_pf_imc(plant, o).controller;
+  } else if (type == "pf-normal") {
+    control::NormalFormDesignOptions o;
+    o.task.tf_s = 1.0;
+    o.task.yf = -0.2;
+    c = control::design_pf_normal(plant, o).controller;
+  } else {
+    control::InversionDesignOptions o;
+    o.task.tf_s = 1.0;
+    o.task.yf = -0.2;
+    o.joint_input = type == "inversion-joint";
+    c = control::design_inversion(plant, o).controller;
+  }
+  datasets::YamlWriter w;
+  control::YamlRecordWriter<datasets::YamlWriter> rec(w);
+  c->save(rec);
+  const std::string path = dir + "/" + type + ".yaml";
+  w.save(path, true);
+  return load_controller(path, 1e-3);
+}
+
+long loop_allocations(const std::string& controller, double duration_s) {
+  const auto dir = test::scratch_dir("alloc-" + controller);
+  SimBackendOptions so;
+  so.realtime = false;
+  SimBackend sim(so);
+  // "udp": the same loop against the emulator on loopback (its thread is not counted).
+  std::optional<Emulator> emulator;
+  std::optional<UdpBackend> udp;
+  std::atomic<bool> stop{false};
+  std::thread server;
+  if (controller == "udp") {
+    emulator.emplace(EmulatorOptions{});
+    server = std::thread([&] { emulator->run(stop); });
+    UdpBackendOptions u;
+    u.host = "127.0.0.1";
+    u.port = emulator->port();
+    u.local_host = "127.0.0.1";
+    udp.emplace(u);
+  }
+  Backend& b = udp ? static_cast<Backend&>(*udp) : sim;
+  std::unique_ptr<RigController> c =
+      controller == "excitation" || controller == "udp"
+          ? make_excitation_controller("prbs:amplitude=0.01,hold=0.01", 1e-3)
+          : designed(controller, dir);
+  LoopOptions o = test::quick_options(dir + "/run.csv", duration_s);
+  o.live_rls = true;  // The estimator runs in the writer thread: it must not add to the loop's.
+  RunReport r;
+  if (udp) o.limits.sensor_timeout_periods = 200;  // A shared machine delays loopback packets.
+  const long n = allocations_of([&] { r = run_loop(b, *c, o); });
+  stop = true;
+  if (server.joinable()) server.join();
+  EXPECT_TRUE(r.clean) << r.stop_reason;
+  return n;
+}
+
+class LoopAllocations : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(LoopAllocations, DoNotGrowWithTheNumberOfTicks) {
+  if (!FLEXID_COUNT_MALLOC) GTEST_SKIP() << "malloc belongs to the sanitizer in this build";
+  const long short_run = loop_allocations(GetParam(), 0.5);
+  const long long_run = loop_allocations(GetParam(), 2.0);
+  EXPECT_GT(short_run, 0);  // Set-up allocates (log writer, ring, threads): the counter works.
+  // Set-up and tear-down vary by a few allocations between runs (strings formatted from the
+  // timing figures are short enough for the small-string buffer or not); one allocation per
+  // tick would add 1500.
+  EXPECT_LT(std::abs(long_run - short_run), 100)
+      << "1500 more ticks allocated " << long_run - short_run << " more times on the loop thread";
+}
+
+INSTANTIATE_TEST_SUITE_P(Controllers, LoopAllocations,
+                         ::testing::Values("excitation", "udp", "inversion", "inversion-joint",
+                                           "pf-imc", "pf-normal"),
+                         [](const auto& info) {
+                           std::string n = info.param;
+                           for (char& ch : n) ch = ch == '-' ? '_' : ch;
+                           return n;
+                         });
+
+}  // namespace
+}  // namespace flexid::rig
