@@ -623,11 +623,11 @@ OeFit fit_oe(const datasets::Dataset& data, std::string_view input, std::string_
 
 void attach_validation(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
                        const Eigen::Ref<const VectorXd>& y, const ValidationOptions& options) {
-  check_signals(u, y, fit.model.sample_period_s, "attach_validation");
   const Validation v = validate(fit.model, u, y, options);
   fit.report.validation_simulation_fit = v.simulation;
   fit.report.validation_prediction_fit = v.prediction;
   fit.report.validation_residuals = v.residuals;
+  for (const auto& w : v.warnings) fit.report.warnings.push_back("validation: " + w);
 }
 
 OrderScan scan_arx_orders(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,

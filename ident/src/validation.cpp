@@ -274,6 +274,58 @@ void check_lengths(Eigen::Index u_rows, const Eigen::Ref<const Eigen::VectorXd>&
   }
 }
 
+/// Checks of validation data shared by both validate() overloads; returns the residual-test
+/// options with max_lag reduced for short data (and a warning saying so).
+ResidualTestOptions check_validation_data(const Eigen::Ref<const Eigen::MatrixXd>& u,
+                                          const Eigen::Ref<const Eigen::VectorXd>& y,
+                                          int free_parameters, ResidualTestOptions ro,
+                                          std::vector<std::string>& warnings) {
+  check_lengths(u.rows(), y, "validate");
+  const Eigen::Index n = y.size();
+  for (Eigen::Index t = 0; t < n; ++t) {
+    if (!std::isfinite(y(t)) || !u.row(t).allFinite()) {
+      throw std::invalid_argument(std::string("validate: non-finite ") +
+                                  (std::isfinite(y(t)) ? "input" : "output") + " at sample " +
+                                  std::to_string(t));
+    }
+  }
+  if (n > 0 && (y.array() == y(0)).all()) {
+    throw std::invalid_argument("validate: the output is constant: the fit % is undefined");
+  }
+  // Enough samples that the residual tests have a few lags and an estimated start cannot
+  // reproduce the data by itself.
+  const Eigen::Index need = std::max<Eigen::Index>(ro.skip_samples + 12, 2 * free_parameters + 10);
+  if (n < need) {
+    throw std::invalid_argument("validate: " + std::to_string(n) +
+                                " samples are too few to validate this model (need at least " +
+                                std::to_string(need) + ")");
+  }
+  const int lags =
+      static_cast<int>(std::min<Eigen::Index>(ro.max_lag, (n - ro.skip_samples - 10) / 2));
+  if (lags < ro.max_lag) {
+    warnings.push_back("short validation data: residual tests over " + std::to_string(lags) +
+                       " lags instead of " + std::to_string(ro.max_lag));
+    ro.max_lag = lags;
+  }
+  for (Eigen::Index j = 0; j < u.cols(); ++j) {
+    if (n > 0 && (u.col(j).array() == u(0, j)).all()) {
+      warnings.push_back(
+          "the validation input is constant: the fit scores only the free "
+          "response");
+      break;
+    }
+  }
+  return ro;
+}
+
+void note_rank(const InitialStateFit& f, std::vector<std::string>& warnings) {
+  if (f.rank < f.x0.size()) {
+    warnings.push_back("the data determine " + std::to_string(f.rank) + " of the " +
+                       std::to_string(f.x0.size()) +
+                       " initial states (minimum-norm estimate for the rest)");
+  }
+}
+
 }  // namespace
 
 InitialStateFit simulate_from_estimated_state(const model::LinearModel& m,
@@ -351,18 +403,27 @@ Fit fit_at_horizon(const PolynomialModel& m, const Eigen::Ref<const Eigen::Vecto
 Validation validate(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
                     const Eigen::Ref<const Eigen::VectorXd>& y, const ValidationOptions& o) {
   m.validate();
-  check_lengths(u.size(), y, "validate");
   if (o.horizon < 1) {
     throw std::invalid_argument("validate: prediction horizon must be >= 1, got " +
                                 std::to_string(o.horizon));
   }
-  if (!u.allFinite() || !y.allFinite()) throw std::invalid_argument("validate: non-finite data");
-  const bool estimate = o.initial_condition == InitialCondition::kEstimate;
   Validation v;
   v.initial_condition = o.initial_condition;
+  ResidualTestOptions ro = o.residual_options;
+  // A zero-started predictor has a start-up transient: skip the regressor start-up and the
+  // transient of its filters 1/(C F) (decayed to 1e-3). Kept with an estimated start too,
+  // whose first samples are fitted by the initial condition.
+  const double rho = std::max(max_root_modulus(m.c), max_root_modulus(m.f));
+  int transient =
+      rho > 0.0 ? static_cast<int>(std::ceil(std::log(1e-3) / std::log(std::min(rho, 0.9999)))) : 0;
+  transient = std::min<int>(transient, static_cast<int>(y.size() / 10));
+  ro.skip_samples = std::max({ro.skip_samples, m.na(), m.nb() + m.nk, m.nc(), m.nf()}) + transient;
+  const int states = std::max(m.na() + m.nf(), m.nk + m.nb() - 1);
+  ro = check_validation_data(u, y, states, ro, v.warnings);
   Eigen::VectorXd one_step;
-  if (estimate) {
+  if (o.initial_condition == InitialCondition::kEstimate) {
     InitialStateFit s = simulate_from_estimated_state(m, u, y);
+    note_rank(s, v.warnings);
     v.simulated = std::move(s.response);
     v.x0 = std::move(s.x0);
     v.predicted = predict_from_estimated_state(m, u, y, o.horizon).response;
@@ -374,15 +435,6 @@ Validation validate(const PolynomialModel& m, const Eigen::Ref<const Eigen::Vect
   }
   v.simulation = {fit_percent(y, v.simulated), 0, o.initial_condition};
   v.prediction = {fit_percent(y, v.predicted), o.horizon, o.initial_condition};
-  ResidualTestOptions ro = o.residual_options;
-  // A zero-started predictor has a start-up transient: skip the regressor start-up and the
-  // transient of its filters 1/(C F) (decayed to 1e-3). Kept with an estimated start too,
-  // whose first samples are fitted by the initial condition.
-  const double rho = std::max(max_root_modulus(m.c), max_root_modulus(m.f));
-  int transient =
-      rho > 0.0 ? static_cast<int>(std::ceil(std::log(1e-3) / std::log(std::min(rho, 0.9999)))) : 0;
-  transient = std::min<int>(transient, static_cast<int>(y.size() / 10));
-  ro.skip_samples = std::max({ro.skip_samples, m.na(), m.nb() + m.nk, m.nc(), m.nf()}) + transient;
   v.residuals = residual_test(y - one_step, u, ro);
   return v;
 }
@@ -390,15 +442,16 @@ Validation validate(const PolynomialModel& m, const Eigen::Ref<const Eigen::Vect
 Validation validate(const model::LinearModel& m, const Eigen::Ref<const Eigen::MatrixXd>& u,
                     const Eigen::Ref<const Eigen::VectorXd>& y, const ValidationOptions& o) {
   if (m.is_continuous()) throw std::invalid_argument("validate: model must be discrete");
-  if (u.rows() != y.size() || u.cols() != m.inputs()) {
-    throw std::invalid_argument("validate: u must be samples x " + std::to_string(m.inputs()) +
-                                " and match y's length");
+  if (u.cols() != m.inputs()) {
+    throw std::invalid_argument("validate: u must be samples x " + std::to_string(m.inputs()));
   }
-  if (!u.allFinite() || !y.allFinite()) throw std::invalid_argument("validate: non-finite data");
   Validation v;
   v.initial_condition = o.initial_condition;
+  const ResidualTestOptions ro =
+      check_validation_data(u, y, m.states(), o.residual_options, v.warnings);
   if (o.initial_condition == InitialCondition::kEstimate) {
     InitialStateFit s = simulate_from_estimated_state(m, u, y);
+    note_rank(s, v.warnings);
     v.simulated = std::move(s.response);
     v.x0 = std::move(s.x0);
   } else {
@@ -407,7 +460,7 @@ Validation validate(const model::LinearModel& m, const Eigen::Ref<const Eigen::M
   v.predicted = v.simulated;
   v.simulation = {fit_percent(y, v.simulated), 0, o.initial_condition};
   v.prediction = v.simulation;
-  v.residuals = residual_test(y - v.simulated, u.col(0), o.residual_options);
+  v.residuals = residual_test(y - v.simulated, u.col(0), ro);
   return v;
 }
 
@@ -424,6 +477,7 @@ std::string Validation::report() const {
   }
   os << "\n";
   os << "residuals    " << residuals.brief() << "\n";
+  for (const auto& w : warnings) os << "warning: " << w << "\n";
   return os.str();
 }
 

@@ -178,5 +178,53 @@ TEST(IdentifyCli, MissingColumnAndBadOrdersAreClearErrors) {
   EXPECT_NE(big.output.find("too few"), std::string::npos) << big.output;
 }
 
+TEST(IdentifyCli, BadDataGiveClearErrorsOrReportWarnings) {
+  test::TempDir dir;
+  const datasets::Dataset good = armax_log(3000, 5);
+  const std::string log = dir.file("run.csv");
+  write(log, good);
+  const auto run = [](const std::string& args) { return test::run_flexid(args); };
+  const auto expect_error = [](const test::CommandResult& r, const std::string& text) {
+    EXPECT_EQ(r.exit_code, 2) << r.output;
+    EXPECT_NE(r.output.find(text), std::string::npos) << "expected '" << text << "' in\n"
+                                                      << r.output;
+  };
+  // Constant input: nothing excites B.
+  Eigen::MatrixXd constant = good.data();
+  constant.col(1).setConstant(0.5);
+  const std::string flat = dir.file("flat.csv");
+  write(flat, datasets::Dataset(good.names(), constant, 1e-3));
+  expect_error(run("identify armax " + flat + " --orders 2,2,2,1"), "input is constant");
+  // NaN in a plain numeric file: rejected naming the line and column.
+  const std::string plain = dir.file("nan.txt");
+  {
+    std::ofstream f(plain);
+    for (Eigen::Index t = 0; t < good.samples(); ++t) {
+      f << good.data()(t, 0) << "," << good.data()(t, 1) << ","
+        << (t == 700 ? std::string("nan") : std::to_string(good.data()(t, 2))) << "\n";
+    }
+  }
+  expect_error(run("identify armax " + plain + " --columns time_s,torque_Nm,tip_m --ts 0.001"),
+               "701");
+  // Too few samples for the orders, in the estimation range and in the validation range.
+  expect_error(run("identify armax " + log + " --orders 2,2,2,1 --estimate 0:0.02"), "too few");
+  expect_error(run("identify armax " + log + " --orders 2,2,2,1 --estimate 0:2 --validate 2:2.015"),
+               "too few to validate");
+  // A validation range outside the log.
+  expect_error(run("identify armax " + log + " --orders 2,2,2,1 --estimate 0:2 --validate 5:6"),
+               "holds no sample");
+  // A second log without the columns.
+  const std::string other = dir.file("other.csv");
+  write(other, datasets::Dataset({"time_s", "torque_Nm", "joint_angle_rad"}, good.data(), 1e-3));
+  expect_error(run("identify armax " + log + " --orders 2,2,2,1 --validate " + other), "tip_m");
+  // Constant input in the validation log is legal (a free response) but warned about.
+  const test::CommandResult w =
+      run("identify armax " + log + " --orders 2,2,2,1 --estimate 0:3 --validate " + flat);
+  EXPECT_EQ(w.exit_code, 0) << w.output;
+  EXPECT_NE(w.output.find("warning: validation: the validation input is constant"),
+            std::string::npos)
+      << w.output;
+}
+
 }  // namespace
 }  // namespace flexid

@@ -94,7 +94,8 @@ OeFit fit_oe(const datasets::Dataset& data, std::string_view input, std::string_
 
 /// Validates fit.model on held-out data and stores the result in fit.report.validation_*. The
 /// initial condition is estimated by default (ValidationOptions): held-out data start in
-/// motion. Throws std::invalid_argument for bad data (as fit_arx) or too few samples.
+/// motion. Throws std::invalid_argument as validate() does; its warnings join the report's,
+/// prefixed "validation: ".
 void attach_validation(PolynomialFit& fit, const Eigen::Ref<const Eigen::VectorXd>& u,
                        const Eigen::Ref<const Eigen::VectorXd>& y,
                        const ValidationOptions& options = {});

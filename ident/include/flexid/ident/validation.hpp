@@ -145,11 +145,17 @@ struct Validation {
   /// state-space model validated, or of to_linear_model(m) for a polynomial model. Empty for
   /// kZero.
   Eigen::VectorXd x0;
-  /// Lines for people: the fits, their labels and the residual tests.
+  /// Constant input (the fit then scores only the free response), an initial state the data
+  /// do not determine fully, residual tests on fewer lags than asked for short data.
+  std::vector<std::string> warnings;
+  /// Lines for people: the fits, their labels, the initial condition, the residual tests and
+  /// the warnings.
   std::string report() const;
 };
 /// Validates a polynomial model on data. Throws std::invalid_argument for a length mismatch,
-/// non-finite data, horizon < 1, a constant y, or too few samples for the residual tests.
+/// non-finite data (naming the sample), horizon < 1, a constant y (fit % undefined), or fewer
+/// samples than validating the model needs (the message says how many). Short data get the
+/// residual tests on fewer lags (a warning), not an error.
 Validation validate(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
                     const Eigen::Ref<const Eigen::VectorXd>& y,
                     const ValidationOptions& options = {});
