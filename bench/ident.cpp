@@ -6,6 +6,7 @@
 #include <benchmark/benchmark.h>
 
 #include "flexid/ident/grey_box.hpp"
+#include "flexid/ident/grey_box_zoh.hpp"
 #include "flexid/ident/pem.hpp"
 #include "flexid/ident/rls.hpp"
 #include "flexid/model/polynomial.hpp"
@@ -29,6 +30,30 @@ void BM_RlsStructured3x7(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_RlsStructured3x7);
+
+// The live default: the ZOH-exact discrete grey-box regression, regressor built from q_k, q_k-1,
+// tau_k, tau_k-1 and one Rls<8, 3> update (what LiveRls::push does per sample).
+void BM_RlsZohGreyBox3x8(benchmark::State& state) {
+  ident::ZohGreyBoxOptions o;
+  o.rls.initial_covariance = 1e14;
+  ident::ZohGreyBoxRls rls(o.rls);
+  Eigen::Vector3d q(0.0, 0.0, 0.0), qp = q, qn;
+  double tau_prev = 0.0;
+  long t = 0;
+  for (auto _ : state) {
+    const double tau = std::sin(0.37 * t) + ((t / 20) & 1 ? 0.5 : -0.5);
+    qn << q(0) + 1e-3 * std::sin(1e-3 * t), 1e-3 * std::cos(0.05 * t), 1e-2 * std::sin(0.2 * t);
+    const ident::ZohGreyBoxRegressor phi =
+        ident::zoh_grey_box_regressor(q, qp, tau, tau_prev, 1e-3, o);
+    benchmark::DoNotOptimize(rls.update(phi, ident::zoh_grey_box_output(qn, q)));
+    qp = q;
+    q = qn;
+    tau_prev = tau;
+    ++t;
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_RlsZohGreyBox3x8);
 
 void BM_RlsArx16(benchmark::State& state) {
   ident::Rls<16, 1> rls;

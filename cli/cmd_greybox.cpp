@@ -1,8 +1,13 @@
-// flexid greybox: the structured RLS of seed sec. 4.3 (eqs. 4.39-4.51) on a recorded log. The
-// generalized coordinates q = [theta, w, w'] come from the encoder and the gauges (least squares
-// over the gauges, model/reconstruction.hpp), q' and q'' from a Savitzky-Golay filter; the RLS
-// estimates the rows of [-M^-1 K, -M^-1 C, M^-1] and the result is a physical-coordinate model
-// with the outputs the controllers need (tip, hub, gauges).
+// flexid greybox: the grey-box parameters of seed sec. 4.3 (eqs. 4.39-4.51), the rows of
+// [-M^-1 K, -M^-1 C, M^-1], from a recorded log. The generalized coordinates q = [theta, w, w']
+// come from the encoder and the gauges (least squares over the gauges,
+// model/reconstruction.hpp). --method sg (default): the seed's continuous regression with q'
+// and q'' from a Savitzky-Golay filter (second mode ~10 % low on the shipped step);
+// --method zoh: the ZOH-exact discrete regression with IV refinement
+// (ident/grey_box_zoh.hpp), no differentiation: exact on clean data, but on the shipped noisy
+// single torque step (nonlinear arm, Coulomb friction) it is worse than sg so far
+// (docs/seed-deviations.md I6), hence not the default here. The result is a physical-coordinate model with the outputs the
+// controllers need (tip, hub, gauges).
 #include <iomanip>
 #include <iostream>
 #include <sstream>
@@ -12,6 +17,7 @@
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/ident/grey_box.hpp"
+#include "flexid/ident/grey_box_zoh.hpp"
 #include "flexid/ident/validation.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/reconstruction.hpp"
@@ -24,7 +30,10 @@ struct GreyBoxArgs {
   std::string preset;
   std::string params_file;
   std::string out;
+  std::string method = "sg";
   int half_window = 15;
+  int iv_iterations = 3;
+  bool coulomb = false;
   bool force = false;
 };
 
@@ -87,10 +96,6 @@ void run(const GreyBoxArgs& a) {
   Eigen::MatrixXd readings(log.data.samples(), gauges.size());
   for (std::size_t i = 0; i < gauges.size(); ++i) readings.col(i) = log.data.column(gauge_columns[i]);
   const model::CoordinateReconstructor rec(link, gauges);
-  model::SavitzkyGolayOptions sg;
-  sg.half_window = a.half_window;
-  const model::ReconstructedTrajectory traj =
-      model::reconstruct_trajectory(rec, log.data.column("joint_angle_rad"), readings, ts, sg);
 
   using model::OutputChannel;
   std::vector<OutputChannel> outs = {OutputChannel::kTip, OutputChannel::kHub};
@@ -99,41 +104,87 @@ void run(const GreyBoxArgs& a) {
   }
   Eigen::MatrixXd rows(outs.size(), 3);
   for (std::size_t i = 0; i < outs.size(); ++i) rows.row(i) = link.output_row(outs[i]);
-  // The torque goes through the same Savitzky-Golay smoother as q, q', q'': the regression
-  // q'' = H q + J q' + g tau then holds between filtered signals (the filter is linear and
-  // time-invariant), which removes the bias an unfiltered torque against filtered
-  // accelerations gives near the second mode.
-  const Eigen::VectorXd tau =
-      model::savitzky_golay(log.data.column("torque_Nm"), ts, sg).value.col(0);
-  const ident::GreyBoxFit fit = ident::fit_grey_box(traj.q, traj.qdot, traj.qddot, tau, ts, rows);
-  model::LinearModel m = fit.continuous;
+  model::LinearModel continuous;
+  ident::GreyBoxModel gb;
+  ident::FitReport report;
+  Eigen::MatrixXd parameters, parameter_std;
+  std::string extra;
+  if (a.method == "zoh") {
+    // Raw reconstructed q: the discrete regression needs no derivative and no smoothing; the
+    // logged torque of row k is the one held over [t_k, t_k+1).
+    const Eigen::VectorXd angle = log.data.column("joint_angle_rad");
+    Eigen::MatrixXd q(log.data.samples(), 3);
+    for (Eigen::Index k = 0; k < q.rows(); ++k) {
+      q.row(k) = rec.reconstruct(angle(k), readings.row(k).transpose()).transpose();
+    }
+    ident::ZohGreyBoxOptions zo;
+    zo.iv_iterations = a.iv_iterations;
+    zo.coulomb_friction = a.coulomb;
+    const ident::ZohGreyBoxFit fit =
+        ident::fit_grey_box_zoh(q, log.data.column("torque_Nm"), ts, rows, zo);
+    continuous = fit.continuous;
+    gb = fit.model;
+    report = fit.report;
+    parameters = fit.model.parameters();
+    parameter_std = fit.arx_standard_deviations;
+    std::ostringstream os;
+    os << std::setprecision(5) << "structure residual |C B'|/|g|: " << fit.structure_residual
+       << ", IV steps: " << fit.iv_iterations;
+    extra = os.str();
+  } else if (a.method == "sg") {
+    model::SavitzkyGolayOptions sg;
+    sg.half_window = a.half_window;
+    const model::ReconstructedTrajectory traj =
+        model::reconstruct_trajectory(rec, log.data.column("joint_angle_rad"), readings, ts, sg);
+    // The torque goes through the same Savitzky-Golay smoother as q, q', q'': the regression
+    // q'' = H q + J q' + g tau then holds between filtered signals (the filter is linear and
+    // time-invariant), which removes the bias an unfiltered torque against filtered
+    // accelerations gives near the second mode.
+    const Eigen::VectorXd tau =
+        model::savitzky_golay(log.data.column("torque_Nm"), ts, sg).value.col(0);
+    const ident::GreyBoxFit fit = ident::fit_grey_box(traj.q, traj.qdot, traj.qddot, tau, ts, rows);
+    continuous = fit.continuous;
+    gb = fit.model;
+    report = fit.report;
+    parameters = fit.parameters;
+    parameter_std = fit.standard_deviations;
+    std::ostringstream os;
+    os << std::setprecision(5)
+       << "acceleration (equation-error) fit %: " << fit.acceleration_fit_percent.transpose();
+    extra = os.str();
+  } else {
+    throw UsageError("--method must be zoh or sg, got '" + a.method + "'");
+  }
+  model::LinearModel m = continuous;
   m.output_names.clear();
   for (auto o : outs) m.output_names.push_back(model::to_string(o));
   m.input_names = {"torque_Nm"};
   const model::LinearModel physical = link.state_space({OutputChannel::kTip});
 
-  std::cout << std::setprecision(5) << "grey-box RLS (seed eqs. 4.39-4.51) on " << a.log << ", "
-            << log.data.samples() << " samples at " << ts * 1e3 << " ms\n"
-            << fit.report.brief() << "\n"
-            << "acceleration (equation-error) fit %: " << fit.acceleration_fit_percent.transpose()
-            << "\nCoulomb friction estimate: " << fit.model.coulomb_friction_n_m() << " N m\n"
+  std::cout << std::setprecision(5) << "grey-box " << (a.method == "zoh" ? "ZOH-exact ARX" : "RLS")
+            << " (seed eqs. 4.39-4.51) on " << a.log << ", " << log.data.samples()
+            << " samples at " << ts * 1e3 << " ms\n"
+            << report.brief() << "\n"
+            << extra << "\nCoulomb friction estimate: " << gb.coulomb_friction_n_m() << " N m\n"
             << "poles:" << roots_text(m.poles()) << "\n"
             << "tip zeros:" << roots_text(m.zeros(0, 0)) << "\n"
             << "physical model (" << (a.params_file.empty() ? "sidecar/preset" : a.params_file)
             << ") poles:" << roots_text(physical.poles()) << "\n"
             << "physical model tip zeros:" << roots_text(physical.zeros()) << "\n";
-  for (const auto& w : fit.report.warnings) std::cout << "warning: " << w << "\n";
+  for (const auto& w : report.warnings) std::cout << "warning: " << w << "\n";
   if (a.out.empty()) return;
   datasets::YamlWriter w;
   datasets::write_linear_model(w, m);
-  w.write("method", "greybox-rls");
-  w.write("fit_percent", fit.report.simulation_fit.percent);
+  w.write("method", a.method == "zoh" ? "greybox-zoh" : "greybox-rls");
+  w.write("fit_percent", report.simulation_fit.percent);
   w.write("fit_kind", "simulation");
-  w.write("parameters", Eigen::MatrixXd(fit.parameters));
-  w.write("parameter_std", Eigen::MatrixXd(fit.standard_deviations));
+  // Continuous H, J, g, h (7 x 3, seed eq. 4.50 layout); the standard deviations are those of
+  // the estimated parameters (sg: the same 7 x 3; zoh: the 8 x 3 discrete regression).
+  w.write("parameters", parameters);
+  w.write("parameter_std", parameter_std);
   w.write("poles", roots_matrix(m.poles()));
   w.write("zeros", roots_matrix(m.zeros(0, 0)));
-  w.write("coulomb_friction_n_m", fit.model.coulomb_friction_n_m());
+  w.write("coulomb_friction_n_m", gb.coulomb_friction_n_m());
   w.save(a.out, a.force);
   std::cout << "wrote " << a.out << "\n";
 }
@@ -148,9 +199,18 @@ const bool registered = register_command("greybox", [](CLI::App& app) {
       ->check(CLI::ExistingFile);
   cmd->add_option("--preset", args->preset, "Beam geometry for the gauge map (default: the sidecar's)");
   cmd->add_option("--params", args->params_file, "Beam geometry from a parameter file");
-  cmd->add_option("--half-window", args->half_window,
-                  "Savitzky-Golay half window for q' and q'' [samples]")
+  cmd->add_option("--method", args->method,
+                  "zoh: ZOH-exact discrete regression + IV (no derivatives); sg: the seed's "
+                  "continuous regression on Savitzky-Golay q', q''")
+      ->check(CLI::IsMember({"zoh", "sg"}))
       ->capture_default_str();
+  cmd->add_option("--half-window", args->half_window,
+                  "sg: Savitzky-Golay half window for q' and q'' [samples]")
+      ->capture_default_str();
+  cmd->add_option("--iv-iterations", args->iv_iterations,
+                  "zoh: instrumental-variable refinements after least squares (0: plain LS)")
+      ->capture_default_str();
+  cmd->add_flag("--coulomb", args->coulomb, "zoh: estimate a Coulomb friction column");
   cmd->add_option("--out", args->out, "Write the model (LinearModel YAML + fit keys)");
   cmd->add_flag("--force", args->force, "Replace an existing --out file");
   cmd->callback([args] { run(*args); });

@@ -10,7 +10,7 @@
 namespace flexid::rig {
 
 LiveRls::LiveRls(const model::PhysicalParams& p, double period_s, const LiveRlsOptions& o)
-    : options_(o), period_s_(period_s), rls_(o.grey_box.rls) {
+    : options_(o), period_s_(period_s), rls_(o.grey_box.rls), zoh_rls_(o.zoh.rls) {
   if (p.gauge_positions_m.size() != 3) {
     throw std::invalid_argument("live RLS needs 3 gauges, got " +
                                 std::to_string(p.gauge_positions_m.size()));
@@ -27,9 +27,56 @@ LiveRls::LiveRls(const model::PhysicalParams& p, double period_s, const LiveRlsO
   window_.setZero(4, 2 * m + 1);
 }
 
+long long LiveRls::updates() const {
+  return options_.method == LiveRlsMethod::kZohArx ? zoh_rls_.updates() : rls_.updates();
+}
+
+double LiveRls::covariance_trace() const {
+  return options_.method == LiveRlsMethod::kZohArx ? zoh_rls_.covariance_trace()
+                                                   : rls_.covariance_trace();
+}
+
+ident::GreyBoxModel LiveRls::model() const {
+  return ident::GreyBoxModel::from_parameters(parameters());
+}
+
+Eigen::Matrix<double, 7, 3> LiveRls::parameters() const {
+  return options_.method == LiveRlsMethod::kZohArx ? zoh_parameters_ : rls_.parameters();
+}
+
+void LiveRls::refresh_modes() {
+  if (options_.method == LiveRlsMethod::kZohArx && zoh_rls_.updates() > 0) {
+    try {
+      const ident::ZohConversion c =
+          ident::to_grey_box(ident::ZohArx::from_parameters(zoh_rls_.parameters(), period_s_));
+      const Eigen::Matrix<double, 7, 3> p = c.model.parameters();
+      if (p.allFinite()) zoh_parameters_ = p;
+    } catch (const std::domain_error&) {
+      // Early estimates may have no ZOH equivalent (a real pole <= 0): keep the last one.
+    }
+  }
+  last_modes_ = modes();
+}
+
 void LiveRls::push(double theta, const std::array<double, 3>& kappa, double tau) {
-  const int n = static_cast<int>(window_.cols());
   const Eigen::Vector3d k(kappa[0], kappa[1], kappa[2]);
+  if (options_.method == LiveRlsMethod::kZohArx) {
+    // Sample k completes the regression row of k - 1: y_k-1 = [theta_k - theta_k-1, w_k].
+    Eigen::Vector3d q;
+    q << theta, gauge_to_w_ * k;
+    if (count_ >= 2) {
+      zoh_rls_.update(ident::zoh_grey_box_regressor(q1_, q2_, tau1_, tau2_, period_s_, options_.zoh),
+                      ident::zoh_grey_box_output(q, q1_));
+    } else {
+      ++count_;
+    }
+    q2_ = q1_;
+    q1_ = q;
+    tau2_ = tau1_;
+    tau1_ = tau;
+    return;
+  }
+  const int n = static_cast<int>(window_.cols());
   window_.col(head_).head<2>().setZero();
   window_(0, head_) = theta;
   window_.col(head_).segment<2>(1) = gauge_to_w_ * k;
@@ -115,11 +162,12 @@ std::vector<std::string> LiveRls::column_names() {
 }
 
 void LiveRls::fill_columns(double* out) const {
-  const auto& th = rls_.parameters();
+  const Eigen::Matrix<double, 7, 3>& th =
+      options_.method == LiveRlsMethod::kZohArx ? zoh_parameters_ : rls_.parameters();
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 7; ++j) *out++ = th(j, i);
   }
-  *out++ = rls_.covariance_trace();
+  *out++ = covariance_trace();
   *out++ = last_modes_.frequency_rad_s[0];
   *out++ = last_modes_.damping_ratio[0];
   *out++ = last_modes_.frequency_rad_s[1];

@@ -198,7 +198,7 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
           if (*rls_ptr) {
             const auto& e = **rls_ptr;
             const auto m = e.modes();
-            s << "  RLS: " << e.updates() << " updates, trace(P) " << e.rls().covariance_trace()
+            s << "  RLS: " << e.updates() << " updates, trace(P) " << e.covariance_trace()
               << ", modes " << m.frequency_rad_s[0] / (2 * M_PI) << " Hz (zeta "
               << m.damping_ratio[0] << "), " << m.frequency_rad_s[1] / (2 * M_PI) << " Hz (zeta "
               << m.damping_ratio[1] << ")";
@@ -338,7 +338,7 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   if (rls) {
     rls->refresh_modes();
     report.rls_modes = rls->modes();
-    report.rls_parameters = rls->rls().parameters();
+    report.rls_parameters = rls->parameters();
     if (rls->updates() > 0) {
       report.rls_model = rls->discrete_model();
       const std::string path =

@@ -1,6 +1,8 @@
 #include "flexid/ident/grey_box.hpp"
+#include "flexid/ident/grey_box_zoh.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 #include <gtest/gtest.h>
 
@@ -128,20 +130,110 @@ TEST(FitGreyBox, RejectsBadInput) {
   EXPECT_THROW(fit_grey_box(s.q, s.qd, s.q, flat, 0.5e-3, s.tip_row), std::invalid_argument);
 }
 
-TEST(SavitzkyGolay, DifferentiatesACubicExactlyIncludingTheEnds) {
-  const double ts = 1e-3;
-  Eigen::VectorXd x(200);
-  for (int i = 0; i < 200; ++i) {
-    const double t = i * ts;
-    x(i) = 1.0 + 2.0 * t - 30.0 * t * t + 400.0 * t * t * t;
+// Encoder (floor to counts, 8000 per revolution, as the rig) and white noise on the elastic
+// coordinates of the size the three 1e-3 1/m gauges give through the least-squares map.
+Eigen::MatrixXd measured(const Eigen::MatrixXd& q, std::uint64_t seed, double w_noise_m = 2e-6,
+                         double slope_noise = 1e-5) {
+  Eigen::MatrixXd m = q;
+  const double count = 2.0 * M_PI / 8000.0;
+  for (Eigen::Index k = 0; k < q.rows(); ++k) m(k, 0) = std::floor(q(k, 0) / count) * count;
+  m.col(1) += sim::gaussian(static_cast<int>(q.rows()), w_noise_m, seed + 11);
+  m.col(2) += sim::gaussian(static_cast<int>(q.rows()), slope_noise, seed + 12);
+  return m;
+}
+
+GreyBoxModel true_grey_box() {
+  const model::FlexibleLinkModel link(model::preset("ist-rig"), 1);
+  const Eigen::Matrix3d minv = link.mass().inverse();
+  GreyBoxModel g;
+  g.stiffness_part = -minv * link.stiffness();
+  g.damping_part = -minv * link.damping();
+  g.input_part = minv.col(0);
+  return g;
+}
+
+TEST(ZohGreyBox, SampledFormAndItsInverseAreExact) {
+  const GreyBoxModel g = true_grey_box();
+  const ZohArx arx = ZohArx::from_grey_box(g, 0.5e-3);
+  // The rigid joint has no spring: (A1 + A2) e1 = e1, which the parametrization imposes.
+  EXPECT_NEAR(((arx.a1 + arx.a2).col(0) - Eigen::Vector3d::UnitX()).norm(), 0.0, 1e-12);
+  const ZohArx back = ZohArx::from_parameters(arx.parameters(), 0.5e-3);
+  EXPECT_TRUE(matrices_near(back.a1, arx.a1, 0.0, 1e-12));
+  EXPECT_TRUE(matrices_near(back.a2, arx.a2, 0.0, 1e-12));
+  const ZohConversion c = to_grey_box(arx);
+  EXPECT_TRUE(matrices_near(c.model.stiffness_part, g.stiffness_part, 1e-8, 0.0));
+  EXPECT_TRUE(matrices_near(c.model.damping_part, g.damping_part, 1e-8, 0.0));
+  EXPECT_TRUE(matrices_near(c.model.input_part, g.input_part, 1e-8, 0.0));
+  EXPECT_LT(c.structure_residual, 1e-9);
+}
+
+TEST(ZohGreyBox, NoiseFreeHeldTorqueDataGiveTheModelExactly) {
+  const Simulated s = simulate_ist_rig(4000, 7);
+  const ZohGreyBoxFit fit = fit_grey_box_zoh(s.q, s.tau, 0.5e-3, s.tip_row);
+  const GreyBoxModel g = true_grey_box();
+  EXPECT_TRUE(matrices_near(fit.model.stiffness_part, g.stiffness_part, 1e-8, 0.0));
+  EXPECT_TRUE(matrices_near(fit.model.damping_part, g.damping_part, 1e-8, 0.0));
+  EXPECT_TRUE(matrices_near(fit.model.input_part, g.input_part, 1e-8, 0.0));
+  EXPECT_TRUE(matrices_near(fit.continuous.a(), s.truth.a(), 1e-8, 0.0));
+  EXPECT_GT(fit.report.simulation_fit.percent, 99.99) << fit.report.full_report();
+  EXPECT_LT(fit.structure_residual, 1e-8);
+}
+
+TEST(ZohGreyBox, SampleBySampleRlsConvergesToTheBatchFit) {
+  const Simulated s = simulate_ist_rig(4000, 10);
+  ZohGreyBoxOptions o;
+  o.rls.initial_covariance = 1e12;
+  ZohGreyBoxRls rls(o.rls);
+  for (int k = 1; k + 1 < 4000; ++k) {
+    rls.update(zoh_grey_box_regressor(s.q.row(k).transpose(), s.q.row(k - 1).transpose(),
+                                      s.tau(k), s.tau(k - 1), 0.5e-3, o),
+               zoh_grey_box_output(s.q.row(k + 1).transpose(), s.q.row(k).transpose()));
   }
-  const Eigen::MatrixXd d = savitzky_golay(x, ts, 8, 3);
-  for (int i : {0, 3, 100, 196, 199}) {
-    const double t = i * ts;
-    EXPECT_NEAR(d(i, 0), x(i), 1e-9);
-    EXPECT_NEAR(d(i, 1), 2.0 - 60.0 * t + 1200.0 * t * t, 1e-6);
-    EXPECT_NEAR(d(i, 2), -60.0 + 2400.0 * t, 1e-3);
+  const ZohConversion c = to_grey_box(ZohArx::from_parameters(rls.parameters(), 0.5e-3));
+  const GreyBoxModel g = true_grey_box();
+  EXPECT_TRUE(matrices_near(c.model.stiffness_part, g.stiffness_part, 1e-4,
+                            1e-4 * g.stiffness_part.norm()));
+  EXPECT_TRUE(matrices_near(c.model.input_part, g.input_part, 1e-4, 0.0));
+}
+
+// Recovery from encoder-quantized measurements (8000 counts/rev, floor), several seeds: poles,
+// tip zeros and the H and g parameters within 2 %. Least squares alone is biased by the
+// quantization (coloured equation error: it gives a spurious real pole on the negative axis);
+// the IV steps remove it. Not yet met: white noise of 2e-6 m on w (1e-4 of its range) still
+// defeats the IV (the regression's information is in second differences, ~(omega Ts)^2 of the
+// signal); see docs/seed-deviations.md I6.
+TEST(ZohGreyBox, RecoversTheIstRigFromEncoderQuantizedMeasurementsOverSeveralSeeds) {
+  const GreyBoxModel g = true_grey_box();
+  for (std::uint64_t seed : {21u, 22u, 23u, 24u}) {
+    const Simulated s = simulate_ist_rig(8000, seed);
+    const Eigen::MatrixXd q = measured(s.q, seed, 0.0, 0.0);
+    const ZohGreyBoxFit fit = fit_grey_box_zoh(q, s.tau, 0.5e-3, s.tip_row);
+    EXPECT_LT(worst_relative_root_error(fit.continuous.poles(), s.truth.poles(), 1.0), 0.02)
+        << "seed " << seed;
+    EXPECT_LT(worst_relative_root_error(fit.continuous.zeros(), s.truth.zeros(), 1.0), 0.02)
+        << "seed " << seed;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 1; j < 3; ++j) {
+        EXPECT_NEAR(fit.model.stiffness_part(i, j), g.stiffness_part(i, j),
+                    0.02 * std::abs(g.stiffness_part(i, j)))
+            << "H(" << i << "," << j << ") seed " << seed;
+      }
+      EXPECT_NEAR(fit.model.input_part(i), g.input_part(i), 0.02 * std::abs(g.input_part(i)))
+          << "g(" << i << ") seed " << seed;
+    }
   }
+}
+
+TEST(ZohGreyBox, RejectsBadInput) {
+  Simulated s = simulate_ist_rig(100, 11);
+  EXPECT_THROW(fit_grey_box_zoh(s.q.topRows(50), s.tau, 0.5e-3, s.tip_row), std::invalid_argument);
+  EXPECT_THROW(fit_grey_box_zoh(s.q.topRows(20), s.tau.head(20), 0.5e-3, s.tip_row),
+               std::invalid_argument);
+  s.q(17, 1) = std::nan("");
+  EXPECT_THROW(fit_grey_box_zoh(s.q, s.tau, 0.5e-3, s.tip_row), std::invalid_argument);
+  const Eigen::VectorXd flat = Eigen::VectorXd::Constant(100, 0.1);
+  EXPECT_THROW(fit_grey_box_zoh(simulate_ist_rig(100, 12).q, flat, 0.5e-3, s.tip_row),
+               std::invalid_argument);
 }
 
 }  // namespace

@@ -202,20 +202,20 @@ TEST(RigLoop, StopRequestRampsToZeroAndClosesTheLogCleanly) {
   EXPECT_LT(r.timing.ticks, 200u);
 }
 
-// Issue 6 asks for 2 %. Reached so far: the stiffness row of theta'' and the first mode within
-// ~3 %, the other rows within ~20 %: the centred Savitzky-Golay q'' of a ZOH-driven arm under
-// the seed's stiff joint PD is not consistent with the instantaneous regressors (q'' jumps at
-// every sample). The tolerance below is what is met, not the goal; a ZOH-exact discrete
-// regression is the planned fix.
+// Issue 6: live RLS converges to the model's parameters within 2 %. The default estimator is
+// the ZOH-exact discrete regression (ident/grey_box_zoh.hpp): the loop holds each torque over
+// one period, which the sampled model represents exactly.
 TEST(LiveRls, ConvergesNearTheModelParametersOnASimulatedRun) {
-  constexpr double kTolerance = 0.2;
+  constexpr double kTolerance = 0.02;
   const auto dir = test::scratch_dir("rls");
   SimBackendOptions so = fast_sim();
   so.rig.params = model::preset("ist");
   so.rig.simulator.nonlinear = false;
-  // A 2^24-count encoder: with the rig's 8000 counts the quantization noise, differentiated
-  // twice over an 11-sample window, biases the joint row (equation-error RLS is not
-  // errors-in-variables robust); this test is about the estimator, not the encoder.
+  // A 2^24-count encoder. With the rig's 8000 counts (0.785 mrad) the stiff joint PD holds theta
+  // within a few counts, so theta_k - theta_k-1 is mostly quantization: the equation-error
+  // regression then puts the second rigid pole at z = -0.09 instead of 1 (measured), and the
+  // PD turns the quantization into torque correlated with the equation error. Gauge noise is
+  // the sim backend's default (none). This test is about the estimator, not the encoder.
   so.rig.scaling.encoder_counts_per_rev = 16777216.0;
   SimBackend b(so);
   auto ctrl = make_excitation_controller(

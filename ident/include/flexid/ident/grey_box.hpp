@@ -89,11 +89,7 @@ GreyBoxFit fit_grey_box(const Eigen::Ref<const Eigen::MatrixXd>& q,
                         const Eigen::Ref<const Eigen::MatrixXd>& output_rows,
                         const GreyBoxOptions& options = {});
 
-/// Derivatives of a sampled signal by a Savitzky-Golay filter (least-squares polynomial of
-/// degree `order` over 2 half_window + 1 samples, evaluated at the centre; one-sided windows at
-/// the ends). Returns samples x 3: value, first and second derivative. For offline logs, where
-/// q' and q'' are not measured.
-Eigen::MatrixXd savitzky_golay(const Eigen::Ref<const Eigen::VectorXd>& x, double ts,
-                               int half_window = 10, int order = 3);
+// q' and q'' for offline logs: model::savitzky_golay (flexid/model/reconstruction.hpp). The
+// ZOH-exact regression that needs neither: flexid/ident/grey_box_zoh.hpp.
 
 }  // namespace flexid::ident
