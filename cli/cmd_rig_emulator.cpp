@@ -64,6 +64,10 @@ void run(const EmulatorArgs& a) {
             << s.commands.accepted << " commands accepted (" << s.commands.dropped() << " dropped, "
             << s.commands.lost << " lost), " << s.late_commands << " late, " << s.watchdog_trips
             << " watchdog trips, " << s.overruns << " overruns" << std::endl;
+  if (s.simulation_fault) {
+    std::cout << "flexid rig-emulator: " << s.fault_message.data()
+              << " (latched: the rig reported a fault to every session after it)" << std::endl;
+  }
 }
 
 const bool registered = register_command("rig-emulator", [](CLI::App& app) {

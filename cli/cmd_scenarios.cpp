@@ -1,5 +1,6 @@
-// flexid scenarios run FILE [--jobs N] [--out DIR]: robustness scenarios on the simulated rig
-// (docs/scenarios.md). The whole file is validated before anything runs.
+// flexid scenarios run FILE [--jobs N] [--out DIR] [--backend SPEC]: robustness scenarios on
+// the simulated rig, or through the rig loop on any backend (docs/scenarios.md). The whole file
+// is validated before anything runs.
 #include <chrono>
 #include <filesystem>
 #include <iomanip>
@@ -20,6 +21,8 @@ struct Args {
   std::string out = "scenario-results";
   bool force = false;
   bool check_only = false;
+  std::string backend;
+  rig::SafetyLimits limits;
 };
 
 void run(const Args& a) {
@@ -32,6 +35,15 @@ void run(const Args& a) {
   if (a.check_only) return;
   rig::ScenarioRunOptions o;
   o.jobs = a.jobs > 0 ? a.jobs : std::max(1u, std::thread::hardware_concurrency());
+  if (!a.backend.empty()) {
+    o.backend = a.backend;
+    // Every run's log is kept, beside the summary (never replaced without --force).
+    o.log_dir = (std::filesystem::path(a.out) / "logs").string();
+    o.overwrite_logs = a.force;
+    o.limits = a.limits;
+    std::cout << "scenarios: through the rig loop on " << a.backend << ", logs in " << o.log_dir
+              << "\n";
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const auto results = rig::run_scenarios(f, o);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -69,6 +81,16 @@ const bool registered = register_command("scenarios", [](CLI::App& app) {
   r->add_option("--out", args->out, "Output directory (summary.csv)")->capture_default_str();
   r->add_flag("--force", args->force, "Overwrite an existing summary.csv");
   r->add_flag("--check", args->check_only, "Validate the file and stop");
+  r->add_option("--backend", args->backend,
+                "Run through the rig loop on sim, sim:fast or udp://HOST:PORT (default: the "
+                "in-process simulator); logs in OUT/logs");
+  r->add_option("--torque-limit", args->limits.torque_limit_n_m,
+                "With --backend: |torque| clamp [N m]")->capture_default_str();
+  r->add_option("--rate-limit", args->limits.torque_rate_limit_n_m_per_s,
+                "With --backend: |dtorque/dt| limit [N m/s]")->capture_default_str();
+  r->add_option("--sensor-timeout", args->limits.sensor_timeout_periods,
+                "With --backend: periods without fresh data before stopping")
+      ->capture_default_str();
   r->callback([args] { run(*args); });
 });
 

@@ -70,7 +70,7 @@ namespace {
 // A controller from control/ (a `flexid design` file) on the rig loop.
 class DesignedController final : public RigController {
  public:
-  explicit DesignedController(std::unique_ptr<control::Controller> c)
+  explicit DesignedController(std::shared_ptr<const control::Controller> c)
       : c_(std::move(c)), w_(c_->make_workspace()) {}
   std::string type() const override { return c_->type(); }
   std::string description() const override { return c_->description(); }
@@ -93,12 +93,18 @@ class DesignedController final : public RigController {
     m.gauge_curvature_per_m = s.curvature_per_m;
     return m;
   }
-  std::unique_ptr<control::Controller> c_;
+  std::shared_ptr<const control::Controller> c_;  // const: update() keeps its state in w_.
   std::unique_ptr<control::Workspace> w_;
   double t0_ = 0.0;
 };
 
 }  // namespace
+
+std::unique_ptr<RigController> make_designed_controller(
+    std::shared_ptr<const control::Controller> c) {
+  if (!c) throw std::invalid_argument("make_designed_controller: no controller");
+  return std::make_unique<DesignedController>(std::move(c));
+}
 
 std::unique_ptr<RigController> load_controller(const std::string& path, double period_s) {
   const auto doc = datasets::YamlReader::open(path);

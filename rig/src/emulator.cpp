@@ -1,5 +1,7 @@
 #include "flexid/rig/emulator.hpp"
 
+#include <cstdio>
+
 #include <array>
 #include <mutex>
 #include <random>
@@ -118,7 +120,11 @@ struct Emulator::Impl {
     bool was_tripped = false;
     while (!stop.load(std::memory_order_relaxed)) {
       const std::int64_t tick_start = detail::monotonic_ns();
-      if (!first && !rig.advance()) local.simulation_fault = true;
+      if (!first && !rig.advance() && !local.simulation_fault) {
+        local.simulation_fault = true;
+        std::snprintf(local.fault_message.data(), local.fault_message.size(), "%s",
+                      rig.fault_message());
+      }
       first = false;
       ++local.ticks;
       if (rig.watchdog_tripped() && !was_tripped) ++local.watchdog_trips;

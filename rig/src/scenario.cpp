@@ -1,7 +1,11 @@
 #include "flexid/rig/scenario.hpp"
 
 #include <algorithm>
+#include <unistd.h>
+
 #include <atomic>
+#include <chrono>
+#include <filesystem>
 #include <cmath>
 #include <random>
 #include <sstream>
@@ -9,6 +13,12 @@
 #include <thread>
 
 #include "flexid/control/controller.hpp"
+#include "flexid/datasets/log_io.hpp"
+#include "flexid/rig/backend.hpp"
+#include "flexid/rig/controller.hpp"
+#include "flexid/rig/loop.hpp"
+#include "flexid/rig/sim_backend.hpp"
+#include "flexid/rig/udp_backend.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/params.hpp"
 #include "flexid/model/simulator.hpp"
@@ -244,6 +254,42 @@ struct NoiseScales {
   std::array<double, 3> gauge_per_m{};
 };
 
+// The disturbance torque of a perturbation at time t from the run's start: windows, the
+// periodic step and zero-order-held white noise (seed secs. 3.3, 4.1.3). Call once per tick in
+// time order; the noise draws come from the run's generator.
+class Disturbance {
+ public:
+  Disturbance(const Perturbation& p, double ts)
+      : p_(p),
+        ts_(ts),
+        white_std_(p.noise_power > 0 ? std::sqrt(p.noise_power / p.noise_hold_s) : 0.0) {}
+  bool any() const {
+    return !p_.windows.empty() || p_.step_torque_n_m != 0.0 || white_std_ > 0.0;
+  }
+  double at(double t, std::mt19937_64& rng, std::normal_distribution<double>& gauss) {
+    double dist = 0.0;
+    for (const auto& w : p_.windows) {
+      if (t >= w.start_s && t < w.end_s) dist += w.torque_n_m;
+    }
+    if (p_.step_torque_n_m != 0.0 && std::fmod(t, p_.step_period_s) < 0.5 * p_.step_period_s) {
+      dist += p_.step_torque_n_m;
+    }
+    if (white_std_ > 0.0) {
+      if (t + 0.5 * ts_ >= next_white_s_) {  // zero-order hold of the noise sample
+        white_value_ = white_std_ * gauss(rng);
+        next_white_s_ += p_.noise_hold_s;
+      }
+      dist += white_value_;
+    }
+    return dist;
+  }
+
+ private:
+  const Perturbation& p_;
+  double ts_, white_std_;
+  double white_value_ = 0.0, next_white_s_ = 0.0;
+};
+
 // One closed-loop run on the nonlinear simulator. Returns the per-tick log.
 Eigen::MatrixXd simulate(const ScenarioFile& f, const control::Controller& ctrl,
                          const model::PhysicalParams& rig, const Perturbation& p,
@@ -256,9 +302,7 @@ Eigen::MatrixXd simulate(const ScenarioFile& f, const control::Controller& ctrl,
   const int n = static_cast<int>(std::llround(f.task.duration_s / ts)) + 1;
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> gauss(0.0, 1.0);
-  const double white_std = p.noise_power > 0 ? std::sqrt(p.noise_power / p.noise_hold_s) : 0.0;
-  double white_value = 0.0;
-  double next_white_s = 0.0;
+  Disturbance disturbance(p, ts);
   auto workspace = ctrl.make_workspace();
   Eigen::MatrixXd log(n, 7);
   const auto& gauges = rig.gauge_positions_m;
@@ -279,20 +323,7 @@ Eigen::MatrixXd simulate(const ScenarioFile& f, const control::Controller& ctrl,
       const double t = k * ts;
       if (k > 0) measure(t);
       double torque = ctrl.update(m, *workspace) + noise.torque_n_m * gauss(rng);
-      double dist = 0.0;
-      for (const auto& w : p.windows) {
-        if (t >= w.start_s && t < w.end_s) dist += w.torque_n_m;
-      }
-      if (p.step_torque_n_m != 0.0 && std::fmod(t, p.step_period_s) < 0.5 * p.step_period_s) {
-        dist += p.step_torque_n_m;
-      }
-      if (white_std > 0.0) {
-        if (t + 0.5 * ts >= next_white_s) {  // zero-order hold of the noise sample
-          white_value = white_std * gauss(rng);
-          next_white_s += p.noise_hold_s;
-        }
-        dist += white_value;
-      }
+      const double dist = disturbance.at(t, rng, gauss);
       log(k, 0) = t;
       log(k, 1) = sim.tip_displacement_m();
       log(k, 2) = workspace->reference_m;
@@ -306,6 +337,115 @@ Eigen::MatrixXd simulate(const ScenarioFile& f, const control::Controller& ctrl,
     status = std::string("fault: ") + e.what();
     log.conservativeResize(k, Eigen::NoChange);
   }
+  return log;
+}
+
+// A designed controller with a scenario's perturbations, as they can act on a real rig: noise
+// on the samples the controller sees, disturbance and noise torques added to its command.
+// Time is counted from start(), like the in-process run. No allocation in update().
+class PerturbedController final : public RigController {
+ public:
+  PerturbedController(std::unique_ptr<RigController> inner, const Perturbation& p,
+                      const NoiseScales& noise, double ts, std::uint64_t seed)
+      : inner_(std::move(inner)), noise_(noise), disturbance_(p, ts), rng_(seed) {
+    if (inner_->mode() != CommandMode::kTorque && (disturbance_.any() || noise.torque_n_m > 0)) {
+      throw std::invalid_argument("disturbance torques need a torque-mode controller, not " +
+                                  inner_->type());
+    }
+  }
+  std::string type() const override { return inner_->type(); }
+  std::string description() const override { return inner_->description() + ", perturbed"; }
+  CommandMode mode() const override { return inner_->mode(); }
+  void start(const SensorSample& s) override {
+    t0_ = s.time_s;
+    inner_->start(s);
+  }
+  double update(const SensorSample& s, double t_s) override {
+    SensorSample m = s;
+    m.joint_angle_rad += noise_.joint_rad * gauss_(rng_);
+    for (int g = 0; g < 3; ++g) m.curvature_per_m[g] += noise_.gauge_per_m[g] * gauss_(rng_);
+    const double u = inner_->update(m, t_s);
+    if (inner_->mode() != CommandMode::kTorque) return u;
+    return u + noise_.torque_n_m * gauss_(rng_) + disturbance_.at(t_s - t0_, rng_, gauss_);
+  }
+  double reference() const override { return inner_->reference(); }
+  double tip_reference() const override { return inner_->tip_reference(); }
+  double path_variable() const override { return inner_->path_variable(); }
+
+ private:
+  std::unique_ptr<RigController> inner_;
+  NoiseScales noise_;
+  Disturbance disturbance_;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> gauss_{0.0, 1.0};
+  double t0_ = 0.0;
+};
+
+// One run through the rig loop on a backend; returns the same per-tick log as simulate(),
+// read back from the run's log file (tip: the simulated truth when the backend reports it,
+// else (r + L) theta + the gauges' deflection estimate).
+Eigen::MatrixXd run_on_backend(const ScenarioFile& f,
+                               const std::shared_ptr<const control::Controller>& ctrl,
+                               const model::PhysicalParams& rig, const Perturbation& p,
+                               const NoiseScales& noise, std::uint64_t seed,
+                               const BackendSpec& spec, const ScenarioRunOptions& o,
+                               const std::string& log_path, std::string& status) {
+  const double ts = ctrl->sample_period_s();
+  std::unique_ptr<Backend> backend;
+  if (spec.kind == BackendSpec::Kind::kSim) {
+    SimBackendOptions so;
+    so.realtime = spec.realtime;
+    so.rig.params = rig;
+    so.rig.simulator.elements = f.elements;
+    so.rig.simulator.sample_period_s = ts;
+    so.rig.noise_seed = seed;
+    backend = std::make_unique<SimBackend>(so);
+  } else {
+    UdpBackendOptions u;
+    u.host = spec.host;
+    u.port = spec.port;
+    u.period_s = ts;
+    backend = std::make_unique<UdpBackend>(u);
+  }
+  PerturbedController c(make_designed_controller(ctrl), p, noise, ts, seed);
+  LoopOptions lo;
+  lo.duration_s = f.task.duration_s;
+  lo.limits = o.limits;
+  lo.realtime = o.realtime;
+  lo.log_path = log_path;
+  lo.overwrite = o.overwrite_logs || o.log_dir.empty();
+  lo.metadata.has_params = true;
+  lo.metadata.params = rig;
+  lo.metadata.extra["scenario_file"] = f.name;
+  lo.metadata.extra["scenario_seed"] = std::to_string(seed);
+  const RunReport r = run_loop(*backend, c, lo);
+  if (!r.clean) status = "fault: " + r.stop_reason;
+  if (r.rows_logged == 0) return Eigen::MatrixXd::Zero(0, 7);  // e.g. a fault latched in the device
+  datasets::LogReadOptions ro;
+  ro.allow_missing_samples = true;  // udp: superseded or lost sensor packets
+  const datasets::Dataset d = datasets::read_log(log_path, ro);
+  // The loop logs its stop ramp after the task's duration too; the metrics cover the task.
+  const Eigen::VectorXd t_all = d.column(datasets::columns::kTime);
+  Eigen::Index n = 0;
+  while (n < t_all.size() && t_all(n) - t_all(0) <= f.task.duration_s + 1e-9) ++n;
+  Eigen::MatrixXd log = Eigen::MatrixXd::Zero(n, 7);
+  if (n == 0) return log;
+  namespace col = datasets::columns;
+  auto column = [&](std::string_view name) -> Eigen::VectorXd { return d.column(name).head(n); };
+  const Eigen::VectorXd theta = column(col::kJointAngle);
+  const Eigen::VectorXd deflection = column("ctrl_tip_deflection_m");
+  log.col(0) = t_all.head(n).array() - t_all(0);
+  // The task is a motion from where the run starts: on a device that keeps its state between
+  // runs (the emulator, a real arm) the encoder is zeroed by calibration, and the simulated
+  // tip truth is made relative to the start the same way.
+  log.col(1) = d.has(col::kTip)
+                   ? Eigen::VectorXd(column(col::kTip).array() - d.column(col::kTip)(0))
+                   : Eigen::VectorXd((rig.hub_radius_m + rig.beam_length_m) * theta + deflection);
+  if (d.has(col::kTipReference)) log.col(2) = column(col::kTipReference);
+  log.col(3) = column(col::kTorque);
+  log.col(4) = deflection;
+  log.col(5) = theta;
+  if (d.has("ctrl_gamma_1")) log.col(6) = column("ctrl_gamma_1");
   return log;
 }
 
@@ -455,6 +595,36 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& f, const ScenarioR
   }
   const model::PhysicalParams design_params = model::preset(f.design_preset);
   const model::PhysicalParams plant_params = model::preset(f.plant_preset);
+  // Backend runs: everything that cannot work is said before the first run.
+  const bool on_backend = !o.backend.empty();
+  BackendSpec spec;
+  std::filesystem::path log_dir;
+  bool remove_log_dir = false;
+  if (on_backend) {
+    spec = parse_backend_spec(o.backend);
+    if (spec.kind == BackendSpec::Kind::kReplay) {
+      throw std::invalid_argument("backend " + o.backend +
+                                  ": scenarios need a rig to act on (sim, sim:fast or "
+                                  "udp://HOST:PORT), a replayed log cannot respond to a controller");
+    }
+    if (spec.kind == BackendSpec::Kind::kUdp) {
+      for (const auto& sc : f.scenarios) {
+        if (!sc.perturbation.parameter_spread.empty()) {
+          throw std::invalid_argument("scenarios." + sc.name + ".parameter_spread: needs the " +
+                                      "simulated rig (backend sim or sim:fast), not " + o.backend);
+        }
+      }
+    }
+    if (o.log_dir.empty()) {
+      log_dir = std::filesystem::temp_directory_path() /
+                ("flexid-scenarios-" + std::to_string(::getpid()) + "-" +
+                 std::to_string(std::chrono::steady_clock::now().time_since_epoch().count()));
+      remove_log_dir = true;
+    } else {
+      log_dir = o.log_dir;
+    }
+    std::filesystem::create_directories(log_dir);
+  }
   // Nominal designs first (also checks that every controller can be designed before running).
   std::vector<std::shared_ptr<const control::Controller>> nominal(f.controllers.size());
   const model::LinearModel nominal_model = design_model(design_params, 1.0);
@@ -513,7 +683,13 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& f, const ScenarioR
             noise.gauge_per_m[g] = frac * 3.0 * peak_deflection * (l - s) / (l * l * l);
           }
         }
-        const Eigen::MatrixXd log = simulate(f, *ctrl, rig, p, noise, res.seed, res.status);
+        const Eigen::MatrixXd log =
+            on_backend ? run_on_backend(f, ctrl, rig, p, noise, res.seed, spec, o,
+                                        (log_dir / (res.controller + "-" + res.scenario + "-" +
+                                                    std::to_string(res.repetition) + ".csv"))
+                                            .string(),
+                                        res.status)
+                       : simulate(f, *ctrl, rig, p, noise, res.seed, res.status);
         scenario_metrics(log.col(0), log.col(1), log.col(2), log.col(3), log.col(4), f.task.tf_s,
                          f.settle_band_m, res);
         std::vector<std::string> failed;
@@ -533,11 +709,17 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& f, const ScenarioR
       }
     }
   };
-  const int threads = std::max(1, std::min<int>(o.jobs, static_cast<int>(jobs.size())));
+  // One device serves one session: udp runs go one at a time.
+  const int max_jobs = on_backend && spec.kind == BackendSpec::Kind::kUdp ? 1 : o.jobs;
+  const int threads = std::max(1, std::min<int>(max_jobs, static_cast<int>(jobs.size())));
   std::vector<std::thread> pool;
   for (int k = 1; k < threads; ++k) pool.emplace_back(worker);
   worker();
   for (auto& t : pool) t.join();
+  if (remove_log_dir) {
+    std::error_code ignored;
+    std::filesystem::remove_all(log_dir, ignored);
+  }
   for (const auto& e : errors) {
     if (!e.empty()) throw std::invalid_argument(e);
   }

@@ -6,7 +6,11 @@
 #include <filesystem>
 #include <string>
 
+#include <fcntl.h>
 #include <sys/wait.h>
+#include <unistd.h>
+
+#include <vector>
 
 #include "flexid_test/temp_dir.hpp"
 
@@ -29,6 +33,24 @@ inline CommandResult run_flexid(const std::string& args) {
   const int status = pclose(pipe);
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;
+}
+
+/// Starts `flexid args...` in the background with stdout and stderr to output_file; returns
+/// the pid (the caller signals and reaps it). For the emulator and for runs a test interrupts.
+inline pid_t spawn_flexid(const std::vector<std::string>& args, const std::string& output_file) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int fd = ::open(output_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(fd, 1);
+    dup2(fd, 2);
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(FLEXID_BINARY));
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(FLEXID_BINARY, argv.data());
+    _exit(127);
+  }
+  return pid;
 }
 
 }  // namespace flexid::test

@@ -29,17 +29,9 @@ namespace {
 constexpr double kDurationS = 10.0;
 
 pid_t spawn_emulator(int port, const std::string& output_file) {
-  const pid_t pid = fork();
-  if (pid == 0) {
-    const int fd = ::open(output_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    dup2(fd, 1);
-    dup2(fd, 2);
-    const std::string listen = "127.0.0.1:" + std::to_string(port);
-    execl(FLEXID_BINARY, FLEXID_BINARY, "rig-emulator", "--preset", "ist-rig", "--listen",
-          listen.c_str(), "--watchdog-ms", "200", static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  return pid;
+  return spawn_flexid({"rig-emulator", "--preset", "ist-rig", "--listen",
+                       "127.0.0.1:" + std::to_string(port), "--watchdog-ms", "200"},
+                      output_file);
 }
 
 double linear_interpolate(const Eigen::VectorXd& t, const Eigen::VectorXd& y, double at) {

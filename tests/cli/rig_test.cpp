@@ -19,23 +19,6 @@
 namespace flexid::test {
 namespace {
 
-// Spawns `flexid args...` with output to a file; returns the pid.
-pid_t spawn_flexid(const std::vector<std::string>& args, const std::string& output_file) {
-  const pid_t pid = fork();
-  if (pid == 0) {
-    const int fd = ::open(output_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    dup2(fd, 1);
-    dup2(fd, 2);
-    std::vector<char*> argv;
-    argv.push_back(const_cast<char*>(FLEXID_BINARY));
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    execv(FLEXID_BINARY, argv.data());
-    _exit(127);
-  }
-  return pid;
-}
-
 int free_udp_port() {
   // The pid keeps parallel test processes apart.
   return 20000 + static_cast<int>(getpid() % 20000);

@@ -1,6 +1,12 @@
 // flexid scenarios run end to end: the summary CSV is the same for --jobs 1 and --jobs 2, and
 // bad files fail before anything runs, naming the key.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
 #include <filesystem>
+#include <thread>
 #include <fstream>
 #include <sstream>
 
@@ -49,6 +55,67 @@ TEST(ScenariosCli, JobsTwoWritesTheSameSummaryAsJobsOne) {
   // Header + 2 controllers x (1 + 2) runs.
   EXPECT_EQ(std::count(a.begin(), a.end(), '\n'), 7);
   EXPECT_EQ(a.rfind("controller,scenario,repetition,seed,rms_error_m,", 0), 0u);
+}
+
+// The same file through the rig loop against the emulator process on loopback: every run's
+// log is kept under OUT/logs and the summary has every run (udp runs go one at a time).
+// No measurement noise here: through udp the command of sample k acts from sample k + 1 (one
+// period of transport delay, as on a real target), and with 1 % joint-angle noise the
+// joint-input inversion's fast PD then shakes the beam past the simulator's 0.1 L validity
+// bound (measured: 17 mm RMS and a latched device fault, against 1 mm in process).
+const char* kUdpFile = R"(
+name: cli-udp
+task:
+  tip_final_m: -0.1
+  tf_s: 0.5
+  duration_s: 0.7
+controllers:
+  torque:
+    type: inversion
+  joint:
+    type: inversion-joint
+scenarios:
+  nominal: {}
+  push:
+    disturbance:
+      start_s: 0.2
+      end_s: 0.4
+      torque_Nm: 0.02
+    repetitions: 2
+limits:
+  rms_error_m: 0.05
+monte_carlo:
+  seed: 3
+)";
+
+TEST(ScenariosCli, RunsThroughTheRigLoopOnTheEmulatorAndKeepsEveryLog) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << kUdpFile;
+  const int port = 40000 + static_cast<int>(getpid() % 20000);
+  const pid_t emu = flexid::test::spawn_flexid(
+      {"rig-emulator", "--listen", "127.0.0.1:" + std::to_string(port), "--watchdog-ms", "200"},
+      dir.file("emu.txt"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  // Limits as in the in-process run (no host-side slew of the noisy commands), and a watchdog
+  // that tolerates this shared machine's scheduling stalls.
+  const auto r = run_flexid("scenarios run " + dir.file("s.yaml") + " --backend udp://127.0.0.1:" +
+                            std::to_string(port) + " --torque-limit 100 --rate-limit 1e7" +
+                            " --sensor-timeout 200 --out " + dir.file("udp"));
+  kill(emu, SIGTERM);
+  waitpid(emu, nullptr, 0);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string a = slurp(dir.file("udp/summary.csv"));
+  EXPECT_EQ(std::count(a.begin(), a.end(), '\n'), 7) << a;
+  EXPECT_EQ(a.find("fault"), std::string::npos) << a;
+  int passed = 0;
+  for (auto at = a.find(",pass,,ok"); at != std::string::npos; at = a.find(",pass,,ok", at + 1)) {
+    ++passed;
+  }
+  EXPECT_EQ(passed, 6) << a;
+  for (const char* log : {"torque-nominal-0.csv", "joint-push-1.csv"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir.file(std::string("udp/logs/") + log))) << log;
+  }
+  EXPECT_NE(r.output.find("through the rig loop on udp://"), std::string::npos) << r.output;
 }
 
 TEST(ScenariosCli, UnknownControllerFailsBeforeAnythingRunsNamingTheKey) {

@@ -2,7 +2,11 @@
 // files (naming the key), determinism for a seed and independence of the number of jobs.
 #include "flexid/rig/scenario.hpp"
 
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
 
 #include <gtest/gtest.h>
 
@@ -186,6 +190,69 @@ TEST(ScenarioRunner, NominalJointInversionTracksAndDisturbanceWindowRaisesTheErr
   EXPECT_GT(r[3].peak_error_m, 2 * r[0].peak_error_m);
   // The log's reference ends at the task's target.
   EXPECT_NEAR(r[0].log(r[0].log.rows() - 1, 2), -0.1, 1e-9);
+}
+
+// The same scenarios through the rig loop on the simulated backend (calibration, 8000-count
+// encoder, torque and rate limits, the log written and read back) track like the in-process
+// run: the loop adds quantization and a calibrated start, not a different closed loop.
+TEST(ScenarioRunner, SimBackendThroughTheRigLoopAgreesWithTheInProcessRun) {
+  const std::string text = replace(kSmallFile, "  spread:\n",
+                                   "  push:\n    disturbance:\n      start_s: 0.2\n"
+                                   "      end_s: 0.5\n      torque_Nm: 0.05\n  spread:\n");
+  const ScenarioFile f = small(text);
+  ScenarioRunOptions direct, loop;
+  direct.keep_logs = loop.keep_logs = true;
+  loop.backend = "sim:fast";
+  loop.jobs = 2;
+  // The in-process run has no host-side torque clamp or slew limit (the simulated rig's own
+  // actuator limit applies to both). Slewing a noisy command at the default 400 N m/s turns
+  // white noise into large low-frequency torque errors: measured 13-17 mm RMS instead of 1.2 mm
+  // on the noisy scenario, which is the loop's limits working, not a difference of closed loops.
+  loop.limits.torque_limit_n_m = 100.0;
+  loop.limits.torque_rate_limit_n_m_per_s = 1e7;
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("flexid-scenario-backend-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  loop.log_dir = dir.string();
+  const auto a = run_scenarios(f, direct);
+  const auto b = run_scenarios(f, loop);
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    SCOPED_TRACE(a[i].scenario + " " + std::to_string(a[i].repetition));
+    EXPECT_EQ(b[i].status, "ok");
+    EXPECT_TRUE(std::filesystem::exists(dir / (b[i].controller + "-" + b[i].scenario + "-" +
+                                               std::to_string(b[i].repetition) + ".csv")));
+    const Eigen::Index n = std::min(a[i].log.rows(), b[i].log.rows());
+    ASSERT_GT(n, 700);
+    const double worst = (a[i].log.col(1).head(n) - b[i].log.col(1).head(n)).cwiseAbs().maxCoeff();
+    std::printf("%s rep %d: rms %.3g (direct) %.3g (loop) m, worst tip difference %.3g m\n",
+                a[i].scenario.c_str(), a[i].repetition, a[i].rms_error_m, b[i].rms_error_m, worst);
+    // Measured 0.4-0.7 mm: encoder quantization and the calibrated start.
+    EXPECT_LT(worst, 0.02 * 0.1) << "2 % of the 0.1 m motion";
+  }
+  EXPECT_TRUE(b[0].pass) << b[0].failed;
+  EXPECT_LT(b[0].rms_error_m, 1e-3);
+  EXPECT_EQ(b[3].scenario, "push");
+  EXPECT_GT(b[3].peak_error_m, 2 * b[0].peak_error_m);
+  // A second run into the same directory does not replace the logs unless told.
+  EXPECT_THROW(run_scenarios(f, loop), std::invalid_argument);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ScenarioRunner, BackendsThatCannotRunAScenarioAreRejectedBeforeAnyRun) {
+  ScenarioRunOptions o;
+  o.backend = "udp://127.0.0.1:9";
+  try {
+    run_scenarios(small(), o);
+    ADD_FAILURE() << "parameter spread on udp accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("scenarios.spread.parameter_spread"), std::string::npos)
+        << e.what();
+  }
+  o.backend = "replay:run.csv";
+  EXPECT_THROW(run_scenarios(small(), o), std::invalid_argument);
+  o.backend = "tcp://x";
+  EXPECT_THROW(run_scenarios(small(), o), std::invalid_argument);
 }
 
 }  // namespace

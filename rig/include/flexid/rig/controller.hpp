@@ -9,6 +9,10 @@
 #include "flexid/datasets/excitation.hpp"
 #include "flexid/rig/backend.hpp"
 
+namespace flexid::control {
+class Controller;
+}
+
 namespace flexid::rig {
 
 class RigController {
@@ -70,6 +74,10 @@ class JointPdController final : public RigController {
 /// with the spec's gains.
 std::unique_ptr<RigController> make_excitation_controller(const std::string& spec,
                                                           double period_s);
+
+/// A controller designed by control/ on the loop (its workspace allocated here, once).
+std::unique_ptr<RigController> make_designed_controller(
+    std::shared_ptr<const control::Controller> c);
 
 /// Loads a controller file (YAML with `type`): "open-loop" (key input: excitation spec),
 /// "joint-pd" (kp, kv, reference: spec), or any controller written by `flexid design`

@@ -5,6 +5,7 @@
 // commands stop (watchdog in EmulatedRig), and injects faults for tests: loss, constant delay,
 // jitter, duplicates and a stall.
 #include <atomic>
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -48,6 +49,8 @@ struct EmulatorStats {
   std::uint64_t peers = 0;     ///< Distinct sessions served.
   double max_tick_us = 0.0;    ///< Longest simulator step + sample + send of one period.
   bool simulation_fault = false;
+  /// The simulated rig's fault (latched until the emulator restarts), when simulation_fault.
+  std::array<char, 160> fault_message{};
 };
 
 class Emulator {

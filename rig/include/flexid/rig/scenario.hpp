@@ -2,7 +2,8 @@
 // Robustness scenarios (seed ch. 3 and 4 validation, made repeatable): a scenario file names a
 // task, the controllers (designed from a design model) and perturbations; run_scenarios() runs
 // every controller x scenario x repetition on the simulated rig (the nonlinear simulator with
-// the rig's parameters) and measures tracking, vibration, torque and settling against limits.
+// the rig's parameters) or through the rig loop on any backend, and measures tracking,
+// vibration, torque and settling against limits.
 // Format and CSV columns: docs/scenarios.md.
 #include <cstdint>
 #include <limits>
@@ -14,6 +15,7 @@
 
 #include "flexid/control/designs.hpp"
 #include "flexid/datasets/yaml_io.hpp"
+#include "flexid/rig/safety.hpp"
 
 namespace flexid::rig {
 
@@ -107,6 +109,19 @@ struct ScenarioResult {
 struct ScenarioRunOptions {
   int jobs = 1;           ///< Worker threads; results do not depend on it.
   bool keep_logs = false; ///< Fill ScenarioResult::log.
+  /// "" (default): the in-process nonlinear simulator, runs in parallel. Otherwise a backend
+  /// spec ("sim", "sim:fast", "udp://HOST:PORT"): every run goes through run_loop as
+  /// `flexid rig run` does (calibration, safety limits, logging). There the perturbations act
+  /// where a real rig allows: disturbance and noise torques are added to the command (so they
+  /// pass the torque and rate limits), measurement noise to the samples the controller sees.
+  /// Parameter spreads need the simulated rig (sim, sim:fast); udp runs go one at a time.
+  std::string backend;
+  /// Backend runs: one log per run, "<controller>-<scenario>-<repetition>.csv", in this
+  /// directory; empty: a temporary directory, removed afterwards.
+  std::string log_dir;
+  bool overwrite_logs = false;  ///< Replace existing logs in log_dir (else an error).
+  SafetyLimits limits;          ///< Backend runs: the loop's limits.
+  bool realtime = false;        ///< Backend runs: SCHED_FIFO + mlockall for the loop thread.
 };
 
 /// Runs every controller x scenario x repetition. Deterministic for the file's seed: each run's
