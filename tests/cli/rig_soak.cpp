@@ -8,6 +8,8 @@
 // The 2-period watchdog has its own tests in rig_test.cpp and tests/rig.
 #include <fcntl.h>
 #include <gtest/gtest.h>
+
+#include "flexid_test/param_name.hpp"
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -122,11 +124,7 @@ TEST_P(RigLoopbackSoak, TenSecondsAgainstTheEmulatorLogEverySequenceAndMatchTheI
 INSTANTIATE_TEST_SUITE_P(EveryController, RigLoopbackSoak,
                          ::testing::Values("joint-pd", "inversion-torque", "inversion-joint",
                                            "pf-imc", "pf-normal"),
-                         [](const auto& info) {
-                           std::string n = info.param;
-                           for (char& c : n) c = c == '-' ? '_' : c;
-                           return n;
-                         });
+                         flexid::test::DashesToUnderscores());
 
 }  // namespace
 }  // namespace flexid::test

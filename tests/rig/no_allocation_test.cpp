@@ -6,6 +6,8 @@
 // malloc too, so it is seen.
 #include <gtest/gtest.h>
 
+#include "flexid_test/param_name.hpp"
+
 #include <atomic>
 #include <cstddef>
 #include <cstdlib>
@@ -190,11 +192,7 @@ TEST_P(LoopAllocations, DoNotGrowWithTheNumberOfTicks) {
 INSTANTIATE_TEST_SUITE_P(Controllers, LoopAllocations,
                          ::testing::Values("excitation", "udp", "inversion", "inversion-joint",
                                            "pf-imc", "pf-normal"),
-                         [](const auto& info) {
-                           std::string n = info.param;
-                           for (char& ch : n) ch = ch == '-' ? '_' : ch;
-                           return n;
-                         });
+                         flexid::test::DashesToUnderscores());
 
 }  // namespace
 }  // namespace flexid::rig
