@@ -129,6 +129,7 @@ struct IdentifyArgs {
   std::string validate;
   std::string out;
   double forgetting = 1.0;
+  int max_iterations = 100;
   std::string continuous = "tustin";
   double prewarp = 0.0;
   bool force = false;
@@ -197,6 +198,7 @@ void run(const IdentifyArgs& a) {
     opt.nb = o[1];
     opt.nc = o[2];
     opt.nk = o[3];
+    opt.max_iterations = a.max_iterations;
     fit = ident::fit_armax(u, y, ts, opt);
   } else if (a.method == "oe") {
     const std::vector<int> o =
@@ -205,6 +207,7 @@ void run(const IdentifyArgs& a) {
     opt.nb = o[0];
     opt.nf = o[1];
     opt.nk = o[2];
+    opt.max_iterations = a.max_iterations;
     fit = ident::fit_oe(u, y, ts, opt);
   } else {
     std::vector<int> o =
@@ -272,6 +275,11 @@ const bool registered = register_command("identify", [](CLI::App& app) {
   cmd->add_option("--estimate", args->estimate, "Estimation time range T0:T1 [s]");
   cmd->add_option("--validate", args->validate, "Validation time range T0:T1 [s] or a second log");
   cmd->add_option("--out", args->out, "Write the model (YAML)");
+  cmd->add_option("--max-iterations", args->max_iterations,
+                  "armax, oe: Levenberg-Marquardt iteration limit (a fit that reaches it is "
+                  "reported as not converged)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--forgetting", args->forgetting, "rls: forgetting factor in (0, 1]")
       ->capture_default_str();
   cmd->add_option("--continuous", args->continuous, "Discrete -> continuous: tustin | zoh")

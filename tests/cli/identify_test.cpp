@@ -115,9 +115,12 @@ TEST(FlexidIdentify,
   const std::string model = dir.file("joint.yaml");
   const std::string common = "identify armax " + log +
                              " --orders 6,6,4,1 --input joint_ref_rad --output tip_m "
-                             "--estimate 0:3.5 --validate 3.5:5.1";
+                             "--estimate 0:3.5 --validate 3.5:5.1 --max-iterations 1000";
   const test::CommandResult r = test::run_flexid(common + " --out " + model);
   ASSERT_EQ(r.exit_code, 0) << r.output;
+  // About 355 iterations (a nearly singular information matrix: slow progress along a valley);
+  // at the default 100 the fit is reported as not converged.
+  EXPECT_EQ(datasets::YamlReader::open(model).text("termination"), "converged") << r.output;
   EXPECT_NE(r.output.find("simulation, x0 estimated"), std::string::npos) << r.output;
 
   const std::vector<double> truth = joint_reference_to_tip_nmp_zeros(45.0, 1.0);
