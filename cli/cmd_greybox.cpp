@@ -1,13 +1,16 @@
 // flexid greybox: the grey-box parameters of seed sec. 4.3 (eqs. 4.39-4.51), the rows of
 // [-M^-1 K, -M^-1 C, M^-1], from a recorded log. The generalized coordinates q = [theta, w, w']
 // come from the encoder and the gauges (least squares over the gauges,
-// model/reconstruction.hpp). --method sg (default): the seed's continuous regression with q'
-// and q'' from a Savitzky-Golay filter (second mode ~10 % low on the shipped step);
-// --method zoh: the ZOH-exact discrete regression with IV refinement
+// model/reconstruction.hpp). --method sg-oe (default): the sg estimate refined by output error
+// (ident/grey_box_oe.hpp: the ZOH-simulated model fitted to the raw encoder angle and gauge
+// curvatures, the consistent estimator under white sensor noise); --method sg: the seed's
+// continuous regression with q' and q'' from a Savitzky-Golay filter (an errors-in-variables
+// regression: second mode ~10 % low on the shipped step); --method zoh: the ZOH-exact discrete regression with IV refinement
 // (ident/grey_box_zoh.hpp), no differentiation: exact on clean data, but on the shipped noisy
 // single torque step (nonlinear arm, Coulomb friction) it is worse than sg so far
-// (docs/seed-deviations.md I6), hence not the default here. The result is a physical-coordinate model with the outputs the
+// (docs/seed-deviations.md I6). The result is a physical-coordinate model with the outputs the
 // controllers need (tip, hub, gauges).
+#include <cmath>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
@@ -17,6 +20,7 @@
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/ident/grey_box.hpp"
+#include "flexid/ident/grey_box_oe.hpp"
 #include "flexid/ident/grey_box_zoh.hpp"
 #include "flexid/ident/validation.hpp"
 #include "flexid/model/flexible_link.hpp"
@@ -30,7 +34,8 @@ struct GreyBoxArgs {
   std::string preset;
   std::string params_file;
   std::string out;
-  std::string method = "sg";
+  std::string method = "sg-oe";
+  std::string oe_structure = "beam";
   int half_window = 15;
   int iv_iterations = 3;
   bool coulomb = false;
@@ -131,7 +136,7 @@ void run(const GreyBoxArgs& a) {
     os << std::setprecision(5) << "structure residual |C B'|/|g|: " << fit.structure_residual
        << ", IV steps: " << fit.iv_iterations;
     extra = os.str();
-  } else if (a.method == "sg") {
+  } else if (a.method == "sg" || a.method == "sg-oe") {
     model::SavitzkyGolayOptions sg;
     sg.half_window = a.half_window;
     const model::ReconstructedTrajectory traj =
@@ -151,9 +156,52 @@ void run(const GreyBoxArgs& a) {
     std::ostringstream os;
     os << std::setprecision(5)
        << "acceleration (equation-error) fit %: " << fit.acceleration_fit_percent.transpose();
+    if (a.method == "sg-oe") {
+      // Output error on the raw sensors: the encoder angle (the floor-quantizing counter reads
+      // half a count low on average) and each gauge's curvature reading, y = R q.
+      const double count_rad = s.encoder_counts_per_rev > 0
+                                   ? 2.0 * M_PI / s.encoder_counts_per_rev
+                                   : 0.0;
+      Eigen::MatrixXd y(log.data.samples(), 1 + gauges.size());
+      Eigen::MatrixXd r(1 + gauges.size(), 3);
+      std::vector<double> noise;
+      y.col(0) = log.data.column("joint_angle_rad").array() + 0.5 * count_rad;
+      r.row(0) = link.hub_angle_row();
+      noise.push_back(count_rad > 0.0 ? count_rad / std::sqrt(12.0) : 1e-6);
+      for (std::size_t i = 0; i < gauges.size(); ++i) {
+        y.col(1 + i) = readings.col(i).array() - gauges[i].offset;
+        r.row(1 + i) = gauges[i].gain_per_inv_m * link.curvature_row(gauges[i].position_m);
+        noise.push_back(gauges[i].noise_std > 0.0 ? gauges[i].noise_std : 1e-3);
+      }
+      ident::GreyBoxOeOptions oo;
+      oo.noise_std = noise;
+      if (a.oe_structure == "beam") {
+        oo.structure = ident::GreyBoxOeStructure::kUniformBeam;
+        oo.nominal_mass = link.mass();
+        oo.nominal_stiffness = link.stiffness();
+      }
+      const ident::GreyBoxOeFit oe = ident::fit_grey_box_oe(
+          fit.model, y, r, log.data.column("torque_Nm"), ts, rows, oo);
+      os << "\nstart (sg) poles:" << roots_text(fit.continuous.poles())
+         << "\nstart (sg) tip zeros:" << roots_text(fit.continuous.zeros(0, 0))
+         << "\nsg report: " << fit.report.brief()
+         << "\noutput-error refinement: " << oe.report.message << ", " << oe.seconds
+         << " s, channel weights " << oe.weights.transpose();
+      if (oo.structure == ident::GreyBoxOeStructure::kUniformBeam) {
+        os << "\nuniform-beam structure: M00 " << oe.mass(0, 0) << " kg m^2 (nominal "
+           << link.mass()(0, 0) << "), beam mass x" << oe.mass(1, 1) / link.mass()(1, 1)
+           << ", stiffness x" << oe.stiffness(1, 1) / link.stiffness()(1, 1)
+           << " of the nominal shapes; C diagonal " << oe.damping.diagonal().transpose();
+      }
+      continuous = oe.continuous;
+      gb = oe.model;
+      report = oe.report;
+      parameters = oe.parameters;
+      parameter_std = oe.standard_deviations;
+    }
     extra = os.str();
   } else {
-    throw UsageError("--method must be zoh or sg, got '" + a.method + "'");
+    throw UsageError("--method must be sg-oe, sg or zoh, got '" + a.method + "'");
   }
   model::LinearModel m = continuous;
   m.output_names.clear();
@@ -161,11 +209,19 @@ void run(const GreyBoxArgs& a) {
   m.input_names = {"torque_Nm"};
   const model::LinearModel physical = link.state_space({OutputChannel::kTip});
 
-  std::cout << std::setprecision(5) << "grey-box " << (a.method == "zoh" ? "ZOH-exact ARX" : "RLS")
+  const char* method_label = a.method == "zoh"     ? "ZOH-exact ARX"
+                             : a.method == "sg-oe" ? "RLS + output-error refinement"
+                                                   : "RLS";
+  std::cout << std::setprecision(5) << "grey-box " << method_label << " (method " << a.method
+            << ")"
             << " (seed eqs. 4.39-4.51) on " << a.log << ", " << log.data.samples()
             << " samples at " << ts * 1e3 << " ms\n"
             << report.brief() << "\n"
-            << extra << "\nCoulomb friction estimate: " << gb.coulomb_friction_n_m() << " N m\n"
+            << extra << "\nCoulomb friction estimate: "
+            << (a.method == "sg-oe" ? std::string("not simulated (a one-signed torque offset "
+                                                  "scales M, C, K together)")
+                                    : std::to_string(gb.coulomb_friction_n_m()) + " N m")
+            << "\n"
             << "poles:" << roots_text(m.poles()) << "\n"
             << "tip zeros:" << roots_text(m.zeros(0, 0)) << "\n"
             << "physical model (" << (a.params_file.empty() ? "sidecar/preset" : a.params_file)
@@ -175,16 +231,18 @@ void run(const GreyBoxArgs& a) {
   if (a.out.empty()) return;
   datasets::YamlWriter w;
   datasets::write_linear_model(w, m);
-  w.write("method", a.method == "zoh" ? "greybox-zoh" : "greybox-rls");
+  w.write("method", a.method == "zoh"     ? "greybox-zoh"
+                    : a.method == "sg-oe" ? "greybox-rls-oe"
+                                          : "greybox-rls");
   w.write("fit_percent", report.simulation_fit.percent);
   w.write("fit_kind", "simulation");
   // Continuous H, J, g, h (7 x 3, seed eq. 4.50 layout); the standard deviations are those of
-  // the estimated parameters (sg: the same 7 x 3; zoh: the 8 x 3 discrete regression).
+  // the estimated parameters (sg, sg-oe: the same 7 x 3; zoh: the 8 x 3 discrete regression).
   w.write("parameters", parameters);
   w.write("parameter_std", parameter_std);
   w.write("poles", roots_matrix(m.poles()));
   w.write("zeros", roots_matrix(m.zeros(0, 0)));
-  w.write("coulomb_friction_n_m", gb.coulomb_friction_n_m());
+  w.write("coulomb_friction_n_m", gb.coulomb_friction_n_m() + 0.0);  // + 0.0: no "-0"
   w.save(a.out, a.force);
   std::cout << "wrote " << a.out << "\n";
 }
@@ -200,12 +258,18 @@ const bool registered = register_command("greybox", [](CLI::App& app) {
   cmd->add_option("--preset", args->preset, "Beam geometry for the gauge map (default: the sidecar's)");
   cmd->add_option("--params", args->params_file, "Beam geometry from a parameter file");
   cmd->add_option("--method", args->method,
-                  "zoh: ZOH-exact discrete regression + IV (no derivatives); sg: the seed's "
-                  "continuous regression on Savitzky-Golay q', q''")
-      ->check(CLI::IsMember({"zoh", "sg"}))
+                  "sg-oe: sg refined by output error on the raw encoder and gauges; sg: the "
+                  "seed's continuous regression on Savitzky-Golay q', q''; zoh: ZOH-exact "
+                  "discrete regression + IV (no derivatives)")
+      ->check(CLI::IsMember({"sg-oe", "sg", "zoh"}))
+      ->capture_default_str();
+  cmd->add_option("--oe-structure", args->oe_structure,
+                  "sg-oe: beam (M, K with the beam's Hermite shapes: hub inertia, beam mass and "
+                  "stiffness scales, C symmetric) or free (all 18 entries of H, J, g)")
+      ->check(CLI::IsMember({"beam", "free"}))
       ->capture_default_str();
   cmd->add_option("--half-window", args->half_window,
-                  "sg: Savitzky-Golay half window for q' and q'' [samples]")
+                  "sg, sg-oe: Savitzky-Golay half window for q' and q'' [samples]")
       ->capture_default_str();
   cmd->add_option("--iv-iterations", args->iv_iterations,
                   "zoh: instrumental-variable refinements after least squares (0: plain LS)")

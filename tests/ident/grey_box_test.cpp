@@ -1,5 +1,6 @@
 #include "flexid/ident/grey_box.hpp"
 #include "flexid/ident/grey_box_zoh.hpp"
+#include "flexid/ident/grey_box_oe.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -9,6 +10,7 @@
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/lsim.hpp"
 #include "flexid/model/params.hpp"
+#include "flexid/model/sensors.hpp"
 #include "flexid_test/matrix_compare.hpp"
 #include "ident_test_support.hpp"
 
@@ -238,6 +240,160 @@ TEST(ZohGreyBox, RejectsBadInput) {
   EXPECT_THROW(fit_grey_box_zoh(s.q, s.tau, 0.5e-3, s.tip_row), std::invalid_argument);
   const Eigen::VectorXd flat = Eigen::VectorXd::Constant(100, 0.1);
   EXPECT_THROW(fit_grey_box_zoh(simulate_ist_rig(100, 12).q, flat, 0.5e-3, s.tip_row),
+               std::invalid_argument);
+}
+
+// Output error (grey_box_oe.hpp). The rig's sensors on the linear N = 1 ist-rig model: the
+// floor-quantizing 8000-count encoder and the three gauges with 1e-3 1/m white noise
+// (model::SensorSuite), under the shipped log's torque step (-0.05 N m at 0.1 s, 1.4 s at
+// 0.5 ms) or a random binary torque.
+struct SensorData {
+  Eigen::MatrixXd y, rows;  // samples x 4 (angle + half a count, gauges), 4 x 3
+  Eigen::VectorXd tau;
+  std::vector<double> noise;
+  model::LinearModel truth;
+  Eigen::MatrixXd tip_row;
+};
+
+SensorData simulate_sensors(const Eigen::VectorXd& tau, std::uint64_t seed, bool noisy) {
+  const model::FlexibleLinkModel link(model::preset("ist-rig"), 1);
+  SensorData d;
+  d.tau = tau;
+  d.truth = link.state_space({model::OutputChannel::kTip});
+  d.tip_row = d.truth.c().leftCols(3);
+  const model::LsimResult r = model::lsim(d.truth, tau, 0.5e-3);
+  model::SensorOptions so;
+  so.seed = seed;
+  model::SensorSuite sensors(link, so);
+  const int g = static_cast<int>(sensors.gauges().size());
+  d.rows.resize(1 + g, 3);
+  d.rows.row(0) = link.hub_angle_row();
+  d.rows.bottomRows(g) = sensors.curvature_rows();
+  d.y.resize(tau.size(), 1 + g);
+  const double count = sensors.encoder_resolution_rad();
+  for (Eigen::Index k = 0; k < tau.size(); ++k) {
+    const Eigen::VectorXd q = r.x.row(k).head(3).transpose();
+    if (noisy) {
+      const model::SensorReading m = sensors.read(q, 0.5e-3 * k);
+      d.y(k, 0) = m.encoder_angle_rad + 0.5 * count;  // the floor reads half a count low
+      d.y.row(k).tail(g) = m.gauges.transpose();
+    } else {
+      d.y.row(k) = (d.rows * q).transpose();
+    }
+  }
+  d.noise.assign(1, count / std::sqrt(12.0));
+  for (const auto& gc : sensors.gauges()) d.noise.push_back(gc.noise_std);
+  return d;
+}
+
+Eigen::VectorXd shipped_step() {
+  Eigen::VectorXd tau = Eigen::VectorXd::Zero(2801);
+  tau.tail(2801 - 200).setConstant(-0.05);
+  return tau;
+}
+
+// A structured (uniform-beam) model off the truth by the given factors on the hub+beam
+// inertia, the beam mass, the stiffness and the damping.
+GreyBoxModel perturbed_beam(double f_m00, double f_rho, double f_kappa, double f_c) {
+  const model::FlexibleLinkModel link(model::preset("ist-rig"), 1);
+  Eigen::Matrix3d m = f_rho * link.mass();
+  m(0, 0) = f_m00 * link.mass()(0, 0);
+  const Eigen::Matrix3d k = f_kappa * link.stiffness(), c = f_c * link.damping();
+  const Eigen::Matrix3d minv = m.inverse();
+  GreyBoxModel g;
+  g.stiffness_part = -minv * k;
+  g.damping_part = -minv * c;
+  g.input_part = minv.col(0);
+  return g;
+}
+
+TEST(GreyBoxOe, ProjectionOfAStructuredModelReturnsItsMassStiffnessAndDamping) {
+  const model::FlexibleLinkModel link(model::preset("ist-rig"), 1);
+  const StructuredGreyBox s =
+      project_to_uniform_beam(perturbed_beam(1.1, 0.9, 1.2, 1.3), link.mass(), link.stiffness());
+  EXPECT_NEAR(s.m00, 1.1 * link.mass()(0, 0), 1e-12 * link.mass()(0, 0));
+  EXPECT_NEAR(s.rho, 0.9, 1e-10);
+  EXPECT_NEAR(s.kappa, 1.2, 1e-10);
+  EXPECT_TRUE(matrices_near(s.damping, 1.3 * link.damping(), 1e-9, 1e-12));
+}
+
+TEST(GreyBoxOe, FreeParametersAreRecoveredExactlyFromNoiseFreeSensorData) {
+  const SensorData d = simulate_sensors(sim::random_binary(3000, 0.05, 31, 40), 31, false);
+  const GreyBoxModel truth = true_grey_box();
+  // The residual of the true model on its own data is zero.
+  EXPECT_LT(grey_box_oe_residuals(truth, Eigen::VectorXd::Zero(6), d.y, d.rows, d.tau, 0.5e-3,
+                                  Eigen::VectorXd::Ones(4))
+                .cwiseAbs()
+                .maxCoeff(),
+            1e-12);
+  GreyBoxModel start = truth;
+  start.stiffness_part *= 1.1;
+  start.damping_part *= 0.85;
+  start.input_part.array() *= Eigen::Array3d(0.9, 1.15, 1.05);
+  GreyBoxOeOptions o;
+  o.reweight_passes = 0;
+  const GreyBoxOeFit fit = fit_grey_box_oe(start, d.y, d.rows, d.tau, 0.5e-3, d.tip_row, o);
+  EXPECT_TRUE(fit.report.converged()) << fit.report.brief();
+  EXPECT_TRUE(matrices_near(fit.model.stiffness_part, truth.stiffness_part, 1e-5, 1e-6));
+  EXPECT_TRUE(matrices_near(fit.model.input_part, truth.input_part, 1e-5, 1e-6));
+  EXPECT_TRUE(matrices_near(fit.model.damping_part, truth.damping_part, 1e-4, 1e-4));
+  EXPECT_LT(worst_relative_root_error(fit.continuous.zeros(), d.truth.zeros(), 1.0), 1e-5);
+  EXPECT_GT(fit.report.simulation_fit.percent, 99.99);
+}
+
+// The acceptance case: one torque step, quantized encoder, noisy gauges, several noise seeds,
+// from a start 12-20 % off in every physical scale. Poles and tip zeros within 2 %.
+TEST(GreyBoxOe, UniformBeamModelIsRecoveredFromNoisyEncoderAndGaugesOfOneTorqueStep) {
+  const model::FlexibleLinkModel link(model::preset("ist-rig"), 1);
+  const GreyBoxModel start = perturbed_beam(1.15, 0.88, 1.2, 1.2);
+  for (std::uint64_t seed : {41u, 42u, 43u}) {
+    const SensorData d = simulate_sensors(shipped_step(), seed, true);
+    GreyBoxOeOptions o;
+    o.structure = GreyBoxOeStructure::kUniformBeam;
+    o.nominal_mass = link.mass();
+    o.nominal_stiffness = link.stiffness();
+    o.noise_std = d.noise;
+    const GreyBoxOeFit fit = fit_grey_box_oe(start, d.y, d.rows, d.tau, 0.5e-3, d.tip_row, o);
+    EXPECT_TRUE(fit.report.converged()) << fit.report.brief();
+    const double pole_error =
+        worst_relative_root_error(fit.continuous.poles(), d.truth.poles(), 1.0);
+    const double zero_error =
+        worst_relative_root_error(fit.continuous.zeros(), d.truth.zeros(), 1.0);
+    RecordProperty("worst_pole_error_seed_" + std::to_string(seed), std::to_string(pole_error));
+    RecordProperty("worst_zero_error_seed_" + std::to_string(seed), std::to_string(zero_error));
+    EXPECT_LT(pole_error, 0.02) << "seed " << seed << "\n" << fit.continuous.poles().transpose();
+    EXPECT_LT(zero_error, 0.02) << "seed " << seed << "\n" << fit.continuous.zeros().transpose();
+    EXPECT_NEAR(fit.stiffness(1, 1), link.stiffness()(1, 1), 0.02 * link.stiffness()(1, 1));
+    // Each sensor is fitted to its noise level: weights within 20 % of 1 / noise std.
+    for (int c = 0; c < 4; ++c) {
+      EXPECT_NEAR(fit.weights(c) * d.noise[c], 1.0, 0.2) << "channel " << c;
+    }
+  }
+}
+
+TEST(GreyBoxOe, RejectsBadInput) {
+  const SensorData d = simulate_sensors(shipped_step().head(100), 51, true);
+  const GreyBoxModel g = true_grey_box();
+  EXPECT_THROW(fit_grey_box_oe(g, d.y.topRows(50), d.rows, d.tau, 0.5e-3, d.tip_row),
+               std::invalid_argument);
+  EXPECT_THROW(fit_grey_box_oe(g, d.y, d.rows.topRows(2), d.tau, 0.5e-3, d.tip_row),
+               std::invalid_argument);
+  Eigen::MatrixXd rank2 = d.rows;
+  rank2.col(2) = rank2.col(1);
+  EXPECT_THROW(fit_grey_box_oe(g, d.y, rank2, d.tau, 0.5e-3, d.tip_row), std::invalid_argument);
+  EXPECT_THROW(fit_grey_box_oe(g, d.y, d.rows, Eigen::VectorXd::Constant(100, 0.1), 0.5e-3,
+                               d.tip_row),
+               std::invalid_argument);
+  GreyBoxOeOptions one_noise;
+  one_noise.noise_std = {1.0};
+  EXPECT_THROW(fit_grey_box_oe(g, d.y, d.rows, d.tau, 0.5e-3, d.tip_row, one_noise),
+               std::invalid_argument);
+  Eigen::MatrixXd bad = d.y;
+  bad(10, 2) = std::nan("");
+  EXPECT_THROW(fit_grey_box_oe(g, bad, d.rows, d.tau, 0.5e-3, d.tip_row), std::invalid_argument);
+  GreyBoxOeOptions o;
+  o.structure = GreyBoxOeStructure::kUniformBeam;  // no nominal shapes
+  EXPECT_THROW(fit_grey_box_oe(g, d.y, d.rows, d.tau, 0.5e-3, d.tip_row, o),
                std::invalid_argument);
 }
 
