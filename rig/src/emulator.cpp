@@ -32,6 +32,8 @@ struct Emulator::Impl {
   bool have_peer = false;
   sockaddr_in peer{};
   std::int64_t last_command_ns = 0;
+  bool last_enable = false;
+  static constexpr std::int64_t kReleaseAfterNs = 50'000'000;  // 50 ms
   protocol::SequenceFilter command_filter;
   std::uint32_t sequence = 0;
   mutable std::mutex stats_mutex;  // Only between the serving thread and stats() readers.
@@ -79,8 +81,15 @@ struct Emulator::Impl {
       return;
     }
     if (have_peer && !detail::same_peer(from, peer)) {
-      ++local.commands.foreign_peer;
-      return;
+      // A session whose last command disabled the drive and that has been silent since is not
+      // controlling anything: a new host may take over at once instead of waiting out the peer
+      // timeout (a host that closes ends with such a command).
+      const bool released = !last_enable && now_mono - last_command_ns > kReleaseAfterNs;
+      if (!released) {
+        ++local.commands.foreign_peer;
+        return;
+      }
+      have_peer = false;
     }
     if (!have_peer) {
       // A new session: sequences restart, the first command must not be stale state.
@@ -93,6 +102,7 @@ struct Emulator::Impl {
     }
     if (!command_filter.accept(c.sequence, local.commands)) return;
     last_command_ns = now_mono;
+    last_enable = c.enable;
     if (sequence > 0 && c.sensor_sequence + 1 < sequence - 1) ++local.late_commands;
     rig.command(Command{c.mode, c.value, c.enable}, c.sequence);
   }

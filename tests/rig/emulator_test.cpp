@@ -1,6 +1,7 @@
 // Against the emulator on loopback (127.0.0.1 only), served from a thread of this process.
 #include "flexid/rig/emulator.hpp"
 
+#include <chrono>
 #include <cmath>
 #include <thread>
 
@@ -137,6 +138,45 @@ TEST(Emulator, TurnsTorqueOffWhenCommandsStop) {
   ASSERT_TRUE(tripped);
   EXPECT_LE(trip_time, 0.02 + 0.003);
   EXPECT_GE(emu.stats().watchdog_trips, 1u);
+}
+
+// Back-to-back runs: a host that closed (its last command disabled the drive) releases the
+// session after 50 ms of silence, without waiting out the 1 s peer timeout; a host that is
+// commanding the drive keeps it, and the newcomer's datagrams are counted as foreign.
+TEST(Emulator, ANewHostTakesOverAClosedSessionButNotAnActiveOne) {
+  EmulatorThread emu(EmulatorOptions{});
+  SensorSample s;
+  {
+    UdpBackend first(udp_to(emu.port()));
+    first.open();
+    ASSERT_EQ(first.read(s, 0.1), ReadStatus::kOk);
+    first.close();
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(80));
+  UdpBackend second(udp_to(emu.port()));
+  const auto t0 = std::chrono::steady_clock::now();
+  second.open();
+  const double connect_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_LT(connect_s, 0.5) << "waited for the peer timeout";
+
+  second.calibrate(5);
+  second.arm();
+  UdpBackendOptions third_options = udp_to(emu.port());
+  third_options.connect_timeout_s = 0.3;
+  UdpBackend third(third_options);
+  std::atomic<bool> done{false};
+  std::thread intruder([&] {
+    EXPECT_THROW(third.open(), std::runtime_error);
+    done = true;
+  });
+  while (!done) {  // The session's host commands the drive every period meanwhile.
+    if (second.read(s, 0.05) == ReadStatus::kOk) {
+      second.write(Command{CommandMode::kTorque, 0.0, true});
+    }
+  }
+  intruder.join();
+  EXPECT_GT(emu.stats().commands.foreign_peer, 0u);
 }
 
 TEST(Emulator, RigStopsWithinTwoPeriodsWhenTheDeviceStalls) {
