@@ -47,7 +47,8 @@ struct Stage {
 std::string self_executable() {
   std::error_code ec;
   const fs::path p = fs::read_symlink("/proc/self/exe", ec);
-  if (ec) throw std::runtime_error("pipeline: cannot locate the flexid executable: " + ec.message());
+  if (ec)
+    throw std::runtime_error("pipeline: cannot locate the flexid executable: " + ec.message());
   return p.string();
 }
 
@@ -132,7 +133,8 @@ std::string run_metrics(const std::string& log, double tf_s) {
   }
   if (std::isfinite(lo)) os << "residual vibration after tf " << fmt((hi - lo) / 2) << " m; ";
   if (d.has(datasets::columns::kTorque)) {
-    os << "peak torque " << fmt(d.column(datasets::columns::kTorque).cwiseAbs().maxCoeff()) << " N m";
+    os << "peak torque " << fmt(d.column(datasets::columns::kTorque).cwiseAbs().maxCoeff())
+       << " N m";
   }
   return os.str();
 }
@@ -143,7 +145,8 @@ std::string refined_summary(const std::string& path) {
                     std::pow(doc.number("beam_width_m"), 3) / 12.0;
   return "EI " + fmt(ei, 4) + " N m^2, rho A " +
          fmt(doc.number("beam_density_kg_m3") * doc.number("beam_width_m") *
-                 doc.number("beam_height_m"), 4) +
+                 doc.number("beam_height_m"),
+             4) +
          " kg/m, I_H " + fmt(doc.number("hub_inertia_kg_m2"), 4) + " kg m^2";
 }
 
@@ -155,7 +158,8 @@ std::string scenario_summary(const std::string& csv) {
   while (std::getline(f, line)) {
     if (line.empty()) continue;
     ++runs;
-    if (line.find(",pass") != std::string::npos || line.find(",true") != std::string::npos) ++passed;
+    if (line.find(",pass") != std::string::npos || line.find(",true") != std::string::npos)
+      ++passed;
   }
   return std::to_string(runs) + " runs, " + std::to_string(passed) + " within the file's limits";
 }
@@ -163,9 +167,9 @@ std::string scenario_summary(const std::string& csv) {
 void run(const PipelineArgs& a) {
   const auto t_start = std::chrono::steady_clock::now();
   const fs::path data = a.data.empty() ? fs::path(FLEXID_DATASETS_DIR) : fs::path(a.data);
-  const fs::path scenario_file =
-      a.scenarios.empty() ? fs::path(FLEXID_SCENARIOS_DIR) / "seed-validation.yaml"
-                          : fs::path(a.scenarios);
+  const fs::path scenario_file = a.scenarios.empty()
+                                     ? fs::path(FLEXID_SCENARIOS_DIR) / "seed-validation.yaml"
+                                     : fs::path(a.scenarios);
   const char* required[] = {"ist-step-identification.csv", "ist-step-validation.csv",
                             "ist-prbs.csv", "ist-joint-prbs-kp45.csv"};
   for (const char* f : required) {
@@ -175,12 +179,14 @@ void run(const PipelineArgs& a) {
     }
   }
   if (!fs::exists(scenario_file)) {
-    throw UsageError("pipeline: scenario file " + scenario_file.string() + " not found (--scenarios)");
+    throw UsageError("pipeline: scenario file " + scenario_file.string() +
+                     " not found (--scenarios)");
   }
   const fs::path out(a.out);
   if (fs::exists(out) && !fs::is_empty(out) && !a.force) {
-    throw UsageError("pipeline: " + out.string() +
-                     " exists and is not empty; pass --force to replace its results or choose --out");
+    throw UsageError(
+        "pipeline: " + out.string() +
+        " exists and is not empty; pass --force to replace its results or choose --out");
   }
   for (const char* sub : {"models", "controllers", "runs", "stages", "scenarios"}) {
     fs::create_directories(out / sub);
@@ -201,18 +207,20 @@ void run(const PipelineArgs& a) {
 
   add("physical-model", "nominal physical model (preset ist-rig: seed Table 2.1 + rig friction)",
       {"model", "--preset", "ist-rig", "--format", "yaml", "--out", o("models/nominal.yaml")});
-  add("greybox", "grey-box RLS of M, C, K on the torque step (seed sec. 4.3)",
+  add("greybox",
+      "grey-box M, C, K on the torque step: seed sec. 4.3 RLS, then output-error refinement",
       {"greybox", d("ist-step-identification.csv"), "--out", o("models/greybox.yaml")},
       [&] { return model_fit(o("models/greybox.yaml")); });
   add("refine", "Ceres refinement of EI, rho A, I_H, damping, friction on the step and PRBS logs",
       {"refine", d("ist-step-identification.csv"), d("ist-prbs.csv"), "--preset", "ist-rig",
-       "--free", "EI,rhoA,hub_inertia,zeta1,viscous_friction,coulomb_friction", "--quiet",
-       "--out", o("models/refined-params.yaml")},
+       "--free", "EI,rhoA,hub_inertia,zeta1,viscous_friction,coulomb_friction", "--quiet", "--out",
+       o("models/refined-params.yaml")},
       [&] { return refined_summary(o("models/refined-params.yaml")); });
   add("refined-model", "linear model of the refined parameters (torque -> tip)",
       {"model", "--params", o("models/refined-params.yaml"), "--format", "yaml", "--out",
        o("models/refined.yaml")});
-  add("armax-joint", "ARMAX(6,6,4,1) + Tustin, joint reference -> tip, joint-loop PRBS (seed ch. 5)",
+  add("armax-joint",
+      "ARMAX(6,6,4,1) + Tustin, joint reference -> tip, joint-loop PRBS (seed ch. 5)",
       {"identify", "armax", d("ist-joint-prbs-kp45.csv"), "--orders", "6,6,4,1", "--input",
        "joint_ref_rad", "--output", "tip_m", "--estimate", "0:3.5", "--validate", "3.5:5.2",
        // Converges in about 355 iterations on this log (nearly singular information matrix:
@@ -223,8 +231,8 @@ void run(const PipelineArgs& a) {
       {"report", "model", o("models/armax-joint.yaml"), "--log", d("ist-joint-prbs-kp45.csv"),
        "--input", "joint_ref_rad", "--output", "tip_m", "--out", o("model-report.html")});
   add("design-inversion", "stable inversion + joint PD (seed ch. 3) from the refined model",
-      {"design", "inversion", "--model", o("models/refined-params.yaml"), "--yf", fmt(yf_m),
-       "--tf", fmt(tf_s), "--out", o("controllers/inversion-torque.yaml")});
+      {"design", "inversion", "--model", o("models/refined-params.yaml"), "--yf", fmt(yf_m), "--tf",
+       fmt(tf_s), "--out", o("controllers/inversion-torque.yaml")});
   add("design-inversion-joint", "stable inversion with joint-angle input (seed sec. 3.3.2)",
       {"design", "inversion", "--model", o("models/refined-params.yaml"), "--joint-input", "--yf",
        fmt(yf_m), "--tf", fmt(tf_s), "--out", o("controllers/inversion-joint.yaml")});
@@ -232,8 +240,8 @@ void run(const PipelineArgs& a) {
       {"design", "pf-imc", "--model", o("models/refined-params.yaml"), "--yf", fmt(yf_m), "--tf",
        fmt(tf_s), "--path", "smooth-step", "--wd", "7", "--out", o("controllers/pf-imc.yaml")});
   add("design-pf-normal", "normal-form path following (seed sec. 4.2, App. A)",
-      {"design", "pf-normal", "--model", o("models/refined-params.yaml"), "--yf", fmt(yf_m),
-       "--tf", fmt(tf_s), "--out", o("controllers/pf-normal.yaml")});
+      {"design", "pf-normal", "--model", o("models/refined-params.yaml"), "--yf", fmt(yf_m), "--tf",
+       fmt(tf_s), "--out", o("controllers/pf-normal.yaml")});
   for (const std::string c : {"inversion-torque", "inversion-joint", "pf-imc", "pf-normal"}) {
     add("run-" + c, c + " on the rig (" + a.backend + ")",
         {"rig", "run", "--backend", a.backend, "--controller", o("controllers/" + c + ".yaml"),
@@ -246,8 +254,8 @@ void run(const PipelineArgs& a) {
       [&] { return scenario_summary(o("scenarios/summary.csv")); });
   add("run-report", "run report (tip, error, deformation, torque, gamma, timing, scenario table)",
       {"report", "run", o("runs/inversion-torque.csv"), o("runs/inversion-joint.csv"),
-       o("runs/pf-imc.csv"), o("runs/pf-normal.csv"), "--summary", o("scenarios/summary.csv"), "--out",
-       o("run-report.html")});
+       o("runs/pf-imc.csv"), o("runs/pf-normal.csv"), "--summary", o("scenarios/summary.csv"),
+       "--out", o("run-report.html")});
 
   std::ostringstream commands;
   commands << "#!/bin/sh\n# The commands flexid pipeline ran, in order.\nset -e\n";
@@ -289,8 +297,8 @@ void run(const PipelineArgs& a) {
             << "models:      " << o("models") << "\n"
             << "controllers: " << o("controllers") << "\n"
             << "rig logs:    " << o("runs") << "\n"
-            << "commands:    " << o("commands.sh") << " (each stage's output in "
-            << o("stages") << ")\n";
+            << "commands:    " << o("commands.sh") << " (each stage's output in " << o("stages")
+            << ")\n";
 }
 
 const bool registered = register_command("pipeline", [](CLI::App& app) {
@@ -299,7 +307,8 @@ const bool registered = register_command("pipeline", [](CLI::App& app) {
       "pipeline",
       "The main job: logs -> identified and validated models -> regenerated controllers -> runs "
       "on the rig -> reports and scenario summary");
-  cmd->add_option("--data", args->data, "Folder with the identification logs (default: shipped datasets/)");
+  cmd->add_option("--data", args->data,
+                  "Folder with the identification logs (default: shipped datasets/)");
   cmd->add_option("--backend", args->backend, "Rig backend: sim, sim:fast, udp://HOST:PORT")
       ->capture_default_str();
   cmd->add_option("--out", args->out, "Results folder")->capture_default_str();
