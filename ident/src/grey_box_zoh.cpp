@@ -106,6 +106,61 @@ ZohConversion to_grey_box(const ZohArx& arx) {
   return r;
 }
 
+ZohGreyBoxRiv::ZohGreyBoxRiv(double forgetting_factor) : forgetting_factor_(forgetting_factor) {
+  if (!(forgetting_factor > 0.0 && forgetting_factor <= 1.0)) {
+    throw std::invalid_argument("ZohGreyBoxRiv: forgetting_factor must be in (0, 1], got " +
+                                std::to_string(forgetting_factor));
+  }
+}
+
+void ZohGreyBoxRiv::reset() {
+  r_.setZero();
+  b_.setZero();
+  zz_.setZero();
+  pp_.setZero();
+  updates_ = 0;
+}
+
+bool ZohGreyBoxRiv::solve(int active, ZohGreyBoxParameters& theta, double* trace) const {
+  if (active < 1 || active > kZohGreyBoxParameters) {
+    throw std::invalid_argument("ZohGreyBoxRiv::solve: active must be in [1, 8], got " +
+                                std::to_string(active));
+  }
+  if (updates_ < active) return false;
+  // R_s = Sz R Sp with Sz, Sp the inverse RMS of each instrument and regressor; inactive
+  // parameters get an identity block (their estimate is 0).
+  ZohGreyBoxRegressor sz = ZohGreyBoxRegressor::Ones(), sp = ZohGreyBoxRegressor::Ones();
+  for (int j = 0; j < active; ++j) {
+    if (!(zz_(j) > 0.0) || !(pp_(j) > 0.0)) return false;
+    sz(j) = 1.0 / std::sqrt(zz_(j));
+    sp(j) = 1.0 / std::sqrt(pp_(j));
+  }
+  Moment rs = sz.asDiagonal() * r_ * sp.asDiagonal();
+  ZohGreyBoxParameters bs = sz.asDiagonal() * b_;
+  for (int j = active; j < kZohGreyBoxParameters; ++j) {
+    rs.row(j).setZero();
+    rs.col(j).setZero();
+    rs(j, j) = 1.0;
+    bs.row(j).setZero();
+  }
+  // Scaled R has unit-RMS rows and columns: a tiny pivot is a direction the instruments do not
+  // see, not an effect of units.
+  Eigen::FullPivLU<Moment> lu;
+  lu.setThreshold(1e-12);
+  lu.compute(rs);
+  if (!lu.isInvertible()) return false;
+  const ZohGreyBoxParameters ts = lu.solve(bs);
+  if (!ts.allFinite()) return false;
+  theta = sp.asDiagonal() * ts;
+  if (trace) {
+    const Moment ri = lu.inverse();
+    double t = 0.0;
+    for (int j = 0; j < active; ++j) t += sp(j) * ri(j, j) * sz(j);
+    *trace = t;
+  }
+  return true;
+}
+
 namespace {
 
 // Rows k = 1 .. n-2 of the regression: regressors from (q, tau), outputs from q.

@@ -10,7 +10,11 @@
 namespace flexid::rig {
 
 LiveRls::LiveRls(const model::PhysicalParams& p, double period_s, const LiveRlsOptions& o)
-    : options_(o), period_s_(period_s), rls_(o.grey_box.rls), zoh_rls_(o.zoh.rls) {
+    : options_(o),
+      period_s_(period_s),
+      rls_(o.grey_box.rls),
+      zoh_rls_(o.zoh.rls),
+      zoh_riv_(o.zoh.rls.forgetting_factor) {
   if (p.gauge_positions_m.size() != 3) {
     throw std::invalid_argument("live RLS needs 3 gauges, got " +
                                 std::to_string(p.gauge_positions_m.size()));
@@ -25,6 +29,41 @@ LiveRls::LiveRls(const model::PhysicalParams& p, double period_s, const LiveRlsO
   w1_ = model::savitzky_golay_weights(m, o.polynomial_order, 1, m) / period_s;
   w2_ = model::savitzky_golay_weights(m, o.polynomial_order, 2, m) / (period_s * period_s);
   window_.setZero(4, 2 * m + 1);
+  if (o.instrument_delay < 0 || o.instrument_delay >= kMaxInstrumentDelay) {
+    throw std::invalid_argument("live RLS: instrument_delay must be in [0, " +
+                                std::to_string(kMaxInstrumentDelay - 1) + "], got " +
+                                std::to_string(o.instrument_delay));
+  }
+  if (!(o.prefilter_hz >= 0.0) || o.prefilter_hz * period_s >= 0.45) {
+    throw std::invalid_argument("live RLS: prefilter_hz must be in [0, 0.45 / period) = [0, " +
+                                std::to_string(0.45 / period_s) + "), got " +
+                                std::to_string(o.prefilter_hz));
+  }
+  if (o.prefilter_hz > 0.0) {
+    // Bilinear transform with prewarping; the two sections' Q of a 4th-order Butterworth.
+    prefilter_ = true;
+    const double k = std::tan(M_PI * o.prefilter_hz * period_s);
+    const double qs[2] = {0.54119610014619698, 1.3065629648763766};
+    for (int j = 0; j < 2; ++j) {
+      const double norm = 1.0 / (1.0 + k / qs[j] + k * k);
+      const double b0 = k * k * norm;
+      biquad_[j] = {b0, 2.0 * b0, b0, 2.0 * (k * k - 1.0) * norm, (1.0 - k / qs[j] + k * k) * norm};
+    }
+  }
+}
+
+double LiveRls::filter(int signal, double x) {
+  for (int j = 0; j < 2; ++j) {
+    const auto& c = biquad_[j];
+    auto& st = filter_state_[signal][j];
+    const double y = c[0] * x + c[1] * st[0] + c[2] * st[1] - c[3] * st[2] - c[4] * st[3];
+    st[1] = st[0];
+    st[0] = x;
+    st[3] = st[2];
+    st[2] = y;
+    x = y;
+  }
+  return x;
 }
 
 long long LiveRls::updates() const {
@@ -46,9 +85,16 @@ Eigen::Matrix<double, 7, 3> LiveRls::parameters() const {
 
 void LiveRls::refresh_modes() {
   if (options_.method == LiveRlsMethod::kZohArx && zoh_rls_.updates() > 0) {
+    ident::ZohGreyBoxParameters theta = zoh_rls_.parameters();
+    if (options_.instrument_delay > 0) {
+      const int active = options_.zoh.coulomb_friction ? ident::kZohGreyBoxParameters
+                                                       : ident::kZohGreyBoxParameters - 1;
+      ident::ZohGreyBoxParameters iv;
+      if (zoh_riv_.solve(active, iv)) theta = iv;
+    }
     try {
       const ident::ZohConversion c =
-          ident::to_grey_box(ident::ZohArx::from_parameters(zoh_rls_.parameters(), period_s_));
+          ident::to_grey_box(ident::ZohArx::from_parameters(theta, period_s_));
       const Eigen::Matrix<double, 7, 3> p = c.model.parameters();
       if (p.allFinite()) zoh_parameters_ = p;
     } catch (const std::domain_error&) {
@@ -64,9 +110,35 @@ void LiveRls::push(double theta, const std::array<double, 3>& kappa, double tau)
     // Sample k completes the regression row of k - 1: y_k-1 = [theta_k - theta_k-1, w_k].
     Eigen::Vector3d q;
     q << theta, gauge_to_w_ * k;
+    if (prefilter_) {
+      if (count_ == 0) {
+        // Start each filter in steady state at the first sample (unit DC gain): a run starts
+        // at rest, where any constant theta is an equilibrium, so the filtered signals obey
+        // the difference equation from the first sample (zero states would filter a jump
+        // from 0 to theta_0 the arm never made).
+        const double first[4] = {q(0), q(1), q(2), tau};
+        for (int i = 0; i < 4; ++i) {
+          for (auto& st : filter_state_[i]) st.fill(first[i]);
+        }
+      }
+      for (int i = 0; i < 3; ++i) q(i) = filter(i, q(i));
+      tau = filter(3, tau);
+    }
     if (count_ >= 2) {
-      zoh_rls_.update(ident::zoh_grey_box_regressor(q1_, q2_, tau1_, tau2_, period_s_, options_.zoh),
-                      ident::zoh_grey_box_output(q, q1_));
+      const ident::ZohGreyBoxRegressor phi =
+          ident::zoh_grey_box_regressor(q1_, q2_, tau1_, tau2_, period_s_, options_.zoh);
+      const Eigen::Vector3d y = ident::zoh_grey_box_output(q, q1_);
+      zoh_rls_.update(phi, y);
+      const int d = options_.instrument_delay;
+      if (d > 0) {
+        if (rows_ >= d) {
+          zoh_riv_.update(phi_history_[(phi_head_ - d + kMaxInstrumentDelay) % kMaxInstrumentDelay],
+                          phi, y);
+        }
+        phi_history_[phi_head_] = phi;
+        phi_head_ = (phi_head_ + 1) % kMaxInstrumentDelay;
+      }
+      ++rows_;
     } else {
       ++count_;
     }

@@ -205,45 +205,81 @@ TEST(RigLoop, StopRequestRampsToZeroAndClosesTheLogCleanly) {
 // Issue 6: live RLS converges to the model's parameters within 2 %. The default estimator is
 // the ZOH-exact discrete regression (ident/grey_box_zoh.hpp): the loop holds each torque over
 // one period, which the sampled model represents exactly.
-TEST(LiveRls, ConvergesNearTheModelParametersOnASimulatedRun) {
-  constexpr double kTolerance = 0.02;
+// A live-RLS run on the simulated IST arm (linear model, so the regression's structure is exact)
+// under the joint PD kp = 600 with a 0.005 rad PRBS reference; checks the stiffness (H) and input
+// (g) parameters, rows 0, 1 and 5 of each column, and both modal frequencies against the model.
+void expect_live_rls_converges(double encoder_counts_per_rev, double gauge_noise_std,
+                               const LiveRlsOptions& rls, double tolerance) {
   const auto dir = test::scratch_dir("rls");
   SimBackendOptions so = fast_sim();
   so.rig.params = model::preset("ist");
   so.rig.simulator.nonlinear = false;
-  // A 2^24-count encoder. With the rig's 8000 counts (0.785 mrad) the stiff joint PD holds theta
-  // within a few counts, so theta_k - theta_k-1 is mostly quantization: the equation-error
-  // regression then puts the second rigid pole at z = -0.09 instead of 1 (measured), and the
-  // PD turns the quantization into torque correlated with the equation error. Gauge noise is
-  // the sim backend's default (none). This test is about the estimator, not the encoder.
-  so.rig.scaling.encoder_counts_per_rev = 16777216.0;
+  so.rig.scaling.encoder_counts_per_rev = encoder_counts_per_rev;
+  so.rig.gauge_noise_std = gauge_noise_std;
   SimBackend b(so);
   auto ctrl = make_excitation_controller(
       "joint-prbs:amplitude=0.005,hold=0.02,bits=8,kp=600,kv=8", 1e-3);
   LoopOptions o = test::quick_options(dir + "/run.csv", 6.0);
   o.metadata.params = so.rig.params;
   o.live_rls = true;
+  o.live_rls_options = rls;
   o.limits.torque_limit_n_m = 5.0;
   o.limits.torque_rate_limit_n_m_per_s = 1e5;
   const RunReport r = run_loop(b, *ctrl, o);
   ASSERT_TRUE(r.clean) << r.stop_reason;
   ASSERT_TRUE(r.rls_model.has_value());
   const Eigen::Matrix<double, 7, 3> truth = LiveRls::model_parameters(so.rig.params);
-  // Stiffness (H) and input (g) parameters: rows 0, 1 and 5 of each column.
   for (int i = 0; i < 3; ++i) {
     for (int j : {0, 1, 5}) {
       if (std::abs(truth(j, i)) < 1e-9) continue;
-      EXPECT_NEAR(r.rls_parameters(j, i), truth(j, i), kTolerance * std::abs(truth(j, i)))
+      EXPECT_NEAR(r.rls_parameters(j, i), truth(j, i), tolerance * std::abs(truth(j, i)))
           << "parameter " << j << " of row " << i;
     }
   }
   const model::FlexibleLinkModel link(so.rig.params, 1);
   const Eigen::VectorXd w = link.natural_frequencies_rad_s();
-  EXPECT_NEAR(r.rls_modes->frequency_rad_s[0], w(0), kTolerance * w(0));
-  EXPECT_NEAR(r.rls_modes->frequency_rad_s[1], w(1), kTolerance * w(1));
+  EXPECT_NEAR(r.rls_modes->frequency_rad_s[0], w(0), tolerance * w(0));
+  EXPECT_NEAR(r.rls_modes->frequency_rad_s[1], w(1), tolerance * w(1));
   const datasets::Dataset d = datasets::read_log(o.log_path);
   EXPECT_TRUE(d.has("ctrl_rls_omega1_rad_s"));
   EXPECT_TRUE(d.has("ctrl_rls_ptrace_1"));
+}
+
+// The rig's encoder (8000 counts/rev, 0.785 mrad) and gauge noise of 1e-3 1/m (the IST gauges'
+// figure, model/sensors.hpp, as in the shipped logs). The stiff joint PD holds theta within a
+// few counts of the reference, so theta_k - theta_k-1 is mostly quantization; unfiltered
+// equation-error least squares put the second rigid pole at z = -0.09 (no ZOH equivalent). The
+// 50 Hz prefilter and the delayed-regressor IV (the defaults) give 0.57 % on H, g and 0.014 % on
+// the modes (measured; noise seeds 2-6: 0.4-1.9 %, < 0.03 %). No special experiment design is
+// needed: this is the stiff-PD PRBS of the 2^24 test. The margin is not large: with the default
+// 2 N m torque limit 1.1-2.6 % over seeds 1-6, with 3e-3 gauge noise 1.0-5.4 %.
+TEST(LiveRls, ConvergesWithinTwoPercentWithTheRigsEncoderAndGaugeNoise) {
+  expect_live_rls_converges(8000.0, 1e-3, {}, 0.02);
+}
+
+// Least squares on the prefiltered signals alone (no IV) also meets 2 % here (measured 0.95 %,
+// seeds 2-6: 0.7-1.9 %); the prefilter does most of the work, the IV adds a little against gauge
+// noise (3e-3, seeds 1-6: LS 2.2-5.4 %, mean 3.7 %; IV 1.0-5.4 %, mean 2.6 %).
+TEST(LiveRls, PrefilteredLeastSquaresAloneConvergesWithTheRigsEncoder) {
+  LiveRlsOptions o;
+  o.instrument_delay = 0;
+  expect_live_rls_converges(8000.0, 1e-3, o, 0.02);
+}
+
+// A 2^24-count encoder and noise-free gauges: the regression is exact, so the estimate is the
+// model's to rounding (measured < 0.01 %); the tolerance stays the issue's 2 %.
+TEST(LiveRls, ConvergesNearTheModelParametersOnASimulatedRun) {
+  expect_live_rls_converges(16777216.0, 0.0, {}, 0.02);
+}
+
+TEST(LiveRls, RejectsAPrefilterAboveNyquistAndAnInstrumentDelayOutOfRange) {
+  const model::PhysicalParams p = model::preset("ist");
+  LiveRlsOptions o;
+  o.prefilter_hz = 600.0;
+  EXPECT_THROW(LiveRls(p, 1e-3, o), std::invalid_argument);
+  o = {};
+  o.instrument_delay = 16;
+  EXPECT_THROW(LiveRls(p, 1e-3, o), std::invalid_argument);
 }
 
 }  // namespace

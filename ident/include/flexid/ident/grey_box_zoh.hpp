@@ -27,6 +27,9 @@
 // estimate driven by the measured torque (an auxiliary-model IV, like IV4 without the noise
 // prefilter; the first model from the seed's Savitzky-Golay regression); consistent in open
 // loop.
+#include <stdexcept>
+#include <string>
+
 #include <Eigen/Dense>
 
 #include "flexid/ident/grey_box.hpp"
@@ -101,6 +104,65 @@ struct ZohArx {
                           double tau_prev, double sign = 0.0) const {
     return a1 * q + a2 * q_prev + b1 * tau + b2 * tau_prev + friction * sign;
   }
+};
+
+/// Recursive instrumental variables for the ZOH regression (Soderstrom & Stoica, System
+/// Identification, sec. 8.3 and 9.3): Theta = (sum z phi^T)^-1 sum z y^T, with instruments z
+/// correlated with the regressors but not with the equation error. Under measurement noise
+/// (encoder quantization, gauge noise) and feedback, the least-squares estimate of
+/// ZohGreyBoxRls is biased (the noise sits in the regressors dq_k, w_k and, through the
+/// controller, in tau_k); IV is consistent when z is built from exogenous signals (the joint
+/// reference of a closed-loop experiment) or from data old enough not to share noise with the
+/// row.
+///
+/// Kept in information form: update() accumulates R = lambda R + z phi^T and
+/// B = lambda B + z y^T (allocation-free, ~100 flops), and solve() gives Theta = R^-1 B with
+/// rows and columns equilibrated (the regressors span ~6 orders of magnitude). This is the
+/// covariance-form recursion theta_k = theta_k-1 + P z (y - Theta^T phi)/(1 + phi^T P z) with
+/// P(0) -> infinity, without the rounding a huge P(0) costs that recursion on such regressors;
+/// the estimate is needed only when it is converted to H, J, g (about once a second).
+class ZohGreyBoxRiv {
+ public:
+  using Moment = Eigen::Matrix<double, kZohGreyBoxParameters, kZohGreyBoxParameters>;
+  /// lambda in (0, 1]: exponential forgetting of old rows (1: growing memory).
+  explicit ZohGreyBoxRiv(double forgetting_factor = 1.0);
+
+  /// One row: instruments z, regressors phi, outputs y. No allocation. Non-finite data throws
+  /// std::invalid_argument and leaves the estimator untouched.
+  void update(const ZohGreyBoxRegressor& z, const ZohGreyBoxRegressor& phi,
+              const Eigen::Vector3d& y) {
+    if (!z.allFinite() || !phi.allFinite() || !y.allFinite()) {
+      throw std::invalid_argument("ZohGreyBoxRiv::update: non-finite instrument, regressor or "
+                                  "output at update " + std::to_string(updates_));
+    }
+    const double l = forgetting_factor_;
+    r_ = l * r_;
+    r_.noalias() += z * phi.transpose();
+    b_ = l * b_;
+    b_.noalias() += z * y.transpose();
+    zz_ = l * zz_ + z.cwiseAbs2();
+    pp_ = l * pp_ + phi.cwiseAbs2();
+    ++updates_;
+  }
+
+  /// Theta (8 x 3) over the first `active` parameters (7: no Coulomb column, whose parameters
+  /// are then 0). No allocation. False (theta untouched) while R is singular or badly
+  /// conditioned (fewer rows than parameters, or instruments that do not excite every
+  /// regressor direction). trace, when given, receives trace(R^-1) (the IV analogue of
+  /// trace(P), for logs).
+  bool solve(int active, ZohGreyBoxParameters& theta, double* trace = nullptr) const;
+
+  const Moment& moment() const { return r_; }
+  long long updates() const { return updates_; }
+  double forgetting_factor() const { return forgetting_factor_; }
+  void reset();
+
+ private:
+  double forgetting_factor_;
+  Moment r_ = Moment::Zero();
+  ZohGreyBoxParameters b_ = ZohGreyBoxParameters::Zero();
+  ZohGreyBoxRegressor zz_ = ZohGreyBoxRegressor::Zero(), pp_ = ZohGreyBoxRegressor::Zero();
+  long long updates_ = 0;
 };
 
 struct ZohConversion {
