@@ -7,6 +7,8 @@
 
 #include "flexid/ident/grey_box.hpp"
 #include "flexid/ident/grey_box_zoh.hpp"
+#include "flexid/model/params.hpp"
+#include "flexid/rig/live_rls.hpp"
 #include "flexid/ident/pem.hpp"
 #include "flexid/ident/rls.hpp"
 #include "flexid/model/polynomial.hpp"
@@ -54,6 +56,26 @@ void BM_RlsZohGreyBox3x8(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_RlsZohGreyBox3x8);
+
+// The whole per-sample cost of the live estimator in the rig's writer thread: gauge -> w
+// reconstruction, 50 Hz prefilter, the Rls<8, 3> update and the recursive-IV sums.
+// Arg: 1 with the IV (default), 0 least squares only.
+void BM_LiveRlsPush(benchmark::State& state) {
+  rig::LiveRlsOptions o;
+  o.instrument_delay = state.range(0) ? 3 : 0;
+  rig::LiveRls live(model::preset("ist-rig"), 1e-3, o);
+  long t = 0;
+  for (auto _ : state) {
+    const double theta = 0.005 * std::sin(2e-3 * t) + ((t / 20) & 1 ? 1e-3 : -1e-3);
+    const std::array<double, 3> kappa = {0.1 * std::sin(0.049 * t), 0.05 * std::sin(0.23 * t),
+                                         0.02 * std::cos(0.05 * t)};
+    live.push(theta, kappa, 0.1 * std::sin(0.37 * t));
+    ++t;
+  }
+  benchmark::DoNotOptimize(live.updates());
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_LiveRlsPush)->Arg(1)->Arg(0);
 
 void BM_RlsArx16(benchmark::State& state) {
   ident::Rls<16, 1> rls;

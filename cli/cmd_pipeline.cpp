@@ -224,7 +224,7 @@ void run(const PipelineArgs& a) {
       {"identify", "armax", d("ist-joint-prbs-kp45.csv"), "--orders", "6,6,4,1", "--input",
        "joint_ref_rad", "--output", "tip_m", "--estimate", "0:3.5", "--validate", "3.5:5.2",
        // Converges in about 355 iterations on this log (nearly singular information matrix:
-       // slow progress along a valley); 0.2 s.
+       // slow progress along a valley); 0.12 s.
        "--max-iterations", "1000", "--out", o("models/armax-joint.yaml")},
       [&] { return model_fit(o("models/armax-joint.yaml")); });
   add("model-report", "model report (fits, residuals, pole-zero map, Bode)",
