@@ -138,19 +138,7 @@ GreyBoxFit fit_grey_box(const Eigen::Ref<const Eigen::MatrixXd>& q,
   if ((ymeas.array() - ymeas.mean()).matrix().norm() > 0.0) {
     r.simulation_fit = {fit_percent(ymeas, ysim), 0};
   }
-  add_model_warnings(dm.transfer_function(0, 0), r.warnings);
-  // The rigid mode gives a pole at z = 1: not a warning worth raising for this arm.
-  std::erase_if(r.warnings, [](const std::string& w) {
-    return w.find("unstable model") != std::string::npos && w.find("|z| = 1)") != std::string::npos;
-  });
-  const Eigen::VectorXcd poles = fit.continuous.poles();
-  for (Eigen::Index i = 0; i < poles.size(); ++i) {
-    if (poles(i).real() > 1e-9 * std::max(1.0, std::abs(poles(i)))) {
-      r.warnings.push_back("unstable identified model: pole at s = " +
-                           std::to_string(poles(i).real()) + "+" +
-                           std::to_string(poles(i).imag()) + "j");
-    }
-  }
+  add_grey_box_model_warnings(fit.continuous, dm, r.warnings);
   if (o.coulomb_friction && rls.covariance().diagonal()(6) > 1e-2 * o.rls.initial_covariance) {
     r.warnings.push_back("poor excitation of the Coulomb friction regressor (theta' hardly "
                          "changes sign)");
@@ -159,6 +147,26 @@ GreyBoxFit fit_grey_box(const Eigen::Ref<const Eigen::MatrixXd>& q,
     r.warnings.push_back("poor excitation: the RLS covariance is still close to its prior");
   }
   return fit;
+}
+
+void add_grey_box_model_warnings(const model::LinearModel& continuous,
+                                 const model::LinearModel& discrete,
+                                 std::vector<std::string>& warnings) {
+  std::vector<std::string> found;
+  add_model_warnings(discrete.transfer_function(0, 0), found);
+  // The rigid mode gives a pole at z = 1: not a warning worth raising for this arm.
+  std::erase_if(found, [](const std::string& w) {
+    return w.find("unstable model") != std::string::npos && w.find("|z| = 1)") != std::string::npos;
+  });
+  warnings.insert(warnings.end(), found.begin(), found.end());
+  const Eigen::VectorXcd poles = continuous.poles();
+  for (Eigen::Index i = 0; i < poles.size(); ++i) {
+    if (poles(i).real() > 1e-9 * std::max(1.0, std::abs(poles(i)))) {
+      warnings.push_back("unstable identified model: pole at s = " +
+                         std::to_string(poles(i).real()) + "+" + std::to_string(poles(i).imag()) +
+                         "j");
+    }
+  }
 }
 
 }  // namespace flexid::ident

@@ -10,6 +10,7 @@
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "flexid/model/lsim.hpp"
+#include "ceres_support.hpp"
 
 namespace flexid::ident {
 namespace {
@@ -194,16 +195,6 @@ class OutputErrorCost : public ceres::CostFunction {
   Eigen::VectorXd fixed_;
   double step_;
 };
-
-Termination to_termination(const ceres::Solver::Summary& s) {
-  switch (s.termination_type) {
-    case ceres::CONVERGENCE: return Termination::kConverged;
-    case ceres::NO_CONVERGENCE:
-      return s.message.find("iterations") != std::string::npos ? Termination::kMaxIterations
-                                                               : Termination::kNoProgress;
-    default: return Termination::kFailed;
-  }
-}
 
 std::string format(double v, int precision = 5) {
   char b[64];
@@ -424,15 +415,8 @@ GreyBoxOeFit fit_grey_box_oe(const GreyBoxModel& start_model,
     OutputErrorCost* cost = new OutputErrorCost(d, scale, w, free, p, o.difference_step);
     ceres::Problem problem;
     problem.AddResidualBlock(cost, nullptr, x.data());
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_QR;
-    so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-    so.max_num_iterations = o.max_iterations;
-    so.function_tolerance = o.function_tolerance;
-    so.parameter_tolerance = o.parameter_tolerance;
-    so.gradient_tolerance = o.gradient_tolerance;
-    so.num_threads = 1;
-    so.logging_type = ceres::SILENT;
+    ceres::Solver::Options so = detail::dense_lm_options(
+        o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.gradient_tolerance);
     ceres::Solve(so, &problem, &summary);
     if (initial_cost < 0.0) initial_cost = summary.initial_cost;
     iterations += std::max(0, static_cast<int>(summary.iterations.size()) - 1);
@@ -532,7 +516,7 @@ GreyBoxOeFit fit_grey_box_oe(const GreyBoxModel& start_model,
                                   : "uniform-beam M (m00, rho), K (kappa), C symmetric (6)") +
                   (o.estimate_initial_state ? " + x0 (6)" : "") + " on " +
                   std::to_string(channels) + " sensors";
-  rep.termination = to_termination(summary);
+  rep.termination = detail::termination_from_ceres(summary.termination_type, summary.message);
   rep.iterations = iterations;
   rep.initial_cost = initial_cost;
   rep.final_cost = summary.final_cost;

@@ -336,19 +336,7 @@ ZohGreyBoxFit fit_grey_box_zoh(const Eigen::Ref<const Eigen::MatrixXd>& q,
   if (ysim.allFinite() && (ymeas.array() - ymeas.mean()).matrix().norm() > 0.0) {
     r.simulation_fit = {fit_percent(ymeas, ysim), 2};
   }
-  const model::LinearModel dm = model::c2d(fit.continuous, ts);
-  add_model_warnings(dm.transfer_function(0, 0), r.warnings);
-  std::erase_if(r.warnings, [](const std::string& w) {
-    return w.find("unstable model") != std::string::npos && w.find("|z| = 1)") != std::string::npos;
-  });
-  const Eigen::VectorXcd poles = fit.continuous.poles();
-  for (Eigen::Index i = 0; i < poles.size(); ++i) {
-    if (poles(i).real() > 1e-9 * std::max(1.0, std::abs(poles(i)))) {
-      r.warnings.push_back("unstable identified model: pole at s = " +
-                           std::to_string(poles(i).real()) + "+" +
-                           std::to_string(poles(i).imag()) + "j");
-    }
-  }
+  add_grey_box_model_warnings(fit.continuous, model::c2d(fit.continuous, ts), r.warnings);
   if (fit.structure_residual > 0.05) {
     r.warnings.push_back("the identified model has a direct torque -> q' path (structure "
                          "residual " + std::to_string(fit.structure_residual) +

@@ -18,6 +18,7 @@
 
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/simulator.hpp"
+#include "ceres_support.hpp"
 
 namespace flexid::ident {
 namespace {
@@ -663,16 +664,6 @@ class ProgressCallback : public ceres::IterationCallback {
   std::chrono::steady_clock::time_point t0_;
 };
 
-Termination to_termination(ceres::TerminationType t, const std::string& message) {
-  switch (t) {
-    case ceres::CONVERGENCE: return Termination::kConverged;
-    case ceres::NO_CONVERGENCE:
-      return message.find("iterations") != std::string::npos ? Termination::kMaxIterations
-                                                             : Termination::kNoProgress;
-    default: return Termination::kFailed;
-  }
-}
-
 std::string format(double v, int precision = 6) {
   char b[64];
   std::snprintf(b, sizeof b, "%.*g", precision, v);
@@ -796,15 +787,8 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
       if (std::isfinite(P.specs[i].z_lower)) problem.SetParameterLowerBound(x.data(), i, 1.0 + P.specs[i].z_lower);
       if (std::isfinite(P.specs[i].z_upper)) problem.SetParameterUpperBound(x.data(), i, 1.0 + P.specs[i].z_upper);
     }
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_QR;
-    so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-    so.max_num_iterations = o.max_iterations;
-    so.function_tolerance = o.function_tolerance;
-    so.parameter_tolerance = o.parameter_tolerance;
-    so.gradient_tolerance = o.gradient_tolerance;
-    so.num_threads = 1;  // the simulations run in parallel inside the evaluator
-    so.logging_type = ceres::SILENT;
+    ceres::Solver::Options so = detail::dense_lm_options(
+        o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.gradient_tolerance);
     ProgressCallback cb(o, pass, t0);
     so.callbacks.push_back(&cb);
     so.update_state_every_iteration = false;
@@ -957,7 +941,7 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
 
   out.ceres_brief = summary.BriefReport();
   out.ceres_full = summary.FullReport();
-  out.report.termination = to_termination(summary.termination_type, summary.message);
+  out.report.termination = detail::termination_from_ceres(summary.termination_type, summary.message);
   out.report.message = summary.message;
   out.report.iterations = iterations;
   out.report.initial_cost = initial_cost;

@@ -68,6 +68,13 @@ struct GreyBoxModel {
   model::LinearModel discrete(double ts, const Eigen::Ref<const Eigen::MatrixXd>& output_rows) const;
 };
 
+/// Report warnings every grey-box fit gives: those of add_model_warnings on the discrete tip
+/// model (except the rigid mode's pole at z = 1, which is physics) and one per continuous pole
+/// in the right half plane.
+void add_grey_box_model_warnings(const model::LinearModel& continuous,
+                                 const model::LinearModel& discrete,
+                                 std::vector<std::string>& warnings);
+
 struct GreyBoxFit {
   GreyBoxModel model;
   /// Theta (7 x 3) and its standard deviations (sigma_i sqrt(P_jj)).
