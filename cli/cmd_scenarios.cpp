@@ -23,6 +23,7 @@ struct Args {
   bool check_only = false;
   std::string backend;
   rig::SafetyLimits limits;
+  double settle_s = 1.0;
 };
 
 void run(const Args& a) {
@@ -41,6 +42,7 @@ void run(const Args& a) {
     o.log_dir = (std::filesystem::path(a.out) / "logs").string();
     o.overwrite_logs = a.force;
     o.limits = a.limits;
+    o.settle_s = a.settle_s;
     std::cout << "scenarios: through the rig loop on " << a.backend << ", logs in " << o.log_dir
               << "\n";
   }
@@ -88,6 +90,9 @@ const bool registered = register_command("scenarios", [](CLI::App& app) {
                 "With --backend: |torque| clamp [N m]")->capture_default_str();
   r->add_option("--rate-limit", args->limits.torque_rate_limit_n_m_per_s,
                 "With --backend: |dtorque/dt| limit [N m/s]")->capture_default_str();
+  r->add_option("--settle", args->settle_s,
+                "With --backend udp://: seconds to wait between runs for the arm to come to rest")
+      ->capture_default_str();
   r->add_option("--sensor-timeout", args->limits.sensor_timeout_periods,
                 "With --backend: periods without fresh data before stopping")
       ->capture_default_str();

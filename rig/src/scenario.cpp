@@ -389,8 +389,12 @@ Eigen::MatrixXd run_on_backend(const ScenarioFile& f,
                                const model::PhysicalParams& rig, const Perturbation& p,
                                const NoiseScales& noise, std::uint64_t seed,
                                const BackendSpec& spec, const ScenarioRunOptions& o,
-                               const std::string& log_path, std::string& status) {
+                               const std::string& log_path, bool first_run,
+                               std::string& status) {
   const double ts = ctrl->sample_period_s();
+  if (spec.kind == BackendSpec::Kind::kUdp && !first_run && o.settle_s > 0.0) {
+    std::this_thread::sleep_for(std::chrono::duration<double>(o.settle_s));
+  }
   std::unique_ptr<Backend> backend;
   if (spec.kind == BackendSpec::Kind::kSim) {
     SimBackendOptions so;
@@ -688,7 +692,7 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& f, const ScenarioR
                                         (log_dir / (res.controller + "-" + res.scenario + "-" +
                                                     std::to_string(res.repetition) + ".csv"))
                                             .string(),
-                                        res.status)
+                                        i == 0, res.status)
                        : simulate(f, *ctrl, rig, p, noise, res.seed, res.status);
         scenario_metrics(log.col(0), log.col(1), log.col(2), log.col(3), log.col(4), f.task.tf_s,
                          f.settle_band_m, res);

@@ -122,6 +122,9 @@ struct ScenarioRunOptions {
   bool overwrite_logs = false;  ///< Replace existing logs in log_dir (else an error).
   SafetyLimits limits;          ///< Backend runs: the loop's limits.
   bool realtime = false;        ///< Backend runs: SCHED_FIFO + mlockall for the loop thread.
+  /// udp runs: wait this long before each run after the first, so that the arm (which keeps
+  /// its state between runs) is at rest when calibration zeroes the encoder and the gauges.
+  double settle_s = 1.0;
 };
 
 /// Runs every controller x scenario x repetition. Deterministic for the file's seed: each run's
