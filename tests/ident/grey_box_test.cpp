@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 
 #include <gtest/gtest.h>
 
@@ -241,6 +242,44 @@ TEST(ZohGreyBox, RejectsBadInput) {
   const Eigen::VectorXd flat = Eigen::VectorXd::Constant(100, 0.1);
   EXPECT_THROW(fit_grey_box_zoh(simulate_ist_rig(100, 12).q, flat, 0.5e-3, s.tip_row),
                std::invalid_argument);
+}
+
+// The recursive IV against the errors-in-variables closed form: rows y = Theta^T phi with the
+// regressors observed through white noise of the same power as the signal (LS then attenuates
+// Theta by about half: E[phi phi^T] = 2 I, E[phi y^T] = Theta), and the noise-free regressors as
+// instruments. IV is consistent, LS is not; without noise IV is exact.
+TEST(ZohGreyBoxRiv, InstrumentsRemoveTheErrorsInVariablesBiasThatLeastSquaresKeeps) {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g(0.0, 1.0);
+  ZohGreyBoxParameters truth;
+  for (int i = 0; i < truth.size(); ++i) truth.data()[i] = g(rng);
+  ZohGreyBoxRiv noisy, clean;
+  Eigen::Matrix<double, kZohGreyBoxParameters, kZohGreyBoxParameters> phi_phi =
+      Eigen::MatrixXd::Zero(kZohGreyBoxParameters, kZohGreyBoxParameters);
+  ZohGreyBoxParameters phi_y = ZohGreyBoxParameters::Zero();
+  ZohGreyBoxParameters theta;
+  EXPECT_FALSE(noisy.solve(8, theta));  // no rows yet
+  for (int k = 0; k < 40000; ++k) {
+    ZohGreyBoxRegressor z, phi;
+    for (int j = 0; j < kZohGreyBoxParameters; ++j) z(j) = g(rng);
+    for (int j = 0; j < kZohGreyBoxParameters; ++j) phi(j) = z(j) + g(rng);
+    const Eigen::Vector3d y = truth.transpose() * z;
+    noisy.update(z, phi, y);
+    clean.update(z, z, y);
+    phi_phi += phi * phi.transpose();
+    phi_y += phi * y.transpose();
+  }
+  ASSERT_TRUE(noisy.solve(8, theta));
+  const double iv_error = (theta - truth).norm() / truth.norm();
+  const ZohGreyBoxParameters ls = phi_phi.ldlt().solve(phi_y);
+  const double ls_error = (ls - truth).norm() / truth.norm();
+  EXPECT_LT(iv_error, 0.03);  // statistical: ~ sqrt(2 * 8 / 40000) per entry
+  EXPECT_NEAR(ls_error, 0.5, 0.05);
+  ASSERT_TRUE(clean.solve(8, theta));
+  EXPECT_LT((theta - truth).norm() / truth.norm(), 1e-10);
+  ZohGreyBoxRegressor bad = ZohGreyBoxRegressor::Zero();
+  bad(2) = std::nan("");
+  EXPECT_THROW(noisy.update(bad, bad, Eigen::Vector3d::Zero()), std::invalid_argument);
 }
 
 // Output error (grey_box_oe.hpp). The rig's sensors on the linear N = 1 ist-rig model: the
