@@ -12,6 +12,7 @@
 
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/simulator.hpp"
+#include "energy_drift.hpp"
 
 // Allocation counter: malloc (which operator new and Eigen's aligned_malloc call) is interposed
 // in this test binary and forwards to glibc; it counts only while g_count_allocations is set.
@@ -172,30 +173,9 @@ TEST(SimulatorFast, SpinUpWithStickSlipMatchesCvodesStatesAndSwitchTimes) {
 
 TEST(SimulatorFast, EnergyDriftBelowOnePpmOverTenSecondsWithoutDampingFrictionOrTorque) {
   for (int elements : {1, 2, 4}) {
-    SimulatorOptions o = fast_options(elements);
-    o.structural_damping = false;
-    o.friction = false;
-    PhysicalParams p = preset("ist");
-    p.tip_mass_kg = 0.02;
-    Simulator sim(p, o);
-    const int n = sim.link().dofs(), ne = n - 1;
-    // Released from the static shape under a tip load (2 cm) on a hub spinning at 3 rad/s: the
-    // Coriolis and centrifugal terms are active all the time.
-    const MatrixXd kee = sim.link().stiffness().bottomRightCorner(ne, ne);
-    VectorXd w = kee.ldlt().solve(VectorXd::Unit(ne, ne - 2));
-    w *= 0.02 / w(ne - 2);
-    VectorXd q = VectorXd::Zero(n), qd = VectorXd::Zero(n);
-    q.tail(ne) = w;
-    qd(0) = 3.0;
-    sim.reset({q, qd, 0.0});
-    const double e0 = sim.energy_j();
-    double worst = 0.0;
-    for (int k = 0; k < 10000; ++k) {
-      sim.step(0.0);
-      worst = std::max(worst, std::abs(sim.energy_j() - e0) / e0);
-    }
-    EXPECT_LT(worst, 1e-6) << "elements " << elements;
-    EXPECT_GT(std::abs(sim.hub_angle_rad()), 20.0);
+    const test::EnergyDrift d = test::energy_drift_of_a_spinning_release(fast_options(elements));
+    EXPECT_LT(d.worst_relative, 1e-6) << "elements " << elements;
+    EXPECT_GT(std::abs(d.final_hub_angle_rad), 20.0);  // it really did spin
   }
 }
 
