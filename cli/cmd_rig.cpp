@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "command.hpp"
+#include "safety_options.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/rig/loop.hpp"
 #include "flexid/rig/replay_backend.hpp"
@@ -28,9 +29,7 @@ struct RigArgs {
   std::string preset = "ist-rig";
   std::string params_file;
   double period_s = 1e-3;
-  double torque_limit = 2.0, rate_limit = 400.0, joint_min = -1.8, joint_max = 1.8;
-  double tip_limit = 0.045;
-  int timeout_periods = 2;
+  rig::SafetyLimits limits;
   int calibration_samples = 200;
   bool no_realtime = false;
   double gauge_noise = 0.0;
@@ -72,12 +71,7 @@ void run(const RigArgs& a, bool excite) {
 
   rig::LoopOptions o;
   o.duration_s = a.duration_s;
-  o.limits.torque_limit_n_m = a.torque_limit;
-  o.limits.torque_rate_limit_n_m_per_s = a.rate_limit;
-  o.limits.joint_min_rad = a.joint_min;
-  o.limits.joint_max_rad = a.joint_max;
-  o.limits.tip_deflection_limit_m = a.tip_limit;
-  o.limits.sensor_timeout_periods = a.timeout_periods;
+  o.limits = a.limits;
   o.realtime = !a.no_realtime;
   o.calibration_samples = backend->describe().rfind("replay:", 0) == 0 ? 0 : a.calibration_samples;
   o.log_path = a.out;
@@ -127,13 +121,7 @@ void add_common(CLI::App* cmd, RigArgs& a) {
   cmd->add_option("--preset", a.preset, "Rig parameters for sim (ist, ist-rig)")->capture_default_str();
   cmd->add_option("--params", a.params_file, "Rig parameters YAML instead of a preset");
   cmd->add_option("--period", a.period_s, "Loop period [s] (sim; udp: the target's)")->capture_default_str();
-  cmd->add_option("--torque-limit", a.torque_limit, "|torque| clamp [N m]")->capture_default_str();
-  cmd->add_option("--rate-limit", a.rate_limit, "|dtorque/dt| limit [N m/s]")->capture_default_str();
-  cmd->add_option("--joint-min", a.joint_min, "Joint soft limit [rad]")->capture_default_str();
-  cmd->add_option("--joint-max", a.joint_max, "Joint soft limit [rad]")->capture_default_str();
-  cmd->add_option("--tip-limit", a.tip_limit, "Tip deflection limit from the gauges [m]")->capture_default_str();
-  cmd->add_option("--sensor-timeout", a.timeout_periods, "Periods without fresh data before stopping")
-      ->capture_default_str();
+  add_safety_limit_options(cmd, a.limits);
   cmd->add_option("--calibration-samples", a.calibration_samples, "Samples averaged for encoder zero and gauge offsets")
       ->capture_default_str();
   cmd->add_option("--gauge-noise", a.gauge_noise, "sim: gauge noise std [1/m]")->capture_default_str();

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "command.hpp"
+#include "safety_options.hpp"
 #include "flexid/rig/scenario.hpp"
 #include "output_file.hpp"
 
@@ -23,7 +24,7 @@ struct Args {
   bool check_only = false;
   std::string backend;
   rig::SafetyLimits limits;
-  double settle_s = 1.0;
+  double settle_s = rig::ScenarioRunOptions{}.settle_s;
 };
 
 void run(const Args& a) {
@@ -86,16 +87,10 @@ const bool registered = register_command("scenarios", [](CLI::App& app) {
   r->add_option("--backend", args->backend,
                 "Run through the rig loop on sim, sim:fast or udp://HOST:PORT (default: the "
                 "in-process simulator); logs in OUT/logs");
-  r->add_option("--torque-limit", args->limits.torque_limit_n_m,
-                "With --backend: |torque| clamp [N m]")->capture_default_str();
-  r->add_option("--rate-limit", args->limits.torque_rate_limit_n_m_per_s,
-                "With --backend: |dtorque/dt| limit [N m/s]")->capture_default_str();
   r->add_option("--settle", args->settle_s,
                 "With --backend udp://: seconds to wait between runs for the arm to come to rest")
       ->capture_default_str();
-  r->add_option("--sensor-timeout", args->limits.sensor_timeout_periods,
-                "With --backend: periods without fresh data before stopping")
-      ->capture_default_str();
+  add_safety_limit_options(r, args->limits, "With --backend: ");
   r->callback([args] { run(*args); });
 });
 
