@@ -1,5 +1,6 @@
 #include "flexid/rig/loop.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include <gtest/gtest.h>
@@ -229,17 +230,24 @@ void expect_live_rls_converges(double encoder_counts_per_rev, double gauge_noise
   ASSERT_TRUE(r.clean) << r.stop_reason;
   ASSERT_TRUE(r.rls_model.has_value());
   const Eigen::Matrix<double, 7, 3> truth = LiveRls::model_parameters(so.rig.params);
+  double worst_parameter = 0.0;
   for (int i = 0; i < 3; ++i) {
     for (int j : {0, 1, 5}) {
       if (std::abs(truth(j, i)) < 1e-9) continue;
       EXPECT_NEAR(r.rls_parameters(j, i), truth(j, i), tolerance * std::abs(truth(j, i)))
           << "parameter " << j << " of row " << i;
+      worst_parameter = std::max(
+          worst_parameter, std::abs(r.rls_parameters(j, i) - truth(j, i)) / std::abs(truth(j, i)));
     }
   }
   const model::FlexibleLinkModel link(so.rig.params, 1);
   const Eigen::VectorXd w = link.natural_frequencies_rad_s();
   EXPECT_NEAR(r.rls_modes->frequency_rad_s[0], w(0), tolerance * w(0));
   EXPECT_NEAR(r.rls_modes->frequency_rad_s[1], w(1), tolerance * w(1));
+  std::printf("%.0f counts/rev, gauge noise %g: worst H/g error %.3g %%, modes %.3g %% / %.3g %%\n",
+              encoder_counts_per_rev, gauge_noise_std, 100.0 * worst_parameter,
+              100.0 * std::abs(r.rls_modes->frequency_rad_s[0] - w(0)) / w(0),
+              100.0 * std::abs(r.rls_modes->frequency_rad_s[1] - w(1)) / w(1));
   const datasets::Dataset d = datasets::read_log(o.log_path);
   EXPECT_TRUE(d.has("ctrl_rls_omega1_rad_s"));
   EXPECT_TRUE(d.has("ctrl_rls_ptrace_1"));
