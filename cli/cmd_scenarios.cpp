@@ -25,6 +25,7 @@ struct Args {
   std::string backend;
   rig::SafetyLimits limits;
   double settle_s = rig::ScenarioRunOptions{}.settle_s;
+  bool no_realtime = false;
 };
 
 void run(const Args& a) {
@@ -44,6 +45,7 @@ void run(const Args& a) {
     o.overwrite_logs = a.force;
     o.limits = a.limits;
     o.settle_s = a.settle_s;
+    o.realtime = !a.no_realtime;
     std::cout << "scenarios: through the rig loop on " << a.backend << ", logs in " << o.log_dir
               << "\n";
   }
@@ -91,6 +93,8 @@ const bool registered = register_command("scenarios", [](CLI::App& app) {
                 "With --backend udp://: seconds to wait between runs for the arm to come to rest")
       ->capture_default_str();
   add_safety_limit_options(r, args->limits, "With --backend: ");
+  r->add_flag("--no-realtime", args->no_realtime,
+              "With --backend sim or udp://: do not request SCHED_FIFO / mlockall for the loop");
   r->callback([args] { run(*args); });
 });
 

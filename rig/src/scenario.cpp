@@ -415,7 +415,7 @@ Eigen::MatrixXd run_on_backend(const ScenarioFile& f,
   LoopOptions lo;
   lo.duration_s = f.task.duration_s;
   lo.limits = o.limits;
-  lo.realtime = o.realtime;
+  lo.realtime = o.realtime && (spec.kind == BackendSpec::Kind::kUdp || spec.realtime);
   lo.log_path = log_path;
   lo.overwrite = o.overwrite_logs || o.log_dir.empty();
   lo.metadata.has_params = true;

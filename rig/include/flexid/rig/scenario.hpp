@@ -121,7 +121,10 @@ struct ScenarioRunOptions {
   std::string log_dir;
   bool overwrite_logs = false;  ///< Replace existing logs in log_dir (else an error).
   SafetyLimits limits;          ///< Backend runs: the loop's limits.
-  bool realtime = false;        ///< Backend runs: SCHED_FIFO + mlockall for the loop thread.
+  /// Backend runs on a paced backend (sim, udp): SCHED_FIFO + mlockall for the loop thread when
+  /// permitted, as `rig run` does. Never for sim:fast, whose loop runs flat out and would
+  /// starve the machine at real-time priority.
+  bool realtime = false;
   /// udp runs: wait this long before each run after the first, so that the arm (which keeps
   /// its state between runs) is at rest when calibration zeroes the encoder and the gauges.
   double settle_s = 1.0;
