@@ -212,22 +212,33 @@ TEST(Emulator, RigStopsWithinTwoPeriodsWhenTheDeviceStalls) {
       << "torque off " << ::testing::PrintToString(latencies) << " periods after the last sample";
 }
 
+// Isolated losses must not stop a run with a 5-period watchdog. A fresh-clone ctest once
+// tripped it anyway: the guest stalled the thread (docs/benchmarks.md, platform baseline), not
+// five packets in a row lost (5 % loss: 3e-7). So, as for the stall test, up to three runs, and
+// one must finish cleanly with the losses and duplicates counted.
 TEST(Emulator, InjectedLossAndDuplicatesAreDroppedAndCounted) {
   const auto dir = test::scratch_dir("emu-loss");
-  EmulatorOptions eo;
-  eo.faults.loss_probability = 0.05;
-  eo.faults.duplicate_probability = 0.05;
-  EmulatorThread emu(eo);
-  UdpBackend udp(udp_to(emu.port()));
-  auto c = make_excitation_controller("zero", 1e-3);
-  LoopOptions o = test::udp_options(dir + "/loss.csv", 1.0);
-  o.limits.sensor_timeout_periods = 5;  // Isolated losses must not stop the run.
-  const RunReport r = run_loop(udp, *c, o);
-  EXPECT_TRUE(r.clean) << r.stop_reason;
-  EXPECT_GT(r.counters.sensor.duplicates, 0u);
-  EXPECT_GT(r.counters.sensor.lost, 0u);
-  const EmulatorStats s = emu.stats();
-  EXPECT_GT(s.sensor_lost_injected, 0u);
+  std::string reasons;
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    EmulatorOptions eo;
+    eo.faults.loss_probability = 0.05;
+    eo.faults.duplicate_probability = 0.05;
+    EmulatorThread emu(eo);
+    UdpBackend udp(udp_to(emu.port()));
+    auto c = make_excitation_controller("zero", 1e-3);
+    LoopOptions o = test::udp_options(dir + "/loss.csv", 1.0);
+    o.limits.sensor_timeout_periods = 5;
+    const RunReport r = run_loop(udp, *c, o);
+    if (!r.clean) {
+      reasons += r.stop_reason + "; ";
+      continue;
+    }
+    EXPECT_GT(r.counters.sensor.duplicates, 0u);
+    EXPECT_GT(r.counters.sensor.lost, 0u);
+    EXPECT_GT(emu.stats().sensor_lost_injected, 0u);
+    return;
+  }
+  ADD_FAILURE() << "no clean run in three: " << reasons;
 }
 
 }  // namespace
