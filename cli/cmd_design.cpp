@@ -7,9 +7,12 @@
 #include "command.hpp"
 #include "flexid/control/designs.hpp"
 #include "flexid/control/normal_form.hpp"
-#include "flexid/datasets/params_io.hpp"
+#include "flexid/datasets/dataset.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/yaml_io.hpp"
+#include "flexid/ident/model_conversion.hpp"
 #include "flexid/model/flexible_link.hpp"
+#include "flexid/model/reconstruction.hpp"
 #include "flexid/model/simulator.hpp"
 
 namespace flexid::cli {
@@ -18,7 +21,9 @@ namespace {
 struct DesignArgs {
   std::string kind;
   std::string model_file, preset, task_file, out, sim_preset = "ist-rig";
-  int elements = 1;
+  int elements = 0;  ///< 0: the model file's (1 for a preset).
+  double fast_zero_ratio = 10.0, cancellation_tolerance = 1e-2;
+  double joint_kp = NAN, joint_kv = NAN, velocity_filter_hz = NAN;
   double ts = 1e-3;
   double yf = NAN, tf = NAN, y0 = 0.0;
   // inversion
@@ -35,24 +40,74 @@ struct DesignArgs {
   double duration = 0.0;
 };
 
-model::LinearModel design_model(const DesignArgs& a, model::PhysicalParams* params) {
-  using model::OutputChannel;
-  const std::vector<OutputChannel> outs = {OutputChannel::kTip, OutputChannel::kHub,
-                                           OutputChannel::kGauge1, OutputChannel::kGauge2,
-                                           OutputChannel::kGauge3};
+// The design model, from a preset or any model file (datasets/model_file.hpp), and the rig
+// simulated with --simulate (the physical model's own parameters, else --sim-preset).
+ident::DesignModel design_model(const DesignArgs& a, model::PhysicalParams* params) {
   if (!a.preset.empty() && !a.model_file.empty()) throw UsageError("give --model or --preset, not both");
+  datasets::ModelFile file;
+  std::string where;
   if (!a.preset.empty()) {
-    *params = model::preset(a.preset);
-    return model::FlexibleLinkModel(*params, a.elements).state_space(outs);
+    file.kind = datasets::ModelKind::kPhysical;
+    file.params = model::preset(a.preset);
+    file.preset = a.preset;
+    file.inputs = {std::string(datasets::columns::kTorque)};
+    file.outputs = {std::string(datasets::columns::kTip)};
+    where = "preset " + a.preset;
+  } else {
+    if (a.model_file.empty()) throw UsageError("--model FILE or --preset NAME is required");
+    file = datasets::load_model_file(a.model_file);
+    where = a.model_file;
   }
-  if (a.model_file.empty()) throw UsageError("--model FILE or --preset NAME is required");
-  const datasets::YamlReader doc = datasets::YamlReader::open(a.model_file);
-  if (doc.has("A")) {
-    *params = model::preset(a.sim_preset);
-    return datasets::read_linear_model(doc);
+  if (a.elements > 0 && file.kind != datasets::ModelKind::kPhysical) {
+    throw UsageError("--elements applies to physical models; " + where + " is a " +
+                     datasets::to_string(file.kind) + " model");
   }
-  *params = datasets::load_params(a.model_file);
-  return model::FlexibleLinkModel(*params, a.elements).state_space(outs);
+  *params = file.kind == datasets::ModelKind::kPhysical ? file.params : model::preset(a.sim_preset);
+  ident::DesignConversionOptions co;
+  co.elements = a.elements > 0 ? a.elements : (a.preset.empty() ? 0 : 1);
+  co.fast_zero_ratio = a.fast_zero_ratio;
+  co.cancellation_tolerance = a.cancellation_tolerance;
+  ident::DesignModel dm = ident::design_model(file, co, where);
+  std::fprintf(stderr, "model: %s (%s%s)\n", where.c_str(), datasets::to_string(file.kind).c_str(),
+               file.structure.empty() ? "" : (", " + file.structure).c_str());
+  for (const auto& n : dm.notes) std::fprintf(stderr, "  %s\n", n.c_str());
+  return dm;
+}
+
+// A model of the PD-closed joint loop (input joint_ref_rad, seed ch. 5) runs under the gains it
+// was identified with: from the file's joint_loop, or given.
+void joint_loop_options(const DesignArgs& a, const ident::DesignModel& dm,
+                        control::InversionDesignOptions& o) {
+  const std::string name = a.model_file.empty() ? "the model" : a.model_file;
+  if (!a.joint_input) {
+    throw UsageError(name + ": its input is " + dm.input +
+                     " (a model of the PD joint loop): plan the joint reference with --joint-input");
+  }
+  double kp = a.joint_kp, kv = a.joint_kv, filter_hz = a.velocity_filter_hz;
+  if (dm.joint_loop) {
+    const auto& j = *dm.joint_loop;
+    const auto differs = [](double given, double recorded) {
+      return std::isfinite(given) && std::abs(given - recorded) > 1e-12 * std::abs(recorded);
+    };
+    if (differs(kp, j.kp_n_m_per_rad) || differs(kv, j.kv_n_m_s_per_rad)) {
+      std::fprintf(stderr,
+                   "warning: --joint-kp/--joint-kv differ from the gains the model was "
+                   "identified under (kp = %.6g, kv = %.6g): the plan assumes the recorded loop\n",
+                   j.kp_n_m_per_rad, j.kv_n_m_s_per_rad);
+    }
+    if (!std::isfinite(kp)) kp = j.kp_n_m_per_rad;
+    if (!std::isfinite(kv)) kv = j.kv_n_m_s_per_rad;
+    if (!std::isfinite(filter_hz)) filter_hz = j.velocity_filter_hz;
+  }
+  if (!std::isfinite(kp) || !std::isfinite(kv)) {
+    throw UsageError(name + " records no joint loop (joint_loop: kp, kv): give --joint-kp and "
+                     "--joint-kv, the PD gains the model was identified under");
+  }
+  if (!std::isfinite(filter_hz)) filter_hz = 0.0;
+  o.model_is_joint_loop = true;
+  o.joint_kp = kp;
+  o.joint_kv = kv;
+  o.rate_filter_s = control::rate_filter_time_constant_s(filter_hz, a.ts);
 }
 
 void read_task(DesignArgs& a) {
@@ -68,10 +123,30 @@ void read_task(DesignArgs& a) {
   }
 }
 
+// How the rig reconstructs the tip from its encoder and gauges (one element; the rig's gauges):
+// the observer's measurement for a model whose only output is the tip.
+Eigen::RowVectorXd tip_weights(const model::PhysicalParams& rig) {
+  std::vector<model::GaugeCalibration> gauges;
+  for (double x : rig.gauge_positions_m) gauges.push_back({.position_m = x});
+  if (gauges.size() != 3) return {};
+  return model::tip_reconstruction_weights(model::FlexibleLinkModel(rig, 1), gauges);
+}
+
 void run(DesignArgs a) {
   read_task(a);
   model::PhysicalParams params;
-  const model::LinearModel g = design_model(a, &params);
+  const ident::DesignModel dm = design_model(a, &params);
+  const model::LinearModel& g = dm.model;
+  const bool joint_loop_model = dm.input == datasets::columns::kJointReference;
+  if (joint_loop_model && a.kind != "inversion") {
+    throw UsageError((a.model_file.empty() ? std::string("the model") : a.model_file) +
+                     ": its input is joint_ref_rad (a model of the PD joint loop); " + a.kind +
+                     " commands torque and needs a torque-input model (torque_Nm)");
+  }
+  if (!joint_loop_model && dm.input != datasets::columns::kTorque) {
+    throw UsageError((a.model_file.empty() ? std::string("the model") : a.model_file) +
+                     ": its input is '" + dm.input + "'; a design needs torque_Nm or joint_ref_rad");
+  }
   std::shared_ptr<const control::Controller> c;
   double motion_end = 0.0, default_duration = 5.0;
   if (a.kind == "inversion") {
@@ -86,6 +161,15 @@ void run(DesignArgs a) {
     o.kv = a.kv;
     o.joint_input = a.joint_input;
     o.joint_pole_rad_s = a.pole;
+    if (joint_loop_model) joint_loop_options(a, dm, o);
+    if (!joint_loop_model && control::find_output(g, "hub") < 0 && (a.kp != 0 || a.kv != 0)) {
+      throw UsageError(
+          (a.model_file.empty() ? std::string("the model") : a.model_file) +
+          " has no joint-angle output (joint_angle_rad): the torque-input inversion closes its "
+          "joint PD on the planned joint angle (seed sec. 3.3.1). Use a model with the joint "
+          "angle (flexid greybox), a joint-loop model with --joint-input (seed ch. 5), or "
+          "--kp 0 --kv 0 for the feedforward torque alone");
+    }
     const control::InversionDesign d = control::design_inversion(g, o);
     std::fprintf(stderr,
                  "plan: %d conditions, condition number %.3g (monomials of t: %.3g), "
@@ -112,6 +196,7 @@ void run(DesignArgs a) {
     o.k2 = a.k2;
     o.max_speed = a.max_speed;
     o.sample_period_s = a.ts;
+    o.observer.tip_weights = tip_weights(params);
     const control::ImcDesign d = control::design_pf_imc(g, o);
     std::fprintf(stderr, "LQR residual %.2g, regulator residual %.2g over %d speeds in [0, %g]\n",
                  d.care_residual, d.max_regulator_residual, static_cast<int>(d.speeds.size()), a.max_speed);
@@ -132,6 +217,7 @@ void run(DesignArgs a) {
     o.leader_weight = a.leader_weight;
     o.min_speed = a.min_speed;
     o.max_speed = a.max_path_speed;
+    o.observer.tip_weights = tip_weights(params);
     const control::NormalFormDesign d = control::design_pf_normal(g, o);
     std::fprintf(stderr,
                  "normal form: relative degree %d, %d unstable zero(s), beta %.4g; path plan %d "
@@ -174,9 +260,17 @@ void run(DesignArgs a) {
 }
 
 void add_common(CLI::App* cmd, std::shared_ptr<DesignArgs> a) {
-  cmd->add_option("--model", a->model_file, "LinearModel YAML (outputs tip, hub, gauge1..3) or physical-parameter YAML");
+  cmd->add_option("--model", a->model_file,
+                  "Model file of any kind (flexid model, identify, greybox, refine, rig --live-rls; "
+                  "docs/model-format.md)");
   cmd->add_option("--preset", a->preset, "Physical preset (ist, ist-rig) instead of --model");
-  cmd->add_option("--elements", a->elements, "Hermite elements for a physical model")->capture_default_str();
+  cmd->add_option("--elements", a->elements, "Hermite elements for a physical model (default: the file's; 1 for a preset)");
+  cmd->add_option("--fast-zero-ratio", a->fast_zero_ratio,
+                  "Identified models: drop zeros beyond this multiple of the largest pole modulus")
+      ->capture_default_str();
+  cmd->add_option("--cancellation-tolerance", a->cancellation_tolerance,
+                  "Identified models: drop pole/zero pairs closer than this (relative to |pole|)")
+      ->capture_default_str();
   cmd->add_option("--task", a->task_file, "Task YAML (yf_m, tf_s, y0_m; path, wd, speed, a1, a2, ms)");
   cmd->add_option("--yf", a->yf, "Final tip position [m]");
   cmd->add_option("--tf", a->tf, "Motion time [s]");
@@ -201,6 +295,12 @@ const bool registered = register_command("design", [](CLI::App& app) {
     cmd->add_option("--kv", a->kv, "Joint PD derivative gain")->capture_default_str();
     cmd->add_flag("--joint-input", a->joint_input, "Plan theta_r for a PD joint loop (seed sec. 3.3.2)");
     cmd->add_option("--pole", a->pole, "Joint loop double pole [rad/s] with --joint-input")->capture_default_str();
+    cmd->add_option("--joint-kp", a->joint_kp,
+                    "Joint-loop model (input joint_ref_rad): PD kp it was identified under "
+                    "[N m/rad] (default: the file's joint_loop)");
+    cmd->add_option("--joint-kv", a->joint_kv, "Joint-loop model: PD kv [N m s/rad] (default: the file's)");
+    cmd->add_option("--velocity-filter-hz", a->velocity_filter_hz,
+                    "Joint-loop model: the PD's velocity low-pass [Hz] (default: the file's; 0: none)");
     cmd->add_flag("--seed-constraints", a->seed_constraints, "Only the 12 conditions of seed eq. (3.20)");
     cmd->callback([a] { run(*a); });
   }

@@ -16,9 +16,10 @@
 #include <sstream>
 
 #include "command.hpp"
+#include "output_file.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/params_io.hpp"
-#include "flexid/datasets/yaml_io.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/ident/grey_box.hpp"
 #include "flexid/ident/grey_box_oe.hpp"
 #include "flexid/ident/grey_box_zoh.hpp"
@@ -229,21 +230,52 @@ void run(const GreyBoxArgs& a) {
             << "physical model tip zeros:" << roots_text(physical.zeros()) << "\n";
   for (const auto& w : report.warnings) std::cout << "warning: " << w << "\n";
   if (a.out.empty()) return;
-  datasets::YamlWriter w;
-  datasets::write_linear_model(w, m);
-  w.write("method", a.method == "zoh"     ? "greybox-zoh"
-                    : a.method == "sg-oe" ? "greybox-rls-oe"
-                                          : "greybox-rls");
-  w.write("fit_percent", report.simulation_fit.percent);
-  w.write("fit_kind", "simulation");
-  // Continuous H, J, g, h (7 x 3, seed eq. 4.50 layout); the standard deviations are those of
-  // the estimated parameters (sg, sg-oe: the same 7 x 3; zoh: the 8 x 3 discrete regression).
-  w.write("parameters", parameters);
-  w.write("parameter_std", parameter_std);
-  w.write("poles", roots_matrix(m.poles()));
-  w.write("zeros", roots_matrix(m.zeros(0, 0)));
-  w.write("coulomb_friction_n_m", gb.coulomb_friction_n_m() + 0.0);  // + 0.0: no "-0"
-  w.save(a.out, a.force);
+  // The model file (kind state_space, continuous, outputs tip, hub, gauges): what design,
+  // validate and report read; H, J, g, h and their standard deviations are the estimate.
+  datasets::ModelFile f;
+  f.kind = datasets::ModelKind::kStateSpace;
+  f.method = a.method == "zoh" ? "greybox-zoh" : a.method == "sg-oe" ? "greybox-rls-oe" : "greybox-rls";
+  f.structure = std::string("grey-box M, C, K (") + method_label + "), " +
+                std::to_string(m.states()) + " states";
+  f.command = own_command_line();
+  f.logs = {a.log};
+  f.inputs = {std::string(datasets::columns::kTorque)};
+  for (const auto& o : m.output_names) f.outputs.push_back(datasets::column_of_channel(o));
+  f.state_space = m;
+  f.fit_percent = report.simulation_fit.percent;
+  f.fit_kind = report.simulation_fit.label();
+  f.fit_data = "estimation";
+  f.warnings = report.warnings;
+  // Theta's layout (seed eq. 4.50): column i holds row i of q'' = H q + J q' + g tau + h s.
+  const bool continuous_layout = parameters.rows() == 7;
+  for (Eigen::Index i = 0; i < parameters.cols(); ++i) {
+    const std::string eq = std::to_string(i + 1);
+    for (Eigen::Index r = 0; r < parameters.rows(); ++r) {
+      std::string name;
+      if (!continuous_layout) {
+        name = "theta(" + std::to_string(r + 1) + "," + eq + ")";
+      } else if (r < 2) {
+        name = "H(" + eq + "," + std::to_string(r + 2) + ")";
+      } else if (r < 5) {
+        name = "J(" + eq + "," + std::to_string(r - 1) + ")";
+      } else {
+        name = (r == 5 ? "g(" : "h(") + eq + ")";
+      }
+      f.estimate.names.push_back(name);
+    }
+  }
+  f.estimate.values = Eigen::Map<const Eigen::VectorXd>(parameters.data(), parameters.size());
+  if (parameter_std.size() == parameters.size()) {
+    f.estimate.standard_deviations =
+        Eigen::Map<const Eigen::VectorXd>(parameter_std.data(), parameter_std.size());
+    for (auto& sd : f.estimate.standard_deviations) {
+      if (!std::isfinite(sd)) sd = INFINITY;
+    }
+  }
+  f.details = {{"poles", roots_matrix(m.poles())},
+               {"tip_zeros", roots_matrix(m.zeros(0, 0))},
+               {"coulomb_friction_n_m", gb.coulomb_friction_n_m() + 0.0}};  // + 0.0: no "-0"
+  datasets::save_model_file(a.out, f, a.force);
   std::cout << "wrote " << a.out << "\n";
 }
 
@@ -275,7 +307,7 @@ const bool registered = register_command("greybox", [](CLI::App& app) {
                   "zoh: instrumental-variable refinements after least squares (0: plain LS)")
       ->capture_default_str();
   cmd->add_flag("--coulomb", args->coulomb, "zoh: estimate a Coulomb friction column");
-  cmd->add_option("--out", args->out, "Write the model (LinearModel YAML + fit keys)");
+  cmd->add_option("--out", args->out, "Write the model file (kind state_space; docs/model-format.md)");
   cmd->add_flag("--force", args->force, "Replace an existing --out file");
   cmd->callback([args] { run(*args); });
 });

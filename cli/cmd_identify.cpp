@@ -1,6 +1,8 @@
 // flexid identify rls|arx|armax|oe LOG: black-box identification of one input-output channel
 // of a log, with estimation/validation split, a short report and the model as YAML.
+#include <cmath>
 #include <complex>
+#include <cstdlib>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -10,9 +12,10 @@
 #include "command.hpp"
 #include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
-#include "flexid/datasets/yaml_io.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/ident/continuous.hpp"
 #include "flexid/ident/pem.hpp"
+#include "output_file.hpp"
 
 namespace flexid::cli {
 
@@ -31,7 +34,6 @@ Eigen::MatrixXd complex_rows(const Eigen::VectorXcd& z) {
   for (Eigen::Index i = 0; i < z.size(); ++i) m.row(i) << z(i).real(), z(i).imag();
   return m;
 }
-std::vector<double> as_vector(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
 }  // namespace
 
 std::string describe_continuous(const ident::ContinuousModel& c) {
@@ -50,69 +52,6 @@ std::string describe_continuous(const ident::ContinuousModel& c) {
   os << "\n  non-minimum-phase zeros: " << c.non_minimum_phase_count() << "\n";
   for (const auto& w : c.warnings) os << "  note: " << w << "\n";
   return os.str();
-}
-
-void write_polynomial_fit(datasets::YamlWriter& w, const ident::PolynomialFit& fit,
-                          const std::string& input, const std::string& output,
-                          const std::string& source, const ident::ContinuousModel* cont) {
-  const ident::PolynomialModel& m = fit.model;
-  const ident::FitReport& r = fit.report;
-  w.write("kind", "polynomial_model");
-  w.write("method", r.method);
-  w.write("structure", r.structure);
-  w.write("source_log", source);
-  w.write("input", input);
-  w.write("output", output);
-  w.write("sample_period_s", m.sample_period_s);
-  w.write("na", m.na());
-  w.write("nb", m.nb());
-  w.write("nc", m.nc());
-  w.write("nf", m.nf());
-  w.write("nk", m.nk);
-  // Discrete polynomials in ascending powers of q^-1 (MATLAB idpoly), b with nk leading zeros.
-  w.write("a", as_vector(m.a));
-  w.write("b", as_vector(m.b));
-  w.write("c", as_vector(m.c));
-  w.write("f", as_vector(m.f));
-  w.write("parameter_standard_deviations", as_vector(fit.standard_deviations));
-  w.write("noise_variance", fit.noise_variance);
-  const ident::Fit& best =
-      r.validation_simulation_fit ? *r.validation_simulation_fit : r.simulation_fit;
-  w.write("fit_percent", best.percent);
-  w.write("fit_kind", best.label());
-  w.write("fit_data", r.validation_simulation_fit ? "validation" : "estimation");
-  if (r.validation_simulation_fit) {
-    w.write("validation_initial_condition",
-            ident::to_string(r.validation_simulation_fit->initial_condition));
-  }
-  if (r.validation_prediction_fit) {
-    w.write("validation_prediction_fit_percent", r.validation_prediction_fit->percent);
-    w.write("validation_prediction_fit_kind", r.validation_prediction_fit->label());
-  }
-  if (r.prediction_fit) w.write("prediction_fit_percent", r.prediction_fit->percent);
-  w.write("estimation_fit_percent", r.simulation_fit.percent);
-  w.write("termination", ident::to_string(r.termination));
-  w.write("iterations", r.iterations);
-  w.write("loss", r.loss);
-  w.write("aic", r.aic);
-  w.write("bic", r.bic);
-  w.write("fpe", r.fpe);
-  if (r.residuals) w.write("residuals_white", r.residuals->white ? "yes" : "no");
-  w.write("warnings", r.warnings);
-  if (cont) {
-    w.write("continuous_method", cont->method);
-    w.write("num", as_vector(cont->tf.num));
-    w.write("den", as_vector(cont->tf.den));
-    w.write("poles", complex_rows(cont->poles));  // rows: real, imaginary
-    w.write("zeros", complex_rows(cont->zeros));
-    std::vector<double> nmp, art;
-    for (std::size_t i = 0; i < cont->non_minimum_phase.size(); ++i) {
-      nmp.push_back(cont->non_minimum_phase[i] ? 1.0 : 0.0);
-      art.push_back(cont->discretization_artifact[i] ? 1.0 : 0.0);
-    }
-    w.write("zeros_non_minimum_phase", nmp);
-    w.write("zeros_tustin_artifact", art);
-  }
 }
 
 namespace {
@@ -158,6 +97,106 @@ std::vector<int> parse_orders(const std::string& text, const std::string& method
                      ", got '" + text + "'");
   }
   return v;
+}
+
+// The model file (kind polynomial) of a fit: what design, validate and report read. Report
+// figures and the continuous view go under details.
+datasets::ModelFile polynomial_model_file(const ident::PolynomialFit& fit, const IdentifyArgs& a,
+                                          const datasets::Dataset& data,
+                                          const ident::ContinuousModel* cont) {
+  const ident::PolynomialModel& m = fit.model;
+  const ident::FitReport& r = fit.report;
+  datasets::ModelFile f;
+  f.kind = datasets::ModelKind::kPolynomial;
+  f.method = r.method;
+  f.structure = r.structure;
+  f.command = own_command_line();
+  f.logs = {a.log};
+  if (!a.estimate.empty()) f.estimation_range_s = parse_range(a.estimate, "--estimate");
+  if (!a.validate.empty()) {
+    if (looks_like_range(a.validate)) {
+      f.validation_range_s = parse_range(a.validate, "--validate");
+    } else {
+      f.validation_log = a.validate;
+    }
+  }
+  f.inputs = {a.input};
+  f.outputs = {a.output};
+  f.sample_period_s = m.sample_period_s;
+  f.polynomial = m;
+  f.continuous_method = a.continuous;
+  f.prewarp_rad_s = a.prewarp;
+  // A model of the joint loop carries the PD it was identified under (the log's controller).
+  if (a.input == datasets::columns::kJointReference) {
+    const auto gain = [&](const std::string& key) {
+      const auto it = data.metadata.find("controller.gains." + key);
+      return it == data.metadata.end() ? NAN : std::strtod(it->second.c_str(), nullptr);
+    };
+    const double kp = gain("kp"), kv = gain("kv"), hz = gain("velocity_filter_hz");
+    if (std::isfinite(kp) && std::isfinite(kv)) {
+      f.joint_loop = datasets::JointLoopInfo{kp, kv, std::isfinite(hz) ? hz : 0.0};
+    } else {
+      f.warnings.push_back("the log records no joint-PD gains: `flexid design inversion "
+                           "--joint-input` will need --joint-kp and --joint-kv");
+    }
+  }
+  const ident::Fit& best =
+      r.validation_simulation_fit ? *r.validation_simulation_fit : r.simulation_fit;
+  f.fit_percent = best.percent;
+  f.fit_kind = best.label();
+  f.fit_data = r.validation_simulation_fit ? "validation" : "estimation";
+  for (const auto& w : r.warnings) f.warnings.push_back(w);
+  f.estimate.names = m.parameter_names();
+  f.estimate.values = m.parameters();
+  f.estimate.standard_deviations = fit.standard_deviations;
+  int undetermined = 0;
+  for (auto& sd : f.estimate.standard_deviations) {
+    if (!std::isfinite(sd)) {
+      sd = INFINITY;  // NaN from a singular covariance: not determined by these data
+      ++undetermined;
+    }
+  }
+  if (f.estimate.standard_deviations.size() != f.estimate.values.size()) {
+    f.estimate.standard_deviations.resize(0);
+  }
+  if (undetermined > 0) {
+    f.warnings.push_back("the parameter covariance is singular: " + std::to_string(undetermined) +
+                         " of " + std::to_string(f.estimate.values.size()) +
+                         " standard deviations are not determined by these data (written as .inf)");
+  }
+  f.estimate.noise_variance = fit.noise_variance;
+  auto& d = f.details;
+  if (r.validation_simulation_fit) {
+    d.emplace_back("validation_initial_condition",
+                   ident::to_string(r.validation_simulation_fit->initial_condition));
+  }
+  if (r.validation_prediction_fit) {
+    d.emplace_back("validation_prediction_fit_percent", r.validation_prediction_fit->percent);
+    d.emplace_back("validation_prediction_fit_kind", r.validation_prediction_fit->label());
+  }
+  if (r.prediction_fit) d.emplace_back("prediction_fit_percent", r.prediction_fit->percent);
+  d.emplace_back("estimation_fit_percent", r.simulation_fit.percent);
+  d.emplace_back("termination", ident::to_string(r.termination));
+  d.emplace_back("iterations", static_cast<double>(r.iterations));
+  d.emplace_back("loss", r.loss);
+  d.emplace_back("aic", r.aic);
+  d.emplace_back("bic", r.bic);
+  d.emplace_back("fpe", r.fpe);
+  if (r.residuals) d.emplace_back("residuals_white", std::string(r.residuals->white ? "yes" : "no"));
+  if (cont) {
+    d.emplace_back("continuous_method", cont->method);
+    d.emplace_back("continuous_num", Eigen::MatrixXd(cont->tf.num.transpose()));
+    d.emplace_back("continuous_den", Eigen::MatrixXd(cont->tf.den.transpose()));
+    d.emplace_back("continuous_poles", complex_rows(cont->poles));  // rows: real, imaginary
+    d.emplace_back("continuous_zeros", complex_rows(cont->zeros));
+    Eigen::MatrixXd flags(cont->zeros.size(), 2);
+    for (Eigen::Index i = 0; i < cont->zeros.size(); ++i) {
+      flags(i, 0) = cont->non_minimum_phase[static_cast<std::size_t>(i)] ? 1.0 : 0.0;
+      flags(i, 1) = cont->discretization_artifact[static_cast<std::size_t>(i)] ? 1.0 : 0.0;
+    }
+    d.emplace_back("continuous_zero_flags_nmp_artifact", flags);
+  }
+  return f;
 }
 
 void run(const IdentifyArgs& a) {
@@ -249,9 +288,8 @@ void run(const IdentifyArgs& a) {
   std::cout << fit.report.full_report();
   if (cont) std::cout << describe_continuous(*cont);
   if (!a.out.empty()) {
-    datasets::YamlWriter w;
-    write_polynomial_fit(w, fit, a.input, a.output, a.log, cont ? &*cont : nullptr);
-    w.save(a.out, a.force);
+    datasets::save_model_file(a.out, polynomial_model_file(fit, a, data, cont ? &*cont : nullptr),
+                              a.force);
     std::cout << "wrote " << a.out << "\n";
   }
 }

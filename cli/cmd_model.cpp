@@ -5,6 +5,8 @@
 #include <sstream>
 
 #include "command.hpp"
+#include "flexid/datasets/dataset.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/model/flexible_link.hpp"
@@ -81,23 +83,35 @@ void run(const ModelArgs& a) {
   const std::string source = a.params_file.empty() ? "preset " + a.preset : a.params_file;
 
   if (a.format == "yaml") {
+    // The model file (docs/model-format.md, kind physical): what design, validate and report
+    // read. The matrices below it are details for people and other tools.
+    datasets::ModelFile f;
+    f.kind = datasets::ModelKind::kPhysical;
+    f.method = "physical";
+    f.command = own_command_line();
+    f.params = p;
+    f.elements = a.elements;
+    f.preset = a.params_file.empty() ? a.preset : "";
+    f.inputs = {std::string(datasets::columns::kTorque)};
+    f.outputs = {datasets::column_of_channel(model::to_string(channel))};
+    f.details = {
+        {"source", source},
+        {"mass_matrix_M", link.mass()},
+        {"stiffness_matrix_K", link.stiffness()},
+        {"damping_matrix_C", link.damping()},
+        {"A", ss.a()},
+        {"B", ss.b()},
+        {"C", ss.c()},
+        {"D", ss.d()},
+        {"num", Eigen::MatrixXd(num.transpose())},
+        {"den", Eigen::MatrixXd(den.transpose())},
+        {"poles", roots_matrix(poles)},
+        {"zeros", roots_matrix(zeros)},
+        {"natural_frequencies_rad_s", Eigen::MatrixXd(link.natural_frequencies_rad_s().transpose())},
+        {"rigid_inertia_kg_m2", p.rigid_inertia_kg_m2()},
+    };
     datasets::YamlWriter w;
-    w.write("source", source);
-    w.write("elements", a.elements);
-    w.write("output", a.output);
-    w.write("M", link.mass());
-    w.write("K", link.stiffness());
-    w.write("C", link.damping());
-    w.write("A", ss.a());
-    w.write("B", ss.b());
-    w.write("Cy", ss.c());
-    w.write("D", ss.d());
-    w.write("num", Eigen::MatrixXd(num.transpose()));
-    w.write("den", Eigen::MatrixXd(den.transpose()));
-    w.write("poles", roots_matrix(poles));
-    w.write("zeros", roots_matrix(zeros));
-    w.write("natural_frequencies_rad_s", Eigen::MatrixXd(link.natural_frequencies_rad_s().transpose()));
-    w.write("rigid_inertia_kg_m2", p.rigid_inertia_kg_m2());
+    datasets::write_model_file(w, f);
     if (a.out.empty()) {
       std::cout << w.str();
     } else {
@@ -155,7 +169,7 @@ const bool registered = register_command("model", [](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--output", args->output, "Output: tip, hub, gauge1, gauge2, gauge3")
       ->capture_default_str();
-  cmd->add_option("--format", args->format, "text (for people) or yaml (keys M K C A B Cy D num den poles zeros)")
+  cmd->add_option("--format", args->format, "text (for people) or yaml (the model file, docs/model-format.md, with the matrices, transfer function, poles and zeros under details)")
       ->capture_default_str();
   cmd->add_option("--out", args->out, "Write to this file instead of standard output");
   cmd->add_flag("--force", args->force, "Overwrite --out if it exists");

@@ -18,7 +18,7 @@
 
 #include "command.hpp"
 #include "flexid/datasets/log_io.hpp"
-#include "flexid/datasets/yaml_io.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "output_file.hpp"
 
 namespace flexid::cli {
@@ -105,11 +105,20 @@ std::string fmt(double v, int digits = 3) {
 }
 
 std::string model_fit(const std::string& path) {
-  const auto doc = datasets::YamlReader::open(path);
-  std::string s;
-  if (doc.has("fit_percent")) s += "fit " + fmt(doc.number("fit_percent"), 4) + " %";
-  if (doc.has("fit_kind")) s += " (" + doc.text("fit_kind") + ")";
+  const datasets::ModelFile m = datasets::load_model_file(path);
+  std::string s = datasets::to_string(m.kind) + ", " + m.structure;
+  if (std::isfinite(m.fit_percent)) {
+    s += "; fit " + fmt(m.fit_percent, 4) + " %";
+    if (!m.fit_kind.empty()) s += " (" + m.fit_kind + (m.fit_data.empty() ? "" : ", " + m.fit_data) + ")";
+  }
   return s;
+}
+
+// Which model a controller was designed from, for the summary.
+std::string designed_from(const std::string& model_path, const std::string& what) {
+  const datasets::ModelFile m = datasets::load_model_file(model_path);
+  return "from " + what + " " + fs::path(model_path).filename().string() + " (" +
+         datasets::to_string(m.kind) + ", " + m.structure + ")";
 }
 
 /// Tracking error and residual vibration of a closed-loop run, from its log.
@@ -140,14 +149,10 @@ std::string run_metrics(const std::string& log, double tf_s) {
 }
 
 std::string refined_summary(const std::string& path) {
-  const auto doc = datasets::YamlReader::open(path);
-  const double ei = doc.number("youngs_modulus_pa") * doc.number("beam_height_m") *
-                    std::pow(doc.number("beam_width_m"), 3) / 12.0;
-  return "EI " + fmt(ei, 4) + " N m^2, rho A " +
-         fmt(doc.number("beam_density_kg_m3") * doc.number("beam_width_m") *
-                 doc.number("beam_height_m"),
-             4) +
-         " kg/m, I_H " + fmt(doc.number("hub_inertia_kg_m2"), 4) + " kg m^2";
+  const model::PhysicalParams p = datasets::load_model_file(path).params;
+  return "EI " + fmt(p.flexural_rigidity_n_m2(), 4) + " N m^2, rho A " +
+         fmt(p.mass_per_length_kg_m(), 4) + " kg/m, I_H " + fmt(p.hub_inertia_kg_m2, 4) +
+         " kg m^2";
 }
 
 std::string scenario_summary(const std::string& csv) {
@@ -227,22 +232,53 @@ void run(const PipelineArgs& a) {
        // slow progress along a valley); 0.12 s.
        "--max-iterations", "1000", "--out", o("models/armax-joint.yaml")},
       [&] { return model_fit(o("models/armax-joint.yaml")); });
-  add("model-report", "model report (fits, residuals, pole-zero map, Bode)",
+  // Each model is scored with its own input and output on its held-out data.
+  add("model-report", "model report of the joint-loop model (fits, residuals, pole-zero map, Bode)",
       {"report", "model", o("models/armax-joint.yaml"), "--log", d("ist-joint-prbs-kp45.csv"),
-       "--input", "joint_ref_rad", "--output", "tip_m", "--out", o("model-report.html")});
-  add("design-inversion", "stable inversion + joint PD (seed ch. 3) from the refined model",
-      {"design", "inversion", "--model", o("models/refined-params.yaml"), "--yf", fmt(yf_m), "--tf",
-       fmt(tf_s), "--out", o("controllers/inversion-torque.yaml")});
-  add("design-inversion-joint", "stable inversion with joint-angle input (seed sec. 3.3.2)",
-      {"design", "inversion", "--model", o("models/refined-params.yaml"), "--joint-input", "--yf",
-       fmt(yf_m), "--tf", fmt(tf_s), "--out", o("controllers/inversion-joint.yaml")});
-  add("design-pf-imc", "path following with internal model control (seed sec. 4.1)",
-      {"design", "pf-imc", "--model", o("models/refined-params.yaml"), "--yf", fmt(yf_m), "--tf",
-       fmt(tf_s), "--path", "smooth-step", "--wd", "7", "--out", o("controllers/pf-imc.yaml")});
-  add("design-pf-normal", "normal-form path following (seed sec. 4.2, App. A)",
-      {"design", "pf-normal", "--model", o("models/refined-params.yaml"), "--yf", fmt(yf_m), "--tf",
-       fmt(tf_s), "--out", o("controllers/pf-normal.yaml")});
-  for (const std::string c : {"inversion-torque", "inversion-joint", "pf-imc", "pf-normal"}) {
+       "--out", o("model-report.html")});
+  add("model-report-torque",
+      "model report of the torque-input models (grey-box, refined) on the validation step",
+      {"report", "model", o("models/greybox.yaml"), o("models/refined.yaml"), "--log",
+       d("ist-step-validation.csv"), "--out", o("model-report-torque.html")});
+  // Controllers regenerated from every model: the refined physical parameters, the identified
+  // grey-box model (torque input) and the joint-loop ARMAX/Tustin model (seed ch. 5: the plan is
+  // the joint reference, run under the PD gains the model was identified with).
+  struct Design {
+    std::string name, title, kind, model, model_label;
+    std::vector<std::string> extra;
+  };
+  const std::string refined = o("models/refined-params.yaml"), greybox = o("models/greybox.yaml"),
+                    armax = o("models/armax-joint.yaml");
+  const std::vector<std::string> pf_imc_args = {"--path", "smooth-step", "--wd", "7"};
+  const std::vector<Design> designs = {
+      {"inversion-torque", "stable inversion + joint PD (seed ch. 3) from the refined model",
+       "inversion", refined, "the refined physical model", {}},
+      {"inversion-joint", "stable inversion with joint-angle input (seed sec. 3.3.2), refined model",
+       "inversion", refined, "the refined physical model", {"--joint-input"}},
+      {"pf-imc", "path following with internal model control (seed sec. 4.1), refined model",
+       "pf-imc", refined, "the refined physical model", pf_imc_args},
+      {"pf-normal", "normal-form path following (seed sec. 4.2, App. A), refined model",
+       "pf-normal", refined, "the refined physical model", {}},
+      {"greybox-inversion-torque", "stable inversion + joint PD from the identified grey-box model",
+       "inversion", greybox, "the identified grey-box model", {}},
+      {"greybox-pf-imc", "path following (internal model) from the identified grey-box model",
+       "pf-imc", greybox, "the identified grey-box model", pf_imc_args},
+      {"greybox-pf-normal", "normal-form path following from the identified grey-box model",
+       "pf-normal", greybox, "the identified grey-box model", {}},
+      {"armax-inversion-joint",
+       "joint-angle stable inversion from the identified joint-loop ARMAX + Tustin model (seed ch. 5)",
+       "inversion", armax, "the identified joint-loop model", {"--joint-input"}},
+  };
+  for (const Design& dsg : designs) {
+    std::vector<std::string> args = {"design", dsg.kind, "--model", dsg.model, "--yf", fmt(yf_m),
+                                     "--tf", fmt(tf_s)};
+    args.insert(args.end(), dsg.extra.begin(), dsg.extra.end());
+    args.insert(args.end(), {"--out", o("controllers/" + dsg.name + ".yaml")});
+    add("design-" + dsg.name, dsg.title, args,
+        [&, dsg] { return designed_from(dsg.model, dsg.model_label); });
+  }
+  for (const Design& dsg : designs) {
+    const std::string c = dsg.name;
     add("run-" + c, c + " on the rig (" + a.backend + ")",
         {"rig", "run", "--backend", a.backend, "--controller", o("controllers/" + c + ".yaml"),
          "--duration", fmt(duration_s), "--no-realtime", "--out", o("runs/" + c + ".csv")},
@@ -252,10 +288,13 @@ void run(const PipelineArgs& a) {
       {"scenarios", "run", scenario_file.string(), "--jobs", std::to_string(a.jobs), "--out",
        o("scenarios")},
       [&] { return scenario_summary(o("scenarios/summary.csv")); });
-  add("run-report", "run report (tip, error, deformation, torque, gamma, timing, scenario table)",
-      {"report", "run", o("runs/inversion-torque.csv"), o("runs/inversion-joint.csv"),
-       o("runs/pf-imc.csv"), o("runs/pf-normal.csv"), "--summary", o("scenarios/summary.csv"),
-       "--out", o("run-report.html")});
+  std::vector<std::string> report_args = {"report", "run"};
+  for (const Design& dsg : designs) report_args.push_back(o("runs/" + dsg.name + ".csv"));
+  report_args.insert(report_args.end(),
+                     {"--summary", o("scenarios/summary.csv"), "--out", o("run-report.html")});
+  add("run-report",
+      "run report: every controller, from the refined and the identified models, side by side",
+      report_args);
 
   std::ostringstream commands;
   commands << "#!/bin/sh\n# The commands flexid pipeline ran, in order.\nset -e\n";
@@ -292,6 +331,7 @@ void run(const PipelineArgs& a) {
   std::cout << "\nflexid pipeline: " << n << " stages in " << fmt(total, 3) << " s\n";
   for (const auto& l : summary) std::cout << "  " << l << "\n";
   std::cout << "reports:     " << o("model-report.html") << "\n             "
+            << o("model-report-torque.html") << "\n             "
             << o("run-report.html") << "\n"
             << "scenarios:   " << o("scenarios/summary.csv") << "\n"
             << "models:      " << o("models") << "\n"

@@ -6,7 +6,10 @@
 #include <sstream>
 
 #include "command.hpp"
+#include "output_file.hpp"
 #include "flexid/datasets/log_io.hpp"
+#include "flexid/datasets/dataset.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/ident/refine.hpp"
 
@@ -109,7 +112,43 @@ void run(const RefineArgs& a) {
   if (a.full) std::printf("%s\n", r.ceres_full.c_str());
   if (!a.quiet) std::fprintf(stderr, "%s\n", r.ceres_brief.c_str());
   if (!a.out.empty()) {
-    datasets::save_params(a.out, r.params, a.force);
+    // A physical model file (docs/model-format.md): the refined parameters with their standard
+    // deviations and correlations; every command that takes --params or --model reads it.
+    datasets::ModelFile f;
+    f.kind = datasets::ModelKind::kPhysical;
+    f.method = "refine";
+    f.structure = "1 Hermite element (output-error refinement of the free parameters)";
+    f.command = own_command_line();
+    f.logs = a.logs;
+    f.params = r.params;
+    f.inputs = {std::string(datasets::columns::kTorque)};
+    f.outputs = {std::string(datasets::columns::kTip)};
+    f.warnings = r.warnings;
+    double fit_sum = 0.0;
+    for (const auto& c : r.fits) fit_sum += c.fit_percent;
+    if (!r.fits.empty()) {
+      f.fit_percent = fit_sum / static_cast<double>(r.fits.size());
+      f.fit_kind = "output error, mean over " + std::to_string(r.fits.size()) + " channels";
+      f.fit_data = "estimation";
+    }
+    const Eigen::Index n = static_cast<Eigen::Index>(r.parameters.size());
+    f.estimate.values.resize(n);
+    f.estimate.standard_deviations.resize(n);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const auto& p = r.parameters[static_cast<std::size_t>(i)];
+      f.estimate.names.push_back(p.name);
+      f.estimate.values(i) = p.value;
+      f.estimate.standard_deviations(i) =
+          std::isfinite(p.standard_deviation) ? p.standard_deviation : INFINITY;
+    }
+    if (r.correlation.rows() == n && r.correlation.cols() == n && r.correlation.allFinite()) {
+      f.estimate.correlations = r.correlation;
+    }
+    if (std::isfinite(r.residual_variance)) f.estimate.noise_variance = r.residual_variance;
+    f.details = {{"torque_gain", r.torque_gain},
+                 {"condition_number", r.condition_number},
+                 {"termination", ident::to_string(r.report.termination)}};
+    datasets::save_model_file(a.out, f, a.force);
     if (!a.quiet) std::fprintf(stderr, "wrote %s\n", a.out.c_str());
   }
 }
@@ -137,7 +176,7 @@ const bool registered = register_command("refine", [](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--max-iterations", args->max_iterations, "Ceres iterations per pass")->capture_default_str();
   cmd->add_option("--threads", args->threads, "Parallel simulations (0: all cores)")->capture_default_str();
-  cmd->add_option("--out", args->out, "Write the refined parameters (YAML, datasets::save_params)");
+  cmd->add_option("--out", args->out, "Write the refined physical model (model file, kind physical, with standard deviations and correlations)");
   cmd->add_flag("--force", args->force, "Replace an existing --out file");
   cmd->add_flag("--full-report", args->full, "Print Ceres' full report");
   cmd->add_flag("--quiet", args->quiet, "No progress on stderr");

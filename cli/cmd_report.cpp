@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "command.hpp"
+#include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "output_file.hpp"
 #include "report_html.hpp"
@@ -13,16 +14,6 @@
 
 namespace flexid::cli {
 namespace {
-
-// The command line exactly as the kernel received it (CLI11 does not keep argv).
-std::vector<std::string> own_argv() {
-  std::ifstream f("/proc/self/cmdline", std::ios::binary);
-  std::vector<std::string> argv;
-  std::string arg;
-  while (std::getline(f, arg, '\0')) argv.push_back(arg);
-  if (argv.empty()) argv.push_back("flexid");
-  return argv;
-}
 
 report::Provenance provenance(const std::vector<std::string>& inputs) {
   report::Provenance p;
@@ -35,6 +26,7 @@ report::Provenance provenance(const std::vector<std::string>& inputs) {
 
 struct Args {
   report::ModelReportOptions model;
+  std::string range, initial_condition = "estimate";
   report::RunReportOptions run;
   std::string out;
   bool force = false;
@@ -58,11 +50,16 @@ const bool registered = register_command("report", [](CLI::App& app) {
   model->add_option("--log", args->model.log_file, "Validation log (CSV + YAML sidecar)")
       ->required()
       ->check(CLI::ExistingFile);
-  model->add_option("--input", args->model.input_column, "Input column (default torque_Nm)");
+  model->add_option("--input", args->model.input_column,
+                    "Log input column (default: each model's own input)");
   model->add_option("--output", args->model.output_column,
-                    "Output column (default: from the model's output name, else tip_m)");
-  model->add_option("--preset", args->model.preset, "Physical model preset for comparison")
-      ->capture_default_str();
+                    "Log output column (default: each model's own output)");
+  model->add_option("--range", args->range,
+                    "Score only T0:T1 [s] (default: the first model's validation range when the "
+                    "log is its own, else the whole log)");
+  add_initial_condition_option(model, args->initial_condition);
+  model->add_option("--preset", args->model.preset,
+                    "Physical model preset for comparison (default: the log's preset, else ist)");
   model->add_option("--params", args->model.params_file, "Physical parameter file instead")
       ->check(CLI::ExistingFile);
   model->add_option("--horizon", args->model.horizon, "k of the k-step prediction fit")
@@ -78,6 +75,8 @@ const bool registered = register_command("report", [](CLI::App& app) {
     if (std::ifstream(sidecar)) inputs.push_back(sidecar);
     if (!args->model.params_file.empty()) inputs.push_back(args->model.params_file);
     args->model.provenance = provenance(inputs);
+    if (!args->range.empty()) args->model.range = parse_range(args->range, "--range");
+    args->model.initial_condition = parse_initial_condition(args->initial_condition);
     write(*args, report::build_model_report(args->model));
   });
 

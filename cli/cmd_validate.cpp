@@ -1,12 +1,14 @@
 // flexid validate MODEL.yaml LOG: fit (simulation and one-step prediction) and residual tests of
 // a saved model on any log.
+#include <algorithm>
 #include <iostream>
 #include <memory>
 
 #include "command.hpp"
 #include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
-#include "flexid/datasets/yaml_io.hpp"
+#include "flexid/datasets/model_file.hpp"
+#include "flexid/ident/model_conversion.hpp"
 #include "flexid/ident/validation.hpp"
 
 namespace flexid::cli {
@@ -24,57 +26,51 @@ struct ValidateArgs {
   std::string initial_condition = "estimate";
 };
 
-Eigen::VectorXd column_vector(const datasets::YamlReader& r, const char* key) {
-  const Eigen::MatrixXd m = r.matrix(key);
-  return Eigen::Map<const Eigen::VectorXd>(m.data(), m.size());
-}
-
 void run(const ValidateArgs& a) {
-  const datasets::YamlReader doc = datasets::YamlReader::open(a.model);
-  std::string input = a.input, output = a.output;
-  if (input.empty()) input = doc.has("input") ? doc.text("input") : "torque_Nm";
-  if (output.empty()) output = doc.has("output") ? doc.text("output") : "tip_m";
+  const datasets::ModelFile file = datasets::load_model_file(a.model);
   datasets::Dataset data = load_dataset(a.log, a.columns, a.ts);
   if (!a.range.empty()) {
     const auto [t0, t1] = parse_range(a.range, "--range");
     data = data.slice_time(t0, t1);
   }
+  // --output names the log column; it also picks the model output when the model has it (a
+  // physical model has them all).
+  const bool model_has_output =
+      !a.output.empty() && (file.kind == datasets::ModelKind::kPhysical ||
+                            std::find(file.outputs.begin(), file.outputs.end(), a.output) !=
+                                file.outputs.end());
+  const ident::SimulationModel m = ident::simulation_model(
+      file, data.sample_period_s(), model_has_output ? a.output : std::string(), a.model);
+  const std::string input = a.input.empty() ? m.input : a.input;
+  const std::string output = a.output.empty() ? m.output : a.output;
   for (const auto& col : {input, output}) {
-    if (!data.has(col)) throw UsageError(a.log + ": no column '" + col + "'");
+    if (!data.has(col)) {
+      std::string known;
+      for (const auto& n : data.names()) known += (known.empty() ? "" : ", ") + n;
+      throw UsageError(a.log + ": no column '" + col + "' (the model " + a.model + " maps " +
+                       m.input + " -> " + m.output + "; log columns: " + known +
+                       "; choose others with --input / --output)");
+    }
   }
   const Eigen::VectorXd u = data.column(input), y = data.column(output);
   ident::ValidationOptions vo;
   vo.initial_condition = parse_initial_condition(a.initial_condition);
   vo.horizon = a.horizon;
-  ident::Validation v;
-  std::string what;
-  if (doc.has("a") && doc.has("b")) {
-    ident::PolynomialModel m;
-    m.a = column_vector(doc, "a");
-    m.b = column_vector(doc, "b");
-    if (doc.has("c")) m.c = column_vector(doc, "c");
-    if (doc.has("f")) m.f = column_vector(doc, "f");
-    m.nk = doc.integer("nk");
-    m.sample_period_s = doc.number("sample_period_s");
-    m.validate();
-    what = m.structure();
-    if (std::abs(m.sample_period_s - data.sample_period_s()) > 1e-9 * m.sample_period_s) {
-      throw UsageError(a.model + ": model sample period " + std::to_string(m.sample_period_s) +
-                       " s differs from the log's " + std::to_string(data.sample_period_s()) +
-                       " s");
-    }
-    v = ident::validate(m, u, y, vo);
-  } else if (doc.has("A")) {
-    const model::LinearModel m = datasets::read_linear_model(doc);
-    what = "state space (" + std::to_string(m.states()) + " states)";
-    v = ident::validate(m, u, y, vo);
-  } else {
-    throw UsageError(a.model +
-                     ": neither polynomial keys (a, b, nk) nor a state-space model (A B C D)");
-  }
-  std::cout << "model        " << a.model << ": " << what << "\n";
+  const ident::Validation v =
+      m.polynomial ? ident::validate(m.poly, u, y, vo) : ident::validate(m.ss, u, y, vo);
+  std::cout << "model        " << a.model << ": " << datasets::to_string(file.kind) << ", "
+            << m.description << "\n";
   std::cout << "data         " << a.log << " (" << data.samples() << " samples, " << input << " -> "
             << output << ")\n";
+  const Eigen::VectorXcd poles = m.polynomial ? ident::input_transfer_function(m.poly).poles()
+                                              : m.ss.poles();
+  double worst = 0.0;
+  for (Eigen::Index i = 0; i < poles.size(); ++i) worst = std::max(worst, std::abs(poles(i)));
+  if (worst > 1.0 + 1e-9) {
+    std::cout << "warning      the model is unstable (a pole at |z| = " << worst
+              << " > 1): its simulation diverges and the simulation fit says nothing; judge it by "
+                 "the prediction fit\n";
+  }
   std::cout << v.report();
 }
 
@@ -83,7 +79,7 @@ const bool registered = register_command("validate", [](CLI::App& app) {
   CLI::App* cmd =
       app.add_subcommand("validate", "Fit and residual tests of a saved model on a log");
   cmd->add_option("model", args->model,
-                  "Model YAML written by flexid identify (or a state-space model)")
+                  "Model file of any kind (docs/model-format.md)")
       ->required();
   cmd->add_option("log", args->log, "flexid log or plain numeric file")->required();
   cmd->add_option("--input", args->input, "Input column (default: the model's)");

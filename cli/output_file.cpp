@@ -1,5 +1,7 @@
 #include "output_file.hpp"
 
+#include "report_html.hpp"
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -24,5 +26,16 @@ void write_output_file(const std::string& path, const std::string& text, bool ov
   fs::rename(tmp, path, ec);
   if (ec) throw std::runtime_error(path + ": cannot move the written file into place: " + ec.message());
 }
+
+std::vector<std::string> own_argv() {
+  std::ifstream f("/proc/self/cmdline", std::ios::binary);
+  std::vector<std::string> argv;
+  std::string arg;
+  while (std::getline(f, arg, '\0')) argv.push_back(arg);
+  if (argv.empty()) argv.push_back("flexid");
+  return argv;
+}
+
+std::string own_command_line() { return report::shell_command_line(own_argv()); }
 
 }  // namespace flexid::cli

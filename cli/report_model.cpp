@@ -7,9 +7,12 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "flexid/control/designs.hpp"
 #include "flexid/datasets/log_io.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
+#include "flexid/ident/model_conversion.hpp"
 #include "flexid/ident/validation.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/lsim.hpp"
@@ -18,45 +21,6 @@ namespace flexid::cli::report {
 namespace {
 
 std::vector<double> to_std(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
-
-ident::PolynomialModel read_polynomial(const datasets::YamlReader& in) {
-  ident::PolynomialModel m;
-  auto vec = [&](const char* key) {
-    const std::vector<double> v = in.numbers(key);
-    return Eigen::VectorXd(Eigen::Map<const Eigen::VectorXd>(v.data(), v.size()));
-  };
-  m.a = in.has("a") ? vec("a") : Eigen::VectorXd::Ones(1);
-  m.b = vec("b");
-  m.c = in.has("c") ? vec("c") : Eigen::VectorXd::Ones(1);
-  m.f = in.has("f") ? vec("f") : Eigen::VectorXd::Ones(1);
-  m.nk = in.integer("nk");
-  if (in.has("Ts")) {
-    m.sample_period_s = in.number("Ts");
-  } else if (in.has("sample_period_s")) {
-    m.sample_period_s = in.number("sample_period_s");
-  } else {
-    throw std::invalid_argument(in.where("Ts") +
-                                ": missing (the sample period of the polynomial model, s)");
-  }
-  try {
-    m.validate();
-  } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(in.where() + ": " + e.what());
-  }
-  return m;
-}
-
-std::string output_column_for(const IdentifiedModel& m, const datasets::Dataset& d) {
-  std::string name = m.ss.output_names.empty() ? "" : m.ss.output_names.front();
-  if (!name.empty() && d.has(name)) return name;
-  if (name == "tip") return std::string(datasets::columns::kTip);
-  if (name == "hub" || name == "joint" || name == "theta") {
-    return std::string(datasets::columns::kJointAngle);
-  }
-  if (name.rfind("gauge", 0) == 0 && d.has(name + "_per_m")) return name + "_per_m";
-  return d.has(datasets::columns::kTip) ? std::string(datasets::columns::kTip)
-                                        : std::string(datasets::columns::kJointAngle);
-}
 
 model::OutputChannel channel_for(const std::string& column) {
   if (column == datasets::columns::kJointAngle) return model::OutputChannel::kHub;
@@ -87,11 +51,22 @@ struct PoleZero {
 };
 
 PoleZero pole_zero(const IdentifiedModel& m) {
-  if (m.polynomial) {
-    const model::TransferFunction g = ident::input_transfer_function(m.poly);
+  if (m.sim.polynomial) {
+    const model::TransferFunction g = ident::input_transfer_function(m.sim.poly);
     return {g.poles(), g.zeros()};
   }
-  return {m.ss.poles(), m.ss.zeros()};
+  return {m.sim.ss.poles(), m.sim.ss.zeros()};
+}
+
+// The model's discrete simulation poles outside the unit circle: its simulation diverges.
+std::string instability(const IdentifiedModel& m) {
+  const Eigen::VectorXcd p = pole_zero(m).poles;
+  double worst = 0.0;
+  for (Eigen::Index i = 0; i < p.size(); ++i) worst = std::max(worst, std::abs(p(i)));
+  if (worst <= 1.0 + 1e-9) return "";
+  return "the model is unstable (a pole at |z| = " + format_number(worst, 6) +
+         " > 1 at the log's sample period): its simulation diverges, so the simulation fit says "
+         "nothing; judge it by the k-step prediction";
 }
 
 void add_roots(Plot& plot, const Eigen::VectorXcd& r, const std::string& label, int marker,
@@ -116,49 +91,16 @@ std::uint32_t color(std::size_t i) { return kPalette[i % std::size(kPalette)]; }
 }  // namespace
 
 IdentifiedModel load_identified_model(const std::string& path) {
-  const datasets::YamlReader doc = datasets::YamlReader::open(path);
   IdentifiedModel m;
   m.file = path;
-  m.name = doc.has("name") ? doc.text("name") : std::filesystem::path(path).stem().string();
-  if (doc.has("A") || doc.has("model")) {
-    m.ss = doc.has("A") ? datasets::read_linear_model(doc)
-                        : datasets::read_linear_model(doc, "model");
-  } else if (doc.has("b") || doc.has("polynomial")) {
-    m.polynomial = true;
-    m.poly = read_polynomial(doc.has("b") ? doc : doc.child("polynomial"));
-    m.ss = ident::to_linear_model(m.poly);
-    m.structure = m.poly.structure();
-    m.parameters = m.poly.parameters();
-    for (int i = 1; i <= m.poly.na(); ++i) m.parameter_names.push_back("a" + std::to_string(i));
-    for (int i = 1; i <= m.poly.nb(); ++i) m.parameter_names.push_back("b" + std::to_string(i));
-    for (int i = 1; i <= m.poly.nc(); ++i) m.parameter_names.push_back("c" + std::to_string(i));
-    for (int i = 1; i <= m.poly.nf(); ++i) m.parameter_names.push_back("f" + std::to_string(i));
-  } else {
-    throw std::invalid_argument(path +
-                                ": not a model file (expected a LinearModel with key A, a "
-                                "'model' map, or a polynomial model with key b)");
-  }
-  if (doc.has("method")) m.method = doc.text("method");
-  if (doc.has("structure")) m.structure = doc.text("structure");
-  if (doc.has("parameters")) {
-    const std::vector<double> p = doc.numbers("parameters");
-    m.parameters = Eigen::Map<const Eigen::VectorXd>(p.data(), p.size());
-  }
-  if (doc.has("parameter_names")) m.parameter_names = doc.texts("parameter_names");
-  if (doc.has("parameter_std")) {
-    const std::vector<double> s = doc.numbers("parameter_std");
-    m.parameter_std = Eigen::Map<const Eigen::VectorXd>(s.data(), s.size());
-    if (m.parameter_std.size() != m.parameters.size()) {
-      throw std::invalid_argument(doc.where("parameter_std") + ": " +
-                                  std::to_string(m.parameter_std.size()) + " values for " +
-                                  std::to_string(m.parameters.size()) + " parameters");
-    }
-  }
-  if (doc.has("warnings")) m.warnings = doc.texts("warnings");
-  if (m.structure.empty()) {
-    m.structure = "state space, " + std::to_string(m.ss.states()) + " states, " +
-                  (m.ss.is_continuous() ? "continuous" : "discrete");
-  }
+  m.model = datasets::load_model_file(path);
+  m.name = m.model.name.empty() ? std::filesystem::path(path).stem().string() : m.model.name;
+  m.method = m.model.method;
+  m.structure = m.model.structure;
+  m.parameter_names = m.model.estimate.names;
+  m.parameters = m.model.estimate.values;
+  m.parameter_std = m.model.estimate.standard_deviations;
+  m.warnings = m.model.warnings;
   return m;
 }
 
@@ -169,36 +111,86 @@ std::string build_model_report(const ModelReportOptions& o) {
   for (const auto& f : o.model_files) models.push_back(load_identified_model(f));
 
   std::vector<std::string> log_warnings;
-  const datasets::Dataset data = datasets::read_log(o.log_file, {}, &log_warnings);
+  datasets::Dataset data = datasets::read_log(o.log_file, {}, &log_warnings);
   const double ts = data.sample_period_s();
-  const std::string in_col =
-      !o.input_column.empty() ? o.input_column
-      : data.has(datasets::columns::kTorque) ? std::string(datasets::columns::kTorque)
-                                             : std::string(datasets::columns::kTorqueCommand);
-  const std::string out_col =
-      !o.output_column.empty() ? o.output_column : output_column_for(models.front(), data);
-  for (const auto& c : {in_col, out_col}) {
-    if (!data.has(c)) {
-      throw std::invalid_argument(o.log_file + ": no column '" + c +
-                                  "' (choose one with --input / --output)");
+  // Scored range: --range, else the first model's validation range when the log is the one it
+  // was identified on (scoring the estimation data says little), else the whole log.
+  std::string range_note = "the whole log";
+  const datasets::ModelFile& first = models.front().model;
+  const bool own_log = !first.logs.empty() && std::filesystem::exists(first.logs.front()) &&
+                       std::filesystem::equivalent(first.logs.front(), o.log_file);
+  std::optional<std::pair<double, double>> range = o.range;
+  if (range) {
+    range_note = "--range";
+  } else if (own_log && first.validation_range_s) {
+    range = first.validation_range_s;
+    range_note = models.front().name + "'s validation range";
+  } else if (own_log && first.estimation_range_s) {
+    log_warnings.push_back(models.front().name + " was identified on " + o.log_file +
+                           " without a validation range: the fit scores its estimation data");
+  }
+  if (range) {
+    data = data.slice_time(range->first, range->second);
+    range_note += " (" + format_number(range->first, 4) + " to " + format_number(range->second, 4) + " s)";
+  }
+  for (auto& m : models) {
+    const std::string model_output = !o.output_column.empty() &&
+                                             (m.model.kind == datasets::ModelKind::kPhysical ||
+                                              std::find(m.model.outputs.begin(), m.model.outputs.end(),
+                                                        o.output_column) != m.model.outputs.end())
+                                         ? o.output_column
+                                         : std::string();
+    m.sim = ident::simulation_model(m.model, ts, model_output, m.file);
+    m.input_column = o.input_column.empty() ? m.sim.input : o.input_column;
+    m.output_column = o.output_column.empty() ? m.sim.output : o.output_column;
+    for (const auto& c : {m.input_column, m.output_column}) {
+      if (!data.has(c)) {
+        throw std::invalid_argument(o.log_file + ": no column '" + c + "' (model " + m.file +
+                                    " uses " + m.sim.input + " -> " + m.sim.output +
+                                    "; choose log columns with --input / --output)");
+      }
     }
   }
-  const Eigen::VectorXd u = data.column(in_col), y = data.column(out_col);
+  const std::string in_col = models.front().input_column, out_col = models.front().output_column;
   const Eigen::VectorXd t = data.time();
   ident::ResidualTestOptions rto;
   rto.max_lag = o.max_lag;
 
-  const model::PhysicalParams params =
-      o.params_file.empty() ? model::preset(o.preset) : datasets::load_params(o.params_file);
-  const std::string physical_name =
-      o.params_file.empty() ? "physical (" + o.preset + ")" : "physical (" + o.params_file + ")";
-  const model::LinearModel physical =
-      model::FlexibleLinkModel(params, 1).state_space({channel_for(out_col)});
+  // The physical model compared in the pole-zero map and Bode plot: the first model's own
+  // parameters when it is physical, else --params / --preset / the log's preset; with the same
+  // input (a joint-loop model is compared with the physical joint loop under its PD gains).
+  std::string preset = o.preset;
+  if (preset.empty()) {
+    const auto it = data.metadata.find("preset");
+    preset = it != data.metadata.end() && !it->second.empty() ? it->second : "ist";
+  }
+  const bool own_params = first.kind == datasets::ModelKind::kPhysical;
+  const model::PhysicalParams params = own_params             ? first.params
+                                       : o.params_file.empty() ? model::preset(preset)
+                                                               : datasets::load_params(o.params_file);
+  std::string physical_name = own_params              ? "physical (" + models.front().name + ")"
+                              : o.params_file.empty() ? "physical (" + preset + ")"
+                                                      : "physical (" + o.params_file + ")";
+  model::LinearModel physical;
+  {
+    const model::FlexibleLinkModel link(params, own_params ? first.elements : 1);
+    if (first.has_joint_reference_input() && first.joint_loop) {
+      const model::LinearModel plant = link.state_space(
+          {channel_for(out_col), model::OutputChannel::kHub});
+      control::JointPdGains g{first.joint_loop->kp_n_m_per_rad, first.joint_loop->kv_n_m_s_per_rad};
+      physical = control::joint_closed_loop(plant, g).select({0}, {0});
+      physical_name += ", joint loop kp " + format_number(g.kp, 4) + ", kv " + format_number(g.kv, 4);
+    } else {
+      physical = link.state_space({channel_for(out_col)});
+    }
+  }
 
   HtmlReport html("flexid model report");
   html.paragraph("Log " + o.log_file + ": " + std::to_string(data.samples()) + " samples at " +
-                 format_number(ts * 1e3, 4) + " ms; input " + in_col + ", output " + out_col +
-                 ". Models: " + std::to_string(models.size()) + ".");
+                 format_number(ts * 1e3, 4) + " ms scored (" + range_note + "); input " + in_col +
+                 ", output " + out_col + ". Models: " + std::to_string(models.size()) +
+                 ". Simulations start from the initial state that fits the data best (as "
+                 "MATLAB's compare) unless --initial-condition zero.");
 
   // Fits and residuals.
   Plot sim{"fit-simulation", "Measured vs simulated output", "time [s]", out_col};
@@ -208,8 +200,15 @@ std::string build_model_report(const ModelReportOptions& o) {
            "r_ee(k)"};
   Plot ccf{"residual-cross-correlation", "Input-residual cross-correlation (99 % bounds)", "lag",
            "r_ue(k)"};
-  for (Plot* p : {&sim, &kstep}) {
-    p->series.push_back({"measured", to_std(t), to_std(y), SeriesStyle::kLine, 2, 0x999999});
+  std::vector<std::string> measured;
+  for (const auto& m : models) {
+    if (std::find(measured.begin(), measured.end(), m.output_column) != measured.end()) continue;
+    measured.push_back(m.output_column);
+    const Eigen::VectorXd y = data.column(m.output_column);
+    for (Plot* p : {&sim, &kstep}) {
+      p->series.push_back({"measured " + m.output_column, to_std(t), to_std(y), SeriesStyle::kLine,
+                           2, measured.size() == 1 ? 0x999999u : 0xbbbbbbu});
+    }
   }
   std::vector<std::vector<std::string>> fit_rows;
   std::vector<std::string> all_warnings = log_warnings;
@@ -217,31 +216,23 @@ std::string build_model_report(const ModelReportOptions& o) {
   for (std::size_t i = 0; i < models.size(); ++i) {
     const IdentifiedModel& m = models[i];
     for (const auto& w : m.warnings) all_warnings.push_back(m.name + ": " + w);
-    ident::Fit sim_fit, k_fit;
-    Eigen::VectorXd y_sim, y_k, residuals;
-    std::string residual_kind;
-    if (m.polynomial) {
-      if (std::abs(m.poly.sample_period_s - ts) > 1e-9 * ts) {
-        all_warnings.push_back(m.name + ": model sample period " +
-                               format_number(m.poly.sample_period_s) + " s differs from the log's " +
-                               format_number(ts) + " s");
-      }
-      y_sim = ident::simulate(m.poly, u);
-      y_k = ident::predict(m.poly, u, y, o.horizon);
-      residuals = ident::prediction_errors(m.poly, u, y);
-      residual_kind = "one-step prediction errors";
-    } else {
-      const model::LsimResult r = model::lsim(m.ss, u, ts);
-      y_sim = r.y.col(0);
-      // A state-space model file carries no noise model: its k-step predictor is the
-      // simulation (as MATLAB's compare for an OE-type model).
-      y_k = y_sim;
-      residuals = y - y_sim;
-      residual_kind = "simulation errors (no noise model)";
-    }
-    sim_fit = {ident::fit_percent(y, y_sim), 0};
-    k_fit = {ident::fit_percent(y, y_k), o.horizon};
-    const ident::ResidualTest rt = ident::residual_test(residuals, u, rto);
+    const Eigen::VectorXd u = data.column(m.input_column), y = data.column(m.output_column);
+    ident::ValidationOptions vo;
+    vo.initial_condition = o.initial_condition;
+    vo.horizon = o.horizon;
+    vo.residual_options = rto;
+    const ident::Validation v = m.sim.polynomial ? ident::validate(m.sim.poly, u, y, vo)
+                                                 : ident::validate(m.sim.ss, u, y, vo);
+    for (const auto& w : v.warnings) all_warnings.push_back(m.name + ": " + w);
+    const std::string unstable = instability(m);
+    if (!unstable.empty()) all_warnings.push_back(m.name + ": " + unstable);
+    const Eigen::VectorXd& y_sim = v.simulated;
+    const Eigen::VectorXd& y_k = v.predicted;
+    const std::string residual_kind =
+        m.sim.polynomial ? "one-step prediction errors" : "simulation errors (no noise model)";
+    const ident::Fit sim_fit = v.simulation, k_fit = v.prediction;
+    const ident::ResidualTest& rt = v.residuals;
+
     bound = rt.bound;
     const std::uint32_t c = color(i);
     char lbl[160];
@@ -249,7 +240,7 @@ std::string build_model_report(const ModelReportOptions& o) {
                   sim_fit.percent);
     sim.series.push_back({lbl, to_std(t), to_std(y_sim), SeriesStyle::kLine, 2, c});
     std::snprintf(lbl, sizeof lbl, "%s: %d-step %s fit %.1f %%", m.name.c_str(), o.horizon,
-                  m.polynomial ? "prediction" : "(= simulation)", k_fit.percent);
+                  m.sim.polynomial ? "prediction" : "(= simulation)", k_fit.percent);
     kstep.series.push_back({lbl, to_std(t), to_std(y_k), SeriesStyle::kLine, 2, c});
     std::vector<double> lags(rt.autocorrelation.size()), xlags(rt.cross_correlation.size());
     for (std::size_t k = 0; k < lags.size(); ++k) lags[k] = static_cast<double>(k) + 0.15 * i;
@@ -268,7 +259,7 @@ std::string build_model_report(const ModelReportOptions& o) {
                             std::to_string(rt.cross_correlation_violations)});
     std::vector<std::string> mw;
     ident::add_model_warnings(
-        m.polynomial ? ident::input_transfer_function(m.poly) : m.ss.transfer_function(), mw);
+        m.sim.polynomial ? ident::input_transfer_function(m.sim.poly) : m.sim.ss.transfer_function(), mw);
     for (const auto& w : mw) all_warnings.push_back(m.name + ": " + w);
     if (!rt.white) all_warnings.push_back(m.name + ": residuals are not white (" + rt.brief() + ")");
     if (!rt.independent) {
@@ -291,8 +282,8 @@ std::string build_model_report(const ModelReportOptions& o) {
   html.plot_row({acf, ccf});
 
   // Pole-zero map and Bode plot: identified models against the physical model.
-  bool any_discrete = false;
-  for (const auto& m : models) any_discrete = any_discrete || !m.ss.is_continuous();
+  // Every model is shown as simulated: discrete at the log's sample period.
+  const bool any_discrete = true;
   Plot pz{"pole-zero", any_discrete ? "Pole-zero map (z-plane)" : "Pole-zero map (s-plane)",
           "real", "imaginary"};
   pz.equal_axes = any_discrete;
@@ -303,11 +294,7 @@ std::string build_model_report(const ModelReportOptions& o) {
   add_roots(pz, physical_view.poles(), physical_name + " poles", 2, 0x444444);
   add_roots(pz, physical_view.zeros(), physical_name + " zeros", 6, 0x444444);
   for (std::size_t i = 0; i < models.size(); ++i) {
-    PoleZero r = pole_zero(models[i]);
-    if (any_discrete && models[i].ss.is_continuous()) {
-      const model::LinearModel d = model::c2d(models[i].ss, ts);
-      r = {d.poles(), d.zeros()};
-    }
+    const PoleZero r = pole_zero(models[i]);
     add_roots(pz, r.poles, models[i].name + " poles", 2, color(i));
     add_roots(pz, r.zeros, models[i].name + " zeros", 6, color(i));
   }
@@ -334,7 +321,11 @@ std::string build_model_report(const ModelReportOptions& o) {
     phase.series.push_back(std::move(sp));
   };
   bode(physical, physical_name, 0x444444, true);
-  for (std::size_t i = 0; i < models.size(); ++i) bode(models[i].ss, models[i].name, color(i), false);
+  for (std::size_t i = 0; i < models.size(); ++i) {
+    const model::LinearModel g = models[i].sim.polynomial ? ident::to_linear_model(models[i].sim.poly)
+                                                          : models[i].sim.ss;
+    bode(g, models[i].name, color(i), false);
+  }
   html.heading("Poles, zeros and frequency response", 2, "poles-zeros");
   html.plot(pz, any_discrete ? "x: poles, o: zeros. Continuous models (and the physical model) "
                                "are shown after ZOH discretization at the log's sample period."
@@ -348,7 +339,8 @@ std::string build_model_report(const ModelReportOptions& o) {
       const std::string pname =
           k < static_cast<Eigen::Index>(m.parameter_names.size()) ? m.parameter_names[k]
                                                                    : "p" + std::to_string(k + 1);
-      const double sd = m.parameter_std.size() ? m.parameter_std(k) : std::nan("");
+      const double sd = m.parameter_std.size() == m.parameters.size() ? m.parameter_std(k)
+                                                                        : std::nan("");
       const double rel = std::abs(m.parameters(k)) > 0 ? 100.0 * sd / std::abs(m.parameters(k))
                                                        : std::nan("");
       prows.push_back({m.name, pname, format_number(m.parameters(k), 7), format_number(sd, 3),
@@ -357,7 +349,7 @@ std::string build_model_report(const ModelReportOptions& o) {
   }
   html.heading("Parameters", 2, "parameters");
   if (prows.empty()) {
-    html.paragraph("The model files record no parameter vector (state-space models).");
+    html.paragraph("The model files record no estimated parameters.");
   } else {
     html.table({"model", "parameter", "value", "standard deviation", "std / |value| %"}, prows,
                "parameter-table");

@@ -7,44 +7,47 @@
 #include <Eigen/Dense>
 
 #include "flexid/datasets/dataset.hpp"
+#include <optional>
+#include <utility>
+
+#include "flexid/datasets/model_file.hpp"
+#include "flexid/ident/model_conversion.hpp"
 #include "flexid/ident/polynomial_model.hpp"
+#include "flexid/ident/validation.hpp"
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/params.hpp"
 #include "report_html.hpp"
 
 namespace flexid::cli::report {
 
-/// An identified model as read from a model file: a polynomial (idpoly) model or a state-space
-/// LinearModel, with what the estimator recorded about it (all optional in the file).
+/// A model file (datasets/model_file.hpp) of any kind as the report uses it.
 struct IdentifiedModel {
-  std::string name;  ///< File stem, or the file's "name" key.
+  std::string name;  ///< The file's name, else its stem.
   std::string file;
-  bool polynomial = false;
-  ident::PolynomialModel poly;
-  model::LinearModel ss;  ///< For polynomial models: the realization of B/(A F).
+  datasets::ModelFile model;
+  ident::SimulationModel sim;  ///< At the log's sample period (filled by the report).
+  std::string input_column, output_column;  ///< Log columns compared.
   std::string method, structure;
   std::vector<std::string> parameter_names;
   Eigen::VectorXd parameters, parameter_std;  ///< parameter_std empty: not recorded.
   std::vector<std::string> warnings;
 };
 
-/// Reads a model file. Accepted documents (YAML):
-///  - a LinearModel at top level or under "model" (keys A B C D Ts, see yaml_io.hpp);
-///  - a polynomial model at top level or under "polynomial": a, b, c, f (ascending powers of
-///    q^-1, b with its nk leading zeros), nk, and Ts or sample_period_s;
-/// and optionally name, method, structure, parameter_names, parameters, parameter_std,
-/// warnings. Throws std::invalid_argument naming the file and key.
+/// Reads a model file of any kind; throws std::invalid_argument naming the file and key.
 IdentifiedModel load_identified_model(const std::string& path);
 
 struct ModelReportOptions {
   std::vector<std::string> model_files;
   std::string log_file;
-  /// Columns compared; empty: torque_Nm (else torque_cmd_Nm) and the column matching the
-  /// model's output name (tip -> tip_m, hub -> joint_angle_rad, gaugeN -> gaugeN_per_m),
-  /// else tip_m.
+  /// Log columns compared; empty: each model's own input and output (the model file's).
   std::string input_column, output_column;
-  /// Physical model for the pole-zero map and Bode plot: preset name or parameter file.
-  std::string preset = "ist";
+  /// Scored range; empty: the first model's validation range when the log is its own log,
+  /// else the whole log.
+  std::optional<std::pair<double, double>> range;
+  ident::InitialCondition initial_condition = ident::InitialCondition::kEstimate;
+  /// Physical model for the pole-zero map and Bode plot (unless the first model is physical):
+  /// parameter file, else preset name; empty: the log's preset, else ist.
+  std::string preset;
   std::string params_file;
   int horizon = 5;    ///< k of the k-step-ahead prediction fit.
   int max_lag = 25;   ///< Lags of the residual correlations.

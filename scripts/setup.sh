@@ -11,6 +11,7 @@ packages=(
   libeigen3-dev libceres-dev libsundials-dev libopencv-core-dev libcli11-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   gnuplot-nox chromium
+  python3-yaml python3-opencv
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -81,6 +81,7 @@ void ObserverRuntime::save(RecordWriter& out) const {
     Eigen::MatrixXd ch(1, d.channels.size());
     for (size_t i = 0; i < d.channels.size(); ++i) ch(0, i) = d.channels[i];
     out.matrix("channels", ch);
+    if (d.tip_weights.size() > 0) out.matrix("tip_weights", d.tip_weights);
     out.end();
 }
 void ObserverRuntime::load(const RecordReader& in) {
@@ -91,7 +92,22 @@ void ObserverRuntime::load(const RecordReader& in) {
     d.l = r->matrix("L");
     const Eigen::MatrixXd ch = r->matrix("channels");
     d.channels.clear();
-    for (Eigen::Index i = 0; i < ch.size(); ++i) d.channels.push_back(static_cast<int>(ch(i)));
+    for (Eigen::Index i = 0; i < ch.size(); ++i) {
+      const int c = static_cast<int>(ch(i));
+      if (c < 0 || c > 4 || c != ch(i)) {
+        throw std::invalid_argument(in.where("observer") + ": channels: expected 0..4, got " +
+                                    std::to_string(ch(i)));
+      }
+      d.channels.push_back(c);
+    }
+    d.tip_weights = Eigen::RowVectorXd();
+    if (r->has("tip_weights")) d.tip_weights = r->matrix("tip_weights").reshaped().transpose();
+    const bool needs_weights =
+        std::find(d.channels.begin(), d.channels.end(), 4) != d.channels.end();
+    if (needs_weights && d.tip_weights.size() != 4) {
+      throw std::invalid_argument(in.where("observer") +
+                                  ": the reconstructed tip (channel 4) needs tip_weights (4 values)");
+    }
     if (d.phi.rows() != d.phi.cols() || d.gam.rows() != d.phi.rows() || d.h.cols() != d.phi.rows() ||
         d.l.rows() != d.phi.rows() || d.l.cols() != d.h.rows() ||
         static_cast<Eigen::Index>(d.channels.size()) != d.h.rows()) {
@@ -108,7 +124,11 @@ void ObserverState::size(const ObserverDesign& d) {
 }
 
 namespace {
-double channel_value(const Measurement& m, int ch) {
+double channel_value(const ObserverDesign& d, const Measurement& m, int ch) {
+  if (ch == 4) {
+    return d.tip_weights(0) * m.joint_angle_rad + d.tip_weights(1) * m.gauge_curvature_per_m[0] +
+           d.tip_weights(2) * m.gauge_curvature_per_m[1] + d.tip_weights(3) * m.gauge_curvature_per_m[2];
+  }
   return ch == 0 ? m.joint_angle_rad : m.gauge_curvature_per_m[ch - 1];
 }
 }  // namespace
@@ -120,7 +140,7 @@ const Eigen::VectorXd& observer_correct(const ObserverDesign& d, ObserverState& 
     for (Eigen::Index i = 0; i < s.x.size(); ++i) s.x(i) = m.state[i];
     return s.x;
   }
-  for (size_t i = 0; i < d.channels.size(); ++i) s.meas(i) = channel_value(m, d.channels[i]);
+  for (size_t i = 0; i < d.channels.size(); ++i) s.meas(i) = channel_value(d, m, d.channels[i]);
   s.innov.noalias() = s.meas - d.h * s.x_pred;
   s.x = s.x_pred;
   s.x.noalias() += d.l * s.innov;
@@ -137,7 +157,7 @@ void observer_reset(const ObserverDesign& d, ObserverState& s, const Measurement
     for (Eigen::Index i = 0; i < s.x.size(); ++i) s.x_pred(i) = m.state[i];
     return;
   }
-  for (size_t i = 0; i < d.channels.size(); ++i) s.meas(i) = channel_value(m, d.channels[i]);
+  for (size_t i = 0; i < d.channels.size(); ++i) s.meas(i) = channel_value(d, m, d.channels[i]);
   s.x_pred = d.h.completeOrthogonalDecomposition().solve(s.meas);
 }
 
@@ -271,6 +291,15 @@ double rigid_inertia_from_model(const model::LinearModel& m) {
   return c2;
 }
 
+double rate_filter_time_constant_s(double velocity_filter_hz, double sample_period_s) {
+  if (!(velocity_filter_hz >= 0) || !(sample_period_s > 0)) {
+    throw std::invalid_argument("rate_filter_time_constant_s: needs f >= 0 Hz and Ts > 0 s");
+  }
+  if (velocity_filter_hz == 0.0) return 0.0;
+  const double a = std::exp(-2.0 * M_PI * velocity_filter_hz * sample_period_s);
+  return sample_period_s * a / (1.0 - a);  // Ts / (tau + Ts) = 1 - a
+}
+
 JointPdGains joint_pd_by_pole_placement(double j, double p) {
   if (!(j > 0) || !(p < 0) || !std::isfinite(j) || !std::isfinite(p)) {
     throw std::invalid_argument("joint_pd_by_pole_placement: needs inertia > 0 and pole < 0, got " +
@@ -305,10 +334,17 @@ ObserverDesign design_observer(const model::LinearModel& m, double ts, const Obs
       d.channels.push_back(c);
     }
   }
+  const int tip = find_output(m, "tip");
+  if (rows.empty() && tip >= 0 && o.tip_weights.size() == 4) {
+    // Only a tip output: observe it as the rig reconstructs it from the encoder and gauges.
+    rows.push_back(tip);
+    d.channels.push_back(4);
+    d.tip_weights = o.tip_weights;
+  }
   if (rows.empty()) {
     throw std::domain_error(
-        "design_observer: the model has no measured output ('hub', 'gauge1'..'gauge3'); the "
-        "state cannot be estimated from the rig's sensors");
+        "design_observer: the model has no measured output ('hub', 'gauge1'..'gauge3') and no "
+        "tip reconstruction was given; the state cannot be estimated from the rig's sensors");
   }
   const model::LinearModel dm = model::c2d(m, ts);
   d.phi = dm.a();
@@ -318,8 +354,15 @@ ObserverDesign design_observer(const model::LinearModel& m, double ts, const Obs
   Eigen::MatrixXd v = Eigen::MatrixXd::Zero(rows.size(), rows.size());
   for (size_t i = 0; i < rows.size(); ++i) {
     d.h.row(i) = dm.c().row(rows[i]);
-    const double s = d.channels[i] == 0 ? o.encoder_noise_rad : o.gauge_noise_per_m;
-    v(i, i) = s * s;
+    if (d.channels[i] == 4) {
+      // Noise of the reconstruction: the encoder's and each gauge's through their weights.
+      const Eigen::RowVectorXd& w = d.tip_weights;
+      v(i, i) = w(0) * w(0) * o.encoder_noise_rad * o.encoder_noise_rad +
+                w.tail(3).squaredNorm() * o.gauge_noise_per_m * o.gauge_noise_per_m;
+    } else {
+      const double s = d.channels[i] == 0 ? o.encoder_noise_rad : o.gauge_noise_per_m;
+      v(i, i) = s * s;
+    }
   }
   const Eigen::MatrixXd w = d.gam * d.gam.transpose() * (o.torque_noise_n_m * o.torque_noise_n_m) +
                             Eigen::MatrixXd::Identity(n, n) * (o.state_noise * o.state_noise);
@@ -333,14 +376,24 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
   }
   if (!(o.sample_period_s > 0)) throw std::invalid_argument("design_inversion: sample period must be > 0");
   const int tip = require_output(plant, "tip", "design_inversion");
-  const int hub = find_output(plant, "hub");
+  const int hub = o.model_is_joint_loop ? -1 : find_output(plant, "hub");
   InversionDesign out;
   out.model = plant;
   InversionController::Data d;
   d.ts = o.sample_period_s;
   d.rate_filter_s = o.rate_filter_s;
-  d.joint_input = o.joint_input;
-  if (o.joint_input) {
+  d.joint_input = o.joint_input || o.model_is_joint_loop;
+  if (o.model_is_joint_loop) {
+    if (!(o.joint_kp > 0) || !(o.joint_kv >= 0)) {
+      throw std::invalid_argument(
+          "design_inversion: a joint-loop model runs under the PD gains it was identified with "
+          "(joint_kp > 0, joint_kv >= 0)");
+    }
+    out.joint_gains = {o.joint_kp, o.joint_kv};
+    out.planned_model = plant;
+    d.kp = o.joint_kp;
+    d.kv = o.joint_kv;
+  } else if (o.joint_input) {
     if (hub < 0) throw std::domain_error("design_inversion: joint-angle input needs a 'hub' output");
     out.joint_gains = o.joint_kp > 0 ? JointPdGains{o.joint_kp, o.joint_kv}
                                      : joint_pd_by_pole_placement(rigid_inertia_from_model(plant),
@@ -364,14 +417,14 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
   // planned_trajectory; an RK4 replay only for plans not exactly trackable from rest). The
   // joint-input variant needs no state: its planned input is theta_r itself.
   Eigen::MatrixXd x;
-  if (!o.joint_input && hub >= 0) {
+  if (!d.joint_input && hub >= 0) {
     x = planned_trajectory(out.plan, out.planned_model, d.ts, samples, tip, 0).x;
   }
   out.theta_table = Eigen::VectorXd::Zero(samples);
   out.theta_rate_table = Eigen::VectorXd::Zero(samples);
   out.y_table.resize(samples);
   for (int k = 0; k < samples; ++k) out.y_table(k) = out.plan.output(k * d.ts);
-  if (o.joint_input) {
+  if (d.joint_input) {
     out.theta_table = out.u_table;  // the planned input is theta_r
   } else if (hub >= 0) {
     const Eigen::RowVectorXd ch = plant.c().row(hub);
@@ -381,7 +434,7 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
       out.theta_rate_table(k) = cha.dot(x.row(k));
     }
   }
-  d.u = o.joint_input ? Eigen::VectorXd::Zero(samples) : out.u_table;
+  d.u = d.joint_input ? Eigen::VectorXd::Zero(samples) : out.u_table;
   d.theta = out.theta_table;
   d.theta_rate = out.theta_rate_table;
   d.y = out.y_table;

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "flexid/datasets/model_file.hpp"
+
 namespace flexid::datasets {
 
 const std::vector<std::string>& params_keys() {
@@ -107,7 +109,18 @@ void write_params(YamlWriter& out, const model::PhysicalParams& p, std::string_v
 }
 
 model::PhysicalParams load_params(const std::string& path) {
-  return read_params(YamlReader::open(path));
+  const YamlReader doc = YamlReader::open(path);
+  if (doc.is_text("format") && doc.text("format") == "flexid-model") {
+    // A physical model file (flexid model, flexid refine) holds its parameters under physical.
+    const ModelFile m = read_model_file(doc);
+    if (m.kind != ModelKind::kPhysical) {
+      throw std::invalid_argument(path + ": a " + to_string(m.kind) +
+                                  " model holds no physical parameters (expected a parameter "
+                                  "file or a physical model file)");
+    }
+    return m.params;
+  }
+  return read_params(doc);
 }
 
 void save_params(const std::string& path, const model::PhysicalParams& p, bool overwrite) {

@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cctype>
 #include <set>
+#include <type_traits>
+#include <variant>
 #include <stdexcept>
 
 #include "file_util.hpp"
@@ -33,15 +36,18 @@ bool is_number_node(const cv::FileNode& n) { return n.isInt() || n.isReal(); }
 
 // ---------------------------------------------------------------------------------------------
 
+// The writer records the document and emits it on demand in the format the file name asks for
+// (YAML, or JSON for *.json): cv::FileStorage fixes its format when it is opened.
 struct YamlWriter::Impl {
-  cv::FileStorage fs{"document.yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY};
+  struct BeginMap {};
+  struct EndMap {};
+  using Value = std::variant<double, int, std::string, Eigen::MatrixXd, std::vector<double>,
+                             std::vector<std::string>, BeginMap, EndMap>;
+  std::vector<std::pair<std::string, Value>> ops;
   std::vector<std::set<std::string>> keys_per_level{1};
   std::vector<std::string> open_maps;
-  bool finished = false;
-  std::string result;
 
   void key(std::string_view k) {
-    if (finished) throw std::logic_error("YamlWriter: document already finished");
     if (!valid_key(k)) {
       throw std::invalid_argument("YamlWriter: key '" + std::string(k) +
                                   "' is not an identifier ([A-Za-z_][A-Za-z0-9_]*)");
@@ -50,82 +56,61 @@ struct YamlWriter::Impl {
       throw std::invalid_argument("YamlWriter: duplicate key '" + std::string(k) + "'");
     }
   }
-};
-
-YamlWriter::YamlWriter() : impl_(std::make_unique<Impl>()) {}
-YamlWriter::~YamlWriter() = default;
-YamlWriter::YamlWriter(YamlWriter&&) noexcept = default;
-YamlWriter& YamlWriter::operator=(YamlWriter&&) noexcept = default;
-
-void YamlWriter::write(std::string_view key, double value) {
-  impl_->key(key);
-  if (!std::isfinite(value)) {
-    // YAML has .inf/.nan but cv::FileStorage cannot read them back: refuse instead of lying.
-    throw std::invalid_argument("YamlWriter: value of '" + std::string(key) + "' is not finite");
+  void add(std::string_view k, Value v) {
+    key(k);
+    ops.emplace_back(std::string(k), std::move(v));
   }
-  impl_->fs << std::string(key) << value;
-}
-void YamlWriter::write(std::string_view key, int value) {
-  impl_->key(key);
-  impl_->fs << std::string(key) << value;
-}
-void YamlWriter::write(std::string_view key, const std::string& value) {
-  impl_->key(key);
-  impl_->fs << std::string(key) << value;
-}
-void YamlWriter::write(std::string_view key, const Eigen::MatrixXd& value) {
-  impl_->key(key);
-  if (!value.allFinite()) {
-    throw std::invalid_argument("YamlWriter: matrix '" + std::string(key) + "' is not finite");
-  }
-  cv::Mat m(static_cast<int>(value.rows()), static_cast<int>(value.cols()), CV_64F);
-  for (int i = 0; i < m.rows; ++i)
-    for (int j = 0; j < m.cols; ++j) m.at<double>(i, j) = value(i, j);
-  impl_->fs << std::string(key) << m;
-}
-void YamlWriter::write(std::string_view key, const std::vector<double>& value) {
-  impl_->key(key);
-  impl_->fs << std::string(key) << "[";
-  for (double v : value) {
-    if (!std::isfinite(v)) {
-      throw std::invalid_argument("YamlWriter: sequence '" + std::string(key) +
-                                  "' holds a value that is not finite");
+
+  std::string emit(DocumentFormat format) const {
+    if (!open_maps.empty()) {
+      throw std::logic_error("YamlWriter: map '" + open_maps.back() + "' is still open");
     }
-    impl_->fs << v;
-  }
-  impl_->fs << "]";
-}
-void YamlWriter::write(std::string_view key, const std::vector<std::string>& value) {
-  impl_->key(key);
-  impl_->fs << std::string(key) << "[";
-  for (const auto& v : value) impl_->fs << v;
-  impl_->fs << "]";
-}
-void YamlWriter::begin_map(std::string_view key) {
-  impl_->key(key);
-  impl_->fs << std::string(key) << "{";
-  impl_->keys_per_level.emplace_back();
-  impl_->open_maps.emplace_back(key);
-}
-void YamlWriter::end_map() {
-  if (impl_->open_maps.empty()) throw std::logic_error("YamlWriter: end_map() without begin_map()");
-  impl_->fs << "}";
-  impl_->open_maps.pop_back();
-  impl_->keys_per_level.pop_back();
-}
-
-std::string YamlWriter::str() {
-  if (!impl_->finished) {
-    if (!impl_->open_maps.empty()) {
-      throw std::logic_error("YamlWriter: map '" + impl_->open_maps.back() + "' is still open");
+    const bool json = format == DocumentFormat::kJson;
+    cv::FileStorage fs(json ? "document.json" : "document.yml",
+                       cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
+    for (const auto& [k, v] : ops) {
+      if (std::holds_alternative<EndMap>(v)) {
+        fs << "}";
+        continue;
+      }
+      fs << k;
+      std::visit(
+          [&](const auto& x) {
+            using T = std::decay_t<decltype(x)>;
+            if constexpr (std::is_same_v<T, BeginMap>) {
+              fs << "{";
+            } else if constexpr (std::is_same_v<T, EndMap>) {
+            } else if constexpr (std::is_same_v<T, Eigen::MatrixXd>) {
+              // Rows as flow sequences: plain numbers for PyYAML, cv2, JSON readers (OpenCV's
+              // !!opencv-matrix tag is unknown to them).
+              fs << "[";
+              for (Eigen::Index i = 0; i < x.rows(); ++i) {
+                fs << "[:";
+                for (Eigen::Index j = 0; j < x.cols(); ++j) fs << x(i, j);
+                fs << "]";
+              }
+              fs << "]";
+            } else if constexpr (std::is_same_v<T, std::vector<double>> ||
+                                 std::is_same_v<T, std::vector<std::string>>) {
+              fs << "[";
+              for (const auto& e : x) fs << e;
+              fs << "]";
+            } else {
+              fs << x;
+            }
+          },
+          v);
     }
-    std::string s = impl_->fs.releaseAndGetString();
-    // Drop OpenCV's "%YAML:1.0" directive (not valid YAML 1.1/1.2); keep the "---" marker.
-    if (s.rfind("%YAML", 0) == 0) s.erase(0, s.find('\n') + 1);
-    // OpenCV escapes ' as \' inside double quotes, which YAML does not allow (PyYAML rejects
-    // it); an apostrophe needs no escape there.
+    std::string s = fs.releaseAndGetString();
+    // OpenCV writes "%YAML:1.0", which PyYAML rejects; "%YAML 1.1" is standard, and both PyYAML
+    // and cv::FileStorage (which only looks for "%YAML") accept it.
+    if (s.rfind("%YAML", 0) == 0) s = "%YAML 1.1" + s.substr(s.find('\n'));
+    // OpenCV escapes ' as \' inside double quotes, which neither YAML nor JSON allows (PyYAML
+    // rejects it); an apostrophe needs no escape there. JSON has no infinity: 1.0e+999 reads as
+    // one in JSON parsers (Python, JavaScript), PyYAML and cv::FileStorage alike.
     std::string clean;
     clean.reserve(s.size());
+    bool in_string = false;
     for (std::size_t i = 0; i < s.size(); ++i) {
       if (s[i] == '\\' && i + 1 < s.size()) {
         if (s[i + 1] == '\'') {
@@ -137,17 +122,81 @@ std::string YamlWriter::str() {
         clean += s[++i];
         continue;
       }
+      if (s[i] == '"') in_string = !in_string;
+      if (json && !in_string && s.compare(i, 4, ".Inf") == 0) {
+        clean += "1.0e+999";
+        i += 3;
+        continue;
+      }
       clean += s[i];
     }
-    s = std::move(clean);
-    impl_->result = std::move(s);
-    impl_->finished = true;
+    return clean;
   }
-  return impl_->result;
+};
+
+namespace {
+void check_not_nan(std::string_view key, double v, const char* what) {
+  // +-inf has a YAML spelling (.Inf) that every reader here reads back; NaN has none that both
+  // PyYAML (.nan) and OpenCV (.Nan) accept, so it is refused instead of written as a lie.
+  if (std::isnan(v)) {
+    throw std::invalid_argument("YamlWriter: " + std::string(what) + " '" + std::string(key) +
+                                "' holds NaN");
+  }
+}
+}  // namespace
+
+YamlWriter::YamlWriter() : impl_(std::make_unique<Impl>()) {}
+YamlWriter::~YamlWriter() = default;
+YamlWriter::YamlWriter(YamlWriter&&) noexcept = default;
+YamlWriter& YamlWriter::operator=(YamlWriter&&) noexcept = default;
+
+void YamlWriter::write(std::string_view key, double value) {
+  check_not_nan(key, value, "value of");
+  impl_->add(key, value);
+}
+void YamlWriter::write(std::string_view key, int value) { impl_->add(key, value); }
+void YamlWriter::write(std::string_view key, const std::string& value) {
+  impl_->add(key, value);
+}
+void YamlWriter::write(std::string_view key, const Eigen::MatrixXd& value) {
+  for (Eigen::Index i = 0; i < value.size(); ++i) check_not_nan(key, value(i), "matrix");
+  impl_->add(key, value);
+}
+void YamlWriter::write(std::string_view key, const std::vector<double>& value) {
+  for (double v : value) check_not_nan(key, v, "sequence");
+  impl_->add(key, value);
+}
+void YamlWriter::write(std::string_view key, const std::vector<std::string>& value) {
+  impl_->add(key, value);
+}
+void YamlWriter::begin_map(std::string_view key) {
+  impl_->add(key, Impl::BeginMap{});
+  impl_->keys_per_level.emplace_back();
+  impl_->open_maps.emplace_back(key);
+}
+void YamlWriter::end_map() {
+  if (impl_->open_maps.empty()) throw std::logic_error("YamlWriter: end_map() without begin_map()");
+  impl_->ops.emplace_back(impl_->open_maps.back(), Impl::EndMap{});
+  impl_->open_maps.pop_back();
+  impl_->keys_per_level.pop_back();
 }
 
-void YamlWriter::save(const std::string& path, bool overwrite) {
-  detail::write_file_atomically(path, str(), overwrite);
+std::string YamlWriter::str(DocumentFormat format) const { return impl_->emit(format); }
+
+void YamlWriter::save(const std::string& path, bool overwrite) const {
+  detail::write_file_atomically(path, str(format_for_path(path)), overwrite);
+}
+
+DocumentFormat format_for_path(const std::string& path) {
+  const auto ends_with = [&](std::string_view suffix) {
+    if (path.size() < suffix.size()) return false;
+    for (std::size_t i = 0; i < suffix.size(); ++i) {
+      const char c = path[path.size() - suffix.size() + i];
+      if (std::tolower(static_cast<unsigned char>(c)) != suffix[i]) return false;
+    }
+    return true;
+  };
+  return ends_with(".json") ? DocumentFormat::kJson : DocumentFormat::kYaml;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -194,11 +243,14 @@ YamlReader YamlReader::parse(const std::string& text, const std::string& name) {
   auto impl = std::make_shared<Impl>();
   impl->file = name;
   std::string doc = text;
-  // cv::FileStorage needs the directive or a document marker to detect YAML.
-  if (doc.rfind("%YAML", 0) != 0) doc = "%YAML:1.0\n" + doc;
+  const std::size_t first = doc.find_first_not_of(" \t\r\n");
+  const bool json = first != std::string::npos && doc[first] == '{';
+  // cv::FileStorage needs the directive to detect YAML; files from other writers may lack it.
+  if (!json && doc.rfind("%YAML", 0) != 0) doc = "%YAML:1.0\n" + doc;
   try {
     impl->fs = std::make_shared<cv::FileStorage>(
-        doc, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+        doc, cv::FileStorage::READ | cv::FileStorage::MEMORY |
+                 (json ? cv::FileStorage::FORMAT_JSON : cv::FileStorage::FORMAT_YAML));
   } catch (const cv::Exception& e) {
     throw std::invalid_argument(name + ": not a valid YAML document: " + e.msg);
   }

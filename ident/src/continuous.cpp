@@ -24,7 +24,9 @@ ContinuousModel from_discrete_state_space(const model::LinearModel& d, int outpu
   model::DiscretizationOptions dopt;
   dopt.method = o.method;
   dopt.prewarp_rad_s = o.prewarp_rad_s;
-  out.model = model::d2c(d.select({output}, {input}), dopt);
+  // Balanced: the continuous image of a companion form spans many decades, and the relative
+  // degree and zeros below are computed from Markov parameters and eigenvalue problems.
+  out.model = model::balance(model::d2c(d.select({output}, {input}), dopt));
   out.tf = out.model.transfer_function(0, 0);
   out.poles = out.model.poles();
   out.zeros = out.model.zeros(0, 0);

@@ -351,4 +351,41 @@ LinearModel resample(const LinearModel& m, double new_ts) {
   return c2d(d2c(m), new_ts);
 }
 
+LinearModel balance(const LinearModel& m) {
+  const int n = m.states();
+  Eigen::MatrixXd a = m.a(), b = m.b(), c = m.c();
+  Eigen::VectorXd d = Eigen::VectorXd::Ones(n);
+  constexpr double kRadix = 2.0, kRadix2 = kRadix * kRadix;
+  for (bool done = false; !done;) {
+    done = true;
+    for (int i = 0; i < n; ++i) {
+      // Off-diagonal column norm (with C's column) against row norm (with B's row) of state i.
+      double col = c.col(i).cwiseAbs().sum(), row = b.row(i).cwiseAbs().sum();
+      for (int j = 0; j < n; ++j) {
+        if (j == i) continue;
+        col += std::abs(a(j, i));
+        row += std::abs(a(i, j));
+      }
+      if (col == 0.0 || row == 0.0 || !std::isfinite(col) || !std::isfinite(row)) continue;
+      const double sum = col + row;
+      double f = 1.0;
+      for (double g = row / kRadix; col < g && f < 1e300; col *= kRadix2) f *= kRadix;
+      for (double g = row * kRadix; col >= g && f > 1e-300; col /= kRadix2) f /= kRadix;
+      if ((col + row) / f < 0.95 * sum) {
+        done = false;
+        d(i) *= f;
+        a.row(i) /= f;
+        b.row(i) /= f;
+        a.col(i) *= f;
+        c.col(i) *= f;
+      }
+    }
+  }
+  LinearModel out(a, b, c, m.d(), m.sample_period_s());
+  out.state_names = m.state_names;
+  out.input_names = m.input_names;
+  out.output_names = m.output_names;
+  return out;
+}
+
 }  // namespace flexid::model

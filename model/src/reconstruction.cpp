@@ -53,6 +53,16 @@ void CoordinateReconstructor::reconstruct(double encoder_angle_rad,
   q.tail(dofs_ - 1).noalias() = estimator_ * (readings - offsets_);
 }
 
+Eigen::RowVectorXd tip_reconstruction_weights(const FlexibleLinkModel& link,
+                                              const std::vector<GaugeCalibration>& gauges) {
+  const CoordinateReconstructor rec(link, gauges);
+  const Eigen::RowVectorXd tip = link.output_row(OutputChannel::kTip);
+  Eigen::RowVectorXd w(1 + gauges.size());
+  w(0) = tip(0);
+  w.tail(gauges.size()) = tip.tail(rec.dofs() - 1) * rec.estimator();
+  return w;
+}
+
 Eigen::VectorXd CoordinateReconstructor::reconstruct(
     double encoder_angle_rad, const Eigen::Ref<const Eigen::VectorXd>& readings) const {
   Eigen::VectorXd q(dofs_);

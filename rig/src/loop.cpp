@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "flexid/datasets/dataset.hpp"
-#include "flexid/datasets/yaml_io.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/rig/ring_buffer.hpp"
 #include "time_util.hpp"
 
@@ -343,7 +343,27 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
       report.rls_model = rls->discrete_model();
       const std::string path =
           o.rls_model_path.empty() ? o.log_path + ".rls-model.yaml" : o.rls_model_path;
-      datasets::save_linear_model(path, *report.rls_model, true);
+      // The model file (docs/model-format.md): design, validate and report read it as they read
+      // any identified model (a discrete model becomes continuous by the ZOH inverse it is exact
+      // for). Replaced with the log it belongs to.
+      datasets::ModelFile f;
+      f.kind = datasets::ModelKind::kStateSpace;
+      f.method = "live-rls";
+      f.structure = "grey-box M, C, K by live RLS (ZOH-exact), " + std::to_string(rls->updates()) +
+                    " updates";
+      f.logs = {o.log_path};
+      f.state_space = *report.rls_model;
+      f.sample_period_s = f.state_space.sample_period_s();
+      f.inputs = {std::string(datasets::columns::kTorque)};
+      for (int i = 0; i < f.state_space.outputs(); ++i) {
+        const auto& names = f.state_space.output_names;
+        f.outputs.push_back(i < static_cast<int>(names.size()) && !names[i].empty()
+                                ? datasets::column_of_channel(names[i])
+                                : std::string(i == 0 ? datasets::columns::kTip : "y" + std::to_string(i + 1)));
+      }
+      const Eigen::Matrix<double, 7, 3> theta = rls->parameters();
+      f.details = {{"parameters_seed_eq_4_50", Eigen::MatrixXd(theta)}};
+      datasets::save_model_file(path, f, true);
       meta.extra["rig_rls_model_file"] = path;
     }
   }

@@ -14,6 +14,7 @@
 
 #include "flexid/control/controller.hpp"
 #include "flexid/datasets/log_io.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/rig/backend.hpp"
 #include "flexid/rig/controller.hpp"
 #include "flexid/rig/loop.hpp"
@@ -208,14 +209,19 @@ std::uint64_t run_seed(std::uint64_t seed, std::size_t c, std::size_t s, int r) 
   return mix(mix(mix(mix(seed) ^ c) ^ (s + 0x1000)) ^ static_cast<std::uint64_t>(r + 0x100000));
 }
 
-model::LinearModel design_model(const model::PhysicalParams& p, double numerator_scale) {
+// The design model: the scenario file's model file, else the design preset's physical model.
+model::LinearModel design_model(const ScenarioFile& f, double numerator_scale) {
   using model::OutputChannel;
-  model::LinearModel m = model::FlexibleLinkModel(p, 1).state_space(
-      {OutputChannel::kTip, OutputChannel::kHub, OutputChannel::kGauge1, OutputChannel::kGauge2,
-       OutputChannel::kGauge3});
+  model::LinearModel m =
+      f.design_model ? f.design_model->model
+                     : model::FlexibleLinkModel(model::preset(f.design_preset), 1)
+                           .state_space({OutputChannel::kTip, OutputChannel::kHub,
+                                         OutputChannel::kGauge1, OutputChannel::kGauge2,
+                                         OutputChannel::kGauge3});
   if (numerator_scale != 1.0) {
+    const int tip = control::find_output(m, "tip");
     Eigen::MatrixXd c = m.c();
-    c.row(0) *= numerator_scale;  // every tip numerator coefficient scaled: seed eq. 3.21's words
+    c.row(tip) *= numerator_scale;  // every tip numerator coefficient scaled: seed eq. 3.21's words
     const auto names = m.output_names;
     m = m.with_output(c, m.d());
     m.output_names = names;
@@ -246,6 +252,21 @@ std::shared_ptr<const control::Controller> design(const ScenarioFile& f,
   o.kv = c.kv;
   o.joint_input = c.type == "inversion-joint";
   o.joint_pole_rad_s = c.joint_pole_rad_s;
+  if (f.design_model && f.design_model->input == datasets::columns::kJointReference) {
+    // A model of the PD joint loop (seed ch. 5): plan the joint reference on it directly, under
+    // the gains it was identified with.
+    if (!o.joint_input || !f.design_model->joint_loop) {
+      throw std::invalid_argument(
+          "the design model " + f.design_model_file + " is a joint-loop model (input " +
+          "joint_ref_rad)" + (o.joint_input ? " without joint_loop gains" : "") +
+          ": only type inversion-joint runs on it, under the PD gains recorded in the file");
+    }
+    const auto& j = *f.design_model->joint_loop;
+    o.model_is_joint_loop = true;
+    o.joint_kp = j.kp_n_m_per_rad;
+    o.joint_kv = j.kv_n_m_s_per_rad;
+    o.rate_filter_s = control::rate_filter_time_constant_s(j.velocity_filter_hz, o.sample_period_s);
+  }
   return control::design_inversion(plant, o).controller;
 }
 
@@ -480,8 +501,23 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
   }
   if (doc.has("design")) {
     const YamlReader d = doc.child("design");
-    require_known_keys(d, {"preset"});
+    require_known_keys(d, {"preset", "model"});
+    if (d.has("preset") && d.has("model")) {
+      throw std::invalid_argument(d.where("model") + ": give design.preset or design.model, not both");
+    }
     if (d.has("preset")) f.design_preset = d.text("preset");
+    if (d.has("model")) {
+      // Relative to the scenario file, so a study folder can be moved as a whole.
+      std::filesystem::path mp = d.text("model");
+      if (mp.is_relative()) mp = std::filesystem::path(doc.file()).parent_path() / mp;
+      f.design_model_file = mp.string();
+      try {
+        f.design_model = ident::design_model(datasets::load_model_file(f.design_model_file), {},
+                                             f.design_model_file);
+      } catch (const std::exception& e) {
+        throw std::invalid_argument(d.where("model") + ": " + e.what());
+      }
+    }
     try {
       model::preset(f.design_preset);
     } catch (const std::invalid_argument& e) {
@@ -597,7 +633,6 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& f, const ScenarioR
       for (int r = 0; r < f.scenarios[s].repetitions; ++r) jobs.push_back({c, s, r});
     }
   }
-  const model::PhysicalParams design_params = model::preset(f.design_preset);
   const model::PhysicalParams plant_params = model::preset(f.plant_preset);
   // Backend runs: everything that cannot work is said before the first run.
   const bool on_backend = !o.backend.empty();
@@ -631,7 +666,7 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& f, const ScenarioR
   }
   // Nominal designs first (also checks that every controller can be designed before running).
   std::vector<std::shared_ptr<const control::Controller>> nominal(f.controllers.size());
-  const model::LinearModel nominal_model = design_model(design_params, 1.0);
+  const model::LinearModel nominal_model = design_model(f, 1.0);
   for (std::size_t c = 0; c < f.controllers.size(); ++c) {
     try {
       nominal[c] = design(f, f.controllers[c], nominal_model);
@@ -656,7 +691,7 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& f, const ScenarioR
       try {
         std::shared_ptr<const control::Controller> ctrl = nominal[j.c];
         if (p.numerator_scale != 1.0) {
-          ctrl = design(f, f.controllers[j.c], design_model(design_params, p.numerator_scale));
+          ctrl = design(f, f.controllers[j.c], design_model(f, p.numerator_scale));
         }
         model::PhysicalParams rig = plant_params;
         std::mt19937_64 prng(mix(res.seed ^ 0x5eed));

@@ -8,7 +8,9 @@
 
 #include "cli_runner.hpp"
 #include "flexid/datasets/log_io.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/yaml_io.hpp"
+#include "flexid/ident/model_conversion.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/params.hpp"
 
@@ -30,6 +32,13 @@ datasets::Dataset armax_log(int n, std::uint64_t seed, double offset_s = 0.0) {
   return datasets::Dataset({"time_s", "torque_Nm", "tip_m"}, data, 1e-3);
 }
 
+std::string detail_text(const datasets::ModelFile& m, const std::string& key) {
+  for (const auto& [k, v] : m.details) {
+    if (k == key && std::holds_alternative<std::string>(v)) return std::get<std::string>(v);
+  }
+  return "(no " + key + ")";
+}
+
 void write(const std::string& path, const datasets::Dataset& d) {
   datasets::LogMetadata m;
   m.source = "import";
@@ -49,15 +58,22 @@ TEST(IdentifyCli, ArmaxRecoversTheSystemAndWritesAModelThatValidates) {
   EXPECT_NE(r.output.find("ARMAX(2,2,2,1)"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("converged"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("simulation"), std::string::npos) << r.output;
-  const datasets::YamlReader doc = datasets::YamlReader::open(model);
-  const Eigen::MatrixXd a = doc.matrix("a"), b = doc.matrix("b"), c = doc.matrix("c");
+  const datasets::ModelFile doc = datasets::load_model_file(model);
+  ASSERT_EQ(doc.kind, datasets::ModelKind::kPolynomial);
+  const Eigen::VectorXd a = doc.polynomial.a, b = doc.polynomial.b, c = doc.polynomial.c;
   EXPECT_NEAR(a(1), -1.5, 0.02);
   EXPECT_NEAR(a(2), 0.7, 0.02);
   EXPECT_NEAR(b(1), 1.0, 0.02);
   EXPECT_NEAR(c(1), -1.0, 0.05);
-  EXPECT_GT(doc.number("fit_percent"), 90.0);
-  EXPECT_EQ(doc.text("fit_data"), "validation");
-  for (const char* key : {"num", "den", "poles", "zeros"}) EXPECT_TRUE(doc.has(key)) << key;
+  EXPECT_GT(doc.fit_percent, 90.0);
+  EXPECT_EQ(doc.fit_data, "validation");
+  ASSERT_EQ(doc.estimate.standard_deviations.size(), 6);
+  EXPECT_TRUE(doc.estimate.standard_deviations.allFinite());
+  std::vector<std::string> details;
+  for (const auto& [k, v] : doc.details) details.push_back(k);
+  for (const char* key : {"continuous_num", "continuous_den", "continuous_poles", "continuous_zeros"}) {
+    EXPECT_NE(std::find(details.begin(), details.end(), key), details.end()) << key;
+  }
 
   const std::string log2 = dir.file("other.csv");
   write(log2, armax_log(3000, 2));
@@ -78,8 +94,8 @@ TEST(IdentifyCli, ArxAndRlsAgreeAndOeRuns) {
                          dir.file(m) + ".yaml");
     ASSERT_EQ(r.exit_code, 0) << r.output;
   }
-  const Eigen::MatrixXd a1 = datasets::YamlReader::open(dir.file("arx.yaml")).matrix("a");
-  const Eigen::MatrixXd a2 = datasets::YamlReader::open(dir.file("rls.yaml")).matrix("a");
+  const Eigen::VectorXd a1 = datasets::load_model_file(dir.file("arx.yaml")).polynomial.a;
+  const Eigen::VectorXd a2 = datasets::load_model_file(dir.file("rls.yaml")).polynomial.a;
   EXPECT_LT((a1 - a2).cwiseAbs().maxCoeff(), 1e-5);
   const test::CommandResult oe = test::run_flexid("identify oe " + log + " --orders 2,2,1");
   EXPECT_EQ(oe.exit_code, 0) << oe.output;
@@ -120,20 +136,17 @@ TEST(FlexidIdentify,
   ASSERT_EQ(r.exit_code, 0) << r.output;
   // About 355 iterations (a nearly singular information matrix: slow progress along a valley);
   // at the default 100 the fit is reported as not converged.
-  EXPECT_EQ(datasets::YamlReader::open(model).text("termination"), "converged") << r.output;
+  EXPECT_EQ(detail_text(datasets::load_model_file(model), "termination"), "converged") << r.output;
   EXPECT_NE(r.output.find("simulation, x0 estimated"), std::string::npos) << r.output;
 
   const std::vector<double> truth = joint_reference_to_tip_nmp_zeros(45.0, 1.0);
   ASSERT_EQ(truth.size(), 2u);
-  const datasets::YamlReader doc = datasets::YamlReader::open(model);
-  const Eigen::MatrixXd zeros = doc.matrix("zeros");  // rows: real, imaginary
-  const Eigen::MatrixXd nmp = doc.matrix("zeros_non_minimum_phase");
-  const Eigen::MatrixXd artifact = doc.matrix("zeros_tustin_artifact");
+  const datasets::ModelFile doc = datasets::load_model_file(model);
+  // The zeros a design sees: the Tustin model with its artifact and fast zeros removed.
+  const Eigen::VectorXcd nmp = ident::design_model(doc).unstable_zeros;
   std::vector<double> found;
-  for (Eigen::Index i = 0; i < zeros.rows(); ++i) {
-    if (nmp(i) != 0.0 && artifact(i) == 0.0 && zeros(i, 1) >= 0.0) {
-      found.push_back(std::hypot(zeros(i, 0), zeros(i, 1)));
-    }
+  for (Eigen::Index i = 0; i < nmp.size(); ++i) {
+    if (nmp(i).imag() >= 0.0) found.push_back(std::abs(nmp(i)));
   }
   std::sort(found.begin(), found.end());
   ASSERT_EQ(found.size(), truth.size()) << r.output;
@@ -141,10 +154,13 @@ TEST(FlexidIdentify,
     EXPECT_NEAR(found[i], truth[i], 0.05 * truth[i]) << "NMP zero " << i << "\n" << r.output;
   }
 
-  EXPECT_EQ(doc.text("fit_data"), "validation");
-  EXPECT_EQ(doc.text("fit_kind"), "simulation, x0 estimated");
-  EXPECT_EQ(doc.text("validation_initial_condition"), "estimate");
-  const double held_out = doc.number("fit_percent");
+  EXPECT_EQ(doc.fit_data, "validation");
+  EXPECT_EQ(doc.fit_kind, "simulation, x0 estimated");
+  EXPECT_EQ(detail_text(doc, "validation_initial_condition"), "estimate");
+  ASSERT_TRUE(doc.joint_loop);  // the log's PD, recorded for the joint-input design
+  EXPECT_EQ(doc.joint_loop->kp_n_m_per_rad, 45.0);
+  EXPECT_EQ(doc.joint_loop->kv_n_m_s_per_rad, 1.0);
+  const double held_out = doc.fit_percent;
   EXPECT_GE(held_out, 90.0) << r.output;
 
   // From a zero state in mid-motion the same model scores far lower: the start, not the model.
@@ -152,9 +168,9 @@ TEST(FlexidIdentify,
   const test::CommandResult z =
       test::run_flexid(common + " --initial-condition zero --out " + zero_model);
   ASSERT_EQ(z.exit_code, 0) << z.output;
-  const datasets::YamlReader zdoc = datasets::YamlReader::open(zero_model);
-  EXPECT_EQ(zdoc.text("fit_kind"), "simulation");
-  EXPECT_LT(zdoc.number("fit_percent"), held_out);
+  const datasets::ModelFile zdoc = datasets::load_model_file(zero_model);
+  EXPECT_EQ(zdoc.fit_kind, "simulation");
+  EXPECT_LT(zdoc.fit_percent, held_out);
 
   // flexid validate on the same range reproduces the held-out fit.
   const test::CommandResult v =

@@ -6,6 +6,7 @@
 #include "cli_runner.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/params_io.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/model/params.hpp"
 
@@ -44,8 +45,24 @@ TEST(Pipeline, RunsEndToEndOnShippedDataAndProducesEveryOutput) {
   const std::string html((std::istreambuf_iterator<char>(report)), std::istreambuf_iterator<char>());
   EXPECT_NE(html.find("input joint_ref_rad"), std::string::npos);
 
-  const auto armax = datasets::YamlReader::open(out + "/models/armax-joint.yaml");
-  EXPECT_GT(armax.number("fit_percent"), 0.0);
+  // The seed's ch. 5 workflow: the joint-loop model is identified, a joint-input inversion is
+  // designed from it and run; the torque-input controllers also come from the grey-box model.
+  const datasets::ModelFile armax = datasets::load_model_file(out + "/models/armax-joint.yaml");
+  EXPECT_GT(armax.fit_percent, 95.0);
+  ASSERT_TRUE(armax.joint_loop);
+  EXPECT_EQ(armax.joint_loop->kp_n_m_per_rad, 45.0);
+  for (const char* c : {"armax-inversion-joint", "greybox-inversion-torque", "greybox-pf-imc",
+                        "greybox-pf-normal"}) {
+    EXPECT_TRUE(fs::exists(fs::path(out) / "controllers" / (std::string(c) + ".yaml"))) << c;
+    EXPECT_TRUE(fs::exists(fs::path(out) / "runs" / (std::string(c) + ".csv"))) << c;
+  }
+  EXPECT_NE(r.output.find("design-armax-inversion-joint: from the identified joint-loop model"),
+            std::string::npos)
+      << r.output;
+  const datasets::Dataset joint_run = datasets::read_log(
+      out + "/runs/armax-inversion-joint.csv", {.jitter_tolerance = 0.5});
+  const Eigen::VectorXd joint_tip = joint_run.column(datasets::columns::kTip);
+  EXPECT_NEAR(joint_tip(joint_tip.size() - 1), -0.35, 0.02);
 
   // The torque-input inversion run ends near the planned yf = -0.35 m.
   const datasets::Dataset run = datasets::read_log(out + "/runs/inversion-torque.csv",

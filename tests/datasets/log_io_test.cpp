@@ -113,7 +113,7 @@ TEST(LogFile, CsvIsPlainHeaderPlusNumbersForPandasAndReadtable) {
             "0.001,-0.25,1e-05,0.0025,-1e-04\n");
   EXPECT_TRUE(std::filesystem::exists(dir.file("run.yaml")));
   const std::string side = slurp(dir.file("run.yaml"));
-  EXPECT_EQ(side.find("%YAML"), std::string::npos);
+  EXPECT_EQ(side.rfind("%YAML 1.1\n", 0), 0u);  // the directive PyYAML and OpenCV both accept
   EXPECT_CONTAINS(side, "format: flexid-log");
   EXPECT_CONTAINS(side, "torque_Nm: N m");
 }

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "flexid_test/matrix_compare.hpp"
 #include "flexid_test/temp_dir.hpp"
@@ -54,12 +55,46 @@ TEST(YamlDocument, RoundTripsScalarsSequencesMatricesAndNestedMapsExactly) {
                                                 "outer"}));
 }
 
-TEST(YamlDocument, FileIsStandardYamlWithoutOpenCvDirective) {
+TEST(YamlDocument, StartsWithTheStandardDirectiveNotOpenCvsAndWritesMatricesAsPlainRows) {
   YamlWriter w;
   w.write("a", 1.5);
+  w.write("M", Eigen::MatrixXd::Identity(2, 2));
   const std::string s = w.str();
-  EXPECT_EQ(s.find("%YAML"), std::string::npos) << s;
+  EXPECT_EQ(s.rfind("%YAML 1.1\n---\n", 0), 0u) << s;  // PyYAML rejects "%YAML:1.0"
+  EXPECT_EQ(s.find("opencv-matrix"), std::string::npos) << s;
   EXPECT_NE(s.find("a: 1.5"), std::string::npos) << s;
+}
+
+TEST(YamlDocument, InfinityRoundTripsInYamlAndJsonButNanIsRefused) {
+  const double inf = std::numeric_limits<double>::infinity();
+  YamlWriter w;
+  w.write("sigma", std::vector<double>{0.5, inf, -inf});
+  w.write("x", inf);
+  for (const DocumentFormat f : {DocumentFormat::kYaml, DocumentFormat::kJson}) {
+    const std::string doc = w.str(f);
+    const YamlReader r = YamlReader::parse(doc);
+    EXPECT_EQ(r.numbers("sigma"), (std::vector<double>{0.5, inf, -inf})) << doc;
+    EXPECT_EQ(r.number("x"), inf) << doc;
+  }
+  EXPECT_NE(w.str(DocumentFormat::kJson).find("1.0e+999"), std::string::npos);
+  EXPECT_THROW(w.write("bad", std::vector<double>{std::nan("")}), std::invalid_argument);
+}
+
+TEST(YamlDocument, SaveWritesJsonForJsonFileNamesAndTheReaderDetectsIt) {
+  TempDir dir;
+  Eigen::MatrixXd m(2, 2);
+  m << 1, -2.5, 1.0 / 3.0, 4e-300;
+  YamlWriter w;
+  w.write("M", m);
+  w.begin_map("inner");
+  w.write("name", std::string("it's \"quoted\""));
+  w.end_map();
+  w.save(dir.file("doc.json"));
+  const std::string text = flexid::test::slurp(dir.file("doc.json"));
+  EXPECT_EQ(text.find_first_not_of(" \n"), text.find('{')) << text;
+  const YamlReader r = YamlReader::open(dir.file("doc.json"));
+  EXPECT_TRUE(matrices_near(r.matrix("M"), m, 0.0));
+  EXPECT_EQ(r.child("inner").text("name"), "it's \"quoted\"");
 }
 
 TEST(YamlDocument, TextWithQuotesBackslashesAndColonsRoundTripsAsValidYaml) {

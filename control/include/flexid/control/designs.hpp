@@ -43,6 +43,12 @@ struct JointPdGains {
 };
 JointPdGains joint_pd_by_pole_placement(double rigid_inertia_kg_m2, double pole_rad_s);
 
+/// Time constant tau of the controllers' encoder-rate filter (v += Ts/(tau + Ts) (diff - v)) that
+/// makes it the same discrete filter as a first-order low-pass of corner velocity_filter_hz
+/// sampled at Ts (v = a v + (1 - a) diff, a = exp(-2 pi f Ts): the joint PD of logged
+/// experiments, datasets/experiment.hpp). 0 Hz (no filter) gives 0.
+double rate_filter_time_constant_s(double velocity_filter_hz, double sample_period_s);
+
 /// theta_r -> outputs of the plant closed by tau = kp (theta_r - theta) - kv theta'
 /// (seed eq. 3.23 kind). Needs the "hub" output and C_hub B = 0.
 model::LinearModel joint_closed_loop(const model::LinearModel& plant, JointPdGains gains);
@@ -52,13 +58,21 @@ struct ObserverOptions {
   double state_noise = 1e-6;             ///< Small white noise on every state (std, per step).
   double encoder_noise_rad = 5e-4;       ///< Measurement noise std.
   double gauge_noise_per_m = 2e-3;
+  /// The tip as the rig reconstructs it from its sensors, tip = w . [theta, gauge1..3]
+  /// (model::tip_reconstruction_weights); empty: not available. Used only for a model without a
+  /// hub or gauge output (an identified torque -> tip model), which is then observed through it.
+  Eigen::RowVectorXd tip_weights;
 };
-/// Steady-state Kalman filter at the sample period on the measured outputs (hub, gauges).
+/// Steady-state Kalman filter at the sample period on the measured outputs (hub, gauges, or the
+/// reconstructed tip).
 struct ObserverDesign {
   Eigen::MatrixXd phi, gam, h, l;
-  std::vector<int> channels;  ///< 0 = joint angle, 1..3 = gauge 1..3, in the rows of h.
+  /// 0 = joint angle, 1..3 = gauge 1..3, 4 = tip reconstructed with tip_weights; rows of h.
+  std::vector<int> channels;
+  Eigen::RowVectorXd tip_weights;  ///< Channel 4 only: weights over [theta, gauge1..3].
 };
-/// Throws std::domain_error when the model has no measured output or is not detectable.
+/// Throws std::domain_error when the model has no measured or reconstructable output or is not
+/// detectable.
 ObserverDesign design_observer(const model::LinearModel& m, double sample_period_s,
                                const ObserverOptions& o = {});
 
@@ -73,6 +87,11 @@ struct InversionDesignOptions {
   /// Joint-input variant: gains from the double pole (rad/s) unless joint_kp > 0.
   double joint_pole_rad_s = -50.0;
   double joint_kp = 0.0, joint_kv = 0.0;
+  /// Joint-input variant on a model whose input already is the joint reference: a model of the
+  /// PD-closed joint loop identified on the rig (seed ch. 5: ARMAX + Tustin of joint reference ->
+  /// tip). The plan is made on it as it is (no hub output needed) and runs under joint_kp,
+  /// joint_kv (required > 0): the gains it was identified with.
+  bool model_is_joint_loop = false;
   double rate_filter_s = 0.002;  ///< Encoder-rate filter time constant.
   /// Tables run to max(settle time, tf) + this.
   double tail_s = 0.5;

@@ -14,7 +14,8 @@ namespace flexid::datasets {
 /// is the text "modal" or "rayleigh").
 const std::vector<std::string>& params_keys();
 
-/// Loads and validates (model::validate) a parameter file. Throws std::invalid_argument naming
+/// Loads and validates (model::validate) a parameter file, or the parameters of a physical model
+/// file (datasets/model_file.hpp). Throws std::invalid_argument naming
 /// the file and the missing/unknown key (with the closest known key) or the parameter with a
 /// bad value and what was expected; std::runtime_error when the file cannot be read.
 model::PhysicalParams load_params(const std::string& path);

@@ -2,10 +2,13 @@
 // YAML documents for every module's outputs (identified models, controllers, reports, log
 // sidecars), written and read through cv::FileStorage. OpenCV stays out of this header.
 //
-// Files are plain YAML: the writer drops OpenCV's non-standard "%YAML:1.0" directive so that
-// PyYAML's yaml.safe_load reads scalars, sequences and maps; matrices keep OpenCV's
-// "!!opencv-matrix" map (rows, cols, dt, data in row-major order). The reader accepts files
-// with or without the directive, so files written by cv::FileStorage directly also load.
+// Files are plain YAML that PyYAML's yaml.safe_load and OpenCV's cv2.FileStorage both read: the
+// writer starts them with the standard "%YAML 1.1" directive (OpenCV's own "%YAML:1.0" is
+// rejected by PyYAML; cv::FileStorage wants some %YAML line) and writes matrices as sequences
+// of rows of plain numbers; +-infinity is .Inf. A file name ending in .json gets the same
+// document as JSON (infinity as 1.0e+999). The reader accepts YAML with or without a
+// directive, JSON, and OpenCV's "!!opencv-matrix" maps (rows, cols, dt, data), so files written
+// by cv::FileStorage directly also load.
 #include <memory>
 #include <string>
 #include <string_view>
@@ -17,9 +20,13 @@
 
 namespace flexid::datasets {
 
+enum class DocumentFormat { kYaml, kJson };
+/// kJson for a path ending in ".json" (any case), kYaml otherwise.
+DocumentFormat format_for_path(const std::string& path);
+
 /// Writes one YAML document in memory, then saves it. Keys are identifiers
 /// ([A-Za-z_][A-Za-z0-9_]*) and unique within their map; a violation throws
-/// std::invalid_argument naming the key.
+/// std::invalid_argument naming the key, and so does a NaN (+-infinity is written as .Inf).
 class YamlWriter {
  public:
   YamlWriter();
@@ -38,12 +45,12 @@ class YamlWriter {
   void begin_map(std::string_view key);
   void end_map();
 
-  /// The finished document. Throws std::logic_error while a map is still open.
-  std::string str();
-  /// Writes str() to path. Refuses (std::runtime_error naming the file) to replace an existing
-  /// file unless overwrite is true; the file is written to a temporary and renamed, so a crash
-  /// never leaves half a document behind.
-  void save(const std::string& path, bool overwrite = false);
+  /// The document so far. Throws std::logic_error while a map is still open.
+  std::string str(DocumentFormat format = DocumentFormat::kYaml) const;
+  /// Writes str(format_for_path(path)) to path. Refuses (std::runtime_error naming the file) to
+  /// replace an existing file unless overwrite is true; the file is written to a temporary and
+  /// renamed, so a crash never leaves half a document behind.
+  void save(const std::string& path, bool overwrite = false) const;
 
  private:
   struct Impl;

@@ -74,6 +74,14 @@ class LinearModel {
   double ts_ = 0.0;
 };
 
+/// The same model in diagonally scaled state coordinates x' = D^-1 x, chosen so that the rows
+/// and columns of [A B; C 0] through each state have comparable norms (Parlett-Reinsch, as
+/// LAPACK dgebal without permutations and MATLAB ssbal; D holds powers of 2, so the scaling is
+/// exact). Poles, zeros and transfer functions are unchanged; tests on Markov parameters and
+/// eigenvalue problems become well posed for realizations with widely spread coefficients (the
+/// companion form of a transfer function with poles at 1e3 rad/s has entries up to 1e18).
+LinearModel balance(const LinearModel& m);
+
 /// u -> first -> second -> y.
 LinearModel series(const LinearModel& first, const LinearModel& second);
 /// Closed loop y = G (r + sign * H y); sign = -1 is negative feedback.

@@ -40,6 +40,12 @@ class CoordinateReconstructor {
   Eigen::VectorXd offsets_;
 };
 
+/// Weights w over [encoder angle, gauge readings...] with tip = w . [theta; readings - offsets]:
+/// the tip output row of `link` applied to the reconstructed coordinates (what the rig can
+/// measure of the tip: tip_m itself is simulation truth only).
+Eigen::RowVectorXd tip_reconstruction_weights(const FlexibleLinkModel& link,
+                                              const std::vector<GaugeCalibration>& gauges);
+
 /// Savitzky-Golay: local least-squares polynomial of `polynomial_order` over 2 half_window + 1
 /// samples. For order p and window 2m+1 the smoothed value and derivatives are exact for
 /// polynomials of degree <= p; noise gain on the k-th derivative scales as 1/(m^(k+1/2) Ts^k).

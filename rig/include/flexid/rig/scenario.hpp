@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,7 @@
 
 #include "flexid/control/designs.hpp"
 #include "flexid/datasets/yaml_io.hpp"
+#include "flexid/ident/model_conversion.hpp"
 #include "flexid/rig/safety.hpp"
 
 namespace flexid::rig {
@@ -77,7 +79,11 @@ struct ScenarioFile {
   std::string name;
   std::string plant_preset = "ist-rig";  ///< The simulated rig (truth).
   int elements = 1;
-  std::string design_preset = "ist";     ///< Model the controllers are designed from.
+  std::string design_preset = "ist";     ///< Model the controllers are designed from ...
+  /// ... or a model file of any kind (design.model, relative to the scenario file; read with
+  /// datasets::load_model_file and ident::design_model when the file is parsed).
+  std::string design_model_file;
+  std::optional<ident::DesignModel> design_model;
   ScenarioTask task;
   std::vector<ScenarioController> controllers;
   std::vector<Scenario> scenarios;
