@@ -16,6 +16,7 @@
 #include <sstream>
 
 #include "command.hpp"
+#include "log_options.hpp"
 #include "output_file.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/params_io.hpp"
@@ -41,6 +42,7 @@ struct GreyBoxArgs {
   int iv_iterations = 3;
   bool coulomb = false;
   bool force = false;
+  LogOptions log_options;
 };
 
 Eigen::MatrixXd roots_matrix(const Eigen::VectorXcd& r) {
@@ -60,7 +62,10 @@ std::string roots_text(const Eigen::VectorXcd& r) {
 }
 
 void run(const GreyBoxArgs& a) {
-  const datasets::LoadedLog log = datasets::load_log(a.log);
+  const datasets::LoadedLog log = load_full_log(
+      a.log, a.log_options,
+      {.required_columns = {std::string(datasets::columns::kJointAngle),
+                            std::string(datasets::columns::kTorque)}});
   // The beam geometry maps gauge curvatures to the elastic coordinates; it comes from the log's
   // metadata unless the user gives it.
   model::PhysicalParams p;
@@ -77,11 +82,15 @@ void run(const GreyBoxArgs& a) {
   const datasets::SensorInfo& s = log.metadata.sensors;
   std::vector<model::GaugeCalibration> gauges;
   std::vector<std::string> gauge_columns;
-  for (std::size_t i = 0; i < s.gauge_positions_m.size(); ++i) {
+  // Gauge positions from the sidecar's sensor record, else (a log from another tool) from the
+  // parameters given.
+  const std::vector<double>& positions =
+      s.gauge_positions_m.empty() ? p.gauge_positions_m : s.gauge_positions_m;
+  for (std::size_t i = 0; i < positions.size(); ++i) {
     const std::string col = "gauge" + std::to_string(i + 1) + "_per_m";
     if (!log.data.has(col)) continue;
     model::GaugeCalibration g;
-    g.position_m = s.gauge_positions_m[i];
+    g.position_m = positions[i];
     if (i < s.gauge_gain.size()) g.gain_per_inv_m = s.gauge_gain[i];
     if (i < s.gauge_offset_per_m.size()) g.offset = s.gauge_offset_per_m[i];
     if (i < s.gauge_noise_std_per_m.size() && s.gauge_noise_std_per_m[i] > 0) {
@@ -91,8 +100,9 @@ void run(const GreyBoxArgs& a) {
     gauge_columns.push_back(col);
   }
   if (gauges.size() < 2) {
-    throw UsageError(a.log + ": the grey-box fit needs at least 2 gauge columns with positions in "
-                     "the sidecar (sensors.gauge_positions_m), found " +
+    throw UsageError(a.log + ": the grey-box fit needs at least 2 gauge columns (gaugeN_per_m; "
+                     "--map NAME=gauge1_per_m for another tool's names) with positions in the "
+                     "sidecar or the parameters (gauge_positions_m), found " +
                      std::to_string(gauges.size()));
   }
   for (const char* c : {"joint_angle_rad", "torque_Nm"}) {
@@ -308,6 +318,7 @@ const bool registered = register_command("greybox", [](CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--coulomb", args->coulomb, "zoh: estimate a Coulomb friction column");
   cmd->add_option("--out", args->out, "Write the model file (kind state_space; docs/model-format.md)");
+  add_log_options(cmd, args->log_options);
   cmd->add_flag("--force", args->force, "Replace an existing --out file");
   cmd->callback([args] { run(*args); });
 });

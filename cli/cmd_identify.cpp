@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "command.hpp"
+#include "log_options.hpp"
 #include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
@@ -62,8 +63,7 @@ struct IdentifyArgs {
   std::string orders;
   std::string input = "torque_Nm";
   std::string output = "tip_m";
-  double ts = 0.0;
-  std::string columns;  ///< Plain numeric file: column roles.
+  LogOptions log_options;  ///< --columns, --ts, --map, --skip-lines.
   std::string estimate;
   std::string validate;
   std::string out;
@@ -200,7 +200,7 @@ datasets::ModelFile polynomial_model_file(const ident::PolynomialFit& fit, const
 }
 
 void run(const IdentifyArgs& a) {
-  const datasets::Dataset data = load_dataset(a.log, a.columns, a.ts);
+  const datasets::Dataset data = load_log(a.log, a.log_options);
   for (const auto& col : {a.input, a.output}) {
     if (!data.has(col)) {
       std::string known;
@@ -219,7 +219,7 @@ void run(const IdentifyArgs& a) {
       const auto [t0, t1] = parse_range(a.validate, "--validate");
       val = data.slice_time(t0, t1);
     } else {
-      val = load_dataset(a.validate, a.columns, a.ts);
+      val = load_log(a.validate, a.log_options);
       if (!val.has(a.input) || !val.has(a.output)) {
         throw UsageError(a.validate + ": needs columns '" + a.input + "' and '" + a.output + "'");
       }
@@ -307,9 +307,7 @@ const bool registered = register_command("identify", [](CLI::App& app) {
                   "(default 6,6,1); oe: nb,nf,nk (default 6,6,1)");
   cmd->add_option("--input", args->input, "Input column")->capture_default_str();
   cmd->add_option("--output", args->output, "Output column")->capture_default_str();
-  cmd->add_option("--ts", args->ts, "Sample period [s] (plain files; checks a log's)");
-  cmd->add_option("--columns", args->columns,
-                  "Plain numeric file: comma-separated column roles (names or skip)");
+  add_log_options(cmd, args->log_options);
   cmd->add_option("--estimate", args->estimate, "Estimation time range T0:T1 [s]");
   cmd->add_option("--validate", args->validate, "Validation time range T0:T1 [s] or a second log");
   cmd->add_option("--out", args->out, "Write the model (YAML)");

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "command.hpp"
+#include "log_options.hpp"
 #include "output_file.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/dataset.hpp"
@@ -18,6 +19,7 @@ namespace {
 
 struct RefineArgs {
   std::vector<std::string> logs;
+  LogOptions log_options;
   std::string preset = "ist-rig";
   std::string params_file;
   std::string free = "EI,rhoA,hub_inertia";
@@ -71,7 +73,8 @@ void run(const RefineArgs& a) {
   std::vector<ident::RefineLog> logs;
   for (const auto& path : a.logs) {
     std::vector<std::string> warnings;
-    ident::RefineLog l = ident::make_refine_log(datasets::read_log(path, {}, &warnings),
+    ident::RefineLog l = ident::make_refine_log(
+        datasets::read_any_log(path, import_options(a.log_options), &warnings),
                                                 std::filesystem::path(path).filename().string());
     for (const auto& w : warnings) std::fprintf(stderr, "flexid refine: warning: %s\n", w.c_str());
     l.channels = a.channels;
@@ -162,6 +165,7 @@ const bool registered = register_command("refine", [](CLI::App& app) {
   cmd->add_option("logs", args->logs, "Logs (.csv with YAML sidecar)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--preset", args->preset, "Start parameters: ist or ist-rig")->capture_default_str();
   cmd->add_option("--params", args->params_file, "Start parameter file (YAML) instead of a preset");
+  add_log_options(cmd, args->log_options);
   cmd->add_option("--free", args->free,
                   "Comma-separated free parameters: EI, rhoA, hub_inertia, zeta1, zeta2, "
                   "viscous_friction, coulomb_friction, static_friction, tip_mass, torque_gain, "

@@ -7,6 +7,7 @@
 #include "command.hpp"
 #include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
+#include "log_options.hpp"
 #include "output_file.hpp"
 #include "report_html.hpp"
 #include "report_model.hpp"
@@ -27,6 +28,7 @@ report::Provenance provenance(const std::vector<std::string>& inputs) {
 struct Args {
   report::ModelReportOptions model;
   std::string range, initial_condition = "estimate";
+  LogOptions model_log, run_log;
   report::RunReportOptions run;
   std::string out;
   bool force = false;
@@ -58,6 +60,7 @@ const bool registered = register_command("report", [](CLI::App& app) {
                     "Score only T0:T1 [s] (default: the first model's validation range when the "
                     "log is its own, else the whole log)");
   add_initial_condition_option(model, args->initial_condition);
+  add_log_options(model, args->model_log);
   model->add_option("--preset", args->model.preset,
                     "Physical model preset for comparison (default: the log's preset, else ist)");
   model->add_option("--params", args->model.params_file, "Physical parameter file instead")
@@ -77,6 +80,7 @@ const bool registered = register_command("report", [](CLI::App& app) {
     args->model.provenance = provenance(inputs);
     if (!args->range.empty()) args->model.range = parse_range(args->range, "--range");
     args->model.initial_condition = parse_initial_condition(args->initial_condition);
+    args->model.log_import = import_options(args->model_log);
     write(*args, report::build_model_report(args->model));
   });
 
@@ -92,6 +96,7 @@ const bool registered = register_command("report", [](CLI::App& app) {
       ->capture_default_str();
   run->add_option("--out", args->out, "Report file")->required();
   run->add_flag("--force", args->force, "Overwrite the report file");
+  add_log_options(run, args->run_log);
   run->callback([args] {
     std::vector<std::string> inputs;
     for (const auto& f : args->run.log_files) {
@@ -101,6 +106,7 @@ const bool registered = register_command("report", [](CLI::App& app) {
     }
     if (!args->run.summary_csv.empty()) inputs.push_back(args->run.summary_csv);
     args->run.provenance = provenance(inputs);
+    args->run.log_import = import_options(args->run_log);
     write(*args, report::build_run_report(args->run));
   });
 });

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "command.hpp"
+#include "log_options.hpp"
 #include "safety_options.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/rig/loop.hpp"
@@ -34,6 +35,7 @@ struct RigArgs {
   bool no_realtime = false;
   double gauge_noise = 0.0;
   std::string rls_model;
+  LogOptions replay_log;  ///< replay:LOG from another tool: --map, --ts, --columns, --skip-lines.
 };
 
 std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::PhysicalParams& p) {
@@ -55,7 +57,8 @@ std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::Physic
       return std::make_unique<rig::UdpBackend>(o);
     }
     case rig::BackendSpec::Kind::kReplay:
-      return std::make_unique<rig::ReplayBackend>(rig::ReplayBackendOptions{spec.path, false});
+      return std::make_unique<rig::ReplayBackend>(
+          rig::ReplayBackendOptions{spec.path, false, import_options(a.replay_log)});
   }
   throw UsageError("unreachable backend kind");
 }
@@ -126,6 +129,7 @@ void add_common(CLI::App* cmd, RigArgs& a) {
       ->capture_default_str();
   cmd->add_option("--gauge-noise", a.gauge_noise, "sim: gauge noise std [1/m]")->capture_default_str();
   cmd->add_flag("--no-realtime", a.no_realtime, "Do not request SCHED_FIFO / mlockall");
+  add_log_options(cmd, a.replay_log);
 }
 
 const bool registered = register_command("rig", [](CLI::App& app) {

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "command.hpp"
+#include "log_options.hpp"
 #include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
@@ -19,8 +20,7 @@ struct ValidateArgs {
   std::string model;
   std::string log;
   std::string input, output;
-  double ts = 0.0;
-  std::string columns;
+  LogOptions log_options;
   std::string range;
   int horizon = 1;
   std::string initial_condition = "estimate";
@@ -28,7 +28,7 @@ struct ValidateArgs {
 
 void run(const ValidateArgs& a) {
   const datasets::ModelFile file = datasets::load_model_file(a.model);
-  datasets::Dataset data = load_dataset(a.log, a.columns, a.ts);
+  datasets::Dataset data = load_log(a.log, a.log_options);
   if (!a.range.empty()) {
     const auto [t0, t1] = parse_range(a.range, "--range");
     data = data.slice_time(t0, t1);
@@ -84,8 +84,7 @@ const bool registered = register_command("validate", [](CLI::App& app) {
   cmd->add_option("log", args->log, "flexid log or plain numeric file")->required();
   cmd->add_option("--input", args->input, "Input column (default: the model's)");
   cmd->add_option("--output", args->output, "Output column (default: the model's)");
-  cmd->add_option("--ts", args->ts, "Sample period [s] (plain files)");
-  cmd->add_option("--columns", args->columns, "Plain numeric file: column roles");
+  add_log_options(cmd, args->log_options);
   cmd->add_option("--range", args->range, "Only the samples in T0:T1 [s]");
   cmd->add_option("--horizon", args->horizon, "Prediction horizon k for the prediction fit")
       ->capture_default_str()

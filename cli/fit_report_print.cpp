@@ -9,24 +9,6 @@
 
 namespace flexid::cli {
 
-datasets::Dataset load_dataset(const std::string& path, const std::string& columns, double ts) {
-  if (!columns.empty()) {
-    datasets::PlainFormat f;
-    std::stringstream ss(columns);
-    std::string item;
-    while (std::getline(ss, item, ',')) f.columns.push_back(item);
-    if (!(ts > 0.0)) throw UsageError("--columns (plain numeric file) needs --ts");
-    f.sample_period_s = ts;
-    return datasets::read_plain_log(path, f);
-  }
-  datasets::LogReadOptions o;
-  o.sample_period_s = ts;
-  std::vector<std::string> warnings;
-  datasets::Dataset d = datasets::read_log(path, o, &warnings);
-  for (const auto& w : warnings) std::cerr << "flexid: warning: " << w << "\n";
-  return d;
-}
-
 bool looks_like_range(const std::string& text) {
   const auto colon = text.find(':');
   if (colon == std::string::npos) return false;

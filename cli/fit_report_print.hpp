@@ -11,9 +11,6 @@
 
 namespace flexid::cli {
 
-/// A flexid log (CSV + sidecar; ts > 0 checks its period) or, with `columns` (comma-separated
-/// roles), a plain numeric file at period ts. Sidecar warnings go to stderr.
-datasets::Dataset load_dataset(const std::string& path, const std::string& columns, double ts);
 /// "T0:T1" with two numbers.
 bool looks_like_range(const std::string& text);
 /// Throws UsageError naming `option` unless text is T0:T1 with T1 > T0.

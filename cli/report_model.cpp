@@ -111,7 +111,7 @@ std::string build_model_report(const ModelReportOptions& o) {
   for (const auto& f : o.model_files) models.push_back(load_identified_model(f));
 
   std::vector<std::string> log_warnings;
-  datasets::Dataset data = datasets::read_log(o.log_file, {}, &log_warnings);
+  datasets::Dataset data = datasets::read_any_log(o.log_file, o.log_import, &log_warnings);
   const double ts = data.sample_period_s();
   // Scored range: --range, else the first model's validation range when the log is the one it
   // was identified on (scoring the estimation data says little), else the whole log.

@@ -10,6 +10,7 @@
 #include <optional>
 #include <utility>
 
+#include "flexid/datasets/log_import.hpp"
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/ident/model_conversion.hpp"
 #include "flexid/ident/polynomial_model.hpp"
@@ -45,6 +46,8 @@ struct ModelReportOptions {
   /// else the whole log.
   std::optional<std::pair<double, double>> range;
   ident::InitialCondition initial_condition = ident::InitialCondition::kEstimate;
+  /// How to read the log (flexid log, or another tool's file: --map, --ts, ...).
+  datasets::LogImportOptions log_import;
   /// Physical model for the pole-zero map and Bode plot (unless the first model is physical):
   /// parameter file, else preset name; empty: the log's preset, else ist.
   std::string preset;

@@ -89,9 +89,9 @@ std::string build_run_report(const RunReportOptions& o) {
     }
     // Rig logs skip the samples whose sensor packet was superseded or lost: plotted against
     // time_s they are fine, and the reader says how many are missing.
-    datasets::LogReadOptions ro;
+    datasets::LogImportOptions ro = o.log_import;
     ro.allow_missing_samples = true;
-    datasets::LoadedLog log = datasets::load_log(f, ro);
+    datasets::LoadedLog log = datasets::load_any_log(f, ro);
     for (const auto& w : log.warnings) warnings.push_back(r.name + ": " + w);
     r.data = std::move(log.data);
     const model::PhysicalParams& p = log.metadata.has_params ? log.metadata.params : fallback;

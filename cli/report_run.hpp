@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "flexid/datasets/dataset.hpp"
+#include "flexid/datasets/log_import.hpp"
 #include "report_html.hpp"
 
 namespace flexid::cli::report {
@@ -18,6 +19,8 @@ struct RunReportOptions {
   std::string summary_csv;
   /// Tracking-error band for the settling time in the per-run table [m].
   double settle_band_m = 0.005;
+  /// How to read the logs (flexid logs, or other tools' files: --map, --ts, ...).
+  datasets::LogImportOptions log_import;
   Provenance provenance;
 };
 

@@ -9,3 +9,15 @@ add_executable(fuzz_rig_protocol fuzz_rig_protocol.cpp ${PROJECT_SOURCE_DIR}/rig
 target_include_directories(fuzz_rig_protocol PRIVATE ${PROJECT_SOURCE_DIR}/rig/include)
 target_compile_options(fuzz_rig_protocol PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_rig_protocol PRIVATE -fsanitize=fuzzer,address,undefined)
+
+# libFuzzer target for the log readers (datasets/log_import.hpp: files from other tools and
+# flexid logs):
+#   cmake --build build-fuzz --target fuzz_log_import
+#   build-fuzz/fuzz/fuzz_log_import -max_total_time=60 -timeout=10
+# The datasets sources are compiled in (instrumented); the model library they use is linked.
+file(GLOB fuzz_log_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/datasets/src/*.cpp)
+add_executable(fuzz_log_import fuzz_log_import.cpp ${fuzz_log_sources})
+target_include_directories(fuzz_log_import PRIVATE ${PROJECT_SOURCE_DIR}/datasets/include)
+target_link_libraries(fuzz_log_import PRIVATE flexid::model Eigen3::Eigen flexid::opencv_core)
+target_compile_options(fuzz_log_import PRIVATE -fsanitize=fuzzer,address,undefined -g)
+target_link_options(fuzz_log_import PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -17,6 +17,7 @@
 #include "file_util.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
+#include "line_reader.hpp"
 
 namespace flexid::datasets {
 namespace {
@@ -100,76 +101,7 @@ void check_columns_for_writing(const std::vector<std::string>& cols) {
   }
 }
 
-// Buffered line reader over a file descriptor: memory is one buffer plus the longest line.
-class LineReader {
- public:
-  explicit LineReader(const std::string& path) : path_(path) {
-    fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd_ < 0) throw std::runtime_error(sys_error("cannot open log", path));
-    buf_.resize(1 << 20);
-  }
-  ~LineReader() {
-    if (fd_ >= 0) ::close(fd_);
-  }
-  LineReader(const LineReader&) = delete;
-  LineReader& operator=(const LineReader&) = delete;
-
-  /// Next line without its "\n" (and "\r"); terminated is false for a last line without "\n".
-  bool next(std::string_view& line, bool& terminated) {
-    for (;;) {
-      const char* start = buf_.data() + begin_;
-      const void* nl = std::memchr(start, '\n', end_ - begin_);
-      if (nl) {
-        const std::size_t len = static_cast<const char*>(nl) - start;
-        line = std::string_view(start, len);
-        if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-        begin_ += len + 1;
-        terminated = true;
-        ++line_number_;
-        return true;
-      }
-      if (eof_) {
-        if (begin_ == end_) return false;
-        line = std::string_view(buf_.data() + begin_, end_ - begin_);
-        begin_ = end_;
-        terminated = false;
-        ++line_number_;
-        return true;
-      }
-      fill();
-    }
-  }
-  std::int64_t line_number() const { return line_number_; }
-  bool at_end() {
-    while (begin_ == end_ && !eof_) fill();
-    return begin_ == end_ && eof_;
-  }
-
- private:
-  void fill() {
-    if (begin_ > 0) {
-      std::memmove(buf_.data(), buf_.data() + begin_, end_ - begin_);
-      end_ -= begin_;
-      begin_ = 0;
-    }
-    if (end_ == buf_.size()) buf_.resize(buf_.size() * 2);  // a line longer than the buffer
-    for (;;) {
-      const ssize_t n = ::read(fd_, buf_.data() + end_, buf_.size() - end_);
-      if (n < 0 && errno == EINTR) continue;
-      if (n < 0) throw std::runtime_error(sys_error("cannot read log", path_));
-      if (n == 0) eof_ = true;
-      end_ += static_cast<std::size_t>(n);
-      return;
-    }
-  }
-
-  std::string path_;
-  int fd_ = -1;
-  std::vector<char> buf_;
-  std::size_t begin_ = 0, end_ = 0;
-  bool eof_ = false;
-  std::int64_t line_number_ = 0;
-};
+using detail::LineReader;
 
 }  // namespace
 

@@ -160,8 +160,8 @@ ModelFile read_legacy(const YamlReader& doc) {
     if (doc.has("warnings")) m.warnings = doc.texts("warnings");
     m.estimate.values = m.polynomial.parameters();
     m.estimate.names = m.polynomial.parameter_names();
-    if (doc.has("parameter_standard_deviations")) {
-      m.estimate.standard_deviations = vec("parameter_standard_deviations");
+    for (const char* key : {"parameter_standard_deviations", "parameter_std"}) {
+      if (doc.has(key)) m.estimate.standard_deviations = vec(key);
     }
   } else if (is_legacy_params(doc)) {
     m.kind = ModelKind::kPhysical;
@@ -174,7 +174,11 @@ ModelFile read_legacy(const YamlReader& doc) {
               "state_space or polynomial; see docs/model-format.md)");
   }
   m.structure = m.kind == ModelKind::kPolynomial ? m.polynomial.structure() : "";
-  m.name = std::filesystem::path(file).stem().string();
+  m.name = doc.is_text("name") ? doc.text("name") : std::filesystem::path(file).stem().string();
+  if (doc.is_text("method")) m.method = doc.text("method");
+  if (m.kind != ModelKind::kPolynomial && doc.has("warnings")) {
+    for (const auto& w : doc.texts("warnings")) m.warnings.push_back(w);
+  }
   m.warnings.push_back("read from an older file layout; `flexid` commands now write "
                        "docs/model-format.md (re-save to convert)");
   check_model_file(m, file);
@@ -418,8 +422,8 @@ void write_model_file(YamlWriter& w, const ModelFile& m) {
   }
   if (!m.details.empty()) {
     w.begin_map("details");
-    for (const auto& [k, v] : m.details) {
-      std::visit([&](const auto& x) { w.write(k, x); }, v);
+    for (const auto& detail : m.details) {
+      std::visit([&](const auto& x) { w.write(detail.first, x); }, detail.second);
     }
     w.end_map();
   }

@@ -446,15 +446,6 @@ model::LinearModel read_linear_model(const YamlReader& in, std::string_view key)
   return m;
 }
 
-void save_linear_model(const std::string& path, const model::LinearModel& m, bool overwrite) {
-  YamlWriter w;
-  write_linear_model(w, m);
-  w.save(path, overwrite);
-}
-model::LinearModel load_linear_model(const std::string& path) {
-  return read_linear_model(YamlReader::open(path));
-}
-
 int edit_distance(std::string_view a, std::string_view b) {
   // Optimal string alignment distance: insertions, deletions, substitutions and adjacent
   // transpositions (the usual typos in a key) each cost one.

@@ -97,7 +97,8 @@ CleanedTransferFunction clean_transfer_function(const Eigen::Ref<const Eigen::Ve
   for (Eigen::Index i = 0; i < zeros.size(); ++i) {
     const Complex z = zeros(i);
     const bool flagged = !drop_zero.empty() && drop_zero[static_cast<std::size_t>(i)];
-    const bool fast = w_max > 0.0 && std::abs(z) > o.fast_zero_ratio * w_max;
+    const bool fast = (w_max > 0.0 && std::abs(z) > o.fast_zero_ratio * w_max) ||
+                      (o.nyquist_rad_s > 0.0 && std::abs(z) > o.nyquist_rad_s);
     if (flagged || fast) {
       // (s - z) -> (-z): the factor's low-frequency value, so lim s^k G(s) stays.
       k *= -z;
@@ -196,8 +197,10 @@ DesignModel design_model(const datasets::ModelFile& f, const DesignConversionOpt
       }
       const Eigen::VectorXd num = model::poly_trim(c.tf.num, 0.0);
       const double gain = num(0) / c.tf.den(0);
+      DesignConversionOptions oc = o;
+      oc.nyquist_rad_s = M_PI / f.polynomial.sample_period_s;
       const CleanedTransferFunction clean =
-          clean_transfer_function(c.zeros, c.poles, gain, c.discretization_artifact, o);
+          clean_transfer_function(c.zeros, c.poles, gain, c.discretization_artifact, oc);
       if (!(clean.tf.num.cwiseAbs().maxCoeff() > 0.0)) {
         throw std::invalid_argument(where + ": the model's transfer function is identically zero");
       }
@@ -220,7 +223,8 @@ DesignModel design_model(const datasets::ModelFile& f, const DesignConversionOpt
         out.notes.push_back(
             "dropped zero(s) " + roots_str(clean.dropped_zeros) + " (" + std::to_string(artifacts) +
             " Tustin image(s) of z = infinity; zeros beyond " + num_str(o.fast_zero_ratio) +
-            " x the largest pole modulus; zeros within " + num_str(o.cancellation_tolerance) +
+            " x the largest pole modulus or the Nyquist frequency " + num_str(oc.nyquist_rad_s) +
+            " rad/s; zeros within " + num_str(o.cancellation_tolerance) +
             " x |pole| of a pole, with that pole), low-frequency gain kept");
       }
       if (clean.dropped_poles.size() > 0) {

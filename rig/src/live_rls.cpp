@@ -24,6 +24,9 @@ LiveRls::LiveRls(const model::PhysicalParams& p, double period_s, const LiveRlsO
   for (int g = 0; g < 3; ++g) h.row(g) = link.curvature_row(p.gauge_positions_m[g]).tail(2);
   gauge_to_w_ = (h.transpose() * h).ldlt().solve(h.transpose());
   tip_row_ = link.tip_displacement_row();
+  output_rows_.row(0) = link.output_row(model::OutputChannel::kTip);
+  output_rows_.row(1) = link.output_row(model::OutputChannel::kHub);
+  for (int g = 0; g < 3; ++g) output_rows_.row(2 + g) = link.curvature_row(p.gauge_positions_m[g]);
   const int m = o.half_window;
   w0_ = model::savitzky_golay_weights(m, o.polynomial_order, 0, m);
   w1_ = model::savitzky_golay_weights(m, o.polynomial_order, 1, m) / period_s;
@@ -203,7 +206,10 @@ ModalEstimate LiveRls::modes() const {
 }
 
 model::LinearModel LiveRls::discrete_model() const {
-  return model().discrete(period_s_, tip_row_);
+  model::LinearModel m = model().discrete(period_s_, output_rows_);
+  m.input_names = {"torque_Nm"};
+  m.output_names = {"tip", "hub", "gauge1", "gauge2", "gauge3"};
+  return m;
 }
 
 Eigen::Matrix<double, 7, 3> LiveRls::model_parameters(const model::PhysicalParams& p) {

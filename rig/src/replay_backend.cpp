@@ -1,16 +1,23 @@
 #include "flexid/rig/replay_backend.hpp"
 
 #include <cmath>
+#include <filesystem>
 #include <limits>
 #include <numbers>
 
+#include "flexid/datasets/log_import.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "time_util.hpp"
 
 namespace flexid::rig {
 
 ReplayBackend::ReplayBackend(const ReplayBackendOptions& o) : options_(o) {
-  // The period is needed before open() (loop set-up); read it from the sidecar cheaply.
+  // The period is needed before open() (loop set-up): from the sidecar cheaply, or for a file
+  // from another tool (no sidecar) from the imported data.
+  if (!std::filesystem::exists(datasets::sidecar_path(o.path))) {
+    period_s_ = datasets::read_any_log(o.path, o.log_import).sample_period_s();
+    return;
+  }
   const auto meta = datasets::read_log_metadata(datasets::sidecar_path(o.path));
   period_s_ = meta.sample_period_s;
   if (meta.sensors.encoder_counts_per_rev > 0) {
@@ -20,10 +27,10 @@ ReplayBackend::ReplayBackend(const ReplayBackendOptions& o) : options_(o) {
 
 void ReplayBackend::open() {
   namespace col = datasets::columns;
-  datasets::LogReadOptions ro;
+  datasets::LogImportOptions ro = options_.log_import;
   ro.required_columns = {std::string(col::kJointAngle), std::string(col::kGauge1),
                          std::string(col::kGauge2), std::string(col::kGauge3)};
-  const datasets::Dataset d = datasets::read_log(options_.path, ro);
+  const datasets::Dataset d = datasets::read_any_log(options_.path, ro);
   period_s_ = d.sample_period_s();
   data_.resize(d.samples(), 7);
   data_.col(0) = d.time();

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "cli_runner.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/model/flexible_link.hpp"
 
@@ -79,13 +80,34 @@ TEST(CliDesign, ImpossiblePlanIsAClearErrorAndWritesNothing) {
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 
-TEST(CliDesign, ModelWithoutMeasuredOutputsIsRejected) {
+// A torque -> tip model alone (an identified OE model, say): the rig measures the tip only
+// through the encoder and gauges, so path following observes it through that reconstruction
+// and still reaches the path's end on the simulated rig. A model whose output the rig cannot
+// measure or reconstruct is rejected, naming what is missing.
+TEST(CliDesign, TipOnlyModelIsObservedThroughTheReconstructedTipAndOtherOutputsAreRejected) {
   TempDir dir;
+  datasets::ModelFile f;
+  f.kind = datasets::ModelKind::kStateSpace;
+  f.state_space = model::FlexibleLinkModel(model::preset("ist-rig"), 1).state_space();
+  f.inputs = {"torque_Nm"};
+  f.outputs = {"tip_m"};
   const std::string m = (dir.path() / "tip.yaml").string();
-  datasets::save_linear_model(m, model::FlexibleLinkModel(model::preset("ist"), 1).state_space());
-  const CommandResult r = run_flexid("design pf-imc --model " + m + " --out " + (dir.path() / "c.yaml").string());
+  datasets::save_model_file(m, f);
+  const std::string c = (dir.path() / "c.yaml").string();
+  CommandResult r = run_flexid("design pf-imc --model " + m + " --out " + c +
+                               " --yf 0.2 --wd 7 --simulate --duration 6");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const datasets::YamlReader doc = datasets::YamlReader::open(c);
+  EXPECT_EQ(doc.child("observer").matrix("channels")(0), 4.0);  // the reconstructed tip
+  EXPECT_EQ(doc.child("observer").matrix("tip_weights").size(), 4);
+  const auto at = r.output.find("stationary error");
+  ASSERT_NE(at, std::string::npos) << r.output;
+  EXPECT_LT(std::abs(std::stod(r.output.substr(at + 22))), 0.01) << r.output;
+  f.outputs = {"sim_speed_m_s"};
+  datasets::save_model_file(m, f, true);
+  r = run_flexid("design pf-imc --model " + m + " --out " + (dir.path() / "c2.yaml").string());
   EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("measured output"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("no output named 'tip'"), std::string::npos) << r.output;
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "cli_runner.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/model/flexible_link.hpp"
 
@@ -52,7 +53,7 @@ TEST(FlexidGreyBox, ShippedTorqueStepGivesBothModesAndAllTipZerosWithinTwoPercen
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("method sg-oe"), std::string::npos) << r.output;
   EXPECT_NE(file_text(out).find("greybox-rls-oe"), std::string::npos);
-  const model::LinearModel m = datasets::load_linear_model(out);
+  const model::LinearModel m = datasets::load_model_file(out).state_space;
   ASSERT_EQ(m.states(), 6);
   const model::FlexibleLinkModel truth(model::preset("ist-rig"), 1);
   const Eigen::VectorXd w = truth.natural_frequencies_rad_s();
@@ -80,7 +81,7 @@ TEST(FlexidGreyBox, SeedRegressionRecoversTheFirstModeOfTheShippedTorqueStep) {
       run_flexid("greybox datasets/ist-step-identification.csv --method sg --out " + out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(file_text(out).find("greybox-rls\n"), std::string::npos);
-  const model::LinearModel m = datasets::load_linear_model(out);
+  const model::LinearModel m = datasets::load_model_file(out).state_space;
   const model::FlexibleLinkModel truth(model::preset("ist-rig"), 1);
   const Eigen::VectorXd w = truth.natural_frequencies_rad_s();
   const std::vector<double> identified = mode_frequencies(m);

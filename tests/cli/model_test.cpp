@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "cli_runner.hpp"
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid_test/matrix_compare.hpp"
 
@@ -23,8 +24,14 @@ TEST(FlexidModel, YamlOutputHoldsTheDocumentedKeysAndSeedNumbers) {
   const std::string out = dir.file("ist.yaml");
   const auto r = run_flexid("model --preset ist --format yaml --out " + out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  const auto doc = datasets::YamlReader::open(out);
-  for (const char* key : {"M", "K", "C", "A", "B", "Cy", "D", "num", "den", "poles", "zeros"}) {
+  // The physical model file (docs/model-format.md), with the matrices under details.
+  const datasets::ModelFile file = datasets::load_model_file(out);
+  EXPECT_EQ(file.kind, datasets::ModelKind::kPhysical);
+  EXPECT_EQ(file.preset, "ist");
+  EXPECT_EQ(file.outputs, (std::vector<std::string>{"tip_m"}));
+  const auto doc = datasets::YamlReader::open(out).child("details");
+  for (const char* key : {"mass_matrix_M", "stiffness_matrix_K", "damping_matrix_C", "A", "B", "C",
+                          "D", "num", "den", "poles", "zeros"}) {
     EXPECT_TRUE(doc.has(key)) << key;
   }
   // Zeros of seed eq. (3.16): +-49.77, +-225.29 (real, imaginary part 0).
@@ -48,9 +55,10 @@ TEST(FlexidModel, MoreElementsAddStatesAndGaugeOutputsWork) {
   const auto r = run_flexid("model --preset ist --elements 4 --output gauge1 --format yaml --out " +
                             dir.file("m.yaml"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  const auto doc = datasets::YamlReader::open(dir.file("m.yaml"));
+  const auto doc = datasets::YamlReader::open(dir.file("m.yaml")).child("details");
   EXPECT_EQ(doc.matrix("A").rows(), 2 * (1 + 2 * 4));
-  EXPECT_EQ(doc.matrix("Cy").cols(), 2 * (1 + 2 * 4));
+  EXPECT_EQ(doc.matrix("C").cols(), 2 * (1 + 2 * 4));
+  EXPECT_EQ(datasets::load_model_file(dir.file("m.yaml")).elements, 4);
 }
 
 TEST(FlexidModel, BadInputEndsWithAClearErrorAndNonZeroExit) {

@@ -130,7 +130,9 @@ TEST(ModelFile, OlderLayoutsLoadAsTheirKind) {
   model::LinearModel named = m;
   named.input_names = {"torque_Nm"};
   named.output_names = {"tip"};
-  save_linear_model(dir.file("ss.yaml"), named);
+  YamlWriter w;
+  write_linear_model(w, named);
+  w.save(dir.file("ss.yaml"));
   const ModelFile a = load_model_file(dir.file("ss.yaml"));
   EXPECT_EQ(a.kind, ModelKind::kStateSpace);
   EXPECT_EQ(a.outputs, (std::vector<std::string>{"tip_m"}));

@@ -170,8 +170,10 @@ TEST(LinearModelYaml, RoundTripsDiscreteModelWithNames) {
   m.state_names = {"theta", "theta_dot"};
   m.input_names = {"torque_Nm"};
   m.output_names = {"tip_m"};
-  save_linear_model(dir.file("g.yaml"), m);
-  const model::LinearModel r = load_linear_model(dir.file("g.yaml"));
+  YamlWriter w;
+  write_linear_model(w, m);
+  w.save(dir.file("g.yaml"));
+  const model::LinearModel r = read_linear_model(YamlReader::open(dir.file("g.yaml")));
   EXPECT_TRUE(matrices_near(r.a(), a, 0.0));
   EXPECT_TRUE(matrices_near(r.b(), b, 0.0));
   EXPECT_TRUE(matrices_near(r.c(), c, 0.0));

@@ -103,17 +103,13 @@ class YamlReader {
   std::shared_ptr<const Impl> impl_;
 };
 
-/// Writes a LinearModel as keys A B C D Ts (sample period, 0 for continuous time), states,
+/// The bare LinearModel layout (model files are datasets/model_file.hpp; this layout remains for
+/// the older files it reads). Writes a LinearModel as keys A B C D Ts (sample period, 0 for continuous time), states,
 /// inputs, outputs, state_names, input_names, output_names; under key when non-empty
 /// (a nested map), at the current level otherwise.
 void write_linear_model(YamlWriter& out, const model::LinearModel& m, std::string_view key = {});
 /// Reads what write_linear_model wrote (key empty: the keys of `in` itself).
 model::LinearModel read_linear_model(const YamlReader& in, std::string_view key = {});
-
-/// Saves/loads a document that holds one LinearModel at top level.
-void save_linear_model(const std::string& path, const model::LinearModel& m,
-                       bool overwrite = false);
-model::LinearModel load_linear_model(const std::string& path);
 
 /// Edit distance between two keys (used to suggest the closest known key).
 int edit_distance(std::string_view a, std::string_view b);

@@ -24,6 +24,10 @@ struct DesignConversionOptions {
   /// information the data could hold (beyond the model's bandwidth; for Tustin, a sampling zero
   /// near z = -1 maps to |s| >> 2/T) and is dropped.
   double fast_zero_ratio = 10.0;
+  /// A discrete model's zeros beyond its Nyquist frequency pi/T (modulus in rad/s) are dropped
+  /// too: sampled data hold nothing about the plant there. (Set by design_model from the model's
+  /// sample period; 0: no such limit.)
+  double nyquist_rad_s = 0.0;
   /// A zero within this distance of a pole, relative to the pole's modulus, cancels it: both are
   /// dropped (identified models of over-estimated order place such pairs in the noise).
   double cancellation_tolerance = 1e-2;
@@ -67,7 +71,7 @@ SimulationModel simulation_model(const datasets::ModelFile& file, double ts,
                                  const std::string& where = "model");
 
 /// Transfer-function cleanup used by design_model (exposed for tests): removes flagged zeros,
-/// zeros beyond fast_zero_ratio * max|pole| and cancelling pairs from num/den (descending powers
+/// zeros beyond fast_zero_ratio * max|pole| or beyond nyquist_rad_s, and cancelling pairs from num/den (descending powers
 /// of s), keeping lim s^k G(s) at s -> 0 (k: the integrators) unchanged.
 struct CleanedTransferFunction {
   model::TransferFunction tf;

@@ -84,7 +84,8 @@ class LiveRls {
   /// Modal frequencies/damping of the current estimate (eigenvalues: allocates; call about
   /// once a second, not per sample).
   ModalEstimate modes() const;
-  /// The discrete model (tip output) of the current estimate at the run's period.
+  /// The discrete model of the current estimate at the run's period, outputs tip, hub and
+  /// gauge1..3 (the rig's measurable channels: a design can observe it, as a grey-box model).
   model::LinearModel discrete_model() const;
   /// The regression's true parameters for the linear N = 1 model of p (for tests and reports).
   static Eigen::Matrix<double, 7, 3> model_parameters(const model::PhysicalParams& p);
@@ -100,6 +101,7 @@ class LiveRls {
   double period_s_;
   Eigen::Matrix<double, 2, 3> gauge_to_w_;
   Eigen::RowVector3d tip_row_;
+  Eigen::Matrix<double, 5, 3> output_rows_;  // tip, hub, gauge1..3 over q
   Eigen::VectorXd w0_, w1_, w2_;  // SG weights at the window centre.
   Eigen::Matrix<double, 4, Eigen::Dynamic> window_;  // q (3) and tau, circular.
   int head_ = 0, count_ = 0;

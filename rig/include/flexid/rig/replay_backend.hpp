@@ -10,6 +10,7 @@
 
 #include <Eigen/Dense>
 
+#include "flexid/datasets/log_import.hpp"
 #include "flexid/rig/backend.hpp"
 
 namespace flexid::rig {
@@ -17,6 +18,9 @@ namespace flexid::rig {
 struct ReplayBackendOptions {
   std::string path;
   bool realtime = false;
+  /// How to read the log: a flexid log, or another tool's file with its columns mapped to the
+  /// roles above (datasets/log_import.hpp: column_map, sample_period_s, ...).
+  datasets::LogImportOptions log_import;
 };
 
 class ReplayBackend final : public Backend {
