@@ -21,3 +21,12 @@ target_include_directories(fuzz_log_import PRIVATE ${PROJECT_SOURCE_DIR}/dataset
 target_link_libraries(fuzz_log_import PRIVATE flexid::model Eigen3::Eigen flexid::opencv_core)
 target_compile_options(fuzz_log_import PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_log_import PRIVATE -fsanitize=fuzzer,address,undefined)
+
+# libFuzzer target for the model file reader (datasets/model_file.hpp), same sources:
+#   cmake --build build-fuzz --target fuzz_model_file
+#   build-fuzz/fuzz/fuzz_model_file -max_total_time=60 -timeout=10
+add_executable(fuzz_model_file fuzz_model_file.cpp ${fuzz_log_sources})
+target_include_directories(fuzz_model_file PRIVATE ${PROJECT_SOURCE_DIR}/datasets/include)
+target_link_libraries(fuzz_model_file PRIVATE flexid::model Eigen3::Eigen flexid::opencv_core)
+target_compile_options(fuzz_model_file PRIVATE -fsanitize=fuzzer,address,undefined -g)
+target_link_options(fuzz_model_file PRIVATE -fsanitize=fuzzer,address,undefined)

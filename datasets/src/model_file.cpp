@@ -81,16 +81,31 @@ ParameterEstimate read_estimate(const YamlReader& e) {
   return p;
 }
 
+bool is_identifier(const std::string& k) {
+  const auto alpha = [](char c) { return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || c == '_'; };
+  if (k.empty() || !alpha(k[0])) return false;
+  return std::all_of(k.begin(), k.end(), [&](char c) { return alpha(c) || (c >= '0' && c <= '9'); });
+}
+
+// Details are kept as they were read and written back as they are: the same rules as the
+// writer's (identifier keys, no NaN), so what loads can be saved again.
 std::vector<std::pair<std::string, DetailValue>> read_details(const YamlReader& d) {
   std::vector<std::pair<std::string, DetailValue>> out;
   for (const auto& k : d.keys()) {
+    if (!is_identifier(k)) bad(d.where(k), "a details key must be an identifier ([A-Za-z_][A-Za-z0-9_]*)");
+    for (const auto& [seen, v] : out) {
+      if (seen == k) bad(d.where(k), "duplicate key");
+    }
     if (d.is_number(k)) {
+      if (std::isnan(d.number(k))) bad(d.where(k), "expected a number, got NaN");
       out.emplace_back(k, d.number(k));
     } else if (d.is_text(k)) {
       out.emplace_back(k, d.text(k));
     } else if (d.is_sequence(k)) {
       try {
-        out.emplace_back(k, d.matrix(k));
+        const Eigen::MatrixXd m = d.matrix(k);
+        if (m.array().isNaN().any()) bad(d.where(k), "expected numbers, got NaN");
+        out.emplace_back(k, m);
       } catch (const std::invalid_argument&) {
         out.emplace_back(k, d.texts(k));
       }

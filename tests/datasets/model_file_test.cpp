@@ -182,6 +182,13 @@ TEST(ModelFile, BadFilesGiveLocatedErrors) {
   EXPECT_NE(e.find("finite"), std::string::npos) << e;
   e = error_for("typo.yaml", base + "stat_space:\n  A: [[0]]\n");
   EXPECT_NE(e.find("unknown key 'stat_space' (did you mean 'state_space'?)"), std::string::npos) << e;
+  // Found by fuzz/fuzz_model_file: what loads must save again (details keys and values follow
+  // the writer's rules).
+  e = error_for("details.yaml", base + "state_space:\n  A: [[0]]\n  B: [[1]]\n  C: [[1]]\n"
+                                       "details:\n  bad-key: 1\n");
+  EXPECT_NE(e.find("details.yaml: details.bad-key: a details key must be an identifier"),
+            std::string::npos)
+      << e;
   e = error_for("kind.yaml", "format: flexid-model\nformat_version: 1\nkind: neural\n");
   EXPECT_NE(e.find("kind.yaml: kind: expected physical, state_space or polynomial"),
             std::string::npos)
