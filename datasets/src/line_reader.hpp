@@ -8,12 +8,15 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <charconv>
+#include <cmath>
 #include <cerrno>
 #include <cstdint>
 #include <cstring>
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <system_error>
 #include <vector>
 
 namespace flexid::datasets::detail {
@@ -121,5 +124,20 @@ class LineReader {
   bool eof_ = false;
   std::int64_t line_number_ = 0;
 };
+
+enum class CellStatus { kOk, kEmpty, kNotNumber, kNotFinite };
+
+/// One numeric cell, already trimmed (and unquoted): the one number syntax of every log reader
+/// (from_chars: shortest round trip; a leading '+' allowed; inf, nan and out-of-range values
+/// are kNotFinite).
+inline CellStatus parse_number_cell(std::string_view cell, double& out) {
+  if (cell.empty()) return CellStatus::kEmpty;
+  if (cell.front() == '+') cell.remove_prefix(1);
+  const auto r = std::from_chars(cell.data(), cell.data() + cell.size(), out);
+  if (r.ec == std::errc::result_out_of_range) return CellStatus::kNotFinite;
+  if (r.ec != std::errc() || r.ptr != cell.data() + cell.size()) return CellStatus::kNotNumber;
+  if (!std::isfinite(out)) return CellStatus::kNotFinite;
+  return CellStatus::kOk;
+}
 
 }  // namespace flexid::datasets::detail

@@ -71,17 +71,9 @@ std::string_view trim(std::string_view s) {
   return s;
 }
 
-enum class CellStatus { kOk, kEmpty, kNotNumber, kNotFinite };
-
+using detail::CellStatus;
 CellStatus parse_cell(std::string_view cell, double& out) {
-  cell = trim(cell);
-  if (cell.empty()) return CellStatus::kEmpty;
-  if (cell.front() == '+') cell.remove_prefix(1);
-  const auto r = std::from_chars(cell.data(), cell.data() + cell.size(), out);
-  if (r.ec == std::errc::result_out_of_range) return CellStatus::kNotFinite;
-  if (r.ec != std::errc() || r.ptr != cell.data() + cell.size()) return CellStatus::kNotNumber;
-  if (!std::isfinite(out)) return CellStatus::kNotFinite;
-  return CellStatus::kOk;
+  return detail::parse_number_cell(trim(cell), out);
 }
 
 void check_columns_for_writing(const std::vector<std::string>& cols) {

@@ -7,19 +7,13 @@
 #include <numbers>
 #include <set>
 
+#include "flexid_test/error_of.hpp"
 #include "flexid_test/temp_dir.hpp"
 
 namespace flexid::datasets {
 namespace {
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+using flexid::test::error_of;
 
 TEST(Excitation, StepSwitchesExactlyAtTheSampleInstantOfItsStart) {
   const Excitation e = Excitation::parse("step:amplitude=-0.05,start=0.1");

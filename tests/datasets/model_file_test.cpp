@@ -8,6 +8,7 @@
 
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/model/flexible_link.hpp"
+#include "flexid_test/error_of.hpp"
 #include "flexid_test/matrix_compare.hpp"
 #include "flexid_test/temp_dir.hpp"
 
@@ -17,14 +18,7 @@ namespace {
 using flexid::test::matrices_near;
 using flexid::test::TempDir;
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+using flexid::test::error_of;
 
 ModelFile polynomial_file() {
   ModelFile f;

@@ -4,6 +4,7 @@
 
 #include <regex>
 
+#include "flexid_test/error_of.hpp"
 #include "flexid_test/temp_dir.hpp"
 
 namespace flexid::datasets {
@@ -12,14 +13,7 @@ namespace {
 using flexid::test::slurp;
 using flexid::test::TempDir;
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+using flexid::test::error_of;
 
 void expect_same(const model::PhysicalParams& a, const model::PhysicalParams& b) {
   EXPECT_EQ(a.beam_length_m, b.beam_length_m);

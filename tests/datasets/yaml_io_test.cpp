@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include "flexid_test/error_of.hpp"
 #include "flexid_test/matrix_compare.hpp"
 #include "flexid_test/temp_dir.hpp"
 
@@ -14,14 +15,7 @@ namespace {
 using flexid::test::matrices_near;
 using flexid::test::TempDir;
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+using flexid::test::error_of;
 
 TEST(YamlDocument, RoundTripsScalarsSequencesMatricesAndNestedMapsExactly) {
   TempDir dir;
