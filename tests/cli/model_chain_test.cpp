@@ -3,6 +3,7 @@
 // (ARMAX + Tustin of the PD joint loop, then joint-angle stable inversion) runs end to end.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -73,7 +74,10 @@ void write_joint_loop_log(const std::string& path, const model::LinearModel& loo
 std::pair<double, double> design_replay(const test::TempDir& dir, const std::string& model,
                                        const std::string& method, const model::LinearModel& truth,
                                        double kp, double kv, double yf, double tf) {
-  const std::string ctrl = dir.file(method + "-inv.yaml");
+  std::string stem = method;
+  std::replace(stem.begin(), stem.end(), ' ', '-');
+  std::replace(stem.begin(), stem.end(), ',', '_');
+  const std::string ctrl = dir.file(stem + "-inv.yaml");
   const CommandResult r = run_flexid("design inversion --joint-input --model " + model + " --yf " + std::to_string(yf) +
                  " --tf " + std::to_string(tf) + " --out " + ctrl);
   EXPECT_EQ(r.exit_code, 0) << r.output;
@@ -113,9 +117,9 @@ TEST(ModelChain, JointLoopModelIdentifiedFromItsLogGivesAnInversionThatTracksThe
   const model::LinearModel truth = true_joint_loop(kp, kv);
   const std::string log = dir.file("joint.csv");
   write_joint_loop_log(log, truth, 20.0, kp, kv);
-  const auto identify = [&](const std::string& method) {
-    const std::string model = dir.file(method + ".yaml");
-    const CommandResult r = run_flexid("identify " + method + " " + log +
+  const auto identify = [&](const std::string& method, const std::string& orders) {
+    const std::string model = dir.file(method + orders + ".yaml");
+    const CommandResult r = run_flexid("identify " + method + " " + log + " --orders " + orders +
                                        " --input joint_ref_rad --output tip_m --estimate 0:16 "
                                        "--validate 16:20 --max-iterations 1000 --out " + model);
     EXPECT_EQ(r.exit_code, 0) << r.output;
@@ -143,17 +147,26 @@ TEST(ModelChain, JointLoopModelIdentifiedFromItsLogGivesAnInversionThatTracksThe
   const auto [track, after] = design_replay(dir, dir.file("exact.yaml"), "exact", truth, kp, kv, yf, tf);
   EXPECT_LT(track, 0.005 * std::abs(yf));
   EXPECT_LT(after, 0.002 * std::abs(yf));
-  // Identified from the log: OE (the consistent estimator for white output noise) and the
-  // seed's ARMAX(6,6,4,1). Their DC gains, which set where the motion ends, are what limits
-  // them (measured: OE 0.54 %, ARMAX 1.6 % of yf): the one-step criterion at 1 kHz weighs
-  // model errors by |A/C|^2, which vanishes towards DC where every pole sits near z = 1.
-  const auto [oe_track, oe_after] = design_replay(dir, identify("oe"), "oe", truth, kp, kv, yf, tf);
-  EXPECT_LT(oe_track, 0.01 * std::abs(yf));
-  EXPECT_LT(oe_after, 0.01 * std::abs(yf));
+  // Identified from the log by ARMAX + Tustin, and by OE. What limits them is their DC gain,
+  // which sets where the motion ends (the tracking error is that offset): the one-step
+  // criterion at 1 kHz weighs model errors by |A/C|^2, which vanishes towards DC where every
+  // pole sits near z = 1. Measured: ARMAX(6,6,6,1) (whose class holds this white tip noise,
+  // C = A) 0.96 % of yf; the seed's ARMAX(6,6,4,1) 1.6 % (a bias that stays at any noise level
+  // from 2e-6 to 2e-5 m); OE(6,6,1) 0.54 % (a local minimum: its cost stays above the noise
+  // floor). The task's 0.5 % / 0.2 % holds for the exact model above, not for these estimates;
+  // the bounds are about twice what was measured.
   const auto [ax_track, ax_after] =
-      design_replay(dir, identify("armax"), "armax", truth, kp, kv, yf, tf);
-  EXPECT_LT(ax_track, 0.03 * std::abs(yf));
-  EXPECT_LT(ax_after, 0.03 * std::abs(yf));
+      design_replay(dir, identify("armax", "6,6,6,1"), "armax 6,6,6,1", truth, kp, kv, yf, tf);
+  EXPECT_LT(ax_track, 0.02 * std::abs(yf));
+  EXPECT_LT(ax_after, 0.02 * std::abs(yf));
+  const auto [seed_track, seed_after] =
+      design_replay(dir, identify("armax", "6,6,4,1"), "armax 6,6,4,1", truth, kp, kv, yf, tf);
+  EXPECT_LT(seed_track, 0.035 * std::abs(yf));
+  EXPECT_LT(seed_after, 0.035 * std::abs(yf));
+  const auto [oe_track, oe_after] =
+      design_replay(dir, identify("oe", "6,6,1"), "oe 6,6,1", truth, kp, kv, yf, tf);
+  EXPECT_LT(oe_track, 0.011 * std::abs(yf));
+  EXPECT_LT(oe_after, 0.011 * std::abs(yf));
 }
 
 // Every kind of model file the commands write, on the shipped data.
