@@ -289,7 +289,12 @@ TEST(ModelChain, TheCommandsOfTheModelFileIssueWorkOrSayWhatIsMissing) {
   EXPECT_EQ(r.exit_code, 0) << r.output;
   ASSERT_TRUE(fs::exists(dir.file("singular.yaml"))) << r.output;
   const datasets::ModelFile s = datasets::load_model_file(dir.file("singular.yaml"));
-  EXPECT_EQ(s.estimate.standard_deviations.size(), s.estimate.values.size());
+  ASSERT_EQ(s.estimate.standard_deviations.size(), s.estimate.values.size());
+  EXPECT_TRUE(s.estimate.standard_deviations.array().isInf().all());  // a square wave of
+  // period 40 ms excites too few frequencies for ten parameters
+  bool warned = false;
+  for (const auto& w : s.warnings) warned = warned || w.find("covariance is singular") != std::string::npos;
+  EXPECT_TRUE(warned);
 }
 
 TEST(ModelChain, BadModelFilesGiveALocatedErrorAndExitTwo) {
