@@ -60,7 +60,8 @@ ParameterEstimate read_estimate(const YamlReader& e) {
   const Eigen::Index n = p.values.size();
   if (e.has("parameter_names")) p.names = e.texts("parameter_names");
   if (!p.names.empty() && static_cast<Eigen::Index>(p.names.size()) != n) {
-    bad(e.where("parameter_names"), "expected " + std::to_string(n) + " names (one per parameter), got " +
+    bad(e.where("parameter_names"), "expected " + std::to_string(n) +
+                                        " names (one per parameter), got " +
                                         std::to_string(p.names.size()));
   }
   if (e.has("standard_deviations")) {
@@ -73,8 +74,8 @@ ParameterEstimate read_estimate(const YamlReader& e) {
   if (e.has("correlations")) {
     p.correlations = e.matrix("correlations");
     if (p.correlations.rows() != n || p.correlations.cols() != n) {
-      bad(e.where("correlations"), "expected a " + std::to_string(n) + "x" + std::to_string(n) +
-                                       " matrix");
+      bad(e.where("correlations"),
+          "expected a " + std::to_string(n) + "x" + std::to_string(n) + " matrix");
     }
   }
   if (e.has("noise_variance")) p.noise_variance = e.number("noise_variance");
@@ -82,9 +83,12 @@ ParameterEstimate read_estimate(const YamlReader& e) {
 }
 
 bool is_identifier(const std::string& k) {
-  const auto alpha = [](char c) { return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || c == '_'; };
+  const auto alpha = [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || c == '_';
+  };
   if (k.empty() || !alpha(k[0])) return false;
-  return std::all_of(k.begin(), k.end(), [&](char c) { return alpha(c) || (c >= '0' && c <= '9'); });
+  return std::all_of(k.begin(), k.end(),
+                     [&](char c) { return alpha(c) || (c >= '0' && c <= '9'); });
 }
 
 // Details are kept as they were read and written back as they are: the same rules as the
@@ -92,7 +96,8 @@ bool is_identifier(const std::string& k) {
 std::vector<std::pair<std::string, DetailValue>> read_details(const YamlReader& d) {
   std::vector<std::pair<std::string, DetailValue>> out;
   for (const auto& k : d.keys()) {
-    if (!is_identifier(k)) bad(d.where(k), "a details key must be an identifier ([A-Za-z_][A-Za-z0-9_]*)");
+    if (!is_identifier(k))
+      bad(d.where(k), "a details key must be an identifier ([A-Za-z_][A-Za-z0-9_]*)");
     for (const auto& [seen, v] : out) {
       if (seen == k) bad(d.where(k), "duplicate key");
     }
@@ -125,17 +130,20 @@ ModelFile read_legacy(const YamlReader& doc) {
   ModelFile m;
   const std::string file = doc.file();
   if (doc.has("format") && doc.is_text("format") && doc.text("format") == "flexid-log") {
-    bad(file, "a log sidecar, not a model file; make a physical model of its parameters with "
-              "`flexid model --params " + file + " --format yaml --out MODEL.yaml`");
+    bad(file,
+        "a log sidecar, not a model file; make a physical model of its parameters with "
+        "`flexid model --params " +
+            file + " --format yaml --out MODEL.yaml`");
   }
   if (doc.has("type") && doc.has("sample_period_s") && !doc.has("A")) {
     bad(file, "a controller file (type '" + (doc.is_text("type") ? doc.text("type") : "?") +
                   "', written by flexid design), not a model file");
   }
   if (doc.has("Cy") && doc.has("M")) {
-    bad(file, "an old `flexid model --format yaml` printout (it holds no parameters); write a "
-              "model file with `flexid model --preset NAME|--params FILE --format yaml --out " +
-                  file + " --force`");
+    bad(file,
+        "an old `flexid model --format yaml` printout (it holds no parameters); write a "
+        "model file with `flexid model --preset NAME|--params FILE --format yaml --out " +
+            file + " --force`");
   }
   if (doc.has("A") && doc.has("states")) {
     m.kind = ModelKind::kStateSpace;
@@ -185,8 +193,9 @@ ModelFile read_legacy(const YamlReader& doc) {
     m.inputs = {std::string(columns::kTorque)};
     m.outputs = {std::string(columns::kTip)};
   } else {
-    bad(file, "not a model file (expected 'format: flexid-model' with kind physical, "
-              "state_space or polynomial; see docs/model-format.md)");
+    bad(file,
+        "not a model file (expected 'format: flexid-model' with kind physical, "
+        "state_space or polynomial; see docs/model-format.md)");
   }
   m.structure = m.kind == ModelKind::kPolynomial ? m.polynomial.structure() : "";
   m.name = doc.is_text("name") ? doc.text("name") : std::filesystem::path(file).stem().string();
@@ -194,8 +203,9 @@ ModelFile read_legacy(const YamlReader& doc) {
   if (m.kind != ModelKind::kPolynomial && doc.has("warnings")) {
     for (const auto& w : doc.texts("warnings")) m.warnings.push_back(w);
   }
-  m.warnings.push_back("read from an older file layout; `flexid` commands now write "
-                       "docs/model-format.md (re-save to convert)");
+  m.warnings.push_back(
+      "read from an older file layout; `flexid` commands now write "
+      "docs/model-format.md (re-save to convert)");
   check_model_file(m, file);
   return m;
 }
@@ -217,9 +227,12 @@ std::string default_structure(const ModelFile& m) {
 
 std::string to_string(ModelKind kind) {
   switch (kind) {
-    case ModelKind::kPhysical: return "physical";
-    case ModelKind::kStateSpace: return "state_space";
-    case ModelKind::kPolynomial: return "polynomial";
+    case ModelKind::kPhysical:
+      return "physical";
+    case ModelKind::kStateSpace:
+      return "state_space";
+    case ModelKind::kPolynomial:
+      return "polynomial";
   }
   return "?";
 }
@@ -261,7 +274,8 @@ void check_model_file(const ModelFile& m, const std::string& where) {
         fail("sample_period_s", "a physical model is continuous (expected 0)");
       }
       if (m.elements < 1 || m.elements > 64) {
-        fail("physical.elements", "expected 1..64 Hermite elements, got " + std::to_string(m.elements));
+        fail("physical.elements",
+             "expected 1..64 Hermite elements, got " + std::to_string(m.elements));
       }
       if (m.inputs.size() != 1 || m.inputs[0] != columns::kTorque) {
         fail("inputs", "a physical model's input is torque_Nm");
@@ -277,11 +291,11 @@ void check_model_file(const ModelFile& m, const std::string& where) {
       if (s.states() == 0) fail("state_space.A", "expected at least one state");
       if (static_cast<int>(m.inputs.size()) != s.inputs()) {
         fail("inputs", "expected " + std::to_string(s.inputs()) + " names (columns of B), got " +
-                             std::to_string(m.inputs.size()));
+                           std::to_string(m.inputs.size()));
       }
       if (static_cast<int>(m.outputs.size()) != s.outputs()) {
         fail("outputs", "expected " + std::to_string(s.outputs()) + " names (rows of C), got " +
-                              std::to_string(m.outputs.size()));
+                            std::to_string(m.outputs.size()));
       }
       if (s.sample_period_s() != m.sample_period_s) {
         fail("sample_period_s", "differs from the state-space model's");
@@ -301,7 +315,8 @@ void check_model_file(const ModelFile& m, const std::string& where) {
         fail("sample_period_s", "expected the polynomial model's sample period (> 0)");
       }
       if (m.continuous_method != "tustin" && m.continuous_method != "zoh") {
-        fail("polynomial.continuous_method", "expected tustin or zoh, got '" + m.continuous_method + "'");
+        fail("polynomial.continuous_method",
+             "expected tustin or zoh, got '" + m.continuous_method + "'");
       }
       if (!(m.prewarp_rad_s >= 0.0) || !std::isfinite(m.prewarp_rad_s)) {
         fail("polynomial.prewarp_rad_s", "expected a frequency >= 0 rad/s (0: no prewarp)");
@@ -323,8 +338,10 @@ void check_model_file(const ModelFile& m, const std::string& where) {
   }
   if (m.joint_loop) {
     const JointLoopInfo& j = *m.joint_loop;
-    if (!(j.kp_n_m_per_rad > 0) || !std::isfinite(j.kp_n_m_per_rad)) fail("joint_loop.kp", "expected > 0 N m/rad");
-    if (!(j.kv_n_m_s_per_rad >= 0) || !std::isfinite(j.kv_n_m_s_per_rad)) fail("joint_loop.kv", "expected >= 0 N m s/rad");
+    if (!(j.kp_n_m_per_rad > 0) || !std::isfinite(j.kp_n_m_per_rad))
+      fail("joint_loop.kp", "expected > 0 N m/rad");
+    if (!(j.kv_n_m_s_per_rad >= 0) || !std::isfinite(j.kv_n_m_s_per_rad))
+      fail("joint_loop.kv", "expected >= 0 N m s/rad");
     if (!(j.velocity_filter_hz >= 0) || !std::isfinite(j.velocity_filter_hz)) {
       fail("joint_loop.velocity_filter_hz", "expected >= 0 Hz (0: no filter)");
     }
@@ -346,10 +363,12 @@ void write_model_file(YamlWriter& w, const ModelFile& m) {
     w.begin_map("data");
     w.write("logs", m.logs);
     if (m.estimation_range_s) {
-      w.write("estimation_range_s", std::vector<double>{m.estimation_range_s->first, m.estimation_range_s->second});
+      w.write("estimation_range_s",
+              std::vector<double>{m.estimation_range_s->first, m.estimation_range_s->second});
     }
     if (m.validation_range_s) {
-      w.write("validation_range_s", std::vector<double>{m.validation_range_s->first, m.validation_range_s->second});
+      w.write("validation_range_s",
+              std::vector<double>{m.validation_range_s->first, m.validation_range_s->second});
     }
     if (!m.validation_log.empty()) w.write("validation_log", m.validation_log);
     w.end_map();
@@ -456,10 +475,11 @@ ModelFile read_model_file(const YamlReader& doc) {
     if (doc.is_text("format") && doc.text("format") == "flexid-log") return read_legacy(doc);
     bad(doc.where("format"), "expected 'flexid-model'");
   }
-  require_known_keys(doc, {"format", "format_version", "kind", "name", "method", "structure",
-                           "flexid_version", "created_utc", "command", "data", "inputs", "outputs",
-                           "units", "sample_period_s", "joint_loop", "fit", "warnings", "estimate",
-                           "physical", "state_space", "polynomial", "details"});
+  require_known_keys(
+      doc, {"format",         "format_version",  "kind",       "name",   "method",   "structure",
+            "flexid_version", "created_utc",     "command",    "data",   "inputs",   "outputs",
+            "units",          "sample_period_s", "joint_loop", "fit",    "warnings", "estimate",
+            "physical",       "state_space",     "polynomial", "details"});
   const int version = doc.integer("format_version");
   if (version < 1 || version > kFormatVersion) {
     bad(doc.where("format_version"), "this flexid reads model format version 1 to " +
@@ -477,7 +497,9 @@ ModelFile read_model_file(const YamlReader& doc) {
   } else {
     bad(doc.where("kind"), "expected physical, state_space or polynomial, got '" + kind + "'");
   }
-  const char* payload = kind == "physical" ? "physical" : kind == "state_space" ? "state_space" : "polynomial";
+  const char* payload = kind == "physical"      ? "physical"
+                        : kind == "state_space" ? "state_space"
+                                                : "polynomial";
   for (const char* other : {"physical", "state_space", "polynomial"}) {
     if (std::string(other) != payload && doc.has(other)) {
       bad(doc.where(other), "a " + kind + " model has no '" + other + "' section");
@@ -517,9 +539,10 @@ ModelFile read_model_file(const YamlReader& doc) {
     if (f.has("kind")) m.fit_kind = f.text("kind");
     if (f.has("data")) m.fit_data = f.text("data");
   }
-  if (doc.has("warnings")) m.warnings = doc.is_sequence("warnings") || doc.is_text("warnings")
-                                            ? doc.texts("warnings")
-                                            : std::vector<std::string>{};
+  if (doc.has("warnings"))
+    m.warnings = doc.is_sequence("warnings") || doc.is_text("warnings")
+                     ? doc.texts("warnings")
+                     : std::vector<std::string>{};
   if (doc.has("estimate")) m.estimate = read_estimate(doc.child("estimate"));
   switch (m.kind) {
     case ModelKind::kPhysical: {
@@ -535,7 +558,9 @@ ModelFile read_model_file(const YamlReader& doc) {
       require_known_keys(s, {"A", "B", "C", "D", "state_names"});
       const Eigen::MatrixXd a = s.matrix("A");
       const Eigen::Index n = a.rows();
-      if (a.cols() != n) bad(s.where("A"), "expected a square matrix, got " + std::to_string(a.rows()) + "x" + std::to_string(a.cols()));
+      if (a.cols() != n)
+        bad(s.where("A"), "expected a square matrix, got " + std::to_string(a.rows()) + "x" +
+                              std::to_string(a.cols()));
       const Eigen::Index nu = static_cast<Eigen::Index>(m.inputs.size());
       const Eigen::Index ny = static_cast<Eigen::Index>(m.outputs.size());
       const auto sized = [&](const char* key, Eigen::Index rows, Eigen::Index cols) {
@@ -595,6 +620,8 @@ ModelFile read_model_file(const YamlReader& doc) {
   return m;
 }
 
-ModelFile load_model_file(const std::string& path) { return read_model_file(YamlReader::open(path)); }
+ModelFile load_model_file(const std::string& path) {
+  return read_model_file(YamlReader::open(path));
+}
 
 }  // namespace flexid::datasets

@@ -170,8 +170,8 @@ DesignModel design_model(const datasets::ModelFile& f, const DesignConversionOpt
         try {
           out.model = model::d2c(s, {model::DiscretizationMethod::kZoh});
         } catch (const std::exception& e) {
-          throw std::invalid_argument(where + ": the discrete model (Ts = " +
-                                      num_str(s.sample_period_s()) +
+          throw std::invalid_argument(where +
+                                      ": the discrete model (Ts = " + num_str(s.sample_period_s()) +
                                       " s) has no continuous ZOH equivalent: " + e.what());
         }
         out.model.state_names.clear();
@@ -229,8 +229,8 @@ DesignModel design_model(const datasets::ModelFile& f, const DesignConversionOpt
       }
       if (clean.dropped_poles.size() > 0) {
         out.notes.push_back("dropped pole(s) " + roots_str(clean.dropped_poles) +
-                            " cancelled by zeros (tolerance " +
-                            num_str(o.cancellation_tolerance) + " relative)");
+                            " cancelled by zeros (tolerance " + num_str(o.cancellation_tolerance) +
+                            " relative)");
       }
       break;
     }
@@ -252,8 +252,8 @@ SimulationModel simulation_model(const datasets::ModelFile& f, double ts, const 
     for (std::size_t i = 0; i < f.outputs.size(); ++i) {
       if (f.outputs[i] == output) return static_cast<int>(i);
     }
-    throw std::invalid_argument(where + ": the model has no output '" + output + "' (outputs: " +
-                                join(f.outputs) + ")");
+    throw std::invalid_argument(where + ": the model has no output '" + output +
+                                "' (outputs: " + join(f.outputs) + ")");
   };
   char period[64];
   std::snprintf(period, sizeof period, "%g ms", ts * 1e3);
@@ -279,14 +279,15 @@ SimulationModel simulation_model(const datasets::ModelFile& f, double ts, const 
       out.output = f.outputs[static_cast<std::size_t>(i)];
       if (one.is_continuous()) {
         out.ss = model::c2d(one, ts, {model::DiscretizationMethod::kZoh});
-        out.description = "state space (" + std::to_string(one.states()) + " states), ZOH at " + period;
+        out.description =
+            "state space (" + std::to_string(one.states()) + " states), ZOH at " + period;
       } else if (std::abs(one.sample_period_s() - ts) <= 1e-9 * ts) {
         out.ss = one;
         out.description = "state space (" + std::to_string(one.states()) + " states, discrete)";
       } else {
         out.ss = model::resample(one, ts);
-        out.description = "state space (" + std::to_string(one.states()) +
-                          " states), resampled to " + period;
+        out.description =
+            "state space (" + std::to_string(one.states()) + " states), resampled to " + period;
       }
       break;
     }

@@ -100,8 +100,7 @@ TransferFunction in_z(const Eigen::VectorXd& num, const Eigen::VectorXd& den, do
 }  // namespace
 
 TransferFunction input_transfer_function(const PolynomialModel& m) {
-  return in_z(m.b.size() ? m.b : Eigen::VectorXd::Zero(1), poly_mul(m.a, m.f),
-              m.sample_period_s);
+  return in_z(m.b.size() ? m.b : Eigen::VectorXd::Zero(1), poly_mul(m.a, m.f), m.sample_period_s);
 }
 
 TransferFunction noise_transfer_function(const PolynomialModel& m) {

@@ -19,8 +19,9 @@ using test::CommandResult;
 using test::run_flexid;
 
 const std::string kData = std::string(FLEXID_SOURCE_DIR) + "/datasets/";
-const char* kRoles[] = {"time_s", "torque_Nm", "joint_angle_rad", "gauge1_per_m",
-                        "gauge2_per_m", "gauge3_per_m", "tip_m"};
+const char* kRoles[] = {"time_s",       "torque_Nm",    "joint_angle_rad",
+                        "gauge1_per_m", "gauge2_per_m", "gauge3_per_m",
+                        "tip_m"};
 const char* kOwn[] = {"t", "u", "enc", "sg1", "sg2", "sg3", "y"};
 const std::string kMap =
     "--map t=time_s,u=torque_Nm,enc=joint_angle_rad,sg1=gauge1_per_m,sg2=gauge2_per_m "
@@ -58,9 +59,11 @@ TEST(ForeignLogs, EveryCommandThatTakesALogReadsPandasAndMatlabFilesWithTheSameN
   // and the same as from the flexid log.
   CommandResult ref = run_flexid("identify arx " + shipped + " --orders 4,4,1");
   ASSERT_EQ(ref.exit_code, 0) << ref.output;
-  CommandResult own = run_flexid("identify arx " + pandas +
-                                 " --skip-lines 2 --map t=time_s --input u --output y --orders 4,4,1 "
-                                 "--out " + dir.file("own.yaml"));
+  CommandResult own =
+      run_flexid("identify arx " + pandas +
+                 " --skip-lines 2 --map t=time_s --input u --output y --orders 4,4,1 "
+                 "--out " +
+                 dir.file("own.yaml"));
   ASSERT_EQ(own.exit_code, 0) << own.output;
   CommandResult mapped = run_flexid("identify arx " + pandas + " --skip-lines 2 " + kMap +
                                     " --orders 4,4,1 --out " + dir.file("arx.yaml"));
@@ -91,13 +94,15 @@ TEST(ForeignLogs, EveryCommandThatTakesALogReadsPandasAndMatlabFilesWithTheSameN
   r = run_flexid("report model " + dir.file("arx.yaml") + " --log " + pandas + " --skip-lines 2 " +
                  kMap + " --out " + dir.file("m.html"));
   EXPECT_EQ(r.exit_code, 0) << r.output;
-  r = run_flexid("report run " + pandas + " --skip-lines 2 " + kMap + " --out " + dir.file("r.html"));
+  r = run_flexid("report run " + pandas + " --skip-lines 2 " + kMap + " --out " +
+                 dir.file("r.html"));
   EXPECT_EQ(r.exit_code, 0) << r.output;
   // rig replay feeds the mapped sensor columns to a controller.
   const std::string ctrl = dir.file("c.yaml");
-  ASSERT_EQ(run_flexid("design inversion --preset ist-rig --yf -0.1 --tf 1 --ts 0.0005 --out " + ctrl)
-                .exit_code,
-            0);
+  ASSERT_EQ(
+      run_flexid("design inversion --preset ist-rig --yf -0.1 --tf 1 --ts 0.0005 --out " + ctrl)
+          .exit_code,
+      0);
   r = run_flexid("rig run --backend replay:" + pandas + " --skip-lines 2 " + kMap +
                  " --controller " + ctrl + " --duration 0.5 --no-realtime --out " +
                  dir.file("replay.csv"));
@@ -111,7 +116,8 @@ TEST(ForeignLogs, BadImportOptionsAndCellsAreLocatedErrors) {
   CommandResult r = run_flexid("identify arx " + pandas + " --skip-lines 2 --map u=torqe_Nm");
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("torque_Nm"), std::string::npos) << r.output;  // the closest role
-  r = run_flexid("identify arx " + ascii + " --columns torque_Nm,joint_angle_rad,gauge1_per_m,"
+  r = run_flexid("identify arx " + ascii +
+                 " --columns torque_Nm,joint_angle_rad,gauge1_per_m,"
                  "gauge2_per_m,gauge3_per_m,tip_m");
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("--ts"), std::string::npos) << r.output;

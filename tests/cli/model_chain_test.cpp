@@ -72,13 +72,14 @@ void write_joint_loop_log(const std::string& path, const model::LinearModel& loo
 // the model file and replays the planned joint reference on the true closed loop: the largest
 // deviation from the plan, and from yf after tf (held 2 s past the table), in metres.
 std::pair<double, double> design_replay(const test::TempDir& dir, const std::string& model,
-                                       const std::string& method, const model::LinearModel& truth,
-                                       double kp, double kv, double yf, double tf) {
+                                        const std::string& method, const model::LinearModel& truth,
+                                        double kp, double kv, double yf, double tf) {
   std::string stem = method;
   std::replace(stem.begin(), stem.end(), ' ', '-');
   std::replace(stem.begin(), stem.end(), ',', '_');
   const std::string ctrl = dir.file(stem + "-inv.yaml");
-  const CommandResult r = run_flexid("design inversion --joint-input --model " + model + " --yf " + std::to_string(yf) +
+  const CommandResult r =
+      run_flexid("design inversion --joint-input --model " + model + " --yf " + std::to_string(yf) +
                  " --tf " + std::to_string(tf) + " --out " + ctrl);
   EXPECT_EQ(r.exit_code, 0) << r.output;
   if (r.exit_code != 0) return {INFINITY, INFINITY};
@@ -102,9 +103,10 @@ std::pair<double, double> design_replay(const test::TempDir& dir, const std::str
     track = std::max(track, std::abs(y(k) - want));
     if (k * ts >= tf) after = std::max(after, std::abs(y(k) - yf));
   }
-  std::printf("joint-loop model (%s) + Tustin -> inversion, replayed on the truth: max tracking error "
-              "%.3g m (%.3g %% of yf), after tf %.3g m (%.3g %%)\n",
-              method.c_str(), track, 100 * track / std::abs(yf), after, 100 * after / std::abs(yf));
+  std::printf(
+      "joint-loop model (%s) + Tustin -> inversion, replayed on the truth: max tracking error "
+      "%.3g m (%.3g %% of yf), after tf %.3g m (%.3g %%)\n",
+      method.c_str(), track, 100 * track / std::abs(yf), after, 100 * after / std::abs(yf));
   return {track, after};
 }
 
@@ -121,7 +123,8 @@ TEST(ModelChain, JointLoopModelIdentifiedFromItsLogGivesAnInversionThatTracksThe
     const std::string model = dir.file(method + orders + ".yaml");
     const CommandResult r = run_flexid("identify " + method + " " + log + " --orders " + orders +
                                        " --input joint_ref_rad --output tip_m --estimate 0:16 "
-                                       "--validate 16:20 --max-iterations 1000 --out " + model);
+                                       "--validate 16:20 --max-iterations 1000 --out " +
+                                       model);
     EXPECT_EQ(r.exit_code, 0) << r.output;
     return model;
   };
@@ -144,7 +147,8 @@ TEST(ModelChain, JointLoopModelIdentifiedFromItsLogGivesAnInversionThatTracksThe
     f.joint_loop = datasets::JointLoopInfo{kp, kv, 0.0};
     datasets::save_model_file(dir.file("exact.yaml"), f);
   }
-  const auto [track, after] = design_replay(dir, dir.file("exact.yaml"), "exact", truth, kp, kv, yf, tf);
+  const auto [track, after] =
+      design_replay(dir, dir.file("exact.yaml"), "exact", truth, kp, kv, yf, tf);
   EXPECT_LT(track, 0.005 * std::abs(yf));
   EXPECT_LT(after, 0.002 * std::abs(yf));
   // Identified from the log by ARMAX + Tustin, and by OE. What limits them is their DC gain,
@@ -183,11 +187,15 @@ WrittenModels write_models(const test::TempDir& dir) {
   };
   ok("model --preset ist-rig --format yaml --out " + m.physical);
   ok("greybox " + kData + "ist-step-identification.csv --out " + m.greybox);
-  ok("identify armax " + kData + "ist-joint-prbs-kp45.csv --input joint_ref_rad --output tip_m "
-     "--estimate 0:3.5 --validate 3.5:5.1 --max-iterations 1000 --out " + m.armax_joint);
+  ok("identify armax " + kData +
+     "ist-joint-prbs-kp45.csv --input joint_ref_rad --output tip_m "
+     "--estimate 0:3.5 --validate 3.5:5.1 --max-iterations 1000 --out " +
+     m.armax_joint);
   ok("identify oe " + kData + "ist-prbs.csv --out " + m.oe);
-  ok("refine " + kData + "ist-step-identification.csv --preset ist-rig --free EI,hub_inertia "
-     "--quiet --out " + m.refined);
+  ok("refine " + kData +
+     "ist-step-identification.csv --preset ist-rig --free EI,hub_inertia "
+     "--quiet --out " +
+     m.refined);
   const std::string run = dir.file("rls-run.csv");
   ok("rig run --backend sim:fast --no-realtime --controller " + dir.file("excite.yaml") +
      " --duration 1 --live-rls --out " + run);
@@ -235,9 +243,10 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
     // Scenarios take any model file as their design model.
     const bool joint = c.file == m.armax_joint;
     const std::string scenario = dir.file("s" + std::to_string(k) + ".yaml");
-    std::ofstream(scenario) << "name: chain\nplant: {preset: ist-rig}\ndesign: {model: \""
-                            << c.file << "\"}\ntask: {tip_final_m: -0.35, tf_s: 2.7, duration_s: 3}\n"
-                            << "controllers:\n  c: {type: " << (joint ? "inversion-joint" : "inversion")
+    std::ofstream(scenario) << "name: chain\nplant: {preset: ist-rig}\ndesign: {model: \"" << c.file
+                            << "\"}\ntask: {tip_final_m: -0.35, tf_s: 2.7, duration_s: 3}\n"
+                            << "controllers:\n  c: {type: "
+                            << (joint ? "inversion-joint" : "inversion")
                             << "}\nscenarios:\n  nominal: {}\n";
     if (c.file == m.oe) continue;  // no joint-angle output: the scenario's inversion needs one
     r = run_flexid("scenarios run " + scenario + " --out " + dir.file("sc" + std::to_string(k)));
@@ -257,9 +266,11 @@ TEST(ModelChain, TheCommandsOfTheModelFileIssueWorkOrSayWhatIsMissing) {
   EXPECT_EQ(r.exit_code, 0) << r.output;
   // The pipeline's ARMAX of the joint loop: the joint-input design runs; without --joint-input
   // the error says what to add.
-  ASSERT_EQ(run_flexid("identify armax " + kData + "ist-joint-prbs-kp45.csv --input joint_ref_rad "
+  ASSERT_EQ(run_flexid("identify armax " + kData +
+                       "ist-joint-prbs-kp45.csv --input joint_ref_rad "
                        "--output tip_m --estimate 0:3.5 --validate 3.5:5.1 --max-iterations 1000 "
-                       "--out " + armax)
+                       "--out " +
+                       armax)
                 .exit_code,
             0);
   r = run_flexid("design inversion --model " + armax + " --yf -0.35 --tf 2.7 --out " +
@@ -272,7 +283,8 @@ TEST(ModelChain, TheCommandsOfTheModelFileIssueWorkOrSayWhatIsMissing) {
   // The report of a joint-loop model uses its own input, scores its validation range and shows
   // the standard deviations.
   const std::string html = dir.file("armax.html");
-  r = run_flexid("report model " + armax + " --log " + kData + "ist-joint-prbs-kp45.csv --out " + html);
+  r = run_flexid("report model " + armax + " --log " + kData + "ist-joint-prbs-kp45.csv --out " +
+                 html);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const std::string text = test::slurp(html);
   EXPECT_NE(text.find("input joint_ref_rad"), std::string::npos);
@@ -283,7 +295,9 @@ TEST(ModelChain, TheCommandsOfTheModelFileIssueWorkOrSayWhatIsMissing) {
   {
     std::ofstream f(one);
     f << "time_s,torque_Nm,tip_m\n";
-    for (int k = 0; k < 400; ++k) f << k * 1e-3 << "," << ((k / 20) % 2 ? 1 : -1) << "," << 0.5 * ((k / 20) % 2 ? 1 : -1) << "\n";
+    for (int k = 0; k < 400; ++k)
+      f << k * 1e-3 << "," << ((k / 20) % 2 ? 1 : -1) << "," << 0.5 * ((k / 20) % 2 ? 1 : -1)
+        << "\n";
   }
   r = run_flexid("identify armax " + one + " --orders 4,4,2,1 --out " + dir.file("singular.yaml"));
   EXPECT_EQ(r.exit_code, 0) << r.output;
@@ -293,7 +307,8 @@ TEST(ModelChain, TheCommandsOfTheModelFileIssueWorkOrSayWhatIsMissing) {
   EXPECT_TRUE(s.estimate.standard_deviations.array().isInf().all());  // a square wave of
   // period 40 ms excites too few frequencies for ten parameters
   bool warned = false;
-  for (const auto& w : s.warnings) warned = warned || w.find("covariance is singular") != std::string::npos;
+  for (const auto& w : s.warnings)
+    warned = warned || w.find("covariance is singular") != std::string::npos;
   EXPECT_TRUE(warned);
 }
 
@@ -302,7 +317,8 @@ TEST(ModelChain, BadModelFilesGiveALocatedErrorAndExitTwo) {
   const std::string good = dir.file("good.yaml");
   ASSERT_EQ(run_flexid("model --preset ist --format yaml --out " + good).exit_code, 0);
   std::string text = test::slurp(good);
-  const auto variant = [&](const std::string& name, const std::string& from, const std::string& to) {
+  const auto variant = [&](const std::string& name, const std::string& from,
+                           const std::string& to) {
     std::string t = text;
     const auto at = t.find(from);
     EXPECT_NE(at, std::string::npos) << from;
@@ -336,7 +352,8 @@ TEST(ModelChain, BadModelFilesGiveALocatedErrorAndExitTwo) {
   }
   // The wrong kind for the command: a controller file given as a model.
   const std::string ctrl = dir.file("ctrl.yaml");
-  ASSERT_EQ(run_flexid("design inversion --preset ist --yf -0.3 --tf 2 --out " + ctrl).exit_code, 0);
+  ASSERT_EQ(run_flexid("design inversion --preset ist --yf -0.3 --tf 2 --out " + ctrl).exit_code,
+            0);
   const CommandResult r = run_flexid("validate " + ctrl + " " + kData + "ist-step-validation.csv");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.output.find("a controller file"), std::string::npos) << r.output;
@@ -352,8 +369,10 @@ TEST(ModelChain, ModelControllerAndSidecarFilesLoadInPyYamlOpenCvAndJson) {
                     run = dir.file("run.csv");
   ASSERT_EQ(run_flexid("model --preset ist --format yaml --out " + physical).exit_code, 0);
   ASSERT_EQ(run_flexid("model --preset ist --format yaml --out " + json).exit_code, 0);
-  ASSERT_EQ(run_flexid("identify armax " + kData + "ist-joint-prbs-kp45.csv --input joint_ref_rad "
-                       "--output tip_m --orders 4,4,2,1 --out " + armax)
+  ASSERT_EQ(run_flexid("identify armax " + kData +
+                       "ist-joint-prbs-kp45.csv --input joint_ref_rad "
+                       "--output tip_m --orders 4,4,2,1 --out " +
+                       armax)
                 .exit_code,
             0);
   ASSERT_EQ(run_flexid("design inversion --model " + physical + " --yf -0.3 --tf 2 --out " + ctrl)

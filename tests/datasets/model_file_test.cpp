@@ -44,7 +44,8 @@ ModelFile polynomial_file() {
   f.estimate.standard_deviations(2) = std::numeric_limits<double>::infinity();
   f.estimate.noise_variance = 1e-10;
   f.warnings = {"poor excitation"};
-  f.details = {{"aic", -12.5}, {"termination", std::string("converged")},
+  f.details = {{"aic", -12.5},
+               {"termination", std::string("converged")},
                {"poles", Eigen::MatrixXd::Identity(2, 2)}};
   return f;
 }
@@ -112,8 +113,9 @@ TEST(ModelFile, StateSpaceAndPhysicalModelsRoundTripInYamlAndJson) {
   }
   // Every command that takes --params reads a physical model file too.
   EXPECT_EQ(load_params(dir.file("ph-m.yaml")).youngs_modulus_pa, p.youngs_modulus_pa);
-  EXPECT_NE(error_of([&] { load_params(dir.file("ss-m.yaml")); }).find("holds no physical parameters"),
-            std::string::npos);
+  EXPECT_NE(
+      error_of([&] { load_params(dir.file("ss-m.yaml")); }).find("holds no physical parameters"),
+      std::string::npos);
 }
 
 TEST(ModelFile, OlderLayoutsLoadAsTheirKind) {
@@ -132,8 +134,9 @@ TEST(ModelFile, OlderLayoutsLoadAsTheirKind) {
   EXPECT_EQ(a.outputs, (std::vector<std::string>{"tip_m"}));
   EXPECT_EQ(a.sample_period_s, 1e-3);
   // identify's flat polynomial keys.
-  const std::string poly = dir.write(
-      "p.yaml", "kind: polynomial_model\ninput: torque_Nm\noutput: tip_m\nsample_period_s: 0.001\n"
+  const std::string poly =
+      dir.write("p.yaml",
+                "kind: polynomial_model\ninput: torque_Nm\noutput: tip_m\nsample_period_s: 0.001\n"
                 "nk: 1\na: [1, -0.9]\nb: [0, 0.1]\nc: [1]\nf: [1]\n"
                 "parameter_standard_deviations: [0.01, 0.02]\n");
   const ModelFile b = load_model_file(poly);
@@ -165,21 +168,25 @@ TEST(ModelFile, BadFilesGiveLocatedErrors) {
   const auto error_for = [&](const std::string& name, const std::string& text) {
     return error_of([&] { load_model_file(dir.write(name, text)); });
   };
-  std::string e = error_for("missing.yaml", base + "state_space:\n  A: [[0, 1], [0, 0]]\n  C: [[1, 0]]\n");
+  std::string e =
+      error_for("missing.yaml", base + "state_space:\n  A: [[0, 1], [0, 0]]\n  C: [[1, 0]]\n");
   EXPECT_NE(e.find("missing.yaml: state_space.B: missing key 'B'"), std::string::npos) << e;
-  e = error_for("size.yaml",
-                base + "state_space:\n  A: [[0, 1], [0, 0]]\n  B: [[0], [1], [2]]\n  C: [[1, 0]]\n");
+  e = error_for(
+      "size.yaml",
+      base + "state_space:\n  A: [[0, 1], [0, 0]]\n  B: [[0], [1], [2]]\n  C: [[1, 0]]\n");
   EXPECT_NE(e.find("size.yaml: state_space.B: expected a 2x1 matrix"), std::string::npos) << e;
   e = error_for("nan.yaml",
                 base + "state_space:\n  A: [[0, .nan], [0, 0]]\n  B: [[0], [1]]\n  C: [[1, 0]]\n");
   EXPECT_NE(e.find("nan.yaml: state_space"), std::string::npos) << e;
   EXPECT_NE(e.find("finite"), std::string::npos) << e;
   e = error_for("typo.yaml", base + "stat_space:\n  A: [[0]]\n");
-  EXPECT_NE(e.find("unknown key 'stat_space' (did you mean 'state_space'?)"), std::string::npos) << e;
+  EXPECT_NE(e.find("unknown key 'stat_space' (did you mean 'state_space'?)"), std::string::npos)
+      << e;
   // Found by fuzz/fuzz_model_file: what loads must save again (details keys and values follow
   // the writer's rules).
-  e = error_for("details.yaml", base + "state_space:\n  A: [[0]]\n  B: [[1]]\n  C: [[1]]\n"
-                                       "details:\n  bad-key: 1\n");
+  e = error_for("details.yaml", base +
+                                    "state_space:\n  A: [[0]]\n  B: [[1]]\n  C: [[1]]\n"
+                                    "details:\n  bad-key: 1\n");
   EXPECT_NE(e.find("details.yaml: details.bad-key: a details key must be an identifier"),
             std::string::npos)
       << e;

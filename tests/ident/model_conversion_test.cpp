@@ -132,8 +132,9 @@ TEST(DesignModel, PhysicalModelHasEveryRigChannelAndDiscreteStateSpaceGoesThroug
   const DesignModel m = design_model(f);
   EXPECT_EQ(m.model.output_names,
             (std::vector<std::string>{"tip", "hub", "gauge1", "gauge2", "gauge3"}));
-  const model::LinearModel c = model::FlexibleLinkModel(f.params, 1).state_space(
-      {model::OutputChannel::kTip, model::OutputChannel::kHub});
+  const model::LinearModel c =
+      model::FlexibleLinkModel(f.params, 1)
+          .state_space({model::OutputChannel::kTip, model::OutputChannel::kHub});
   datasets::ModelFile s;
   s.kind = datasets::ModelKind::kStateSpace;
   s.state_space = model::c2d(c, 5e-4);
@@ -144,7 +145,8 @@ TEST(DesignModel, PhysicalModelHasEveryRigChannelAndDiscreteStateSpaceGoesThroug
   const DesignModel back = design_model(s);
   EXPECT_TRUE(back.model.is_continuous());
   const Eigen::VectorXcd p = sorted(back.model.poles()), pt = sorted(c.poles());
-  for (Eigen::Index i = 0; i < p.size(); ++i) EXPECT_LT(std::abs(p(i) - pt(i)), 1e-6 + 1e-6 * std::abs(pt(i)));
+  for (Eigen::Index i = 0; i < p.size(); ++i)
+    EXPECT_LT(std::abs(p(i) - pt(i)), 1e-6 + 1e-6 * std::abs(pt(i)));
 }
 
 TEST(SimulationModel, PhysicalOutputIsTheZohDiscretizedChannelAndPeriodsMustAgreeForPolynomials) {

@@ -16,14 +16,13 @@
 //
 // Old files (a bare LinearModel, a bare parameter file, identify's flat polynomial keys) still
 // load; files this reader cannot use get an error that says what they are and how to convert.
+#include <Eigen/Dense>
 #include <limits>
 #include <optional>
 #include <string>
 #include <utility>
 #include <variant>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/model/linear_model.hpp"

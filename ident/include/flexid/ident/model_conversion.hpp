@@ -7,11 +7,10 @@
 //     z = infinity, near-infinite zeros and near-cancelling pole/zero pairs (reported, with the
 //     tolerances, and the low-frequency gain kept);
 //   - a discrete simulation model at a log's sample period (flexid validate, report model).
+#include <Eigen/Dense>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/model/linear_model.hpp"
@@ -51,7 +50,8 @@ struct DesignModel {
 /// Throws std::invalid_argument naming the file (`where`) when the model cannot become a
 /// continuous single-input model (several inputs, a discrete model without a continuous
 /// equivalent: ZOH poles on the negative real axis, a Tustin pole at z = -1).
-DesignModel design_model(const datasets::ModelFile& file, const DesignConversionOptions& options = {},
+DesignModel design_model(const datasets::ModelFile& file,
+                         const DesignConversionOptions& options = {},
                          const std::string& where = "model");
 
 /// A discrete simulation model of one output at sample period ts, for validation on a log.
@@ -61,18 +61,18 @@ DesignModel design_model(const datasets::ModelFile& file, const DesignConversion
 /// physical model: tip_m, joint_angle_rad or gaugeN_per_m).
 struct SimulationModel {
   bool polynomial = false;
-  model::PolynomialModel poly;   ///< polynomial == true
-  model::LinearModel ss;         ///< otherwise (discrete, one output)
-  std::string input, output;     ///< Log columns.
-  std::string description;       ///< "ARMAX(6,6,4,1)", "state space (6 states, ZOH at 1 ms)".
+  model::PolynomialModel poly;  ///< polynomial == true
+  model::LinearModel ss;        ///< otherwise (discrete, one output)
+  std::string input, output;    ///< Log columns.
+  std::string description;      ///< "ARMAX(6,6,4,1)", "state space (6 states, ZOH at 1 ms)".
 };
 SimulationModel simulation_model(const datasets::ModelFile& file, double ts,
                                  const std::string& output = {},
                                  const std::string& where = "model");
 
 /// Transfer-function cleanup used by design_model (exposed for tests): removes flagged zeros,
-/// zeros beyond fast_zero_ratio * max|pole| or beyond nyquist_rad_s, and cancelling pairs from num/den (descending powers
-/// of s), keeping lim s^k G(s) at s -> 0 (k: the integrators) unchanged.
+/// zeros beyond fast_zero_ratio * max|pole| or beyond nyquist_rad_s, and cancelling pairs from
+/// num/den (descending powers of s), keeping lim s^k G(s) at s -> 0 (k: the integrators) unchanged.
 struct CleanedTransferFunction {
   model::TransferFunction tf;
   Eigen::VectorXcd dropped_zeros, dropped_poles, kept_zeros, kept_poles;
