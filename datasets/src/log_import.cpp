@@ -20,16 +20,7 @@ using detail::format_double;
 using detail::LineReader;
 
 /// The names a map role or a near-miss column name is compared with for suggestions.
-const std::vector<std::string>& role_names() {
-  static const std::vector<std::string> names = {
-      std::string(columns::kTime),       std::string(columns::kTorqueCommand),
-      std::string(columns::kTorque),     std::string(columns::kJointReference),
-      std::string(columns::kJointAngle), std::string(columns::kGauge1),
-      std::string(columns::kGauge2),     std::string(columns::kGauge3),
-      std::string(columns::kTip),        std::string(columns::kTipReference),
-  };
-  return names;
-}
+const std::vector<std::string>& role_names() { return canonical_column_names(); }
 
 /// The flexid column name `name` is a near miss of ("" when none). Names far longer than every
 /// flexid name cannot be one (the edit distance is at least the length difference), and are not

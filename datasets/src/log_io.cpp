@@ -24,16 +24,6 @@ namespace {
 
 constexpr int kFormatVersion = 1;
 
-const std::vector<std::string>& canonical_columns() {
-  static const std::vector<std::string> names = {
-      std::string(columns::kTime),         std::string(columns::kTorqueCommand),
-      std::string(columns::kTorque),       std::string(columns::kJointReference),
-      std::string(columns::kJointAngle),   std::string(columns::kGauge1),
-      std::string(columns::kGauge2),       std::string(columns::kGauge3),
-      std::string(columns::kTip),          std::string(columns::kTipReference),
-  };
-  return names;
-}
 
 bool ends_with(std::string_view s, std::string_view suffix) {
   return s.size() >= suffix.size() && s.substr(s.size() - suffix.size()) == suffix;
@@ -109,8 +99,19 @@ const std::vector<std::pair<std::string, std::string>>& column_units() {
   return units;
 }
 
+const std::vector<std::string>& canonical_column_names() {
+  static const std::vector<std::string> names = {
+      std::string(columns::kTime),         std::string(columns::kTorqueCommand),
+      std::string(columns::kTorque),       std::string(columns::kJointReference),
+      std::string(columns::kJointAngle),   std::string(columns::kGauge1),
+      std::string(columns::kGauge2),       std::string(columns::kGauge3),
+      std::string(columns::kTip),          std::string(columns::kTipReference),
+  };
+  return names;
+}
+
 bool is_known_column(std::string_view name) {
-  const auto& c = canonical_columns();
+  const auto& c = canonical_column_names();
   if (std::find(c.begin(), c.end(), name) != c.end()) return true;
   if (is_gauge_column(name)) return true;
   for (std::string_view prefix : {"ctrl_", "sim_"}) {
@@ -693,12 +694,12 @@ LogReader LogReader::open(const std::string& path, const LogReadOptions& options
     const std::string where = path + ":1:" + std::to_string(j + 1);
     if (names[j].empty()) throw std::invalid_argument(where + ": empty column name");
     if (!is_known_column(names[j])) {
-      std::vector<std::string> cands = canonical_columns();
+      std::vector<std::string> cands = canonical_column_names();
       const std::string near = closest_key(names[j], cands);
       throw std::invalid_argument(
           where + ": unknown column '" + names[j] + "'" +
           (near.empty() ? std::string() : " (did you mean '" + near + "'?)") +
-          "; expected one of " + join(canonical_columns()) +
+          "; expected one of " + join(canonical_column_names()) +
           ", gaugeN_per_m, ctrl_<name>_<unit> or sim_<name>_<unit>");
     }
     if (!seen.insert(names[j]).second) {
@@ -770,7 +771,7 @@ LogReader LogReader::open_plain(const std::string& path, const PlainFormat& form
     if (!is_known_column(c)) {
       throw std::invalid_argument("column role " + std::to_string(j + 1) + " '" + c +
                                   "' is not a known column name (expected one of " +
-                                  join(canonical_columns()) + ", gaugeN_per_m, ctrl_<name>_<unit>, "
+                                  join(canonical_column_names()) + ", gaugeN_per_m, ctrl_<name>_<unit>, "
                                   "sim_<name>_<unit>, or skip)");
     }
     if (!seen.insert(c).second) throw std::invalid_argument("column role '" + c + "' given twice");

@@ -28,6 +28,8 @@ namespace flexid::datasets {
 /// extensions "ctrl_<name>_<unit>" (controller signals) and "sim_<name>_<unit>" (simulation
 /// truth other than tip_m) with a unit suffix from column_units().
 bool is_known_column(std::string_view name);
+/// The canonical column names of dataset.hpp (time_s, torque_cmd_Nm, ..., tip_ref_m), in order.
+const std::vector<std::string>& canonical_column_names();
 /// The unit of a known column, e.g. "N m" for torque_Nm, "1/m" for gauge1_per_m; throws
 /// std::invalid_argument for an unknown name.
 std::string column_unit(std::string_view name);
