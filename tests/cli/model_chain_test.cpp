@@ -214,16 +214,17 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
   ASSERT_TRUE(fs::exists(m.live_rls)) << m.live_rls;
   struct Case {
     std::string file, log;
-    std::vector<std::string> designs;  // design commands expected to work
+    std::vector<std::string> designs;  // design commands expected to work (pf-imc: the pipeline's
+                                       // wd = 7; the default 20 trips the rig's deflection limit)
   };
   const std::string step = kData + "ist-step-validation.csv";
   const std::vector<Case> cases = {
-      {m.physical, step, {"inversion", "pf-imc", "pf-normal", "inversion --joint-input"}},
-      {m.greybox, step, {"inversion", "pf-imc", "pf-normal", "inversion --joint-input"}},
-      {m.refined, step, {"inversion", "pf-imc"}},
-      {m.live_rls, step, {"inversion", "pf-imc"}},
+      {m.physical, step, {"inversion", "pf-imc --wd 7", "pf-normal", "inversion --joint-input"}},
+      {m.greybox, step, {"inversion", "pf-imc --wd 7", "pf-normal", "inversion --joint-input"}},
+      {m.refined, step, {"inversion", "pf-imc --wd 7"}},
+      {m.live_rls, step, {"inversion", "pf-imc --wd 7"}},
       {m.armax_joint, kData + "ist-joint-prbs-kp45.csv", {"inversion --joint-input"}},
-      {m.oe, kData + "ist-prbs.csv", {"pf-imc", "inversion --kp 0 --kv 0"}},
+      {m.oe, kData + "ist-prbs.csv", {"pf-imc --wd 7", "inversion --kp 0 --kv 0"}},
   };
   int k = 0;
   for (const Case& c : cases) {
@@ -239,6 +240,10 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
       r = run_flexid("design " + d + " --model " + c.file + " --yf -0.35 --tf 2.7 --out " + out);
       EXPECT_EQ(r.exit_code, 0) << d << "\n" << r.output;
       EXPECT_TRUE(fs::exists(out)) << d;
+      // ... and every controller written runs on the (simulated) rig through the loop.
+      r = run_flexid("rig run --backend sim:fast --no-realtime --controller " + out +
+                     " --duration 0.3 --out " + out + ".run.csv");
+      EXPECT_EQ(r.exit_code, 0) << d << "\n" << r.output;
     }
     // Scenarios take any model file as their design model.
     const bool joint = c.file == m.armax_joint;
