@@ -1,6 +1,7 @@
 // flexid rig run / rig excite: run a controller or an identification experiment on a rig
 // backend (sim, udp://HOST:PORT, replay:LOG) through the real-time loop (rig/loop.hpp).
 #include <csignal>
+#include <filesystem>
 #include <iostream>
 #include <memory>
 
@@ -65,6 +66,26 @@ std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::Physic
 
 void run(const RigArgs& a, bool excite) {
   if (a.out.empty()) throw UsageError("rig: --out LOG is required");
+  // The log and its sidecar must not be any file the run reads (with --force the writer would
+  // replace the controller or parameters it was started with).
+  {
+    namespace fs = std::filesystem;
+    const std::string sidecar = datasets::sidecar_path(a.out);
+    std::vector<std::pair<std::string, std::string>> inputs = {
+        {"--controller", a.controller}, {"--params", a.params_file}, {"--rls-model", a.rls_model}};
+    const rig::BackendSpec spec = rig::parse_backend_spec(a.backend);
+    if (spec.kind == rig::BackendSpec::Kind::kReplay) inputs.emplace_back("replay log", spec.path);
+    for (const auto& [what, in] : inputs) {
+      if (in.empty() || !fs::exists(in)) continue;
+      for (const std::string& written : {a.out, sidecar}) {
+        std::error_code ec;
+        if (fs::exists(written) && fs::equivalent(written, in, ec)) {
+          throw UsageError("rig: --out " + a.out + " would write " + written + ", which is the " +
+                           what + " file this run reads; choose another --out");
+        }
+      }
+    }
+  }
   const model::PhysicalParams p =
       a.params_file.empty() ? model::preset(a.preset) : datasets::load_params(a.params_file);
   std::unique_ptr<rig::Backend> backend = make_backend(a, p);

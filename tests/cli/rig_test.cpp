@@ -141,3 +141,23 @@ TEST(CliRig, BadBackendSpecIsAUsageErrorNamingTheForms) {
 
 }  // namespace
 }  // namespace flexid::test
+
+namespace flexid::test {
+namespace {
+
+// rig run --controller C.yaml --out C.csv --force would write the log's sidecar C.yaml over the
+// controller the run reads: refused, naming the file, and the controller stays as it was.
+TEST(CliRig, AnOutWhoseSidecarIsTheControllerItReadsIsRefusedAndTheControllerKept) {
+  TempDir dir;
+  const std::string ctrl = dir.file("c.yaml");
+  ASSERT_EQ(run_flexid("design inversion --preset ist-rig --yf -0.1 --tf 1 --out " + ctrl).exit_code, 0);
+  const std::string before = slurp(ctrl);
+  const CommandResult r = run_flexid("rig run --backend sim:fast --no-realtime --controller " + ctrl +
+                                     " --duration 0.2 --force --out " + dir.file("c.csv"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("is the --controller file this run reads"), std::string::npos) << r.output;
+  EXPECT_EQ(slurp(ctrl), before);
+}
+
+}  // namespace
+}  // namespace flexid::test
