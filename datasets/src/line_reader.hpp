@@ -125,6 +125,20 @@ class LineReader {
   std::int64_t line_number_ = 0;
 };
 
+/// Leading spaces/tabs and trailing spaces/tabs/CR removed (CRLF files, padded cells).
+inline std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  return s;
+}
+
+/// "a, b, c" for messages.
+inline std::string join(const std::vector<std::string>& v, const char* sep = ", ") {
+  std::string out;
+  for (const auto& s : v) out += (out.empty() ? "" : sep) + s;
+  return out;
+}
+
 enum class CellStatus { kOk, kEmpty, kNotNumber, kNotFinite };
 
 /// One numeric cell, already trimmed (and unquoted): the one number syntax of every log reader

@@ -17,6 +17,8 @@ namespace flexid::datasets {
 namespace {
 
 using detail::format_double;
+using detail::join;
+using detail::trim;
 using detail::LineReader;
 
 /// The names a map role or a near-miss column name is compared with for suggestions.
@@ -28,19 +30,6 @@ const std::vector<std::string>& role_names() { return canonical_column_names(); 
 std::string near_role(std::string_view name) {
   if (name.size() > 40) return {};
   return closest_key(name, role_names());
-}
-
-std::string join(const std::vector<std::string>& v, const char* sep = ", ") {
-  std::string out;
-  for (const auto& s : v) out += (out.empty() ? "" : sep) + s;
-  return out;
-}
-
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r'))
-    s.remove_suffix(1);
-  return s;
 }
 
 /// A cell without its padding and one pair of double quotes (R and spreadsheets quote text).
