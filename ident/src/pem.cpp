@@ -57,7 +57,8 @@ void check_samples(Eigen::Index n, int t0, int d, const char* who) {
   }
 }
 
-/// Columns sign * x(t - lag - i), i = 0..count-1, of a Jacobian or regressor matrix.
+/// Columns sign * x(t - lag - i), i = 0..count-1, of a Jacobian or regressor matrix (the lag
+/// basis, in which the coefficients of A, B, C, F are written).
 struct Block {
   const VectorXd* x;
   int lag;
@@ -65,64 +66,66 @@ struct Block {
   double sign;
 };
 
-inline double at(const VectorXd& x, Eigen::Index k) { return k >= 0 && k < x.size() ? x(k) : 0.0; }
-
-/// sum_{t=t0}^{n-1} x(t-a) z(t-b); samples before 0 are zero.
-double lagged_dot(const VectorXd& x, int a, const VectorXd& z, int b, int t0) {
-  const Eigen::Index n = x.size();
-  const Eigen::Index start = std::max<Eigen::Index>({t0, a, b});
-  if (start >= n) return 0.0;
-  return x.segment(start - a, n - start).dot(z.segment(start - b, n - start));
-}
-
 int total_columns(const std::vector<Block>& blocks) {
   int d = 0;
   for (const auto& b : blocks) d += b.count;
   return d;
 }
 
-/// J^T J for the lagged-block J without forming J: border entries by dot products, the rest by
-/// the shift recursion S(i,j) = S(i-1,j-1) + x(t0-a-i) z(t0-b-j) - x(n-a-i) z(n-b-j) (the sum
-/// window slides by one sample). O(N d) instead of O(N d^2).
-MatrixXd lagged_gram(const std::vector<Block>& blocks, int t0) {
+// Every estimate is computed in the difference basis, never in the lag basis. At 1 kHz every
+// pole of a flexible arm sits near z = 1, so the lagged regressors x(t-1), ..., x(t-n) are
+// nearly equal: the column-scaled Jacobian of an ARMAX(6,6,6) of the IST joint loop has
+// condition ~2e12 (J^T J: ~1e24, numerically singular, and Gauss-Newton crawls to a point 20 %
+// above the noise floor). The same space is spanned by the differences (Delta^k x)(t - lag),
+// Delta = 1 - q^-1 (the delta operator of fast-sampling identification, Middleton & Goodwin),
+// with condition ~2e5. Column k of a block in that basis is the lag-basis J times M, with
+// M(j, k) = (-1)^j binom(k, j), so the lag coefficients are theta = M alpha; M is unit upper
+// triangular up to signs, hence exactly invertible.
+
+/// Block-diagonal M for blocks of these sizes.
+MatrixXd difference_basis(const std::vector<Block>& blocks) {
   const int d = total_columns(blocks);
-  MatrixXd g(d, d);
-  int op = 0;
-  for (std::size_t p = 0; p < blocks.size(); ++p) {
-    const Block& bp = blocks[p];
-    int oq = op;
-    for (std::size_t q = p; q < blocks.size(); ++q) {
-      const Block& bq = blocks[q];
-      if (bp.count == 0 || bq.count == 0) continue;
-      const VectorXd &x = *bp.x, &z = *bq.x;
-      const Eigen::Index n = x.size();
-      MatrixXd s(bp.count, bq.count);
-      for (int j = 0; j < bq.count; ++j) s(0, j) = lagged_dot(x, bp.lag, z, bq.lag + j, t0);
-      for (int i = 1; i < bp.count; ++i) s(i, 0) = lagged_dot(x, bp.lag + i, z, bq.lag, t0);
-      for (int i = 1; i < bp.count; ++i) {
-        for (int j = 1; j < bq.count; ++j) {
-          s(i, j) = s(i - 1, j - 1) + at(x, t0 - bp.lag - i) * at(z, t0 - bq.lag - j) -
-                    at(x, n - bp.lag - i) * at(z, n - bq.lag - j);
-        }
+  MatrixXd m = MatrixXd::Zero(d, d);
+  int o = 0;
+  for (const auto& b : blocks) {
+    for (int k = 0; k < b.count; ++k) {
+      double c = 1.0;  // (-1)^j binom(k, j)
+      for (int j = 0; j <= k; ++j) {
+        m(o + j, o + k) = c;
+        c = -c * (k - j) / (j + 1);
       }
-      s *= bp.sign * bq.sign;
-      g.block(op, oq, bp.count, bq.count) = s;
-      g.block(oq, op, bq.count, bp.count) = s.transpose();
-      oq += bq.count;
     }
-    op += bp.count;
+    o += b.count;
   }
-  return g;
+  return m;
 }
 
-/// J^T r.
-VectorXd lagged_gradient(const std::vector<Block>& blocks, const VectorXd& r, int t0) {
-  VectorXd g(total_columns(blocks));
-  int k = 0;
+/// J (rows t0..N-1) in the difference basis, into `j` (resized only when its shape changes, so
+/// iterations reuse it); `work` holds the signal being differenced. Samples before 0 are zero,
+/// as in the lag basis; every block needs t0 >= lag + count - 1 (no sample before 0 is read).
+void difference_jacobian(const std::vector<Block>& blocks, int t0, MatrixXd& j, VectorXd& work) {
+  const Eigen::Index n = blocks.empty() ? 0 : blocks.front().x->size(), rows = n - t0;
+  const int d = total_columns(blocks);
+  if (j.rows() != rows || j.cols() != d) j.resize(rows, d);
+  int c = 0;
   for (const auto& b : blocks) {
-    for (int i = 0; i < b.count; ++i) g(k++) = b.sign * lagged_dot(*b.x, b.lag + i, r, 0, t0);
+    if (b.count == 0) continue;
+    work = *b.x;
+    for (int k = 0; k < b.count; ++k) {
+      j.col(c + k) = b.sign * work.segment(t0 - b.lag, rows);
+      for (Eigen::Index i = n - 1; i >= 1; --i) work(i) -= work(i - 1);  // Delta, in place
+    }
+    c += b.count;
   }
-  return g;
+}
+
+/// J^T J (both triangles) and J^T r for the J above.
+void normal_equations(const MatrixXd& j, const Eigen::Ref<const VectorXd>& r, MatrixXd& gram,
+                      VectorXd& grad) {
+  gram.setZero(j.cols(), j.cols());
+  gram.selfadjointView<Eigen::Lower>().rankUpdate(j.transpose());
+  gram.triangularView<Eigen::StrictlyUpper>() = gram.transpose();
+  grad.noalias() = j.transpose() * r;
 }
 
 /// Solves (G + mu diag(G)) x = rhs with Jacobi scaling; false when not positive definite.
@@ -150,8 +153,15 @@ double scaled_rcond(const MatrixXd& g) {
   return mx > 0.0 ? std::max(0.0, es.eigenvalues().minCoeff()) / mx : 0.0;
 }
 
-/// sigma^2 G^-1 (scaled); infinity on the diagonal when G is singular.
-MatrixXd covariance_from_gram(const MatrixXd& g, double sigma2) {
+/// The information an estimate's covariance comes from: the Gram matrix of the difference-basis
+/// Jacobian and the basis M (covariance of theta = M alpha: sigma^2 M G^-1 M^T).
+struct Information {
+  MatrixXd gram, basis;
+};
+
+/// sigma^2 M G^-1 M^T (scaled); infinity everywhere when G is singular.
+MatrixXd covariance_from_information(const Information& info, double sigma2) {
+  const MatrixXd& g = info.gram;
   const Eigen::Index d = g.rows();
   VectorXd scale(d);
   for (Eigen::Index i = 0; i < d; ++i) scale(i) = g(i, i) > 0.0 ? 1.0 / std::sqrt(g(i, i)) : 1.0;
@@ -161,18 +171,28 @@ MatrixXd covariance_from_gram(const MatrixXd& g, double sigma2) {
     return MatrixXd::Constant(d, d, std::numeric_limits<double>::infinity());
   }
   const MatrixXd inv = ldlt.solve(MatrixXd::Identity(d, d));
-  return sigma2 * scale.asDiagonal() * inv * scale.asDiagonal();
+  const MatrixXd w = info.basis * scale.asDiagonal();
+  return sigma2 * w * inv * w.transpose();
 }
 
 VectorXd fir(const VectorXd& p, const VectorXd& x) { return filter(p, VectorXd::Ones(1), x); }
 
-/// Least squares by the lagged Gram matrix: used only for starting values of the iterative
-/// fits (fit_arx itself uses QR).
-bool gram_least_squares(const std::vector<Block>& blocks, const VectorXd& y, int t0, VectorXd& x) {
-  const MatrixXd g = lagged_gram(blocks, t0);
-  const VectorXd rhs = lagged_gradient(blocks, y, t0);
-  if (solve_scaled(g, rhs, 0.0, x)) return true;
-  return solve_scaled(g, rhs, 1e-10, x);
+/// Least squares y(t0..N-1) ~ J theta for lag-basis blocks, by column-pivoted QR of the
+/// column-scaled difference-basis J; the lag coefficients into `x`. Used for the starting
+/// values of the iterative fits.
+bool difference_least_squares(const std::vector<Block>& blocks, const VectorXd& y, int t0,
+                              VectorXd& x) {
+  MatrixXd j;
+  VectorXd work;
+  difference_jacobian(blocks, t0, j, work);
+  VectorXd scale = j.colwise().norm().transpose();
+  for (Eigen::Index c = 0; c < scale.size(); ++c) scale(c) = scale(c) > 0.0 ? 1.0 / scale(c) : 1.0;
+  j = j * scale.asDiagonal();
+  Eigen::ColPivHouseholderQR<Eigen::Ref<MatrixXd>> qr(j);
+  qr.setThreshold(1e-13);
+  const VectorXd alpha = scale.asDiagonal() * qr.solve(y.tail(y.size() - t0));
+  x = difference_basis(blocks) * alpha;
+  return x.allFinite();
 }
 
 /// Size of a step in the metric of the parameter covariance sigma^2 G^-1: sqrt(d^T G d / sigma^2)
@@ -201,7 +221,7 @@ PolynomialModel make_structure(int na, int nb, int nc, int nf, int nk, double ts
 
 /// Everything a report holds that depends only on the final model and the data.
 void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
-                   const Eigen::Ref<const VectorXd>& y, int t0, const MatrixXd& gram,
+                   const Eigen::Ref<const VectorXd>& y, int t0, const Information* info,
                    bool residual_tests, const ResidualTestOptions& ro) {
   FitReport& r = fit.report;
   const PolynomialModel& m = fit.model;
@@ -220,10 +240,10 @@ void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
   r.bic = ns * lv + d * std::log(static_cast<double>(ns));
   r.fpe = r.loss * (1.0 + static_cast<double>(d) / ns) / (1.0 - static_cast<double>(d) / ns);
   fit.noise_variance = sse / std::max(1, ns - d);
-  if (gram.rows() == d) {
-    fit.covariance = covariance_from_gram(gram, fit.noise_variance);
+  if (info && info->gram.rows() == d) {
+    fit.covariance = covariance_from_information(*info, fit.noise_variance);
     fit.standard_deviations = fit.covariance.diagonal().cwiseSqrt();
-    const double rc = scaled_rcond(gram);
+    const double rc = scaled_rcond(info->gram);
     if (rc < 1e-12) {
       r.warnings.push_back(
           "poor excitation: the information matrix is (nearly) singular "
@@ -305,12 +325,19 @@ void levenberg_marquardt(VectorXd& theta, double& cost, const MatrixXd& gram, co
       }
     }
     if (!accepted) {
-      // Damping saturated without a decrease: at (numerical) convergence this is normal.
-      const double gnorm = grad.cwiseAbs().maxCoeff();
-      term =
-          gnorm <= 1e-8 * std::max(1.0, cost) ? Termination::kConverged : Termination::kNoProgress;
-      message = term == Termination::kConverged ? "no further decrease at a stationary point"
-                                                : "no step reduced the cost";
+      // Damping saturated without a decrease: at (numerical) convergence this is normal, and
+      // then the undamped Gauss-Newton step is a negligible fraction of the parameters'
+      // standard deviations (what remains is rounding in the cost).
+      VectorXd gn;
+      const double sd = solve_scaled(gram, -grad, 1e-12, gn)
+                            ? step_in_standard_deviations(gram, gn, cost, samples)
+                            : std::numeric_limits<double>::infinity();
+      term = sd <= 10.0 * o.step_tolerance_sd ? Termination::kConverged : Termination::kNoProgress;
+      message = term == Termination::kConverged
+                    ? "no further decrease at a stationary point (Gauss-Newton step " +
+                          std::to_string(sd) + " parameter standard deviations)"
+                    : "no step reduced the cost (Gauss-Newton step " + std::to_string(sd) +
+                          " parameter standard deviations)";
       ++it;
       break;
     }
@@ -343,33 +370,34 @@ void pick_best(OrderScan& scan) {
 
 struct ArxCore {
   VectorXd theta;
-  MatrixXd gram;  ///< Phi^T Phi, for the covariance.
+  Information info;  ///< For the covariance.
   double rank_ratio = 1.0;
   int rank = 0;
 };
 
-/// ARX by column-pivoted Householder QR of the (column-scaled) regressor matrix, rows t0..N-1.
-ArxCore arx_qr(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y, int na,
-               int nb, int nk, int t0) {
-  const Eigen::Index n = y.size(), rows = n - t0;
+/// ARX by column-pivoted Householder QR of the column-scaled regressor matrix (rows t0..N-1) in
+/// the difference basis.
+ArxCore arx_qr(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const VectorXd>& y_in,
+               int na, int nb, int nk, int t0) {
+  const VectorXd u = u_in, y = y_in;
+  const std::vector<Block> blocks = {{&y, 1, na, -1.0}, {&u, nk, nb, 1.0}};
   const int d = na + nb;
-  MatrixXd phi(rows, d);
-  for (Eigen::Index r = 0; r < rows; ++r) {
-    const Eigen::Index t = t0 + r;
-    for (int i = 0; i < na; ++i) phi(r, i) = -y(t - 1 - i);
-    for (int i = 0; i < nb; ++i) phi(r, na + i) = t - nk - i >= 0 ? u(t - nk - i) : 0.0;
-  }
+  const Eigen::Index rows = y.size() - t0;
+  MatrixXd phi;
+  VectorXd work;
+  difference_jacobian(blocks, t0, phi, work);
+  ArxCore core;
+  core.info.basis = difference_basis(blocks);
+  core.info.gram = MatrixXd::Zero(d, d);
+  core.info.gram.selfadjointView<Eigen::Lower>().rankUpdate(phi.transpose());
+  core.info.gram = core.info.gram.selfadjointView<Eigen::Lower>();
   VectorXd scale = phi.colwise().norm().transpose();
   for (int j = 0; j < d; ++j) scale(j) = scale(j) > 0.0 ? 1.0 / scale(j) : 1.0;
-  const MatrixXd phis = phi * scale.asDiagonal();
-  Eigen::ColPivHouseholderQR<MatrixXd> qr(phis);
+  phi = phi * scale.asDiagonal();
+  Eigen::ColPivHouseholderQR<Eigen::Ref<MatrixXd>> qr(phi);
   qr.setThreshold(1e-13);
-  ArxCore core;
   core.rank = static_cast<int>(qr.rank());
-  core.theta = scale.asDiagonal() * qr.solve(y.tail(rows));
-  core.gram = MatrixXd::Zero(d, d);
-  core.gram.selfadjointView<Eigen::Lower>().rankUpdate(phi.transpose());
-  core.gram = core.gram.selfadjointView<Eigen::Lower>();
+  core.theta = core.info.basis * (scale.asDiagonal() * qr.solve(y.tail(rows)));
   const VectorXd rdiag = qr.matrixR().diagonal().cwiseAbs();
   core.rank_ratio = rdiag.size() ? rdiag.minCoeff() / std::max(1e-300, rdiag.maxCoeff()) : 1.0;
   return core;
@@ -396,7 +424,7 @@ ArxFit fit_arx(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const Vecto
     fit.report.warnings.push_back("poor excitation: regressor rank " + std::to_string(core.rank) +
                                   " < " + std::to_string(d) + " parameters");
   }
-  finish_report(fit, u, y, t0, core.gram, o.residual_tests, o.residual_options);
+  finish_report(fit, u, y, t0, &core.info, o.residual_tests, o.residual_options);
   fit.report.initial_cost = fit.report.final_cost;
   return fit;
 }
@@ -424,12 +452,149 @@ ArxFit fit_arx_rls(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const V
         "poor excitation: forgetting was suspended (covariance bound) in " +
         std::to_string(rls.frozen_updates()) + " of " + std::to_string(y.size() - t0) + " updates");
   }
-  finish_report(fit, u, y, t0, MatrixXd(), o.residual_tests, o.residual_options);
+  finish_report(fit, u, y, t0, nullptr, o.residual_tests, o.residual_options);
   fit.covariance = rls.parameter_covariance(0);
   fit.standard_deviations = fit.covariance.diagonal().cwiseSqrt();
   fit.report.initial_cost = fit.report.final_cost;
   return fit;
 }
+
+namespace {
+
+/// ARMAX Levenberg-Marquardt from `theta` (lag basis) on its own: theta, report's iteration
+/// fields and costs are updated; the Information of the final point is returned for the
+/// covariance.
+Information iterate_armax(const VectorXd& u, const VectorXd& y, const PolynomialModel& structure,
+                          int t0, const ArmaxOptions& o, VectorXd& theta, FitReport& report) {
+  const Eigen::Index n = y.size();
+  const int na = o.na, nb = o.nb, nc = o.nc, nk = o.nk;
+  const auto enforce_stable_c = [&](VectorXd& th) {
+    if (nc == 0) return;
+    VectorXd c(nc + 1);
+    c(0) = 1.0;
+    c.tail(nc) = th.tail(nc);
+    if (max_root_modulus(c) > 1.0 - 1e-4) th.tail(nc) = stabilize(c, 1e-4).tail(nc);
+  };
+  enforce_stable_c(theta);
+
+  // One-step prediction error e = (A y - B u)/C: the equation error first, then 1/C. (Not
+  // A (y/C) - B (u/C): at 1 kHz, with C's roots near z = 1 like A's, y/C is ~1e6 times y and
+  // the difference cancels nearly every digit, so LM stalls on rounding in the cost.)
+  VectorXd yf, uf, e, ef, e_t;
+  const VectorXd one = VectorXd::Ones(1);
+  const auto evaluate = [&](const VectorXd& th, VectorXd& e_out) {
+    const PolynomialModel m = with_parameters(structure, th);
+    e_out = fir(m.a, y) - fir(m.b, u);
+    if (nc) e_out = filter(one, m.c, e_out);
+    const double cost = 0.5 * e_out.tail(n - t0).squaredNorm();
+    return std::isfinite(cost) ? cost : std::numeric_limits<double>::infinity();
+  };
+  // The iteration runs on the difference-basis coefficients alpha (theta = M alpha).
+  const std::vector<Block> jacobian_blocks = {
+      {&yf, 1, na, 1.0}, {&uf, nk, nb, -1.0}, {&ef, 1, nc, -1.0}};
+  Information info;
+  info.basis = difference_basis(jacobian_blocks);
+  const auto to_lag = [&](const VectorXd& alpha) -> VectorXd { return info.basis * alpha; };
+  const auto to_difference = [&](const VectorXd& th) -> VectorXd {
+    return info.basis.triangularView<Eigen::Upper>().solve(th);
+  };
+  MatrixXd jac;
+  VectorXd grad, work;
+  const auto linearize = [&](const VectorXd& alpha) {
+    const PolynomialModel m = with_parameters(structure, to_lag(alpha));
+    yf = nc ? filter(one, m.c, y) : y;
+    uf = nc ? filter(one, m.c, u) : u;
+    ef = nc ? filter(one, m.c, e) : e;
+    difference_jacobian(jacobian_blocks, t0, jac, work);
+    normal_equations(jac, e.tail(n - t0), info.gram, grad);
+  };
+  const auto project = [&](VectorXd& alpha) {
+    VectorXd th = to_lag(alpha);
+    const VectorXd before = th;
+    enforce_stable_c(th);
+    if (th != before) alpha = to_difference(th);
+  };
+
+  VectorXd alpha = to_difference(theta);
+  double cost = evaluate(theta, e);
+  report.initial_cost = cost;
+  levenberg_marquardt(
+      alpha, cost, info.gram, grad,
+      {o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.step_tolerance_sd}, n - t0,
+      report, project,
+      [&](const VectorXd& a) { return evaluate(to_lag(a), e_t); }, [&] { std::swap(e, e_t); },
+      linearize);
+  theta = to_lag(alpha);
+  report.final_cost = cost;
+  return info;
+}
+
+/// Hannan-Rissanen: a high-order ARX gives innovation estimates e_hat; then
+/// y = -A y + B u + (C - 1) e_hat is linear in [a b c]. False when the data are too short or
+/// the regression fails (then ARX with C = 1 is the start).
+bool hannan_rissanen_start(const VectorXd& u, const VectorXd& y, double ts, const ArmaxOptions& o,
+                           VectorXd& theta) {
+  const Eigen::Index n = y.size();
+  const int na = o.na, nb = o.nb, nc = o.nc, nk = o.nk;
+  int nh = o.initial_arx_order > 0
+               ? o.initial_arx_order
+               : std::min<int>(std::max(20, 2 * (na + nc)), static_cast<int>(n / 20));
+  nh = std::max({nh, na, nb, 1});
+  const int th = std::max(nh, nk + nh - 1);
+  VectorXd x;
+  if (!(n - th > 2 * (2 * nh) + 10) ||
+      !difference_least_squares({{&y, 1, nh, -1.0}, {&u, nk, nh, 1.0}}, y, th, x)) {
+    return false;
+  }
+  const PolynomialModel high = with_parameters(make_structure(nh, nh, 0, 0, nk, ts), x);
+  const VectorXd ehat = fir(high.a, y) - fir(high.b, u);
+  return difference_least_squares({{&y, 1, na, -1.0}, {&u, nk, nb, 1.0}, {&ehat, 1, nc, 1.0}}, y,
+                                  th + nc, theta);
+}
+
+/// The output-error start: A = F and B of OE(nb, na, nk), whose input dynamics are found without
+/// a noise model to bias them; then C. With nc >= na, C = F (zero-padded) makes the ARMAX
+/// predictor the OE one exactly (white output noise is ARMAX with C = A); else C is the MA part
+/// of the equation error v = A y - B u by Hannan-Rissanen on v.
+bool output_error_start(const VectorXd& u, const VectorXd& y, double ts, const ArmaxOptions& o,
+                        VectorXd& theta) {
+  OeOptions oo;
+  oo.nb = o.nb;
+  oo.nf = o.na;
+  oo.nk = o.nk;
+  oo.max_iterations = o.max_iterations;
+  oo.function_tolerance = o.function_tolerance;
+  oo.parameter_tolerance = o.parameter_tolerance;
+  oo.step_tolerance_sd = o.step_tolerance_sd;
+  oo.residual_tests = false;
+  const OeFit oe = fit_oe(u, y, ts, oo);
+  const int na = o.na, nb = o.nb, nc = o.nc;
+  theta.resize(na + nb + nc);
+  theta.head(na) = oe.model.f.tail(na);
+  theta.segment(na, nb) = oe.model.b.tail(nb);
+  if (nc >= na) {
+    theta.tail(nc).setZero();
+    theta.segment(na + nb, na) = oe.model.f.tail(na);
+    return theta.allFinite();
+  }
+  const VectorXd v = fir(oe.model.f, y) - fir(oe.model.b, u);
+  const Eigen::Index n = v.size();
+  const int nh = std::min<int>(std::max(20, 4 * nc), static_cast<int>(n / 20));
+  const int t0 = std::max(arx_start(na, nb, o.nk), nh);
+  if (n - t0 < 2 * nh + 10) return false;
+  VectorXd ar;
+  if (!difference_least_squares({{&v, 1, nh, -1.0}}, v, t0, ar)) return false;
+  VectorXd a_high(nh + 1);
+  a_high << 1.0, ar;
+  const VectorXd ehat = fir(a_high, v);
+  const VectorXd rest = v - ehat;
+  VectorXd c;
+  if (!difference_least_squares({{&ehat, 1, nc, 1.0}}, rest, t0 + nc, c)) return false;
+  theta.tail(nc) = c;
+  return theta.allFinite();
+}
+
+}  // namespace
 
 ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const VectorXd>& y_in,
                    double ts, const ArmaxOptions& o) {
@@ -445,79 +610,51 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
 
   ArmaxFit fit;
   fit.report.method = "armax (prediction error, Levenberg-Marquardt)";
-  // Starting value, Hannan-Rissanen: a high-order ARX gives innovation estimates e_hat; then
-  // y = -A y + B u + (C - 1) e_hat is linear in [a b c].
-  VectorXd theta = VectorXd::Zero(d);
-  {
-    int nh = o.initial_arx_order > 0
-                 ? o.initial_arx_order
-                 : std::min<int>(std::max(20, 2 * (na + nc)), static_cast<int>(n / 20));
-    nh = std::max({nh, na, nb, 1});
-    const int th = std::max(nh, nk + nh - 1);
-    VectorXd x;
-    bool ok = n - th > 2 * (2 * nh) + 10 &&
-              gram_least_squares({{&y, 1, nh, -1.0}, {&u, nk, nh, 1.0}}, y, th, x);
-    if (ok && nc > 0) {
-      PolynomialModel high = make_structure(nh, nh, 0, 0, nk, ts);
-      high = with_parameters(high, x);
-      const VectorXd ehat = fir(high.a, y) - fir(high.b, u);
-      VectorXd x2;
-      ok = gram_least_squares({{&y, 1, na, -1.0}, {&u, nk, nb, 1.0}, {&ehat, 1, nc, 1.0}}, y,
-                              th + nc, x2);
-      if (ok) theta = x2;
+  // Two starts, each iterated to convergence, the lower cost kept: Hannan-Rissanen (the
+  // classical one) and output error (OE for A and B). At 1 kHz the first often ends in a local
+  // minimum: its high-order ARX cannot follow a noise model whose roots, like A's, sit near
+  // z = 1, and PEM from there converges to a point tens of percent above the noise floor.
+  std::vector<std::pair<std::string, VectorXd>> starts;
+  if (o.initial_model) {
+    const PolynomialModel& m = *o.initial_model;
+    if (m.na() != na || m.nb() != nb || m.nc() != nc || m.nk != nk || m.nf() != 0) {
+      throw std::invalid_argument("fit_armax: initial_model is " + m.structure() +
+                                  ", expected the structure being fitted, " +
+                                  structure.structure());
     }
-    if (!ok || nc == 0) {
+    if (!m.parameters().allFinite()) {
+      throw std::invalid_argument("fit_armax: initial_model has non-finite coefficients");
+    }
+    starts.emplace_back("the given initial model", m.parameters());
+  } else {
+    VectorXd th;
+    if (nc > 0 && hannan_rissanen_start(u, y, ts, o, th)) {
+      starts.emplace_back("Hannan-Rissanen", th);
+    } else {
       const ArxCore core = arx_qr(u, y, na, nb, nk, arx_start(na, nb, nk));
-      theta.head(na + nb) = core.theta;
-      theta.tail(nc).setZero();
+      th = VectorXd::Zero(d);
+      th.head(na + nb) = core.theta;
+      starts.emplace_back("ARX", th);
+    }
+    if (nc > 0 && na > 0 && output_error_start(u, y, ts, o, th)) starts.emplace_back("OE", th);
+  }
+  VectorXd theta;
+  Information info;
+  std::string start_name;
+  for (auto& [name, th] : starts) {
+    FitReport r;
+    r.method = fit.report.method;
+    const Information i = iterate_armax(u, y, structure, t0, o, th, r);
+    if (theta.size() == 0 || r.final_cost < fit.report.final_cost) {
+      theta = th;
+      info = i;
+      fit.report = r;
+      start_name = name;
     }
   }
-  const auto enforce_stable_c = [&](VectorXd& th) {
-    if (nc == 0) return;
-    VectorXd c(nc + 1);
-    c(0) = 1.0;
-    c.tail(nc) = th.tail(nc);
-    if (max_root_modulus(c) > 1.0 - 1e-4) th.tail(nc) = stabilize(c, 1e-4).tail(nc);
-  };
-  enforce_stable_c(theta);
-
-  // One-step prediction error e = (A y - B u)/C, computed as A (y/C) - B (u/C).
-  VectorXd yf, uf, e, ef, yf_t, uf_t, e_t;
-  const auto evaluate = [&](const VectorXd& th, VectorXd& yf_out, VectorXd& uf_out,
-                            VectorXd& e_out) {
-    const PolynomialModel m = with_parameters(structure, th);
-    const VectorXd one = VectorXd::Ones(1);
-    yf_out = nc ? filter(one, m.c, y) : y;
-    uf_out = nc ? filter(one, m.c, u) : u;
-    e_out = fir(m.a, yf_out) - fir(m.b, uf_out);
-    const double cost = 0.5 * e_out.tail(n - t0).squaredNorm();
-    return std::isfinite(cost) ? cost : std::numeric_limits<double>::infinity();
-  };
-  MatrixXd gram;
-  VectorXd grad;
-  const auto linearize = [&](const VectorXd& th) {
-    const PolynomialModel m = with_parameters(structure, th);
-    ef = nc ? filter(VectorXd::Ones(1), m.c, e) : e;
-    const std::vector<Block> blocks = {{&yf, 1, na, 1.0}, {&uf, nk, nb, -1.0}, {&ef, 1, nc, -1.0}};
-    gram = lagged_gram(blocks, t0);
-    grad = lagged_gradient(blocks, e, t0);
-  };
-
-  double cost = evaluate(theta, yf, uf, e);
-  fit.report.initial_cost = cost;
-  levenberg_marquardt(
-      theta, cost, gram, grad,
-      {o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.step_tolerance_sd}, n - t0,
-      fit.report, enforce_stable_c,
-      [&](const VectorXd& th) { return evaluate(th, yf_t, uf_t, e_t); },
-      [&] {
-        std::swap(yf, yf_t);
-        std::swap(uf, uf_t);
-        std::swap(e, e_t);
-      },
-      linearize);
+  fit.report.message += " (started from " + start_name + ")";
   fit.model = with_parameters(structure, theta);
-  finish_report(fit, u, y, t0, gram, o.residual_tests, o.residual_options);
+  finish_report(fit, u, y, t0, &info, o.residual_tests, o.residual_options);
   warn_if_not_converged(fit.report);
   return fit;
 }
@@ -568,7 +705,7 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
     const VectorXd one = VectorXd::Ones(1);
     const VectorXd yfl = filter(one, f, y), ufl = filter(one, f, u);
     VectorXd x;
-    if (!gram_least_squares({{&yfl, 1, nf, -1.0}, {&ufl, nk, nb, 1.0}}, yfl, t0, x)) break;
+    if (!difference_least_squares({{&yfl, 1, nf, -1.0}, {&ufl, nk, nb, 1.0}}, yfl, t0, x)) break;
     VectorXd cand(d);
     cand << x.tail(nb), x.head(nf);
     enforce_stable_f(cand);
@@ -581,29 +718,44 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
   cost = evaluate(theta, yhat, e);
   fit.report.initial_cost = cost;
 
-  MatrixXd gram;
-  VectorXd grad;
-  const auto linearize = [&](const VectorXd& th) {
-    const PolynomialModel m = with_parameters(structure, th);
+  // As in fit_armax, the iteration runs on difference-basis coefficients.
+  const std::vector<Block> jacobian_blocks = {{&uf, nk, nb, -1.0}, {&yhf, 1, nf, 1.0}};
+  Information info;
+  info.basis = difference_basis(jacobian_blocks);
+  const auto to_lag = [&](const VectorXd& alpha) -> VectorXd { return info.basis * alpha; };
+  const auto to_difference = [&](const VectorXd& th) -> VectorXd {
+    return info.basis.triangularView<Eigen::Upper>().solve(th);
+  };
+  MatrixXd jac;
+  VectorXd grad, work;
+  const auto linearize = [&](const VectorXd& alpha) {
+    const PolynomialModel m = with_parameters(structure, to_lag(alpha));
     const VectorXd one = VectorXd::Ones(1);
     uf = nf ? filter(one, m.f, u) : u;
     yhf = nf ? filter(one, m.f, yhat) : yhat;
-    const std::vector<Block> blocks = {{&uf, nk, nb, -1.0}, {&yhf, 1, nf, 1.0}};
-    gram = lagged_gram(blocks, t0);
-    grad = lagged_gradient(blocks, e, t0);
+    difference_jacobian(jacobian_blocks, t0, jac, work);
+    normal_equations(jac, e.tail(n - t0), info.gram, grad);
   };
+  const auto project = [&](VectorXd& alpha) {
+    VectorXd th = to_lag(alpha);
+    const VectorXd before = th;
+    enforce_stable_f(th);
+    if (th != before) alpha = to_difference(th);
+  };
+  VectorXd alpha = to_difference(theta);
   VectorXd yhat_t, e_t;
   levenberg_marquardt(
-      theta, cost, gram, grad,
+      alpha, cost, info.gram, grad,
       {o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.step_tolerance_sd}, n - t0,
-      fit.report, enforce_stable_f, [&](const VectorXd& th) { return evaluate(th, yhat_t, e_t); },
+      fit.report, project, [&](const VectorXd& a) { return evaluate(to_lag(a), yhat_t, e_t); },
       [&] {
         std::swap(yhat, yhat_t);
         std::swap(e, e_t);
       },
       linearize);
+  theta = to_lag(alpha);
   fit.model = with_parameters(structure, theta);
-  finish_report(fit, u, y, t0, gram, o.residual_tests, o.residual_options);
+  finish_report(fit, u, y, t0, &info, o.residual_tests, o.residual_options);
   warn_if_not_converged(fit.report);
   return fit;
 }

@@ -151,26 +151,26 @@ TEST(ModelChain, JointLoopModelIdentifiedFromItsLogGivesAnInversionThatTracksThe
       design_replay(dir, dir.file("exact.yaml"), "exact", truth, kp, kv, yf, tf);
   EXPECT_LT(track, 0.005 * std::abs(yf));
   EXPECT_LT(after, 0.002 * std::abs(yf));
-  // Identified from the log by ARMAX + Tustin, and by OE. What limits them is their DC gain,
-  // which sets where the motion ends (the tracking error is that offset): the one-step
-  // criterion at 1 kHz weighs model errors by |A/C|^2, which vanishes towards DC where every
-  // pole sits near z = 1. Measured: ARMAX(6,6,6,1) (whose class holds this white tip noise,
-  // C = A) 0.96 % of yf; the seed's ARMAX(6,6,4,1) 1.6 % (a bias that stays at any noise level
-  // from 2e-6 to 2e-5 m); OE(6,6,1) 0.54 % (a local minimum: its cost stays above the noise
-  // floor). The task's 0.5 % / 0.2 % holds for the exact model above, not for these estimates;
-  // the bounds are about twice what was measured.
+  // Identified from the log by ARMAX + Tustin, and by OE, to the task's tolerances. ARMAX(6,6,6,1)
+  // holds this white tip noise (C = A); measured 0.049 % of yf, 0.003 % after tf, as OE (the
+  // prediction-error fits run in the difference basis and ARMAX also starts from OE; before,
+  // LM ended 20 % above the noise floor and 0.96 % of yf off).
   const auto [ax_track, ax_after] =
       design_replay(dir, identify("armax", "6,6,6,1"), "armax 6,6,6,1", truth, kp, kv, yf, tf);
-  EXPECT_LT(ax_track, 0.02 * std::abs(yf));
-  EXPECT_LT(ax_after, 0.02 * std::abs(yf));
+  EXPECT_LT(ax_track, 0.005 * std::abs(yf));
+  EXPECT_LT(ax_after, 0.002 * std::abs(yf));
+  const auto [oe_track, oe_after] =
+      design_replay(dir, identify("oe", "6,6,1"), "oe 6,6,1", truth, kp, kv, yf, tf);
+  EXPECT_LT(oe_track, 0.005 * std::abs(yf));
+  EXPECT_LT(oe_after, 0.002 * std::abs(yf));
+  // The seed's ARMAX(6,6,4,1) cannot hold white output noise (it needs C = A, of order 6); its
+  // best fit is biased: 1.68 % of yf, measured, the same minimum (cost 4.094e-6) from the
+  // default starts and from every C made of four of the ARMAX(6,6,6,1) noise roots. The bound
+  // is about twice that: the chain runs, and the bias is the structure's, not the chain's.
   const auto [seed_track, seed_after] =
       design_replay(dir, identify("armax", "6,6,4,1"), "armax 6,6,4,1", truth, kp, kv, yf, tf);
   EXPECT_LT(seed_track, 0.035 * std::abs(yf));
   EXPECT_LT(seed_after, 0.035 * std::abs(yf));
-  const auto [oe_track, oe_after] =
-      design_replay(dir, identify("oe", "6,6,1"), "oe 6,6,1", truth, kp, kv, yf, tf);
-  EXPECT_LT(oe_track, 0.011 * std::abs(yf));
-  EXPECT_LT(oe_after, 0.011 * std::abs(yf));
 }
 
 // Every kind of model file the commands write, on the shipped data.

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <complex>
+
+#include "flexid/model/linear_model.hpp"
 #include "flexid_test/matrix_compare.hpp"
 #include "ident_test_support.hpp"
 
@@ -112,6 +115,103 @@ TEST(FitOe, RecoversOutputErrorSystemWithWhiteMeasurementNoise) {
     const OeFit fit = fit_oe(u, y, 1e-3, {.nb = 2, .nf = 2, .nk = 1});
     EXPECT_EQ(fit.report.termination, Termination::kConverged) << fit.report.full_report();
     EXPECT_TRUE(within_sigmas(fit, truth, 3.0)) << "seed " << seed;
+  }
+}
+
+// A flexible joint loop sampled at 1 kHz, as in seed ch. 5: continuous poles -15 +- 20j,
+// -0.5 +- 49j, -2 +- 230j, non-minimum-phase zeros +-50 and +-240 rad/s, DC gain 0.575 m/rad;
+// ZOH-sampled, so every pole sits within 0.03 of z = 1 (the lag-basis regressors of such a
+// system are nearly collinear).
+PolynomialModel fast_sampled_loop() {
+  using C = std::complex<double>;
+  Eigen::VectorXcd p(6), z(4);
+  p << C(-15, 20), C(-15, -20), C(-0.5, 49), C(-0.5, -49), C(-2, 230), C(-2, -230);
+  z << 50.0, -50.0, 240.0, -240.0;
+  model::TransferFunction g;
+  g.den = model::poly_from_roots(p);
+  g.num = model::poly_from_roots(z);
+  g.num *= 0.575 * g.den(g.den.size() - 1) / g.num(g.num.size() - 1);
+  const model::TransferFunction gd =
+      model::c2d(model::balance(model::LinearModel::from_transfer_function(g)), 1e-3)
+          .transfer_function();
+  PolynomialModel m;
+  m.a = gd.den / gd.den(0);
+  m.b = gd.num / gd.den(0);
+  m.b(0) = 0.0;  // strictly proper
+  m.c = m.f = Eigen::VectorXd::Ones(1);
+  m.nk = 1;
+  m.sample_period_s = 1e-3;
+  return m;
+}
+
+/// The chain test's joint-reference excitation: 200 ms bits of +-0.015 rad for the DC gain plus
+/// 10 ms bits of +-0.005 rad for the modes.
+Eigen::VectorXd two_rate_prbs(int n, std::uint64_t seed) {
+  return random_binary(n, 0.015, seed, 200) + random_binary(n, 0.005, seed + 1, 10);
+}
+
+double dc_gain(const PolynomialModel& m) {
+  return input_transfer_function(m).evaluate(1.0).real();
+}
+
+TEST(FitArx, NoiseFreeFastSampledSixthOrderSystemIsRecoveredExactly) {
+  const PolynomialModel truth = fast_sampled_loop();
+  const Eigen::VectorXd u = two_rate_prbs(8000, 3);
+  const ArxFit fit = fit_arx(u, simulate(truth, u), 1e-3, {.na = 6, .nb = 6, .nk = 1});
+  EXPECT_NEAR(dc_gain(fit.model) / dc_gain(truth), 1.0, 1e-6);
+  EXPECT_GT(fit.report.simulation_fit.percent, 99.999);
+}
+
+TEST(FitArmax, ReachesTheNoiseFloorOfAFastSampledSixthOrderLoopAndItsDcGain) {
+  // White tip noise is ARMAX with C = A. Before the fits ran in the difference basis and ARMAX
+  // also started from OE, LM stopped 20 % above the noise floor with the DC gain 1 % off.
+  PolynomialModel truth = fast_sampled_loop();
+  truth.c = truth.a;
+  const int n = 16000;
+  const Eigen::VectorXd u = two_rate_prbs(n, 5);
+  const Eigen::VectorXd y = simulate(truth, u) + gaussian(n, 2e-5, 6);
+  const ArmaxFit fit = fit_armax(u, y, 1e-3, {.na = 6, .nb = 6, .nc = 6, .nk = 1});
+  EXPECT_EQ(fit.report.termination, Termination::kConverged) << fit.report.full_report();
+  const double true_cost = 0.5 * prediction_errors(truth, u, y).tail(n - 6).squaredNorm();
+  EXPECT_LT(fit.report.final_cost, true_cost) << fit.report.full_report();
+  EXPECT_NEAR(dc_gain(fit.model) / dc_gain(truth), 1.0, 5e-4);
+  ASSERT_TRUE(fit.report.residuals.has_value());
+  EXPECT_TRUE(fit.report.residuals->white) << fit.report.residuals->brief();
+}
+
+TEST(FitOe, ReachesTheNoiseFloorOfAFastSampledSixthOrderLoopAndItsDcGain) {
+  const PolynomialModel truth = fast_sampled_loop();
+  const int n = 16000;
+  const Eigen::VectorXd u = two_rate_prbs(n, 7);
+  const Eigen::VectorXd y = simulate(truth, u) + gaussian(n, 2e-5, 8);
+  const OeFit fit = fit_oe(u, y, 1e-3, {.nb = 6, .nf = 6, .nk = 1});
+  EXPECT_EQ(fit.report.termination, Termination::kConverged) << fit.report.full_report();
+  const double true_cost = 0.5 * (y - simulate(truth, u)).tail(n - 6).squaredNorm();
+  EXPECT_LT(fit.report.final_cost, true_cost) << fit.report.full_report();
+  EXPECT_NEAR(dc_gain(fit.model) / dc_gain(truth), 1.0, 5e-4);
+}
+
+TEST(FitArmax, AGivenInitialModelIsIteratedFromAndMustHaveTheFittedStructure) {
+  const PolynomialModel truth = ljung_armax_2221();
+  const Eigen::VectorXd u = random_binary(2000, 1.0, 41);
+  const Eigen::VectorXd y = sim::simulate_armax(truth, u, gaussian(2000, 1.0, 42));
+  ArmaxOptions o{.na = 2, .nb = 2, .nc = 2, .nk = 1};
+  const ArmaxFit free = fit_armax(u, y, 1e-3, o);
+  o.initial_model = truth;
+  const ArmaxFit from_truth = fit_armax(u, y, 1e-3, o);
+  EXPECT_NE(from_truth.report.message.find("given initial model"), std::string::npos);
+  EXPECT_NEAR(from_truth.report.initial_cost,
+              0.5 * prediction_errors(truth, u, y).tail(1998).squaredNorm(), 1e-9);
+  EXPECT_TRUE(flexid::test::matrices_near(from_truth.model.parameters(), free.model.parameters(),
+                                          0.0, 1e-4));
+  PolynomialModel wrong = truth;
+  wrong.c = Eigen::VectorXd::Ones(1);
+  o.initial_model = wrong;
+  try {
+    fit_armax(u, y, 1e-3, o);
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("ARMAX(2,2,2,1)"), std::string::npos) << e.what();
   }
 }
 

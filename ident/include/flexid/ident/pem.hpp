@@ -8,6 +8,7 @@
 // Parameter covariance sigma^2 (J^T J)^-1 and standard deviations; an order scan with
 // AIC/BIC/FPE. Seed ch. 5 uses ARMAX(6,6,4,1) at 1 ms from joint angle to tip.
 #include <Eigen/Dense>
+#include <optional>
 #include <string_view>
 #include <vector>
 
@@ -39,6 +40,10 @@ struct ArmaxOptions {
   /// Order of each polynomial of the high-order ARX used to start; 0 chooses
   /// min(max(20, 2 (na + nc)), N / 20).
   int initial_arx_order = 0;
+  /// Iterate from this model only (MATLAB's armax(data, init_sys)), e.g. to refine an earlier
+  /// estimate on new data; its orders must be na, nb, nc, nk. Unset: the better of two starts,
+  /// Hannan-Rissanen and output error (each iterated to convergence).
+  std::optional<PolynomialModel> initial_model;
   bool residual_tests = true;
   ResidualTestOptions residual_options{};
 };
