@@ -22,6 +22,7 @@ struct DesignArgs {
   std::string kind;
   std::string model_file, preset, task_file, out, sim_preset = "ist-rig";
   int elements = 0;  ///< 0: the model file's (1 for a preset).
+  int modes = -1;    ///< Flexible modes kept (physical models); -1: all.
   double fast_zero_ratio = 10.0, cancellation_tolerance = 1e-2;
   double joint_kp = NAN, joint_kv = NAN, velocity_filter_hz = NAN;
   double ts = 1e-3;
@@ -58,13 +59,15 @@ ident::DesignModel design_model(const DesignArgs& a, model::PhysicalParams* para
     file = datasets::load_model_file(a.model_file);
     where = a.model_file;
   }
-  if (a.elements > 0 && file.kind != datasets::ModelKind::kPhysical) {
-    throw UsageError("--elements applies to physical models; " + where + " is a " +
+  if ((a.elements > 0 || a.modes >= 0) && file.kind != datasets::ModelKind::kPhysical) {
+    throw UsageError(std::string(a.elements > 0 ? "--elements" : "--modes") +
+                     " applies to physical models; " + where + " is a " +
                      datasets::to_string(file.kind) + " model");
   }
   *params = file.kind == datasets::ModelKind::kPhysical ? file.params : model::preset(a.sim_preset);
   ident::DesignConversionOptions co;
   co.elements = a.elements > 0 ? a.elements : (a.preset.empty() ? 0 : 1);
+  co.flexible_modes = a.modes;
   co.fast_zero_ratio = a.fast_zero_ratio;
   co.cancellation_tolerance = a.cancellation_tolerance;
   ident::DesignModel dm = ident::design_model(file, co, where);
@@ -265,6 +268,10 @@ void add_common(CLI::App* cmd, std::shared_ptr<DesignArgs> a) {
                   "docs/model-format.md)");
   cmd->add_option("--preset", a->preset, "Physical preset (ist, ist-rig) instead of --model");
   cmd->add_option("--elements", a->elements, "Hermite elements for a physical model (default: the file's; 1 for a preset)");
+  cmd->add_option("--modes", a->modes,
+                  "Physical models: design on the rigid mode and the K lowest flexible modes "
+                  "(modal truncation; default: every mode of the elements)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--fast-zero-ratio", a->fast_zero_ratio,
                   "Identified models: drop zeros beyond this multiple of the largest pole modulus")
       ->capture_default_str();

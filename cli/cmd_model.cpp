@@ -77,9 +77,12 @@ void run(const ModelArgs& a) {
   const model::FlexibleLinkModel link(p, a.elements);
   const model::OutputChannel channel = model::parse_output_channel(a.output);
   const model::LinearModel ss = link.state_space({channel});
-  const model::TransferFunction tf = ss.transfer_function();
+  // Transfer function, poles and zeros from the modal realization (the same system): the nodal
+  // one's M^-1 K makes them ill-posed from a few elements on.
+  const model::LinearModel modal = link.modal_state_space({channel}).model;
+  const model::TransferFunction tf = modal.transfer_function();
   const Eigen::VectorXd num = clean(tf.num), den = clean(tf.den);
-  const Eigen::VectorXcd poles = clean(ss.poles()), zeros = clean(ss.zeros());
+  const Eigen::VectorXcd poles = clean(modal.poles()), zeros = clean(modal.zeros());
   const std::string source = a.params_file.empty() ? "preset " + a.preset : a.params_file;
 
   if (a.format == "yaml") {

@@ -319,6 +319,7 @@ model::LinearModel joint_closed_loop(const model::LinearModel& plant, JointPdGai
   model::LinearModel out(a, plant.b().col(0) * g.kp, plant.c(), plant.d().col(0) * 0.0);
   out.output_names = plant.output_names;
   out.state_names = plant.state_names;
+  out.exact_structure = plant.exact_structure;  // only the velocity rows changed
   return out;
 }
 

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <complex>
 #include <cstdio>
+#include <sstream>
 #include <stdexcept>
 
 #include "flexid/ident/continuous.hpp"
@@ -12,6 +13,8 @@
 
 namespace flexid::ident {
 namespace {
+
+const Eigen::IOFormat kRow(6, Eigen::DontAlignCols, " ", " ");
 
 using Complex = std::complex<double>;
 
@@ -152,9 +155,29 @@ DesignModel design_model(const datasets::ModelFile& f, const DesignConversionOpt
   switch (f.kind) {
     case datasets::ModelKind::kPhysical: {
       const int n = o.elements > 0 ? o.elements : f.elements;
-      out.model = model::FlexibleLinkModel(f.params, n).state_space(all_channels());
+      // In modal coordinates: the nodal realization's M^-1 K (1e9 at 6 elements) makes its
+      // zeros and Markov parameters ill-posed; the modal one's zeros converge with N.
+      const model::FlexibleLinkModel link(f.params, n);
+      if (o.flexible_modes >= link.dofs()) {
+        throw std::invalid_argument(where + ": " + std::to_string(o.flexible_modes) +
+                                    " flexible modes requested; " + std::to_string(n) +
+                                    " element(s) have " + std::to_string(link.dofs() - 1) +
+                                    " (use more elements)");
+      }
+      const model::ModalModel mm = link.modal_state_space(all_channels(), o.flexible_modes);
+      out.model = mm.model;
       out.notes.push_back("physical model, " + std::to_string(n) + " Hermite element" +
                           (n == 1 ? "" : "s") + ": outputs tip, hub, gauge1..3");
+      if (mm.dropped_frequencies_rad_s.size() > 0) {
+        std::ostringstream note;
+        note << "modal truncation: kept the rigid mode and " << mm.kept_frequencies_rad_s.size()
+             << " flexible mode(s) (" << mm.kept_frequencies_rad_s.transpose().format(kRow)
+             << " rad/s), dropped " << mm.dropped_frequencies_rad_s.size() << " (from "
+             << mm.dropped_frequencies_rad_s(0) << " rad/s); tip error: static "
+             << mm.static_error(0) << " m/(N m), peak bound " << mm.hinf_error_bound(0)
+             << " m/(N m)";
+        out.notes.push_back(note.str());
+      }
       break;
     }
     case datasets::ModelKind::kStateSpace: {

@@ -119,13 +119,46 @@ void difference_jacobian(const std::vector<Block>& blocks, int t0, MatrixXd& j, 
   }
 }
 
-/// J^T J (both triangles) and J^T r for the J above.
-void normal_equations(const MatrixXd& j, const Eigen::Ref<const VectorXd>& r, MatrixXd& gram,
-                      VectorXd& grad) {
-  gram.setZero(j.cols(), j.cols());
-  gram.selfadjointView<Eigen::Lower>().rankUpdate(j.transpose());
+/// J^T J and J^T r of the difference-basis J (rows t0..N-1; r has N - t0 entries) without
+/// forming J: it is built and multiplied out kRows rows at a time in `chunk`, each block's
+/// differences taken on a window of its signal in `window`. Both are reused across calls, so an
+/// iteration touches no new memory (a whole 64k x 16 J would be 8 MB of fresh pages per fit).
+struct NormalEquationsWorkspace {
+  static constexpr Eigen::Index kRows = 2048;
+  MatrixXd chunk;
+  VectorXd window;
+};
+
+void difference_normal_equations(const std::vector<Block>& blocks, int t0,
+                                 const Eigen::Ref<const VectorXd>& r, MatrixXd& gram,
+                                 VectorXd& grad, NormalEquationsWorkspace& ws) {
+  const Eigen::Index n = blocks.empty() ? 0 : blocks.front().x->size(), rows = n - t0;
+  const int d = total_columns(blocks);
+  gram.setZero(d, d);
+  grad.setZero(d);
+  for (Eigen::Index first = 0; first < rows; first += NormalEquationsWorkspace::kRows) {
+    const Eigen::Index m = std::min(NormalEquationsWorkspace::kRows, rows - first);
+    if (ws.chunk.rows() < m || ws.chunk.cols() != d) ws.chunk.resize(NormalEquationsWorkspace::kRows, d);
+    int c = 0;
+    for (const auto& b : blocks) {
+      if (b.count == 0) continue;
+      // Rows first..first+m-1 are samples t = t0 + first + i; column k is (Delta^k x)(t - lag),
+      // which reads x back to t - lag - (count - 1) >= 0.
+      const Eigen::Index lead = b.count - 1, start = t0 + first - b.lag - lead;
+      ws.window = b.x->segment(start, m + lead);
+      for (int k = 0; k < b.count; ++k) {
+        ws.chunk.col(c + k).head(m) = b.sign * ws.window.tail(m);
+        if (k + 1 < b.count) {
+          for (Eigen::Index i = m + lead - 1; i >= 1; --i) ws.window(i) -= ws.window(i - 1);
+        }
+      }
+      c += b.count;
+    }
+    const auto j = ws.chunk.topRows(m);
+    gram.selfadjointView<Eigen::Lower>().rankUpdate(j.transpose());
+    grad.noalias() += j.transpose() * r.segment(first, m);
+  }
   gram.triangularView<Eigen::StrictlyUpper>() = gram.transpose();
-  grad.noalias() = j.transpose() * r;
 }
 
 /// Solves (G + mu diag(G)) x = rhs with Jacobi scaling; false when not positive definite.
@@ -177,20 +210,16 @@ MatrixXd covariance_from_information(const Information& info, double sigma2) {
 
 VectorXd fir(const VectorXd& p, const VectorXd& x) { return filter(p, VectorXd::Ones(1), x); }
 
-/// Least squares y(t0..N-1) ~ J theta for lag-basis blocks, by column-pivoted QR of the
-/// column-scaled difference-basis J; the lag coefficients into `x`. Used for the starting
-/// values of the iterative fits.
+/// Least squares y(t0..N-1) ~ J theta for lag-basis blocks, by the normal equations of the
+/// column-scaled difference-basis J (well enough conditioned there; a start needs no more); the
+/// lag coefficients into `x`. Used for the starting values of the iterative fits.
 bool difference_least_squares(const std::vector<Block>& blocks, const VectorXd& y, int t0,
                               VectorXd& x) {
-  MatrixXd j;
-  VectorXd work;
-  difference_jacobian(blocks, t0, j, work);
-  VectorXd scale = j.colwise().norm().transpose();
-  for (Eigen::Index c = 0; c < scale.size(); ++c) scale(c) = scale(c) > 0.0 ? 1.0 / scale(c) : 1.0;
-  j = j * scale.asDiagonal();
-  Eigen::ColPivHouseholderQR<Eigen::Ref<MatrixXd>> qr(j);
-  qr.setThreshold(1e-13);
-  const VectorXd alpha = scale.asDiagonal() * qr.solve(y.tail(y.size() - t0));
+  MatrixXd gram;
+  VectorXd rhs, alpha;
+  NormalEquationsWorkspace ws;
+  difference_normal_equations(blocks, t0, y.tail(y.size() - t0), gram, rhs, ws);
+  if (!solve_scaled(gram, rhs, 0.0, alpha) && !solve_scaled(gram, rhs, 1e-10, alpha)) return false;
   x = difference_basis(blocks) * alpha;
   return x.allFinite();
 }
@@ -461,6 +490,52 @@ ArxFit fit_arx_rls(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const V
 
 namespace {
 
+/// Keeps the monic polynomial whose other coefficients are the last nc entries of theta (C of
+/// ARMAX, F of OE) strictly stable by reflecting roots, so the filter by its inverse is.
+void stabilize_tail(VectorXd& theta, int nc) {
+  if (nc == 0) return;
+  VectorXd c(nc + 1);
+  c(0) = 1.0;
+  c.tail(nc) = theta.tail(nc);
+  if (max_root_modulus(c) > 1.0 - 1e-4) theta.tail(nc) = stabilize(c, 1e-4).tail(nc);
+}
+
+/// OE starting values [b, f]: ARX(nf, nb, nk), then up to five Steiglitz-McBride passes (ARX on
+/// data prefiltered by 1/F), keeping the lowest output-error cost.
+VectorXd steiglitz_mcbride(const VectorXd& u, const VectorXd& y, int nb, int nf, int nk, int t0) {
+  const int d = nb + nf;
+  const Eigen::Index n = y.size();
+  const VectorXd one = VectorXd::Ones(1);
+  const auto cost_of = [&](const VectorXd& th) {
+    VectorXd f(nf + 1), b = VectorXd::Zero(nk + nb);
+    f << 1.0, th.tail(nf);
+    b.tail(nb) = th.head(nb);
+    const double c = 0.5 * (y - filter(b, f, u)).tail(n - t0).squaredNorm();
+    return std::isfinite(c) ? c : std::numeric_limits<double>::infinity();
+  };
+  VectorXd theta(d), x;
+  if (!difference_least_squares({{&y, 1, nf, -1.0}, {&u, nk, nb, 1.0}}, y, t0, x)) {
+    x = arx_qr(u, y, nf, nb, nk, t0).theta;
+  }
+  theta << x.tail(nb), x.head(nf);
+  stabilize_tail(theta, nf);
+  double cost = cost_of(theta);
+  for (int pass = 0; pass < 5 && nf > 0; ++pass) {
+    VectorXd f(nf + 1);
+    f << 1.0, theta.tail(nf);
+    const VectorXd yfl = filter(one, f, y), ufl = filter(one, f, u);
+    if (!difference_least_squares({{&yfl, 1, nf, -1.0}, {&ufl, nk, nb, 1.0}}, yfl, t0, x)) break;
+    VectorXd cand(d);
+    cand << x.tail(nb), x.head(nf);
+    stabilize_tail(cand, nf);
+    const double c = cost_of(cand);
+    if (!(c < cost)) break;
+    theta = cand;
+    cost = c;
+  }
+  return theta;
+}
+
 /// ARMAX Levenberg-Marquardt from `theta` (lag basis) on its own: theta, report's iteration
 /// fields and costs are updated; the Information of the final point is returned for the
 /// covariance.
@@ -468,13 +543,7 @@ Information iterate_armax(const VectorXd& u, const VectorXd& y, const Polynomial
                           int t0, const ArmaxOptions& o, VectorXd& theta, FitReport& report) {
   const Eigen::Index n = y.size();
   const int na = o.na, nb = o.nb, nc = o.nc, nk = o.nk;
-  const auto enforce_stable_c = [&](VectorXd& th) {
-    if (nc == 0) return;
-    VectorXd c(nc + 1);
-    c(0) = 1.0;
-    c.tail(nc) = th.tail(nc);
-    if (max_root_modulus(c) > 1.0 - 1e-4) th.tail(nc) = stabilize(c, 1e-4).tail(nc);
-  };
+  const auto enforce_stable_c = [&](VectorXd& th) { stabilize_tail(th, nc); };
   enforce_stable_c(theta);
 
   // One-step prediction error e = (A y - B u)/C: the equation error first, then 1/C. (Not
@@ -498,15 +567,14 @@ Information iterate_armax(const VectorXd& u, const VectorXd& y, const Polynomial
   const auto to_difference = [&](const VectorXd& th) -> VectorXd {
     return info.basis.triangularView<Eigen::Upper>().solve(th);
   };
-  MatrixXd jac;
-  VectorXd grad, work;
+  NormalEquationsWorkspace ws;
+  VectorXd grad;
   const auto linearize = [&](const VectorXd& alpha) {
     const PolynomialModel m = with_parameters(structure, to_lag(alpha));
     yf = nc ? filter(one, m.c, y) : y;
     uf = nc ? filter(one, m.c, u) : u;
     ef = nc ? filter(one, m.c, e) : e;
-    difference_jacobian(jacobian_blocks, t0, jac, work);
-    normal_equations(jac, e.tail(n - t0), info.gram, grad);
+    difference_normal_equations(jacobian_blocks, t0, e.tail(n - t0), info.gram, grad, ws);
   };
   const auto project = [&](VectorXd& alpha) {
     VectorXd th = to_lag(alpha);
@@ -552,32 +620,28 @@ bool hannan_rissanen_start(const VectorXd& u, const VectorXd& y, double ts, cons
                                   th + nc, theta);
 }
 
-/// The output-error start: A = F and B of OE(nb, na, nk), whose input dynamics are found without
-/// a noise model to bias them; then C. With nc >= na, C = F (zero-padded) makes the ARMAX
+/// The output-error start: A = F and B of OE(nb, na, nk) by Steiglitz-McBride, input dynamics
+/// found without a noise model to bias them; then C. With nc >= na, C = F (zero-padded) makes the ARMAX
 /// predictor the OE one exactly (white output noise is ARMAX with C = A); else C is the MA part
 /// of the equation error v = A y - B u by Hannan-Rissanen on v.
-bool output_error_start(const VectorXd& u, const VectorXd& y, double ts, const ArmaxOptions& o,
+bool output_error_start(const VectorXd& u, const VectorXd& y, const ArmaxOptions& o,
                         VectorXd& theta) {
-  OeOptions oo;
-  oo.nb = o.nb;
-  oo.nf = o.na;
-  oo.nk = o.nk;
-  oo.max_iterations = o.max_iterations;
-  oo.function_tolerance = o.function_tolerance;
-  oo.parameter_tolerance = o.parameter_tolerance;
-  oo.step_tolerance_sd = o.step_tolerance_sd;
-  oo.residual_tests = false;
-  const OeFit oe = fit_oe(u, y, ts, oo);
+  const VectorXd bf = steiglitz_mcbride(u, y, o.nb, o.na, o.nk, arx_start(o.na, o.nb, o.nk));
+  PolynomialModel oe;
+  oe.f = VectorXd(o.na + 1);
+  oe.f << 1.0, bf.tail(o.na);
+  oe.b = VectorXd::Zero(o.nk + o.nb);
+  oe.b.tail(o.nb) = bf.head(o.nb);
   const int na = o.na, nb = o.nb, nc = o.nc;
   theta.resize(na + nb + nc);
-  theta.head(na) = oe.model.f.tail(na);
-  theta.segment(na, nb) = oe.model.b.tail(nb);
+  theta.head(na) = oe.f.tail(na);
+  theta.segment(na, nb) = oe.b.tail(nb);
   if (nc >= na) {
     theta.tail(nc).setZero();
-    theta.segment(na + nb, na) = oe.model.f.tail(na);
+    theta.segment(na + nb, na) = oe.f.tail(na);
     return theta.allFinite();
   }
-  const VectorXd v = fir(oe.model.f, y) - fir(oe.model.b, u);
+  const VectorXd v = fir(oe.f, y) - fir(oe.b, u);
   const Eigen::Index n = v.size();
   const int nh = std::min<int>(std::max(20, 4 * nc), static_cast<int>(n / 20));
   const int t0 = std::max(arx_start(na, nb, o.nk), nh);
@@ -610,10 +674,10 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
 
   ArmaxFit fit;
   fit.report.method = "armax (prediction error, Levenberg-Marquardt)";
-  // Two starts, each iterated to convergence, the lower cost kept: Hannan-Rissanen (the
-  // classical one) and output error (OE for A and B). At 1 kHz the first often ends in a local
-  // minimum: its high-order ARX cannot follow a noise model whose roots, like A's, sit near
-  // z = 1, and PEM from there converges to a point tens of percent above the noise floor.
+  // Two starts: Hannan-Rissanen (the classical one) and output error (OE for A and B); LM runs
+  // from the one of lower cost. At 1 kHz the first is poor: its high-order ARX cannot follow a
+  // noise model whose roots, like A's, sit near z = 1, and PEM from there converged to a point
+  // 20 % above the noise floor.
   std::vector<std::pair<std::string, VectorXd>> starts;
   if (o.initial_model) {
     const PolynomialModel& m = *o.initial_model;
@@ -636,22 +700,29 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
       th.head(na + nb) = core.theta;
       starts.emplace_back("ARX", th);
     }
-    if (nc > 0 && na > 0 && output_error_start(u, y, ts, o, th)) starts.emplace_back("OE", th);
+    if (nc > 0 && na > 0 && output_error_start(u, y, o, th)) starts.emplace_back("OE", th);
   }
   VectorXd theta;
   Information info;
   std::string start_name;
-  for (auto& [name, th] : starts) {
-    FitReport r;
-    r.method = fit.report.method;
-    const Information i = iterate_armax(u, y, structure, t0, o, th, r);
-    if (theta.size() == 0 || r.final_cost < fit.report.final_cost) {
-      theta = th;
-      info = i;
-      fit.report = r;
-      start_name = name;
+  // Iterated from the start of lower cost (as MATLAB keeps the best initial estimate).
+  std::size_t best = 0;
+  if (starts.size() > 1) {
+    double best_cost = std::numeric_limits<double>::infinity();
+    for (std::size_t k = 0; k < starts.size(); ++k) {
+      stabilize_tail(starts[k].second, nc);
+      const VectorXd e = prediction_errors(with_parameters(structure, starts[k].second), u, y);
+      const double c = 0.5 * e.tail(n - t0).squaredNorm();
+      if (c < best_cost) {
+        best_cost = c;
+        best = k;
+      }
     }
   }
+  theta = starts[best].second;
+  start_name = starts[best].first;
+  fit.report.method = "armax (prediction error, Levenberg-Marquardt)";
+  info = iterate_armax(u, y, structure, t0, o, theta, fit.report);
   fit.report.message += " (started from " + start_name + ")";
   fit.model = with_parameters(structure, theta);
   finish_report(fit, u, y, t0, &info, o.residual_tests, o.residual_options);
@@ -689,32 +760,8 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
     return std::isfinite(cost) ? cost : std::numeric_limits<double>::infinity();
   };
 
-  // Start: ARX(nf, nb, nk), then Steiglitz-McBride passes (ARX on data prefiltered by 1/F),
-  // keeping the best output-error cost.
-  VectorXd theta(d);
-  {
-    const ArxCore core = arx_qr(u, y, nf, nb, nk, t0);
-    theta << core.theta.tail(nb), core.theta.head(nf);
-    enforce_stable_f(theta);
-  }
-  double cost = evaluate(theta, yhat, e);
-  for (int pass = 0; pass < 5 && nf > 0; ++pass) {
-    VectorXd f(nf + 1);
-    f(0) = 1.0;
-    f.tail(nf) = theta.tail(nf);
-    const VectorXd one = VectorXd::Ones(1);
-    const VectorXd yfl = filter(one, f, y), ufl = filter(one, f, u);
-    VectorXd x;
-    if (!difference_least_squares({{&yfl, 1, nf, -1.0}, {&ufl, nk, nb, 1.0}}, yfl, t0, x)) break;
-    VectorXd cand(d);
-    cand << x.tail(nb), x.head(nf);
-    enforce_stable_f(cand);
-    VectorXd yh, ee;
-    const double c = evaluate(cand, yh, ee);
-    if (!(c < cost)) break;
-    theta = cand;
-    cost = c;
-  }
+  VectorXd theta = steiglitz_mcbride(u, y, nb, nf, nk, t0);
+  double cost = 0.0;
   cost = evaluate(theta, yhat, e);
   fit.report.initial_cost = cost;
 
@@ -726,15 +773,14 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
   const auto to_difference = [&](const VectorXd& th) -> VectorXd {
     return info.basis.triangularView<Eigen::Upper>().solve(th);
   };
-  MatrixXd jac;
-  VectorXd grad, work;
+  NormalEquationsWorkspace ws;
+  VectorXd grad;
   const auto linearize = [&](const VectorXd& alpha) {
     const PolynomialModel m = with_parameters(structure, to_lag(alpha));
     const VectorXd one = VectorXd::Ones(1);
     uf = nf ? filter(one, m.f, u) : u;
     yhf = nf ? filter(one, m.f, yhat) : yhat;
-    difference_jacobian(jacobian_blocks, t0, jac, work);
-    normal_equations(jac, e.tail(n - t0), info.gram, grad);
+    difference_normal_equations(jacobian_blocks, t0, e.tail(n - t0), info.gram, grad, ws);
   };
   const auto project = [&](VectorXd& alpha) {
     VectorXd th = to_lag(alpha);

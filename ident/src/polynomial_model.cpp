@@ -27,13 +27,16 @@ Eigen::VectorXd filter(const Eigen::Ref<const Eigen::VectorXd>& num,
     for (Eigen::Index j = 1; j <= ja; ++j) acc -= den(j) * y(t - j);
     y(t) = acc / d0;
   }
-  // Steady part without bounds (the hot loop of every PEM iteration).
+  // Steady part without bounds (the hot loop of every PEM iteration). The sums run from the
+  // oldest sample to the newest, so only the last multiply-add waits for y(t-1): the others
+  // overlap the previous samples' (one chain of na + nb dependent operations per sample was
+  // four times slower).
   double* yp = y.data();
   for (Eigen::Index t = warm; t < n; ++t) {
     double acc = 0.0;
-    for (Eigen::Index j = 0; j < nb; ++j) acc += bp[j] * xp[t - j];
-    for (Eigen::Index j = 1; j < na; ++j) acc -= ap[j] * yp[t - j];
-    yp[t] = acc / d0;
+    for (Eigen::Index j = nb - 1; j >= 0; --j) acc += bp[j] * xp[t - j];
+    for (Eigen::Index j = na - 1; j >= 1; --j) acc -= ap[j] * yp[t - j];
+    yp[t] = d0 == 1.0 ? acc : acc / d0;
   }
   return y;
 }

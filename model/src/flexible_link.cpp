@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 namespace flexid::model {
@@ -235,7 +236,73 @@ LinearModel FlexibleLinkModel::state_space(const std::vector<OutputChannel>& out
   for (const auto& s : q) model.state_names.push_back(s + "_per_s");
   model.input_names = {"torque_Nm"};
   for (auto o : outputs) model.output_names.push_back(to_string(o));
+  model.exact_structure = true;
   return model;
+}
+
+ModalModel FlexibleLinkModel::modal_state_space(const std::vector<OutputChannel>& outputs,
+                                                int flexible_modes) const {
+  const int n = dofs();
+  if (flexible_modes >= n) {
+    throw std::invalid_argument("modal model: " + std::to_string(flexible_modes) +
+                                " flexible modes requested; " + std::to_string(elements_) +
+                                " element(s) have " + std::to_string(n - 1));
+  }
+  const int kept = flexible_modes < 0 ? n : flexible_modes + 1;  // with the rigid mode
+  // K phi = w^2 M phi; Eigen normalizes Phi^T M Phi = I. The first eigenvalue is the rigid
+  // mode's 0 (theta has no stiffness).
+  const Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(k_, m_);
+  const Eigen::MatrixXd& phi = es.eigenvectors();
+  Eigen::VectorXd w(n);
+  w(0) = 0.0;
+  for (int i = 1; i < n; ++i) w(i) = std::sqrt(std::max(0.0, es.eigenvalues()(i)));
+  const Eigen::MatrixXd dm = phi.transpose() * c_ * phi;  // modal damping, all modes
+  const Eigen::VectorXd fm = phi.row(0).transpose();       // Phi^T e_theta
+  Eigen::MatrixXd cm(outputs.size(), n);
+  for (std::size_t i = 0; i < outputs.size(); ++i) cm.row(i) = output_row(outputs[i]) * phi;
+
+  // Position states scaled by w (the rigid one by 1).
+  Eigen::VectorXd scale = w.head(kept);
+  scale(0) = 1.0;
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(2 * kept, 2 * kept);
+  a.topRightCorner(kept, kept) = scale.asDiagonal();
+  Eigen::VectorXd wk = w.head(kept);
+  a.bottomLeftCorner(kept, kept) = -Eigen::MatrixXd(wk.asDiagonal());
+  a.bottomRightCorner(kept, kept) = -dm.topLeftCorner(kept, kept);
+  Eigen::MatrixXd b = Eigen::MatrixXd::Zero(2 * kept, 1);
+  b.bottomRows(kept) = fm.head(kept);
+  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(outputs.size(), 2 * kept);
+  c.leftCols(kept) = cm.leftCols(kept) * scale.cwiseInverse().asDiagonal();
+  ModalModel out;
+  out.model = LinearModel(a, b, c, Eigen::MatrixXd::Zero(outputs.size(), 1), 0.0);
+  out.model.state_names.push_back("eta0_rad");
+  for (int i = 1; i < kept; ++i) out.model.state_names.push_back("w" + std::to_string(i) + "_eta" + std::to_string(i));
+  for (int i = 0; i < kept; ++i) out.model.state_names.push_back("eta" + std::to_string(i) + "_per_s");
+  out.model.input_names = {"torque_Nm"};
+  out.model.exact_structure = true;
+  for (auto o : outputs) out.model.output_names.push_back(to_string(o));
+  out.kept_frequencies_rad_s = w.segment(1, kept - 1);
+  out.dropped_frequencies_rad_s = w.tail(n - kept);
+  const int dropped = n - kept;
+  out.dropped_residues.resize(outputs.size(), dropped);
+  out.static_error = Eigen::VectorXd::Zero(outputs.size());
+  out.hinf_error_bound = Eigen::VectorXd::Zero(outputs.size());
+  for (int j = 0; j < dropped; ++j) {
+    const int m = kept + j;
+    const double zeta = dm(m, m) / (2.0 * w(m));
+    for (std::size_t i = 0; i < outputs.size(); ++i) {
+      const double r = cm(i, m) * fm(m);
+      out.dropped_residues(i, j) = r;
+      out.static_error(i) += r / (w(m) * w(m));
+      const double peak =
+          zeta >= std::sqrt(0.5)
+              ? std::abs(r) / (w(m) * w(m))
+              : (zeta > 0.0 ? std::abs(r) / (2.0 * zeta * w(m) * w(m) * std::sqrt(1.0 - zeta * zeta))
+                            : (r == 0.0 ? 0.0 : std::numeric_limits<double>::infinity()));
+      out.hinf_error_bound(i) += peak;
+    }
+  }
+  return out;
 }
 
 LinearModel to_seed_coordinates(const LinearModel& m, double beam_length_m) {

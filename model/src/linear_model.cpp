@@ -117,13 +117,25 @@ int LinearModel::relative_degree(int output, int input) const {
   const double dscale = std::abs(d_(output, input));
   const double cnorm = c_.row(output).norm(), bnorm = b_.col(input).norm();
   if (dscale > 1e-14 * (1.0 + cnorm * bnorm)) return 0;
-  Eigen::RowVectorXd cak = c_.row(output);
+  // C A^(r-1) B counts as nonzero above 1e-10 of ||C|| ||A||^(r-1) ||B||, the scale of the
+  // errors of a computed realization (a ZOH inverse's C B is 1e-17 of it, not 0). A realization
+  // with exact structure is judged against 1e-8 of |C| |A|^(r-1) |B| instead, the entrywise-
+  // absolute product: the scale of the product's own rounding error, blind to entries of A it
+  // does not reach. (Against norms, the stiff modes of the finite-element model, ||A|| ~ 1e5 in
+  // modal coordinates at 8 elements and 1e9 in nodal ones at 6, declared the tip's genuine
+  // C A B = 0.006 zero, and then every Markov parameter.)
+  const Eigen::VectorXd b = b_.col(input), abs_b = b.cwiseAbs();
+  const Eigen::MatrixXd abs_a = a_.cwiseAbs();
+  Eigen::RowVectorXd cak = c_.row(output), abs_cak = cak.cwiseAbs();
   double anorm_k = 1.0;
   const double anorm = a_.norm();
   for (int r = 1; r <= states(); ++r) {
-    const double markov = cak.dot(b_.col(input));
-    if (std::abs(markov) > 1e-10 * cnorm * anorm_k * bnorm) return r;
+    const double markov = std::abs(cak.dot(b));
+    const double scale =
+        exact_structure ? 1e-8 * abs_cak.dot(abs_b) : 1e-10 * cnorm * anorm_k * bnorm;
+    if (markov > scale) return r;
     cak = cak * a_;
+    if (exact_structure) abs_cak = abs_cak * abs_a;
     anorm_k *= anorm;
   }
   throw std::domain_error("LinearModel: the transfer function from input " +
@@ -220,6 +232,7 @@ LinearModel LinearModel::select(const std::vector<int>& outs, const std::vector<
   }
   LinearModel out(a_, b, c, d, ts_);
   out.state_names = state_names;
+  out.exact_structure = exact_structure;
   for (int j : ins) {
     if (j < static_cast<int>(input_names.size())) out.input_names.push_back(input_names[j]);
   }
@@ -232,6 +245,7 @@ LinearModel LinearModel::select(const std::vector<int>& outs, const std::vector<
 LinearModel LinearModel::with_output(Eigen::MatrixXd c, Eigen::MatrixXd d) const {
   LinearModel out(a_, b_, std::move(c), std::move(d), ts_);
   out.state_names = state_names;
+  out.exact_structure = exact_structure;
   out.input_names = input_names;
   return out;
 }
@@ -252,7 +266,9 @@ LinearModel series(const LinearModel& g1, const LinearModel& g2) {
   b << g1.b(), g2.b() * g1.d();
   Eigen::MatrixXd c(g2.outputs(), n1 + n2);
   c << g2.d() * g1.c(), g2.c();
-  return LinearModel(a, b, c, g2.d() * g1.d(), g1.sample_period_s());
+  LinearModel out(a, b, c, g2.d() * g1.d(), g1.sample_period_s());
+  out.exact_structure = g1.exact_structure && g2.exact_structure;
+  return out;
 }
 
 LinearModel feedback(const LinearModel& g, const LinearModel& h, int sign) {
@@ -271,7 +287,9 @@ LinearModel feedback(const LinearModel& g, const LinearModel& h, int sign) {
   a << g.a() + g.b() * u_xg, g.b() * u_xh, h.b() * y_xg, h.a() + h.b() * y_xh;
   b << g.b() * u_r, h.b() * y_r;
   c << y_xg, y_xh;
-  return LinearModel(a, b, c, y_r, g.sample_period_s());
+  LinearModel out(a, b, c, y_r, g.sample_period_s());
+  out.exact_structure = g.exact_structure && (h.exact_structure || h.states() == 0);
+  return out;
 }
 
 LinearModel c2d(const LinearModel& m, double ts, const DiscretizationOptions& o) {
@@ -385,6 +403,7 @@ LinearModel balance(const LinearModel& m) {
   out.state_names = m.state_names;
   out.input_names = m.input_names;
   out.output_names = m.output_names;
+  out.exact_structure = m.exact_structure;  // scaling by powers of 2 keeps zeros and values
   return out;
 }
 

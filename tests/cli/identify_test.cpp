@@ -134,8 +134,7 @@ TEST(FlexidIdentify,
                              "--estimate 0:3.5 --validate 3.5:5.1 --max-iterations 1000";
   const test::CommandResult r = test::run_flexid(common + " --out " + model);
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  // About 355 iterations (a nearly singular information matrix: slow progress along a valley);
-  // at the default 100 the fit is reported as not converged.
+  // About 110 iterations (355 before the fits ran in the difference basis).
   EXPECT_EQ(detail_text(datasets::load_model_file(model), "termination"), "converged") << r.output;
   EXPECT_NE(r.output.find("simulation, x0 estimated"), std::string::npos) << r.output;
 

@@ -32,6 +32,10 @@ struct DesignConversionOptions {
   double cancellation_tolerance = 1e-2;
   /// Physical models: Hermite elements when the file does not say.
   int elements = 0;  ///< 0: the file's.
+  /// Physical models: keep the rigid mode and this many of the lowest flexible modes (modal
+  /// truncation, model::ModalModel; the dropped modes' static and peak gains go to the notes).
+  /// -1: every mode of the elements.
+  int flexible_modes = -1;
 };
 
 /// A continuous single-input model ready for control::design_*: outputs named "tip", "hub",

@@ -3,8 +3,13 @@
 //  - ARX by batch least squares (Householder QR of the regressor matrix, never the normal
 //    equations) or by recursive least squares;
 //  - ARMAX and OE by the prediction-error method: Levenberg-Marquardt on the one-step
-//    prediction error, started from a two-stage (Hannan-Rissanen) high-order-ARX estimate for
-//    ARMAX and from ARX for OE; C (ARMAX) and F (OE) are kept stable by reflecting roots.
+//    prediction error. ARMAX is iterated from the lower-cost of two starts, a two-stage
+//    (Hannan-Rissanen) high-order-ARX estimate and the OE estimate; OE starts from ARX
+//    and Steiglitz-McBride passes. C (ARMAX) and F (OE) are kept stable by reflecting roots.
+//  - Every regression and Gauss-Newton system is solved in the difference basis
+//    (1 - q^-1)^k x(t - lag), not on the lagged signals: at 1 kHz, where every pole of a flexible
+//    arm sits near z = 1, the lagged regressors are nearly collinear (condition ~1e12, J^T J
+//    numerically singular); the results are returned as ordinary q^-1 coefficients.
 // Parameter covariance sigma^2 (J^T J)^-1 and standard deviations; an order scan with
 // AIC/BIC/FPE. Seed ch. 5 uses ARMAX(6,6,4,1) at 1 ms from joint angle to tip.
 #include <Eigen/Dense>
@@ -41,8 +46,8 @@ struct ArmaxOptions {
   /// min(max(20, 2 (na + nc)), N / 20).
   int initial_arx_order = 0;
   /// Iterate from this model only (MATLAB's armax(data, init_sys)), e.g. to refine an earlier
-  /// estimate on new data; its orders must be na, nb, nc, nk. Unset: the better of two starts,
-  /// Hannan-Rissanen and output error (each iterated to convergence).
+  /// estimate on new data; its orders must be na, nb, nc, nk. Unset: the better (lower cost) of
+  /// two starts, Hannan-Rissanen and output error.
   std::optional<PolynomialModel> initial_model;
   bool residual_tests = true;
   ResidualTestOptions residual_options{};

@@ -21,6 +21,28 @@ enum class OutputChannel { kTip, kHub, kGauge1, kGauge2, kGauge3 };
 OutputChannel parse_output_channel(std::string_view name);
 std::string to_string(OutputChannel c);
 
+/// Seed eq. (2.12) projected on the undamped modes: M phi = w^2 K phi, phi mass-normalized,
+/// so M -> I, K -> diag(w^2), damping -> Phi^T C Phi (joint friction makes it non-diagonal; it
+/// is kept whole), torque input -> Phi^T e_theta, outputs -> rows Phi. States
+/// [eta_0, w_1 eta_1, ..., w_K eta_K, eta_0', ..., eta_K'] (eta_0 the rigid mode): the
+/// position states scaled by their frequency make A = [0 W; -W -D] with entries no larger than
+/// the highest kept frequency, where the nodal state_space() has M^-1 K (1e9 at 6 elements):
+/// Markov parameters and zeros are well posed here. Keeping the K lowest flexible modes
+/// (modal truncation) gives a design model of 2 (K + 1) states; what the dropped modes held is
+/// reported.
+struct ModalModel {
+  LinearModel model;
+  Eigen::VectorXd kept_frequencies_rad_s, dropped_frequencies_rad_s;  ///< Flexible modes.
+  /// Per output (rows) and dropped mode (columns): the residue r = (c phi)(phi^T e_theta) of the
+  /// mode's term r / (s^2 + 2 zeta w s + w^2) in the transfer function.
+  Eigen::MatrixXd dropped_residues;
+  /// Per output: the dropped modes' static gain sum r / w^2 (the low-frequency error of the
+  /// truncation), and sum |r| / (2 zeta w^2 sqrt(1 - zeta^2)) (|r| / w^2 for zeta >= 1/sqrt 2),
+  /// the sum of the dropped terms' peak gains: an H-infinity bound of the error when the damping
+  /// of the dropped modes is modal (infinite for an undamped dropped mode).
+  Eigen::VectorXd static_error, hinf_error_bound;
+};
+
 class FlexibleLinkModel {
  public:
   /// Throws std::invalid_argument for invalid parameters or elements < 1.
@@ -59,6 +81,13 @@ class FlexibleLinkModel {
   /// State space of seed eq. (2.12) with x = [q; q'] and input tau [N m]; outputs in the
   /// order given (default: tip).
   LinearModel state_space(const std::vector<OutputChannel>& outputs = {OutputChannel::kTip}) const;
+  /// The same model in modal coordinates, optionally truncated (see ModalModel).
+  /// flexible_modes < 0 keeps every mode (the transfer functions equal state_space()'s); 0..dofs()-1
+  /// keeps the rigid mode and that many of the lowest flexible modes. Throws
+  /// std::invalid_argument for more modes than the model has.
+  ModalModel modal_state_space(
+      const std::vector<OutputChannel>& outputs = {OutputChannel::kTip},
+      int flexible_modes = -1) const;
 
  private:
   PhysicalParams params_;

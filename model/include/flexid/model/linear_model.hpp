@@ -68,6 +68,12 @@ class LinearModel {
 
   /// Optional labels (carried into files and reports).
   std::vector<std::string> state_names, input_names, output_names;
+  /// True for a realization built from physics whose zero entries of A, B, C are exact (the
+  /// finite-element model, nodal or modal), false for a computed one (a ZOH inverse, a fit).
+  /// relative_degree() then judges C A^(r-1) B against its own rounding scale |C| |A|^(r-1) |B|
+  /// rather than against norms (the stiff modes make ||A|| huge while the tip's C A B is genuine).
+  /// Kept by select(), with_output(), balance(), series() and feedback() of such models.
+  bool exact_structure = false;
 
  private:
   Eigen::MatrixXd a_, b_, c_, d_;
