@@ -135,7 +135,7 @@ Eigen::RowVectorXd tip_weights(const model::PhysicalParams& rig) {
   return model::tip_reconstruction_weights(model::FlexibleLinkModel(rig, 1), gauges);
 }
 
-void run(DesignArgs a) {
+void run_design(DesignArgs a) {
   read_task(a);
   model::PhysicalParams params;
   const ident::DesignModel dm = design_model(a, &params);
@@ -260,6 +260,19 @@ void run(DesignArgs a) {
     std::printf("L2 tracking error      %.4g m s^0.5\n", r.l2_error);
   }
   if (a.out.empty() && !a.simulate) throw UsageError("nothing to do: give --out and/or --simulate");
+}
+
+// A design that fails on a many-mode physical model is usually one a reduced model gets right.
+void run(const DesignArgs& a) {
+  try {
+    run_design(a);
+  } catch (const std::domain_error& e) {
+    const bool physical_all_modes = a.modes < 0 && (!a.preset.empty() || a.elements > 1);
+    if (!physical_all_modes) throw;
+    throw std::domain_error(std::string(e.what()) +
+                            "\n  (a physical model designs on all its modes; try the lowest: "
+                            "--modes 2 or --modes 1)");
+  }
 }
 
 void add_common(CLI::App* cmd, std::shared_ptr<DesignArgs> a) {

@@ -1,7 +1,9 @@
 // flexid model: print (or save) the linear model of a rig from its physical parameters.
+#include <complex>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <limits>
 #include <sstream>
 
 #include "command.hpp"
@@ -82,6 +84,16 @@ void run(const ModelArgs& a) {
   const model::LinearModel modal = link.modal_state_space({channel}).model;
   const model::TransferFunction tf = modal.transfer_function();
   const Eigen::VectorXd num = clean(tf.num), den = clean(tf.den);
+  // From a few dozen states the coefficients (products of up to 2N+1 poles ~1e5 rad/s)
+  // overflow a double; poles and zeros are still right.
+  const bool tf_finite = num.allFinite() && den.allFinite();
+  // DC gain from the state space near s = 0 (exact integrator: the rigid mode's pole at 0).
+  double dc = 0.0;
+  {
+    const double w = 1e-9;
+    const std::complex<double> g = modal.frequency_response(w)(0, 0);
+    dc = std::abs(g) > 1e6 ? std::numeric_limits<double>::infinity() : g.real();
+  }
   const Eigen::VectorXcd poles = clean(modal.poles()), zeros = clean(modal.zeros());
   const std::string source = a.params_file.empty() ? "preset " + a.preset : a.params_file;
 
@@ -106,13 +118,15 @@ void run(const ModelArgs& a) {
         {"B", ss.b()},
         {"C", ss.c()},
         {"D", ss.d()},
-        {"num", Eigen::MatrixXd(num.transpose())},
-        {"den", Eigen::MatrixXd(den.transpose())},
         {"poles", roots_matrix(poles)},
         {"zeros", roots_matrix(zeros)},
         {"natural_frequencies_rad_s", Eigen::MatrixXd(link.natural_frequencies_rad_s().transpose())},
         {"rigid_inertia_kg_m2", p.rigid_inertia_kg_m2()},
     };
+    if (tf_finite) {
+      f.details.push_back({"num", Eigen::MatrixXd(num.transpose())});
+      f.details.push_back({"den", Eigen::MatrixXd(den.transpose())});
+    }
     datasets::YamlWriter w;
     datasets::write_model_file(w, f);
     if (a.out.empty()) {
@@ -147,10 +161,13 @@ void run(const ModelArgs& a) {
   print_matrix(os, "Cy", ss.c());
   const Eigen::IOFormat row(6, 0, "  ", "", "", "");
   os << "\ntransfer function " << a.output << "/torque (descending powers of s):\n";
-  os << "  num: " << num.transpose().format(row) << "\n";
-  os << "  den: " << den.transpose().format(row) << "\n";
+  if (tf_finite) {
+    os << "  num: " << num.transpose().format(row) << "\n";
+    os << "  den: " << den.transpose().format(row) << "\n";
+  } else {
+    os << "  (the coefficients of this order overflow a double; the poles and zeros are exact)\n";
+  }
   os << "poles:\n" << complex_list(poles) << "zeros:\n" << complex_list(zeros);
-  const double dc = ss.dc_gain();
   os << "DC gain: " << dc << (std::isinf(dc) ? " (integrator: the arm is free to rotate)" : "") << "\n";
   if (a.out.empty()) {
     std::cout << os.str();

@@ -294,7 +294,12 @@ InversionPlan plan_stable_inversion(const model::TransferFunction& g, const Inve
     os << "plan_stable_inversion: the " << pr.p << " constraints (" << pr.n_i << " at t = 0, "
        << pr.n_f << " at tf, " << pr.n_u << " unstable zero(s)"
        << (task.hold_after_tf ? " at t = 0 and tf" : "") << ") are dependent (condition "
-       << plan.condition_number << "): the plan cannot meet them";
+       << plan.condition_number << "): the plan cannot meet them. Unstable zeros:";
+    for (Eigen::Index i = 0; i < pr.zeros.size(); ++i) {
+      if (plan.zero_unstable[i]) os << " " << pr.zeros(i);
+    }
+    os << " rad/s; the rows of a zero far beyond the others (|z| tf >> 1) are nearly those of its"
+          " neighbours: design on a model without it (fewer modes, a higher fast-zero ratio)";
     throw std::domain_error(os.str());
   }
   const Eigen::VectorXd c = bern * svd.solve(re);

@@ -501,7 +501,7 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
   }
   if (doc.has("design")) {
     const YamlReader d = doc.child("design");
-    require_known_keys(d, {"preset", "model"});
+    require_known_keys(d, {"preset", "model", "elements", "modes"});
     if (d.has("preset") && d.has("model")) {
       throw std::invalid_argument(d.where("model") + ": give design.preset or design.model, not both");
     }
@@ -511,9 +511,23 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
       std::filesystem::path mp = d.text("model");
       if (mp.is_relative()) mp = std::filesystem::path(doc.file()).parent_path() / mp;
       f.design_model_file = mp.string();
+      // A physical model file may be designed at other elements, on its lowest modes.
+      ident::DesignConversionOptions co;
+      if (d.has("elements")) {
+        co.elements = d.integer("elements");
+        if (co.elements < 1) throw std::invalid_argument(d.where("elements") + ": must be >= 1");
+      }
+      if (d.has("modes")) {
+        co.flexible_modes = d.integer("modes");
+        if (co.flexible_modes < 0) throw std::invalid_argument(d.where("modes") + ": must be >= 0");
+      }
       try {
-        f.design_model = ident::design_model(datasets::load_model_file(f.design_model_file), {},
-                                             f.design_model_file);
+        const datasets::ModelFile file = datasets::load_model_file(f.design_model_file);
+        if ((d.has("elements") || d.has("modes")) && file.kind != datasets::ModelKind::kPhysical) {
+          throw std::invalid_argument("design.elements and design.modes apply to physical models, "
+                                      "this is a " + datasets::to_string(file.kind) + " model");
+        }
+        f.design_model = ident::design_model(file, co, f.design_model_file);
       } catch (const std::exception& e) {
         throw std::invalid_argument(d.where("model") + ": " + e.what());
       }

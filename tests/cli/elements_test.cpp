@@ -1,0 +1,122 @@
+// The physical model at any number of elements: `flexid model` for every output from 1 to 32
+// elements, and designs on a many-element model's lowest modes (--modes, design.modes) that run
+// on the simulated 8-element rig as well as the one-element design.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+
+#include "cli_runner.hpp"
+
+namespace flexid {
+namespace {
+
+using test::CommandResult;
+using test::run_flexid;
+
+TEST(CliElements, ModelPrintsPolesAndZerosForEveryOutputFromOneToThirtyTwoElements) {
+  for (int n : {1, 3, 5, 7, 12, 32}) {
+    for (const char* out : {"tip", "hub", "gauge1", "gauge2", "gauge3"}) {
+      const CommandResult r = run_flexid("model --preset ist --elements " + std::to_string(n) +
+                                         " --output " + out);
+      ASSERT_EQ(r.exit_code, 0) << n << " " << out << "\n" << r.output;
+      EXPECT_NE(r.output.find("zeros:"), std::string::npos) << n << " " << out;
+      EXPECT_EQ(r.output.find("nan"), std::string::npos) << n << " " << out;
+    }
+  }
+}
+
+// Per controller: rms tracking error of a scenario run, from its summary.csv ("" when it did not
+// pass).
+std::map<std::string, double> scenario_rms(const test::TempDir& dir, const std::string& design,
+                                           const std::string& tag) {
+  const std::string file = dir.file(tag + ".yaml"), out = dir.file(tag);
+  std::ofstream(file) << "name: " << tag << "\nplant: {preset: ist-rig, elements: 8}\n"
+                      << "design: {model: physical.yaml" << design << "}\n"
+                      << "task:\n  tip_final_m: -0.35\n  tf_s: 2.7\n  duration_s: 4\n"
+                      << "  path: {kind: smooth_step, yf: -0.35, wd: 7, speed: 1}\n"
+                      << "controllers:\n  inversion: {type: inversion}\n  pf-imc: {type: pf-imc}\n"
+                      << "scenarios:\n  nominal: {}\n";
+  const CommandResult r = run_flexid("scenarios run " + file + " --out " + out);
+  EXPECT_TRUE(r.exit_code == 0 || r.exit_code == 1) << r.output;
+  std::map<std::string, double> rms;
+  std::ifstream csv(out + "/summary.csv");
+  std::string line;
+  std::getline(csv, line);  // controller,scenario,repetition,seed,rms_error_m,...,pass,...
+  while (std::getline(csv, line)) {
+    std::stringstream ss(line);
+    std::string cells[10];
+    for (auto& c : cells) std::getline(ss, c, ',');
+    if (cells[9] == "pass") rms[cells[0]] = std::stod(cells[4]);
+  }
+  return rms;
+}
+
+TEST(CliElements, DesignsOnTheLowestModesOfAnEightElementModelTrackTheEightElementRig) {
+  test::TempDir dir;
+  ASSERT_EQ(run_flexid("model --preset ist-rig --format yaml --out " + dir.file("physical.yaml"))
+                .exit_code,
+            0);
+  const auto one = scenario_rms(dir, ", elements: 1", "one");
+  const auto full = scenario_rms(dir, ", elements: 8", "full");
+  const auto two = scenario_rms(dir, ", elements: 8, modes: 2", "two");
+  // Measured (rms tracking error on the 8-element rig): inversion 0.680 mm from one element,
+  // 0.686 mm from 8 elements, 0.680 mm from 8 elements' two lowest modes; pf-imc from one
+  // element trips the rig's deflection limit (the 8-element rig's higher modes), from 8
+  // elements 0.95 mm and from their two lowest modes 0.97 mm.
+  ASSERT_TRUE(one.count("inversion"));
+  ASSERT_TRUE(full.count("inversion"));
+  ASSERT_TRUE(two.count("inversion"));
+  EXPECT_LE(full.at("inversion"), 1.05 * one.at("inversion"));
+  EXPECT_LE(two.at("inversion"), 1.05 * one.at("inversion"));
+  ASSERT_TRUE(full.count("pf-imc"));
+  ASSERT_TRUE(two.count("pf-imc"));
+  EXPECT_LT(two.at("pf-imc"), 2e-3);
+  EXPECT_LT(full.at("pf-imc"), 2e-3);
+}
+
+TEST(CliElements, DesignModesTruncatesAndReportsWhatTheDroppedModesHeld) {
+  test::TempDir dir;
+  const CommandResult r =
+      run_flexid("design inversion --preset ist-rig --elements 8 --modes 2 --yf 0.3 --tf 1.5 "
+                 "--out " + dir.file("c.yaml"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("modal truncation: kept the rigid mode and 2 flexible mode(s)"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("peak bound"), std::string::npos) << r.output;
+  // More modes than the elements have, and --modes on a model that is not physical.
+  const CommandResult many = run_flexid("design inversion --preset ist-rig --elements 2 --modes 9 "
+                                        "--yf 0.3 --tf 1.5 --out " + dir.file("d.yaml"));
+  EXPECT_EQ(many.exit_code, 2);
+  EXPECT_NE(many.output.find("2 element(s) have 4"), std::string::npos) << many.output;
+  ASSERT_EQ(run_flexid("identify oe " + std::string(FLEXID_SOURCE_DIR) +
+                       "/datasets/ist-prbs.csv --out " + dir.file("oe.yaml"))
+                .exit_code,
+            0);
+  const CommandResult poly = run_flexid("design inversion --model " + dir.file("oe.yaml") +
+                                        " --modes 2 --kp 0 --kv 0 --yf 0.3 --tf 1.5 --out " +
+                                        dir.file("e.yaml"));
+  EXPECT_EQ(poly.exit_code, 2);
+  EXPECT_NE(poly.output.find("--modes applies to physical models"), std::string::npos)
+      << poly.output;
+}
+
+TEST(CliElements, AFailingManyModeDesignSaysWhichZerosAndSuggestsFewerModes) {
+  test::TempDir dir;
+  const CommandResult r = run_flexid("design inversion --preset ist-rig --elements 4 --yf 0.3 "
+                                     "--tf 1.5 --out " + dir.file("c.yaml"));
+  if (r.exit_code == 0) GTEST_SKIP() << "the 4-element plan is solvable now";
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("Unstable zeros:"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--modes 2"), std::string::npos) << r.output;
+  EXPECT_EQ(run_flexid("design inversion --preset ist-rig --elements 4 --modes 2 --yf 0.3 --tf 1.5 "
+                       "--out " + dir.file("c.yaml"))
+                .exit_code,
+            0);
+}
+
+}  // namespace
+}  // namespace flexid
