@@ -36,6 +36,36 @@ void BM_InversionDesignWithTables(benchmark::State& s) {
 }
 BENCHMARK(BM_InversionDesignWithTables)->Unit(benchmark::kMicrosecond);
 
+const std::vector<model::OutputChannel> kAllOutputs = {
+    model::OutputChannel::kTip, model::OutputChannel::kHub, model::OutputChannel::kGauge1,
+    model::OutputChannel::kGauge2, model::OutputChannel::kGauge3};
+
+// What `flexid model --elements 32` computes (issue 13, target < 50 ms): the FE matrices, the
+// modal realization and the tip's poles and zeros.
+void BM_ModelThirtyTwoElementsPolesAndZeros(benchmark::State& s) {
+  for (auto _ : s) {
+    const model::FlexibleLinkModel link(model::preset("ist"), 32);
+    const model::LinearModel m = link.modal_state_space({model::OutputChannel::kTip}).model;
+    benchmark::DoNotOptimize(m.poles());
+    benchmark::DoNotOptimize(m.zeros());
+  }
+}
+BENCHMARK(BM_ModelThirtyTwoElementsPolesAndZeros)->Unit(benchmark::kMillisecond);
+
+// A design on an 8-element model's two lowest modes (target < 50 ms): FE model, modal
+// truncation, stable-inversion plan and tables.
+void BM_InversionDesignEightElementsTwoModes(benchmark::State& s) {
+  control::InversionDesignOptions o;
+  o.task.tf_s = 2.7;
+  o.task.yf = -0.35;
+  for (auto _ : s) {
+    const model::FlexibleLinkModel link(model::preset("ist-rig"), 8);
+    const model::LinearModel g = link.modal_state_space(kAllOutputs, 2).model;
+    benchmark::DoNotOptimize(control::design_inversion(g, o));
+  }
+}
+BENCHMARK(BM_InversionDesignEightElementsTwoModes)->Unit(benchmark::kMillisecond);
+
 void BM_PlannedTrajectoryClosedForm(benchmark::State& s) {
   const model::LinearModel g = ist();
   control::InversionTask t;
