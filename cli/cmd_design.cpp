@@ -267,7 +267,7 @@ void run(const DesignArgs& a) {
   try {
     run_design(a);
   } catch (const std::domain_error& e) {
-    const bool physical_all_modes = a.modes < 0 && (!a.preset.empty() || a.elements > 1);
+    const bool physical_all_modes = a.modes < 0 && a.elements > 1;
     if (!physical_all_modes) throw;
     throw std::domain_error(std::string(e.what()) +
                             "\n  (a physical model designs on all its modes; try the lowest: "

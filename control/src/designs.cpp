@@ -414,6 +414,24 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
   const double t_end = std::max(out.plan.settle_time_s, o.task.tf_s) + o.tail_s;
   out.u_table = out.plan.tabulate_input(d.ts, t_end);
   const int samples = static_cast<int>(out.u_table.size());
+  {
+    // A plan whose input does not come to rest after tf (the seed's eq. 3.20 conditions leave
+    // the unstable zero dynamics free there: 1e83 N m by 3.6 s) must never reach a rig.
+    const int k_tf = std::min(samples, static_cast<int>(std::ceil(o.task.tf_s / d.ts)) + 1);
+    const double during = k_tf > 0 ? out.u_table.head(k_tf).cwiseAbs().maxCoeff() : 0.0;
+    const double after =
+        samples > k_tf ? out.u_table.tail(samples - k_tf).cwiseAbs().maxCoeff() : 0.0;
+    if (!out.u_table.allFinite() || after > 10.0 * during) {
+      std::ostringstream os;
+      os << "design_inversion: the planned input does not come to rest after tf: max |u| = "
+         << during << " until tf = " << o.task.tf_s << " s, " << after << " after it (to "
+         << t_end << " s)"
+         << (o.task.hold_after_tf ? "" : "; the plan does not hold the unstable zero dynamics "
+                                         "at rest after tf (seed eq. 3.20's conditions): use the "
+                                         "default conditions");
+      throw std::domain_error(os.str());
+    }
+  }
   // theta_d and theta_d' from the model state along the plan, in closed form (see
   // planned_trajectory; an RK4 replay only for plans not exactly trackable from rest). The
   // joint-input variant needs no state: its planned input is theta_r itself.

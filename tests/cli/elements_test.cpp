@@ -3,6 +3,7 @@
 // on the simulated 8-element rig as well as the one-element design.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -116,6 +117,20 @@ TEST(CliElements, AFailingManyModeDesignSaysWhichZerosAndSuggestsFewerModes) {
                        "--out " + dir.file("c.yaml"))
                 .exit_code,
             0);
+}
+
+TEST(CliElements, ASeedConstraintPlanWhoseTorqueDivergesAfterTfIsRefusedAndNothingWritten) {
+  // Seed eq. (3.20)'s 12 conditions leave the unstable zero dynamics free after tf: the torque
+  // table grew to 1.2e83 N m by its end and was written without a word.
+  test::TempDir dir;
+  const std::string out = dir.file("c.yaml");
+  const CommandResult r = run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 "
+                                     "--seed-constraints --out " + out);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("does not come to rest after tf"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  // The default conditions hold it at rest.
+  EXPECT_EQ(run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 --out " + out).exit_code, 0);
 }
 
 }  // namespace
