@@ -166,12 +166,16 @@ void run_design(DesignArgs a) {
     o.joint_pole_rad_s = a.pole;
     if (joint_loop_model) joint_loop_options(a, dm, o);
     if (!joint_loop_model && control::find_output(g, "hub") < 0 && (a.kp != 0 || a.kv != 0)) {
-      throw UsageError(
-          (a.model_file.empty() ? std::string("the model") : a.model_file) +
-          " has no joint-angle output (joint_angle_rad): the torque-input inversion closes its "
-          "joint PD on the planned joint angle (seed sec. 3.3.1). Use a model with the joint "
-          "angle (flexid greybox), a joint-loop model with --joint-input (seed ch. 5), or "
-          "--kp 0 --kv 0 for the feedforward torque alone");
+      // A tip-only torque model (identified OE): the joint PD (seed sec. 3.3.1) follows the
+      // rigid-body angle of the planned tip over the rig's r + L, exact where the beam is at
+      // rest, as the observers reconstruct the tip from the rig's encoder and gauges.
+      o.rigid_radius_m = params.hub_radius_m + params.beam_length_m;
+      std::fprintf(stderr,
+                   "note: %s has no joint-angle output: the joint PD follows theta_d = y_d / "
+                   "(r + L) = y_d / %.4g m (the rig's %s; exact at rest, off by the deflection "
+                   "during the motion); --kp 0 --kv 0 for the feedforward torque alone\n",
+                   a.model_file.empty() ? "the model" : a.model_file.c_str(), o.rigid_radius_m,
+                   a.sim_preset.c_str());
     }
     const control::InversionDesign d = control::design_inversion(g, o);
     std::fprintf(stderr,

@@ -403,8 +403,13 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
     d.kp = out.joint_gains.kp;
     d.kv = out.joint_gains.kv;
   } else {
-    if (hub < 0 && (o.kp != 0 || o.kv != 0)) {
-      throw std::domain_error("design_inversion: the joint PD needs a 'hub' output (or kp = kv = 0)");
+    if (hub < 0 && (o.kp != 0 || o.kv != 0) && !(o.rigid_radius_m > 0.0)) {
+      throw std::domain_error(
+          "design_inversion: the joint PD needs a 'hub' output, a rigid radius (theta_d = "
+          "y_d / (r + L)) or kp = kv = 0");
+    }
+    if (!std::isfinite(o.rigid_radius_m) || o.rigid_radius_m < 0.0) {
+      throw std::invalid_argument("design_inversion: rigid_radius_m must be >= 0 and finite");
     }
     out.planned_model = plant;
     d.kp = o.kp;
@@ -451,6 +456,11 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
     for (int k = 0; k < samples; ++k) {
       out.theta_table(k) = ch.dot(x.row(k));
       out.theta_rate_table(k) = cha.dot(x.row(k));
+    }
+  } else if (o.rigid_radius_m > 0.0) {
+    for (int k = 0; k < samples; ++k) {
+      out.theta_table(k) = out.y_table(k) / o.rigid_radius_m;
+      out.theta_rate_table(k) = out.plan.output(k * d.ts, 1) / o.rigid_radius_m;
     }
   }
   d.u = d.joint_input ? Eigen::VectorXd::Zero(samples) : out.u_table;

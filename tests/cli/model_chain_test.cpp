@@ -224,7 +224,7 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
       {m.refined, step, {"inversion", "pf-imc --wd 7"}},
       {m.live_rls, step, {"inversion", "pf-imc --wd 7"}},
       {m.armax_joint, kData + "ist-joint-prbs-kp45.csv", {"inversion --joint-input"}},
-      {m.oe, kData + "ist-prbs.csv", {"pf-imc --wd 7", "inversion --kp 0 --kv 0"}},
+      {m.oe, kData + "ist-prbs.csv", {"pf-imc --wd 7", "inversion", "inversion --kp 0 --kv 0"}},
   };
   int k = 0;
   for (const Case& c : cases) {
@@ -257,6 +257,31 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
     r = run_flexid("scenarios run " + scenario + " --out " + dir.file("sc" + std::to_string(k)));
     EXPECT_EQ(r.exit_code, 0) << r.output;
   }
+}
+
+TEST(ModelChain, ATipOnlyTorqueModelGivesAnInversionWhoseJointPdFollowsTheRigidAngle) {
+  // An OE model of torque -> tip has no joint angle for the PD of seed sec. 3.3.1; it follows
+  // theta_d = y_d / (r + L) of the rig (0.575 m for ist-rig), exact at rest, and the arm ends
+  // where the plan does.
+  test::TempDir dir;
+  const std::string oe = dir.file("oe.json"), ctrl = dir.file("inv.yaml");
+  ASSERT_EQ(run_flexid("identify oe " + kData + "ist-prbs.csv --max-iterations 1000 --out " + oe)
+                .exit_code,
+            0);
+  const CommandResult r = run_flexid("design inversion --model " + oe +
+                                     " --yf -0.35 --tf 2.7 --simulate --out " + ctrl);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("y_d / 0.575 m"), std::string::npos) << r.output;
+  const datasets::YamlReader c = datasets::YamlReader::open(ctrl);
+  const Eigen::MatrixXd theta = c.matrix("theta_table"), y = c.matrix("y_table");
+  ASSERT_EQ(theta.size(), y.size());
+  EXPECT_NEAR(theta(theta.size() - 1), -0.35 / 0.575, 1e-9);  // at rest: the rigid angle
+  EXPECT_NEAR(theta(0), 0.0, 1e-12);
+  // Run on the nonlinear simulated rig: it ends near yf (measured 0.40 mm stationary error).
+  const std::size_t at = r.output.find("stationary error");
+  ASSERT_NE(at, std::string::npos) << r.output;
+  EXPECT_LT(std::stod(r.output.substr(r.output.find_first_of("0123456789", at))), 0.002)
+      << r.output;
 }
 
 TEST(ModelChain, TheCommandsOfTheModelFileIssueWorkOrSayWhatIsMissing) {

@@ -92,6 +92,11 @@ struct InversionDesignOptions {
   /// tip). The plan is made on it as it is (no hub output needed) and runs under joint_kp,
   /// joint_kv (required > 0): the gains it was identified with.
   bool model_is_joint_loop = false;
+  /// A torque model without a hub output (an identified tip-only model): when > 0, the joint PD
+  /// follows the rigid-body angle theta_d = y_d / rigid_radius_m (tip radius r + L of the rig),
+  /// exact wherever the beam is at rest (t = 0, after tf) and within the deflection in between;
+  /// 0: such a model needs kp = kv = 0.
+  double rigid_radius_m = 0.0;
   double rate_filter_s = 0.002;  ///< Encoder-rate filter time constant.
   /// Tables run to max(settle time, tf) + this.
   double tail_s = 0.5;
