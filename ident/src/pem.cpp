@@ -500,6 +500,23 @@ void stabilize_tail(VectorXd& theta, int nc) {
   if (max_root_modulus(c) > 1.0 - 1e-4) theta.tail(nc) = stabilize(c, 1e-4).tail(nc);
 }
 
+/// The coordinates Levenberg-Marquardt runs in: difference-basis coefficients alpha of the lag
+/// coefficients theta = M alpha (see difference_basis).
+struct DifferenceCoordinates {
+  MatrixXd basis;
+  VectorXd to_lag(const VectorXd& alpha) const { return basis * alpha; }
+  VectorXd to_difference(const VectorXd& theta) const {
+    return basis.triangularView<Eigen::Upper>().solve(theta);
+  }
+  /// Keeps the monic polynomial of the last `count` lag coefficients (C, F) stable, in alpha.
+  void stabilize(VectorXd& alpha, int count) const {
+    VectorXd th = to_lag(alpha);
+    const VectorXd before = th;
+    stabilize_tail(th, count);
+    if (th != before) alpha = to_difference(th);
+  }
+};
+
 /// OE starting values [b, f]: ARX(nf, nb, nk), then up to five Steiglitz-McBride passes (ARX on
 /// data prefiltered by 1/F), keeping the lowest output-error cost.
 VectorXd steiglitz_mcbride(const VectorXd& u, const VectorXd& y, int nb, int nf, int nk, int t0) {
@@ -543,8 +560,7 @@ Information iterate_armax(const VectorXd& u, const VectorXd& y, const Polynomial
                           int t0, const ArmaxOptions& o, VectorXd& theta, FitReport& report) {
   const Eigen::Index n = y.size();
   const int na = o.na, nb = o.nb, nc = o.nc, nk = o.nk;
-  const auto enforce_stable_c = [&](VectorXd& th) { stabilize_tail(th, nc); };
-  enforce_stable_c(theta);
+  stabilize_tail(theta, nc);
 
   // One-step prediction error e = (A y - B u)/C: the equation error first, then 1/C. (Not
   // A (y/C) - B (u/C): at 1 kHz, with C's roots near z = 1 like A's, y/C is ~1e6 times y and
@@ -561,12 +577,10 @@ Information iterate_armax(const VectorXd& u, const VectorXd& y, const Polynomial
   // The iteration runs on the difference-basis coefficients alpha (theta = M alpha).
   const std::vector<Block> jacobian_blocks = {
       {&yf, 1, na, 1.0}, {&uf, nk, nb, -1.0}, {&ef, 1, nc, -1.0}};
+  const DifferenceCoordinates coords{difference_basis(jacobian_blocks)};
+  const auto to_lag = [&](const VectorXd& alpha) { return coords.to_lag(alpha); };
   Information info;
-  info.basis = difference_basis(jacobian_blocks);
-  const auto to_lag = [&](const VectorXd& alpha) -> VectorXd { return info.basis * alpha; };
-  const auto to_difference = [&](const VectorXd& th) -> VectorXd {
-    return info.basis.triangularView<Eigen::Upper>().solve(th);
-  };
+  info.basis = coords.basis;
   NormalEquationsWorkspace ws;
   VectorXd grad;
   const auto linearize = [&](const VectorXd& alpha) {
@@ -576,14 +590,9 @@ Information iterate_armax(const VectorXd& u, const VectorXd& y, const Polynomial
     ef = nc ? filter(one, m.c, e) : e;
     difference_normal_equations(jacobian_blocks, t0, e.tail(n - t0), info.gram, grad, ws);
   };
-  const auto project = [&](VectorXd& alpha) {
-    VectorXd th = to_lag(alpha);
-    const VectorXd before = th;
-    enforce_stable_c(th);
-    if (th != before) alpha = to_difference(th);
-  };
+  const auto project = [&](VectorXd& alpha) { coords.stabilize(alpha, nc); };
 
-  VectorXd alpha = to_difference(theta);
+  VectorXd alpha = coords.to_difference(theta);
   double cost = evaluate(theta, e);
   report.initial_cost = cost;
   levenberg_marquardt(
@@ -744,13 +753,6 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
   OeFit fit;
   fit.report.method = "oe (prediction error, Levenberg-Marquardt)";
 
-  const auto enforce_stable_f = [&](VectorXd& th) {
-    if (nf == 0) return;
-    VectorXd f(nf + 1);
-    f(0) = 1.0;
-    f.tail(nf) = th.tail(nf);
-    if (max_root_modulus(f) > 1.0 - 1e-4) th.tail(nf) = stabilize(f, 1e-4).tail(nf);
-  };
   VectorXd yhat, e, uf, yhf;
   const auto evaluate = [&](const VectorXd& th, VectorXd& yhat_out, VectorXd& e_out) {
     const PolynomialModel m = with_parameters(structure, th);
@@ -767,12 +769,10 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
 
   // As in fit_armax, the iteration runs on difference-basis coefficients.
   const std::vector<Block> jacobian_blocks = {{&uf, nk, nb, -1.0}, {&yhf, 1, nf, 1.0}};
+  const DifferenceCoordinates coords{difference_basis(jacobian_blocks)};
+  const auto to_lag = [&](const VectorXd& alpha) { return coords.to_lag(alpha); };
   Information info;
-  info.basis = difference_basis(jacobian_blocks);
-  const auto to_lag = [&](const VectorXd& alpha) -> VectorXd { return info.basis * alpha; };
-  const auto to_difference = [&](const VectorXd& th) -> VectorXd {
-    return info.basis.triangularView<Eigen::Upper>().solve(th);
-  };
+  info.basis = coords.basis;
   NormalEquationsWorkspace ws;
   VectorXd grad;
   const auto linearize = [&](const VectorXd& alpha) {
@@ -782,13 +782,8 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
     yhf = nf ? filter(one, m.f, yhat) : yhat;
     difference_normal_equations(jacobian_blocks, t0, e.tail(n - t0), info.gram, grad, ws);
   };
-  const auto project = [&](VectorXd& alpha) {
-    VectorXd th = to_lag(alpha);
-    const VectorXd before = th;
-    enforce_stable_f(th);
-    if (th != before) alpha = to_difference(th);
-  };
-  VectorXd alpha = to_difference(theta);
+  const auto project = [&](VectorXd& alpha) { coords.stabilize(alpha, nf); };
+  VectorXd alpha = coords.to_difference(theta);
   VectorXd yhat_t, e_t;
   levenberg_marquardt(
       alpha, cost, info.gram, grad,
