@@ -7,8 +7,11 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -52,8 +55,16 @@ std::string self_executable() {
   return p.string();
 }
 
+// POSIX shell quoting for commands.sh: words of only safe characters as they are, everything
+// else in single quotes ('\'' for a quote), which the shell takes literally: backticks, $( ),
+// newlines, globs and all. (A list of dangerous characters missed backticks and newlines.)
 std::string quote(const std::string& s) {
-  if (s.find_first_of(" \t'\"$\\;&|<>*?()") == std::string::npos && !s.empty()) return s;
+  const auto safe = [](unsigned char c) {
+    return std::isalnum(c) || std::strchr("_@%+=:,./-", c) != nullptr;
+  };
+  if (!s.empty() && std::all_of(s.begin(), s.end(), [&](char c) { return c != 0 && safe(c); })) {
+    return s;
+  }
   std::string q = "'";
   for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
   return q + "'";

@@ -1,5 +1,9 @@
+#include <sys/wait.h>
+
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include <gtest/gtest.h>
 
@@ -82,6 +86,53 @@ TEST(Pipeline, MissingDataFolderIsAClearError) {
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("nowhere"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("--data"), std::string::npos) << r.output;
+}
+
+TEST(Pipeline, CommandsShQuotesHostilePathsSoTheShellRunsNothingInThem) {
+  // --data folders whose names hold a backtick command and a newline (which the old quoting let
+  // through: `./evil.sh` ran), and $( ), a quote and spaces: the commands.sh written when a stage
+  // fails must hand them to flexid verbatim, never run them.
+  test::TempDir dir;
+  std::ofstream(dir.file("evil.sh")) << "#!/bin/sh\ntouch PWNED1\n";
+  fs::permissions(dir.file("evil.sh"), fs::perms::owner_all);
+  for (const std::string hostile : {"d`./evil.sh`\nx", "d$(touch PWNED2)'q y"}) {
+  const fs::path data = fs::path(dir.file("")) / hostile;
+  fs::create_directories(data);
+  for (const char* f : {"ist-step-validation.csv", "ist-prbs.csv", "ist-joint-prbs-kp45.csv"}) {
+    fs::copy_file(fs::path(FLEXID_SOURCE_DIR) / "datasets" / f, data / f);
+  }
+  std::ofstream(data / "ist-step-identification.csv") << "";  // the greybox stage fails on it
+  const std::string out = dir.file("o") + std::to_string(hostile.size());
+  const pid_t pid = test::spawn_flexid({"pipeline", "--data", data.string(), "--out", out},
+                                       dir.file("pipeline.txt"));
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  EXPECT_NE(WEXITSTATUS(status), 0);
+  std::ifstream in(out + "/commands.sh");
+  ASSERT_TRUE(in) << test::slurp(dir.file("pipeline.txt"));
+  std::string script((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_NE(script.find("greybox"), std::string::npos) << script;
+  // Run the script with flexid replaced by printf: the shell parses every line as sh would.
+  std::string printing;
+  std::istringstream lines(script);
+  for (std::string line; std::getline(lines, line);) printing += line + "\n";
+  std::size_t at = 0;
+  while ((at = printing.find("flexid ", at)) != std::string::npos) {
+    if (at == 0 || printing[at - 1] == '\n') {
+      printing.replace(at, 7, "printf '<%s>' ");
+    }
+    at += 7;
+  }
+  const std::string sh = dir.file("print.sh");
+  std::ofstream(sh) << printing;
+  const std::string cmd = "cd " + dir.file("") + " && sh print.sh > printed.txt 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << printing;
+  EXPECT_FALSE(fs::exists(dir.file("PWNED1")));
+  EXPECT_FALSE(fs::exists(dir.file("PWNED2")));
+  EXPECT_NE(test::slurp(dir.file("printed.txt")).find("<" + (data / "ist-step-identification.csv").string() + ">"),
+            std::string::npos)
+      << test::slurp(dir.file("printed.txt"));
+  }
 }
 
 }  // namespace
