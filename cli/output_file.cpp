@@ -1,5 +1,6 @@
 #include "output_file.hpp"
 
+#include "flexid/datasets/output_file.hpp"
 #include "report_html.hpp"
 
 #include <cstdio>
@@ -10,21 +11,17 @@
 namespace flexid::cli {
 
 void write_output_file(const std::string& path, const std::string& text, bool overwrite) {
-  namespace fs = std::filesystem;
-  if (!overwrite && fs::exists(path)) {
-    throw std::runtime_error(path + ": exists; pass --force to overwrite it");
+  // One writer for every file flexid produces (datasets/output_file.hpp): the former
+  // `path + ".tmp"` here was a predictable name that followed a planted symlink.
+  try {
+    datasets::write_file_atomically(path, text, overwrite);
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    if (what.rfind("refusing to overwrite", 0) == 0) {
+      throw std::runtime_error(path + ": exists; pass --force to overwrite it");
+    }
+    throw;
   }
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw std::runtime_error(path + ": cannot open for writing");
-    f << text;
-    f.flush();
-    if (!f) throw std::runtime_error(path + ": write failed");
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw std::runtime_error(path + ": cannot move the written file into place: " + ec.message());
 }
 
 std::vector<std::string> own_argv() {

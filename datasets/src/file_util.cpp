@@ -1,6 +1,7 @@
 #include "file_util.hpp"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -14,7 +15,7 @@
 #include <sstream>
 #include <stdexcept>
 
-namespace flexid::datasets::detail {
+namespace flexid::datasets {
 namespace fs = std::filesystem;
 
 namespace {
@@ -33,8 +34,9 @@ void write_file_atomically(const std::string& path, std::string_view contents, b
   std::random_device rd;
   const std::string tmp =
       (dir / ("." + target.filename().string() + ".tmp" + std::to_string(rd()))).string();
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0644);
   if (fd < 0) throw std::runtime_error(sys_error("cannot create", tmp));
+  ::fchmod(fd, 0644);  // data files: 0644 whatever the umask
   std::size_t done = 0;
   while (done < contents.size()) {
     const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);
@@ -71,6 +73,17 @@ void write_file_atomically(const std::string& path, std::string_view contents, b
   }
   ::unlink(tmp.c_str());
 }
+
+}  // namespace flexid::datasets
+
+namespace flexid::datasets::detail {
+namespace fs = std::filesystem;
+
+namespace {
+std::string sys_error(const std::string& what, const std::string& path) {
+  return what + " '" + path + "': " + std::strerror(errno);
+}
+}  // namespace
 
 std::string read_whole_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

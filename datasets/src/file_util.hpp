@@ -3,6 +3,8 @@
 #include <string>
 #include <string_view>
 
+#include "flexid/datasets/output_file.hpp"
+
 // OpenCV 4.6 headers trip C++20's deprecated enum arithmetic warning; silence it only here.
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wdeprecated-enum-enum-conversion"
@@ -11,10 +13,8 @@
 
 namespace flexid::datasets::detail {
 
-/// Writes contents to path atomically: a temporary in the same folder, then renamed over path
-/// (overwrite) or hard-linked to it, which fails when path exists (no overwrite), so an
-/// existing file is never replaced by accident and readers never see half a file.
-void write_file_atomically(const std::string& path, std::string_view contents, bool overwrite);
+/// datasets::write_file_atomically (flexid/datasets/output_file.hpp).
+using datasets::write_file_atomically;
 
 /// Whole file as a string; throws std::runtime_error naming the file when it cannot be read.
 std::string read_whole_file(const std::string& path);

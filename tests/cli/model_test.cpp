@@ -1,3 +1,5 @@
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -59,6 +61,41 @@ TEST(FlexidModel, MoreElementsAddStatesAndGaugeOutputsWork) {
   EXPECT_EQ(doc.matrix("A").rows(), 2 * (1 + 2 * 4));
   EXPECT_EQ(doc.matrix("C").cols(), 2 * (1 + 2 * 4));
   EXPECT_EQ(datasets::load_model_file(dir.file("m.yaml")).elements, 4);
+}
+
+TEST(FlexidModel, OutputsNeverFollowAPlantedSymlinkAndAre0644WhateverTheUmask) {
+  // The text and report writer used `OUT.tmp`, a predictable name opened through whatever was
+  // there: a symlink planted under it made `flexid model --out m.txt` write into its target.
+  test::TempDir dir;
+  namespace fs = std::filesystem;
+  const std::string victim = dir.file("victim"), out = dir.file("m.txt");
+  std::ofstream(victim) << "precious\n";
+  fs::create_symlink(victim, out + ".tmp");
+  const test::CommandResult r = test::run_flexid("model --preset ist --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(test::slurp(victim), "precious\n");
+  EXPECT_NE(test::slurp(out).find("poles"), std::string::npos);
+  // A dangling symlink at the output is an existing file: refused without --force, its target
+  // never created; with --force the link itself is replaced.
+  const std::string link = dir.file("link.txt"), target = dir.file("target.txt");
+  fs::create_symlink(target, link);
+  EXPECT_EQ(test::run_flexid("model --preset ist --out " + link).exit_code, 2);
+  EXPECT_FALSE(fs::exists(target));
+  ASSERT_EQ(test::run_flexid("model --preset ist --force --out " + link).exit_code, 0);
+  EXPECT_FALSE(fs::exists(target));
+  EXPECT_FALSE(fs::is_symlink(link));
+  // Mode 0644 under a restrictive umask, for text and YAML outputs alike.
+  for (const std::string& f : {dir.file("p.txt"), dir.file("p.yaml")}) {
+    const std::string format = f.back() == 'l' ? " --format yaml" : "";
+    ASSERT_EQ(std::system(("umask 077 && " + std::string(FLEXID_BINARY) + " model --preset ist" +
+                           format + " --out " + f + " 2>/dev/null")
+                              .c_str()),
+              0);
+    EXPECT_EQ(fs::status(f).permissions() & fs::perms::all,
+              fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read |
+                  fs::perms::others_read)
+        << f;
+  }
 }
 
 TEST(FlexidModel, BadInputEndsWithAClearErrorAndNonZeroExit) {
