@@ -88,7 +88,9 @@ TEST(FlexibleLinkModes, PinnedHubModesConvergeMonotonicallyToTheContinuumFrequen
       EXPECT_GE(w(i), exact[i] * (1 - 1e-9)) << "N=" << n << " mode " << i;
       EXPECT_LE(w(i), previous[i] * (1 + 1e-12)) << "N=" << n << " mode " << i;
       previous[i] = w(i);
-      if (n >= 8) EXPECT_NEAR(w(i), exact[i], 1e-3 * exact[i]) << "N=" << n << " mode " << i;
+      if (n >= 8) {
+        EXPECT_NEAR(w(i), exact[i], 1e-3 * exact[i]) << "N=" << n << " mode " << i;
+      }
     }
   }
 }
@@ -163,7 +165,9 @@ TEST(FlexibleLinkModes, RelativeDegreeAndZerosHoldFromOneToThirtyTwoElementsForE
         ASSERT_NO_THROW(r = m.relative_degree()) << what;
         // Position outputs: C B = 0 exactly; the hub's C A B = (M^-1)_00 > 0 at every N.
         EXPECT_GE(r, 2) << what;
-        if (outputs[o] == OutputChannel::kHub) EXPECT_EQ(r, 2) << what;
+        if (outputs[o] == OutputChannel::kHub) {
+          EXPECT_EQ(r, 2) << what;
+        }
       }
       const LinearModel modal = link.modal_state_space({outputs[o]}).model;
       const std::vector<Complex> z = sorted_by_modulus(modal.zeros());
