@@ -139,6 +139,16 @@ void run_design(DesignArgs a) {
   read_task(a);
   model::PhysicalParams params;
   const ident::DesignModel dm = design_model(a, &params);
+  // A tip position the arm cannot reach is a typo, not a plan (1e6 m was planned and written).
+  const double reach = M_PI * (params.hub_radius_m + params.beam_length_m);
+  if (std::isfinite(a.yf) && std::abs(a.yf) > reach) {
+    throw UsageError("--yf " + std::to_string(a.yf) + " m is beyond the arm's reach: |yf| <= " +
+                     std::to_string(reach) + " m (half a turn of the " +
+                     std::to_string(params.hub_radius_m + params.beam_length_m) + " m arm)");
+  }
+  if (std::isfinite(a.tf) && !(a.tf > 0.0 && a.tf <= 3600.0)) {
+    throw UsageError("--tf " + std::to_string(a.tf) + " s: expected a motion time in (0, 3600] s");
+  }
   const model::LinearModel& g = dm.model;
   const bool joint_loop_model = dm.input == datasets::columns::kJointReference;
   if (joint_loop_model && a.kind != "inversion") {

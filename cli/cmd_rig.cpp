@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "command.hpp"
+#include "option_checks.hpp"
 #include "log_options.hpp"
 #include "safety_options.hpp"
 #include "flexid/datasets/params_io.hpp"
@@ -135,7 +136,9 @@ void run(const RigArgs& a, bool excite) {
 void add_common(CLI::App* cmd, RigArgs& a) {
   cmd->add_option("--backend", a.backend, "sim, sim:fast, udp://HOST:PORT or replay:LOG")
       ->capture_default_str();
-  cmd->add_option("--duration", a.duration_s, "Run length [s]")->capture_default_str();
+  cmd->add_option("--duration", a.duration_s, "Run length [s]")
+      ->capture_default_str()
+      ->check(finite_in(0.0, 86400.0, "s", true));
   cmd->add_flag("--live-rls", a.live_rls,
                 "Run the grey-box RLS (seed eq. 4.50) on the live samples; estimates logged as "
                 "ctrl_rls_* columns, last model saved");
@@ -144,11 +147,18 @@ void add_common(CLI::App* cmd, RigArgs& a) {
   cmd->add_flag("--force", a.force, "Overwrite an existing log");
   cmd->add_option("--preset", a.preset, "Rig parameters for sim (ist, ist-rig)")->capture_default_str();
   cmd->add_option("--params", a.params_file, "Rig parameters YAML instead of a preset");
-  cmd->add_option("--period", a.period_s, "Loop period [s] (sim; udp: the target's)")->capture_default_str();
+  cmd->add_option("--period", a.period_s, "Loop period [s] (sim; udp: the target's)")
+      ->capture_default_str()
+      ->check(finite_in(1e-5, 1.0, "s"));
   add_safety_limit_options(cmd, a.limits);
+  // At least one: with none the encoder zero and gauge offsets are not taken, and the arm
+  // starts wherever it rests (0.97 rad in a test) while the controller assumes 0.
   cmd->add_option("--calibration-samples", a.calibration_samples, "Samples averaged for encoder zero and gauge offsets")
-      ->capture_default_str();
-  cmd->add_option("--gauge-noise", a.gauge_noise, "sim: gauge noise std [1/m]")->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000000));
+  cmd->add_option("--gauge-noise", a.gauge_noise, "sim: gauge noise std [1/m]")
+      ->capture_default_str()
+      ->check(finite_in(0.0, 10.0, "1/m"));
   cmd->add_flag("--no-realtime", a.no_realtime, "Do not request SCHED_FIFO / mlockall");
   add_log_options(cmd, a.replay_log);
 }

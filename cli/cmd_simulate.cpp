@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include "command.hpp"
+#include "option_checks.hpp"
 #include "flexid/datasets/experiment.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/model/simulator.hpp"
@@ -90,7 +91,9 @@ const bool registered = register_command("simulate", [](CLI::App& app) {
   cmd->add_option("--preset", args->preset, "Rig preset: ist or ist-rig")->capture_default_str();
   cmd->add_option("--params", args->params_file, "Parameter file (YAML) instead of a preset");
   cmd->add_option("--input", args->input, kInputHelp)->required();
-  cmd->add_option("--duration", args->duration_s, "Duration [s]")->required()->check(CLI::PositiveNumber);
+  cmd->add_option("--duration", args->duration_s, "Duration [s]")
+      ->required()
+      ->check(finite_in(0.0, 1e5, "s", true));
   cmd->add_option("--out", args->out, "Log file to write (.csv; the sidecar is <log>.yaml)")->required();
   cmd->add_option("--ts", args->ts, "Sample (control) period [s]")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--elements", args->elements, "Hermite finite elements")->capture_default_str()->check(CLI::PositiveNumber);

@@ -1,6 +1,7 @@
 #include "flexid/ident/pem.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -208,7 +209,49 @@ MatrixXd covariance_from_information(const Information& info, double sigma2) {
   return sigma2 * w * inv * w.transpose();
 }
 
-VectorXd fir(const VectorXd& p, const VectorXd& x) { return filter(p, VectorXd::Ones(1), x); }
+/// p(q^-1) x with zero initial conditions, as whole-vector multiply-adds (vectorized; the general
+/// filter() runs sample by sample).
+VectorXd fir(const VectorXd& p, const VectorXd& x) {
+  const Eigen::Index n = x.size();
+  VectorXd y = p.size() > 0 ? VectorXd(p(0) * x) : VectorXd::Zero(n);
+  for (Eigen::Index j = 1; j < p.size() && j < n; ++j) {
+    if (p(j) != 0.0) y.tail(n - j).noalias() += p(j) * x.head(n - j);
+  }
+  return y;
+}
+
+/// x_k / P for K signals at once, P monic (P(0) = 1), zero initial conditions: the K recursions
+/// are independent, so interleaving them fills the pipeline that one recursion leaves waiting on
+/// its previous sample (three cost little more than one).
+template <std::size_t K>
+void all_pole_filter(const VectorXd& p, const std::array<const VectorXd*, K>& in,
+                     const std::array<VectorXd*, K>& out) {
+  const Eigen::Index n = in[0]->size(), np = p.size();
+  for (std::size_t k = 0; k < K; ++k) out[k]->resize(n);
+  const double* a = p.data();
+  std::array<const double*, K> x;
+  std::array<double*, K> y;
+  for (std::size_t k = 0; k < K; ++k) {
+    x[k] = in[k]->data();
+    y[k] = out[k]->data();
+  }
+  const Eigen::Index warm = std::min<Eigen::Index>(n, np - 1);
+  for (Eigen::Index t = 0; t < warm; ++t) {
+    for (std::size_t k = 0; k < K; ++k) {
+      double acc = x[k][t];
+      for (Eigen::Index j = t; j >= 1; --j) acc -= a[j] * y[k][t - j];
+      y[k][t] = acc;
+    }
+  }
+  for (Eigen::Index t = warm; t < n; ++t) {
+    std::array<double, K> acc;
+    for (std::size_t k = 0; k < K; ++k) acc[k] = x[k][t];
+    for (Eigen::Index j = np - 1; j >= 1; --j) {
+      for (std::size_t k = 0; k < K; ++k) acc[k] -= a[j] * y[k][t - j];
+    }
+    for (std::size_t k = 0; k < K; ++k) y[k][t] = acc[k];
+  }
+}
 
 /// Least squares y(t0..N-1) ~ J theta for lag-basis blocks, by the normal equations of the
 /// column-scaled difference-basis J (well enough conditioned there; a start needs no more); the
@@ -540,7 +583,8 @@ VectorXd steiglitz_mcbride(const VectorXd& u, const VectorXd& y, int nb, int nf,
   for (int pass = 0; pass < 5 && nf > 0; ++pass) {
     VectorXd f(nf + 1);
     f << 1.0, theta.tail(nf);
-    const VectorXd yfl = filter(one, f, y), ufl = filter(one, f, u);
+    VectorXd yfl, ufl;
+    all_pole_filter<2>(f, {&y, &u}, {&yfl, &ufl});
     if (!difference_least_squares({{&yfl, 1, nf, -1.0}, {&ufl, nk, nb, 1.0}}, yfl, t0, x)) break;
     VectorXd cand(d);
     cand << x.tail(nb), x.head(nf);
@@ -585,9 +629,13 @@ Information iterate_armax(const VectorXd& u, const VectorXd& y, const Polynomial
   VectorXd grad;
   const auto linearize = [&](const VectorXd& alpha) {
     const PolynomialModel m = with_parameters(structure, to_lag(alpha));
-    yf = nc ? filter(one, m.c, y) : y;
-    uf = nc ? filter(one, m.c, u) : u;
-    ef = nc ? filter(one, m.c, e) : e;
+    if (nc) {
+      all_pole_filter<3>(m.c, {&y, &u, &e}, {&yf, &uf, &ef});
+    } else {
+      yf = y;
+      uf = u;
+      ef = e;
+    }
     difference_normal_equations(jacobian_blocks, t0, e.tail(n - t0), info.gram, grad, ws);
   };
   const auto project = [&](VectorXd& alpha) { coords.stabilize(alpha, nc); };
@@ -777,9 +825,12 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
   VectorXd grad;
   const auto linearize = [&](const VectorXd& alpha) {
     const PolynomialModel m = with_parameters(structure, to_lag(alpha));
-    const VectorXd one = VectorXd::Ones(1);
-    uf = nf ? filter(one, m.f, u) : u;
-    yhf = nf ? filter(one, m.f, yhat) : yhat;
+    if (nf) {
+      all_pole_filter<2>(m.f, {&u, &yhat}, {&uf, &yhf});
+    } else {
+      uf = u;
+      yhf = yhat;
+    }
     difference_normal_equations(jacobian_blocks, t0, e.tail(n - t0), info.gram, grad, ws);
   };
   const auto project = [&](VectorXd& alpha) { coords.stabilize(alpha, nf); };

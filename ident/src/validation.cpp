@@ -407,6 +407,13 @@ Validation validate(const PolynomialModel& m, const Eigen::Ref<const Eigen::Vect
     throw std::invalid_argument("validate: prediction horizon must be >= 1, got " +
                                 std::to_string(o.horizon));
   }
+  if (o.horizon >= y.size()) {
+    // k steps ahead of data that end before k: every "prediction" is the start-up, and the fit
+    // read 100 %.
+    throw std::invalid_argument("validate: prediction horizon k = " + std::to_string(o.horizon) +
+                                " must be below the " + std::to_string(y.size()) +
+                                " samples validated");
+  }
   Validation v;
   v.initial_condition = o.initial_condition;
   ResidualTestOptions ro = o.residual_options;

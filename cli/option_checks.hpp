@@ -1,0 +1,37 @@
+#pragma once
+// Range checks for numeric options: finite values inside a documented range, with a message
+// that names the allowed range (CLI11's Range lets NaN through and PositiveNumber infinity).
+#include <CLI/CLI.hpp>
+
+#include <cmath>
+#include <sstream>
+#include <string>
+
+namespace flexid::cli {
+
+/// min <= value <= max (min < value when open_min), finite.
+inline CLI::Validator finite_in(double min, double max, const std::string& unit = "",
+                                bool open_min = false) {
+  std::ostringstream range;
+  range << (open_min ? "(" : "[") << min << ", " << max << "]" << (unit.empty() ? "" : " ")
+        << unit;
+  const std::string text = range.str();
+  return CLI::Validator(
+      [=](std::string& input) -> std::string {
+        double v = 0.0;
+        try {
+          std::size_t used = 0;
+          v = std::stod(input, &used);
+          if (used != input.size()) return "expected a number in " + text + ", got '" + input + "'";
+        } catch (const std::exception&) {
+          return "expected a number in " + text + ", got '" + input + "'";
+        }
+        if (!std::isfinite(v) || v > max || v < min || (open_min && v == min)) {
+          return "expected a finite value in " + text + ", got " + input;
+        }
+        return {};
+      },
+      "in " + text);
+}
+
+}  // namespace flexid::cli

@@ -1,0 +1,64 @@
+// Numeric options outside their documented range are refused with a message that names the
+// option and the range, and nothing is written (issue 15's "silently accepted" cases).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "cli_runner.hpp"
+
+namespace flexid {
+namespace {
+
+using test::CommandResult;
+using test::run_flexid;
+
+struct BadValue {
+  std::string args, expected;
+};
+
+TEST(CliBadValues, OutOfRangeNumbersAreRefusedNamingTheOptionAndWriteNothing) {
+  test::TempDir dir;
+  const std::string ctrl = dir.file("c.yaml"), out = dir.file("out.csv");
+  ASSERT_EQ(run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 --out " + ctrl).exit_code,
+            0);
+  const std::string run = "rig run --backend sim:fast --no-realtime --controller " + ctrl +
+                          " --out " + out + " ";
+  const std::vector<BadValue> cases = {
+      // Calibration skipped: the arm started at 0.97 rad while the controller assumed 0.
+      {run + "--calibration-samples 0", "--calibration-samples"},
+      {run + "--calibration-samples -1", "--calibration-samples"},
+      {run + "--rate-limit inf", "--rate-limit: expected a finite value in (0, 1e+09] N m/s"},
+      {run + "--rate-limit nan", "--rate-limit"},
+      {run + "--torque-limit 0", "--torque-limit"},
+      {run + "--tip-limit -0.1", "--tip-limit"},
+      {run + "--duration 1e9", "--duration"},
+      {run + "--period 0", "--period"},
+      {"simulate --preset ist --duration 1e9 --out " + out, "--duration: expected a finite value"},
+      {"design inversion --preset ist --yf 1e6 --tf 2 --out " + dir.file("d.yaml"),
+       "beyond the arm's reach"},
+      {"design inversion --preset ist --yf 0.3 --tf -1 --out " + dir.file("d.yaml"), "--tf"},
+  };
+  for (const BadValue& c : cases) {
+    const CommandResult r = run_flexid(c.args);
+    EXPECT_NE(r.exit_code, 0) << c.args << "\n" << r.output;
+    EXPECT_NE(r.output.find(c.expected), std::string::npos) << c.args << "\n" << r.output;
+    EXPECT_FALSE(std::filesystem::exists(out)) << c.args;
+    EXPECT_FALSE(std::filesystem::exists(dir.file("d.yaml"))) << c.args;
+  }
+}
+
+TEST(CliBadValues, APredictionHorizonBeyondTheDataIsRefusedNotScoredAHundredPercent) {
+  test::TempDir dir;
+  const std::string data = std::string(FLEXID_SOURCE_DIR) + "/datasets/ist-prbs.csv";
+  const std::string model = dir.file("oe.yaml");
+  ASSERT_EQ(run_flexid("identify oe " + data + " --orders 2,2,1 --out " + model).exit_code, 0);
+  const CommandResult r = run_flexid("validate " + model + " " + data + " --horizon 100000");
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("horizon k = 100000 must be below"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("100.00 %"), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace flexid
