@@ -147,7 +147,8 @@ void run_design(DesignArgs a) {
                      std::to_string(params.hub_radius_m + params.beam_length_m) + " m arm)");
   }
   if (std::isfinite(a.tf) && !(a.tf > 0.0 && a.tf <= 3600.0)) {
-    throw UsageError("--tf " + std::to_string(a.tf) + " s: expected a motion time in (0, 3600] s");
+    throw UsageError("--tf " + std::to_string(a.tf) +
+                     " s: tf must be > 0 and at most 3600 s (the planned motion's duration)");
   }
   const model::LinearModel& g = dm.model;
   const bool joint_loop_model = dm.input == datasets::columns::kJointReference;
