@@ -209,16 +209,7 @@ MatrixXd covariance_from_information(const Information& info, double sigma2) {
   return sigma2 * w * inv * w.transpose();
 }
 
-/// p(q^-1) x with zero initial conditions, as whole-vector multiply-adds (vectorized; the general
-/// filter() runs sample by sample).
-VectorXd fir(const VectorXd& p, const VectorXd& x) {
-  const Eigen::Index n = x.size();
-  VectorXd y = p.size() > 0 ? VectorXd(p(0) * x) : VectorXd::Zero(n);
-  for (Eigen::Index j = 1; j < p.size() && j < n; ++j) {
-    if (p(j) != 0.0) y.tail(n - j).noalias() += p(j) * x.head(n - j);
-  }
-  return y;
-}
+VectorXd fir(const VectorXd& p, const VectorXd& x) { return filter(p, VectorXd::Ones(1), x); }
 
 /// x_k / P for K signals at once, P monic (P(0) = 1), zero initial conditions: the K recursions
 /// are independent, so interleaving them fills the pipeline that one recursion leaves waiting on
