@@ -1,5 +1,7 @@
+#include <cstdio>
 #include <exception>
 #include <iostream>
+#include <string>
 
 #include "command.hpp"
 
@@ -7,6 +9,23 @@ namespace flexid::cli {
 std::vector<Command>& commands() {
   static std::vector<Command> all;
   return all;
+}
+
+// Error messages quote what the user gave (a CSV header, a file's key, a path): bytes that a
+// terminal would act on (escape sequences, carriage returns) are shown as \xNN instead.
+std::string terminal_safe(const std::string& s) {
+  std::string out;
+  out.reserve(s.size());
+  for (const unsigned char c : s) {
+    if (c == '\n' || c == '\t' || (c >= 0x20 && c != 0x7f)) {
+      out += static_cast<char>(c);
+    } else {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02x", c);
+      out += buf;
+    }
+  }
+  return out;
 }
 }  // namespace flexid::cli
 
@@ -20,7 +39,7 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   } catch (const std::exception& e) {
-    std::cerr << "flexid: " << e.what() << "\n";
+    std::cerr << "flexid: " << flexid::cli::terminal_safe(e.what()) << "\n";
     return 2;
   }
   return 0;

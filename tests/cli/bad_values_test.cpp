@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -58,6 +59,17 @@ TEST(CliBadValues, APredictionHorizonBeyondTheDataIsRefusedNotScoredAHundredPerc
   EXPECT_NE(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("horizon k = 100000 must be below"), std::string::npos) << r.output;
   EXPECT_EQ(r.output.find("100.00 %"), std::string::npos) << r.output;
+}
+
+TEST(CliBadValues, EscapeSequencesFromAJunkHeaderAreShownEscapedNotSentToTheTerminal) {
+  test::TempDir dir;
+  const std::string log = dir.file("junk.csv");
+  std::ofstream(log) << "time_s,\x1b[31mred\x1b[0m\r,tip_m\n0,1,2\n0.001,1,2\n";
+  const CommandResult r = run_flexid("identify oe " + log + " --input nope");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_EQ(r.output.find('\x1b'), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find('\r'), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("\\x1b[31mred\\x1b[0m"), std::string::npos) << r.output;  // \r: trimmed
 }
 
 }  // namespace
