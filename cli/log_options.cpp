@@ -1,5 +1,7 @@
 #include "log_options.hpp"
 
+#include "option_checks.hpp"
+
 #include <cmath>
 #include <iostream>
 #include <sstream>
@@ -32,7 +34,9 @@ void add_log_options(CLI::App* cmd, LogOptions& o) {
                   "gauge1_per_m, tip_m, ...), your own name, or skip");
   cmd->add_option("--ts", o.ts,
                   "Sample period [s]: required when the file has no time_s column (time is then "
-                  "k * ts); checks the period of one that has");
+                  "k * ts); checks the period of one that has")
+      // 1 us to an hour: 1e-12 was taken, and every model then had poles near 1e12 rad/s.
+      ->check(finite_in(1e-6, 3600.0, "s"));
   cmd->add_option("--map", o.map,
                   "NAME=ROLE: read the file's column NAME as the flexid column ROLE, e.g. "
                   "--map t=time_s,u=torque_Nm,enc=joint_angle_rad (repeatable; other columns keep "

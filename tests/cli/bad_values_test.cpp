@@ -40,6 +40,9 @@ TEST(CliBadValues, OutOfRangeNumbersAreRefusedNamingTheOptionAndWriteNothing) {
       {"design inversion --preset ist --yf 1e6 --tf 2 --out " + dir.file("d.yaml"),
        "beyond the arm's reach"},
       {"design inversion --preset ist --yf 0.3 --tf -1 --out " + dir.file("d.yaml"), "--tf"},
+      {"identify arx " + std::string(FLEXID_SOURCE_DIR) + "/datasets/ist-prbs.csv --ts 1e-12 --out " +
+           dir.file("d.yaml"),
+       "--ts: expected a finite value in [1e-06, 3600] s"},
   };
   for (const BadValue& c : cases) {
     const CommandResult r = run_flexid(c.args);
