@@ -27,6 +27,9 @@
 namespace flexid::rig {
 namespace {
 
+// Runs per scenario: 1e9 was accepted (2e9 runs, "forever"); 1e5 is hours of campaign already.
+constexpr int kMaxRepetitions = 100000;
+
 using datasets::YamlReader;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
@@ -171,7 +174,11 @@ Scenario parse_scenario(const YamlReader& in, const std::string& name) {
   }
   if (in.has("repetitions")) {
     s.repetitions = in.integer("repetitions");
-    if (s.repetitions < 1) throw std::invalid_argument(in.where("repetitions") + ": must be >= 1");
+    if (s.repetitions < 1 || s.repetitions > kMaxRepetitions) {
+      throw std::invalid_argument(in.where("repetitions") + ": must be in [1, " +
+                                  std::to_string(kMaxRepetitions) + "], got " +
+                                  std::to_string(s.repetitions));
+    }
   }
   return s;
 }
@@ -589,7 +596,11 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
     }
     if (mc.has("repetitions")) {
       const int r = mc.integer("repetitions");
-      if (r < 1) throw std::invalid_argument(mc.where("repetitions") + ": must be >= 1");
+      if (r < 1 || r > kMaxRepetitions) {
+        throw std::invalid_argument(mc.where("repetitions") + ": must be in [1, " +
+                                    std::to_string(kMaxRepetitions) + "], got " +
+                                    std::to_string(r));
+      }
       for (auto& s : f.scenarios) {
         if (!ss.child(s.name).has("repetitions")) s.repetitions = r;
       }

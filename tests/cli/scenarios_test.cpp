@@ -146,4 +146,22 @@ TEST(ScenariosCli, NegativeDurationAndMissingKeyFailNamingTheKey) {
   EXPECT_FALSE(std::filesystem::exists(dir.file("out")));
 }
 
+TEST(ScenariosCli, ABillionRepetitionsAreRefusedNamingTheKeyNotRunForever) {
+  // `repetitions: 1000000000` was accepted (by --check too) as 2e9 runs.
+  TempDir dir;
+  for (const std::string what : {"scenarios.noisy.repetitions", "monte_carlo.repetitions"}) {
+    std::string text = kFile;
+    if (what == "monte_carlo.repetitions") {
+      text.replace(text.find("  seed: 3\n"), 10, "  seed: 3\n  repetitions: 1000000000\n");
+    } else {
+      text.replace(text.find("    repetitions: 2\n"), 18, "    repetitions: 1000000000\n");
+    }
+    std::ofstream(dir.file("big.yaml")) << text;
+    const auto r = run_flexid("scenarios run " + dir.file("big.yaml") + " --check");
+    EXPECT_EQ(r.exit_code, 2) << what << "\n" << r.output;
+    EXPECT_NE(r.output.find(what + ": must be in [1, 100000], got 1000000000"), std::string::npos)
+        << r.output;
+  }
+}
+
 }  // namespace
