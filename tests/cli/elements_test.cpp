@@ -109,8 +109,9 @@ TEST(CliElements, AFailingManyModeDesignSaysWhichZerosAndSuggestsFewerModes) {
   test::TempDir dir;
   const CommandResult r = run_flexid("design inversion --preset ist-rig --elements 4 --yf 0.3 "
                                      "--tf 1.5 --out " + dir.file("c.yaml"));
-  if (r.exit_code == 0) GTEST_SKIP() << "the 4-element plan is solvable now";
-  EXPECT_EQ(r.exit_code, 2);
+  // The polynomial-coefficient plan cannot solve 4 elements' every mode (18 states); when it
+  // can, this test is to say so.
+  EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("Unstable zeros:"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("--modes 2"), std::string::npos) << r.output;
   EXPECT_EQ(run_flexid("design inversion --preset ist-rig --elements 4 --modes 2 --yf 0.3 --tf 1.5 "
