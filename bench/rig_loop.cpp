@@ -10,7 +10,6 @@
 // Defaults: 60 s (issue 6) and a 1000-period sensor watchdog, so that a platform stall is
 // counted as misses instead of ending the measurement (the 2-period watchdog has its own tests).
 #include <benchmark/benchmark.h>
-#include <time.h>
 
 #include <algorithm>
 #include <cstring>
@@ -27,69 +26,40 @@ namespace {
 double g_duration_s = 60.0;
 int g_sensor_timeout_periods = 1000;
 
-struct Percentiles {
-  double p50 = 0, p99 = 0, p999 = 0, max = 0;
-};
-
-Percentiles percentiles(std::vector<double> v) {
-  Percentiles p;
-  if (v.empty()) return p;
-  std::sort(v.begin(), v.end());
-  auto at = [&](double q) {
-    return v[std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size())))];
-  };
-  p.p50 = at(0.5);
-  p.p99 = at(0.99);
-  p.p999 = at(0.999);
-  p.max = v.back();
-  return p;
-}
-
 void BM_PlatformWakeupLatencyBaseline(benchmark::State& state) {
   using namespace flexid::rig;
   for (auto _ : state) {
-    // In a thread of its own, like the loop, so the SCHED_FIFO policy ends with it.
+    // In a thread of its own, like the loop, so the SCHED_FIFO policy ends with it. The same
+    // measurement `flexid rig check` and every paced run make (rig/realtime.hpp).
     RealtimeStatus rt;
-    std::vector<double> late_us;
-    std::uint64_t misses = 0;
-    const auto periods = static_cast<std::size_t>(g_duration_s * 1000.0);
+    WakeupLatency w;
     std::thread sleeper([&] {
       rt = setup_realtime_thread({.fifo = true, .priority = 80});
-      late_us.reserve(periods);
-      timespec next{};
-      clock_gettime(CLOCK_MONOTONIC, &next);
-      for (std::size_t k = 0; k < periods; ++k) {
-        next.tv_nsec += 1000000;
-        if (next.tv_nsec >= 1000000000) {
-          next.tv_nsec -= 1000000000;
-          ++next.tv_sec;
-        }
-        clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
-        timespec now{};
-        clock_gettime(CLOCK_MONOTONIC, &now);
-        const double us = static_cast<double>(now.tv_sec - next.tv_sec) * 1e6 +
-                          static_cast<double>(now.tv_nsec - next.tv_nsec) * 1e-3;
-        late_us.push_back(us);
-        if (us > 1000.0) ++misses;
-      }
+      w = measure_wakeup_latency(1e-3, g_duration_s);
     });
     sleeper.join();
-    const Percentiles p = percentiles(std::move(late_us));
-    state.counters["wakeups"] = static_cast<double>(periods);
-    state.counters["misses"] = static_cast<double>(misses);
-    state.counters["p50_us"] = p.p50;
-    state.counters["p99_us"] = p.p99;
-    state.counters["p999_us"] = p.p999;
-    state.counters["max_us"] = p.max;
+    state.counters["wakeups"] = static_cast<double>(w.samples);
+    state.counters["misses"] = static_cast<double>(w.over_period);
+    state.counters["p50_us"] = w.p50_us;
+    state.counters["p99_us"] = w.p99_us;
+    state.counters["p999_us"] = w.p999_us;
+    state.counters["max_us"] = w.max_us;
     state.SetLabel(rt.summary());
   }
 }
 BENCHMARK(BM_PlatformWakeupLatencyBaseline)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 
+// Arg 1: protocol v2 (HMAC-SHA-256/128 on every packet, both directions); arg 0: v1 (CRC-32,
+// --insecure). Same run, so the difference is the authentication's cost on the loop.
 void BM_RigLoopAgainstEmulator(benchmark::State& state) {
   using namespace flexid::rig;
   for (auto _ : state) {
+    const bool authenticated = state.range(0) == 1;
+    protocol::Key key{};
+    for (std::size_t i = 0; i < key.size(); ++i) key[i] = static_cast<std::uint8_t>(i * 37 + 11);
     EmulatorOptions eo;
+    eo.insecure = !authenticated;
+    if (authenticated) eo.key = key;
     Emulator emulator(eo);
     std::atomic<bool> stop{false};
     std::thread server([&] {
@@ -100,6 +70,8 @@ void BM_RigLoopAgainstEmulator(benchmark::State& state) {
     u.host = "127.0.0.1";
     u.port = emulator.port();
     u.local_host = "127.0.0.1";
+    u.insecure = !authenticated;
+    if (authenticated) u.key = key;
     UdpBackend udp(u);
     auto ctrl = make_excitation_controller("prbs:amplitude=0.01,hold=0.01", 1e-3);
     const auto log =
@@ -111,6 +83,7 @@ void BM_RigLoopAgainstEmulator(benchmark::State& state) {
     o.limits.sensor_timeout_periods = g_sensor_timeout_periods;
     o.metadata.has_params = true;
     o.metadata.params = eo.rig.params;
+    o.platform_check_s = 0.0;  // The baseline above measures the platform.
     o.print = [](const std::string& s) {
       if (s.rfind("warning", 0) == 0) std::cerr << s << "\n";
     };
@@ -132,7 +105,13 @@ void BM_RigLoopAgainstEmulator(benchmark::State& state) {
     state.SetLabel(r.realtime.summary() + (r.clean ? "" : "; stopped: " + r.stop_reason));
   }
 }
-BENCHMARK(BM_RigLoopAgainstEmulator)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(BM_RigLoopAgainstEmulator)
+    ->ArgName("authenticated")
+    ->Arg(0)
+    ->Arg(1)
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 
 }  // namespace
 

@@ -20,6 +20,7 @@
 #include <sstream>
 
 #include "command.hpp"
+#include "link_options.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
 #include "output_file.hpp"
@@ -37,6 +38,7 @@ struct PipelineArgs {
   int jobs = 2;
   bool force = false;
   bool quick = false;
+  LinkArgs link;
 };
 
 struct Stage {
@@ -287,11 +289,21 @@ void run(const PipelineArgs& a) {
     add("design-" + dsg.name, dsg.title, args,
         [&, dsg] { return designed_from(dsg.model, dsg.model_label); });
   }
+  const bool udp = a.backend.rfind("udp://", 0) == 0;
+  if (udp && a.link.key_file.empty() && !a.link.insecure) {
+    throw UsageError("pipeline: --backend " + a.backend + " needs --key FILE (the rig key, `flexid "
+                     "rig keygen`) or --insecure");
+  }
   for (const Design& dsg : designs) {
     const std::string c = dsg.name;
-    add("run-" + c, c + " on the rig (" + a.backend + ")",
-        {"rig", "run", "--backend", a.backend, "--controller", o("controllers/" + c + ".yaml"),
-         "--duration", fmt(duration_s), "--no-realtime", "--out", o("runs/" + c + ".csv")},
+    std::vector<std::string> run_args = {
+        "rig", "run", "--backend", a.backend, "--controller", o("controllers/" + c + ".yaml"),
+        "--duration", fmt(duration_s), "--no-realtime", "--out", o("runs/" + c + ".csv")};
+    if (udp) {
+      const auto link = link_arguments(a.link);
+      run_args.insert(run_args.end(), link.begin(), link.end());
+    }
+    add("run-" + c, c + " on the rig (" + a.backend + ")", run_args,
         [&, c] { return run_metrics(o("runs/" + c + ".csv"), tf_s); });
   }
   add("scenarios", "robustness scenarios (" + scenario_file.filename().string() + ")",
@@ -367,6 +379,7 @@ const bool registered = register_command("pipeline", [](CLI::App& app) {
   cmd->add_option("--jobs", args->jobs, "Parallel scenario runs")->capture_default_str();
   cmd->add_flag("--force", args->force, "Replace the results in an existing --out folder");
   cmd->add_flag("--quick", args->quick, "Shorter rig runs (for tests)");
+  add_link_options(cmd, args->link, "With --backend ");
   cmd->callback([args] { run(*args); });
 });
 

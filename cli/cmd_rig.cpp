@@ -6,10 +6,13 @@
 #include <memory>
 
 #include "command.hpp"
+#include "link_options.hpp"
 #include "option_checks.hpp"
 #include "log_options.hpp"
 #include "safety_options.hpp"
 #include "flexid/datasets/params_io.hpp"
+#include "flexid/datasets/sha256.hpp"
+#include "flexid/rig/key_file.hpp"
 #include "flexid/rig/loop.hpp"
 #include "flexid/rig/replay_backend.hpp"
 #include "flexid/rig/sim_backend.hpp"
@@ -38,6 +41,8 @@ struct RigArgs {
   double gauge_noise = 0.0;
   std::string rls_model;
   LogOptions replay_log;  ///< replay:LOG from another tool: --map, --ts, --columns, --skip-lines.
+  LinkArgs link;
+  double platform_check_s = 1.0;
 };
 
 std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::PhysicalParams& p) {
@@ -56,7 +61,11 @@ std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::Physic
       o.host = spec.host;
       o.port = spec.port;
       o.period_s = a.period_s;
-      return std::make_unique<rig::UdpBackend>(o);
+      apply_link_options(a.link, o, "flexid rig");
+      auto b = std::make_unique<rig::UdpBackend>(o);
+      std::cerr << "flexid rig: " << b->describe() << ", protocol " << b->protocol_description()
+                << (b->key_id().empty() ? "" : ", key id " + b->key_id()) << "\n";
+      return b;
     }
     case rig::BackendSpec::Kind::kReplay:
       return std::make_unique<rig::ReplayBackend>(
@@ -111,10 +120,11 @@ void run(const RigArgs& a, bool excite) {
     o.metadata.input = a.input;
   } else {
     o.metadata.extra["rig_controller_file"] = a.controller;
-    o.metadata.extra["rig_controller_sha256"] = rig::file_sha256(a.controller);
+    o.metadata.extra["rig_controller_sha256"] = datasets::file_sha256(a.controller);
   }
   o.print = [](const std::string& line) { std::cerr << "flexid rig: " << line << "\n"; };
   o.stop_request = &g_stop;
+  o.platform_check_s = a.platform_check_s;
   std::signal(SIGINT, on_stop_signal);
   std::signal(SIGTERM, on_stop_signal);
   const rig::RunReport r = rig::run_loop(*backend, *controller, o);
@@ -161,6 +171,59 @@ void add_common(CLI::App* cmd, RigArgs& a) {
       ->check(finite_in(0.0, 10.0, "1/m"));
   cmd->add_flag("--no-realtime", a.no_realtime, "Do not request SCHED_FIFO / mlockall");
   add_log_options(cmd, a.replay_log);
+  add_link_options(cmd, a.link);
+  cmd->add_option("--platform-check", a.platform_check_s,
+                  "Paced backends: seconds of wake-up latency measurement before the run (0: skip); "
+                  "the verdict goes to the log")
+      ->capture_default_str()
+      ->check(finite_in(0.0, 60.0, "s"));
+}
+
+struct KeygenArgs {
+  std::string out;
+};
+
+void keygen(const KeygenArgs& a) {
+  const rig::protocol::Key k = rig::write_new_key_file(a.out);
+  std::cout << "rig key written to " << a.out << " (mode 0600), key id "
+            << rig::protocol::key_id(rig::protocol::MacKey(k))
+            << ": give the target the same file (`flexid rig-emulator --key " << a.out << "`)\n";
+}
+
+struct CheckArgs {
+  double period_s = 1e-3;
+  double duration_s = 5.0;
+  int sensor_timeout_periods = rig::SafetyLimits{}.sensor_timeout_periods;
+  bool no_realtime = false;
+};
+
+void check(const CheckArgs& a) {
+  std::cerr << "flexid rig check: measuring wake-up latency for " << a.duration_s << " s at "
+            << a.period_s * 1e3 << " ms...\n";
+  const rig::RealtimeStatus rt = a.no_realtime ? rig::RealtimeStatus{} : rig::setup_realtime_thread({});
+  if (!rt.warning.empty()) std::cerr << "flexid rig check: warning: " << rt.warning << "\n";
+  const rig::WakeupLatency w = rig::measure_wakeup_latency(a.period_s, a.duration_s);
+  const rig::PlatformVerdict v = rig::assess_platform(w, rt, a.sensor_timeout_periods);
+  // Stable key: value lines (docs/rig-protocol.md, "Knowing the platform").
+  std::cout << "period_s: " << a.period_s << "\n"
+            << "samples: " << w.samples << "\n"
+            << "scheduling: " << rt.summary() << "\n"
+            << "rt_kernel: " << (v.rt_kernel ? "yes" : "no") << "\n"
+            << "isolated_cpus: \"" << v.isolated_cpus << "\"\n"
+            << "wakeup_p50_us: " << w.p50_us << "\n"
+            << "wakeup_p99_us: " << w.p99_us << "\n"
+            << "wakeup_p999_us: " << w.p999_us << "\n"
+            << "wakeup_max_us: " << w.max_us << "\n"
+            << "later_than_period: " << w.over_period << "\n"
+            << "holds_period: " << (v.holds_period ? "yes" : "no") << "\n"
+            << "sensor_timeout_periods: " << a.sensor_timeout_periods << "\n"
+            << "holds_sensor_timeout: " << (v.holds_sensor_timeout ? "yes" : "no") << "\n"
+            << "suggested_sensor_timeout_periods: " << v.suggested_sensor_timeout_periods << "\n";
+  std::cerr << "flexid rig check: " << v.summary << "\n";
+  if (!v.advice.empty()) {
+    std::cerr << "flexid rig check: " << v.advice << "\n";
+    std::exit(4);
+  }
 }
 
 const bool registered = register_command("rig", [](CLI::App& app) {
@@ -178,6 +241,29 @@ const bool registered = register_command("rig", [](CLI::App& app) {
   ex_cmd->add_option("--input", ex_args->input, "Excitation spec, e.g. prbs:amplitude=0.05,hold=0.01")
       ->required();
   ex_cmd->callback([ex_args] { run(*ex_args, true); });
+
+  auto kg_args = std::make_shared<KeygenArgs>();
+  auto* kg_cmd = rig_cmd->add_subcommand(
+      "keygen", "Make a rig key file (protocol v2 pre-shared key, mode 0600) for host and target");
+  kg_cmd->add_option("--out", kg_args->out, "Key file to create (never replaces a file)")->required();
+  kg_cmd->callback([kg_args] { keygen(*kg_args); });
+
+  auto ck_args = std::make_shared<CheckArgs>();
+  auto* ck_cmd = rig_cmd->add_subcommand(
+      "check", "Measure this host's wake-up latency (like cyclictest) and say whether it can hold "
+               "the period and the sensor timeout; exit 4 when it cannot");
+  ck_cmd->add_option("--period", ck_args->period_s, "Loop period [s]")
+      ->capture_default_str()
+      ->check(finite_in(1e-5, 1.0, "s"));
+  ck_cmd->add_option("--duration", ck_args->duration_s, "Measurement length [s]")
+      ->capture_default_str()
+      ->check(finite_in(0.01, 3600.0, "s"));
+  ck_cmd->add_option("--sensor-timeout", ck_args->sensor_timeout_periods,
+                     "The rig run's sensor timeout [periods]")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000000));
+  ck_cmd->add_flag("--no-realtime", ck_args->no_realtime, "Measure without SCHED_FIFO / mlockall");
+  ck_cmd->callback([ck_args] { check(*ck_args); });
 });
 
 }  // namespace

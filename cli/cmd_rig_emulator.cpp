@@ -4,6 +4,8 @@
 #include <iostream>
 
 #include "command.hpp"
+#include "option_checks.hpp"
+#include "flexid/rig/key_file.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/rig/emulator.hpp"
 #include "flexid/rig/realtime.hpp"
@@ -25,21 +27,45 @@ struct EmulatorArgs {
   double stall_at_s = -1.0, stall_ms = 0.0;
   double gauge_noise = 0.0;
   bool no_realtime = false;
+  std::string key_file;
+  bool insecure = false;
+  bool listen_public = false;
+  bool no_watchdog = false;
 };
 
 void run(const EmulatorArgs& a) {
   rig::EmulatorOptions o;
   o.rig.params = a.params_file.empty() ? model::preset(a.preset) : datasets::load_params(a.params_file);
   o.rig.simulator.sample_period_s = a.period_s;
-  o.rig.watchdog_s = a.watchdog_ms * 1e-3;
+  o.rig.watchdog_s = a.no_watchdog ? 0.0 : a.watchdog_ms * 1e-3;
+  o.no_watchdog = a.no_watchdog;
   o.rig.gauge_noise_std = a.gauge_noise;
-  const auto colon = a.listen.rfind(':');
-  if (colon == std::string::npos) throw UsageError("--listen expects HOST:PORT, got '" + a.listen + "'");
-  o.listen_host = a.listen.substr(0, colon);
   try {
-    o.listen_port = std::stoi(a.listen.substr(colon + 1));
-  } catch (const std::exception&) {
-    throw UsageError("--listen: bad port in '" + a.listen + "'");
+    const rig::HostPort h = rig::parse_host_port(a.listen, "--listen", true);
+    o.listen_host = h.host;
+    o.listen_port = h.port;
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  o.listen_public = a.listen_public;
+  if (a.insecure && !a.key_file.empty()) throw UsageError("rig-emulator: --key and --insecure exclude each other");
+  if (a.insecure) {
+    o.insecure = true;
+    std::cerr << "flexid rig-emulator: warning: --insecure: protocol v1, the first host that "
+                 "sends a command drives the arm, nothing is authenticated\n";
+  } else if (a.key_file.empty()) {
+    throw UsageError("rig-emulator: protocol v2 needs the rig key: --key FILE (`flexid rig keygen "
+                     "--out FILE`; the host uses the same file), or --insecure for v1");
+  } else {
+    o.key = rig::load_key_file(a.key_file);
+  }
+  if (a.no_watchdog) {
+    std::cerr << "flexid rig-emulator: warning: --no-watchdog: torque stays on when the host "
+                 "stops sending commands (until the peer timeout)\n";
+  }
+  if (a.listen_public) {
+    std::cerr << "flexid rig-emulator: warning: --listen-public: serving the arm on " << a.listen
+              << (o.insecure ? " WITHOUT authentication" : "") << "\n";
   }
   o.duration_s = a.duration_s;
   o.faults.loss_probability = a.loss;
@@ -57,13 +83,20 @@ void run(const EmulatorArgs& a) {
   std::signal(SIGTERM, on_stop);
   std::cout << "flexid rig-emulator: serving " << (a.params_file.empty() ? a.preset : a.params_file)
             << " on " << o.listen_host << ":" << emulator.port() << " every " << a.period_s * 1e3
-            << " ms, watchdog " << a.watchdog_ms << " ms" << std::endl;
+            << " ms, watchdog "
+            << (a.no_watchdog ? std::string("off") : std::to_string(a.watchdog_ms) + " ms")
+            << ", protocol " << (o.insecure ? "v1 (insecure)" : "v2, key id " + emulator.key_id())
+            << std::endl;
   emulator.run(g_stop);
   const rig::EmulatorStats s = emulator.stats();
   std::cout << "flexid rig-emulator: " << s.ticks << " ticks, " << s.sensor_sent << " sensor packets sent, "
             << s.commands.accepted << " commands accepted (" << s.commands.dropped() << " dropped, "
             << s.commands.lost << " lost), " << s.late_commands << " late, " << s.watchdog_trips
-            << " watchdog trips, " << s.overruns << " overruns" << std::endl;
+            << " watchdog trips, " << s.overruns << " overruns; dropped: " << s.commands.unauthenticated
+            << " unauthenticated, " << s.commands.wrong_version << " wrong version, "
+            << s.commands.foreign_peer << " foreign peer, " << s.commands.no_session
+            << " without a session, " << s.commands.short_packets << " short, "
+            << s.sessions_refused << " sessions refused" << std::endl;
   if (s.simulation_fault) {
     std::cout << "flexid rig-emulator: " << s.fault_message.data()
               << " (latched: the rig reported a fault to every session after it)" << std::endl;
@@ -76,17 +109,31 @@ const bool registered = register_command("rig-emulator", [](CLI::App& app) {
   cmd->add_option("--preset", a->preset, "Rig parameters (ist, ist-rig)")->capture_default_str();
   cmd->add_option("--params", a->params_file, "Rig parameters YAML instead of a preset");
   cmd->add_option("--listen", a->listen, "HOST:PORT to serve on (port 0: any)")->capture_default_str();
-  cmd->add_option("--period", a->period_s, "Sample period [s]")->capture_default_str();
+  cmd->add_option("--period", a->period_s, "Sample period [s]")
+      ->capture_default_str()
+      ->check(finite_in(1e-5, 1.0, "s"));
   cmd->add_option("--watchdog-ms", a->watchdog_ms, "Torque off after this long without a command")
-      ->capture_default_str();
-  cmd->add_option("--duration", a->duration_s, "Stop after this device time [s] (0: until SIGINT)");
-  cmd->add_option("--loss", a->loss, "Sensor packet loss probability");
-  cmd->add_option("--duplicate", a->duplicate, "Sensor packet duplication probability");
-  cmd->add_option("--delay-ms", a->delay_ms, "Constant extra delay of sensor packets");
-  cmd->add_option("--jitter-ms", a->jitter_ms, "Uniform extra delay in [0, jitter]");
-  cmd->add_option("--stall-at", a->stall_at_s, "Hang at this device time [s]");
-  cmd->add_option("--stall-ms", a->stall_ms, "... for this long");
-  cmd->add_option("--gauge-noise", a->gauge_noise, "Gauge noise std [1/m]");
+      ->capture_default_str()
+      ->check(finite_in(0.0, 10000.0, "ms", true));
+  cmd->add_flag("--no-watchdog", a->no_watchdog, "No target watchdog (warning; tests only)");
+  cmd->add_option("--key", a->key_file, "Rig key file (protocol v2; the host uses the same)");
+  cmd->add_flag("--insecure", a->insecure, "Protocol v1: no authentication (warning)");
+  cmd->add_flag("--listen-public", a->listen_public,
+                "Allow a --listen address that is not loopback (serves the arm to the network)");
+  cmd->add_option("--duration", a->duration_s, "Stop after this device time [s] (0: until SIGINT)")
+      ->check(finite_in(0.0, 1e6, "s"));
+  cmd->add_option("--loss", a->loss, "Sensor packet loss probability")->check(finite_in(0.0, 1.0, ""));
+  cmd->add_option("--duplicate", a->duplicate, "Sensor packet duplication probability")
+      ->check(finite_in(0.0, 1.0, ""));
+  cmd->add_option("--delay-ms", a->delay_ms, "Constant extra delay of sensor packets")
+      ->check(finite_in(0.0, 200.0, "ms"));
+  cmd->add_option("--jitter-ms", a->jitter_ms, "Uniform extra delay in [0, jitter]")
+      ->check(finite_in(0.0, 200.0, "ms"));
+  cmd->add_option("--stall-at", a->stall_at_s, "Hang at this device time [s]")
+      ->check(finite_in(-1.0, 1e6, "s"));
+  cmd->add_option("--stall-ms", a->stall_ms, "... for this long")->check(finite_in(0.0, 3.6e6, "ms"));
+  cmd->add_option("--gauge-noise", a->gauge_noise, "Gauge noise std [1/m]")
+      ->check(finite_in(0.0, 10.0, "1/m"));
   cmd->add_flag("--no-realtime", a->no_realtime, "Do not request SCHED_FIFO / mlockall");
   cmd->callback([a] { run(*a); });
 });

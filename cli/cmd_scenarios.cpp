@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "command.hpp"
+#include "link_options.hpp"
 #include "safety_options.hpp"
 #include "flexid/rig/scenario.hpp"
 #include "output_file.hpp"
@@ -26,6 +27,7 @@ struct Args {
   rig::SafetyLimits limits;
   double settle_s = rig::ScenarioRunOptions{}.settle_s;
   bool no_realtime = false;
+  LinkArgs link;
 };
 
 void run(const Args& a) {
@@ -40,6 +42,7 @@ void run(const Args& a) {
   o.jobs = a.jobs > 0 ? a.jobs : std::max(1u, std::thread::hardware_concurrency());
   if (!a.backend.empty()) {
     o.backend = a.backend;
+    if (a.backend.rfind("udp://", 0) == 0) apply_link_options(a.link, o.link, "flexid scenarios");
     // Every run's log is kept, beside the summary (never replaced without --force).
     o.log_dir = (std::filesystem::path(a.out) / "logs").string();
     o.overwrite_logs = a.force;
@@ -95,6 +98,7 @@ const bool registered = register_command("scenarios", [](CLI::App& app) {
   add_safety_limit_options(r, args->limits, "With --backend: ");
   r->add_flag("--no-realtime", args->no_realtime,
               "With --backend sim or udp://: do not request SCHED_FIFO / mlockall for the loop");
+  add_link_options(r, args->link, "With --backend ");
   r->callback([args] { run(*args); });
 });
 

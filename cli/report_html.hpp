@@ -60,11 +60,6 @@ void decimate_min_max(std::vector<double>& x, std::vector<double>& y, int max_po
 
 std::string html_escape(std::string_view text);
 
-/// FIPS 180-4 SHA-256 of bytes, as 64 lower-case hex digits.
-std::string sha256_hex(std::string_view bytes);
-/// SHA-256 of a file's contents; throws std::runtime_error naming the file when unreadable.
-std::string sha256_file(const std::string& path);
-
 struct InputFile {
   std::string path;
   std::uintmax_t bytes = 0;

@@ -16,6 +16,15 @@ if(NOT TARGET flexid::opencv_core)
     INTERFACE_INCLUDE_DIRECTORIES "${FLEXID_OPENCV_INCLUDE_DIR}")
 endif()
 
+# libsodium (libsodium-dev): HMAC-SHA-256 of the authenticated rig protocol, its nonces and
+# keys, and the one SHA-256 of file provenance. Found through pkg-config, wrapped once.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(FLEXID_SODIUM REQUIRED IMPORTED_TARGET libsodium>=1.0.18)
+if(NOT TARGET flexid::sodium)
+  add_library(flexid::sodium INTERFACE IMPORTED)
+  target_link_libraries(flexid::sodium INTERFACE PkgConfig::FLEXID_SODIUM)
+endif()
+
 if(BUILD_TESTING)
   find_package(GTest REQUIRED)
 endif()

@@ -4,11 +4,23 @@
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "FLEXID_FUZZ needs clang (libFuzzer): configure with CXX=clang++")
 endif()
-# Only the protocol source: the decoder has no dependencies, so the target builds in seconds.
+# Only the protocol source (and libsodium, uninstrumented, for its HMAC): the target builds in
+# seconds. Both protocol versions; v2 datagrams also "signed" with a test key.
 add_executable(fuzz_rig_protocol fuzz_rig_protocol.cpp ${PROJECT_SOURCE_DIR}/rig/src/protocol.cpp)
 target_include_directories(fuzz_rig_protocol PRIVATE ${PROJECT_SOURCE_DIR}/rig/include)
+target_link_libraries(fuzz_rig_protocol PRIVATE flexid::sodium)
 target_compile_options(fuzz_rig_protocol PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_rig_protocol PRIVATE -fsanitize=fuzzer,address,undefined)
+
+# libFuzzer target for the rig key-file parser (rig/key_file.hpp):
+#   build-fuzz/fuzz/fuzz_rig_key_file -max_total_time=60
+add_executable(fuzz_rig_key_file fuzz_rig_key_file.cpp ${PROJECT_SOURCE_DIR}/rig/src/key_file.cpp
+  ${PROJECT_SOURCE_DIR}/rig/src/protocol.cpp ${PROJECT_SOURCE_DIR}/datasets/src/file_util.cpp)
+target_include_directories(fuzz_rig_key_file PRIVATE ${PROJECT_SOURCE_DIR}/rig/include
+  ${PROJECT_SOURCE_DIR}/datasets/include)
+target_link_libraries(fuzz_rig_key_file PRIVATE flexid::sodium)
+target_compile_options(fuzz_rig_key_file PRIVATE -fsanitize=fuzzer,address,undefined -g)
+target_link_options(fuzz_rig_key_file PRIVATE -fsanitize=fuzzer,address,undefined)
 
 # libFuzzer target for the log readers (datasets/log_import.hpp: files from other tools and
 # flexid logs):

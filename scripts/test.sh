@@ -4,4 +4,4 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$root/scripts/setup.sh"
 cd "$root"
-ctest --test-dir build --output-on-failure -j"$(nproc 2>/dev/null || echo 2)" -LE soak
+ctest --test-dir build --output-on-failure -j"$(nproc 2>/dev/null || echo 2)" -LE "soak|fuzz"

@@ -12,3 +12,8 @@ foreach(folder model datasets ident control rig cli)
     add_subdirectory(${folder})
   endif()
 endforeach()
+
+# Ten minutes of libFuzzer on the rig protocol decoders (issue 14), clang-built in build-fuzz:
+# `ctest -L fuzz`; never in CI (scripts/test.sh excludes the label).
+add_test(NAME fuzz_rig_protocol_10_minutes COMMAND ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh rig_protocol 600)
+set_tests_properties(fuzz_rig_protocol_10_minutes PROPERTIES LABELS fuzz TIMEOUT 1200)

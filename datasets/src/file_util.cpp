@@ -24,7 +24,8 @@ std::string sys_error(const std::string& what, const std::string& path) {
 }
 }  // namespace
 
-void write_file_atomically(const std::string& path, std::string_view contents, bool overwrite) {
+void write_file_atomically(const std::string& path, std::string_view contents, bool overwrite,
+                           unsigned mode) {
   if (!overwrite && fs::exists(path)) {
     throw std::runtime_error("refusing to overwrite existing file '" + path +
                              "' (pass overwrite/--force to replace it)");
@@ -34,9 +35,10 @@ void write_file_atomically(const std::string& path, std::string_view contents, b
   std::random_device rd;
   const std::string tmp =
       (dir / ("." + target.filename().string() + ".tmp" + std::to_string(rd()))).string();
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0644);
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW,
+                        static_cast<mode_t>(mode & 0600));
   if (fd < 0) throw std::runtime_error(sys_error("cannot create", tmp));
-  ::fchmod(fd, 0644);  // data files: 0644 whatever the umask
+  ::fchmod(fd, static_cast<mode_t>(mode));  // data files: 0644 whatever the umask; keys 0600
   std::size_t done = 0;
   while (done < contents.size()) {
     const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);

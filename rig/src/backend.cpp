@@ -20,6 +20,24 @@ const char* to_string(FaultCode c) {
   return "unknown";
 }
 
+const char* to_string(EventKind k) {
+  switch (k) {
+    case EventKind::kShort: return "short";
+    case EventKind::kLong: return "long";
+    case EventKind::kCorrupt: return "corrupt";
+    case EventKind::kWrongVersion: return "wrong_version";
+    case EventKind::kForeignPeer: return "foreign_peer";
+    case EventKind::kUnauthenticated: return "unauthenticated";
+    case EventKind::kHandshake: return "handshake";
+    case EventKind::kDuplicate: return "duplicate";
+    case EventKind::kOutOfOrder: return "out_of_order";
+    case EventKind::kSuperseded: return "superseded";
+    case EventKind::kTimeAnomaly: return "time_anomaly";
+    case EventKind::kCommandEcho: return "command_echo";
+  }
+  return "unknown";
+}
+
 void Backend::latch_fault(FaultCode code, const char* message) {
   if (fault_) return;
   fault_.code = code;
@@ -143,6 +161,26 @@ void Backend::disarm() {
   first_command_ = false;
 }
 
+HostPort parse_host_port(const std::string& text, const std::string& what, bool allow_zero_port) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos || colon == 0) {
+    throw std::invalid_argument(what + " '" + text + "': expected HOST:PORT");
+  }
+  HostPort h;
+  h.host = text.substr(0, colon);
+  const std::string port = text.substr(colon + 1);
+  // Digits only: stoi would take "+5", " 5" and wrap nothing, but 99999 must not become 34463.
+  const bool digits = !port.empty() && port.size() <= 5 &&
+                      port.find_first_not_of("0123456789") == std::string::npos;
+  const int value = digits ? std::stoi(port) : -1;
+  if (!digits || value > 65535 || value < (allow_zero_port ? 0 : 1)) {
+    throw std::invalid_argument(what + " '" + text + "': port '" + port + "' is not a number in " +
+                                (allow_zero_port ? "0..65535 (0: any free port)" : "1..65535"));
+  }
+  h.port = value;
+  return h;
+}
+
 BackendSpec parse_backend_spec(const std::string& spec) {
   BackendSpec b;
   auto bad = [&](const std::string& why) {
@@ -157,18 +195,13 @@ BackendSpec parse_backend_spec(const std::string& spec) {
   if (spec.rfind("udp://", 0) == 0) {
     b.kind = BackendSpec::Kind::kUdp;
     const std::string rest = spec.substr(6);
-    const auto colon = rest.rfind(':');
-    if (colon == std::string::npos || colon == 0) throw bad("missing HOST:PORT");
-    b.host = rest.substr(0, colon);
-    const std::string port = rest.substr(colon + 1);
     try {
-      std::size_t used = 0;
-      b.port = std::stoi(port, &used);
-      if (used != port.size()) throw std::invalid_argument(port);
-    } catch (const std::exception&) {
-      throw bad("port '" + port + "' is not a number");
+      const HostPort h = parse_host_port(rest, "udp://", false);
+      b.host = h.host;
+      b.port = h.port;
+    } catch (const std::invalid_argument& e) {
+      throw bad(std::string(e.what()).substr(7));
     }
-    if (b.port < 1 || b.port > 65535) throw bad("port out of range 1..65535");
     return b;
   }
   if (spec.rfind("replay:", 0) == 0) {

@@ -44,7 +44,7 @@ RawSample EmulatedRig::sample(std::uint64_t sequence) {
   return r;
 }
 
-void EmulatedRig::command(const Command& c, std::uint32_t command_sequence) {
+void EmulatedRig::command(const Command& c, std::uint64_t command_sequence) {
   last_command_sequence_ = command_sequence;
   since_command_s_ = 0.0;
   if (!c.enable) {

@@ -12,7 +12,10 @@
 #include <thread>
 #include <vector>
 
+#include <arpa/inet.h>
+
 #include "flexid/datasets/dataset.hpp"
+#include "flexid/datasets/event_log.hpp"
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/rig/ring_buffer.hpp"
 #include "time_util.hpp"
@@ -92,6 +95,30 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
                                                                        : model::preset("ist")),
                           ts);
 
+  // Know the platform before the device streams (a target would time out the host meanwhile):
+  // the wake-up latency under the loop's own scheduling, then back to the caller's policy.
+  if (backend.paced() && o.platform_check_s > 0.0) {
+    int policy = SCHED_OTHER;
+    sched_param param{};
+    pthread_getschedparam(pthread_self(), &policy, &param);
+    const RealtimeStatus rt = o.realtime ? setup_realtime_thread(o.realtime_request) : RealtimeStatus{};
+    report.platform = measure_wakeup_latency(ts, o.platform_check_s);
+    if (rt.fifo) pthread_setschedparam(pthread_self(), policy, &param);
+    report.platform_verdict = assess_platform(*report.platform, rt, o.limits.sensor_timeout_periods);
+    if (o.print) {
+      o.print("platform: " + report.platform_verdict.summary);
+      if (!report.platform_verdict.advice.empty()) o.print("warning: " + report.platform_verdict.advice);
+    }
+  }
+
+  // Dropped datagrams and rejected samples, from open() on; drained into LOG.events.csv.
+  EventRing events(o.event_capacity);
+  backend.set_event_ring(&events);
+  struct ClearRing {
+    Backend& b;
+    ~ClearRing() { b.set_event_ring(nullptr); }
+  } clear_ring{backend};
+
   backend.open();
   if (o.calibration_samples > 0) report.calibration = backend.calibrate(o.calibration_samples);
   else report.calibration = backend.calibration();
@@ -152,22 +179,74 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
         fmt(report.calibration.gauge_offsets[g]);
   }
   meta.extra["rig_status"] = "running (a log that still says this was not closed cleanly)";
+  backend.describe_link(meta.extra);
+  const std::string events_file = datasets::events_path(o.log_path);
+  meta.extra["rig_events_file"] = events_file;
+  if (report.platform) {
+    const WakeupLatency& w = *report.platform;
+    meta.extra["rig_platform_wakeup_p50_us"] = fmt(w.p50_us);
+    meta.extra["rig_platform_wakeup_p99_us"] = fmt(w.p99_us);
+    meta.extra["rig_platform_wakeup_p999_us"] = fmt(w.p999_us);
+    meta.extra["rig_platform_wakeup_max_us"] = fmt(w.max_us);
+    meta.extra["rig_platform_verdict"] = report.platform_verdict.summary;
+    if (!report.platform_verdict.advice.empty()) {
+      meta.extra["rig_platform_advice"] = report.platform_verdict.advice;
+    }
+  }
   meta.sensors.encoder_counts_per_rev = backend.scaling().encoder_counts_per_rev;
   datasets::LogWriterOptions wo;
   wo.overwrite = o.overwrite;
   wo.flush_interval_s = 0.05;
-  auto writer = std::make_unique<datasets::LogWriter>(o.log_path, meta, wo);
+  // The events file first: it is created with O_EXCL too, and removed again if the log cannot
+  // be (nothing a user recorded is replaced without --force).
+  auto event_writer = std::make_unique<datasets::EventLogWriter>(events_file, o.overwrite);
+  std::unique_ptr<datasets::LogWriter> writer;
+  try {
+    writer = std::make_unique<datasets::LogWriter>(o.log_path, meta, wo);
+  } catch (...) {
+    event_writer.reset();
+    std::remove(events_file.c_str());
+    backend.close();
+    throw;
+  }
 
   SpscRing<Row> ring(o.ring_capacity);
   std::atomic<bool> loop_done{false};
   std::atomic<std::uint64_t> overflows{0};
   std::string writer_error;
   std::optional<LiveRls>* rls_ptr = &rls;
+  auto drain_events = [&] {
+    TransportEvent e;
+    char peer[32];
+    while (events.pop(e)) {
+      datasets::EventRow row;
+      row.host_time_unix_s = static_cast<double>(e.host_time_ns) * 1e-9;
+      row.kind = to_string(e.kind);
+      row.bytes = e.bytes;
+      if (e.peer_ipv4 != 0 || e.peer_port != 0) {
+        in_addr a{htonl(e.peer_ipv4)};
+        char ip[INET_ADDRSTRLEN] = {};
+        inet_ntop(AF_INET, &a, ip, sizeof ip);
+        std::snprintf(peer, sizeof peer, "%s:%u", ip, static_cast<unsigned>(e.peer_port));
+        row.peer = peer;
+      }
+      row.sequence = e.sequence;
+      row.value = e.value;
+      if (writer_error.empty()) {
+        try {
+          event_writer->append(row);
+        } catch (const std::exception& ex) {
+          writer_error = ex.what();
+        }
+      }
+    }
+  };
   std::thread writer_thread([&] {
     std::vector<double> row(names.size());
     Row r;
     std::int64_t last_print = detail::monotonic_ns();
     auto drain = [&] {
+      drain_events();
       while (ring.pop(r)) {
         std::size_t k = 0;
         for (int c : base_cols) row[k++] = r.v[c];
@@ -233,6 +312,7 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   char reason[240] = {};
   SensorSample s;
   std::uint64_t ticks = 0, misses = 0;
+  double previous_time = 0.0;
   for (;;) {
     const std::int64_t wait = last_fresh + timeout_ns - detail::monotonic_ns();
     const ReadStatus st = backend.read(s, std::max<std::int64_t>(wait, 0) * 1e-9);
@@ -259,6 +339,25 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
       safety.trip(Trip::kBackendFault, backend.fault().message);
       break;
     }
+    // A device clock that does not advance is a sensor fault, never a reason to stop logging:
+    // the sample is recorded as an event, not given to the controller, and the arm is stopped.
+    if (!first && !(s.time_s > previous_time)) {
+      backend.write(Command{CommandMode::kTorque, 0.0, false});
+      TransportEvent ev;
+      ev.host_time_ns = s.raw.host_receive_ns;
+      ev.kind = EventKind::kTimeAnomaly;
+      ev.sequence = s.sequence;
+      ev.value = s.time_s;
+      backend.record_event(ev);
+      std::snprintf(reason, sizeof reason,
+                    "sample %llu has device time %.9g s, not after the previous sample's %.9g s; "
+                    "torque off",
+                    static_cast<unsigned long long>(s.sequence), s.time_s, previous_time);
+      safety.trip(Trip::kSensorAnomaly, reason);
+      clean_stop = false;
+      break;
+    }
+    previous_time = s.time_s;
     last_fresh = detail::monotonic_ns();
     if (first) {
       controller.start(s);
@@ -323,6 +422,14 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   writer_thread.join();
   report.counters = backend.counters();
   backend.close();
+  drain_events();
+  report.events_overflowed = backend.events_overflowed();
+  try {
+    event_writer->close();
+  } catch (const std::exception& ex) {
+    if (writer_error.empty()) writer_error = ex.what();
+  }
+  report.events_recorded = event_writer->rows_written();
 
   report.timing.ticks = ticks;
   report.timing.deadline_misses = misses;
@@ -396,6 +503,10 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   meta.extra["rig_sensor_corrupt"] = std::to_string(sc.corrupt);
   meta.extra["rig_sensor_wrong_version"] = std::to_string(sc.wrong_version);
   meta.extra["rig_sensor_foreign_peer"] = std::to_string(sc.foreign_peer);
+  meta.extra["rig_sensor_unauthenticated"] = std::to_string(sc.unauthenticated);
+  meta.extra["rig_sensor_handshake"] = std::to_string(sc.handshake);
+  meta.extra["rig_events_recorded"] = std::to_string(report.events_recorded);
+  meta.extra["rig_events_overflowed"] = std::to_string(report.events_overflowed);
   meta.extra["rig_sensor_duplicates"] = std::to_string(sc.duplicates);
   meta.extra["rig_sensor_out_of_order"] = std::to_string(sc.out_of_order);
   meta.extra["rig_commands_sent"] = std::to_string(report.counters.commands_sent);

@@ -16,6 +16,7 @@ const char* to_string(Trip t) {
     case Trip::kSensorTimeout: return "sensor timeout";
     case Trip::kBackendFault: return "backend fault";
     case Trip::kControllerFault: return "controller fault";
+    case Trip::kSensorAnomaly: return "sensor time anomaly";
     case Trip::kStopRequested: return "stop requested";
   }
   return "unknown";

@@ -433,7 +433,7 @@ Eigen::MatrixXd run_on_backend(const ScenarioFile& f,
     so.rig.noise_seed = seed;
     backend = std::make_unique<SimBackend>(so);
   } else {
-    UdpBackendOptions u;
+    UdpBackendOptions u = o.link;
     u.host = spec.host;
     u.port = spec.port;
     u.period_s = ts;
@@ -446,6 +446,8 @@ Eigen::MatrixXd run_on_backend(const ScenarioFile& f,
   lo.realtime = o.realtime && (spec.kind == BackendSpec::Kind::kUdp || spec.realtime);
   lo.log_path = log_path;
   lo.overwrite = o.overwrite_logs || o.log_dir.empty();
+  // The platform is measured once per campaign, not once per run.
+  lo.platform_check_s = first_run ? LoopOptions{}.platform_check_s : 0.0;
   lo.metadata.has_params = true;
   lo.metadata.params = rig;
   lo.metadata.extra["scenario_file"] = f.name;

@@ -15,6 +15,35 @@
 
 namespace flexid::rig::detail {
 
+void check_port(int port, const std::string& what, bool allow_zero) {
+  if (port < (allow_zero ? 0 : 1) || port > 65535) {
+    throw std::invalid_argument(what + ": port " + std::to_string(port) + " is outside " +
+                                (allow_zero ? "0..65535 (0: any free port)" : "1..65535"));
+  }
+}
+
+bool is_loopback(const sockaddr_in& a) { return (ntohl(a.sin_addr.s_addr) >> 24) == 127; }
+
+std::string route_source_address(const sockaddr_in& peer) {
+  const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) throw std::runtime_error(std::string("socket(): ") + std::strerror(errno));
+  // connect() on UDP sends nothing: it only asks the routing table for the source address.
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&peer), sizeof peer) != 0) {
+    const int e = errno;
+    ::close(fd);
+    throw std::runtime_error("no route to " + to_string(peer) + ": " + std::strerror(e));
+  }
+  sockaddr_in local{};
+  socklen_t len = sizeof local;
+  const int rc = ::getsockname(fd, reinterpret_cast<sockaddr*>(&local), &len);
+  const int e = errno;
+  ::close(fd);
+  if (rc != 0) throw std::runtime_error(std::string("getsockname(): ") + std::strerror(e));
+  char buf[INET_ADDRSTRLEN] = {};
+  inet_ntop(AF_INET, &local.sin_addr, buf, sizeof buf);
+  return buf;
+}
+
 sockaddr_in resolve_ipv4(const std::string& host, int port) {
   sockaddr_in a{};
   a.sin_family = AF_INET;
@@ -72,8 +101,8 @@ int UdpSocket::local_port() const {
   return ntohs(a.sin_port);
 }
 
-long UdpSocket::receive(std::span<std::uint8_t> buf, sockaddr_in& from, std::int64_t& receive_ns,
-                        std::int64_t timeout_ns) {
+UdpSocket::Rx UdpSocket::receive(std::span<std::uint8_t> buf, std::size_t& size, sockaddr_in& from,
+                                  std::int64_t& receive_ns, std::int64_t timeout_ns) {
   for (;;) {
     iovec iov{buf.data(), buf.size()};
     alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec))];
@@ -97,17 +126,21 @@ long UdpSocket::receive(std::span<std::uint8_t> buf, sockaddr_in& from, std::int
       if (receive_ns == 0) receive_ns = realtime_ns();
       // MSG_TRUNC returns the real length: an oversized datagram reports its size so the
       // decoder can count it as such.
-      return static_cast<long>(n);
+      size = static_cast<std::size_t>(n);
+      return Rx::kDatagram;
     }
     if (errno == EINTR) continue;
-    if (errno != EAGAIN && errno != EWOULDBLOCK) return -1;
-    if (timeout_ns <= 0) return 0;
+    // A datagram the kernel reports as refused (ICMP port unreachable from an earlier send) is
+    // not a socket failure: the peer is not there yet.
+    if (errno == ECONNREFUSED) continue;
+    if (errno != EAGAIN && errno != EWOULDBLOCK) return Rx::kError;
+    if (timeout_ns <= 0) return Rx::kTimeout;
     pollfd p{fd_, POLLIN, 0};
     const timespec t = from_ns(timeout_ns);
     const std::int64_t start = monotonic_ns();
     const int rc = ::ppoll(&p, 1, &t, nullptr);
-    if (rc == 0) return 0;
-    if (rc < 0 && errno != EINTR) return -1;
+    if (rc == 0) return Rx::kTimeout;
+    if (rc < 0 && errno != EINTR) return Rx::kError;
     timeout_ns -= monotonic_ns() - start;
   }
 }

@@ -53,4 +53,12 @@ inline pid_t spawn_flexid(const std::vector<std::string>& args, const std::strin
   return pid;
 }
 
+/// Makes a rig key file with `flexid rig keygen` at path (the same file serves the emulator
+/// and the host); returns path. Fails the test when keygen fails.
+inline std::string make_rig_key(const std::string& path) {
+  const CommandResult r = run_flexid("rig keygen --out " + path);
+  if (r.exit_code != 0) ADD_FAILURE() << "rig keygen failed: " << r.output;
+  return path;
+}
+
 }  // namespace flexid::test

@@ -30,9 +30,9 @@ namespace {
 
 constexpr double kDurationS = 10.0;
 
-pid_t spawn_emulator(int port, const std::string& output_file) {
+pid_t spawn_emulator(int port, const std::string& key, const std::string& output_file) {
   return spawn_flexid({"rig-emulator", "--preset", "ist-rig", "--listen",
-                       "127.0.0.1:" + std::to_string(port), "--watchdog-ms", "200"},
+                       "127.0.0.1:" + std::to_string(port), "--watchdog-ms", "200", "--key", key},
                       output_file);
 }
 
@@ -71,11 +71,12 @@ TEST_P(RigLoopbackSoak, TenSecondsAgainstTheEmulatorLogEverySequenceAndMatchTheI
   TempDir dir;
   const std::string controller = design(GetParam(), dir);
   const int port = 30000 + static_cast<int>(getpid() % 20000);
-  const pid_t emu = spawn_emulator(port, dir.file("emu.txt"));
+  const std::string key = make_rig_key(dir.file("rig.key"));
+  const pid_t emu = spawn_emulator(port, key, dir.file("emu.txt"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const std::string d = std::to_string(kDurationS);
   const CommandResult udp = run_flexid("rig run --backend udp://127.0.0.1:" + std::to_string(port) +
-                                       " --controller " + controller + " --duration " + d +
+                                       " --key " + key + " --controller " + controller + " --duration " + d +
                                        " --sensor-timeout 200 --out " + dir.file("udp.csv"));
   kill(emu, SIGTERM);
   waitpid(emu, nullptr, 0);

@@ -42,14 +42,16 @@ void write_pd_controller(const std::string& path) {
 TEST(CliRig, RunsAControllerAgainstTheEmulatorProcessAndLogsEverySample) {
   TempDir dir;
   const int port = free_udp_port();
+  const std::string key = make_rig_key(dir.file("rig.key"));
   const pid_t emu = spawn_flexid({"rig-emulator", "--preset", "ist-rig", "--listen",
-                                  "127.0.0.1:" + std::to_string(port)},
+                                  "127.0.0.1:" + std::to_string(port), "--key", key},
                                  dir.file("emu.txt"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   write_pd_controller(dir.file("pd.yaml"));
   const CommandResult r = run_flexid("rig run --backend udp://127.0.0.1:" + std::to_string(port) +
-                                     " --controller " + dir.file("pd.yaml") +
-                                     " --duration 2 --sensor-timeout 20 --out " + dir.file("run.csv"));
+                                     " --key " + key + " --controller " + dir.file("pd.yaml") +
+                                     " --duration 2 --sensor-timeout 20 --platform-check 0.2 --out " +
+                                     dir.file("run.csv"));
   kill(emu, SIGTERM);
   waitpid(emu, nullptr, 0);
   ASSERT_EQ(r.exit_code, 0) << r.output;
@@ -61,19 +63,28 @@ TEST(CliRig, RunsAControllerAgainstTheEmulatorProcessAndLogsEverySample) {
   EXPECT_EQ(log.metadata.extra.at("rig_backend"), "udp://127.0.0.1:" + std::to_string(port));
   EXPECT_EQ(log.metadata.extra.at("rig_controller_sha256").size(), 64u);
   EXPECT_TRUE(log.metadata.extra.count("rig_timing_latency_p999_us"));
-  EXPECT_NE(slurp(dir.file("emu.txt")).find("serving"), std::string::npos);
+  EXPECT_EQ(log.metadata.extra.at("rig_link_protocol"), "v2 hmac-sha256-128");
+  EXPECT_EQ(log.metadata.extra.at("rig_link_key_id").size(), 16u);
+  EXPECT_TRUE(log.metadata.extra.count("rig_platform_wakeup_p999_us"));
+  const std::string emu_out = slurp(dir.file("emu.txt"));
+  EXPECT_NE(emu_out.find("serving"), std::string::npos);
+  // Both ends name the same key id, so a user can compare them without revealing the key.
+  EXPECT_NE(emu_out.find("key id " + log.metadata.extra.at("rig_link_key_id")), std::string::npos)
+      << emu_out;
 }
 
 TEST(CliRig, StoppingTheEmulatorWithSigstopStopsTheRigWithinTwoPeriods) {
   TempDir dir;
   const int port = free_udp_port() + 1;
-  const pid_t emu = spawn_flexid({"rig-emulator", "--listen", "127.0.0.1:" + std::to_string(port)},
-                                 dir.file("emu.txt"));
+  const std::string key = make_rig_key(dir.file("rig.key"));
+  const pid_t emu = spawn_flexid(
+      {"rig-emulator", "--listen", "127.0.0.1:" + std::to_string(port), "--key", key},
+      dir.file("emu.txt"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   write_pd_controller(dir.file("pd.yaml"));
   const pid_t rig = spawn_flexid({"rig", "run", "--backend", "udp://127.0.0.1:" + std::to_string(port),
-                                  "--controller", dir.file("pd.yaml"), "--duration", "20",
-                                  "--out", dir.file("run.csv")},
+                                  "--key", key, "--controller", dir.file("pd.yaml"), "--duration",
+                                  "20", "--platform-check", "0", "--out", dir.file("run.csv")},
                                  dir.file("rig.txt"));
   // Wait for 500 logged samples; on a loaded machine a natural packet delay of 2 periods can
   // trip the watchdog first: then the rig has already stopped, for the same reason and with the

@@ -92,14 +92,17 @@ TEST(ScenariosCli, RunsThroughTheRigLoopOnTheEmulatorAndKeepsEveryLog) {
   TempDir dir;
   std::ofstream(dir.file("s.yaml")) << kUdpFile;
   const int port = 40000 + static_cast<int>(getpid() % 20000);
-  const pid_t emu = flexid::test::spawn_flexid(
-      {"rig-emulator", "--listen", "127.0.0.1:" + std::to_string(port), "--watchdog-ms", "200"},
-      dir.file("emu.txt"));
+  const std::string key = flexid::test::make_rig_key(dir.file("rig.key"));
+  const pid_t emu = flexid::test::spawn_flexid({"rig-emulator", "--listen",
+                                                "127.0.0.1:" + std::to_string(port),
+                                                "--watchdog-ms", "200", "--key", key},
+                                               dir.file("emu.txt"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   // Limits as in the in-process run (no host-side slew of the noisy commands), and a watchdog
   // that tolerates this shared machine's scheduling stalls.
   const auto r = run_flexid("scenarios run " + dir.file("s.yaml") + " --backend udp://127.0.0.1:" +
-                            std::to_string(port) + " --torque-limit 100 --rate-limit 1e7" +
+                            std::to_string(port) + " --key " + key +
+                            " --torque-limit 100 --rate-limit 1e7" +
                             " --sensor-timeout 200 --settle 0.5 --out " + dir.file("udp"));
   kill(emu, SIGTERM);
   waitpid(emu, nullptr, 0);

@@ -52,17 +52,12 @@ class EmulatorThread {
   std::thread thread_;
 };
 
-UdpBackendOptions udp_to(int port) {
-  UdpBackendOptions u;
-  u.host = "127.0.0.1";
-  u.port = port;
-  u.local_host = "127.0.0.1";
-  return u;
-}
+using test::secure_emulator;
+using test::udp_to;
 
 TEST(Emulator, OpenLoopRunOverUdpLogsEverySampleAndMatchesTheInProcessSim) {
   const auto dir = test::scratch_dir("emu-run");
-  EmulatorThread emu(EmulatorOptions{});
+  EmulatorThread emu(secure_emulator());
   UdpBackend udp(udp_to(emu.port()));
   const std::string input = "multisine:amplitude=0.02,f0=0.5,f1=20,count=8";
   auto c1 = make_excitation_controller(input, 1e-3);
@@ -110,7 +105,9 @@ TEST(Emulator, OpenLoopRunOverUdpLogsEverySampleAndMatchesTheInProcessSim) {
 }
 
 TEST(Emulator, TurnsTorqueOffWhenCommandsStop) {
+  // Protocol v1 (the watchdog is the same in both; v1 lets a raw socket drive it).
   EmulatorOptions eo;
+  eo.insecure = true;
   eo.rig.watchdog_s = 0.02;
   EmulatorThread emu(eo);
   detail::UdpSocket sock;
@@ -128,9 +125,9 @@ TEST(Emulator, TurnsTorqueOffWhenCommandsStop) {
     sockaddr_in from{};
     std::int64_t rx = 0;
     std::array<std::uint8_t, 256> in{};
-    const long m = sock.receive(in, from, rx, 50000000);
-    ASSERT_GT(m, 0);
-    ASSERT_EQ(protocol::decode({in.data(), static_cast<std::size_t>(m)}, s), protocol::DecodeError::kNone);
+    std::size_t m = 0;
+    ASSERT_EQ(sock.receive(in, m, from, rx, 50000000), detail::UdpSocket::Rx::kDatagram);
+    ASSERT_EQ(protocol::decode({in.data(), m}, s), protocol::DecodeError::kNone);
     armed_seen |= (s.status & protocol::kStatusTorqueOn) != 0;
     if (s.status & protocol::kStatusWatchdogTripped) {
       tripped = true;
@@ -148,7 +145,7 @@ TEST(Emulator, TurnsTorqueOffWhenCommandsStop) {
 // session after 50 ms of silence, without waiting out the 1 s peer timeout; a host that is
 // commanding the drive keeps it, and the newcomer's datagrams are counted as foreign.
 TEST(Emulator, ANewHostTakesOverAClosedSessionButNotAnActiveOne) {
-  EmulatorThread emu(EmulatorOptions{});
+  EmulatorThread emu(secure_emulator());
   SensorSample s;
   {
     UdpBackend first(udp_to(emu.port()));
@@ -180,7 +177,8 @@ TEST(Emulator, ANewHostTakesOverAClosedSessionButNotAnActiveOne) {
     }
   }
   intruder.join();
-  EXPECT_GT(emu.stats().commands.foreign_peer, 0u);
+  // The newcomer authenticates its hello but the established session is not handed over.
+  EXPECT_GT(emu.stats().sessions_refused, 0u);
 }
 
 // Torque off no later than 2 periods after the last sample (+ 0.5 period of scheduling
@@ -193,7 +191,7 @@ TEST(Emulator, RigStopsWithinTwoPeriodsWhenTheDeviceStalls) {
   const auto dir = test::scratch_dir("emu-stall");
   std::vector<double> latencies;
   for (int attempt = 0; attempt < 3; ++attempt) {
-    EmulatorOptions eo;
+    EmulatorOptions eo = secure_emulator();
     eo.faults.stall_at_s = 0.6;  // Device time: after calibration (0.02 s) and some run.
     eo.faults.stall_duration_s = 0.3;
     EmulatorThread emu(eo);
@@ -220,7 +218,7 @@ TEST(Emulator, InjectedLossAndDuplicatesAreDroppedAndCounted) {
   const auto dir = test::scratch_dir("emu-loss");
   std::string reasons;
   for (int attempt = 0; attempt < 3; ++attempt) {
-    EmulatorOptions eo;
+    EmulatorOptions eo = secure_emulator();
     eo.faults.loss_probability = 0.05;
     eo.faults.duplicate_probability = 0.05;
     EmulatorThread emu(eo);

@@ -151,13 +151,10 @@ long loop_allocations(const std::string& controller, double duration_s) {
   std::atomic<bool> stop{false};
   std::thread server;
   if (controller == "udp") {
-    emulator.emplace(EmulatorOptions{});
+    // Protocol v2: the per-packet HMAC must not allocate either.
+    emulator.emplace(test::secure_emulator());
     server = std::thread([&] { emulator->run(stop); });
-    UdpBackendOptions u;
-    u.host = "127.0.0.1";
-    u.port = emulator->port();
-    u.local_host = "127.0.0.1";
-    udp.emplace(u);
+    udp.emplace(test::udp_to(emulator->port()));
   }
   Backend& b = udp ? static_cast<Backend&>(*udp) : sim;
   std::unique_ptr<RigController> c =

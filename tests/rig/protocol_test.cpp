@@ -168,3 +168,155 @@ TEST(SpscRing, RefusesWhenFull) {
 
 }  // namespace
 }  // namespace flexid::rig::protocol
+
+namespace flexid::rig::protocol {
+namespace {
+
+std::vector<std::uint8_t> from_hex(const std::string& hex) {
+  std::vector<std::uint8_t> v;
+  for (std::size_t i = 0; i + 1 < hex.size(); i += 2) {
+    v.push_back(static_cast<std::uint8_t>(std::stoi(hex.substr(i, 2), nullptr, 16)));
+  }
+  return v;
+}
+std::string to_hex(std::span<const std::uint8_t> b) {
+  static const char* d = "0123456789abcdef";
+  std::string s;
+  for (auto x : b) {
+    s += d[x >> 4];
+    s += d[x & 15];
+  }
+  return s;
+}
+
+// docs/rig-protocol.md, "Test vectors": computed with Python's hmac and struct modules (not
+// with libsodium or this code), so a target implementer and this implementation check against
+// the same independent numbers.
+struct Vectors {
+  Key key{};
+  Nonce host{}, target{};
+  Vectors() {
+    for (int i = 0; i < 32; ++i) key[i] = static_cast<std::uint8_t>(i);
+    for (int i = 0; i < 16; ++i) host[i] = static_cast<std::uint8_t>(0xa0 + i);
+    for (int i = 0; i < 16; ++i) target[i] = static_cast<std::uint8_t>(0xb0 + i);
+  }
+};
+
+TEST(ProtocolV2, SessionKeysKeyIdAndPacketsMatchTheIndependentTestVectors) {
+  const Vectors v;
+  const MacKey key(v.key);
+  EXPECT_EQ(to_hex(session_key_bytes(key, true, v.host, v.target)),
+            "b4d3e589b4541d8a6c19be8dc79ae06b2a4ee50e9a76c30a9c65103aa452cce9");
+  EXPECT_EQ(to_hex(session_key_bytes(key, false, v.host, v.target)),
+            "122082d72671bb1f31c4a718d1034528c7373b696123b585d5f32ce0914bd1af");
+  EXPECT_EQ(key_id(key), "ab053f3558211b58");
+  const SessionKeys s = derive_session_keys(key, v.host, v.target);
+  std::array<std::uint8_t, kMaxPacketSize> buf{};
+  std::size_t n = encode(Hello{v.host}, key, buf);
+  EXPECT_EQ(to_hex({buf.data(), n}),
+            "4658494402000300a0a1a2a3a4a5a6a7a8a9aaabacadaeaf65590ac2c1f7e468f9958b6952bdba7b");
+  n = encode(Welcome{v.host, v.target}, key, buf);
+  EXPECT_EQ(to_hex({buf.data(), n}),
+            "4658494402000400a0a1a2a3a4a5a6a7a8a9aaabacadaeafb0b1b2b3b4b5b6b7b8b9babbbcbdbebf"
+            "728f3f23a9a3325f400e20e5f701eda1");
+  n = encode(CommandPacket{7, 6, CommandMode::kJointReference, true, 0.3}, s.host_to_target, buf);
+  EXPECT_EQ(n, kCommandPacketSizeV2);
+  EXPECT_EQ(to_hex({buf.data(), n}),
+            "4658494402000200070000000000000006000000000000000101000000000000333333333333d33f"
+            "540e44226d402bdd05237f00b65052cc");
+  n = encode(sample_sensor(), s.target_to_host, buf);
+  EXPECT_EQ(n, kSensorPacketSizeV2);
+  EXPECT_EQ(to_hex({buf.data(), n}),
+            "46584944020001009210000000000000141a99be1c0000002efbffff03000000000000000000c03f"
+            "79e9263108ac6cbf0000000000001c409110000000000000000000000000e8bf8d28ed0dbe30893f"
+            "d82e814703e4cb8d424072e6d5974c8c");
+  // And the vectors decode, under the right key only.
+  SensorPacket d;
+  const auto bytes = from_hex(to_hex({buf.data(), n}));
+  EXPECT_EQ(decode(bytes, s.target_to_host, d), DecodeError::kNone);
+  EXPECT_EQ(d.sequence, 4242u);
+  EXPECT_EQ(decode(bytes, s.host_to_target, d), DecodeError::kBadMac);
+}
+
+TEST(ProtocolV2, EverySingleBitFlipOfAPacketIsRejected) {
+  const Vectors v;
+  const SessionKeys s = derive_session_keys(MacKey(v.key), v.host, v.target);
+  std::array<std::uint8_t, kMaxPacketSize> buf{};
+  const std::size_t n = encode(sample_sensor(), s.target_to_host, buf);
+  SensorPacket d;
+  for (std::size_t byte = 0; byte < n; ++byte) {
+    for (int bit = 0; bit < 8; ++bit) {
+      auto f = buf;
+      f[byte] ^= static_cast<std::uint8_t>(1u << bit);
+      EXPECT_NE(decode({f.data(), n}, s.target_to_host, d), DecodeError::kNone)
+          << "byte " << byte << " bit " << bit;
+    }
+  }
+}
+
+TEST(ProtocolV2, APacketOfAnotherSessionOrKeyFailsAuthentication) {
+  const Vectors v;
+  const MacKey key(v.key);
+  const SessionKeys a = derive_session_keys(key, v.host, v.target);
+  Nonce other = v.target;
+  other[0] ^= 1;
+  const SessionKeys b = derive_session_keys(key, v.host, other);
+  Key wrong = v.key;
+  wrong[31] ^= 0x80;
+  std::array<std::uint8_t, kMaxPacketSize> buf{};
+  const std::size_t n = encode(CommandPacket{1, 0, CommandMode::kTorque, true, 2.0}, a.host_to_target, buf);
+  CommandPacket c;
+  EXPECT_EQ(decode({buf.data(), n}, a.host_to_target, c), DecodeError::kNone);
+  EXPECT_EQ(decode({buf.data(), n}, b.host_to_target, c), DecodeError::kBadMac);  // stale session
+  EXPECT_EQ(decode({buf.data(), n}, a.target_to_host, c), DecodeError::kBadMac);  // reflected
+  Hello h;
+  const std::size_t m = encode(Hello{v.host}, MacKey(wrong), buf);
+  EXPECT_EQ(decode({buf.data(), m}, key, h), DecodeError::kBadMac);
+  // A v1 packet on a v2 receiver is "wrong version", whatever it claims.
+  const std::size_t k = encode(CommandPacket{100000, 0, CommandMode::kTorque, true, 2.0}, buf);
+  EXPECT_EQ(decode({buf.data(), k}, a.host_to_target, c), DecodeError::kBadVersion);
+}
+
+// The shipped fuzz target found this: a sensor packet with the reserved header byte set was
+// accepted although its re-encoding differs. Both versions now refuse it.
+TEST(Protocol, ANonZeroReservedByteIsRejectedInBothVersions) {
+  std::array<std::uint8_t, kMaxPacketSize> buf{};
+  encode(sample_sensor(), buf);
+  buf[7] = 1;
+  const std::uint32_t crc = crc32({buf.data(), kSensorPacketSize - 4});
+  std::memcpy(buf.data() + kSensorPacketSize - 4, &crc, 4);
+  SensorPacket d;
+  EXPECT_EQ(decode({buf.data(), kSensorPacketSize}, d), DecodeError::kBadValue);
+
+  const MacKey k(Vectors{}.key);
+  const std::size_t n = encode(sample_sensor(), k, buf);
+  buf[7] = 1;
+  k.tag({buf.data(), n - kTagSize}, std::span<std::uint8_t, kTagSize>(buf.data() + n - kTagSize, kTagSize));
+  EXPECT_EQ(decode({buf.data(), n}, k, d), DecodeError::kBadValue);
+}
+
+TEST(ReplayWindow, AcceptsOnlyNewerSequencesAndTellsReplaysFromLatePackets) {
+  ReplayWindow w;
+  DropCounters c;
+  EXPECT_TRUE(w.accept(10, c));
+  EXPECT_TRUE(w.accept(11, c));
+  EXPECT_TRUE(w.accept(15, c));  // 12..14 lost so far
+  EXPECT_EQ(c.lost, 3u);
+  EXPECT_FALSE(w.accept(15, c));  // replay of the newest
+  EXPECT_FALSE(w.accept(11, c));  // replay of an older one
+  EXPECT_EQ(c.duplicates, 2u);
+  EXPECT_FALSE(w.accept(13, c));  // late, never seen: out of order, not a replay
+  EXPECT_EQ(c.out_of_order, 1u);
+  EXPECT_FALSE(w.accept(13, c));  // ... but its second copy is a replay
+  EXPECT_EQ(c.duplicates, 3u);
+  EXPECT_TRUE(w.accept(15 + 200, c));
+  EXPECT_FALSE(w.accept(15, c));  // beyond the 64-packet window
+  EXPECT_EQ(c.out_of_order, 2u);
+  EXPECT_EQ(c.accepted, 4u);
+  // No wrap-around in 64 bits: a huge jump is only ever newer, never "older".
+  EXPECT_TRUE(w.accept(std::uint64_t{1} << 40, c));
+  EXPECT_FALSE(w.accept(216, c));
+}
+
+}  // namespace
+}  // namespace flexid::rig::protocol

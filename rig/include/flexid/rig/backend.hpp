@@ -9,10 +9,12 @@
 #include <array>
 #include <cstdint>
 #include <limits>
+#include <map>
 #include <memory>
 #include <string>
 
 #include "flexid/rig/protocol.hpp"
+#include "flexid/rig/ring_buffer.hpp"
 
 namespace flexid::rig {
 
@@ -88,6 +90,36 @@ struct Fault {
 };
 const char* to_string(FaultCode c);
 
+/// Why a datagram or a sample was not used (the events file of a rig log,
+/// docs/log-format.md "Events").
+enum class EventKind : std::uint8_t {
+  kShort,             ///< Shorter than its packet type (a zero-length datagram too).
+  kLong,              ///< Longer than its packet type.
+  kCorrupt,           ///< Bad magic, type, CRC or field value.
+  kWrongVersion,      ///< Another protocol version (v1 on a v2 link, or the reverse).
+  kForeignPeer,       ///< From an address other than the target's.
+  kUnauthenticated,   ///< v2 tag does not verify: wrong key, forged, or a stale session.
+  kHandshake,         ///< A handshake packet outside the handshake (retransmitted welcome).
+  kDuplicate,         ///< A sequence already accepted (replay).
+  kOutOfOrder,        ///< Older than the newest accepted sequence.
+  kSuperseded,        ///< Valid, but a newer sample was already queued.
+  kTimeAnomaly,       ///< Accepted by the transport, rejected by the loop: time not increasing.
+  kCommandEcho,       ///< The target reports applying a command this host never sent.
+};
+const char* to_string(EventKind k);
+
+/// One dropped datagram or rejected sample. Fixed size: recorded from the real-time loop.
+struct TransportEvent {
+  std::int64_t host_time_ns = 0;   ///< CLOCK_REALTIME at reception.
+  EventKind kind = EventKind::kCorrupt;
+  std::uint32_t bytes = 0;         ///< Datagram length.
+  std::uint32_t peer_ipv4 = 0;     ///< Source address, host byte order (0: not a datagram).
+  std::uint16_t peer_port = 0;
+  std::uint64_t sequence = 0;      ///< When known (authenticated packets and samples).
+  double value = 0.0;              ///< kTimeAnomaly: the sample's device time [s].
+};
+using EventRing = SpscRing<TransportEvent>;
+
 /// What the backend counted about its transport (udp: per drop reason).
 struct BackendCounters {
   protocol::DropCounters sensor;   ///< Incoming sensor data.
@@ -109,6 +141,11 @@ class Backend {
   virtual std::string describe() const = 0;
   /// The device's sample period [s] (the loop period).
   virtual double period_s() const = 0;
+  /// Whether read() is paced by a clock (a device, or sim in real time): the loop then checks
+  /// the platform's wake-up latency first. false for sim:fast and replay.
+  virtual bool paced() const { return true; }
+  /// Link facts for the log's metadata (protocol, key id, local address), rig_link_* keys.
+  virtual void describe_link(std::map<std::string, std::string>& /*extra*/) const {}
 
   /// Connects / starts the device. Throws std::runtime_error with the reason on failure.
   virtual void open() = 0;
@@ -138,6 +175,14 @@ class Backend {
   virtual BackendCounters counters() const { return {}; }
   /// Sample converted with the current calibration.
   SensorSample convert(const RawSample& raw) const;
+  /// Where drop events go (owned by the caller, drained by another thread; null: counted only).
+  void set_event_ring(EventRing* ring) { events_ = ring; }
+  /// Records an event from the real-time path: no allocation, never blocks.
+  void record_event(const TransportEvent& e) {
+    if (events_ == nullptr || !events_->push(e)) ++events_overflowed_;
+  }
+  /// Events that did not fit the ring (or had no ring): counted, not recorded.
+  std::uint64_t events_overflowed() const { return events_overflowed_; }
 
  protected:
   /// Device primitives. read_raw blocks until a fresh sample or timeout.
@@ -158,6 +203,8 @@ class Backend {
   double arm_time_s_ = 0.0;
   bool have_last_ = false;
   SensorSample last_;
+  EventRing* events_ = nullptr;
+  std::uint64_t events_overflowed_ = 0;
 };
 
 /// Parses a --backend spec: "sim", "sim:fast" (as fast as possible), "udp://HOST:PORT",
@@ -170,5 +217,13 @@ struct BackendSpec {
   std::string path;
 };
 BackendSpec parse_backend_spec(const std::string& spec);
+
+/// "HOST:PORT" with PORT digits only in 1..65535 (0 too when allowed: any free port). Throws
+/// std::invalid_argument naming `what`, the text and the accepted range.
+struct HostPort {
+  std::string host;
+  int port = 0;
+};
+HostPort parse_host_port(const std::string& text, const std::string& what, bool allow_zero_port);
 
 }  // namespace flexid::rig

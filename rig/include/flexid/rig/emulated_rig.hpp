@@ -46,7 +46,7 @@ class EmulatedRig {
   RawSample sample(std::uint64_t sequence);
   /// A command arrived (sets the held command, feeds the watchdog). enable=false disarms and
   /// clears a watchdog trip.
-  void command(const Command& c, std::uint32_t command_sequence);
+  void command(const Command& c, std::uint64_t command_sequence);
   /// One device period with the held command (watchdog checked first). Returns false and sets
   /// the fault status when the simulator left its validity (torque is then off for good).
   bool advance();
@@ -56,7 +56,7 @@ class EmulatedRig {
   std::uint32_t status() const { return status_; }
   bool watchdog_tripped() const { return status_ & protocol::kStatusWatchdogTripped; }
   double applied_torque_n_m() const { return applied_torque_; }
-  std::uint32_t last_command_sequence() const { return last_command_sequence_; }
+  std::uint64_t last_command_sequence() const { return last_command_sequence_; }
   const model::Simulator& simulator() const { return sim_; }
   const EmulatedRigOptions& options() const { return options_; }
   const char* fault_message() const { return fault_message_; }
@@ -66,7 +66,7 @@ class EmulatedRig {
   model::Simulator sim_;
   Command held_;
   std::uint32_t status_ = 0;
-  std::uint32_t last_command_sequence_ = 0;
+  std::uint64_t last_command_sequence_ = 0;
   double applied_torque_ = 0.0;
   double since_command_s_ = 0.0;
   std::mt19937_64 rng_;

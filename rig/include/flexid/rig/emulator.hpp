@@ -8,6 +8,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "flexid/rig/emulated_rig.hpp"
@@ -29,6 +30,14 @@ struct EmulatorOptions {
   EmulatedRigOptions rig;
   std::string listen_host = "127.0.0.1";
   int listen_port = 0;  ///< 0: ephemeral (see Emulator::port()).
+  /// A non-loopback listen address serves the arm to the network: only when this is set.
+  bool listen_public = false;
+  /// The pre-shared key of protocol v2. Required unless insecure.
+  std::optional<protocol::Key> key;
+  /// Protocol v1: CRC only, the first host that sends a command drives the arm.
+  bool insecure = false;
+  /// rig.watchdog_s <= 0 (no target watchdog) only when this is set.
+  bool no_watchdog = false;
   /// A peer silent for this long is forgotten (the next host to send a command takes over).
   double peer_timeout_s = 1.0;
   FaultInjection faults;
@@ -41,7 +50,8 @@ struct EmulatorStats {
   std::uint64_t sensor_sent = 0;
   std::uint64_t sensor_lost_injected = 0;
   std::uint64_t sensor_duplicated_injected = 0;
-  protocol::DropCounters commands;  ///< Incoming command packets.
+  protocol::DropCounters commands;  ///< Incoming datagrams (commands and handshakes).
+  std::uint64_t sessions_refused = 0;  ///< Authenticated hellos refused: another host's session.
   /// Commands that answered sample k but arrived after the deadline of sample k+1.
   std::uint64_t late_commands = 0;
   std::uint64_t watchdog_trips = 0;
@@ -55,10 +65,14 @@ struct EmulatorStats {
 
 class Emulator {
  public:
-  /// Binds the socket (throws std::runtime_error naming the address on failure).
+  /// Binds the socket (throws std::runtime_error naming the address on failure;
+  /// std::invalid_argument for a public address without listen_public, a missing key without
+  /// insecure, a watchdog <= 0 without no_watchdog, fault probabilities outside [0, 1]).
   explicit Emulator(const EmulatorOptions& o);
   ~Emulator();
   int port() const;
+  /// 16 hex digits identifying the key (protocol::key_id), "" with insecure.
+  std::string key_id() const;
   /// Serves until stop becomes true or duration_s is reached. Thread-safe w.r.t. stats().
   void run(const std::atomic<bool>& stop);
   EmulatorStats stats() const;

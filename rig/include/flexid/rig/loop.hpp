@@ -40,6 +40,11 @@ struct LoopOptions {
   const std::atomic<bool>* stop_request = nullptr;
   /// Ring capacity in samples (power of two; 8192 = 8 s at 1 kHz of writer stall).
   std::size_t ring_capacity = 8192;
+  /// Capacity of the transport-event ring (power of two); events beyond it are counted.
+  std::size_t event_capacity = 8192;
+  /// Paced backends: measure the wake-up latency this long before opening the device
+  /// (measure_wakeup_latency) and record the verdict; 0 skips it.
+  double platform_check_s = 1.0;
 };
 
 struct TimingStats {
@@ -60,6 +65,10 @@ struct RunReport {
   std::uint64_t ring_overflows = 0;
   std::uint64_t first_sequence = 0, last_sequence = 0;
   double stop_latency_periods = 0;  ///< Timeout trips: periods from the last sample to torque off.
+  std::optional<WakeupLatency> platform;  ///< When the platform was checked.
+  PlatformVerdict platform_verdict;
+  std::uint64_t events_recorded = 0;    ///< Lines in LOG.events.csv.
+  std::uint64_t events_overflowed = 0;  ///< Events that did not fit the ring.
   std::optional<model::LinearModel> rls_model;
   std::optional<ModalEstimate> rls_modes;
   Eigen::Matrix<double, 7, 3> rls_parameters = Eigen::Matrix<double, 7, 3>::Zero();
@@ -69,10 +78,5 @@ struct RunReport {
 /// Runs one experiment. Throws std::runtime_error for set-up failures (open, calibrate, log
 /// creation); faults during the run are in the report (and the log).
 RunReport run_loop(Backend& backend, RigController& controller, const LoopOptions& options);
-
-/// SHA-256 as lowercase hex; file_sha256 hashes a file (the controller file in the log metadata)
-/// and throws std::runtime_error when it is unreadable.
-std::string sha256_hex(const std::string& data);
-std::string file_sha256(const std::string& path);
 
 }  // namespace flexid::rig

@@ -27,6 +27,7 @@ class ReplayBackend final : public Backend {
  public:
   explicit ReplayBackend(const ReplayBackendOptions& o);
   std::string describe() const override { return "replay:" + options_.path; }
+  bool paced() const override { return false; }
   double period_s() const override { return period_s_; }
   void open() override;
   void close() override {}

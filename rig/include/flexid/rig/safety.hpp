@@ -33,6 +33,7 @@ enum class Trip {
   kSensorTimeout,
   kBackendFault,
   kControllerFault,  ///< Non-finite command.
+  kSensorAnomaly,    ///< A sample the loop rejected (device time not increasing).
   kStopRequested,    ///< SIGINT/SIGTERM or the requested duration is over... (not a fault)
 };
 const char* to_string(Trip t);

@@ -18,6 +18,7 @@
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/ident/model_conversion.hpp"
 #include "flexid/rig/safety.hpp"
+#include "flexid/rig/udp_backend.hpp"
 
 namespace flexid::rig {
 
@@ -134,6 +135,9 @@ struct ScenarioRunOptions {
   /// udp runs: wait this long before each run after the first, so that the arm (which keeps
   /// its state between runs) is at rest when calibration zeroes the encoder and the gauges.
   double settle_s = 1.0;
+  /// udp runs: the link (key or insecure, bind address); host, port and period come from
+  /// `backend` and the controller.
+  UdpBackendOptions link;
 };
 
 /// Runs every controller x scenario x repetition. Deterministic for the file's seed: each run's

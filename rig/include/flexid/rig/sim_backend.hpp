@@ -18,6 +18,7 @@ class SimBackend final : public Backend {
  public:
   explicit SimBackend(const SimBackendOptions& o = {});
   std::string describe() const override { return realtime_ ? "sim" : "sim:fast"; }
+  bool paced() const override { return realtime_; }
   double period_s() const override { return rig_.period_s(); }
   void open() override;
   void close() override { open_ = false; }

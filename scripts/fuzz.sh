@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets with clang into ./build-fuzz and runs one of them.
+# Usage: scripts/fuzz.sh TARGET SECONDS   (TARGET: rig_protocol, rig_key_file, log_import,
+#        model_file). ctest runs the 10-minute rig protocol run under the label "fuzz"
+#        (not in CI: ctest -L fuzz).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+target="${1:?usage: scripts/fuzz.sh TARGET SECONDS}"
+seconds="${2:?usage: scripts/fuzz.sh TARGET SECONDS}"
+cd "$root"
+CXX=clang++ CC=clang cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLEXID_FUZZ=ON \
+  -DBUILD_TESTING=OFF >/dev/null
+cmake --build build-fuzz --target "fuzz_$target" -j"$(nproc 2>/dev/null || echo 2)" >/dev/null
+corpus="build-fuzz/corpus/$target"
+mkdir -p "$corpus"
+exec "build-fuzz/fuzz/fuzz_$target" "$corpus" -max_total_time="$seconds" -timeout=10 -print_final_stats=1
