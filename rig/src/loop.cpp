@@ -441,6 +441,16 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   report.clean = clean_stop && (safety.tripped() == Trip::kNone ||
                                 safety.tripped() == Trip::kStopRequested);
   report.stop_reason = end_reason ? end_reason : safety.message();
+  if (report.trip == Trip::kSensorTimeout && report.platform &&
+      !report.platform_verdict.holds_sensor_timeout) {
+    // The measurement before the run predicted this: say so, with the fix.
+    report.stop_reason += "; this host's wake-up latency (max " + fmt(report.platform->max_us) +
+                          " us before the run) does not hold a " +
+                          std::to_string(o.limits.sensor_timeout_periods) +
+                          "-period timeout: try --sensor-timeout " +
+                          std::to_string(report.platform_verdict.suggested_sensor_timeout_periods) +
+                          " (flexid rig check)";
+  }
   report.ring_overflows = overflows.load();
   if (rls) {
     rls->refresh_modes();

@@ -38,13 +38,16 @@ void write_pd_controller(const std::string& path) {
 
 // The 2-period sensor watchdog is tested below; here it is relaxed to 20 periods because on a
 // shared, loaded machine loopback packets can wait several ms in ksoftirqd (SCHED_OTHER) even
-// when both processes run SCHED_FIFO.
+// when both processes run SCHED_FIFO. For the same reason the target's 20 ms watchdog (its own
+// test: Emulator.TurnsTorqueOffWhenCommandsStop) is 200 ms here: under a parallel ctest it
+// once tripped.
 TEST(CliRig, RunsAControllerAgainstTheEmulatorProcessAndLogsEverySample) {
   TempDir dir;
   const int port = free_udp_port();
   const std::string key = make_rig_key(dir.file("rig.key"));
   const pid_t emu = spawn_flexid({"rig-emulator", "--preset", "ist-rig", "--listen",
-                                  "127.0.0.1:" + std::to_string(port), "--key", key},
+                                  "127.0.0.1:" + std::to_string(port), "--key", key,
+                                  "--watchdog-ms", "200"},
                                  dir.file("emu.txt"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   write_pd_controller(dir.file("pd.yaml"));
