@@ -14,11 +14,12 @@ target_link_options(fuzz_rig_protocol PRIVATE -fsanitize=fuzzer,address,undefine
 
 # libFuzzer target for the rig key-file parser (rig/key_file.hpp):
 #   build-fuzz/fuzz/fuzz_rig_key_file -max_total_time=60
+# The parser and the protocol are instrumented; the datasets library (the key file's writer)
+# is linked as it is.
 add_executable(fuzz_rig_key_file fuzz_rig_key_file.cpp ${PROJECT_SOURCE_DIR}/rig/src/key_file.cpp
-  ${PROJECT_SOURCE_DIR}/rig/src/protocol.cpp ${PROJECT_SOURCE_DIR}/datasets/src/file_util.cpp)
-target_include_directories(fuzz_rig_key_file PRIVATE ${PROJECT_SOURCE_DIR}/rig/include
-  ${PROJECT_SOURCE_DIR}/datasets/include)
-target_link_libraries(fuzz_rig_key_file PRIVATE flexid::sodium)
+  ${PROJECT_SOURCE_DIR}/rig/src/protocol.cpp)
+target_include_directories(fuzz_rig_key_file PRIVATE ${PROJECT_SOURCE_DIR}/rig/include)
+target_link_libraries(fuzz_rig_key_file PRIVATE flexid::datasets flexid::sodium)
 target_compile_options(fuzz_rig_key_file PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_rig_key_file PRIVATE -fsanitize=fuzzer,address,undefined)
 

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <cstring>
 #include <span>
+#include <type_traits>
 #include <vector>
 
 #include "flexid/rig/protocol.hpp"
@@ -27,13 +28,23 @@ const MacKey& fuzz_key() {
   return k;
 }
 
+// Version 1 when k is null (sensor and command packets only), else version 2 under *k.
 template <typename Packet>
 void check_round_trip(std::span<const std::uint8_t> in, const MacKey* k) {
   Packet p;
-  const DecodeError e = k ? decode(in, *k, p) : decode(in, p);
-  if (e != DecodeError::kNone) return;
   std::array<std::uint8_t, kMaxPacketSize> out{};
-  const std::size_t n = k ? encode(p, *k, out) : encode(p, out);
+  std::size_t n = 0;
+  if constexpr (std::is_same_v<Packet, SensorPacket> || std::is_same_v<Packet, CommandPacket>) {
+    if (k == nullptr) {
+      if (decode(in, p) != DecodeError::kNone) return;
+      n = encode(p, out);
+    }
+  }
+  if (k != nullptr) {
+    if (decode(in, *k, p) != DecodeError::kNone) return;
+    n = encode(p, *k, out);
+  }
+  if (n == 0) return;
   if (n != in.size() || std::memcmp(out.data(), in.data(), n) != 0) __builtin_trap();
 }
 
