@@ -30,27 +30,7 @@ namespace {
 
 namespace col = datasets::columns;
 
-class EmulatorThread {
- public:
-  explicit EmulatorThread(EmulatorOptions o) : emulator_(o) {
-    thread_ = std::thread([this] {
-      // Like the emulator process: SCHED_FIFO when permitted (the machine is shared).
-      setup_realtime_thread({.fifo = true, .priority = 81, .lock_memory = false});
-      emulator_.run(stop_);
-    });
-  }
-  ~EmulatorThread() {
-    stop_ = true;
-    thread_.join();
-  }
-  int port() const { return emulator_.port(); }
-  EmulatorStats stats() const { return emulator_.stats(); }
-
- private:
-  Emulator emulator_;
-  std::atomic<bool> stop_{false};
-  std::thread thread_;
-};
+using test::EmulatorThread;
 
 using test::secure_emulator;
 using test::udp_to;

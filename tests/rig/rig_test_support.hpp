@@ -2,11 +2,14 @@
 // Helpers for the rig tests: scratch directories and quick loop options.
 #include <unistd.h>
 
+#include <atomic>
 #include <filesystem>
+#include <thread>
 #include <string>
 
 #include "flexid/rig/emulator.hpp"
 #include "flexid/rig/loop.hpp"
+#include "flexid/rig/realtime.hpp"
 #include "flexid/rig/udp_backend.hpp"
 
 namespace flexid::rig::test {
@@ -32,6 +35,29 @@ inline LoopOptions quick_options(const std::string& log, double duration_s) {
   return o;
 }
 
+/// The emulator served from a thread of the test process, like the emulator process: at
+/// SCHED_FIFO when permitted (the machine is shared). Stops and joins on destruction.
+class EmulatorThread {
+ public:
+  explicit EmulatorThread(EmulatorOptions o) : emulator_(o) {
+    thread_ = std::thread([this] {
+      setup_realtime_thread({.fifo = true, .priority = 81, .lock_memory = false});
+      emulator_.run(stop_);
+    });
+  }
+  ~EmulatorThread() {
+    stop_ = true;
+    thread_.join();
+  }
+  int port() const { return emulator_.port(); }
+  EmulatorStats stats() const { return emulator_.stats(); }
+
+ private:
+  Emulator emulator_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
 /// A fixed protocol v2 key for loopback tests (never a real rig's).
 inline protocol::Key test_key() {
   protocol::Key k{};
@@ -39,10 +65,13 @@ inline protocol::Key test_key() {
   return k;
 }
 
-/// Emulator options with the test key (protocol v2).
+/// Emulator options with the test key (protocol v2) and a 200 ms target watchdog: on this
+/// shared 2-vCPU machine a loaded host thread can miss the default 20 ms (the watchdog has its
+/// own test, Emulator.TurnsTorqueOffWhenCommandsStop).
 inline EmulatorOptions secure_emulator() {
   EmulatorOptions o;
   o.key = test_key();
+  o.rig.watchdog_s = 0.2;
   return o;
 }
 
