@@ -59,6 +59,9 @@ void BM_RigLoopAgainstEmulator(benchmark::State& state) {
     for (std::size_t i = 0; i < key.size(); ++i) key[i] = static_cast<std::uint8_t>(i * 37 + 11);
     EmulatorOptions eo;
     eo.insecure = !authenticated;
+    // As lenient as the loop's sensor watchdog here: a platform stall is to be counted, not to
+    // end the measurement (the 20 ms target watchdog has its own test).
+    eo.rig.watchdog_s = 1.0;
     if (authenticated) eo.key = key;
     Emulator emulator(eo);
     std::atomic<bool> stop{false};

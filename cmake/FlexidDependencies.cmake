@@ -25,6 +25,14 @@ if(NOT TARGET flexid::sodium)
   target_link_libraries(flexid::sodium INTERFACE PkgConfig::FLEXID_SODIUM)
 endif()
 
+# libyaml (libyaml-dev): the YAML reader of every flexid document (datasets/yaml_io.hpp), in
+# place of OpenCV's parser, which hangs and crashes on crafted input.
+pkg_check_modules(FLEXID_LIBYAML REQUIRED IMPORTED_TARGET yaml-0.1>=0.2)
+if(NOT TARGET flexid::libyaml)
+  add_library(flexid::libyaml INTERFACE IMPORTED)
+  target_link_libraries(flexid::libyaml INTERFACE PkgConfig::FLEXID_LIBYAML)
+endif()
+
 if(BUILD_TESTING)
   find_package(GTest REQUIRED)
 endif()

@@ -31,7 +31,8 @@ target_link_options(fuzz_rig_key_file PRIVATE -fsanitize=fuzzer,address,undefine
 file(GLOB fuzz_log_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/datasets/src/*.cpp)
 add_executable(fuzz_log_import fuzz_log_import.cpp ${fuzz_log_sources})
 target_include_directories(fuzz_log_import PRIVATE ${PROJECT_SOURCE_DIR}/datasets/include)
-target_link_libraries(fuzz_log_import PRIVATE flexid::model Eigen3::Eigen flexid::opencv_core)
+target_link_libraries(fuzz_log_import PRIVATE flexid::model Eigen3::Eigen flexid::opencv_core
+  flexid::sodium flexid::libyaml)
 target_compile_options(fuzz_log_import PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_log_import PRIVATE -fsanitize=fuzzer,address,undefined)
 
@@ -40,6 +41,7 @@ target_link_options(fuzz_log_import PRIVATE -fsanitize=fuzzer,address,undefined)
 #   build-fuzz/fuzz/fuzz_model_file -max_total_time=60 -timeout=10
 add_executable(fuzz_model_file fuzz_model_file.cpp ${fuzz_log_sources})
 target_include_directories(fuzz_model_file PRIVATE ${PROJECT_SOURCE_DIR}/datasets/include)
-target_link_libraries(fuzz_model_file PRIVATE flexid::model Eigen3::Eigen flexid::opencv_core)
+target_link_libraries(fuzz_model_file PRIVATE flexid::model Eigen3::Eigen flexid::opencv_core
+  flexid::sodium flexid::libyaml)
 target_compile_options(fuzz_model_file PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_model_file PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -8,7 +8,7 @@ cd "$root"
 
 packages=(
   build-essential cmake pkg-config git
-  libeigen3-dev libceres-dev libsundials-dev libopencv-core-dev libcli11-dev libsodium-dev
+  libeigen3-dev libceres-dev libsundials-dev libopencv-core-dev libcli11-dev libsodium-dev libyaml-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   gnuplot-nox chromium
   python3-yaml python3-opencv

@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <array>
 #include <cerrno>
 #include <charconv>
 #include <chrono>
@@ -87,13 +88,24 @@ std::string sys_error(const std::string& what, const std::string& path) {
 }
 }  // namespace
 
-std::string read_whole_file(const std::string& path) {
+std::string read_whole_file(const std::string& path, std::size_t max_bytes) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(sys_error("cannot open", path));
-  std::ostringstream ss;
-  ss << in.rdbuf();
+  // In pieces, so that /dev/zero or a FIFO that never ends stops at the limit instead of
+  // growing without bound.
+  std::string out;
+  std::array<char, 65536> buf;
+  while (in) {
+    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    const auto n = static_cast<std::size_t>(in.gcount());
+    if (n > max_bytes - std::min(max_bytes, out.size())) {
+      throw std::runtime_error(path + ": larger than " + std::to_string(max_bytes >> 20) +
+                               " MiB, the limit for this kind of file (docs/bad-inputs.md)");
+    }
+    out.append(buf.data(), n);
+  }
   if (in.bad()) throw std::runtime_error(sys_error("cannot read", path));
-  return ss.str();
+  return out;
 }
 
 std::string format_double(double v) {

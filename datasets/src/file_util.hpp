@@ -1,5 +1,6 @@
 #pragma once
 // Internal helpers shared by the datasets/ sources: safe file creation and OpenCV includes.
+#include <limits>
 #include <string>
 #include <string_view>
 
@@ -16,8 +17,10 @@ namespace flexid::datasets::detail {
 /// datasets::write_file_atomically (flexid/datasets/output_file.hpp).
 using datasets::write_file_atomically;
 
-/// Whole file as a string; throws std::runtime_error naming the file when it cannot be read.
-std::string read_whole_file(const std::string& path);
+/// The whole file; throws std::runtime_error naming it when unreadable or longer than
+/// max_bytes (read in pieces: a device or FIFO that never ends stops at the limit).
+std::string read_whole_file(const std::string& path,
+                            std::size_t max_bytes = std::numeric_limits<std::size_t>::max());
 
 /// Shortest decimal text that reads back as exactly the same double.
 std::string format_double(double v);
