@@ -1,8 +1,8 @@
 // libFuzzer target: arbitrary bytes as a model file (datasets/model_file.hpp) through
 // read_model_file, and what loads written back and read again. Bad input must end in a
 // std::exception; a crash, a hang or a model that does not survive its own round trip is a
-// finding. (OpenCV's YAML parser itself can hang on some crafted documents: issue "Hostile files
-// and values"; run with -timeout=10 to see them as timeouts.)
+// finding. The YAML text is parsed by libyaml into flexid's bounded tree (datasets/yaml_io.cpp);
+// OpenCV's parser, which hung on crafted documents, no longer sees it. Run with -timeout=10.
 #include <cstdint>
 #include <cstdlib>
 #include <exception>
@@ -13,7 +13,7 @@
 namespace fd = flexid::datasets;
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  if (size > 1 << 16) return 0;  // model files are small; big inputs only slow the parser down
+  if (size > 1 << 16) return 0;  // model files are small; big inputs only slow the fuzzer down
   const std::string text(reinterpret_cast<const char*>(data), size);
   fd::ModelFile m;
   try {

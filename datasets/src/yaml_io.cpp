@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <optional>
 #include <cmath>
@@ -343,7 +344,18 @@ std::shared_ptr<const Node> parse_document(std::string text, const std::string& 
     if (!yaml_parser_parse(&parser.p, &ev.e)) {
       std::string why = parser.p.problem ? parser.p.problem : "syntax error";
       if (parser.p.context) why += std::string(" ") + parser.p.context;
-      throw std::invalid_argument(at(parser.p.problem_mark) + "not a valid YAML document: " + why);
+      yaml_mark_t where = parser.p.problem_mark;
+      if (parser.p.error == YAML_READER_ERROR) {
+        // Encoding errors carry a byte offset, not a mark.
+        const std::size_t off = std::min(parser.p.problem_offset, text.size());
+        where.line = static_cast<std::size_t>(std::count(text.begin(), text.begin() + off, '\n'));
+        const std::size_t bol = text.rfind('\n', off == 0 ? 0 : off - 1);
+        where.column = bol == std::string::npos || off == 0 ? off : off - bol - 1;
+        char byte[8];
+        std::snprintf(byte, sizeof byte, "\\x%02x", off < text.size() ? static_cast<unsigned char>(text[off]) : 0u);
+        why += std::string(" (byte ") + byte + ")";
+      }
+      throw std::invalid_argument(at(where) + "not a valid YAML document: " + why);
     }
     ev.live = true;
     const yaml_mark_t& mark = ev.e.start_mark;
