@@ -295,7 +295,9 @@ void add_common(CLI::App* cmd, std::shared_ptr<DesignArgs> a) {
                   "Model file of any kind (flexid model, identify, greybox, refine, rig --live-rls; "
                   "docs/model-format.md)");
   cmd->add_option("--preset", a->preset, "Physical preset (ist, ist-rig) instead of --model");
-  cmd->add_option("--elements", a->elements, "Hermite elements for a physical model (default: the file's; 1 for a preset)");
+  cmd->add_option("--elements", a->elements,
+                  "Hermite elements for a physical model (default: the file's; 1 for a preset)")
+      ->check(CLI::Range(1, model::kMaxElements));
   cmd->add_option("--modes", a->modes,
                   "Physical models: design on the rigid mode and the K lowest flexible modes "
                   "(modal truncation; default: every mode of the elements)")

@@ -185,8 +185,9 @@ const bool registered = register_command("model", [](CLI::App& app) {
   cmd->add_option("--params", args->params_file, "Physical parameters YAML (see `flexid model --help`)")
       ->excludes(preset_opt)
       ->check(CLI::ExistingFile);
-  cmd->add_option("--elements", args->elements, "Number of Hermite finite elements N (>= 1)")
-      ->capture_default_str();
+  cmd->add_option("--elements", args->elements, "Number of Hermite finite elements N")
+      ->capture_default_str()
+      ->check(CLI::Range(1, model::kMaxElements));
   cmd->add_option("--output", args->output, "Output: tip, hub, gauge1, gauge2, gauge3")
       ->capture_default_str();
   cmd->add_option("--format", args->format, "text (for people) or yaml (the model file, docs/model-format.md, with the matrices, transfer function, poles and zeros under details)")

@@ -96,7 +96,9 @@ const bool registered = register_command("simulate", [](CLI::App& app) {
       ->check(finite_in(0.0, 1e5, "s", true));
   cmd->add_option("--out", args->out, "Log file to write (.csv; the sidecar is <log>.yaml)")->required();
   cmd->add_option("--ts", args->ts, "Sample (control) period [s]")->capture_default_str()->check(CLI::PositiveNumber);
-  cmd->add_option("--elements", args->elements, "Hermite finite elements")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--elements", args->elements, "Hermite finite elements")
+      ->capture_default_str()
+      ->check(CLI::Range(1, model::kMaxElements));
   cmd->add_option("--seed", args->seed, "Sensor noise seed")->capture_default_str();
   cmd->add_option("--velocity-filter", args->velocity_filter_hz,
                   "joint-* inputs: cutoff [Hz] of the PD's velocity filter (0: raw difference)")

@@ -1,5 +1,7 @@
 #include "flexid/datasets/model_file.hpp"
 
+#include "flexid/model/flexible_link.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -273,9 +275,9 @@ void check_model_file(const ModelFile& m, const std::string& where) {
       if (m.sample_period_s != 0.0) {
         fail("sample_period_s", "a physical model is continuous (expected 0)");
       }
-      if (m.elements < 1 || m.elements > 64) {
-        fail("physical.elements",
-             "expected 1..64 Hermite elements, got " + std::to_string(m.elements));
+      if (m.elements < 1 || m.elements > model::kMaxElements) {
+        fail("physical.elements", "expected 1.." + std::to_string(model::kMaxElements) +
+                                      " Hermite elements, got " + std::to_string(m.elements));
       }
       if (m.inputs.size() != 1 || m.inputs[0] != columns::kTorque) {
         fail("inputs", "a physical model's input is torque_Nm");

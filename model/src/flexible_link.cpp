@@ -63,8 +63,9 @@ std::string to_string(OutputChannel c) {
 FlexibleLinkModel::FlexibleLinkModel(const PhysicalParams& params, int elements)
     : params_(params), elements_(elements) {
   validate(params_);
-  if (elements_ < 1) {
-    throw std::invalid_argument("parameter 'elements': expected an integer >= 1, got " +
+  if (elements_ < 1 || elements_ > kMaxElements) {
+    throw std::invalid_argument("parameter 'elements': expected an integer in 1.." +
+                                std::to_string(kMaxElements) + ", got " +
                                 std::to_string(elements_));
   }
   const int n = dofs();

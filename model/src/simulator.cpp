@@ -31,7 +31,9 @@ void validate_options(const SimulatorOptions& o) {
     throw std::invalid_argument("simulator option '" + name + "': expected " + expected +
                                 ", got " + format_double(v));
   };
-  if (o.elements < 1) bad("elements", "an integer >= 1", o.elements);
+  if (o.elements < 1 || o.elements > kMaxElements) {
+    bad("elements", "an integer in 1.." + std::to_string(kMaxElements), o.elements);
+  }
   if (!(std::isfinite(o.sample_period_s) && o.sample_period_s > 0.0)) {
     bad("sample_period_s", "a finite number > 0", o.sample_period_s);
   }

@@ -506,7 +506,10 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument(p.where("preset") + ": " + e.what());
     }
-    if (f.elements < 1) throw std::invalid_argument(p.where("elements") + ": must be >= 1");
+    if (f.elements < 1 || f.elements > model::kMaxElements) {
+      throw std::invalid_argument(p.where("elements") + ": must be in 1.." +
+                                  std::to_string(model::kMaxElements));
+    }
   }
   if (doc.has("design")) {
     const YamlReader d = doc.child("design");
@@ -524,7 +527,10 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
       ident::DesignConversionOptions co;
       if (d.has("elements")) {
         co.elements = d.integer("elements");
-        if (co.elements < 1) throw std::invalid_argument(d.where("elements") + ": must be >= 1");
+        if (co.elements < 1 || co.elements > model::kMaxElements) {
+          throw std::invalid_argument(d.where("elements") + ": must be in 1.." +
+                                      std::to_string(model::kMaxElements));
+        }
       }
       if (d.has("modes")) {
         co.flexible_modes = d.integer("modes");

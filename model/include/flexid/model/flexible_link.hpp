@@ -43,9 +43,13 @@ struct ModalModel {
   Eigen::VectorXd static_error, hinf_error_bound;
 };
 
+/// The most Hermite elements any model, simulation or file may have: 128 states, beyond which
+/// the first modes have long converged (docs/simulator.md) and the eigenproblems only cost.
+inline constexpr int kMaxElements = 64;
+
 class FlexibleLinkModel {
  public:
-  /// Throws std::invalid_argument for invalid parameters or elements < 1.
+  /// Throws std::invalid_argument for invalid parameters or elements outside 1..kMaxElements.
   FlexibleLinkModel(const PhysicalParams& params, int elements = 1);
 
   const PhysicalParams& params() const { return params_; }
