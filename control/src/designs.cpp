@@ -1,6 +1,8 @@
 #include "flexid/control/designs.hpp"
 
 #include <algorithm>
+#include <memory>
+#include <set>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -863,7 +865,56 @@ ClosedLoopReport run_closed_loop(const Controller& c, model::Simulator& sim,
   return r;
 }
 
-std::unique_ptr<Controller> load_controller(const RecordReader& in) {
+namespace {
+
+// Which keys of a controller file the loader consulted: a key it never looked at is unknown to
+// the controller type (a typo such as "rate_filter" for "rate_filter_s" would otherwise be
+// dropped silently and the default used).
+struct KeyLedger {
+  struct Map {
+    std::vector<std::string> keys;
+    std::vector<std::string> where;  // in.where(key), taken while the reader is alive
+    std::set<std::string> used;
+  };
+  std::vector<Map> maps;
+};
+
+class TrackingReader final : public RecordReader {
+ public:
+  TrackingReader(const RecordReader& in, std::shared_ptr<KeyLedger> ledger)
+      : in_(in), ledger_(std::move(ledger)), index_(ledger_->maps.size()) {
+    KeyLedger::Map m;
+    m.keys = in.keys();
+    for (const auto& k : m.keys) m.where.push_back(in.where(k));
+    ledger_->maps.push_back(std::move(m));
+  }
+  TrackingReader(std::unique_ptr<RecordReader> owned, std::shared_ptr<KeyLedger> ledger)
+      : TrackingReader(*owned, std::move(ledger)) {
+    owned_ = std::move(owned);
+  }
+  bool has(std::string_view k) const override { return mark(k).in_.has(k); }
+  double number(std::string_view k) const override { return mark(k).in_.number(k); }
+  int integer(std::string_view k) const override { return mark(k).in_.integer(k); }
+  std::string text(std::string_view k) const override { return mark(k).in_.text(k); }
+  Eigen::MatrixXd matrix(std::string_view k) const override { return mark(k).in_.matrix(k); }
+  std::unique_ptr<RecordReader> child(std::string_view k) const override {
+    return std::make_unique<TrackingReader>(mark(k).in_.child(k), ledger_);
+  }
+  std::string where(std::string_view k) const override { return in_.where(k); }
+  std::vector<std::string> keys() const override { return in_.keys(); }
+
+ private:
+  const TrackingReader& mark(std::string_view k) const {
+    ledger_->maps[index_].used.emplace(k);
+    return *this;
+  }
+  std::unique_ptr<RecordReader> owned_;  // declared first: in_ may refer to it
+  const RecordReader& in_;
+  std::shared_ptr<KeyLedger> ledger_;
+  std::size_t index_;
+};
+
+std::unique_ptr<Controller> load_by_type(const RecordReader& in) {
   if (!in.has("type")) throw std::invalid_argument(in.where("type") + ": missing controller type");
   const std::string t = in.text("type");
   if (t == "inversion") return InversionController::load(in);
@@ -871,6 +922,27 @@ std::unique_ptr<Controller> load_controller(const RecordReader& in) {
   if (t == "pf-normal") return detail::load_normal_form_controller(in);
   throw std::invalid_argument(in.where("type") + ": unknown controller type '" + t +
                               "' (known: inversion, pf-imc, pf-normal)");
+}
+
+}  // namespace
+
+std::unique_ptr<Controller> load_controller(const RecordReader& in) {
+  auto ledger = std::make_shared<KeyLedger>();
+  const TrackingReader tracked(in, ledger);
+  std::unique_ptr<Controller> c = load_by_type(tracked);
+  for (const KeyLedger::Map& m : ledger->maps) {
+    for (std::size_t i = 0; i < m.keys.size(); ++i) {
+      if (m.used.count(m.keys[i])) continue;
+      std::string known;
+      for (const std::string& k : m.keys) {
+        if (m.used.count(k)) known += (known.empty() ? "" : ", ") + k;
+      }
+      throw std::invalid_argument(m.where[i] + ": unknown key '" + m.keys[i] +
+                                  "' for controller type " + c->type() + " (known here: " + known +
+                                  ")");
+    }
+  }
+  return c;
 }
 
 }  // namespace flexid::control

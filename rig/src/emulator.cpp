@@ -39,11 +39,18 @@ struct Emulator::Impl {
   sockaddr_in peer{};
   protocol::MacKey long_term;
   std::string key_id;
-  bool pending_session = false;
-  sockaddr_in pending_peer{};
-  protocol::Nonce pending_host_nonce{};
-  std::array<std::uint8_t, protocol::kWelcomeSize> pending_welcome{};
-  protocol::SessionKeys pending_keys;
+  // Pending sessions, one per source address (at most kPendingSessions, the oldest replaced):
+  // a replayed hello from another address cannot displace a real host's pending session.
+  struct PendingSession {
+    bool used = false;
+    sockaddr_in peer{};
+    protocol::Nonce host_nonce{};
+    std::array<std::uint8_t, protocol::kWelcomeSize> welcome{};
+    protocol::SessionKeys keys;
+    std::int64_t created_ns = 0;
+  };
+  static constexpr int kPendingSessions = 8;
+  std::array<PendingSession, kPendingSessions> pendings{};
   protocol::SessionKeys session_keys;
   protocol::ReplayWindow command_window;
   bool command_applied = false;
@@ -181,6 +188,13 @@ struct Emulator::Impl {
     apply(c, now_mono);
   }
 
+  PendingSession* pending_for(const sockaddr_in& from) {
+    for (PendingSession& p : pendings) {
+      if (p.used && detail::same_peer(p.peer, from)) return &p;
+    }
+    return nullptr;
+  }
+
   void handle_hello(std::span<const std::uint8_t> in, const sockaddr_in& from, std::int64_t now_mono) {
     protocol::Hello h;
     const protocol::DecodeError e = protocol::decode(in, long_term, h);
@@ -195,31 +209,43 @@ struct Emulator::Impl {
       ++local.sessions_refused;
       return;
     }
-    if (pending_session && detail::same_peer(from, pending_peer) && h.host_nonce == pending_host_nonce) {
+    PendingSession* p = pending_for(from);
+    if (p != nullptr && h.host_nonce == p->host_nonce) {
       // The host repeats its hello until a welcome arrives: answer with the same nonces.
       ++local.commands.handshake;
-      socket.send_to(pending_welcome, from);
+      socket.send_to(p->welcome, from);
       return;
     }
-    // A new pending session replaces an older pending one: a replayed or stale hello cannot
-    // keep a real host out, because only the first authenticated command establishes a session.
-    pending_session = true;
-    pending_peer = from;
-    pending_host_nonce = h.host_nonce;
+    if (p == nullptr) {
+      p = &pendings[0];
+      for (PendingSession& q : pendings) {
+        if (!q.used) {
+          p = &q;
+          break;
+        }
+        if (q.created_ns < p->created_ns) p = &q;
+      }
+    }
+    // A newer hello from the same address replaces that address's pending session; only the
+    // first authenticated command establishes a session, so a replayed hello is useless.
+    p->used = true;
+    p->peer = from;
+    p->host_nonce = h.host_nonce;
+    p->created_ns = now_mono;
     const protocol::Nonce target_nonce = protocol::random_nonce();
-    pending_keys = protocol::derive_session_keys(long_term, h.host_nonce, target_nonce);
-    protocol::encode(protocol::Welcome{h.host_nonce, target_nonce}, long_term, pending_welcome);
+    p->keys = protocol::derive_session_keys(long_term, h.host_nonce, target_nonce);
+    protocol::encode(protocol::Welcome{h.host_nonce, target_nonce}, long_term, p->welcome);
     ++local.commands.accepted;
-    socket.send_to(pending_welcome, from);
+    socket.send_to(p->welcome, from);
   }
 
   void handle_command_v2(std::span<const std::uint8_t> in, const sockaddr_in& from,
                          std::int64_t now_mono) {
     protocol::CommandPacket c;
     const bool from_session = have_peer && detail::same_peer(from, peer);
-    const bool from_pending = pending_session && detail::same_peer(from, pending_peer);
-    if (!from_session && !from_pending) {
-      if (have_peer || pending_session) ++local.commands.foreign_peer;
+    PendingSession* p = pending_for(from);
+    if (!from_session && p == nullptr) {
+      if (have_peer) ++local.commands.foreign_peer;
       else ++local.commands.no_session;
       return;
     }
@@ -229,14 +255,14 @@ struct Emulator::Impl {
         if (command_window.accept(c.sequence, local.commands)) apply(c, now_mono);
         return;
       }
-      if (!from_pending) {
+      if (p == nullptr) {
         protocol::count_decode_error(e, local.commands);
         return;
       }
     }
     // The first authenticated command of a pending session establishes it (the session it
-    // replaces, if any, was released or timed out: handle_hello checked).
-    const protocol::DecodeError e = protocol::decode(in, pending_keys.host_to_target, c);
+    // replaces, if any, was released or timed out: checked again here).
+    const protocol::DecodeError e = protocol::decode(in, p->keys.host_to_target, c);
     if (e != protocol::DecodeError::kNone) {
       protocol::count_decode_error(e, local.commands);
       return;
@@ -247,8 +273,8 @@ struct Emulator::Impl {
       return;
     }
     start_session(from, now_mono);
-    session_keys = pending_keys;
-    pending_session = false;
+    session_keys = p->keys;
+    for (PendingSession& q : pendings) q.used = false;
     if (command_window.accept(c.sequence, local.commands)) apply(c, now_mono);
   }
 

@@ -174,13 +174,23 @@ void UdpBackend::open() {
   last_sensor_sequence_ = 0;
   const std::int64_t give_up = detail::monotonic_ns() +
                                static_cast<std::int64_t>(options_.connect_timeout_s * 1e9);
-  if (!options_.insecure) handshake(give_up);
-  // Announce: disabled commands every 10 ms until the first sensor packet from the target.
   RawSample first;
-  while (detail::monotonic_ns() < give_up) {
-    write_raw(Command{CommandMode::kTorque, 0.0, false});
-    if (read_raw(first, 0.01) == ReadStatus::kOk) return;
-    if (fault()) break;
+  while (detail::monotonic_ns() < give_up && !fault()) {
+    // v2: a fresh handshake per attempt; when no sensor packet follows within 250 ms (the
+    // welcome was for a pending session the target has since dropped), start over.
+    std::int64_t attempt_end = give_up;
+    if (!options_.insecure) {
+      handshake(give_up);
+      window_.reset();
+      command_sequence_ = 0;
+      attempt_end = std::min(give_up, detail::monotonic_ns() + 250'000'000);
+    }
+    // Announce: disabled commands every 10 ms until the first sensor packet from the target.
+    while (detail::monotonic_ns() < attempt_end) {
+      write_raw(Command{CommandMode::kTorque, 0.0, false});
+      if (read_raw(first, 0.01) == ReadStatus::kOk) return;
+      if (fault()) break;
+    }
   }
   impl_->socket.close();
   throw std::runtime_error(describe() + ": no sensor packets from the target within " +

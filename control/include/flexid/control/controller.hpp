@@ -61,6 +61,9 @@ class RecordReader {
   virtual std::unique_ptr<RecordReader> child(std::string_view key) const = 0;
   /// "file: key" for error messages.
   virtual std::string where(std::string_view key) const = 0;
+  /// The keys present, in document order; empty when the reader cannot list them (then
+  /// load_controller cannot refuse unknown keys).
+  virtual std::vector<std::string> keys() const { return {}; }
 };
 
 class Controller {
@@ -80,7 +83,9 @@ class Controller {
   virtual void save(RecordWriter& out) const = 0;
 };
 
-/// Rebuilds a controller from what save() wrote. Throws std::invalid_argument naming the key.
+/// Rebuilds a controller from what save() wrote. Throws std::invalid_argument naming the key,
+/// also for a key the controller type does not read (a typo would otherwise be ignored
+/// silently), with the closest known key.
 std::unique_ptr<Controller> load_controller(const RecordReader& in);
 
 /// Throws std::domain_error naming the key when any entry is not finite.
@@ -124,6 +129,7 @@ class YamlRecordReader final : public RecordReader {
     return std::make_unique<YamlRecordReader<R>>(r_.child(key));
   }
   std::string where(std::string_view key) const override { return r_.where(key); }
+  std::vector<std::string> keys() const override { return r_.keys(); }
 
  private:
   R r_;
