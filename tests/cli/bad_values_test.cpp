@@ -43,6 +43,9 @@ TEST(CliBadValues, OutOfRangeNumbersAreRefusedNamingTheOptionAndWriteNothing) {
       {"identify arx " + std::string(FLEXID_SOURCE_DIR) + "/datasets/ist-prbs.csv --ts 1e-12 --out " +
            dir.file("d.yaml"),
        "--ts: expected a finite value in [1e-06, 3600] s"},
+      // bad_alloc was all it said.
+      {"model --preset ist --elements 100000", "--elements: Value 100000 not in range 1 to 64"},
+      {"simulate --preset ist --elements 65 --out " + out, "--elements"},
   };
   for (const BadValue& c : cases) {
     const CommandResult r = run_flexid(c.args);
@@ -51,6 +54,25 @@ TEST(CliBadValues, OutOfRangeNumbersAreRefusedNamingTheOptionAndWriteNothing) {
     EXPECT_FALSE(std::filesystem::exists(out)) << c.args;
     EXPECT_FALSE(std::filesystem::exists(dir.file("d.yaml"))) << c.args;
   }
+}
+
+// A key the controller type does not read (here a torque limit a user hoped it would honour)
+// was dropped silently; every key must be one the controller type reads.
+TEST(CliBadValues, AControllerFileWithAnUnknownKeyIsRefusedNamingItAndTheKnownKeys) {
+  test::TempDir dir;
+  const std::string ctrl = dir.file("c.yaml");
+  ASSERT_EQ(run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 --out " + ctrl).exit_code, 0);
+  std::string text = test::slurp(ctrl);
+  text.replace(text.find("rate_filter_s:"), 14, "torque_limit: 0.5\nrate_filter_s:");
+  std::ofstream(dir.file("typo.yaml")) << text;
+  const CommandResult r = run_flexid("rig run --backend sim:fast --no-realtime --controller " +
+                                     dir.file("typo.yaml") + " --out " + dir.file("r.csv"));
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("typo.yaml: torque_limit: unknown key 'torque_limit' for controller type "
+                          "inversion (known here: type, sample_period_s, mode, kp, kv"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("r.csv")));
 }
 
 TEST(CliBadValues, APredictionHorizonBeyondTheDataIsRefusedNotScoredAHundredPercent) {
