@@ -4,6 +4,7 @@
 #include <string>
 
 #include "command.hpp"
+#include "flexid/datasets/output_file.hpp"
 
 namespace flexid::cli {
 std::vector<Command>& commands() {
@@ -30,6 +31,8 @@ std::string terminal_safe(const std::string& s) {
 }  // namespace flexid::cli
 
 int main(int argc, char** argv) {
+  // No command may write over a file it read (datasets/output_file.hpp), --force or not.
+  flexid::datasets::enable_input_guard();
   CLI::App app{"flexid: identify and control single-link flexible manipulators"};
   app.set_version_flag("--version", std::string("flexid ") + FLEXID_VERSION);
   app.require_subcommand(1);

@@ -1,5 +1,7 @@
 #include "flexid/datasets/event_log.hpp"
 
+#include "flexid/datasets/output_file.hpp"
+
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -13,6 +15,7 @@ namespace flexid::datasets {
 std::string events_path(const std::string& log_path) { return log_path + ".events.csv"; }
 
 EventLogWriter::EventLogWriter(const std::string& path, bool overwrite) : path_(path) {
+  check_not_an_input(path);
   const int flags =
       O_WRONLY | O_CREAT | O_CLOEXEC | O_NOFOLLOW | (overwrite ? O_TRUNC : O_EXCL);
   fd_ = ::open(path.c_str(), flags, 0644);

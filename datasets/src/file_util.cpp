@@ -5,6 +5,9 @@
 #include <unistd.h>
 
 #include <array>
+#include <atomic>
+#include <map>
+#include <mutex>
 #include <cerrno>
 #include <charconv>
 #include <chrono>
@@ -25,8 +28,46 @@ std::string sys_error(const std::string& what, const std::string& path) {
 }
 }  // namespace
 
+namespace {
+struct InputGuard {
+  std::atomic<bool> on{false};
+  std::mutex mutex;
+  std::map<std::pair<dev_t, ino_t>, std::string> inputs;
+};
+InputGuard& input_guard() {
+  static InputGuard g;
+  return g;
+}
+}  // namespace
+
+void enable_input_guard(bool on) { input_guard().on.store(on); }
+
+void note_input_file(const std::string& path) {
+  InputGuard& g = input_guard();
+  if (!g.on.load()) return;
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return;
+  std::lock_guard<std::mutex> lock(g.mutex);
+  g.inputs.emplace(std::make_pair(st.st_dev, st.st_ino), path);
+}
+
+void check_not_an_input(const std::string& path) {
+  InputGuard& g = input_guard();
+  if (!g.on.load()) return;
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return;  // Does not exist (yet): nothing to clobber.
+  std::lock_guard<std::mutex> lock(g.mutex);
+  const auto it = g.inputs.find({st.st_dev, st.st_ino});
+  if (it == g.inputs.end()) return;
+  throw std::runtime_error("refusing to write '" + path + "': it is " +
+                           (it->second == path ? "a file" : "'" + it->second + "', a file") +
+                           " this command read as input (choose another output; --force does "
+                           "not replace an input)");
+}
+
 void write_file_atomically(const std::string& path, std::string_view contents, bool overwrite,
                            unsigned mode) {
+  check_not_an_input(path);
   if (!overwrite && fs::exists(path)) {
     throw std::runtime_error("refusing to overwrite existing file '" + path +
                              "' (pass overwrite/--force to replace it)");
@@ -91,6 +132,7 @@ std::string sys_error(const std::string& what, const std::string& path) {
 std::string read_whole_file(const std::string& path, std::size_t max_bytes) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(sys_error("cannot open", path));
+  note_input_file(path);
   // In pieces, so that /dev/zero or a FIFO that never ends stops at the limit instead of
   // growing without bound.
   std::string out;

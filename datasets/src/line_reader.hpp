@@ -19,6 +19,8 @@
 #include <system_error>
 #include <vector>
 
+#include "flexid/datasets/output_file.hpp"
+
 namespace flexid::datasets::detail {
 
 /// Longest line the readers accept, without its line end (docs/log-format.md).
@@ -32,6 +34,7 @@ class LineReader {
     if (fd_ < 0) {
       throw std::runtime_error("cannot open log '" + path + "': " + std::strerror(errno));
     }
+    note_input_file(path);
     // A small file needs no megabyte of buffer (nor a fuzzer's many small inputs); a larger one
     // is read in chunks of the largest size, as its lines might need it anyway.
     struct stat st {};

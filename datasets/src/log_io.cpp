@@ -328,6 +328,8 @@ LogWriter::LogWriter(const std::string& path, LogMetadata metadata, const LogWri
       }
     }
   }
+  check_not_an_input(path);
+  check_not_an_input(side);
   const int flags = O_WRONLY | O_CREAT | O_CLOEXEC | (options.overwrite ? O_TRUNC : O_EXCL);
   impl_->fd = ::open(path.c_str(), flags, 0644);
   if (impl_->fd < 0) {

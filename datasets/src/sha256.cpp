@@ -1,5 +1,7 @@
 #include "flexid/datasets/sha256.hpp"
 
+#include "flexid/datasets/output_file.hpp"
+
 #include <sodium.h>
 
 #include <array>
@@ -33,6 +35,7 @@ std::string sha256_hex(std::string_view bytes) {
 std::string file_sha256(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path + ": cannot read the file to hash it: " + std::strerror(errno));
+  note_input_file(path);
   crypto_hash_sha256_state st;
   crypto_hash_sha256_init(&st);
   std::array<char, 65536> buf;

@@ -16,4 +16,17 @@ namespace flexid::datasets {
 void write_file_atomically(const std::string& path, std::string_view contents, bool overwrite,
                            unsigned mode = 0644);
 
+/// The input guard. Once enabled (the flexid executable does, first thing), every file a
+/// datasets reader opens (YAML documents, logs, imported files, hashed report inputs) is
+/// remembered by device and inode, and writing over any of them is refused with or without
+/// --force: `design --model m.yaml --out m.yaml --force` would otherwise replace the model it
+/// read, `rig run --controller C.yaml --out C.csv` the controller (as the log's sidecar). A
+/// symlink or hard link to an input is the input. Off by default for library users and tests.
+void enable_input_guard(bool on = true);
+/// Remembers path as an input (when the guard is on). Called by the readers.
+void note_input_file(const std::string& path);
+/// Throws std::runtime_error naming both paths when path (if it exists) is a file this
+/// process read while the guard was on.
+void check_not_an_input(const std::string& path);
+
 }  // namespace flexid::datasets
