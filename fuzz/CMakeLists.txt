@@ -45,3 +45,16 @@ target_link_libraries(fuzz_model_file PRIVATE flexid::model Eigen3::Eigen flexid
   flexid::sodium flexid::libyaml)
 target_compile_options(fuzz_model_file PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_model_file PRIVATE -fsanitize=fuzzer,address,undefined)
+
+# libFuzzer target for the parameter, controller and sidecar loaders (one YAML reader under
+# all of them); datasets and control compiled in (instrumented):
+#   cmake --build build-fuzz --target fuzz_documents
+#   build-fuzz/fuzz/fuzz_documents -max_total_time=60 -timeout=10
+file(GLOB fuzz_control_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/control/src/*.cpp)
+add_executable(fuzz_documents fuzz_documents.cpp ${fuzz_log_sources} ${fuzz_control_sources})
+target_include_directories(fuzz_documents PRIVATE ${PROJECT_SOURCE_DIR}/datasets/include
+  ${PROJECT_SOURCE_DIR}/control/include)
+target_link_libraries(fuzz_documents PRIVATE flexid::model Eigen3::Eigen flexid::opencv_core
+  flexid::sodium flexid::libyaml)
+target_compile_options(fuzz_documents PRIVATE -fsanitize=fuzzer,address,undefined -g)
+target_link_options(fuzz_documents PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets with clang into ./build-fuzz and runs one of them.
 # Usage: scripts/fuzz.sh TARGET SECONDS   (TARGET: rig_protocol, rig_key_file, log_import,
-#        model_file). ctest runs the 10-minute rig protocol run under the label "fuzz"
-#        (not in CI: ctest -L fuzz).
+#        model_file, documents). ctest runs the 10-minute rig protocol run under the label
+#        "fuzz" (not in CI: ctest -L fuzz).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 target="${1:?usage: scripts/fuzz.sh TARGET SECONDS}"
@@ -13,4 +13,14 @@ CXX=clang++ CC=clang cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo 
 cmake --build build-fuzz --target "fuzz_$target" -j"$(nproc 2>/dev/null || echo 2)" >/dev/null
 corpus="build-fuzz/corpus/$target"
 mkdir -p "$corpus"
+# Seed a new corpus from the shipped files (sidecars are YAML documents; documents take a
+# first byte that picks the loader: 2 = sidecar).
+if [ -z "$(ls -A "$corpus")" ]; then
+  case "$target" in
+    log_import) cp datasets/*.csv "$corpus"/ 2>/dev/null || true ;;
+    model_file) for f in datasets/*.yaml; do head -c 65536 "$f" > "$corpus/$(basename "$f")"; done ;;
+    documents)
+      for f in datasets/*.yaml; do { printf '\002'; head -c 65535 "$f"; } > "$corpus/sidecar-$(basename "$f")"; done ;;
+  esac
+fi
 exec "build-fuzz/fuzz/fuzz_$target" "$corpus" -max_total_time="$seconds" -timeout=10 -print_final_stats=1

@@ -704,6 +704,21 @@ class ImcController final : public Controller {
     d.c_tip = in.matrix("C_tip").reshaped().transpose();
     d.obs.load(in);
     d.model = read_model(in);
+    // The constructor's consistency check, here with the file and key (a hand-edited file).
+    if (d.speeds.size() < 2) {
+      throw std::invalid_argument(in.where("speeds") + ": expected at least 2 path speeds, got " +
+                                  std::to_string(d.speeds.size()));
+    }
+    if (d.l_table.rows() != d.speeds.size()) {
+      throw std::invalid_argument(in.where("L_table") + ": expected one row per path speed (" +
+                                  std::to_string(d.speeds.size()) + "), got " +
+                                  std::to_string(d.l_table.rows()));
+    }
+    if (d.k.size() != d.obs.d.phi.rows()) {
+      throw std::invalid_argument(in.where("K") + ": expected one gain per observer state (" +
+                                  std::to_string(d.obs.d.phi.rows()) + "), got " +
+                                  std::to_string(d.k.size()));
+    }
     return std::make_unique<ImcController>(std::move(d));
   }
 

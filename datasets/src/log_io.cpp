@@ -241,6 +241,15 @@ LogMetadata read_log_metadata(const std::string& sidecar_file) {
     throw std::invalid_argument(r.where("sample_period_s") + ": expected a sample period > 0 s");
   }
   m.columns = r.texts("columns");
+  // What the writer would refuse is refused here too (the fuzzer found a sidecar that read but
+  // could not be written back): the same names, time first, no duplicates.
+  try {
+    check_columns_for_writing(m.columns);
+  } catch (const std::invalid_argument& e) {
+    std::string why = e.what();
+    if (why.rfind("LogWriter: ", 0) == 0) why = why.substr(11);
+    throw std::invalid_argument(r.where("columns") + ": " + why);
+  }
   const auto opt_text = [&](const YamlReader& n, const char* k) {
     if (!n.has(k)) return std::string();
     if (n.is_number(k)) return detail::format_double(n.number(k));

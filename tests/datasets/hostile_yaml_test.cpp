@@ -14,6 +14,7 @@
 
 #include <gtest/gtest.h>
 
+#include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid_test/temp_dir.hpp"
@@ -176,6 +177,29 @@ TEST(HostileYaml, NumbersAndTextKeepTheirYamlMeaning) {
     FAIL();
   } catch (const std::invalid_argument& e) {
     EXPECT_STREQ(e.what(), "t.yaml: t: expected a number, got text 'abc' (line 5)");
+  }
+}
+
+// Found by fuzz_documents: a sidecar naming a column no flexid log has was read, and then could
+// not be written back (the writer refuses it). The reader now refuses it, naming the key.
+TEST(HostileYaml, ASidecarWithAColumnTheWriterWouldRefuseIsRefusedOnReading) {
+  flexid::test::TempDir dir;
+  LogMetadata m;
+  m.sample_period_s = 1e-3;
+  m.columns = {"time_s", "torque_Nm", "joint_angle_rad"};
+  write_log_metadata(dir.file("run.yaml"), m, false);
+  std::string text = flexid::test::slurp(dir.file("run.yaml"));
+  for (std::size_t at; (at = text.find("joint_angle_rad")) != std::string::npos;) {
+    text.replace(at, 15, "joiatnng_le_rad");
+  }
+  std::ofstream(dir.file("bad.yaml")) << text;
+  try {
+    read_log_metadata(dir.file("bad.yaml"));
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.yaml: columns: unknown column 'joiatnng_le_rad'"),
+              std::string::npos)
+        << e.what();
   }
 }
 
