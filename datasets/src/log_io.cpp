@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <charconv>
 #include <chrono>
@@ -287,7 +288,19 @@ LogMetadata read_log_metadata(const std::string& sidecar_file) {
   }
   if (r.has("extra")) {
     const YamlReader e = r.child("extra");
-    for (const auto& k : e.keys()) m.extra[k] = opt_text(e, k.c_str());
+    for (const auto& k : e.keys()) {
+      // The writer's rule, so that what reads can be written back (fuzz_documents found a
+      // sidecar with the key "5.0s simulator").
+      const bool identifier =
+          !k.empty() && (std::isalpha(static_cast<unsigned char>(k[0])) || k[0] == '_') &&
+          std::all_of(k.begin(), k.end(),
+                      [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; });
+      if (!identifier) {
+        throw std::invalid_argument(e.where(k) + ": an extra key must be an identifier "
+                                    "([A-Za-z_][A-Za-z0-9_]*)");
+      }
+      m.extra[k] = opt_text(e, k.c_str());
+    }
   }
   return m;
 }

@@ -203,5 +203,26 @@ TEST(HostileYaml, ASidecarWithAColumnTheWriterWouldRefuseIsRefusedOnReading) {
   }
 }
 
+// Also found by fuzz_documents: an extra key that is no identifier read, then failed to write.
+TEST(HostileYaml, ASidecarExtraKeyTheWriterWouldRefuseIsRefusedOnReading) {
+  flexid::test::TempDir dir;
+  LogMetadata m;
+  m.sample_period_s = 1e-3;
+  m.columns = {"time_s", "torque_Nm"};
+  m.extra["simulator"] = "nonlinear";
+  write_log_metadata(dir.file("run.yaml"), m, false);
+  std::string text = flexid::test::slurp(dir.file("run.yaml"));
+  text.replace(text.find("  simulator:"), 12, "  5.0s simulator:");
+  std::ofstream(dir.file("bad.yaml")) << text;
+  try {
+    read_log_metadata(dir.file("bad.yaml"));
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("extra.5.0s simulator: an extra key must be an identifier"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace flexid::datasets
