@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets with clang into ./build-fuzz and runs one of them.
-# Usage: scripts/fuzz.sh TARGET SECONDS   (TARGET: rig_protocol, rig_key_file, log_import,
-#        model_file, documents). ctest runs the 10-minute rig protocol run under the label
-#        "fuzz" (not in CI: ctest -L fuzz).
+# Usage: scripts/fuzz.sh TARGET SECONDS
+#   TARGET: rig_protocol, rig_key_file, log_import, model_file, documents, scenario_file.
+#   ctest -L fuzz runs each for 10 minutes (not in CI).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 target="${1:?usage: scripts/fuzz.sh TARGET SECONDS}"
@@ -23,4 +23,10 @@ if [ -z "$(ls -A "$corpus")" ]; then
       for f in datasets/*.yaml; do { printf '\002'; head -c 65535 "$f"; } > "$corpus/sidecar-$(basename "$f")"; done ;;
   esac
 fi
-exec "build-fuzz/fuzz/fuzz_$target" "$corpus" -max_total_time="$seconds" -timeout=10 -print_final_stats=1
+dict=()
+case "$target" in
+  model_file|documents|scenario_file) dict=(-dict=fuzz/yaml.dict) ;;
+esac
+[ "$target" = scenario_file ] && [ -z "$(ls -A "$corpus")" ] && cp scenarios/*.yaml "$corpus"/
+exec "build-fuzz/fuzz/fuzz_$target" "$corpus" "${dict[@]}" -max_total_time="$seconds" -timeout=10 \
+  -print_final_stats=1

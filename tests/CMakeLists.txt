@@ -13,7 +13,10 @@ foreach(folder model datasets ident control rig cli)
   endif()
 endforeach()
 
-# Ten minutes of libFuzzer on the rig protocol decoders (issue 14), clang-built in build-fuzz:
-# `ctest -L fuzz`; never in CI (scripts/test.sh excludes the label).
-add_test(NAME fuzz_rig_protocol_10_minutes COMMAND ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh rig_protocol 600)
-set_tests_properties(fuzz_rig_protocol_10_minutes PROPERTIES LABELS fuzz TIMEOUT 1200)
+# Ten minutes of libFuzzer per parser (issues 14 and 15), clang-built in build-fuzz:
+# `ctest -L fuzz`; never in CI (scripts/test.sh excludes the label). RUN_SERIAL: each fuzzer
+# wants a core, and they share build-fuzz.
+foreach(target rig_protocol rig_key_file log_import model_file documents scenario_file)
+  add_test(NAME fuzz_${target}_10_minutes COMMAND ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh ${target} 600)
+  set_tests_properties(fuzz_${target}_10_minutes PROPERTIES LABELS fuzz TIMEOUT 1500 RUN_SERIAL ON)
+endforeach()

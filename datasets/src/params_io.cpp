@@ -1,6 +1,7 @@
 #include "flexid/datasets/params_io.hpp"
 
 #include <algorithm>
+#include <sstream>
 #include <stdexcept>
 
 #include "flexid/datasets/model_file.hpp"
@@ -80,6 +81,32 @@ model::PhysicalParams read_params(const YamlReader& in) {
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(in.where() + ": " + e.what());
   }
+  // A file's values must also be physically sane (docs/log-format.md, "Parameter files"):
+  // generous for any lab arm, but a beam of 1e9 m is a typo, not a rig. (The model itself
+  // takes extreme values: tests reach the clamped-hub and rigid limits with them.)
+  const auto range = [&](const char* key, double v, double hi, const char* unit) {
+    if (!(v <= hi)) {
+      std::ostringstream e;
+      e << in.where(key) << ": expected at most " << hi << " " << unit << " for a lab rig, got " << v;
+      throw std::invalid_argument(e.str());
+    }
+  };
+  range("beam_length_m", p.beam_length_m, 20.0, "m");
+  range("beam_width_m", p.beam_width_m, 1.0, "m");
+  range("beam_height_m", p.beam_height_m, 1.0, "m");
+  range("beam_density_kg_m3", p.beam_density_kg_m3, 1e5, "kg/m^3");
+  range("youngs_modulus_pa", p.youngs_modulus_pa, 1e13, "Pa");
+  range("hub_radius_m", p.hub_radius_m, 10.0, "m");
+  range("hub_inertia_kg_m2", p.hub_inertia_kg_m2, 1e4, "kg m^2");
+  range("tip_mass_kg", p.tip_mass_kg, 1e4, "kg");
+  range("tip_inertia_kg_m2", p.tip_inertia_kg_m2, 1e4, "kg m^2");
+  range("rayleigh_mass_coefficient_per_s", p.rayleigh_mass_coefficient_per_s, 1e4, "1/s");
+  range("rayleigh_stiffness_coefficient_s", p.rayleigh_stiffness_coefficient_s, 1.0, "s");
+  range("joint_viscous_friction_n_m_s_per_rad", p.joint_viscous_friction_n_m_s_per_rad, 1e4, "N m s/rad");
+  range("joint_coulomb_friction_n_m", p.joint_coulomb_friction_n_m, 1e4, "N m");
+  range("joint_static_friction_n_m", p.joint_static_friction_n_m, 1e4, "N m");
+  // 1e12 N m is what refine writes for "no amplifier limit" (logged torques are limited).
+  range("torque_limit_n_m", p.torque_limit_n_m, 1e12, "N m");
   return p;
 }
 

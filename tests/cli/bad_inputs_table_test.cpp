@@ -72,6 +72,15 @@ TEST(BadInputTable, EveryCaseIsRefusedWithItsMessageAndTheDocShowsThem) {
     const std::string text = replace_all(ss.str(), "rate_filter_s:", "torque_limit: 0.5\nrate_filter_s:");
     dir.write("c-extra.yaml", text);
   }
+  {
+    std::ifstream in(d + "/m.yaml");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    std::string text = ss.str();
+    const auto at = text.find("beam_length_m:");
+    text.replace(at, text.find('\n', at) - at, "beam_length_m: 1.0e9");
+    dir.write("huge.yaml", text);
+  }
   ASSERT_EQ(run_flexid("rig keygen --out " + d + "/open.key").exit_code, 0);
   ::chmod((d + "/open.key").c_str(), 0644);
   ASSERT_EQ(run_flexid("rig keygen --out " + d + "/rig.key").exit_code, 0);
@@ -91,6 +100,8 @@ TEST(BadInputTable, EveryCaseIsRefusedWithItsMessageAndTheDocShowsThem) {
       {"an endless file", "model --params /dev/zero", "larger than 64 MiB"},
       {"a 2 MiB line in a log", "identify arx DIR/longline.csv --out DIR/x.yaml", "line longer than"},
       {"escape sequences in a CSV header", "identify oe DIR/junk.csv --input nope", "\\x1b[31mred"},
+      {"a beam 1e9 m long in a model file", "model --params DIR/huge.yaml",
+       "beam_length_m: expected at most 20 m for a lab rig"},
       {"100 000 elements", "model --preset ist --elements 100000", "--elements: Value 100000 not in range 1 to 64"},
       {"no calibration", run + "--calibration-samples 0", "--calibration-samples"},
       {"an infinite rate limit", run + "--rate-limit inf", "--rate-limit: expected a finite value"},
