@@ -212,6 +212,21 @@ void write_log_metadata(const std::string& sidecar_file, const LogMetadata& m, b
   w.save(sidecar_file, overwrite);
 }
 
+namespace {
+// Free-form maps of a sidecar (extra, controller gains) take the writer's rule for keys, so that
+// what reads can be written back (fuzz_documents found "5.0s simulator" under extra).
+void require_identifier_key(const YamlReader& map, const std::string& k, const char* what) {
+  const bool identifier =
+      !k.empty() && (std::isalpha(static_cast<unsigned char>(k[0])) || k[0] == '_') &&
+      std::all_of(k.begin(), k.end(),
+                  [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; });
+  if (!identifier) {
+    throw std::invalid_argument(map.where(k) + ": " + what +
+                                " key must be an identifier ([A-Za-z_][A-Za-z0-9_]*)");
+  }
+}
+}  // namespace
+
 LogMetadata read_log_metadata(const std::string& sidecar_file) {
   const YamlReader r = YamlReader::open(sidecar_file);
   static const std::vector<std::string> known = {
@@ -269,7 +284,10 @@ LogMetadata read_log_metadata(const std::string& sidecar_file) {
     m.controller.description = opt_text(c, "description");
     if (c.has("gains")) {
       const YamlReader g = c.child("gains");
-      for (const auto& k : g.keys()) m.controller.gains[k] = g.number(k);
+      for (const auto& k : g.keys()) {
+        require_identifier_key(g, k, "a gain");
+        m.controller.gains[k] = g.number(k);
+      }
     }
   }
   if (r.has("sensors")) {
@@ -289,16 +307,7 @@ LogMetadata read_log_metadata(const std::string& sidecar_file) {
   if (r.has("extra")) {
     const YamlReader e = r.child("extra");
     for (const auto& k : e.keys()) {
-      // The writer's rule, so that what reads can be written back (fuzz_documents found a
-      // sidecar with the key "5.0s simulator").
-      const bool identifier =
-          !k.empty() && (std::isalpha(static_cast<unsigned char>(k[0])) || k[0] == '_') &&
-          std::all_of(k.begin(), k.end(),
-                      [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; });
-      if (!identifier) {
-        throw std::invalid_argument(e.where(k) + ": an extra key must be an identifier "
-                                    "([A-Za-z_][A-Za-z0-9_]*)");
-      }
+      require_identifier_key(e, k, "an extra");
       m.extra[k] = opt_text(e, k.c_str());
     }
   }
