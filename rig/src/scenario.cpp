@@ -559,6 +559,24 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
   f.task.tip_final_m = finite(task, "tip_final_m");
   f.task.tf_s = positive(task, "tf_s");
   f.task.duration_s = positive(task, "duration_s");
+  // Documented bounds (docs/scenarios.md): an hour per run, and a tip position the plant's
+  // arm can reach (half a turn of hub radius + beam), as `flexid design --yf` checks.
+  for (const auto& [key, v] : {std::pair<const char*, double>{"tf_s", f.task.tf_s},
+                               std::pair<const char*, double>{"duration_s", f.task.duration_s}}) {
+    if (v > 3600.0) {
+      throw std::invalid_argument(task.where(key) + ": must be at most 3600 s per run, got " +
+                                  std::to_string(v));
+    }
+  }
+  {
+    const model::PhysicalParams plant = model::preset(f.plant_preset);
+    const double reach = M_PI * (plant.hub_radius_m + plant.beam_length_m);
+    if (std::abs(f.task.tip_final_m) > reach) {
+      throw std::invalid_argument(task.where("tip_final_m") + ": " + std::to_string(f.task.tip_final_m) +
+                                  " m is beyond the arm's reach: |tip_final_m| <= " +
+                                  std::to_string(reach) + " m (half a turn of the plant's arm)");
+    }
+  }
   if (task.has("path")) {
     f.task.has_path = true;
     f.task.path = parse_path(task.child("path"));

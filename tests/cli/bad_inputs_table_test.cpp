@@ -87,6 +87,9 @@ TEST(BadInputTable, EveryCaseIsRefusedWithItsMessageAndTheDocShowsThem) {
   dir.write("reps.yaml",
             "name: x\ntask:\n  tip_final_m: -0.1\n  tf_s: 0.5\n  duration_s: 0.7\ncontrollers:\n"
             "  torque:\n    type: inversion\nscenarios:\n  noisy:\n    repetitions: 1000000000\n");
+  dir.write("long.yaml",
+            "name: x\ntask:\n  tip_final_m: -0.1\n  tf_s: 0.5\n  duration_s: 1.0e9\ncontrollers:\n"
+            "  torque:\n    type: inversion\nscenarios:\n  nominal: {}\n");
   const std::string log = src + "/datasets/ist-prbs.csv";
   const std::string run = "rig run --backend sim:fast --no-realtime --controller DIR/c.yaml --out DIR/run.csv ";
   const std::vector<Case> cases = {
@@ -109,6 +112,8 @@ TEST(BadInputTable, EveryCaseIsRefusedWithItsMessageAndTheDocShowsThem) {
        "beyond the arm's reach"},
       {"a sample period of 1e-12 s", "identify arx " + log + " --ts 1e-12 --out DIR/x.yaml",
        "--ts: expected a finite value in [1e-06, 3600] s"},
+      {"a run of 1e9 s in a scenario file", "scenarios run DIR/long.yaml --check",
+       "task.duration_s: must be at most 3600 s per run"},
       {"a billion repetitions", "scenarios run DIR/reps.yaml --check",
        "scenarios.noisy.repetitions: must be in [1, 100000], got 1000000000"},
       {"a key a controller type does not read", "rig run --backend sim:fast --no-realtime --controller DIR/c-extra.yaml --out DIR/run.csv",
