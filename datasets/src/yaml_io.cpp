@@ -68,6 +68,13 @@ struct YamlWriter::Impl {
         fs << "}";
         continue;
       }
+      // Text goes through FileStorage::write, never operator<<: operator<< reads a leading
+      // '{', '[', '}' or ']' as structure, so "]0.1.0" threw and "{x" opened a map
+      // (fuzz_documents).
+      if (const auto* text = std::get_if<std::string>(&v)) {
+        fs.write(k, *text);
+        continue;
+      }
       fs << k;
       std::visit(
           [&](const auto& x) {
@@ -85,10 +92,13 @@ struct YamlWriter::Impl {
                 fs << "]";
               }
               fs << "]";
-            } else if constexpr (std::is_same_v<T, std::vector<double>> ||
-                                 std::is_same_v<T, std::vector<std::string>>) {
+            } else if constexpr (std::is_same_v<T, std::vector<double>>) {
               fs << "[";
               for (const auto& e : x) fs << e;
+              fs << "]";
+            } else if constexpr (std::is_same_v<T, std::vector<std::string>>) {
+              fs << "[";
+              for (const auto& e : x) fs.write(cv::String(), e);
               fs << "]";
             } else {
               fs << x;

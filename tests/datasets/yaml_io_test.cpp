@@ -100,6 +100,20 @@ TEST(YamlDocument, TextWithQuotesBackslashesAndColonsRoundTripsAsValidYaml) {
   EXPECT_EQ(YamlReader::parse(doc).text("t"), tricky) << doc;
 }
 
+// Found by fuzz_documents: OpenCV's operator<< reads a leading bracket or brace of a text value
+// as structure ("]0.1.0" threw, "{x" opened a map).
+TEST(YamlDocument, TextStartingWithBracketsBracesOrColonsRoundTrips) {
+  const std::vector<std::string> texts = {"]0.1.0", "}", "{x", "[a, b]", ":b", "[:", "- item", "#no"};
+  YamlWriter w;
+  for (std::size_t i = 0; i < texts.size(); ++i) w.write("t" + std::to_string(i), texts[i]);
+  w.write("list", texts);
+  for (const DocumentFormat f : {DocumentFormat::kYaml, DocumentFormat::kJson}) {
+    const YamlReader r = YamlReader::parse(w.str(f), "t.yaml");
+    for (std::size_t i = 0; i < texts.size(); ++i) EXPECT_EQ(r.text("t" + std::to_string(i)), texts[i]);
+    EXPECT_EQ(r.texts("list"), texts);
+  }
+}
+
 TEST(YamlDocument, ReadsFilesWrittenByCvFileStorageWithDirectiveAndPlainSequenceMatrices) {
   const YamlReader r = YamlReader::parse(
       "%YAML:1.0\n---\nK: [[1, 2], [3, 4]]\nv: [1, 2, 3]\nn: 5\n", "legacy.yaml");
