@@ -53,6 +53,11 @@ void read(const std::string& path, const fd::LogImportOptions& o) {
     const double ts = d.sample_period_s();
     if (!(ts > 0.0) || !std::isfinite(ts) || d.samples() < 1 || !d.has("time_s")) __builtin_trap();
     if (!d.data().allFinite()) __builtin_trap();
+    // Time strictly increases: the readers refuse a file whose time does not.
+    const Eigen::VectorXd t = d.column("time_s");
+    for (Eigen::Index k = 1; k < t.size(); ++k) {
+      if (!(t(k) > t(k - 1))) __builtin_trap();
+    }
   } catch (const std::exception&) {
     // Rejected input: what the reader is for.
   }

@@ -12,6 +12,7 @@
 #include "flexid/control/normal_form.hpp"
 #include "flexid/control/riccati.hpp"
 #include "internal.hpp"
+#include "flexid/model/names.hpp"
 #include "flexid/model/polynomial.hpp"
 #include "flexid/model/simulator.hpp"
 
@@ -948,13 +949,16 @@ std::unique_ptr<Controller> load_controller(const RecordReader& in) {
   for (const KeyLedger::Map& m : ledger->maps) {
     for (std::size_t i = 0; i < m.keys.size(); ++i) {
       if (m.used.count(m.keys[i])) continue;
+      const std::vector<std::string> used(m.used.begin(), m.used.end());
+      const std::string near = model::closest_key(m.keys[i], used);
       std::string known;
       for (const std::string& k : m.keys) {
         if (m.used.count(k)) known += (known.empty() ? "" : ", ") + k;
       }
       throw std::invalid_argument(m.where[i] + ": unknown key '" + m.keys[i] +
-                                  "' for controller type " + c->type() + " (known here: " + known +
-                                  ")");
+                                  "' for controller type " + c->type() +
+                                  (near.empty() ? "" : " (did you mean '" + near + "'?)") +
+                                  " (known here: " + known + ")");
     }
   }
   return c;

@@ -17,6 +17,7 @@
 #include <Eigen/Dense>
 
 #include "flexid/model/linear_model.hpp"
+#include "flexid/model/names.hpp"
 
 namespace flexid::datasets {
 
@@ -111,9 +112,8 @@ void write_linear_model(YamlWriter& out, const model::LinearModel& m, std::strin
 /// Reads what write_linear_model wrote (key empty: the keys of `in` itself).
 model::LinearModel read_linear_model(const YamlReader& in, std::string_view key = {});
 
-/// Edit distance between two keys (used to suggest the closest known key).
-int edit_distance(std::string_view a, std::string_view b);
-/// The candidate closest to key, or "" when none is within a plausible distance.
-std::string closest_key(std::string_view key, const std::vector<std::string>& candidates);
+/// Edit distance and the closest known key (flexid/model/names.hpp), for "did you mean".
+using model::closest_key;
+using model::edit_distance;
 
 }  // namespace flexid::datasets
