@@ -5,9 +5,11 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -183,7 +185,10 @@ std::string render_svg(const Plot& plot) {
       }
     }
     f.close();
-    if (!f) throw std::runtime_error("plot " + plot.id + ": cannot write gnuplot data");
+    if (!f) {
+      throw std::runtime_error("plot " + plot.id + ": cannot write gnuplot data in " +
+                               dir.path().string() + ": " + std::strerror(errno));
+    }
     if (!wrote) continue;  // gnuplot refuses a data file without a point
     any_point = true;
     std::ostringstream c;
@@ -221,7 +226,10 @@ std::string render_svg(const Plot& plot) {
   {
     std::ofstream f(script);
     f << gp.str();
-    if (!f) throw std::runtime_error("plot " + plot.id + ": cannot write the gnuplot script");
+    if (!f) {
+      throw std::runtime_error("plot " + plot.id + ": cannot write the gnuplot script " +
+                               script.string() + ": " + std::strerror(errno));
+    }
   }
   const char* env = std::getenv("FLEXID_GNUPLOT");
   const std::string exe = env && *env ? env : "gnuplot";
