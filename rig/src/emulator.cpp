@@ -188,6 +188,16 @@ struct Emulator::Impl {
     apply(c, now_mono);
   }
 
+  // An established session is never handed over, whoever asks: the host that holds it
+  // releases it (enable = 0, then silence) or goes silent for the peer timeout. Counts and
+  // returns true when a new session must be refused.
+  bool refuse_while_held(std::int64_t now_mono) {
+    if (!have_peer || session_released(now_mono)) return false;
+    ++local.commands.handshake;
+    ++local.sessions_refused;
+    return true;
+  }
+
   PendingSession* pending_for(const sockaddr_in& from) {
     for (PendingSession& p : pendings) {
       if (p.used && detail::same_peer(p.peer, from)) return &p;
@@ -202,13 +212,7 @@ struct Emulator::Impl {
       protocol::count_decode_error(e, local.commands);
       return;
     }
-    if (have_peer && !session_released(now_mono)) {
-      // An established session is never handed over, whoever asks: the host that holds it
-      // releases it (enable = 0, then silence) or goes silent for the peer timeout.
-      ++local.commands.handshake;
-      ++local.sessions_refused;
-      return;
-    }
+    if (refuse_while_held(now_mono)) return;
     PendingSession* p = pending_for(from);
     if (p != nullptr && h.host_nonce == p->host_nonce) {
       // The host repeats its hello until a welcome arrives: answer with the same nonces.
@@ -267,11 +271,7 @@ struct Emulator::Impl {
       protocol::count_decode_error(e, local.commands);
       return;
     }
-    if (have_peer && !session_released(now_mono)) {
-      ++local.commands.handshake;
-      ++local.sessions_refused;
-      return;
-    }
+    if (refuse_while_held(now_mono)) return;
     start_session(from, now_mono);
     session_keys = p->keys;
     for (PendingSession& q : pendings) q.used = false;

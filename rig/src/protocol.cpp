@@ -90,6 +90,11 @@ DecodeError check_frame_v2(std::span<const std::uint8_t> in, PacketType type, st
   return check_reserved(in);
 }
 
+void put_nonce(std::uint8_t*& p, const Nonce& n) {
+  std::memcpy(p, n.data(), kNonceSize);
+  p += kNonceSize;
+}
+
 void put_tag(const MacKey& k, std::uint8_t* begin, std::uint8_t*& p) {
   k.tag({begin, static_cast<std::size_t>(p - begin)}, std::span<std::uint8_t, kTagSize>(p, kTagSize));
   p += kTagSize;
@@ -329,8 +334,7 @@ std::size_t encode(const Hello& h, const MacKey& k, std::span<std::uint8_t> out)
   if (out.size() < kHelloSize) return 0;
   std::uint8_t* p = out.data();
   put_header(p, PacketType::kHello, kVersion2);
-  std::memcpy(p, h.host_nonce.data(), kNonceSize);
-  p += kNonceSize;
+  put_nonce(p, h.host_nonce);
   put_tag(k, out.data(), p);
   return static_cast<std::size_t>(p - out.data());
 }
@@ -339,10 +343,8 @@ std::size_t encode(const Welcome& w, const MacKey& k, std::span<std::uint8_t> ou
   if (out.size() < kWelcomeSize) return 0;
   std::uint8_t* p = out.data();
   put_header(p, PacketType::kWelcome, kVersion2);
-  std::memcpy(p, w.host_nonce.data(), kNonceSize);
-  p += kNonceSize;
-  std::memcpy(p, w.target_nonce.data(), kNonceSize);
-  p += kNonceSize;
+  put_nonce(p, w.host_nonce);
+  put_nonce(p, w.target_nonce);
   put_tag(k, out.data(), p);
   return static_cast<std::size_t>(p - out.data());
 }
