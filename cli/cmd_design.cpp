@@ -140,7 +140,7 @@ void run_design(DesignArgs a) {
   model::PhysicalParams params;
   const ident::DesignModel dm = design_model(a, &params);
   // A tip position the arm cannot reach is a typo, not a plan (1e6 m was planned and written).
-  const double reach = M_PI * (params.hub_radius_m + params.beam_length_m);
+  const double reach = params.tip_reach_m();
   if (std::isfinite(a.yf) && std::abs(a.yf) > reach) {
     throw UsageError("--yf " + std::to_string(a.yf) + " m is beyond the arm's reach: |yf| <= " +
                      std::to_string(reach) + " m (half a turn of the " +

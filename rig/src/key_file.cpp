@@ -107,26 +107,27 @@ std::string key_file_text(const protocol::Key& key) {
 }
 
 protocol::Key load_key_file(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY | O_NONBLOCK);
-  if (fd < 0) throw std::runtime_error(path + ": cannot open the key file: " + std::strerror(errno));
+  // The descriptor closes on every path out, thrown or returned.
+  struct Fd {
+    int fd;
+    ~Fd() {
+      if (fd >= 0) ::close(fd);
+    }
+  } f{::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY | O_NONBLOCK)};
+  if (f.fd < 0) throw std::runtime_error(path + ": cannot open the key file: " + std::strerror(errno));
   struct stat st {};
-  if (::fstat(fd, &st) != 0) {
-    const int e = errno;
-    ::close(fd);
-    throw std::runtime_error(path + ": cannot stat the key file: " + std::strerror(e));
+  if (::fstat(f.fd, &st) != 0) {
+    throw std::runtime_error(path + ": cannot stat the key file: " + std::strerror(errno));
   }
   if (!S_ISREG(st.st_mode)) {
-    ::close(fd);
     throw std::runtime_error(path + ": not a regular file (a rig key file is expected)");
   }
   if (st.st_uid != ::geteuid()) {
-    ::close(fd);
     throw std::runtime_error(path + ": the key file belongs to user " + std::to_string(st.st_uid) +
                              ", not to this user (" + std::to_string(::geteuid()) +
                              "); a key another user controls is refused");
   }
   if ((st.st_mode & 077) != 0) {
-    ::close(fd);
     char mode[8];
     std::snprintf(mode, sizeof mode, "%04o", static_cast<unsigned>(st.st_mode & 07777));
     throw std::runtime_error(path + ": the key file has mode " + mode +
@@ -134,25 +135,19 @@ protocol::Key load_key_file(const std::string& path) {
                              "drive the arm; run `chmod 600 " + path + "`");
   }
   if (st.st_size > static_cast<off_t>(kMaxKeyFileBytes)) {
-    ::close(fd);
     throw std::runtime_error(path + ": " + std::to_string(st.st_size) +
                              " bytes; a rig key file is a few lines (at most 4096 bytes)");
   }
+  // One byte more than the limit: a file that grew since fstat is still caught.
   std::string text(kMaxKeyFileBytes + 1, '\0');
   std::size_t got = 0;
-  for (;;) {
-    const ssize_t n = ::read(fd, text.data() + got, text.size() - got);
+  while (got < text.size()) {
+    const ssize_t n = ::read(f.fd, text.data() + got, text.size() - got);
     if (n < 0 && errno == EINTR) continue;
-    if (n < 0) {
-      const int e = errno;
-      ::close(fd);
-      throw std::runtime_error(path + ": cannot read the key file: " + std::strerror(e));
-    }
+    if (n < 0) throw std::runtime_error(path + ": cannot read the key file: " + std::strerror(errno));
     if (n == 0) break;
     got += static_cast<std::size_t>(n);
-    if (got == text.size()) break;
   }
-  ::close(fd);
   if (got > kMaxKeyFileBytes) throw std::runtime_error(path + ": more than 4096 bytes; not a rig key file");
   text.resize(got);
   try {

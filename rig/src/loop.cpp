@@ -18,6 +18,7 @@
 #include "flexid/datasets/event_log.hpp"
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/rig/ring_buffer.hpp"
+#include "latency_histogram.hpp"
 #include "time_util.hpp"
 
 namespace flexid::rig {
@@ -35,34 +36,6 @@ struct Row {
   std::array<double, kBaseColumns> v;
 };
 
-// Latency histogram in 1 us bins up to 20 ms; beyond goes to the last bin (max kept exactly).
-class LatencyHistogram {
- public:
-  static constexpr int kBins = 20000;
-  LatencyHistogram() : bins_(kBins, 0) {}
-  void add(double us) {
-    const int b = std::clamp(static_cast<int>(us), 0, kBins - 1);
-    ++bins_[b];
-    ++count_;
-    max_ = std::max(max_, us);
-  }
-  double percentile(double p) const {
-    if (count_ == 0) return 0.0;
-    const auto target = static_cast<std::uint64_t>(std::ceil(p * static_cast<double>(count_)));
-    std::uint64_t seen = 0;
-    for (int b = 0; b < kBins; ++b) {
-      seen += bins_[b];
-      if (seen >= target) return std::min(b + 1.0, max_);  // Upper edge of the bin.
-    }
-    return max_;
-  }
-  double max() const { return max_; }
-
- private:
-  std::vector<std::uint64_t> bins_;  // Allocated before the loop starts.
-  std::uint64_t count_ = 0;
-  double max_ = 0.0;
-};
 
 std::string fmt(double v) {
   std::ostringstream s;
@@ -291,7 +264,7 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   });
 
   // Everything the tick needs exists now.
-  LatencyHistogram hist;
+  detail::LatencyHistogram hist(20000);  // 1 us bins up to 20 ms, allocated before the loop
   // The loop thread's scheduling is restored afterwards: the caller (a test, the bench) goes on
   // with its own policy.
   int old_policy = SCHED_OTHER;

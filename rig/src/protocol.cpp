@@ -90,6 +90,30 @@ DecodeError check_frame_v2(std::span<const std::uint8_t> in, PacketType type, st
   return check_reserved(in);
 }
 
+// The value rules of both versions, in one place: everything the controller consumes must be
+// finite (tip_truth_m may be NaN on hardware); a command has a known mode, enable 0 or 1 and a
+// finite value; reserved fields are 0.
+DecodeError accept_sensor(const SensorPacket& s, SensorPacket& out) {
+  for (double g : s.gauges) {
+    if (!std::isfinite(g)) return DecodeError::kBadValue;
+  }
+  if (!std::isfinite(s.applied_torque_n_m)) return DecodeError::kBadValue;
+  out = s;
+  return DecodeError::kNone;
+}
+
+DecodeError accept_command(CommandPacket c, std::uint8_t mode, std::uint8_t enable,
+                           bool reserved_zero, CommandPacket& out) {
+  if (mode > static_cast<std::uint8_t>(CommandMode::kJointReference) || enable > 1 ||
+      !reserved_zero || !std::isfinite(c.value)) {
+    return DecodeError::kBadValue;
+  }
+  c.mode = static_cast<CommandMode>(mode);
+  c.enable = enable == 1;
+  out = c;
+  return DecodeError::kNone;
+}
+
 void put_nonce(std::uint8_t*& p, const Nonce& n) {
   std::memcpy(p, n.data(), kNonceSize);
   p += kNonceSize;
@@ -183,13 +207,7 @@ DecodeError decode(std::span<const std::uint8_t> in, SensorPacket& out) {
   s.command_sequence = get<std::uint32_t>(p);
   s.applied_torque_n_m = get<double>(p);
   s.tip_truth_m = get<double>(p);
-  // tip_truth_m may be NaN (hardware); everything the controller consumes must be finite.
-  for (double g : s.gauges) {
-    if (!std::isfinite(g)) return DecodeError::kBadValue;
-  }
-  if (!std::isfinite(s.applied_torque_n_m)) return DecodeError::kBadValue;
-  out = s;
-  return DecodeError::kNone;
+  return accept_sensor(s, out);
 }
 
 DecodeError decode(std::span<const std::uint8_t> in, CommandPacket& out) {
@@ -205,14 +223,7 @@ DecodeError decode(std::span<const std::uint8_t> in, CommandPacket& out) {
   const auto enable = get<std::uint8_t>(p);
   const auto reserved = get<std::uint16_t>(p);
   c.value = get<double>(p);
-  if (mode > static_cast<std::uint8_t>(CommandMode::kJointReference) || enable > 1 ||
-      reserved != 0 || !std::isfinite(c.value)) {
-    return DecodeError::kBadValue;
-  }
-  c.mode = static_cast<CommandMode>(mode);
-  c.enable = enable == 1;
-  out = c;
-  return DecodeError::kNone;
+  return accept_command(c, mode, enable, reserved == 0, out);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -364,12 +375,7 @@ DecodeError decode(std::span<const std::uint8_t> in, const MacKey& k, SensorPack
   s.command_sequence = get<std::uint64_t>(p);
   s.applied_torque_n_m = get<double>(p);
   s.tip_truth_m = get<double>(p);
-  for (double g : s.gauges) {
-    if (!std::isfinite(g)) return DecodeError::kBadValue;
-  }
-  if (!std::isfinite(s.applied_torque_n_m)) return DecodeError::kBadValue;
-  out = s;
-  return DecodeError::kNone;
+  return accept_sensor(s, out);
 }
 
 DecodeError decode(std::span<const std::uint8_t> in, const MacKey& k, CommandPacket& out) {
@@ -386,14 +392,7 @@ DecodeError decode(std::span<const std::uint8_t> in, const MacKey& k, CommandPac
   const auto reserved16 = get<std::uint16_t>(p);
   const auto reserved32 = get<std::uint32_t>(p);
   c.value = get<double>(p);
-  if (mode > static_cast<std::uint8_t>(CommandMode::kJointReference) || enable > 1 ||
-      reserved16 != 0 || reserved32 != 0 || !std::isfinite(c.value)) {
-    return DecodeError::kBadValue;
-  }
-  c.mode = static_cast<CommandMode>(mode);
-  c.enable = enable == 1;
-  out = c;
-  return DecodeError::kNone;
+  return accept_command(c, mode, enable, reserved16 == 0 && reserved32 == 0, out);
 }
 
 DecodeError decode(std::span<const std::uint8_t> in, const MacKey& k, Hello& out) {

@@ -17,6 +17,7 @@
 #include <sstream>
 #include <vector>
 
+#include "latency_histogram.hpp"
 #include "time_util.hpp"
 
 namespace flexid::rig {
@@ -62,8 +63,7 @@ WakeupLatency measure_wakeup_latency(double period_s, double duration_s) {
   w.duration_s = duration_s;
   if (!(period_s > 0.0) || !(duration_s > 0.0)) return w;
   // 1 us bins up to 100 ms; later wake-ups land in the last bin (the maximum is kept exactly).
-  constexpr int kBins = 100000;
-  std::vector<std::uint32_t> bins(kBins, 0);
+  detail::LatencyHistogram hist(100000);
   const auto period_ns = static_cast<std::int64_t>(period_s * 1e9 + 0.5);
   const auto n = static_cast<std::uint64_t>(std::ceil(duration_s / period_s));
   std::int64_t next = detail::monotonic_ns() + period_ns;
@@ -73,8 +73,7 @@ WakeupLatency measure_wakeup_latency(double period_s, double duration_s) {
     }
     const std::int64_t now = detail::monotonic_ns();
     const double us = static_cast<double>(now - next) * 1e-3;
-    ++bins[static_cast<std::size_t>(std::clamp(us, 0.0, kBins - 1.0))];
-    w.max_us = std::max(w.max_us, us);
+    hist.add(us);
     if (us * 1e-6 > period_s) ++w.over_period;
     ++w.samples;
     next += period_ns;
@@ -82,18 +81,10 @@ WakeupLatency measure_wakeup_latency(double period_s, double duration_s) {
     // does not count the missed periods as further samples.
     if (now > next) next = now + period_ns;
   }
-  const auto pct = [&](double p) {
-    const auto target = static_cast<std::uint64_t>(std::ceil(p * static_cast<double>(w.samples)));
-    std::uint64_t seen = 0;
-    for (int b = 0; b < kBins; ++b) {
-      seen += bins[b];
-      if (seen >= target) return std::min(b + 1.0, w.max_us);
-    }
-    return w.max_us;
-  };
-  w.p50_us = pct(0.5);
-  w.p99_us = pct(0.99);
-  w.p999_us = pct(0.999);
+  w.p50_us = hist.percentile(0.5);
+  w.p99_us = hist.percentile(0.99);
+  w.p999_us = hist.percentile(0.999);
+  w.max_us = hist.max();
   return w;
 }
 

@@ -569,8 +569,7 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
     }
   }
   {
-    const model::PhysicalParams plant = model::preset(f.plant_preset);
-    const double reach = M_PI * (plant.hub_radius_m + plant.beam_length_m);
+    const double reach = model::preset(f.plant_preset).tip_reach_m();
     if (std::abs(f.task.tip_final_m) > reach) {
       throw std::invalid_argument(task.where("tip_final_m") + ": " + std::to_string(f.task.tip_final_m) +
                                   " m is beyond the arm's reach: |tip_final_m| <= " +

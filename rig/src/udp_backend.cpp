@@ -259,13 +259,14 @@ ReadStatus UdpBackend::read_raw(RawSample& out, double timeout_s) {
       drop(e, n, rx_ns);
       continue;
     }
-    const protocol::DropCounters before = counters_.sensor;
+    const std::uint64_t duplicates_before = counters_.sensor.duplicates;
     const bool fresh = options_.insecure
                            ? filter_.accept(static_cast<std::uint32_t>(q.sequence), counters_.sensor)
                            : window_.accept(q.sequence, counters_.sensor);
     if (!fresh) {
-      drop(counters_.sensor.duplicates != before.duplicates ? EventKind::kDuplicate
-                                                             : EventKind::kOutOfOrder,
+      // The filter counted it as a duplicate or as out of order; the event says which.
+      drop(counters_.sensor.duplicates != duplicates_before ? EventKind::kDuplicate
+                                                            : EventKind::kOutOfOrder,
            n, rx_ns, q.sequence);
       continue;
     }

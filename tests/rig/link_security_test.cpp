@@ -94,11 +94,11 @@ class Attack {
   }
   ~Attack() {
     stop_ = true;
-    thread_.join();
+    join();
   }
+  /// Waits for the attack to end; returns the datagrams sent. Idempotent.
   std::uint64_t join() {
-    thread_.join();
-    thread_ = std::thread([] {});
+    if (thread_.joinable()) thread_.join();
     return sent_;
   }
 

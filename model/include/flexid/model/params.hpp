@@ -1,5 +1,6 @@
 #pragma once
 // Physical parameters of a single-link flexible manipulator, SI units in every name.
+#include <cmath>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -43,6 +44,9 @@ struct PhysicalParams {
   }
   double flexural_rigidity_n_m2() const { return youngs_modulus_pa * second_moment_of_area_m4(); }
   double beam_mass_kg() const { return mass_per_length_kg_m() * beam_length_m; }
+  /// The largest tip target |y| a plan may ask for: the arc y = (r + L) theta (tip_m in
+  /// docs/log-format.md) over half a turn of the joint. `design --yf` and scenario files check it.
+  double tip_reach_m() const { return M_PI * (hub_radius_m + beam_length_m); }
   /// Rigid-body inertia about the joint: I_H + rho A ((r+L)^3 - r^3)/3 + tip terms.
   double rigid_inertia_kg_m2() const;
 };
