@@ -68,6 +68,8 @@ ident::DesignModel design_model(const DesignArgs& a, model::PhysicalParams* para
   ident::DesignConversionOptions co;
   co.elements = a.elements > 0 ? a.elements : (a.preset.empty() ? 0 : 1);
   co.flexible_modes = a.modes;
+  co.max_mode_rad_s = std::numbers::pi / a.ts;
+  co.max_default_modes = 2;
   co.fast_zero_ratio = a.fast_zero_ratio;
   co.cancellation_tolerance = a.cancellation_tolerance;
   ident::DesignModel dm = ident::design_model(file, co, where);
@@ -238,9 +240,9 @@ void run_design(DesignArgs a) {
     o.observer.tip_weights = tip_weights(params);
     const control::NormalFormDesign d = control::design_pf_normal(g, o);
     std::fprintf(stderr,
-                 "normal form: relative degree %d, %d unstable zero(s), beta %.4g; path plan %d "
-                 "conditions (cond %.3g); path table %zu rows\n",
-                 d.scb.relative_degree, d.unstable_zeros, d.scb.beta, d.plan.conditions,
+                 "normal form: relative degree %d, %d unstable zero(s) (%d predicted by the "
+                 "leader), beta %.4g; path plan %d conditions (cond %.3g); path table %zu rows\n",
+                 d.scb.relative_degree, d.unstable_zeros, d.leader_zeros, d.scb.beta, d.plan.conditions,
                  d.plan.condition_number, static_cast<size_t>(d.path_table.rows()));
     std::fprintf(stderr, "zero dynamics with F:");
     for (Eigen::Index i = 0; i < d.zero_dynamics_poles.size(); ++i)

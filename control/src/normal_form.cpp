@@ -14,6 +14,9 @@ namespace flexid::control {
 
 namespace {
 
+// e^{Re z H} the leader's prediction may span (e^30 = 1e13).
+constexpr double kLeaderMaxGrowth = 30.0;
+
 // k-th derivative of sum_i c_i x^i (ascending coefficients).
 double poly_derivative(const Eigen::VectorXd& c, double x, int k) {
   double acc = 0.0;
@@ -41,12 +44,15 @@ struct ZeroDynamicsSplit {
   Eigen::MatrixXd vs, vu, ts, tu, winv;  // ts, tu: c_s' = T_s c_s, c_u' = T_u c_u
   int ns = 0, nu = 0;
 };
-ZeroDynamicsSplit split_zero_dynamics(const Eigen::MatrixXd& a_aa, double tol = 1e-8) {
+// `above`: a zero counts as unstable only up to this modulus (rad/s); faster ones join the
+// stable part's coordinates (the leader's split: see design_pf_normal).
+ZeroDynamicsSplit split_zero_dynamics(const Eigen::MatrixXd& a_aa, double tol = 1e-8,
+                                      double up_to_rad_s = INFINITY) {
   ZeroDynamicsSplit s;
   const Eigen::Index na = a_aa.rows();
   if (na == 0) return s;
-  auto unstable = [tol](std::complex<double> z) {
-    return z.real() >= -tol * std::max(1.0, std::abs(z));
+  auto unstable = [tol, up_to_rad_s](std::complex<double> z) {
+    return z.real() >= -tol * std::max(1.0, std::abs(z)) && z.real() <= up_to_rad_s;
   };
   const InvariantSubspace st = invariant_subspace(a_aa, [&](std::complex<double> z) { return !unstable(z); });
   const InvariantSubspace un = invariant_subspace(a_aa, unstable);
@@ -95,7 +101,9 @@ PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::Lin
   const double dval = g.d()(output, input);
   const double cb = g.c().row(output).norm() * g.b().col(input).norm();
   bool exact = plan.held && std::abs(dval) <= 1e-14 * std::max(1.0, cb) && p >= 0;
-  for (int j = 1; exact && j < n; ++j) {
+  // A plan in special coordinates is exact from rest with the chain y^(0..r-1) pinned.
+  const int pinned = plan.special_coordinates && exact ? g.relative_degree(output, input) : n;
+  for (int j = 1; exact && j < pinned; ++j) {
     const double sc = poly_derivative_scale(a, j) + 1e-300;
     if (std::abs(poly_derivative(a, 0.0, j)) > 1e-8 * sc ||
         std::abs(poly_derivative(a, 1.0, j)) > 1e-8 * sc) {
@@ -461,7 +469,7 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
   out.unstable_zeros = sp.nu;
   // Zero-dynamics stabilization through the output, F: in the coordinates [c_s; c_u] of the
   // stable/unstable split, A_aa - L_ad F_u P_u is block triangular, so placing eig(Lambda_u -
-  // b_u F_u) at the mirror images of the unstable zeros (Ackermann on the small unstable block)
+  // b_u F_u) at the mirror images of the unstable zeros (placed on the small unstable block)
   // leaves the stable zeros exactly where they are.
   out.f = Eigen::RowVectorXd::Zero(na);
   if (sp.nu > 0) {
@@ -469,31 +477,47 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
     const Eigen::MatrixXd pz = sp.winv.bottomRows(nu);
     const Eigen::MatrixXd lu = sp.tu;
     const Eigen::VectorXd bu = pz * out.scb.l_ad;
-    Eigen::MatrixXd ctrb(nu, nu);
-    ctrb.col(0) = bu;
-    for (int j = 1; j < nu; ++j) ctrb.col(j) = lu * ctrb.col(j - 1);
-    Eigen::JacobiSVD<Eigen::MatrixXd> svd(ctrb);
-    const double smin = svd.singularValues()(nu - 1), smax = svd.singularValues()(0);
-    if (!(smin > 1e-10 * smax) || smax == 0.0) {
-      throw std::domain_error(
-          "design_pf_normal: the unstable zero dynamics is not controllable through y "
-          "(the path cannot keep it bounded)");
+    // Single-input placement in the eigenvector coordinates of Lambda_u (residues of the
+    // closed-loop characteristic polynomial): f_i b_i = (l_i - t_i) prod_{j != i} (l_i - t_j) /
+    // (l_i - l_j). Ackermann's Krylov matrix [b, Lb, ..] has condition ~1e17 already at four
+    // unstable zeros spread over a decade (two-element beam); the eigenvector form stays at the
+    // eigenvectors' conditioning.
+    Eigen::EigenSolver<Eigen::MatrixXd> es(lu);
+    const Eigen::VectorXcd lam = es.eigenvalues();
+    const Eigen::MatrixXcd x = es.eigenvectors();
+    const Eigen::PartialPivLU<Eigen::MatrixXcd> xl(x);
+    Eigen::JacobiSVD<Eigen::MatrixXcd> xs(x);
+    const double cx = xs.singularValues()(0) / xs.singularValues()(nu - 1);
+    if (!(cx < 1e10)) {
+      throw std::domain_error("design_pf_normal: the unstable zero dynamics is defective or nearly "
+                              "so (eigenvector condition " + std::to_string(cx) +
+                              "): repeated unstable zeros cannot be placed");
     }
-    // Desired characteristic polynomial: mirrored unstable zeros, decay at least the option.
-    const Eigen::VectorXcd lam = Eigen::EigenSolver<Eigen::MatrixXd>(lu).eigenvalues();
+    const Eigen::MatrixXcd xinv = xl.inverse();
+    const Eigen::VectorXcd bmodal = xinv * bu.cast<std::complex<double>>();
     Eigen::VectorXcd target(nu);
     for (int i = 0; i < nu; ++i) {
+      // Mirrored unstable zeros, decay at least the option.
       target(i) = {-std::max(std::abs(lam(i).real()), o.zero_dynamics_min_decay_rad_s),
                    lam(i).imag()};
     }
-    // p(Lambda_u) = prod (Lambda_u - target_i I) (real: targets closed under conjugation).
-    Eigen::MatrixXcd pm = Eigen::MatrixXcd::Identity(nu, nu);
-    for (int i = 0; i < nu; ++i)
-      pm = pm * (lu.cast<std::complex<double>>() -
-                 target(i) * Eigen::MatrixXcd::Identity(nu, nu));
-    Eigen::RowVectorXd en = Eigen::RowVectorXd::Zero(nu);
-    en(nu - 1) = 1.0;
-    const Eigen::RowVectorXd fu = en * ctrb.inverse() * pm.real();
+    Eigen::VectorXcd fm(nu);
+    const double bscale = bu.norm() * xinv.norm();
+    for (int i = 0; i < nu; ++i) {
+      if (!(std::abs(bmodal(i)) > 1e-10 * bscale) || bscale == 0.0) {
+        std::ostringstream os;
+        os << "design_pf_normal: the unstable zero dynamics is not controllable through y (the "
+              "path cannot keep the mode of the zero " << lam(i) << " rad/s bounded)";
+        throw std::domain_error(os.str());
+      }
+      std::complex<double> v = lam(i) - target(i);
+      for (int j = 0; j < nu; ++j) {
+        if (j != i) v *= (lam(i) - target(j)) / (lam(i) - lam(j));
+      }
+      fm(i) = v / bmodal(i);
+    }
+    // Real: the targets are closed under conjugation, so the imaginary part is rounding.
+    const Eigen::RowVectorXd fu = (fm.transpose() * xinv).real();
     out.f = fu * pz;
   }
   out.zero_dynamics_poles = na > 0 ? Eigen::VectorXcd(Eigen::EigenSolver<Eigen::MatrixXd>(
@@ -520,8 +544,14 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
   const double t_end = std::max(out.plan.settle_time_s, tf) + o.tail_s;
   const int samples = static_cast<int>(std::floor(t_end / o.sample_period_s + 1e-9)) + 1;
   const PlannedTrajectory traj = planned_trajectory(out.plan, plant, o.sample_period_s, samples, tip, 0);
-  const int nu = sp.nu;
-  const Eigen::MatrixXd pz = nu > 0 ? Eigen::MatrixXd(sp.winv.bottomRows(nu)) : Eigen::MatrixXd(0, na);
+  // The leader keeps the unstable modes slow enough to predict over its horizon at their bounded
+  // solution: e^{z H} of a 4889 rad/s zero (four elements) over 0.1 s overflows, and such a mode
+  // has F's mirror-image stabilization and, along the plan, its fast-zero end pins.
+  const ZeroDynamicsSplit lp =
+      split_zero_dynamics(out.scb.a_aa, 1e-8, kLeaderMaxGrowth / o.leader_horizon_s);
+  out.leader_zeros = lp.nu;
+  const int nu = lp.nu;
+  const Eigen::MatrixXd pz = nu > 0 ? Eigen::MatrixXd(lp.winv.bottomRows(nu)) : Eigen::MatrixXd(0, na);
   const Eigen::MatrixXd pu = nu > 0 ? Eigen::MatrixXd(pz * ta) : Eigen::MatrixXd(0, n);
   out.gamma_step = o.sample_period_s / tf;
   out.path_table.resize(samples, 1 + (r + 1) + 2 * nu);
@@ -564,9 +594,9 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
   d.plan_a = out.plan.output_coefficients_normalized;
   if (nu > 0) {
     const double h = o.leader_horizon_s;
-    d.e_h = (sp.tu * h).exp();
+    d.e_h = (lp.tu * h).exp();
     Eigen::MatrixXd big = Eigen::MatrixXd::Zero(2 * nu, 2 * nu);
-    big.topLeftCorner(nu, nu) = sp.tu * h;
+    big.topLeftCorner(nu, nu) = lp.tu * h;
     big.topRightCorner(nu, nu) = Eigen::MatrixXd::Identity(nu, nu) * h;
     d.phi_h = big.exp().topRightCorner(nu, nu);
     double href = 0.0;

@@ -1,6 +1,7 @@
 #include "flexid/control/stable_inversion.hpp"
 
 #include <algorithm>
+#include <optional>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -8,6 +9,7 @@
 
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "flexid/control/designs.hpp"
 #include "flexid/control/riccati.hpp"
 #include "flexid/model/polynomial.hpp"
 
@@ -46,8 +48,8 @@ struct System {
 };
 
 struct Prepared {
-  Eigen::VectorXd num_asc, den_asc;  // in s
-  Eigen::VectorXcd zeros;
+  Eigen::VectorXcd zeros, poles;     // in rad/s
+  double gain = 0;                   // num = gain prod(s - zeros), den = prod(s - poles)
   int q = 0;                         // zeros at the origin
   int n_i = 0, n_f = 0, n_u = 0;
   int p = 0;
@@ -66,13 +68,16 @@ System build_system(const Prepared& pr, const InversionTask& task, double unit,
                     const std::function<bool(std::complex<double>)>& unstable) {
   System s;
   const int p = pr.p, q = pr.q;
-  const int m = static_cast<int>(pr.num_asc.size()) - 1;
-  const int n = static_cast<int>(pr.den_asc.size()) - 1;
+  const int m = static_cast<int>(pr.zeros.size());
+  const int n = static_cast<int>(pr.poles.size());
   s.q = q;
   s.t_end = task.tf_s / unit;
-  Eigen::VectorXd nu(m + 1), de(n + 1);
-  for (int j = 0; j <= m; ++j) nu(j) = pr.num_asc(j) / std::pow(unit, j);
-  for (int j = 0; j <= n; ++j) de(j) = pr.den_asc(j) / std::pow(unit, j);
+  // Coefficients in the time unit, from the roots scaled by it: num(sigma / unit) and
+  // den(sigma / unit), both times unit^n (a common factor leaves num(D) u = den(D) y as it is).
+  // Never from coefficients in s: those of five flexible modes span 1e25.
+  const Eigen::VectorXd nu = ascending(model::poly_from_roots(pr.zeros * unit)) *
+                             (pr.gain * std::pow(unit, n - m));
+  const Eigen::VectorXd de = ascending(model::poly_from_roots(pr.poles * unit));
   // f = den(D) y_d ; ntilde(D) g = f ; u_p = D^-q g.
   Eigen::MatrixXd fm = Eigen::MatrixXd::Zero(p, p);
   for (int k = 0; k < p; ++k) {
@@ -91,9 +96,14 @@ System build_system(const Prepared& pr, const InversionTask& task, double unit,
     omega = std::max(omega, std::abs(pr.zeros(i)) * unit);
   }
   s.omega = omega;
+  // Companion of num in the derivative coordinates xi_j = u^(j) / omega^j: its last row is
+  // omega times the monic polynomial whose roots are the zeros in units of omega (|root| <= 1).
   s.f = Eigen::MatrixXd::Zero(m, m);
   for (int j = 0; j + 1 < m; ++j) s.f(j, j + 1) = omega;
-  for (int j = 0; j < m; ++j) s.f(m - 1, j) = -(nu(j) / nu(m)) * std::pow(omega, j - m + 1);
+  if (m > 0) {
+    const Eigen::VectorXd monic = ascending(model::poly_from_roots(pr.zeros * (unit / omega)));
+    for (int j = 0; j < m; ++j) s.f(m - 1, j) = -monic(j) * omega;
+  }
   if (m > 0) {
     s.wu = invariant_subspace(s.f.transpose(), unstable).basis.transpose();
     s.stable = invariant_subspace(s.f, [&](std::complex<double> z) { return !unstable(z); });
@@ -157,6 +167,81 @@ System build_system(const Prepared& pr, const InversionTask& task, double unit,
   return s;
 }
 
+constexpr double kMonomialEvaluationTolerance = 1e-6;
+// Bernstein control points bound the polynomial (convex hull): at most this times the motion's
+// range.
+constexpr double kMaxControlPointRange = 2.0;
+
+// Monomial coefficients c (in tau) of the Bernstein basis of degree p - 1 on [0, 1]: c = T b.
+// Unknowns in this basis make the end-derivative conditions nearly triangular in the first and
+// last control points, which keeps the systems well conditioned where the monomials in tau are
+// not (cond ~1e13 at p = 16).
+Eigen::MatrixXd bernstein_to_monomial(int p) {
+  const int deg = p - 1;
+  Eigen::MatrixXd bern = Eigen::MatrixXd::Zero(p, p);
+  auto binom = [](int n, int k) {
+    double r = 1;
+    for (int i = 1; i <= k; ++i) r = r * (n - k + i) / i;
+    return r;
+  };
+  for (int j = 0; j <= deg; ++j)
+    for (int i = 0; i <= deg - j; ++i)
+      bern(j + i, j) = binom(deg, j) * binom(deg - j, i) * ((i % 2) ? -1.0 : 1.0);
+  return bern;
+}
+
+// Row j: the j-th derivative at tau = 0 (at_end: tau = 1) of the Bernstein polynomial of degree
+// p - 1 as a functional of its control points: d!/(d-j)! times the j-th forward (backward)
+// difference of the first (last) j + 1 points.
+Eigen::MatrixXd bernstein_end_derivatives(int p, bool at_end) {
+  const int d = p - 1;
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(p, p);
+  for (int j = 0; j <= d; ++j) {
+    double binom = 1.0;  // C(j, i)
+    for (int i = 0; i <= j; ++i) {
+      const double f = falling(d, j) * binom;
+      if (at_end) m(j, d - i) = ((i % 2) ? -1.0 : 1.0) * f;
+      else m(j, i) = (((j - i) % 2) ? -1.0 : 1.0) * f;
+      binom = binom * (j - i) / (i + 1);
+    }
+  }
+  return m;
+}
+
+// The plan is stored and evaluated (here, in controller files, on the rig) as a polynomial in
+// monomials of tau; a high degree with large alternating coefficients cancels catastrophically
+// (seven modes: 46 coefficients up to 1e19, y_d evaluated to 3e17 m). Refuse such a plan rather
+// than write it: compare with de Casteljau on the control points.
+double monomial_evaluation_error(const Eigen::VectorXd& b, const Eigen::VectorXd& c,
+                                 const InversionTask& task) {
+  const Eigen::Index p = b.size();
+  double err = 0.0, scale = std::max({std::abs(task.y0), std::abs(task.yf), 1e-300});
+  Eigen::VectorXd w(p);
+  for (int i = 0; i <= 200; ++i) {
+    const double tau = i / 200.0;
+    w = b;
+    for (Eigen::Index r = 1; r < p; ++r)
+      for (Eigen::Index k = 0; k + r < p; ++k) w(k) = (1 - tau) * w(k) + tau * w(k + 1);
+    scale = std::max(scale, std::abs(w(0)));
+    err = std::max(err, std::abs(w(0) - poly_asc(c, tau)));
+  }
+  return err / scale;
+}
+
+void check_monomial_evaluation(const Eigen::VectorXd& b, const Eigen::VectorXd& c,
+                               const InversionTask& task) {
+  const Eigen::Index p = b.size();
+  const double err = monomial_evaluation_error(b, c, task), scale = 1.0;
+  if (!(err <= kMonomialEvaluationTolerance * scale)) {
+    std::ostringstream os;
+    os << "plan_stable_inversion: the planned output (degree " << p - 1
+       << ") cannot be evaluated in monomials of t: error " << err / scale
+       << " of its scale (at most " << kMonomialEvaluationTolerance
+       << "); design on fewer modes (--modes K)";
+    throw std::domain_error(os.str());
+  }
+}
+
 double cond_equilibrated(Eigen::MatrixXd m) {
   for (Eigen::Index i = 0; i < m.rows(); ++i) {
     const double nr = m.row(i).norm();
@@ -179,11 +264,9 @@ InversionTask seed_eq320_task(double tf_s, double yf) {
   return t;
 }
 
-InversionPlan plan_stable_inversion(const model::TransferFunction& g, const InversionTask& task) {
-  if (g.sample_period_s != 0.0) {
-    throw std::invalid_argument("plan_stable_inversion: needs a continuous-time transfer function "
-                                "(sample period " + std::to_string(g.sample_period_s) + " s)");
-  }
+namespace {
+
+void check_task(const InversionTask& task) {
   if (!(task.tf_s > 0) || !std::isfinite(task.tf_s)) {
     throw std::invalid_argument("plan_stable_inversion: tf must be > 0 s, got " +
                                 std::to_string(task.tf_s));
@@ -197,31 +280,61 @@ InversionPlan plan_stable_inversion(const model::TransferFunction& g, const Inve
     if (!std::isfinite(v)) throw std::invalid_argument("plan_stable_inversion: non-finite yf derivative");
   for (double v : task.initial_input_derivatives)
     if (!std::isfinite(v)) throw std::invalid_argument("plan_stable_inversion: non-finite u0 derivative");
-  Eigen::VectorXd num = model::poly_trim(g.num, 1e-14);
-  Eigen::VectorXd den = model::poly_trim(g.den, 1e-14);
+}
+
+}  // namespace
+
+InversionPlan plan_stable_inversion(const model::TransferFunction& g, const InversionTask& task) {
+  if (g.sample_period_s != 0.0) {
+    throw std::invalid_argument("plan_stable_inversion: needs a continuous-time transfer function "
+                                "(sample period " + std::to_string(g.sample_period_s) + " s)");
+  }
+  // Coefficients a user typed may carry rounding leftovers as leading terms; models go through
+  // zero_pole_gain and are never trimmed.
+  const Eigen::VectorXd num = model::poly_trim(g.num, 1e-14);
+  const Eigen::VectorXd den = model::poly_trim(g.den, 1e-14);
   if (!num.allFinite() || !den.allFinite() || den(0) == 0.0) {
     throw std::invalid_argument("plan_stable_inversion: transfer function has a non-finite or "
                                 "zero denominator");
   }
-  if (num.cwiseAbs().maxCoeff() == 0.0) {
+  model::ZeroPoleGain z;
+  if (num.cwiseAbs().maxCoeff() != 0.0) {
+    z.gain = num(0) / den(0);
+    z.zeros = model::poly_roots(num);
+    z.relative_degree = static_cast<int>(den.size() - num.size());
+  }
+  z.poles = model::poly_roots(den);
+  return plan_stable_inversion(z, task);
+}
+
+InversionPlan plan_stable_inversion(const model::ZeroPoleGain& g, const InversionTask& task) {
+  if (g.sample_period_s != 0.0) {
+    throw std::invalid_argument("plan_stable_inversion: needs a continuous-time model (sample "
+                                "period " + std::to_string(g.sample_period_s) + " s)");
+  }
+  check_task(task);
+  if (!g.zeros.allFinite() || !g.poles.allFinite() || !std::isfinite(g.gain)) {
+    throw std::invalid_argument("plan_stable_inversion: non-finite zeros, poles or gain");
+  }
+  // (Improper is allowed: the input of y/u = s - alpha is planned as well, seed eq. 3.11.)
+  if (g.gain == 0.0) {
     throw std::domain_error("plan_stable_inversion: the transfer function is identically zero");
   }
   Prepared pr;
-  pr.zeros = model::poly_roots(num);
+  pr.zeros = g.zeros;
+  pr.poles = g.poles;
+  pr.gain = g.gain;
   // Zeros at the origin are made exact so that the particular solution is integrated for them.
   const double zscale = std::max(1.0, pr.zeros.size() ? pr.zeros.cwiseAbs().maxCoeff() : 1.0);
-  bool origin = false;
   for (Eigen::Index i = 0; i < pr.zeros.size(); ++i) {
     if (std::abs(pr.zeros(i)) <= 1e-9 * zscale) {
       pr.zeros(i) = 0.0;
-      origin = true;
       ++pr.q;
     }
   }
-  if (origin) num = num(0) * model::poly_from_roots(pr.zeros);
-  pr.num_asc = ascending(num);
-  pr.den_asc = ascending(den);
-  const int m = static_cast<int>(num.size()) - 1, n = static_cast<int>(den.size()) - 1;
+  const Eigen::VectorXd num = pr.gain * model::poly_from_roots(pr.zeros);
+  const Eigen::VectorXd den = model::poly_from_roots(pr.poles);
+  const int m = static_cast<int>(pr.zeros.size()), n = static_cast<int>(pr.poles.size());
   const double tol = task.imaginary_axis_tolerance;
   auto unstable = [tol](std::complex<double> z) {
     return z.real() >= -tol * std::max(1.0, std::abs(z));
@@ -264,18 +377,7 @@ InversionPlan plan_stable_inversion(const model::TransferFunction& g, const Inve
   // Unknowns in the Bernstein basis of degree p - 1 on [0, 1] (c = T b): the end-derivative
   // conditions become nearly triangular in the first and last control points, which keeps the
   // system well conditioned where the monomials in tau are not (cond ~1e13 at p = 16).
-  const int deg = pr.p - 1;
-  Eigen::MatrixXd bern = Eigen::MatrixXd::Zero(pr.p, pr.p);
-  {
-    auto binom = [](int n, int k) {
-      double r = 1;
-      for (int i = 1; i <= k; ++i) r = r * (n - k + i) / i;
-      return r;
-    };
-    for (int j = 0; j <= deg; ++j)
-      for (int i = 0; i <= deg - j; ++i)
-        bern(j + i, j) = binom(deg, j) * binom(deg - j, i) * ((i % 2) ? -1.0 : 1.0);
-  }
+  const Eigen::MatrixXd bern = bernstein_to_monomial(pr.p);
   // Row equilibration, then an SVD solve (p is small) that also gives the conditioning.
   Eigen::MatrixXd me = s.m * bern;
   Eigen::VectorXd re = s.rhs;
@@ -302,7 +404,9 @@ InversionPlan plan_stable_inversion(const model::TransferFunction& g, const Inve
           " neighbours: design on a model without it (fewer modes, a higher fast-zero ratio)";
     throw std::domain_error(os.str());
   }
-  const Eigen::VectorXd c = bern * svd.solve(re);
+  const Eigen::VectorXd bcp = svd.solve(re);
+  const Eigen::VectorXd c = bern * bcp;
+  check_monomial_evaluation(bcp, c, task);
   try {
     plan.monomial_condition_number = cond_equilibrated(build_system(pr, task, 1.0, unstable_scaled).m);
   } catch (const std::exception&) {
@@ -406,13 +510,390 @@ InversionPlan plan_stable_inversion(const model::TransferFunction& g, const Inve
   return plan;
 }
 
+namespace {
+
+// ---------------------------------------------------------------- in special coordinates
+// Stable inversion in the special coordinate basis (seed App. A, Theorem 2): y = x_1 of a chain
+// of r integrators, zero dynamics x_a' = A_aa x_a + L_ad y, u = (y^(r) - E_da x_a - E_d x_d) /
+// beta. Exact tracking from rest needs y^(0..r-1) at the ends (the chain; two more pins make u and
+// u' continuous) and the unstable part of x_a at its equilibrium at 0 and tf; the stable part is
+// the closed-form transient. No polynomial in s is formed, so this holds at any number of modes
+// (a 34-state model's characteristic polynomial spans 1e90 in s; its conditions in the
+// transfer-function form number 2 n + 2 n_u instead of 2 (r + 2) + 2 n_u).
+//
+// The conditions of an unstable zero with |z| tf >> the polynomial's degree approach end
+// derivative pins (the coefficient of e^{z t} is ~ sum_k y^(n+k)(0) / z^k), so several such
+// zeros make the system numerically dependent. Each one that does is replaced by one more pin at
+// each end (the same count), and what remains of its mode is measured: the plan is accepted when
+// that residual is below kFastZeroResidual of the zero dynamics' scale (it is what the closed form
+// drops; the output error is proportional to it). Fastest zeros are replaced first.
+constexpr double kFastZeroResidual = 1e-7;
+constexpr double kMaxCondition = 1e12;
+
+struct ScbAttempt {
+  bool ok = false;
+  double condition = INFINITY, residual = INFINITY;
+  int replaced = 0;  // fast unstable zeros replaced by pins
+  int n_i = 0, n_f = 0, n_su = 0;
+  Eigen::VectorXd b;  // Bernstein control points
+  Eigen::VectorXd c;  // monomial coefficients in tau
+  Eigen::MatrixXd rows_monomial;
+};
+
+double pin_value(const InversionTask& task, bool at_end, int j, double tf) {
+  if (j == 0) return at_end ? task.yf : task.y0;
+  const auto& d = at_end ? task.final_output_derivatives : task.initial_output_derivatives;
+  return (j - 1 < static_cast<int>(d.size()) ? d[j - 1] : 0.0) * std::pow(tf, j);
+}
+
+std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearModel& g, int output,
+                                                         int input, const InversionTask& task) {
+  if (!task.hold_after_tf) return std::nullopt;  // seed eq. 3.20's set: transfer-function form
+  for (double v : task.initial_input_derivatives) {
+    if (v != 0.0) return std::nullopt;
+  }
+  const model::LinearModel gi = g.select({output}, {input});
+  if (gi.d()(0, 0) != 0.0) return std::nullopt;
+  const SpecialCoordinateBasis scb = special_coordinate_basis(gi, 0, 0);
+  const int n = gi.states(), r = scb.relative_degree, na = n - r;
+  const double tf = task.tf_s;
+  // Pins per end: the seed's n (u smooth to order n - r - 1) while that is well conditioned,
+  // else r + 2 (exact from rest, u and u' continuous); or the task's.
+  std::vector<std::pair<int, int>> pin_options;
+  if (task.initial_output_conditions < 0 && task.final_output_conditions < 0) {
+    pin_options = {{n, n}};
+    if (r + 2 < n) pin_options.push_back({r + 2, r + 2});
+  } else {
+    pin_options = {{task.initial_output_conditions < 0 ? n : task.initial_output_conditions,
+                    task.final_output_conditions < 0 ? n : task.final_output_conditions}};
+  }
+  for (const auto& [pi, pf] : pin_options) {
+    if (pi < r || pf < r) return std::nullopt;  // not exact from rest: the general form
+  }
+  const Eigen::MatrixXd at = tf * scb.a_aa;
+  const Eigen::VectorXd lt = tf * scb.l_ad;
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu;
+  if (na > 0) {
+    lu.compute(at);
+    if (!(lu.rcond() > 1e-12)) return std::nullopt;  // a zero at s = 0: the general form
+  }
+  const double tol = task.imaginary_axis_tolerance;
+  auto unstable = [tol](std::complex<double> z) {
+    return z.real() >= -tol * std::abs(z) || std::abs(z) == 0.0;
+  };
+  Eigen::VectorXcd zeta = na > 0 ? Eigen::VectorXcd(at.eigenvalues()) : Eigen::VectorXcd();
+  std::vector<double> moduli;  // distinct moduli of the unstable zeros (in tau), descending
+  for (Eigen::Index i = 0; i < zeta.size(); ++i) {
+    if (unstable(zeta(i))) moduli.push_back(std::abs(zeta(i)));
+  }
+  std::sort(moduli.rbegin(), moduli.rend());
+  moduli.erase(std::unique(moduli.begin(), moduli.end(),
+                           [](double a, double b) { return std::abs(a - b) <= 1e-9 * a; }),
+               moduli.end());
+
+  auto chain_coeffs = [](const Eigen::VectorXd& a, int j) {  // P^(j) in tau, ascending
+    Eigen::VectorXd d = Eigen::VectorXd::Zero(a.size());
+    for (Eigen::Index i = 0; i + j < a.size(); ++i) d(i) = a(i + j) * falling(static_cast<int>(i + j), j);
+    return d;
+  };
+
+  ScbAttempt best;
+  InvariantSubspace vs, vsu, vfu;
+  Eigen::MatrixXd winv;
+  Eigen::MatrixXd mcols;  // m_j = -(tf A_aa)^-(j+1) tf L_ad
+  for (std::size_t option = 0, attempt = 0; option < pin_options.size() && !best.ok;
+       attempt = attempt < moduli.size() ? attempt + 1 : (++option, 0)) {
+    const int n_i0 = pin_options[option].first, n_f0 = pin_options[option].second;
+    // Zeros with modulus >= cut are replaced (none in the first attempt).
+    const double cut = attempt == 0 ? INFINITY : moduli[attempt - 1] * (1 - 1e-9);
+    InvariantSubspace s_st, s_su, s_fu;
+    if (na > 0) {
+      s_st = invariant_subspace(at, [&](std::complex<double> z) { return !unstable(z); });
+      s_su = invariant_subspace(at, [&](std::complex<double> z) { return unstable(z) && std::abs(z) < cut; });
+      s_fu = invariant_subspace(at, [&](std::complex<double> z) { return unstable(z) && std::abs(z) >= cut; });
+    }
+    const int ns = static_cast<int>(s_st.basis.cols()), nsu = static_cast<int>(s_su.basis.cols()),
+              nfu = static_cast<int>(s_fu.basis.cols());
+    if (ns + nsu + nfu != na) {
+      throw std::domain_error("plan_stable_inversion: the zero dynamics' stable and unstable "
+                              "subspaces do not span its space (zeros too close to the imaginary axis)");
+    }
+    ScbAttempt a;
+    a.replaced = nfu;
+    a.n_i = n_i0 + nfu;
+    a.n_f = n_f0 + nfu;
+    a.n_su = nsu;
+    const int p = a.n_i + a.n_f + 2 * nsu;
+    Eigen::MatrixXd wmat(na, na), wi;
+    if (na > 0) {
+      wmat << s_st.basis, s_su.basis, s_fu.basis;
+      Eigen::PartialPivLU<Eigen::MatrixXd> wl(wmat);
+      if (!(wl.rcond() > 1e-12)) continue;
+      wi = wl.inverse();
+    }
+    Eigen::MatrixXd mc(na, p);
+    if (na > 0) {
+      mc.col(0) = -lu.solve(lt);
+      for (int j = 1; j < p; ++j) mc.col(j) = lu.solve(mc.col(j - 1));
+    }
+    // End derivatives as functionals of the Bernstein control points b (degree p - 1), built
+    // directly (forward / backward differences): products with the monomial basis cancel.
+    const Eigen::MatrixXd d0f = bernstein_end_derivatives(p, false);
+    const Eigen::MatrixXd d1f = bernstein_end_derivatives(p, true);
+    Eigen::MatrixXd me = Eigen::MatrixXd::Zero(p, p);
+    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(p);
+    int row = 0;
+    for (int j = 0; j < a.n_i; ++j, ++row) {
+      if (j < p) me.row(row) = d0f.row(j);
+      rhs(row) = pin_value(task, false, j, tf);
+    }
+    for (int j = 0; j < a.n_f; ++j, ++row) {
+      if (j < p) me.row(row) = d1f.row(j);
+      rhs(row) = pin_value(task, true, j, tf);
+    }
+    if (nsu > 0) {
+      // An orthonormal basis of the left invariant subspace of the cancelled zeros: it
+      // annihilates the others' right subspaces as the rows of W^-1 do, but mixes the zeros'
+      // conditions without amplifying them.
+      const Eigen::MatrixXd u =
+          invariant_subspace(at.transpose(), [&](std::complex<double> z) {
+            return unstable(z) && std::abs(z) < cut;
+          }).basis.transpose();
+      const Eigen::MatrixXd um = u * mc;  // nsu x p: U m_j
+      me.middleRows(row, nsu) = um * d0f;
+      rhs.segment(row, nsu) = u * mc.col(0) * task.y0;
+      row += nsu;
+      me.middleRows(row, nsu) = um * d1f;
+      rhs.segment(row, nsu) = u * mc.col(0) * task.yf;
+      row += nsu;
+    }
+    const Eigen::MatrixXd bern = bernstein_to_monomial(p);
+    const Eigen::MatrixXd me_raw = me;
+    Eigen::VectorXd re = rhs;
+    if (nsu > 0) {
+      // The zero-dynamics rows carry large components along the pins (they involve every
+      // derivative at the ends, the pinned ones too): remove them with the pins' own values
+      // (row operations, the same solution), which leaves what the pins do not already fix.
+      // With P = R^T Q^T the pins read Q^T b = g = R^-T h, so r b = v becomes
+      // r (I - Q Q^T) b = v - (r Q) g.
+      const int np = a.n_i + a.n_f;
+      Eigen::HouseholderQR<Eigen::MatrixXd> qr(me.topRows(np).transpose());
+      const Eigen::MatrixXd q = qr.householderQ() * Eigen::MatrixXd::Identity(p, np);
+      const Eigen::MatrixXd rt = qr.matrixQR().topRows(np).triangularView<Eigen::Upper>();
+      const Eigen::VectorXd gq = rt.transpose().triangularView<Eigen::Lower>().solve(re.head(np));
+      const Eigen::MatrixXd rq = me.bottomRows(p - np) * q;
+      me.bottomRows(p - np) -= rq * q.transpose();
+      re.tail(p - np) -= rq * gq;
+    }
+    for (Eigen::Index i = 0; i < me.rows(); ++i) {
+      const double nr = me.row(i).norm();
+      if (nr > 0) {
+        me.row(i) /= nr;
+        re(i) /= nr;
+      }
+    }
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(me, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    const Eigen::VectorXd sv = svd.singularValues();
+    a.condition = sv(sv.size() - 1) > 0 ? sv(0) / sv(sv.size() - 1) : INFINITY;
+    a.b = svd.solve(re);
+    a.c = bern * a.b;
+    a.rows_monomial = me_raw * bern.inverse();
+    // What the closed form drops: the unstable parts of the zero dynamics' mismatch at 0 and tf.
+    a.residual = 0.0;
+    if (na > 0 && a.c.allFinite()) {
+      const Eigen::VectorXd xp0 = mc * (d0f * a.b), xp1 = mc * (d1f * a.b);
+      double cmax = 0.0;
+      for (int i = 0; i <= 50; ++i) cmax = std::max(cmax, std::abs(poly_asc(a.c, i / 50.0)));
+      const double scale = std::max({mc.col(0).norm() * std::max({std::abs(task.y0), std::abs(task.yf), cmax}), 1e-300});
+      const Eigen::VectorXd d0 = wi * (mc.col(0) * task.y0 - xp0);
+      Eigen::VectorXd xa1 = xp1;
+      if (ns > 0) xa1 += s_st.basis * ((s_st.restriction).exp() * d0.head(ns));
+      const Eigen::VectorXd d1 = wi * (xa1 - mc.col(0) * task.yf);
+      a.residual = std::max(d0.tail(nsu + nfu).norm(), d1.tail(nsu + nfu).norm()) / scale;
+    } else if (!a.c.allFinite()) {
+      a.residual = INFINITY;
+    }
+    // An ill-conditioned solve can meet every condition with a wild polynomial: a tip motion
+    // from y0 to yf that leaves twice their range is no plan (seven modes: 6.5 km).
+    const double span = std::max({std::abs(task.y0), std::abs(task.yf), std::abs(task.yf - task.y0)});
+    a.ok = a.condition < kMaxCondition && a.residual < kFastZeroResidual &&
+           monomial_evaluation_error(a.b, a.c, task) <= kMonomialEvaluationTolerance &&
+           a.b.cwiseAbs().maxCoeff() <= kMaxControlPointRange * span;
+    if (a.ok || !best.ok && a.residual < best.residual) {
+      best = a;
+      vs = s_st;
+      vsu = s_su;
+      vfu = s_fu;
+      winv = wi;
+      mcols = mc;
+    }
+  }
+  if (!best.ok) {
+    std::ostringstream os;
+    os << "plan_stable_inversion: no plan meets the unstable-zero conditions: ";
+    if (best.c.size() == 0) {
+      os << "the zero dynamics' invariant subspaces are dependent";
+    } else {
+      os << "the best (" << best.n_i << " conditions at t = 0, " << best.n_f << " at tf, "
+         << best.n_su << " unstable zero(s) cancelled exactly, " << best.replaced
+         << " fast one(s) replaced by end pins) has condition " << best.condition
+         << " and leaves " << best.residual << " of the zero dynamics' scale in unstable modes (at most "
+         << kFastZeroResidual << ")";
+    }
+    os << ". Unstable zeros:";
+    for (Eigen::Index i = 0; i < zeta.size(); ++i) {
+      if (unstable(zeta(i))) os << " " << zeta(i) / tf;
+    }
+    os << " rad/s: design on a model without the fastest (fewer modes: --modes K; a higher "
+          "fast-zero ratio) "
+          "or with a longer tf";
+    throw std::domain_error(os.str());
+  }
+
+  // The plan, in the fields the transfer-function form fills.
+  InversionPlan plan;
+  plan.special_coordinates = true;
+  plan.fast_zeros_replaced = best.replaced;
+  plan.tf_s = tf;
+  plan.y0 = task.y0;
+  plan.yf = task.yf;
+  const model::ZeroPoleGain zpk = gi.zero_pole_gain(0, 0);
+  plan.num = zpk.gain * model::poly_from_roots(zeta / tf);
+  plan.den = model::poly_from_roots(zpk.poles);
+  plan.zeros = zeta / tf;
+  plan.zero_unstable.resize(zeta.size());
+  for (Eigen::Index i = 0; i < zeta.size(); ++i) plan.zero_unstable[i] = unstable(zeta(i));
+  plan.conditions = static_cast<int>(best.c.size());
+  plan.condition_number = best.condition;
+  {
+    Eigen::MatrixXd sec = best.rows_monomial;  // the same rows on monomials of t in seconds
+    for (Eigen::Index k = 0; k < sec.cols(); ++k) sec.col(k) *= std::pow(tf, static_cast<double>(k));
+    plan.monomial_condition_number = cond_equilibrated(sec);
+  }
+  const Eigen::VectorXd& c = best.c;
+  check_monomial_evaluation(best.b, c, task);
+  const int p = static_cast<int>(c.size());
+  plan.output_coefficients_normalized = c;
+  plan.output_coefficients.resize(p);
+  for (int k = 0; k < p; ++k) plan.output_coefficients(k) = c(k) / std::pow(tf, static_cast<double>(k));
+  // x_p(tau) = sum_i cz.col(i) tau^i; u_p = (y^(r) - E_da x_p - E_d x_d) / beta.
+  Eigen::MatrixXd cz = Eigen::MatrixXd::Zero(na, p);
+  for (int j = 0; j < p && na > 0; ++j) {
+    const Eigen::VectorXd dj = chain_coeffs(c, j);
+    for (int i = 0; i < p; ++i) {
+      if (dj(i) != 0.0) cz.col(i) += mcols.col(j) * dj(i);
+    }
+  }
+  Eigen::VectorXd up = chain_coeffs(c, r) / std::pow(tf, r);
+  if (na > 0) up -= (scb.e_da * cz).transpose();
+  for (int j = 0; j < r; ++j) up -= scb.e_d(j) * chain_coeffs(c, j) / std::pow(tf, j);
+  up /= scb.beta;
+  plan.particular_coefficients_normalized = up;
+  plan.particular_coefficients.resize(p);
+  for (int k = 0; k < p; ++k) plan.particular_coefficients(k) = up(k) / std::pow(tf, static_cast<double>(k));
+  const Eigen::VectorXd m0 = na > 0 ? Eigen::VectorXd(mcols.col(0)) : Eigen::VectorXd();
+  const double rest_gain = -((na > 0 ? scb.e_da.dot(m0) : 0.0) + scb.e_d(0)) / scb.beta;
+  plan.u_final = rest_gain * task.yf;
+  plan.u_initial = rest_gain * task.y0;
+  plan.held = true;
+  plan.omega = 1.0;
+  const int ns = static_cast<int>(vs.basis.cols());
+  Eigen::VectorXd d0 = Eigen::VectorXd::Zero(na), d1 = Eigen::VectorXd::Zero(na);
+  if (na > 0) {
+    const int pb = static_cast<int>(best.b.size());
+    d0 = m0 * task.y0 - mcols * (bernstein_end_derivatives(pb, false) * best.b);
+    Eigen::VectorXd xa1 = mcols * (bernstein_end_derivatives(pb, true) * best.b);
+    const Eigen::VectorXd h0 = (winv * d0).head(ns);
+    if (ns > 0) xa1 += vs.basis * (vs.restriction.exp() * h0);
+    d1 = xa1 - m0 * task.yf;
+    plan.stable_basis = -(scb.e_da * vs.basis) / scb.beta;  // 1 x ns: stable coordinates -> u
+    plan.stable_restriction = vs.restriction;
+    plan.stable_state_at_0 = h0;
+    plan.stable_state_at_tf = (winv * d1).head(ns);
+    if (ns > 0) {
+      Eigen::EigenSolver<Eigen::MatrixXd> es(vs.restriction);
+      const Eigen::MatrixXcd x = es.eigenvectors();
+      Eigen::JacobiSVD<Eigen::MatrixXcd> xs(x);
+      const double cx = xs.singularValues()(0) / xs.singularValues()(x.cols() - 1);
+      if (std::isfinite(cx) && cx < 1e8) {
+        const Eigen::RowVectorXcd left = plan.stable_basis.row(0).cast<std::complex<double>>() * x;
+        const auto xl = x.partialPivLu();
+        plan.stable_modes = es.eigenvalues();
+        plan.stable_weights_0 = left.transpose().cwiseProduct(xl.solve(plan.stable_state_at_0.cast<std::complex<double>>()));
+        plan.stable_weights_tf = left.transpose().cwiseProduct(xl.solve(plan.stable_state_at_tf.cast<std::complex<double>>()));
+      }
+    }
+  }
+  double up_max = 0;
+  for (int i = 0; i <= 50; ++i) up_max = std::max(up_max, std::abs(poly_asc(up, i / 50.0)));
+  up_max = std::max(up_max, 1e-300);
+  // A_i per zero: u_h = -(E_da / beta) e^{A tau} d0 = sum_i A_i e^{zeta_i tau}.
+  if (na > 0) {
+    Eigen::EigenSolver<Eigen::MatrixXd> es(at);
+    const Eigen::MatrixXcd x = es.eigenvectors();
+    Eigen::JacobiSVD<Eigen::MatrixXcd> xs(x);
+    const double cx = xs.singularValues()(0) / xs.singularValues()(na - 1);
+    const Eigen::RowVectorXcd ex = scb.e_da.cast<std::complex<double>>() * x / (-scb.beta);
+    if (std::isfinite(cx) && cx < 1e10) {
+      plan.zeros = es.eigenvalues() / tf;  // the order of the coefficients
+      for (int i = 0; i < na; ++i) plan.zero_unstable[i] = unstable(es.eigenvalues()(i));
+      const auto xl = x.partialPivLu();
+      const Eigen::VectorXcd a0 = xl.solve(d0.cast<std::complex<double>>());
+      const Eigen::VectorXcd a1 = xl.solve(d1.cast<std::complex<double>>());
+      plan.transient_coefficients = ex.transpose().cwiseProduct(a0);
+      plan.post_coefficients = ex.transpose().cwiseProduct(a1);
+      for (int i = 0; i < na; ++i) {
+        if (!plan.zero_unstable[i]) continue;
+        plan.unstable_mode_residual =
+            std::max(plan.unstable_mode_residual, std::abs(plan.transient_coefficients(i)) / up_max);
+        plan.post_unstable_mode_residual =
+            std::max(plan.post_unstable_mode_residual, std::abs(plan.post_coefficients(i)) / up_max);
+      }
+    } else {
+      const int nu = na - ns;
+      plan.unstable_mode_residual = (winv * d0).tail(nu).norm() * ex.norm() / up_max;
+      plan.post_unstable_mode_residual = (winv * d1).tail(nu).norm() * ex.norm() / up_max;
+    }
+  }
+  double slowest = INFINITY;
+  for (Eigen::Index i = 0; i < zeta.size(); ++i) {
+    if (!unstable(zeta(i))) slowest = std::min(slowest, -zeta(i).real() / tf);
+  }
+  plan.settle_time_s = tf + (std::isfinite(slowest) ? 21.0 / slowest : 0.0);
+  return plan;
+}
+
+}  // namespace
+
 InversionPlan plan_stable_inversion(const model::LinearModel& g, const InversionTask& task,
                                     int output, int input) {
   if (!g.is_continuous()) {
     throw std::invalid_argument("plan_stable_inversion: needs a continuous-time model (got "
                                 "sample period " + std::to_string(g.sample_period_s()) + " s)");
   }
-  return plan_stable_inversion(g.transfer_function(output, input), task);
+  check_task(task);
+  if (output < 0 || output >= g.outputs() || input < 0 || input >= g.inputs()) {
+    throw std::invalid_argument("plan_stable_inversion: no channel " + std::to_string(output) +
+                                " <- " + std::to_string(input));
+  }
+  // A D of rounding size (a Tustin/d2c round trip leaves ~1e-20) is no feedthrough: taken
+  // literally it makes a zero near infinity.
+  const double dval = g.d()(output, input);
+  if (dval != 0.0 &&
+      std::abs(dval) <= 1e-14 * std::max(1.0, g.c().row(output).norm() * g.b().col(input).norm())) {
+    Eigen::MatrixXd d = g.d();
+    d(output, input) = 0.0;
+    return plan_stable_inversion(model::LinearModel(g.a(), g.b(), g.c(), d), task, output, input);
+  }
+  // The transfer-function form first (the seed's conditions, its accuracy on few modes); when
+  // its conditions are dependent, as with more than about three flexible modes, the special
+  // coordinates, which need fewer of them and no polynomial in s.
+  try {
+    return plan_stable_inversion(g.zero_pole_gain(output, input), task);
+  } catch (const std::exception&) {
+    if (auto plan = plan_in_special_coordinates(g, output, input, task)) return *std::move(plan);
+    throw;
+  }
 }
 
 double InversionPlan::output(double t, int derivative) const {

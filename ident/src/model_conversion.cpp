@@ -164,10 +164,28 @@ DesignModel design_model(const datasets::ModelFile& f, const DesignConversionOpt
                                     " element(s) have " + std::to_string(link.dofs() - 1) +
                                     " (use more elements)");
       }
-      const model::ModalModel mm = link.modal_state_space(all_channels(), o.flexible_modes);
+      int modes = o.flexible_modes;
+      if (modes < 0 && (o.max_mode_rad_s > 0.0 || o.max_default_modes > 0)) {
+        const Eigen::VectorXd w = link.modal_state_space(all_channels(), -1).kept_frequencies_rad_s;
+        const Eigen::Index cap = o.max_default_modes > 0 ? o.max_default_modes : w.size();
+        modes = 0;
+        while (modes < std::min(w.size(), cap) &&
+               (o.max_mode_rad_s <= 0.0 || w(modes) < o.max_mode_rad_s)) {
+          ++modes;
+        }
+        if (modes == w.size()) modes = -1;
+      }
+      const model::ModalModel mm = link.modal_state_space(all_channels(), modes);
       out.model = mm.model;
       out.notes.push_back("physical model, " + std::to_string(n) + " Hermite element" +
                           (n == 1 ? "" : "s") + ": outputs tip, hub, gauge1..3");
+      if (modes >= 0 && o.flexible_modes < 0) {
+        std::ostringstream note;
+        note << "design modes: the lowest " << modes << " below the loop's Nyquist frequency ("
+             << o.max_mode_rad_s << " rad/s; a zero-order hold cannot act above it), at most "
+             << o.max_default_modes << "; --modes K to choose";
+        out.notes.push_back(note.str());
+      }
       if (mm.dropped_frequencies_rad_s.size() > 0) {
         std::ostringstream note;
         note << "modal truncation: kept the rigid mode and " << mm.kept_frequencies_rad_s.size()

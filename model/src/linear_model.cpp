@@ -172,26 +172,34 @@ Eigen::VectorXcd LinearModel::zeros(int output, int input) const {
   return Eigen::EigenSolver<Eigen::MatrixXd>(az, false).eigenvalues();
 }
 
-TransferFunction LinearModel::transfer_function(int output, int input) const {
+ZeroPoleGain LinearModel::zero_pole_gain(int output, int input) const {
   check_channel(*this, output, input);
-  const int n = states();
+  ZeroPoleGain z;
+  z.sample_period_s = ts_;
+  z.poles = poles();
+  try {
+    z.relative_degree = relative_degree(output, input);
+  } catch (const std::domain_error&) {
+    return z;
+  }
+  z.gain = d_(output, input);
+  if (z.relative_degree > 0) {
+    Eigen::RowVectorXd cak = c_.row(output);
+    for (int i = 1; i < z.relative_degree; ++i) cak = cak * a_;
+    z.gain = cak.dot(b_.col(input));
+  }
+  z.zeros = zeros(output, input);
+  return z;
+}
+
+TransferFunction LinearModel::transfer_function(int output, int input) const {
+  const ZeroPoleGain z = zero_pole_gain(output, input);
   TransferFunction tf;
   tf.sample_period_s = ts_;
-  tf.den = poly_from_roots(poles());
-  tf.num = Eigen::VectorXd::Zero(n + 1);
-  int r;
-  try {
-    r = relative_degree(output, input);
-  } catch (const std::domain_error&) {
-    return tf;
-  }
-  double markov = d_(output, input);
-  if (r > 0) {
-    Eigen::RowVectorXd cak = c_.row(output);
-    for (int i = 1; i < r; ++i) cak = cak * a_;
-    markov = cak.dot(b_.col(input));
-  }
-  const Eigen::VectorXd num = markov * poly_from_roots(zeros(output, input));
+  tf.den = poly_from_roots(z.poles);
+  tf.num = Eigen::VectorXd::Zero(states() + 1);
+  if (z.relative_degree < 0) return tf;
+  const Eigen::VectorXd num = z.gain * poly_from_roots(z.zeros);
   tf.num.tail(num.size()) = num;
   return tf;
 }

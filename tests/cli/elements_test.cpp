@@ -10,6 +10,7 @@
 #include <string>
 
 #include "cli_runner.hpp"
+#include "flexid/datasets/yaml_io.hpp"
 
 namespace flexid {
 namespace {
@@ -105,19 +106,31 @@ TEST(CliElements, DesignModesTruncatesAndReportsWhatTheDroppedModesHeld) {
       << poly.output;
 }
 
-TEST(CliElements, AFailingManyModeDesignSaysWhichZerosAndSuggestsFewerModes) {
+TEST(CliElements, ManyElementDesignsDefaultToTwoModesAndAPlanThatCannotHoldIsRefusedNamed) {
   test::TempDir dir;
+  // Four elements by default: their two lowest modes (below pi / T), said so.
   const CommandResult r = run_flexid("design inversion --preset ist-rig --elements 4 --yf 0.3 "
                                      "--tf 1.5 --out " + dir.file("c.yaml"));
-  // The polynomial-coefficient plan cannot solve 4 elements' every mode (18 states); when it
-  // can, this test is to say so.
-  EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("Unstable zeros:"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("--modes 2"), std::string::npos) << r.output;
-  EXPECT_EQ(run_flexid("design inversion --preset ist-rig --elements 4 --modes 2 --yf 0.3 --tf 1.5 "
-                       "--out " + dir.file("c.yaml"))
-                .exit_code,
-            0);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("design modes: the lowest 2 below the loop's Nyquist frequency"),
+            std::string::npos)
+      << r.output;
+  // Seven modes (every one below pi / T at eight elements) plan in special coordinates with the
+  // fast unstable zeros replaced by end pins; the y_d of such plans once reached 6.5 km (and
+  // y_d 3e17 m through monomials before that) and was written. All sixteen modes, zeros up to
+  // 5e4 rad/s, are refused, named, and nothing is written.
+  EXPECT_EQ(run_flexid("design inversion --preset ist-rig --elements 8 --modes 7 --yf 0.3 --tf 1.5 "
+                       "--out " + dir.file("seven.yaml")).exit_code, 0);
+  const datasets::YamlReader seven = datasets::YamlReader::open(dir.file("seven.yaml"));
+  const Eigen::MatrixXd y = seven.matrix("y_table");
+  EXPECT_LE(y.cwiseAbs().maxCoeff(), 0.3 * (1 + 1e-6));
+  const std::string out = dir.file("d.yaml");
+  const CommandResult all = run_flexid("design inversion --preset ist-rig --elements 8 --modes 16 "
+                                       "--yf 0.3 --tf 1.5 --out " + out);
+  EXPECT_EQ(all.exit_code, 2) << all.output;
+  EXPECT_NE(all.output.find("Unstable zeros:"), std::string::npos) << all.output;
+  EXPECT_NE(all.output.find("--modes"), std::string::npos) << all.output;
+  EXPECT_FALSE(std::filesystem::exists(out));
 }
 
 TEST(CliElements, ASeedConstraintPlanWhoseTorqueDivergesAfterTfIsRefusedAndNothingWritten) {

@@ -61,7 +61,18 @@ TEST(CliRig, RunsAControllerAgainstTheEmulatorProcessAndLogsEverySample) {
   datasets::LogReadOptions gaps_ok;  // A lost packet is a one-period gap in time_s.
   gaps_ok.jitter_tolerance = 100.0;
   const datasets::LoadedLog log = datasets::load_log(dir.file("run.csv"), gaps_ok);
-  EXPECT_GE(log.data.samples(), 1990);
+  // Every tick the controller acted on is a row, and every sequence number the target sent in
+  // the run is either a row or counted (lost: never arrived; superseded: a newer one was already
+  // queued). Loopback loses packets when this guest stalls (50 of 2000 once under a parallel
+  // ctest), so the test checks the accounting and the coverage of the 2 s, not zero loss.
+  const auto count = [&](const char* key) { return std::stol(log.metadata.extra.at(key)); };
+  EXPECT_EQ(log.data.samples(), count("rig_timing_ticks"));
+  EXPECT_EQ(count("rig_ring_overflows"), 0);
+  const long span = count("rig_sensor_last_sequence") - count("rig_sensor_first_sequence") + 1;
+  // (The counters also cover the handshake's first packets, hence >=.)
+  EXPECT_GE(log.data.samples() + count("rig_sensor_lost") + count("rig_sensor_superseded"), span);
+  EXPECT_GE(span, 1990);
+  EXPECT_GE(log.data.samples(), 0.9 * span);
   EXPECT_EQ(log.metadata.extra.at("rig_status"), "completed");
   EXPECT_EQ(log.metadata.extra.at("rig_backend"), "udp://127.0.0.1:" + std::to_string(port));
   EXPECT_EQ(log.metadata.extra.at("rig_controller_sha256").size(), 64u);

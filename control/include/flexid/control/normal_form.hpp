@@ -79,6 +79,9 @@ struct NormalFormDesign {
   Eigen::MatrixXd a_zd;                 ///< Seed eq. (4.35) at the sample period.
   Eigen::VectorXd b_zd;
   int unstable_zeros = 0;
+  /// Unstable zeros the leader predicts over its horizon (Re z H <= 30); faster ones are held
+  /// by F alone.
+  int leader_zeros = 0;
   /// Rows gamma_i = i T / tf: [y_d, f_0..f_r (gamma-derivatives of y~_d), unstable coordinates
   /// of x_a along the path (n_u), their gamma-derivative (n_u)].
   Eigen::MatrixXd path_table;

@@ -28,8 +28,9 @@ struct InversionTask {
   double tf_s = 0.0;  ///< Duration of the planned motion (> 0).
   double y0 = 0.0;    ///< Output at t = 0.
   double yf = 0.0;    ///< Output at t = tf.
-  /// Output derivatives y^(0..k-1) fixed at t = 0 / t = tf; -1 means deg den, which is what a
-  /// plant starting at rest (and stopping at rest) needs for exact tracking.
+  /// Output derivatives y^(0..k-1) fixed at t = 0 / t = tf. -1: what exact tracking from rest
+  /// to rest needs, and u, u' continuous: r + 2 (r the relative degree) when a model is planned
+  /// in special coordinates, deg den in the transfer-function form (which needs them all).
   int initial_output_conditions = -1;
   int final_output_conditions = -1;
   /// y^(1), y^(2), ... at t = 0 and t = tf (missing entries are 0).
@@ -49,7 +50,8 @@ InversionTask seed_eq320_task(double tf_s, double yf);
 
 struct InversionPlan {
   double tf_s = 0, y0 = 0, yf = 0;
-  /// Transfer function the plan was made for (descending powers, leading zeros trimmed).
+  /// Transfer function the plan was made for (descending powers of s, from the roots; for
+  /// reports: a many-mode model's coefficients span many decades).
   Eigen::VectorXd num, den;
   /// a_i: y_d(t) = sum_i a_i t^i on [0, tf] (the seed's a_{i+1}); monomials in t, for reports.
   Eigen::VectorXd output_coefficients;
@@ -76,6 +78,13 @@ struct InversionPlan {
   double monomial_condition_number = 0;
   /// Time after which the stable transients after tf are below 1e-9 of their start.
   double settle_time_s = 0;
+  /// Planned in the special coordinate basis (models, hold after tf; see
+  /// plan_stable_inversion(LinearModel)): exact from rest with y^(0..r-1) pinned at the ends.
+  /// false: the transfer-function form, exact from rest with y^(0..n-1) pinned.
+  bool special_coordinates = false;
+  /// Unstable zeros too fast to cancel independently (|z| tf >> the plan's degree), whose
+  /// conditions were replaced by as many extra end pins; unstable_mode_residual says what is left.
+  int fast_zeros_replaced = 0;
 
   /// k-th time derivative of y_d (constant yf after tf, y0 before 0).
   double output(double t_s, int derivative = 0) const;
@@ -86,7 +95,9 @@ struct InversionPlan {
 
   // Evaluation data (normalized time; derivative state xi_j = u^(j) / omega^j).
   double omega = 1;
-  Eigen::MatrixXd stable_basis;       ///< V_s (m x k)
+  /// Row 0 maps the stable coordinates to u (the transfer-function form keeps all of V_s,
+  /// m x k; the special-coordinate form only that row, 1 x k).
+  Eigen::MatrixXd stable_basis;
   Eigen::MatrixXd stable_restriction; ///< T_s (k x k)
   Eigen::VectorXd stable_state_at_0, stable_state_at_tf;
   Eigen::MatrixXd companion;          ///< F (m x m), for the continuation without hold
@@ -102,6 +113,15 @@ struct InversionPlan {
 /// required) and std::domain_error when the plan cannot meet its constraints (singular system,
 /// a zero at s = 0 while holding yf needs a nonzero constant input, ...).
 InversionPlan plan_stable_inversion(const model::TransferFunction& g, const InversionTask& task);
+/// The core: every model goes through its factored form (LinearModel::zero_pole_gain), so a
+/// many-mode model keeps every pole and zero (no coefficient in s is ever trimmed).
+InversionPlan plan_stable_inversion(const model::ZeroPoleGain& g, const InversionTask& task);
+/// Models: planned in the transfer-function form from the model's zeros, poles and gain; when
+/// its conditions are dependent (more than about three flexible modes), in the special
+/// coordinate basis (seed App. A) if the task holds yf after tf, the plant starts at rest and the
+/// channel has no zero at s = 0: any number of modes, the unstable zeros too fast to cancel
+/// independently replaced by end pins (fast_zeros_replaced; the residual is bounded by 1e-7 of
+/// the zero dynamics' scale).
 InversionPlan plan_stable_inversion(const model::LinearModel& g, const InversionTask& task,
                                     int output = 0, int input = 0);
 

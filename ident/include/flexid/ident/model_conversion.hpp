@@ -34,8 +34,19 @@ struct DesignConversionOptions {
   int elements = 0;  ///< 0: the file's.
   /// Physical models: keep the rigid mode and this many of the lowest flexible modes (modal
   /// truncation, model::ModalModel; the dropped modes' static and peak gains go to the notes).
-  /// -1: every mode of the elements.
+  /// -1: every mode of the elements below max_mode_rad_s.
   int flexible_modes = -1;
+  /// Physical models without flexible_modes: the modes at or above this frequency are dropped
+  /// (0: none). A controller sampled at T sets pi / T: a mode above the Nyquist frequency cannot
+  /// be acted on through a zero-order hold (its response aliases), and a many-element model's
+  /// top modes are its least accurate (discretization), yet their zeros, at 1e4-1e5 rad/s, are
+  /// what made a plan ill-conditioned.
+  double max_mode_rad_s = 0.0;
+  /// ... and at most this many (0: no limit). The designs set 2: plans are stored and evaluated
+  /// as polynomials in monomials of t, which hold to 1e-6 up to three modes (degree 21) and not
+  /// at four (1e-4), and on the 8-element ist-rig simulator three modes tracked worse than two
+  /// (inversion rms 0.740 vs 0.680 mm, tests/cli/elements_test.cpp).
+  int max_default_modes = 0;
 };
 
 /// A continuous single-input model ready for control::design_*: outputs named "tip", "hub",

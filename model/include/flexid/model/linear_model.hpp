@@ -20,6 +20,17 @@ struct TransferFunction {
   Eigen::VectorXcd zeros() const;
 };
 
+/// SISO factored form: G = gain * prod(s - zeros) / prod(s - poles). What a many-mode model's
+/// algorithms should use: its coefficients in s span 1e25 at 12 poles (seed Table 2.1 link, five
+/// flexible modes), so any relative trimming of "small" leading coefficients drops poles.
+struct ZeroPoleGain {
+  Eigen::VectorXcd zeros;
+  Eigen::VectorXcd poles;
+  double gain = 0.0;  ///< First nonzero Markov parameter (D, or C A^(r-1) B); 0: G = 0.
+  int relative_degree = -1;  ///< -1 when G is identically zero.
+  double sample_period_s = 0.0;
+};
+
 class LinearModel {
  public:
   LinearModel() = default;
@@ -56,6 +67,8 @@ class LinearModel {
   /// Transfer function of one channel: den = characteristic polynomial of A,
   /// num = (first Markov parameter) * prod(s - zero).
   TransferFunction transfer_function(int output = 0, int input = 0) const;
+  /// The same channel factored (zeros and relative degree as above, poles = eig A).
+  ZeroPoleGain zero_pole_gain(int output = 0, int input = 0) const;
   /// Steady-state gain: G(0) (continuous) or G(1) (discrete); +-inf with integrators.
   double dc_gain(int output = 0, int input = 0) const;
   /// G(j w) (continuous) or G(exp(j w T)) (discrete), all channels.
