@@ -230,16 +230,36 @@ double monomial_evaluation_error(const Eigen::VectorXd& b, const Eigen::VectorXd
 
 void check_monomial_evaluation(const Eigen::VectorXd& b, const Eigen::VectorXd& c,
                                const InversionTask& task) {
-  const Eigen::Index p = b.size();
-  const double err = monomial_evaluation_error(b, c, task), scale = 1.0;
-  if (!(err <= kMonomialEvaluationTolerance * scale)) {
+  const double err = monomial_evaluation_error(b, c, task);
+  if (!(err <= kMonomialEvaluationTolerance)) {
     std::ostringstream os;
-    os << "plan_stable_inversion: the planned output (degree " << p - 1
-       << ") cannot be evaluated in monomials of t: error " << err / scale
+    os << "plan_stable_inversion: the planned output (degree " << b.size() - 1
+       << ") cannot be evaluated in monomials of t: error " << err
        << " of its scale (at most " << kMonomialEvaluationTolerance
        << "); design on fewer modes (--modes K)";
     throw std::domain_error(os.str());
   }
+}
+
+// Row equilibration, then an SVD solve (p is small) that also gives the conditioning.
+struct EquilibratedSolve {
+  Eigen::VectorXd x;
+  double condition = INFINITY;
+};
+EquilibratedSolve solve_equilibrated(Eigen::MatrixXd m, Eigen::VectorXd rhs) {
+  for (Eigen::Index i = 0; i < m.rows(); ++i) {
+    const double nr = m.row(i).norm();
+    if (nr > 0) {
+      m.row(i) /= nr;
+      rhs(i) /= nr;
+    }
+  }
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::VectorXd sv = svd.singularValues();
+  EquilibratedSolve out;
+  out.condition = sv(sv.size() - 1) > 0 ? sv(0) / sv(sv.size() - 1) : INFINITY;
+  out.x = svd.solve(rhs);
+  return out;
 }
 
 double cond_equilibrated(Eigen::MatrixXd m) {
@@ -378,19 +398,8 @@ InversionPlan plan_stable_inversion(const model::ZeroPoleGain& g, const Inversio
   // conditions become nearly triangular in the first and last control points, which keeps the
   // system well conditioned where the monomials in tau are not (cond ~1e13 at p = 16).
   const Eigen::MatrixXd bern = bernstein_to_monomial(pr.p);
-  // Row equilibration, then an SVD solve (p is small) that also gives the conditioning.
-  Eigen::MatrixXd me = s.m * bern;
-  Eigen::VectorXd re = s.rhs;
-  for (Eigen::Index i = 0; i < me.rows(); ++i) {
-    const double nr = me.row(i).norm();
-    if (nr > 0) {
-      me.row(i) /= nr;
-      re(i) /= nr;
-    }
-  }
-  Eigen::JacobiSVD<Eigen::MatrixXd> svd(me, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  const Eigen::VectorXd sv = svd.singularValues();
-  plan.condition_number = sv(sv.size() - 1) > 0 ? sv(0) / sv(sv.size() - 1) : INFINITY;
+  const EquilibratedSolve sol = solve_equilibrated(s.m * bern, s.rhs);
+  plan.condition_number = sol.condition;
   if (!(plan.condition_number < 1e12)) {
     std::ostringstream os;
     os << "plan_stable_inversion: the " << pr.p << " constraints (" << pr.n_i << " at t = 0, "
@@ -404,7 +413,7 @@ InversionPlan plan_stable_inversion(const model::ZeroPoleGain& g, const Inversio
           " neighbours: design on a model without it (fewer modes, a higher fast-zero ratio)";
     throw std::domain_error(os.str());
   }
-  const Eigen::VectorXd bcp = svd.solve(re);
+  const Eigen::VectorXd& bcp = sol.x;
   const Eigen::VectorXd c = bern * bcp;
   check_monomial_evaluation(bcp, c, task);
   try {
@@ -685,17 +694,9 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
       me.bottomRows(p - np) -= rq * q.transpose();
       re.tail(p - np) -= rq * gq;
     }
-    for (Eigen::Index i = 0; i < me.rows(); ++i) {
-      const double nr = me.row(i).norm();
-      if (nr > 0) {
-        me.row(i) /= nr;
-        re(i) /= nr;
-      }
-    }
-    Eigen::JacobiSVD<Eigen::MatrixXd> svd(me, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    const Eigen::VectorXd sv = svd.singularValues();
-    a.condition = sv(sv.size() - 1) > 0 ? sv(0) / sv(sv.size() - 1) : INFINITY;
-    a.b = svd.solve(re);
+    const EquilibratedSolve sol = solve_equilibrated(me, re);
+    a.condition = sol.condition;
+    a.b = sol.x;
     a.c = bern * a.b;
     a.rows_monomial = me_raw * bern.inverse();
     // What the closed form drops: the unstable parts of the zero dynamics' mismatch at 0 and tf.
@@ -719,7 +720,7 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
     a.ok = a.condition < kMaxCondition && a.residual < kFastZeroResidual &&
            monomial_evaluation_error(a.b, a.c, task) <= kMonomialEvaluationTolerance &&
            a.b.cwiseAbs().maxCoeff() <= kMaxControlPointRange * span;
-    if (a.ok || !best.ok && a.residual < best.residual) {
+    if (a.ok || (!best.ok && a.residual < best.residual)) {
       best = a;
       vs = s_st;
       vsu = s_su;
