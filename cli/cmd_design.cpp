@@ -65,11 +65,9 @@ ident::DesignModel design_model(const DesignArgs& a, model::PhysicalParams* para
                      datasets::to_string(file.kind) + " model");
   }
   *params = file.kind == datasets::ModelKind::kPhysical ? file.params : model::preset(a.sim_preset);
-  ident::DesignConversionOptions co;
+  ident::DesignConversionOptions co = ident::sampled_design_conversion(a.ts);
   co.elements = a.elements > 0 ? a.elements : (a.preset.empty() ? 0 : 1);
   co.flexible_modes = a.modes;
-  co.max_mode_rad_s = std::numbers::pi / a.ts;
-  co.max_default_modes = 2;
   co.fast_zero_ratio = a.fast_zero_ratio;
   co.cancellation_tolerance = a.cancellation_tolerance;
   ident::DesignModel dm = ident::design_model(file, co, where);

@@ -41,6 +41,23 @@ int find_output(const model::LinearModel& m, const std::string& name) {
 
 namespace detail {
 
+bool has_rounding_feedthrough(const model::LinearModel& g, int output, int input) {
+  const double d = g.d()(output, input);
+  const double cb = g.c().row(output).norm() * g.b().col(input).norm();
+  return d != 0.0 && std::abs(d) <= 1e-14 * std::max(1.0, cb);
+}
+
+model::LinearModel without_feedthrough(const model::LinearModel& g, int output, int input) {
+  Eigen::MatrixXd d = g.d();
+  d(output, input) = 0.0;
+  model::LinearModel out(g.a(), g.b(), g.c(), d, g.sample_period_s());
+  out.state_names = g.state_names;
+  out.input_names = g.input_names;
+  out.output_names = g.output_names;
+  out.exact_structure = g.exact_structure;
+  return out;
+}
+
 int require_output(const model::LinearModel& m, const std::string& name, const char* why) {
   const int i = find_output(m, name);
   if (i < 0) {

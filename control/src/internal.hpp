@@ -13,6 +13,12 @@
 namespace flexid::control::detail {
 
 int require_output(const model::LinearModel& m, const std::string& name, const char* why);
+
+/// |D(output, input)| <= 1e-14 max(1, |c| |b|): a feedthrough of rounding size (a Tustin/d2c
+/// round trip leaves ~1e-20), which taken literally puts a zero near infinity.
+bool has_rounding_feedthrough(const model::LinearModel& g, int output, int input);
+/// g with that D entry set to exactly 0 (names and exact_structure kept).
+model::LinearModel without_feedthrough(const model::LinearModel& g, int output, int input);
 void write_model(RecordWriter& out, const model::LinearModel& m);
 model::LinearModel read_model(const RecordReader& in);
 

@@ -44,8 +44,8 @@ struct ZeroDynamicsSplit {
   Eigen::MatrixXd vs, vu, ts, tu, winv;  // ts, tu: c_s' = T_s c_s, c_u' = T_u c_u
   int ns = 0, nu = 0;
 };
-// `above`: a zero counts as unstable only up to this modulus (rad/s); faster ones join the
-// stable part's coordinates (the leader's split: see design_pf_normal).
+// `up_to_rad_s`: a zero counts as unstable only while its real part is at most this (rad/s);
+// faster ones join the stable part's coordinates (the leader's split: see design_pf_normal).
 ZeroDynamicsSplit split_zero_dynamics(const Eigen::MatrixXd& a_aa, double tol = 1e-8,
                                       double up_to_rad_s = INFINITY) {
   ZeroDynamicsSplit s;
@@ -98,9 +98,8 @@ PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::Lin
   // The closed form is the exactly tracked trajectory from rest: needs y_d^(1..n-1) = 0 at both
   // ends and the unstable modes at their equilibrium after tf (hold).
   // A D of rounding size (a Tustin/d2c round trip leaves ~1e-20) counts as zero.
-  const double dval = g.d()(output, input);
-  const double cb = g.c().row(output).norm() * g.b().col(input).norm();
-  bool exact = plan.held && std::abs(dval) <= 1e-14 * std::max(1.0, cb) && p >= 0;
+  const bool rounding_d = detail::has_rounding_feedthrough(g, output, input);
+  bool exact = plan.held && (g.d()(output, input) == 0.0 || rounding_d) && p >= 0;
   // A plan in special coordinates is exact from rest with the chain y^(0..r-1) pinned.
   const int pinned = plan.special_coordinates && exact ? g.relative_degree(output, input) : n;
   for (int j = 1; exact && j < pinned; ++j) {
@@ -111,12 +110,7 @@ PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::Lin
     }
   }
   if (!exact) return replay(plan, g, ts, samples, input);
-  model::LinearModel gz = g;
-  if (dval != 0.0) {
-    Eigen::MatrixXd d = g.d();
-    d(output, input) = 0.0;
-    gz = model::LinearModel(g.a(), g.b(), g.c(), d);
-  }
+  const model::LinearModel gz = rounding_d ? detail::without_feedthrough(g, output, input) : g;
   const SpecialCoordinateBasis scb = special_coordinate_basis(gz, output, input);
   const int r = scb.relative_degree, na = n - r;
   const double tf = plan.tf_s;
@@ -479,9 +473,9 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
     const Eigen::VectorXd bu = pz * out.scb.l_ad;
     // Single-input placement in the eigenvector coordinates of Lambda_u (residues of the
     // closed-loop characteristic polynomial): f_i b_i = (l_i - t_i) prod_{j != i} (l_i - t_j) /
-    // (l_i - l_j). Ackermann's Krylov matrix [b, Lb, ..] has condition ~1e17 already at four
-    // unstable zeros spread over a decade (two-element beam); the eigenvector form stays at the
-    // eigenvectors' conditioning.
+    // (l_i - l_j). Ackermann's Krylov matrix [b, Lb, ..] was rank-deficient to its 1e-10 test
+    // already at four unstable zeros spread over a decade (two-element beam: "not controllable
+    // through y"); the eigenvector form stays at the eigenvectors' conditioning.
     Eigen::EigenSolver<Eigen::MatrixXd> es(lu);
     const Eigen::VectorXcd lam = es.eigenvalues();
     const Eigen::MatrixXcd x = es.eigenvectors();

@@ -1,8 +1,8 @@
 #include "flexid/control/stable_inversion.hpp"
 
 #include <algorithm>
-#include <optional>
 #include <cmath>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -12,6 +12,7 @@
 #include "flexid/control/designs.hpp"
 #include "flexid/control/riccati.hpp"
 #include "flexid/model/polynomial.hpp"
+#include "internal.hpp"
 
 namespace flexid::control {
 namespace {
@@ -546,7 +547,7 @@ struct ScbAttempt {
   int n_i = 0, n_f = 0, n_su = 0;
   Eigen::VectorXd b;  // Bernstein control points
   Eigen::VectorXd c;  // monomial coefficients in tau
-  Eigen::MatrixXd rows_monomial;
+  Eigen::MatrixXd rows;  // the conditions on b, before the pins are projected out
 };
 
 double pin_value(const InversionTask& task, bool at_end, int j, double tf) {
@@ -606,8 +607,12 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
     return d;
   };
 
+  // The stable subspace does not depend on which unstable zeros are replaced.
+  const InvariantSubspace vs =
+      na > 0 ? invariant_subspace(at, [&](std::complex<double> z) { return !unstable(z); })
+             : InvariantSubspace{};
+  const int ns = static_cast<int>(vs.basis.cols());
   ScbAttempt best;
-  InvariantSubspace vs, vsu, vfu;
   Eigen::MatrixXd winv;
   Eigen::MatrixXd mcols;  // m_j = -(tf A_aa)^-(j+1) tf L_ad
   for (std::size_t option = 0, attempt = 0; option < pin_options.size() && !best.ok;
@@ -615,14 +620,12 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
     const int n_i0 = pin_options[option].first, n_f0 = pin_options[option].second;
     // Zeros with modulus >= cut are replaced (none in the first attempt).
     const double cut = attempt == 0 ? INFINITY : moduli[attempt - 1] * (1 - 1e-9);
-    InvariantSubspace s_st, s_su, s_fu;
+    InvariantSubspace s_su, s_fu;
     if (na > 0) {
-      s_st = invariant_subspace(at, [&](std::complex<double> z) { return !unstable(z); });
       s_su = invariant_subspace(at, [&](std::complex<double> z) { return unstable(z) && std::abs(z) < cut; });
       s_fu = invariant_subspace(at, [&](std::complex<double> z) { return unstable(z) && std::abs(z) >= cut; });
     }
-    const int ns = static_cast<int>(s_st.basis.cols()), nsu = static_cast<int>(s_su.basis.cols()),
-              nfu = static_cast<int>(s_fu.basis.cols());
+    const int nsu = static_cast<int>(s_su.basis.cols()), nfu = static_cast<int>(s_fu.basis.cols());
     if (ns + nsu + nfu != na) {
       throw std::domain_error("plan_stable_inversion: the zero dynamics' stable and unstable "
                               "subspaces do not span its space (zeros too close to the imaginary axis)");
@@ -635,7 +638,7 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
     const int p = a.n_i + a.n_f + 2 * nsu;
     Eigen::MatrixXd wmat(na, na), wi;
     if (na > 0) {
-      wmat << s_st.basis, s_su.basis, s_fu.basis;
+      wmat << vs.basis, s_su.basis, s_fu.basis;
       Eigen::PartialPivLU<Eigen::MatrixXd> wl(wmat);
       if (!(wl.rcond() > 1e-12)) continue;
       wi = wl.inverse();
@@ -677,7 +680,7 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
       row += nsu;
     }
     const Eigen::MatrixXd bern = bernstein_to_monomial(p);
-    const Eigen::MatrixXd me_raw = me;
+    a.rows = me;
     Eigen::VectorXd re = rhs;
     if (nsu > 0) {
       // The zero-dynamics rows carry large components along the pins (they involve every
@@ -698,7 +701,6 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
     a.condition = sol.condition;
     a.b = sol.x;
     a.c = bern * a.b;
-    a.rows_monomial = me_raw * bern.inverse();
     // What the closed form drops: the unstable parts of the zero dynamics' mismatch at 0 and tf.
     a.residual = 0.0;
     if (na > 0 && a.c.allFinite()) {
@@ -708,7 +710,7 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
       const double scale = std::max({mc.col(0).norm() * std::max({std::abs(task.y0), std::abs(task.yf), cmax}), 1e-300});
       const Eigen::VectorXd d0 = wi * (mc.col(0) * task.y0 - xp0);
       Eigen::VectorXd xa1 = xp1;
-      if (ns > 0) xa1 += s_st.basis * ((s_st.restriction).exp() * d0.head(ns));
+      if (ns > 0) xa1 += vs.basis * (vs.restriction.exp() * d0.head(ns));
       const Eigen::VectorXd d1 = wi * (xa1 - mc.col(0) * task.yf);
       a.residual = std::max(d0.tail(nsu + nfu).norm(), d1.tail(nsu + nfu).norm()) / scale;
     } else if (!a.c.allFinite()) {
@@ -722,9 +724,6 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
            a.b.cwiseAbs().maxCoeff() <= kMaxControlPointRange * span;
     if (a.ok || (!best.ok && a.residual < best.residual)) {
       best = a;
-      vs = s_st;
-      vsu = s_su;
-      vfu = s_fu;
       winv = wi;
       mcols = mc;
     }
@@ -758,21 +757,20 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
   plan.tf_s = tf;
   plan.y0 = task.y0;
   plan.yf = task.yf;
-  const model::ZeroPoleGain zpk = gi.zero_pole_gain(0, 0);
-  plan.num = zpk.gain * model::poly_from_roots(zeta / tf);
-  plan.den = model::poly_from_roots(zpk.poles);
+  plan.num = scb.beta * model::poly_from_roots(zeta / tf);  // beta = C A^(r-1) B, the gain
+  plan.den = model::poly_from_roots(gi.poles());
   plan.zeros = zeta / tf;
   plan.zero_unstable.resize(zeta.size());
   for (Eigen::Index i = 0; i < zeta.size(); ++i) plan.zero_unstable[i] = unstable(zeta(i));
   plan.conditions = static_cast<int>(best.c.size());
   plan.condition_number = best.condition;
   {
-    Eigen::MatrixXd sec = best.rows_monomial;  // the same rows on monomials of t in seconds
+    // The same rows on monomials of t in seconds (b = T^-1 c, c_k = tf^k c_sec_k).
+    Eigen::MatrixXd sec = best.rows * bernstein_to_monomial(static_cast<int>(best.b.size())).inverse();
     for (Eigen::Index k = 0; k < sec.cols(); ++k) sec.col(k) *= std::pow(tf, static_cast<double>(k));
     plan.monomial_condition_number = cond_equilibrated(sec);
   }
-  const Eigen::VectorXd& c = best.c;
-  check_monomial_evaluation(best.b, c, task);
+  const Eigen::VectorXd& c = best.c;  // evaluates in monomials: part of best.ok
   const int p = static_cast<int>(c.size());
   plan.output_coefficients_normalized = c;
   plan.output_coefficients.resize(p);
@@ -798,7 +796,6 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
   plan.u_initial = rest_gain * task.y0;
   plan.held = true;
   plan.omega = 1.0;
-  const int ns = static_cast<int>(vs.basis.cols());
   Eigen::VectorXd d0 = Eigen::VectorXd::Zero(na), d1 = Eigen::VectorXd::Zero(na);
   if (na > 0) {
     const int pb = static_cast<int>(best.b.size());
@@ -877,14 +874,8 @@ InversionPlan plan_stable_inversion(const model::LinearModel& g, const Inversion
     throw std::invalid_argument("plan_stable_inversion: no channel " + std::to_string(output) +
                                 " <- " + std::to_string(input));
   }
-  // A D of rounding size (a Tustin/d2c round trip leaves ~1e-20) is no feedthrough: taken
-  // literally it makes a zero near infinity.
-  const double dval = g.d()(output, input);
-  if (dval != 0.0 &&
-      std::abs(dval) <= 1e-14 * std::max(1.0, g.c().row(output).norm() * g.b().col(input).norm())) {
-    Eigen::MatrixXd d = g.d();
-    d(output, input) = 0.0;
-    return plan_stable_inversion(model::LinearModel(g.a(), g.b(), g.c(), d), task, output, input);
+  if (detail::has_rounding_feedthrough(g, output, input)) {
+    return plan_stable_inversion(detail::without_feedthrough(g, output, input), task, output, input);
   }
   // The transfer-function form first (the seed's conditions, its accuracy on few modes); when
   // its conditions are dependent, as with more than about three flexible modes, the special

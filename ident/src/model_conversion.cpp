@@ -4,6 +4,7 @@
 #include <cmath>
 #include <complex>
 #include <cstdio>
+#include <numbers>
 #include <sstream>
 #include <stdexcept>
 
@@ -147,6 +148,17 @@ CleanedTransferFunction clean_transfer_function(const Eigen::Ref<const Eigen::Ve
   return out;
 }
 
+DesignConversionOptions sampled_design_conversion(double sample_period_s) {
+  if (!(sample_period_s > 0.0) || !std::isfinite(sample_period_s)) {
+    throw std::invalid_argument("sampled_design_conversion: sample period must be > 0 s, got " +
+                                std::to_string(sample_period_s));
+  }
+  DesignConversionOptions o;
+  o.max_mode_rad_s = std::numbers::pi / sample_period_s;
+  o.max_default_modes = kDefaultDesignModes;
+  return o;
+}
+
 DesignModel design_model(const datasets::ModelFile& f, const DesignConversionOptions& o,
                          const std::string& where) {
   DesignModel out;
@@ -166,7 +178,7 @@ DesignModel design_model(const datasets::ModelFile& f, const DesignConversionOpt
       }
       int modes = o.flexible_modes;
       if (modes < 0 && (o.max_mode_rad_s > 0.0 || o.max_default_modes > 0)) {
-        const Eigen::VectorXd w = link.modal_state_space(all_channels(), -1).kept_frequencies_rad_s;
+        const Eigen::VectorXd w = link.natural_frequencies_rad_s();
         const Eigen::Index cap = o.max_default_modes > 0 ? o.max_default_modes : w.size();
         modes = 0;
         while (modes < std::min(w.size(), cap) &&

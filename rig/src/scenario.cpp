@@ -7,7 +7,6 @@
 #include <chrono>
 #include <filesystem>
 #include <cmath>
-#include <numbers>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -525,10 +524,9 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
       if (mp.is_relative()) mp = std::filesystem::path(doc.file()).parent_path() / mp;
       f.design_model_file = mp.string();
       // A physical model file may be designed at other elements, on its lowest modes.
-      ident::DesignConversionOptions co;
       // Scenario designs run at the controllers' default period (1 ms).
-      co.max_mode_rad_s = std::numbers::pi / control::InversionDesignOptions{}.sample_period_s;
-      co.max_default_modes = 2;
+      ident::DesignConversionOptions co =
+          ident::sampled_design_conversion(control::InversionDesignOptions{}.sample_period_s);
       if (d.has("elements")) {
         co.elements = d.integer("elements");
         if (co.elements < 1 || co.elements > model::kMaxElements) {

@@ -42,12 +42,17 @@ struct DesignConversionOptions {
   /// top modes are its least accurate (discretization), yet their zeros, at 1e4-1e5 rad/s, are
   /// what made a plan ill-conditioned.
   double max_mode_rad_s = 0.0;
-  /// ... and at most this many (0: no limit). The designs set 2: plans are stored and evaluated
-  /// as polynomials in monomials of t, which hold to 1e-6 up to three modes (degree 21) and not
-  /// at four (1e-4), and on the 8-element ist-rig simulator three modes tracked worse than two
-  /// (inversion rms 0.740 vs 0.680 mm, tests/cli/elements_test.cpp).
+  /// ... and at most this many (0: no limit).
   int max_default_modes = 0;
 };
+
+/// The designs' default (flexid design, scenarios) for a controller sampled at T: modes below
+/// pi / T, at most kDefaultDesignModes. Two: plans are stored and evaluated as polynomials in
+/// monomials of t, which hold to 1e-6 up to three modes (degree 21) and not at four (1e-4), and
+/// on the 8-element ist-rig simulator three modes tracked worse than two (inversion rms 0.740 vs
+/// 0.680 mm, tests/cli/elements_test.cpp).
+inline constexpr int kDefaultDesignModes = 2;
+DesignConversionOptions sampled_design_conversion(double sample_period_s);
 
 /// A continuous single-input model ready for control::design_*: outputs named "tip", "hub",
 /// "gauge1".. (model-level names, datasets::channel_of_column), the input named by its log column.
