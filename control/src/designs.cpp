@@ -41,6 +41,20 @@ int find_output(const model::LinearModel& m, const std::string& name) {
 
 namespace detail {
 
+Eigen::MatrixXd zero_dynamics_particular(const Eigen::Ref<const Eigen::MatrixXd>& m,
+                                         const Eigen::Ref<const Eigen::VectorXd>& a) {
+  const Eigen::Index p = a.size();
+  Eigen::MatrixXd cz = Eigen::MatrixXd::Zero(m.rows(), p);
+  for (Eigen::Index i = 0; i < p; ++i) {
+    for (Eigen::Index j = 0; i + j < p && j < m.cols(); ++j) {
+      double f = 1.0;  // (i + j)! / i!: tau^(i+j) differentiated j times
+      for (Eigen::Index q = 0; q < j; ++q) f *= static_cast<double>(i + j - q);
+      cz.col(i) += m.col(j) * (a(i + j) * f);
+    }
+  }
+  return cz;
+}
+
 bool has_rounding_feedthrough(const model::LinearModel& g, int output, int input) {
   const double d = g.d()(output, input);
   const double cb = g.c().row(output).norm() * g.b().col(input).norm();

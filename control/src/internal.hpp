@@ -14,6 +14,12 @@ namespace flexid::control::detail {
 
 int require_output(const model::LinearModel& m, const std::string& name, const char* why);
 
+/// Particular solution of the zero dynamics x_a' = A x_a + L y for a polynomial y(tau) = sum_i
+/// a_i tau^i: x_p = sum_j m_j y^(j), m_j = -(tf A)^-(j+1) tf L the columns of m; returns its
+/// ascending coefficients, x_p(tau) = sum_i cz.col(i) tau^i (seed App. A).
+Eigen::MatrixXd zero_dynamics_particular(const Eigen::Ref<const Eigen::MatrixXd>& m,
+                                         const Eigen::Ref<const Eigen::VectorXd>& a);
+
 /// |D(output, input)| <= 1e-14 max(1, |c| |b|): a feedthrough of rounding size (a Tustin/d2c
 /// round trip leaves ~1e-20), which taken literally puts a zero near infinity.
 bool has_rounding_feedthrough(const model::LinearModel& g, int output, int input);

@@ -126,14 +126,7 @@ PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::Lin
     m.col(0) = -lu.solve(tf * scb.l_ad);
     for (int j = 1; j <= p; ++j) m.col(j) = lu.solve(m.col(j - 1));
     m0 = m.col(0);
-    cz = Eigen::MatrixXd::Zero(na, p + 1);
-    for (int i = 0; i <= p; ++i) {
-      for (int j = 0; i + j <= p; ++j) {
-        double f = 1.0;
-        for (int q = 0; q < j; ++q) f *= static_cast<double>(i + j - q);
-        cz.col(i) += m.col(j) * (a(i + j) * f);
-      }
-    }
+    cz = detail::zero_dynamics_particular(m, a);
     sp = split_zero_dynamics(scb.a_aa);
   }
   PlannedTrajectory out;

@@ -776,13 +776,8 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
   plan.output_coefficients.resize(p);
   for (int k = 0; k < p; ++k) plan.output_coefficients(k) = c(k) / std::pow(tf, static_cast<double>(k));
   // x_p(tau) = sum_i cz.col(i) tau^i; u_p = (y^(r) - E_da x_p - E_d x_d) / beta.
-  Eigen::MatrixXd cz = Eigen::MatrixXd::Zero(na, p);
-  for (int j = 0; j < p && na > 0; ++j) {
-    const Eigen::VectorXd dj = chain_coeffs(c, j);
-    for (int i = 0; i < p; ++i) {
-      if (dj(i) != 0.0) cz.col(i) += mcols.col(j) * dj(i);
-    }
-  }
+  const Eigen::MatrixXd cz = na > 0 ? detail::zero_dynamics_particular(mcols, c)
+                                    : Eigen::MatrixXd(0, p);
   Eigen::VectorXd up = chain_coeffs(c, r) / std::pow(tf, r);
   if (na > 0) up -= (scb.e_da * cz).transpose();
   for (int j = 0; j < r; ++j) up -= scb.e_d(j) * chain_coeffs(c, j) / std::pow(tf, j);

@@ -65,9 +65,9 @@ TEST(CliElements, DesignsOnTheLowestModesOfAnEightElementModelTrackTheEightEleme
   const auto full = scenario_rms(dir, ", elements: 8", "full");
   const auto two = scenario_rms(dir, ", elements: 8, modes: 2", "two");
   // Measured (rms tracking error on the 8-element rig): inversion 0.680 mm from one element,
-  // 0.686 mm from 8 elements, 0.680 mm from 8 elements' two lowest modes; pf-imc from one
+  // from 8 elements (by default their two lowest modes) and from --modes 2; pf-imc from one
   // element trips the rig's deflection limit (the 8-element rig's higher modes), from 8
-  // elements 0.95 mm and from their two lowest modes 0.97 mm.
+  // elements' two lowest modes 0.971 mm.
   ASSERT_TRUE(one.count("inversion"));
   ASSERT_TRUE(full.count("inversion"));
   ASSERT_TRUE(two.count("inversion"));

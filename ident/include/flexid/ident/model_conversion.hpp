@@ -47,10 +47,10 @@ struct DesignConversionOptions {
 };
 
 /// The designs' default (flexid design, scenarios) for a controller sampled at T: modes below
-/// pi / T, at most kDefaultDesignModes. Two: plans are stored and evaluated as polynomials in
-/// monomials of t, which hold to 1e-6 up to three modes (degree 21) and not at four (1e-4), and
-/// on the 8-element ist-rig simulator three modes tracked worse than two (inversion rms 0.740 vs
-/// 0.680 mm, tests/cli/elements_test.cpp).
+/// pi / T, at most kDefaultDesignModes. Two: on the 8-element ist-rig simulator a third mode
+/// changed inversion's rms from 0.680 to 0.697 mm and pf-imc's from 0.971 to 0.941 mm
+/// (docs/control.md), not worth a degree-21 plan stored in monomials of t, which at four modes
+/// (degree 27) no longer evaluates to 1e-6.
 inline constexpr int kDefaultDesignModes = 2;
 DesignConversionOptions sampled_design_conversion(double sample_period_s);
 
