@@ -66,6 +66,21 @@ void BM_InversionDesignEightElementsTwoModes(benchmark::State& s) {
 }
 BENCHMARK(BM_InversionDesignEightElementsTwoModes)->Unit(benchmark::kMillisecond);
 
+// Every mode of 8 elements below pi / T (7): the transfer-function form's conditions are
+// dependent, so the plan is made in special coordinates with the fastest unstable zeros
+// replaced by end pins (several attempts), on Bernstein control points.
+void BM_InversionDesignEightElementsSevenModes(benchmark::State& s) {
+  control::InversionDesignOptions o;
+  o.task.tf_s = 2.7;
+  o.task.yf = -0.35;
+  for (auto _ : s) {
+    const model::FlexibleLinkModel link(model::preset("ist-rig"), 8);
+    const model::LinearModel g = link.modal_state_space(kAllOutputs, 7).model;
+    benchmark::DoNotOptimize(control::design_inversion(g, o));
+  }
+}
+BENCHMARK(BM_InversionDesignEightElementsSevenModes)->Unit(benchmark::kMillisecond);
+
 void BM_PlannedTrajectoryClosedForm(benchmark::State& s) {
   const model::LinearModel g = ist();
   control::InversionTask t;

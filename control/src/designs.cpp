@@ -42,17 +42,13 @@ int find_output(const model::LinearModel& m, const std::string& name) {
 namespace detail {
 
 Eigen::MatrixXd zero_dynamics_particular(const Eigen::Ref<const Eigen::MatrixXd>& m,
-                                         const Eigen::Ref<const Eigen::VectorXd>& a) {
-  const Eigen::Index p = a.size();
-  Eigen::MatrixXd cz = Eigen::MatrixXd::Zero(m.rows(), p);
-  for (Eigen::Index i = 0; i < p; ++i) {
-    for (Eigen::Index j = 0; i + j < p && j < m.cols(); ++j) {
-      double f = 1.0;  // (i + j)! / i!: tau^(i+j) differentiated j times
-      for (Eigen::Index q = 0; q < j; ++q) f *= static_cast<double>(i + j - q);
-      cz.col(i) += m.col(j) * (a(i + j) * f);
-    }
+                                         const Eigen::Ref<const Eigen::VectorXd>& b) {
+  const int p = static_cast<int>(b.size());
+  Eigen::MatrixXd xb = Eigen::MatrixXd::Zero(m.rows(), p);  // x_p's control points
+  for (int j = 0; j < p && j < m.cols(); ++j) {
+    xb.noalias() += m.col(j) * (bernstein_derivative(p, j) * b).transpose();
   }
-  return cz;
+  return xb;
 }
 
 bool has_rounding_feedthrough(const model::LinearModel& g, int output, int input) {
@@ -480,8 +476,7 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
   }
   out.theta_table = Eigen::VectorXd::Zero(samples);
   out.theta_rate_table = Eigen::VectorXd::Zero(samples);
-  out.y_table.resize(samples);
-  for (int k = 0; k < samples; ++k) out.y_table(k) = out.plan.output(k * d.ts);
+  out.y_table = out.plan.tabulate_output(d.ts, (samples - 1) * d.ts);
   if (d.joint_input) {
     out.theta_table = out.u_table;  // the planned input is theta_r
   } else if (hub >= 0) {
@@ -492,10 +487,8 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
       out.theta_rate_table(k) = cha.dot(x.row(k));
     }
   } else if (o.rigid_radius_m > 0.0) {
-    for (int k = 0; k < samples; ++k) {
-      out.theta_table(k) = out.y_table(k) / o.rigid_radius_m;
-      out.theta_rate_table(k) = out.plan.output(k * d.ts, 1) / o.rigid_radius_m;
-    }
+    out.theta_table = out.y_table / o.rigid_radius_m;
+    out.theta_rate_table = out.plan.tabulate_output(d.ts, (samples - 1) * d.ts, 1) / o.rigid_radius_m;
   }
   d.u = d.joint_input ? Eigen::VectorXd::Zero(samples) : out.u_table;
   d.theta = out.theta_table;

@@ -14,11 +14,23 @@ namespace flexid::control::detail {
 
 int require_output(const model::LinearModel& m, const std::string& name, const char* why);
 
-/// Particular solution of the zero dynamics x_a' = A x_a + L y for a polynomial y(tau) = sum_i
-/// a_i tau^i: x_p = sum_j m_j y^(j), m_j = -(tf A)^-(j+1) tf L the columns of m; returns its
-/// ascending coefficients, x_p(tau) = sum_i cz.col(i) tau^i (seed App. A).
+/// Polynomials of degree p - 1 on tau in [0, 1] in the Bernstein basis (stable_inversion.cpp):
+/// the monomial coefficients of the control points, c = T b (p x p, lower triangular), and the
+/// j-th derivative as control points of the same degree (p x p on b).
+Eigen::MatrixXd bernstein_to_monomial(int p);
+Eigen::MatrixXd bernstein_derivative(int p, int j);
+/// The Bernstein basis of degree out.size() - 1 at tau: C(d, i) tau^i (1 - tau)^(d - i), O(d)
+/// (binom: the d + 1 binomial coefficients C(d, i)).
+void bernstein_basis(const Eigen::Ref<const Eigen::VectorXd>& binom, double tau,
+                     Eigen::Ref<Eigen::VectorXd> out);
+Eigen::VectorXd binomial_row(int degree);
+
+/// Particular solution of the zero dynamics x_a' = A x_a + L y for a polynomial y(tau) with
+/// Bernstein control points b: x_p = sum_j m_j y^(j), m_j = -(tf A)^-(j+1) tf L the columns of
+/// m, summed on control points (bernstein_derivative: on monomials the derivatives' factorials
+/// cancel); returns x_p's control points (rows: states; seed App. A).
 Eigen::MatrixXd zero_dynamics_particular(const Eigen::Ref<const Eigen::MatrixXd>& m,
-                                         const Eigen::Ref<const Eigen::VectorXd>& a);
+                                         const Eigen::Ref<const Eigen::VectorXd>& b);
 
 /// |D(output, input)| <= 1e-14 max(1, |c| |b|): a feedthrough of rounding size (a Tustin/d2c
 /// round trip leaves ~1e-20), which taken literally puts a zero near infinity.

@@ -115,7 +115,15 @@ PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::Lin
   const int r = scb.relative_degree, na = n - r;
   const double tf = plan.tf_s;
   ZeroDynamicsSplit sp;
-  Eigen::MatrixXd cz;  // z_p(tau) = sum_i cz.col(i) tau^i
+  // Polynomials on [0, tf] by their Bernstein control points (the plan's; a plan assembled by
+  // hand gets them from its monomials, T lower triangular), evaluated on the basis below: its
+  // values are positive and sum to one, so nothing cancels near tau = 1, where the monomials of
+  // seven modes' zero dynamics lost 1e-4 of the state.
+  const Eigen::VectorXd b =
+      plan.output_control_points.size() == p + 1
+          ? plan.output_control_points
+          : Eigen::VectorXd(detail::bernstein_to_monomial(p + 1).triangularView<Eigen::Lower>().solve(a));
+  Eigen::MatrixXd xb;  // z_p's control points (na x (p + 1))
   Eigen::VectorXd m0;
   if (na > 0) {
     const Eigen::MatrixXd at = tf * scb.a_aa;
@@ -126,39 +134,33 @@ PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::Lin
     m.col(0) = -lu.solve(tf * scb.l_ad);
     for (int j = 1; j <= p; ++j) m.col(j) = lu.solve(m.col(j - 1));
     m0 = m.col(0);
-    cz = detail::zero_dynamics_particular(m, a);
+    xb = detail::zero_dynamics_particular(m, b);
     sp = split_zero_dynamics(scb.a_aa);
   }
   PlannedTrajectory out;
   out.u = plan.tabulate_input(ts, (samples - 1) * ts);
-  // Chain states: y_d^(j)(t) = P^(j)(tau) / tf^j, rows of ascending coefficients.
-  Eigen::MatrixXd chain = Eigen::MatrixXd::Zero(r, p + 1);
+  // Chain states: y_d^(j)(t) = P^(j)(tau) / tf^j.
+  Eigen::MatrixXd chain(r, p + 1);
   for (int j = 0; j < r; ++j) {
-    for (int i = j; i <= p; ++i) {
-      double f = 1.0;
-      for (int q = 0; q < j; ++q) f *= static_cast<double>(i - q);
-      chain(j, i - j) = a(i) * f / std::pow(tf, j);
-    }
+    chain.row(j) = (detail::bernstein_derivative(p + 1, j) * b).transpose() / std::pow(tf, j);
   }
-  // Samples during the motion: the polynomial parts as one product with the powers of tau.
+  // Samples during the motion: the polynomial parts as one product with the Bernstein basis
+  // C(p, i) tau^i (1 - tau)^(p - i).
   int k1 = 0;
   while (k1 < samples && k1 * ts / tf <= 1.0) ++k1;
   Eigen::MatrixXd pw(p + 1, k1);
-  for (int k = 0; k < k1; ++k) {
-    const double tau = k * ts / tf;
-    double v = 1.0;
-    for (int i = 0; i <= p; ++i, v *= tau) pw(i, k) = v;
-  }
+  const Eigen::VectorXd binom = detail::binomial_row(p);
+  for (int k = 0; k < k1; ++k) detail::bernstein_basis(binom, k * ts / tf, pw.col(k));
   Eigen::MatrixXd y(n, samples);  // [x_a; xi] per sample
   y.bottomLeftCorner(r, k1).noalias() = chain * pw;
   y.bottomRightCorner(r, samples - k1).setZero();
   y.block(na, k1, 1, samples - k1).setConstant(plan.yf);
-  const double scale = na > 0 ? std::max({cz.cwiseAbs().maxCoeff(), std::abs(m0.norm() * plan.yf),
+  const double scale = na > 0 ? std::max({xb.cwiseAbs().maxCoeff(), std::abs(m0.norm() * plan.yf),
                                           std::abs(m0.norm() * plan.y0), 1e-300})
                               : 1.0;
   if (na > 0) {
-    y.topLeftCorner(na, k1).noalias() = cz * pw;
-    const Eigen::VectorXd c0 = sp.winv * (m0 * plan.y0 - cz.col(0));  // rest minus z_p(0)
+    y.topLeftCorner(na, k1).noalias() = xb * pw;
+    const Eigen::VectorXd c0 = sp.winv * (m0 * plan.y0 - xb.col(0));  // rest minus z_p(0)
     out.dropped_unstable_part = c0.tail(sp.nu).norm() / scale;
     // Homogeneous part in the stable subspace, one small product per sample (decaying).
     Eigen::MatrixXd h(std::max(sp.ns, 0), samples);
@@ -169,7 +171,7 @@ PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::Lin
     }
     if (k1 < samples) {
       // After tf: around the equilibrium at yf; the start is z(tf) from the motion's closed form.
-      Eigen::VectorXd ztf = cz.rowwise().sum();
+      Eigen::VectorXd ztf = xb.col(p);
       if (sp.ns > 0) ztf += sp.vs * ((sp.ts * tf).exp() * c0.head(sp.ns));
       const Eigen::VectorXd c1 = sp.winv * (ztf - m0 * plan.yf);
       out.dropped_unstable_part =
@@ -542,9 +544,9 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
   const Eigen::MatrixXd pu = nu > 0 ? Eigen::MatrixXd(pz * ta) : Eigen::MatrixXd(0, n);
   out.gamma_step = o.sample_period_s / tf;
   out.path_table.resize(samples, 1 + (r + 1) + 2 * nu);
+  out.path_table.col(0) = out.plan.tabulate_output(o.sample_period_s, (samples - 1) * o.sample_period_s);
   for (int k = 0; k < samples; ++k) {
     const Eigen::VectorXd x = traj.x.row(k).transpose();
-    out.path_table(k, 0) = out.plan.output(k * o.sample_period_s);
     for (int j = 0; j <= r; ++j) {
       double v = ck.row(j).dot(x);
       if (j == r) v += beta * traj.u(k);

@@ -94,7 +94,9 @@ InvariantSubspace invariant_subspace(MatRef a,
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(both, Eigen::ComputeThinU);
   const Eigen::VectorXd sv = svd.singularValues();
   if (2 * k > k && sv.size() > k && sv(k) > 1e-6 * sv(0)) {
-    throw std::invalid_argument(
+    // The computed eigenvalues of a badly conditioned matrix can put the two halves of a pair on
+    // either side of the selection: a numerical failure of this matrix, not a bad argument.
+    throw std::domain_error(
         "invariant_subspace: the selected eigenvalues are not closed under conjugation");
   }
   out.basis = svd.matrixU().leftCols(k);

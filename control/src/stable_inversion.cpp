@@ -173,6 +173,10 @@ constexpr double kMonomialEvaluationTolerance = 1e-6;
 // range.
 constexpr double kMaxControlPointRange = 2.0;
 
+}  // namespace
+
+namespace detail {
+
 // Monomial coefficients c (in tau) of the Bernstein basis of degree p - 1 on [0, 1]: c = T b.
 // Unknowns in this basis make the end-derivative conditions nearly triangular in the first and
 // last control points, which keeps the systems well conditioned where the monomials in tau are
@@ -189,6 +193,81 @@ Eigen::MatrixXd bernstein_to_monomial(int p) {
     for (int i = 0; i <= deg - j; ++i)
       bern(j + i, j) = binom(deg, j) * binom(deg - j, i) * ((i % 2) ? -1.0 : 1.0);
   return bern;
+}
+
+// The j-th derivative of the Bernstein polynomial of degree p - 1 with control points b, as the
+// control points of the same degree (p x p, applied to b): d!/(d-j)! times the j-th forward
+// differences (degree d - j), then raised back to degree d (each raise takes convex
+// combinations of neighbours). Sums of derivatives formed this way stay on control points of
+// the size of the polynomial's values; formed on monomials, their coefficients carry the
+// factorials (u_p of seven modes: coefficients to 4e7 for a value of 7e-3, wrong in the third
+// digit at tf).
+Eigen::MatrixXd bernstein_derivative(int p, int j) {
+  const int d = p - 1;
+  if (j > d) return Eigen::MatrixXd::Zero(p, p);
+  // Differences: row i of the (d - j + 1) x p block = falling(d, j) * Delta^j at i.
+  Eigen::MatrixXd diff = Eigen::MatrixXd::Zero(d - j + 1, p);
+  for (int i = 0; i <= d - j; ++i) {
+    double binom = 1.0;  // C(j, k)
+    for (int k = 0; k <= j; ++k) {
+      diff(i, i + k) = (((j - k) % 2) ? -1.0 : 1.0) * binom * falling(d, j);
+      binom = binom * (j - k) / (k + 1);
+    }
+  }
+  // Degree raise q -> q + 1: new_i = i / (q + 1) old_(i-1) + (1 - i / (q + 1)) old_i.
+  Eigen::MatrixXd cur = diff;
+  for (int q = d - j; q < d; ++q) {
+    Eigen::MatrixXd next = Eigen::MatrixXd::Zero(q + 2, p);
+    for (int i = 0; i <= q + 1; ++i) {
+      const double w = static_cast<double>(i) / (q + 1);
+      if (i > 0) next.row(i) += w * cur.row(i - 1);
+      if (i <= q) next.row(i) += (1 - w) * cur.row(i);
+    }
+    cur = std::move(next);
+  }
+  return cur;
+}
+
+Eigen::VectorXd binomial_row(int degree) {
+  Eigen::VectorXd c(degree + 1);
+  c(0) = 1.0;
+  for (int i = 1; i <= degree; ++i) c(i) = c(i - 1) * (degree - i + 1) / i;
+  return c;
+}
+
+void bernstein_basis(const Eigen::Ref<const Eigen::VectorXd>& binom, double tau,
+                     Eigen::Ref<Eigen::VectorXd> out) {
+  const Eigen::Index d = out.size() - 1;
+  // (1 - tau)^(d - i) from the right, tau^i from the left.
+  double v = 1.0;
+  for (Eigen::Index i = d; i >= 0; --i, v *= 1.0 - tau) out(i) = v;
+  v = 1.0;
+  for (Eigen::Index i = 0; i <= d; ++i, v *= tau) out(i) *= binom(i) * v;
+}
+
+}  // namespace detail
+
+namespace {
+
+using detail::bernstein_derivative;
+using detail::bernstein_to_monomial;
+
+// The j-th derivative's control points (degree p - 1 - j; empty beyond the degree).
+Eigen::VectorXd bernstein_differences(const Eigen::VectorXd& b, int j) {
+  const Eigen::Index p = b.size();
+  if (j >= p) return Eigen::VectorXd();
+  Eigen::VectorXd w = b;
+  for (int k = 1; k <= j; ++k) {
+    for (Eigen::Index i = 0; i + k < p; ++i) w(i) = (p - k) * (w(i + 1) - w(i));
+  }
+  return w.head(p - j);
+}
+
+double de_casteljau(Eigen::VectorXd w, double tau) {
+  if (w.size() == 0) return 0.0;
+  for (Eigen::Index r = 1; r < w.size(); ++r)
+    for (Eigen::Index k = 0; k + r < w.size(); ++k) w(k) = (1 - tau) * w(k) + tau * w(k + 1);
+  return w(0);
 }
 
 // Row j: the j-th derivative at tau = 0 (at_end: tau = 1) of the Bernstein polynomial of degree
@@ -213,10 +292,11 @@ Eigen::MatrixXd bernstein_end_derivatives(int p, bool at_end) {
 // monomials of tau; a high degree with large alternating coefficients cancels catastrophically
 // (seven modes: 46 coefficients up to 1e19, y_d evaluated to 3e17 m). Refuse such a plan rather
 // than write it: compare with de Casteljau on the control points.
+// Relative to the larger of min_scale and the polynomial's largest value.
 double monomial_evaluation_error(const Eigen::VectorXd& b, const Eigen::VectorXd& c,
-                                 const InversionTask& task) {
+                                 double min_scale) {
   const Eigen::Index p = b.size();
-  double err = 0.0, scale = std::max({std::abs(task.y0), std::abs(task.yf), 1e-300});
+  double err = 0.0, scale = std::max(min_scale, 1e-300);
   Eigen::VectorXd w(p);
   for (int i = 0; i <= 200; ++i) {
     const double tau = i / 200.0;
@@ -231,7 +311,7 @@ double monomial_evaluation_error(const Eigen::VectorXd& b, const Eigen::VectorXd
 
 void check_monomial_evaluation(const Eigen::VectorXd& b, const Eigen::VectorXd& c,
                                const InversionTask& task) {
-  const double err = monomial_evaluation_error(b, c, task);
+  const double err = monomial_evaluation_error(b, c, std::max(std::abs(task.y0), std::abs(task.yf)));
   if (!(err <= kMonomialEvaluationTolerance)) {
     std::ostringstream os;
     os << "plan_stable_inversion: the planned output (degree " << b.size() - 1
@@ -426,6 +506,7 @@ InversionPlan plan_stable_inversion(const model::ZeroPoleGain& g, const Inversio
   plan.omega = s.omega;
   plan.u_final = s.u_final;
   plan.output_coefficients_normalized = c;
+  plan.output_control_points = bcp;
   plan.output_coefficients.resize(c.size());
   for (Eigen::Index k = 0; k < c.size(); ++k)
     plan.output_coefficients(k) = c(k) / std::pow(task.tf_s, static_cast<double>(k));
@@ -547,8 +628,25 @@ struct ScbAttempt {
   int n_i = 0, n_f = 0, n_su = 0;
   Eigen::VectorXd b;  // Bernstein control points
   Eigen::VectorXd c;  // monomial coefficients in tau
+  Eigen::VectorXd ub;  // u_p's Bernstein control points (degree p - 1)
   Eigen::MatrixXd rows;  // the conditions on b, before the pins are projected out
 };
+
+// u_p = (y^(r) - E_da x_p - E_d x_d) / beta with x_p = sum_j m_j y^(j) (tau units, y^(j) in
+// seconds is P^(j) / tf^j), on the control points of y_d (b): every term is a derivative of one
+// Bernstein polynomial, so u_p's control points are one weighted sum of bernstein_derivative.
+Eigen::VectorXd particular_input_points(const SpecialCoordinateBasis& scb, const Eigen::MatrixXd& mc,
+                                        const Eigen::VectorXd& b, double tf) {
+  const int p = static_cast<int>(b.size()), r = scb.relative_degree;
+  Eigen::VectorXd ub = Eigen::VectorXd::Zero(p);
+  for (int j = 0; j < p; ++j) {
+    double w = mc.rows() > 0 ? -scb.e_da.dot(mc.col(j)) : 0.0;
+    if (j == r) w += 1.0 / std::pow(tf, r);
+    if (j < r) w -= scb.e_d(j) / std::pow(tf, j);
+    if (w != 0.0) ub += w * (bernstein_derivative(p, j) * b);
+  }
+  return ub / scb.beta;
+}
 
 double pin_value(const InversionTask& task, bool at_end, int j, double tf) {
   if (j == 0) return at_end ? task.yf : task.y0;
@@ -600,12 +698,6 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
   moduli.erase(std::unique(moduli.begin(), moduli.end(),
                            [](double a, double b) { return std::abs(a - b) <= 1e-9 * a; }),
                moduli.end());
-
-  auto chain_coeffs = [](const Eigen::VectorXd& a, int j) {  // P^(j) in tau, ascending
-    Eigen::VectorXd d = Eigen::VectorXd::Zero(a.size());
-    for (Eigen::Index i = 0; i + j < a.size(); ++i) d(i) = a(i + j) * falling(static_cast<int>(i + j), j);
-    return d;
-  };
 
   // The stable subspace does not depend on which unstable zeros are replaced.
   const InvariantSubspace vs =
@@ -701,6 +793,7 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
     a.condition = sol.condition;
     a.b = sol.x;
     a.c = bern * a.b;
+    a.ub = particular_input_points(scb, mc, a.b, tf);
     // What the closed form drops: the unstable parts of the zero dynamics' mismatch at 0 and tf.
     a.residual = 0.0;
     if (na > 0 && a.c.allFinite()) {
@@ -720,7 +813,9 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
     // from y0 to yf that leaves twice their range is no plan (seven modes: 6.5 km).
     const double span = std::max({std::abs(task.y0), std::abs(task.yf), std::abs(task.yf - task.y0)});
     a.ok = a.condition < kMaxCondition && a.residual < kFastZeroResidual &&
-           monomial_evaluation_error(a.b, a.c, task) <= kMonomialEvaluationTolerance &&
+           monomial_evaluation_error(a.b, a.c, std::max(std::abs(task.y0), std::abs(task.yf))) <=
+               kMonomialEvaluationTolerance &&
+           monomial_evaluation_error(a.ub, bern * a.ub, 0.0) <= kMonomialEvaluationTolerance &&
            a.b.cwiseAbs().maxCoeff() <= kMaxControlPointRange * span;
     if (a.ok || (!best.ok && a.residual < best.residual)) {
       best = a;
@@ -773,15 +868,12 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
   const Eigen::VectorXd& c = best.c;  // evaluates in monomials: part of best.ok
   const int p = static_cast<int>(c.size());
   plan.output_coefficients_normalized = c;
+  plan.output_control_points = best.b;
   plan.output_coefficients.resize(p);
   for (int k = 0; k < p; ++k) plan.output_coefficients(k) = c(k) / std::pow(tf, static_cast<double>(k));
-  // x_p(tau) = sum_i cz.col(i) tau^i; u_p = (y^(r) - E_da x_p - E_d x_d) / beta.
-  const Eigen::MatrixXd cz = na > 0 ? detail::zero_dynamics_particular(mcols, c)
-                                    : Eigen::MatrixXd(0, p);
-  Eigen::VectorXd up = chain_coeffs(c, r) / std::pow(tf, r);
-  if (na > 0) up -= (scb.e_da * cz).transpose();
-  for (int j = 0; j < r; ++j) up -= scb.e_d(j) * chain_coeffs(c, j) / std::pow(tf, j);
-  up /= scb.beta;
+  // u_p from its control points (particular_input_points), whose monomial form was checked.
+  const Eigen::VectorXd up = bernstein_to_monomial(p) * best.ub;
+  plan.particular_control_points = best.ub;
   plan.particular_coefficients_normalized = up;
   plan.particular_coefficients.resize(p);
   for (int k = 0; k < p; ++k) plan.particular_coefficients(k) = up(k) / std::pow(tf, static_cast<double>(k));
@@ -875,9 +967,11 @@ InversionPlan plan_stable_inversion(const model::LinearModel& g, const Inversion
   // The transfer-function form first (the seed's conditions, its accuracy on few modes); when
   // its conditions are dependent, as with more than about three flexible modes, the special
   // coordinates, which need fewer of them and no polynomial in s.
+  // Only a plan that cannot meet its conditions (domain_error) falls through; a bad task or
+  // model (invalid_argument) is the caller's to fix.
   try {
     return plan_stable_inversion(g.zero_pole_gain(output, input), task);
-  } catch (const std::exception&) {
+  } catch (const std::domain_error&) {
     if (auto plan = plan_in_special_coordinates(g, output, input, task)) return *std::move(plan);
     throw;
   }
@@ -886,15 +980,46 @@ InversionPlan plan_stable_inversion(const model::LinearModel& g, const Inversion
 double InversionPlan::output(double t, int derivative) const {
   if (t <= 0) return derivative == 0 ? y0 : 0.0;
   if (t >= tf_s) return derivative == 0 ? yf : 0.0;
-  return poly_asc(output_coefficients_normalized, t / tf_s, derivative) /
-         std::pow(tf_s, derivative);
+  const double v = output_control_points.size() > 0
+                       ? de_casteljau(bernstein_differences(output_control_points, derivative), t / tf_s)
+                       : poly_asc(output_coefficients_normalized, t / tf_s, derivative);
+  return v / std::pow(tf_s, derivative);
+}
+
+Eigen::VectorXd InversionPlan::tabulate_output(double ts, double t_end, int derivative) const {
+  if (!(ts > 0) || !(t_end >= 0) || derivative < 0) {
+    throw std::invalid_argument("tabulate_output: sample period must be > 0, t_end >= 0 and the "
+                                "derivative >= 0");
+  }
+  const Eigen::Index n = static_cast<Eigen::Index>(std::floor(t_end / ts + 1e-9)) + 1;
+  Eigen::VectorXd out(n);
+  const Eigen::VectorXd w = output_control_points.size() > 0
+                                ? bernstein_differences(output_control_points, derivative)
+                                : Eigen::VectorXd();
+  const Eigen::VectorXd binom = detail::binomial_row(std::max<int>(static_cast<int>(w.size()) - 1, 0));
+  Eigen::VectorXd basis(std::max<Eigen::Index>(w.size(), 1));
+  const double scale = 1.0 / std::pow(tf_s, derivative);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const double t = i * ts;
+    if (t <= 0 || t >= tf_s || output_control_points.size() == 0) {
+      out(i) = output(t, derivative);
+    } else if (w.size() == 0) {
+      out(i) = 0.0;
+    } else {
+      detail::bernstein_basis(binom, t / tf_s, basis);
+      out(i) = w.dot(basis) * scale;
+    }
+  }
+  return out;
 }
 
 double InversionPlan::input(double t) const {
   if (t < 0) return u_initial;
   const double tau = t / tf_s;
   if (tau <= 1.0) {
-    double u = poly_asc(particular_coefficients_normalized, tau);
+    double u = particular_control_points.size() > 0
+                   ? de_casteljau(particular_control_points, tau)
+                   : poly_asc(particular_coefficients_normalized, tau);
     if (stable_modes.size() > 0) {
       std::complex<double> acc = 0.0;
       for (Eigen::Index i = 0; i < stable_modes.size(); ++i)
@@ -938,11 +1063,20 @@ Eigen::VectorXd InversionPlan::tabulate_input(double ts, double t_end) const {
   Eigen::VectorXd z0 = stable_state_at_0;
   bool post_started = false;
   Eigen::VectorXd z1, tmp(k);  // tmp: products without a temporary per sample
+  const Eigen::Index pc = particular_control_points.size();
+  const Eigen::VectorXd binom = detail::binomial_row(static_cast<int>(std::max<Eigen::Index>(pc - 1, 0)));
+  Eigen::VectorXd basis(std::max<Eigen::Index>(pc, 1));
   for (Eigen::Index i = 0; i < n; ++i) {
     const double t = i * ts, tau = t / tf_s;
     if (tau <= 1.0 || !held) {
       if (tau <= 1.0) {
-        double u = poly_asc(particular_coefficients_normalized, tau);
+        double u;
+        if (pc > 0) {
+          detail::bernstein_basis(binom, tau, basis);
+          u = particular_control_points.dot(basis);
+        } else {
+          u = poly_asc(particular_coefficients_normalized, tau);
+        }
         if (k > 0) {
           u += stable_basis.row(0).dot(z0);
           tmp.noalias() = phi * z0;

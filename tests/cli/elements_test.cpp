@@ -62,21 +62,20 @@ TEST(CliElements, DesignsOnTheLowestModesOfAnEightElementModelTrackTheEightEleme
                 .exit_code,
             0);
   const auto one = scenario_rms(dir, ", elements: 1", "one");
-  const auto full = scenario_rms(dir, ", elements: 8", "full");
-  const auto two = scenario_rms(dir, ", elements: 8, modes: 2", "two");
-  // Measured (rms tracking error on the 8-element rig): inversion 0.680 mm from one element,
-  // from 8 elements (by default their two lowest modes) and from --modes 2; pf-imc from one
-  // element trips the rig's deflection limit (the 8-element rig's higher modes), from 8
-  // elements' two lowest modes 0.971 mm.
+  // Measured (rms tracking error on the 8-element rig): inversion 0.680 mm from one element and
+  // from 2, 4 and 8 elements (by default their two lowest modes) and --modes 2; pf-imc from one
+  // element trips the rig's deflection limit (the 8-element rig's higher modes), from the two
+  // lowest modes of 2, 4 and 8 elements 0.966, 0.998 and 0.971 mm.
   ASSERT_TRUE(one.count("inversion"));
-  ASSERT_TRUE(full.count("inversion"));
-  ASSERT_TRUE(two.count("inversion"));
-  EXPECT_LE(full.at("inversion"), 1.05 * one.at("inversion"));
-  EXPECT_LE(two.at("inversion"), 1.05 * one.at("inversion"));
-  ASSERT_TRUE(full.count("pf-imc"));
-  ASSERT_TRUE(two.count("pf-imc"));
-  EXPECT_LT(two.at("pf-imc"), 2e-3);
-  EXPECT_LT(full.at("pf-imc"), 2e-3);
+  int tag = 0;
+  for (const char* design : {", elements: 2", ", elements: 4", ", elements: 8",
+                             ", elements: 8, modes: 2"}) {
+    const auto rms = scenario_rms(dir, design, "d" + std::to_string(++tag));
+    ASSERT_TRUE(rms.count("inversion")) << design;
+    EXPECT_LE(rms.at("inversion"), 1.05 * one.at("inversion")) << design;
+    ASSERT_TRUE(rms.count("pf-imc")) << design;
+    EXPECT_LT(rms.at("pf-imc"), 2e-3) << design;
+  }
 }
 
 TEST(CliElements, DesignModesTruncatesAndReportsWhatTheDroppedModesHeld) {

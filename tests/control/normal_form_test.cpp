@@ -82,6 +82,27 @@ TEST(PlannedTrajectory, ClosedFormEqualsReplayOnRandomNonminimumPhaseSystems) {
   }
 }
 
+TEST(PlannedTrajectory, ClosedFormEqualsReplayOnManyModePlansInSpecialCoordinates) {
+  // 8-element beam truncated to 4, 5 and 7 flexible modes (special-coordinate plans, fast zeros
+  // replaced at 7). Evaluated on monomials, the zero dynamics' polynomial lost 1e-5 absolute
+  // (a quarter of the top mode's state) just before tf at 7 modes; on the Bernstein basis the
+  // closed form agrees with the replay to the replay's own drift (measured 6e-11, 2e-8, 1.8e-7).
+  const model::FlexibleLinkModel beam(model::preset("ist-rig"), 8);
+  for (int modes : {4, 5, 7}) {
+    const model::LinearModel g = beam.modal_state_space({model::OutputChannel::kTip}, modes).model;
+    const InversionPlan plan = plan_stable_inversion(g, task(1.5, 0.3), 0, 0);
+    const int samples = 4001;
+    const PlannedTrajectory cf = planned_trajectory(plan, g, 1e-3, samples);
+    ASSERT_TRUE(cf.closed_form) << modes;
+    const Eigen::MatrixXd rk =
+        simulate_continuous(g, [&](double t) { return plan.input(t); }, 1e-3, samples, 50);
+    EXPECT_LE(max_abs_diff(cf.x, rk), 1e-5 * rk.cwiseAbs().maxCoeff()) << modes;
+    for (int k = 0; k < samples; k += 13) {
+      EXPECT_NEAR(g.c().row(0).dot(cf.x.row(k)), plan.output(k * 1e-3), 1e-8 * 0.3) << modes << " " << k;
+    }
+  }
+}
+
 TEST(PlannedTrajectory, SeedConstraintSetIsNotExactFromRestAndFallsBackToReplay) {
   const model::LinearModel g = ist_model();
   const InversionPlan plan = plan_stable_inversion(g, seed_eq320_task(2.7, -0.35), 0, 0);

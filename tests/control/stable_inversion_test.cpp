@@ -129,6 +129,38 @@ TEST(StableInversion, RandomSystemsWithStableAndUnstableZerosReplayExactly) {
   }
 }
 
+TEST(StableInversion, ManyModePlansInSpecialCoordinatesTrackTheirOwnModelFromRest) {
+  // The IST rig beam on 8 elements, truncated to K flexible modes: from 4 modes the
+  // transfer-function form's conditions are dependent and the plan is made in special
+  // coordinates (seed App. A); at 7 modes (zeros to 1.8e3 rad/s) the fastest unstable zeros are
+  // replaced by end pins. Replayed by RK4 on the truncated model, each tracks y_d and comes to
+  // rest with a continuous input. Before u_p was formed on control points, its monomials
+  // (coefficients to 4e7 for values of 0.05 N m) put a 6.7e-3 N m step into u at tf and the
+  // 7-mode replay drifted 62 mm from 0.3 m.
+  const model::FlexibleLinkModel beam(model::preset("ist-rig"), 8);
+  InversionTask task;
+  task.tf_s = 1.5;
+  task.yf = 0.3;
+  for (int modes : {4, 5, 7}) {
+    const model::LinearModel g = beam.modal_state_space({model::OutputChannel::kTip}, modes).model;
+    const InversionPlan plan = plan_stable_inversion(g, task);
+    EXPECT_TRUE(plan.special_coordinates) << modes;
+    if (modes == 7) {
+      EXPECT_GT(plan.fast_zeros_replaced, 0);
+    }
+    const Replay r = replay(g, plan, 4.0);
+    // Measured: 5e-11, 7e-9, 7e-8 m during; 4e-10, 1.2e-7, 9.6e-7 m by 4 s.
+    EXPECT_LE(r.during, 1e-6 * task.yf) << modes;
+    EXPECT_LE(r.after, 1e-5 * task.yf) << modes;
+    const Eigen::VectorXd u = plan.tabulate_input(1e-4, 2.0);
+    const double u_max = u.cwiseAbs().maxCoeff();
+    EXPECT_LE(std::abs(plan.input(task.tf_s * (1 - 1e-12)) - plan.input(task.tf_s * (1 + 1e-12))),
+              1e-6 * u_max)
+        << modes;
+    EXPECT_LE(std::abs(plan.input(4.0) - plan.u_final), 1e-9 * u_max) << modes;
+  }
+}
+
 TEST(StableInversion, ImaginaryAxisZerosAreCancelled) {
   // Zeros +-2j (e.g. a collocated absorber): u must not ring at 2 rad/s.
   model::TransferFunction tf{Eigen::Vector3d(1, 0, 4), model::poly_from_roots(Eigen::Vector4cd(-1, -2, -3, -4))};

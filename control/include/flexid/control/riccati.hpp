@@ -15,7 +15,8 @@ using MatRef = const Eigen::Ref<const Eigen::MatrixXd>&;
 
 /// Real orthonormal basis V (n x k) of the invariant subspace of A for the selected eigenvalues
 /// (A V = V T), computed from a complex Schur form reordered by Givens swaps. The selection must
-/// be closed under conjugation. restriction = V^T A V (k x k, real).
+/// be closed under conjugation (std::domain_error when the computed eigenvalues are not).
+/// restriction = V^T A V (k x k, real).
 struct InvariantSubspace {
   Eigen::MatrixXd basis;
   Eigen::MatrixXd restriction;

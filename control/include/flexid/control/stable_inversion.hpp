@@ -57,9 +57,17 @@ struct InversionPlan {
   Eigen::VectorXd output_coefficients;
   /// The same polynomial in tau = t / tf (what evaluation uses).
   Eigen::VectorXd output_coefficients_normalized;
+  /// And in the Bernstein basis on tau in [0, 1] (what the plan solved for; the normalized
+  /// coefficients are its monomial form, checked to evaluate within 1e-6 of it). output(),
+  /// tabulate_output() and planned_trajectory evaluate these: the basis is positive and sums to
+  /// one, so nothing cancels (the monomials of many modes do, most near tf).
+  Eigen::VectorXd output_control_points;
   /// B_i: u_p(t) = sum_i B_i t^i (seed eq. 3.6); and in tau.
   Eigen::VectorXd particular_coefficients;
   Eigen::VectorXd particular_coefficients_normalized;
+  /// u_p in the Bernstein basis on tau when the plan formed it there (special coordinates; empty
+  /// in the transfer-function form): input() and tabulate_input() evaluate these when present.
+  Eigen::VectorXd particular_control_points;
   Eigen::VectorXcd zeros;         ///< Zeros of num.
   std::vector<bool> zero_unstable;
   /// A_i per zero (seed eq. 3.4/3.5) when the zeros are distinct (else empty): the unstable ones
@@ -92,6 +100,8 @@ struct InversionPlan {
   double input(double t_s) const;
   /// u_ol at t = k T, k = 0..floor(t_end / T).
   Eigen::VectorXd tabulate_input(double sample_period_s, double t_end_s) const;
+  /// output(k T, derivative) for k = 0..floor(t_end / T), O(degree) per sample.
+  Eigen::VectorXd tabulate_output(double sample_period_s, double t_end_s, int derivative = 0) const;
 
   // Evaluation data (normalized time; derivative state xi_j = u^(j) / omega^j).
   double omega = 1;
