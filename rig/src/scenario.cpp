@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "flexid/control/controller.hpp"
+#include "flexid/control/normal_form.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/rig/backend.hpp"
@@ -89,7 +90,7 @@ double finite(const YamlReader& in, const std::string& key) {
 
 ScenarioController parse_controller(const YamlReader& in, const std::string& name) {
   require_known_keys(in, {"type", "kp", "kv", "joint_pole_rad_s", "q_weight", "r_weight", "k1",
-                          "k2"});
+                          "k2", "chain_pole_rad_s"});
   require_keys(in, {"type"});
   ScenarioController c;
   c.name = name;
@@ -113,6 +114,12 @@ ScenarioController parse_controller(const YamlReader& in, const std::string& nam
   if (in.has("r_weight")) c.r_weight = positive(in, "r_weight");
   if (in.has("k1")) c.k1 = positive(in, "k1");
   if (in.has("k2")) c.k2 = positive(in, "k2");
+  if (in.has("chain_pole_rad_s")) {
+    c.chain_pole_rad_s = finite(in, "chain_pole_rad_s");
+    if (c.chain_pole_rad_s >= 0) {
+      throw std::invalid_argument(in.where("chain_pole_rad_s") + ": must be < 0 (stable pole)");
+    }
+  }
   return c;
 }
 
@@ -252,6 +259,20 @@ std::shared_ptr<const control::Controller> design(const ScenarioFile& f,
     o.k2 = c.k2;
     return control::design_pf_imc(plant, o).controller;
   }
+  const bool joint_loop_model =
+      f.design_model && f.design_model->input == datasets::columns::kJointReference;
+  if (c.type == "pf-normal") {
+    if (joint_loop_model) {
+      throw std::invalid_argument("controllers." + c.name + ": the design model " +
+                                  f.design_model_file + " is a joint-loop model (input "
+                                  "joint_ref_rad): type pf-normal needs a torque model");
+    }
+    control::NormalFormDesignOptions o;
+    o.task.tf_s = f.task.tf_s;
+    o.task.yf = f.task.tip_final_m;
+    o.chain_pole_rad_s = c.chain_pole_rad_s;
+    return control::design_pf_normal(plant, o).controller;
+  }
   control::InversionDesignOptions o;
   o.task.tf_s = f.task.tf_s;
   o.task.yf = f.task.tip_final_m;
@@ -259,7 +280,7 @@ std::shared_ptr<const control::Controller> design(const ScenarioFile& f,
   o.kv = c.kv;
   o.joint_input = c.type == "inversion-joint";
   o.joint_pole_rad_s = c.joint_pole_rad_s;
-  if (f.design_model && f.design_model->input == datasets::columns::kJointReference) {
+  if (joint_loop_model) {
     // A model of the PD joint loop (seed ch. 5): plan the joint reference on it directly, under
     // the gains it was identified with.
     if (!o.joint_input || !f.design_model->joint_loop) {
@@ -486,7 +507,7 @@ Eigen::MatrixXd run_on_backend(const ScenarioFile& f,
 }  // namespace
 
 const std::vector<std::string>& scenario_controller_types() {
-  static const std::vector<std::string> t = {"inversion", "inversion-joint", "pf-imc"};
+  static const std::vector<std::string> t = {"inversion", "inversion-joint", "pf-imc", "pf-normal"};
   return t;
 }
 

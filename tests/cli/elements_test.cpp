@@ -40,6 +40,7 @@ std::map<std::string, double> scenario_rms(const test::TempDir& dir, const std::
                       << "task:\n  tip_final_m: -0.35\n  tf_s: 2.7\n  duration_s: 4\n"
                       << "  path: {kind: smooth_step, yf: -0.35, wd: 7, speed: 1}\n"
                       << "controllers:\n  inversion: {type: inversion}\n  pf-imc: {type: pf-imc}\n"
+                      << "  pf-normal: {type: pf-normal}\n"
                       << "scenarios:\n  nominal: {}\n";
   const CommandResult r = run_flexid("scenarios run " + file + " --out " + out);
   EXPECT_TRUE(r.exit_code == 0 || r.exit_code == 1) << r.output;
@@ -65,8 +66,10 @@ TEST(CliElements, DesignsOnTheLowestModesOfAnEightElementModelTrackTheEightEleme
   // Measured (rms tracking error on the 8-element rig): inversion 0.680 mm from one element and
   // from 2, 4 and 8 elements (by default their two lowest modes) and --modes 2; pf-imc from one
   // element trips the rig's deflection limit (the 8-element rig's higher modes), from the two
-  // lowest modes of 2, 4 and 8 elements 0.966, 0.998 and 0.971 mm.
+  // lowest modes of 2, 4 and 8 elements 0.966, 0.998 and 0.971 mm; pf-normal 9.73 mm from one
+  // element, 0.331, 0.240 and 0.253 mm from 2, 4 and 8.
   ASSERT_TRUE(one.count("inversion"));
+  ASSERT_TRUE(one.count("pf-normal"));
   int tag = 0;
   for (const char* design : {", elements: 2", ", elements: 4", ", elements: 8",
                              ", elements: 8, modes: 2"}) {
@@ -75,6 +78,9 @@ TEST(CliElements, DesignsOnTheLowestModesOfAnEightElementModelTrackTheEightEleme
     EXPECT_LE(rms.at("inversion"), 1.05 * one.at("inversion")) << design;
     ASSERT_TRUE(rms.count("pf-imc")) << design;
     EXPECT_LT(rms.at("pf-imc"), 2e-3) << design;
+    ASSERT_TRUE(rms.count("pf-normal")) << design;
+    EXPECT_LT(rms.at("pf-normal"), 1e-3) << design;
+    EXPECT_LE(rms.at("pf-normal"), one.at("pf-normal")) << design;
   }
 }
 

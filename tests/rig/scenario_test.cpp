@@ -156,6 +156,29 @@ TEST(ScenarioFileParse, PathFollowingWithoutPathIsRejected) {
   EXPECT_NE(e.find("task.path"), std::string::npos) << e;
 }
 
+TEST(ScenarioFileParse, NormalFormPathFollowingTakesAStableChainPole) {
+  const ScenarioFile f =
+      small(replace(kSmallFile, "type: inversion-joint", "type: pf-normal\n    chain_pole_rad_s: -80"));
+  ASSERT_EQ(f.controllers.size(), 1u);
+  EXPECT_EQ(f.controllers[0].type, "pf-normal");
+  EXPECT_EQ(f.controllers[0].chain_pole_rad_s, -80.0);
+  const std::string e = error_of(
+      replace(kSmallFile, "type: inversion-joint", "type: pf-normal\n    chain_pole_rad_s: 5"));
+  EXPECT_NE(e.find("controllers.joint.chain_pole_rad_s"), std::string::npos) << e;
+  EXPECT_NE(e.find("< 0"), std::string::npos) << e;
+}
+
+TEST(ScenarioRunner, NormalFormPathFollowerTracksTheNominalTaskOnTheNonlinearPlant) {
+  // pf-normal on the one-element design preset against the nonlinear ist-rig plant: the task of
+  // kSmallFile (0.1 m in 0.6 s), nominal only. Measured: 0.108 mm rms.
+  ScenarioFile f = small(replace(kSmallFile, "type: inversion-joint", "type: pf-normal"));
+  f.scenarios.resize(1);
+  const auto r = run_scenarios(f, ScenarioRunOptions{});
+  ASSERT_EQ(r.size(), 1u);
+  EXPECT_EQ(r[0].status, "ok");
+  EXPECT_LT(r[0].rms_error_m, 1e-3);
+}
+
 TEST(ScenarioRunner, DeterministicForASeedAndIndependentOfJobs) {
   const ScenarioFile f = small();
   ScenarioRunOptions one, two;

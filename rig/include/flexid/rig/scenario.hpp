@@ -36,8 +36,10 @@ struct ScenarioController {
   double kp = 4.0, kv = 0.03;        ///< inversion (seed sec. 3.3.1).
   double joint_pole_rad_s = -50.0;   ///< inversion-joint.
   double q_weight = 100.0, r_weight = 1e-3, k1 = 5.0, k2 = 5.0;  ///< pf-imc (seed eq. 4.25).
+  double chain_pole_rad_s = -120.0;  ///< pf-normal: the follower's chain poles (seed eq. 4.38).
 };
-/// "inversion" (torque input + joint PD), "inversion-joint" (joint-angle input), "pf-imc".
+/// "inversion" (torque input + joint PD), "inversion-joint" (joint-angle input), "pf-imc",
+/// "pf-normal" (normal-form path following along the stable-inversion plan of the task).
 const std::vector<std::string>& scenario_controller_types();
 
 struct DisturbanceWindow {
