@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "command.hpp"
+#include "option_checks.hpp"
 #include "flexid/control/designs.hpp"
 #include "flexid/control/normal_form.hpp"
 #include "flexid/datasets/dataset.hpp"
@@ -39,6 +40,7 @@ struct DesignArgs {
          leader_weight = 1.0, min_speed = 0.25, max_path_speed = 2.0;
   bool simulate = false, force = false;
   double duration = 0.0;
+  std::string integrator;  // --simulate
 };
 
 // The design model, from a preset or any model file (datasets/model_file.hpp), and the rig
@@ -262,6 +264,7 @@ void run_design(DesignArgs a) {
   if (a.simulate) {
     model::SimulatorOptions so;
     so.sample_period_s = a.ts;
+    so.method = a.integrator.empty() ? model::kDefaultIntegrator : model::parse_integrator(a.integrator);
     model::Simulator sim(params, so);
     control::ClosedLoopOptions co;
     co.duration_s = a.duration > 0 ? a.duration : default_duration;
@@ -318,6 +321,7 @@ void add_common(CLI::App* cmd, std::shared_ptr<DesignArgs> a) {
   cmd->add_flag("--simulate", a->simulate, "Run the controller on the nonlinear simulated rig");
   cmd->add_option("--sim-preset", a->sim_preset, "Rig simulated with --simulate when --model is a LinearModel")->capture_default_str();
   cmd->add_option("--duration", a->duration, "Simulation length [s] (default: motion + margin)");
+  add_integrator_option(cmd, a->integrator);
 }
 
 const bool registered = register_command("design", [](CLI::App& app) {

@@ -23,6 +23,7 @@
 #include "link_options.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
+#include "option_checks.hpp"
 #include "output_file.hpp"
 
 namespace flexid::cli {
@@ -39,6 +40,7 @@ struct PipelineArgs {
   bool force = false;
   bool quick = false;
   LinkArgs link;
+  std::string integrator;  ///< passed to the rig runs (sim backends) and the scenarios
 };
 
 struct Stage {
@@ -302,13 +304,16 @@ void run(const PipelineArgs& a) {
     if (udp) {
       const auto link = link_arguments(a.link);
       run_args.insert(run_args.end(), link.begin(), link.end());
+    } else if (!a.integrator.empty()) {
+      run_args.insert(run_args.end(), {"--integrator", a.integrator});
     }
     add("run-" + c, c + " on the rig (" + a.backend + ")", run_args,
         [&, c] { return run_metrics(o("runs/" + c + ".csv"), tf_s); });
   }
-  add("scenarios", "robustness scenarios (" + scenario_file.filename().string() + ")",
-      {"scenarios", "run", scenario_file.string(), "--jobs", std::to_string(a.jobs), "--out",
-       o("scenarios")},
+  std::vector<std::string> scenario_args = {"scenarios", "run", scenario_file.string(), "--jobs",
+                                            std::to_string(a.jobs), "--out", o("scenarios")};
+  if (!a.integrator.empty()) scenario_args.insert(scenario_args.end(), {"--integrator", a.integrator});
+  add("scenarios", "robustness scenarios (" + scenario_file.filename().string() + ")", scenario_args,
       [&] { return scenario_summary(o("scenarios/summary.csv")); });
   std::vector<std::string> report_args = {"report", "run"};
   for (const Design& dsg : designs) report_args.push_back(o("runs/" + dsg.name + ".csv"));
@@ -380,6 +385,7 @@ const bool registered = register_command("pipeline", [](CLI::App& app) {
   cmd->add_flag("--force", args->force, "Replace the results in an existing --out folder");
   cmd->add_flag("--quick", args->quick, "Shorter rig runs (for tests)");
   add_link_options(cmd, args->link, "With --backend ");
+  add_integrator_option(cmd, args->integrator);
   cmd->callback([args] { run(*args); });
 });
 

@@ -43,6 +43,7 @@ struct RigArgs {
   LogOptions replay_log;  ///< replay:LOG from another tool: --map, --ts, --columns, --skip-lines.
   LinkArgs link;
   double platform_check_s = 1.0;
+  std::string integrator;  ///< sim backends; empty: model::kDefaultIntegrator
 };
 
 std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::PhysicalParams& p) {
@@ -53,6 +54,8 @@ std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::Physic
       o.realtime = spec.realtime;
       o.rig.params = p;
       o.rig.simulator.sample_period_s = a.period_s;
+      o.rig.simulator.method =
+          a.integrator.empty() ? model::kDefaultIntegrator : model::parse_integrator(a.integrator);
       o.rig.gauge_noise_std = a.gauge_noise;
       return std::make_unique<rig::SimBackend>(o);
     }
@@ -170,6 +173,7 @@ void add_common(CLI::App* cmd, RigArgs& a) {
       ->capture_default_str()
       ->check(finite_in(0.0, 10.0, "1/m"));
   cmd->add_flag("--no-realtime", a.no_realtime, "Do not request SCHED_FIFO / mlockall");
+  add_integrator_option(cmd, a.integrator);
   add_log_options(cmd, a.replay_log);
   add_link_options(cmd, a.link);
   cmd->add_option("--platform-check", a.platform_check_s,

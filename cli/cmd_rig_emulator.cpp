@@ -31,12 +31,15 @@ struct EmulatorArgs {
   bool insecure = false;
   bool listen_public = false;
   bool no_watchdog = false;
+  std::string integrator;
 };
 
 void run(const EmulatorArgs& a) {
   rig::EmulatorOptions o;
   o.rig.params = a.params_file.empty() ? model::preset(a.preset) : datasets::load_params(a.params_file);
   o.rig.simulator.sample_period_s = a.period_s;
+  o.rig.simulator.method =
+      a.integrator.empty() ? model::kDefaultIntegrator : model::parse_integrator(a.integrator);
   o.rig.watchdog_s = a.no_watchdog ? 0.0 : a.watchdog_ms * 1e-3;
   o.no_watchdog = a.no_watchdog;
   o.rig.gauge_noise_std = a.gauge_noise;
@@ -116,6 +119,7 @@ const bool registered = register_command("rig-emulator", [](CLI::App& app) {
       ->capture_default_str()
       ->check(finite_in(0.0, 10000.0, "ms", true));
   cmd->add_flag("--no-watchdog", a->no_watchdog, "No target watchdog (warning; tests only)");
+  add_integrator_option(cmd, a->integrator);
   cmd->add_option("--key", a->key_file, "Rig key file (protocol v2; the host uses the same)");
   cmd->add_flag("--insecure", a->insecure, "Protocol v1: no authentication (warning)");
   cmd->add_flag("--listen-public", a->listen_public,

@@ -10,6 +10,7 @@
 
 #include "command.hpp"
 #include "link_options.hpp"
+#include "option_checks.hpp"
 #include "safety_options.hpp"
 #include "flexid/rig/scenario.hpp"
 #include "output_file.hpp"
@@ -28,6 +29,7 @@ struct Args {
   double settle_s = rig::ScenarioRunOptions{}.settle_s;
   bool no_realtime = false;
   LinkArgs link;
+  std::string integrator;
 };
 
 void run(const Args& a) {
@@ -40,6 +42,7 @@ void run(const Args& a) {
   if (a.check_only) return;
   rig::ScenarioRunOptions o;
   o.jobs = a.jobs > 0 ? a.jobs : std::max(1u, std::thread::hardware_concurrency());
+  if (!a.integrator.empty()) o.integrator = model::parse_integrator(a.integrator);
   if (!a.backend.empty()) {
     o.backend = a.backend;
     if (a.backend.rfind("udp://", 0) == 0) apply_link_options(a.link, o.link, "flexid scenarios");
@@ -99,6 +102,7 @@ const bool registered = register_command("scenarios", [](CLI::App& app) {
   r->add_flag("--no-realtime", args->no_realtime,
               "With --backend sim or udp://: do not request SCHED_FIFO / mlockall for the loop");
   add_link_options(r, args->link, "With --backend ");
+  add_integrator_option(r, args->integrator);
   r->callback([args] { run(*args); });
 });
 

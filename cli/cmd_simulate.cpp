@@ -37,6 +37,7 @@ struct SimulateArgs {
   double velocity_filter_hz = 200.0;
   bool force = false;
   bool quiet = false;
+  std::string integrator;
 };
 
 void run(const SimulateArgs& a) {
@@ -54,6 +55,7 @@ void run(const SimulateArgs& a) {
   o.elements = a.elements;
   o.seed = a.seed;
   o.velocity_filter_hz = a.velocity_filter_hz;
+  if (!a.integrator.empty()) o.integrator = model::parse_integrator(a.integrator);
   // Progress only for runs that take a while, and only where someone is watching.
   const bool show = !a.quiet && isatty(STDERR_FILENO) && a.duration_s / a.ts > 20000;
   if (show) {
@@ -105,6 +107,7 @@ const bool registered = register_command("simulate", [](CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--force", args->force, "Replace an existing log and sidecar");
   cmd->add_flag("--quiet", args->quiet, "No progress or summary on stderr");
+  add_integrator_option(cmd, args->integrator);
   cmd->callback([args] { run(*args); });
 });
 

@@ -34,4 +34,14 @@ inline CLI::Validator finite_in(double min, double max, const std::string& unit 
       "in " + text);
 }
 
+/// --integrator NAME for commands that simulate the arm (model::parse_integrator's names).
+/// Empty: the default (model::kDefaultIntegrator, or a scenario file's plant.integrator).
+inline CLI::Option* add_integrator_option(CLI::App* app, std::string& name) {
+  return app
+      ->add_option("--integrator", name,
+                   "Nonlinear simulator: exponential (default; exact linear part + ETDRK4, "
+                   "docs/simulator.md) or cvodes (SUNDIALS CVODES)")
+      ->check(CLI::IsMember({"cvodes", "exponential"}));
+}
+
 }  // namespace flexid::cli

@@ -40,6 +40,7 @@ ExperimentSummary run_experiment(const ExperimentOptions& o, const std::string& 
   model::SimulatorOptions so;
   so.elements = o.elements;
   so.sample_period_s = o.sample_period_s;
+  so.method = o.integrator;
   model::Simulator sim(o.params, so);
   sim.reset();
   model::SensorOptions sens_opt;
@@ -56,6 +57,7 @@ ExperimentSummary run_experiment(const ExperimentOptions& o, const std::string& 
   meta.elements = o.elements;
   meta.input = e.spec();
   meta.seed = std::to_string(o.seed);
+  meta.extra["simulator_integrator"] = model::integrator_name(o.integrator);
   meta.sensors.encoder_counts_per_rev = sensors.counts_per_rev();
   for (const auto& g : sensors.gauges()) {
     meta.sensors.gauge_positions_m.push_back(g.position_m);

@@ -650,4 +650,14 @@ Eigen::MatrixXd Simulator::jacobian(const Eigen::VectorXd& y, double input_torqu
   return out;
 }
 
+IntegrationMethod parse_integrator(const std::string& name) {
+  if (name == "cvodes") return IntegrationMethod::kAuto;
+  if (name == "exponential") return IntegrationMethod::kExponential;
+  throw std::invalid_argument("unknown integrator '" + name + "' (known: cvodes, exponential)");
+}
+
+std::string integrator_name(IntegrationMethod method) {
+  return method == IntegrationMethod::kExponential ? "exponential" : "cvodes";
+}
+
 }  // namespace flexid::model

@@ -346,6 +346,7 @@ Eigen::MatrixXd simulate(const ScenarioFile& f, const control::Controller& ctrl,
   model::SimulatorOptions so;
   so.elements = f.elements;
   so.sample_period_s = ctrl.sample_period_s();
+  so.method = f.integrator;
   model::Simulator sim(rig, so);
   const double ts = so.sample_period_s;
   const int n = static_cast<int>(std::llround(f.task.duration_s / ts)) + 1;
@@ -451,6 +452,7 @@ Eigen::MatrixXd run_on_backend(const ScenarioFile& f,
     so.rig.params = rig;
     so.rig.simulator.elements = f.elements;
     so.rig.simulator.sample_period_s = ts;
+    so.rig.simulator.method = f.integrator;
     so.rig.noise_seed = seed;
     backend = std::make_unique<SimBackend>(so);
   } else {
@@ -519,9 +521,16 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
   f.name = doc.has("name") ? doc.text("name") : doc.file();
   if (doc.has("plant")) {
     const YamlReader p = doc.child("plant");
-    require_known_keys(p, {"preset", "elements"});
+    require_known_keys(p, {"preset", "elements", "integrator"});
     if (p.has("preset")) f.plant_preset = p.text("preset");
     if (p.has("elements")) f.elements = p.integer("elements");
+    if (p.has("integrator")) {
+      try {
+        f.integrator = model::parse_integrator(p.text("integrator"));
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(p.where("integrator") + ": " + e.what());
+      }
+    }
     try {
       model::preset(f.plant_preset);
     } catch (const std::invalid_argument& e) {
@@ -695,7 +704,13 @@ void scenario_metrics(const Eigen::Ref<const Eigen::VectorXd>& t,
   }
 }
 
-std::vector<ScenarioResult> run_scenarios(const ScenarioFile& f, const ScenarioRunOptions& o) {
+std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const ScenarioRunOptions& o) {
+  ScenarioFile with_integrator;
+  if (o.integrator && *o.integrator != file.integrator) {
+    with_integrator = file;
+    with_integrator.integrator = *o.integrator;
+  }
+  const ScenarioFile& f = o.integrator && *o.integrator != file.integrator ? with_integrator : file;
   struct Job {
     std::size_t c, s;
     int r;

@@ -224,7 +224,10 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
       {m.refined, step, {"inversion", "pf-imc --wd 7"}},
       {m.live_rls, step, {"inversion", "pf-imc --wd 7"}},
       {m.armax_joint, kData + "ist-joint-prbs-kp45.csv", {"inversion --joint-input"}},
-      {m.oe, kData + "ist-prbs.csv", {"pf-imc --wd 7", "inversion", "inversion --kp 0 --kv 0"}},
+      // The OE model's pf-imc at wd 7 peaks at 0.0444 m (CVODES) or 0.0470 m (exponential
+      // integrator) of deflection against the rig's 0.045 m limit: marginal, and which side of it
+      // depends on encoder counts flipped by 1e-7 differences; wd 5 peaks at 0.016 m with both.
+      {m.oe, kData + "ist-prbs.csv", {"pf-imc --wd 5", "inversion", "inversion --kp 0 --kv 0"}},
   };
   int k = 0;
   for (const Case& c : cases) {

@@ -38,6 +38,28 @@ TEST(SimulateCommand, SameSeedGivesTheSameLogAndAnotherSeedDifferentNoise) {
   EXPECT_NE(slurp(dir.file("a.csv")), slurp(dir.file("c.csv")));
 }
 
+TEST(SimulateCommand, BothIntegratorsAgreeAndTheSidecarRecordsWhichOneRan) {
+  // Default exponential, --integrator cvodes on request: the same 4-element PRBS run to a
+  // fraction of an encoder count and within 1e-7 m of tip; the sidecar says which made the log.
+  TempDir dir;
+  const std::string args =
+      "simulate --input prbs:amplitude=0.02,hold=0.02 --duration 0.5 --elements 4 --quiet ";
+  ASSERT_EQ(run_flexid(args + "--out " + dir.file("e.csv")).exit_code, 0);
+  ASSERT_EQ(run_flexid(args + "--integrator cvodes --out " + dir.file("c.csv")).exit_code, 0);
+  const auto e = flexid::datasets::load_log(dir.file("e.csv"));
+  const auto c = flexid::datasets::load_log(dir.file("c.csv"));
+  EXPECT_EQ(e.metadata.extra.at("simulator_integrator"), "exponential");
+  EXPECT_EQ(c.metadata.extra.at("simulator_integrator"), "cvodes");
+  const Eigen::VectorXd te = e.data.column("tip_m"), tc = c.data.column("tip_m");
+  ASSERT_EQ(te.size(), tc.size());
+  EXPECT_LE((te - tc).cwiseAbs().maxCoeff(), 1e-7);
+  EXPECT_GT(tc.cwiseAbs().maxCoeff(), 1e-3);  // the arm moved
+  const auto bad = run_flexid(args + "--integrator rk4 --out " + dir.file("b.csv"));
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.output.find("--integrator"), std::string::npos) << bad.output;
+  EXPECT_NE(bad.output.find("exponential"), std::string::npos) << bad.output;
+}
+
 TEST(SimulateCommand, RefusesToOverwriteWithoutForce) {
   TempDir dir;
   const std::string out = dir.file("keep.csv");

@@ -37,6 +37,10 @@ TEST_P(ShippedDataset, ReadsCleanlyAndRegeneratesFromItsSidecar) {
   o.sample_period_s = m.sample_period_s;
   o.elements = m.elements;
   o.seed = std::stoull(m.seed);
+  // The integrator the log was simulated with; logs from before the sidecar recorded it were
+  // simulated by CVODES.
+  o.integrator = flexid::model::parse_integrator(
+      m.extra.count("simulator_integrator") ? m.extra.at("simulator_integrator") : "cvodes");
   if (m.controller.gains.count("velocity_filter_hz")) {
     o.velocity_filter_hz = m.controller.gains.at("velocity_filter_hz");
   }

@@ -285,6 +285,17 @@ TEST(SimulatorFast, OtherElementCountsUseTheDynamicKernelWithTheSameAccuracy) {
   EXPECT_LT(worst_relative_error(fast, ref), 1e-7);
 }
 
+// The commands' default integrator (model::kDefaultIntegrator) must meet this check at the
+// element counts users simulate: 8 is the elements test's rig (tests/cli/elements_test.cpp).
+TEST(SimulatorFast, EightElementsMatchCvodesOnPrbsWithinOneTenthPpmOfRange) {
+  const PhysicalParams p = preset("ist-rig");
+  const Trace fast = run(p, fast_options(8), prbs_input, 1000);
+  SimulatorOptions ro = reference_options(8);
+  ro.method = IntegrationMethod::kBdf;  // 8 elements are stiff (top mode ~1e5 rad/s)
+  const Trace ref = run(p, ro, prbs_input, 1000);
+  EXPECT_LT(worst_relative_error(fast, ref), 1e-7);
+}
+
 TEST(SimulatorFast, SameInputsGiveBitIdenticalTrajectories) {
   PhysicalParams p = preset("ist-rig");
   Simulator a(p, fast_options(4)), b(p, fast_options(4));

@@ -168,6 +168,32 @@ TEST(ScenarioFileParse, NormalFormPathFollowingTakesAStableChainPole) {
   EXPECT_NE(e.find("< 0"), std::string::npos) << e;
 }
 
+TEST(ScenarioFileParse, PlantIntegratorIsExponentialByDefaultCvodesOnRequestAndOtherNamesRefused) {
+  EXPECT_EQ(small().integrator, flexid::model::IntegrationMethod::kExponential);
+  const std::string with_plant = replace(kSmallFile, "task:\n", "plant:\n  integrator: cvodes\ntask:\n");
+  EXPECT_EQ(small(with_plant).integrator, flexid::model::IntegrationMethod::kAuto);
+  const std::string e = error_of(replace(with_plant, "integrator: cvodes", "integrator: euler"));
+  EXPECT_NE(e.find("plant.integrator"), std::string::npos) << e;
+  EXPECT_NE(e.find("cvodes, exponential"), std::string::npos) << e;
+}
+
+TEST(ScenarioRunner, TheTwoIntegratorsGiveTheSameMetrics) {
+  // The nominal joint inversion of kSmallFile with each integrator (run option override):
+  // rms and peak error agree to 1e-5 of their size, the order of CVODES's own error at its
+  // default tolerances (measured: peak 0.501 mm, 2.7e-9 m apart).
+  ScenarioFile f = small();
+  f.scenarios.resize(1);
+  ScenarioRunOptions cv;
+  cv.integrator = flexid::model::IntegrationMethod::kAuto;
+  const auto a = run_scenarios(f, ScenarioRunOptions{});
+  const auto b = run_scenarios(f, cv);
+  ASSERT_EQ(a.size(), 1u);
+  ASSERT_EQ(b.size(), 1u);
+  EXPECT_NEAR(a[0].rms_error_m, b[0].rms_error_m, 1e-5 * b[0].rms_error_m);
+  EXPECT_NEAR(a[0].peak_error_m, b[0].peak_error_m, 1e-5 * b[0].peak_error_m);
+  EXPECT_GT(a[0].rms_error_m, 0.0);
+}
+
 TEST(ScenarioRunner, NormalFormPathFollowerTracksTheNominalTaskOnTheNonlinearPlant) {
   // pf-normal on the one-element design preset against the nonlinear ist-rig plant: the task of
   // kSmallFile (0.1 m in 0.6 s), nominal only. Measured: 0.108 mm rms.

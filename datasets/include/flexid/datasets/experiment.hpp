@@ -11,6 +11,7 @@
 #include "flexid/datasets/excitation.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/model/params.hpp"
+#include "flexid/model/simulator.hpp"
 
 namespace flexid::datasets {
 
@@ -21,6 +22,8 @@ struct ExperimentOptions {
   double duration_s = 1.0;
   double sample_period_s = 1e-3;
   int elements = 1;
+  /// The nonlinear simulator's integrator (recorded in the sidecar as simulator_integrator).
+  model::IntegrationMethod integrator = model::kDefaultIntegrator;
   std::uint64_t seed = 1;          ///< Sensor noise seed.
   /// Joint loop only: cutoff of the first-order filter on the encoder's backward difference
   /// that gives the PD its velocity (the rig has no tachometer). 0: unfiltered difference.

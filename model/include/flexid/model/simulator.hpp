@@ -3,8 +3,9 @@
 // equations of motion quadratic in the deformation, derived by Lagrange from the same Hermite
 // discretization as FlexibleLinkModel, with joint friction (viscous, Coulomb, stiction: exact
 // stick/slip switching by root finding), actuator saturation and a validity watch. Integrated
-// with SUNDIALS CVODES (private; no SUNDIALS types here) by default, or opt-in with an
-// exponential integrator 20-100x faster (IntegrationMethod::kExponential). Derivation and
+// with SUNDIALS CVODES (private; no SUNDIALS types here), the library default, or with an
+// exponential integrator 20-100x faster (IntegrationMethod::kExponential), the commands' default
+// (kDefaultIntegrator). Derivation and
 // accuracy: docs/simulator.md.
 //
 // Generalized coordinates q = [theta, w_1, w'_1, ..., w_N, w'_N] as in FlexibleLinkModel.
@@ -37,7 +38,7 @@ enum class IntegrationMethod {
   kAuto,   ///< CVODES: Adams when the discretization is not stiff (N <= 2), BDF otherwise.
   kBdf,    ///< CVODES BDF.
   kAdams,  ///< CVODES Adams.
-  /// Opt-in fast path (no CVODES): the linear model of the current friction mode integrated
+  /// Fast path (no CVODES; the commands' default, kDefaultIntegrator): the linear model of the current friction mode integrated
   /// exactly over the held input (matrix exponentials precomputed at construction for substeps
   /// T / 2^j), the quadratic remainder (hub-inertia growth, Coriolis, centrifugal) by the
   /// exponential time-differencing RK4 (ETDRK4) with an embedded error estimate that halves or
@@ -49,6 +50,16 @@ enum class IntegrationMethod {
   /// < 1e-6 over 10 s undamped. Not bit-identical to the CVODES methods.
   kExponential,
 };
+
+/// The names a user types (`--integrator`, scenario files' plant.integrator): "cvodes"
+/// (kAuto: CVODES, Adams or BDF by stiffness) and "exponential" (kExponential). Throws
+/// std::invalid_argument naming the known ones.
+IntegrationMethod parse_integrator(const std::string& name);
+/// "cvodes" for the three CVODES methods, "exponential" for kExponential.
+std::string integrator_name(IntegrationMethod method);
+/// What the commands simulate with unless told otherwise: the exponential path, more accurate
+/// than CVODES at its default tolerances (docs/simulator.md, "Fast path") and 20-100x faster.
+inline constexpr IntegrationMethod kDefaultIntegrator = IntegrationMethod::kExponential;
 
 struct SimulatorOptions {
   int elements = 1;                          ///< Hermite elements (N).

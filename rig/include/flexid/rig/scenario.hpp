@@ -15,6 +15,7 @@
 #include <Eigen/Dense>
 
 #include "flexid/control/designs.hpp"
+#include "flexid/model/simulator.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/ident/model_conversion.hpp"
 #include "flexid/rig/safety.hpp"
@@ -82,6 +83,8 @@ struct ScenarioFile {
   std::string name;
   std::string plant_preset = "ist-rig";  ///< The simulated rig (truth).
   int elements = 1;
+  /// plant.integrator: "exponential" (default) or "cvodes" (model::parse_integrator).
+  model::IntegrationMethod integrator = model::kDefaultIntegrator;
   std::string design_preset = "ist";     ///< Model the controllers are designed from ...
   /// ... or a model file of any kind (design.model, relative to the scenario file; read with
   /// datasets::load_model_file and ident::design_model when the file is parsed).
@@ -125,6 +128,8 @@ struct ScenarioRunOptions {
   /// pass the torque and rate limits), measurement noise to the samples the controller sees.
   /// Parameter spreads need the simulated rig (sim, sim:fast); udp runs go one at a time.
   std::string backend;
+  /// Overrides the file's plant.integrator (in-process runs and the sim backends).
+  std::optional<model::IntegrationMethod> integrator;
   /// Backend runs: one log per run, "<controller>-<scenario>-<repetition>.csv", in this
   /// directory; empty: a temporary directory, removed afterwards.
   std::string log_dir;
