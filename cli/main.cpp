@@ -1,3 +1,5 @@
+#include <malloc.h>
+
 #include <cstdio>
 #include <exception>
 #include <iostream>
@@ -31,6 +33,14 @@ std::string terminal_safe(const std::string& s) {
 }  // namespace flexid::cli
 
 int main(int argc, char** argv) {
+  // Keep freed memory in the process. A command allocates and frees the same large temporaries
+  // (signals of 64 k samples, Jacobian chunks, tables) many times; by default glibc returns
+  // blocks above its mmap threshold (128 KiB, adaptive up to 32 MiB) and the heap top above its
+  // trim threshold to the kernel, and each comes back as fresh pages at ~12 us per 4 KiB page
+  // fault on these machines. Measured (docs/benchmarks.md): refine of the pipeline 1.05 -> 0.98 s
+  // CPU, ARMAX(6,6,4,1) on 64 k samples 48.9 -> 39.5 ms. A command's peak memory is unchanged.
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 128 << 20);
   // No command may write over a file it read (datasets/output_file.hpp), --force or not.
   flexid::datasets::enable_input_guard();
   CLI::App app{"flexid: identify and control single-link flexible manipulators"};

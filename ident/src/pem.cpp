@@ -60,8 +60,21 @@ void check_samples(Eigen::Index n, int t0, int d, const char* who) {
 
 /// Columns sign * x(t - lag - i), i = 0..count-1, of a Jacobian or regressor matrix (the lag
 /// basis, in which the coefficients of A, B, C, F are written).
+/// One group of regressor columns: count differences of a signal, lagged. Built on a vector's
+/// address, the block follows it (iterations refill and resize the filtered signals); built on
+/// a view (ARX on the caller's data, not copied), it keeps that view, which must outlive it.
 struct Block {
-  const VectorXd* x;
+  Block(const VectorXd* signal, int lag_, int count_, double sign_)
+      : owner(signal), lag(lag_), count(count_), sign(sign_) {}
+  Block(const Eigen::Ref<const VectorXd>& signal, int lag_, int count_, double sign_)
+      : data(signal.data()), size(signal.size()), lag(lag_), count(count_), sign(sign_) {}
+  Eigen::Map<const VectorXd> x() const {
+    return owner ? Eigen::Map<const VectorXd>(owner->data(), owner->size())
+                 : Eigen::Map<const VectorXd>(data, size);
+  }
+  const VectorXd* owner = nullptr;
+  const double* data = nullptr;
+  Eigen::Index size = 0;
   int lag;
   int count;
   double sign;
@@ -105,13 +118,13 @@ MatrixXd difference_basis(const std::vector<Block>& blocks) {
 /// iterations reuse it); `work` holds the signal being differenced. Samples before 0 are zero,
 /// as in the lag basis; every block needs t0 >= lag + count - 1 (no sample before 0 is read).
 void difference_jacobian(const std::vector<Block>& blocks, int t0, MatrixXd& j, VectorXd& work) {
-  const Eigen::Index n = blocks.empty() ? 0 : blocks.front().x->size(), rows = n - t0;
+  const Eigen::Index n = blocks.empty() ? 0 : blocks.front().x().size(), rows = n - t0;
   const int d = total_columns(blocks);
   if (j.rows() != rows || j.cols() != d) j.resize(rows, d);
   int c = 0;
   for (const auto& b : blocks) {
     if (b.count == 0) continue;
-    work = *b.x;
+    work = b.x();
     for (int k = 0; k < b.count; ++k) {
       j.col(c + k) = b.sign * work.segment(t0 - b.lag, rows);
       for (Eigen::Index i = n - 1; i >= 1; --i) work(i) -= work(i - 1);  // Delta, in place
@@ -125,6 +138,9 @@ void difference_jacobian(const std::vector<Block>& blocks, int t0, MatrixXd& j, 
 /// differences taken on a window of its signal in `window`. Both are reused across calls, so an
 /// iteration touches no new memory (a whole 64k x 16 J would be 8 MB of fresh pages per fit).
 struct NormalEquationsWorkspace {
+  /// Rows per chunk. Measured on fit_arx (64 k samples, 12 columns): 2048 rows 3.1 ms, a chunk
+  /// kept under 96 KiB (1024 rows at 12 columns, 300 at 40) 8.9 ms: Eigen's rank update runs
+  /// far slower on short chunks.
   static constexpr Eigen::Index kRows = 2048;
   MatrixXd chunk;
   VectorXd window;
@@ -133,20 +149,21 @@ struct NormalEquationsWorkspace {
 void difference_normal_equations(const std::vector<Block>& blocks, int t0,
                                  const Eigen::Ref<const VectorXd>& r, MatrixXd& gram,
                                  VectorXd& grad, NormalEquationsWorkspace& ws) {
-  const Eigen::Index n = blocks.empty() ? 0 : blocks.front().x->size(), rows = n - t0;
+  const Eigen::Index n = blocks.empty() ? 0 : blocks.front().x().size(), rows = n - t0;
   const int d = total_columns(blocks);
   gram.setZero(d, d);
   grad.setZero(d);
-  for (Eigen::Index first = 0; first < rows; first += NormalEquationsWorkspace::kRows) {
-    const Eigen::Index m = std::min(NormalEquationsWorkspace::kRows, rows - first);
-    if (ws.chunk.rows() < m || ws.chunk.cols() != d) ws.chunk.resize(NormalEquationsWorkspace::kRows, d);
+  const Eigen::Index chunk_rows = NormalEquationsWorkspace::kRows;
+  for (Eigen::Index first = 0; first < rows; first += chunk_rows) {
+    const Eigen::Index m = std::min(chunk_rows, rows - first);
+    if (ws.chunk.rows() < m || ws.chunk.cols() != d) ws.chunk.resize(chunk_rows, d);
     int c = 0;
     for (const auto& b : blocks) {
       if (b.count == 0) continue;
       // Rows first..first+m-1 are samples t = t0 + first + i; column k is (Delta^k x)(t - lag),
       // which reads x back to t - lag - (count - 1) >= 0.
       const Eigen::Index lead = b.count - 1, start = t0 + first - b.lag - lead;
-      ws.window = b.x->segment(start, m + lead);
+      ws.window = b.x().segment(start, m + lead);
       for (int k = 0; k < b.count; ++k) {
         ws.chunk.col(c + k).head(m) = b.sign * ws.window.tail(m);
         if (k + 1 < b.count) {
@@ -436,14 +453,14 @@ struct ArxCore {
   Information info;  ///< For the covariance.
   double rank_ratio = 1.0;
   int rank = 0;
+  bool qr = true;  ///< Solved by the QR (else the normal equations, arx_least_squares).
 };
 
 /// ARX by column-pivoted Householder QR of the column-scaled regressor matrix (rows t0..N-1) in
 /// the difference basis.
-ArxCore arx_qr(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const VectorXd>& y_in,
+ArxCore arx_qr(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
                int na, int nb, int nk, int t0) {
-  const VectorXd u = u_in, y = y_in;
-  const std::vector<Block> blocks = {{&y, 1, na, -1.0}, {&u, nk, nb, 1.0}};
+  const std::vector<Block> blocks = {{y, 1, na, -1.0}, {u, nk, nb, 1.0}};
   const int d = na + nb;
   const Eigen::Index rows = y.size() - t0;
   MatrixXd phi;
@@ -468,6 +485,35 @@ ArxCore arx_qr(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Ve
 
 int arx_start(int na, int nb, int nk) { return std::max(na, nk + nb - 1); }
 
+/// Below this Jacobi-scaled reciprocal condition of the difference-basis Gram matrix, ARX goes
+/// to the QR: the normal equations lose ~eps / rcond of the solution (1e-6 at the threshold,
+/// far below the statistical error of any estimate from data), the QR only ~eps / sqrt(rcond),
+/// and it finds the rank of a poorly excited regressor.
+constexpr double kArxNormalEquationsMinRcond = 1e-10;
+
+/// ARX by the normal equations of the difference-basis regressor, streamed in chunks
+/// (difference_normal_equations: no N x d copy of the regressor, no copy of the signals), solved
+/// by Cholesky with Jacobi scaling; the column-pivoted QR (arx_qr) when they are ill-conditioned.
+/// The QR was 56 % of fit_arx at 64 k samples (6.4 ms), the Gram matrix it also formed 14 %.
+ArxCore arx_least_squares(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
+                          int na, int nb, int nk, int t0) {
+  const std::vector<Block> blocks = {{y, 1, na, -1.0}, {u, nk, nb, 1.0}};
+  ArxCore core;
+  VectorXd rhs, alpha;
+  NormalEquationsWorkspace ws;
+  difference_normal_equations(blocks, t0, y.tail(y.size() - t0), core.info.gram, rhs, ws);
+  const double rcond = scaled_rcond(core.info.gram);
+  if (!(rcond >= kArxNormalEquationsMinRcond) || !solve_scaled(core.info.gram, rhs, 0.0, alpha)) {
+    return arx_qr(u, y, na, nb, nk, t0);
+  }
+  core.info.basis = difference_basis(blocks);
+  core.theta = core.info.basis * alpha;
+  core.rank = na + nb;
+  core.rank_ratio = std::sqrt(rcond);  // what the QR's |R| diagonal ratio estimates
+  core.qr = false;
+  return core;
+}
+
 }  // namespace
 
 ArxFit fit_arx(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y, double ts,
@@ -476,10 +522,10 @@ ArxFit fit_arx(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const Vecto
   check_orders(o.na, o.nb, 0, 0, o.nk, "fit_arx");
   const int t0 = arx_start(o.na, o.nb, o.nk), d = o.na + o.nb;
   check_samples(y.size(), t0, d, "fit_arx");
-  const ArxCore core = arx_qr(u, y, o.na, o.nb, o.nk, t0);
+  const ArxCore core = arx_least_squares(u, y, o.na, o.nb, o.nk, t0);
   ArxFit fit;
   fit.model = with_parameters(make_structure(o.na, o.nb, 0, 0, o.nk, ts), core.theta);
-  fit.report.method = "arx (least squares, QR)";
+  fit.report.method = core.qr ? "arx (least squares, QR)" : "arx (least squares, normal equations)";
   fit.report.termination = Termination::kDirect;
   if (core.rank < d) {
     fit.report.message = "rank-deficient regressor (rank " + std::to_string(core.rank) + " of " +
@@ -743,7 +789,7 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
     if (nc > 0 && hannan_rissanen_start(u, y, ts, o, th)) {
       starts.emplace_back("Hannan-Rissanen", th);
     } else {
-      const ArxCore core = arx_qr(u, y, na, nb, nk, arx_start(na, nb, nk));
+      const ArxCore core = arx_least_squares(u, y, na, nb, nk, arx_start(na, nb, nk));
       th = VectorXd::Zero(d);
       th.head(na + nb) = core.theta;
       starts.emplace_back("ARX", th);
@@ -878,7 +924,7 @@ OrderScan scan_arx_orders(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<
   const int ns = static_cast<int>(y.size()) - t0;
   for (int na = na_min; na <= na_max; ++na) {
     for (int nb = nb_min; nb <= nb_max; ++nb) {
-      const ArxCore core = arx_qr(u, y, na, nb, nk, t0);
+      const ArxCore core = arx_least_squares(u, y, na, nb, nk, t0);
       const PolynomialModel m = with_parameters(make_structure(na, nb, 0, 0, nk, ts), core.theta);
       OrderScanEntry e;
       e.structure = m.structure();

@@ -63,6 +63,40 @@ TEST(FitArx, NoiseFreeDataIsRecoveredExactly) {
   EXPECT_GT(fit.report.simulation_fit.percent, 99.9999);
 }
 
+TEST(FitArx, WellExcitedDataIsSolvedByTheNormalEquationsAtTheLeastSquaresOptimum) {
+  // Independent reference: the lag-basis regressor written out here and solved by SVD.
+  PolynomialModel truth = ljung_armax_2221();
+  truth.c = Eigen::VectorXd::Ones(1);
+  const int n = 5000;
+  const Eigen::VectorXd u = random_binary(n, 1.0, 21);
+  const Eigen::VectorXd y = sim::simulate_armax(truth, u, gaussian(n, 0.3, 22));
+  const ArxFit fit = fit_arx(u, y, 1e-3, {.na = 2, .nb = 2, .nk = 1});
+  EXPECT_NE(fit.report.method.find("normal equations"), std::string::npos) << fit.report.method;
+  const int t0 = 2;
+  Eigen::MatrixXd phi(n - t0, 4);
+  for (int t = t0; t < n; ++t) phi.row(t - t0) << -y(t - 1), -y(t - 2), u(t - 1), u(t - 2);
+  const Eigen::VectorXd ls =
+      phi.jacobiSvd(Eigen::ComputeThinU | Eigen::ComputeThinV).solve(y.tail(n - t0));
+  const Eigen::VectorXd est = fit.model.parameters();  // [a1 a2 b1 b2]
+  EXPECT_TRUE(flexid::test::matrices_near(est, ls, 0.0, 1e-10)) << est.transpose() << "\n"
+                                                                  << ls.transpose();
+}
+
+TEST(FitArx, PoorlyExcitedDataFallsBackToTheQrAndSaysSo) {
+  // One sinusoid excites two input lags, not four: the normal equations are singular.
+  PolynomialModel truth = ljung_armax_2221();
+  truth.c = Eigen::VectorXd::Ones(1);
+  Eigen::VectorXd u(2000);
+  for (int t = 0; t < u.size(); ++t) u(t) = std::sin(0.3 * t);
+  const Eigen::VectorXd y = sim::simulate_armax(truth, u, gaussian(2000, 0.1, 5));
+  const ArxFit fit = fit_arx(u, y, 1e-3, {.na = 2, .nb = 4, .nk = 1});
+  EXPECT_NE(fit.report.method.find("QR"), std::string::npos) << fit.report.method;
+  bool warned = false;
+  for (const auto& w : fit.report.warnings) warned = warned || w.find("poor excitation") != std::string::npos;
+  EXPECT_TRUE(warned) << fit.report.full_report();
+  EXPECT_TRUE(fit.model.parameters().allFinite());
+}
+
 TEST(FitArx, RlsAgreesWithQrOnNoisyData) {
   PolynomialModel truth = ljung_armax_2221();
   truth.c = Eigen::VectorXd::Ones(1);
