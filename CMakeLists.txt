@@ -12,6 +12,10 @@ endif()
 option(BUILD_TESTING "Build the unit tests" ON)
 option(FLEXID_BUILD_BENCHMARKS "Build the Google Benchmark programs in bench/" ON)
 option(FLEXID_SANITIZERS "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# Off by default: a portable x86-64 binary (SSE2). On: code for this machine's CPU only (AVX2,
+# FMA where present), for a lab PC that builds and runs flexid itself; docs/benchmarks.md shows
+# both.
+option(FLEXID_NATIVE "Compile for the building machine's CPU (-march=native)" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(FlexidDependencies)
@@ -22,6 +26,9 @@ if(FLEXID_SANITIZERS)
   add_link_options(-fsanitize=address,undefined)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+if(FLEXID_NATIVE)
+  add_compile_options(-march=native)
+endif()
 
 # Dependencies flow one way: datasets, model -> ident, control -> rig -> cli.
 add_subdirectory(model)

@@ -2,6 +2,7 @@
 // prediction-error method (seed ch. 5 structure).
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include <benchmark/benchmark.h>
 
@@ -17,16 +18,21 @@ namespace {
 
 using namespace flexid;
 
+// The update alone: regressors and outputs precomputed (4096 samples, cycled), so that the
+// two transcendental calls that made them (~30 ns) are not timed with it.
 void BM_RlsStructured3x7(benchmark::State& state) {
   ident::GreyBoxRls rls;
-  Eigen::Matrix<double, 7, 1> phi;
-  Eigen::Vector3d y;
+  constexpr int kSamples = 4096;
+  std::vector<Eigen::Matrix<double, 7, 1>> phi(kSamples);
+  std::vector<Eigen::Vector3d> y(kSamples);
+  for (int t = 0; t < kSamples; ++t) {
+    const double s = std::sin(1e-3 * t), c = std::cos(0.7 * t);
+    phi[t] << s, c, s * c, 0.5 * s, c - s, 1.0, (t & 1) ? 1.0 : -1.0;
+    y[t] << s + c, c - 2.0 * s, 0.3 * s;
+  }
   long t = 0;
   for (auto _ : state) {
-    const double s = std::sin(1e-3 * t), c = std::cos(0.7 * t);
-    phi << s, c, s * c, 0.5 * s, c - s, 1.0, (t & 1) ? 1.0 : -1.0;
-    y << s + c, c - 2.0 * s, 0.3 * s;
-    benchmark::DoNotOptimize(rls.update(phi, y));
+    benchmark::DoNotOptimize(rls.update(phi[t & (kSamples - 1)], y[t & (kSamples - 1)]));
     ++t;
   }
   state.SetItemsProcessed(state.iterations());

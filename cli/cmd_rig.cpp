@@ -147,7 +147,9 @@ void run(const RigArgs& a, bool excite) {
 }
 
 void add_common(CLI::App* cmd, RigArgs& a) {
-  cmd->add_option("--backend", a.backend, "sim, sim:fast, udp://HOST:PORT or replay:LOG")
+  cmd->add_option("--backend", a.backend,
+                  "sim (the simulated rig paced at its period), sim:fast (the same, unpaced), "
+                  "udp://HOST:PORT or replay:LOG")
       ->capture_default_str();
   cmd->add_option("--duration", a.duration_s, "Run length [s]")
       ->capture_default_str()

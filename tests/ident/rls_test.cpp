@@ -3,6 +3,7 @@
 #include <atomic>
 #include <cstdlib>
 #include <new>
+#include <random>
 
 #include <gtest/gtest.h>
 
@@ -107,6 +108,38 @@ TEST(Rls, BoundedTraceStopsWindUpWithoutExcitation) {
   rls.reset_covariance(5.0);
   EXPECT_NEAR(rls.covariance_trace(), 15.0, 1e-12);
   EXPECT_EQ(rls.resets(), 1);
+}
+
+TEST(Rls, ForgettingFollowsTheExactTraceOfANaiveCovarianceRecursion) {
+  // The estimator carries trace(P) by a recursion (re-synced every 64 updates); a textbook RLS
+  // with P as a full matrix and its exact trace must make the same forgetting decisions and
+  // reach the same estimate, on data that push trace(P) across the bound again and again
+  // (excitation switched on and off).
+  const RlsOptions o{.forgetting_factor = 0.98, .initial_covariance = 10.0,
+                     .max_covariance_trace = 200.0};
+  Rls<3, 1> rls(o);
+  Eigen::Matrix3d p = 10.0 * Eigen::Matrix3d::Identity();
+  Eigen::Vector3d theta = Eigen::Vector3d::Zero();
+  const Eigen::Vector3d truth(0.5, -1.0, 2.0);
+  long long frozen = 0;
+  std::mt19937 g(3);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  for (int t = 0; t < 20000; ++t) {
+    const double gain = (t / 500) % 2 ? 1e-3 : 1.0;  // weak excitation: P grows to the bound
+    const Eigen::Vector3d phi(gain * nd(g), gain * nd(g), 1.0);
+    const Eigen::Matrix<double, 1, 1> y(phi.dot(truth) + 0.01 * nd(g));
+    rls.update(phi, y);
+    const double lambda = p.trace() > o.max_covariance_trace ? 1.0 : o.forgetting_factor;
+    if (lambda == 1.0) ++frozen;
+    const Eigen::Vector3d k = p * phi / (lambda + phi.dot(p * phi));
+    theta += k * (y(0) - phi.dot(theta));
+    p = (p - k * phi.transpose() * p) / lambda;
+    p = 0.5 * (p + p.transpose()).eval();
+  }
+  EXPECT_GT(frozen, 1000);
+  EXPECT_EQ(rls.frozen_updates(), frozen);
+  EXPECT_NEAR(rls.covariance_trace(), p.trace(), 1e-8 * p.trace());
+  EXPECT_TRUE(matrices_near(rls.parameters().col(0), theta, 1e-8, 1e-10));
 }
 
 TEST(Rls, UpdateDoesNotAllocate) {

@@ -17,6 +17,7 @@
 //
 // Rls<N, M> with fixed N (parameters) and M (outputs) performs no allocation at all;
 // Rls<> (dynamic) allocates once in the constructor and never in update().
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -78,6 +79,7 @@ class Rls {
     k_.setZero(parameters);
     error_.setZero(outputs);
     loss_.setZero(outputs);
+    trace_ = parameters * options.initial_covariance;
   }
 
   int parameter_count() const { return static_cast<int>(theta_.rows()); }
@@ -99,10 +101,9 @@ class Rls {
       throw std::invalid_argument("Rls::update: non-finite regressor or output at update " +
                                   std::to_string(updates_));
     }
-    // Bounded-trace forgetting: no forgetting while P is already large.
-    double trace = 0.0;
-    for (int j = 0; j < n; ++j) trace += d_(j) * u_.col(j).head(j + 1).squaredNorm();
-    const double lambda = trace > options_.max_covariance_trace ? 1.0 : options_.forgetting_factor;
+    // Bounded-trace forgetting: no forgetting while P is already large. trace(P) is carried
+    // from update to update (below), recomputed from U and D every kTraceResync updates.
+    const double lambda = trace_ > options_.max_covariance_trace ? 1.0 : options_.forgetting_factor;
     if (lambda == 1.0 && options_.forgetting_factor < 1.0) ++frozen_updates_;
 
     error_.noalias() = y - theta_.transpose() * phi;
@@ -132,7 +133,17 @@ class Rls {
     loss_ = lambda * loss_ + (lambda / alpha) * error_.cwiseAbs2();
     effective_samples_ = lambda * effective_samples_ + 1.0;
     ++updates_;
-    if (options_.reset_below_trace > 0.0 && covariance_trace() < options_.reset_below_trace) {
+    // P+ = (P - k k^T / alpha) / lambda with k = P phi (old P): trace(P+) in O(n) instead of
+    // the O(n^2) sum over U and D (a fifth of an update at n = 7). The recursion's rounding
+    // is relative to trace(P) and only decides two thresholds; the exact sum every
+    // kTraceResync updates keeps it from drifting.
+    if (++since_trace_sync_ >= kTraceResync) {
+      trace_ = covariance_trace();
+      since_trace_sync_ = 0;
+    } else {
+      trace_ = std::max(0.0, (trace_ - k_.squaredNorm() / alpha) / lambda);
+    }
+    if (options_.reset_below_trace > 0.0 && trace_ < options_.reset_below_trace) {
       reset_covariance();
     }
     return error_;
@@ -195,6 +206,8 @@ class Rls {
   void reset_covariance(double p0 = 0.0) {
     u_.setIdentity();
     d_.setConstant(p0 > 0.0 ? p0 : options_.initial_covariance);
+    trace_ = covariance_trace();
+    since_trace_sync_ = 0;
     ++resets_;
   }
   long long resets() const { return resets_; }
@@ -207,6 +220,9 @@ class Rls {
   Output error_, loss_;
   double effective_samples_ = 0.0;
   long long updates_ = 0, frozen_updates_ = 0, resets_ = 0;
+  static constexpr int kTraceResync = 64;
+  double trace_ = 0.0;  ///< trace(P), carried by update() (see there)
+  int since_trace_sync_ = 0;
 };
 
 using RlsXd = Rls<>;
