@@ -68,7 +68,7 @@ struct IdentifyArgs {
   std::string validate;
   std::string out;
   double forgetting = 1.0;
-  int max_iterations = 100;
+  int max_iterations = ident::kDefaultMaxIterations;
   std::string continuous = "tustin";
   double prewarp = 0.0;
   bool force = false;

@@ -243,8 +243,7 @@ void run(const PipelineArgs& a) {
       "ARMAX(6,6,4,1) + Tustin, joint reference -> tip, joint-loop PRBS (seed ch. 5)",
       {"identify", "armax", d("ist-joint-prbs-kp45.csv"), "--orders", "6,6,4,1", "--input",
        "joint_ref_rad", "--output", "tip_m", "--estimate", "0:3.5", "--validate", "3.5:5.2",
-       // Converges in about 110 iterations on this log; 0.13 s.
-       "--max-iterations", "1000", "--out", o("models/armax-joint.yaml")},
+       "--out", o("models/armax-joint.yaml")},
       [&] { return model_fit(o("models/armax-joint.yaml")); });
   // Each model is scored with its own input and output on its held-out data.
   add("model-report", "model report of the joint-loop model (fits, residuals, pole-zero map, Bode)",

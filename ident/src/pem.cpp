@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -12,6 +13,14 @@ namespace {
 
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
+
+// Numbers in messages: three significant digits at any scale (std::to_string prints a relative
+// cost decrease of 1e-12 as "0.000000").
+std::string number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", v);
+  return buf;
+}
 
 void check_signals(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
                    double ts, const char* who) {
@@ -328,7 +337,7 @@ void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
       r.warnings.push_back(
           "poor excitation: the information matrix is (nearly) singular "
           "(reciprocal condition " +
-          std::to_string(rc) + "); parameters are not all identifiable from these data");
+          number(rc) + "); parameters are not all identifiable from these data");
     }
   }
   r.prediction_fit = Fit{fit_percent(y.tail(ns), yhat1.tail(ns)), 1};
@@ -394,14 +403,14 @@ void levenberg_marquardt(VectorXd& theta, double& cost, const MatrixXd& gram, co
       if (decrease <= o.function_tolerance * old) {
         term = Termination::kConverged;
         message =
-            "relative cost decrease " + std::to_string(decrease / old) + " <= function_tolerance";
+            "relative cost decrease " + number(decrease / old) + " <= function_tolerance";
       } else if (applied.norm() <= o.parameter_tolerance * (theta.norm() + o.parameter_tolerance)) {
         term = Termination::kConverged;
         message = "step below parameter_tolerance";
       } else if (const double sd = step_in_standard_deviations(gram, applied, cost, samples);
                  sd <= o.step_tolerance_sd) {
         term = Termination::kConverged;
-        message = "step of " + std::to_string(sd) + " parameter standard deviations";
+        message = "step of " + number(sd) + " parameter standard deviations";
       }
     }
     if (!accepted) {
@@ -415,8 +424,8 @@ void levenberg_marquardt(VectorXd& theta, double& cost, const MatrixXd& gram, co
       term = sd <= 10.0 * o.step_tolerance_sd ? Termination::kConverged : Termination::kNoProgress;
       message = term == Termination::kConverged
                     ? "no further decrease at a stationary point (Gauss-Newton step " +
-                          std::to_string(sd) + " parameter standard deviations)"
-                    : "no step reduced the cost (Gauss-Newton step " + std::to_string(sd) +
+                          number(sd) + " parameter standard deviations)"
+                    : "no step reduced the cost (Gauss-Newton step " + number(sd) +
                           " parameter standard deviations)";
       ++it;
       break;

@@ -131,11 +131,13 @@ TEST(FlexidIdentify,
   const std::string model = dir.file("joint.yaml");
   const std::string common = "identify armax " + log +
                              " --orders 6,6,4,1 --input joint_ref_rad --output tip_m "
-                             "--estimate 0:3.5 --validate 3.5:5.1 --max-iterations 1000";
+                             "--estimate 0:3.5 --validate 3.5:5.1";
   const test::CommandResult r = test::run_flexid(common + " --out " + model);
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  // About 110 iterations (355 before the fits ran in the difference basis).
+  // About 110 iterations (355 before the fits ran in the difference basis): within the default
+  // limit (ident::kDefaultMaxIterations; the former 100 stopped it unconverged).
   EXPECT_EQ(detail_text(datasets::load_model_file(model), "termination"), "converged") << r.output;
+  EXPECT_EQ(r.output.find("0.000000"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("simulation, x0 estimated"), std::string::npos) << r.output;
 
   const std::vector<double> truth = joint_reference_to_tip_nmp_zeros(45.0, 1.0);

@@ -216,6 +216,9 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
     std::string file, log;
     std::vector<std::string> designs;  // design commands expected to work (pf-imc: the pipeline's
                                        // wd = 7; the default 20 trips the rig's deflection limit)
+    // Designs whose run on the rig the loop's safety limits may stop (exit 3, said so): the
+    // controller file is read and run, the plant is protected.
+    std::vector<std::string> may_trip = {};
   };
   const std::string step = kData + "ist-step-validation.csv";
   const std::vector<Case> cases = {
@@ -224,10 +227,12 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
       {m.refined, step, {"inversion", "pf-imc --wd 7"}},
       {m.live_rls, step, {"inversion", "pf-imc --wd 7"}},
       {m.armax_joint, kData + "ist-joint-prbs-kp45.csv", {"inversion --joint-input"}},
-      // The OE model's pf-imc at wd 7 peaks at 0.0444 m (CVODES) or 0.0470 m (exponential
-      // integrator) of deflection against the rig's 0.045 m limit: marginal, and which side of it
-      // depends on encoder counts flipped by 1e-7 differences; wd 5 peaks at 0.016 m with both.
-      {m.oe, kData + "ist-prbs.csv", {"pf-imc --wd 5", "inversion", "inversion --kp 0 --kv 0"}},
+      // OE(6,6,1) of the PRBS log, converged (211 iterations; the former 100-iteration default
+      // stopped it early): an NMP zero pair at 14.7 +- 322j sits next to its 317 rad/s pole pair,
+      // and pf-imc designed on it bends the beam past the rig's 0.045 m deflection limit within
+      // 0.3 s at every path rate tried (wd 3..7; the unconverged model's wd 5 peaked at 0.016 m).
+      {m.oe, kData + "ist-prbs.csv", {"pf-imc --wd 5", "inversion", "inversion --kp 0 --kv 0"},
+       {"pf-imc --wd 5"}},
   };
   int k = 0;
   for (const Case& c : cases) {
@@ -246,7 +251,13 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
       // ... and every controller written runs on the (simulated) rig through the loop.
       r = run_flexid("rig run --backend sim:fast --no-realtime --controller " + out +
                      " --duration 0.3 --out " + out + ".run.csv");
-      EXPECT_EQ(r.exit_code, 0) << d << "\n" << r.output;
+      if (std::find(c.may_trip.begin(), c.may_trip.end(), d) != c.may_trip.end() &&
+          r.exit_code == 3) {
+        EXPECT_NE(r.output.find("tip deflection limit"), std::string::npos) << d << "\n" << r.output;
+        EXPECT_TRUE(fs::exists(out + ".run.csv")) << d;  // the run up to the stop is logged
+      } else {
+        EXPECT_EQ(r.exit_code, 0) << d << "\n" << r.output;
+      }
     }
     // Scenarios take any model file as their design model.
     const bool joint = c.file == m.armax_joint;

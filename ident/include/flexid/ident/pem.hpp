@@ -31,9 +31,14 @@ struct ArxOptions {
   ResidualTestOptions residual_options{};
 };
 
+/// Levenberg-Marquardt iteration limit of ARMAX and OE: high enough that the shipped joint-loop
+/// PRBS log converges (ARMAX(6,6,4,1) needs 122 iterations there, 0.13 s); a fit that reaches it
+/// is reported as not converged.
+inline constexpr int kDefaultMaxIterations = 1000;
+
 struct ArmaxOptions {
   int na = 2, nb = 2, nc = 2, nk = 1;
-  int max_iterations = 100;
+  int max_iterations = kDefaultMaxIterations;
   /// Converged when the relative cost decrease of an accepted step is below this...
   double function_tolerance = 1e-10;
   /// ... or the step is below parameter_tolerance * (|theta| + parameter_tolerance).
@@ -55,7 +60,7 @@ struct ArmaxOptions {
 
 struct OeOptions {
   int nb = 2, nf = 2, nk = 1;
-  int max_iterations = 100;
+  int max_iterations = kDefaultMaxIterations;
   double function_tolerance = 1e-10;
   double parameter_tolerance = 1e-9;
   double step_tolerance_sd = 1e-3;  ///< As in ArmaxOptions.
