@@ -52,34 +52,23 @@ void BM_ModelThirtyTwoElementsPolesAndZeros(benchmark::State& s) {
 }
 BENCHMARK(BM_ModelThirtyTwoElementsPolesAndZeros)->Unit(benchmark::kMillisecond);
 
-// A design on an 8-element model's two lowest modes (target < 50 ms): FE model, modal
-// truncation, stable-inversion plan and tables.
-void BM_InversionDesignEightElementsTwoModes(benchmark::State& s) {
+// A design on an 8-element model's K lowest modes (argument K): FE model, modal truncation,
+// stable-inversion plan and tables. K = 2: the issue-13 target (< 50 ms). K = 7 (every mode of
+// 8 elements below pi / T): the transfer-function form's conditions are dependent, so the plan is
+// made in special coordinates with the fastest unstable zeros replaced by end pins (several
+// attempts), on Bernstein control points.
+void BM_InversionDesignEightElements(benchmark::State& s) {
   control::InversionDesignOptions o;
   o.task.tf_s = 2.7;
   o.task.yf = -0.35;
+  const int modes = static_cast<int>(s.range(0));
   for (auto _ : s) {
     const model::FlexibleLinkModel link(model::preset("ist-rig"), 8);
-    const model::LinearModel g = link.modal_state_space(kAllOutputs, 2).model;
+    const model::LinearModel g = link.modal_state_space(kAllOutputs, modes).model;
     benchmark::DoNotOptimize(control::design_inversion(g, o));
   }
 }
-BENCHMARK(BM_InversionDesignEightElementsTwoModes)->Unit(benchmark::kMillisecond);
-
-// Every mode of 8 elements below pi / T (7): the transfer-function form's conditions are
-// dependent, so the plan is made in special coordinates with the fastest unstable zeros
-// replaced by end pins (several attempts), on Bernstein control points.
-void BM_InversionDesignEightElementsSevenModes(benchmark::State& s) {
-  control::InversionDesignOptions o;
-  o.task.tf_s = 2.7;
-  o.task.yf = -0.35;
-  for (auto _ : s) {
-    const model::FlexibleLinkModel link(model::preset("ist-rig"), 8);
-    const model::LinearModel g = link.modal_state_space(kAllOutputs, 7).model;
-    benchmark::DoNotOptimize(control::design_inversion(g, o));
-  }
-}
-BENCHMARK(BM_InversionDesignEightElementsSevenModes)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_InversionDesignEightElements)->Arg(2)->Arg(7)->Unit(benchmark::kMillisecond);
 
 void BM_PlannedTrajectoryClosedForm(benchmark::State& s) {
   const model::LinearModel g = ist();

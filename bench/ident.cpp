@@ -170,34 +170,21 @@ void BM_Armax6641(benchmark::State& state) {
 BENCHMARK(BM_Armax6641)->Arg(1024)->Arg(64000)->Unit(benchmark::kMillisecond);
 
 // ARX(6,6) least squares on the same data (issue 16: numpy lstsq takes 9.6 ms at 64 k).
+// Second argument 0: without the report's residual tests (the least-squares solve and the fit's
+// prediction and simulation only).
 void BM_Arx66(benchmark::State& state) {
   const ArmaxData d = armax_6641_data(static_cast<int>(state.range(0)));
   ident::ArxOptions o;
   o.na = 6;
   o.nb = 6;
   o.nk = 1;
+  o.residual_tests = state.range(1) != 0;
   for (auto _ : state) {
     const ident::ArxFit fit = ident::fit_arx(d.u, d.y, 1e-3, o);
     benchmark::DoNotOptimize(fit.model.a.data());
   }
 }
-BENCHMARK(BM_Arx66)->Arg(64000)->Unit(benchmark::kMillisecond);
-
-// The same without the report's residual tests (the least-squares solve and the fit's
-// prediction and simulation only).
-void BM_Arx66NoResidualTests(benchmark::State& state) {
-  const ArmaxData d = armax_6641_data(static_cast<int>(state.range(0)));
-  ident::ArxOptions o;
-  o.na = 6;
-  o.nb = 6;
-  o.nk = 1;
-  o.residual_tests = false;
-  for (auto _ : state) {
-    const ident::ArxFit fit = ident::fit_arx(d.u, d.y, 1e-3, o);
-    benchmark::DoNotOptimize(fit.model.a.data());
-  }
-}
-BENCHMARK(BM_Arx66NoResidualTests)->Arg(64000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Arx66)->Args({64000, 1})->Args({64000, 0})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
