@@ -65,9 +65,9 @@ TEST(CliElements, DesignsOnTheLowestModesOfAnEightElementModelTrackTheEightEleme
   const auto one = scenario_rms(dir, ", elements: 1", "one");
   // Measured (rms tracking error on the 8-element rig): inversion 0.680 mm from one element and
   // from 2, 4 and 8 elements (by default their two lowest modes) and --modes 2; pf-imc from one
-  // element trips the rig's deflection limit (the 8-element rig's higher modes), from the two
-  // lowest modes of 2, 4 and 8 elements 0.966, 0.998 and 0.971 mm; pf-normal 9.73 mm from one
-  // element, 0.331, 0.240 and 0.253 mm from 2, 4 and 8.
+  // element faults at 0.57 s with the deflection past 0.1 L (the 8-element rig's higher modes),
+  // from the two lowest modes of 2, 4 and 8 elements 0.966, 0.998 and 0.971 mm; pf-normal
+  // 9.73 mm from one element, 0.331, 0.240 and 0.253 mm from 2, 4 and 8.
   ASSERT_TRUE(one.count("inversion"));
   ASSERT_TRUE(one.count("pf-normal"));
   int tag = 0;
