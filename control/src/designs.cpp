@@ -44,9 +44,10 @@ namespace detail {
 Eigen::MatrixXd zero_dynamics_particular(const Eigen::Ref<const Eigen::MatrixXd>& m,
                                          const Eigen::Ref<const Eigen::VectorXd>& b) {
   const int p = static_cast<int>(b.size());
+  const Eigen::VectorXd points = b;
   Eigen::MatrixXd xb = Eigen::MatrixXd::Zero(m.rows(), p);  // x_p's control points
   for (int j = 0; j < p && j < m.cols(); ++j) {
-    xb.noalias() += m.col(j) * (bernstein_derivative(p, j) * b).transpose();
+    xb.noalias() += m.col(j) * bernstein_derivative(points, j).transpose();
   }
   return xb;
 }
@@ -470,22 +471,20 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
   // theta_d and theta_d' from the model state along the plan, in closed form (see
   // planned_trajectory; an RK4 replay only for plans not exactly trackable from rest). The
   // joint-input variant needs no state: its planned input is theta_r itself.
-  Eigen::MatrixXd x;
-  if (!d.joint_input && hub >= 0) {
-    x = planned_trajectory(out.plan, out.planned_model, d.ts, samples, tip, 0).x;
-  }
+  // Only the two rows needed (hub C and C A) are formed, not the whole state trajectory.
   out.theta_table = Eigen::VectorXd::Zero(samples);
   out.theta_rate_table = Eigen::VectorXd::Zero(samples);
   out.y_table = out.plan.tabulate_output(d.ts, (samples - 1) * d.ts);
   if (d.joint_input) {
     out.theta_table = out.u_table;  // the planned input is theta_r
   } else if (hub >= 0) {
-    const Eigen::RowVectorXd ch = plant.c().row(hub);
-    const Eigen::RowVectorXd cha = ch * plant.a();
-    for (int k = 0; k < samples; ++k) {
-      out.theta_table(k) = ch.dot(x.row(k));
-      out.theta_rate_table(k) = cha.dot(x.row(k));
-    }
+    Eigen::MatrixXd rows(2, plant.states());
+    rows.row(0) = plant.c().row(hub);
+    rows.row(1) = plant.c().row(hub) * plant.a();
+    const Eigen::MatrixXd th =
+        planned_trajectory_rows(out.plan, out.planned_model, rows, d.ts, samples, tip, 0).projected;
+    out.theta_table = th.row(0).transpose();
+    out.theta_rate_table = th.row(1).transpose();
   } else if (o.rigid_radius_m > 0.0) {
     out.theta_table = out.y_table / o.rigid_radius_m;
     out.theta_rate_table = out.plan.tabulate_output(d.ts, (samples - 1) * d.ts, 1) / o.rigid_radius_m;

@@ -16,9 +16,9 @@ int require_output(const model::LinearModel& m, const std::string& name, const c
 
 /// Polynomials of degree p - 1 on tau in [0, 1] in the Bernstein basis (stable_inversion.cpp):
 /// the monomial coefficients of the control points, c = T b (p x p, lower triangular), and the
-/// j-th derivative as control points of the same degree (p x p on b).
+/// j-th derivative of the polynomial with control points b, as control points of the same degree.
 Eigen::MatrixXd bernstein_to_monomial(int p);
-Eigen::MatrixXd bernstein_derivative(int p, int j);
+Eigen::VectorXd bernstein_derivative(const Eigen::VectorXd& b, int j);
 /// The Bernstein basis of degree out.size() - 1 at tau: C(d, i) tau^i (1 - tau)^(d - i), O(d)
 /// (binom: the d + 1 binomial coefficients C(d, i)).
 void bernstein_basis(const Eigen::Ref<const Eigen::VectorXd>& binom, double tau,

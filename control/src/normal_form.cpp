@@ -83,8 +83,12 @@ PlannedTrajectory replay(const InversionPlan& plan, const model::LinearModel& g,
 
 }  // namespace
 
-PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::LinearModel& g,
-                                     double ts, int samples, int output, int input) {
+namespace {
+
+// planned_trajectory and planned_trajectory_rows: rows == nullptr fills x (samples x n), else
+// projected = rows x^T (k x samples) without the whole state trajectory.
+PlannedTrajectory planned_core(const InversionPlan& plan, const model::LinearModel& g, double ts,
+                               int samples, int output, int input, const Eigen::MatrixXd* rows) {
   if (!g.is_continuous() || input < 0 || input >= g.inputs() || output < 0 ||
       output >= g.outputs()) {
     throw std::invalid_argument("planned_trajectory: needs a continuous model and a valid channel");
@@ -109,7 +113,16 @@ PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::Lin
       exact = false;
     }
   }
-  if (!exact) return replay(plan, g, ts, samples, input);
+  const auto replayed = [&] {
+    PlannedTrajectory r = replay(plan, g, ts, samples, input);
+    if (rows) {
+      r.projected.noalias() = *rows * r.x.transpose();
+      r.x.resize(0, 0);
+      r.u.resize(0);
+    }
+    return r;
+  };
+  if (!exact) return replayed();
   const model::LinearModel gz = rounding_d ? detail::without_feedthrough(g, output, input) : g;
   const SpecialCoordinateBasis scb = special_coordinate_basis(gz, output, input);
   const int r = scb.relative_degree, na = n - r;
@@ -128,7 +141,7 @@ PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::Lin
   if (na > 0) {
     const Eigen::MatrixXd at = tf * scb.a_aa;
     Eigen::PartialPivLU<Eigen::MatrixXd> lu(at);
-    if (!(lu.rcond() > 1e-12)) return replay(plan, g, ts, samples, input);  // zero near s = 0
+    if (!(lu.rcond() > 1e-12)) return replayed();  // zero near s = 0
     // z_p = sum_j m_j P^(j)(tau), m_j = -(tf A_aa)^-(j+1) tf L_ad.
     Eigen::MatrixXd m(na, p + 1);
     m.col(0) = -lu.solve(tf * scb.l_ad);
@@ -138,55 +151,95 @@ PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::Lin
     sp = split_zero_dynamics(scb.a_aa);
   }
   PlannedTrajectory out;
-  out.u = plan.tabulate_input(ts, (samples - 1) * ts);
+  if (!rows) out.u = plan.tabulate_input(ts, (samples - 1) * ts);  // the rows' caller has it
   // Chain states: y_d^(j)(t) = P^(j)(tau) / tf^j.
   Eigen::MatrixXd chain(r, p + 1);
   for (int j = 0; j < r; ++j) {
-    chain.row(j) = (detail::bernstein_derivative(p + 1, j) * b).transpose() / std::pow(tf, j);
+    chain.row(j) = detail::bernstein_derivative(b, j).transpose() / std::pow(tf, j);
   }
-  // Samples during the motion: the polynomial parts as one product with the Bernstein basis
-  // C(p, i) tau^i (1 - tau)^(p - i).
+  // Samples during the motion (k < k1): the polynomial parts as products with the Bernstein
+  // basis C(p, i) tau^i (1 - tau)^(p - i); after it, the equilibrium at yf. The stable
+  // homogeneous part of the zero dynamics is carried from sample to sample by one small
+  // exponential (decaying: nothing grows). All of it chunk by chunk, so that the temporaries
+  // stay a few KiB however long the trajectory (whole-trajectory temporaries were 0.9 MB of fresh
+  // pages per inversion design with glibc's default allocator).
   int k1 = 0;
   while (k1 < samples && k1 * ts / tf <= 1.0) ++k1;
-  Eigen::MatrixXd pw(p + 1, k1);
-  const Eigen::VectorXd binom = detail::binomial_row(p);
-  for (int k = 0; k < k1; ++k) detail::bernstein_basis(binom, k * ts / tf, pw.col(k));
-  Eigen::MatrixXd y(n, samples);  // [x_a; xi] per sample
-  y.bottomLeftCorner(r, k1).noalias() = chain * pw;
-  y.bottomRightCorner(r, samples - k1).setZero();
-  y.block(na, k1, 1, samples - k1).setConstant(plan.yf);
   const double scale = na > 0 ? std::max({xb.cwiseAbs().maxCoeff(), std::abs(m0.norm() * plan.yf),
                                           std::abs(m0.norm() * plan.y0), 1e-300})
                               : 1.0;
+  Eigen::VectorXd c0, c1, h;  // stable coordinates at 0, after tf, and carried
+  Eigen::MatrixXd es;
   if (na > 0) {
-    y.topLeftCorner(na, k1).noalias() = xb * pw;
-    const Eigen::VectorXd c0 = sp.winv * (m0 * plan.y0 - xb.col(0));  // rest minus z_p(0)
+    c0 = sp.winv * (m0 * plan.y0 - xb.col(0));  // rest minus z_p(0)
     out.dropped_unstable_part = c0.tail(sp.nu).norm() / scale;
-    // Homogeneous part in the stable subspace, one small product per sample (decaying).
-    Eigen::MatrixXd h(std::max(sp.ns, 0), samples);
-    if (sp.ns > 0) {
-      const Eigen::MatrixXd es = (sp.ts * ts).exp();
-      h.col(0) = c0.head(sp.ns);
-      for (int k = 1; k < k1; ++k) h.col(k).noalias() = es * h.col(k - 1);
-    }
     if (k1 < samples) {
       // After tf: around the equilibrium at yf; the start is z(tf) from the motion's closed form.
       Eigen::VectorXd ztf = xb.col(p);
       if (sp.ns > 0) ztf += sp.vs * ((sp.ts * tf).exp() * c0.head(sp.ns));
-      const Eigen::VectorXd c1 = sp.winv * (ztf - m0 * plan.yf);
+      c1 = sp.winv * (ztf - m0 * plan.yf);
       out.dropped_unstable_part =
           std::max(out.dropped_unstable_part, c1.tail(sp.nu).norm() / scale);
-      y.topRightCorner(na, samples - k1).colwise() = m0 * plan.yf;
+    }
+    if (sp.ns > 0) es = (sp.ts * ts).exp();
+  }
+  const Eigen::MatrixXd tinv = scb.t.inverse();
+  const Eigen::MatrixXd sink = rows ? Eigen::MatrixXd(*rows * tinv) : tinv;  // y -> output
+  if (rows) out.projected.resize(sink.rows(), samples);
+  else out.x.resize(samples, n);
+  constexpr int kChunk = 256;
+  const Eigen::VectorXd binom = detail::binomial_row(p);
+  Eigen::MatrixXd pw(p + 1, kChunk), y(n, kChunk), hs(std::max(sp.ns, 0), kChunk);
+  Eigen::VectorXd next;
+  for (int k0 = 0; k0 < samples; k0 += kChunk) {
+    const int len = std::min(kChunk, samples - k0);
+    const int during = std::clamp(k1 - k0, 0, len);  // samples of this chunk with k < k1
+    for (int i = 0; i < during; ++i) detail::bernstein_basis(binom, (k0 + i) * ts / tf, pw.col(i));
+    auto yc = y.leftCols(len);
+    yc.bottomLeftCorner(r, during).noalias() = chain * pw.leftCols(during);
+    yc.bottomRightCorner(r, len - during).setZero();
+    yc.block(na, during, 1, len - during).setConstant(plan.yf);
+    if (na > 0) {
+      yc.topLeftCorner(na, during).noalias() = xb * pw.leftCols(during);
+      yc.topRightCorner(na, len - during).colwise() = m0 * plan.yf;
       if (sp.ns > 0) {
-        const Eigen::MatrixXd es = (sp.ts * ts).exp();
-        h.col(k1) = (sp.ts * (k1 * ts - tf)).exp() * c1.head(sp.ns);
-        for (int k = k1 + 1; k < samples; ++k) h.col(k).noalias() = es * h.col(k - 1);
+        for (int i = 0; i < len; ++i) {
+          const int k = k0 + i;
+          if (k == 0) {
+            h = c0.head(sp.ns);
+          } else if (k == k1) {
+            h = (sp.ts * (k1 * ts - tf)).exp() * c1.head(sp.ns);
+          } else {
+            next.noalias() = es * h;
+            h.swap(next);
+          }
+          hs.col(i) = h;
+        }
+        yc.topRows(na).noalias() += sp.vs * hs.leftCols(len);
       }
     }
-    if (sp.ns > 0) y.topRows(na).noalias() += sp.vs * h;
+    if (rows) out.projected.middleCols(k0, len).noalias() = sink * yc;
+    else out.x.middleRows(k0, len).noalias() = (sink * yc).transpose();
   }
-  out.x.noalias() = (scb.t.inverse() * y).transpose();
   return out;
+}
+
+}  // namespace
+
+PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::LinearModel& g,
+                                     double ts, int samples, int output, int input) {
+  return planned_core(plan, g, ts, samples, output, input, nullptr);
+}
+
+PlannedTrajectory planned_trajectory_rows(const InversionPlan& plan, const model::LinearModel& g,
+                                          const Eigen::Ref<const Eigen::MatrixXd>& rows,
+                                          double ts, int samples, int output, int input) {
+  if (rows.cols() != g.states()) {
+    throw std::invalid_argument("planned_trajectory_rows: rows has " + std::to_string(rows.cols()) +
+                                " columns, the model " + std::to_string(g.states()) + " states");
+  }
+  const Eigen::MatrixXd r = rows;
+  return planned_core(plan, g, ts, samples, output, input, &r);
 }
 
 // ------------------------------------------------------------------ pf-normal controller

@@ -195,37 +195,29 @@ Eigen::MatrixXd bernstein_to_monomial(int p) {
   return bern;
 }
 
-// The j-th derivative of the Bernstein polynomial of degree p - 1 with control points b, as the
-// control points of the same degree (p x p, applied to b): d!/(d-j)! times the j-th forward
-// differences (degree d - j), then raised back to degree d (each raise takes convex
-// combinations of neighbours). Sums of derivatives formed this way stay on control points of
-// the size of the polynomial's values; formed on monomials, their coefficients carry the
-// factorials (u_p of seven modes: coefficients to 4e7 for a value of 7e-3, wrong in the third
-// digit at tf).
-Eigen::MatrixXd bernstein_derivative(int p, int j) {
-  const int d = p - 1;
-  if (j > d) return Eigen::MatrixXd::Zero(p, p);
-  // Differences: row i of the (d - j + 1) x p block = falling(d, j) * Delta^j at i.
-  Eigen::MatrixXd diff = Eigen::MatrixXd::Zero(d - j + 1, p);
-  for (int i = 0; i <= d - j; ++i) {
-    double binom = 1.0;  // C(j, k)
-    for (int k = 0; k <= j; ++k) {
-      diff(i, i + k) = (((j - k) % 2) ? -1.0 : 1.0) * binom * falling(d, j);
-      binom = binom * (j - k) / (k + 1);
-    }
+// The j-th derivative of the Bernstein polynomial of degree d = b.size() - 1 with control points
+// b, as control points of the same degree: d!/(d-j)! times the j-th forward differences (degree
+// d - j), raised back to degree d (each raise takes convex combinations of neighbours), O(d j).
+// Sums of derivatives formed this way stay on control points of the size of the polynomial's
+// values; formed on monomials, their coefficients carry the factorials (u_p of seven modes:
+// coefficients to 4e7 for a value of 7e-3, wrong in the third digit at tf).
+Eigen::VectorXd bernstein_derivative(const Eigen::VectorXd& b, int j) {
+  const Eigen::Index p = b.size();
+  const int d = static_cast<int>(p) - 1;
+  if (j > d) return Eigen::VectorXd::Zero(p);
+  Eigen::VectorXd w = b;
+  for (int k = 1; k <= j; ++k) {
+    for (Eigen::Index i = 0; i + k < p; ++i) w(i) = (p - k) * (w(i + 1) - w(i));
   }
-  // Degree raise q -> q + 1: new_i = i / (q + 1) old_(i-1) + (1 - i / (q + 1)) old_i.
-  Eigen::MatrixXd cur = diff;
+  // Degree q -> q + 1 in place, from the top: new_i = i/(q+1) old_(i-1) + (1 - i/(q+1)) old_i.
   for (int q = d - j; q < d; ++q) {
-    Eigen::MatrixXd next = Eigen::MatrixXd::Zero(q + 2, p);
-    for (int i = 0; i <= q + 1; ++i) {
-      const double w = static_cast<double>(i) / (q + 1);
-      if (i > 0) next.row(i) += w * cur.row(i - 1);
-      if (i <= q) next.row(i) += (1 - w) * cur.row(i);
+    w(q + 1) = w(q);
+    for (int i = q; i >= 1; --i) {
+      const double t = static_cast<double>(i) / (q + 1);
+      w(i) = t * w(i - 1) + (1 - t) * w(i);
     }
-    cur = std::move(next);
   }
-  return cur;
+  return w;
 }
 
 Eigen::VectorXd binomial_row(int degree) {
@@ -643,7 +635,7 @@ Eigen::VectorXd particular_input_points(const SpecialCoordinateBasis& scb, const
     double w = mc.rows() > 0 ? -scb.e_da.dot(mc.col(j)) : 0.0;
     if (j == r) w += 1.0 / std::pow(tf, r);
     if (j < r) w -= scb.e_d(j) / std::pow(tf, j);
-    if (w != 0.0) ub += w * (bernstein_derivative(p, j) * b);
+    if (w != 0.0) ub += w * bernstein_derivative(b, j);
   }
   return ub / scb.beta;
 }

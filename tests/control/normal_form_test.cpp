@@ -86,7 +86,7 @@ TEST(PlannedTrajectory, ClosedFormEqualsReplayOnManyModePlansInSpecialCoordinate
   // 8-element beam truncated to 4, 5 and 7 flexible modes (special-coordinate plans, fast zeros
   // replaced at 7). Evaluated on monomials, the zero dynamics' polynomial lost 1e-5 absolute
   // (a quarter of the top mode's state) just before tf at 7 modes; on the Bernstein basis the
-  // closed form agrees with the replay to the replay's own drift (measured 6e-11, 2e-8, 1.8e-7).
+  // closed form agrees with the replay to the replay's own drift (measured 2e-11, 2.2e-8, 2.0e-7).
   const model::FlexibleLinkModel beam(model::preset("ist-rig"), 8);
   for (int modes : {4, 5, 7}) {
     const model::LinearModel g = beam.modal_state_space({model::OutputChannel::kTip}, modes).model;
@@ -101,6 +101,34 @@ TEST(PlannedTrajectory, ClosedFormEqualsReplayOnManyModePlansInSpecialCoordinate
       EXPECT_NEAR(g.c().row(0).dot(cf.x.row(k)), plan.output(k * 1e-3), 1e-8 * 0.3) << modes << " " << k;
     }
   }
+}
+
+TEST(PlannedTrajectory, RowsOfTheTrajectoryEqualTheRowsOfItsFullStateInClosedFormAndReplay) {
+  // planned_trajectory_rows forms rows x_d(kT) chunk by chunk (256 samples) without the state
+  // trajectory; across chunk borders and the motion's end it must equal rows x of the full one,
+  // for the closed form (IST plan) and the replay fallback (seed eq. 3.20's set).
+  const model::LinearModel g = ist_model();
+  Eigen::MatrixXd rows(2, g.states());
+  rows.row(0) = g.c().row(1);
+  rows.row(1) = g.c().row(1) * g.a();
+  for (const InversionPlan& plan : {plan_stable_inversion(g, task(2.7, -0.35), 0, 0),
+                                    plan_stable_inversion(g, seed_eq320_task(2.7, -0.35), 0, 0)}) {
+    const int samples = 3701;  // 14 full chunks and a partial one; tf falls inside chunk 10
+    const PlannedTrajectory full = planned_trajectory(plan, g, 1e-3, samples);
+    const PlannedTrajectory part = planned_trajectory_rows(plan, g, rows, 1e-3, samples);
+    EXPECT_EQ(part.closed_form, full.closed_form);
+    EXPECT_EQ(part.x.size(), 0);
+    EXPECT_EQ(part.u.size(), 0);
+    ASSERT_EQ(part.projected.rows(), 2);
+    ASSERT_EQ(part.projected.cols(), samples);
+    const Eigen::MatrixXd expect = rows * full.x.transpose();
+    EXPECT_LE(max_abs_diff(part.projected, expect), 1e-12 * expect.cwiseAbs().maxCoeff())
+        << "closed form " << full.closed_form;
+    EXPECT_EQ(part.dropped_unstable_part, full.dropped_unstable_part);
+  }
+  EXPECT_THROW(planned_trajectory_rows(plan_stable_inversion(g, task(2.7, -0.35), 0, 0), g,
+                                       Eigen::MatrixXd::Ones(1, 3), 1e-3, 10),
+               std::invalid_argument);
 }
 
 TEST(PlannedTrajectory, SeedConstraintSetIsNotExactFromRestAndFallsBackToReplay) {

@@ -149,7 +149,7 @@ TEST(StableInversion, ManyModePlansInSpecialCoordinatesTrackTheirOwnModelFromRes
       EXPECT_GT(plan.fast_zeros_replaced, 0);
     }
     const Replay r = replay(g, plan, 4.0);
-    // Measured: 5e-11, 7e-9, 7e-8 m during; 4e-10, 1.2e-7, 9.6e-7 m by 4 s.
+    // Measured: 3e-11, 7e-9, 7e-8 m during; 1e-10, 1.2e-7, 1.1e-6 m by 4 s.
     EXPECT_LE(r.during, 1e-6 * task.yf) << modes;
     EXPECT_LE(r.after, 1e-5 * task.yf) << modes;
     const Eigen::VectorXd u = plan.tabulate_input(1e-4, 2.0);

@@ -28,6 +28,8 @@ namespace flexid::control {
 
 struct PlannedTrajectory {
   Eigen::MatrixXd x;  ///< samples x n: model state x_d(kT) along the plan.
+  /// planned_trajectory_rows only (x is then empty): rows x_d(kT), rows x samples.
+  Eigen::MatrixXd projected;
   Eigen::VectorXd u;  ///< samples: open-loop input u_ol(kT).
   /// true: closed form; false: the plan is not trackable exactly from rest (fewer output
   /// conditions than states, or no hold after tf, e.g. seed eq. 3.20's set) or the zero
@@ -42,6 +44,15 @@ struct PlannedTrajectory {
 PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::LinearModel& g,
                                      double sample_period_s, int samples, int output = 0,
                                      int input = 0);
+/// The same trajectory seen through `rows` (k x n, e.g. the hub's C and C A): `projected` =
+/// rows x_d(kT) (k x samples), without forming the whole state trajectory (x and u are left
+/// empty: plan.tabulate_input gives u). Both are computed
+/// in chunks of 256 samples. Throws std::invalid_argument as planned_trajectory, and when rows
+/// does not have n columns.
+PlannedTrajectory planned_trajectory_rows(const InversionPlan& plan, const model::LinearModel& g,
+                                          const Eigen::Ref<const Eigen::MatrixXd>& rows,
+                                          double sample_period_s, int samples, int output = 0,
+                                          int input = 0);
 
 struct NormalFormDesignOptions {
   /// The path geometry: y_d(gamma) is the stable-inversion output planned for this task at
