@@ -585,7 +585,6 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
   // Path table along the nominal timing gamma = t / tf.
   const double t_end = std::max(out.plan.settle_time_s, tf) + o.tail_s;
   const int samples = static_cast<int>(std::floor(t_end / o.sample_period_s + 1e-9)) + 1;
-  const PlannedTrajectory traj = planned_trajectory(out.plan, plant, o.sample_period_s, samples, tip, 0);
   // The leader keeps the unstable modes slow enough to predict over its horizon at their bounded
   // solution: e^{z H} of a 4889 rad/s zero (four elements) over 0.1 s overflows, and such a mode
   // has F's mirror-image stabilization and, along the plan, its fast-zero end pins.
@@ -596,21 +595,28 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
   const Eigen::MatrixXd pz = nu > 0 ? Eigen::MatrixXd(lp.winv.bottomRows(nu)) : Eigen::MatrixXd(0, na);
   const Eigen::MatrixXd pu = nu > 0 ? Eigen::MatrixXd(pz * ta) : Eigen::MatrixXd(0, n);
   out.gamma_step = o.sample_period_s / tf;
+  // Every column of the table is linear in the planned state x_d (and u for y~^(r)): the rows
+  // C~ A^j, the unstable coordinates P z = P T_a x and their rate P (A_aa T_a + L_ad c_tip) x,
+  // formed along the plan without the whole state trajectory (planned_trajectory_rows).
+  Eigen::MatrixXd rows(r + 1 + 2 * nu, n);
+  rows.topRows(r + 1) = ck;
+  if (nu > 0) {
+    rows.middleRows(r + 1, nu) = pz * ta;
+    rows.bottomRows(nu) = pz * (out.scb.a_aa * ta + out.scb.l_ad * ctip);
+  }
+  const double t_last = (samples - 1) * o.sample_period_s;
+  const Eigen::MatrixXd along =
+      planned_trajectory_rows(out.plan, plant, rows, o.sample_period_s, samples, tip, 0).projected;
+  const Eigen::VectorXd u_plan = out.plan.tabulate_input(o.sample_period_s, t_last);
   out.path_table.resize(samples, 1 + (r + 1) + 2 * nu);
-  out.path_table.col(0) = out.plan.tabulate_output(o.sample_period_s, (samples - 1) * o.sample_period_s);
-  for (int k = 0; k < samples; ++k) {
-    const Eigen::VectorXd x = traj.x.row(k).transpose();
-    for (int j = 0; j <= r; ++j) {
-      double v = ck.row(j).dot(x);
-      if (j == r) v += beta * traj.u(k);
-      out.path_table(k, 1 + j) = v * std::pow(tf, j);
-    }
-    if (nu > 0) {
-      const Eigen::VectorXd z = ta * x;
-      out.path_table.block(k, 2 + r, 1, nu) = (pz * z).transpose();
-      const Eigen::VectorXd zdot = out.scb.a_aa * z + out.scb.l_ad * ctip.dot(x);
-      out.path_table.block(k, 2 + r + nu, 1, nu) = (tf * (pz * zdot)).transpose();
-    }
+  out.path_table.col(0) = out.plan.tabulate_output(o.sample_period_s, t_last);
+  for (int j = 0; j <= r; ++j) {
+    out.path_table.col(1 + j) = along.row(j).transpose() * std::pow(tf, j);
+  }
+  out.path_table.col(1 + r) += beta * std::pow(tf, r) * u_plan;
+  if (nu > 0) {
+    out.path_table.middleCols(2 + r, nu) = along.middleRows(r + 1, nu).transpose();
+    out.path_table.rightCols(nu) = tf * along.bottomRows(nu).transpose();
   }
   if (!out.path_table.allFinite()) {
     throw std::domain_error("design_pf_normal: the path table is not finite");
