@@ -5,7 +5,10 @@
 
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
 #include <string>
+
+#include "flexid/model/simulator.hpp"
 
 namespace flexid::cli {
 
@@ -34,14 +37,24 @@ inline CLI::Validator finite_in(double min, double max, const std::string& unit 
       "in " + text);
 }
 
-/// --integrator NAME for commands that simulate the arm (model::parse_integrator's names).
-/// Empty: the default (model::kDefaultIntegrator, or a scenario file's plant.integrator).
+/// --integrator NAME for commands that simulate the arm, checked by model::parse_integrator
+/// (the one owner of the names). Empty: the default (model::kDefaultIntegrator, or a scenario
+/// file's plant.integrator).
 inline CLI::Option* add_integrator_option(CLI::App* app, std::string& name) {
   return app
       ->add_option("--integrator", name,
                    "Nonlinear simulator: exponential (default; exact linear part + ETDRK4, "
                    "docs/simulator.md) or cvodes (SUNDIALS CVODES)")
-      ->check(CLI::IsMember({"cvodes", "exponential"}));
+      ->check(CLI::Validator(
+          [](std::string& input) -> std::string {
+            try {
+              model::parse_integrator(input);
+            } catch (const std::invalid_argument& e) {
+              return e.what();
+            }
+            return {};
+          },
+          "exponential|cvodes"));
 }
 
 }  // namespace flexid::cli

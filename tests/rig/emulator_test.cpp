@@ -61,8 +61,13 @@ TEST(Emulator, OpenLoopRunOverUdpLogsEverySampleAndMatchesTheInProcessSim) {
     // The watchdog has its own test; a loaded shared machine can delay loopback packets by ms.
     o.limits.sensor_timeout_periods = 20;
     const RunReport r = run_loop(udp, *c1, o);
-    ASSERT_TRUE(r.clean) << r.stop_reason << "; emulator overruns " << emu.stats().overruns
-                         << ", max step " << emu.stats().max_tick_us << " us";
+    if (!r.clean) {
+      // Under a parallel ctest beside a full build (load ~4 on 2 cores) the loopback once went
+      // 20 ms without a sensor packet: a scheduling miss, retried like the accuracy misses.
+      misses += r.stop_reason + " (emulator overruns " + std::to_string(emu.stats().overruns) +
+                ", max step " + std::to_string(emu.stats().max_tick_us) + " us); ";
+      continue;
+    }
     // A lost sensor packet leaves a gap of one period in time_s: read with a tolerance for it.
     datasets::LogReadOptions gaps_ok;
     gaps_ok.jitter_tolerance = 100.0;
@@ -90,8 +95,8 @@ TEST(Emulator, OpenLoopRunOverUdpLogsEverySampleAndMatchesTheInProcessSim) {
     misses += "gaps " + std::to_string(gaps) + " of " + std::to_string(span) + ", worst " +
               std::to_string(worst) + " m; ";
   }
-  ADD_FAILURE() << "no run in three matched the in-process sim within 5 % of the peak tip " << peak
-                << " m with < 3 % samples skipped: " << misses;
+  ADD_FAILURE() << "no run in three ran clean and matched the in-process sim within 5 % of the "
+                   "peak tip " << peak << " m with < 3 % samples skipped: " << misses;
 }
 
 TEST(Emulator, TurnsTorqueOffWhenCommandsStop) {
