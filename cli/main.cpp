@@ -37,8 +37,9 @@ int main(int argc, char** argv) {
   // (signals of 64 k samples, Jacobian chunks, tables) many times; by default glibc returns
   // blocks above its mmap threshold (128 KiB, adaptive up to 32 MiB) and the heap top above its
   // trim threshold to the kernel, and each comes back as fresh pages at ~12 us per 4 KiB page
-  // fault on these machines. Measured (docs/benchmarks.md): refine of the pipeline 1.05 -> 0.98 s
-  // CPU, ARMAX(6,6,4,1) on 64 k samples 48.9 -> 39.5 ms. A command's peak memory is unchanged.
+  // fault on these machines. Measured (docs/benchmarks.md): refine of the pipeline 0.70-0.73 ->
+  // 0.63-0.66 s wall (user 1.02-1.08 -> 0.98-1.03 s), ARMAX(6,6,4,1) on 64 k samples 48.9 ->
+  // 39.5 ms.
   mallopt(M_MMAP_THRESHOLD, 64 << 20);
   mallopt(M_TRIM_THRESHOLD, 128 << 20);
   // No command may write over a file it read (datasets/output_file.hpp), --force or not.

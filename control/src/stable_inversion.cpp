@@ -173,6 +173,24 @@ constexpr double kMonomialEvaluationTolerance = 1e-6;
 // range.
 constexpr double kMaxControlPointRange = 2.0;
 
+// The j-th derivative's control points (degree p - 1 - j; empty beyond the degree).
+Eigen::VectorXd bernstein_differences(const Eigen::VectorXd& b, int j) {
+  const Eigen::Index p = b.size();
+  if (j >= p) return Eigen::VectorXd();
+  Eigen::VectorXd w = b;
+  for (int k = 1; k <= j; ++k) {
+    for (Eigen::Index i = 0; i + k < p; ++i) w(i) = (p - k) * (w(i + 1) - w(i));
+  }
+  return w.head(p - j);
+}
+
+double de_casteljau(Eigen::VectorXd w, double tau) {
+  if (w.size() == 0) return 0.0;
+  for (Eigen::Index r = 1; r < w.size(); ++r)
+    for (Eigen::Index k = 0; k + r < w.size(); ++k) w(k) = (1 - tau) * w(k) + tau * w(k + 1);
+  return w(0);
+}
+
 }  // namespace
 
 namespace detail {
@@ -205,10 +223,8 @@ Eigen::VectorXd bernstein_derivative(const Eigen::VectorXd& b, int j) {
   const Eigen::Index p = b.size();
   const int d = static_cast<int>(p) - 1;
   if (j > d) return Eigen::VectorXd::Zero(p);
-  Eigen::VectorXd w = b;
-  for (int k = 1; k <= j; ++k) {
-    for (Eigen::Index i = 0; i + k < p; ++i) w(i) = (p - k) * (w(i + 1) - w(i));
-  }
+  Eigen::VectorXd w(p);
+  w.head(p - j) = bernstein_differences(b, j);
   // Degree q -> q + 1 in place, from the top: new_i = i/(q+1) old_(i-1) + (1 - i/(q+1)) old_i.
   for (int q = d - j; q < d; ++q) {
     w(q + 1) = w(q);
@@ -244,24 +260,6 @@ namespace {
 using detail::bernstein_derivative;
 using detail::bernstein_to_monomial;
 
-// The j-th derivative's control points (degree p - 1 - j; empty beyond the degree).
-Eigen::VectorXd bernstein_differences(const Eigen::VectorXd& b, int j) {
-  const Eigen::Index p = b.size();
-  if (j >= p) return Eigen::VectorXd();
-  Eigen::VectorXd w = b;
-  for (int k = 1; k <= j; ++k) {
-    for (Eigen::Index i = 0; i + k < p; ++i) w(i) = (p - k) * (w(i + 1) - w(i));
-  }
-  return w.head(p - j);
-}
-
-double de_casteljau(Eigen::VectorXd w, double tau) {
-  if (w.size() == 0) return 0.0;
-  for (Eigen::Index r = 1; r < w.size(); ++r)
-    for (Eigen::Index k = 0; k + r < w.size(); ++k) w(k) = (1 - tau) * w(k) + tau * w(k + 1);
-  return w(0);
-}
-
 // Row j: the j-th derivative at tau = 0 (at_end: tau = 1) of the Bernstein polynomial of degree
 // p - 1 as a functional of its control points: d!/(d-j)! times the j-th forward (backward)
 // difference of the first (last) j + 1 points.
@@ -287,16 +285,11 @@ Eigen::MatrixXd bernstein_end_derivatives(int p, bool at_end) {
 // Relative to the larger of min_scale and the polynomial's largest value.
 double monomial_evaluation_error(const Eigen::VectorXd& b, const Eigen::VectorXd& c,
                                  double min_scale) {
-  const Eigen::Index p = b.size();
   double err = 0.0, scale = std::max(min_scale, 1e-300);
-  Eigen::VectorXd w(p);
   for (int i = 0; i <= 200; ++i) {
-    const double tau = i / 200.0;
-    w = b;
-    for (Eigen::Index r = 1; r < p; ++r)
-      for (Eigen::Index k = 0; k + r < p; ++k) w(k) = (1 - tau) * w(k) + tau * w(k + 1);
-    scale = std::max(scale, std::abs(w(0)));
-    err = std::max(err, std::abs(w(0) - poly_asc(c, tau)));
+    const double tau = i / 200.0, v = de_casteljau(b, tau);
+    scale = std::max(scale, std::abs(v));
+    err = std::max(err, std::abs(v - poly_asc(c, tau)));
   }
   return err / scale;
 }

@@ -147,9 +147,10 @@ void difference_jacobian(const std::vector<Block>& blocks, int t0, MatrixXd& j, 
 /// differences taken on a window of its signal in `window`. Both are reused across calls, so an
 /// iteration touches no new memory (a whole 64k x 16 J would be 8 MB of fresh pages per fit).
 struct NormalEquationsWorkspace {
-  /// Rows per chunk. Measured on fit_arx (64 k samples, 12 columns): 2048 rows 3.1 ms, a chunk
-  /// kept under 96 KiB (1024 rows at 12 columns, 300 at 40) 8.9 ms: Eigen's rank update runs
-  /// far slower on short chunks.
+  /// Rows per chunk. A chunk kept under 96 KiB (below glibc's mmap threshold; 1024 rows at 12
+  /// columns) was tried: fit_arx at 64 k samples took 8.9 ms against 3.1 ms at 2048 rows, but
+  /// under the default allocator, whose timings swing as much from run to run
+  /// (docs/benchmarks.md), so nothing was shown either way; 2048 was kept.
   static constexpr Eigen::Index kRows = 2048;
   MatrixXd chunk;
   VectorXd window;
