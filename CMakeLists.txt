@@ -18,6 +18,10 @@ option(FLEXID_SANITIZERS "Build with AddressSanitizer and UndefinedBehaviorSanit
 option(FLEXID_NATIVE "Compile for the building machine's CPU (-march=native)" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(GNUInstallDirs)
+# Where an installed flexid keeps the shipped logs and scenario files (relative to the prefix;
+# the executable finds them from its own location, docs/install.md).
+set(FLEXID_INSTALL_DATADIR ${CMAKE_INSTALL_DATADIR}/flexid)
 include(FlexidDependencies)
 include(FlexidHelpers)
 
@@ -30,6 +34,9 @@ if(FLEXID_NATIVE)
   add_compile_options(-march=native)
 endif()
 
+# The generated flexid/version.hpp (FLEXID_VERSION), public through flexid::model.
+configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/generated/include/flexid/version.hpp @ONLY)
+
 # Dependencies flow one way: datasets, model -> ident, control -> rig -> cli.
 add_subdirectory(model)
 add_subdirectory(datasets)
@@ -37,6 +44,24 @@ add_subdirectory(ident)
 add_subdirectory(control)
 add_subdirectory(rig)
 add_subdirectory(cli)
+
+# The CMake package: install(EXPORT) of the five libraries as flexid::NAME, flexidConfig.cmake
+# and its version file, the executable, and the shipped logs and scenario files.
+include(CMakePackageConfigHelpers)
+set(FLEXID_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/flexid)
+install(FILES ${PROJECT_BINARY_DIR}/generated/include/flexid/version.hpp
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/flexid)
+install(EXPORT flexidTargets NAMESPACE flexid:: DESTINATION ${FLEXID_INSTALL_CMAKEDIR})
+configure_package_config_file(cmake/flexidConfig.cmake.in ${PROJECT_BINARY_DIR}/flexidConfig.cmake
+  INSTALL_DESTINATION ${FLEXID_INSTALL_CMAKEDIR} PATH_VARS FLEXID_INSTALL_DATADIR)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/flexidConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/flexidConfig.cmake ${PROJECT_BINARY_DIR}/flexidConfigVersion.cmake
+  cmake/FlexidImportedTargets.cmake DESTINATION ${FLEXID_INSTALL_CMAKEDIR})
+install(DIRECTORY datasets/ DESTINATION ${FLEXID_INSTALL_DATADIR}/datasets
+  FILES_MATCHING PATTERN "*.csv" PATTERN "*.yaml"
+  PATTERN "src" EXCLUDE PATTERN "include" EXCLUDE)
+install(DIRECTORY scenarios/ DESTINATION ${FLEXID_INSTALL_DATADIR}/scenarios)
 
 if(BUILD_TESTING)
   enable_testing()

@@ -112,7 +112,7 @@ void joint_loop_options(const DesignArgs& a, const ident::DesignModel& dm,
   o.model_is_joint_loop = true;
   o.joint_kp = kp;
   o.joint_kv = kv;
-  o.rate_filter_s = control::rate_filter_time_constant_s(filter_hz, a.ts);
+  o.rate_filter_s = model::velocity_filter_time_constant_s(filter_hz, a.ts);
 }
 
 void read_task(DesignArgs& a) {
@@ -196,7 +196,7 @@ void run_design(DesignArgs a) {
                  "unstable-mode residual %.2g, table %zu samples\n",
                  d.plan.conditions, d.plan.condition_number, d.plan.monomial_condition_number,
                  d.plan.unstable_mode_residual, static_cast<size_t>(d.u_table.size()));
-    if (a.joint_input) std::fprintf(stderr, "joint PD: kp = %.4g N m/rad, kv = %.4g N m s/rad\n", d.joint_gains.kp, d.joint_gains.kv);
+    if (a.joint_input) std::fprintf(stderr, "joint PD: kp = %.4g N m/rad, kv = %.4g N m s/rad\n", d.joint_gains.kp_n_m_per_rad, d.joint_gains.kv_n_m_s_per_rad);
     c = d.controller;
     motion_end = a.tf;
     default_duration = a.tf + 2.0;

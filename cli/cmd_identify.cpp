@@ -128,13 +128,14 @@ datasets::ModelFile polynomial_model_file(const ident::PolynomialFit& fit, const
   f.prewarp_rad_s = a.prewarp;
   // A model of the joint loop carries the PD it was identified under (the log's controller).
   if (a.input == datasets::columns::kJointReference) {
-    const auto gain = [&](const std::string& key) {
-      const auto it = data.metadata.find("controller.gains." + key);
-      return it == data.metadata.end() ? NAN : std::strtod(it->second.c_str(), nullptr);
-    };
-    const double kp = gain("kp"), kv = gain("kv"), hz = gain("velocity_filter_hz");
-    if (std::isfinite(kp) && std::isfinite(kv)) {
-      f.joint_loop = datasets::JointLoopInfo{kp, kv, std::isfinite(hz) ? hz : 0.0};
+    std::optional<model::JointPdGains> loop;
+    try {
+      loop = datasets::recorded_joint_loop(data.metadata);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(a.log + ": " + e.what());
+    }
+    if (loop) {
+      f.joint_loop = *loop;
     } else {
       f.warnings.push_back("the log records no joint-PD gains: `flexid design inversion "
                            "--joint-input` will need --joint-kp and --joint-kv");

@@ -59,6 +59,17 @@ std::string self_executable() {
   return p.string();
 }
 
+// The shipped logs and scenario files: beside an installed executable (PREFIX/bin/flexid ->
+// PREFIX/share/flexid/NAME, from `cmake --install`), else the source tree this binary was built
+// from (a build tree). Never a path the user did not install or build.
+fs::path shipped_folder(const std::string& name) {
+  const fs::path installed =
+      fs::path(self_executable()).parent_path().parent_path() / FLEXID_INSTALL_DATADIR / name;
+  std::error_code ec;
+  if (fs::is_directory(installed, ec)) return installed;
+  return fs::path(FLEXID_SOURCE_DIR) / name;
+}
+
 // POSIX shell quoting for commands.sh: words of only safe characters as they are, everything
 // else in single quotes ('\'' for a quote), which the shell takes literally: backticks, $( ),
 // newlines, globs and all. (A list of dangerous characters missed backticks and newlines.)
@@ -186,9 +197,9 @@ std::string scenario_summary(const std::string& csv) {
 
 void run(const PipelineArgs& a) {
   const auto t_start = std::chrono::steady_clock::now();
-  const fs::path data = a.data.empty() ? fs::path(FLEXID_DATASETS_DIR) : fs::path(a.data);
+  const fs::path data = a.data.empty() ? shipped_folder("datasets") : fs::path(a.data);
   const fs::path scenario_file = a.scenarios.empty()
-                                     ? fs::path(FLEXID_SCENARIOS_DIR) / "seed-validation.yaml"
+                                     ? shipped_folder("scenarios") / "seed-validation.yaml"
                                      : fs::path(a.scenarios);
   const char* required[] = {"ist-step-identification.csv", "ist-step-validation.csv",
                             "ist-prbs.csv", "ist-joint-prbs-kp45.csv"};
@@ -374,12 +385,12 @@ const bool registered = register_command("pipeline", [](CLI::App& app) {
       "The main job: logs -> identified and validated models -> regenerated controllers -> runs "
       "on the rig -> reports and scenario summary");
   cmd->add_option("--data", args->data,
-                  "Folder with the identification logs (default: shipped datasets/)");
+                  "Folder with the identification logs (default: the shipped datasets, PREFIX/share/flexid/datasets when installed)");
   cmd->add_option("--backend", args->backend, "Rig backend: sim, sim:fast, udp://HOST:PORT")
       ->capture_default_str();
   cmd->add_option("--out", args->out, "Results folder")->capture_default_str();
   cmd->add_option("--scenarios", args->scenarios,
-                  "Scenario file (default: shipped scenarios/seed-validation.yaml)");
+                  "Scenario file (default: the shipped seed-validation.yaml, PREFIX/share/flexid/scenarios when installed)");
   cmd->add_option("--jobs", args->jobs, "Parallel scenario runs")->capture_default_str();
   cmd->add_flag("--force", args->force, "Replace the results in an existing --out folder");
   cmd->add_flag("--quick", args->quick, "Shorter rig runs (for tests)");

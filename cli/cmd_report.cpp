@@ -7,6 +7,7 @@
 #include "command.hpp"
 #include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
+#include "flexid/version.hpp"
 #include "log_options.hpp"
 #include "output_file.hpp"
 #include "report_html.hpp"

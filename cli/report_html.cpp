@@ -1,6 +1,7 @@
 #include "report_html.hpp"
 
 #include "flexid/datasets/sha256.hpp"
+#include "flexid/version.hpp"
 
 #include <algorithm>
 #include <array>

@@ -177,9 +177,10 @@ std::string build_model_report(const ModelReportOptions& o) {
     if (first.has_joint_reference_input() && first.joint_loop) {
       const model::LinearModel plant = link.state_space(
           {channel_for(out_col), model::OutputChannel::kHub});
-      control::JointPdGains g{first.joint_loop->kp_n_m_per_rad, first.joint_loop->kv_n_m_s_per_rad};
+      const model::JointPdGains& g = *first.joint_loop;
       physical = control::joint_closed_loop(plant, g).select({0}, {0});
-      physical_name += ", joint loop kp " + format_number(g.kp, 4) + ", kv " + format_number(g.kv, 4);
+      physical_name += ", joint loop kp " + format_number(g.kp_n_m_per_rad, 4) + ", kv " +
+                       format_number(g.kv_n_m_s_per_rad, 4);
     } else {
       physical = link.state_space({channel_for(out_col)});
     }

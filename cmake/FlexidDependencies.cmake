@@ -5,33 +5,9 @@ find_package(SUNDIALS 6.4 REQUIRED COMPONENTS cvodes nvecserial sunmatrixdense s
 find_package(CLI11 2.1 REQUIRED)
 find_package(Threads REQUIRED)
 
-# libopencv-core-dev ships no CMake config: find the library and headers ourselves and wrap
-# them in one imported target. OpenCV is used only for matrix/YAML file IO (cv::FileStorage).
-find_library(FLEXID_OPENCV_CORE_LIBRARY NAMES opencv_core REQUIRED)
-find_path(FLEXID_OPENCV_INCLUDE_DIR NAMES opencv2/core.hpp PATHS /usr/include/opencv4 REQUIRED)
-if(NOT TARGET flexid::opencv_core)
-  add_library(flexid::opencv_core UNKNOWN IMPORTED)
-  set_target_properties(flexid::opencv_core PROPERTIES
-    IMPORTED_LOCATION "${FLEXID_OPENCV_CORE_LIBRARY}"
-    INTERFACE_INCLUDE_DIRECTORIES "${FLEXID_OPENCV_INCLUDE_DIR}")
-endif()
-
-# libsodium (libsodium-dev): HMAC-SHA-256 of the authenticated rig protocol, its nonces and
-# keys, and the one SHA-256 of file provenance. Found through pkg-config, wrapped once.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(FLEXID_SODIUM REQUIRED IMPORTED_TARGET libsodium>=1.0.18)
-if(NOT TARGET flexid::sodium)
-  add_library(flexid::sodium INTERFACE IMPORTED)
-  target_link_libraries(flexid::sodium INTERFACE PkgConfig::FLEXID_SODIUM)
-endif()
-
-# libyaml (libyaml-dev): the YAML reader of every flexid document (datasets/yaml_io.hpp), in
-# place of OpenCV's parser, which hangs and crashes on crafted input.
-pkg_check_modules(FLEXID_LIBYAML REQUIRED IMPORTED_TARGET yaml-0.1>=0.2)
-if(NOT TARGET flexid::libyaml)
-  add_library(flexid::libyaml INTERFACE IMPORTED)
-  target_link_libraries(flexid::libyaml INTERFACE PkgConfig::FLEXID_LIBYAML)
-endif()
+# OpenCV core, libsodium and libyaml ship no CMake config: one file wraps each in an imported
+# target, used here and by the installed flexidConfig.cmake.
+include(FlexidImportedTargets)
 
 if(BUILD_TESTING)
   find_package(GTest REQUIRED)

@@ -1,20 +1,19 @@
 # flexid_add_library(NAME SOURCES ... DEPS ...) creates flexid_NAME with alias flexid::NAME,
-# public headers in NAME/include.
+# public headers in NAME/include; installed and exported as flexid::NAME (flexidConfig.cmake).
 function(flexid_add_library name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;PRIVATE_DEPS" ${ARGN})
-  if(ARG_SOURCES)
-    add_library(flexid_${name} ${ARG_SOURCES})
-    target_include_directories(flexid_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-    target_link_libraries(flexid_${name} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
-    target_compile_definitions(flexid_${name} PUBLIC FLEXID_VERSION="${PROJECT_VERSION}")
-  else()
-    # A folder whose sources have not landed yet is a header-only target.
-    add_library(flexid_${name} INTERFACE)
-    target_include_directories(flexid_${name} INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
-    target_link_libraries(flexid_${name} INTERFACE ${ARG_DEPS})
-    target_compile_definitions(flexid_${name} INTERFACE FLEXID_VERSION="${PROJECT_VERSION}")
-  endif()
+  add_library(flexid_${name} ${ARG_SOURCES})
+  target_include_directories(flexid_${name} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(flexid_${name} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+  set_target_properties(flexid_${name} PROPERTIES EXPORT_NAME ${name})
   add_library(flexid::${name} ALIAS flexid_${name})
+  install(TARGETS flexid_${name} EXPORT flexidTargets
+    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 endfunction()
 
 # flexid_add_test(NAME SOURCES ... DEPS ... [LABELS ...]) registers one GoogleTest binary; every

@@ -20,3 +20,10 @@ foreach(target rig_protocol rig_key_file log_import model_file documents scenari
   add_test(NAME fuzz_${target}_10_minutes COMMAND ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh ${target} 600)
   set_tests_properties(fuzz_${target}_10_minutes PROPERTIES LABELS fuzz TIMEOUT 1500 RUN_SERIAL ON)
 endforeach()
+
+# The CMake package (issue 18): install into a scratch prefix, build an out-of-tree project with
+# find_package(flexid), run it. Needs the whole build (it installs the flexid executable too).
+add_test(NAME Package.InstalledFlexidServesAnOutOfTreeFindPackageConsumer
+  COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+    -DWORK_DIR=${PROJECT_BINARY_DIR}/package-test -P ${CMAKE_CURRENT_SOURCE_DIR}/package/consumer_test.cmake)
+set_tests_properties(Package.InstalledFlexidServesAnOutOfTreeFindPackageConsumer PROPERTIES TIMEOUT 300)

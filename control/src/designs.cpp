@@ -214,6 +214,9 @@ class InversionController final : public Controller {
         d_.y.size() != d_.u.size()) {
       throw std::invalid_argument("inversion controller: tables must be non-empty and equally long");
     }
+    // The one joint loop; the file keeps the filter as its time constant (rate_filter_s).
+    loop_ = model::JointPdLoop(
+        {d_.kp, d_.kv, model::velocity_filter_hz_for_time_constant(d_.rate_filter_s, d_.ts)}, d_.ts);
   }
   std::string type() const override { return "inversion"; }
   std::string description() const override {
@@ -225,29 +228,28 @@ class InversionController final : public Controller {
   }
   double sample_period_s() const override { return d_.ts; }
   struct Ws : Workspace {
-    double last_theta = 0, rate = 0;
+    model::JointPdState joint;
   };
   std::unique_ptr<Workspace> make_workspace() const override { return std::make_unique<Ws>(); }
   void reset(const Measurement& m, Workspace& w) const override {
     auto& ws = static_cast<Ws&>(w);
-    ws.last_theta = m.joint_angle_rad;
-    ws.rate = 0;
+    loop_.reset(ws.joint, m.joint_angle_rad);
     ws.ticks = 0;
   }
   double update(const Measurement& m, Workspace& w) const override {
     auto& ws = static_cast<Ws&>(w);
-    const double alpha = d_.ts / (d_.rate_filter_s + d_.ts);
-    if (ws.ticks > 0) ws.rate += alpha * ((m.joint_angle_rad - ws.last_theta) / d_.ts - ws.rate);
-    ws.last_theta = m.joint_angle_rad;
+    // The velocity estimate starts at the first update's angle.
+    if (ws.ticks == 0) loop_.reset(ws.joint, m.joint_angle_rad);
     const long n = d_.u.size();
     long k = std::lround(m.time_s / d_.ts);
     k = std::clamp(k, 0L, n - 1);
     ++ws.ticks;
     ws.reference_m = d_.y(k);
     ws.joint_reference_rad = d_.theta(k);
-    if (d_.joint_input) return d_.kp * (d_.theta(k) - m.joint_angle_rad) - d_.kv * ws.rate;
-    return d_.u(k) + d_.kp * (d_.theta(k) - m.joint_angle_rad) +
-           d_.kv * (d_.theta_rate(k) - ws.rate);
+    // Joint input: the rig's PD of seed eq. 3.22 (no rate feedforward); torque input: u_ff plus
+    // the PD on the planned angle and its rate.
+    if (d_.joint_input) return loop_.update(ws.joint, m.joint_angle_rad, d_.theta(k));
+    return d_.u(k) + loop_.update(ws.joint, m.joint_angle_rad, d_.theta(k), d_.theta_rate(k));
   }
   void save(RecordWriter& out) const override {
     out.text("type", type());
@@ -292,6 +294,7 @@ class InversionController final : public Controller {
 
  private:
   Data d_;
+  model::JointPdLoop loop_;
 };
 
 }  // namespace
@@ -322,32 +325,23 @@ double rigid_inertia_from_model(const model::LinearModel& m) {
   return c2;
 }
 
-double rate_filter_time_constant_s(double velocity_filter_hz, double sample_period_s) {
-  if (!(velocity_filter_hz >= 0) || !(sample_period_s > 0)) {
-    throw std::invalid_argument("rate_filter_time_constant_s: needs f >= 0 Hz and Ts > 0 s");
-  }
-  if (velocity_filter_hz == 0.0) return 0.0;
-  const double a = std::exp(-2.0 * M_PI * velocity_filter_hz * sample_period_s);
-  return sample_period_s * a / (1.0 - a);  // Ts / (tau + Ts) = 1 - a
-}
-
-JointPdGains joint_pd_by_pole_placement(double j, double p) {
+model::JointPdGains joint_pd_by_pole_placement(double j, double p) {
   if (!(j > 0) || !(p < 0) || !std::isfinite(j) || !std::isfinite(p)) {
     throw std::invalid_argument("joint_pd_by_pole_placement: needs inertia > 0 and pole < 0, got " +
                                 std::to_string(j) + ", " + std::to_string(p));
   }
-  return {j * p * p, -2.0 * j * p};
+  return {j * p * p, -2.0 * j * p, 0.0};
 }
 
-model::LinearModel joint_closed_loop(const model::LinearModel& plant, JointPdGains g) {
+model::LinearModel joint_closed_loop(const model::LinearModel& plant, const model::JointPdGains& g) {
   const int hub = require_output(plant, "hub", "joint_closed_loop");
   const Eigen::RowVectorXd ch = plant.c().row(hub);
   if (std::abs(ch.dot(plant.b().col(0))) > 1e-12 * (ch.norm() * plant.b().norm())) {
     throw std::domain_error("joint_closed_loop: theta must not depend directly on the torque");
   }
-  const Eigen::RowVectorXd f = g.kp * ch + g.kv * ch * plant.a();
+  const Eigen::RowVectorXd f = g.kp_n_m_per_rad * ch + g.kv_n_m_s_per_rad * ch * plant.a();
   const Eigen::MatrixXd a = plant.a() - plant.b().col(0) * f;
-  model::LinearModel out(a, plant.b().col(0) * g.kp, plant.c(), plant.d().col(0) * 0.0);
+  model::LinearModel out(a, plant.b().col(0) * g.kp_n_m_per_rad, plant.c(), plant.d().col(0) * 0.0);
   out.output_names = plant.output_names;
   out.state_names = plant.state_names;
   out.exact_structure = plant.exact_structure;  // only the velocity rows changed
@@ -421,18 +415,18 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
           "design_inversion: a joint-loop model runs under the PD gains it was identified with "
           "(joint_kp > 0, joint_kv >= 0)");
     }
-    out.joint_gains = {o.joint_kp, o.joint_kv};
+    out.joint_gains = {o.joint_kp, o.joint_kv, 0.0};
     out.planned_model = plant;
     d.kp = o.joint_kp;
     d.kv = o.joint_kv;
   } else if (o.joint_input) {
     if (hub < 0) throw std::domain_error("design_inversion: joint-angle input needs a 'hub' output");
-    out.joint_gains = o.joint_kp > 0 ? JointPdGains{o.joint_kp, o.joint_kv}
+    out.joint_gains = o.joint_kp > 0 ? model::JointPdGains{o.joint_kp, o.joint_kv, 0.0}
                                      : joint_pd_by_pole_placement(rigid_inertia_from_model(plant),
                                                                   o.joint_pole_rad_s);
     out.planned_model = joint_closed_loop(plant, out.joint_gains);
-    d.kp = out.joint_gains.kp;
-    d.kv = out.joint_gains.kv;
+    d.kp = out.joint_gains.kp_n_m_per_rad;
+    d.kv = out.joint_gains.kv_n_m_s_per_rad;
   } else {
     if (hub < 0 && (o.kp != 0 || o.kv != 0) && !(o.rigid_radius_m > 0.0)) {
       throw std::domain_error(

@@ -36,6 +36,11 @@ ExperimentSummary run_experiment(const ExperimentOptions& o, const std::string& 
   if (o.velocity_filter_hz < 0.0) throw std::invalid_argument("velocity filter must be >= 0 Hz");
   const Excitation e = Excitation::parse(o.input);
   const bool joint = e.target() == ExcitationTarget::kJointReference;
+  // The one joint loop (model/joint_loop.hpp): the spec's gains, this experiment's filter.
+  model::JointPdGains loop_gains = e.joint_pd();
+  loop_gains.velocity_filter_hz = o.velocity_filter_hz;
+  const model::JointPdLoop pd = joint ? model::JointPdLoop(loop_gains, o.sample_period_s) : model::JointPdLoop();
+  model::JointPdState pd_state;
 
   model::SimulatorOptions so;
   so.elements = o.elements;
@@ -70,14 +75,12 @@ ExperimentSummary run_experiment(const ExperimentOptions& o, const std::string& 
     meta.controller.description =
         "tau = kp (joint_ref - joint_angle) - kv * velocity estimate (seed eq. 3.22); the "
         "estimate is the encoder's backward difference through a first-order low-pass";
-    meta.controller.gains = {{"kp", e.joint_pd().kp_n_m_per_rad},
-                             {"kv", e.joint_pd().kv_n_m_s_per_rad},
-                             {"velocity_filter_hz", o.velocity_filter_hz}};
+    meta.controller.gains = joint_loop_gains(loop_gains);
   } else {
     meta.controller.type = "none";
     meta.controller.description = "open-loop torque";
   }
-  meta.extra["simulator"] = "nonlinear, CVODES, torque held over each sample period";
+  meta.extra["simulator"] = "nonlinear, torque held over each sample period";
 
   const auto t_start = std::chrono::steady_clock::now();
   LogWriter log(log_path, meta, writer);
@@ -86,12 +89,6 @@ ExperimentSummary run_experiment(const ExperimentOptions& o, const std::string& 
   std::vector<double> row(meta.columns.size());
   model::SensorReading reading;
   ExperimentSummary summary;
-  // Velocity filter: y_k = a y_{k-1} + (1 - a) (theta_k - theta_{k-1}) / Ts (exact
-  // discretization of a first-order low-pass with the given cutoff).
-  const double a = o.velocity_filter_hz > 0.0
-                       ? std::exp(-2.0 * std::numbers::pi * o.velocity_filter_hz * o.sample_period_s)
-                       : 0.0;
-  double velocity = 0.0, prev_angle = 0.0;
   long next_report = 0;
   for (long k = 0; k < n; ++k) {
     // Sample instants on a nanosecond grid so the log's time column reads as round numbers.
@@ -100,12 +97,8 @@ ExperimentSummary run_experiment(const ExperimentOptions& o, const std::string& 
     double command = 0.0, reference = 0.0;
     if (joint) {
       reference = e.value(t);
-      if (k > 0) {
-        velocity = a * velocity + (1.0 - a) * (reading.encoder_angle_rad - prev_angle) / o.sample_period_s;
-      }
-      prev_angle = reading.encoder_angle_rad;
-      command = e.joint_pd().kp_n_m_per_rad * (reference - reading.encoder_angle_rad) -
-                e.joint_pd().kv_n_m_s_per_rad * velocity;
+      if (k == 0) pd.reset(pd_state, reading.encoder_angle_rad);
+      command = pd.update(pd_state, reading.encoder_angle_rad, reference);
     } else {
       command = e.value(t);
     }
@@ -116,7 +109,7 @@ ExperimentSummary run_experiment(const ExperimentOptions& o, const std::string& 
     row[j++] = applied;
     if (joint) {
       row[j++] = reference;
-      row[j++] = velocity;
+      row[j++] = pd_state.velocity_rad_s;
     }
     row[j++] = reading.encoder_angle_rad;
     for (std::size_t g = 0; g < ng; ++g) {

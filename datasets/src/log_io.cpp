@@ -18,9 +18,40 @@
 #include "file_util.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
+#include "flexid/version.hpp"
 #include "line_reader.hpp"
 
 namespace flexid::datasets {
+
+std::map<std::string, double> joint_loop_gains(const model::JointPdGains& g) {
+  return {{"kp", g.kp_n_m_per_rad}, {"kv", g.kv_n_m_s_per_rad}, {"velocity_filter_hz", g.velocity_filter_hz}};
+}
+
+std::optional<model::JointPdGains> recorded_joint_loop(
+    const std::map<std::string, std::string>& metadata) {
+  const auto value = [&](const char* key, bool& present) {
+    const auto it = metadata.find(std::string("controller.gains.") + key);
+    present = it != metadata.end();
+    if (!present) return 0.0;
+    double v = 0.0;
+    const char* b = it->second.data();
+    const char* e = b + it->second.size();
+    const auto r = std::from_chars(b, e, v);
+    if (r.ec != std::errc() || r.ptr != e || !std::isfinite(v)) {
+      throw std::invalid_argument("controller.gains." + std::string(key) + ": expected a number, got '" +
+                                  it->second + "'");
+    }
+    return v;
+  };
+  bool has_kp = false, has_kv = false, has_filter = false;
+  model::JointPdGains g;
+  g.kp_n_m_per_rad = value("kp", has_kp);
+  g.kv_n_m_s_per_rad = value("kv", has_kv);
+  g.velocity_filter_hz = value("velocity_filter_hz", has_filter);
+  if (!has_kp || !has_kv) return std::nullopt;
+  (void)model::JointPdLoop(g, 1.0);  // throws naming the gain that is not valid
+  return g;
+}
 namespace {
 
 constexpr int kFormatVersion = 1;

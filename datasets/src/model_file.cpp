@@ -11,6 +11,7 @@
 #include "flexid/datasets/dataset.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/params_io.hpp"
+#include "flexid/version.hpp"
 
 namespace flexid::datasets {
 namespace {
@@ -339,7 +340,7 @@ void check_model_file(const ModelFile& m, const std::string& where) {
     }
   }
   if (m.joint_loop) {
-    const JointLoopInfo& j = *m.joint_loop;
+    const model::JointPdGains& j = *m.joint_loop;
     if (!(j.kp_n_m_per_rad > 0) || !std::isfinite(j.kp_n_m_per_rad))
       fail("joint_loop.kp", "expected > 0 N m/rad");
     if (!(j.kv_n_m_s_per_rad >= 0) || !std::isfinite(j.kv_n_m_s_per_rad))
@@ -528,7 +529,7 @@ ModelFile read_model_file(const YamlReader& doc) {
     if (j.has("type") && j.text("type") != "joint-pd") {
       bad(j.where("type"), "expected joint-pd, got '" + j.text("type") + "'");
     }
-    JointLoopInfo info;
+    model::JointPdGains info;
     info.kp_n_m_per_rad = j.number("kp");
     info.kv_n_m_s_per_rad = j.number("kv");
     info.velocity_filter_hz = j.has("velocity_filter_hz") ? j.number("velocity_filter_hz") : 0.0;

@@ -10,13 +10,16 @@
 #include <map>
 #include <mutex>
 #include <numbers>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
 
 #include <ceres/ceres.h>
 
+#include "flexid/datasets/log_io.hpp"
 #include "flexid/model/flexible_link.hpp"
+#include "flexid/model/joint_loop.hpp"
 #include "flexid/model/simulator.hpp"
 #include "ceres_support.hpp"
 
@@ -264,7 +267,7 @@ struct PreparedLog {
   double ts = 0.0;
   bool pd = false;
   Eigen::VectorXd input;  // applied torque [N m] or joint reference [rad]
-  double kp = 0.0, kv = 0.0, filter_a = 0.0;
+  model::JointPdLoop loop;  // the PD joint loop of a joint-pd log (model/joint_loop.hpp)
   double half_count = 0.0;
   bool exact_encoder = false;
   double theta0 = 0.0;
@@ -303,17 +306,26 @@ PreparedLog prepare(const RefineLog& in, const model::PhysicalParams& p, int ind
   if (L.pd) {
     need(datasets::columns::kJointReference, "the PD joint loop is driven by the reference");
     L.input = d.column(datasets::columns::kJointReference);
-    L.kp = std::isnan(in.kp_n_m_per_rad) ? metadata_number(d, "controller.gains.kp", kInf) : in.kp_n_m_per_rad;
-    L.kv = std::isnan(in.kv_n_m_s_per_rad) ? metadata_number(d, "controller.gains.kv", kInf) : in.kv_n_m_s_per_rad;
-    if (!std::isfinite(L.kp) || !std::isfinite(L.kv)) {
+    std::optional<model::JointPdGains> recorded;
+    try {
+      recorded = datasets::recorded_joint_loop(d.metadata);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument("refine: log '" + L.name + "': " + e.what());
+    }
+    model::JointPdGains g = recorded.value_or(model::JointPdGains{kInf, kInf, 0.0});
+    if (!std::isnan(in.kp_n_m_per_rad)) g.kp_n_m_per_rad = in.kp_n_m_per_rad;
+    if (!std::isnan(in.kv_n_m_s_per_rad)) g.kv_n_m_s_per_rad = in.kv_n_m_s_per_rad;
+    if (!std::isnan(in.velocity_filter_hz)) g.velocity_filter_hz = in.velocity_filter_hz;
+    if (!std::isfinite(g.kp_n_m_per_rad) || !std::isfinite(g.kv_n_m_s_per_rad)) {
       throw std::invalid_argument("refine: log '" + L.name +
                                   "' is a joint-pd experiment without PD gains (metadata "
                                   "controller.gains.kp/kv, or set RefineLog::kp/kv)");
     }
-    const double fc = std::isnan(in.velocity_filter_hz)
-                          ? metadata_number(d, "controller.gains.velocity_filter_hz", 0.0)
-                          : in.velocity_filter_hz;
-    L.filter_a = fc > 0.0 ? std::exp(-2.0 * std::numbers::pi * fc * L.ts) : 0.0;
+    try {
+      L.loop = model::JointPdLoop(g, L.ts);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument("refine: log '" + L.name + "': " + e.what());
+    }
   } else if (d.has(datasets::columns::kTorque)) {
     L.input = d.column(datasets::columns::kTorque);
   } else {
@@ -418,7 +430,7 @@ void simulate_prepared(const model::PhysicalParams& p_in, const RefineCalibratio
     }
   }
   out.resize(L.n, nc);
-  double velocity = 0.0, prev = 0.0;
+  model::JointPdState pd;
   const double quantum = 2.0 * L.half_count;
   auto encoder = [&](double theta) {
     return L.exact_encoder ? std::floor(theta / quantum) * quantum : theta - L.half_count;
@@ -432,9 +444,8 @@ void simulate_prepared(const model::PhysicalParams& p_in, const RefineCalibratio
     double applied = L.input(k);
     if (L.pd) {
       const double enc = encoder(q(0));
-      if (k > 0) velocity = L.filter_a * velocity + (1.0 - L.filter_a) * (enc - prev) / L.ts;
-      prev = enc;
-      applied = std::clamp(L.kp * (L.input(k) - enc) - L.kv * velocity, -limit, limit);
+      if (k == 0) L.loop.reset(pd, enc);
+      applied = std::clamp(L.loop.update(pd, enc, L.input(k)), -limit, limit);
     }
     sim.step(cal.torque_gain * applied);
   }

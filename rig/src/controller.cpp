@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "flexid/control/controller.hpp"
+#include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 
 namespace flexid::rig {
@@ -25,42 +26,49 @@ double OpenLoopController::update(const SensorSample&, double t_s) {
   return t_s < delay_s_ ? 0.0 : e_.value(t_s - delay_s_);
 }
 
-JointPdController::JointPdController(datasets::Excitation reference, double kp, double kv,
-                                     double period_s, double filter_s)
-    : r_(std::move(reference)), kp_(kp), kv_(kv), period_s_(period_s), filter_s_(filter_s) {
-  if (!(kp >= 0.0) || !(kv >= 0.0) || !(filter_s >= 0.0)) {
-    throw std::invalid_argument("joint-pd: kp, kv and filter time must be >= 0");
-  }
-}
+JointPdController::JointPdController(datasets::Excitation reference, const model::JointPdGains& gains,
+                                     double period_s)
+    : r_(std::move(reference)), loop_(gains, period_s) {}
 
 std::string JointPdController::description() const {
-  std::ostringstream s;
-  s << "joint PD kp=" << kp_ << " N m/rad, kv=" << kv_ << " N m s/rad, reference " << r_.spec();
-  return s.str();
+  return "joint PD " + loop_.describe() + ", reference " + r_.spec();
+}
+
+std::map<std::string, double> JointPdController::gains() const {
+  return datasets::joint_loop_gains(loop_.gains());
 }
 
 void JointPdController::start(const SensorSample& s) {
   theta0_ = s.joint_angle_rad;
-  last_theta_ = s.joint_angle_rad;
-  rate_ = 0.0;
+  loop_.reset(state_, s.joint_angle_rad);
   reference_ = theta0_;
 }
 
 double JointPdController::update(const SensorSample& s, double t_s) {
-  const double raw_rate = (s.joint_angle_rad - last_theta_) / period_s_;
-  last_theta_ = s.joint_angle_rad;
-  const double a = filter_s_ > 0.0 ? period_s_ / (filter_s_ + period_s_) : 1.0;
-  rate_ += a * (raw_rate - rate_);
   reference_ = theta0_ + r_.value(t_s);
-  return kp_ * (reference_ - s.joint_angle_rad) - kv_ * rate_;
+  return loop_.update(state_, s.joint_angle_rad, reference_);
 }
+
+namespace {
+
+// The rig's joint loop: the given gains with the rig's velocity filter (time constant
+// rate_filter_s, JointPdController::kDefaultRateFilterS unless a file says otherwise).
+model::JointPdGains rig_joint_loop(double kp, double kv, double period_s, double rate_filter_s) {
+  return {kp, kv, model::velocity_filter_hz_for_time_constant(rate_filter_s, period_s)};
+}
+
+}  // namespace
 
 std::unique_ptr<RigController> make_excitation_controller(const std::string& spec,
                                                           double period_s) {
   datasets::Excitation e = datasets::Excitation::parse(spec);
   if (e.target() == datasets::ExcitationTarget::kJointReference) {
     const auto g = e.joint_pd();
-    return std::make_unique<JointPdController>(e, g.kp_n_m_per_rad, g.kv_n_m_s_per_rad, period_s);
+    return std::make_unique<JointPdController>(
+        e,
+        rig_joint_loop(g.kp_n_m_per_rad, g.kv_n_m_s_per_rad, period_s,
+                       JointPdController::kDefaultRateFilterS),
+        period_s);
   }
   return std::make_unique<OpenLoopController>(e, period_s);
 }
@@ -118,10 +126,15 @@ std::unique_ptr<RigController> load_controller(const std::string& path, double p
   }
   if (type == "joint-pd") {
     const std::string ref = doc.has("reference") ? doc.text("reference") : "zero";
-    return std::make_unique<JointPdController>(datasets::Excitation::parse(ref),
-                                               doc.number("kp"), doc.number("kv"), period_s,
-                                               doc.has("rate_filter_s") ? doc.number("rate_filter_s")
-                                                                        : 0.002);
+    const double filter_s = doc.has("rate_filter_s") ? doc.number("rate_filter_s")
+                                                     : JointPdController::kDefaultRateFilterS;
+    try {
+      return std::make_unique<JointPdController>(
+          datasets::Excitation::parse(ref),
+          rig_joint_loop(doc.number("kp"), doc.number("kv"), period_s, filter_s), period_s);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(path + ": " + e.what());
+    }
   }
   // Everything else is a designed controller (`flexid design ...`).
   std::unique_ptr<control::Controller> c =

@@ -138,6 +138,7 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   meta.columns = names;
   meta.controller.type = controller.type();
   meta.controller.description = controller.description();
+  meta.controller.gains = controller.gains();
   meta.extra["rig_backend"] = backend.describe();
   meta.extra["rig_limits_torque_n_m"] = fmt(o.limits.torque_limit_n_m);
   meta.extra["rig_limits_torque_rate_n_m_per_s"] = fmt(o.limits.torque_rate_limit_n_m_per_s);

@@ -293,7 +293,7 @@ std::shared_ptr<const control::Controller> design(const ScenarioFile& f,
     o.model_is_joint_loop = true;
     o.joint_kp = j.kp_n_m_per_rad;
     o.joint_kv = j.kv_n_m_s_per_rad;
-    o.rate_filter_s = control::rate_filter_time_constant_s(j.velocity_filter_hz, o.sample_period_s);
+    o.rate_filter_s = model::velocity_filter_time_constant_s(j.velocity_filter_hz, o.sample_period_s);
   }
   return control::design_inversion(plant, o).controller;
 }

@@ -35,7 +35,7 @@ model::LinearModel true_joint_loop(double kp, double kv) {
   const model::FlexibleLinkModel link(model::preset("ist-rig"), 1);
   const model::LinearModel plant =
       link.state_space({model::OutputChannel::kTip, model::OutputChannel::kHub});
-  return control::joint_closed_loop(plant, {kp, kv}).select({0}, {0});
+  return control::joint_closed_loop(plant, {kp, kv, 0.0}).select({0}, {0});
 }
 
 // A PRBS joint-reference experiment on the true closed loop at 1 kHz, with tip noise, written
@@ -144,7 +144,7 @@ TEST(ModelChain, JointLoopModelIdentifiedFromItsLogGivesAnInversionThatTracksThe
     f.sample_period_s = 1e-3;
     f.inputs = {"joint_ref_rad"};
     f.outputs = {"tip_m"};
-    f.joint_loop = datasets::JointLoopInfo{kp, kv, 0.0};
+    f.joint_loop = model::JointPdGains{kp, kv, 0.0};
     datasets::save_model_file(dir.file("exact.yaml"), f);
   }
   const auto [track, after] =

@@ -1,12 +1,18 @@
 // End-to-end: flexid refine on the shipped IST logs writes parameters that flexid model and
 // flexid simulate read back; bad input is a usage error.
+#include <cmath>
 #include <filesystem>
 #include <string>
+
+#include <Eigen/Dense>
 
 #include <gtest/gtest.h>
 
 #include "cli_runner.hpp"
+#include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/params_io.hpp"
+#include "flexid/model/joint_loop.hpp"
+#include "flexid/model/params.hpp"
 
 namespace {
 
@@ -36,6 +42,54 @@ TEST(RefineCommand, RefinesShippedStepAndPrbsLogsAndWritesParametersModelReadsBa
   const auto again = run_flexid("refine datasets/ist-prbs.csv --free EI --quiet --out " + out);
   EXPECT_EQ(again.exit_code, 2) << again.output;
   EXPECT_NE(again.output.find("--force"), std::string::npos);
+}
+
+// A joint-PD experiment run by the rig loop records its loop (kp, kv and the velocity filter) as
+// typed gains: replaying model::JointPdLoop with them on the logged angle and reference gives
+// the logged command exactly, and refine accepts the log and moves a hub inertia 25 % off to the
+// simulated rig's. (Before the loop had one owner the rig recorded no gains and refine refused
+// the log.) Torque and rate limits are opened so the loop stays linear; what is left of the
+// error is refine's mean-corrected encoder inside the loop against the rig's quantized one.
+TEST(RefineCommand, RefinesAJointPdLogFromRigExciteWithTheLoopItRecorded) {
+  TempDir dir;
+  const std::string log = (dir.path() / "joint.csv").string();
+  const auto run = run_flexid(
+      "rig excite --backend sim:fast --no-realtime --preset ist-rig --rate-limit 1e6 "
+      "--torque-limit 10 --input joint-prbs:amplitude=0.01,bits=9,hold=0.05,kp=20,kv=0.5 "
+      "--duration 2 --out " + log);
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const auto meta = flexid::datasets::read_log_metadata((dir.path() / "joint.yaml").string());
+  EXPECT_EQ(meta.controller.type, "joint-pd");
+  ASSERT_EQ(meta.controller.gains.count("kp"), 1u);
+  EXPECT_EQ(meta.controller.gains.at("kp"), 20.0);
+  EXPECT_EQ(meta.controller.gains.at("kv"), 0.5);
+  // The rig's 2 ms rate filter at 1 kHz: pole 2/3, ln(1.5) / (2 pi 1 ms) = 64.53 Hz.
+  const double hz = meta.controller.gains.at("velocity_filter_hz");
+  EXPECT_NEAR(hz, std::log(1.5) / (2e-3 * M_PI), 1e-9);
+
+  const flexid::datasets::Dataset d = flexid::datasets::read_log(log);
+  const flexid::model::JointPdLoop loop({20.0, 0.5, hz}, d.sample_period_s());
+  const Eigen::VectorXd theta = d.column("joint_angle_rad"), ref = d.column("joint_ref_rad"),
+                        cmd = d.column("torque_cmd_Nm");
+  flexid::model::JointPdState state;
+  loop.reset(state, theta(0));
+  double worst = 0.0;
+  const int pd_rows = d.samples() - 60;  // before the ramp to zero at the end of the run
+  for (int k = 0; k < pd_rows; ++k) {
+    worst = std::max(worst, std::abs(loop.update(state, theta(k), ref(k)) - cmd(k)));
+  }
+  EXPECT_LT(worst, 1e-12) << "the logged command is not the recorded loop's";
+
+  flexid::model::PhysicalParams start = flexid::model::preset("ist-rig");
+  const double true_hub = start.hub_inertia_kg_m2;
+  start.hub_inertia_kg_m2 *= 1.25;
+  const std::string start_file = (dir.path() / "start.yaml").string();
+  flexid::datasets::save_params(start_file, start);
+  const std::string out = (dir.path() / "refined.yaml").string();
+  const auto r = run_flexid("refine " + log + " --params " + start_file +
+                            " --free hub_inertia --quiet --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NEAR(flexid::datasets::load_params(out).hub_inertia_kg_m2 / true_hub, 1.0, 0.02) << r.output;
 }
 
 TEST(RefineCommand, UnknownParameterNameIsAUsageErrorNamingTheKnownOnes) {

@@ -13,6 +13,7 @@
 #include "cli_runner.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
+#include "flexid/version.hpp"
 
 namespace {
 

@@ -77,11 +77,11 @@ TEST(JointLoop, PolePlacementWithCorrectRigidInertia) {
   const model::LinearModel g = ist_model();
   const double j = rigid_inertia_from_model(g);
   EXPECT_NEAR(j, model::preset("ist").rigid_inertia_kg_m2(), 1e-6 * j);
-  const JointPdGains k = joint_pd_by_pole_placement(j, -50.0);
-  EXPECT_NEAR(k.kp, j * 2500.0, 1e-12);
-  EXPECT_NEAR(k.kv, 100.0 * j, 1e-12);
+  const model::JointPdGains k = joint_pd_by_pole_placement(j, -50.0);
+  EXPECT_NEAR(k.kp_n_m_per_rad, j * 2500.0, 1e-12);
+  EXPECT_NEAR(k.kv_n_m_s_per_rad, 100.0 * j, 1e-12);
   // The rigid closed loop J s^2 + kv s + kp has the double pole at -50.
-  const double disc = k.kv * k.kv - 4 * j * k.kp;
+  const double disc = k.kv_n_m_s_per_rad * k.kv_n_m_s_per_rad - 4 * j * k.kp_n_m_per_rad;
   EXPECT_NEAR(disc, 0.0, 1e-12);
   // theta_r -> tip keeps the plant's zeros and is stable.
   const model::LinearModel cl = joint_closed_loop(g, k);

@@ -32,7 +32,7 @@ ModelFile polynomial_file() {
   f.sample_period_s = 1e-3;
   f.inputs = {"joint_ref_rad"};
   f.outputs = {"tip_m"};
-  f.joint_loop = JointLoopInfo{45.0, 1.0, 200.0};
+  f.joint_loop = model::JointPdGains{45.0, 1.0, 200.0};
   f.logs = {"run.csv"};
   f.estimation_range_s = {{0.0, 3.5}};
   f.validation_range_s = {{3.5, 5.1}};

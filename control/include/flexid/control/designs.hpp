@@ -20,6 +20,7 @@
 
 #include "flexid/control/controller.hpp"
 #include "flexid/control/stable_inversion.hpp"
+#include "flexid/model/joint_loop.hpp"
 #include "flexid/model/linear_model.hpp"
 
 namespace flexid::model {
@@ -38,20 +39,12 @@ double rigid_inertia_from_model(const model::LinearModel& m);
 
 /// Gains of tau = kp (theta_r - theta) - kv theta' (seed eq. 3.22) placing the rigid closed
 /// loop J s^2 + kv s + kp at a double pole p < 0 (seed eqs. 3.25-3.28): kv = -2 J p, kp = J p^2.
-struct JointPdGains {
-  double kp = 0, kv = 0;
-};
-JointPdGains joint_pd_by_pole_placement(double rigid_inertia_kg_m2, double pole_rad_s);
-
-/// Time constant tau of the controllers' encoder-rate filter (v += Ts/(tau + Ts) (diff - v)) that
-/// makes it the same discrete filter as a first-order low-pass of corner velocity_filter_hz
-/// sampled at Ts (v = a v + (1 - a) diff, a = exp(-2 pi f Ts): the joint PD of logged
-/// experiments, datasets/experiment.hpp). 0 Hz (no filter) gives 0.
-double rate_filter_time_constant_s(double velocity_filter_hz, double sample_period_s);
+/// (The velocity filter is left at 0 Hz: the caller's, model/joint_loop.hpp.)
+model::JointPdGains joint_pd_by_pole_placement(double rigid_inertia_kg_m2, double pole_rad_s);
 
 /// theta_r -> outputs of the plant closed by tau = kp (theta_r - theta) - kv theta'
 /// (seed eq. 3.23 kind). Needs the "hub" output and C_hub B = 0.
-model::LinearModel joint_closed_loop(const model::LinearModel& plant, JointPdGains gains);
+model::LinearModel joint_closed_loop(const model::LinearModel& plant, const model::JointPdGains& gains);
 
 struct ObserverOptions {
   double torque_noise_n_m = 0.05;        ///< Process noise on the input channel (std).
@@ -97,7 +90,9 @@ struct InversionDesignOptions {
   /// exact wherever the beam is at rest (t = 0, after tf) and within the deflection in between;
   /// 0: such a model needs kp = kv = 0.
   double rigid_radius_m = 0.0;
-  double rate_filter_s = 0.002;  ///< Encoder-rate filter time constant.
+  /// Encoder-rate filter time constant tau: the joint loop's velocity filter at the corner
+  /// model::velocity_filter_hz_for_time_constant(tau, Ts) (model/joint_loop.hpp).
+  double rate_filter_s = 0.002;
   /// Tables run to max(settle time, tf) + this.
   double tail_s = 0.5;
 };
@@ -106,7 +101,7 @@ struct InversionDesign {
   InversionPlan plan;
   model::LinearModel model;          ///< The design model (tip output first).
   model::LinearModel planned_model;  ///< What was inverted: plant or joint closed loop.
-  JointPdGains joint_gains;          ///< Joint-input variant only.
+  model::JointPdGains joint_gains;   ///< Joint-input variant only.
   Eigen::VectorXd u_table, theta_table, theta_rate_table, y_table;
   std::shared_ptr<const Controller> controller;
 };

@@ -15,6 +15,8 @@
 #include <string_view>
 #include <vector>
 
+#include "flexid/model/joint_loop.hpp"
+
 namespace flexid::datasets {
 
 enum class ExcitationTarget {
@@ -22,12 +24,6 @@ enum class ExcitationTarget {
   kJointReference,  ///< value() is the joint-angle reference in rad.
 };
 
-/// Gains of the joint PD loop tau = kp (theta_r - theta) - kv theta_dot (seed eq. 3.22); the
-/// defaults are the experimental gains of seed ch. 5.
-struct JointPdGains {
-  double kp_n_m_per_rad = 600.0;
-  double kv_n_m_s_per_rad = 8.0;
-};
 
 class Excitation {
  public:
@@ -42,7 +38,10 @@ class Excitation {
   /// Canonical spec with every parameter, defaults included (recorded in log metadata).
   const std::string& spec() const { return spec_; }
   /// PD gains for joint references (defaults when not given in the spec).
-  const JointPdGains& joint_pd() const { return pd_; }
+  /// Gains of the joint PD loop a joint-* signal runs under (model/joint_loop.hpp): the spec's kp
+  /// and kv (defaults 600 and 8, the experimental gains of seed ch. 5); velocity_filter_hz is 0
+  /// here, since the filter belongs to the experiment or the rig, not to the spec.
+  const model::JointPdGains& joint_pd() const { return pd_; }
   /// Largest |value| over the signal (exact for all kinds; multisine: within 0.2 %).
   double peak() const { return peak_; }
 
@@ -52,7 +51,7 @@ class Excitation {
   std::shared_ptr<const Signal> signal_;
   ExcitationTarget target_ = ExcitationTarget::kTorque;
   std::string kind_, spec_;
-  JointPdGains pd_;
+  model::JointPdGains pd_;
   double peak_ = 0.0;
 };
 

@@ -11,6 +11,7 @@
 // as data. read_log() is the convenience that returns a Dataset.
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <memory>
 #include <span>
 #include <string>
@@ -20,7 +21,9 @@
 #include <Eigen/Dense>
 
 #include "flexid/datasets/dataset.hpp"
+#include "flexid/model/joint_loop.hpp"
 #include "flexid/model/params.hpp"
+#include "flexid/version.hpp"
 
 namespace flexid::datasets {
 
@@ -52,6 +55,16 @@ struct ControllerInfo {
   std::string description;
   std::map<std::string, double> gains;  ///< e.g. {"kp", 600}, {"kv", 8}.
 };
+
+/// controller.gains of a joint-PD loop: kp, kv and velocity_filter_hz (model/joint_loop.hpp),
+/// what every writer of a joint-PD log records (experiments, `flexid rig excite`).
+std::map<std::string, double> joint_loop_gains(const model::JointPdGains& g);
+/// The joint loop a log was recorded under, read back typed from its metadata
+/// (controller.gains.kp, .kv, .velocity_filter_hz; 0 Hz when the filter is not recorded), or
+/// nothing when kp or kv is missing. Throws std::invalid_argument naming the key when a recorded
+/// value is not a number or not a valid gain.
+std::optional<model::JointPdGains> recorded_joint_loop(
+    const std::map<std::string, std::string>& metadata);
 
 struct LogMetadata {
   double sample_period_s = 0.0;

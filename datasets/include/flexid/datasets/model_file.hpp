@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "flexid/datasets/yaml_io.hpp"
+#include "flexid/model/joint_loop.hpp"
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/params.hpp"
 #include "flexid/model/polynomial_model.hpp"
@@ -35,15 +36,6 @@ enum class ModelKind { kPhysical, kStateSpace, kPolynomial };
 /// "physical", "state_space", "polynomial".
 std::string to_string(ModelKind kind);
 
-/// The joint loop a closed-loop model was identified under: tau = kp (joint_ref - theta) -
-/// kv v, with v the encoder's backward difference through a first-order low-pass
-/// v_k = a v_{k-1} + (1 - a) (theta_k - theta_{k-1}) / Ts, a = exp(-2 pi f Ts) (seed eq. 3.22;
-/// the convention of datasets/experiment.hpp and of the rig's joint-PD controller).
-struct JointLoopInfo {
-  double kp_n_m_per_rad = 0.0;
-  double kv_n_m_s_per_rad = 0.0;
-  double velocity_filter_hz = 0.0;  ///< 0: unfiltered backward difference.
-};
 
 /// Estimated parameters and their uncertainty (empty when nothing was estimated).
 struct ParameterEstimate {
@@ -78,7 +70,9 @@ struct ModelFile {
   /// Signals as log column names; state_space: one per column of B / row of C.
   std::vector<std::string> inputs, outputs;
   double sample_period_s = 0.0;  ///< 0: continuous time.
-  std::optional<JointLoopInfo> joint_loop;
+  /// The joint loop a closed-loop model was identified under (tau = kp (joint_ref - theta) - kv v,
+  /// model/joint_loop.hpp), absent for a torque-input model.
+  std::optional<model::JointPdGains> joint_loop;
 
   // Fit on the data named above (NaN: none recorded).
   double fit_percent = std::numeric_limits<double>::quiet_NaN();

@@ -59,7 +59,7 @@ DesignConversionOptions sampled_design_conversion(double sample_period_s);
 struct DesignModel {
   model::LinearModel model;
   std::string input;  ///< torque_Nm or joint_ref_rad (or another log column).
-  std::optional<datasets::JointLoopInfo> joint_loop;
+  std::optional<model::JointPdGains> joint_loop;
   /// What the conversion did, for people and files ("tustin: dropped 1 Tustin image ...").
   std::vector<std::string> notes;
   Eigen::VectorXcd dropped_zeros, dropped_poles;

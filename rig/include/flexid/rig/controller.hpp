@@ -3,6 +3,7 @@
 // in start()/update()); the built-in ones are the open-loop excitation (torque signals) and the
 // host-side joint PD of seed eq. (3.22) for joint-angle references. Controllers from control/
 // plug in through the same interface.
+#include <map>
 #include <memory>
 #include <string>
 
@@ -21,6 +22,9 @@ class RigController {
   /// "open-loop", "joint-pd", ...: recorded in the log.
   virtual std::string type() const = 0;
   virtual std::string description() const = 0;
+  /// Gains recorded in the log's controller.gains (typed; a joint-PD controller records kp, kv
+  /// and velocity_filter_hz, so `flexid refine` can replay its loop). Empty: none.
+  virtual std::map<std::string, double> gains() const { return {}; }
   virtual CommandMode mode() const { return CommandMode::kTorque; }
   /// First sample after arming: initialize so that the first command matches the current
   /// state (bumpless): a reference is offset to start at the measured angle.
@@ -52,22 +56,28 @@ class OpenLoopController final : public RigController {
   double period_s_;
 };
 
-/// tau = kp (theta_ref - theta) - kv theta'_filtered; theta_ref = theta_0 + r(t) (bumpless).
-/// theta' from the encoder by a first-order filtered difference (time constant filter_s).
+/// tau = kp (theta_ref - theta) - kv v with theta_ref = theta_0 + r(t) (bumpless): the one joint
+/// loop of model/joint_loop.hpp (seed eq. 3.22), v the encoder's filtered backward difference.
 class JointPdController final : public RigController {
  public:
-  JointPdController(datasets::Excitation reference, double kp, double kv, double period_s,
-                    double filter_s = 0.002);
+  /// The rig's velocity filter unless a controller file says otherwise: time constant 2 ms
+  /// (rate_filter_s), i.e. model::velocity_filter_hz_for_time_constant(2e-3, Ts) (64.5 Hz at
+  /// 1 kHz).
+  static constexpr double kDefaultRateFilterS = 0.002;
+  /// Throws std::invalid_argument naming the gain (model::JointPdLoop).
+  JointPdController(datasets::Excitation reference, const model::JointPdGains& gains, double period_s);
   std::string type() const override { return "joint-pd"; }
   std::string description() const override;
+  std::map<std::string, double> gains() const override;
   void start(const SensorSample& s) override;
   double update(const SensorSample& s, double t_s) override;
   double reference() const override { return reference_; }
 
  private:
   datasets::Excitation r_;
-  double kp_, kv_, period_s_, filter_s_;
-  double theta0_ = 0.0, last_theta_ = 0.0, rate_ = 0.0, reference_ = 0.0;
+  model::JointPdLoop loop_;
+  model::JointPdState state_;
+  double theta0_ = 0.0, reference_ = 0.0;
 };
 
 /// From an excitation spec: torque signals -> OpenLoopController, joint-* -> JointPdController

@@ -1,0 +1,32 @@
+# Imported targets for the three dependencies that ship no CMake config (Debian 12 packages
+# libopencv-core-dev, libsodium-dev, libyaml-dev). Included by cmake/FlexidDependencies.cmake when
+# flexid is built and by flexidConfig.cmake when another project uses an installed flexid, so
+# both link the same libraries under the same names.
+find_package(PkgConfig REQUIRED)
+
+# libopencv-core-dev ships no CMake config: find the library and headers ourselves and wrap
+# them in one imported target. OpenCV is used only for matrix/YAML file IO (cv::FileStorage).
+find_library(FLEXID_OPENCV_CORE_LIBRARY NAMES opencv_core REQUIRED)
+find_path(FLEXID_OPENCV_INCLUDE_DIR NAMES opencv2/core.hpp PATHS /usr/include/opencv4 REQUIRED)
+if(NOT TARGET flexid::opencv_core)
+  add_library(flexid::opencv_core UNKNOWN IMPORTED)
+  set_target_properties(flexid::opencv_core PROPERTIES
+    IMPORTED_LOCATION "${FLEXID_OPENCV_CORE_LIBRARY}"
+    INTERFACE_INCLUDE_DIRECTORIES "${FLEXID_OPENCV_INCLUDE_DIR}")
+endif()
+
+# libsodium (libsodium-dev): HMAC-SHA-256 of the authenticated rig protocol, its nonces and
+# keys, and the one SHA-256 of file provenance. Found through pkg-config, wrapped once.
+pkg_check_modules(FLEXID_SODIUM REQUIRED IMPORTED_TARGET libsodium>=1.0.18)
+if(NOT TARGET flexid::sodium)
+  add_library(flexid::sodium INTERFACE IMPORTED)
+  target_link_libraries(flexid::sodium INTERFACE PkgConfig::FLEXID_SODIUM)
+endif()
+
+# libyaml (libyaml-dev): the YAML reader of every flexid document (datasets/yaml_io.hpp), in
+# place of OpenCV's parser, which hangs and crashes on crafted input.
+pkg_check_modules(FLEXID_LIBYAML REQUIRED IMPORTED_TARGET yaml-0.1>=0.2)
+if(NOT TARGET flexid::libyaml)
+  add_library(flexid::libyaml INTERFACE IMPORTED)
+  target_link_libraries(flexid::libyaml INTERFACE PkgConfig::FLEXID_LIBYAML)
+endif()
