@@ -22,7 +22,7 @@ EventLogWriter::EventLogWriter(const std::string& path, bool overwrite) : path_(
   if (fd_ < 0) {
     if (errno == EEXIST) {
       throw std::runtime_error("refusing to overwrite existing file '" + path +
-                               "' (pass overwrite/--force to replace it)");
+                               "' (--force replaces it)");
     }
     throw std::runtime_error("cannot create events file '" + path + "': " + std::strerror(errno));
   }

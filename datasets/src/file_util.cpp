@@ -70,7 +70,7 @@ void write_file_atomically(const std::string& path, std::string_view contents, b
   check_not_an_input(path);
   if (!overwrite && fs::exists(path)) {
     throw std::runtime_error("refusing to overwrite existing file '" + path +
-                             "' (pass overwrite/--force to replace it)");
+                             "' (--force replaces it)");
   }
   const fs::path target(path);
   const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
@@ -110,7 +110,7 @@ void write_file_atomically(const std::string& path, std::string_view contents, b
   if (::link(tmp.c_str(), path.c_str()) != 0) {
     const bool existed = errno == EEXIST;
     const std::string msg = existed ? "refusing to overwrite existing file '" + path +
-                                          "' (pass overwrite/--force to replace it)"
+                                          "' (--force replaces it)"
                                     : sys_error("cannot create", path);
     ::unlink(tmp.c_str());
     throw std::runtime_error(msg);

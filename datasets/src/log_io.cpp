@@ -386,7 +386,7 @@ LogWriter::LogWriter(const std::string& path, LogMetadata metadata, const LogWri
     for (const auto& f : {path, side}) {
       if (std::filesystem::exists(f)) {
         throw std::runtime_error("refusing to overwrite existing file '" + f +
-                                 "' (pass overwrite/--force to replace it)");
+                                 "' (--force replaces it)");
       }
     }
   }
@@ -397,7 +397,7 @@ LogWriter::LogWriter(const std::string& path, LogMetadata metadata, const LogWri
   if (impl_->fd < 0) {
     if (errno == EEXIST) {
       throw std::runtime_error("refusing to overwrite existing file '" + path +
-                               "' (pass overwrite/--force to replace it)");
+                               "' (--force replaces it)");
     }
     throw std::runtime_error(sys_error("cannot create log", path));
   }

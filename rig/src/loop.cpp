@@ -47,11 +47,16 @@ std::string fmt(double v) {
 }  // namespace
 
 std::string RunReport::summary() const {
+  // Latencies in fixed notation with 0.1 us resolution: "p99 20000.0 us", never "2e+04 us".
+  const auto us = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.1f", v);
+    return std::string(b);
+  };
   std::ostringstream s;
-  s.precision(4);
   s << timing.ticks << " ticks, " << timing.deadline_misses << " deadline misses, latency p50 "
-    << timing.p50_us << " us, p99 " << timing.p99_us << " us, p99.9 " << timing.p999_us
-    << " us, max " << timing.max_us << " us; " << rows_logged << " rows logged; sensor packets: "
+    << us(timing.p50_us) << " us, p99 " << us(timing.p99_us) << " us, p99.9 " << us(timing.p999_us)
+    << " us, max " << us(timing.max_us) << " us; " << rows_logged << " rows logged; sensor packets: "
     << counters.sensor.accepted << " accepted, " << counters.sensor.lost << " lost, "
     << counters.sensor.dropped() << " dropped; " << realtime.summary() << "; stopped: "
     << stop_reason;

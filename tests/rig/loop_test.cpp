@@ -291,5 +291,22 @@ TEST(LiveRls, RejectsAPrefilterAboveNyquistAndAnInstrumentDelayOutOfRange) {
   EXPECT_THROW(LiveRls(p, 1e-3, o), std::invalid_argument);
 }
 
+// The summary line people read after a run: latencies in fixed notation ("2e+04 us" was what a
+// 20 ms stall printed).
+TEST(RunReport, SummaryPrintsLatenciesInFixedMicroseconds) {
+  RunReport r;
+  r.timing.ticks = 5000;
+  r.timing.p50_us = 1.0;
+  r.timing.p99_us = 20000.0;
+  r.timing.p999_us = 15.74;
+  r.timing.max_us = 123456.7;
+  r.stop_reason = "duration reached";
+  const std::string s = r.summary();
+  EXPECT_NE(s.find("latency p50 1.0 us, p99 20000.0 us, p99.9 15.7 us, max 123456.7 us"),
+            std::string::npos)
+      << s;
+  EXPECT_EQ(s.find("e+"), std::string::npos) << s;
+}
+
 }  // namespace
 }  // namespace flexid::rig
