@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <optional>
+#include <random>
 #include <cmath>
 #include <cctype>
 #include <set>
@@ -61,6 +62,7 @@ struct YamlWriter::Impl {
       throw std::logic_error("YamlWriter: map '" + open_maps.back() + "' is still open");
     }
     const bool json = format == DocumentFormat::kJson;
+    std::vector<std::string> long_texts;  // spliced in after OpenCV has written the rest
     cv::FileStorage fs(json ? "document.json" : "document.yml",
                        cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
     for (const auto& [k, v] : ops) {
@@ -72,7 +74,7 @@ struct YamlWriter::Impl {
       // '{', '[', '}' or ']' as structure, so "]0.1.0" threw and "{x" opened a map
       // (fuzz_documents).
       if (const auto* text = std::get_if<std::string>(&v)) {
-        fs.write(k, *text);
+        fs.write(k, for_opencv(*text, long_texts));
         continue;
       }
       fs << k;
@@ -98,7 +100,7 @@ struct YamlWriter::Impl {
               fs << "]";
             } else if constexpr (std::is_same_v<T, std::vector<std::string>>) {
               fs << "[";
-              for (const auto& e : x) fs.write(cv::String(), e);
+              for (const auto& e : x) fs.write(cv::String(), for_opencv(e, long_texts));
               fs << "]";
             } else {
               fs << x;
@@ -135,8 +137,49 @@ struct YamlWriter::Impl {
       }
       clean += s[i];
     }
+    for (std::size_t i = 0; i < long_texts.size(); ++i) {
+      const std::string token = placeholder(i);
+      const std::size_t at = clean.find(token);
+      if (at == std::string::npos) throw std::logic_error("YamlWriter: lost a long text");
+      const bool quoted = at > 0 && clean[at - 1] == '"' && clean.compare(at + token.size(), 1, "\"") == 0;
+      clean.replace(quoted ? at - 1 : at, token.size() + (quoted ? 2 : 0), double_quoted(long_texts[i]));
+    }
     return clean;
   }
+
+  // OpenCV refuses to write a string longer than its line buffer ("The written string is too
+  // long", about 4 KiB, found by fuzz_documents: a sidecar with a long description loaded but
+  // could not be saved again). Longer text is written as a placeholder and spliced in afterwards
+  // as a double-quoted scalar, which YAML 1.1 and JSON read alike.
+  static constexpr std::size_t kOpenCvTextLimit = 1000;
+  std::string placeholder(std::size_t i) const {
+    return "flexid_long_text_" + std::to_string(nonce_) + "_" + std::to_string(i);
+  }
+  std::string for_opencv(const std::string& text, std::vector<std::string>& long_texts) const {
+    if (text.size() <= kOpenCvTextLimit) return text;
+    long_texts.push_back(text);
+    return placeholder(long_texts.size() - 1);
+  }
+  static std::string double_quoted(const std::string& text) {
+    std::string out = "\"";
+    out.reserve(text.size() + 2);
+    for (const unsigned char c : text) {
+      if (c == '"' || c == '\\') {
+        out += '\\';
+        out += static_cast<char>(c);
+      } else if (c < 0x20 || c == 0x7f) {
+        char b[8];
+        std::snprintf(b, sizeof b, "\\u%04x", static_cast<unsigned>(c));
+        out += b;
+      } else {
+        out += static_cast<char>(c);
+      }
+    }
+    out += '"';
+    return out;
+  }
+  // Makes the placeholders of one writer unlike any text it could be given.
+  std::uint64_t nonce_ = std::random_device{}() * 0x9E3779B97F4A7C15ull ^ std::random_device{}();
 };
 
 namespace {

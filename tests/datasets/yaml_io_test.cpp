@@ -114,6 +114,33 @@ TEST(YamlDocument, TextStartingWithBracketsBracesOrColonsRoundTrips) {
   }
 }
 
+// Found by fuzz_documents: OpenCV refuses to write a string longer than about 4 KiB ("The
+// written string is too long"), so a sidecar with a long description loaded but could not be
+// saved again. Long text, in a map and in a list, with every character class that needs an
+// escape, round-trips in YAML and JSON; short text keeps OpenCV's spelling.
+TEST(YamlDocument, TextLongerThanOpenCvsLineBufferRoundTripsInYamlAndJson) {
+  std::string long_text;
+  for (int i = 0; long_text.size() < 20000; ++i) {
+    long_text += "line " + std::to_string(i) + ": \"quoted\", back\\slash, tab\t, it's \xc3\xa9t\xc3\xa9\n";
+  }
+  long_text += std::string(1, '\x01') + "\x7f end";
+  YamlWriter w;
+  w.write("short", std::string("plain words"));
+  w.begin_map("inner");
+  w.write("description", long_text);
+  w.end_map();
+  w.write("list", std::vector<std::string>{"a", long_text, long_text + "2"});
+  for (const DocumentFormat f : {DocumentFormat::kYaml, DocumentFormat::kJson}) {
+    const std::string doc = w.str(f);
+    EXPECT_EQ(doc.find("flexid_long_text_"), std::string::npos);
+    const YamlReader r = YamlReader::parse(doc, "long.yaml");
+    EXPECT_EQ(r.text("short"), "plain words");
+    EXPECT_EQ(r.child("inner").text("description"), long_text);
+    EXPECT_EQ(r.texts("list"), (std::vector<std::string>{"a", long_text, long_text + "2"}));
+  }
+  EXPECT_NE(w.str().find("short: plain words"), std::string::npos) << w.str().substr(0, 200);
+}
+
 TEST(YamlDocument, ReadsFilesWrittenByCvFileStorageWithDirectiveAndPlainSequenceMatrices) {
   const YamlReader r = YamlReader::parse(
       "%YAML:1.0\n---\nK: [[1, 2], [3, 4]]\nv: [1, 2, 3]\nn: 5\n", "legacy.yaml");
