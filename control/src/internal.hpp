@@ -1,13 +1,16 @@
 #pragma once
 // Helpers shared by the controller implementations in control/src (not installed): model records,
 // the steady-state Kalman observer at run time, output lookup.
+#include <cmath>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <Eigen/Dense>
 
 #include "flexid/control/controller.hpp"
-#include "flexid/control/designs.hpp"
+#include "flexid/control/observer.hpp"
+#include "flexid/control/special_coordinates.hpp"
 #include "flexid/model/linear_model.hpp"
 
 namespace flexid::control::detail {
@@ -59,7 +62,19 @@ void observer_predict(const ObserverDesign& d, ObserverState& s, double u);
 /// Initial state: least-squares fit of the measurement at rest.
 void observer_reset(const ObserverDesign& d, ObserverState& s, const Measurement& m);
 
-/// Loader of the pf-normal controller (normal_form.cpp).
-std::unique_ptr<Controller> load_normal_form_controller(const RecordReader& in);
+/// Stable / unstable split of the zero dynamics (special_coordinates.cpp): x_a = V_s c_s + V_u c_u,
+/// c = W^-1 x_a. A zero counts as unstable when Re z >= -tol max(1, |z|) and, with up_to_rad_s,
+/// only while its real part is at most that (the leader's split of pf-normal).
+struct ZeroDynamicsSplit {
+  Eigen::MatrixXd vs, vu, ts, tu, winv;  // ts, tu: c_s' = T_s c_s, c_u' = T_u c_u
+  int ns = 0, nu = 0;
+};
+ZeroDynamicsSplit split_zero_dynamics(const Eigen::MatrixXd& a_aa, double tol = 1e-8,
+                                      double up_to_rad_s = INFINITY);
+
+/// Loaders behind load_controller (controller_file.cpp), one per controller type.
+std::unique_ptr<Controller> load_inversion_controller(const RecordReader& in);  // designs.cpp
+std::unique_ptr<Controller> load_imc_controller(const RecordReader& in);        // pf_imc.cpp
+std::unique_ptr<Controller> load_normal_form_controller(const RecordReader& in);  // normal_form.cpp
 
 }  // namespace flexid::control::detail

@@ -9,7 +9,7 @@
 
 #include <unsupported/Eigen/MatrixFunctions>
 
-#include "flexid/control/designs.hpp"
+#include "flexid/control/special_coordinates.hpp"
 #include "flexid/control/riccati.hpp"
 #include "flexid/model/polynomial.hpp"
 #include "internal.hpp"

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "flexid/control/controller.hpp"
+#include "flexid/control/designs.hpp"
 #include "flexid/control/normal_form.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"

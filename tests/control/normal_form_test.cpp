@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "flexid/control/designs.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/polynomial.hpp"
 #include "flexid/model/simulator.hpp"

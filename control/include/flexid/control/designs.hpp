@@ -7,8 +7,9 @@
 //     transfer function).
 //   - "pf-imc": path following with internal model control (seed sec. 4.1): exosystem, regulator
 //     equations scheduled over the path speed, LQR, backstepping timing law.
-//   - the special coordinate basis and sampled-data zero dynamics of normal-form path following
-//     (seed sec. 4.2, App. A).
+// The observer (observer.hpp) and the special coordinate basis (special_coordinates.hpp) that the
+// designs share are included here too. Sources: designs.cpp (inversion, joint PD, closed-loop
+// runs), pf_imc.cpp, observer.cpp, special_coordinates.cpp, controller_file.cpp (the registry).
 // Model outputs are found by name: "tip" (controlled output; output 0 when unnamed), "hub" (joint
 // angle) and "gauge1".."gauge3" (curvatures) for the observer.
 #include <functional>
@@ -19,6 +20,8 @@
 #include <Eigen/Dense>
 
 #include "flexid/control/controller.hpp"
+#include "flexid/control/observer.hpp"
+#include "flexid/control/special_coordinates.hpp"
 #include "flexid/control/stable_inversion.hpp"
 #include "flexid/model/joint_loop.hpp"
 #include "flexid/model/linear_model.hpp"
@@ -45,29 +48,6 @@ model::JointPdGains joint_pd_by_pole_placement(double rigid_inertia_kg_m2, doubl
 /// theta_r -> outputs of the plant closed by tau = kp (theta_r - theta) - kv theta'
 /// (seed eq. 3.23 kind). Needs the "hub" output and C_hub B = 0.
 model::LinearModel joint_closed_loop(const model::LinearModel& plant, const model::JointPdGains& gains);
-
-struct ObserverOptions {
-  double torque_noise_n_m = 0.05;        ///< Process noise on the input channel (std).
-  double state_noise = 1e-6;             ///< Small white noise on every state (std, per step).
-  double encoder_noise_rad = 5e-4;       ///< Measurement noise std.
-  double gauge_noise_per_m = 2e-3;
-  /// The tip as the rig reconstructs it from its sensors, tip = w . [theta, gauge1..3]
-  /// (model::tip_reconstruction_weights); empty: not available. Used only for a model without a
-  /// hub or gauge output (an identified torque -> tip model), which is then observed through it.
-  Eigen::RowVectorXd tip_weights;
-};
-/// Steady-state Kalman filter at the sample period on the measured outputs (hub, gauges, or the
-/// reconstructed tip).
-struct ObserverDesign {
-  Eigen::MatrixXd phi, gam, h, l;
-  /// 0 = joint angle, 1..3 = gauge 1..3, 4 = tip reconstructed with tip_weights; rows of h.
-  std::vector<int> channels;
-  Eigen::RowVectorXd tip_weights;  ///< Channel 4 only: weights over [theta, gauge1..3].
-};
-/// Throws std::domain_error when the model has no measured or reconstructable output or is not
-/// detectable.
-ObserverDesign design_observer(const model::LinearModel& m, double sample_period_s,
-                               const ObserverOptions& o = {});
 
 // ---------------------------------------------------------------- inversion
 struct InversionDesignOptions {
@@ -155,26 +135,6 @@ struct ImcDesign {
   std::shared_ptr<const Controller> controller;
 };
 ImcDesign design_pf_imc(const model::LinearModel& plant, const ImcDesignOptions& o);
-
-// ---------------------------------------------------------------- normal form
-/// Special coordinate basis of a SISO system (seed App. A, Theorem 2):
-///   x_a' = A_aa x_a + L_ad y,  x_1' = x_2, ..., x_r' = E_da x_a + E x_d + beta u,  y = x_1,
-/// with [x_a; x_d] = T x and lambda(A_aa) the invariant zeros.
-struct SpecialCoordinateBasis {
-  int relative_degree = 0;
-  double beta = 0;             ///< C A^(r-1) B.
-  Eigen::MatrixXd t;           ///< n x n state transformation.
-  Eigen::MatrixXd a_aa;        ///< (n-r) x (n-r)
-  Eigen::VectorXd l_ad;        ///< (n-r)
-  Eigen::RowVectorXd e_da;     ///< 1 x (n-r)
-  Eigen::RowVectorXd e_d;      ///< 1 x r
-};
-/// Throws std::domain_error when the transfer function is identically zero or D != 0.
-SpecialCoordinateBasis special_coordinate_basis(const model::LinearModel& m, int output = 0,
-                                                int input = 0);
-/// Sampled-data zero dynamics of seed eq. (4.35): A_zD = e^{A_aa T}, B_zD = int_0^T e^{A_aa s} ds L_ad.
-void sampled_zero_dynamics(const SpecialCoordinateBasis& scb, double sample_period_s,
-                           Eigen::MatrixXd& a_zd, Eigen::VectorXd& b_zd);
 
 // ---------------------------------------------------------------- closed-loop runs
 struct ClosedLoopOptions {
