@@ -112,8 +112,8 @@ void BM_Lqr(benchmark::State& s) {
   const model::LinearModel g = ist();
   const Eigen::MatrixXd c = g.c().row(0);
   for (auto _ : s)
-    benchmark::DoNotOptimize(control::lqr(g.a(), g.b(), 100 * c.transpose() * c,
-                                          Eigen::MatrixXd::Constant(1, 1, 1e-3)));
+    benchmark::DoNotOptimize(
+        control::lqr(g.a(), g.b(), 100 * c.transpose() * c, Eigen::MatrixXd::Constant(1, 1, 1e-3)));
 }
 BENCHMARK(BM_Lqr)->Unit(benchmark::kMicrosecond);
 

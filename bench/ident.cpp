@@ -1,18 +1,18 @@
 // Identification speed: RLS updates (the 1 kHz loop's budget is 1 ms) and ARMAX(6,6,4,1) by the
 // prediction-error method (seed ch. 5 structure).
+#include <benchmark/benchmark.h>
+
 #include <cmath>
 #include <random>
 #include <vector>
 
-#include <benchmark/benchmark.h>
-
 #include "flexid/ident/grey_box.hpp"
 #include "flexid/ident/grey_box_zoh.hpp"
-#include "flexid/model/params.hpp"
-#include "flexid/rig/live_rls.hpp"
 #include "flexid/ident/pem.hpp"
 #include "flexid/ident/rls.hpp"
+#include "flexid/model/params.hpp"
 #include "flexid/model/polynomial.hpp"
+#include "flexid/rig/live_rls.hpp"
 
 namespace {
 

@@ -1,13 +1,13 @@
 // Throughput of the experiment log: LogWriter (append rows) and LogReader (chunked read), in
 // bytes per second of CSV, for a typical 8-column simulated log.
+#include "flexid/datasets/log_io.hpp"
+
 #include <benchmark/benchmark.h>
 
 #include <cmath>
 #include <filesystem>
 #include <string>
 #include <vector>
-
-#include "flexid/datasets/log_io.hpp"
 
 namespace {
 

@@ -1,13 +1,14 @@
 // Wall time of ident::refine: 6 physical parameters (EI, rho A, I_H, zeta1, viscous and Coulomb
 // friction) from a 10 % error on a 10 s log at 1 kHz (PRBS torque, encoder + 3 gauges with
 // white noise), on the ist-rig preset. Arg: 0 = CVODES (kAuto), 1 = exponential integrator.
+#include "flexid/ident/refine.hpp"
+
 #include <benchmark/benchmark.h>
 
 #include <cstdint>
 #include <random>
 
 #include "flexid/datasets/dataset.hpp"
-#include "flexid/ident/refine.hpp"
 
 namespace {
 
@@ -16,8 +17,8 @@ using namespace flexid;
 datasets::Dataset make_log(const model::PhysicalParams& truth, model::IntegrationMethod method) {
   const int n = 10001;
   const double ts = 1e-3;
-  std::vector<std::string> names = {"time_s", "torque_Nm", "joint_angle_rad", "gauge1_per_m",
-                                    "gauge2_per_m", "gauge3_per_m"};
+  std::vector<std::string> names = {"time_s",       "torque_Nm",    "joint_angle_rad",
+                                    "gauge1_per_m", "gauge2_per_m", "gauge3_per_m"};
   Eigen::MatrixXd data = Eigen::MatrixXd::Zero(n, 6);
   std::mt19937_64 g(7);
   double level = 0.05;

@@ -5,7 +5,6 @@
 #include <memory>
 
 #include "command.hpp"
-#include "option_checks.hpp"
 #include "flexid/control/designs.hpp"
 #include "flexid/control/normal_form.hpp"
 #include "flexid/datasets/dataset.hpp"
@@ -15,6 +14,7 @@
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/reconstruction.hpp"
 #include "flexid/model/simulator.hpp"
+#include "option_checks.hpp"
 
 namespace flexid::cli {
 namespace {
@@ -46,7 +46,8 @@ struct DesignArgs {
 // The design model, from a preset or any model file (datasets/model_file.hpp), and the rig
 // simulated with --simulate (the physical model's own parameters, else --sim-preset).
 ident::DesignModel design_model(const DesignArgs& a, model::PhysicalParams* params) {
-  if (!a.preset.empty() && !a.model_file.empty()) throw UsageError("give --model or --preset, not both");
+  if (!a.preset.empty() && !a.model_file.empty())
+    throw UsageError("give --model or --preset, not both");
   datasets::ModelFile file;
   std::string where;
   if (!a.preset.empty()) {
@@ -85,8 +86,9 @@ void joint_loop_options(const DesignArgs& a, const ident::DesignModel& dm,
                         control::InversionDesignOptions& o) {
   const std::string name = a.model_file.empty() ? "the model" : a.model_file;
   if (!a.joint_input) {
-    throw UsageError(name + ": its input is " + dm.input +
-                     " (a model of the PD joint loop): plan the joint reference with --joint-input");
+    throw UsageError(
+        name + ": its input is " + dm.input +
+        " (a model of the PD joint loop): plan the joint reference with --joint-input");
   }
   double kp = a.joint_kp, kv = a.joint_kv, filter_hz = a.velocity_filter_hz;
   if (dm.joint_loop) {
@@ -105,7 +107,8 @@ void joint_loop_options(const DesignArgs& a, const ident::DesignModel& dm,
     if (!std::isfinite(filter_hz)) filter_hz = j.velocity_filter_hz;
   }
   if (!std::isfinite(kp) || !std::isfinite(kv)) {
-    throw UsageError(name + " records no joint loop (joint_loop: kp, kv): give --joint-kp and "
+    throw UsageError(name +
+                     " records no joint loop (joint_loop: kp, kv): give --joint-kp and "
                      "--joint-kv, the PD gains the model was identified under");
   }
   if (!std::isfinite(filter_hz)) filter_hz = 0.0;
@@ -122,8 +125,11 @@ void read_task(DesignArgs& a) {
   if (t.has("tf_s")) a.tf = t.number("tf_s");
   if (t.has("y0_m")) a.y0 = t.number("y0_m");
   if (t.has("path")) a.path = t.text("path");
-  for (auto [key, dst] : {std::pair<const char*, double*>{"wd", &a.wd}, {"speed", &a.speed},
-                          {"a1", &a.a1}, {"a2", &a.a2}, {"ms", &a.ms}}) {
+  for (auto [key, dst] : {std::pair<const char*, double*>{"wd", &a.wd},
+                          {"speed", &a.speed},
+                          {"a1", &a.a1},
+                          {"a2", &a.a2},
+                          {"ms", &a.ms}}) {
     if (t.has(key)) *dst = t.number(key);
   }
 }
@@ -161,12 +167,14 @@ void run_design(DesignArgs a) {
   }
   if (!joint_loop_model && dm.input != datasets::columns::kTorque) {
     throw UsageError((a.model_file.empty() ? std::string("the model") : a.model_file) +
-                     ": its input is '" + dm.input + "'; a design needs torque_Nm or joint_ref_rad");
+                     ": its input is '" + dm.input +
+                     "'; a design needs torque_Nm or joint_ref_rad");
   }
   std::shared_ptr<const control::Controller> c;
   double motion_end = 0.0, default_duration = 5.0;
   if (a.kind == "inversion") {
-    if (!std::isfinite(a.yf) || !std::isfinite(a.tf)) throw UsageError("inversion needs --yf and --tf (or --task)");
+    if (!std::isfinite(a.yf) || !std::isfinite(a.tf))
+      throw UsageError("inversion needs --yf and --tf (or --task)");
     control::InversionDesignOptions o;
     o.task = a.seed_constraints ? control::seed_eq320_task(a.tf, a.yf) : control::InversionTask{};
     o.task.tf_s = a.tf;
@@ -196,13 +204,16 @@ void run_design(DesignArgs a) {
                  "unstable-mode residual %.2g, table %zu samples\n",
                  d.plan.conditions, d.plan.condition_number, d.plan.monomial_condition_number,
                  d.plan.unstable_mode_residual, static_cast<size_t>(d.u_table.size()));
-    if (a.joint_input) std::fprintf(stderr, "joint PD: kp = %.4g N m/rad, kv = %.4g N m s/rad\n", d.joint_gains.kp_n_m_per_rad, d.joint_gains.kv_n_m_s_per_rad);
+    if (a.joint_input)
+      std::fprintf(stderr, "joint PD: kp = %.4g N m/rad, kv = %.4g N m s/rad\n",
+                   d.joint_gains.kp_n_m_per_rad, d.joint_gains.kv_n_m_s_per_rad);
     c = d.controller;
     motion_end = a.tf;
     default_duration = a.tf + 2.0;
   } else if (a.kind == "pf-imc") {
     control::ImcDesignOptions o;
-    if (a.path != "smooth-step" && a.path != "arc") throw UsageError("--path must be smooth-step or arc");
+    if (a.path != "smooth-step" && a.path != "arc")
+      throw UsageError("--path must be smooth-step or arc");
     o.path.kind = a.path == "arc" ? control::PathKind::kArc : control::PathKind::kSmoothStep;
     o.path.yf = std::isfinite(a.yf) ? a.yf : (a.path == "arc" ? 0.575 * M_PI / 2 : M_PI / 8);
     o.path.wd = a.wd;
@@ -219,12 +230,14 @@ void run_design(DesignArgs a) {
     o.observer.tip_weights = tip_weights(params);
     const control::ImcDesign d = control::design_pf_imc(g, o);
     std::fprintf(stderr, "LQR residual %.2g, regulator residual %.2g over %d speeds in [0, %g]\n",
-                 d.care_residual, d.max_regulator_residual, static_cast<int>(d.speeds.size()), a.max_speed);
+                 d.care_residual, d.max_regulator_residual, static_cast<int>(d.speeds.size()),
+                 a.max_speed);
     c = d.controller;
     default_duration = 15.0;
     motion_end = a.path == "arc" ? 12.0 : 5.0;
   } else if (a.kind == "pf-normal") {
-    if (!std::isfinite(a.yf) || !std::isfinite(a.tf)) throw UsageError("pf-normal needs --yf and --tf (or --task)");
+    if (!std::isfinite(a.yf) || !std::isfinite(a.tf))
+      throw UsageError("pf-normal needs --yf and --tf (or --task)");
     control::NormalFormDesignOptions o;
     o.task.tf_s = a.tf;
     o.task.yf = a.yf;
@@ -242,11 +255,13 @@ void run_design(DesignArgs a) {
     std::fprintf(stderr,
                  "normal form: relative degree %d, %d unstable zero(s) (%d predicted by the "
                  "leader), beta %.4g; path plan %d conditions (cond %.3g); path table %zu rows\n",
-                 d.scb.relative_degree, d.unstable_zeros, d.leader_zeros, d.scb.beta, d.plan.conditions,
-                 d.plan.condition_number, static_cast<size_t>(d.path_table.rows()));
+                 d.scb.relative_degree, d.unstable_zeros, d.leader_zeros, d.scb.beta,
+                 d.plan.conditions, d.plan.condition_number,
+                 static_cast<size_t>(d.path_table.rows()));
     std::fprintf(stderr, "zero dynamics with F:");
     for (Eigen::Index i = 0; i < d.zero_dynamics_poles.size(); ++i)
-      std::fprintf(stderr, " %.4g%+.4gi", d.zero_dynamics_poles(i).real(), d.zero_dynamics_poles(i).imag());
+      std::fprintf(stderr, " %.4g%+.4gi", d.zero_dynamics_poles(i).real(),
+                   d.zero_dynamics_poles(i).imag());
     std::fprintf(stderr, "\n");
     c = d.controller;
     motion_end = a.tf;
@@ -264,7 +279,8 @@ void run_design(DesignArgs a) {
   if (a.simulate) {
     model::SimulatorOptions so;
     so.sample_period_s = a.ts;
-    so.method = a.integrator.empty() ? model::kDefaultIntegrator : model::parse_integrator(a.integrator);
+    so.method =
+        a.integrator.empty() ? model::kDefaultIntegrator : model::parse_integrator(a.integrator);
     model::Simulator sim(params, so);
     control::ClosedLoopOptions co;
     co.duration_s = a.duration > 0 ? a.duration : default_duration;
@@ -294,9 +310,10 @@ void run(const DesignArgs& a) {
 }
 
 void add_common(CLI::App* cmd, std::shared_ptr<DesignArgs> a) {
-  cmd->add_option("--model", a->model_file,
-                  "Model file of any kind (flexid model, identify, greybox, refine, rig --live-rls; "
-                  "docs/model-format.md)");
+  cmd->add_option(
+      "--model", a->model_file,
+      "Model file of any kind (flexid model, identify, greybox, refine, rig --live-rls; "
+      "docs/model-format.md)");
   cmd->add_option("--preset", a->preset, "Physical preset (ist, ist-rig) instead of --model");
   cmd->add_option("--elements", a->elements,
                   "Hermite elements for a physical model (default: the file's; 1 for a preset)")
@@ -311,48 +328,64 @@ void add_common(CLI::App* cmd, std::shared_ptr<DesignArgs> a) {
   cmd->add_option("--cancellation-tolerance", a->cancellation_tolerance,
                   "Identified models: drop pole/zero pairs closer than this (relative to |pole|)")
       ->capture_default_str();
-  cmd->add_option("--task", a->task_file, "Task YAML (yf_m, tf_s, y0_m; path, wd, speed, a1, a2, ms)");
+  cmd->add_option("--task", a->task_file,
+                  "Task YAML (yf_m, tf_s, y0_m; path, wd, speed, a1, a2, ms)");
   cmd->add_option("--yf", a->yf, "Final tip position [m]");
   cmd->add_option("--tf", a->tf, "Motion time [s]");
   cmd->add_option("--y0", a->y0, "Initial tip position [m]")->capture_default_str();
-  cmd->add_option("--ts", a->ts, "Controller sample period [s]")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--ts", a->ts, "Controller sample period [s]")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--out", a->out, "Controller file to write (YAML)");
   cmd->add_flag("--force", a->force, "Replace an existing controller file");
   cmd->add_flag("--simulate", a->simulate, "Run the controller on the nonlinear simulated rig");
-  cmd->add_option("--sim-preset", a->sim_preset, "Rig simulated with --simulate when --model is a LinearModel")->capture_default_str();
+  cmd->add_option("--sim-preset", a->sim_preset,
+                  "Rig simulated with --simulate when --model is a LinearModel")
+      ->capture_default_str();
   cmd->add_option("--duration", a->duration, "Simulation length [s] (default: motion + margin)");
   add_integrator_option(cmd, a->integrator);
 }
 
 const bool registered = register_command("design", [](CLI::App& app) {
-  CLI::App* design = app.add_subcommand("design", "Design a controller from a model and write it for the rig");
+  CLI::App* design =
+      app.add_subcommand("design", "Design a controller from a model and write it for the rig");
   design->require_subcommand(1);
   {
     auto a = std::make_shared<DesignArgs>();
     a->kind = "inversion";
-    CLI::App* cmd = design->add_subcommand("inversion", "Stable inversion by output planning + joint PD (seed ch. 3)");
+    CLI::App* cmd = design->add_subcommand(
+        "inversion", "Stable inversion by output planning + joint PD (seed ch. 3)");
     add_common(cmd, a);
-    cmd->add_option("--kp", a->kp, "Joint PD proportional gain on theta_d (seed sec. 3.3.1)")->capture_default_str();
+    cmd->add_option("--kp", a->kp, "Joint PD proportional gain on theta_d (seed sec. 3.3.1)")
+        ->capture_default_str();
     cmd->add_option("--kv", a->kv, "Joint PD derivative gain")->capture_default_str();
-    cmd->add_flag("--joint-input", a->joint_input, "Plan theta_r for a PD joint loop (seed sec. 3.3.2)");
-    cmd->add_option("--pole", a->pole, "Joint loop double pole [rad/s] with --joint-input")->capture_default_str();
+    cmd->add_flag("--joint-input", a->joint_input,
+                  "Plan theta_r for a PD joint loop (seed sec. 3.3.2)");
+    cmd->add_option("--pole", a->pole, "Joint loop double pole [rad/s] with --joint-input")
+        ->capture_default_str();
     cmd->add_option("--joint-kp", a->joint_kp,
                     "Joint-loop model (input joint_ref_rad): PD kp it was identified under "
                     "[N m/rad] (default: the file's joint_loop)");
-    cmd->add_option("--joint-kv", a->joint_kv, "Joint-loop model: PD kv [N m s/rad] (default: the file's)");
-    cmd->add_option("--velocity-filter-hz", a->velocity_filter_hz,
-                    "Joint-loop model: the PD's velocity low-pass [Hz] (default: the file's; 0: none)");
-    cmd->add_flag("--seed-constraints", a->seed_constraints, "Only the 12 conditions of seed eq. (3.20)");
+    cmd->add_option("--joint-kv", a->joint_kv,
+                    "Joint-loop model: PD kv [N m s/rad] (default: the file's)");
+    cmd->add_option(
+        "--velocity-filter-hz", a->velocity_filter_hz,
+        "Joint-loop model: the PD's velocity low-pass [Hz] (default: the file's; 0: none)");
+    cmd->add_flag("--seed-constraints", a->seed_constraints,
+                  "Only the 12 conditions of seed eq. (3.20)");
     cmd->callback([a] { run(*a); });
   }
   {
     auto a = std::make_shared<DesignArgs>();
     a->kind = "pf-imc";
-    CLI::App* cmd = design->add_subcommand("pf-imc", "Path following with internal model control (seed sec. 4.1)");
+    CLI::App* cmd = design->add_subcommand(
+        "pf-imc", "Path following with internal model control (seed sec. 4.1)");
     add_common(cmd, a);
-    cmd->add_option("--path", a->path, "smooth-step (seed eq. 4.21) or arc (eq. 4.22)")->capture_default_str();
+    cmd->add_option("--path", a->path, "smooth-step (seed eq. 4.21) or arc (eq. 4.22)")
+        ->capture_default_str();
     cmd->add_option("--wd", a->wd, "eq. (4.21) convergence rate")->capture_default_str();
-    cmd->add_option("--speed", a->speed, "eq. (4.21) desired path speed [1/s]")->capture_default_str();
+    cmd->add_option("--speed", a->speed, "eq. (4.21) desired path speed [1/s]")
+        ->capture_default_str();
     cmd->add_option("--a1", a->a1, "eq. (4.22) a1")->capture_default_str();
     cmd->add_option("--a2", a->a2, "eq. (4.22) a2")->capture_default_str();
     cmd->add_option("--ms", a->ms, "eq. (4.22) maximum tip speed [m/s]")->capture_default_str();
@@ -360,7 +393,8 @@ const bool registered = register_command("design", [](CLI::App& app) {
     cmd->add_option("--r", a->r, "LQR input weight R")->capture_default_str();
     cmd->add_option("--k1", a->k1, "Timing-law gain k1")->capture_default_str();
     cmd->add_option("--k2", a->k2, "Timing-law gain k2")->capture_default_str();
-    cmd->add_option("--max-speed", a->max_speed, "L(v) schedule range [1/s]")->capture_default_str();
+    cmd->add_option("--max-speed", a->max_speed, "L(v) schedule range [1/s]")
+        ->capture_default_str();
     cmd->callback([a] { run(*a); });
   }
   {
@@ -369,13 +403,22 @@ const bool registered = register_command("design", [](CLI::App& app) {
     CLI::App* cmd = design->add_subcommand(
         "pf-normal", "Normal-form path following (seed sec. 4.2; design in docs/control.md)");
     add_common(cmd, a);
-    cmd->add_option("--chain-pole", a->chain_pole, "Eigenvalue of A_rm - B_rm k_c (all r) [rad/s]")->capture_default_str();
-    cmd->add_option("--zd-min-decay", a->zd_decay, "Least decay rate of the mirrored unstable zeros [rad/s]")->capture_default_str();
-    cmd->add_option("--leader-pole", a->leader_pole, "Leader speed filter pole [rad/s]")->capture_default_str();
-    cmd->add_option("--leader-horizon", a->leader_horizon, "Leader horizon H of eq. (4.35) [s]")->capture_default_str();
-    cmd->add_option("--leader-weight", a->leader_weight, "Leader weight rho (< 0: nominal timing only)")->capture_default_str();
-    cmd->add_option("--min-speed", a->min_speed, "Lowest path speed, fraction of 1/tf (R2)")->capture_default_str();
-    cmd->add_option("--max-path-speed", a->max_path_speed, "Highest path speed, multiple of 1/tf")->capture_default_str();
+    cmd->add_option("--chain-pole", a->chain_pole, "Eigenvalue of A_rm - B_rm k_c (all r) [rad/s]")
+        ->capture_default_str();
+    cmd->add_option("--zd-min-decay", a->zd_decay,
+                    "Least decay rate of the mirrored unstable zeros [rad/s]")
+        ->capture_default_str();
+    cmd->add_option("--leader-pole", a->leader_pole, "Leader speed filter pole [rad/s]")
+        ->capture_default_str();
+    cmd->add_option("--leader-horizon", a->leader_horizon, "Leader horizon H of eq. (4.35) [s]")
+        ->capture_default_str();
+    cmd->add_option("--leader-weight", a->leader_weight,
+                    "Leader weight rho (< 0: nominal timing only)")
+        ->capture_default_str();
+    cmd->add_option("--min-speed", a->min_speed, "Lowest path speed, fraction of 1/tf (R2)")
+        ->capture_default_str();
+    cmd->add_option("--max-path-speed", a->max_path_speed, "Highest path speed, multiple of 1/tf")
+        ->capture_default_str();
     cmd->callback([a] { run(*a); });
   }
 });

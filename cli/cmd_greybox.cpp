@@ -5,28 +5,28 @@
 // (ident/grey_box_oe.hpp: the ZOH-simulated model fitted to the raw encoder angle and gauge
 // curvatures, the consistent estimator under white sensor noise); --method sg: the seed's
 // continuous regression with q' and q'' from a Savitzky-Golay filter (an errors-in-variables
-// regression: second mode ~10 % low on the shipped step); --method zoh: the ZOH-exact discrete regression with IV refinement
-// (ident/grey_box_zoh.hpp), no differentiation: exact on clean data, but on the shipped noisy
-// single torque step (nonlinear arm, Coulomb friction) it is worse than sg so far
-// (docs/seed-deviations.md I6). The result is a physical-coordinate model with the outputs the
-// controllers need (tip, hub, gauges).
+// regression: second mode ~10 % low on the shipped step); --method zoh: the ZOH-exact discrete
+// regression with IV refinement (ident/grey_box_zoh.hpp), no differentiation: exact on clean data,
+// but on the shipped noisy single torque step (nonlinear arm, Coulomb friction) it is worse than sg
+// so far (docs/seed-deviations.md I6). The result is a physical-coordinate model with the outputs
+// the controllers need (tip, hub, gauges).
 #include <cmath>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
 
 #include "command.hpp"
-#include "log_options.hpp"
-#include "output_file.hpp"
 #include "flexid/datasets/log_io.hpp"
-#include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/model_file.hpp"
+#include "flexid/datasets/params_io.hpp"
 #include "flexid/ident/grey_box.hpp"
 #include "flexid/ident/grey_box_oe.hpp"
 #include "flexid/ident/grey_box_zoh.hpp"
 #include "flexid/ident/validation.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/reconstruction.hpp"
+#include "log_options.hpp"
+#include "output_file.hpp"
 
 namespace flexid::cli {
 namespace {
@@ -56,16 +56,17 @@ std::string roots_text(const Eigen::VectorXcd& r) {
   os << std::setprecision(5);
   for (const auto& z : r) {
     os << " " << z.real();
-    if (std::abs(z.imag()) > 1e-9 * std::abs(z)) os << (z.imag() < 0 ? "-" : "+") << std::abs(z.imag()) << "j";
+    if (std::abs(z.imag()) > 1e-9 * std::abs(z))
+      os << (z.imag() < 0 ? "-" : "+") << std::abs(z.imag()) << "j";
   }
   return os.str();
 }
 
 void run(const GreyBoxArgs& a) {
-  const datasets::LoadedLog log = load_full_log(
-      a.log, a.log_options,
-      {.required_columns = {std::string(datasets::columns::kJointAngle),
-                            std::string(datasets::columns::kTorque)}});
+  const datasets::LoadedLog log =
+      load_full_log(a.log, a.log_options,
+                    {.required_columns = {std::string(datasets::columns::kJointAngle),
+                                          std::string(datasets::columns::kTorque)}});
   // The beam geometry maps gauge curvatures to the elastic coordinates; it comes from the log's
   // metadata unless the user gives it.
   model::PhysicalParams p;
@@ -100,7 +101,8 @@ void run(const GreyBoxArgs& a) {
     gauge_columns.push_back(col);
   }
   if (gauges.size() < 2) {
-    throw UsageError(a.log + ": the grey-box fit needs at least 2 gauge columns (gaugeN_per_m; "
+    throw UsageError(a.log +
+                     ": the grey-box fit needs at least 2 gauge columns (gaugeN_per_m; "
                      "--map NAME=gauge1_per_m for another tool's names) with positions in the "
                      "sidecar or the parameters (gauge_positions_m), found " +
                      std::to_string(gauges.size()));
@@ -110,7 +112,8 @@ void run(const GreyBoxArgs& a) {
   }
   const double ts = log.data.sample_period_s();
   Eigen::MatrixXd readings(log.data.samples(), gauges.size());
-  for (std::size_t i = 0; i < gauges.size(); ++i) readings.col(i) = log.data.column(gauge_columns[i]);
+  for (std::size_t i = 0; i < gauges.size(); ++i)
+    readings.col(i) = log.data.column(gauge_columns[i]);
   const model::CoordinateReconstructor rec(link, gauges);
 
   using model::OutputChannel;
@@ -170,9 +173,8 @@ void run(const GreyBoxArgs& a) {
     if (a.method == "sg-oe") {
       // Output error on the raw sensors: the encoder angle (the floor-quantizing counter reads
       // half a count low on average) and each gauge's curvature reading, y = R q.
-      const double count_rad = s.encoder_counts_per_rev > 0
-                                   ? 2.0 * M_PI / s.encoder_counts_per_rev
-                                   : 0.0;
+      const double count_rad =
+          s.encoder_counts_per_rev > 0 ? 2.0 * M_PI / s.encoder_counts_per_rev : 0.0;
       Eigen::MatrixXd y(log.data.samples(), 1 + gauges.size());
       Eigen::MatrixXd r(1 + gauges.size(), 3);
       std::vector<double> noise;
@@ -191,8 +193,8 @@ void run(const GreyBoxArgs& a) {
         oo.nominal_mass = link.mass();
         oo.nominal_stiffness = link.stiffness();
       }
-      const ident::GreyBoxOeFit oe = ident::fit_grey_box_oe(
-          fit.model, y, r, log.data.column("torque_Nm"), ts, rows, oo);
+      const ident::GreyBoxOeFit oe =
+          ident::fit_grey_box_oe(fit.model, y, r, log.data.column("torque_Nm"), ts, rows, oo);
       os << "\nstart (sg) poles:" << roots_text(fit.continuous.poles())
          << "\nstart (sg) tip zeros:" << roots_text(fit.continuous.zeros(0, 0))
          << "\nsg report: " << fit.report.brief()
@@ -223,10 +225,9 @@ void run(const GreyBoxArgs& a) {
   const char* method_label = a.method == "zoh"     ? "ZOH-exact ARX"
                              : a.method == "sg-oe" ? "RLS + output-error refinement"
                                                    : "RLS";
-  std::cout << std::setprecision(5) << "grey-box " << method_label << " (method " << a.method
-            << ")"
-            << " (seed eqs. 4.39-4.51) on " << a.log << ", " << log.data.samples()
-            << " samples at " << ts * 1e3 << " ms\n"
+  std::cout << std::setprecision(5) << "grey-box " << method_label << " (method " << a.method << ")"
+            << " (seed eqs. 4.39-4.51) on " << a.log << ", " << log.data.samples() << " samples at "
+            << ts * 1e3 << " ms\n"
             << report.brief() << "\n"
             << extra << "\nCoulomb friction estimate: "
             << (a.method == "sg-oe" ? std::string("not simulated (a one-signed torque offset "
@@ -244,7 +245,9 @@ void run(const GreyBoxArgs& a) {
   // validate and report read; H, J, g, h and their standard deviations are the estimate.
   datasets::ModelFile f;
   f.kind = datasets::ModelKind::kStateSpace;
-  f.method = a.method == "zoh" ? "greybox-zoh" : a.method == "sg-oe" ? "greybox-rls-oe" : "greybox-rls";
+  f.method = a.method == "zoh"     ? "greybox-zoh"
+             : a.method == "sg-oe" ? "greybox-rls-oe"
+                                   : "greybox-rls";
   f.structure = std::string("grey-box M, C, K (") + method_label + "), " +
                 std::to_string(m.states()) + " states";
   f.command = own_command_line();
@@ -291,13 +294,15 @@ void run(const GreyBoxArgs& a) {
 
 const bool registered = register_command("greybox", [](CLI::App& app) {
   auto args = std::make_shared<GreyBoxArgs>();
-  auto* cmd = app.add_subcommand(
-      "greybox", "Structured RLS of M^-1 K, M^-1 C, M^-1 from a log (seed sec. 4.3): a "
-                 "physical-coordinate model with tip, hub and gauge outputs");
+  auto* cmd =
+      app.add_subcommand("greybox",
+                         "Structured RLS of M^-1 K, M^-1 C, M^-1 from a log (seed sec. 4.3): a "
+                         "physical-coordinate model with tip, hub and gauge outputs");
   cmd->add_option("log", args->log, "flexid log with joint_angle_rad, torque_Nm and gauges")
       ->required()
       ->check(CLI::ExistingFile);
-  cmd->add_option("--preset", args->preset, "Beam geometry for the gauge map (default: the sidecar's)");
+  cmd->add_option("--preset", args->preset,
+                  "Beam geometry for the gauge map (default: the sidecar's)");
   cmd->add_option("--params", args->params_file, "Beam geometry from a parameter file");
   cmd->add_option("--method", args->method,
                   "sg-oe: sg refined by output error on the raw encoder and gauges; sg: the "
@@ -317,7 +322,8 @@ const bool registered = register_command("greybox", [](CLI::App& app) {
                   "zoh: instrumental-variable refinements after least squares (0: plain LS)")
       ->capture_default_str();
   cmd->add_flag("--coulomb", args->coulomb, "zoh: estimate a Coulomb friction column");
-  cmd->add_option("--out", args->out, "Write the model file (kind state_space; docs/model-format.md)");
+  cmd->add_option("--out", args->out,
+                  "Write the model file (kind state_space; docs/model-format.md)");
   add_log_options(cmd, args->log_options);
   cmd->add_flag("--force", args->force, "Replace an existing --out file");
   cmd->callback([args] { run(*args); });

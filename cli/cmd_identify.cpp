@@ -2,20 +2,20 @@
 // of a log, with estimation/validation split, a short report and the model as YAML.
 #include <cmath>
 #include <complex>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <memory>
 #include <optional>
 #include <sstream>
 
 #include "command.hpp"
-#include "log_options.hpp"
 #include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/ident/continuous.hpp"
 #include "flexid/ident/pem.hpp"
+#include "log_options.hpp"
 #include "output_file.hpp"
 
 namespace flexid::cli {
@@ -137,8 +137,9 @@ datasets::ModelFile polynomial_model_file(const ident::PolynomialFit& fit, const
     if (loop) {
       f.joint_loop = *loop;
     } else {
-      f.warnings.push_back("the log records no joint-PD gains: `flexid design inversion "
-                           "--joint-input` will need --joint-kp and --joint-kv");
+      f.warnings.push_back(
+          "the log records no joint-PD gains: `flexid design inversion "
+          "--joint-input` will need --joint-kp and --joint-kv");
     }
   }
   const ident::Fit& best =
@@ -183,7 +184,8 @@ datasets::ModelFile polynomial_model_file(const ident::PolynomialFit& fit, const
   d.emplace_back("aic", r.aic);
   d.emplace_back("bic", r.bic);
   d.emplace_back("fpe", r.fpe);
-  if (r.residuals) d.emplace_back("residuals_white", std::string(r.residuals->white ? "yes" : "no"));
+  if (r.residuals)
+    d.emplace_back("residuals_white", std::string(r.residuals->white ? "yes" : "no"));
   if (cont) {
     d.emplace_back("continuous_method", cont->method);
     d.emplace_back("continuous_num", Eigen::MatrixXd(cont->tf.num.transpose()));

@@ -120,7 +120,8 @@ void run(const ModelArgs& a) {
         {"D", ss.d()},
         {"poles", roots_matrix(poles)},
         {"zeros", roots_matrix(zeros)},
-        {"natural_frequencies_rad_s", Eigen::MatrixXd(link.natural_frequencies_rad_s().transpose())},
+        {"natural_frequencies_rad_s",
+         Eigen::MatrixXd(link.natural_frequencies_rad_s().transpose())},
         {"rigid_inertia_kg_m2", p.rigid_inertia_kg_m2()},
     };
     if (tf_finite) {
@@ -146,8 +147,8 @@ void run(const ModelArgs& a) {
      << (a.elements == 1 ? "" : "s") << ", torque -> " << a.output << "\n\n";
   os << "beam: L = " << p.beam_length_m << " m, EI = " << p.flexural_rigidity_n_m2()
      << " N m^2, rho A = " << p.mass_per_length_kg_m() << " kg/m; hub: r = " << p.hub_radius_m
-     << " m, I_H = " << p.hub_inertia_kg_m2 << " kg m^2; rigid inertia J = "
-     << p.rigid_inertia_kg_m2() << " kg m^2\n";
+     << " m, I_H = " << p.hub_inertia_kg_m2
+     << " kg m^2; rigid inertia J = " << p.rigid_inertia_kg_m2() << " kg m^2\n";
   os << "flexible modes (hub free to rotate):";
   for (double w : link.natural_frequencies_rad_s()) {
     os << "  " << w << " rad/s (" << w / (2 * M_PI) << " Hz)";
@@ -168,7 +169,8 @@ void run(const ModelArgs& a) {
     os << "  (the coefficients of this order overflow a double; the poles and zeros are exact)\n";
   }
   os << "poles:\n" << complex_list(poles) << "zeros:\n" << complex_list(zeros);
-  os << "DC gain: " << dc << (std::isinf(dc) ? " (integrator: the arm is free to rotate)" : "") << "\n";
+  os << "DC gain: " << dc << (std::isinf(dc) ? " (integrator: the arm is free to rotate)" : "")
+     << "\n";
   if (a.out.empty()) {
     std::cout << os.str();
   } else {
@@ -182,7 +184,8 @@ const bool registered = register_command("model", [](CLI::App& app) {
   auto* cmd = app.add_subcommand("model", "Linear model of a rig from its physical parameters");
   auto* preset_opt = cmd->add_option("--preset", args->preset, "Parameter preset (ist, ist-rig)")
                          ->capture_default_str();
-  cmd->add_option("--params", args->params_file, "Physical parameters YAML (see `flexid model --help`)")
+  cmd->add_option("--params", args->params_file,
+                  "Physical parameters YAML (see `flexid model --help`)")
       ->excludes(preset_opt)
       ->check(CLI::ExistingFile);
   cmd->add_option("--elements", args->elements, "Number of Hermite finite elements N")
@@ -190,7 +193,9 @@ const bool registered = register_command("model", [](CLI::App& app) {
       ->check(CLI::Range(1, model::kMaxElements));
   cmd->add_option("--output", args->output, "Output: tip, hub, gauge1, gauge2, gauge3")
       ->capture_default_str();
-  cmd->add_option("--format", args->format, "text (for people) or yaml (the model file, docs/model-format.md, with the matrices, transfer function, poles and zeros under details)")
+  cmd->add_option("--format", args->format,
+                  "text (for people) or yaml (the model file, docs/model-format.md, with the "
+                  "matrices, transfer function, poles and zeros under details)")
       ->capture_default_str();
   cmd->add_option("--out", args->out, "Write to this file instead of standard output");
   cmd->add_flag("--force", args->force, "Overwrite --out if it exists");

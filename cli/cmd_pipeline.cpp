@@ -20,9 +20,9 @@
 #include <sstream>
 
 #include "command.hpp"
-#include "link_options.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
+#include "link_options.hpp"
 #include "option_checks.hpp"
 #include "output_file.hpp"
 
@@ -135,7 +135,8 @@ std::string model_fit(const std::string& path) {
   std::string s = datasets::to_string(m.kind) + ", " + m.structure;
   if (std::isfinite(m.fit_percent)) {
     s += "; fit " + fmt(m.fit_percent, 4) + " %";
-    if (!m.fit_kind.empty()) s += " (" + m.fit_kind + (m.fit_data.empty() ? "" : ", " + m.fit_data) + ")";
+    if (!m.fit_kind.empty())
+      s += " (" + m.fit_kind + (m.fit_data.empty() ? "" : ", " + m.fit_data) + ")";
   }
   return s;
 }
@@ -177,8 +178,7 @@ std::string run_metrics(const std::string& log, double tf_s) {
 std::string refined_summary(const std::string& path) {
   const model::PhysicalParams p = datasets::load_model_file(path).params;
   return "EI " + fmt(p.flexural_rigidity_n_m2(), 4) + " N m^2, rho A " +
-         fmt(p.mass_per_length_kg_m(), 4) + " kg/m, I_H " + fmt(p.hub_inertia_kg_m2, 4) +
-         " kg m^2";
+         fmt(p.mass_per_length_kg_m(), 4) + " kg/m, I_H " + fmt(p.hub_inertia_kg_m2, 4) + " kg m^2";
 }
 
 std::string scenario_summary(const std::string& csv) {
@@ -275,27 +275,51 @@ void run(const PipelineArgs& a) {
                     armax = o("models/armax-joint.yaml");
   const std::vector<std::string> pf_imc_args = {"--path", "smooth-step", "--wd", "7"};
   const std::vector<Design> designs = {
-      {"inversion-torque", "stable inversion + joint PD (seed ch. 3) from the refined model",
-       "inversion", refined, "the refined physical model", {}},
-      {"inversion-joint", "stable inversion with joint-angle input (seed sec. 3.3.2), refined model",
-       "inversion", refined, "the refined physical model", {"--joint-input"}},
+      {"inversion-torque",
+       "stable inversion + joint PD (seed ch. 3) from the refined model",
+       "inversion",
+       refined,
+       "the refined physical model",
+       {}},
+      {"inversion-joint",
+       "stable inversion with joint-angle input (seed sec. 3.3.2), refined model",
+       "inversion",
+       refined,
+       "the refined physical model",
+       {"--joint-input"}},
       {"pf-imc", "path following with internal model control (seed sec. 4.1), refined model",
        "pf-imc", refined, "the refined physical model", pf_imc_args},
-      {"pf-normal", "normal-form path following (seed sec. 4.2, App. A), refined model",
-       "pf-normal", refined, "the refined physical model", {}},
-      {"greybox-inversion-torque", "stable inversion + joint PD from the identified grey-box model",
-       "inversion", greybox, "the identified grey-box model", {}},
+      {"pf-normal",
+       "normal-form path following (seed sec. 4.2, App. A), refined model",
+       "pf-normal",
+       refined,
+       "the refined physical model",
+       {}},
+      {"greybox-inversion-torque",
+       "stable inversion + joint PD from the identified grey-box model",
+       "inversion",
+       greybox,
+       "the identified grey-box model",
+       {}},
       {"greybox-pf-imc", "path following (internal model) from the identified grey-box model",
        "pf-imc", greybox, "the identified grey-box model", pf_imc_args},
-      {"greybox-pf-normal", "normal-form path following from the identified grey-box model",
-       "pf-normal", greybox, "the identified grey-box model", {}},
+      {"greybox-pf-normal",
+       "normal-form path following from the identified grey-box model",
+       "pf-normal",
+       greybox,
+       "the identified grey-box model",
+       {}},
       {"armax-inversion-joint",
-       "joint-angle stable inversion from the identified joint-loop ARMAX + Tustin model (seed ch. 5)",
-       "inversion", armax, "the identified joint-loop model", {"--joint-input"}},
+       "joint-angle stable inversion from the identified joint-loop ARMAX + Tustin model (seed ch. "
+       "5)",
+       "inversion",
+       armax,
+       "the identified joint-loop model",
+       {"--joint-input"}},
   };
   for (const Design& dsg : designs) {
-    std::vector<std::string> args = {"design", dsg.kind, "--model", dsg.model, "--yf", fmt(yf_m),
-                                     "--tf", fmt(tf_s)};
+    std::vector<std::string> args = {"design", dsg.kind,  "--model", dsg.model,
+                                     "--yf",   fmt(yf_m), "--tf",    fmt(tf_s)};
     args.insert(args.end(), dsg.extra.begin(), dsg.extra.end());
     args.insert(args.end(), {"--out", o("controllers/" + dsg.name + ".yaml")});
     add("design-" + dsg.name, dsg.title, args,
@@ -303,14 +327,23 @@ void run(const PipelineArgs& a) {
   }
   const bool udp = a.backend.rfind("udp://", 0) == 0;
   if (udp && a.link.key_file.empty() && !a.link.insecure) {
-    throw UsageError("pipeline: --backend " + a.backend + " needs --key FILE (the rig key, `flexid "
+    throw UsageError("pipeline: --backend " + a.backend +
+                     " needs --key FILE (the rig key, `flexid "
                      "rig keygen`) or --insecure");
   }
   for (const Design& dsg : designs) {
     const std::string c = dsg.name;
-    std::vector<std::string> run_args = {
-        "rig", "run", "--backend", a.backend, "--controller", o("controllers/" + c + ".yaml"),
-        "--duration", fmt(duration_s), "--no-realtime", "--out", o("runs/" + c + ".csv")};
+    std::vector<std::string> run_args = {"rig",
+                                         "run",
+                                         "--backend",
+                                         a.backend,
+                                         "--controller",
+                                         o("controllers/" + c + ".yaml"),
+                                         "--duration",
+                                         fmt(duration_s),
+                                         "--no-realtime",
+                                         "--out",
+                                         o("runs/" + c + ".csv")};
     if (udp) {
       const auto link = link_arguments(a.link);
       run_args.insert(run_args.end(), link.begin(), link.end());
@@ -320,11 +353,13 @@ void run(const PipelineArgs& a) {
     add("run-" + c, c + " on the rig (" + a.backend + ")", run_args,
         [&, c] { return run_metrics(o("runs/" + c + ".csv"), tf_s); });
   }
-  std::vector<std::string> scenario_args = {"scenarios", "run", scenario_file.string(), "--jobs",
-                                            std::to_string(a.jobs), "--out", o("scenarios")};
-  if (!a.integrator.empty()) scenario_args.insert(scenario_args.end(), {"--integrator", a.integrator});
-  add("scenarios", "robustness scenarios (" + scenario_file.filename().string() + ")", scenario_args,
-      [&] { return scenario_summary(o("scenarios/summary.csv")); });
+  std::vector<std::string> scenario_args = {
+      "scenarios", "run",         scenario_file.string(), "--jobs", std::to_string(a.jobs),
+      "--out",     o("scenarios")};
+  if (!a.integrator.empty())
+    scenario_args.insert(scenario_args.end(), {"--integrator", a.integrator});
+  add("scenarios", "robustness scenarios (" + scenario_file.filename().string() + ")",
+      scenario_args, [&] { return scenario_summary(o("scenarios/summary.csv")); });
   std::vector<std::string> report_args = {"report", "run"};
   for (const Design& dsg : designs) report_args.push_back(o("runs/" + dsg.name + ".csv"));
   report_args.insert(report_args.end(),
@@ -368,8 +403,7 @@ void run(const PipelineArgs& a) {
   std::cout << "\nflexid pipeline: " << n << " stages in " << fmt(total, 3) << " s\n";
   for (const auto& l : summary) std::cout << "  " << l << "\n";
   std::cout << "reports:     " << o("model-report.html") << "\n             "
-            << o("model-report-torque.html") << "\n             "
-            << o("run-report.html") << "\n"
+            << o("model-report-torque.html") << "\n             " << o("run-report.html") << "\n"
             << "scenarios:   " << o("scenarios/summary.csv") << "\n"
             << "models:      " << o("models") << "\n"
             << "controllers: " << o("controllers") << "\n"
@@ -385,12 +419,14 @@ const bool registered = register_command("pipeline", [](CLI::App& app) {
       "The main job: logs -> identified and validated models -> regenerated controllers -> runs "
       "on the rig -> reports and scenario summary");
   cmd->add_option("--data", args->data,
-                  "Folder with the identification logs (default: the shipped datasets, PREFIX/share/flexid/datasets when installed)");
+                  "Folder with the identification logs (default: the shipped datasets, "
+                  "PREFIX/share/flexid/datasets when installed)");
   cmd->add_option("--backend", args->backend, "Rig backend: sim, sim:fast, udp://HOST:PORT")
       ->capture_default_str();
   cmd->add_option("--out", args->out, "Results folder")->capture_default_str();
   cmd->add_option("--scenarios", args->scenarios,
-                  "Scenario file (default: the shipped seed-validation.yaml, PREFIX/share/flexid/scenarios when installed)");
+                  "Scenario file (default: the shipped seed-validation.yaml, "
+                  "PREFIX/share/flexid/scenarios when installed)");
   cmd->add_option("--jobs", args->jobs, "Parallel scenario runs")->capture_default_str();
   cmd->add_flag("--force", args->force, "Replace the results in an existing --out folder");
   cmd->add_flag("--quick", args->quick, "Shorter rig runs (for tests)");

@@ -6,13 +6,13 @@
 #include <sstream>
 
 #include "command.hpp"
-#include "log_options.hpp"
-#include "output_file.hpp"
-#include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/dataset.hpp"
+#include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/ident/refine.hpp"
+#include "log_options.hpp"
+#include "output_file.hpp"
 
 namespace flexid::cli {
 namespace {
@@ -75,7 +75,7 @@ void run(const RefineArgs& a) {
     std::vector<std::string> warnings;
     ident::RefineLog l = ident::make_refine_log(
         datasets::read_any_log(path, import_options(a.log_options), &warnings),
-                                                std::filesystem::path(path).filename().string());
+        std::filesystem::path(path).filename().string());
     for (const auto& w : warnings) std::fprintf(stderr, "flexid refine: warning: %s\n", w.c_str());
     l.channels = a.channels;
     logs.push_back(std::move(l));
@@ -162,8 +162,11 @@ const bool registered = register_command("refine", [](CLI::App& app) {
       "refine",
       "Refine physical parameters (EI, rho A, hub inertia, damping, friction, calibration) by "
       "output error against one or several logs, fitted jointly");
-  cmd->add_option("logs", args->logs, "Logs (.csv with YAML sidecar)")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--preset", args->preset, "Start parameters: ist or ist-rig")->capture_default_str();
+  cmd->add_option("logs", args->logs, "Logs (.csv with YAML sidecar)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--preset", args->preset, "Start parameters: ist or ist-rig")
+      ->capture_default_str();
   cmd->add_option("--params", args->params_file, "Start parameter file (YAML) instead of a preset");
   add_log_options(cmd, args->log_options);
   cmd->add_option("--free", args->free,
@@ -171,16 +174,23 @@ const bool registered = register_command("refine", [](CLI::App& app) {
                   "viscous_friction, coulomb_friction, static_friction, tip_mass, torque_gain, "
                   "gaugeN_gain, gaugeN_offset")
       ->capture_default_str();
-  cmd->add_option("--bound", args->bounds, "Bounds NAME=LOWER:UPPER in physical units (repeatable)");
+  cmd->add_option("--bound", args->bounds,
+                  "Bounds NAME=LOWER:UPPER in physical units (repeatable)");
   cmd->add_option("--channels", args->channels,
                   "Channels to fit (default joint_angle_rad and every gaugeN_per_m)")
       ->delimiter(',');
-  cmd->add_option("--loss", args->loss, "Robust loss: none, huber or cauchy")->capture_default_str();
-  cmd->add_option("--loss-scale", args->loss_scale, "Robust loss scale in noise standard deviations")
+  cmd->add_option("--loss", args->loss, "Robust loss: none, huber or cauchy")
       ->capture_default_str();
-  cmd->add_option("--max-iterations", args->max_iterations, "Ceres iterations per pass")->capture_default_str();
-  cmd->add_option("--threads", args->threads, "Parallel simulations (0: all cores)")->capture_default_str();
-  cmd->add_option("--out", args->out, "Write the refined physical model (model file, kind physical, with standard deviations and correlations)");
+  cmd->add_option("--loss-scale", args->loss_scale,
+                  "Robust loss scale in noise standard deviations")
+      ->capture_default_str();
+  cmd->add_option("--max-iterations", args->max_iterations, "Ceres iterations per pass")
+      ->capture_default_str();
+  cmd->add_option("--threads", args->threads, "Parallel simulations (0: all cores)")
+      ->capture_default_str();
+  cmd->add_option("--out", args->out,
+                  "Write the refined physical model (model file, kind physical, with standard "
+                  "deviations and correlations)");
   cmd->add_flag("--force", args->force, "Replace an existing --out file");
   cmd->add_flag("--full-report", args->full, "Print Ceres' full report");
   cmd->add_flag("--quiet", args->quiet, "No progress on stderr");

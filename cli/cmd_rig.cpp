@@ -6,10 +6,6 @@
 #include <memory>
 
 #include "command.hpp"
-#include "link_options.hpp"
-#include "option_checks.hpp"
-#include "log_options.hpp"
-#include "safety_options.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/sha256.hpp"
 #include "flexid/rig/key_file.hpp"
@@ -17,6 +13,10 @@
 #include "flexid/rig/replay_backend.hpp"
 #include "flexid/rig/sim_backend.hpp"
 #include "flexid/rig/udp_backend.hpp"
+#include "link_options.hpp"
+#include "log_options.hpp"
+#include "option_checks.hpp"
+#include "safety_options.hpp"
 
 namespace flexid::cli {
 namespace {
@@ -104,7 +104,8 @@ void run(const RigArgs& a, bool excite) {
   std::unique_ptr<rig::Backend> backend = make_backend(a, p);
   const double ts = backend->period_s();
   std::unique_ptr<rig::RigController> controller =
-      excite ? rig::make_excitation_controller(a.input, ts) : rig::load_controller(a.controller, ts);
+      excite ? rig::make_excitation_controller(a.input, ts)
+             : rig::load_controller(a.controller, ts);
 
   rig::LoopOptions o;
   o.duration_s = a.duration_s;
@@ -157,10 +158,12 @@ void add_common(CLI::App* cmd, RigArgs& a) {
   cmd->add_flag("--live-rls", a.live_rls,
                 "Run the grey-box RLS (seed eq. 4.50) on the live samples; estimates logged as "
                 "ctrl_rls_* columns, last model saved");
-  cmd->add_option("--rls-model", a.rls_model, "Where to save the last RLS model (default LOG.rls-model.yaml)");
+  cmd->add_option("--rls-model", a.rls_model,
+                  "Where to save the last RLS model (default LOG.rls-model.yaml)");
   cmd->add_option("--out", a.out, "Log to write (CSV + YAML sidecar)")->required();
   cmd->add_flag("--force", a.force, "Overwrite an existing log");
-  cmd->add_option("--preset", a.preset, "Rig parameters for sim (ist, ist-rig)")->capture_default_str();
+  cmd->add_option("--preset", a.preset, "Rig parameters for sim (ist, ist-rig)")
+      ->capture_default_str();
   cmd->add_option("--params", a.params_file, "Rig parameters YAML instead of a preset");
   cmd->add_option("--period", a.period_s, "Loop period [s] (sim; udp: the target's)")
       ->capture_default_str()
@@ -168,7 +171,8 @@ void add_common(CLI::App* cmd, RigArgs& a) {
   add_safety_limit_options(cmd, a.limits);
   // At least one: with none the encoder zero and gauge offsets are not taken, and the arm
   // starts wherever it rests (0.97 rad in a test) while the controller assumes 0.
-  cmd->add_option("--calibration-samples", a.calibration_samples, "Samples averaged for encoder zero and gauge offsets")
+  cmd->add_option("--calibration-samples", a.calibration_samples,
+                  "Samples averaged for encoder zero and gauge offsets")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));
   cmd->add_option("--gauge-noise", a.gauge_noise, "sim: gauge noise std [1/m]")
@@ -178,9 +182,10 @@ void add_common(CLI::App* cmd, RigArgs& a) {
   add_integrator_option(cmd, a.integrator);
   add_log_options(cmd, a.replay_log);
   add_link_options(cmd, a.link);
-  cmd->add_option("--platform-check", a.platform_check_s,
-                  "Paced backends: seconds of wake-up latency measurement before the run (0: skip); "
-                  "the verdict goes to the log")
+  cmd->add_option(
+         "--platform-check", a.platform_check_s,
+         "Paced backends: seconds of wake-up latency measurement before the run (0: skip); "
+         "the verdict goes to the log")
       ->capture_default_str()
       ->check(finite_in(0.0, 60.0, "s"));
 }
@@ -206,7 +211,8 @@ struct CheckArgs {
 void check(const CheckArgs& a) {
   std::cerr << "flexid rig check: measuring wake-up latency for " << a.duration_s << " s at "
             << a.period_s * 1e3 << " ms...\n";
-  const rig::RealtimeStatus rt = a.no_realtime ? rig::RealtimeStatus{} : rig::setup_realtime_thread({});
+  const rig::RealtimeStatus rt =
+      a.no_realtime ? rig::RealtimeStatus{} : rig::setup_realtime_thread({});
   if (!rt.warning.empty()) std::cerr << "flexid rig check: warning: " << rt.warning << "\n";
   const rig::WakeupLatency w = rig::measure_wakeup_latency(a.period_s, a.duration_s);
   const rig::PlatformVerdict v = rig::assess_platform(w, rt, a.sensor_timeout_periods);
@@ -233,7 +239,8 @@ void check(const CheckArgs& a) {
 }
 
 const bool registered = register_command("rig", [](CLI::App& app) {
-  auto* rig_cmd = app.add_subcommand("rig", "Run controllers and experiments on a rig (sim, udp, replay)");
+  auto* rig_cmd =
+      app.add_subcommand("rig", "Run controllers and experiments on a rig (sim, udp, replay)");
   rig_cmd->require_subcommand(1);
   auto run_args = std::make_shared<RigArgs>();
   auto* run_cmd = rig_cmd->add_subcommand("run", "Run a controller file on a backend");
@@ -244,28 +251,32 @@ const bool registered = register_command("rig", [](CLI::App& app) {
   auto* ex_cmd = rig_cmd->add_subcommand(
       "excite", "Identification experiment: step, prbs, multisine, ... or joint-square (PD)");
   add_common(ex_cmd, *ex_args);
-  ex_cmd->add_option("--input", ex_args->input, "Excitation spec, e.g. prbs:amplitude=0.05,hold=0.01")
+  ex_cmd
+      ->add_option("--input", ex_args->input, "Excitation spec, e.g. prbs:amplitude=0.05,hold=0.01")
       ->required();
   ex_cmd->callback([ex_args] { run(*ex_args, true); });
 
   auto kg_args = std::make_shared<KeygenArgs>();
   auto* kg_cmd = rig_cmd->add_subcommand(
       "keygen", "Make a rig key file (protocol v2 pre-shared key, mode 0600) for host and target");
-  kg_cmd->add_option("--out", kg_args->out, "Key file to create (never replaces a file)")->required();
+  kg_cmd->add_option("--out", kg_args->out, "Key file to create (never replaces a file)")
+      ->required();
   kg_cmd->callback([kg_args] { keygen(*kg_args); });
 
   auto ck_args = std::make_shared<CheckArgs>();
   auto* ck_cmd = rig_cmd->add_subcommand(
-      "check", "Measure this host's wake-up latency (like cyclictest) and say whether it can hold "
-               "the period and the sensor timeout; exit 4 when it cannot");
+      "check",
+      "Measure this host's wake-up latency (like cyclictest) and say whether it can hold "
+      "the period and the sensor timeout; exit 4 when it cannot");
   ck_cmd->add_option("--period", ck_args->period_s, "Loop period [s]")
       ->capture_default_str()
       ->check(finite_in(1e-5, 1.0, "s"));
   ck_cmd->add_option("--duration", ck_args->duration_s, "Measurement length [s]")
       ->capture_default_str()
       ->check(finite_in(0.01, 3600.0, "s"));
-  ck_cmd->add_option("--sensor-timeout", ck_args->sensor_timeout_periods,
-                     "The rig run's sensor timeout [periods]")
+  ck_cmd
+      ->add_option("--sensor-timeout", ck_args->sensor_timeout_periods,
+                   "The rig run's sensor timeout [periods]")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));
   ck_cmd->add_flag("--no-realtime", ck_args->no_realtime, "Measure without SCHED_FIFO / mlockall");

@@ -4,11 +4,11 @@
 #include <iostream>
 
 #include "command.hpp"
-#include "option_checks.hpp"
-#include "flexid/rig/key_file.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/rig/emulator.hpp"
+#include "flexid/rig/key_file.hpp"
 #include "flexid/rig/realtime.hpp"
+#include "option_checks.hpp"
 
 namespace flexid::cli {
 namespace {
@@ -36,7 +36,8 @@ struct EmulatorArgs {
 
 void run(const EmulatorArgs& a) {
   rig::EmulatorOptions o;
-  o.rig.params = a.params_file.empty() ? model::preset(a.preset) : datasets::load_params(a.params_file);
+  o.rig.params =
+      a.params_file.empty() ? model::preset(a.preset) : datasets::load_params(a.params_file);
   o.rig.simulator.sample_period_s = a.period_s;
   o.rig.simulator.method =
       a.integrator.empty() ? model::kDefaultIntegrator : model::parse_integrator(a.integrator);
@@ -51,14 +52,16 @@ void run(const EmulatorArgs& a) {
     throw UsageError(e.what());
   }
   o.listen_public = a.listen_public;
-  if (a.insecure && !a.key_file.empty()) throw UsageError("rig-emulator: --key and --insecure exclude each other");
+  if (a.insecure && !a.key_file.empty())
+    throw UsageError("rig-emulator: --key and --insecure exclude each other");
   if (a.insecure) {
     o.insecure = true;
     std::cerr << "flexid rig-emulator: warning: --insecure: protocol v1, the first host that "
                  "sends a command drives the arm, nothing is authenticated\n";
   } else if (a.key_file.empty()) {
-    throw UsageError("rig-emulator: protocol v2 needs the rig key: --key FILE (`flexid rig keygen "
-                     "--out FILE`; the host uses the same file), or --insecure for v1");
+    throw UsageError(
+        "rig-emulator: protocol v2 needs the rig key: --key FILE (`flexid rig keygen "
+        "--out FILE`; the host uses the same file), or --insecure for v1");
   } else {
     o.key = rig::load_key_file(a.key_file);
   }
@@ -92,14 +95,15 @@ void run(const EmulatorArgs& a) {
             << std::endl;
   emulator.run(g_stop);
   const rig::EmulatorStats s = emulator.stats();
-  std::cout << "flexid rig-emulator: " << s.ticks << " ticks, " << s.sensor_sent << " sensor packets sent, "
-            << s.commands.accepted << " commands accepted (" << s.commands.dropped() << " dropped, "
-            << s.commands.lost << " lost), " << s.late_commands << " late, " << s.watchdog_trips
-            << " watchdog trips, " << s.overruns << " overruns; dropped: " << s.commands.unauthenticated
-            << " unauthenticated, " << s.commands.wrong_version << " wrong version, "
-            << s.commands.foreign_peer << " foreign peer, " << s.commands.no_session
-            << " without a session, " << s.commands.short_packets << " short, "
-            << s.sessions_refused << " sessions refused" << std::endl;
+  std::cout << "flexid rig-emulator: " << s.ticks << " ticks, " << s.sensor_sent
+            << " sensor packets sent, " << s.commands.accepted << " commands accepted ("
+            << s.commands.dropped() << " dropped, " << s.commands.lost << " lost), "
+            << s.late_commands << " late, " << s.watchdog_trips << " watchdog trips, " << s.overruns
+            << " overruns; dropped: " << s.commands.unauthenticated << " unauthenticated, "
+            << s.commands.wrong_version << " wrong version, " << s.commands.foreign_peer
+            << " foreign peer, " << s.commands.no_session << " without a session, "
+            << s.commands.short_packets << " short, " << s.sessions_refused << " sessions refused"
+            << std::endl;
   if (s.simulation_fault) {
     std::cout << "flexid rig-emulator: " << s.fault_message.data()
               << " (latched: the rig reported a fault to every session after it)" << std::endl;
@@ -108,10 +112,12 @@ void run(const EmulatorArgs& a) {
 
 const bool registered = register_command("rig-emulator", [](CLI::App& app) {
   auto a = std::make_shared<EmulatorArgs>();
-  auto* cmd = app.add_subcommand("rig-emulator", "Serve the simulated rig over the UDP rig protocol");
+  auto* cmd =
+      app.add_subcommand("rig-emulator", "Serve the simulated rig over the UDP rig protocol");
   cmd->add_option("--preset", a->preset, "Rig parameters (ist, ist-rig)")->capture_default_str();
   cmd->add_option("--params", a->params_file, "Rig parameters YAML instead of a preset");
-  cmd->add_option("--listen", a->listen, "HOST:PORT to serve on (port 0: any)")->capture_default_str();
+  cmd->add_option("--listen", a->listen, "HOST:PORT to serve on (port 0: any)")
+      ->capture_default_str();
   cmd->add_option("--period", a->period_s, "Sample period [s]")
       ->capture_default_str()
       ->check(finite_in(1e-5, 1.0, "s"));
@@ -126,7 +132,8 @@ const bool registered = register_command("rig-emulator", [](CLI::App& app) {
                 "Allow a --listen address that is not loopback (serves the arm to the network)");
   cmd->add_option("--duration", a->duration_s, "Stop after this device time [s] (0: until SIGINT)")
       ->check(finite_in(0.0, 1e6, "s"));
-  cmd->add_option("--loss", a->loss, "Sensor packet loss probability")->check(finite_in(0.0, 1.0, ""));
+  cmd->add_option("--loss", a->loss, "Sensor packet loss probability")
+      ->check(finite_in(0.0, 1.0, ""));
   cmd->add_option("--duplicate", a->duplicate, "Sensor packet duplication probability")
       ->check(finite_in(0.0, 1.0, ""));
   cmd->add_option("--delay-ms", a->delay_ms, "Constant extra delay of sensor packets")
@@ -135,7 +142,8 @@ const bool registered = register_command("rig-emulator", [](CLI::App& app) {
       ->check(finite_in(0.0, 200.0, "ms"));
   cmd->add_option("--stall-at", a->stall_at_s, "Hang at this device time [s]")
       ->check(finite_in(-1.0, 1e6, "s"));
-  cmd->add_option("--stall-ms", a->stall_ms, "... for this long")->check(finite_in(0.0, 3.6e6, "ms"));
+  cmd->add_option("--stall-ms", a->stall_ms, "... for this long")
+      ->check(finite_in(0.0, 3.6e6, "ms"));
   cmd->add_option("--gauge-noise", a->gauge_noise, "Gauge noise std [1/m]")
       ->check(finite_in(0.0, 10.0, "1/m"));
   cmd->add_flag("--no-realtime", a->no_realtime, "Do not request SCHED_FIFO / mlockall");

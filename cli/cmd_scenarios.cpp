@@ -9,11 +9,11 @@
 #include <thread>
 
 #include "command.hpp"
+#include "flexid/rig/scenario.hpp"
 #include "link_options.hpp"
 #include "option_checks.hpp"
-#include "safety_options.hpp"
-#include "flexid/rig/scenario.hpp"
 #include "output_file.hpp"
+#include "safety_options.hpp"
 
 namespace flexid::cli {
 namespace {
@@ -65,15 +65,15 @@ void run(const Args& a) {
   std::cout << std::left << std::setw(18) << "controller" << std::setw(22) << "scenario"
             << std::right << std::setw(5) << "rep" << std::setw(12) << "rms [m]" << std::setw(12)
             << "peak [m]" << std::setw(12) << "vib [m]" << std::setw(10) << "tau [Nm]"
-            << std::setw(10) << "settle" << "  result\n";
+            << std::setw(10) << "settle"
+            << "  result\n";
   for (const auto& r : results) {
     passed += r.pass;
     std::cout << std::left << std::setw(18) << r.controller << std::setw(22) << r.scenario
-              << std::right << std::setw(5) << r.repetition << std::setprecision(3)
-              << std::setw(12) << r.rms_error_m << std::setw(12) << r.peak_error_m
-              << std::setw(12) << r.residual_vibration_m << std::setw(10) << r.peak_torque_n_m
-              << std::setw(10) << r.settling_time_s << "  "
-              << (r.pass ? "pass" : "FAIL " + r.failed) << "\n";
+              << std::right << std::setw(5) << r.repetition << std::setprecision(3) << std::setw(12)
+              << r.rms_error_m << std::setw(12) << r.peak_error_m << std::setw(12)
+              << r.residual_vibration_m << std::setw(10) << r.peak_torque_n_m << std::setw(10)
+              << r.settling_time_s << "  " << (r.pass ? "pass" : "FAIL " + r.failed) << "\n";
   }
   std::cout << "scenarios: " << passed << "/" << results.size() << " passed in "
             << std::setprecision(3) << wall << " s with " << o.jobs << " job(s); wrote " << csv

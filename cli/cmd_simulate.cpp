@@ -1,13 +1,14 @@
 // flexid simulate: run an experiment on the simulated IST rig and write a flexid log.
-#include <cstdio>
-#include <iostream>
 #include <unistd.h>
 
+#include <cstdio>
+#include <iostream>
+
 #include "command.hpp"
-#include "option_checks.hpp"
 #include "flexid/datasets/experiment.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/model/simulator.hpp"
+#include "option_checks.hpp"
 
 namespace flexid::cli {
 namespace {
@@ -89,15 +90,19 @@ void run(const SimulateArgs& a) {
 const bool registered = register_command("simulate", [](CLI::App& app) {
   auto args = std::make_shared<SimulateArgs>();
   CLI::App* cmd = app.add_subcommand(
-      "simulate", "Run an experiment on the simulated IST rig and write a flexid log (CSV + YAML sidecar)");
+      "simulate",
+      "Run an experiment on the simulated IST rig and write a flexid log (CSV + YAML sidecar)");
   cmd->add_option("--preset", args->preset, "Rig preset: ist or ist-rig")->capture_default_str();
   cmd->add_option("--params", args->params_file, "Parameter file (YAML) instead of a preset");
   cmd->add_option("--input", args->input, kInputHelp)->required();
   cmd->add_option("--duration", args->duration_s, "Duration [s]")
       ->required()
       ->check(finite_in(0.0, 1e5, "s", true));
-  cmd->add_option("--out", args->out, "Log file to write (.csv; the sidecar is <log>.yaml)")->required();
-  cmd->add_option("--ts", args->ts, "Sample (control) period [s]")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--out", args->out, "Log file to write (.csv; the sidecar is <log>.yaml)")
+      ->required();
+  cmd->add_option("--ts", args->ts, "Sample (control) period [s]")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--elements", args->elements, "Hermite finite elements")
       ->capture_default_str()
       ->check(CLI::Range(1, model::kMaxElements));

@@ -5,12 +5,12 @@
 #include <memory>
 
 #include "command.hpp"
-#include "log_options.hpp"
 #include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/ident/model_conversion.hpp"
 #include "flexid/ident/validation.hpp"
+#include "log_options.hpp"
 
 namespace flexid::cli {
 
@@ -36,9 +36,9 @@ void run(const ValidateArgs& a) {
   // --output names the log column; it also picks the model output when the model has it (a
   // physical model has them all).
   const bool model_has_output =
-      !a.output.empty() && (file.kind == datasets::ModelKind::kPhysical ||
-                            std::find(file.outputs.begin(), file.outputs.end(), a.output) !=
-                                file.outputs.end());
+      !a.output.empty() &&
+      (file.kind == datasets::ModelKind::kPhysical ||
+       std::find(file.outputs.begin(), file.outputs.end(), a.output) != file.outputs.end());
   const ident::SimulationModel m = ident::simulation_model(
       file, data.sample_period_s(), model_has_output ? a.output : std::string(), a.model);
   const std::string input = a.input.empty() ? m.input : a.input;
@@ -62,8 +62,8 @@ void run(const ValidateArgs& a) {
             << m.description << "\n";
   std::cout << "data         " << a.log << " (" << data.samples() << " samples, " << input << " -> "
             << output << ")\n";
-  const Eigen::VectorXcd poles = m.polynomial ? ident::input_transfer_function(m.poly).poles()
-                                              : m.ss.poles();
+  const Eigen::VectorXcd poles =
+      m.polynomial ? ident::input_transfer_function(m.poly).poles() : m.ss.poles();
   double worst = 0.0;
   for (Eigen::Index i = 0; i < poles.size(); ++i) worst = std::max(worst, std::abs(poles(i)));
   if (worst > 1.0 + 1e-9) {
@@ -78,8 +78,7 @@ const bool registered = register_command("validate", [](CLI::App& app) {
   auto args = std::make_shared<ValidateArgs>();
   CLI::App* cmd =
       app.add_subcommand("validate", "Fit and residual tests of a saved model on a log");
-  cmd->add_option("model", args->model,
-                  "Model file of any kind (docs/model-format.md)")
+  cmd->add_option("model", args->model, "Model file of any kind (docs/model-format.md)")
       ->required();
   cmd->add_option("log", args->log, "flexid log or plain numeric file")->required();
   cmd->add_option("--input", args->input, "Input column (default: the model's)");

@@ -1,11 +1,10 @@
 #pragma once
 // Subcommand registry: each cmd_*.cpp registers itself at static-initialization time, so a new
 // subcommand is one new file.
+#include <CLI/CLI.hpp>
 #include <functional>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
 
 namespace flexid::cli {
 

@@ -11,11 +11,13 @@ void add_link_options(CLI::App* cmd, LinkArgs& a, const std::string& note) {
   cmd->add_option("--key", a.key_file,
                   note + "udp://: the rig key file (protocol v2, `flexid rig keygen`; mode 0600)");
   cmd->add_flag("--insecure", a.insecure,
-                note + "udp://: protocol v1 without authentication: anybody who can reach the "
-                       "target can drive the arm");
+                note +
+                    "udp://: protocol v1 without authentication: anybody who can reach the "
+                    "target can drive the arm");
   cmd->add_option("--bind", a.bind,
-                  note + "udp://: local HOST[:PORT] to bind (default: the interface that routes "
-                         "to the target)");
+                  note +
+                      "udp://: local HOST[:PORT] to bind (default: the interface that routes "
+                      "to the target)");
 }
 
 void apply_link_options(const LinkArgs& a, rig::UdpBackendOptions& o, const std::string& command) {

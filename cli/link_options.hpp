@@ -3,7 +3,6 @@
 // `rig excite`, `scenarios run`, `pipeline`): the v2 key, the explicit v1 opt-out, the bind
 // address.
 #include <CLI/CLI.hpp>
-
 #include <string>
 #include <vector>
 
@@ -12,9 +11,9 @@
 namespace flexid::cli {
 
 struct LinkArgs {
-  std::string key_file;  ///< --key FILE (protocol v2).
-  bool insecure = false; ///< --insecure (protocol v1, with a warning).
-  std::string bind;      ///< --bind HOST[:PORT]; "" : the interface that routes to the target.
+  std::string key_file;   ///< --key FILE (protocol v2).
+  bool insecure = false;  ///< --insecure (protocol v1, with a warning).
+  std::string bind;       ///< --bind HOST[:PORT]; "" : the interface that routes to the target.
 };
 
 void add_link_options(CLI::App* cmd, LinkArgs& a, const std::string& note = "");

@@ -1,12 +1,11 @@
 #include "log_options.hpp"
 
-#include "option_checks.hpp"
-
 #include <cmath>
 #include <iostream>
 #include <sstream>
 
 #include "command.hpp"
+#include "option_checks.hpp"
 
 namespace flexid::cli {
 namespace {

@@ -47,7 +47,8 @@ int main(int argc, char** argv) {
   // No command may write over a file it read (datasets/output_file.hpp), --force or not.
   flexid::datasets::enable_input_guard();
   CLI::App app{"flexid: identify and control single-link flexible manipulators"};
-  app.set_version_flag("--version", std::string("flexid ") + FLEXID_VERSION + " (" FLEXID_GIT_REVISION ")");
+  app.set_version_flag("--version",
+                       std::string("flexid ") + FLEXID_VERSION + " (" FLEXID_GIT_REVISION ")");
   app.require_subcommand(1);
   for (auto& c : flexid::cli::commands()) c.setup(app);
   try {

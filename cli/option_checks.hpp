@@ -2,7 +2,6 @@
 // Range checks for numeric options: finite values inside a documented range, with a message
 // that names the allowed range (CLI11's Range lets NaN through and PositiveNumber infinity).
 #include <CLI/CLI.hpp>
-
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -16,8 +15,7 @@ namespace flexid::cli {
 inline CLI::Validator finite_in(double min, double max, const std::string& unit = "",
                                 bool open_min = false) {
   std::ostringstream range;
-  range << (open_min ? "(" : "[") << min << ", " << max << "]" << (unit.empty() ? "" : " ")
-        << unit;
+  range << (open_min ? "(" : "[") << min << ", " << max << "]" << (unit.empty() ? "" : " ") << unit;
   const std::string text = range.str();
   return CLI::Validator(
       [=](std::string& input) -> std::string {

@@ -1,12 +1,12 @@
 #include "output_file.hpp"
 
-#include "flexid/datasets/output_file.hpp"
-#include "report_html.hpp"
-
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
+
+#include "flexid/datasets/output_file.hpp"
+#include "report_html.hpp"
 
 namespace flexid::cli {
 

@@ -1,12 +1,12 @@
 #include "report_html.hpp"
 
-#include "flexid/datasets/sha256.hpp"
-#include "flexid/version.hpp"
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -17,8 +17,9 @@
 #include <iomanip>
 #include <sstream>
 #include <stdexcept>
-#include <sys/wait.h>
-#include <unistd.h>
+
+#include "flexid/datasets/sha256.hpp"
+#include "flexid/version.hpp"
 
 namespace flexid::cli::report {
 namespace {
@@ -60,9 +61,12 @@ std::string read_whole_file(const fs::path& p) {
 std::string gp_quote(std::string_view s) {
   std::string out = "'";
   for (char c : s) {
-    if (c == '\'') out += "''";
-    else if (c == '\n') out += ' ';
-    else out += c;
+    if (c == '\'')
+      out += "''";
+    else if (c == '\n')
+      out += ' ';
+    else
+      out += c;
   }
   return out + "'";
 }
@@ -161,8 +165,8 @@ std::string render_svg(const Plot& plot) {
   }
   int arrow = 1;
   for (double xv : plot.vertical_lines) {
-    gp << "set arrow " << arrow++ << " from " << gp_number(xv) << ", graph 0 to "
-       << gp_number(xv) << ", graph 1 nohead dt 3 lc rgb '#777777'\n";
+    gp << "set arrow " << arrow++ << " from " << gp_number(xv) << ", graph 0 to " << gp_number(xv)
+       << ", graph 1 nohead dt 3 lc rgb '#777777'\n";
   }
 
   std::vector<std::string> clauses;
@@ -176,8 +180,8 @@ std::string render_svg(const Plot& plot) {
     f << std::setprecision(10);
     bool wrote = false;
     for (std::size_t i = 0; i < x.size(); ++i) {
-      const bool ok = std::isfinite(x[i]) && std::isfinite(y[i]) &&
-                      (!plot.log_x || x[i] > 0) && (!plot.log_y || y[i] > 0);
+      const bool ok = std::isfinite(x[i]) && std::isfinite(y[i]) && (!plot.log_x || x[i] > 0) &&
+                      (!plot.log_y || y[i] > 0);
       if (ok) {
         f << x[i] << ' ' << y[i] << '\n';
         wrote = true;
@@ -195,10 +199,18 @@ std::string render_svg(const Plot& plot) {
     std::ostringstream c;
     c << gp_quote(data.string()) << " using 1:2 ";
     switch (s.style) {
-      case SeriesStyle::kLine: c << "with lines lw 1.5"; break;
-      case SeriesStyle::kPoints: c << "with points pt " << s.marker << " ps 1.4 lw 1.5"; break;
-      case SeriesStyle::kImpulses: c << "with impulses lw 2"; break;
-      case SeriesStyle::kSteps: c << "with steps lw 1.5"; break;
+      case SeriesStyle::kLine:
+        c << "with lines lw 1.5";
+        break;
+      case SeriesStyle::kPoints:
+        c << "with points pt " << s.marker << " ps 1.4 lw 1.5";
+        break;
+      case SeriesStyle::kImpulses:
+        c << "with impulses lw 2";
+        break;
+      case SeriesStyle::kSteps:
+        c << "with steps lw 1.5";
+        break;
     }
     if (s.color != 0) c << " lc rgb '" << rgb(s.color) << "'";
     if (s.dashed) c << " dt 2";
@@ -243,14 +255,14 @@ std::string render_svg(const Plot& plot) {
                                "' not found; install Debian's gnuplot-nox (scripts/setup.sh) "
                                "or set FLEXID_GNUPLOT");
     }
-    throw std::runtime_error("plot " + plot.id + ": gnuplot failed (exit " +
-                             std::to_string(rc) + "): " + diagnostics);
+    throw std::runtime_error("plot " + plot.id + ": gnuplot failed (exit " + std::to_string(rc) +
+                             "): " + diagnostics);
   }
   std::string svg = read_whole_file(svg_path);
   const std::size_t start = svg.find("<svg");
   if (start == std::string::npos) {
-    throw std::runtime_error("plot " + plot.id + ": gnuplot wrote no <svg> element: " +
-                             diagnostics);
+    throw std::runtime_error("plot " + plot.id +
+                             ": gnuplot wrote no <svg> element: " + diagnostics);
   }
   svg.erase(0, start);
   // gnuplot uses the same element ids in every file; prefix them so that several inline SVGs
@@ -268,12 +280,23 @@ std::string html_escape(std::string_view text) {
   out.reserve(text.size());
   for (char c : text) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&#39;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&#39;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -293,8 +316,8 @@ std::string shell_command_line(const std::vector<std::string>& argv) {
   for (const std::string& a : argv) {
     if (!out.empty()) out += ' ';
     const bool plain = !a.empty() && std::all_of(a.begin(), a.end(), [](char c) {
-      return std::isalnum(static_cast<unsigned char>(c)) || std::string_view("_./=:,+-@%").find(c) !=
-                                                                  std::string_view::npos;
+      return std::isalnum(static_cast<unsigned char>(c)) ||
+             std::string_view("_./=:,+-@%").find(c) != std::string_view::npos;
     });
     if (plain) {
       out += a;
@@ -400,8 +423,9 @@ void HtmlReport::provenance(const Provenance& p) {
   body_ += "<dt>flexid version</dt><dd id=\"flexid-version\">" + html_escape(p.flexid_version) +
            "</dd>\n";
   body_ += "<dt>Created (UTC)</dt><dd id=\"created\">" + html_escape(p.created_utc) + "</dd>\n";
-  body_ += "</dl>\n<table id=\"inputs\"><thead><tr><th>Input file</th><th>Bytes</th>"
-           "<th>SHA-256</th></tr></thead><tbody>\n";
+  body_ +=
+      "</dl>\n<table id=\"inputs\"><thead><tr><th>Input file</th><th>Bytes</th>"
+      "<th>SHA-256</th></tr></thead><tbody>\n";
   for (const auto& in : p.inputs) {
     body_ += "<tr class=\"input\"><td class=\"path\">" + html_escape(in.path) +
              "</td><td class=\"num\">" + std::to_string(in.bytes) +

@@ -131,15 +131,16 @@ std::string build_model_report(const ModelReportOptions& o) {
   }
   if (range) {
     data = data.slice_time(range->first, range->second);
-    range_note += " (" + format_number(range->first, 4) + " to " + format_number(range->second, 4) + " s)";
+    range_note +=
+        " (" + format_number(range->first, 4) + " to " + format_number(range->second, 4) + " s)";
   }
   for (auto& m : models) {
-    const std::string model_output = !o.output_column.empty() &&
-                                             (m.model.kind == datasets::ModelKind::kPhysical ||
-                                              std::find(m.model.outputs.begin(), m.model.outputs.end(),
-                                                        o.output_column) != m.model.outputs.end())
-                                         ? o.output_column
-                                         : std::string();
+    const std::string model_output =
+        !o.output_column.empty() && (m.model.kind == datasets::ModelKind::kPhysical ||
+                                     std::find(m.model.outputs.begin(), m.model.outputs.end(),
+                                               o.output_column) != m.model.outputs.end())
+            ? o.output_column
+            : std::string();
     m.sim = ident::simulation_model(m.model, ts, model_output, m.file);
     m.input_column = o.input_column.empty() ? m.sim.input : o.input_column;
     m.output_column = o.output_column.empty() ? m.sim.output : o.output_column;
@@ -165,9 +166,10 @@ std::string build_model_report(const ModelReportOptions& o) {
     preset = it != data.metadata.end() && !it->second.empty() ? it->second : "ist";
   }
   const bool own_params = first.kind == datasets::ModelKind::kPhysical;
-  const model::PhysicalParams params = own_params             ? first.params
-                                       : o.params_file.empty() ? model::preset(preset)
-                                                               : datasets::load_params(o.params_file);
+  const model::PhysicalParams params = own_params ? first.params
+                                       : o.params_file.empty()
+                                           ? model::preset(preset)
+                                           : datasets::load_params(o.params_file);
   std::string physical_name = own_params              ? "physical (" + models.front().name + ")"
                               : o.params_file.empty() ? "physical (" + preset + ")"
                                                       : "physical (" + o.params_file + ")";
@@ -175,8 +177,8 @@ std::string build_model_report(const ModelReportOptions& o) {
   {
     const model::FlexibleLinkModel link(params, own_params ? first.elements : 1);
     if (first.has_joint_reference_input() && first.joint_loop) {
-      const model::LinearModel plant = link.state_space(
-          {channel_for(out_col), model::OutputChannel::kHub});
+      const model::LinearModel plant =
+          link.state_space({channel_for(out_col), model::OutputChannel::kHub});
       const model::JointPdGains& g = *first.joint_loop;
       physical = control::joint_closed_loop(plant, g).select({0}, {0});
       physical_name += ", joint loop kp " + format_number(g.kp_n_m_per_rad, 4) + ", kv " +
@@ -197,8 +199,7 @@ std::string build_model_report(const ModelReportOptions& o) {
   Plot sim{"fit-simulation", "Measured vs simulated output", "time [s]", out_col};
   Plot kstep{"fit-kstep", "Measured vs " + std::to_string(o.horizon) + "-step-ahead prediction",
              "time [s]", out_col};
-  Plot acf{"residual-autocorrelation", "Residual autocorrelation (99 % bounds)", "lag",
-           "r_ee(k)"};
+  Plot acf{"residual-autocorrelation", "Residual autocorrelation (99 % bounds)", "lag", "r_ee(k)"};
   Plot ccf{"residual-cross-correlation", "Input-residual cross-correlation (99 % bounds)", "lag",
            "r_ue(k)"};
   std::vector<std::string> measured;
@@ -259,10 +260,12 @@ std::string build_model_report(const ModelReportOptions& o) {
                         std::to_string(rt.autocorrelation_violations) + " / " +
                             std::to_string(rt.cross_correlation_violations)});
     std::vector<std::string> mw;
-    ident::add_model_warnings(
-        m.sim.polynomial ? ident::input_transfer_function(m.sim.poly) : m.sim.ss.transfer_function(), mw);
+    ident::add_model_warnings(m.sim.polynomial ? ident::input_transfer_function(m.sim.poly)
+                                               : m.sim.ss.transfer_function(),
+                              mw);
     for (const auto& w : mw) all_warnings.push_back(m.name + ": " + w);
-    if (!rt.white) all_warnings.push_back(m.name + ": residuals are not white (" + rt.brief() + ")");
+    if (!rt.white)
+      all_warnings.push_back(m.name + ": residuals are not white (" + rt.brief() + ")");
     if (!rt.independent) {
       all_warnings.push_back(m.name + ": residuals correlate with the input (" + rt.brief() + ")");
     }
@@ -285,13 +288,12 @@ std::string build_model_report(const ModelReportOptions& o) {
   // Pole-zero map and Bode plot: identified models against the physical model.
   // Every model is shown as simulated: discrete at the log's sample period.
   const bool any_discrete = true;
-  Plot pz{"pole-zero", any_discrete ? "Pole-zero map (z-plane)" : "Pole-zero map (s-plane)",
-          "real", "imaginary"};
+  Plot pz{"pole-zero", any_discrete ? "Pole-zero map (z-plane)" : "Pole-zero map (s-plane)", "real",
+          "imaginary"};
   pz.equal_axes = any_discrete;
   pz.unit_circle = any_discrete;
   pz.height_px = 460;
-  const model::LinearModel physical_view =
-      any_discrete ? model::c2d(physical, ts) : physical;
+  const model::LinearModel physical_view = any_discrete ? model::c2d(physical, ts) : physical;
   add_roots(pz, physical_view.poles(), physical_name + " poles", 2, 0x444444);
   add_roots(pz, physical_view.zeros(), physical_name + " zeros", 6, 0x444444);
   for (std::size_t i = 0; i < models.size(); ++i) {
@@ -323,8 +325,8 @@ std::string build_model_report(const ModelReportOptions& o) {
   };
   bode(physical, physical_name, 0x444444, true);
   for (std::size_t i = 0; i < models.size(); ++i) {
-    const model::LinearModel g = models[i].sim.polynomial ? ident::to_linear_model(models[i].sim.poly)
-                                                          : models[i].sim.ss;
+    const model::LinearModel g =
+        models[i].sim.polynomial ? ident::to_linear_model(models[i].sim.poly) : models[i].sim.ss;
     bode(g, models[i].name, color(i), false);
   }
   html.heading("Poles, zeros and frequency response", 2, "poles-zeros");
@@ -337,13 +339,13 @@ std::string build_model_report(const ModelReportOptions& o) {
   std::vector<std::vector<std::string>> prows;
   for (const auto& m : models) {
     for (Eigen::Index k = 0; k < m.parameters.size(); ++k) {
-      const std::string pname =
-          k < static_cast<Eigen::Index>(m.parameter_names.size()) ? m.parameter_names[k]
-                                                                   : "p" + std::to_string(k + 1);
-      const double sd = m.parameter_std.size() == m.parameters.size() ? m.parameter_std(k)
-                                                                        : std::nan("");
-      const double rel = std::abs(m.parameters(k)) > 0 ? 100.0 * sd / std::abs(m.parameters(k))
-                                                       : std::nan("");
+      const std::string pname = k < static_cast<Eigen::Index>(m.parameter_names.size())
+                                    ? m.parameter_names[k]
+                                    : "p" + std::to_string(k + 1);
+      const double sd =
+          m.parameter_std.size() == m.parameters.size() ? m.parameter_std(k) : std::nan("");
+      const double rel =
+          std::abs(m.parameters(k)) > 0 ? 100.0 * sd / std::abs(m.parameters(k)) : std::nan("");
       prows.push_back({m.name, pname, format_number(m.parameters(k), 7), format_number(sd, 3),
                        format_number(rel, 3)});
     }

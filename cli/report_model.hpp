@@ -1,15 +1,13 @@
 #pragma once
 // `flexid report model`: identified models validated against a log, as one HTML report
 // (docs/reports.md).
+#include <Eigen/Dense>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
-#include <Eigen/Dense>
-
 #include "flexid/datasets/dataset.hpp"
-#include <optional>
-#include <utility>
-
 #include "flexid/datasets/log_import.hpp"
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/ident/model_conversion.hpp"
@@ -26,7 +24,7 @@ struct IdentifiedModel {
   std::string name;  ///< The file's name, else its stem.
   std::string file;
   datasets::ModelFile model;
-  ident::SimulationModel sim;  ///< At the log's sample period (filled by the report).
+  ident::SimulationModel sim;               ///< At the log's sample period (filled by the report).
   std::string input_column, output_column;  ///< Log columns compared.
   std::string method, structure;
   std::vector<std::string> parameter_names;
@@ -52,8 +50,8 @@ struct ModelReportOptions {
   /// parameter file, else preset name; empty: the log's preset, else ist.
   std::string preset;
   std::string params_file;
-  int horizon = 5;    ///< k of the k-step-ahead prediction fit.
-  int max_lag = 25;   ///< Lags of the residual correlations.
+  int horizon = 5;   ///< k of the k-step-ahead prediction fit.
+  int max_lag = 25;  ///< Lags of the residual correlations.
   Provenance provenance;
 };
 

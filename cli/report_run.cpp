@@ -24,7 +24,8 @@ bool contains(const std::string& s, std::string_view part) {
   return s.find(part) != std::string::npos;
 }
 bool ends_with(const std::string& s, std::string_view suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+  return s.size() >= suffix.size() &&
+         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 // Loop-timing columns written by the rig loop (e.g. ctrl_loop_period_s, ctrl_compute_time_s).
@@ -122,7 +123,8 @@ std::string build_run_report(const RunReportOptions& o) {
     m.duration_s = t.empty() ? 0.0 : t.back() - t.front();
     m.max_loop_time_s = std::nan("");
     if (d.has(col::kTip)) {
-      tip.series.push_back({n + ": actual", t, to_std(d.column(col::kTip)), SeriesStyle::kLine, 2, c});
+      tip.series.push_back(
+          {n + ": actual", t, to_std(d.column(col::kTip)), SeriesStyle::kLine, 2, c});
     }
     if (d.has(col::kTipReference)) {
       tip.series.push_back({n + ": desired", t, to_std(d.column(col::kTipReference)),
@@ -139,7 +141,8 @@ std::string build_run_report(const RunReportOptions& o) {
                          std::string(col::kTipReference) + " columns: no tracking error");
     }
     if (d.has("sim_tip_deflection_m")) {
-      def.series.push_back({n, t, to_std(d.column("sim_tip_deflection_m")), SeriesStyle::kLine, 2, c});
+      def.series.push_back(
+          {n, t, to_std(d.column("sim_tip_deflection_m")), SeriesStyle::kLine, 2, c});
     } else if (d.has(col::kTip) && d.has(col::kJointAngle)) {
       const Eigen::VectorXd nu = d.column(col::kTip) - r.reach_m * d.column(col::kJointAngle);
       def.series.push_back({n, t, to_std(nu), SeriesStyle::kLine, 2, c});
@@ -148,13 +151,13 @@ std::string build_run_report(const RunReportOptions& o) {
       if (!d.has(name)) continue;
       const Eigen::VectorXd v = d.column(name);
       const bool cmd = name == col::kTorqueCommand;
-      torque.series.push_back({n + (cmd ? ": commanded" : ": applied"), t, to_std(v),
-                               SeriesStyle::kSteps, 2, c, cmd});
+      torque.series.push_back(
+          {n + (cmd ? ": commanded" : ": applied"), t, to_std(v), SeriesStyle::kSteps, 2, c, cmd});
       if (!cmd || !d.has(col::kTorque)) m.peak_torque_n_m = v.cwiseAbs().maxCoeff();
     }
     if (d.has(col::kJointAngle)) {
-      joint.series.push_back({n + ": measured", t, to_std(d.column(col::kJointAngle)),
-                              SeriesStyle::kLine, 2, c});
+      joint.series.push_back(
+          {n + ": measured", t, to_std(d.column(col::kJointAngle)), SeriesStyle::kLine, 2, c});
     }
     if (d.has(col::kJointReference)) {
       joint.series.push_back({n + ": reference", t, to_std(d.column(col::kJointReference)),
@@ -172,8 +175,9 @@ std::string build_run_report(const RunReportOptions& o) {
         timing.series.push_back({n + ": " + cname, t, to_std(v * 1e3), SeriesStyle::kLine, 2, c});
         if (contains(cname, "period") || contains(cname, "loop") || contains(cname, "compute") ||
             contains(cname, "latency")) {
-          m.max_loop_time_s = std::isnan(m.max_loop_time_s) ? v.maxCoeff()
-                                                            : std::max(m.max_loop_time_s, v.maxCoeff());
+          m.max_loop_time_s = std::isnan(m.max_loop_time_s)
+                                  ? v.maxCoeff()
+                                  : std::max(m.max_loop_time_s, v.maxCoeff());
         }
       } else if (is_safety_column(cname)) {
         have_safety = true;
@@ -188,7 +192,8 @@ std::string build_run_report(const RunReportOptions& o) {
       }
     }
     m.safety_events = safety_events;
-    if (const auto it = d.metadata.find("extra.rig_timing_deadline_misses"); it != d.metadata.end()) {
+    if (const auto it = d.metadata.find("extra.rig_timing_deadline_misses");
+        it != d.metadata.end()) {
       try {
         m.deadline_misses = std::stoll(it->second);
       } catch (const std::exception&) {
@@ -201,15 +206,17 @@ std::string build_run_report(const RunReportOptions& o) {
         ++m.safety_events;
       }
     }
-    rows.push_back({m.name, format_number(m.duration_s, 5), format_number(m.rms_tracking_error_m, 4),
-                    format_number(m.peak_tracking_error_m, 4), format_number(m.peak_torque_n_m, 4),
-                    std::isnan(m.max_loop_time_s) ? "\u2014" : format_number(m.max_loop_time_s * 1e3, 4),
-                    m.deadline_misses < 0 ? "\u2014" : std::to_string(m.deadline_misses),
-                    std::to_string(m.safety_events)});
+    rows.push_back(
+        {m.name, format_number(m.duration_s, 5), format_number(m.rms_tracking_error_m, 4),
+         format_number(m.peak_tracking_error_m, 4), format_number(m.peak_torque_n_m, 4),
+         std::isnan(m.max_loop_time_s) ? "\u2014" : format_number(m.max_loop_time_s * 1e3, 4),
+         m.deadline_misses < 0 ? "\u2014" : std::to_string(m.deadline_misses),
+         std::to_string(m.safety_events)});
   }
 
   HtmlReport html("flexid run report");
-  html.paragraph(std::to_string(runs.size()) + " run(s): solid lines are measured, dashed lines "
+  html.paragraph(std::to_string(runs.size()) +
+                 " run(s): solid lines are measured, dashed lines "
                  "desired/commanded; one colour per run.");
   html.table({"run", "duration [s]", "RMS tracking error [m]", "peak tracking error [m]",
               "peak torque [N m]", "max loop time [ms]", "deadline misses", "safety events"},
@@ -222,8 +229,9 @@ std::string build_run_report(const RunReportOptions& o) {
   html.plot_row({torque, joint});
   html.heading("Path following", 2, "path-following");
   if (!have_gamma) {
-    html.paragraph("No run logs the path variable (ctrl_gamma* columns): no path-following "
-                   "controller in these runs.");
+    html.paragraph(
+        "No run logs the path variable (ctrl_gamma* columns): no path-following "
+        "controller in these runs.");
     gamma.series.clear();
   }
   html.plot(gamma);

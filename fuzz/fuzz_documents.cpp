@@ -33,15 +33,17 @@ void params(const std::string& text) {
   }
   fd::YamlWriter w;
   fd::write_params(w, p);
-  const flexid::model::PhysicalParams back = fd::read_params(fd::YamlReader::parse(w.str(), "back.yaml"));
-  if (back.beam_length_m != p.beam_length_m || back.hub_inertia_kg_m2 != p.hub_inertia_kg_m2) std::abort();
+  const flexid::model::PhysicalParams back =
+      fd::read_params(fd::YamlReader::parse(w.str(), "back.yaml"));
+  if (back.beam_length_m != p.beam_length_m || back.hub_inertia_kg_m2 != p.hub_inertia_kg_m2)
+    std::abort();
 }
 
 void controller(const std::string& text) {
   std::unique_ptr<flexid::control::Controller> c;
   try {
-    c = flexid::control::load_controller(
-        flexid::control::YamlRecordReader<fd::YamlReader>(fd::YamlReader::parse(text, "fuzz.yaml")));
+    c = flexid::control::load_controller(flexid::control::YamlRecordReader<fd::YamlReader>(
+        fd::YamlReader::parse(text, "fuzz.yaml")));
   } catch (const std::exception&) {
     return;
   }
@@ -52,14 +54,17 @@ void controller(const std::string& text) {
   } catch (const std::domain_error&) {
     return;  // a loaded value that is not finite is refused when saved, as documented
   }
-  const auto back = flexid::control::load_controller(
-      flexid::control::YamlRecordReader<fd::YamlReader>(fd::YamlReader::parse(w.str(), "back.yaml")));
+  const auto back =
+      flexid::control::load_controller(flexid::control::YamlRecordReader<fd::YamlReader>(
+          fd::YamlReader::parse(w.str(), "back.yaml")));
   if (back->type() != c->type()) std::abort();
 }
 
 void sidecar(const std::string& text) {
-  static const std::string path = "/dev/shm/flexid-fuzz-sidecar-" + std::to_string(::getpid()) + ".yaml";
-  static const std::string again = "/dev/shm/flexid-fuzz-sidecar-" + std::to_string(::getpid()) + "-2.yaml";
+  static const std::string path =
+      "/dev/shm/flexid-fuzz-sidecar-" + std::to_string(::getpid()) + ".yaml";
+  static const std::string again =
+      "/dev/shm/flexid-fuzz-sidecar-" + std::to_string(::getpid()) + "-2.yaml";
   std::ofstream(path, std::ios::binary | std::ios::trunc) << text;
   fd::LogMetadata m;
   try {
@@ -78,9 +83,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (size < 1 || size > (1 << 16)) return 0;
   const std::string text(reinterpret_cast<const char*>(data) + 1, size - 1);
   switch (data[0] % 3) {
-    case 0: params(text); break;
-    case 1: controller(text); break;
-    default: sidecar(text); break;
+    case 0:
+      params(text);
+      break;
+    case 1:
+      controller(text);
+      break;
+    default:
+      sidecar(text);
+      break;
   }
   return 0;
 }

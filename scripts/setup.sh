@@ -10,7 +10,7 @@ packages=(
   build-essential cmake pkg-config git
   libeigen3-dev libceres-dev libsundials-dev libopencv-core-dev libcli11-dev libsodium-dev libyaml-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
-  gnuplot-nox chromium
+  gnuplot-nox chromium clang-format-14
   python3-yaml python3-opencv
 )
 missing=()

@@ -26,4 +26,10 @@ endforeach()
 add_test(NAME Package.InstalledFlexidServesAnOutOfTreeFindPackageConsumer
   COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
     -DWORK_DIR=${PROJECT_BINARY_DIR}/package-test -P ${CMAKE_CURRENT_SOURCE_DIR}/package/consumer_test.cmake)
-set_tests_properties(Package.InstalledFlexidServesAnOutOfTreeFindPackageConsumer PROPERTIES TIMEOUT 300)
+set_tests_properties(Package.InstalledFlexidServesAnOutOfTreeFindPackageConsumer PROPERTIES TIMEOUT 300
+  LABELS package)
+
+# Every tracked C++ source follows .clang-format (clang-format 14; scripts/format-check.sh --fix).
+add_test(NAME Format.EveryTrackedSourceFollowsClangFormat
+  COMMAND ${PROJECT_SOURCE_DIR}/scripts/format-check.sh)
+set_tests_properties(Format.EveryTrackedSourceFollowsClangFormat PROPERTIES LABELS format)

@@ -1,14 +1,13 @@
-#include "flexid/control/controller.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <set>
 #include <sstream>
 #include <stdexcept>
-#include <set>
 #include <string>
 #include <vector>
 
+#include "flexid/control/controller.hpp"
 #include "flexid/model/names.hpp"
 #include "internal.hpp"
 
@@ -131,10 +130,9 @@ std::unique_ptr<Controller> load_controller(const RecordReader& in) {
       for (const std::string& k : m.keys) {
         if (m.used.count(k)) known += (known.empty() ? "" : ", ") + k;
       }
-      throw std::invalid_argument(m.where[i] + ": unknown key '" + m.keys[i] +
-                                  "' for controller type " + c->type() +
-                                  (near.empty() ? "" : " (did you mean '" + near + "'?)") +
-                                  " (known here: " + known + ")");
+      throw std::invalid_argument(
+          m.where[i] + ": unknown key '" + m.keys[i] + "' for controller type " + c->type() +
+          (near.empty() ? "" : " (did you mean '" + near + "'?)") + " (known here: " + known + ")");
     }
   }
   return c;

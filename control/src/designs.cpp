@@ -5,7 +5,6 @@
 #include <memory>
 #include <sstream>
 #include <stdexcept>
-
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "flexid/control/planned_trajectory.hpp"
@@ -75,11 +74,13 @@ class InversionController final : public Controller {
   explicit InversionController(Data d) : d_(std::move(d)) {
     if (d_.u.size() == 0 || d_.theta.size() != d_.u.size() || d_.theta_rate.size() != d_.u.size() ||
         d_.y.size() != d_.u.size()) {
-      throw std::invalid_argument("inversion controller: tables must be non-empty and equally long");
+      throw std::invalid_argument(
+          "inversion controller: tables must be non-empty and equally long");
     }
     // The one joint loop; the file keeps the filter as its time constant (rate_filter_s).
     loop_ = model::JointPdLoop(
-        {d_.kp, d_.kv, model::velocity_filter_hz_for_time_constant(d_.rate_filter_s, d_.ts)}, d_.ts);
+        {d_.kp, d_.kv, model::velocity_filter_hz_for_time_constant(d_.rate_filter_s, d_.ts)},
+        d_.ts);
   }
   std::string type() const override { return "inversion"; }
   std::string description() const override {
@@ -171,7 +172,8 @@ std::unique_ptr<Controller> load_inversion_controller(const RecordReader& in) {
 double rigid_inertia_from_model(const model::LinearModel& m) {
   const int hub = require_output(m, "hub", "rigid_inertia_from_model");
   const model::TransferFunction tf = m.transfer_function(hub, 0);
-  const Eigen::VectorXd den = model::poly_trim(tf.den, 1e-14), num = model::poly_trim(tf.num, 1e-14);
+  const Eigen::VectorXd den = model::poly_trim(tf.den, 1e-14),
+                        num = model::poly_trim(tf.num, 1e-14);
   // At low frequency the arm is a rigid body: tau/theta = D(s)/N(s) = c0 + c1 s + c2 s^2 + ...
   // with c0 = 0 (no joint spring), c1 = joint viscous friction and c2 = the rigid inertia J.
   // Taylor coefficients of D/N at s = 0 from the ascending coefficients.
@@ -202,7 +204,8 @@ model::JointPdGains joint_pd_by_pole_placement(double j, double p) {
   return {j * p * p, -2.0 * j * p, 0.0};
 }
 
-model::LinearModel joint_closed_loop(const model::LinearModel& plant, const model::JointPdGains& g) {
+model::LinearModel joint_closed_loop(const model::LinearModel& plant,
+                                     const model::JointPdGains& g) {
   const int hub = require_output(plant, "hub", "joint_closed_loop");
   const Eigen::RowVectorXd ch = plant.c().row(hub);
   if (std::abs(ch.dot(plant.b().col(0))) > 1e-12 * (ch.norm() * plant.b().norm())) {
@@ -221,7 +224,8 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
   if (!plant.is_continuous() || plant.inputs() != 1) {
     throw std::invalid_argument("design_inversion: needs a continuous single-input model");
   }
-  if (!(o.sample_period_s > 0)) throw std::invalid_argument("design_inversion: sample period must be > 0");
+  if (!(o.sample_period_s > 0))
+    throw std::invalid_argument("design_inversion: sample period must be > 0");
   const int tip = require_output(plant, "tip", "design_inversion");
   const int hub = o.model_is_joint_loop ? -1 : find_output(plant, "hub");
   InversionDesign out;
@@ -241,7 +245,8 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
     d.kp = o.joint_kp;
     d.kv = o.joint_kv;
   } else if (o.joint_input) {
-    if (hub < 0) throw std::domain_error("design_inversion: joint-angle input needs a 'hub' output");
+    if (hub < 0)
+      throw std::domain_error("design_inversion: joint-angle input needs a 'hub' output");
     out.joint_gains = o.joint_kp > 0 ? model::JointPdGains{o.joint_kp, o.joint_kv, 0.0}
                                      : joint_pd_by_pole_placement(rigid_inertia_from_model(plant),
                                                                   o.joint_pole_rad_s);
@@ -275,11 +280,12 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
     if (!out.u_table.allFinite() || after > 10.0 * during) {
       std::ostringstream os;
       os << "design_inversion: the planned input does not come to rest after tf: max |u| = "
-         << during << " until tf = " << o.task.tf_s << " s, " << after << " after it (to "
-         << t_end << " s)"
-         << (o.task.hold_after_tf ? "" : "; the plan does not hold the unstable zero dynamics "
-                                         "at rest after tf (seed eq. 3.20's conditions): use the "
-                                         "default conditions");
+         << during << " until tf = " << o.task.tf_s << " s, " << after << " after it (to " << t_end
+         << " s)"
+         << (o.task.hold_after_tf ? ""
+                                  : "; the plan does not hold the unstable zero dynamics "
+                                    "at rest after tf (seed eq. 3.20's conditions): use the "
+                                    "default conditions");
       throw std::domain_error(os.str());
     }
   }
@@ -302,7 +308,8 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
     out.theta_rate_table = th.row(1).transpose();
   } else if (o.rigid_radius_m > 0.0) {
     out.theta_table = out.y_table / o.rigid_radius_m;
-    out.theta_rate_table = out.plan.tabulate_output(d.ts, (samples - 1) * d.ts, 1) / o.rigid_radius_m;
+    out.theta_rate_table =
+        out.plan.tabulate_output(d.ts, (samples - 1) * d.ts, 1) / o.rigid_radius_m;
   }
   d.u = d.joint_input ? Eigen::VectorXd::Zero(samples) : out.u_table;
   d.theta = out.theta_table;
@@ -316,7 +323,8 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
   d.b = out.plan.particular_coefficients;
   d.model = plant;
   for (auto* v : {&d.u, &d.theta, &d.theta_rate, &d.y}) {
-    if (!v->allFinite()) throw std::domain_error("design_inversion: the plan produced non-finite tables");
+    if (!v->allFinite())
+      throw std::domain_error("design_inversion: the plan produced non-finite tables");
   }
   out.controller = std::make_shared<InversionController>(std::move(d));
   return out;
@@ -340,7 +348,8 @@ ClosedLoopReport run_closed_loop(const Controller& c, model::Simulator& sim,
   auto measure = [&](double t) {
     m.time_s = t;
     m.joint_angle_rad = sim.hub_angle_rad();
-    for (size_t g = 0; g < 3 && g < gauges.size(); ++g) m.gauge_curvature_per_m[g] = sim.curvature_per_m(gauges[g]);
+    for (size_t g = 0; g < 3 && g < gauges.size(); ++g)
+      m.gauge_curvature_per_m[g] = sim.curvature_per_m(gauges[g]);
   };
   measure(0.0);
   c.reset(m, *ws);
@@ -359,7 +368,8 @@ ClosedLoopReport run_closed_loop(const Controller& c, model::Simulator& sim,
       sum_tail += std::abs(e);
       ++n_tail;
     }
-    if (t >= motion_end + 0.5) r.residual_vibration_m = std::max(r.residual_vibration_m, std::abs(defl));
+    if (t >= motion_end + 0.5)
+      r.residual_vibration_m = std::max(r.residual_vibration_m, std::abs(defl));
     r.log.row(k) << t, y, ws->reference_m, u, ws->gamma, defl;
     const double dist = o.disturbance_torque ? o.disturbance_torque(t) : 0.0;
     const model::SimStep st = sim.step(u, dist);

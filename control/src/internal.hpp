@@ -1,12 +1,11 @@
 #pragma once
 // Helpers shared by the controller implementations in control/src (not installed): model records,
 // the steady-state Kalman observer at run time, output lookup.
+#include <Eigen/Dense>
 #include <cmath>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/control/controller.hpp"
 #include "flexid/control/observer.hpp"
@@ -73,8 +72,8 @@ ZeroDynamicsSplit split_zero_dynamics(const Eigen::MatrixXd& a_aa, double tol = 
                                       double up_to_rad_s = INFINITY);
 
 /// Loaders behind load_controller (controller_file.cpp), one per controller type.
-std::unique_ptr<Controller> load_inversion_controller(const RecordReader& in);  // designs.cpp
-std::unique_ptr<Controller> load_imc_controller(const RecordReader& in);        // pf_imc.cpp
+std::unique_ptr<Controller> load_inversion_controller(const RecordReader& in);    // designs.cpp
+std::unique_ptr<Controller> load_imc_controller(const RecordReader& in);          // pf_imc.cpp
 std::unique_ptr<Controller> load_normal_form_controller(const RecordReader& in);  // normal_form.cpp
 
 }  // namespace flexid::control::detail

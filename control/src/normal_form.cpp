@@ -4,7 +4,6 @@
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
-
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "flexid/control/riccati.hpp"
@@ -36,7 +35,7 @@ class NormalFormController final : public Controller {
     Eigen::MatrixXd ck;     // (r+1) x n: rows C~ A^k
     Eigen::MatrixXd pu;     // nu x n: unstable coordinates of x_a
     Eigen::MatrixXd e_h, phi_h;
-    double rho = 0;          // effective leader weight (< 0: feedback off)
+    double rho = 0;  // effective leader weight (< 0: feedback off)
     double leader_lambda = 20;
     double min_speed = 0.25, max_speed = 2.0;  // relative to 1/tf
     double gamma_step = 1e-3;
@@ -311,9 +310,10 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
     Eigen::JacobiSVD<Eigen::MatrixXcd> xs(x);
     const double cx = xs.singularValues()(0) / xs.singularValues()(nu - 1);
     if (!(cx < 1e10)) {
-      throw std::domain_error("design_pf_normal: the unstable zero dynamics is defective or nearly "
-                              "so (eigenvector condition " + std::to_string(cx) +
-                              "): repeated unstable zeros cannot be placed");
+      throw std::domain_error(
+          "design_pf_normal: the unstable zero dynamics is defective or nearly "
+          "so (eigenvector condition " +
+          std::to_string(cx) + "): repeated unstable zeros cannot be placed");
     }
     const Eigen::MatrixXcd xinv = xl.inverse();
     const Eigen::VectorXcd bmodal = xinv * bu.cast<std::complex<double>>();
@@ -329,7 +329,8 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
       if (!(std::abs(bmodal(i)) > 1e-10 * bscale) || bscale == 0.0) {
         std::ostringstream os;
         os << "design_pf_normal: the unstable zero dynamics is not controllable through y (the "
-              "path cannot keep the mode of the zero " << lam(i) << " rad/s bounded)";
+              "path cannot keep the mode of the zero "
+           << lam(i) << " rad/s bounded)";
         throw std::domain_error(os.str());
       }
       std::complex<double> v = lam(i) - target(i);
@@ -343,7 +344,8 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
     out.f = fu * pz;
   }
   out.zero_dynamics_poles = na > 0 ? Eigen::VectorXcd(Eigen::EigenSolver<Eigen::MatrixXd>(
-                                         out.scb.a_aa - out.scb.l_ad * out.f).eigenvalues())
+                                                          out.scb.a_aa - out.scb.l_ad * out.f)
+                                                          .eigenvalues())
                                    : Eigen::VectorXcd();
   // k_c: (s - p)^r = s^r + k_{r-1} s^(r-1) + ... + k_0.
   out.k_c.resize(r);
@@ -372,7 +374,8 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
       split_zero_dynamics(out.scb.a_aa, 1e-8, kLeaderMaxGrowth / o.leader_horizon_s);
   out.leader_zeros = lp.nu;
   const int nu = lp.nu;
-  const Eigen::MatrixXd pz = nu > 0 ? Eigen::MatrixXd(lp.winv.bottomRows(nu)) : Eigen::MatrixXd(0, na);
+  const Eigen::MatrixXd pz =
+      nu > 0 ? Eigen::MatrixXd(lp.winv.bottomRows(nu)) : Eigen::MatrixXd(0, na);
   const Eigen::MatrixXd pu = nu > 0 ? Eigen::MatrixXd(pz * ta) : Eigen::MatrixXd(0, n);
   out.gamma_step = o.sample_period_s / tf;
   // Every column of the table is linear in the planned state x_d (and u for y~^(r)): the rows
@@ -429,8 +432,8 @@ NormalFormDesign design_pf_normal(const model::LinearModel& plant,
     d.phi_h = big.exp().topRightCorner(nu, nu);
     double href = 0.0;
     for (int k = 0; k < samples; ++k) {
-      href = std::max(href, (d.phi_h * out.path_table.block(k, 2 + r + nu, 1, nu).transpose())
-                                .squaredNorm());
+      href = std::max(
+          href, (d.phi_h * out.path_table.block(k, 2 + r + nu, 1, nu).transpose()).squaredNorm());
     }
     d.rho = o.leader_weight < 0 ? -1.0 : o.leader_weight * href;
   } else {

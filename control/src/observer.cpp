@@ -18,47 +18,46 @@ namespace detail {
 
 // Observer at run time.
 void ObserverRuntime::save(RecordWriter& out) const {
-    out.begin("observer");
-    out.matrix("Phi", d.phi);
-    out.matrix("Gamma", d.gam);
-    out.matrix("H", d.h);
-    out.matrix("L", d.l);
-    Eigen::MatrixXd ch(1, d.channels.size());
-    for (size_t i = 0; i < d.channels.size(); ++i) ch(0, i) = d.channels[i];
-    out.matrix("channels", ch);
-    if (d.tip_weights.size() > 0) out.matrix("tip_weights", d.tip_weights);
-    out.end();
+  out.begin("observer");
+  out.matrix("Phi", d.phi);
+  out.matrix("Gamma", d.gam);
+  out.matrix("H", d.h);
+  out.matrix("L", d.l);
+  Eigen::MatrixXd ch(1, d.channels.size());
+  for (size_t i = 0; i < d.channels.size(); ++i) ch(0, i) = d.channels[i];
+  out.matrix("channels", ch);
+  if (d.tip_weights.size() > 0) out.matrix("tip_weights", d.tip_weights);
+  out.end();
 }
 void ObserverRuntime::load(const RecordReader& in) {
-    const auto r = in.child("observer");
-    d.phi = r->matrix("Phi");
-    d.gam = r->matrix("Gamma");
-    d.h = r->matrix("H");
-    d.l = r->matrix("L");
-    const Eigen::MatrixXd ch = r->matrix("channels");
-    d.channels.clear();
-    for (Eigen::Index i = 0; i < ch.size(); ++i) {
-      const int c = static_cast<int>(ch(i));
-      if (c < 0 || c > 4 || c != ch(i)) {
-        throw std::invalid_argument(in.where("observer") + ": channels: expected 0..4, got " +
-                                    std::to_string(ch(i)));
-      }
-      d.channels.push_back(c);
+  const auto r = in.child("observer");
+  d.phi = r->matrix("Phi");
+  d.gam = r->matrix("Gamma");
+  d.h = r->matrix("H");
+  d.l = r->matrix("L");
+  const Eigen::MatrixXd ch = r->matrix("channels");
+  d.channels.clear();
+  for (Eigen::Index i = 0; i < ch.size(); ++i) {
+    const int c = static_cast<int>(ch(i));
+    if (c < 0 || c > 4 || c != ch(i)) {
+      throw std::invalid_argument(in.where("observer") + ": channels: expected 0..4, got " +
+                                  std::to_string(ch(i)));
     }
-    d.tip_weights = Eigen::RowVectorXd();
-    if (r->has("tip_weights")) d.tip_weights = r->matrix("tip_weights").reshaped().transpose();
-    const bool needs_weights =
-        std::find(d.channels.begin(), d.channels.end(), 4) != d.channels.end();
-    if (needs_weights && d.tip_weights.size() != 4) {
-      throw std::invalid_argument(in.where("observer") +
-                                  ": the reconstructed tip (channel 4) needs tip_weights (4 values)");
-    }
-    if (d.phi.rows() != d.phi.cols() || d.gam.rows() != d.phi.rows() || d.h.cols() != d.phi.rows() ||
-        d.l.rows() != d.phi.rows() || d.l.cols() != d.h.rows() ||
-        static_cast<Eigen::Index>(d.channels.size()) != d.h.rows()) {
-      throw std::invalid_argument(in.where("observer") + ": inconsistent observer sizes");
-    }
-    enabled = true;
+    d.channels.push_back(c);
+  }
+  d.tip_weights = Eigen::RowVectorXd();
+  if (r->has("tip_weights")) d.tip_weights = r->matrix("tip_weights").reshaped().transpose();
+  const bool needs_weights = std::find(d.channels.begin(), d.channels.end(), 4) != d.channels.end();
+  if (needs_weights && d.tip_weights.size() != 4) {
+    throw std::invalid_argument(in.where("observer") +
+                                ": the reconstructed tip (channel 4) needs tip_weights (4 values)");
+  }
+  if (d.phi.rows() != d.phi.cols() || d.gam.rows() != d.phi.rows() || d.h.cols() != d.phi.rows() ||
+      d.l.rows() != d.phi.rows() || d.l.cols() != d.h.rows() ||
+      static_cast<Eigen::Index>(d.channels.size()) != d.h.rows()) {
+    throw std::invalid_argument(in.where("observer") + ": inconsistent observer sizes");
+  }
+  enabled = true;
 }
 
 void ObserverState::size(const ObserverDesign& d) {
@@ -72,7 +71,8 @@ namespace {
 double channel_value(const ObserverDesign& d, const Measurement& m, int ch) {
   if (ch == 4) {
     return d.tip_weights(0) * m.joint_angle_rad + d.tip_weights(1) * m.gauge_curvature_per_m[0] +
-           d.tip_weights(2) * m.gauge_curvature_per_m[1] + d.tip_weights(3) * m.gauge_curvature_per_m[2];
+           d.tip_weights(2) * m.gauge_curvature_per_m[1] +
+           d.tip_weights(3) * m.gauge_curvature_per_m[2];
   }
   return ch == 0 ? m.joint_angle_rad : m.gauge_curvature_per_m[ch - 1];
 }

@@ -1,13 +1,11 @@
-#include "flexid/control/designs.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <memory>
 #include <sstream>
 #include <stdexcept>
-
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "flexid/control/designs.hpp"
 #include "flexid/control/riccati.hpp"
 #include "internal.hpp"
 
@@ -272,8 +270,9 @@ ImcDesign design_pf_imc(const model::LinearModel& plant, const ImcDesignOptions&
   }
   if (!(o.sample_period_s > 0) || !(o.max_speed > 0) || o.speed_points < 2 || !(o.r_weight > 0) ||
       !(o.q_weight > 0)) {
-    throw std::invalid_argument("design_pf_imc: sample period, max speed, q and r must be > 0 and "
-                                "speed_points >= 2");
+    throw std::invalid_argument(
+        "design_pf_imc: sample period, max speed, q and r must be > 0 and "
+        "speed_points >= 2");
   }
   const int tip = require_output(plant, "tip", "design_pf_imc");
   ImcDesign out;

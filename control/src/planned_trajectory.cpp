@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
-
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "flexid/control/special_coordinates.hpp"
@@ -45,10 +44,10 @@ PlannedTrajectory replay(const InversionPlan& plan, const model::LinearModel& g,
   out.closed_form = false;
   out.u = plan.tabulate_input(ts, (samples - 1) * ts);
   const model::LinearModel gi = g.select({0}, {input});
-  out.x = simulate_continuous(gi, [&](double t) { return plan.input(t); }, ts, samples, 20);
+  out.x = simulate_continuous(
+      gi, [&](double t) { return plan.input(t); }, ts, samples, 20);
   return out;
 }
-
 
 // planned_trajectory and planned_trajectory_rows: rows == nullptr fills x (samples x n), else
 // projected = rows x^T (k x samples) without the whole state trajectory.
@@ -100,7 +99,8 @@ PlannedTrajectory planned_core(const InversionPlan& plan, const model::LinearMod
   const Eigen::VectorXd b =
       plan.output_control_points.size() == p + 1
           ? plan.output_control_points
-          : Eigen::VectorXd(detail::bernstein_to_monomial(p + 1).triangularView<Eigen::Lower>().solve(a));
+          : Eigen::VectorXd(
+                detail::bernstein_to_monomial(p + 1).triangularView<Eigen::Lower>().solve(a));
   Eigen::MatrixXd xb;  // z_p's control points (na x (p + 1))
   Eigen::VectorXd m0;
   if (na > 0) {
@@ -150,8 +150,10 @@ PlannedTrajectory planned_core(const InversionPlan& plan, const model::LinearMod
   }
   const Eigen::MatrixXd tinv = scb.t.inverse();
   const Eigen::MatrixXd sink = rows ? Eigen::MatrixXd(*rows * tinv) : tinv;  // y -> output
-  if (rows) out.projected.resize(sink.rows(), samples);
-  else out.x.resize(samples, n);
+  if (rows)
+    out.projected.resize(sink.rows(), samples);
+  else
+    out.x.resize(samples, n);
   constexpr int kChunk = 256;
   const Eigen::VectorXd binom = detail::binomial_row(p);
   Eigen::MatrixXd pw(p + 1, kChunk), y(n, kChunk), hs(std::max(sp.ns, 0), kChunk);
@@ -183,8 +185,10 @@ PlannedTrajectory planned_core(const InversionPlan& plan, const model::LinearMod
         yc.topRows(na).noalias() += sp.vs * hs.leftCols(len);
       }
     }
-    if (rows) out.projected.middleCols(k0, len).noalias() = sink * yc;
-    else out.x.middleRows(k0, len).noalias() = (sink * yc).transpose();
+    if (rows)
+      out.projected.middleCols(k0, len).noalias() = sink * yc;
+    else
+      out.x.middleRows(k0, len).noalias() = (sink * yc).transpose();
   }
   return out;
 }
@@ -197,8 +201,8 @@ PlannedTrajectory planned_trajectory(const InversionPlan& plan, const model::Lin
 }
 
 PlannedTrajectory planned_trajectory_rows(const InversionPlan& plan, const model::LinearModel& g,
-                                          const Eigen::Ref<const Eigen::MatrixXd>& rows,
-                                          double ts, int samples, int output, int input) {
+                                          const Eigen::Ref<const Eigen::MatrixXd>& rows, double ts,
+                                          int samples, int output, int input) {
   if (rows.cols() != g.states()) {
     throw std::invalid_argument("planned_trajectory_rows: rows has " + std::to_string(rows.cols()) +
                                 " columns, the model " + std::to_string(g.states()) + " states");

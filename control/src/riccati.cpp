@@ -1,13 +1,12 @@
 #include "flexid/control/riccati.hpp"
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <Eigen/SVD>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 #include <string>
-
-#include <Eigen/Eigenvalues>
-#include <Eigen/LU>
-#include <Eigen/SVD>
 
 namespace flexid::control {
 namespace {
@@ -105,10 +104,10 @@ InvariantSubspace invariant_subspace(MatRef a,
 }
 
 Eigen::MatrixXd solve_sylvester(MatRef a, MatRef b, MatRef c) {
-  require(a.rows() == a.cols() && b.rows() == b.cols() && c.rows() == a.rows() &&
-              c.cols() == b.rows(),
-          "solve_sylvester: expected A n x n, B m x m, C n x m; got A " + dims(a) + ", B " +
-              dims(b) + ", C " + dims(c));
+  require(
+      a.rows() == a.cols() && b.rows() == b.cols() && c.rows() == a.rows() && c.cols() == b.rows(),
+      "solve_sylvester: expected A n x n, B m x m, C n x m; got A " + dims(a) + ", B " + dims(b) +
+          ", C " + dims(c));
   const Eigen::Index n = a.rows(), m = b.rows();
   if (n == 0 || m == 0) return Eigen::MatrixXd::Zero(n, m);
   Eigen::ComplexSchur<Eigen::MatrixXcd> sa(a.cast<std::complex<double>>());
@@ -197,8 +196,7 @@ CareResult solve_care(MatRef a, MatRef b, MatRef q, MatRef r, MatRef n_in,
           "solve_care: Q must be symmetric");
   Eigen::LLT<Eigen::MatrixXd> llt(0.5 * (r + r.transpose()));
   require(llt.info() == Eigen::Success, "solve_care: R must be symmetric positive definite");
-  const Eigen::MatrixXd nn =
-      n_in.size() == 0 ? Eigen::MatrixXd::Zero(n, m) : Eigen::MatrixXd(n_in);
+  const Eigen::MatrixXd nn = n_in.size() == 0 ? Eigen::MatrixXd::Zero(n, m) : Eigen::MatrixXd(n_in);
 
   const Eigen::VectorXcd bad = unstabilizable_modes(a, b);
   if (bad.size() > 0) {
@@ -303,8 +301,8 @@ DareResult solve_dare(MatRef a_in, MatRef b, MatRef q, MatRef r) {
   const Eigen::Index n = a_in.rows(), m = b.cols();
   require(a_in.cols() == n && b.rows() == n && q.rows() == n && q.cols() == n && r.rows() == m &&
               r.cols() == m,
-          "solve_dare: expected A n x n, B n x m, Q n x n, R m x m; got A " + dims(a_in) +
-              ", B " + dims(b) + ", Q " + dims(q) + ", R " + dims(r));
+          "solve_dare: expected A n x n, B n x m, Q n x n, R m x m; got A " + dims(a_in) + ", B " +
+              dims(b) + ", Q " + dims(q) + ", R " + dims(r));
   Eigen::LLT<Eigen::MatrixXd> llt(0.5 * (r + r.transpose()));
   require(llt.info() == Eigen::Success, "solve_dare: R must be symmetric positive definite");
   Eigen::MatrixXd ak = a_in, gk = b * llt.solve(b.transpose()), hk = 0.5 * (q + q.transpose());
@@ -362,8 +360,9 @@ RegulatorSolution solve_regulator_equations(MatRef a, MatRef b, MatRef c, MatRef
   require(a.cols() == n && b.rows() == n && c.cols() == n && d.rows() == p && d.cols() == m &&
               s.cols() == ns && q.rows() == p && q.cols() == ns,
           "solve_regulator_equations: expected A n x n, B n x m, C p x n, D p x m, S s x s, "
-          "Q p x s; got A " + dims(a) + ", B " + dims(b) + ", C " + dims(c) + ", D " + dims(d) +
-              ", S " + dims(s) + ", Q " + dims(q));
+          "Q p x s; got A " +
+              dims(a) + ", B " + dims(b) + ", C " + dims(c) + ", D " + dims(d) + ", S " + dims(s) +
+              ", Q " + dims(q));
   require(p == m, "solve_regulator_equations: needs as many inputs as outputs (got " +
                       std::to_string(m) + " inputs, " + std::to_string(p) + " outputs)");
   require(std::isfinite(speed), "solve_regulator_equations: speed must be finite");

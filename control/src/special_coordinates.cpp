@@ -5,7 +5,6 @@
 #include <memory>
 #include <sstream>
 #include <stdexcept>
-
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "flexid/control/riccati.hpp"
@@ -27,7 +26,8 @@ ZeroDynamicsSplit split_zero_dynamics(const Eigen::MatrixXd& a_aa, double tol, d
   auto unstable = [tol, up_to_rad_s](std::complex<double> z) {
     return z.real() >= -tol * std::max(1.0, std::abs(z)) && z.real() <= up_to_rad_s;
   };
-  const InvariantSubspace st = invariant_subspace(a_aa, [&](std::complex<double> z) { return !unstable(z); });
+  const InvariantSubspace st =
+      invariant_subspace(a_aa, [&](std::complex<double> z) { return !unstable(z); });
   const InvariantSubspace un = invariant_subspace(a_aa, unstable);
   s.vs = st.basis;
   s.vu = un.basis;
@@ -58,7 +58,8 @@ Eigen::MatrixXd zero_dynamics_particular(const Eigen::Ref<const Eigen::MatrixXd>
 }  // namespace detail
 
 // ------------------------------------------------------------------ special coordinate basis
-SpecialCoordinateBasis special_coordinate_basis(const model::LinearModel& m, int output, int input) {
+SpecialCoordinateBasis special_coordinate_basis(const model::LinearModel& m, int output,
+                                                int input) {
   const int n = m.states();
   if (m.d()(output, input) != 0.0) {
     throw std::domain_error("special_coordinate_basis: needs a strictly proper channel (D = 0)");
@@ -83,8 +84,8 @@ SpecialCoordinateBasis special_coordinate_basis(const model::LinearModel& m, int
   t0 << z0, zd;
   const Eigen::MatrixXd t0inv = t0.inverse();
   const Eigen::MatrixXd w = t0inv.rightCols(r);  // x = V z + W xi
-  const Eigen::MatrixXd az = z0 * a * v;          // = V^T P A V
-  const Eigen::MatrixXd bz = z0 * a * w;          // z' = Az z + Bz xi
+  const Eigen::MatrixXd az = z0 * a * v;         // = V^T P A V
+  const Eigen::MatrixXd bz = z0 * a * w;         // z' = Az z + Bz xi
   // Step 5: x_a = z - N xi with N = [n_1 .. n_{r-1}, 0], n_{r-1} = b_r, n_{j-1} = Az n_j + b_j,
   // removes x_2..x_r from the zero dynamics; L_ad = Az n_1 + b_1.
   Eigen::MatrixXd nmat = Eigen::MatrixXd::Zero(na, r);

@@ -6,11 +6,10 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
-
 #include <unsupported/Eigen/MatrixFunctions>
 
-#include "flexid/control/special_coordinates.hpp"
 #include "flexid/control/riccati.hpp"
+#include "flexid/control/special_coordinates.hpp"
 #include "flexid/model/polynomial.hpp"
 #include "internal.hpp"
 
@@ -37,11 +36,11 @@ Eigen::VectorXd ascending(const Eigen::VectorXd& desc) { return desc.reverse(); 
 
 // Everything that depends on the time unit T (T = tf: normalized time; T = 1: seconds).
 struct System {
-  Eigen::MatrixXd m;      // p x p constraint matrix (rows not yet equilibrated)
+  Eigen::MatrixXd m;  // p x p constraint matrix (rows not yet equilibrated)
   Eigen::VectorXd rhs;
-  Eigen::MatrixXd mp;     // (p + q) x p: output coefficients -> particular-solution coefficients
-  Eigen::MatrixXd f;      // companion of the zero dynamics in scaled derivative coordinates
-  Eigen::MatrixXd wu;     // n_u x m left unstable basis
+  Eigen::MatrixXd mp;  // (p + q) x p: output coefficients -> particular-solution coefficients
+  Eigen::MatrixXd f;   // companion of the zero dynamics in scaled derivative coordinates
+  Eigen::MatrixXd wu;  // n_u x m left unstable basis
   InvariantSubspace stable;
   Eigen::VectorXd xi0, xi_final;
   double omega = 1, t_end = 1, u_final = 0;
@@ -49,9 +48,9 @@ struct System {
 };
 
 struct Prepared {
-  Eigen::VectorXcd zeros, poles;     // in rad/s
-  double gain = 0;                   // num = gain prod(s - zeros), den = prod(s - poles)
-  int q = 0;                         // zeros at the origin
+  Eigen::VectorXcd zeros, poles;  // in rad/s
+  double gain = 0;                // num = gain prod(s - zeros), den = prod(s - poles)
+  int q = 0;                      // zeros at the origin
   int n_i = 0, n_f = 0, n_u = 0;
   int p = 0;
 };
@@ -60,7 +59,8 @@ struct Prepared {
 Eigen::MatrixXd derivative_rows(int m, int cols, double x, double omega) {
   Eigen::MatrixXd e = Eigen::MatrixXd::Zero(m, cols);
   for (int j = 0; j < m; ++j) {
-    for (int k = j; k < cols; ++k) e(j, k) = falling(k, j) * std::pow(x, k - j) / std::pow(omega, j);
+    for (int k = j; k < cols; ++k)
+      e(j, k) = falling(k, j) * std::pow(x, k - j) / std::pow(omega, j);
   }
   return e;
 }
@@ -76,8 +76,8 @@ System build_system(const Prepared& pr, const InversionTask& task, double unit,
   // Coefficients in the time unit, from the roots scaled by it: num(sigma / unit) and
   // den(sigma / unit), both times unit^n (a common factor leaves num(D) u = den(D) y as it is).
   // Never from coefficients in s: those of five flexible modes span 1e25.
-  const Eigen::VectorXd nu = ascending(model::poly_from_roots(pr.zeros * unit)) *
-                             (pr.gain * std::pow(unit, n - m));
+  const Eigen::VectorXd nu =
+      ascending(model::poly_from_roots(pr.zeros * unit)) * (pr.gain * std::pow(unit, n - m));
   const Eigen::VectorXd de = ascending(model::poly_from_roots(pr.poles * unit));
   // f = den(D) y_d ; ntilde(D) g = f ; u_p = D^-q g.
   Eigen::MatrixXd fm = Eigen::MatrixXd::Zero(p, p);
@@ -270,8 +270,10 @@ Eigen::MatrixXd bernstein_end_derivatives(int p, bool at_end) {
     double binom = 1.0;  // C(j, i)
     for (int i = 0; i <= j; ++i) {
       const double f = falling(d, j) * binom;
-      if (at_end) m(j, d - i) = ((i % 2) ? -1.0 : 1.0) * f;
-      else m(j, i) = (((j - i) % 2) ? -1.0 : 1.0) * f;
+      if (at_end)
+        m(j, d - i) = ((i % 2) ? -1.0 : 1.0) * f;
+      else
+        m(j, i) = (((j - i) % 2) ? -1.0 : 1.0) * f;
       binom = binom * (j - i) / (i + 1);
     }
   }
@@ -296,13 +298,13 @@ double monomial_evaluation_error(const Eigen::VectorXd& b, const Eigen::VectorXd
 
 void check_monomial_evaluation(const Eigen::VectorXd& b, const Eigen::VectorXd& c,
                                const InversionTask& task) {
-  const double err = monomial_evaluation_error(b, c, std::max(std::abs(task.y0), std::abs(task.yf)));
+  const double err =
+      monomial_evaluation_error(b, c, std::max(std::abs(task.y0), std::abs(task.yf)));
   if (!(err <= kMonomialEvaluationTolerance)) {
     std::ostringstream os;
     os << "plan_stable_inversion: the planned output (degree " << b.size() - 1
-       << ") cannot be evaluated in monomials of t: error " << err
-       << " of its scale (at most " << kMonomialEvaluationTolerance
-       << "); design on fewer modes (--modes K)";
+       << ") cannot be evaluated in monomials of t: error " << err << " of its scale (at most "
+       << kMonomialEvaluationTolerance << "); design on fewer modes (--modes K)";
     throw std::domain_error(os.str());
   }
 }
@@ -361,27 +363,33 @@ void check_task(const InversionTask& task) {
     throw std::invalid_argument("plan_stable_inversion: y0 and yf must be finite");
   }
   for (double v : task.initial_output_derivatives)
-    if (!std::isfinite(v)) throw std::invalid_argument("plan_stable_inversion: non-finite y0 derivative");
+    if (!std::isfinite(v))
+      throw std::invalid_argument("plan_stable_inversion: non-finite y0 derivative");
   for (double v : task.final_output_derivatives)
-    if (!std::isfinite(v)) throw std::invalid_argument("plan_stable_inversion: non-finite yf derivative");
+    if (!std::isfinite(v))
+      throw std::invalid_argument("plan_stable_inversion: non-finite yf derivative");
   for (double v : task.initial_input_derivatives)
-    if (!std::isfinite(v)) throw std::invalid_argument("plan_stable_inversion: non-finite u0 derivative");
+    if (!std::isfinite(v))
+      throw std::invalid_argument("plan_stable_inversion: non-finite u0 derivative");
 }
 
 }  // namespace
 
 InversionPlan plan_stable_inversion(const model::TransferFunction& g, const InversionTask& task) {
   if (g.sample_period_s != 0.0) {
-    throw std::invalid_argument("plan_stable_inversion: needs a continuous-time transfer function "
-                                "(sample period " + std::to_string(g.sample_period_s) + " s)");
+    throw std::invalid_argument(
+        "plan_stable_inversion: needs a continuous-time transfer function "
+        "(sample period " +
+        std::to_string(g.sample_period_s) + " s)");
   }
   // Coefficients a user typed may carry rounding leftovers as leading terms; models go through
   // zero_pole_gain and are never trimmed.
   const Eigen::VectorXd num = model::poly_trim(g.num, 1e-14);
   const Eigen::VectorXd den = model::poly_trim(g.den, 1e-14);
   if (!num.allFinite() || !den.allFinite() || den(0) == 0.0) {
-    throw std::invalid_argument("plan_stable_inversion: transfer function has a non-finite or "
-                                "zero denominator");
+    throw std::invalid_argument(
+        "plan_stable_inversion: transfer function has a non-finite or "
+        "zero denominator");
   }
   model::ZeroPoleGain z;
   if (num.cwiseAbs().maxCoeff() != 0.0) {
@@ -395,8 +403,10 @@ InversionPlan plan_stable_inversion(const model::TransferFunction& g, const Inve
 
 InversionPlan plan_stable_inversion(const model::ZeroPoleGain& g, const InversionTask& task) {
   if (g.sample_period_s != 0.0) {
-    throw std::invalid_argument("plan_stable_inversion: needs a continuous-time model (sample "
-                                "period " + std::to_string(g.sample_period_s) + " s)");
+    throw std::invalid_argument(
+        "plan_stable_inversion: needs a continuous-time model (sample "
+        "period " +
+        std::to_string(g.sample_period_s) + " s)");
   }
   check_task(task);
   if (!g.zeros.allFinite() || !g.poles.allFinite() || !std::isfinite(g.gain)) {
@@ -446,8 +456,9 @@ InversionPlan plan_stable_inversion(const model::ZeroPoleGain& g, const Inversio
   }
   pr.p = pr.n_i + pr.n_f + pr.n_u * (task.hold_after_tf ? 2 : 1);
   if (pr.p < 1) {
-    throw std::invalid_argument("plan_stable_inversion: no constraints: set initial/final "
-                                "output conditions");
+    throw std::invalid_argument(
+        "plan_stable_inversion: no constraints: set initial/final "
+        "output conditions");
   }
   plan.tf_s = task.tf_s;
   plan.y0 = task.y0;
@@ -483,7 +494,8 @@ InversionPlan plan_stable_inversion(const model::ZeroPoleGain& g, const Inversio
   const Eigen::VectorXd c = bern * bcp;
   check_monomial_evaluation(bcp, c, task);
   try {
-    plan.monomial_condition_number = cond_equilibrated(build_system(pr, task, 1.0, unstable_scaled).m);
+    plan.monomial_condition_number =
+        cond_equilibrated(build_system(pr, task, 1.0, unstable_scaled).m);
   } catch (const std::exception&) {
     plan.monomial_condition_number = INFINITY;
   }
@@ -528,10 +540,10 @@ InversionPlan plan_stable_inversion(const model::ZeroPoleGain& g, const Inversio
       const Eigen::RowVectorXcd left = s.stable.basis.row(0).cast<std::complex<double>>() * x;
       const auto lu = x.partialPivLu();
       plan.stable_modes = es.eigenvalues();
-      plan.stable_weights_0 =
-          left.transpose().cwiseProduct(lu.solve(plan.stable_state_at_0.cast<std::complex<double>>()));
-      plan.stable_weights_tf =
-          left.transpose().cwiseProduct(lu.solve(plan.stable_state_at_tf.cast<std::complex<double>>()));
+      plan.stable_weights_0 = left.transpose().cwiseProduct(
+          lu.solve(plan.stable_state_at_0.cast<std::complex<double>>()));
+      plan.stable_weights_tf = left.transpose().cwiseProduct(
+          lu.solve(plan.stable_state_at_tf.cast<std::complex<double>>()));
     }
   }
   double up_max = 0;
@@ -565,10 +577,10 @@ InversionPlan plan_stable_inversion(const model::ZeroPoleGain& g, const Inversio
         plan.transient_coefficients(i) = x(0, best) * a0(best);
         plan.post_coefficients(i) = x(0, best) * a1(best);
         if (plan.zero_unstable[i]) {
-          plan.unstable_mode_residual =
-              std::max(plan.unstable_mode_residual, std::abs(plan.transient_coefficients(i)) / up_max);
-          plan.post_unstable_mode_residual =
-              std::max(plan.post_unstable_mode_residual, std::abs(plan.post_coefficients(i)) / up_max);
+          plan.unstable_mode_residual = std::max(plan.unstable_mode_residual,
+                                                 std::abs(plan.transient_coefficients(i)) / up_max);
+          plan.post_unstable_mode_residual = std::max(plan.post_unstable_mode_residual,
+                                                      std::abs(plan.post_coefficients(i)) / up_max);
         }
       }
     } else {
@@ -611,17 +623,18 @@ struct ScbAttempt {
   double condition = INFINITY, residual = INFINITY;
   int replaced = 0;  // fast unstable zeros replaced by pins
   int n_i = 0, n_f = 0, n_su = 0;
-  Eigen::VectorXd b;  // Bernstein control points
-  Eigen::VectorXd c;  // monomial coefficients in tau
-  Eigen::VectorXd ub;  // u_p's Bernstein control points (degree p - 1)
+  Eigen::VectorXd b;     // Bernstein control points
+  Eigen::VectorXd c;     // monomial coefficients in tau
+  Eigen::VectorXd ub;    // u_p's Bernstein control points (degree p - 1)
   Eigen::MatrixXd rows;  // the conditions on b, before the pins are projected out
 };
 
 // u_p = (y^(r) - E_da x_p - E_d x_d) / beta with x_p = sum_j m_j y^(j) (tau units, y^(j) in
 // seconds is P^(j) / tf^j), on the control points of y_d (b): every term is a derivative of one
 // Bernstein polynomial, so u_p's control points are one weighted sum of bernstein_derivative.
-Eigen::VectorXd particular_input_points(const SpecialCoordinateBasis& scb, const Eigen::MatrixXd& mc,
-                                        const Eigen::VectorXd& b, double tf) {
+Eigen::VectorXd particular_input_points(const SpecialCoordinateBasis& scb,
+                                        const Eigen::MatrixXd& mc, const Eigen::VectorXd& b,
+                                        double tf) {
   const int p = static_cast<int>(b.size()), r = scb.relative_degree;
   Eigen::VectorXd ub = Eigen::VectorXd::Zero(p);
   for (int j = 0; j < p; ++j) {
@@ -699,13 +712,16 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
     const double cut = attempt == 0 ? INFINITY : moduli[attempt - 1] * (1 - 1e-9);
     InvariantSubspace s_su, s_fu;
     if (na > 0) {
-      s_su = invariant_subspace(at, [&](std::complex<double> z) { return unstable(z) && std::abs(z) < cut; });
-      s_fu = invariant_subspace(at, [&](std::complex<double> z) { return unstable(z) && std::abs(z) >= cut; });
+      s_su = invariant_subspace(
+          at, [&](std::complex<double> z) { return unstable(z) && std::abs(z) < cut; });
+      s_fu = invariant_subspace(
+          at, [&](std::complex<double> z) { return unstable(z) && std::abs(z) >= cut; });
     }
     const int nsu = static_cast<int>(s_su.basis.cols()), nfu = static_cast<int>(s_fu.basis.cols());
     if (ns + nsu + nfu != na) {
-      throw std::domain_error("plan_stable_inversion: the zero dynamics' stable and unstable "
-                              "subspaces do not span its space (zeros too close to the imaginary axis)");
+      throw std::domain_error(
+          "plan_stable_inversion: the zero dynamics' stable and unstable "
+          "subspaces do not span its space (zeros too close to the imaginary axis)");
     }
     ScbAttempt a;
     a.replaced = nfu;
@@ -744,10 +760,9 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
       // An orthonormal basis of the left invariant subspace of the cancelled zeros: it
       // annihilates the others' right subspaces as the rows of W^-1 do, but mixes the zeros'
       // conditions without amplifying them.
-      const Eigen::MatrixXd u =
-          invariant_subspace(at.transpose(), [&](std::complex<double> z) {
-            return unstable(z) && std::abs(z) < cut;
-          }).basis.transpose();
+      const Eigen::MatrixXd u = invariant_subspace(at.transpose(), [&](std::complex<double> z) {
+                                  return unstable(z) && std::abs(z) < cut;
+                                }).basis.transpose();
       const Eigen::MatrixXd um = u * mc;  // nsu x p: U m_j
       me.middleRows(row, nsu) = um * d0f;
       rhs.segment(row, nsu) = u * mc.col(0) * task.y0;
@@ -785,7 +800,8 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
       const Eigen::VectorXd xp0 = mc * (d0f * a.b), xp1 = mc * (d1f * a.b);
       double cmax = 0.0;
       for (int i = 0; i <= 50; ++i) cmax = std::max(cmax, std::abs(poly_asc(a.c, i / 50.0)));
-      const double scale = std::max({mc.col(0).norm() * std::max({std::abs(task.y0), std::abs(task.yf), cmax}), 1e-300});
+      const double scale = std::max(
+          {mc.col(0).norm() * std::max({std::abs(task.y0), std::abs(task.yf), cmax}), 1e-300});
       const Eigen::VectorXd d0 = wi * (mc.col(0) * task.y0 - xp0);
       Eigen::VectorXd xa1 = xp1;
       if (ns > 0) xa1 += vs.basis * (vs.restriction.exp() * d0.head(ns));
@@ -796,7 +812,8 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
     }
     // An ill-conditioned solve can meet every condition with a wild polynomial: a tip motion
     // from y0 to yf that leaves twice their range is no plan (seven modes: 6.5 km).
-    const double span = std::max({std::abs(task.y0), std::abs(task.yf), std::abs(task.yf - task.y0)});
+    const double span =
+        std::max({std::abs(task.y0), std::abs(task.yf), std::abs(task.yf - task.y0)});
     a.ok = a.condition < kMaxCondition && a.residual < kFastZeroResidual &&
            monomial_evaluation_error(a.b, a.c, std::max(std::abs(task.y0), std::abs(task.yf))) <=
                kMonomialEvaluationTolerance &&
@@ -816,8 +833,8 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
     } else {
       os << "the best (" << best.n_i << " conditions at t = 0, " << best.n_f << " at tf, "
          << best.n_su << " unstable zero(s) cancelled exactly, " << best.replaced
-         << " fast one(s) replaced by end pins) has condition " << best.condition
-         << " and leaves " << best.residual << " of the zero dynamics' scale in unstable modes (at most "
+         << " fast one(s) replaced by end pins) has condition " << best.condition << " and leaves "
+         << best.residual << " of the zero dynamics' scale in unstable modes (at most "
          << kFastZeroResidual << ")";
     }
     os << ". Unstable zeros:";
@@ -846,8 +863,10 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
   plan.condition_number = best.condition;
   {
     // The same rows on monomials of t in seconds (b = T^-1 c, c_k = tf^k c_sec_k).
-    Eigen::MatrixXd sec = best.rows * bernstein_to_monomial(static_cast<int>(best.b.size())).inverse();
-    for (Eigen::Index k = 0; k < sec.cols(); ++k) sec.col(k) *= std::pow(tf, static_cast<double>(k));
+    Eigen::MatrixXd sec =
+        best.rows * bernstein_to_monomial(static_cast<int>(best.b.size())).inverse();
+    for (Eigen::Index k = 0; k < sec.cols(); ++k)
+      sec.col(k) *= std::pow(tf, static_cast<double>(k));
     plan.monomial_condition_number = cond_equilibrated(sec);
   }
   const Eigen::VectorXd& c = best.c;  // evaluates in monomials: part of best.ok
@@ -855,13 +874,15 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
   plan.output_coefficients_normalized = c;
   plan.output_control_points = best.b;
   plan.output_coefficients.resize(p);
-  for (int k = 0; k < p; ++k) plan.output_coefficients(k) = c(k) / std::pow(tf, static_cast<double>(k));
+  for (int k = 0; k < p; ++k)
+    plan.output_coefficients(k) = c(k) / std::pow(tf, static_cast<double>(k));
   // u_p from its control points (particular_input_points), whose monomial form was checked.
   const Eigen::VectorXd up = bernstein_to_monomial(p) * best.ub;
   plan.particular_control_points = best.ub;
   plan.particular_coefficients_normalized = up;
   plan.particular_coefficients.resize(p);
-  for (int k = 0; k < p; ++k) plan.particular_coefficients(k) = up(k) / std::pow(tf, static_cast<double>(k));
+  for (int k = 0; k < p; ++k)
+    plan.particular_coefficients(k) = up(k) / std::pow(tf, static_cast<double>(k));
   const Eigen::VectorXd m0 = na > 0 ? Eigen::VectorXd(mcols.col(0)) : Eigen::VectorXd();
   const double rest_gain = -((na > 0 ? scb.e_da.dot(m0) : 0.0) + scb.e_d(0)) / scb.beta;
   plan.u_final = rest_gain * task.yf;
@@ -889,8 +910,10 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
         const Eigen::RowVectorXcd left = plan.stable_basis.row(0).cast<std::complex<double>>() * x;
         const auto xl = x.partialPivLu();
         plan.stable_modes = es.eigenvalues();
-        plan.stable_weights_0 = left.transpose().cwiseProduct(xl.solve(plan.stable_state_at_0.cast<std::complex<double>>()));
-        plan.stable_weights_tf = left.transpose().cwiseProduct(xl.solve(plan.stable_state_at_tf.cast<std::complex<double>>()));
+        plan.stable_weights_0 = left.transpose().cwiseProduct(
+            xl.solve(plan.stable_state_at_0.cast<std::complex<double>>()));
+        plan.stable_weights_tf = left.transpose().cwiseProduct(
+            xl.solve(plan.stable_state_at_tf.cast<std::complex<double>>()));
       }
     }
   }
@@ -914,10 +937,10 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
       plan.post_coefficients = ex.transpose().cwiseProduct(a1);
       for (int i = 0; i < na; ++i) {
         if (!plan.zero_unstable[i]) continue;
-        plan.unstable_mode_residual =
-            std::max(plan.unstable_mode_residual, std::abs(plan.transient_coefficients(i)) / up_max);
-        plan.post_unstable_mode_residual =
-            std::max(plan.post_unstable_mode_residual, std::abs(plan.post_coefficients(i)) / up_max);
+        plan.unstable_mode_residual = std::max(plan.unstable_mode_residual,
+                                               std::abs(plan.transient_coefficients(i)) / up_max);
+        plan.post_unstable_mode_residual = std::max(plan.post_unstable_mode_residual,
+                                                    std::abs(plan.post_coefficients(i)) / up_max);
       }
     } else {
       const int nu = na - ns;
@@ -938,8 +961,10 @@ std::optional<InversionPlan> plan_in_special_coordinates(const model::LinearMode
 InversionPlan plan_stable_inversion(const model::LinearModel& g, const InversionTask& task,
                                     int output, int input) {
   if (!g.is_continuous()) {
-    throw std::invalid_argument("plan_stable_inversion: needs a continuous-time model (got "
-                                "sample period " + std::to_string(g.sample_period_s()) + " s)");
+    throw std::invalid_argument(
+        "plan_stable_inversion: needs a continuous-time model (got "
+        "sample period " +
+        std::to_string(g.sample_period_s()) + " s)");
   }
   check_task(task);
   if (output < 0 || output >= g.outputs() || input < 0 || input >= g.inputs()) {
@@ -947,7 +972,8 @@ InversionPlan plan_stable_inversion(const model::LinearModel& g, const Inversion
                                 " <- " + std::to_string(input));
   }
   if (detail::has_rounding_feedthrough(g, output, input)) {
-    return plan_stable_inversion(detail::without_feedthrough(g, output, input), task, output, input);
+    return plan_stable_inversion(detail::without_feedthrough(g, output, input), task, output,
+                                 input);
   }
   // The transfer-function form first (the seed's conditions, its accuracy on few modes); when
   // its conditions are dependent, as with more than about three flexible modes, the special
@@ -965,23 +991,26 @@ InversionPlan plan_stable_inversion(const model::LinearModel& g, const Inversion
 double InversionPlan::output(double t, int derivative) const {
   if (t <= 0) return derivative == 0 ? y0 : 0.0;
   if (t >= tf_s) return derivative == 0 ? yf : 0.0;
-  const double v = output_control_points.size() > 0
-                       ? de_casteljau(bernstein_differences(output_control_points, derivative), t / tf_s)
-                       : poly_asc(output_coefficients_normalized, t / tf_s, derivative);
+  const double v =
+      output_control_points.size() > 0
+          ? de_casteljau(bernstein_differences(output_control_points, derivative), t / tf_s)
+          : poly_asc(output_coefficients_normalized, t / tf_s, derivative);
   return v / std::pow(tf_s, derivative);
 }
 
 Eigen::VectorXd InversionPlan::tabulate_output(double ts, double t_end, int derivative) const {
   if (!(ts > 0) || !(t_end >= 0) || derivative < 0) {
-    throw std::invalid_argument("tabulate_output: sample period must be > 0, t_end >= 0 and the "
-                                "derivative >= 0");
+    throw std::invalid_argument(
+        "tabulate_output: sample period must be > 0, t_end >= 0 and the "
+        "derivative >= 0");
   }
   const Eigen::Index n = static_cast<Eigen::Index>(std::floor(t_end / ts + 1e-9)) + 1;
   Eigen::VectorXd out(n);
   const Eigen::VectorXd w = output_control_points.size() > 0
                                 ? bernstein_differences(output_control_points, derivative)
                                 : Eigen::VectorXd();
-  const Eigen::VectorXd binom = detail::binomial_row(std::max<int>(static_cast<int>(w.size()) - 1, 0));
+  const Eigen::VectorXd binom =
+      detail::binomial_row(std::max<int>(static_cast<int>(w.size()) - 1, 0));
   Eigen::VectorXd basis(std::max<Eigen::Index>(w.size(), 1));
   const double scale = 1.0 / std::pow(tf_s, derivative);
   for (Eigen::Index i = 0; i < n; ++i) {
@@ -1043,13 +1072,14 @@ Eigen::VectorXd InversionPlan::tabulate_input(double ts, double t_end) const {
   // The stable transients are propagated with one exponential per sample (decaying: no growth
   // of rounding errors).
   const Eigen::Index k = stable_state_at_0.size();
-  Eigen::MatrixXd phi = k > 0 ? Eigen::MatrixXd((stable_restriction * (ts / tf_s)).exp())
-                              : Eigen::MatrixXd();
+  Eigen::MatrixXd phi =
+      k > 0 ? Eigen::MatrixXd((stable_restriction * (ts / tf_s)).exp()) : Eigen::MatrixXd();
   Eigen::VectorXd z0 = stable_state_at_0;
   bool post_started = false;
   Eigen::VectorXd z1, tmp(k);  // tmp: products without a temporary per sample
   const Eigen::Index pc = particular_control_points.size();
-  const Eigen::VectorXd binom = detail::binomial_row(static_cast<int>(std::max<Eigen::Index>(pc - 1, 0)));
+  const Eigen::VectorXd binom =
+      detail::binomial_row(static_cast<int>(std::max<Eigen::Index>(pc - 1, 0)));
   Eigen::VectorXd basis(std::max<Eigen::Index>(pc, 1));
   for (Eigen::Index i = 0; i < n; ++i) {
     const double t = i * ts, tau = t / tf_s;
@@ -1090,8 +1120,8 @@ Eigen::VectorXd InversionPlan::tabulate_input(double ts, double t_end) const {
 }
 
 Eigen::MatrixXd simulate_continuous(const model::LinearModel& g,
-                                    const std::function<double(double)>& u, double ts,
-                                    int samples, int substeps, const Eigen::VectorXd& x0) {
+                                    const std::function<double(double)>& u, double ts, int samples,
+                                    int substeps, const Eigen::VectorXd& x0) {
   if (!g.is_continuous() || g.inputs() != 1) {
     throw std::invalid_argument("simulate_continuous: needs a continuous single-input model");
   }

@@ -9,18 +9,18 @@ namespace flexid::datasets {
 Dataset::Dataset(std::vector<std::string> names, Eigen::MatrixXd data, double sample_period_s)
     : names_(std::move(names)), data_(std::move(data)), ts_(sample_period_s) {
   if (!(ts_ > 0.0) || !std::isfinite(ts_)) {
-    throw std::invalid_argument("Dataset: sample period must be a positive number of seconds, got " +
-                                std::to_string(ts_));
+    throw std::invalid_argument(
+        "Dataset: sample period must be a positive number of seconds, got " + std::to_string(ts_));
   }
   if (static_cast<Eigen::Index>(names_.size()) != data_.cols()) {
-    throw std::invalid_argument("Dataset: " + std::to_string(names_.size()) +
-                                " column names for " + std::to_string(data_.cols()) +
-                                " data columns");
+    throw std::invalid_argument("Dataset: " + std::to_string(names_.size()) + " column names for " +
+                                std::to_string(data_.cols()) + " data columns");
   }
   std::set<std::string> seen;
   for (const auto& n : names_) {
     if (n.empty()) throw std::invalid_argument("Dataset: empty column name");
-    if (!seen.insert(n).second) throw std::invalid_argument("Dataset: duplicate column '" + n + "'");
+    if (!seen.insert(n).second)
+      throw std::invalid_argument("Dataset: duplicate column '" + n + "'");
   }
   for (Eigen::Index j = 0; j < data_.cols(); ++j) {
     for (Eigen::Index i = 0; i < data_.rows(); ++i) {

@@ -1,7 +1,5 @@
 #include "flexid/datasets/event_log.hpp"
 
-#include "flexid/datasets/output_file.hpp"
-
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -10,14 +8,15 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "flexid/datasets/output_file.hpp"
+
 namespace flexid::datasets {
 
 std::string events_path(const std::string& log_path) { return log_path + ".events.csv"; }
 
 EventLogWriter::EventLogWriter(const std::string& path, bool overwrite) : path_(path) {
   check_not_an_input(path);
-  const int flags =
-      O_WRONLY | O_CREAT | O_CLOEXEC | O_NOFOLLOW | (overwrite ? O_TRUNC : O_EXCL);
+  const int flags = O_WRONLY | O_CREAT | O_CLOEXEC | O_NOFOLLOW | (overwrite ? O_TRUNC : O_EXCL);
   fd_ = ::open(path.c_str(), flags, 0644);
   if (fd_ < 0) {
     if (errno == EEXIST) {

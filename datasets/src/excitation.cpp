@@ -105,8 +105,8 @@ struct Zero : Excitation::Signal {
 // key=value list of one spec with typed, checked access.
 class Params {
  public:
-  Params(std::string spec, std::string kind, std::string_view list) : spec_(std::move(spec)),
-                                                                      kind_(std::move(kind)) {
+  Params(std::string spec, std::string kind, std::string_view list)
+      : spec_(std::move(spec)), kind_(std::move(kind)) {
     std::size_t pos = 0;
     while (pos <= list.size() && !list.empty()) {
       const std::size_t c = list.find(',', pos);
@@ -136,7 +136,8 @@ class Params {
         // A misspelt parameter shows up as a missing one: name the typo instead.
         for (const auto& given : order_) {
           if (closest_key(given, {key}) == key) {
-            fail("unknown parameter '" + given + "' for " + kind_ + " (did you mean '" + key + "'?)");
+            fail("unknown parameter '" + given + "' for " + kind_ + " (did you mean '" + key +
+                 "'?)");
           }
         }
         fail("missing parameter '" + key + "' for " + kind_);
@@ -200,30 +201,51 @@ class Params {
 };
 
 const std::vector<std::string>& kinds() {
-  static const std::vector<std::string> k = {"step",  "pulse", "square",    "sine", "chirp",
-                                             "prbs",  "multisine", "zero", "csv"};
+  static const std::vector<std::string> k = {"step", "pulse",     "square", "sine", "chirp",
+                                             "prbs", "multisine", "zero",   "csv"};
   return k;
 }
 
 // Taps (1-based bit positions) of maximal-length Fibonacci LFSRs, 2..24 bits.
 const std::vector<int>& taps(int bits) {
-  static const std::vector<std::vector<int>> table = {
-      {},           {},           {2, 1},       {3, 2},          {4, 3},       {5, 3},
-      {6, 5},       {7, 6},       {8, 6, 5, 4}, {9, 5},          {10, 7},      {11, 9},
-      {12, 11, 10, 4}, {13, 12, 11, 8}, {14, 13, 12, 2}, {15, 14}, {16, 15, 13, 4}, {17, 14},
-      {18, 11},     {19, 18, 17, 14}, {20, 17}, {21, 19},        {22, 21},     {23, 18},
-      {24, 23, 22, 17}};
+  static const std::vector<std::vector<int>> table = {{},
+                                                      {},
+                                                      {2, 1},
+                                                      {3, 2},
+                                                      {4, 3},
+                                                      {5, 3},
+                                                      {6, 5},
+                                                      {7, 6},
+                                                      {8, 6, 5, 4},
+                                                      {9, 5},
+                                                      {10, 7},
+                                                      {11, 9},
+                                                      {12, 11, 10, 4},
+                                                      {13, 12, 11, 8},
+                                                      {14, 13, 12, 2},
+                                                      {15, 14},
+                                                      {16, 15, 13, 4},
+                                                      {17, 14},
+                                                      {18, 11},
+                                                      {19, 18, 17, 14},
+                                                      {20, 17},
+                                                      {21, 19},
+                                                      {22, 21},
+                                                      {23, 18},
+                                                      {24, 23, 22, 17}};
   return table.at(static_cast<std::size_t>(bits));
 }
 
-std::shared_ptr<Table> read_table(const Params& p, const std::string& path, const std::string& column) {
+std::shared_ptr<Table> read_table(const Params& p, const std::string& path,
+                                  const std::string& column) {
   std::string first;
   {
     const std::string text = detail::read_whole_file(path).substr(0, 4096);
     first = text.substr(0, text.find('\n'));
   }
   Dataset d;
-  const bool header = !first.empty() && (std::isalpha(static_cast<unsigned char>(first[0])) || first[0] == '\xEF');
+  const bool header =
+      !first.empty() && (std::isalpha(static_cast<unsigned char>(first[0])) || first[0] == '\xEF');
   LogReadOptions lax;
   lax.jitter_tolerance = 1e12;  // an input table need not be uniformly sampled, only increasing
   if (header) {
@@ -254,7 +276,8 @@ std::vector<unsigned char> mls_sequence(int bits, unsigned state) {
   }
   const unsigned mask = (1u << bits) - 1u;
   state &= mask;
-  if (state == 0) throw std::invalid_argument("PRBS initial state must be non-zero (masked to bits)");
+  if (state == 0)
+    throw std::invalid_argument("PRBS initial state must be non-zero (masked to bits)");
   const auto& t = taps(bits);
   std::vector<unsigned char> out(mask);
   for (unsigned k = 0; k < mask; ++k) {
@@ -276,7 +299,8 @@ Excitation Excitation::parse(std::string_view spec_in) {
   }
   const std::size_t colon = s.find(':');
   e.kind_ = std::string(s.substr(0, colon));
-  const std::string_view rest = colon == std::string_view::npos ? std::string_view() : s.substr(colon + 1);
+  const std::string_view rest =
+      colon == std::string_view::npos ? std::string_view() : s.substr(colon + 1);
   if (std::find(kinds().begin(), kinds().end(), e.kind_) == kinds().end()) {
     std::string list;
     for (const auto& k : kinds()) list += (list.empty() ? "" : ", ") + k;
@@ -303,7 +327,9 @@ Excitation Excitation::parse(std::string_view spec_in) {
   Params p(spec, (joint ? "joint-" : "") + e.kind_, list);
   std::shared_ptr<Signal> sig;
   double peak = 0.0;
-  const auto positive = [&](const std::string& key, double v) { p.require(v > 0.0, key, "a value > 0"); };
+  const auto positive = [&](const std::string& key, double v) {
+    p.require(v > 0.0, key, "a value > 0");
+  };
 
   if (e.kind_ == "step") {
     auto x = std::make_shared<Step>();
@@ -319,7 +345,8 @@ Excitation Excitation::parse(std::string_view spec_in) {
       x->width = p.number("width");
       p.require(x->width > 0.0 && x->width < x->period, "width", "0 < width < period");
       const double count = p.number("count", 0.0);
-      p.require(count >= 0.0 && count == std::floor(count), "count", "a whole number >= 0 (0: unlimited)");
+      p.require(count >= 0.0 && count == std::floor(count), "count",
+                "a whole number >= 0 (0: unlimited)");
       x->count = static_cast<long>(count);
     } else {
       const double duty = p.number("duty", 0.5);
@@ -354,12 +381,14 @@ Excitation Excitation::parse(std::string_view spec_in) {
     auto x = std::make_shared<Prbs>();
     x->amplitude = p.number("amplitude");
     const double bits = p.number("bits", 10.0);
-    p.require(bits >= 2 && bits <= 20 && bits == std::floor(bits), "bits", "a whole number in 2..20");
+    p.require(bits >= 2 && bits <= 20 && bits == std::floor(bits), "bits",
+              "a whole number in 2..20");
     x->hold = p.number("hold");
     positive("hold", x->hold);
     const double state = p.number("seed", 1.0);
-    p.require(state >= 1 && state == std::floor(state) && state < std::ldexp(1.0, static_cast<int>(bits)),
-              "seed", "a whole number in 1..2^bits-1 (the register's initial state)");
+    p.require(
+        state >= 1 && state == std::floor(state) && state < std::ldexp(1.0, static_cast<int>(bits)),
+        "seed", "a whole number in 1..2^bits-1 (the register's initial state)");
     x->bits = mls_sequence(static_cast<int>(bits), static_cast<unsigned>(state));
     peak = std::abs(x->amplitude);
     sig = x;
@@ -376,8 +405,9 @@ Excitation Excitation::parse(std::string_view spec_in) {
     // Components are harmonics of f0, so the signal is periodic with period 1/f0 and its peak
     // over one period is its peak for all time.
     const int top = static_cast<int>(std::round(f1 / x->f0));
-    p.require(count <= top, "count", "at most round(f1/f0) = " + std::to_string(top) +
-                                         " components (harmonics of f0 up to f1)");
+    p.require(
+        count <= top, "count",
+        "at most round(f1/f0) = " + std::to_string(top) + " components (harmonics of f0 up to f1)");
     const int k = static_cast<int>(count);
     for (int i = 0; i < k; ++i) {
       const double frac = k == 1 ? 0.0 : static_cast<double>(i) / (k - 1);
@@ -407,9 +437,10 @@ Excitation Excitation::parse(std::string_view spec_in) {
     sig = std::make_shared<Zero>();
   } else {  // csv
     const std::string column = p.text(
-        "column", {joint ? std::string(columns::kJointReference) : std::string(columns::kTorqueCommand),
-                   std::string(columns::kTorque), std::string(columns::kJointReference),
-                   std::string(columns::kTorqueCommand)});
+        "column",
+        {joint ? std::string(columns::kJointReference) : std::string(columns::kTorqueCommand),
+         std::string(columns::kTorque), std::string(columns::kJointReference),
+         std::string(columns::kTorqueCommand)});
     std::shared_ptr<Table> x;
     try {
       x = read_table(p, csv_path, column);

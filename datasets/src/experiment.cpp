@@ -39,7 +39,8 @@ ExperimentSummary run_experiment(const ExperimentOptions& o, const std::string& 
   // The one joint loop (model/joint_loop.hpp): the spec's gains, this experiment's filter.
   model::JointPdGains loop_gains = e.joint_pd();
   loop_gains.velocity_filter_hz = o.velocity_filter_hz;
-  const model::JointPdLoop pd = joint ? model::JointPdLoop(loop_gains, o.sample_period_s) : model::JointPdLoop();
+  const model::JointPdLoop pd =
+      joint ? model::JointPdLoop(loop_gains, o.sample_period_s) : model::JointPdLoop();
   model::JointPdState pd_state;
 
   model::SimulatorOptions so;
@@ -102,7 +103,8 @@ ExperimentSummary run_experiment(const ExperimentOptions& o, const std::string& 
     } else {
       command = e.value(t);
     }
-    const double applied = std::clamp(command, -o.params.torque_limit_n_m, o.params.torque_limit_n_m);
+    const double applied =
+        std::clamp(command, -o.params.torque_limit_n_m, o.params.torque_limit_n_m);
     std::size_t j = 0;
     row[j++] = t;
     row[j++] = command;
@@ -129,8 +131,8 @@ ExperimentSummary run_experiment(const ExperimentOptions& o, const std::string& 
       } catch (const model::ValidityError& err) {
         log.close();
         throw model::ValidityError(std::string(err.what()) + " (log '" + log_path + "' kept with " +
-                                   std::to_string(k + 1) + " samples up to t = " +
-                                   std::to_string(t) + " s)");
+                                   std::to_string(k + 1) +
+                                   " samples up to t = " + std::to_string(t) + " s)");
       }
     }
     if (o.progress && k >= next_report) {

@@ -6,8 +6,6 @@
 
 #include <array>
 #include <atomic>
-#include <map>
-#include <mutex>
 #include <cerrno>
 #include <charconv>
 #include <chrono>
@@ -15,6 +13,8 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <mutex>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -109,9 +109,9 @@ void write_file_atomically(const std::string& path, std::string_view contents, b
   // link() fails with EEXIST when path appeared meanwhile: no race can clobber a user's file.
   if (::link(tmp.c_str(), path.c_str()) != 0) {
     const bool existed = errno == EEXIST;
-    const std::string msg = existed ? "refusing to overwrite existing file '" + path +
-                                          "' (--force replaces it)"
-                                    : sys_error("cannot create", path);
+    const std::string msg =
+        existed ? "refusing to overwrite existing file '" + path + "' (--force replaces it)"
+                : sys_error("cannot create", path);
     ::unlink(tmp.c_str());
     throw std::runtime_error(msg);
   }

@@ -18,8 +18,8 @@ namespace {
 
 using detail::format_double;
 using detail::join;
-using detail::trim;
 using detail::LineReader;
+using detail::trim;
 
 /// The names a map role or a near-miss column name is compared with for suggestions.
 const std::vector<std::string>& role_names() { return canonical_column_names(); }

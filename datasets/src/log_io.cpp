@@ -24,7 +24,9 @@
 namespace flexid::datasets {
 
 std::map<std::string, double> joint_loop_gains(const model::JointPdGains& g) {
-  return {{"kp", g.kp_n_m_per_rad}, {"kv", g.kv_n_m_s_per_rad}, {"velocity_filter_hz", g.velocity_filter_hz}};
+  return {{"kp", g.kp_n_m_per_rad},
+          {"kv", g.kv_n_m_s_per_rad},
+          {"velocity_filter_hz", g.velocity_filter_hz}};
 }
 
 std::optional<model::JointPdGains> recorded_joint_loop(
@@ -38,8 +40,8 @@ std::optional<model::JointPdGains> recorded_joint_loop(
     const char* e = b + it->second.size();
     const auto r = std::from_chars(b, e, v);
     if (r.ec != std::errc() || r.ptr != e || !std::isfinite(v)) {
-      throw std::invalid_argument("controller.gains." + std::string(key) + ": expected a number, got '" +
-                                  it->second + "'");
+      throw std::invalid_argument("controller.gains." + std::string(key) +
+                                  ": expected a number, got '" + it->second + "'");
     }
     return v;
   };
@@ -55,7 +57,6 @@ std::optional<model::JointPdGains> recorded_joint_loop(
 namespace {
 
 constexpr int kFormatVersion = 1;
-
 
 bool ends_with(std::string_view s, std::string_view suffix) {
   return s.size() >= suffix.size() && s.substr(s.size() - suffix.size()) == suffix;
@@ -97,11 +98,13 @@ void check_columns_for_writing(const std::vector<std::string>& cols) {
   std::set<std::string> seen;
   for (const auto& c : cols) {
     if (!is_known_column(c)) {
-      throw std::invalid_argument("LogWriter: unknown column '" + c +
-                                  "' (expected a canonical name, gaugeN_per_m, or "
-                                  "ctrl_<name>_<unit> / sim_<name>_<unit>; see docs/log-format.md)");
+      throw std::invalid_argument(
+          "LogWriter: unknown column '" + c +
+          "' (expected a canonical name, gaugeN_per_m, or "
+          "ctrl_<name>_<unit> / sim_<name>_<unit>; see docs/log-format.md)");
     }
-    if (!seen.insert(c).second) throw std::invalid_argument("LogWriter: duplicate column '" + c + "'");
+    if (!seen.insert(c).second)
+      throw std::invalid_argument("LogWriter: duplicate column '" + c + "'");
   }
 }
 
@@ -113,21 +116,31 @@ using detail::LineReader;
 
 const std::vector<std::pair<std::string, std::string>>& column_units() {
   static const std::vector<std::pair<std::string, std::string>> units = {
-      {"_s", "s"},          {"_Nm", "N m"},       {"_rad", "rad"},     {"_rad_s", "rad/s"},
-      {"_rad_s2", "rad/s^2"}, {"_m", "m"},        {"_m_s", "m/s"},     {"_m_s2", "m/s^2"},
-      {"_per_m", "1/m"},    {"_V", "V"},          {"_A", "A"},         {"_counts", "counts"},
-      {"_Nm_s_per_rad", "N m s/rad"}, {"_1", "1"},
+      {"_s", "s"},
+      {"_Nm", "N m"},
+      {"_rad", "rad"},
+      {"_rad_s", "rad/s"},
+      {"_rad_s2", "rad/s^2"},
+      {"_m", "m"},
+      {"_m_s", "m/s"},
+      {"_m_s2", "m/s^2"},
+      {"_per_m", "1/m"},
+      {"_V", "V"},
+      {"_A", "A"},
+      {"_counts", "counts"},
+      {"_Nm_s_per_rad", "N m s/rad"},
+      {"_1", "1"},
   };
   return units;
 }
 
 const std::vector<std::string>& canonical_column_names() {
   static const std::vector<std::string> names = {
-      std::string(columns::kTime),         std::string(columns::kTorqueCommand),
-      std::string(columns::kTorque),       std::string(columns::kJointReference),
-      std::string(columns::kJointAngle),   std::string(columns::kGauge1),
-      std::string(columns::kGauge2),       std::string(columns::kGauge3),
-      std::string(columns::kTip),          std::string(columns::kTipReference),
+      std::string(columns::kTime),       std::string(columns::kTorqueCommand),
+      std::string(columns::kTorque),     std::string(columns::kJointReference),
+      std::string(columns::kJointAngle), std::string(columns::kGauge1),
+      std::string(columns::kGauge2),     std::string(columns::kGauge3),
+      std::string(columns::kTip),        std::string(columns::kTipReference),
   };
   return names;
 }
@@ -142,10 +155,9 @@ bool is_known_column(std::string_view name) {
       if (!u) return false;
       const std::string_view middle =
           name.substr(prefix.size(), name.size() - prefix.size() - u->first.size());
-      return !middle.empty() &&
-             std::all_of(middle.begin(), middle.end(), [](char ch) {
-               return (ch >= 'a' && ch <= 'z') || (ch >= '0' && ch <= '9') || ch == '_';
-             });
+      return !middle.empty() && std::all_of(middle.begin(), middle.end(), [](char ch) {
+        return (ch >= 'a' && ch <= 'z') || (ch >= '0' && ch <= '9') || ch == '_';
+      });
     }
   }
   return false;
@@ -183,18 +195,24 @@ std::map<std::string, std::string> LogMetadata::flatten() const {
     for (double x : v) s += (s.empty() ? "" : ",") + detail::format_double(x);
     return s;
   };
-  if (!sensors.gauge_positions_m.empty()) m["sensors.gauge_positions_m"] = list(sensors.gauge_positions_m);
+  if (!sensors.gauge_positions_m.empty())
+    m["sensors.gauge_positions_m"] = list(sensors.gauge_positions_m);
   if (!sensors.gauge_gain.empty()) m["sensors.gauge_gain"] = list(sensors.gauge_gain);
-  if (!sensors.gauge_offset_per_m.empty()) m["sensors.gauge_offset_per_m"] = list(sensors.gauge_offset_per_m);
-  if (!sensors.gauge_noise_std_per_m.empty()) m["sensors.gauge_noise_std_per_m"] = list(sensors.gauge_noise_std_per_m);
+  if (!sensors.gauge_offset_per_m.empty())
+    m["sensors.gauge_offset_per_m"] = list(sensors.gauge_offset_per_m);
+  if (!sensors.gauge_noise_std_per_m.empty())
+    m["sensors.gauge_noise_std_per_m"] = list(sensors.gauge_noise_std_per_m);
   if (has_params) {
     YamlWriter w;
     write_params(w, params);
     const YamlReader r = YamlReader::parse(w.str());
     for (const auto& k : r.keys()) {
-      if (r.is_number(k)) m["params." + k] = detail::format_double(r.number(k));
-      else if (r.is_text(k)) m["params." + k] = r.text(k);
-      else m["params." + k] = list(r.numbers(k));
+      if (r.is_number(k))
+        m["params." + k] = detail::format_double(r.number(k));
+      else if (r.is_text(k))
+        m["params." + k] = r.text(k);
+      else
+        m["params." + k] = list(r.numbers(k));
     }
   }
   for (const auto& [k, v] : extra) m["extra." + k] = v;
@@ -261,15 +279,17 @@ void require_identifier_key(const YamlReader& map, const std::string& k, const c
 LogMetadata read_log_metadata(const std::string& sidecar_file) {
   const YamlReader r = YamlReader::open(sidecar_file);
   static const std::vector<std::string> known = {
-      "format", "format_version", "flexid_version", "source", "start_time_utc", "sample_period_s",
-      "columns", "units", "preset", "elements", "input", "seed", "controller", "sensors",
-      "params", "extra"};
+      "format",         "format_version",  "flexid_version", "source",
+      "start_time_utc", "sample_period_s", "columns",        "units",
+      "preset",         "elements",        "input",          "seed",
+      "controller",     "sensors",         "params",         "extra"};
   for (const auto& k : r.keys()) {
     if (std::find(known.begin(), known.end(), k) == known.end()) {
       const std::string near = closest_key(k, known);
       throw std::invalid_argument(r.where(k) + ": unknown key '" + k + "'" +
-                                  (near.empty() ? std::string(" (free-form entries go under 'extra')")
-                                                : " (did you mean '" + near + "'?)"));
+                                  (near.empty()
+                                       ? std::string(" (free-form entries go under 'extra')")
+                                       : " (did you mean '" + near + "'?)"));
     }
   }
   if (r.text("format") != "flexid-log") {
@@ -323,7 +343,9 @@ LogMetadata read_log_metadata(const std::string& sidecar_file) {
   }
   if (r.has("sensors")) {
     const YamlReader s = r.child("sensors");
-    const auto nums = [&](const char* k) { return s.has(k) ? s.numbers(k) : std::vector<double>{}; };
+    const auto nums = [&](const char* k) {
+      return s.has(k) ? s.numbers(k) : std::vector<double>{};
+    };
     m.sensors.encoder_counts_per_rev =
         s.has("encoder_counts_per_rev") ? s.number("encoder_counts_per_rev") : 0.0;
     m.sensors.gauge_positions_m = nums("gauge_positions_m");
@@ -522,7 +544,7 @@ struct LogReader::Impl {
   // Per file column: destination column in the output (-1: skipped) and name for messages.
   std::vector<int> dest;
   std::vector<std::string> file_names;
-  int time_out = -1;        // output column holding time, -1: generated
+  int time_out = -1;  // output column holding time, -1: generated
   bool generated_time = false;
   double ts = 0.0;
   double jitter = 0.01;
@@ -532,7 +554,7 @@ struct LogReader::Impl {
   double prev_time = 0.0;
   std::int64_t rows = 0;
   bool finished = false;
-  std::vector<double> cells;  // file cells of the current line
+  std::vector<double> cells;                 // file cells of the current line
   std::vector<std::vector<double>> pending;  // rows parsed ahead (sample period inference)
 
   std::string at(std::int64_t line) const { return path + ":" + std::to_string(line); }
@@ -582,7 +604,8 @@ struct LogReader::Impl {
       }
     } else {
       while (pos < line.size()) {
-        while (pos < line.size() && (line[pos] == ' ' || line[pos] == '\t' || line[pos] == '\r')) ++pos;
+        while (pos < line.size() && (line[pos] == ' ' || line[pos] == '\t' || line[pos] == '\r'))
+          ++pos;
         if (pos >= line.size()) break;
         std::size_t e = pos;
         while (e < line.size() && line[e] != ' ' && line[e] != '\t' && line[e] != '\r') ++e;
@@ -654,8 +677,8 @@ struct LogReader::Impl {
   }
 
   void check_time(double t, std::int64_t ln) {
-    const std::size_t tcol = static_cast<std::size_t>(
-        std::find(dest.begin(), dest.end(), time_out) - dest.begin());
+    const std::size_t tcol =
+        static_cast<std::size_t>(std::find(dest.begin(), dest.end(), time_out) - dest.begin());
     const double dt = t - prev_time;
     if (dt == 0.0) {
       throw std::invalid_argument(at(ln, tcol) + ": repeated time stamp " +
@@ -676,10 +699,10 @@ struct LogReader::Impl {
       }
     }
     if (ts > 0.0 && std::abs(dt - ts) > jitter * ts) {
-      throw std::invalid_argument(
-          at(ln, tcol) + ": sample interval " + detail::format_double(dt) +
-          " s differs from the sample period " + detail::format_double(ts) + " s by more than " +
-          detail::format_double(jitter * 100.0) + " % (missing samples or timing jitter)");
+      throw std::invalid_argument(at(ln, tcol) + ": sample interval " + detail::format_double(dt) +
+                                  " s differs from the sample period " + detail::format_double(ts) +
+                                  " s by more than " + detail::format_double(jitter * 100.0) +
+                                  " % (missing samples or timing jitter)");
     }
   }
 };
@@ -805,7 +828,8 @@ LogReader LogReader::open(const std::string& path, const LogReadOptions& options
 
 LogReader LogReader::open_plain(const std::string& path, const PlainFormat& format) {
   if (!(format.sample_period_s > 0.0)) {
-    throw std::invalid_argument(path + ": plain numeric files need the sample period (> 0 s), got " +
+    throw std::invalid_argument(path +
+                                ": plain numeric files need the sample period (> 0 s), got " +
                                 detail::format_double(format.sample_period_s));
   }
   if (format.columns.empty()) {
@@ -825,7 +849,8 @@ LogReader LogReader::open_plain(const std::string& path, const PlainFormat& form
     if (!is_known_column(c)) {
       throw std::invalid_argument("column role " + std::to_string(j + 1) + " '" + c +
                                   "' is not a known column name (expected one of " +
-                                  join(canonical_column_names()) + ", gaugeN_per_m, ctrl_<name>_<unit>, "
+                                  join(canonical_column_names()) +
+                                  ", gaugeN_per_m, ctrl_<name>_<unit>, "
                                   "sim_<name>_<unit>, or skip)");
     }
     if (!seen.insert(c).second) throw std::invalid_argument("column role '" + c + "' given twice");
@@ -902,8 +927,9 @@ Dataset drain(LogReader& r, const std::string& path) {
       for (Eigen::Index j = 0; j < nc; ++j) all[old + i * nc + j] = chunk(i, j);
   }
   if (all.empty()) {
-    throw std::invalid_argument(path + ": no complete data row (the file holds a header only" +
-                                std::string(r.warnings().empty() ? ")" : "; " + r.warnings().back() + ")"));
+    throw std::invalid_argument(
+        path + ": no complete data row (the file holds a header only" +
+        std::string(r.warnings().empty() ? ")" : "; " + r.warnings().back() + ")"));
   }
   const Eigen::Index rows = static_cast<Eigen::Index>(all.size()) / nc;
   Eigen::MatrixXd data =

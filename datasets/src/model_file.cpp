@@ -1,7 +1,5 @@
 #include "flexid/datasets/model_file.hpp"
 
-#include "flexid/model/flexible_link.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -11,6 +9,7 @@
 #include "flexid/datasets/dataset.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/params_io.hpp"
+#include "flexid/model/flexible_link.hpp"
 #include "flexid/version.hpp"
 
 namespace flexid::datasets {

@@ -64,9 +64,9 @@ model::PhysicalParams read_params(const YamlReader& in) {
   } else if (damping == "rayleigh") {
     p.damping_model = model::DampingModel::kRayleigh;
   } else {
-    throw std::invalid_argument(in.where("damping_model") +
-                                ": parameter 'damping_model': expected 'modal' or 'rayleigh', got '" +
-                                damping + "'");
+    throw std::invalid_argument(
+        in.where("damping_model") +
+        ": parameter 'damping_model': expected 'modal' or 'rayleigh', got '" + damping + "'");
   }
   p.modal_damping_ratios = in.numbers("modal_damping_ratios");
   p.rayleigh_mass_coefficient_per_s = in.number("rayleigh_mass_coefficient_per_s");
@@ -87,7 +87,8 @@ model::PhysicalParams read_params(const YamlReader& in) {
   const auto range = [&](const char* key, double v, double hi, const char* unit) {
     if (!(v <= hi)) {
       std::ostringstream e;
-      e << in.where(key) << ": expected at most " << hi << " " << unit << " for a lab rig, got " << v;
+      e << in.where(key) << ": expected at most " << hi << " " << unit << " for a lab rig, got "
+        << v;
       throw std::invalid_argument(e.str());
     }
   };
@@ -102,7 +103,8 @@ model::PhysicalParams read_params(const YamlReader& in) {
   range("tip_inertia_kg_m2", p.tip_inertia_kg_m2, 1e4, "kg m^2");
   range("rayleigh_mass_coefficient_per_s", p.rayleigh_mass_coefficient_per_s, 1e4, "1/s");
   range("rayleigh_stiffness_coefficient_s", p.rayleigh_stiffness_coefficient_s, 1.0, "s");
-  range("joint_viscous_friction_n_m_s_per_rad", p.joint_viscous_friction_n_m_s_per_rad, 1e4, "N m s/rad");
+  range("joint_viscous_friction_n_m_s_per_rad", p.joint_viscous_friction_n_m_s_per_rad, 1e4,
+        "N m s/rad");
   range("joint_coulomb_friction_n_m", p.joint_coulomb_friction_n_m, 1e4, "N m");
   range("joint_static_friction_n_m", p.joint_static_friction_n_m, 1e4, "N m");
   // 1e12 N m is what refine writes for "no amplifier limit" (logged torques are limited).
@@ -122,8 +124,7 @@ void write_params(YamlWriter& out, const model::PhysicalParams& p, std::string_v
   out.write("hub_inertia_kg_m2", p.hub_inertia_kg_m2);
   out.write("tip_mass_kg", p.tip_mass_kg);
   out.write("tip_inertia_kg_m2", p.tip_inertia_kg_m2);
-  out.write("damping_model",
-            p.damping_model == model::DampingModel::kModal ? "modal" : "rayleigh");
+  out.write("damping_model", p.damping_model == model::DampingModel::kModal ? "modal" : "rayleigh");
   out.write("modal_damping_ratios", p.modal_damping_ratios);
   out.write("rayleigh_mass_coefficient_per_s", p.rayleigh_mass_coefficient_per_s);
   out.write("rayleigh_stiffness_coefficient_s", p.rayleigh_stiffness_coefficient_s);

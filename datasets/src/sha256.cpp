@@ -1,7 +1,5 @@
 #include "flexid/datasets/sha256.hpp"
 
-#include "flexid/datasets/output_file.hpp"
-
 #include <sodium.h>
 
 #include <array>
@@ -10,6 +8,8 @@
 #include <cstring>
 #include <fstream>
 #include <stdexcept>
+
+#include "flexid/datasets/output_file.hpp"
 
 namespace flexid::datasets {
 namespace {
@@ -34,7 +34,8 @@ std::string sha256_hex(std::string_view bytes) {
 
 std::string file_sha256(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": cannot read the file to hash it: " + std::strerror(errno));
+  if (!in)
+    throw std::runtime_error(path + ": cannot read the file to hash it: " + std::strerror(errno));
   note_input_file(path);
   crypto_hash_sha256_state st;
   crypto_hash_sha256_init(&st);
@@ -42,8 +43,9 @@ std::string file_sha256(const std::string& path) {
   while (in) {
     in.read(buf.data(), buf.size());
     const std::streamsize n = in.gcount();
-    if (n > 0) crypto_hash_sha256_update(&st, reinterpret_cast<const unsigned char*>(buf.data()),
-                                         static_cast<unsigned long long>(n));
+    if (n > 0)
+      crypto_hash_sha256_update(&st, reinterpret_cast<const unsigned char*>(buf.data()),
+                                static_cast<unsigned long long>(n));
   }
   if (in.bad()) throw std::runtime_error(path + ": read error while hashing the file");
   std::array<unsigned char, crypto_hash_sha256_BYTES> h;

@@ -3,17 +3,17 @@
 #include <yaml.h>
 
 #include <algorithm>
+#include <cctype>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <optional>
 #include <random>
-#include <cmath>
-#include <cctype>
 #include <set>
+#include <stdexcept>
 #include <type_traits>
 #include <variant>
-#include <stdexcept>
 
 #include "file_util.hpp"
 
@@ -22,11 +22,13 @@ namespace {
 
 bool valid_key(std::string_view key) {
   if (key.empty()) return false;
-  const auto alpha = [](char c) { return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || c == '_'; };
+  const auto alpha = [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || c == '_';
+  };
   if (!alpha(key[0])) return false;
-  return std::all_of(key.begin(), key.end(), [&](char c) { return alpha(c) || (c >= '0' && c <= '9'); });
+  return std::all_of(key.begin(), key.end(),
+                     [&](char c) { return alpha(c) || (c >= '0' && c <= '9'); });
 }
-
 
 }  // namespace
 
@@ -141,8 +143,10 @@ struct YamlWriter::Impl {
       const std::string token = placeholder(i);
       const std::size_t at = clean.find(token);
       if (at == std::string::npos) throw std::logic_error("YamlWriter: lost a long text");
-      const bool quoted = at > 0 && clean[at - 1] == '"' && clean.compare(at + token.size(), 1, "\"") == 0;
-      clean.replace(quoted ? at - 1 : at, token.size() + (quoted ? 2 : 0), double_quoted(long_texts[i]));
+      const bool quoted =
+          at > 0 && clean[at - 1] == '"' && clean.compare(at + token.size(), 1, "\"") == 0;
+      clean.replace(quoted ? at - 1 : at, token.size() + (quoted ? 2 : 0),
+                    double_quoted(long_texts[i]));
     }
     return clean;
   }
@@ -203,9 +207,7 @@ void YamlWriter::write(std::string_view key, double value) {
   impl_->add(key, value);
 }
 void YamlWriter::write(std::string_view key, int value) { impl_->add(key, value); }
-void YamlWriter::write(std::string_view key, const std::string& value) {
-  impl_->add(key, value);
-}
+void YamlWriter::write(std::string_view key, const std::string& value) { impl_->add(key, value); }
 void YamlWriter::write(std::string_view key, const Eigen::MatrixXd& value) {
   for (Eigen::Index i = 0; i < value.size(); ++i) check_not_nan(key, value(i), "matrix");
   impl_->add(key, value);
@@ -266,11 +268,11 @@ struct Node {
   enum class Kind : std::uint8_t { kNone, kInt, kReal, kText, kSeq, kMap };
   Kind kind = Kind::kNone;
   double number = 0.0;
-  std::string text;                // kText (and the scalar's text for messages)
-  std::vector<std::string> keys;   // kMap, in document order
-  std::vector<Node> items;         // kSeq items, kMap values (parallel to keys)
+  std::string text;               // kText (and the scalar's text for messages)
+  std::vector<std::string> keys;  // kMap, in document order
+  std::vector<Node> items;        // kSeq items, kMap values (parallel to keys)
   std::string tag;
-  int line = 0;                    // 1-based
+  int line = 0;  // 1-based
   const Node* find(std::string_view key) const {
     for (std::size_t i = 0; i < keys.size(); ++i) {
       if (keys[i] == key) return &items[i];
@@ -405,7 +407,8 @@ std::shared_ptr<const Node> parse_document(std::string text, const std::string& 
         const std::size_t bol = text.rfind('\n', off == 0 ? 0 : off - 1);
         where.column = bol == std::string::npos || off == 0 ? off : off - bol - 1;
         char byte[8];
-        std::snprintf(byte, sizeof byte, "\\x%02x", off < text.size() ? static_cast<unsigned char>(text[off]) : 0u);
+        std::snprintf(byte, sizeof byte, "\\x%02x",
+                      off < text.size() ? static_cast<unsigned char>(text[off]) : 0u);
         why += std::string(" (byte ") + byte + ")";
       }
       throw std::invalid_argument(at(where) + "not a valid YAML document: " + why);
@@ -427,7 +430,8 @@ std::shared_ptr<const Node> parse_document(std::string text, const std::string& 
         if (!root) return std::make_shared<const Node>();
         return std::make_shared<const Node>(std::move(*root));
       case YAML_ALIAS_EVENT:
-        throw std::invalid_argument(at(mark) + "YAML aliases (*name) are not supported in flexid files");
+        throw std::invalid_argument(at(mark) +
+                                    "YAML aliases (*name) are not supported in flexid files");
       case YAML_SCALAR_EVENT: {
         if (++nodes > kMaxNodes) {
           throw std::invalid_argument(at(mark) + "more than 4194304 values; not a flexid document");
@@ -437,7 +441,8 @@ std::shared_ptr<const Node> parse_document(std::string text, const std::string& 
         }
         Node n;
         n.line = static_cast<int>(mark.line) + 1;
-        n.text.assign(reinterpret_cast<const char*>(ev.e.data.scalar.value), ev.e.data.scalar.length);
+        n.text.assign(reinterpret_cast<const char*>(ev.e.data.scalar.value),
+                      ev.e.data.scalar.length);
         if (ev.e.data.scalar.tag) n.tag = reinterpret_cast<const char*>(ev.e.data.scalar.tag);
         const bool plain = ev.e.data.scalar.style == YAML_PLAIN_SCALAR_STYLE;
         bool integral = false;
@@ -458,16 +463,19 @@ std::shared_ptr<const Node> parse_document(std::string text, const std::string& 
           throw std::invalid_argument(at(mark) + "more than 4194304 values; not a flexid document");
         }
         if (static_cast<int>(stack.size()) >= kMaxDepth) {
-          throw std::invalid_argument(at(mark) + "nested deeper than 64 levels; not a flexid document");
+          throw std::invalid_argument(at(mark) +
+                                      "nested deeper than 64 levels; not a flexid document");
         }
-        if (!stack.empty() && stack.back().node.kind == Node::Kind::kMap && stack.back().expecting_key) {
+        if (!stack.empty() && stack.back().node.kind == Node::Kind::kMap &&
+            stack.back().expecting_key) {
           throw std::invalid_argument(at(mark) + "a map key must be plain text");
         }
         Frame f;
         f.node.kind = ev.e.type == YAML_SEQUENCE_START_EVENT ? Node::Kind::kSeq : Node::Kind::kMap;
         f.node.line = static_cast<int>(mark.line) + 1;
-        const yaml_char_t* tag = ev.e.type == YAML_SEQUENCE_START_EVENT ? ev.e.data.sequence_start.tag
-                                                                        : ev.e.data.mapping_start.tag;
+        const yaml_char_t* tag = ev.e.type == YAML_SEQUENCE_START_EVENT
+                                     ? ev.e.data.sequence_start.tag
+                                     : ev.e.data.mapping_start.tag;
         if (tag) f.node.tag = reinterpret_cast<const char*>(tag);
         stack.push_back(std::move(f));
         break;
@@ -487,12 +495,23 @@ std::string describe_type(const Node* n) {
   if (n == nullptr || n->kind == Node::Kind::kNone) return "nothing";
   std::string what;
   switch (n->kind) {
-    case Node::Kind::kInt: what = "an integer"; break;
-    case Node::Kind::kReal: what = "a number"; break;
-    case Node::Kind::kText: what = "text '" + n->text.substr(0, 80) + "'"; break;
-    case Node::Kind::kSeq: what = "a sequence"; break;
-    case Node::Kind::kMap: what = "a map"; break;
-    case Node::Kind::kNone: break;
+    case Node::Kind::kInt:
+      what = "an integer";
+      break;
+    case Node::Kind::kReal:
+      what = "a number";
+      break;
+    case Node::Kind::kText:
+      what = "text '" + n->text.substr(0, 80) + "'";
+      break;
+    case Node::Kind::kSeq:
+      what = "a sequence";
+      break;
+    case Node::Kind::kMap:
+      what = "a map";
+      break;
+    case Node::Kind::kNone:
+      break;
   }
   return what + " (line " + std::to_string(n->line) + ")";
 }
@@ -526,7 +545,8 @@ struct YamlReader::Impl {
     return *n;
   }
   [[noreturn]] void wrong(std::string_view key, const std::string& expected, const Node& n) const {
-    throw std::invalid_argument(where(key) + ": expected " + expected + ", got " + describe_type(&n));
+    throw std::invalid_argument(where(key) + ": expected " + expected + ", got " +
+                                describe_type(&n));
   }
 };
 
@@ -635,19 +655,20 @@ Eigen::MatrixXd YamlReader::matrix(std::string_view key) const {
     };
     const std::size_t r = dim(rows, "rows"), c = dim(cols, "cols");
     const std::size_t count = data->kind == Node::Kind::kSeq ? data->items.size()
-                              : data->is_number()           ? 1
-                                                            : 0;
+                              : data->is_number()            ? 1
+                                                             : 0;
     if ((data->kind != Node::Kind::kSeq && !data->is_number()) || (c != 0 && r > count / c) ||
         r * c != count) {
-      throw std::invalid_argument(impl_->where(key) + ": malformed matrix: rows " + std::to_string(r) +
-                                  " x cols " + std::to_string(c) + " needs " +
+      throw std::invalid_argument(impl_->where(key) + ": malformed matrix: rows " +
+                                  std::to_string(r) + " x cols " + std::to_string(c) + " needs " +
                                   "that many data values, got " + std::to_string(count) +
                                   " (line " + std::to_string(n.line) + ")");
     }
     Eigen::MatrixXd out(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c));
     for (std::size_t k = 0; k < count; ++k) {
       const Node& v = data->kind == Node::Kind::kSeq ? data->items[k] : *data;
-      if (!v.is_number()) impl_->wrong(std::string(key) + ".data[" + std::to_string(k) + "]", "a number", v);
+      if (!v.is_number())
+        impl_->wrong(std::string(key) + ".data[" + std::to_string(k) + "]", "a number", v);
       out(static_cast<Eigen::Index>(k / c), static_cast<Eigen::Index>(k % c)) = v.number;
     }
     return out;
@@ -663,7 +684,8 @@ Eigen::MatrixXd YamlReader::matrix(std::string_view key) const {
   for (std::size_t i = 0; i < n.items.size(); ++i) {
     const Node& row = n.items[i];
     const std::string row_key = std::string(key) + "[" + std::to_string(i) + "]";
-    if (row.kind != Node::Kind::kSeq) impl_->wrong(row_key, "a sequence of numbers (a matrix row)", row);
+    if (row.kind != Node::Kind::kSeq)
+      impl_->wrong(row_key, "a sequence of numbers (a matrix row)", row);
     if (row.items.size() != cols) {
       throw std::invalid_argument(impl_->where(row_key) + ": expected " + std::to_string(cols) +
                                   " columns like row 0, got " + std::to_string(row.items.size()) +
@@ -710,18 +732,20 @@ model::LinearModel read_linear_model(const YamlReader& in, std::string_view key)
   const int n = in.integer("states"), nu = in.integer("inputs"), ny = in.integer("outputs");
   const auto sized = [&](const char* name, int rows, int cols) {
     Eigen::MatrixXd m = in.matrix(name);
-    if (m.size() == 0 && rows * cols == 0) return Eigen::MatrixXd(Eigen::MatrixXd::Zero(rows, cols));
+    if (m.size() == 0 && rows * cols == 0)
+      return Eigen::MatrixXd(Eigen::MatrixXd::Zero(rows, cols));
     if (m.rows() != rows || m.cols() != cols) {
       throw std::invalid_argument(in.where(name) + ": expected a " + std::to_string(rows) + "x" +
                                   std::to_string(cols) + " matrix (states " + std::to_string(n) +
                                   ", inputs " + std::to_string(nu) + ", outputs " +
-                                  std::to_string(ny) + "), got " + std::to_string(m.rows()) +
-                                  "x" + std::to_string(m.cols()));
+                                  std::to_string(ny) + "), got " + std::to_string(m.rows()) + "x" +
+                                  std::to_string(m.cols()));
     }
     return m;
   };
   const double ts = in.number("Ts");
-  if (!(ts >= 0.0)) throw std::invalid_argument(in.where("Ts") + ": expected a sample period >= 0 s");
+  if (!(ts >= 0.0))
+    throw std::invalid_argument(in.where("Ts") + ": expected a sample period >= 0 s");
   model::LinearModel m;
   try {
     m = model::LinearModel(sized("A", n, n), sized("B", n, nu), sized("C", ny, n),

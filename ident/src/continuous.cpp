@@ -37,11 +37,13 @@ ContinuousModel from_discrete_state_space(const model::LinearModel& d, int outpu
     out.method = "zoh";
   }
   // Tustin maps z = inf to s = k with k = 2/T (or w/tan(w T/2) with prewarp).
-  const double k = o.method == model::DiscretizationMethod::kTustin
-                       ? (o.prewarp_rad_s > 0.0 ? o.prewarp_rad_s / std::tan(o.prewarp_rad_s * ts / 2.0)
-                                                : 2.0 / ts)
-                       : 0.0;
-  int artifacts_left = o.method == model::DiscretizationMethod::kTustin ? discrete_relative_degree : 0;
+  const double k =
+      o.method == model::DiscretizationMethod::kTustin
+          ? (o.prewarp_rad_s > 0.0 ? o.prewarp_rad_s / std::tan(o.prewarp_rad_s * ts / 2.0)
+                                   : 2.0 / ts)
+          : 0.0;
+  int artifacts_left =
+      o.method == model::DiscretizationMethod::kTustin ? discrete_relative_degree : 0;
   out.non_minimum_phase.resize(out.zeros.size());
   out.discretization_artifact.assign(out.zeros.size(), false);
   for (Eigen::Index i = 0; i < out.zeros.size(); ++i) {

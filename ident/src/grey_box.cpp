@@ -74,8 +74,9 @@ GreyBoxFit fit_grey_box(const Eigen::Ref<const Eigen::MatrixXd>& q,
     throw std::invalid_argument("fit_grey_box: q, q', q'' must be " + std::to_string(n) +
                                 " x 3 (one row per torque sample)");
   }
-  if (n < 30) throw std::invalid_argument("fit_grey_box: needs at least 30 samples, got " +
-                                          std::to_string(n));
+  if (n < 30)
+    throw std::invalid_argument("fit_grey_box: needs at least 30 samples, got " +
+                                std::to_string(n));
   if (!(ts > 0.0)) throw std::invalid_argument("fit_grey_box: sample period must be > 0 s");
   if (!q.allFinite() || !qd.allFinite() || !qdd.allFinite() || !tau.allFinite()) {
     throw std::invalid_argument("fit_grey_box: non-finite samples in q, q', q'' or tau");
@@ -124,9 +125,8 @@ GreyBoxFit fit_grey_box(const Eigen::Ref<const Eigen::MatrixXd>& q,
   }
   r.final_cost = r.initial_cost = 0.5 * sse;
   r.loss = sse / (3.0 * n);
-  r.message = "equation-error fit of q'' rows: " +
-              std::to_string(fit.acceleration_fit_percent(0)) + "%, " +
-              std::to_string(fit.acceleration_fit_percent(1)) + "%, " +
+  r.message = "equation-error fit of q'' rows: " + std::to_string(fit.acceleration_fit_percent(0)) +
+              "%, " + std::to_string(fit.acceleration_fit_percent(1)) + "%, " +
               std::to_string(fit.acceleration_fit_percent(2)) + "%";
   // Output simulation from the measured initial state (the rigid mode integrates torque, so a
   // zero initial state would be meaningless for a log that starts in motion).
@@ -140,8 +140,9 @@ GreyBoxFit fit_grey_box(const Eigen::Ref<const Eigen::MatrixXd>& q,
   }
   add_grey_box_model_warnings(fit.continuous, dm, r.warnings);
   if (o.coulomb_friction && rls.covariance().diagonal()(6) > 1e-2 * o.rls.initial_covariance) {
-    r.warnings.push_back("poor excitation of the Coulomb friction regressor (theta' hardly "
-                         "changes sign)");
+    r.warnings.push_back(
+        "poor excitation of the Coulomb friction regressor (theta' hardly "
+        "changes sign)");
   }
   if (rls.covariance_trace() > 1e-3 * o.rls.initial_covariance * kGreyBoxParameters) {
     r.warnings.push_back("poor excitation: the RLS covariance is still close to its prior");
@@ -162,9 +163,9 @@ void add_grey_box_model_warnings(const model::LinearModel& continuous,
   const Eigen::VectorXcd poles = continuous.poles();
   for (Eigen::Index i = 0; i < poles.size(); ++i) {
     if (poles(i).real() > 1e-9 * std::max(1.0, std::abs(poles(i)))) {
-      warnings.push_back("unstable identified model: pole at s = " +
-                         std::to_string(poles(i).real()) + "+" + std::to_string(poles(i).imag()) +
-                         "j");
+      warnings.push_back(
+          "unstable identified model: pole at s = " + std::to_string(poles(i).real()) + "+" +
+          std::to_string(poles(i).imag()) + "j");
     }
   }
 }

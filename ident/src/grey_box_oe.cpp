@@ -9,8 +9,8 @@
 #include <string>
 #include <unsupported/Eigen/MatrixFunctions>
 
-#include "flexid/model/lsim.hpp"
 #include "ceres_support.hpp"
+#include "flexid/model/lsim.hpp"
 
 namespace flexid::ident {
 namespace {
@@ -211,8 +211,9 @@ StructuredGreyBox project_to_uniform_beam(const GreyBoxModel& gm,
   if (!mn.allFinite() || !nominal_stiffness.allFinite() ||
       nominal_stiffness.bottomRightCorner<2, 2>().norm() == 0.0 ||
       mn.bottomRightCorner<2, 2>().norm() == 0.0) {
-    throw std::invalid_argument("project_to_uniform_beam: the nominal mass and stiffness must be "
-                                "finite with nonzero elastic blocks");
+    throw std::invalid_argument(
+        "project_to_uniform_beam: the nominal mass and stiffness must be "
+        "finite with nonzero elastic blocks");
   }
   // Unknowns u = (m00, rho, kappa); M(u) = m00 E00 + rho (Mn - Mn00 E00), K = kappa Kn.
   // Equations (linear in u): M g = e1 (3) and M H_:,1:2 + K_:,1:2 = 0 (6), each row scaled to
@@ -252,9 +253,10 @@ StructuredGreyBox project_to_uniform_beam(const GreyBoxModel& gm,
   const Eigen::Matrix3d c = -s.mass * gm.damping_part;
   s.damping = 0.5 * (c + c.transpose());
   if (!model_from_mck(s.mass, s.stiffness, s.damping, s.model)) {
-    throw std::invalid_argument("project_to_uniform_beam: the projected mass matrix is not "
-                                "positive definite (m00 = " + format(u(0)) + ", rho = " +
-                                format(u(1)) + ")");
+    throw std::invalid_argument(
+        "project_to_uniform_beam: the projected mass matrix is not "
+        "positive definite (m00 = " +
+        format(u(0)) + ", rho = " + format(u(1)) + ")");
   }
   return s;
 }
@@ -309,8 +311,9 @@ GreyBoxOeFit fit_grey_box_oe(const GreyBoxModel& start_model,
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd_r(rows, Eigen::ComputeThinU | Eigen::ComputeThinV);
   if (svd_r.singularValues()(svd_r.singularValues().size() - 1) <=
       1e-10 * svd_r.singularValues()(0)) {
-    throw std::invalid_argument("fit_grey_box_oe: measurement_rows have rank < 3: the sensors do "
-                                "not determine q");
+    throw std::invalid_argument(
+        "fit_grey_box_oe: measurement_rows have rank < 3: the sensors do "
+        "not determine q");
   }
   if (!o.noise_std.empty()) {
     if (static_cast<Eigen::Index>(o.noise_std.size()) != channels) {
@@ -326,7 +329,8 @@ GreyBoxOeFit fit_grey_box_oe(const GreyBoxModel& start_model,
   }
   Eigen::MatrixXd out_rows = output_rows;
   if (out_rows.size() == 0) out_rows = Eigen::RowVector3d(1.0, 0.0, 0.0);
-  if (out_rows.cols() != 3) throw std::invalid_argument("fit_grey_box_oe: output_rows must be p x 3");
+  if (out_rows.cols() != 3)
+    throw std::invalid_argument("fit_grey_box_oe: output_rows must be p x 3");
 
   GreyBoxOeFit fit;
   fit.start = start_model;
@@ -479,8 +483,8 @@ GreyBoxOeFit fit_grey_box_oe(const GreyBoxModel& start_model,
             dt.col(i) = Eigen::Map<const Eigen::VectorXd>(diff.data(), 21);
           }
           const Eigen::VectorXd var = (dt * cov * dt.transpose()).diagonal();
-          fit.standard_deviations =
-              Eigen::Map<const Eigen::Matrix<double, 7, 3>>(var.cwiseMax(0.0).cwiseSqrt().eval().data());
+          fit.standard_deviations = Eigen::Map<const Eigen::Matrix<double, 7, 3>>(
+              var.cwiseMax(0.0).cwiseSqrt().eval().data());
         }
       }
     }
@@ -533,14 +537,15 @@ GreyBoxOeFit fit_grey_box_oe(const GreyBoxModel& start_model,
   for (Eigen::Index c = 0; c < channels; ++c) {
     fits += (c ? ", " : "") + format(fit.channel_fit_percent(c), 6) + "%";
   }
-  rep.message = summary.message + " (" + std::to_string(fit.passes) +
-                " solve(s), weights re-estimated from the residuals); sensor simulation fits: " +
-                fits;
+  rep.message =
+      summary.message + " (" + std::to_string(fit.passes) +
+      " solve(s), weights re-estimated from the residuals); sensor simulation fits: " + fits;
   fit.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   if (start_model.friction_part.norm() > 0.0) {
-    rep.warnings.push_back("the start model's Coulomb column was dropped (not simulated; for a "
-                           "one-signed theta' it scales g)");
+    rep.warnings.push_back(
+        "the start model's Coulomb column was dropped (not simulated; for a "
+        "one-signed theta' it scales g)");
   }
   if (!finite) rep.warnings.push_back("the final model's simulation is not finite");
   const Eigen::VectorXcd poles = fit.continuous.poles();

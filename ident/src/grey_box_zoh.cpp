@@ -48,8 +48,9 @@ ZohArx ZohArx::from_grey_box(const GreyBoxModel& m, double ts) {
   o << c, c * phi;
   const Eigen::FullPivLU<Eigen::Matrix<double, 6, 6>> lu(o);
   if (!lu.isInvertible()) {
-    throw std::domain_error("ZohArx::from_grey_box: [C; C Phi] is singular (the gauges do not "
-                            "see both elastic coordinates)");
+    throw std::domain_error(
+        "ZohArx::from_grey_box: [C; C Phi] is singular (the gauges do not "
+        "see both elastic coordinates)");
   }
   // W [q_k-1; q_k] = C Phi^2 x_k-1 + (terms in tau): W = C Phi^2 O^-1.
   const Eigen::Matrix<double, 3, 6> wc = (c * phi * phi) * lu.inverse();
@@ -210,11 +211,12 @@ bool solve(const Eigen::MatrixXd& phi, const Eigen::MatrixXd* z, const Eigen::Ma
     const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(ps);
     if (qr.rank() < active) return false;
     th = qr.solve(y);
-    const Eigen::MatrixXd r = qr.matrixR().topLeftCorner(active, active).triangularView<Eigen::Upper>();
+    const Eigen::MatrixXd r =
+        qr.matrixR().topLeftCorner(active, active).triangularView<Eigen::Upper>();
     const Eigen::MatrixXd rinv =
         r.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(active, active));
-    cov_unscaled = qr.colsPermutation() * (rinv * rinv.transpose()) *
-                   qr.colsPermutation().transpose();
+    cov_unscaled =
+        qr.colsPermutation() * (rinv * rinv.transpose()) * qr.colsPermutation().transpose();
   } else {
     const Eigen::MatrixXd zs = z->leftCols(active) * scale.asDiagonal();
     const Eigen::MatrixXd zp = zs.transpose() * ps;
@@ -232,8 +234,7 @@ bool solve(const Eigen::MatrixXd& phi, const Eigen::MatrixXd* z, const Eigen::Ma
   for (int i = 0; i < 3; ++i) {
     const double var = e.col(i).squaredNorm() / dof;
     theta.col(i).head(active) = scale.asDiagonal() * th.col(i);
-    std_dev.col(i).head(active) =
-        scale.cwiseProduct((var * cov_unscaled.diagonal()).cwiseSqrt());
+    std_dev.col(i).head(active) = scale.cwiseProduct((var * cov_unscaled.diagonal()).cwiseSqrt());
   }
   return true;
 }
@@ -269,8 +270,9 @@ ZohGreyBoxFit fit_grey_box_zoh(const Eigen::Ref<const Eigen::MatrixXd>& q,
   ZohGreyBoxFit fit;
   FitReport& r = fit.report;
   if (!solve(phi, nullptr, y, active, fit.arx_parameters, fit.arx_standard_deviations)) {
-    throw std::invalid_argument("fit_grey_box_zoh: the regressors are rank deficient (poor "
-                                "excitation: the torque and the gauges must move)");
+    throw std::invalid_argument(
+        "fit_grey_box_zoh: the regressors are rank deficient (poor "
+        "excitation: the torque and the gauges must move)");
   }
   fit.least_squares_parameters = fit.arx_parameters;
   fit.arx = ZohArx::from_parameters(fit.arx_parameters, ts);
@@ -281,9 +283,9 @@ ZohGreyBoxFit fit_grey_box_zoh(const Eigen::Ref<const Eigen::MatrixXd>& q,
     sg.half_window = o.savitzky_golay_half_window;
     const model::Derivatives d = model::savitzky_golay(q, ts, sg);
     const Eigen::VectorXd tau_s = model::savitzky_golay(tau, ts, sg).value.col(0);
-    const GreyBoxFit first = fit_grey_box(d.value, d.first, d.second, tau_s, ts,
-                                          Eigen::RowVector3d(1.0, 0.0, 0.0),
-                                          {.coulomb_friction = false});
+    const GreyBoxFit first =
+        fit_grey_box(d.value, d.first, d.second, tau_s, ts, Eigen::RowVector3d(1.0, 0.0, 0.0),
+                     {.coulomb_friction = false});
     fit.arx = ZohArx::from_grey_box(first.model, ts);
   }
   for (int it = 0; it < o.iv_iterations; ++it) {
@@ -338,9 +340,10 @@ ZohGreyBoxFit fit_grey_box_zoh(const Eigen::Ref<const Eigen::MatrixXd>& q,
   }
   add_grey_box_model_warnings(fit.continuous, model::c2d(fit.continuous, ts), r.warnings);
   if (fit.structure_residual > 0.05) {
-    r.warnings.push_back("the identified model has a direct torque -> q' path (structure "
-                         "residual " + std::to_string(fit.structure_residual) +
-                         "): the data do not fit the M/C/K structure well");
+    r.warnings.push_back(
+        "the identified model has a direct torque -> q' path (structure "
+        "residual " +
+        std::to_string(fit.structure_residual) + "): the data do not fit the M/C/K structure well");
   }
   return fit;
 }

@@ -403,8 +403,7 @@ void levenberg_marquardt(VectorXd& theta, double& cost, const MatrixXd& gram, co
       linearize(theta);
       if (decrease <= o.function_tolerance * old) {
         term = Termination::kConverged;
-        message =
-            "relative cost decrease " + number(decrease / old) + " <= function_tolerance";
+        message = "relative cost decrease " + number(decrease / old) + " <= function_tolerance";
       } else if (applied.norm() <= o.parameter_tolerance * (theta.norm() + o.parameter_tolerance)) {
         term = Termination::kConverged;
         message = "step below parameter_tolerance";
@@ -424,8 +423,8 @@ void levenberg_marquardt(VectorXd& theta, double& cost, const MatrixXd& gram, co
                             : std::numeric_limits<double>::infinity();
       term = sd <= 10.0 * o.step_tolerance_sd ? Termination::kConverged : Termination::kNoProgress;
       message = term == Termination::kConverged
-                    ? "no further decrease at a stationary point (Gauss-Newton step " +
-                          number(sd) + " parameter standard deviations)"
+                    ? "no further decrease at a stationary point (Gauss-Newton step " + number(sd) +
+                          " parameter standard deviations)"
                     : "no step reduced the cost (Gauss-Newton step " + number(sd) +
                           " parameter standard deviations)";
       ++it;
@@ -468,8 +467,8 @@ struct ArxCore {
 
 /// ARX by column-pivoted Householder QR of the column-scaled regressor matrix (rows t0..N-1) in
 /// the difference basis.
-ArxCore arx_qr(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
-               int na, int nb, int nk, int t0) {
+ArxCore arx_qr(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y, int na,
+               int nb, int nk, int t0) {
   const std::vector<Block> blocks = {{y, 1, na, -1.0}, {u, nk, nb, 1.0}};
   const int d = na + nb;
   const Eigen::Index rows = y.size() - t0;
@@ -693,9 +692,8 @@ Information iterate_armax(const VectorXd& u, const VectorXd& y, const Polynomial
   levenberg_marquardt(
       alpha, cost, info.gram, grad,
       {o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.step_tolerance_sd}, n - t0,
-      report, project,
-      [&](const VectorXd& a) { return evaluate(to_lag(a), e_t); }, [&] { std::swap(e, e_t); },
-      linearize);
+      report, project, [&](const VectorXd& a) { return evaluate(to_lag(a), e_t); },
+      [&] { std::swap(e, e_t); }, linearize);
   theta = to_lag(alpha);
   report.final_cost = cost;
   return info;
@@ -725,9 +723,9 @@ bool hannan_rissanen_start(const VectorXd& u, const VectorXd& y, double ts, cons
 }
 
 /// The output-error start: A = F and B of OE(nb, na, nk) by Steiglitz-McBride, input dynamics
-/// found without a noise model to bias them; then C. With nc >= na, C = F (zero-padded) makes the ARMAX
-/// predictor the OE one exactly (white output noise is ARMAX with C = A); else C is the MA part
-/// of the equation error v = A y - B u by Hannan-Rissanen on v.
+/// found without a noise model to bias them; then C. With nc >= na, C = F (zero-padded) makes the
+/// ARMAX predictor the OE one exactly (white output noise is ARMAX with C = A); else C is the MA
+/// part of the equation error v = A y - B u by Hannan-Rissanen on v.
 bool output_error_start(const VectorXd& u, const VectorXd& y, const ArmaxOptions& o,
                         VectorXd& theta) {
   const VectorXd bf = steiglitz_mcbride(u, y, o.nb, o.na, o.nk, arx_start(o.na, o.nb, o.nk));

@@ -1,6 +1,8 @@
 // Output-error refinement of the physical parameters (refine.hpp, docs/refine.md).
 #include "flexid/ident/refine.hpp"
 
+#include <ceres/ceres.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -15,13 +17,11 @@
 #include <stdexcept>
 #include <thread>
 
-#include <ceres/ceres.h>
-
+#include "ceres_support.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/joint_loop.hpp"
 #include "flexid/model/simulator.hpp"
-#include "ceres_support.hpp"
 
 namespace flexid::ident {
 namespace {
@@ -160,12 +160,17 @@ Spec make_spec(const std::string& raw, const model::PhysicalParams& p, const Ref
     s.index = i;
     s.upper = 0.99;
   } else if (int g = gauge_number(name, "_gain"); g >= 0) {
-    if (g >= gauges) throw std::invalid_argument("refine: parameter '" + name + "': only " + std::to_string(gauges) + " gauges");
+    if (g >= gauges)
+      throw std::invalid_argument("refine: parameter '" + name + "': only " +
+                                  std::to_string(gauges) + " gauges");
     positive(Kind::kGaugeGain, "-", with_default(o.gauge_gain, gauges, 1.0)[g]);
-    if (s.start <= 0.0) throw std::invalid_argument("refine: start gain of '" + name + "' must be > 0");
+    if (s.start <= 0.0)
+      throw std::invalid_argument("refine: start gain of '" + name + "' must be > 0");
     s.index = g;
   } else if (int g2 = gauge_number(name, "_offset"); g2 >= 0) {
-    if (g2 >= gauges) throw std::invalid_argument("refine: parameter '" + name + "': only " + std::to_string(gauges) + " gauges");
+    if (g2 >= gauges)
+      throw std::invalid_argument("refine: parameter '" + name + "': only " +
+                                  std::to_string(gauges) + " gauges");
     s.kind = Kind::kGaugeOffset;
     s.unit = "1/m";
     s.index = g2;
@@ -173,8 +178,8 @@ Spec make_spec(const std::string& raw, const model::PhysicalParams& p, const Ref
     s.log_scale = false;
     s.typical = std::max(std::abs(s.start), 1e-3);
   } else {
-    throw std::invalid_argument("refine: unknown parameter '" + name + "' (known: " +
-                                known_names(gauges, modes) + ")");
+    throw std::invalid_argument("refine: unknown parameter '" + name +
+                                "' (known: " + known_names(gauges, modes) + ")");
   }
   for (const auto& b : o.bounds) {
     if (trim(b.name) != name && trim(b.name) != s.name) continue;
@@ -204,9 +209,15 @@ void apply(const std::vector<Spec>& specs, const Eigen::Ref<const Eigen::VectorX
     const Spec& s = specs[i];
     const double v = s.value(z(static_cast<Eigen::Index>(i)));
     switch (s.kind) {
-      case Kind::kYoungs: p.youngs_modulus_pa = v; break;
-      case Kind::kDensity: p.beam_density_kg_m3 = v; break;
-      case Kind::kHubInertia: p.hub_inertia_kg_m2 = std::max(v, 0.0); break;
+      case Kind::kYoungs:
+        p.youngs_modulus_pa = v;
+        break;
+      case Kind::kDensity:
+        p.beam_density_kg_m3 = v;
+        break;
+      case Kind::kHubInertia:
+        p.hub_inertia_kg_m2 = std::max(v, 0.0);
+        break;
       case Kind::kZeta: {
         auto& zr = p.modal_damping_ratios;
         const double last = zr.empty() ? 0.0 : zr.back();
@@ -214,13 +225,29 @@ void apply(const std::vector<Spec>& specs, const Eigen::Ref<const Eigen::VectorX
         zr[s.index] = std::clamp(v, 0.0, 0.999);
         break;
       }
-      case Kind::kViscous: p.joint_viscous_friction_n_m_s_per_rad = std::max(v, 0.0); break;
-      case Kind::kCoulomb: p.joint_coulomb_friction_n_m = std::max(v, 0.0); coulomb_free = true; break;
-      case Kind::kStatic: p.joint_static_friction_n_m = std::max(v, 0.0); static_free = true; break;
-      case Kind::kTipMass: p.tip_mass_kg = std::max(v, 0.0); break;
-      case Kind::kTorqueGain: c.torque_gain = v; break;
-      case Kind::kGaugeGain: c.gauge_gain[s.index] = v; break;
-      case Kind::kGaugeOffset: c.gauge_offset_per_m[s.index] = v; break;
+      case Kind::kViscous:
+        p.joint_viscous_friction_n_m_s_per_rad = std::max(v, 0.0);
+        break;
+      case Kind::kCoulomb:
+        p.joint_coulomb_friction_n_m = std::max(v, 0.0);
+        coulomb_free = true;
+        break;
+      case Kind::kStatic:
+        p.joint_static_friction_n_m = std::max(v, 0.0);
+        static_free = true;
+        break;
+      case Kind::kTipMass:
+        p.tip_mass_kg = std::max(v, 0.0);
+        break;
+      case Kind::kTorqueGain:
+        c.torque_gain = v;
+        break;
+      case Kind::kGaugeGain:
+        c.gauge_gain[s.index] = v;
+        break;
+      case Kind::kGaugeOffset:
+        c.gauge_offset_per_m[s.index] = v;
+        break;
     }
   }
   // The break-away level keeps its ratio to the Coulomb level (0 means "equal to Coulomb").
@@ -266,7 +293,7 @@ struct PreparedLog {
   int n = 0;
   double ts = 0.0;
   bool pd = false;
-  Eigen::VectorXd input;  // applied torque [N m] or joint reference [rad]
+  Eigen::VectorXd input;    // applied torque [N m] or joint reference [rad]
   model::JointPdLoop loop;  // the PD joint loop of a joint-pd log (model/joint_loop.hpp)
   double half_count = 0.0;
   bool exact_encoder = false;
@@ -276,7 +303,7 @@ struct PreparedLog {
   Eigen::MatrixXd measured;  // n x channels
   Eigen::VectorXd weight;    // per channel, 1 / noise std
   Eigen::VectorXd signal_std;
-  int offset = 0;            // first residual
+  int offset = 0;  // first residual
 };
 
 PreparedLog prepare(const RefineLog& in, const model::PhysicalParams& p, int index) {
@@ -284,7 +311,8 @@ PreparedLog prepare(const RefineLog& in, const model::PhysicalParams& p, int ind
   L.name = in.name.empty() ? "log" + std::to_string(index + 1) : in.name;
   const auto& d = in.data;
   if (d.samples() < 2) {
-    throw std::invalid_argument("refine: log '" + L.name + "' is empty (it needs at least 2 samples, it has " +
+    throw std::invalid_argument("refine: log '" + L.name +
+                                "' is empty (it needs at least 2 samples, it has " +
                                 std::to_string(d.samples()) + ")");
   }
   L.n = d.samples();
@@ -293,14 +321,16 @@ PreparedLog prepare(const RefineLog& in, const model::PhysicalParams& p, int ind
     if (!d.has(col)) {
       std::string present;
       for (const auto& c : d.names()) present += (present.empty() ? "" : ", ") + c;
-      throw std::invalid_argument("refine: log '" + L.name + "' has no column '" + std::string(col) +
-                                  "' (" + why + "; columns present: " + present + ")");
+      throw std::invalid_argument("refine: log '" + L.name + "' has no column '" +
+                                  std::string(col) + "' (" + why + "; columns present: " + present +
+                                  ")");
     }
   };
   RefineLoop loop = in.loop;
   if (loop == RefineLoop::kAuto) {
     const auto it = d.metadata.find("controller.type");
-    loop = it != d.metadata.end() && it->second == "joint-pd" ? RefineLoop::kJointPd : RefineLoop::kTorque;
+    loop = it != d.metadata.end() && it->second == "joint-pd" ? RefineLoop::kJointPd
+                                                              : RefineLoop::kTorque;
   }
   L.pd = loop == RefineLoop::kJointPd;
   if (L.pd) {
@@ -381,7 +411,8 @@ PreparedLog prepare(const RefineLog& in, const model::PhysicalParams& p, int ind
       noise = 2.0 * L.half_count / std::sqrt(12.0);  // uniform quantization error
     } else if (g >= 0 && g < static_cast<int>(gauge_noise.size()) && gauge_noise[g] > 0.0) {
       const double gain = g < static_cast<int>(gauge_gain_meta.size()) && gauge_gain_meta[g] != 0.0
-                              ? gauge_gain_meta[g] : 1.0;
+                              ? gauge_gain_meta[g]
+                              : 1.0;
       noise = gauge_noise[g] / std::abs(gain);
     }
     if (!(noise > 0.0)) noise = sd > 0.0 ? 0.01 * sd : 1.0;
@@ -389,11 +420,14 @@ PreparedLog prepare(const RefineLog& in, const model::PhysicalParams& p, int ind
   }
   // The rig starts at rest; under the PD loop the hub rests on average half a count above the
   // reading (the floor-quantizing encoder reads half a count low).
-  const double enc0 = d.has(datasets::columns::kJointAngle) ? d.column(datasets::columns::kJointAngle)(0) : 0.0;
-  L.theta0 = std::isnan(in.initial_angle_rad) ? enc0 + (L.pd ? L.half_count : 0.0) : in.initial_angle_rad;
+  const double enc0 =
+      d.has(datasets::columns::kJointAngle) ? d.column(datasets::columns::kJointAngle)(0) : 0.0;
+  L.theta0 =
+      std::isnan(in.initial_angle_rad) ? enc0 + (L.pd ? L.half_count : 0.0) : in.initial_angle_rad;
   L.exact_encoder = in.exact_encoder;
   if (L.exact_encoder && !(cpr > 0.0)) {
-    throw std::invalid_argument("refine: log '" + L.name + "': exact_encoder needs encoder_counts_per_rev");
+    throw std::invalid_argument("refine: log '" + L.name +
+                                "': exact_encoder needs encoder_counts_per_rev");
   }
   return L;
 }
@@ -722,8 +756,8 @@ RefineLog make_refine_log(datasets::Dataset data, std::string name) {
 std::vector<std::string> refine_parameter_names(int gauges, int damped_modes) {
   std::vector<std::string> n = {"EI", "rhoA", "hub_inertia"};
   for (int i = 1; i <= damped_modes; ++i) n.push_back("zeta" + std::to_string(i));
-  for (const char* s : {"viscous_friction", "coulomb_friction", "static_friction", "tip_mass",
-                        "torque_gain"}) {
+  for (const char* s :
+       {"viscous_friction", "coulomb_friction", "static_friction", "tip_mass", "torque_gain"}) {
     n.emplace_back(s);
   }
   for (int g = 1; g <= gauges; ++g) {
@@ -754,8 +788,9 @@ Eigen::MatrixXd simulate_log(const model::PhysicalParams& p, const RefineCalibra
   cal.gauge_offset_per_m = with_default(cal.gauge_offset_per_m, gauges, 0.0);
   const PreparedLog L = prepare(log, p, 0);
   model::SimulatorOptions so;
-  so.elements = o.elements > 0 ? o.elements
-                               : std::max(1, static_cast<int>(metadata_number(log.data, "elements", 1.0)));
+  so.elements = o.elements > 0
+                    ? o.elements
+                    : std::max(1, static_cast<int>(metadata_number(log.data, "elements", 1.0)));
   so.relative_tolerance = o.relative_tolerance;
   so.absolute_tolerance = o.absolute_tolerance;
   so.method = o.method;
@@ -777,7 +812,8 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
   }
   RefineResult out;
   out.report.method = "output error (nonlinear simulator, Ceres LM, central differences)";
-  for (const auto& s : P.specs) out.report.structure += (out.report.structure.empty() ? "" : ",") + s.name;
+  for (const auto& s : P.specs)
+    out.report.structure += (out.report.structure.empty() ? "" : ",") + s.name;
   Eigen::VectorXd x = Eigen::VectorXd::Ones(n);  // x = 1 + z: relative parameter tolerance
   double initial_cost = -1.0;
   int iterations = 0;
@@ -795,8 +831,10 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
       problem.AddResidualBlock(new ResidualCost(&ev, i, n), loss, x.data());
     }
     for (int i = 0; i < n; ++i) {
-      if (std::isfinite(P.specs[i].z_lower)) problem.SetParameterLowerBound(x.data(), i, 1.0 + P.specs[i].z_lower);
-      if (std::isfinite(P.specs[i].z_upper)) problem.SetParameterUpperBound(x.data(), i, 1.0 + P.specs[i].z_upper);
+      if (std::isfinite(P.specs[i].z_lower))
+        problem.SetParameterLowerBound(x.data(), i, 1.0 + P.specs[i].z_lower);
+      if (std::isfinite(P.specs[i].z_upper))
+        problem.SetParameterUpperBound(x.data(), i, 1.0 + P.specs[i].z_upper);
     }
     ceres::Solver::Options so = detail::dense_lm_options(
         o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.gradient_tolerance);
@@ -837,7 +875,8 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
     P.evaluate(z, &r, &j, o.difference_step);
   } catch (const model::ValidityError& e) {
     have_j = false;
-    out.warnings.push_back(std::string("no covariance: the optimum is outside the model's validity: ") + e.what());
+    out.warnings.push_back(
+        std::string("no covariance: the optimum is outside the model's validity: ") + e.what());
   }
   {
     model::PhysicalParams p;
@@ -870,9 +909,9 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
     // Inverse with eigenvalues floored at 1e-14 lmax: an undetermined direction gets a huge
     // (not infinite) variance, so the correlations still show which parameters it couples.
     Eigen::VectorXd inv = lam.unaryExpr([&](double l) { return 1.0 / std::max(l, 1e-14 * lmax); });
-    const Eigen::MatrixXd cov_z = out.residual_variance * d.asDiagonal() *
-                                  (es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose()) *
-                                  d.asDiagonal();
+    const Eigen::MatrixXd cov_z =
+        out.residual_variance * d.asDiagonal() *
+        (es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose()) * d.asDiagonal();
     out.covariance = deriv.asDiagonal() * cov_z * deriv.asDiagonal();
     const Eigen::VectorXd sd = cov_z.diagonal().cwiseMax(0.0).cwiseSqrt();
     for (int a = 0; a < n; ++a) {
@@ -902,7 +941,8 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
         << format(out.condition_number, 3) << "); the data do not determine the combination";
       for (int i = 0; i < n; ++i) {
         if (std::abs(out.weakest_direction(i)) > 0.05) {
-          w << " " << (out.weakest_direction(i) >= 0 ? "+" : "-") << format(std::abs(out.weakest_direction(i)), 2)
+          w << " " << (out.weakest_direction(i) >= 0 ? "+" : "-")
+            << format(std::abs(out.weakest_direction(i)), 2)
             << (P.specs[i].log_scale ? " log " : " ") << P.specs[i].name;
         }
       }
@@ -913,22 +953,26 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
     for (int a = 0; a < n; ++a) {
       for (int b = a + 1; b < n; ++b) {
         if (std::abs(out.correlation(a, b)) > o.correlation_warning) {
-          out.warnings.push_back("strongly correlated: " + P.specs[a].name + " and " + P.specs[b].name +
-                                 " (correlation " + format(out.correlation(a, b), 4) + ")");
+          out.warnings.push_back("strongly correlated: " + P.specs[a].name + " and " +
+                                 P.specs[b].name + " (correlation " +
+                                 format(out.correlation(a, b), 4) + ")");
           out.identifiable = false;
         }
       }
     }
     for (const auto& p : out.parameters) {
       if (p.standard_deviation > std::abs(p.value)) {
-        out.warnings.push_back("poorly determined: " + p.name + " = " + format(p.value) +
-                               " +- " + format(p.standard_deviation, 3) + " (standard deviation larger than the value)");
+        out.warnings.push_back("poorly determined: " + p.name + " = " + format(p.value) + " +- " +
+                               format(p.standard_deviation, 3) +
+                               " (standard deviation larger than the value)");
         out.identifiable = false;
       }
     }
   }
   for (const auto& p : out.parameters) {
-    if (p.at_bound) out.warnings.push_back("at its bound: " + p.name + " = " + format(p.value) + " (the standard deviation assumes an interior optimum)");
+    if (p.at_bound)
+      out.warnings.push_back("at its bound: " + p.name + " = " + format(p.value) +
+                             " (the standard deviation assumes an interior optimum)");
   }
 
   // Fit per channel (unweighted, measured units).
@@ -952,7 +996,8 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
 
   out.ceres_brief = summary.BriefReport();
   out.ceres_full = summary.FullReport();
-  out.report.termination = detail::termination_from_ceres(summary.termination_type, summary.message);
+  out.report.termination =
+      detail::termination_from_ceres(summary.termination_type, summary.message);
   out.report.message = summary.message;
   out.report.iterations = iterations;
   out.report.initial_cost = initial_cost;
@@ -973,9 +1018,11 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
 std::string RefineResult::brief() const {
   std::ostringstream s;
   s << "refine: " << to_string(report.termination) << " after " << report.iterations
-    << " iterations, cost " << format(report.initial_cost, 4) << " -> " << format(report.final_cost, 4)
-    << ", " << simulations << " simulations, " << format(seconds, 3) << " s";
-  for (const auto& f : fits) s << "; " << f.log << ":" << f.channel << " fit " << format(f.fit_percent, 4) << " %";
+    << " iterations, cost " << format(report.initial_cost, 4) << " -> "
+    << format(report.final_cost, 4) << ", " << simulations << " simulations, " << format(seconds, 3)
+    << " s";
+  for (const auto& f : fits)
+    s << "; " << f.log << ":" << f.channel << " fit " << format(f.fit_percent, 4) << " %";
   if (!warnings.empty()) s << "; " << warnings.size() << " warning(s)";
   return s.str();
 }
@@ -1000,7 +1047,8 @@ std::string RefineResult::table() const {
       std::snprintf(line, sizeof line, "  %-18s", parameters[a].name.c_str());
       s << line;
       for (std::size_t b = 0; b <= a; ++b) {
-        std::snprintf(line, sizeof line, " %7.3f", correlation(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)));
+        std::snprintf(line, sizeof line, " %7.3f",
+                      correlation(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)));
         s << line;
       }
       s << "\n";

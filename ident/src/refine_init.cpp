@@ -28,8 +28,10 @@ ModalEstimate modal_estimate(const model::TransferFunction& g) {
   const Eigen::VectorXcd p = c.poles();
   ModalEstimate e;
   std::vector<int> order(static_cast<std::size_t>(p.size()));
-  for (Eigen::Index i = 0; i < p.size(); ++i) order[static_cast<std::size_t>(i)] = static_cast<int>(i);
-  std::sort(order.begin(), order.end(), [&](int a, int b) { return std::abs(p(a)) < std::abs(p(b)); });
+  for (Eigen::Index i = 0; i < p.size(); ++i)
+    order[static_cast<std::size_t>(i)] = static_cast<int>(i);
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return std::abs(p(a)) < std::abs(p(b)); });
   // Rigid mode: the two poles nearest to s = 0 (a double integrator, or 0 and -b/J with joint
   // friction; a discrete model's may come back as a pair with a tiny imaginary part), well
   // separated from the rest.
@@ -61,8 +63,8 @@ ModalEstimate modal_estimate(const model::TransferFunction& g) {
   return e;
 }
 
-InitialGuess initial_params_from_modes(const model::PhysicalParams& start,
-                                       const ModalEstimate& est, int elements) {
+InitialGuess initial_params_from_modes(const model::PhysicalParams& start, const ModalEstimate& est,
+                                       int elements) {
   model::validate(start);
   if (elements < 1) throw std::invalid_argument("initial_params_from_modes: elements must be >= 1");
   for (double w : est.frequencies_rad_s) {
@@ -74,7 +76,8 @@ InitialGuess initial_params_from_modes(const model::PhysicalParams& start,
   const int nf = std::min<int>(static_cast<int>(est.frequencies_rad_s.size()), modes);
   const bool use_j = est.rigid_inertia_kg_m2 > 0.0;
   const int m = nf + (use_j ? 1 : 0);
-  if (m == 0) throw std::invalid_argument("initial_params_from_modes: no frequency and no inertia to match");
+  if (m == 0)
+    throw std::invalid_argument("initial_params_from_modes: no frequency and no inertia to match");
   // Unknowns u = log of (E, rho, I_H) relative to the start. I_H = 0 stays 0 (no log).
   const bool hub_free = start.hub_inertia_kg_m2 > 0.0;
   int nu = m == 1 ? 1 : (hub_free ? 3 : 2);

@@ -1,11 +1,11 @@
 #include "cvodes_integrator.hpp"
 
-#include <cstdlib>
-#include <cstring>
-
 #include <cvodes/cvodes.h>
 #include <sunlinsol/sunlinsol_dense.h>
 #include <sunmatrix/sunmatrix_dense.h>
+
+#include <cstdlib>
+#include <cstring>
 
 namespace flexid::model::detail {
 
@@ -77,7 +77,8 @@ CvodesIntegrator::CvodesIntegrator(int n, int roots, OdeSystem* system,
     check(CVodeSetLinearSolver(memory_, solver_, matrix_), "CVodeSetLinearSolver");
     check(CVodeSetJacFn(memory_, &CvodesCallbacks::jac), "CVodeSetJacFn");
     check(CVodeSetMaxNumSteps(memory_, settings.max_steps_per_call), "CVodeSetMaxNumSteps");
-    if (settings.max_step > 0.0) check(CVodeSetMaxStep(memory_, settings.max_step), "CVodeSetMaxStep");
+    if (settings.max_step > 0.0)
+      check(CVodeSetMaxStep(memory_, settings.max_step), "CVodeSetMaxStep");
     if (roots_ > 0) {
       check(CVodeRootInit(memory_, roots_, &CvodesCallbacks::roots), "CVodeRootInit");
       check(CVodeSetNoInactiveRootWarn(memory_), "CVodeSetNoInactiveRootWarn");

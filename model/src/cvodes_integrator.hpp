@@ -3,13 +3,13 @@
 // an analytic Jacobian and optional root functions. Every return code is checked; failures
 // become exceptions naming the CVODES function and flag (e.g. "CVode: CV_TOO_MUCH_WORK").
 // Nothing here allocates after construction except on the error path.
-#include <stdexcept>
-#include <string>
-
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
 #include <sundials/sundials_linearsolver.h>
 #include <sundials/sundials_matrix.h>
+
+#include <stdexcept>
+#include <string>
 
 namespace flexid::model::detail {
 

@@ -51,11 +51,16 @@ OutputChannel parse_output_channel(std::string_view name) {
 
 std::string to_string(OutputChannel c) {
   switch (c) {
-    case OutputChannel::kTip: return "tip";
-    case OutputChannel::kHub: return "hub";
-    case OutputChannel::kGauge1: return "gauge1";
-    case OutputChannel::kGauge2: return "gauge2";
-    case OutputChannel::kGauge3: return "gauge3";
+    case OutputChannel::kTip:
+      return "tip";
+    case OutputChannel::kHub:
+      return "hub";
+    case OutputChannel::kGauge1:
+      return "gauge1";
+    case OutputChannel::kGauge2:
+      return "gauge2";
+    case OutputChannel::kGauge3:
+      return "gauge3";
   }
   return "?";
 }
@@ -110,7 +115,8 @@ FlexibleLinkModel::FlexibleLinkModel(const PhysicalParams& params, int elements)
 
   c_ = Eigen::MatrixXd::Zero(n, n);
   if (params_.damping_model == DampingModel::kRayleigh) {
-    c_ = params_.rayleigh_mass_coefficient_per_s * m_ + params_.rayleigh_stiffness_coefficient_s * k_;
+    c_ = params_.rayleigh_mass_coefficient_per_s * m_ +
+         params_.rayleigh_stiffness_coefficient_s * k_;
   } else if (!params_.modal_damping_ratios.empty()) {
     // C = M Phi diag(2 zeta_i omega_i) Phi^T M with mass-normalized modes, flexible modes only:
     // the rigid mode's damping is the joint friction.
@@ -118,9 +124,9 @@ FlexibleLinkModel::FlexibleLinkModel(const PhysicalParams& params, int elements)
     const Eigen::MatrixXd& phi = es.eigenvectors();
     Eigen::VectorXd diag = Eigen::VectorXd::Zero(n);
     for (int i = 1; i < n; ++i) {
-      const std::size_t idx =
-          std::min<std::size_t>(i - 1, params_.modal_damping_ratios.size() - 1);
-      diag(i) = 2.0 * params_.modal_damping_ratios[idx] * std::sqrt(std::max(0.0, es.eigenvalues()(i)));
+      const std::size_t idx = std::min<std::size_t>(i - 1, params_.modal_damping_ratios.size() - 1);
+      diag(i) =
+          2.0 * params_.modal_damping_ratios[idx] * std::sqrt(std::max(0.0, es.eigenvalues()(i)));
     }
     c_ = m_ * phi * diag.asDiagonal() * phi.transpose() * m_;
     c_ = 0.5 * (c_ + c_.transpose());
@@ -178,7 +184,8 @@ Eigen::RowVectorXd FlexibleLinkModel::curvature_row(double s_m) const {
   return row;
 }
 
-double FlexibleLinkModel::curvature_at(double s_m, const Eigen::Ref<const Eigen::VectorXd>& q) const {
+double FlexibleLinkModel::curvature_at(double s_m,
+                                       const Eigen::Ref<const Eigen::VectorXd>& q) const {
   const auto [e, xi] = locate(s_m, params_.beam_length_m, elements_);
   const Shape s = hermite(xi, params_.beam_length_m / elements_);
   double kappa = 0.0;
@@ -202,11 +209,15 @@ Eigen::RowVectorXd FlexibleLinkModel::hub_angle_row() const {
 
 Eigen::RowVectorXd FlexibleLinkModel::output_row(OutputChannel c) const {
   switch (c) {
-    case OutputChannel::kTip: return tip_displacement_row();
-    case OutputChannel::kHub: return hub_angle_row();
-    default: break;
+    case OutputChannel::kTip:
+      return tip_displacement_row();
+    case OutputChannel::kHub:
+      return hub_angle_row();
+    default:
+      break;
   }
-  const std::size_t g = static_cast<std::size_t>(c) - static_cast<std::size_t>(OutputChannel::kGauge1);
+  const std::size_t g =
+      static_cast<std::size_t>(c) - static_cast<std::size_t>(OutputChannel::kGauge1);
   if (g >= params_.gauge_positions_m.size()) {
     throw std::invalid_argument("output '" + to_string(c) + "' needs gauge_positions_m[" +
                                 std::to_string(g) + "], but only " +
@@ -258,7 +269,7 @@ ModalModel FlexibleLinkModel::modal_state_space(const std::vector<OutputChannel>
   w(0) = 0.0;
   for (int i = 1; i < n; ++i) w(i) = std::sqrt(std::max(0.0, es.eigenvalues()(i)));
   const Eigen::MatrixXd dm = phi.transpose() * c_ * phi;  // modal damping, all modes
-  const Eigen::VectorXd fm = phi.row(0).transpose();       // Phi^T e_theta
+  const Eigen::VectorXd fm = phi.row(0).transpose();      // Phi^T e_theta
   Eigen::MatrixXd cm(outputs.size(), n);
   for (std::size_t i = 0; i < outputs.size(); ++i) cm.row(i) = output_row(outputs[i]) * phi;
 
@@ -277,8 +288,10 @@ ModalModel FlexibleLinkModel::modal_state_space(const std::vector<OutputChannel>
   ModalModel out;
   out.model = LinearModel(a, b, c, Eigen::MatrixXd::Zero(outputs.size(), 1), 0.0);
   out.model.state_names.push_back("eta0_rad");
-  for (int i = 1; i < kept; ++i) out.model.state_names.push_back("w" + std::to_string(i) + "_eta" + std::to_string(i));
-  for (int i = 0; i < kept; ++i) out.model.state_names.push_back("eta" + std::to_string(i) + "_per_s");
+  for (int i = 1; i < kept; ++i)
+    out.model.state_names.push_back("w" + std::to_string(i) + "_eta" + std::to_string(i));
+  for (int i = 0; i < kept; ++i)
+    out.model.state_names.push_back("eta" + std::to_string(i) + "_per_s");
   out.model.input_names = {"torque_Nm"};
   out.model.exact_structure = true;
   for (auto o : outputs) out.model.output_names.push_back(to_string(o));
@@ -298,8 +311,9 @@ ModalModel FlexibleLinkModel::modal_state_space(const std::vector<OutputChannel>
       const double peak =
           zeta >= std::sqrt(0.5)
               ? std::abs(r) / (w(m) * w(m))
-              : (zeta > 0.0 ? std::abs(r) / (2.0 * zeta * w(m) * w(m) * std::sqrt(1.0 - zeta * zeta))
-                            : (r == 0.0 ? 0.0 : std::numeric_limits<double>::infinity()));
+              : (zeta > 0.0
+                     ? std::abs(r) / (2.0 * zeta * w(m) * w(m) * std::sqrt(1.0 - zeta * zeta))
+                     : (r == 0.0 ? 0.0 : std::numeric_limits<double>::infinity()));
       out.hinf_error_bound(i) += peak;
     }
   }
@@ -313,7 +327,7 @@ LinearModel to_seed_coordinates(const LinearModel& m, double beam_length_m) {
   }
   Eigen::Matrix3d s = Eigen::Vector3d(1.0, 1.0, -beam_length_m).asDiagonal();
   Eigen::MatrixXd t = Eigen::MatrixXd::Zero(6, 6);
-  t.topRightCorner(3, 3) = s;   // seed velocities first
+  t.topRightCorner(3, 3) = s;  // seed velocities first
   t.bottomLeftCorner(3, 3) = s;
   const Eigen::MatrixXd ti = t.inverse();
   LinearModel out(t * m.a() * ti, t * m.b(), m.c() * ti, m.d(), m.sample_period_s());

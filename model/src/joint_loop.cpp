@@ -56,7 +56,8 @@ JointPdLoop::JointPdLoop(const JointPdGains& gains, double sample_period_s)
 
 std::string JointPdLoop::describe() const {
   std::ostringstream s;
-  s << "kp=" << gains_.kp_n_m_per_rad << " N m/rad, kv=" << gains_.kv_n_m_s_per_rad << " N m s/rad, ";
+  s << "kp=" << gains_.kp_n_m_per_rad << " N m/rad, kv=" << gains_.kv_n_m_s_per_rad
+    << " N m s/rad, ";
   if (gains_.velocity_filter_hz > 0.0) {
     s << "velocity filter " << gains_.velocity_filter_hz << " Hz";
   } else {

@@ -4,7 +4,6 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
-
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "flexid/model/polynomial.hpp"
@@ -21,8 +20,8 @@ void check_finite(const Eigen::MatrixXd& m, const char* name) {
 
 void check_channel(const LinearModel& m, int output, int input) {
   if (output < 0 || output >= m.outputs() || input < 0 || input >= m.inputs()) {
-    throw std::out_of_range("LinearModel: channel (output " + std::to_string(output) +
-                            ", input " + std::to_string(input) + ") outside a model with " +
+    throw std::out_of_range("LinearModel: channel (output " + std::to_string(output) + ", input " +
+                            std::to_string(input) + ") outside a model with " +
                             std::to_string(m.outputs()) + " outputs and " +
                             std::to_string(m.inputs()) + " inputs");
   }
@@ -56,8 +55,8 @@ std::complex<double> TransferFunction::evaluate(std::complex<double> s) const {
 Eigen::VectorXcd TransferFunction::poles() const { return poly_roots(den); }
 Eigen::VectorXcd TransferFunction::zeros() const { return poly_roots(num); }
 
-LinearModel::LinearModel(Eigen::MatrixXd a, Eigen::MatrixXd b, Eigen::MatrixXd c,
-                         Eigen::MatrixXd d, double sample_period_s)
+LinearModel::LinearModel(Eigen::MatrixXd a, Eigen::MatrixXd b, Eigen::MatrixXd c, Eigen::MatrixXd d,
+                         double sample_period_s)
     : a_(std::move(a)), b_(std::move(b)), c_(std::move(c)), d_(std::move(d)), ts_(sample_period_s) {
   const auto n = a_.rows();
   if (a_.cols() != n || b_.rows() != n || c_.cols() != n || d_.rows() != c_.rows() ||
@@ -138,9 +137,8 @@ int LinearModel::relative_degree(int output, int input) const {
     if (exact_structure) abs_cak = abs_cak * abs_a;
     anorm_k *= anorm;
   }
-  throw std::domain_error("LinearModel: the transfer function from input " +
-                          std::to_string(input) + " to output " + std::to_string(output) +
-                          " is identically zero");
+  throw std::domain_error("LinearModel: the transfer function from input " + std::to_string(input) +
+                          " to output " + std::to_string(output) + " is identically zero");
 }
 
 Eigen::MatrixXd LinearModel::zero_dynamics_matrix(int output, int input) const {
@@ -157,8 +155,7 @@ Eigen::MatrixXd LinearModel::zero_dynamics_matrix(int output, int input) const {
   const double markov = zd.row(r - 1).dot(b);
   // Projection onto ker(C A^(r-1)) along B; the zero dynamics live on ker(Zd), which is invariant
   // under P A (seed App. A, steps 2-4).
-  const Eigen::MatrixXd p =
-      Eigen::MatrixXd::Identity(n, n) - b * zd.row(r - 1) / markov;
+  const Eigen::MatrixXd p = Eigen::MatrixXd::Identity(n, n) - b * zd.row(r - 1) / markov;
   if (n == r) return Eigen::MatrixXd(0, 0);
   Eigen::HouseholderQR<Eigen::MatrixXd> qr(zd.transpose());
   const Eigen::MatrixXd q = qr.householderQ();
@@ -220,7 +217,8 @@ double LinearModel::dc_gain(int output, int input) const {
 
 Eigen::MatrixXcd LinearModel::frequency_response(double omega_rad_s) const {
   const std::complex<double> j(0.0, 1.0);
-  const std::complex<double> s = is_continuous() ? j * omega_rad_s : std::exp(j * omega_rad_s * ts_);
+  const std::complex<double> s =
+      is_continuous() ? j * omega_rad_s : std::exp(j * omega_rad_s * ts_);
   const int n = states();
   Eigen::MatrixXcd m = s * Eigen::MatrixXcd::Identity(n, n) - a_.cast<std::complex<double>>();
   Eigen::MatrixXcd x = m.partialPivLu().solve(b_.cast<std::complex<double>>());
@@ -262,8 +260,8 @@ LinearModel series(const LinearModel& g1, const LinearModel& g2) {
   if (g1.outputs() != g2.inputs() || g1.sample_period_s() != g2.sample_period_s()) {
     throw std::invalid_argument("series: first model has " + std::to_string(g1.outputs()) +
                                 " outputs and Ts " + std::to_string(g1.sample_period_s()) +
-                                ", second has " + std::to_string(g2.inputs()) +
-                                " inputs and Ts " + std::to_string(g2.sample_period_s()));
+                                ", second has " + std::to_string(g2.inputs()) + " inputs and Ts " +
+                                std::to_string(g2.sample_period_s()));
   }
   const int n1 = g1.states(), n2 = g2.states();
   Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n1 + n2, n1 + n2);
@@ -286,8 +284,7 @@ LinearModel feedback(const LinearModel& g, const LinearModel& h, int sign) {
   }
   const double s = sign < 0 ? -1.0 : 1.0;
   const int ng = g.states(), nh = h.states(), m = g.inputs();
-  const Eigen::MatrixXd e =
-      (Eigen::MatrixXd::Identity(m, m) - s * h.d() * g.d()).inverse();
+  const Eigen::MatrixXd e = (Eigen::MatrixXd::Identity(m, m) - s * h.d() * g.d()).inverse();
   // u = E (r + s Dh Cg xg + s Ch xh); y = Cg xg + Dg u.
   const Eigen::MatrixXd u_xg = s * e * h.d() * g.c(), u_xh = s * e * h.c(), u_r = e;
   const Eigen::MatrixXd y_xg = g.c() + g.d() * u_xg, y_xh = g.d() * u_xh, y_r = g.d() * u_r;
@@ -311,8 +308,8 @@ LinearModel c2d(const LinearModel& m, double ts, const DiscretizationOptions& o)
     big.topLeftCorner(n, n) = m.a() * ts;
     big.topRightCorner(n, nu) = m.b() * ts;
     const Eigen::MatrixXd e = big.exp();
-    return same_labels(LinearModel(e.topLeftCorner(n, n), e.topRightCorner(n, nu), m.c(), m.d(), ts),
-                       m);
+    return same_labels(
+        LinearModel(e.topLeftCorner(n, n), e.topRightCorner(n, nu), m.c(), m.d(), ts), m);
   }
   const double k = tustin_k(ts, o.prewarp_rad_s);
   const Eigen::MatrixXd i = Eigen::MatrixXd::Identity(n, n);

@@ -45,8 +45,8 @@ PhysicalParams preset(std::string_view name) {
   }
   std::string known;
   for (const auto& n : preset_names()) known += (known.empty() ? "" : ", ") + n;
-  throw std::invalid_argument("unknown preset '" + std::string(name) + "' (known presets: " +
-                              known + ")");
+  throw std::invalid_argument("unknown preset '" + std::string(name) +
+                              "' (known presets: " + known + ")");
 }
 
 void validate(const PhysicalParams& p) {
@@ -79,8 +79,8 @@ void validate(const PhysicalParams& p) {
     const double s = p.gauge_positions_m[i];
     require(std::isfinite(s) && s >= 0.0 && s <= p.beam_length_m,
             "gauge_positions_m[" + std::to_string(i) + "]",
-            "a position along the beam in [0, beam_length_m = " +
-                std::to_string(p.beam_length_m) + "] m",
+            "a position along the beam in [0, beam_length_m = " + std::to_string(p.beam_length_m) +
+                "] m",
             s);
   }
 }

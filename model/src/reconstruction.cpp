@@ -33,8 +33,9 @@ CoordinateReconstructor::CoordinateReconstructor(const FlexibleLinkModel& link,
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(normal);
   const Eigen::VectorXd sv = svd.singularValues();
   if (!(sv(sv.size() - 1) > 1e-12 * sv(0))) {
-    throw std::invalid_argument("CoordinateReconstructor: the gauge positions do not determine "
-                                "the elastic coordinates (curvature rows rank deficient)");
+    throw std::invalid_argument(
+        "CoordinateReconstructor: the gauge positions do not determine "
+        "the elastic coordinates (curvature rows rank deficient)");
   }
   const Eigen::MatrixXd inv = normal.ldlt().solve(Eigen::MatrixXd::Identity(ne, ne));
   estimator_ = inv * h.transpose() * weight.asDiagonal();
@@ -73,9 +74,10 @@ Eigen::VectorXd CoordinateReconstructor::reconstruct(
 namespace {
 void check_sg(int m, int p) {
   if (m < 1 || p < 0 || p > 2 * m) {
-    throw std::invalid_argument("Savitzky-Golay: expected half_window >= 1 and 0 <= "
-                                "polynomial_order <= 2 half_window, got half_window " +
-                                std::to_string(m) + ", polynomial_order " + std::to_string(p));
+    throw std::invalid_argument(
+        "Savitzky-Golay: expected half_window >= 1 and 0 <= "
+        "polynomial_order <= 2 half_window, got half_window " +
+        std::to_string(m) + ", polynomial_order " + std::to_string(p));
   }
 }
 }  // namespace
@@ -96,7 +98,8 @@ Eigen::VectorXd savitzky_golay_weights(int m, int p, int derivative, int eval_in
     double pw = 1.0;
     for (int k = 0; k <= p; ++k, pw *= t) v(j, k) = pw;
   }
-  const Eigen::MatrixXd pinv = v.colPivHouseholderQr().solve(Eigen::MatrixXd::Identity(window, window));
+  const Eigen::MatrixXd pinv =
+      v.colPivHouseholderQr().solve(Eigen::MatrixXd::Identity(window, window));
   const double te = static_cast<double>(eval_index - m) / m;
   Eigen::RowVectorXd e = Eigen::RowVectorXd::Zero(p + 1);
   for (int k = derivative; k <= p; ++k) {
@@ -151,7 +154,8 @@ CausalSavitzkyGolay::CausalSavitzkyGolay(int channels, double ts, const Savitzky
     : channels_(channels), window_(2 * o.half_window + 1), ts_(ts) {
   check_sg(o.half_window, o.polynomial_order);
   if (channels < 1 || !(ts > 0.0 && std::isfinite(ts))) {
-    throw std::invalid_argument("CausalSavitzkyGolay: expected channels >= 1 and sample_period_s > 0");
+    throw std::invalid_argument(
+        "CausalSavitzkyGolay: expected channels >= 1 and sample_period_s > 0");
   }
   w0_ = savitzky_golay_weights(o.half_window, o.polynomial_order, 0, window_ - 1);
   w1_ = savitzky_golay_weights(o.half_window, o.polynomial_order, 1, window_ - 1) / ts;
@@ -170,9 +174,8 @@ void CausalSavitzkyGolay::reset() {
 
 void CausalSavitzkyGolay::push(const Eigen::Ref<const Eigen::VectorXd>& x) {
   if (x.size() != channels_) {
-    throw std::invalid_argument("CausalSavitzkyGolay::push: expected " +
-                                std::to_string(channels_) + " channels, got " +
-                                std::to_string(x.size()));
+    throw std::invalid_argument("CausalSavitzkyGolay::push: expected " + std::to_string(channels_) +
+                                " channels, got " + std::to_string(x.size()));
   }
   buffer_.col(head_) = x;
   head_ = (head_ + 1) % window_;

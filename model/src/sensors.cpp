@@ -19,7 +19,7 @@ double GaussianNoise::next() {
     has_spare_ = false;
     return spare_;
   }
-  constexpr double kScale = 1.0 / 9007199254740992.0;  // 2^-53
+  constexpr double kScale = 1.0 / 9007199254740992.0;                     // 2^-53
   const double u1 = 1.0 - static_cast<double>(engine_() >> 11) * kScale;  // (0, 1]
   const double u2 = static_cast<double>(engine_() >> 11) * kScale;        // [0, 1)
   const double r = std::sqrt(-2.0 * std::log(u1));
@@ -32,8 +32,8 @@ SensorSuite::SensorSuite(const FlexibleLinkModel& link, const SensorOptions& o) 
   if (o.encoder_pulses_per_rev < 1 || o.encoder_quadrature < 1) {
     throw std::invalid_argument(
         "sensor option 'encoder_pulses_per_rev' and 'encoder_quadrature': expected integers >= 1, "
-        "got " + std::to_string(o.encoder_pulses_per_rev) + " and " +
-        std::to_string(o.encoder_quadrature));
+        "got " +
+        std::to_string(o.encoder_pulses_per_rev) + " and " + std::to_string(o.encoder_quadrature));
   }
   counts_per_rev_ = o.encoder_pulses_per_rev * o.encoder_quadrature;
   gauges_ = o.gauges;
@@ -50,8 +50,9 @@ SensorSuite::SensorSuite(const FlexibleLinkModel& link, const SensorOptions& o) 
     const GaugeCalibration& g = gauges_[i];
     const std::string name = "gauges[" + std::to_string(i) + "]";
     if (!(std::isfinite(g.position_m) && g.position_m >= 0.0 && g.position_m <= l)) {
-      throw std::invalid_argument("sensor option '" + name + ".position_m': expected a position in [0, " +
-                                  std::to_string(l) + "] m, got " + std::to_string(g.position_m));
+      throw std::invalid_argument("sensor option '" + name +
+                                  ".position_m': expected a position in [0, " + std::to_string(l) +
+                                  "] m, got " + std::to_string(g.position_m));
     }
     if (!(std::isfinite(g.gain_per_inv_m) && g.gain_per_inv_m != 0.0)) {
       throw std::invalid_argument("sensor option '" + name +
@@ -61,7 +62,8 @@ SensorSuite::SensorSuite(const FlexibleLinkModel& link, const SensorOptions& o) 
       throw std::invalid_argument("sensor option '" + name + ".offset': expected a finite number");
     }
     if (!(std::isfinite(g.noise_std) && g.noise_std >= 0.0)) {
-      throw std::invalid_argument("sensor option '" + name + ".noise_std': expected a finite number >= 0");
+      throw std::invalid_argument("sensor option '" + name +
+                                  ".noise_std': expected a finite number >= 0");
     }
     curvature_rows_.row(static_cast<Eigen::Index>(i)) = link.curvature_row(g.position_m);
   }
@@ -92,7 +94,8 @@ void SensorSuite::read(const Eigen::Ref<const Eigen::VectorXd>& q, double time_s
     const GaugeCalibration& g = gauges_[i];
     const double curvature = curvature_rows_.row(static_cast<Eigen::Index>(i)).dot(q);
     const double noise = noise_.next();  // drawn even at zero noise: same sequence alignment
-    out.gauges(static_cast<Eigen::Index>(i)) = g.gain_per_inv_m * curvature + g.offset + g.noise_std * noise;
+    out.gauges(static_cast<Eigen::Index>(i)) =
+        g.gain_per_inv_m * curvature + g.offset + g.noise_std * noise;
   }
   out.tip_truth_m = tip_row_.dot(q);
 }

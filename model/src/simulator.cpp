@@ -28,8 +28,8 @@ std::string format_double(double v) {
 
 void validate_options(const SimulatorOptions& o) {
   auto bad = [](const std::string& name, const std::string& expected, double v) {
-    throw std::invalid_argument("simulator option '" + name + "': expected " + expected +
-                                ", got " + format_double(v));
+    throw std::invalid_argument("simulator option '" + name + "': expected " + expected + ", got " +
+                                format_double(v));
   };
   if (o.elements < 1 || o.elements > kMaxElements) {
     bad("elements", "an integer in 1.." + std::to_string(kMaxElements), o.elements);
@@ -48,7 +48,8 @@ void validate_options(const SimulatorOptions& o) {
         o.exponential_relative_tolerance < 1.0)) {
     bad("exponential_relative_tolerance", "a number in (0, 1)", o.exponential_relative_tolerance);
   }
-  if (!(std::isfinite(o.exponential_absolute_tolerance) && o.exponential_absolute_tolerance > 0.0)) {
+  if (!(std::isfinite(o.exponential_absolute_tolerance) &&
+        o.exponential_absolute_tolerance > 0.0)) {
     bad("exponential_absolute_tolerance", "a finite number > 0", o.exponential_absolute_tolerance);
   }
   if (o.exponential_max_level < 0 || o.exponential_max_level > 24) {
@@ -104,8 +105,8 @@ struct Simulator::Impl final : detail::OdeSystem {
   double start_time = 0.0;
   double last_friction = 0.0;
 
-  std::unique_ptr<detail::CvodesIntegrator> integrator;    // CVODES methods
-  std::unique_ptr<detail::ExponentialIntegrator> fast;      // kExponential
+  std::unique_ptr<detail::CvodesIntegrator> integrator;  // CVODES methods
+  std::unique_ptr<detail::ExponentialIntegrator> fast;   // kExponential
   long fast_substeps = 0, fast_evaluations = 0;
 
   Impl(const PhysicalParams& p, const SimulatorOptions& o)
@@ -141,8 +142,8 @@ struct Simulator::Impl final : detail::OdeSystem {
     if (opts.friction) {
       viscous = params.joint_viscous_friction_n_m_s_per_rad;
       coulomb = params.joint_coulomb_friction_n_m;
-      breakaway = params.joint_static_friction_n_m > 0.0 ? params.joint_static_friction_n_m
-                                                         : coulomb;
+      breakaway =
+          params.joint_static_friction_n_m > 0.0 ? params.joint_static_friction_n_m : coulomb;
       stick_slip = coulomb > 0.0 || breakaway > 0.0;
     }
 
@@ -190,7 +191,8 @@ struct Simulator::Impl final : detail::OdeSystem {
     IntegrationMethod method = opts.method;
     if (method == IntegrationMethod::kAuto) {
       const double w_max = link.natural_frequencies_rad_s().maxCoeff();
-      method = w_max <= kAdamsMaxFrequencyRadS ? IntegrationMethod::kAdams : IntegrationMethod::kBdf;
+      method =
+          w_max <= kAdamsMaxFrequencyRadS ? IntegrationMethod::kAdams : IntegrationMethod::kBdf;
     }
     adams = method == IntegrationMethod::kAdams;
     settings.method = method == IntegrationMethod::kAdams ? detail::LinearMultistep::kAdams
@@ -380,17 +382,18 @@ struct Simulator::Impl final : detail::OdeSystem {
   void check_validity_values(double nu_l, double ratio, double t) const {
     const double limit = opts.max_tip_deflection_fraction * params.beam_length_m;
     if (!(std::abs(nu_l) <= limit)) {
-      throw ValidityError("simulator: at t = " + format_double(t) + " s the tip deflection |nu(L)| = " +
-                          format_double(std::abs(nu_l)) + " m exceeds " +
-                          format_double(opts.max_tip_deflection_fraction) + " x L = " +
-                          format_double(limit) +
+      throw ValidityError("simulator: at t = " + format_double(t) +
+                          " s the tip deflection |nu(L)| = " + format_double(std::abs(nu_l)) +
+                          " m exceeds " + format_double(opts.max_tip_deflection_fraction) +
+                          " x L = " + format_double(limit) +
                           " m, beyond which the model quadratic in the deformation is not valid "
                           "(reduce the torque or raise max_tip_deflection_fraction)");
     }
     if (!(ratio >= opts.min_mass_determinant_ratio)) {
       throw ValidityError("simulator: at t = " + format_double(t) +
                           " s the mass matrix M(q) is losing positive definiteness (det M(q) / "
-                          "det M(0) = " + format_double(ratio) + " < " +
+                          "det M(0) = " +
+                          format_double(ratio) + " < " +
                           format_double(opts.min_mass_determinant_ratio) +
                           "): the deformation is outside the quadratic model's validity");
     }
@@ -510,7 +513,8 @@ SimStep Simulator::step(double torque_command_n_m, double disturbance_torque_n_m
   const double joint_input = out.applied_torque_n_m + disturbance_torque_n_m;
 
   const double t0 = im.state.time_s;
-  const double t1 = im.start_time + static_cast<double>(im.step_index + 1) * im.opts.sample_period_s;
+  const double t1 =
+      im.start_time + static_cast<double>(im.step_index + 1) * im.opts.sample_period_s;
   if (im.fast) {
     im.fast_step(joint_input, t1, out);
     out.time_s = t1;
@@ -546,8 +550,8 @@ SimStep Simulator::step(double torque_command_n_m, double disturbance_torque_n_m
     }
   } catch (const detail::CvodesError& e) {
     im.need_restart = true;
-    throw ValidityError(std::string("simulator: integration failed at t = ") +
-                        format_double(t0) + " s: " + e.what());
+    throw ValidityError(std::string("simulator: integration failed at t = ") + format_double(t0) +
+                        " s: " + e.what());
   }
   // Validate before committing: the simulator keeps the last valid state.
   const Eigen::Map<const Eigen::VectorXd> q_new(im.y.data(), im.n);
@@ -568,16 +572,12 @@ SimStep Simulator::step(double torque_command_n_m, double disturbance_torque_n_m
 }
 
 const SimState& Simulator::state() const { return impl_->state; }
-const Eigen::VectorXd& Simulator::acceleration() const {
-  return impl_->current_acceleration();
-}
+const Eigen::VectorXd& Simulator::acceleration() const { return impl_->current_acceleration(); }
 double Simulator::time_s() const { return impl_->state.time_s; }
 double Simulator::hub_angle_rad() const { return impl_->state.q(0); }
 double Simulator::hub_rate_rad_s() const { return impl_->state.qdot(0); }
 double Simulator::tip_displacement_m() const { return impl_->tip_row.dot(impl_->state.q); }
-double Simulator::tip_deflection_m() const {
-  return impl_->deflection_tip_row.dot(impl_->state.q);
-}
+double Simulator::tip_deflection_m() const { return impl_->deflection_tip_row.dot(impl_->state.q); }
 double Simulator::curvature_per_m(double s_from_root_m) const {
   return impl_->link.curvature_at(s_from_root_m, impl_->state.q);
 }

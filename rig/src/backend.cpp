@@ -9,31 +9,50 @@ namespace flexid::rig {
 
 const char* to_string(FaultCode c) {
   switch (c) {
-    case FaultCode::kNone: return "none";
-    case FaultCode::kNotOpen: return "not open";
-    case FaultCode::kNotArmed: return "not armed";
-    case FaultCode::kBumpViolation: return "bump violation";
-    case FaultCode::kDeviceFault: return "device fault";
-    case FaultCode::kIo: return "io error";
-    case FaultCode::kSimulation: return "simulation fault";
+    case FaultCode::kNone:
+      return "none";
+    case FaultCode::kNotOpen:
+      return "not open";
+    case FaultCode::kNotArmed:
+      return "not armed";
+    case FaultCode::kBumpViolation:
+      return "bump violation";
+    case FaultCode::kDeviceFault:
+      return "device fault";
+    case FaultCode::kIo:
+      return "io error";
+    case FaultCode::kSimulation:
+      return "simulation fault";
   }
   return "unknown";
 }
 
 const char* to_string(EventKind k) {
   switch (k) {
-    case EventKind::kShort: return "short";
-    case EventKind::kLong: return "long";
-    case EventKind::kCorrupt: return "corrupt";
-    case EventKind::kWrongVersion: return "wrong_version";
-    case EventKind::kForeignPeer: return "foreign_peer";
-    case EventKind::kUnauthenticated: return "unauthenticated";
-    case EventKind::kHandshake: return "handshake";
-    case EventKind::kDuplicate: return "duplicate";
-    case EventKind::kOutOfOrder: return "out_of_order";
-    case EventKind::kSuperseded: return "superseded";
-    case EventKind::kTimeAnomaly: return "time_anomaly";
-    case EventKind::kCommandEcho: return "command_echo";
+    case EventKind::kShort:
+      return "short";
+    case EventKind::kLong:
+      return "long";
+    case EventKind::kCorrupt:
+      return "corrupt";
+    case EventKind::kWrongVersion:
+      return "wrong_version";
+    case EventKind::kForeignPeer:
+      return "foreign_peer";
+    case EventKind::kUnauthenticated:
+      return "unauthenticated";
+    case EventKind::kHandshake:
+      return "handshake";
+    case EventKind::kDuplicate:
+      return "duplicate";
+    case EventKind::kOutOfOrder:
+      return "out_of_order";
+    case EventKind::kSuperseded:
+      return "superseded";
+    case EventKind::kTimeAnomaly:
+      return "time_anomaly";
+    case EventKind::kCommandEcho:
+      return "command_echo";
   }
   return "unknown";
 }
@@ -113,10 +132,9 @@ ReadStatus Backend::read(SensorSample& out, double timeout_s) {
   if (armed_ && !have_last_) arm_time_s_ = raw.device_time_s;
   out = convert(raw);
   if (armed_ && (raw.status & (protocol::kStatusWatchdogTripped | protocol::kStatusFault))) {
-    latch_fault(FaultCode::kDeviceFault,
-                (raw.status & protocol::kStatusWatchdogTripped)
-                    ? "device reports its watchdog tripped (torque off)"
-                    : "device reports a fault (torque off)");
+    latch_fault(FaultCode::kDeviceFault, (raw.status & protocol::kStatusWatchdogTripped)
+                                             ? "device reports its watchdog tripped (torque off)"
+                                             : "device reports a fault (torque off)");
   }
   last_ = out;
   have_last_ = true;

@@ -26,8 +26,8 @@ double OpenLoopController::update(const SensorSample&, double t_s) {
   return t_s < delay_s_ ? 0.0 : e_.value(t_s - delay_s_);
 }
 
-JointPdController::JointPdController(datasets::Excitation reference, const model::JointPdGains& gains,
-                                     double period_s)
+JointPdController::JointPdController(datasets::Excitation reference,
+                                     const model::JointPdGains& gains, double period_s)
     : r_(std::move(reference)), loop_(gains, period_s) {}
 
 std::string JointPdController::description() const {
@@ -140,9 +140,9 @@ std::unique_ptr<RigController> load_controller(const std::string& path, double p
   std::unique_ptr<control::Controller> c =
       control::load_controller(control::YamlRecordReader<datasets::YamlReader>(doc));
   if (std::abs(c->sample_period_s() - period_s) > 1e-12 * period_s) {
-    throw std::invalid_argument(path + ": controller designed for a " +
-                                std::to_string(c->sample_period_s()) + " s period, the backend runs at " +
-                                std::to_string(period_s) + " s");
+    throw std::invalid_argument(
+        path + ": controller designed for a " + std::to_string(c->sample_period_s()) +
+        " s period, the backend runs at " + std::to_string(period_s) + " s");
   }
   return std::make_unique<DesignedController>(std::move(c));
 }

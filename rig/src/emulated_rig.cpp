@@ -50,8 +50,8 @@ void EmulatedRig::command(const Command& c, std::uint64_t command_sequence) {
   if (!c.enable) {
     // Disable clears the latched watchdog (like re-enabling a hardware amplifier), never a
     // simulation fault.
-    status_ &= ~(protocol::kStatusArmed | protocol::kStatusTorqueOn |
-                 protocol::kStatusWatchdogTripped);
+    status_ &=
+        ~(protocol::kStatusArmed | protocol::kStatusTorqueOn | protocol::kStatusWatchdogTripped);
     held_ = {};
     return;
   }

@@ -1,12 +1,11 @@
 #include "flexid/rig/emulator.hpp"
 
+#include <array>
 #include <cmath>
 #include <cstdio>
-#include <stdexcept>
-
-#include <array>
 #include <mutex>
 #include <random>
+#include <stdexcept>
 
 #include "time_util.hpp"
 #include "udp_socket.hpp"
@@ -77,8 +76,8 @@ struct Emulator::Impl {
     }
     const auto probability = [](double p, const char* what) {
       if (!(p >= 0.0 && p <= 1.0)) {
-        throw std::invalid_argument(std::string("rig-emulator: ") + what + " must be in [0, 1], got " +
-                                    std::to_string(p));
+        throw std::invalid_argument(std::string("rig-emulator: ") + what +
+                                    " must be in [0, 1], got " + std::to_string(p));
       }
     };
     probability(o.faults.loss_probability, "--loss");
@@ -94,7 +93,8 @@ struct Emulator::Impl {
     if (!(o.faults.stall_duration_s >= 0.0 && o.faults.stall_duration_s <= 3600.0)) {
       throw std::invalid_argument("rig-emulator: --stall-ms must be in [0, 3.6e6]");
     }
-    if (!std::isfinite(o.faults.stall_at_s)) throw std::invalid_argument("rig-emulator: --stall-at must be finite");
+    if (!std::isfinite(o.faults.stall_at_s))
+      throw std::invalid_argument("rig-emulator: --stall-at must be finite");
     if (!(o.peer_timeout_s > 0.0 && o.peer_timeout_s <= 3600.0)) {
       throw std::invalid_argument("rig-emulator: peer timeout must be in (0, 3600] s");
     }
@@ -205,7 +205,8 @@ struct Emulator::Impl {
     return nullptr;
   }
 
-  void handle_hello(std::span<const std::uint8_t> in, const sockaddr_in& from, std::int64_t now_mono) {
+  void handle_hello(std::span<const std::uint8_t> in, const sockaddr_in& from,
+                    std::int64_t now_mono) {
     protocol::Hello h;
     const protocol::DecodeError e = protocol::decode(in, long_term, h);
     if (e != protocol::DecodeError::kNone) {
@@ -249,8 +250,10 @@ struct Emulator::Impl {
     const bool from_session = have_peer && detail::same_peer(from, peer);
     PendingSession* p = pending_for(from);
     if (!from_session && p == nullptr) {
-      if (have_peer) ++local.commands.foreign_peer;
-      else ++local.commands.no_session;
+      if (have_peer)
+        ++local.commands.foreign_peer;
+      else
+        ++local.commands.no_session;
       return;
     }
     if (from_session) {
@@ -278,8 +281,8 @@ struct Emulator::Impl {
     if (command_window.accept(c.sequence, local.commands)) apply(c, now_mono);
   }
 
-  void handle_datagram(std::span<const std::uint8_t> data, std::size_t size, const sockaddr_in& from,
-                       std::int64_t now_mono) {
+  void handle_datagram(std::span<const std::uint8_t> data, std::size_t size,
+                       const sockaddr_in& from, std::int64_t now_mono) {
     ++local.commands.received;
     if (size > data.size()) {
       ++local.commands.short_packets;  // Oversized: longer than any packet.
@@ -346,7 +349,8 @@ struct Emulator::Impl {
       if (options.duration_s > 0.0 && rig.time_s() >= options.duration_s - 1e-12) break;
       const std::int64_t now = detail::monotonic_ns();
       if (now - deadline > period_ns) ++local.overruns;
-      if (have_peer && now - last_command_ns > static_cast<std::int64_t>(options.peer_timeout_s * 1e9)) {
+      if (have_peer &&
+          now - last_command_ns > static_cast<std::int64_t>(options.peer_timeout_s * 1e9)) {
         // Torque is already off (the watchdog is much shorter); with no watchdog, turn it off.
         have_peer = false;
         pending_count = 0;
@@ -360,7 +364,7 @@ struct Emulator::Impl {
         p.encoder_counts = s.encoder_counts;
         p.gauges = s.gauges;
         p.status = s.status;
-        p.command_sequence = command_applied ? rig.last_command_sequence()
+        p.command_sequence = command_applied    ? rig.last_command_sequence()
                              : options.insecure ? 0
                                                 : protocol::kNoCommand;
         p.applied_torque_n_m = s.applied_torque_n_m;
@@ -383,8 +387,7 @@ struct Emulator::Impl {
           }
         }
       }
-      local.max_tick_us =
-          std::max(local.max_tick_us, (detail::monotonic_ns() - tick_start) * 1e-3);
+      local.max_tick_us = std::max(local.max_tick_us, (detail::monotonic_ns() - tick_start) * 1e-3);
       publish();
       if (!stalled_done && rig.time_s() >= f.stall_at_s) {
         // The device hangs: nothing is served, nothing is read; the clock runs on.
@@ -407,7 +410,8 @@ struct Emulator::Impl {
         std::int64_t rx_ns = 0;
         std::size_t n = 0;
         const auto rx = socket.receive(buf, n, from, rx_ns, until - mono);
-        if (rx == detail::UdpSocket::Rx::kDatagram) handle_datagram(buf, n, from, detail::monotonic_ns());
+        if (rx == detail::UdpSocket::Rx::kDatagram)
+          handle_datagram(buf, n, from, detail::monotonic_ns());
         if (stop.load(std::memory_order_relaxed)) break;
       }
       // If the emulator itself fell far behind (debugger, stall), resynchronize.

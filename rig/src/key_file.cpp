@@ -54,22 +54,26 @@ protocol::Key parse_key_text(std::string_view text, const std::string& name) {
     }
     if (line.substr(i, kKeyword.size()) != kKeyword) {
       throw std::invalid_argument(where(name, line_no, i + 1) + "expected '" +
-                                  std::string(kKeyword) + " <64 hex digits>' (a flexid rig key "
+                                  std::string(kKeyword) +
+                                  " <64 hex digits>' (a flexid rig key "
                                   "file, made by `flexid rig keygen`)");
     }
     i += kKeyword.size();
     if (i == line.size() || (line[i] != ' ' && line[i] != '\t')) {
-      throw std::invalid_argument(where(name, line_no, i + 1) + "expected a space, then 64 hex digits");
+      throw std::invalid_argument(where(name, line_no, i + 1) +
+                                  "expected a space, then 64 hex digits");
     }
     while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
     std::size_t digits = 0;
     for (; i < line.size() && line[i] != ' ' && line[i] != '\t'; ++i, ++digits) {
       const int v = hex_value(line[i]);
       if (v < 0) {
-        throw std::invalid_argument(where(name, line_no, i + 1) + "expected a hex digit (0-9, a-f)");
+        throw std::invalid_argument(where(name, line_no, i + 1) +
+                                    "expected a hex digit (0-9, a-f)");
       }
       if (digits >= 2 * protocol::kKeySize) {
-        throw std::invalid_argument(where(name, line_no, i + 1) + "more than 64 hex digits (a key is 32 bytes)");
+        throw std::invalid_argument(where(name, line_no, i + 1) +
+                                    "more than 64 hex digits (a key is 32 bytes)");
       }
       key[digits / 2] = static_cast<std::uint8_t>(key[digits / 2] | (v << ((digits % 2) ? 0 : 4)));
     }
@@ -85,12 +89,14 @@ protocol::Key parse_key_text(std::string_view text, const std::string& name) {
     if (end == text.size()) break;
   }
   if (!found) {
-    throw std::invalid_argument(name + ": no '" + std::string(kKeyword) +
-                                " <64 hex digits>' line (is this a key made by `flexid rig keygen`?)");
+    throw std::invalid_argument(
+        name + ": no '" + std::string(kKeyword) +
+        " <64 hex digits>' line (is this a key made by `flexid rig keygen`?)");
   }
   bool all_zero = true;
   for (auto b : key) all_zero = all_zero && b == 0;
-  if (all_zero) throw std::invalid_argument(name + ": the key is all zeros; make one with `flexid rig keygen`");
+  if (all_zero)
+    throw std::invalid_argument(name + ": the key is all zeros; make one with `flexid rig keygen`");
   return key;
 }
 
@@ -114,7 +120,8 @@ protocol::Key load_key_file(const std::string& path) {
       if (fd >= 0) ::close(fd);
     }
   } f{::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY | O_NONBLOCK)};
-  if (f.fd < 0) throw std::runtime_error(path + ": cannot open the key file: " + std::strerror(errno));
+  if (f.fd < 0)
+    throw std::runtime_error(path + ": cannot open the key file: " + std::strerror(errno));
   struct stat st {};
   if (::fstat(f.fd, &st) != 0) {
     throw std::runtime_error(path + ": cannot stat the key file: " + std::strerror(errno));
@@ -132,7 +139,8 @@ protocol::Key load_key_file(const std::string& path) {
     std::snprintf(mode, sizeof mode, "%04o", static_cast<unsigned>(st.st_mode & 07777));
     throw std::runtime_error(path + ": the key file has mode " + mode +
                              ": readable or writable by group or others, anyone of whom could "
-                             "drive the arm; run `chmod 600 " + path + "`");
+                             "drive the arm; run `chmod 600 " +
+                             path + "`");
   }
   if (st.st_size > static_cast<off_t>(kMaxKeyFileBytes)) {
     throw std::runtime_error(path + ": " + std::to_string(st.st_size) +
@@ -144,11 +152,13 @@ protocol::Key load_key_file(const std::string& path) {
   while (got < text.size()) {
     const ssize_t n = ::read(f.fd, text.data() + got, text.size() - got);
     if (n < 0 && errno == EINTR) continue;
-    if (n < 0) throw std::runtime_error(path + ": cannot read the key file: " + std::strerror(errno));
+    if (n < 0)
+      throw std::runtime_error(path + ": cannot read the key file: " + std::strerror(errno));
     if (n == 0) break;
     got += static_cast<std::size_t>(n);
   }
-  if (got > kMaxKeyFileBytes) throw std::runtime_error(path + ": more than 4096 bytes; not a rig key file");
+  if (got > kMaxKeyFileBytes)
+    throw std::runtime_error(path + ": more than 4096 bytes; not a rig key file");
   text.resize(got);
   try {
     const protocol::Key k = parse_key_text(text, path);

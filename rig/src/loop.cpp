@@ -1,5 +1,6 @@
 #include "flexid/rig/loop.hpp"
 
+#include <arpa/inet.h>
 #include <pthread.h>
 #include <sched.h>
 
@@ -11,8 +12,6 @@
 #include <sstream>
 #include <thread>
 #include <vector>
-
-#include <arpa/inet.h>
 
 #include "flexid/datasets/dataset.hpp"
 #include "flexid/datasets/event_log.hpp"
@@ -28,14 +27,26 @@ namespace col = datasets::columns;
 
 // Base columns of every rig log, in order; optional ones are switched off per run.
 enum Column : int {
-  kTime, kTorqueCmd, kTorque, kJointRef, kJointAngle, kGauge1, kGauge2, kGauge3, kTip,
-  kSequence, kLatency, kTipEstimate, kTipRef, kGamma, kBaseColumns
+  kTime,
+  kTorqueCmd,
+  kTorque,
+  kJointRef,
+  kJointAngle,
+  kGauge1,
+  kGauge2,
+  kGauge3,
+  kTip,
+  kSequence,
+  kLatency,
+  kTipEstimate,
+  kTipRef,
+  kGamma,
+  kBaseColumns
 };
 
 struct Row {
   std::array<double, kBaseColumns> v;
 };
-
 
 std::string fmt(double v) {
   std::ostringstream s;
@@ -56,10 +67,10 @@ std::string RunReport::summary() const {
   std::ostringstream s;
   s << timing.ticks << " ticks, " << timing.deadline_misses << " deadline misses, latency p50 "
     << us(timing.p50_us) << " us, p99 " << us(timing.p99_us) << " us, p99.9 " << us(timing.p999_us)
-    << " us, max " << us(timing.max_us) << " us; " << rows_logged << " rows logged; sensor packets: "
-    << counters.sensor.accepted << " accepted, " << counters.sensor.lost << " lost, "
-    << counters.sensor.dropped() << " dropped; " << realtime.summary() << "; stopped: "
-    << stop_reason;
+    << " us, max " << us(timing.max_us) << " us; " << rows_logged
+    << " rows logged; sensor packets: " << counters.sensor.accepted << " accepted, "
+    << counters.sensor.lost << " lost, " << counters.sensor.dropped() << " dropped; "
+    << realtime.summary() << "; stopped: " << stop_reason;
   return s.str();
 }
 
@@ -68,10 +79,9 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   if (!(o.duration_s > 0.0)) throw std::invalid_argument("run_loop: duration_s must be > 0");
   RunReport report;
   const double ts = backend.period_s();
-  SafetySupervisor safety(o.limits,
-                          tip_deflection_weights(o.metadata.has_params ? o.metadata.params
-                                                                       : model::preset("ist")),
-                          ts);
+  SafetySupervisor safety(
+      o.limits,
+      tip_deflection_weights(o.metadata.has_params ? o.metadata.params : model::preset("ist")), ts);
 
   // Know the platform before the device streams (a target would time out the host meanwhile):
   // the wake-up latency under the loop's own scheduling, then back to the caller's policy.
@@ -79,13 +89,16 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
     int policy = SCHED_OTHER;
     sched_param param{};
     pthread_getschedparam(pthread_self(), &policy, &param);
-    const RealtimeStatus rt = o.realtime ? setup_realtime_thread(o.realtime_request) : RealtimeStatus{};
+    const RealtimeStatus rt =
+        o.realtime ? setup_realtime_thread(o.realtime_request) : RealtimeStatus{};
     report.platform = measure_wakeup_latency(ts, o.platform_check_s);
     if (rt.fifo) pthread_setschedparam(pthread_self(), policy, &param);
-    report.platform_verdict = assess_platform(*report.platform, rt, o.limits.sensor_timeout_periods);
+    report.platform_verdict =
+        assess_platform(*report.platform, rt, o.limits.sensor_timeout_periods);
     if (o.print) {
       o.print("platform: " + report.platform_verdict.summary);
-      if (!report.platform_verdict.advice.empty()) o.print("warning: " + report.platform_verdict.advice);
+      if (!report.platform_verdict.advice.empty())
+        o.print("warning: " + report.platform_verdict.advice);
     }
   }
 
@@ -98,8 +111,10 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   } clear_ring{backend};
 
   backend.open();
-  if (o.calibration_samples > 0) report.calibration = backend.calibrate(o.calibration_samples);
-  else report.calibration = backend.calibration();
+  if (o.calibration_samples > 0)
+    report.calibration = backend.calibrate(o.calibration_samples);
+  else
+    report.calibration = backend.calibration();
 
   // One sample before arming decides the optional columns (simulation truth, reference).
   SensorSample probe;
@@ -116,12 +131,20 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   std::vector<int> base_cols;
   std::vector<std::string> names;
   const std::vector<std::pair<Column, std::string_view>> all = {
-      {kTime, col::kTime},         {kTorqueCmd, col::kTorqueCommand}, {kTorque, col::kTorque},
-      {kJointRef, col::kJointReference}, {kJointAngle, col::kJointAngle},
-      {kGauge1, col::kGauge1},     {kGauge2, col::kGauge2},        {kGauge3, col::kGauge3},
-      {kTip, col::kTip},           {kSequence, "ctrl_sequence_counts"},
-      {kLatency, "ctrl_latency_s"}, {kTipEstimate, "ctrl_tip_deflection_m"},
-      {kTipRef, col::kTipReference}, {kGamma, "ctrl_gamma_1"}};
+      {kTime, col::kTime},
+      {kTorqueCmd, col::kTorqueCommand},
+      {kTorque, col::kTorque},
+      {kJointRef, col::kJointReference},
+      {kJointAngle, col::kJointAngle},
+      {kGauge1, col::kGauge1},
+      {kGauge2, col::kGauge2},
+      {kGauge3, col::kGauge3},
+      {kTip, col::kTip},
+      {kSequence, "ctrl_sequence_counts"},
+      {kLatency, "ctrl_latency_s"},
+      {kTipEstimate, "ctrl_tip_deflection_m"},
+      {kTipRef, col::kTipReference},
+      {kGamma, "ctrl_gamma_1"}};
   for (const auto& [c, n] : all) {
     if (c == kTip && !has_tip) continue;
     if (c == kJointRef && !has_ref) continue;
@@ -417,8 +440,8 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   report.timing.p999_us = hist.percentile(0.999);
   report.timing.max_us = hist.max();
   report.trip = safety.tripped();
-  report.clean = clean_stop && (safety.tripped() == Trip::kNone ||
-                                safety.tripped() == Trip::kStopRequested);
+  report.clean =
+      clean_stop && (safety.tripped() == Trip::kNone || safety.tripped() == Trip::kStopRequested);
   report.stop_reason = end_reason ? end_reason : safety.message();
   if (report.trip == Trip::kSensorTimeout && report.platform &&
       !report.platform_verdict.holds_sensor_timeout) {
@@ -453,9 +476,10 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
       f.inputs = {std::string(datasets::columns::kTorque)};
       for (int i = 0; i < f.state_space.outputs(); ++i) {
         const auto& names = f.state_space.output_names;
-        f.outputs.push_back(i < static_cast<int>(names.size()) && !names[i].empty()
-                                ? datasets::column_of_channel(names[i])
-                                : std::string(i == 0 ? datasets::columns::kTip : "y" + std::to_string(i + 1)));
+        f.outputs.push_back(
+            i < static_cast<int>(names.size()) && !names[i].empty()
+                ? datasets::column_of_channel(names[i])
+                : std::string(i == 0 ? datasets::columns::kTip : "y" + std::to_string(i + 1)));
       }
       const Eigen::Matrix<double, 7, 3> theta = rls->parameters();
       f.details = {{"parameters_seed_eq_4_50", Eigen::MatrixXd(theta)}};

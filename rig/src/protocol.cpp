@@ -120,7 +120,8 @@ void put_nonce(std::uint8_t*& p, const Nonce& n) {
 }
 
 void put_tag(const MacKey& k, std::uint8_t* begin, std::uint8_t*& p) {
-  k.tag({begin, static_cast<std::size_t>(p - begin)}, std::span<std::uint8_t, kTagSize>(p, kTagSize));
+  k.tag({begin, static_cast<std::size_t>(p - begin)},
+        std::span<std::uint8_t, kTagSize>(p, kTagSize));
   p += kTagSize;
 }
 
@@ -144,15 +145,24 @@ constexpr std::string_view kLabelKeyId = "flexid rig v2 key id";
 
 std::string_view to_string(DecodeError e) {
   switch (e) {
-    case DecodeError::kNone: return "ok";
-    case DecodeError::kShort: return "short packet";
-    case DecodeError::kLong: return "oversized packet";
-    case DecodeError::kBadMagic: return "not a flexid packet (bad magic)";
-    case DecodeError::kBadVersion: return "wrong protocol version";
-    case DecodeError::kBadType: return "unexpected packet type";
-    case DecodeError::kBadChecksum: return "checksum mismatch";
-    case DecodeError::kBadValue: return "invalid field value";
-    case DecodeError::kBadMac: return "authentication failed (wrong key, forged or stale)";
+    case DecodeError::kNone:
+      return "ok";
+    case DecodeError::kShort:
+      return "short packet";
+    case DecodeError::kLong:
+      return "oversized packet";
+    case DecodeError::kBadMagic:
+      return "not a flexid packet (bad magic)";
+    case DecodeError::kBadVersion:
+      return "wrong protocol version";
+    case DecodeError::kBadType:
+      return "unexpected packet type";
+    case DecodeError::kBadChecksum:
+      return "checksum mismatch";
+    case DecodeError::kBadValue:
+      return "invalid field value";
+    case DecodeError::kBadMac:
+      return "authentication failed (wrong key, forged or stale)";
   }
   return "unknown decode error";
 }
@@ -211,8 +221,7 @@ DecodeError decode(std::span<const std::uint8_t> in, SensorPacket& out) {
 }
 
 DecodeError decode(std::span<const std::uint8_t> in, CommandPacket& out) {
-  if (auto e = check_frame(in, PacketType::kCommand, kCommandPacketSize);
-      e != DecodeError::kNone) {
+  if (auto e = check_frame(in, PacketType::kCommand, kCommandPacketSize); e != DecodeError::kNone) {
     return e;
   }
   const std::uint8_t* p = in.data() + kHeaderSize;
@@ -265,7 +274,7 @@ bool MacKey::verify(std::span<const std::uint8_t> bytes, std::span<const std::ui
 }
 
 std::array<std::uint8_t, 32> session_key_bytes(const MacKey& key, bool host_to_target,
-                                                const Nonce& host, const Nonce& target) {
+                                               const Nonce& host, const Nonce& target) {
   const std::string_view label = host_to_target ? kLabelHostToTarget : kLabelTargetToHost;
   std::array<std::uint8_t, 64 + 2 * kNonceSize> msg{};
   std::memcpy(msg.data(), label.data(), label.size());
@@ -404,8 +413,7 @@ DecodeError decode(std::span<const std::uint8_t> in, const MacKey& k, Hello& out
 }
 
 DecodeError decode(std::span<const std::uint8_t> in, const MacKey& k, Welcome& out) {
-  if (auto e = check_frame_v2(in, PacketType::kWelcome, kWelcomeSize, k);
-      e != DecodeError::kNone) {
+  if (auto e = check_frame_v2(in, PacketType::kWelcome, kWelcomeSize, k); e != DecodeError::kNone) {
     return e;
   }
   std::memcpy(out.host_nonce.data(), in.data() + kHeaderSize, kNonceSize);
@@ -469,12 +477,21 @@ bool SequenceFilter::accept(std::uint32_t sequence, DropCounters& counters) {
 
 void count_decode_error(DecodeError e, DropCounters& counters) {
   switch (e) {
-    case DecodeError::kNone: break;
+    case DecodeError::kNone:
+      break;
     case DecodeError::kShort:
-    case DecodeError::kLong: ++counters.short_packets; break;
-    case DecodeError::kBadVersion: ++counters.wrong_version; break;
-    case DecodeError::kBadMac: ++counters.unauthenticated; break;
-    default: ++counters.corrupt; break;
+    case DecodeError::kLong:
+      ++counters.short_packets;
+      break;
+    case DecodeError::kBadVersion:
+      ++counters.wrong_version;
+      break;
+    case DecodeError::kBadMac:
+      ++counters.unauthenticated;
+      break;
+    default:
+      ++counters.corrupt;
+      break;
   }
 }
 

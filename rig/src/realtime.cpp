@@ -4,7 +4,6 @@
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/prctl.h>
-
 #include <sys/utsname.h>
 #include <time.h>
 
@@ -114,8 +113,9 @@ PlatformVerdict assess_platform(const WakeupLatency& w, const RealtimeStatus& rt
                 "%d periods %s",
                 w.duration_s, w.period_s * 1e3, w.p50_us, w.p99_us, w.p999_us, w.max_us,
                 static_cast<unsigned long long>(w.over_period),
-                static_cast<unsigned long long>(w.samples), v.holds_period ? "holds" : "does NOT hold",
-                sensor_timeout_periods, v.holds_sensor_timeout ? "holds" : "does NOT hold");
+                static_cast<unsigned long long>(w.samples),
+                v.holds_period ? "holds" : "does NOT hold", sensor_timeout_periods,
+                v.holds_sensor_timeout ? "holds" : "does NOT hold");
   v.summary = line;
   if (v.holds_period && v.holds_sensor_timeout) return v;
   std::ostringstream a;
@@ -123,7 +123,8 @@ PlatformVerdict assess_platform(const WakeupLatency& w, const RealtimeStatus& rt
     a << "runs will stop with \"no fresh sensor data\" on this host: use --sensor-timeout "
       << v.suggested_sensor_timeout_periods << " (or longer) or make the host real-time. ";
   }
-  if (!v.holds_period) a << "This host cannot hold a " << w.period_s * 1e3 << " ms period reliably. ";
+  if (!v.holds_period)
+    a << "This host cannot hold a " << w.period_s * 1e3 << " ms period reliably. ";
   if (!rt.fifo) a << "The thread ran SCHED_OTHER: grant CAP_SYS_NICE or an rtprio limit. ";
   if (!v.rt_kernel) a << "The kernel is not PREEMPT_RT (Debian: linux-image-rt-amd64). ";
   if (v.isolated_cpus.empty()) a << "No CPU is isolated (isolcpus=, then taskset the rig). ";

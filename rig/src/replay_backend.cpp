@@ -39,9 +39,9 @@ void ReplayBackend::open() {
   data_.col(3) = d.column(col::kGauge2);
   data_.col(4) = d.column(col::kGauge3);
   data_.col(5) = d.has(col::kTorque) ? d.column(col::kTorque) : Eigen::VectorXd::Zero(d.samples());
-  data_.col(6) = d.has(col::kTip)
-                     ? d.column(col::kTip)
-                     : Eigen::VectorXd::Constant(d.samples(), std::numeric_limits<double>::quiet_NaN());
+  data_.col(6) = d.has(col::kTip) ? d.column(col::kTip)
+                                  : Eigen::VectorXd::Constant(
+                                        d.samples(), std::numeric_limits<double>::quiet_NaN());
   next_ = 0;
   commands_.clear();
   commands_.reserve(static_cast<std::size_t>(d.samples()) + 16);
@@ -62,7 +62,8 @@ ReadStatus ReplayBackend::read_raw(RawSample& out, double) {
   // The log's angle is counts * 2 pi / cpr: rounding recovers the counts exactly, and the
   // conversion back reproduces the logged double.
   const double cpr = scaling().encoder_counts_per_rev;
-  out.encoder_counts = static_cast<std::int32_t>(std::lround(data_(k, 1) * cpr / (2.0 * std::numbers::pi)));
+  out.encoder_counts =
+      static_cast<std::int32_t>(std::lround(data_(k, 1) * cpr / (2.0 * std::numbers::pi)));
   for (int g = 0; g < kGaugeCount; ++g) out.gauges[g] = data_(k, 2 + g);
   out.applied_torque_n_m = data_(k, 5);
   out.tip_truth_m = data_(k, 6);

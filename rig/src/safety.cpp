@@ -10,14 +10,22 @@ namespace flexid::rig {
 
 const char* to_string(Trip t) {
   switch (t) {
-    case Trip::kNone: return "none";
-    case Trip::kJointLimit: return "joint soft limit";
-    case Trip::kTipDeflection: return "tip deflection limit";
-    case Trip::kSensorTimeout: return "sensor timeout";
-    case Trip::kBackendFault: return "backend fault";
-    case Trip::kControllerFault: return "controller fault";
-    case Trip::kSensorAnomaly: return "sensor time anomaly";
-    case Trip::kStopRequested: return "stop requested";
+    case Trip::kNone:
+      return "none";
+    case Trip::kJointLimit:
+      return "joint soft limit";
+    case Trip::kTipDeflection:
+      return "tip deflection limit";
+    case Trip::kSensorTimeout:
+      return "sensor timeout";
+    case Trip::kBackendFault:
+      return "backend fault";
+    case Trip::kControllerFault:
+      return "controller fault";
+    case Trip::kSensorAnomaly:
+      return "sensor time anomaly";
+    case Trip::kStopRequested:
+      return "stop requested";
   }
   return "unknown";
 }
@@ -74,10 +82,11 @@ void SafetySupervisor::check(const SensorSample& s) {
     trip(Trip::kJointLimit, msg);
     return;
   }
-  tip_deflection_ = tip_weights_(0) * s.curvature_per_m[0] + tip_weights_(1) * s.curvature_per_m[1] +
-                    tip_weights_(2) * s.curvature_per_m[2];
+  tip_deflection_ = tip_weights_(0) * s.curvature_per_m[0] +
+                    tip_weights_(1) * s.curvature_per_m[1] + tip_weights_(2) * s.curvature_per_m[2];
   if (std::abs(tip_deflection_) > limits_.tip_deflection_limit_m) {
-    std::snprintf(msg, sizeof msg, "tip deflection %.4f m from the gauges exceeds %.4f m at t = %.3f s",
+    std::snprintf(msg, sizeof msg,
+                  "tip deflection %.4f m from the gauges exceeds %.4f m at t = %.3f s",
                   tip_deflection_, limits_.tip_deflection_limit_m, s.time_s);
     trip(Trip::kTipDeflection, msg);
   }

@@ -1,12 +1,12 @@
 #include "flexid/rig/scenario.hpp"
 
-#include <algorithm>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <filesystem>
 #include <cmath>
+#include <filesystem>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -17,14 +17,14 @@
 #include "flexid/control/normal_form.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
+#include "flexid/model/flexible_link.hpp"
+#include "flexid/model/params.hpp"
+#include "flexid/model/simulator.hpp"
 #include "flexid/rig/backend.hpp"
 #include "flexid/rig/controller.hpp"
 #include "flexid/rig/loop.hpp"
 #include "flexid/rig/sim_backend.hpp"
 #include "flexid/rig/udp_backend.hpp"
-#include "flexid/model/flexible_link.hpp"
-#include "flexid/model/params.hpp"
-#include "flexid/model/simulator.hpp"
 
 namespace flexid::rig {
 namespace {
@@ -137,9 +137,8 @@ DisturbanceWindow parse_window(const YamlReader& in) {
 }
 
 Scenario parse_scenario(const YamlReader& in, const std::string& name) {
-  require_known_keys(in, {"disturbance", "disturbance_windows", "step_torque",
-                          "white_noise_torque", "measurement_noise", "model_error",
-                          "repetitions"});
+  require_known_keys(in, {"disturbance", "disturbance_windows", "step_torque", "white_noise_torque",
+                          "measurement_noise", "model_error", "repetitions"});
   Scenario s;
   s.name = name;
   Perturbation& p = s.perturbation;
@@ -201,8 +200,10 @@ control::PathSpec parse_path(const YamlReader& in) {
   } else if (kind == "arc") {
     p.kind = control::PathKind::kArc;
   } else {
-    throw std::invalid_argument(in.where("kind") + ": expected smooth_step (seed eq. 4.21) or arc "
-                                "(seed eq. 4.22), got '" + kind + "'");
+    throw std::invalid_argument(in.where("kind") +
+                                ": expected smooth_step (seed eq. 4.21) or arc "
+                                "(seed eq. 4.22), got '" +
+                                kind + "'");
   }
   p.yf = finite(in, "yf");
   if (in.has("wd")) p.wd = positive(in, "wd");
@@ -228,11 +229,11 @@ std::uint64_t run_seed(std::uint64_t seed, std::size_t c, std::size_t s, int r) 
 model::LinearModel design_model(const ScenarioFile& f, double numerator_scale) {
   using model::OutputChannel;
   model::LinearModel m =
-      f.design_model ? f.design_model->model
-                     : model::FlexibleLinkModel(model::preset(f.design_preset), 1)
-                           .state_space({OutputChannel::kTip, OutputChannel::kHub,
-                                         OutputChannel::kGauge1, OutputChannel::kGauge2,
-                                         OutputChannel::kGauge3});
+      f.design_model
+          ? f.design_model->model
+          : model::FlexibleLinkModel(model::preset(f.design_preset), 1)
+                .state_space({OutputChannel::kTip, OutputChannel::kHub, OutputChannel::kGauge1,
+                              OutputChannel::kGauge2, OutputChannel::kGauge3});
   if (numerator_scale != 1.0) {
     const int tip = control::find_output(m, "tip");
     Eigen::MatrixXd c = m.c();
@@ -265,7 +266,8 @@ std::shared_ptr<const control::Controller> design(const ScenarioFile& f,
   if (c.type == "pf-normal") {
     if (joint_loop_model) {
       throw std::invalid_argument("controllers." + c.name + ": the design model " +
-                                  f.design_model_file + " is a joint-loop model (input "
+                                  f.design_model_file +
+                                  " is a joint-loop model (input "
                                   "joint_ref_rad): type pf-normal needs a torque model");
     }
     control::NormalFormDesignOptions o;
@@ -294,7 +296,8 @@ std::shared_ptr<const control::Controller> design(const ScenarioFile& f,
     o.model_is_joint_loop = true;
     o.joint_kp = j.kp_n_m_per_rad;
     o.joint_kv = j.kv_n_m_s_per_rad;
-    o.rate_filter_s = model::velocity_filter_time_constant_s(j.velocity_filter_hz, o.sample_period_s);
+    o.rate_filter_s =
+        model::velocity_filter_time_constant_s(j.velocity_filter_hz, o.sample_period_s);
   }
   return control::design_inversion(plant, o).controller;
 }
@@ -313,9 +316,7 @@ class Disturbance {
       : p_(p),
         ts_(ts),
         white_std_(p.noise_power > 0 ? std::sqrt(p.noise_power / p.noise_hold_s) : 0.0) {}
-  bool any() const {
-    return !p_.windows.empty() || p_.step_torque_n_m != 0.0 || white_std_ > 0.0;
-  }
+  bool any() const { return !p_.windows.empty() || p_.step_torque_n_m != 0.0 || white_std_ > 0.0; }
   double at(double t, std::mt19937_64& rng, std::normal_distribution<double>& gauss) {
     double dist = 0.0;
     for (const auto& w : p_.windows) {
@@ -440,8 +441,7 @@ Eigen::MatrixXd run_on_backend(const ScenarioFile& f,
                                const model::PhysicalParams& rig, const Perturbation& p,
                                const NoiseScales& noise, std::uint64_t seed,
                                const BackendSpec& spec, const ScenarioRunOptions& o,
-                               const std::string& log_path, bool first_run,
-                               std::string& status) {
+                               const std::string& log_path, bool first_run, std::string& status) {
   const double ts = ctrl->sample_period_s();
   if (spec.kind == BackendSpec::Kind::kUdp && !first_run && o.settle_s > 0.0) {
     std::this_thread::sleep_for(std::chrono::duration<double>(o.settle_s));
@@ -515,8 +515,8 @@ const std::vector<std::string>& scenario_controller_types() {
 }
 
 ScenarioFile parse_scenario_file(const YamlReader& doc) {
-  require_known_keys(doc, {"name", "plant", "design", "task", "controllers", "scenarios",
-                           "limits", "monte_carlo", "settle_band_m"});
+  require_known_keys(doc, {"name", "plant", "design", "task", "controllers", "scenarios", "limits",
+                           "monte_carlo", "settle_band_m"});
   require_keys(doc, {"task", "controllers", "scenarios"});
   ScenarioFile f;
   f.name = doc.has("name") ? doc.text("name") : doc.file();
@@ -546,7 +546,8 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
     const YamlReader d = doc.child("design");
     require_known_keys(d, {"preset", "model", "elements", "modes"});
     if (d.has("preset") && d.has("model")) {
-      throw std::invalid_argument(d.where("model") + ": give design.preset or design.model, not both");
+      throw std::invalid_argument(d.where("model") +
+                                  ": give design.preset or design.model, not both");
     }
     if (d.has("preset")) f.design_preset = d.text("preset");
     if (d.has("model")) {
@@ -572,8 +573,10 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
       try {
         const datasets::ModelFile file = datasets::load_model_file(f.design_model_file);
         if ((d.has("elements") || d.has("modes")) && file.kind != datasets::ModelKind::kPhysical) {
-          throw std::invalid_argument("design.elements and design.modes apply to physical models, "
-                                      "this is a " + datasets::to_string(file.kind) + " model");
+          throw std::invalid_argument(
+              "design.elements and design.modes apply to physical models, "
+              "this is a " +
+              datasets::to_string(file.kind) + " model");
         }
         f.design_model = ident::design_model(file, co, f.design_model_file);
       } catch (const std::exception& e) {
@@ -604,9 +607,10 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
   {
     const double reach = model::preset(f.plant_preset).tip_reach_m();
     if (std::abs(f.task.tip_final_m) > reach) {
-      throw std::invalid_argument(task.where("tip_final_m") + ": " + std::to_string(f.task.tip_final_m) +
-                                  " m is beyond the arm's reach: |tip_final_m| <= " +
-                                  std::to_string(reach) + " m (half a turn of the plant's arm)");
+      throw std::invalid_argument(
+          task.where("tip_final_m") + ": " + std::to_string(f.task.tip_final_m) +
+          " m is beyond the arm's reach: |tip_final_m| <= " + std::to_string(reach) +
+          " m (half a turn of the plant's arm)");
     }
   }
   if (task.has("path")) {
@@ -634,8 +638,8 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
   }
   if (doc.has("limits")) {
     const YamlReader l = doc.child("limits");
-    require_known_keys(l, {"rms_error_m", "peak_error_m", "residual_vibration_m",
-                           "peak_torque_Nm", "settling_time_s"});
+    require_known_keys(l, {"rms_error_m", "peak_error_m", "residual_vibration_m", "peak_torque_Nm",
+                           "settling_time_s"});
     if (l.has("rms_error_m")) f.limits.rms_error_m = positive(l, "rms_error_m");
     if (l.has("peak_error_m")) f.limits.peak_error_m = positive(l, "peak_error_m");
     if (l.has("residual_vibration_m")) {
@@ -690,7 +694,8 @@ void scenario_metrics(const Eigen::Ref<const Eigen::VectorXd>& t,
   out.peak_torque_n_m = torque.cwiseAbs().maxCoeff();
   out.residual_vibration_m = 0.0;
   for (Eigen::Index k = 0; k < n; ++k) {
-    if (t(k) >= tf_s) out.residual_vibration_m = std::max(out.residual_vibration_m, std::abs(deflection(k)));
+    if (t(k) >= tf_s)
+      out.residual_vibration_m = std::max(out.residual_vibration_m, std::abs(deflection(k)));
   }
   // Settling time: the first instant after which |tip - final reference| stays in the band.
   const double target = reference(n - 1);
@@ -731,9 +736,10 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
   if (on_backend) {
     spec = parse_backend_spec(o.backend);
     if (spec.kind == BackendSpec::Kind::kReplay) {
-      throw std::invalid_argument("backend " + o.backend +
-                                  ": scenarios need a rig to act on (sim, sim:fast or "
-                                  "udp://HOST:PORT), a replayed log cannot respond to a controller");
+      throw std::invalid_argument(
+          "backend " + o.backend +
+          ": scenarios need a rig to act on (sim, sim:fast or "
+          "udp://HOST:PORT), a replayed log cannot respond to a controller");
     }
     if (spec.kind == BackendSpec::Kind::kUdp) {
       for (const auto& sc : f.scenarios) {
@@ -760,8 +766,8 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
     try {
       nominal[c] = design(f, f.controllers[c], nominal_model);
     } catch (const std::exception& e) {
-      throw std::invalid_argument("controllers." + f.controllers[c].name + ": cannot design: " +
-                                  e.what());
+      throw std::invalid_argument("controllers." + f.controllers[c].name +
+                                  ": cannot design: " + e.what());
     }
   }
   std::vector<ScenarioResult> results(jobs.size());
@@ -865,8 +871,8 @@ std::string scenario_summary_csv(const std::vector<ScenarioResult>& results) {
     std::replace(status.begin(), status.end(), '\n', ' ');
     os << r.controller << ',' << r.scenario << ',' << r.repetition << ',' << r.seed << ','
        << r.rms_error_m << ',' << r.peak_error_m << ',' << r.residual_vibration_m << ','
-       << r.peak_torque_n_m << ',' << r.settling_time_s << ',' << (r.pass ? "pass" : "fail")
-       << ',' << r.failed << ',' << status << '\n';
+       << r.peak_torque_n_m << ',' << r.settling_time_s << ',' << (r.pass ? "pass" : "fail") << ','
+       << r.failed << ',' << status << '\n';
   }
   return os.str();
 }

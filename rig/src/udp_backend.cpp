@@ -15,11 +15,16 @@ namespace {
 
 EventKind event_of(protocol::DecodeError e) {
   switch (e) {
-    case protocol::DecodeError::kShort: return EventKind::kShort;
-    case protocol::DecodeError::kLong: return EventKind::kLong;
-    case protocol::DecodeError::kBadVersion: return EventKind::kWrongVersion;
-    case protocol::DecodeError::kBadMac: return EventKind::kUnauthenticated;
-    default: return EventKind::kCorrupt;
+    case protocol::DecodeError::kShort:
+      return EventKind::kShort;
+    case protocol::DecodeError::kLong:
+      return EventKind::kLong;
+    case protocol::DecodeError::kBadVersion:
+      return EventKind::kWrongVersion;
+    case protocol::DecodeError::kBadMac:
+      return EventKind::kUnauthenticated;
+    default:
+      return EventKind::kCorrupt;
   }
 }
 
@@ -150,10 +155,12 @@ void UdpBackend::handshake(std::int64_t give_up_ns) {
            " replies failed authentication: the target uses another key (this key's id is " +
            impl_->key_id + "; `flexid rig-emulator` prints its own)";
   } else if (counters_.sensor.wrong_version > 0) {
-    why += ": the target answers with protocol v1 (start it with --key FILE, or run both "
-           "sides with --insecure)";
+    why +=
+        ": the target answers with protocol v1 (start it with --key FILE, or run both "
+        "sides with --insecure)";
   } else if (from_target > 0) {
-    why += " (" + std::to_string(from_target) + " datagrams from it, none a welcome: is "
+    why += " (" + std::to_string(from_target) +
+           " datagrams from it, none a welcome: is "
            "another host's session still active?)";
   } else {
     why += " (is `flexid rig-emulator --key FILE` or the target running?)";
@@ -172,8 +179,8 @@ void UdpBackend::open() {
   window_.reset();
   command_sequence_ = 0;
   last_sensor_sequence_ = 0;
-  const std::int64_t give_up = detail::monotonic_ns() +
-                               static_cast<std::int64_t>(options_.connect_timeout_s * 1e9);
+  const std::int64_t give_up =
+      detail::monotonic_ns() + static_cast<std::int64_t>(options_.connect_timeout_s * 1e9);
   RawSample first;
   while (detail::monotonic_ns() < give_up && !fault()) {
     // v2: a fresh handshake per attempt; when no sensor packet follows within 250 ms (the
@@ -195,8 +202,9 @@ void UdpBackend::open() {
   impl_->socket.close();
   throw std::runtime_error(describe() + ": no sensor packets from the target within " +
                            std::to_string(options_.connect_timeout_s) + " s" +
-                           (options_.insecure ? " (is `flexid rig-emulator --insecure` or the target running?)"
-                                              : " after the handshake"));
+                           (options_.insecure
+                                ? " (is `flexid rig-emulator --insecure` or the target running?)"
+                                : " after the handshake"));
 }
 
 void UdpBackend::close() {
@@ -253,16 +261,17 @@ ReadStatus UdpBackend::read_raw(RawSample& out, double timeout_s) {
         drop(EventKind::kHandshake, n, rx_ns);
         continue;
       }
-      if (e == protocol::DecodeError::kNone) e = protocol::decode(in, impl_->session.target_to_host, q);
+      if (e == protocol::DecodeError::kNone)
+        e = protocol::decode(in, impl_->session.target_to_host, q);
     }
     if (e != protocol::DecodeError::kNone) {
       drop(e, n, rx_ns);
       continue;
     }
     const std::uint64_t duplicates_before = counters_.sensor.duplicates;
-    const bool fresh = options_.insecure
-                           ? filter_.accept(static_cast<std::uint32_t>(q.sequence), counters_.sensor)
-                           : window_.accept(q.sequence, counters_.sensor);
+    const bool fresh =
+        options_.insecure ? filter_.accept(static_cast<std::uint32_t>(q.sequence), counters_.sensor)
+                          : window_.accept(q.sequence, counters_.sensor);
     if (!fresh) {
       // The filter counted it as a duplicate or as out of order; the event says which.
       drop(counters_.sensor.duplicates != duplicates_before ? EventKind::kDuplicate
@@ -317,8 +326,9 @@ void UdpBackend::write_raw(const Command& c) {
   p.enable = c.enable;
   p.value = c.value;
   std::array<std::uint8_t, protocol::kMaxPacketSize> bytes;
-  const std::size_t n = options_.insecure ? protocol::encode(p, bytes)
-                                          : protocol::encode(p, impl_->session.host_to_target, bytes);
+  const std::size_t n = options_.insecure
+                            ? protocol::encode(p, bytes)
+                            : protocol::encode(p, impl_->session.host_to_target, bytes);
   if (!impl_->socket.send_to({bytes.data(), n}, impl_->peer)) {
     latch_fault(FaultCode::kIo, "udp send failed");
     return;

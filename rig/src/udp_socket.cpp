@@ -102,7 +102,7 @@ int UdpSocket::local_port() const {
 }
 
 UdpSocket::Rx UdpSocket::receive(std::span<std::uint8_t> buf, std::size_t& size, sockaddr_in& from,
-                                  std::int64_t& receive_ns, std::int64_t timeout_ns) {
+                                 std::int64_t& receive_ns, std::int64_t timeout_ns) {
   for (;;) {
     iovec iov{buf.data(), buf.size()};
     alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec))];

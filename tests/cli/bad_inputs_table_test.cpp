@@ -2,6 +2,7 @@
 // exit code and the message a user sees. The test fails when a case is accepted, when its
 // message lacks what it must say, or when the table in the doc is not the one the cases give
 // (regenerate with FLEXID_UPDATE_DOCS=1 ctest -R BadInputTable).
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 
 #include <cstdlib>
@@ -10,8 +11,6 @@
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "cli_runner.hpp"
 
@@ -54,22 +53,26 @@ TEST(BadInputTable, EveryCaseIsRefusedWithItsMessageAndTheDocShowsThem) {
   }
   dir.write("alias.yaml", "a: &x [1, 2]\nb: [*x, *x, *x]\n");
   dir.write("dup.yaml", "beam_length_m: 0.5\nbeam_length_m: 0.6\n");
-  dir.write("bomb.yaml",
-            "format: flexid-model\nformat_version: 1\nkind: state_space\ninputs: [torque_Nm]\n"
-            "outputs: [tip_m]\nsample_period_s: 0\nstate_space:\n"
-            "  A: !!opencv-matrix\n    rows: 100000\n    cols: 1000000\n    dt: d\n    data: [1]\n");
+  dir.write(
+      "bomb.yaml",
+      "format: flexid-model\nformat_version: 1\nkind: state_space\ninputs: [torque_Nm]\n"
+      "outputs: [tip_m]\nsample_period_s: 0\nstate_space:\n"
+      "  A: !!opencv-matrix\n    rows: 100000\n    cols: 1000000\n    dt: d\n    data: [1]\n");
   {
     std::string line(2 << 20, '1');
     dir.write("longline.csv", "time_s,torque_Nm,tip_m\n" + line + "\n");
   }
   dir.write("junk.csv", "time_s,\x1b[31mred\x1b[0m,tip_m\n0,1,2\n0.001,1,2\n");
   ASSERT_EQ(run_flexid("model --preset ist --format yaml --out " + d + "/m.yaml").exit_code, 0);
-  ASSERT_EQ(run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 --out " + d + "/c.yaml").exit_code, 0);
+  ASSERT_EQ(run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 --out " + d + "/c.yaml")
+                .exit_code,
+            0);
   {
     std::ifstream in(d + "/c.yaml");
     std::stringstream ss;
     ss << in.rdbuf();
-    const std::string text = replace_all(ss.str(), "rate_filter_s:", "torque_limit: 0.5\nrate_filter_s:");
+    const std::string text =
+        replace_all(ss.str(), "rate_filter_s:", "torque_limit: 0.5\nrate_filter_s:");
     dir.write("c-extra.yaml", text);
   }
   {
@@ -91,45 +94,56 @@ TEST(BadInputTable, EveryCaseIsRefusedWithItsMessageAndTheDocShowsThem) {
             "name: x\ntask:\n  tip_final_m: -0.1\n  tf_s: 0.5\n  duration_s: 1.0e9\ncontrollers:\n"
             "  torque:\n    type: inversion\nscenarios:\n  nominal: {}\n");
   const std::string log = src + "/datasets/ist-prbs.csv";
-  const std::string run = "rig run --backend sim:fast --no-realtime --controller DIR/c.yaml --out DIR/run.csv ";
+  const std::string run =
+      "rig run --backend sim:fast --no-realtime --controller DIR/c.yaml --out DIR/run.csv ";
   const std::vector<Case> cases = {
-      {"35 bytes that hung OpenCV's YAML parser", "model --params DIR/hang.yaml", "not a valid YAML document"},
+      {"35 bytes that hung OpenCV's YAML parser", "model --params DIR/hang.yaml",
+       "not a valid YAML document"},
       {"`elements:0` (no space) in a scenario file", "scenarios run DIR/nospace.yaml --check",
        "expected a YAML map of keys at top level"},
-      {"YAML nested 35 000 deep (crashed OpenCV)", "model --params DIR/deep.yaml", "nested deeper than 64 levels"},
+      {"YAML nested 35 000 deep (crashed OpenCV)", "model --params DIR/deep.yaml",
+       "nested deeper than 64 levels"},
       {"YAML aliases", "model --params DIR/alias.yaml", "YAML aliases (*name) are not supported"},
       {"a duplicate key", "model --params DIR/dup.yaml", "duplicate key 'beam_length_m'"},
-      {"a matrix of 1e11 entries with one datum", "validate DIR/bomb.yaml " + log, "malformed matrix"},
+      {"a matrix of 1e11 entries with one datum", "validate DIR/bomb.yaml " + log,
+       "malformed matrix"},
       {"an endless file", "model --params /dev/zero", "larger than 64 MiB"},
-      {"a 2 MiB line in a log", "identify arx DIR/longline.csv --out DIR/x.yaml", "line longer than"},
+      {"a 2 MiB line in a log", "identify arx DIR/longline.csv --out DIR/x.yaml",
+       "line longer than"},
       {"escape sequences in a CSV header", "identify oe DIR/junk.csv --input nope", "\\x1b[31mred"},
       {"a beam 1e9 m long in a model file", "model --params DIR/huge.yaml",
        "beam_length_m: expected at most 20 m for a lab rig"},
-      {"100 000 elements", "model --preset ist --elements 100000", "--elements: Value 100000 not in range 1 to 64"},
+      {"100 000 elements", "model --preset ist --elements 100000",
+       "--elements: Value 100000 not in range 1 to 64"},
       {"no calibration", run + "--calibration-samples 0", "--calibration-samples"},
       {"an infinite rate limit", run + "--rate-limit inf", "--rate-limit: expected a finite value"},
-      {"a final position beyond the link's reach", "design inversion --preset ist --yf 1e6 --tf 2 --out DIR/d.yaml",
-       "beyond the arm's reach"},
+      {"a final position beyond the link's reach",
+       "design inversion --preset ist --yf 1e6 --tf 2 --out DIR/d.yaml", "beyond the arm's reach"},
       {"a sample period of 1e-12 s", "identify arx " + log + " --ts 1e-12 --out DIR/x.yaml",
        "--ts: expected a finite value in [1e-06, 3600] s"},
       {"a run of 1e9 s in a scenario file", "scenarios run DIR/long.yaml --check",
        "task.duration_s: must be at most 3600 s per run"},
       {"a billion repetitions", "scenarios run DIR/reps.yaml --check",
        "scenarios.noisy.repetitions: must be in [1, 100000], got 1000000000"},
-      {"a key a controller type does not read", "rig run --backend sim:fast --no-realtime --controller DIR/c-extra.yaml --out DIR/run.csv",
+      {"a key a controller type does not read",
+       "rig run --backend sim:fast --no-realtime --controller DIR/c-extra.yaml --out DIR/run.csv",
        "unknown key 'torque_limit' for controller type inversion"},
       {"the output is the input model (with --force)",
        "design inversion --model DIR/m.yaml --yf 0.3 --tf 1.5 --force --out DIR/m.yaml",
        "a file this command read as input"},
-      {"a udp backend without a key", "rig excite --backend udp://127.0.0.1:5999 --input zero --out DIR/x.csv",
+      {"a udp backend without a key",
+       "rig excite --backend udp://127.0.0.1:5999 --input zero --out DIR/x.csv",
        "a udp:// backend needs the rig key"},
       {"a rig key readable by others", "rig-emulator --listen 127.0.0.1:0 --key DIR/open.key",
        "the key file has mode 0644"},
-      {"port 99999 (wrapped to 34463)", "rig-emulator --listen 127.0.0.1:99999 --key DIR/rig.key", "0..65535"},
-      {"a public listen address", "rig-emulator --listen 0.0.0.0:0 --key DIR/rig.key", "--listen-public"},
-      {"a target watchdog of 0 ms", "rig-emulator --listen 127.0.0.1:0 --key DIR/rig.key --watchdog-ms 0",
-       "--watchdog-ms"},
-      {"a loss probability of 1.5", "rig-emulator --listen 127.0.0.1:0 --key DIR/rig.key --loss 1.5", "--loss"},
+      {"port 99999 (wrapped to 34463)", "rig-emulator --listen 127.0.0.1:99999 --key DIR/rig.key",
+       "0..65535"},
+      {"a public listen address", "rig-emulator --listen 0.0.0.0:0 --key DIR/rig.key",
+       "--listen-public"},
+      {"a target watchdog of 0 ms",
+       "rig-emulator --listen 127.0.0.1:0 --key DIR/rig.key --watchdog-ms 0", "--watchdog-ms"},
+      {"a loss probability of 1.5",
+       "rig-emulator --listen 127.0.0.1:0 --key DIR/rig.key --loss 1.5", "--loss"},
   };
   std::ostringstream table;
   table << kBegin << "\n\n| input | command | exit | message |\n|---|---|---|---|\n";
@@ -162,7 +176,8 @@ TEST(BadInputTable, EveryCaseIsRefusedWithItsMessageAndTheDocShowsThem) {
     doc.replace(b, current.size(), table.str());
     std::ofstream(doc_path) << doc;
   } else {
-    EXPECT_EQ(current, table.str()) << "docs/bad-inputs.md is stale: FLEXID_UPDATE_DOCS=1 ctest -R BadInputTable";
+    EXPECT_EQ(current, table.str())
+        << "docs/bad-inputs.md is stale: FLEXID_UPDATE_DOCS=1 ctest -R BadInputTable";
   }
 }
 

@@ -24,8 +24,8 @@ TEST(CliBadValues, OutOfRangeNumbersAreRefusedNamingTheOptionAndWriteNothing) {
   const std::string ctrl = dir.file("c.yaml"), out = dir.file("out.csv");
   ASSERT_EQ(run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 --out " + ctrl).exit_code,
             0);
-  const std::string run = "rig run --backend sim:fast --no-realtime --controller " + ctrl +
-                          " --out " + out + " ";
+  const std::string run =
+      "rig run --backend sim:fast --no-realtime --controller " + ctrl + " --out " + out + " ";
   const std::vector<BadValue> cases = {
       // Calibration skipped: the arm started at 0.97 rad while the controller assumed 0.
       {run + "--calibration-samples 0", "--calibration-samples"},
@@ -40,8 +40,8 @@ TEST(CliBadValues, OutOfRangeNumbersAreRefusedNamingTheOptionAndWriteNothing) {
       {"design inversion --preset ist --yf 1e6 --tf 2 --out " + dir.file("d.yaml"),
        "beyond the arm's reach"},
       {"design inversion --preset ist --yf 0.3 --tf -1 --out " + dir.file("d.yaml"), "--tf"},
-      {"identify arx " + std::string(FLEXID_SOURCE_DIR) + "/datasets/ist-prbs.csv --ts 1e-12 --out " +
-           dir.file("d.yaml"),
+      {"identify arx " + std::string(FLEXID_SOURCE_DIR) +
+           "/datasets/ist-prbs.csv --ts 1e-12 --out " + dir.file("d.yaml"),
        "--ts: expected a finite value in [1e-06, 3600] s"},
       // bad_alloc was all it said.
       {"model --preset ist --elements 100000", "--elements: Value 100000 not in range 1 to 64"},
@@ -61,7 +61,8 @@ TEST(CliBadValues, OutOfRangeNumbersAreRefusedNamingTheOptionAndWriteNothing) {
 TEST(CliBadValues, AControllerFileWithAnUnknownKeyIsRefusedNamingItAndTheKnownKeys) {
   test::TempDir dir;
   const std::string ctrl = dir.file("c.yaml");
-  ASSERT_EQ(run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 --out " + ctrl).exit_code, 0);
+  ASSERT_EQ(run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 --out " + ctrl).exit_code,
+            0);
   std::string text = test::slurp(ctrl);
   text.replace(text.find("rate_filter_s:"), 14, "torque_limit: 0.5\nrate_filter_s:");
   std::ofstream(dir.file("typo.yaml")) << text;

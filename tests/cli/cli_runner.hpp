@@ -1,15 +1,14 @@
 #pragma once
 // Runs the flexid executable for end-to-end tests and captures its output and exit code.
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <array>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
-
-#include <fcntl.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <vector>
 
 #include "flexid_test/temp_dir.hpp"

@@ -1,7 +1,7 @@
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <fstream>
-
-#include <gtest/gtest.h>
 
 #include "cli_runner.hpp"
 #include "flexid/datasets/model_file.hpp"
@@ -47,8 +47,9 @@ TEST(CliDesign, PathFollowingWritesScheduleAndPath) {
 TEST(CliDesign, NormalFormPathFollowingWritesAFiniteControllerAndSimulates) {
   TempDir dir;
   const std::string out = (dir.path() / "pfn.yaml").string();
-  const CommandResult r = run_flexid("design pf-normal --preset ist-rig --yf -0.35 --tf 2.7 --out " +
-                                     out + " --simulate --duration 4");
+  const CommandResult r =
+      run_flexid("design pf-normal --preset ist-rig --yf -0.35 --tf 2.7 --out " + out +
+                 " --simulate --duration 4");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("2 unstable zero(s)"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("residual vibration"), std::string::npos) << r.output;

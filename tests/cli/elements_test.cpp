@@ -21,8 +21,8 @@ using test::run_flexid;
 TEST(CliElements, ModelPrintsPolesAndZerosForEveryOutputFromOneToThirtyTwoElements) {
   for (int n : {1, 3, 5, 7, 12, 32}) {
     for (const char* out : {"tip", "hub", "gauge1", "gauge2", "gauge3"}) {
-      const CommandResult r = run_flexid("model --preset ist --elements " + std::to_string(n) +
-                                         " --output " + out);
+      const CommandResult r =
+          run_flexid("model --preset ist --elements " + std::to_string(n) + " --output " + out);
       ASSERT_EQ(r.exit_code, 0) << n << " " << out << "\n" << r.output;
       EXPECT_NE(r.output.find("zeros:"), std::string::npos) << n << " " << out;
       EXPECT_EQ(r.output.find("nan"), std::string::npos) << n << " " << out;
@@ -71,8 +71,8 @@ TEST(CliElements, DesignsOnTheLowestModesOfAnEightElementModelTrackTheEightEleme
   ASSERT_TRUE(one.count("inversion"));
   ASSERT_TRUE(one.count("pf-normal"));
   int tag = 0;
-  for (const char* design : {", elements: 2", ", elements: 4", ", elements: 8",
-                             ", elements: 8, modes: 2"}) {
+  for (const char* design :
+       {", elements: 2", ", elements: 4", ", elements: 8", ", elements: 8, modes: 2"}) {
     const auto rms = scenario_rms(dir, design, "d" + std::to_string(++tag));
     ASSERT_TRUE(rms.count("inversion")) << design;
     EXPECT_LE(rms.at("inversion"), 1.05 * one.at("inversion")) << design;
@@ -86,26 +86,29 @@ TEST(CliElements, DesignsOnTheLowestModesOfAnEightElementModelTrackTheEightEleme
 
 TEST(CliElements, DesignModesTruncatesAndReportsWhatTheDroppedModesHeld) {
   test::TempDir dir;
-  const CommandResult r =
-      run_flexid("design inversion --preset ist-rig --elements 8 --modes 2 --yf 0.3 --tf 1.5 "
-                 "--out " + dir.file("c.yaml"));
+  const CommandResult r = run_flexid(
+      "design inversion --preset ist-rig --elements 8 --modes 2 --yf 0.3 --tf 1.5 "
+      "--out " +
+      dir.file("c.yaml"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("modal truncation: kept the rigid mode and 2 flexible mode(s)"),
             std::string::npos)
       << r.output;
   EXPECT_NE(r.output.find("peak bound"), std::string::npos) << r.output;
   // More modes than the elements have, and --modes on a model that is not physical.
-  const CommandResult many = run_flexid("design inversion --preset ist-rig --elements 2 --modes 9 "
-                                        "--yf 0.3 --tf 1.5 --out " + dir.file("d.yaml"));
+  const CommandResult many = run_flexid(
+      "design inversion --preset ist-rig --elements 2 --modes 9 "
+      "--yf 0.3 --tf 1.5 --out " +
+      dir.file("d.yaml"));
   EXPECT_EQ(many.exit_code, 2);
   EXPECT_NE(many.output.find("2 element(s) have 4"), std::string::npos) << many.output;
   ASSERT_EQ(run_flexid("identify oe " + std::string(FLEXID_SOURCE_DIR) +
                        "/datasets/ist-prbs.csv --out " + dir.file("oe.yaml"))
                 .exit_code,
             0);
-  const CommandResult poly = run_flexid("design inversion --model " + dir.file("oe.yaml") +
-                                        " --modes 2 --kp 0 --kv 0 --yf 0.3 --tf 1.5 --out " +
-                                        dir.file("e.yaml"));
+  const CommandResult poly =
+      run_flexid("design inversion --model " + dir.file("oe.yaml") +
+                 " --modes 2 --kp 0 --kv 0 --yf 0.3 --tf 1.5 --out " + dir.file("e.yaml"));
   EXPECT_EQ(poly.exit_code, 2);
   EXPECT_NE(poly.output.find("--modes applies to physical models"), std::string::npos)
       << poly.output;
@@ -114,8 +117,10 @@ TEST(CliElements, DesignModesTruncatesAndReportsWhatTheDroppedModesHeld) {
 TEST(CliElements, ManyElementDesignsDefaultToTwoModesAndAPlanThatCannotHoldIsRefusedNamed) {
   test::TempDir dir;
   // Four elements by default: their two lowest modes (below pi / T), said so.
-  const CommandResult r = run_flexid("design inversion --preset ist-rig --elements 4 --yf 0.3 "
-                                     "--tf 1.5 --out " + dir.file("c.yaml"));
+  const CommandResult r = run_flexid(
+      "design inversion --preset ist-rig --elements 4 --yf 0.3 "
+      "--tf 1.5 --out " +
+      dir.file("c.yaml"));
   EXPECT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("design modes: the lowest 2 below the loop's Nyquist frequency"),
             std::string::npos)
@@ -125,13 +130,18 @@ TEST(CliElements, ManyElementDesignsDefaultToTwoModesAndAPlanThatCannotHoldIsRef
   // y_d 3e17 m through monomials before that) and was written. All sixteen modes, zeros up to
   // 5e4 rad/s, are refused, named, and nothing is written.
   EXPECT_EQ(run_flexid("design inversion --preset ist-rig --elements 8 --modes 7 --yf 0.3 --tf 1.5 "
-                       "--out " + dir.file("seven.yaml")).exit_code, 0);
+                       "--out " +
+                       dir.file("seven.yaml"))
+                .exit_code,
+            0);
   const datasets::YamlReader seven = datasets::YamlReader::open(dir.file("seven.yaml"));
   const Eigen::MatrixXd y = seven.matrix("y_table");
   EXPECT_LE(y.cwiseAbs().maxCoeff(), 0.3 * (1 + 1e-6));
   const std::string out = dir.file("d.yaml");
-  const CommandResult all = run_flexid("design inversion --preset ist-rig --elements 8 --modes 16 "
-                                       "--yf 0.3 --tf 1.5 --out " + out);
+  const CommandResult all = run_flexid(
+      "design inversion --preset ist-rig --elements 8 --modes 16 "
+      "--yf 0.3 --tf 1.5 --out " +
+      out);
   EXPECT_EQ(all.exit_code, 2) << all.output;
   EXPECT_NE(all.output.find("Unstable zeros:"), std::string::npos) << all.output;
   EXPECT_NE(all.output.find("--modes"), std::string::npos) << all.output;
@@ -143,13 +153,16 @@ TEST(CliElements, ASeedConstraintPlanWhoseTorqueDivergesAfterTfIsRefusedAndNothi
   // table grew to 1.2e83 N m by its end and was written without a word.
   test::TempDir dir;
   const std::string out = dir.file("c.yaml");
-  const CommandResult r = run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 "
-                                     "--seed-constraints --out " + out);
+  const CommandResult r = run_flexid(
+      "design inversion --preset ist --yf 0.3 --tf 1.5 "
+      "--seed-constraints --out " +
+      out);
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("does not come to rest after tf"), std::string::npos) << r.output;
   EXPECT_FALSE(std::filesystem::exists(out));
   // The default conditions hold it at rest.
-  EXPECT_EQ(run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 --out " + out).exit_code, 0);
+  EXPECT_EQ(run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 --out " + out).exit_code,
+            0);
 }
 
 }  // namespace

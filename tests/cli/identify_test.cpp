@@ -71,7 +71,8 @@ TEST(IdentifyCli, ArmaxRecoversTheSystemAndWritesAModelThatValidates) {
   EXPECT_TRUE(doc.estimate.standard_deviations.allFinite());
   std::vector<std::string> details;
   for (const auto& [k, v] : doc.details) details.push_back(k);
-  for (const char* key : {"continuous_num", "continuous_den", "continuous_poles", "continuous_zeros"}) {
+  for (const char* key :
+       {"continuous_num", "continuous_den", "continuous_poles", "continuous_zeros"}) {
     EXPECT_NE(std::find(details.begin(), details.end(), key), details.end()) << key;
   }
 

@@ -231,7 +231,9 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
       // stopped it early): an NMP zero pair at 14.7 +- 322j sits next to its 317 rad/s pole pair,
       // and pf-imc designed on it bends the beam past the rig's 0.045 m deflection limit within
       // 0.3 s at every path rate tried (wd 3..7; the unconverged model's wd 5 peaked at 0.016 m).
-      {m.oe, kData + "ist-prbs.csv", {"pf-imc --wd 5", "inversion", "inversion --kp 0 --kv 0"},
+      {m.oe,
+       kData + "ist-prbs.csv",
+       {"pf-imc --wd 5", "inversion", "inversion --kp 0 --kv 0"},
        {"pf-imc --wd 5"}},
   };
   int k = 0;
@@ -253,7 +255,8 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
                      " --duration 0.3 --out " + out + ".run.csv");
       if (std::find(c.may_trip.begin(), c.may_trip.end(), d) != c.may_trip.end() &&
           r.exit_code == 3) {
-        EXPECT_NE(r.output.find("tip deflection limit"), std::string::npos) << d << "\n" << r.output;
+        EXPECT_NE(r.output.find("tip deflection limit"), std::string::npos) << d << "\n"
+                                                                            << r.output;
         EXPECT_TRUE(fs::exists(out + ".run.csv")) << d;  // the run up to the stop is logged
       } else {
         EXPECT_EQ(r.exit_code, 0) << d << "\n" << r.output;

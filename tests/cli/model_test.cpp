@@ -1,8 +1,8 @@
+#include <gtest/gtest.h>
+
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-
-#include <gtest/gtest.h>
 
 #include "cli_runner.hpp"
 #include "flexid/datasets/model_file.hpp"
@@ -101,7 +101,8 @@ TEST(FlexidModel, OutputsNeverFollowAPlantedSymlinkAndAre0644WhateverTheUmask) {
 TEST(FlexidModel, BadInputEndsWithAClearErrorAndNonZeroExit) {
   const auto bad_preset = run_flexid("model --preset nope");
   EXPECT_NE(bad_preset.exit_code, 0);
-  EXPECT_NE(bad_preset.output.find("unknown preset 'nope'"), std::string::npos) << bad_preset.output;
+  EXPECT_NE(bad_preset.output.find("unknown preset 'nope'"), std::string::npos)
+      << bad_preset.output;
   const auto bad_n = run_flexid("model --elements 0");
   EXPECT_NE(bad_n.exit_code, 0);
   EXPECT_NE(bad_n.output.find("elements"), std::string::npos) << bad_n.output;

@@ -1,12 +1,11 @@
 // No command writes over a file it read (issue 15, "outputs that never clobber"): by name, by
 // symlink or by hard link, with or without --force. The input is left byte for byte.
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "cli_runner.hpp"
 
@@ -37,12 +36,15 @@ TEST(CliNoClobber, AnOutputThatIsAnInputIsRefusedEvenWithForceByNameLinkOrSymlin
 TEST(CliNoClobber, ALogIsNeverReplacedByAModelIdentifiedFromIt) {
   TempDir dir;
   const std::string log = dir.file("run.csv");
-  ASSERT_EQ(run_flexid("simulate --preset ist --input prbs:amplitude=0.01,hold=0.01 --duration 2 --out " + log)
-                .exit_code,
-            0);
+  ASSERT_EQ(
+      run_flexid("simulate --preset ist --input prbs:amplitude=0.01,hold=0.01 --duration 2 --out " +
+                 log)
+          .exit_code,
+      0);
   const std::string csv = slurp(log), sidecar = slurp(dir.file("run.yaml"));
   // The model would go to the log's own sidecar.
-  const CommandResult r = run_flexid("identify arx " + log + " --force --out " + dir.file("run.yaml"));
+  const CommandResult r =
+      run_flexid("identify arx " + log + " --force --out " + dir.file("run.yaml"));
   EXPECT_NE(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("a file this command read as input"), std::string::npos) << r.output;
   EXPECT_EQ(slurp(dir.file("run.yaml")), sidecar);

@@ -1,12 +1,11 @@
 // End-to-end: flexid refine on the shipped IST logs writes parameters that flexid model and
 // flexid simulate read back; bad input is a usage error.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
 #include <cmath>
 #include <filesystem>
 #include <string>
-
-#include <Eigen/Dense>
-
-#include <gtest/gtest.h>
 
 #include "cli_runner.hpp"
 #include "flexid/datasets/log_io.hpp"
@@ -24,7 +23,8 @@ TEST(RefineCommand, RefinesShippedStepAndPrbsLogsAndWritesParametersModelReadsBa
   const std::string out = (dir.path() / "refined.yaml").string();
   const auto r = run_flexid(
       "refine datasets/ist-step-identification.csv datasets/ist-prbs.csv --preset ist-rig "
-      "--free EI,rhoA,hub_inertia --out " + out);
+      "--free EI,rhoA,hub_inertia --out " +
+      out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("iteration"), std::string::npos) << r.output;  // progress
   EXPECT_NE(r.output.find("hub_inertia"), std::string::npos);
@@ -35,7 +35,8 @@ TEST(RefineCommand, RefinesShippedStepAndPrbsLogsAndWritesParametersModelReadsBa
   EXPECT_NEAR(p.hub_inertia_kg_m2 / 1.32e-3, 1.0, 5e-3);
   const auto m = run_flexid("model --params " + out);
   EXPECT_EQ(m.exit_code, 0) << m.output;
-  const auto s = run_flexid("simulate --params " + out + " --input step:amplitude=0.01 --duration 0.05 --quiet --out " +
+  const auto s = run_flexid("simulate --params " + out +
+                            " --input step:amplitude=0.01 --duration 0.05 --quiet --out " +
                             (dir.path() / "sim.csv").string());
   EXPECT_EQ(s.exit_code, 0) << s.output;
   // No overwrite without --force.
@@ -56,7 +57,8 @@ TEST(RefineCommand, RefinesAJointPdLogFromRigExciteWithTheLoopItRecorded) {
   const auto run = run_flexid(
       "rig excite --backend sim:fast --no-realtime --preset ist-rig --rate-limit 1e6 "
       "--torque-limit 10 --input joint-prbs:amplitude=0.01,bits=9,hold=0.05,kp=20,kv=0.5 "
-      "--duration 2 --out " + log);
+      "--duration 2 --out " +
+      log);
   ASSERT_EQ(run.exit_code, 0) << run.output;
   const auto meta = flexid::datasets::read_log_metadata((dir.path() / "joint.yaml").string());
   EXPECT_EQ(meta.controller.type, "joint-pd");
@@ -89,7 +91,8 @@ TEST(RefineCommand, RefinesAJointPdLogFromRigExciteWithTheLoopItRecorded) {
   const auto r = run_flexid("refine " + log + " --params " + start_file +
                             " --free hub_inertia --quiet --out " + out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_NEAR(flexid::datasets::load_params(out).hub_inertia_kg_m2 / true_hub, 1.0, 0.02) << r.output;
+  EXPECT_NEAR(flexid::datasets::load_params(out).hub_inertia_kg_m2 / true_hub, 1.0, 0.02)
+      << r.output;
 }
 
 TEST(RefineCommand, UnknownParameterNameIsAUsageErrorNamingTheKnownOnes) {

@@ -1,5 +1,7 @@
 // flexid report model|run end to end: numbers in the report against independent computations,
 // provenance hashes against sha256sum, and every report opened in headless Chromium.
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -7,8 +9,6 @@
 #include <random>
 #include <regex>
 #include <sstream>
-
-#include <gtest/gtest.h>
 
 #include "cli_runner.hpp"
 #include "flexid/datasets/log_io.hpp"
@@ -50,8 +50,8 @@ struct BrowserResult {
 BrowserResult open_in_browser(const std::string& html_path, const TempDir& dir) {
   const std::string err = dir.file("chromium.err");
   BrowserResult r;
-  r.dom = shell(chromium("--enable-logging=stderr --v=0 --dump-dom 'file://" + html_path +
-                         "' 2>'" + err + "'"));
+  r.dom = shell(chromium("--enable-logging=stderr --v=0 --dump-dom 'file://" + html_path + "' 2>'" +
+                         err + "'"));
   std::istringstream is(slurp(err));
   for (std::string line; std::getline(is, line);) {
     if (line.find(":CONSOLE") != std::string::npos) r.console.push_back(line);
@@ -85,8 +85,8 @@ PixelStats screenshot_stats(const std::string& html_path, const TempDir& dir) {
          "  c.height + ' ' + nonwhite + ' ' + colours.size + ' END'; };\n"
          "img.src = 'data:image/png;base64,"
       << b64 << "';\n</script></body></html>\n";
-  const std::string dom =
-      shell(chromium("--virtual-time-budget=10000 --dump-dom 'file://" + checker + "' 2>/dev/null"));
+  const std::string dom = shell(
+      chromium("--virtual-time-budget=10000 --dump-dom 'file://" + checker + "' 2>/dev/null"));
   PixelStats s;
   const std::size_t at = dom.find("RESULT ");
   if (at != std::string::npos) {
@@ -137,8 +137,7 @@ void write_identification_log(const std::string& path, const KnownSystem& s, int
   }
   // The true model's simulation is the noise-free output: its fit is 100 (1 - |e| / |y - mean|).
   const double mean = noisy.mean();
-  *expected_fit = 100.0 * (1.0 - (noisy - clean).norm() /
-                                     (noisy.array() - mean).matrix().norm());
+  *expected_fit = 100.0 * (1.0 - (noisy - clean).norm() / (noisy.array() - mean).matrix().norm());
   ds::Dataset data({"time_s", "torque_Nm", "tip_m"}, d, 1e-3);
   ds::LogMetadata meta;
   meta.sample_period_s = 1e-3;
@@ -187,10 +186,13 @@ class ReportModel : public ::testing::Test {
   KnownSystem system_;
   std::string log_, out_, html_;
   double expected_fit_ = 0;
-  const std::vector<std::string> plots_ = {"fit-simulation", "fit-kstep",
+  const std::vector<std::string> plots_ = {"fit-simulation",
+                                           "fit-kstep",
                                            "residual-autocorrelation",
-                                           "residual-cross-correlation", "pole-zero",
-                                           "bode-magnitude", "bode-phase"};
+                                           "residual-cross-correlation",
+                                           "pole-zero",
+                                           "bode-magnitude",
+                                           "bode-phase"};
 };
 
 TEST_F(ReportModel, TrueModelSimulationFitEqualsTheNoiseLimit) {
@@ -218,8 +220,7 @@ TEST_F(ReportModel, ProvenanceHashesMatchSha256sum) {
     EXPECT_NE(html_.find("<code>" + expected + "</code>"), std::string::npos) << f;
   }
   EXPECT_NE(html_.find("report model"), std::string::npos);
-  EXPECT_NE(html_.find(std::string("id=\"flexid-version\">") + FLEXID_VERSION),
-            std::string::npos);
+  EXPECT_NE(html_.find(std::string("id=\"flexid-version\">") + FLEXID_VERSION), std::string::npos);
 }
 
 TEST_F(ReportModel, OpensInHeadlessChromiumWithEveryPlotAndNoConsoleError) {
@@ -262,8 +263,9 @@ TEST(ReportModelErrors, MissingColumnFailsNamingIt) {
 // Two closed-loop runs with known error signals.
 void write_run_log(const std::string& path, double error_amplitude, bool with_gamma) {
   const int n = 2000;
-  std::vector<std::string> names = {"time_s", "torque_cmd_Nm", "torque_Nm", "joint_angle_rad",
-                                    "tip_m", "tip_ref_m", "ctrl_loop_period_s", "ctrl_safety_1"};
+  std::vector<std::string> names = {
+      "time_s", "torque_cmd_Nm", "torque_Nm",          "joint_angle_rad",
+      "tip_m",  "tip_ref_m",     "ctrl_loop_period_s", "ctrl_safety_1"};
   if (with_gamma) {
     names.push_back("ctrl_gamma_1");
     names.push_back("ctrl_gamma_ref_1");
@@ -298,15 +300,16 @@ TEST(ReportRun, ShowsRunsSideBySideWithTheirTrackingErrorsAndOpensInChromium) {
   std::ofstream(dir.file("summary.csv")) << "controller,scenario,rms_error_m,pass\n"
                                             "inversion,nominal,0.0014,pass\n";
   const std::string out = dir.file("run.html");
-  const auto r = run_flexid("report run " + dir.file("inversion.csv") + " " + dir.file("pf_imc.csv") +
-                            " --summary " + dir.file("summary.csv") + " --out " + out);
+  const auto r =
+      run_flexid("report run " + dir.file("inversion.csv") + " " + dir.file("pf_imc.csv") +
+                 " --summary " + dir.file("summary.csv") + " --out " + out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const std::string html = slurp(out);
   // RMS of a sine of amplitude A over whole periods is A / sqrt(2) (2 s = 6 periods of 3 Hz).
   EXPECT_NEAR(table_number(html, "inversion", 2), 0.002 / std::sqrt(2.0), 2e-6);
   EXPECT_NEAR(table_number(html, "pf_imc", 3), 0.004, 1e-6);
   EXPECT_NEAR(table_number(html, "inversion", 4), 0.15, 1e-12);  // peak applied torque
-  EXPECT_EQ(table_number(html, "inversion", 7), 1.0);             // one safety event
+  EXPECT_EQ(table_number(html, "inversion", 7), 1.0);            // one safety event
   EXPECT_NE(html.find("id=\"summary-table\""), std::string::npos);
   if (!have_chromium()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
   const BrowserResult b = open_in_browser(out, dir);

@@ -1,10 +1,9 @@
 // The rig link's command-line surface (issue 14): keys, the explicit --insecure opt-out and
 // the options that were silently wrong before, each refused with the fix named.
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "cli_runner.hpp"
 
@@ -29,8 +28,8 @@ TEST(CliRigLink, KeygenWritesAPrivateKeyAndNeverReplacesOne) {
 
 TEST(CliRigLink, AUdpRunNeedsAKeyOrAnExplicitInsecure) {
   TempDir dir;
-  const CommandResult r = run_flexid("rig excite --backend udp://127.0.0.1:5999 --input zero --out " +
-                                     dir.file("run.csv"));
+  const CommandResult r = run_flexid(
+      "rig excite --backend udp://127.0.0.1:5999 --input zero --out " + dir.file("run.csv"));
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("--key FILE"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("--insecure"), std::string::npos) << r.output;
@@ -43,14 +42,16 @@ TEST(CliRigLink, AKeyOthersCanReadIsRefusedWithTheChmodToRunAndNothingStarts) {
   TempDir dir;
   const std::string key = make_rig_key(dir.file("rig.key"));
   ::chmod(key.c_str(), 0644);
-  const CommandResult r = run_flexid("rig-emulator --listen 127.0.0.1:0 --duration 0.1 --key " + key);
+  const CommandResult r =
+      run_flexid("rig-emulator --listen 127.0.0.1:0 --duration 0.1 --key " + key);
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("chmod 600 " + key), std::string::npos) << r.output;
   EXPECT_EQ(r.output.find("serving"), std::string::npos) << r.output;
 }
 
 TEST(CliRigLink, InsecureServesVersionOneWithAWarning) {
-  const CommandResult r = run_flexid("rig-emulator --listen 127.0.0.1:0 --duration 0.05 --insecure");
+  const CommandResult r =
+      run_flexid("rig-emulator --listen 127.0.0.1:0 --duration 0.05 --insecure");
   EXPECT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("warning: --insecure"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("protocol v1 (insecure)"), std::string::npos) << r.output;
@@ -85,8 +86,9 @@ TEST(CliRigLink, PortsWatchdogsProbabilitiesAndPublicAddressesAreChecked) {
   const CommandResult nowd = run_flexid(emu + "--listen 127.0.0.1:0 --no-watchdog");
   EXPECT_EQ(nowd.exit_code, 0) << nowd.output;
   EXPECT_NE(nowd.output.find("warning: --no-watchdog"), std::string::npos) << nowd.output;
-  const CommandResult bind = run_flexid("rig excite --backend udp://127.0.0.1:5999 --key " + key +
-                                        " --bind 127.0.0.1:70000 --input zero --out " + dir.file("x.csv"));
+  const CommandResult bind =
+      run_flexid("rig excite --backend udp://127.0.0.1:5999 --key " + key +
+                 " --bind 127.0.0.1:70000 --input zero --out " + dir.file("x.csv"));
   EXPECT_NE(bind.exit_code, 0);
   EXPECT_NE(bind.output.find("0..65535"), std::string::npos) << bind.output;
 }

@@ -8,8 +8,6 @@
 // The 2-period watchdog has its own tests in rig_test.cpp and tests/rig.
 #include <fcntl.h>
 #include <gtest/gtest.h>
-
-#include "flexid_test/param_name.hpp"
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -24,6 +22,7 @@
 
 #include "cli_runner.hpp"
 #include "flexid/datasets/log_io.hpp"
+#include "flexid_test/param_name.hpp"
 
 namespace flexid::test {
 namespace {
@@ -75,9 +74,10 @@ TEST_P(RigLoopbackSoak, TenSecondsAgainstTheEmulatorLogEverySequenceAndMatchTheI
   const pid_t emu = spawn_emulator(port, key, dir.file("emu.txt"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const std::string d = std::to_string(kDurationS);
-  const CommandResult udp = run_flexid("rig run --backend udp://127.0.0.1:" + std::to_string(port) +
-                                       " --key " + key + " --controller " + controller + " --duration " + d +
-                                       " --sensor-timeout 200 --out " + dir.file("udp.csv"));
+  const CommandResult udp =
+      run_flexid("rig run --backend udp://127.0.0.1:" + std::to_string(port) + " --key " + key +
+                 " --controller " + controller + " --duration " + d +
+                 " --sensor-timeout 200 --out " + dir.file("udp.csv"));
   kill(emu, SIGTERM);
   waitpid(emu, nullptr, 0);
   ASSERT_EQ(udp.exit_code, 0) << udp.output;

@@ -1,6 +1,7 @@
 // End-to-end: `flexid rig-emulator` as a separate process, `flexid rig run/excite` against it on
 // loopback, SIGSTOP of the emulator, kill -9 of the rig.
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -10,8 +11,6 @@
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "cli_runner.hpp"
 #include "flexid/datasets/log_io.hpp"
@@ -33,7 +32,8 @@ long csv_rows(const std::string& path) {
 }
 
 void write_pd_controller(const std::string& path) {
-  std::ofstream(path) << "type: joint-pd\nkp: 2.0\nkv: 0.1\nreference: \"joint-square:amplitude=0.02,period=1\"\n";
+  std::ofstream(path)
+      << "type: joint-pd\nkp: 2.0\nkv: 0.1\nreference: \"joint-square:amplitude=0.02,period=1\"\n";
 }
 
 // The 2-period sensor watchdog is tested below; here it is relaxed to 20 periods because on a
@@ -45,16 +45,16 @@ TEST(CliRig, RunsAControllerAgainstTheEmulatorProcessAndLogsEverySample) {
   TempDir dir;
   const int port = free_udp_port();
   const std::string key = make_rig_key(dir.file("rig.key"));
-  const pid_t emu = spawn_flexid({"rig-emulator", "--preset", "ist-rig", "--listen",
-                                  "127.0.0.1:" + std::to_string(port), "--key", key,
-                                  "--watchdog-ms", "200"},
-                                 dir.file("emu.txt"));
+  const pid_t emu =
+      spawn_flexid({"rig-emulator", "--preset", "ist-rig", "--listen",
+                    "127.0.0.1:" + std::to_string(port), "--key", key, "--watchdog-ms", "200"},
+                   dir.file("emu.txt"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   write_pd_controller(dir.file("pd.yaml"));
-  const CommandResult r = run_flexid("rig run --backend udp://127.0.0.1:" + std::to_string(port) +
-                                     " --key " + key + " --controller " + dir.file("pd.yaml") +
-                                     " --duration 2 --sensor-timeout 20 --platform-check 0.2 --out " +
-                                     dir.file("run.csv"));
+  const CommandResult r = run_flexid(
+      "rig run --backend udp://127.0.0.1:" + std::to_string(port) + " --key " + key +
+      " --controller " + dir.file("pd.yaml") +
+      " --duration 2 --sensor-timeout 20 --platform-check 0.2 --out " + dir.file("run.csv"));
   kill(emu, SIGTERM);
   waitpid(emu, nullptr, 0);
   ASSERT_EQ(r.exit_code, 0) << r.output;
@@ -91,15 +91,16 @@ TEST(CliRig, StoppingTheEmulatorWithSigstopStopsTheRigWithinTwoPeriods) {
   TempDir dir;
   const int port = free_udp_port() + 1;
   const std::string key = make_rig_key(dir.file("rig.key"));
-  const pid_t emu = spawn_flexid(
-      {"rig-emulator", "--listen", "127.0.0.1:" + std::to_string(port), "--key", key},
-      dir.file("emu.txt"));
+  const pid_t emu =
+      spawn_flexid({"rig-emulator", "--listen", "127.0.0.1:" + std::to_string(port), "--key", key},
+                   dir.file("emu.txt"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   write_pd_controller(dir.file("pd.yaml"));
-  const pid_t rig = spawn_flexid({"rig", "run", "--backend", "udp://127.0.0.1:" + std::to_string(port),
-                                  "--key", key, "--controller", dir.file("pd.yaml"), "--duration",
-                                  "20", "--platform-check", "0", "--out", dir.file("run.csv")},
-                                 dir.file("rig.txt"));
+  const pid_t rig =
+      spawn_flexid({"rig", "run", "--backend", "udp://127.0.0.1:" + std::to_string(port), "--key",
+                    key, "--controller", dir.file("pd.yaml"), "--duration", "20",
+                    "--platform-check", "0", "--out", dir.file("run.csv")},
+                   dir.file("rig.txt"));
   // Wait for 500 logged samples; on a loaded machine a natural packet delay of 2 periods can
   // trip the watchdog first: then the rig has already stopped, for the same reason and with the
   // same message this test expects, and the stop below is skipped. Never wait unbounded.
@@ -132,10 +133,10 @@ TEST(CliRig, StoppingTheEmulatorWithSigstopStopsTheRigWithinTwoPeriods) {
 TEST(CliRig, KillNineLosesAtMostTheLastHundredMillisecondsAndTheLogStaysReadable) {
   TempDir dir;
   const std::string log_path = dir.file("run.csv");
-  const pid_t rig = spawn_flexid({"rig", "excite", "--backend", "sim", "--input",
-                                  "prbs:amplitude=0.02,hold=0.01", "--duration", "30",
-                                  "--no-realtime", "--out", log_path},
-                                 dir.file("rig.txt"));
+  const pid_t rig =
+      spawn_flexid({"rig", "excite", "--backend", "sim", "--input", "prbs:amplitude=0.02,hold=0.01",
+                    "--duration", "30", "--no-realtime", "--out", log_path},
+                   dir.file("rig.txt"));
   long n0 = 0;
   auto t0 = std::chrono::steady_clock::now();
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
@@ -175,12 +176,14 @@ namespace {
 TEST(CliRig, AnOutWhoseSidecarIsTheControllerItReadsIsRefusedAndTheControllerKept) {
   TempDir dir;
   const std::string ctrl = dir.file("c.yaml");
-  ASSERT_EQ(run_flexid("design inversion --preset ist-rig --yf -0.1 --tf 1 --out " + ctrl).exit_code, 0);
+  ASSERT_EQ(
+      run_flexid("design inversion --preset ist-rig --yf -0.1 --tf 1 --out " + ctrl).exit_code, 0);
   const std::string before = slurp(ctrl);
-  const CommandResult r = run_flexid("rig run --backend sim:fast --no-realtime --controller " + ctrl +
-                                     " --duration 0.2 --force --out " + dir.file("c.csv"));
+  const CommandResult r = run_flexid("rig run --backend sim:fast --no-realtime --controller " +
+                                     ctrl + " --duration 0.2 --force --out " + dir.file("c.csv"));
   EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("is the --controller file this run reads"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("is the --controller file this run reads"), std::string::npos)
+      << r.output;
   EXPECT_EQ(slurp(ctrl), before);
 }
 

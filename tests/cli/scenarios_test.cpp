@@ -1,16 +1,15 @@
 // flexid scenarios run end to end: the summary CSV is the same for --jobs 1 and --jobs 2, and
 // bad files fail before anything runs, naming the key.
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
-#include <thread>
 #include <fstream>
 #include <sstream>
-
-#include <gtest/gtest.h>
+#include <thread>
 
 #include "cli_runner.hpp"
 
@@ -46,9 +45,11 @@ monte_carlo:
 TEST(ScenariosCli, JobsTwoWritesTheSameSummaryAsJobsOne) {
   TempDir dir;
   std::ofstream(dir.file("s.yaml")) << kFile;
-  const auto r1 = run_flexid("scenarios run " + dir.file("s.yaml") + " --jobs 1 --out " + dir.file("one"));
+  const auto r1 =
+      run_flexid("scenarios run " + dir.file("s.yaml") + " --jobs 1 --out " + dir.file("one"));
   ASSERT_EQ(r1.exit_code, 0) << r1.output;
-  const auto r2 = run_flexid("scenarios run " + dir.file("s.yaml") + " --jobs 2 --out " + dir.file("two"));
+  const auto r2 =
+      run_flexid("scenarios run " + dir.file("s.yaml") + " --jobs 2 --out " + dir.file("two"));
   ASSERT_EQ(r2.exit_code, 0) << r2.output;
   const std::string a = slurp(dir.file("one/summary.csv")), b = slurp(dir.file("two/summary.csv"));
   EXPECT_EQ(a, b);
@@ -93,15 +94,15 @@ TEST(ScenariosCli, RunsThroughTheRigLoopOnTheEmulatorAndKeepsEveryLog) {
   std::ofstream(dir.file("s.yaml")) << kUdpFile;
   const int port = 40000 + static_cast<int>(getpid() % 20000);
   const std::string key = flexid::test::make_rig_key(dir.file("rig.key"));
-  const pid_t emu = flexid::test::spawn_flexid({"rig-emulator", "--listen",
-                                                "127.0.0.1:" + std::to_string(port),
-                                                "--watchdog-ms", "200", "--key", key},
-                                               dir.file("emu.txt"));
+  const pid_t emu =
+      flexid::test::spawn_flexid({"rig-emulator", "--listen", "127.0.0.1:" + std::to_string(port),
+                                  "--watchdog-ms", "200", "--key", key},
+                                 dir.file("emu.txt"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   // Limits as in the in-process run (no host-side slew of the noisy commands), and a watchdog
   // that tolerates this shared machine's scheduling stalls.
-  const auto r = run_flexid("scenarios run " + dir.file("s.yaml") + " --backend udp://127.0.0.1:" +
-                            std::to_string(port) + " --key " + key +
+  const auto r = run_flexid("scenarios run " + dir.file("s.yaml") +
+                            " --backend udp://127.0.0.1:" + std::to_string(port) + " --key " + key +
                             " --torque-limit 100 --rate-limit 1e7" +
                             " --sensor-timeout 200 --settle 0.5 --out " + dir.file("udp"));
   kill(emu, SIGTERM);

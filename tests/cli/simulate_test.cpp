@@ -15,8 +15,10 @@ using flexid::test::TempDir;
 TEST(SimulateCommand, WritesALogWithTruthTipAndSidecarThatTheReaderAccepts) {
   TempDir dir;
   const std::string out = dir.file("step.csv");
-  const auto r = run_flexid("simulate --preset ist-rig --input step:amplitude=-0.05,start=0.1 "
-                            "--duration 0.5 --ts 0.0005 --seed 3 --out " + out);
+  const auto r = run_flexid(
+      "simulate --preset ist-rig --input step:amplitude=-0.05,start=0.1 "
+      "--duration 0.5 --ts 0.0005 --seed 3 --out " +
+      out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const auto log = flexid::datasets::load_log(out);
   EXPECT_EQ(log.data.samples(), 1001);
@@ -30,7 +32,8 @@ TEST(SimulateCommand, WritesALogWithTruthTipAndSidecarThatTheReaderAccepts) {
 
 TEST(SimulateCommand, SameSeedGivesTheSameLogAndAnotherSeedDifferentNoise) {
   TempDir dir;
-  const std::string args = "simulate --input prbs:amplitude=0.02,hold=0.005 --duration 0.2 --quiet ";
+  const std::string args =
+      "simulate --input prbs:amplitude=0.02,hold=0.005 --duration 0.2 --quiet ";
   ASSERT_EQ(run_flexid(args + "--seed 9 --out " + dir.file("a.csv")).exit_code, 0);
   ASSERT_EQ(run_flexid(args + "--seed 9 --out " + dir.file("b.csv")).exit_code, 0);
   ASSERT_EQ(run_flexid(args + "--seed 10 --out " + dir.file("c.csv")).exit_code, 0);
@@ -68,12 +71,15 @@ TEST(SimulateCommand, RefusesToOverwriteWithoutForce) {
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("refusing to overwrite"), std::string::npos) << r.output;
   EXPECT_EQ(slurp(out), "precious\n");
-  EXPECT_EQ(run_flexid("simulate --input zero --duration 0.01 --force --quiet --out " + out).exit_code, 0);
+  EXPECT_EQ(
+      run_flexid("simulate --input zero --duration 0.01 --force --quiet --out " + out).exit_code,
+      0);
 }
 
 TEST(SimulateCommand, BadInputSpecNamesTheParameter) {
   TempDir dir;
-  const auto r = run_flexid("simulate --input step:amplitud=1 --duration 0.1 --out " + dir.file("x.csv"));
+  const auto r =
+      run_flexid("simulate --input step:amplitud=1 --duration 0.1 --out " + dir.file("x.csv"));
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("unknown parameter 'amplitud'"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("did you mean 'amplitude'"), std::string::npos) << r.output;
@@ -92,8 +98,10 @@ TEST(SimulateCommand, SeedSizedTorqueStepStopsWithAValidityMessage) {
 TEST(SimulateCommand, JointReferenceRunsUnderThePdLoopAndLogsTheReference) {
   TempDir dir;
   const std::string out = dir.file("pd.csv");
-  const auto r = run_flexid("simulate --input joint-step:amplitude=0.02,kp=45,kv=1 --duration 1 "
-                            "--quiet --out " + out);
+  const auto r = run_flexid(
+      "simulate --input joint-step:amplitude=0.02,kp=45,kv=1 --duration 1 "
+      "--quiet --out " +
+      out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const auto d = flexid::datasets::read_log(out);
   const Eigen::VectorXd theta = d.column("joint_angle_rad");

@@ -3,14 +3,14 @@
 // point-to-point task and the same torque disturbances, on the nonlinear simulated rig
 // (preset ist-rig: joint friction, the rig's parameters), each designed from the linear model
 // of the same preset. The table printed here is the one in docs/control.md.
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstdio>
 #include <functional>
 #include <random>
 #include <stdexcept>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "flexid/control/designs.hpp"
 #include "flexid/control/normal_form.hpp"
@@ -117,8 +117,10 @@ TEST(NormalForm, LeaderFeedbackReducesTheErrorUnderATorqueStep) {
     ASSERT_TRUE(r.failure.empty()) << r.failure;
     rms[i] = r.rms;
   }
-  std::printf("pf-normal under the 1 N m step: RMS error %.3g m with the leader feedback, %.3g m "
-              "with the nominal timing\n", rms[0], rms[1]);
+  std::printf(
+      "pf-normal under the 1 N m step: RMS error %.3g m with the leader feedback, %.3g m "
+      "with the nominal timing\n",
+      rms[0], rms[1]);
   EXPECT_LT(rms[0], 0.9 * rms[1]);
 }
 
@@ -129,8 +131,9 @@ TEST(Comparison, ThreeControllersOnTheSameTaskAndDisturbancesAreBounded) {
   const char* scen[3] = {"none", "white noise", "1 N m step"};
   const std::function<double(double)> dist[3] = {{}, white_noise_torque(), step_torque()};
   Row rows[3][3];
-  std::printf("| disturbance | controller | RMS error [m] | peak error [m] | vibration after 4.5 s [m] "
-              "| peak torque [N m] | final |y - yf| [m] |\n|---|---|---|---|---|---|---|\n");
+  std::printf(
+      "| disturbance | controller | RMS error [m] | peak error [m] | vibration after 4.5 s [m] "
+      "| peak torque [N m] | final |y - yf| [m] |\n|---|---|---|---|---|---|---|\n");
   for (int s = 0; s < 3; ++s) {
     for (int i = 0; i < 3; ++i) {
       rows[s][i] = run(*ctl[i], dist[s]);
@@ -177,7 +180,8 @@ TEST(PathFollowingImc, SeedDisturbancesKeepErrorBoundedAndItRecovers) {
   const ImcDesign d = design_pf_imc(rig_model(), o);
   const auto noise = white_noise_torque();
   const std::function<double(double)> dists[2] = {
-      noise, [](double t) { return (t >= 2.0 && t < 8.0 && std::fmod(t - 2.0, 2.0) < 1.0) ? 1.0 : 0.0; }};
+      noise,
+      [](double t) { return (t >= 2.0 && t < 8.0 && std::fmod(t - 2.0, 2.0) < 1.0) ? 1.0 : 0.0; }};
   const char* names[2] = {"white noise (0-4 s)", "1 N m steps of period 2 s (2-8 s)"};
   for (int s = 0; s < 2; ++s) {
     model::Simulator sim(model::preset("ist-rig"), {});
@@ -189,8 +193,10 @@ TEST(PathFollowingImc, SeedDisturbancesKeepErrorBoundedAndItRecovers) {
     for (Eigen::Index k = 0; k < r.log.rows(); ++k) {
       if (r.log(k, 0) >= 11.0) late = std::max(late, std::abs(r.log(k, 1) - r.log(k, 2)));
     }
-    std::printf("pf-imc (4.21, wd = 7) with %s: max error %.3g m, error after 11 s %.3g m, peak "
-                "torque %.3g N m\n", names[s], r.max_tracking_error_m, late, r.peak_torque_n_m);
+    std::printf(
+        "pf-imc (4.21, wd = 7) with %s: max error %.3g m, error after 11 s %.3g m, peak "
+        "torque %.3g N m\n",
+        names[s], r.max_tracking_error_m, late, r.peak_torque_n_m);
     EXPECT_TRUE(r.log.allFinite());
     EXPECT_LT(r.max_tracking_error_m, 0.2) << names[s];
     EXPECT_LT(late, 5e-3) << names[s];

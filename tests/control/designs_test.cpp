@@ -1,10 +1,10 @@
 #include "flexid/control/designs.hpp"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <map>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/polynomial.hpp"
@@ -38,7 +38,9 @@ class MemWriter : public RecordWriter {
     stack_.back()->numbers[std::string(k)] = v;
   }
   void integer(std::string_view k, int v) override { stack_.back()->numbers[std::string(k)] = v; }
-  void text(std::string_view k, const std::string& v) override { stack_.back()->texts[std::string(k)] = v; }
+  void text(std::string_view k, const std::string& v) override {
+    stack_.back()->texts[std::string(k)] = v;
+  }
   void matrix(std::string_view k, const Eigen::MatrixXd& v) override {
     require_finite(k, v);
     stack_.back()->matrices[std::string(k)] = v;
@@ -58,12 +60,15 @@ class MemReader : public RecordReader {
   explicit MemReader(std::shared_ptr<MemRecord> r) : r_(std::move(r)) {}
   bool has(std::string_view k) const override {
     const std::string s(k);
-    return r_->numbers.count(s) || r_->texts.count(s) || r_->matrices.count(s) || r_->children.count(s);
+    return r_->numbers.count(s) || r_->texts.count(s) || r_->matrices.count(s) ||
+           r_->children.count(s);
   }
   double number(std::string_view k) const override { return r_->numbers.at(std::string(k)); }
   int integer(std::string_view k) const override { return static_cast<int>(number(k)); }
   std::string text(std::string_view k) const override { return r_->texts.at(std::string(k)); }
-  Eigen::MatrixXd matrix(std::string_view k) const override { return r_->matrices.at(std::string(k)); }
+  Eigen::MatrixXd matrix(std::string_view k) const override {
+    return r_->matrices.at(std::string(k));
+  }
   std::unique_ptr<RecordReader> child(std::string_view k) const override {
     return std::make_unique<MemReader>(r_->children.at(std::string(k)));
   }
@@ -121,7 +126,8 @@ TEST(SpecialCoordinateBasis, ZeroDynamicsEigenvaluesAreTheTransmissionZeros) {
   Eigen::VectorXd bzd;
   sampled_zero_dynamics(s, 1e-3, azd, bzd);
   const Eigen::VectorXcd ld = Eigen::EigenSolver<Eigen::MatrixXd>(azd).eigenvalues();
-  Eigen::VectorXcd expected = lz.array().unaryExpr([](std::complex<double> z) { return std::exp(z * 1e-3); });
+  Eigen::VectorXcd expected =
+      lz.array().unaryExpr([](std::complex<double> z) { return std::exp(z * 1e-3); });
   EXPECT_TRUE(roots_near(ld, expected, 1e-10));
 }
 
@@ -249,7 +255,8 @@ TEST(PathFollowingImc, ArcOnNonlinearModelRecoversFromTorqueSteps) {
 }
 
 TEST(Designs, RejectModelWithoutMeasuredOutputs) {
-  const model::LinearModel tip_only = model::FlexibleLinkModel(model::preset("ist"), 1).state_space();
+  const model::LinearModel tip_only =
+      model::FlexibleLinkModel(model::preset("ist"), 1).state_space();
   model::LinearModel unnamed(tip_only.a(), tip_only.b(), tip_only.c(), tip_only.d());
   EXPECT_THROW(design_pf_imc(unnamed, {}), std::domain_error);
   InversionDesignOptions o;

@@ -1,11 +1,11 @@
 #include "flexid/control/normal_form.hpp"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <iostream>
 #include <map>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "flexid/control/designs.hpp"
 #include "flexid/model/flexible_link.hpp"
@@ -43,8 +43,8 @@ TEST(PlannedTrajectory, ClosedFormEqualsFineRk4ReplayOnIstModel) {
   const PlannedTrajectory cf = planned_trajectory(plan, g, 1e-3, samples);
   ASSERT_TRUE(cf.closed_form);
   EXPECT_LT(cf.dropped_unstable_part, 1e-8);
-  const Eigen::MatrixXd rk = simulate_continuous(g, [&](double t) { return plan.input(t); }, 1e-3,
-                                                 samples, 50);
+  const Eigen::MatrixXd rk = simulate_continuous(
+      g, [&](double t) { return plan.input(t); }, 1e-3, samples, 50);
   const double scale = rk.cwiseAbs().maxCoeff();
   // The replay carries the plan's own rounding (condition number ~3e7): 1e-7 relative.
   EXPECT_LE(max_abs_diff(cf.x, rk), 1e-7 * scale);
@@ -69,12 +69,13 @@ TEST(PlannedTrajectory, ClosedFormEqualsReplayOnRandomNonminimumPhaseSystems) {
     const int samples = 5000;
     const PlannedTrajectory cf = planned_trajectory(plan, g, 1e-3, samples);
     ASSERT_TRUE(cf.closed_form) << trial;
-    const Eigen::MatrixXd rk =
-        simulate_continuous(g, [&](double t) { return plan.input(t); }, 1e-3, samples, 40);
+    const Eigen::MatrixXd rk = simulate_continuous(
+        g, [&](double t) { return plan.input(t); }, 1e-3, samples, 40);
     // Both agree to the plan's own accuracy: compare with how well the replay tracks y_d.
     double replay_err = 0, cf_err = 0;
     for (int k = 0; k < samples; ++k) {
-      replay_err = std::max(replay_err, std::abs(g.c().row(0).dot(rk.row(k)) - plan.output(k * 1e-3)));
+      replay_err =
+          std::max(replay_err, std::abs(g.c().row(0).dot(rk.row(k)) - plan.output(k * 1e-3)));
       cf_err = std::max(cf_err, std::abs(g.c().row(0).dot(cf.x.row(k)) - plan.output(k * 1e-3)));
     }
     EXPECT_LE(cf_err, 1e-9) << trial;
@@ -95,11 +96,12 @@ TEST(PlannedTrajectory, ClosedFormEqualsReplayOnManyModePlansInSpecialCoordinate
     const int samples = 4001;
     const PlannedTrajectory cf = planned_trajectory(plan, g, 1e-3, samples);
     ASSERT_TRUE(cf.closed_form) << modes;
-    const Eigen::MatrixXd rk =
-        simulate_continuous(g, [&](double t) { return plan.input(t); }, 1e-3, samples, 50);
+    const Eigen::MatrixXd rk = simulate_continuous(
+        g, [&](double t) { return plan.input(t); }, 1e-3, samples, 50);
     EXPECT_LE(max_abs_diff(cf.x, rk), 1e-5 * rk.cwiseAbs().maxCoeff()) << modes;
     for (int k = 0; k < samples; k += 13) {
-      EXPECT_NEAR(g.c().row(0).dot(cf.x.row(k)), plan.output(k * 1e-3), 1e-8 * 0.3) << modes << " " << k;
+      EXPECT_NEAR(g.c().row(0).dot(cf.x.row(k)), plan.output(k * 1e-3), 1e-8 * 0.3)
+          << modes << " " << k;
     }
   }
 }
@@ -280,7 +282,8 @@ TEST(NormalForm, NonlinearRigWithDisturbancesKeepsErrorAndZeroDynamicsBounded) {
   o.task = task(2.7, -0.35);
   const NormalFormDesign d = design_pf_normal(g, o);
   model::Simulator sim(model::preset("ist-rig"), {});
-  const PfRun p = run_pf_normal(d, sim, 6.0, [](double t) { return (t > 1.0 && t < 1.5) ? 0.5 : 0.0; });
+  const PfRun p =
+      run_pf_normal(d, sim, 6.0, [](double t) { return (t > 1.0 && t < 1.5) ? 0.5 : 0.0; });
   std::cout << "pf-normal, nonlinear ist-rig, 0.5 N m pulse 1-1.5 s: max error "
             << p.r.max_tracking_error_m << " m, stationary " << p.r.stationary_error_m
             << " m, residual vibration " << p.r.residual_vibration_m << " m, peak torque "

@@ -1,10 +1,10 @@
 // Random-system properties of the LQR / Lyapunov / regulator solvers beyond riccati_test.cpp:
 // stabilizable but uncontrollable pairs, optimal cost against a direct quadrature of the cost
 // integral, and the regulator equations with random skew exosystems.
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <random>
-
-#include <gtest/gtest.h>
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "flexid/control/riccati.hpp"

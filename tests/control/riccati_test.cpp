@@ -1,9 +1,9 @@
 #include "flexid/control/riccati.hpp"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "flexid/model/flexible_link.hpp"
 #include "flexid_test/matrix_compare.hpp"
@@ -16,11 +16,11 @@ using flexid::test::matrices_near;
 // Seed eq. (4.23), states [theta', eta1', eta2', theta, eta1, eta2].
 void seed_eq423(Eigen::MatrixXd& a, Eigen::MatrixXd& b, Eigen::MatrixXd& c) {
   a.resize(6, 6);
-  a << 0, 0, 0, 0, 16040.41, 9038.62,  //
-      0, 0, 0, 0, 1143.68, 2422.93,    //
-      0, 0, 0, 0, -81331.5, -57923.19, //
-      1, 0, 0, 0, 0, 0,                //
-      0, 1, 0, 0, 0, 0,                //
+  a << 0, 0, 0, 0, 16040.41, 9038.62,   //
+      0, 0, 0, 0, 1143.68, 2422.93,     //
+      0, 0, 0, 0, -81331.5, -57923.19,  //
+      1, 0, 0, 0, 0, 0,                 //
+      0, 1, 0, 0, 0, 0,                 //
       0, 0, 1, 0, 0, 0;
   b.resize(6, 1);
   b << 607.9, -296.4, -364.7, 0, 0, 0;
@@ -71,10 +71,9 @@ TEST(Care, ResidualAndStabilityOnRandomStabilizableSystems) {
 TEST(Care, ScalarClosedForm) {
   // a x + x a - x^2 b^2 / r + q = 0 -> x = r (a + sqrt(a^2 + b^2 q / r)) / b^2.
   const double a = 1.5, b = 2.0, q = 3.0, r = 0.5;
-  const CareResult res = solve_care(Eigen::MatrixXd::Constant(1, 1, a),
-                                    Eigen::MatrixXd::Constant(1, 1, b),
-                                    Eigen::MatrixXd::Constant(1, 1, q),
-                                    Eigen::MatrixXd::Constant(1, 1, r));
+  const CareResult res =
+      solve_care(Eigen::MatrixXd::Constant(1, 1, a), Eigen::MatrixXd::Constant(1, 1, b),
+                 Eigen::MatrixXd::Constant(1, 1, q), Eigen::MatrixXd::Constant(1, 1, r));
   EXPECT_NEAR(res.x(0, 0), r * (a + std::sqrt(a * a + b * b * q / r)) / (b * b), 1e-12);
 }
 
@@ -99,7 +98,8 @@ TEST(Care, CrossTermMatchesCompletedSquare) {
 TEST(Sylvester, BartelsStewartSolvesRandomEquations) {
   std::mt19937 rng(11);
   for (int trial = 0; trial < 10; ++trial) {
-    const Eigen::MatrixXd a = random_matrix(rng, 5, 5), b = random_matrix(rng, 3, 3) + 10 * Eigen::MatrixXd::Identity(3, 3);
+    const Eigen::MatrixXd a = random_matrix(rng, 5, 5),
+                          b = random_matrix(rng, 3, 3) + 10 * Eigen::MatrixXd::Identity(3, 3);
     const Eigen::MatrixXd x0 = random_matrix(rng, 5, 3);
     const Eigen::MatrixXd x = solve_sylvester(a, b, a * x0 + x0 * b);
     EXPECT_TRUE(matrices_near(x, x0, 0, 1e-9));
@@ -110,7 +110,8 @@ TEST(OrderedSchur, SelectedEigenvaluesLeadAndFactorizationHolds) {
   std::mt19937 rng(5);
   const Eigen::MatrixXd a = random_matrix(rng, 8, 8);
   Eigen::MatrixXcd q, t;
-  const int k = ordered_complex_schur(a, [](std::complex<double> z) { return z.real() > 0; }, q, t);
+  const int k = ordered_complex_schur(
+      a, [](std::complex<double> z) { return z.real() > 0; }, q, t);
   for (int i = 0; i < 8; ++i) EXPECT_EQ(t(i, i).real() > 0, i < k);
   EXPECT_LE((q * t * q.adjoint() - a.cast<std::complex<double>>()).norm(), 1e-12 * a.norm());
   const InvariantSubspace sub =
@@ -121,9 +122,9 @@ TEST(OrderedSchur, SelectedEigenvaluesLeadAndFactorizationHolds) {
 TEST(Dare, KalmanGainOfScalarRandomWalk) {
   // x+ = x + w, m = x + v: P = (W + sqrt(W^2 + 4 W V)) / 2.
   const double w = 0.2, v = 1.5;
-  const KalmanGain k = steady_state_kalman(Eigen::MatrixXd::Ones(1, 1), Eigen::MatrixXd::Ones(1, 1),
-                                           Eigen::MatrixXd::Constant(1, 1, w),
-                                           Eigen::MatrixXd::Constant(1, 1, v));
+  const KalmanGain k =
+      steady_state_kalman(Eigen::MatrixXd::Ones(1, 1), Eigen::MatrixXd::Ones(1, 1),
+                          Eigen::MatrixXd::Constant(1, 1, w), Eigen::MatrixXd::Constant(1, 1, v));
   const double p = (w + std::sqrt(w * w + 4 * w * v)) / 2;
   EXPECT_NEAR(k.p(0, 0), p, 1e-12);
   EXPECT_NEAR(k.l(0, 0), p / (p + v), 1e-12);

@@ -1,9 +1,9 @@
 #include "flexid/control/stable_inversion.hpp"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/polynomial.hpp"
@@ -12,24 +12,29 @@
 namespace flexid::control {
 namespace {
 
-model::LinearModel ist_tip() { return model::FlexibleLinkModel(model::preset("ist"), 1).state_space(); }
+model::LinearModel ist_tip() {
+  return model::FlexibleLinkModel(model::preset("ist"), 1).state_space();
+}
 
 // Max |y - y_d| of the linear model driven by u_ol (RK4, 10 us steps), during [0, tf] and after.
 struct Replay {
   double during = 0, after = 0, u_after_max = 0;
 };
-Replay replay(const model::LinearModel& g, const InversionPlan& plan, double t_end, int substeps = 50) {
+Replay replay(const model::LinearModel& g, const InversionPlan& plan, double t_end,
+              int substeps = 50) {
   const double ts = 1e-3;
   const int samples = static_cast<int>(t_end / ts) + 1;
-  const Eigen::MatrixXd x =
-      simulate_continuous(g, [&](double t) { return plan.input(t); }, ts, samples, substeps);
+  const Eigen::MatrixXd x = simulate_continuous(
+      g, [&](double t) { return plan.input(t); }, ts, samples, substeps);
   Replay r;
   for (int k = 0; k < samples; ++k) {
     const double t = k * ts;
     const double y = (g.c().row(0) * x.row(k).transpose())(0);
     const double e = std::abs(y - plan.output(t));
-    if (t <= plan.tf_s) r.during = std::max(r.during, e);
-    else r.after = std::max(r.after, e);
+    if (t <= plan.tf_s)
+      r.during = std::max(r.during, e);
+    else
+      r.after = std::max(r.after, e);
     if (t > plan.tf_s) r.u_after_max = std::max(r.u_after_max, std::abs(plan.input(t)));
   }
   return r;
@@ -74,7 +79,8 @@ TEST(StableInversion, IstPlanCancelsUnstableModesAndReplaysExactly) {
   EXPECT_LT(plan.condition_number, 1e8);
   EXPECT_GT(plan.monomial_condition_number, 1e4 * plan.condition_number);
   // The 12 conditions of seed eq. (3.20).
-  for (int k = 0; k <= 3; ++k) EXPECT_NEAR(plan.output(1e-12, k) * 0 + plan.output_coefficients(k), 0.0, 1e-12);
+  for (int k = 0; k <= 3; ++k)
+    EXPECT_NEAR(plan.output(1e-12, k) * 0 + plan.output_coefficients(k), 0.0, 1e-12);
   EXPECT_NEAR(plan.output(2.7 - 1e-9), -0.35, 1e-9);
   for (int k = 1; k <= 5; ++k) {
     const double scale = 0.35 / std::pow(2.7, k);
@@ -163,7 +169,8 @@ TEST(StableInversion, ManyModePlansInSpecialCoordinatesTrackTheirOwnModelFromRes
 
 TEST(StableInversion, ImaginaryAxisZerosAreCancelled) {
   // Zeros +-2j (e.g. a collocated absorber): u must not ring at 2 rad/s.
-  model::TransferFunction tf{Eigen::Vector3d(1, 0, 4), model::poly_from_roots(Eigen::Vector4cd(-1, -2, -3, -4))};
+  model::TransferFunction tf{Eigen::Vector3d(1, 0, 4),
+                             model::poly_from_roots(Eigen::Vector4cd(-1, -2, -3, -4))};
   InversionTask task;
   task.tf_s = 4.0;
   task.yf = 1.0;

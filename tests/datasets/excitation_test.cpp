@@ -19,7 +19,7 @@ TEST(Excitation, StepSwitchesExactlyAtTheSampleInstantOfItsStart) {
   const Excitation e = Excitation::parse("step:amplitude=-0.05,start=0.1");
   EXPECT_EQ(e.target(), ExcitationTarget::kTorque);
   const auto v = sample_excitation(e, 5e-4, 400);
-  EXPECT_EQ(v[199], 0.0);  // t = 0.0995
+  EXPECT_EQ(v[199], 0.0);    // t = 0.0995
   EXPECT_EQ(v[200], -0.05);  // t = 0.1 (k * Ts rounding must not delay the edge)
   EXPECT_EQ(e.spec(), "step:amplitude=-0.05,start=0.1,offset=0");
   EXPECT_EQ(e.peak(), 0.05);
@@ -154,21 +154,27 @@ TEST(Excitation, BadSpecsNameTheParameterAndWhatWasExpected) {
             std::string::npos);
   EXPECT_NE(error_of([] { Excitation::parse("step"); }).find("missing parameter 'amplitude'"),
             std::string::npos);
-  EXPECT_NE(error_of([] { Excitation::parse("step:amplitude=x"); })
-                .find("parameter 'amplitude': expected a finite number, got 'x'"),
+  EXPECT_NE(error_of([] {
+              Excitation::parse("step:amplitude=x");
+            }).find("parameter 'amplitude': expected a finite number, got 'x'"),
             std::string::npos);
-  EXPECT_NE(error_of([] { Excitation::parse("step:amplitude=1,strat=2"); })
-                .find("unknown parameter 'strat' for step (did you mean 'start'?)"),
+  EXPECT_NE(error_of([] {
+              Excitation::parse("step:amplitude=1,strat=2");
+            }).find("unknown parameter 'strat' for step (did you mean 'start'?)"),
             std::string::npos);
-  EXPECT_NE(error_of([] { Excitation::parse("pulse:amplitude=1,width=2,period=1"); })
-                .find("0 < width < period"),
+  EXPECT_NE(error_of([] {
+              Excitation::parse("pulse:amplitude=1,width=2,period=1");
+            }).find("0 < width < period"),
             std::string::npos);
-  EXPECT_NE(error_of([] { Excitation::parse("step:amplitude=1,kp=3"); }).find("unknown parameter 'kp'"),
-            std::string::npos);
-  EXPECT_NE(error_of([] { Excitation::parse("prbs:amplitude=1,hold=0.001,bits=40"); }).find("2..20"),
-            std::string::npos);
-  EXPECT_NE(error_of([] { Excitation::parse("csv:/nonexistent/u.csv"); }).find("/nonexistent/u.csv"),
-            std::string::npos);
+  EXPECT_NE(
+      error_of([] { Excitation::parse("step:amplitude=1,kp=3"); }).find("unknown parameter 'kp'"),
+      std::string::npos);
+  EXPECT_NE(
+      error_of([] { Excitation::parse("prbs:amplitude=1,hold=0.001,bits=40"); }).find("2..20"),
+      std::string::npos);
+  EXPECT_NE(
+      error_of([] { Excitation::parse("csv:/nonexistent/u.csv"); }).find("/nonexistent/u.csv"),
+      std::string::npos);
 }
 
 }  // namespace

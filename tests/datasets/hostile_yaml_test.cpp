@@ -1,6 +1,7 @@
 // Hostile YAML (issue 15): inputs that hung, crashed or exhausted memory in OpenCV's YAML
 // parser. Each is parsed in a child process with a 5 s limit, so a regression fails the test
 // instead of hanging the suite; each must end in a located std::invalid_argument.
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -11,8 +12,6 @@
 #include <functional>
 #include <string>
 #include <thread>
-
-#include <gtest/gtest.h>
 
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/params_io.hpp"
@@ -63,7 +62,8 @@ Outcome in_child(const std::function<void()>& f, double limit_s = 5.0) {
   o.crashed = o.finished && WIFSIGNALED(status);
   char buf[4096];
   ssize_t n;
-  while ((n = read(fds[0], buf, sizeof buf)) > 0) o.message.append(buf, static_cast<std::size_t>(n));
+  while ((n = read(fds[0], buf, sizeof buf)) > 0)
+    o.message.append(buf, static_cast<std::size_t>(n));
   close(fds[0]);
   return o;
 }
@@ -83,8 +83,9 @@ TEST(HostileYaml, TheThirtyFiveByteInputThatHungOpenCvIsALocatedSyntaxError) {
 TEST(HostileYaml, AKeyWithoutASpaceIsNotAMapAndDoesNotHang) {
   const Outcome o = parse_text("elements:0\n");
   ASSERT_TRUE(o.finished);
-  EXPECT_NE(o.message.find("expected a YAML map of keys at top level, got text 'elements:0' (line 1)"),
-            std::string::npos)
+  EXPECT_NE(
+      o.message.find("expected a YAML map of keys at top level, got text 'elements:0' (line 1)"),
+      std::string::npos)
       << o.message;
 }
 
@@ -108,7 +109,8 @@ TEST(HostileYaml, NestingThirtyFiveThousandDeepIsRefusedNotAStackOverflow) {
 TEST(HostileYaml, MatrixSizesAreCheckedAgainstTheDataBeforeAnythingIsAllocated) {
   // "cols: \xff" made cv::Mat::create ask for 103 GB; here it is not even UTF-8.
   Outcome o = in_child([] {
-    YamlReader::parse("A: !!opencv-matrix\n  rows: 1\n  cols: \xff\n  dt: d\n  data: [1]\n", "m.yaml")
+    YamlReader::parse("A: !!opencv-matrix\n  rows: 1\n  cols: \xff\n  dt: d\n  data: [1]\n",
+                      "m.yaml")
         .matrix("A");
   });
   ASSERT_TRUE(o.finished);
@@ -116,16 +118,18 @@ TEST(HostileYaml, MatrixSizesAreCheckedAgainstTheDataBeforeAnythingIsAllocated) 
             std::string::npos)
       << o.message;
   o = in_child([] {
-    YamlReader::parse("A: !!opencv-matrix\n  rows: 100000\n  cols: 1000000\n  dt: d\n  data: [1, 2]\n",
-                      "m.yaml")
+    YamlReader::parse(
+        "A: !!opencv-matrix\n  rows: 100000\n  cols: 1000000\n  dt: d\n  data: [1, 2]\n", "m.yaml")
         .matrix("A");
   });
   ASSERT_TRUE(o.finished);
-  EXPECT_NE(o.message.find("m.yaml: A: malformed matrix: rows 100000 x cols 1000000"), std::string::npos)
+  EXPECT_NE(o.message.find("m.yaml: A: malformed matrix: rows 100000 x cols 1000000"),
+            std::string::npos)
       << o.message;
   o = in_child([] {
-    YamlReader::parse("A: !!opencv-matrix\n  rows: 4294967296\n  cols: 4294967296\n  dt: d\n  data: []\n",
-                      "m.yaml")
+    YamlReader::parse(
+        "A: !!opencv-matrix\n  rows: 4294967296\n  cols: 4294967296\n  dt: d\n  data: []\n",
+        "m.yaml")
         .matrix("A");
   });
   ASSERT_TRUE(o.finished);
@@ -218,8 +222,9 @@ TEST(HostileYaml, ASidecarExtraKeyTheWriterWouldRefuseIsRefusedOnReading) {
     read_log_metadata(dir.file("bad.yaml"));
     FAIL() << "accepted";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("extra.5.0s simulator: an extra key must be an identifier"),
-              std::string::npos)
+    EXPECT_NE(
+        std::string(e.what()).find("extra.5.0s simulator: an extra key must be an identifier"),
+        std::string::npos)
         << e.what();
   }
 }

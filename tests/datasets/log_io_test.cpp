@@ -198,14 +198,19 @@ TEST(LogWriterSafety, RejectsUnknownColumnsNonFiniteValuesAndTimeGoingBack) {
   TempDir dir;
   LogMetadata bad = sample_metadata();
   bad.columns = {"time_s", "torque"};
-  EXPECT_CONTAINS(error_of([&] { LogWriter w(dir.file("a.csv"), bad); }), "unknown column 'torque'");
+  EXPECT_CONTAINS(error_of([&] { LogWriter w(dir.file("a.csv"), bad); }),
+                  "unknown column 'torque'");
   bad.columns = {"torque_Nm", "time_s"};
   EXPECT_CONTAINS(error_of([&] { LogWriter w(dir.file("b.csv"), bad); }), "first column");
   LogWriter w(dir.file("c.csv"), sample_metadata());
   w.append(std::vector<double>{0.0, 0, 0, 0, 0});
-  EXPECT_CONTAINS(error_of([&] { w.append(std::vector<double>{0.001, NAN, 0, 0, 0}); }),
+  EXPECT_CONTAINS(error_of([&] {
+                    w.append(std::vector<double>{0.001, NAN, 0, 0, 0});
+                  }),
                   "'torque_Nm' of row 1 is not finite");
-  EXPECT_CONTAINS(error_of([&] { w.append(std::vector<double>{0.0, 0, 0, 0, 0}); }),
+  EXPECT_CONTAINS(error_of([&] {
+                    w.append(std::vector<double>{0.0, 0, 0, 0, 0});
+                  }),
                   "is not after");
   EXPECT_THROW(w.append(std::vector<double>{0.001, 0}), std::invalid_argument);
 }
@@ -289,16 +294,16 @@ TEST(LogReaderRejects, UnknownColumnWithSuggestion) {
 
 TEST(LogReaderRejects, KnownColumnNotListedInSidecar) {
   TempDir dir;
-  const std::string path =
-      raw_log(dir, "time_s,torque_Nm,joint_angle_rad,tip_m\n0,1,0,0\n");
-  EXPECT_CONTAINS(error_of([&] { read_log(path); }), "raw.csv:1:4: unknown column 'tip_m': not listed");
+  const std::string path = raw_log(dir, "time_s,torque_Nm,joint_angle_rad,tip_m\n0,1,0,0\n");
+  EXPECT_CONTAINS(error_of([&] { read_log(path); }),
+                  "raw.csv:1:4: unknown column 'tip_m': not listed");
 }
 
 TEST(LogReaderRejects, NonNumericCell) {
   TempDir dir;
-  const std::string path =
-      raw_log(dir, "time_s,torque_Nm,joint_angle_rad\n0,1,0\n0.001,abc,0\n");
-  EXPECT_CONTAINS(error_of([&] { read_log(path); }), "raw.csv:3:2 (torque_Nm): 'abc' is not a number");
+  const std::string path = raw_log(dir, "time_s,torque_Nm,joint_angle_rad\n0,1,0\n0.001,abc,0\n");
+  EXPECT_CONTAINS(error_of([&] { read_log(path); }),
+                  "raw.csv:3:2 (torque_Nm): 'abc' is not a number");
 }
 
 TEST(LogReaderRejects, EmptyCell) {
@@ -309,8 +314,7 @@ TEST(LogReaderRejects, EmptyCell) {
 
 TEST(LogReaderRejects, NaNCell) {
   TempDir dir;
-  const std::string path =
-      raw_log(dir, "time_s,torque_Nm,joint_angle_rad\n0,1,0\n0.001,1,NaN\n");
+  const std::string path = raw_log(dir, "time_s,torque_Nm,joint_angle_rad\n0,1,0\n0.001,1,NaN\n");
   EXPECT_CONTAINS(error_of([&] { read_log(path); }),
                   "raw.csv:3:3 (joint_angle_rad): 'NaN' is not a finite number");
 }
@@ -324,8 +328,7 @@ TEST(LogReaderRejects, InfCell) {
 
 TEST(LogReaderRejects, WrongNumberOfCells) {
   TempDir dir;
-  const std::string path =
-      raw_log(dir, "time_s,torque_Nm,joint_angle_rad\n0,1,0\n0.001,1\n");
+  const std::string path = raw_log(dir, "time_s,torque_Nm,joint_angle_rad\n0,1,0\n0.001,1\n");
   EXPECT_CONTAINS(error_of([&] { read_log(path); }), "raw.csv:3: expected 3 cells");
 }
 
@@ -375,9 +378,8 @@ TEST(LogReaderTolerates, MissingSamplesOfARigLogWhenAskedAndCountsThem) {
   EXPECT_CONTAINS(warnings[0], "4 samples missing");  // 1 at 0.002 s, 3 at 0.005-0.007 s
   EXPECT_CONTAINS(warnings[0], "the longest 4 periods");
   // A gap that is not a whole number of periods is still jitter, and an error.
-  const std::string odd =
-      raw_log(dir, "time_s,torque_Nm,joint_angle_rad\n0,0,0\n0.001,0,0\n0.0035,0,0\n", 1e-3,
-              "odd.csv");
+  const std::string odd = raw_log(
+      dir, "time_s,torque_Nm,joint_angle_rad\n0,0,0\n0.001,0,0\n0.0035,0,0\n", 1e-3, "odd.csv");
   EXPECT_CONTAINS(error_of([&] { read_log(odd, gaps); }), "sample interval 0.0025 s differs");
 }
 
@@ -486,7 +488,8 @@ TEST(PlainNumericFile, TimeStampsAreCheckedAgainstTheGivenPeriod) {
   PlainFormat f;
   f.columns = {"time_s", "torque_Nm"};
   f.sample_period_s = 0.1;
-  EXPECT_CONTAINS(error_of([&] { read_plain_log(path, f); }), "rig.txt:3:1 (time_s): sample interval");
+  EXPECT_CONTAINS(error_of([&] { read_plain_log(path, f); }),
+                  "rig.txt:3:1 (time_s): sample interval");
 }
 
 TEST(PlainNumericFile, WrongCellCountAndBadRolesAreNamed) {

@@ -97,8 +97,8 @@ TEST_F(ParamsFileEdit, BadValueNamesParameterAndExpectation) {
   const std::string path = edited("beam_length_m:[^\n]*", "beam_length_m: -0.5");
   const std::string msg = error_of([&] { load_params(path); });
   EXPECT_NE(msg.find("edited.yaml"), std::string::npos) << msg;
-  EXPECT_NE(msg.find("parameter 'beam_length_m': expected a finite number > 0"),
-            std::string::npos) << msg;
+  EXPECT_NE(msg.find("parameter 'beam_length_m': expected a finite number > 0"), std::string::npos)
+      << msg;
 }
 
 TEST_F(ParamsFileEdit, TextWhereANumberBelongsIsNamed) {

@@ -12,9 +12,12 @@
 namespace flexid::datasets {
 namespace {
 
-const std::vector<std::string> kShipped = {
-    "ist-step-identification.csv", "ist-step-validation.csv", "ist-joint-square-kp600.csv",
-    "ist-joint-square-kp45.csv", "ist-prbs.csv", "ist-joint-prbs-kp45.csv"};
+const std::vector<std::string> kShipped = {"ist-step-identification.csv",
+                                           "ist-step-validation.csv",
+                                           "ist-joint-square-kp600.csv",
+                                           "ist-joint-square-kp45.csv",
+                                           "ist-prbs.csv",
+                                           "ist-joint-prbs-kp45.csv"};
 
 std::string shipped(const std::string& name) {
   return std::string(FLEXID_SOURCE_DIR) + "/datasets/" + name;
@@ -67,13 +70,15 @@ TEST_P(ShippedDataset, ReadsCleanlyAndRegeneratesFromItsSidecar) {
 INSTANTIATE_TEST_SUITE_P(Datasets, ShippedDataset, ::testing::ValuesIn(kShipped),
                          [](const auto& info) {
                            std::string n = info.param.substr(0, info.param.size() - 4);
-                           for (auto& c : n) if (c == '-') c = '_';
+                           for (auto& c : n)
+                             if (c == '-') c = '_';
                            return n;
                          });
 
 TEST(ShippedDatasets, StayUnderFiveMegabytesInTotal) {
   std::uintmax_t total = 0;
-  for (const auto& e : std::filesystem::directory_iterator(std::string(FLEXID_SOURCE_DIR) + "/datasets")) {
+  for (const auto& e :
+       std::filesystem::directory_iterator(std::string(FLEXID_SOURCE_DIR) + "/datasets")) {
     const auto ext = e.path().extension();
     if (ext == ".csv" || ext == ".yaml") total += e.file_size();
   }

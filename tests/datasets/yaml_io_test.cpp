@@ -45,8 +45,8 @@ TEST(YamlDocument, RoundTripsScalarsSequencesMatricesAndNestedMapsExactly) {
   EXPECT_TRUE(matrices_near(r.matrix("M"), m, 0.0));
   EXPECT_EQ(r.child("outer").number("x"), 2.0);
   EXPECT_EQ(r.child("outer").child("inner").number("y"), -1e-12);
-  EXPECT_EQ(r.keys(), (std::vector<std::string>{"ratio", "count", "label", "values", "names", "M",
-                                                "outer"}));
+  EXPECT_EQ(r.keys(),
+            (std::vector<std::string>{"ratio", "count", "label", "values", "names", "M", "outer"}));
 }
 
 TEST(YamlDocument, StartsWithTheStandardDirectiveNotOpenCvsAndWritesMatricesAsPlainRows) {
@@ -103,13 +103,15 @@ TEST(YamlDocument, TextWithQuotesBackslashesAndColonsRoundTripsAsValidYaml) {
 // Found by fuzz_documents: OpenCV's operator<< reads a leading bracket or brace of a text value
 // as structure ("]0.1.0" threw, "{x" opened a map).
 TEST(YamlDocument, TextStartingWithBracketsBracesOrColonsRoundTrips) {
-  const std::vector<std::string> texts = {"]0.1.0", "}", "{x", "[a, b]", ":b", "[:", "- item", "#no"};
+  const std::vector<std::string> texts = {"]0.1.0", "}",  "{x",     "[a, b]",
+                                          ":b",     "[:", "- item", "#no"};
   YamlWriter w;
   for (std::size_t i = 0; i < texts.size(); ++i) w.write("t" + std::to_string(i), texts[i]);
   w.write("list", texts);
   for (const DocumentFormat f : {DocumentFormat::kYaml, DocumentFormat::kJson}) {
     const YamlReader r = YamlReader::parse(w.str(f), "t.yaml");
-    for (std::size_t i = 0; i < texts.size(); ++i) EXPECT_EQ(r.text("t" + std::to_string(i)), texts[i]);
+    for (std::size_t i = 0; i < texts.size(); ++i)
+      EXPECT_EQ(r.text("t" + std::to_string(i)), texts[i]);
     EXPECT_EQ(r.texts("list"), texts);
   }
 }
@@ -121,7 +123,8 @@ TEST(YamlDocument, TextStartingWithBracketsBracesOrColonsRoundTrips) {
 TEST(YamlDocument, TextLongerThanOpenCvsLineBufferRoundTripsInYamlAndJson) {
   std::string long_text;
   for (int i = 0; long_text.size() < 20000; ++i) {
-    long_text += "line " + std::to_string(i) + ": \"quoted\", back\\slash, tab\t, it's \xc3\xa9t\xc3\xa9\n";
+    long_text +=
+        "line " + std::to_string(i) + ": \"quoted\", back\\slash, tab\t, it's \xc3\xa9t\xc3\xa9\n";
   }
   long_text += std::string(1, '\x01') + "\x7f end";
   YamlWriter w;
@@ -142,8 +145,8 @@ TEST(YamlDocument, TextLongerThanOpenCvsLineBufferRoundTripsInYamlAndJson) {
 }
 
 TEST(YamlDocument, ReadsFilesWrittenByCvFileStorageWithDirectiveAndPlainSequenceMatrices) {
-  const YamlReader r = YamlReader::parse(
-      "%YAML:1.0\n---\nK: [[1, 2], [3, 4]]\nv: [1, 2, 3]\nn: 5\n", "legacy.yaml");
+  const YamlReader r =
+      YamlReader::parse("%YAML:1.0\n---\nK: [[1, 2], [3, 4]]\nv: [1, 2, 3]\nn: 5\n", "legacy.yaml");
   Eigen::MatrixXd k(2, 2);
   k << 1, 2, 3, 4;
   EXPECT_TRUE(matrices_near(r.matrix("K"), k, 0.0));

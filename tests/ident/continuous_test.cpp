@@ -22,7 +22,8 @@ model::TransferFunction first_order(double b, double a, double ts) {
 
 TEST(ToContinuous, TustinOfFirstOrderMatchesClosedForm) {
   const double b = 0.2, a = 0.9, ts = 1e-3, k = 2.0 / ts;
-  const ContinuousModel c = to_continuous(first_order(b, a, ts), {.method = DiscretizationMethod::kTustin});
+  const ContinuousModel c =
+      to_continuous(first_order(b, a, ts), {.method = DiscretizationMethod::kTustin});
   // z = (k + s)/(k - s): G(s) = b (k - s) / ((1 + a) s + k (1 - a)).
   ASSERT_EQ(c.poles.size(), 1);
   EXPECT_NEAR(c.poles(0).real(), -k * (1 - a) / (1 + a), 1e-9 * k);
@@ -41,7 +42,8 @@ TEST(ToContinuous, ZohInverseOfFirstOrderMatchesClosedForm) {
   // ZOH of beta/(s - p): a = e^{pT}, b = beta (e^{pT} - 1)/p.
   const double ts = 1e-3, p = -50.0, beta = 3.0;
   const double a = std::exp(p * ts), b = beta * (a - 1.0) / p;
-  const ContinuousModel c = to_continuous(first_order(b, a, ts), {.method = DiscretizationMethod::kZoh});
+  const ContinuousModel c =
+      to_continuous(first_order(b, a, ts), {.method = DiscretizationMethod::kZoh});
   EXPECT_NEAR(c.poles(0).real(), p, 1e-9 * std::abs(p));
   EXPECT_EQ(c.zeros.size(), 0);
   EXPECT_NEAR(c.tf.evaluate(0.0).real(), -beta / p, 1e-9);
@@ -65,7 +67,8 @@ TEST(ToContinuous, PrewarpedTustinMatchesTheFrequencyResponseAtThePrewarpFrequen
 
 TEST(ToContinuous, ZohInverseRecoversNonMinimumPhaseZerosOfAFlexibleArmLikeSystem) {
   // G(s) = 50 (s - 40)(s + 300) / ((s + 2)(s^2 + 2 0.02 60 s + 3600)(s + 80)): one NMP zero.
-  const Eigen::VectorXd num = 50.0 * model::poly_mul(Eigen::Vector2d(1, -40), Eigen::Vector2d(1, 300));
+  const Eigen::VectorXd num =
+      50.0 * model::poly_mul(Eigen::Vector2d(1, -40), Eigen::Vector2d(1, 300));
   Eigen::VectorXd den = model::poly_mul(Eigen::Vector2d(1, 2), Eigen::Vector3d(1, 2.4, 3600));
   den = model::poly_mul(den, Eigen::Vector2d(1, 80));
   model::TransferFunction gc;

@@ -1,13 +1,13 @@
 #include "flexid/ident/grey_box.hpp"
-#include "flexid/ident/grey_box_zoh.hpp"
-#include "flexid/ident/grey_box_oe.hpp"
+
+#include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <random>
 
-#include <gtest/gtest.h>
-
+#include "flexid/ident/grey_box_oe.hpp"
+#include "flexid/ident/grey_box_zoh.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/lsim.hpp"
 #include "flexid/model/params.hpp"
@@ -68,8 +68,8 @@ Simulated simulate_ist_rig(int samples, std::uint64_t seed) {
 
 TEST(FitGreyBox, RecoversPolesAndZerosOfTheIstRigLinearModel) {
   const Simulated s = simulate_ist_rig(4000, 7);
-  const GreyBoxFit fit = fit_grey_box(s.q, s.qd, s.qdd, s.tau, 0.5e-3, s.tip_row,
-                                      {.coulomb_friction = false});
+  const GreyBoxFit fit =
+      fit_grey_box(s.q, s.qd, s.qdd, s.tau, 0.5e-3, s.tip_row, {.coulomb_friction = false});
   const Eigen::VectorXcd true_poles = s.truth.poles(), true_zeros = s.truth.zeros();
   EXPECT_LT(worst_relative_root_error(fit.continuous.poles(), true_poles, 1e-3), 0.02);
   EXPECT_LT(worst_relative_root_error(fit.continuous.zeros(), true_zeros, 1e-3), 0.02);
@@ -81,8 +81,8 @@ TEST(FitGreyBox, RecoversPolesAndZerosOfTheIstRigLinearModel) {
 
 TEST(FitGreyBox, DiscreteModelsAreExactZohDiscretizationsAndResampleExactly) {
   const Simulated s = simulate_ist_rig(3000, 8);
-  const GreyBoxFit fit = fit_grey_box(s.q, s.qd, s.qdd, s.tau, 0.5e-3, s.tip_row,
-                                      {.coulomb_friction = false});
+  const GreyBoxFit fit =
+      fit_grey_box(s.q, s.qd, s.qdd, s.tau, 0.5e-3, s.tip_row, {.coulomb_friction = false});
   const model::LinearModel exact_1ms = model::c2d(s.truth, 1e-3);
   EXPECT_TRUE(matrices_near(fit.discrete_1ms.a(), exact_1ms.a(), 1e-5, 1e-8));
   EXPECT_TRUE(matrices_near(fit.discrete_1ms.b(), exact_1ms.b(), 1e-5, 1e-10));
@@ -105,8 +105,8 @@ TEST(FitGreyBox, EstimatesCoulombFrictionFromItsSignRegressor) {
     const double sg = std::abs(s.qd(t, 0)) < 1e-3 ? 0.0 : (s.qd(t, 0) > 0 ? 1.0 : -1.0);
     s.qdd.row(t) -= (g * fc * sg).transpose();
   }
-  const GreyBoxFit fit = fit_grey_box(s.q, s.qd, s.qdd, s.tau, 0.5e-3, s.tip_row,
-                                      {.coulomb_friction = true});
+  const GreyBoxFit fit =
+      fit_grey_box(s.q, s.qd, s.qdd, s.tau, 0.5e-3, s.tip_row, {.coulomb_friction = true});
   EXPECT_NEAR(fit.model.coulomb_friction_n_m(), fc, 1e-6);
   EXPECT_TRUE(matrices_near(fit.model.input_part, g, 1e-6));
 }
@@ -188,8 +188,8 @@ TEST(ZohGreyBox, SampleBySampleRlsConvergesToTheBatchFit) {
   o.rls.initial_covariance = 1e12;
   ZohGreyBoxRls rls(o.rls);
   for (int k = 1; k + 1 < 4000; ++k) {
-    rls.update(zoh_grey_box_regressor(s.q.row(k).transpose(), s.q.row(k - 1).transpose(),
-                                      s.tau(k), s.tau(k - 1), 0.5e-3, o),
+    rls.update(zoh_grey_box_regressor(s.q.row(k).transpose(), s.q.row(k - 1).transpose(), s.tau(k),
+                                      s.tau(k - 1), 0.5e-3, o),
                zoh_grey_box_output(s.q.row(k + 1).transpose(), s.q.row(k).transpose()));
   }
   const ZohConversion c = to_grey_box(ZohArx::from_parameters(rls.parameters(), 0.5e-3));
@@ -420,9 +420,9 @@ TEST(GreyBoxOe, RejectsBadInput) {
   Eigen::MatrixXd rank2 = d.rows;
   rank2.col(2) = rank2.col(1);
   EXPECT_THROW(fit_grey_box_oe(g, d.y, rank2, d.tau, 0.5e-3, d.tip_row), std::invalid_argument);
-  EXPECT_THROW(fit_grey_box_oe(g, d.y, d.rows, Eigen::VectorXd::Constant(100, 0.1), 0.5e-3,
-                               d.tip_row),
-               std::invalid_argument);
+  EXPECT_THROW(
+      fit_grey_box_oe(g, d.y, d.rows, Eigen::VectorXd::Constant(100, 0.1), 0.5e-3, d.tip_row),
+      std::invalid_argument);
   GreyBoxOeOptions one_noise;
   one_noise.noise_std = {1.0};
   EXPECT_THROW(fit_grey_box_oe(g, d.y, d.rows, d.tau, 0.5e-3, d.tip_row, one_noise),
@@ -432,8 +432,7 @@ TEST(GreyBoxOe, RejectsBadInput) {
   EXPECT_THROW(fit_grey_box_oe(g, bad, d.rows, d.tau, 0.5e-3, d.tip_row), std::invalid_argument);
   GreyBoxOeOptions o;
   o.structure = GreyBoxOeStructure::kUniformBeam;  // no nominal shapes
-  EXPECT_THROW(fit_grey_box_oe(g, d.y, d.rows, d.tau, 0.5e-3, d.tip_row, o),
-               std::invalid_argument);
+  EXPECT_THROW(fit_grey_box_oe(g, d.y, d.rows, d.tau, 0.5e-3, d.tip_row, o), std::invalid_argument);
 }
 
 }  // namespace

@@ -1,11 +1,10 @@
 #pragma once
 // Shared data generators for the ident tests: deterministic noise and simulated polynomial
 // systems (y = B/A u + C/A e).
+#include <Eigen/Dense>
 #include <cmath>
 #include <cstdint>
 #include <random>
-
-#include <Eigen/Dense>
 
 #include "flexid/ident/polynomial_model.hpp"
 #include "flexid/model/polynomial.hpp"

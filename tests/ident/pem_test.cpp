@@ -79,7 +79,7 @@ TEST(FitArx, WellExcitedDataIsSolvedByTheNormalEquationsAtTheLeastSquaresOptimum
       phi.jacobiSvd(Eigen::ComputeThinU | Eigen::ComputeThinV).solve(y.tail(n - t0));
   const Eigen::VectorXd est = fit.model.parameters();  // [a1 a2 b1 b2]
   EXPECT_TRUE(flexid::test::matrices_near(est, ls, 0.0, 1e-10)) << est.transpose() << "\n"
-                                                                  << ls.transpose();
+                                                                << ls.transpose();
 }
 
 TEST(FitArx, PoorlyExcitedDataFallsBackToTheQrAndSaysSo) {
@@ -92,7 +92,8 @@ TEST(FitArx, PoorlyExcitedDataFallsBackToTheQrAndSaysSo) {
   const ArxFit fit = fit_arx(u, y, 1e-3, {.na = 2, .nb = 4, .nk = 1});
   EXPECT_NE(fit.report.method.find("QR"), std::string::npos) << fit.report.method;
   bool warned = false;
-  for (const auto& w : fit.report.warnings) warned = warned || w.find("poor excitation") != std::string::npos;
+  for (const auto& w : fit.report.warnings)
+    warned = warned || w.find("poor excitation") != std::string::npos;
   EXPECT_TRUE(warned) << fit.report.full_report();
   EXPECT_TRUE(fit.model.parameters().allFinite());
 }
@@ -184,9 +185,7 @@ Eigen::VectorXd two_rate_prbs(int n, std::uint64_t seed) {
   return random_binary(n, 0.015, seed, 200) + random_binary(n, 0.005, seed + 1, 10);
 }
 
-double dc_gain(const PolynomialModel& m) {
-  return input_transfer_function(m).evaluate(1.0).real();
-}
+double dc_gain(const PolynomialModel& m) { return input_transfer_function(m).evaluate(1.0).real(); }
 
 TEST(FitArx, NoiseFreeFastSampledSixthOrderSystemIsRecoveredExactly) {
   const PolynomialModel truth = fast_sampled_loop();

@@ -2,19 +2,19 @@
 // parameters from their own simulated data (noise-free and noisy), confidence-interval coverage,
 // the unidentifiable mass/torque scaling, the finite-difference Jacobian, start values from
 // identified modes, bad input, and the IST datasets.
+#include "flexid/ident/refine.hpp"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <string>
 #include <vector>
 
-#include <unistd.h>
-
-#include <gtest/gtest.h>
-
 #include "flexid/datasets/experiment.hpp"
 #include "flexid/datasets/log_io.hpp"
-#include "flexid/ident/refine.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid_test/finite_difference.hpp"
 #include "ident_test_support.hpp"
@@ -115,8 +115,7 @@ TEST(Refine, NoisyEstimatesLieInsideTheir99PercentIntervalsOverSeveralSeeds) {
   start.joint_viscous_friction_n_m_s_per_rad = truth.joint_viscous_friction_n_m_s_per_rad;
   start.joint_coulomb_friction_n_m = truth.joint_coulomb_friction_n_m;
   for (std::uint64_t seed : {11u, 12u, 13u}) {
-    const Dataset d =
-        measured(torque_log(excitation(1500, seed)), truth, cal, 2e-4, 1e-3, seed);
+    const Dataset d = measured(torque_log(excitation(1500, seed)), truth, cal, 2e-4, 1e-3, seed);
     RefineOptions o;
     o.free = {"EI", "rhoA", "hub_inertia", "zeta1", "gauge1_gain", "gauge1_offset"};
     const RefineResult r = refine(start, {make_refine_log(d)}, o);
@@ -133,7 +132,6 @@ TEST(Refine, NoisyEstimatesLieInsideTheir99PercentIntervalsOverSeveralSeeds) {
     EXPECT_NEAR(r.residual_variance, 1.0, 0.1);
   }
 }
-
 
 TEST(Refine, ConfidenceIntervalsCoverTheTruthAtAboutTheStatedRate) {
   // A small Monte Carlo: 16 noise realizations, 2 parameters, 95 % intervals. Coverage of 32
@@ -155,7 +153,6 @@ TEST(Refine, ConfidenceIntervalsCoverTheTruthAtAboutTheStatedRate) {
       const double t = value_of(truth, cal, p.name);
       covered += lo <= t && t <= hi;
       ++total;
-
     }
   }
   EXPECT_GE(covered, 27) << covered << " of " << total;
@@ -202,8 +199,9 @@ TEST(RefineJacobian, CentralDifferencesAgreeAcrossStepHalvesAndWithAnIndependent
   const auto truth = model::preset("ist-rig");
   const Dataset d = measured(torque_log(excitation(500, 2)), truth, {}, 0.0, 0.0, 1);
   RefineOptions o;
-  o.free = {"EI", "rhoA", "hub_inertia", "zeta1", "viscous_friction", "coulomb_friction",
-            "gauge2_gain", "gauge2_offset"};
+  o.free = {
+      "EI",          "rhoA",         "hub_inertia", "zeta1", "viscous_friction", "coulomb_friction",
+      "gauge2_gain", "gauge2_offset"};
   const RefineProblem problem(perturbed(truth), {make_refine_log(d)}, o);
   const Eigen::VectorXd z = Eigen::VectorXd::Constant(problem.parameters(), 0.01);
   const Eigen::MatrixXd j = problem.jacobian(z, o.difference_step);
@@ -234,7 +232,8 @@ TEST(RefineStart, ModalEstimateReadsFrequenciesDampingAndRigidInertiaOffTheModel
   EXPECT_NEAR(e.frequencies_rad_s[0], w(0), 1e-3 * w(0));
   EXPECT_NEAR(e.rigid_inertia_kg_m2, p.rigid_inertia_kg_m2(), 1e-9 * p.rigid_inertia_kg_m2());
   // The same from a discrete (ZOH, 1 kHz) model.
-  const auto td = model::c2d(link.state_space({model::OutputChannel::kHub}), 1e-3).transfer_function();
+  const auto td =
+      model::c2d(link.state_space({model::OutputChannel::kHub}), 1e-3).transfer_function();
   const ModalEstimate ed = modal_estimate(td);
   EXPECT_NEAR(ed.rigid_inertia_kg_m2, p.rigid_inertia_kg_m2(), 1e-4 * p.rigid_inertia_kg_m2());
 }
@@ -320,12 +319,16 @@ struct IstLogs {
   RefineLog validation, joint_loop;
 };
 
-RefineLog load(const fs::path& path) { return make_refine_log(datasets::read_log(path.string()), path.filename().string()); }
+RefineLog load(const fs::path& path) {
+  return make_refine_log(datasets::read_log(path.string()), path.filename().string());
+}
 
 IstLogs simulated_ist_logs() {
-  const fs::path dir = fs::temp_directory_path() / ("flexid_refine_test_" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("flexid_refine_test_" + std::to_string(::getpid()));
   fs::create_directories(dir);
-  auto run = [&](const std::string& name, const std::string& input, double duration, std::uint64_t seed) {
+  auto run = [&](const std::string& name, const std::string& input, double duration,
+                 std::uint64_t seed) {
     datasets::ExperimentOptions e;
     e.input = input;
     e.duration_s = duration;
@@ -338,7 +341,8 @@ IstLogs simulated_ist_logs() {
   };
   IstLogs l;
   l.estimation.push_back(run("step.csv", "step:amplitude=-0.05,start=0.1", 1.4, 11));
-  l.estimation.push_back(run("multisine.csv", "multisine:amplitude=0.02,f0=0.5,f1=40,count=20", 3.0, 12));
+  l.estimation.push_back(
+      run("multisine.csv", "multisine:amplitude=0.02,f0=0.5,f1=40,count=20", 3.0, 12));
   l.validation = run("step-validation.csv", "step:amplitude=-0.0575,start=0.1", 1.4, 13);
   l.joint_loop = run("square.csv", "joint-square:amplitude=0.02,period=64,kp=45,kv=1", 3.0, 14);
   fs::remove_all(dir);
@@ -365,12 +369,13 @@ RefineResult refine_ist(const std::vector<RefineLog>& estimation) {
 // docs/refine.md): the encoder's count times kv / Ts dithers the loop's torque by about 0.8 N m,
 // so the settled hub wanders by counts in a way no deterministic simulation repeats sample by
 // sample, even with the exact quantizer; min_fit says what the check demands.
-void expect_reproduces(const RefineResult& r, const RefineLog& validation, double min_encoder = 95.0,
-                       double min_gauge1 = 95.0) {
+void expect_reproduces(const RefineResult& r, const RefineLog& validation,
+                       double min_encoder = 95.0, double min_gauge1 = 95.0) {
   SCOPED_TRACE(validation.name);
   RefineCalibration cal{r.torque_gain, r.gauge_gain, r.gauge_offset_per_m};
   RefineLog v = validation;
-  v.exact_encoder = validation.loop != RefineLoop::kTorque && v.data.metadata.count("controller.type") &&
+  v.exact_encoder = validation.loop != RefineLoop::kTorque &&
+                    v.data.metadata.count("controller.type") &&
                     v.data.metadata.at("controller.type") == "joint-pd";
   const Eigen::MatrixXd y = simulate_log(r.params, cal, v);
   const auto& data = validation.data;
@@ -403,7 +408,8 @@ TEST(RefineIst, ShippedDatasetsReproduceTheirValidationLog) {
     logs.validation = load("datasets/ist-step-validation.csv");
     have_validation = true;
   }
-  if (!have_validation || logs.estimation.empty()) GTEST_SKIP() << "shipped IST logs not present yet";
+  if (!have_validation || logs.estimation.empty())
+    GTEST_SKIP() << "shipped IST logs not present yet";
   const RefineResult r = refine_ist(logs.estimation);
   expect_reproduces(r, logs.validation);
   // The usable joint-loop log: its PD loop simulated around the refined arm.

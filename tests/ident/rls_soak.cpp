@@ -7,8 +7,8 @@ namespace flexid::ident {
 namespace {
 
 TEST(RlsSoak, CovarianceStaysPositiveDefiniteOverOneHundredMillionUpdates) {
-  Rls<7, 3> rls({.forgetting_factor = 0.999, .initial_covariance = 1e3,
-                 .max_covariance_trace = 1e6});
+  Rls<7, 3> rls(
+      {.forgetting_factor = 0.999, .initial_covariance = 1e3, .max_covariance_trace = 1e6});
   Eigen::Matrix<double, 7, 1> phi;
   Eigen::Vector3d y;
   for (long t = 0; t < 100'000'000L; ++t) {

@@ -1,11 +1,11 @@
 #include "flexid/ident/rls.hpp"
 
+#include <gtest/gtest.h>
+
 #include <atomic>
 #include <cstdlib>
 #include <new>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "flexid_test/matrix_compare.hpp"
 #include "ident_test_support.hpp"
@@ -74,8 +74,8 @@ TEST(Rls, CovarianceStaysSymmetricPositiveDefiniteOverAMillionIllConditionedUpda
   // Forgetting with a regressor that excites one direction 1e6 times more than another and
   // long stretches with no excitation at all: the covariance form of seed eq. (B.22) loses
   // definiteness here; the UD form cannot.
-  Rls<7, 3> rls({.forgetting_factor = 0.995, .initial_covariance = 1e3,
-                 .max_covariance_trace = 1e6});
+  Rls<7, 3> rls(
+      {.forgetting_factor = 0.995, .initial_covariance = 1e3, .max_covariance_trace = 1e6});
   Eigen::Matrix<double, 7, 1> phi;
   Eigen::Vector3d y;
   for (int t = 0; t < 1'000'000; ++t) {
@@ -97,8 +97,7 @@ TEST(Rls, CovarianceStaysSymmetricPositiveDefiniteOverAMillionIllConditionedUpda
 }
 
 TEST(Rls, BoundedTraceStopsWindUpWithoutExcitation) {
-  Rls<3, 1> rls({.forgetting_factor = 0.9, .initial_covariance = 1.0,
-                 .max_covariance_trace = 1e3});
+  Rls<3, 1> rls({.forgetting_factor = 0.9, .initial_covariance = 1.0, .max_covariance_trace = 1e3});
   const Eigen::Vector3d zero = Eigen::Vector3d::Zero();
   Eigen::Matrix<double, 1, 1> y(0.0);
   for (int t = 0; t < 10000; ++t) rls.update(zero, y);
@@ -115,8 +114,8 @@ TEST(Rls, ForgettingFollowsTheExactTraceOfANaiveCovarianceRecursion) {
   // with P as a full matrix and its exact trace must make the same forgetting decisions and
   // reach the same estimate, on data that push trace(P) across the bound again and again
   // (excitation switched on and off).
-  const RlsOptions o{.forgetting_factor = 0.98, .initial_covariance = 10.0,
-                     .max_covariance_trace = 200.0};
+  const RlsOptions o{
+      .forgetting_factor = 0.98, .initial_covariance = 10.0, .max_covariance_trace = 200.0};
   Rls<3, 1> rls(o);
   Eigen::Matrix3d p = 10.0 * Eigen::Matrix3d::Identity();
   Eigen::Vector3d theta = Eigen::Vector3d::Zero();

@@ -1,10 +1,9 @@
 #pragma once
 // The energy test both integrators share: without damping, friction or torque the simulated
 // arm conserves E = T + V (seed eq. 2.3 with the quadratic terms, docs/simulator.md).
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-
-#include <Eigen/Dense>
 
 #include "flexid/model/params.hpp"
 #include "flexid/model/simulator.hpp"

@@ -1,8 +1,8 @@
 #include "flexid/model/flexible_link.hpp"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "flexid_test/matrix_compare.hpp"
 
@@ -87,11 +87,11 @@ TEST(FlexibleLink, IstInSeedCoordinatesMatchesSeedEq423) {
   const PhysicalParams p = preset("ist");
   const LinearModel g = to_seed_coordinates(FlexibleLinkModel(p, 1).state_space(), p.beam_length_m);
   Eigen::MatrixXd a(6, 6);
-  a << 0, 0, 0, 0, 16040.41, 9038.62,  //
-      0, 0, 0, 0, 1143.68, 2422.93,    //
-      0, 0, 0, 0, -81331.5, -57923.19, //
-      1, 0, 0, 0, 0, 0,                //
-      0, 1, 0, 0, 0, 0,                //
+  a << 0, 0, 0, 0, 16040.41, 9038.62,   //
+      0, 0, 0, 0, 1143.68, 2422.93,     //
+      0, 0, 0, 0, -81331.5, -57923.19,  //
+      1, 0, 0, 0, 0, 0,                 //
+      0, 1, 0, 0, 0, 0,                 //
       0, 0, 1, 0, 0, 0;
   Eigen::VectorXd b(6);
   b << 607.9, -296.4, -364.7, 0, 0, 0;

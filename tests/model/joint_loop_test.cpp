@@ -1,14 +1,14 @@
 // The one joint PD loop (model/joint_loop.hpp) against closed forms: the filtered difference of
 // a ramp, the plain difference at 0 Hz, the time-constant form of the same filter, the torque
 // law of seed eq. (3.22).
+#include "flexid/model/joint_loop.hpp"
+
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
 #include <string>
-
-#include <gtest/gtest.h>
-
-#include "flexid/model/joint_loop.hpp"
 
 namespace flexid::model {
 namespace {
@@ -62,7 +62,8 @@ TEST(JointPdLoop, TheTimeConstantFormIsTheSameFilter) {
     EXPECT_NEAR(velocity_filter_time_constant_s(hz, ts), tau, 1e-12 * std::max(1.0, tau));
   }
   // The rig's 2 ms at 1 kHz: a = 2/3, f = ln(1.5) / (2 pi 1e-3) = 64.53 Hz.
-  EXPECT_NEAR(velocity_filter_hz_for_time_constant(2e-3, 1e-3), std::log(1.5) / (2e-3 * std::numbers::pi), 1e-9);
+  EXPECT_NEAR(velocity_filter_hz_for_time_constant(2e-3, 1e-3),
+              std::log(1.5) / (2e-3 * std::numbers::pi), 1e-9);
   EXPECT_EQ(velocity_filter_hz_for_time_constant(0.0, ts), 0.0);
   EXPECT_EQ(velocity_filter_time_constant_s(0.0, ts), 0.0);
 }

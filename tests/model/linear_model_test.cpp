@@ -1,8 +1,8 @@
 #include "flexid/model/linear_model.hpp"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "flexid/model/lsim.hpp"
 #include "flexid/model/polynomial.hpp"
@@ -132,9 +132,9 @@ TEST(TransferFunction, RealizationRoundTripsPolesZerosAndGain) {
   // 3 (s - 2)(s + 3) / ((s + 1)(s + 4)(s + 5))
   tf.num = 3.0 * poly_mul((Eigen::VectorXd(2) << 1, -2).finished(),
                           (Eigen::VectorXd(2) << 1, 3).finished());
-  tf.den = poly_mul(poly_mul((Eigen::VectorXd(2) << 1, 1).finished(),
-                             (Eigen::VectorXd(2) << 1, 4).finished()),
-                    (Eigen::VectorXd(2) << 1, 5).finished());
+  tf.den = poly_mul(
+      poly_mul((Eigen::VectorXd(2) << 1, 1).finished(), (Eigen::VectorXd(2) << 1, 4).finished()),
+      (Eigen::VectorXd(2) << 1, 5).finished());
   const LinearModel m = LinearModel::from_transfer_function(tf);
   Eigen::VectorXcd zeros(2), poles(3);
   zeros << 2.0, -3.0;

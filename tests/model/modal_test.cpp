@@ -29,12 +29,12 @@ double pinned_hub_determinant(double beta, const PhysicalParams& p) {
   const double ch = 1.0, sh = std::tanh(x), cs = std::cos(x) / std::cosh(x),
                sn = std::sin(x) / std::cosh(x);
   Eigen::Matrix<double, 5, 5> m;
-  m << 1, 0, 1, 0, -r,                                            // U(0) = r T
-      0, beta, 0, beta, -1,                                       // U'(0) = T
-      ch, sh, -cs, -sn, 0,                                        // U''(L) / b^2
-      sh, ch, sn, -cs, 0,                                         // U'''(L) / b^3
-      -ei * beta * beta, r * ei * std::pow(beta, 3), ei * beta * beta,
-      -r * ei * std::pow(beta, 3), -w2 * p.hub_inertia_kg_m2;     // hub
+  m << 1, 0, 1, 0, -r,       // U(0) = r T
+      0, beta, 0, beta, -1,  // U'(0) = T
+      ch, sh, -cs, -sn, 0,   // U''(L) / b^2
+      sh, ch, sn, -cs, 0,    // U'''(L) / b^3
+      -ei * beta * beta, r * ei * std::pow(beta, 3), ei * beta * beta, -r * ei * std::pow(beta, 3),
+      -w2 * p.hub_inertia_kg_m2;  // hub
   // Equilibrate the rows so the sign changes are those of the determinant, not of scale.
   for (int i = 0; i < 5; ++i) m.row(i) /= m.row(i).norm();
   return m.determinant();
@@ -106,7 +106,8 @@ TEST(FlexibleLinkModes, ModalRealizationWithEveryModeHasTheNodalFrequencyRespons
     EXPECT_EQ(modal.model.states(), nodal.states());
     EXPECT_EQ(modal.dropped_frequencies_rad_s.size(), 0);
     for (double w : {0.5, 20.0, 48.0, 150.0, 400.0, 2000.0}) {
-      const Eigen::MatrixXcd g1 = nodal.frequency_response(w), g2 = modal.model.frequency_response(w);
+      const Eigen::MatrixXcd g1 = nodal.frequency_response(w),
+                             g2 = modal.model.frequency_response(w);
       for (int o = 0; o < 5; ++o) {
         EXPECT_LT(std::abs(g1(o, 0) - g2(o, 0)), 1e-8 * std::abs(g1(o, 0)))
             << "N=" << n << " output " << o << " w=" << w;
@@ -127,8 +128,8 @@ TEST(FlexibleLinkModes, TruncationErrorIsTheDroppedModesAndStaysWithinItsReporte
     EXPECT_NEAR(t.kept_frequencies_rad_s(k - 1), link.natural_frequencies_rad_s()(k - 1), 1e-9);
     double worst = 0.0;
     for (double w = 0.1; w < 1e5; w *= 1.02) {
-      worst = std::max(worst, std::abs(full.frequency_response(w)(0, 0) -
-                                       t.model.frequency_response(w)(0, 0)));
+      worst = std::max(
+          worst, std::abs(full.frequency_response(w)(0, 0) - t.model.frequency_response(w)(0, 0)));
     }
     EXPECT_LE(worst, t.hinf_error_bound(0) * (1 + 1e-6)) << k << " modes";
     EXPECT_GE(worst, 0.5 * std::abs(t.static_error(0))) << k << " modes";

@@ -1,8 +1,8 @@
 #include "flexid/model/params.hpp"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 namespace flexid::model {
 namespace {
@@ -23,8 +23,9 @@ TEST(PhysicalParams, IstPresetIsTable21WithDerivedBeamProperties) {
   EXPECT_NEAR(p.mass_per_length_kg_m(), 7850 * 0.001 * 0.02, 1e-15);
   EXPECT_NEAR(p.flexural_rigidity_n_m2(), 209e9 * 0.02 * 1e-9 / 12, 1e-12);
   // Clamped-free first frequency 1.8751^2 sqrt(EI / (rho A L^4)) = Table 2.1's 20.95 rad/s.
-  const double w1 = 1.87510407 * 1.87510407 *
-                    std::sqrt(p.flexural_rigidity_n_m2() / (p.mass_per_length_kg_m() * std::pow(0.5, 4)));
+  const double w1 =
+      1.87510407 * 1.87510407 *
+      std::sqrt(p.flexural_rigidity_n_m2() / (p.mass_per_length_kg_m() * std::pow(0.5, 4)));
   EXPECT_NEAR(w1, 20.95, 0.01);
 }
 

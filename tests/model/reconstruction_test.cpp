@@ -1,8 +1,8 @@
 #include "flexid/model/reconstruction.hpp"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "flexid/model/simulator.hpp"
 #include "flexid_test/matrix_compare.hpp"
@@ -155,8 +155,10 @@ TEST(Reconstruction, RecoversSimulatedTrajectoryAndDerivativesFromSensors) {
   sigma(0) = sensors.encoder_resolution_rad() / std::sqrt(12.0);
   sigma(1) = std::sqrt(rec.elastic_covariance()(0, 0));
   sigma(2) = std::sqrt(rec.elastic_covariance()(1, 1));
-  const double g1 = savitzky_golay_weights(sg.half_window, sg.polynomial_order, 1, sg.half_window).norm() / 1e-3;
-  const double g2 = savitzky_golay_weights(sg.half_window, sg.polynomial_order, 2, sg.half_window).norm() / 1e-6;
+  const double g1 =
+      savitzky_golay_weights(sg.half_window, sg.polynomial_order, 1, sg.half_window).norm() / 1e-3;
+  const double g2 =
+      savitzky_golay_weights(sg.half_window, sg.polynomial_order, 2, sg.half_window).norm() / 1e-6;
   for (int c = 0; c < 3; ++c) {
     // Filter bias on the noiseless signal is small...
     EXPECT_LT(rms(mid(clean.first, c) - mid(qd_true, c)), 0.02 * rms(mid(qd_true, c))) << c;
@@ -164,7 +166,8 @@ TEST(Reconstruction, RecoversSimulatedTrajectoryAndDerivativesFromSensors) {
     // ...and the rest is the sensor noise propagated through the filter weights.
     // (The encoder reads the last edge passed: its error is uniform on [0, res), rms res/sqrt 3
     // including the half-count bias, which the derivatives do not see.)
-    const double value_sigma = c == 0 ? sensors.encoder_resolution_rad() / std::sqrt(3.0) : sigma(c);
+    const double value_sigma =
+        c == 0 ? sensors.encoder_resolution_rad() / std::sqrt(3.0) : sigma(c);
     EXPECT_LT(rms(mid(tr.q, c) - mid(q_true, c)), 1.2 * value_sigma) << c;
     EXPECT_LT(rms(mid(tr.qdot, c) - mid(clean.first, c)), 1.5 * sigma(c) * g1) << c;
     EXPECT_LT(rms(mid(tr.qddot, c) - mid(clean.second, c)), 1.5 * sigma(c) * g2) << c;

@@ -1,8 +1,8 @@
 #include "flexid/model/sensors.hpp"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 namespace flexid::model {
 namespace {
@@ -77,7 +77,8 @@ TEST(Sensors, SameSeedGivesSameReadingsAndOtherSeedsDiffer) {
   q << 0.1, 0.01, 0.03;
   bool any_diff = false;
   for (int i = 0; i < 100; ++i) {
-    const SensorReading ra = a.read(q, i * 1e-3), rb = b.read(q, i * 1e-3), rc = c.read(q, i * 1e-3);
+    const SensorReading ra = a.read(q, i * 1e-3), rb = b.read(q, i * 1e-3),
+                        rc = c.read(q, i * 1e-3);
     EXPECT_EQ(ra.gauges, rb.gauges);
     any_diff = any_diff || ra.gauges != rc.gauges;
   }

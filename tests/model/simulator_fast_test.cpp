@@ -10,9 +10,9 @@
 #include <functional>
 #include <vector>
 
+#include "energy_drift.hpp"
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/simulator.hpp"
-#include "energy_drift.hpp"
 
 // Allocation counter: malloc (which operator new and Eigen's aligned_malloc call) is interposed
 // in this test binary and forwards to glibc; it counts only while g_count_allocations is set.

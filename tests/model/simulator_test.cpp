@@ -1,14 +1,14 @@
 #include "flexid/model/simulator.hpp"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <vector>
 
-#include <gtest/gtest.h>
-
+#include "energy_drift.hpp"
 #include "flexid/model/linear_model.hpp"
 #include "flexid_test/finite_difference.hpp"
 #include "flexid_test/matrix_compare.hpp"
-#include "energy_drift.hpp"
 
 namespace flexid::model {
 namespace {
@@ -126,7 +126,8 @@ TEST(Simulator, PureViscousJointSatisfiesMomentumBalanceExactly) {
   Simulator sim(p, o);
   const MatrixXd& m = sim.link().mass();
   const int ne = sim.link().dofs() - 1;
-  MatrixXd g = sim.link().elastic_mass() - sim.link().geometric_stiffness_per_rate2().bottomRightCorner(ne, ne);
+  MatrixXd g = sim.link().elastic_mass() -
+               sim.link().geometric_stiffness_per_rate2().bottomRightCorner(ne, ne);
   const double tau = 0.05;
   for (int k = 0; k < 2000; ++k) {
     sim.step(tau);

@@ -1,18 +1,18 @@
 // Against the emulator on loopback (127.0.0.1 only), served from a thread of this process.
 #include "flexid/rig/emulator.hpp"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <thread>
 #include <vector>
 
-#include <gtest/gtest.h>
-
+#include "../../rig/src/udp_socket.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/rig/sim_backend.hpp"
 #include "flexid/rig/udp_backend.hpp"
-#include "../../rig/src/udp_socket.hpp"
 #include "rig_test_support.hpp"
 
 namespace flexid::rig::test {
@@ -78,7 +78,8 @@ TEST(Emulator, OpenLoopRunOverUdpLogsEverySampleAndMatchesTheInProcessSim) {
     const Eigen::VectorXd seq = d.column("ctrl_sequence_counts");
     const double span = seq(seq.size() - 1) - seq(0) + 1;
     std::uint64_t gaps = 0;
-    for (int k = 1; k < seq.size(); ++k) gaps += static_cast<std::uint64_t>(seq(k) - seq(k - 1) - 1);
+    for (int k = 1; k < seq.size(); ++k)
+      gaps += static_cast<std::uint64_t>(seq(k) - seq(k - 1) - 1);
     EXPECT_EQ(static_cast<double>(d.samples() + gaps), span);
     EXPECT_LE(gaps, sc.lost + sc.superseded);
     const Eigen::VectorXd tip_u = d.column(col::kTip);
@@ -96,7 +97,8 @@ TEST(Emulator, OpenLoopRunOverUdpLogsEverySampleAndMatchesTheInProcessSim) {
               std::to_string(worst) + " m; ";
   }
   ADD_FAILURE() << "no run in three ran clean and matched the in-process sim within 5 % of the "
-                   "peak tip " << peak << " m with < 3 % samples skipped: " << misses;
+                   "peak tip "
+                << peak << " m with < 3 % samples skipped: " << misses;
 }
 
 TEST(Emulator, TurnsTorqueOffWhenCommandsStop) {

@@ -1,13 +1,12 @@
 #include "flexid/rig/key_file.hpp"
 
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 #include <functional>
-
-#include <gtest/gtest.h>
 
 #include "rig_test_support.hpp"
 
@@ -38,17 +37,26 @@ TEST(KeyFile, MalformedTextNamesTheLineAndColumnAndWhatWasExpected) {
   const std::string hex63(63, 'a');
   EXPECT_EQ(message_of([&] { parse_key_text("# x\nflexid-rig-key " + hex63 + "\n", "k.key"); }),
             "k.key:2:79: expected 64 hex digits, found 63");
-  EXPECT_EQ(message_of([&] { parse_key_text("flexid-rig-key " + std::string(31, 'a') + "g" +
-                                                std::string(32, 'a'), "k.key"); }),
+  EXPECT_EQ(message_of([&] {
+              parse_key_text("flexid-rig-key " + std::string(31, 'a') + "g" + std::string(32, 'a'),
+                             "k.key");
+            }),
             "k.key:1:47: expected a hex digit (0-9, a-f)");
-  EXPECT_NE(message_of([] { parse_key_text("ssh-rsa AAAA", "k.key"); }).find("k.key:1:1: expected 'flexid-rig-key"),
+  EXPECT_NE(message_of([] {
+              parse_key_text("ssh-rsa AAAA", "k.key");
+            }).find("k.key:1:1: expected 'flexid-rig-key"),
             std::string::npos);
-  EXPECT_NE(message_of([] { parse_key_text("# only comments\n", "k.key"); }).find("no 'flexid-rig-key"),
-            std::string::npos);
+  EXPECT_NE(
+      message_of([] { parse_key_text("# only comments\n", "k.key"); }).find("no 'flexid-rig-key"),
+      std::string::npos);
   const std::string line = "flexid-rig-key " + std::string(64, 'b') + "\n";
-  EXPECT_NE(message_of([&] { parse_key_text(line + line, "k.key"); }).find("k.key:2:1: a second key line"),
+  EXPECT_NE(message_of([&] {
+              parse_key_text(line + line, "k.key");
+            }).find("k.key:2:1: a second key line"),
             std::string::npos);
-  EXPECT_NE(message_of([] { parse_key_text("flexid-rig-key " + std::string(64, '0'), "k"); }).find("all zeros"),
+  EXPECT_NE(message_of([] {
+              parse_key_text("flexid-rig-key " + std::string(64, '0'), "k");
+            }).find("all zeros"),
             std::string::npos);
 }
 
@@ -76,10 +84,12 @@ TEST(KeyFile, AKeyReadableByOthersOrNotARegularFileIsRefusedWithTheFix) {
   ::chmod(path.c_str(), 0640);
   EXPECT_THROW(load_key_file(path), std::runtime_error);
   EXPECT_NE(message_of([&] { load_key_file(dir); }).find("not a regular file"), std::string::npos);
-  EXPECT_NE(message_of([&] { load_key_file(dir + "/missing.key"); }).find("cannot open"), std::string::npos);
+  EXPECT_NE(message_of([&] { load_key_file(dir + "/missing.key"); }).find("cannot open"),
+            std::string::npos);
   std::ofstream(dir + "/big.key") << std::string(5000, '#');
   ::chmod((dir + "/big.key").c_str(), 0600);
-  EXPECT_NE(message_of([&] { load_key_file(dir + "/big.key"); }).find("at most 4096 bytes"), std::string::npos);
+  EXPECT_NE(message_of([&] { load_key_file(dir + "/big.key"); }).find("at most 4096 bytes"),
+            std::string::npos);
 }
 
 }  // namespace

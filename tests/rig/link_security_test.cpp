@@ -4,6 +4,7 @@
 // complete. Spoofing another socket's source address needs a raw socket (root): those cases are
 // skipped with a message elsewhere.
 #include <arpa/inet.h>
+#include <gtest/gtest.h>
 #include <netinet/ip.h>
 #include <netinet/udp.h>
 #include <sys/socket.h>
@@ -17,14 +18,12 @@
 #include <sstream>
 #include <thread>
 
-#include <gtest/gtest.h>
-
+#include "../../rig/src/udp_socket.hpp"
 #include "flexid/datasets/event_log.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/rig/emulator.hpp"
 #include "flexid/rig/sim_backend.hpp"
 #include "flexid/rig/udp_backend.hpp"
-#include "../../rig/src/udp_socket.hpp"
 #include "rig_test_support.hpp"
 
 namespace flexid::rig {
@@ -168,7 +167,8 @@ TEST(LinkSecurity, ForgedCommandsFromTheHostsOwnAddressNeverMoveTheArm) {
     // v1 with a valid CRC, v2 with a random tag, v2 under a wrong key: one of each per ms.
     spoof.send(host_port, emu_port, {b.data(), protocol::encode(c, b)});
     std::size_t n = protocol::encode(c, protocol::MacKey(test::test_key()), b);
-    for (std::size_t i = n - protocol::kTagSize; i < n; ++i) b[i] = static_cast<std::uint8_t>(rng());
+    for (std::size_t i = n - protocol::kTagSize; i < n; ++i)
+      b[i] = static_cast<std::uint8_t>(rng());
     spoof.send(host_port, emu_port, {b.data(), n});
     protocol::Key wrong = test::test_key();
     wrong[0] ^= 1;
@@ -319,7 +319,8 @@ TEST(LinkSecurity, AReplayedHelloCannotKeepTheRealHostOut) {
   replayer.bind("127.0.0.1", 0);
   const sockaddr_in target = detail::resolve_ipv4("127.0.0.1", emu.port());
   std::array<std::uint8_t, protocol::kHelloSize> hello{};
-  protocol::encode(protocol::Hello{protocol::random_nonce()}, protocol::MacKey(test::test_key()), hello);
+  protocol::encode(protocol::Hello{protocol::random_nonce()}, protocol::MacKey(test::test_key()),
+                   hello);
   Attack attack(1.5, [&](std::uint64_t) { replayer.send_to(hello, target); });
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
   UdpBackend udp(udp_to(emu.port()));
@@ -353,7 +354,8 @@ TEST(LinkSecurity, ATargetReportingACommandThisHostNeverSentStopsTheRun) {
         if (protocol::decode({in.data(), n}, key, h) == protocol::DecodeError::kNone) {
           const protocol::Nonce tn = protocol::random_nonce();
           s = protocol::derive_session_keys(key, h.host_nonce, tn);
-          target.send_to({out.data(), protocol::encode(protocol::Welcome{h.host_nonce, tn}, key, out)}, from);
+          target.send_to(
+              {out.data(), protocol::encode(protocol::Welcome{h.host_nonce, tn}, key, out)}, from);
           host = from;
           session = true;
         }
@@ -396,7 +398,8 @@ TEST(LinkSecurity, AHostWithTheWrongKeyIsToldTheKeysDiffer) {
     FAIL() << "opened with the wrong key";
   } catch (const std::runtime_error& e) {
     // The target does not answer a hello it cannot authenticate: the host sees silence.
-    EXPECT_NE(std::string(e.what()).find("no authenticated welcome"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("no authenticated welcome"), std::string::npos)
+        << e.what();
   }
   EXPECT_GT(emu.stats().commands.unauthenticated, 0u);
   UdpBackendOptions none = udp_to(emu.port());
@@ -481,7 +484,8 @@ TEST(RigLoop, ADeviceTimeThatGoesBackIsAnEventAndAFaultNotTheEndOfTheLog) {
   const RunReport r = run_loop(b, *c, o);
   EXPECT_FALSE(r.clean);
   EXPECT_EQ(r.trip, Trip::kSensorAnomaly);
-  EXPECT_NE(r.stop_reason.find("not after the previous sample"), std::string::npos) << r.stop_reason;
+  EXPECT_NE(r.stop_reason.find("not after the previous sample"), std::string::npos)
+      << r.stop_reason;
   EXPECT_GE(b.disables_, 1);
   const datasets::Dataset d = datasets::read_log(o.log_path);
   EXPECT_EQ(d.samples(), r.rows_logged);
@@ -512,7 +516,8 @@ TEST(Platform, VerdictFollowsTheMeasuredLatencyAndTheSuggestedTimeoutHolds) {
   EXPECT_NE(v.advice.find("--sensor-timeout " + std::to_string(v.suggested_sensor_timeout_periods)),
             std::string::npos)
       << v.advice;
-  EXPECT_TRUE(assess_platform(w, RealtimeStatus{}, v.suggested_sensor_timeout_periods).holds_sensor_timeout);
+  EXPECT_TRUE(assess_platform(w, RealtimeStatus{}, v.suggested_sensor_timeout_periods)
+                  .holds_sensor_timeout);
   w.p999_us = 600;
   EXPECT_FALSE(assess_platform(w, RealtimeStatus{}, 100).holds_period);
   w.max_us = 100;
@@ -535,7 +540,8 @@ TEST(Platform, APacedRunMeasuresWakeUpLatencyFirstAndLogsIt) {
   EXPECT_GE(r.platform->max_us, r.platform->p999_us);
   const datasets::LoadedLog log = datasets::load_log(o.log_path);
   EXPECT_TRUE(log.metadata.extra.count("rig_platform_wakeup_p999_us"));
-  EXPECT_NE(log.metadata.extra.at("rig_platform_verdict").find("wake-up latency"), std::string::npos);
+  EXPECT_NE(log.metadata.extra.at("rig_platform_verdict").find("wake-up latency"),
+            std::string::npos);
 }
 
 }  // namespace

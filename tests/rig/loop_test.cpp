@@ -1,10 +1,10 @@
 #include "flexid/rig/loop.hpp"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-
-#include <gtest/gtest.h>
 
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/rig/replay_backend.hpp"
@@ -28,7 +28,8 @@ TEST(Backend, CalibrationRemovesEncoderOffsetAndGaugeOffsets) {
   b.open();
   const Calibration c = b.calibrate(50);
   EXPECT_EQ(c.encoder_zero_counts, o.rig.encoder_offset_counts);
-  for (int g = 0; g < kGaugeCount; ++g) EXPECT_NEAR(c.gauge_offsets[g], o.rig.gauge_offsets[g], 1e-12);
+  for (int g = 0; g < kGaugeCount; ++g)
+    EXPECT_NEAR(c.gauge_offsets[g], o.rig.gauge_offsets[g], 1e-12);
   SensorSample s;
   ASSERT_EQ(b.read(s, 0.1), ReadStatus::kOk);
   EXPECT_EQ(s.joint_angle_rad, 0.0);
@@ -219,8 +220,8 @@ void expect_live_rls_converges(double encoder_counts_per_rev, double gauge_noise
   so.rig.scaling.encoder_counts_per_rev = encoder_counts_per_rev;
   so.rig.gauge_noise_std = gauge_noise_std;
   SimBackend b(so);
-  auto ctrl = make_excitation_controller(
-      "joint-prbs:amplitude=0.005,hold=0.02,bits=8,kp=600,kv=8", 1e-3);
+  auto ctrl =
+      make_excitation_controller("joint-prbs:amplitude=0.005,hold=0.02,bits=8,kp=600,kv=8", 1e-3);
   LoopOptions o = test::quick_options(dir + "/run.csv", 6.0);
   o.metadata.params = so.rig.params;
   o.live_rls = true;

@@ -6,8 +6,6 @@
 // malloc too, so it is seen.
 #include <gtest/gtest.h>
 
-#include "flexid_test/param_name.hpp"
-
 #include <atomic>
 #include <cstddef>
 #include <cstdlib>
@@ -24,6 +22,7 @@
 #include "flexid/rig/loop.hpp"
 #include "flexid/rig/sim_backend.hpp"
 #include "flexid/rig/udp_backend.hpp"
+#include "flexid_test/param_name.hpp"
 #include "rig_test_support.hpp"
 
 #if defined(__SANITIZE_ADDRESS__)

@@ -1,12 +1,12 @@
 #include "flexid/rig/protocol.hpp"
 
+#include <gtest/gtest.h>
+
 #include <cstring>
 #include <limits>
-#include <thread>
 #include <random>
+#include <thread>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "flexid/rig/ring_buffer.hpp"
 
@@ -264,7 +264,8 @@ TEST(ProtocolV2, APacketOfAnotherSessionOrKeyFailsAuthentication) {
   Key wrong = v.key;
   wrong[31] ^= 0x80;
   std::array<std::uint8_t, kMaxPacketSize> buf{};
-  const std::size_t n = encode(CommandPacket{1, 0, CommandMode::kTorque, true, 2.0}, a.host_to_target, buf);
+  const std::size_t n =
+      encode(CommandPacket{1, 0, CommandMode::kTorque, true, 2.0}, a.host_to_target, buf);
   CommandPacket c;
   EXPECT_EQ(decode({buf.data(), n}, a.host_to_target, c), DecodeError::kNone);
   EXPECT_EQ(decode({buf.data(), n}, b.host_to_target, c), DecodeError::kBadMac);  // stale session
@@ -291,7 +292,8 @@ TEST(Protocol, ANonZeroReservedByteIsRejectedInBothVersions) {
   const MacKey k(Vectors{}.key);
   const std::size_t n = encode(sample_sensor(), k, buf);
   buf[7] = 1;
-  k.tag({buf.data(), n - kTagSize}, std::span<std::uint8_t, kTagSize>(buf.data() + n - kTagSize, kTagSize));
+  k.tag({buf.data(), n - kTagSize},
+        std::span<std::uint8_t, kTagSize>(buf.data() + n - kTagSize, kTagSize));
   EXPECT_EQ(decode({buf.data(), n}, k, d), DecodeError::kBadValue);
 }
 

@@ -4,8 +4,8 @@
 
 #include <atomic>
 #include <filesystem>
-#include <thread>
 #include <string>
+#include <thread>
 
 #include "flexid/rig/emulator.hpp"
 #include "flexid/rig/loop.hpp"

@@ -75,7 +75,8 @@ TEST(SafetySupervisor, TipDeflectionFromTheGaugesEqualsTheBeamModelsAndTripsAbov
   // curvature there, and the supervisor must recover the model's deflection at L exactly.
   Eigen::Vector3d q(0.0, 0.03, 0.09);
   SensorSample g = at_rest(1.0);
-  for (int i = 0; i < 3; ++i) g.curvature_per_m[i] = link.curvature_row(p.gauge_positions_m[i]).dot(q);
+  for (int i = 0; i < 3; ++i)
+    g.curvature_per_m[i] = link.curvature_row(p.gauge_positions_m[i]).dot(q);
   const double truth = link.deflection_row(p.beam_length_m).dot(q);
   SafetyLimits l;
   l.tip_deflection_limit_m = 0.045;

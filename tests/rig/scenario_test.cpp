@@ -2,13 +2,12 @@
 // files (naming the key), determinism for a seed and independence of the number of jobs.
 #include "flexid/rig/scenario.hpp"
 
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-
-#include <gtest/gtest.h>
 
 namespace {
 
@@ -113,7 +112,8 @@ TEST(ScenarioFileParse, ReadsTaskControllersPerturbationsAndSeeds) {
 
 TEST(ScenarioFileParse, ShippedFilesAreValid) {
   for (const char* name : {"seed-validation.yaml", "path-following.yaml"}) {
-    const ScenarioFile f = load_scenario_file(std::string(FLEXID_SOURCE_DIR) + "/scenarios/" + name);
+    const ScenarioFile f =
+        load_scenario_file(std::string(FLEXID_SOURCE_DIR) + "/scenarios/" + name);
     EXPECT_FALSE(f.controllers.empty()) << name;
     EXPECT_FALSE(f.scenarios.empty()) << name;
   }
@@ -157,8 +157,8 @@ TEST(ScenarioFileParse, PathFollowingWithoutPathIsRejected) {
 }
 
 TEST(ScenarioFileParse, NormalFormPathFollowingTakesAStableChainPole) {
-  const ScenarioFile f =
-      small(replace(kSmallFile, "type: inversion-joint", "type: pf-normal\n    chain_pole_rad_s: -80"));
+  const ScenarioFile f = small(
+      replace(kSmallFile, "type: inversion-joint", "type: pf-normal\n    chain_pole_rad_s: -80"));
   ASSERT_EQ(f.controllers.size(), 1u);
   EXPECT_EQ(f.controllers[0].type, "pf-normal");
   EXPECT_EQ(f.controllers[0].chain_pole_rad_s, -80.0);
@@ -170,7 +170,8 @@ TEST(ScenarioFileParse, NormalFormPathFollowingTakesAStableChainPole) {
 
 TEST(ScenarioFileParse, PlantIntegratorIsExponentialByDefaultCvodesOnRequestAndOtherNamesRefused) {
   EXPECT_EQ(small().integrator, flexid::model::IntegrationMethod::kExponential);
-  const std::string with_plant = replace(kSmallFile, "task:\n", "plant:\n  integrator: cvodes\ntask:\n");
+  const std::string with_plant =
+      replace(kSmallFile, "task:\n", "plant:\n  integrator: cvodes\ntask:\n");
   EXPECT_EQ(small(with_plant).integrator, flexid::model::IntegrationMethod::kAuto);
   const std::string e = error_of(replace(with_plant, "integrator: cvodes", "integrator: euler"));
   EXPECT_NE(e.find("plant.integrator"), std::string::npos) << e;

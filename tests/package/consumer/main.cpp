@@ -1,12 +1,11 @@
 // Out-of-tree consumer of an installed flexid: one call into each of the five libraries, each
 // checked against a number derived independently of flexid. Exit 0 when all hold.
+#include <Eigen/Dense>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/control/stable_inversion.hpp"
 #include "flexid/datasets/log_io.hpp"
@@ -33,9 +32,10 @@ int main() {
             std::abs(std::abs(poles(0).imag()) - 2) < 1e-12,
         "model: poles of 1/(s^2+2s+5) are -1 +- 2j");
 
-  // datasets: the shipped identification log has 5116 samples at 1 kHz (wc -l: 5117 lines with the header).
-  const flexid::datasets::Dataset log = flexid::datasets::read_log(std::string(CONSUMER_DATA_DIR) +
-                                                                   "/datasets/ist-prbs.csv");
+  // datasets: the shipped identification log has 5116 samples at 1 kHz (wc -l: 5117 lines with the
+  // header).
+  const flexid::datasets::Dataset log =
+      flexid::datasets::read_log(std::string(CONSUMER_DATA_DIR) + "/datasets/ist-prbs.csv");
   check(log.samples() == 5116 && std::abs(log.sample_period_s() - 1e-3) < 1e-12,
         "datasets: shipped ist-prbs.csv read from the installed data folder (" +
             std::to_string(log.samples()) + " samples)");

@@ -1,11 +1,10 @@
 #pragma once
 // The one finite-difference check for hand-written Jacobians: central differences with a
 // relative step, compared entrywise by matrices_near.
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <functional>
-
-#include <Eigen/Dense>
 
 #include "flexid_test/matrix_compare.hpp"
 

@@ -1,15 +1,15 @@
 #pragma once
 // The one helper for comparing matrices in tests: entrywise |a - b| <= abs_tol + rel_tol * |b|,
 // reporting the worst entry.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <complex>
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
-#include <gtest/gtest.h>
 
 namespace flexid::test {
 
@@ -19,8 +19,8 @@ template <typename A, typename B>
                                          double abs_tol = 0.0) {
   if (actual.rows() != expected.rows() || actual.cols() != expected.cols()) {
     return ::testing::AssertionFailure()
-           << "size " << actual.rows() << "x" << actual.cols() << " != expected "
-           << expected.rows() << "x" << expected.cols();
+           << "size " << actual.rows() << "x" << actual.cols() << " != expected " << expected.rows()
+           << "x" << expected.cols();
   }
   double worst = -1.0;
   Eigen::Index wi = 0, wj = 0;
@@ -53,10 +53,10 @@ inline ::testing::AssertionResult roots_near(const Eigen::VectorXcd& actual,
                                              const Eigen::VectorXcd& expected, double rel_tol,
                                              double abs_tol = 0.0) {
   if (actual.size() != expected.size()) {
-    return ::testing::AssertionFailure() << actual.size() << " roots, expected "
-                                         << expected.size() << "\nactual:\n"
-                                         << actual << "\nexpected:\n"
-                                         << expected;
+    return ::testing::AssertionFailure()
+           << actual.size() << " roots, expected " << expected.size() << "\nactual:\n"
+           << actual << "\nexpected:\n"
+           << expected;
   }
   std::vector<bool> used(actual.size(), false);
   for (Eigen::Index i = 0; i < expected.size(); ++i) {
@@ -72,8 +72,8 @@ inline ::testing::AssertionResult roots_near(const Eigen::VectorXcd& actual,
     }
     used[best] = true;
     if (best_err > rel_tol * std::abs(expected(i)) + abs_tol) {
-      return ::testing::AssertionFailure() << "expected root " << expected(i)
-                                           << " nearest actual " << actual(best) << "\nactual:\n"
+      return ::testing::AssertionFailure() << "expected root " << expected(i) << " nearest actual "
+                                           << actual(best) << "\nactual:\n"
                                            << actual << "\nexpected:\n"
                                            << expected;
     }

@@ -1,9 +1,9 @@
 #pragma once
 // Names value-parameterized tests after their string parameter ("pf-imc" -> "pf_imc"): gtest
 // allows only alphanumerics and underscores in test names.
-#include <string>
-
 #include <gtest/gtest.h>
+
+#include <string>
 
 namespace flexid::test {
 

@@ -1,11 +1,11 @@
 #pragma once
 // The one temporary-directory helper for tests: a fresh directory per test, removed afterwards.
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <string>
-
-#include <gtest/gtest.h>
 
 namespace flexid::test {
 

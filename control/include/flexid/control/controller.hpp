@@ -6,6 +6,7 @@
 // rig unchanged. Records go through the abstract RecordWriter/RecordReader below; the YAML
 // adapters (datasets::YamlWriter/YamlReader) are header-only templates so that control/ does not
 // link datasets/.
+#include <Eigen/Dense>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -14,8 +15,6 @@
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <Eigen/Dense>
 
 namespace flexid::control {
 
@@ -32,8 +31,8 @@ struct Measurement {
 /// Per-run mutable data of a controller, plus what it reports each tick (for logs).
 struct Workspace {
   virtual ~Workspace() = default;
-  double reference_m = 0.0;          ///< Planned / path tip position y_d at this tick.
-  double estimated_output_m = 0.0;   ///< Model output (tip) from the state used this tick.
+  double reference_m = 0.0;              ///< Planned / path tip position y_d at this tick.
+  double estimated_output_m = 0.0;       ///< Model output (tip) from the state used this tick.
   double gamma = 0.0, gamma_rate = 0.0;  ///< Path variable (path-following controllers).
   double joint_reference_rad = std::numeric_limits<double>::quiet_NaN();
   long ticks = 0;

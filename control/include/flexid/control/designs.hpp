@@ -12,12 +12,11 @@
 // runs), pf_imc.cpp, observer.cpp, special_coordinates.cpp, controller_file.cpp (the registry).
 // Model outputs are found by name: "tip" (controlled output; output 0 when unnamed), "hub" (joint
 // angle) and "gauge1".."gauge3" (curvatures) for the observer.
+#include <Eigen/Dense>
 #include <functional>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/control/controller.hpp"
 #include "flexid/control/observer.hpp"
@@ -47,7 +46,8 @@ model::JointPdGains joint_pd_by_pole_placement(double rigid_inertia_kg_m2, doubl
 
 /// theta_r -> outputs of the plant closed by tau = kp (theta_r - theta) - kv theta'
 /// (seed eq. 3.23 kind). Needs the "hub" output and C_hub B = 0.
-model::LinearModel joint_closed_loop(const model::LinearModel& plant, const model::JointPdGains& gains);
+model::LinearModel joint_closed_loop(const model::LinearModel& plant,
+                                     const model::JointPdGains& gains);
 
 // ---------------------------------------------------------------- inversion
 struct InversionDesignOptions {
@@ -96,8 +96,8 @@ enum class PathKind { kSmoothStep, kArc };
 struct PathSpec {
   PathKind kind = PathKind::kSmoothStep;
   double yf = M_PI / 8;
-  double wd = 20.0;        ///< kSmoothStep.
-  double speed = 1.0;      ///< kSmoothStep: desired gamma' [1/s].
+  double wd = 20.0;                     ///< kSmoothStep.
+  double speed = 1.0;                   ///< kSmoothStep: desired gamma' [1/s].
   double a1 = 0.1, a2 = 0.1, ms = 0.1;  ///< kArc.
 };
 /// Exosystem of the path: dw/dgamma = S w, y_d = Q w, w(0) = w0.
@@ -126,9 +126,9 @@ struct ImcDesignOptions {
   ObserverOptions observer;
 };
 struct ImcDesign {
-  Eigen::MatrixXd k;       ///< LQR gain, u = -K x (MATLAB sign; seed eq. 4.26 prints -K).
-  Eigen::VectorXd speeds;  ///< Schedule grid.
-  Eigen::MatrixXd l_table; ///< Row i: L(speeds(i)) = Gamma + K Pi (our sign, u = -Kx + L w).
+  Eigen::MatrixXd k;        ///< LQR gain, u = -K x (MATLAB sign; seed eq. 4.26 prints -K).
+  Eigen::VectorXd speeds;   ///< Schedule grid.
+  Eigen::MatrixXd l_table;  ///< Row i: L(speeds(i)) = Gamma + K Pi (our sign, u = -Kx + L w).
   double care_residual = 0, max_regulator_residual = 0;
   Exosystem exo;
   model::LinearModel model;
@@ -144,13 +144,13 @@ struct ClosedLoopOptions {
   std::function<double(double)> disturbance_torque;  ///< N m, may be empty.
 };
 struct ClosedLoopReport {
-  double max_tracking_error_m = 0;     ///< max |y - y_d| over the run.
-  double stationary_error_m = 0;       ///< mean |y - y_d| over the last 10 % of the run.
-  double residual_vibration_m = 0;     ///< max |tip deflection| after motion_end + 0.5 s.
+  double max_tracking_error_m = 0;  ///< max |y - y_d| over the run.
+  double stationary_error_m = 0;    ///< mean |y - y_d| over the last 10 % of the run.
+  double residual_vibration_m = 0;  ///< max |tip deflection| after motion_end + 0.5 s.
   double peak_torque_n_m = 0;
   double final_gamma = 0;
-  double l2_error = 0;                 ///< sqrt(int e^2 dt).
-  Eigen::MatrixXd log;                 ///< t, y, y_d, torque, gamma, deflection per tick.
+  double l2_error = 0;  ///< sqrt(int e^2 dt).
+  Eigen::MatrixXd log;  ///< t, y, y_d, torque, gamma, deflection per tick.
 };
 /// Runs the controller on the (nonlinear) simulator, one update per simulator step.
 ClosedLoopReport run_closed_loop(const Controller& c, model::Simulator& sim,

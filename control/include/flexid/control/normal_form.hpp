@@ -8,9 +8,8 @@
 // leader gamma^(r) = w is a receding-horizon feedback on the sampled unstable zero dynamics
 // (seed eq. 4.35) that chooses the path speed so that the unstable part of x_a stays at the
 // bounded solution along the path.
-#include <memory>
-
 #include <Eigen/Dense>
+#include <memory>
 
 #include "flexid/control/controller.hpp"
 #include "flexid/control/observer.hpp"
@@ -51,10 +50,10 @@ struct NormalFormDesignOptions {
 struct NormalFormDesign {
   InversionPlan plan;
   SpecialCoordinateBasis scb;
-  Eigen::RowVectorXd k_c;               ///< Chain gains (r).
-  Eigen::RowVectorXd f;                 ///< Zero-dynamics gain F (n - r).
-  Eigen::VectorXcd zero_dynamics_poles; ///< eig(A_aa - L_ad F).
-  Eigen::MatrixXd a_zd;                 ///< Seed eq. (4.35) at the sample period.
+  Eigen::RowVectorXd k_c;                ///< Chain gains (r).
+  Eigen::RowVectorXd f;                  ///< Zero-dynamics gain F (n - r).
+  Eigen::VectorXcd zero_dynamics_poles;  ///< eig(A_aa - L_ad F).
+  Eigen::MatrixXd a_zd;                  ///< Seed eq. (4.35) at the sample period.
   Eigen::VectorXd b_zd;
   int unstable_zeros = 0;
   /// Unstable zeros the leader predicts over its horizon (Re z H <= 30); faster ones are held

@@ -2,18 +2,17 @@
 // The steady-state Kalman observer the path-following controllers run on the rig's sensors (the
 // joint encoder, the strain gauges, or the tip as the rig reconstructs it): designed at the sample
 // period on a model's measured outputs, found by name ("hub", "gauge1".."gauge3").
-#include <vector>
-
 #include <Eigen/Dense>
+#include <vector>
 
 #include "flexid/model/linear_model.hpp"
 
 namespace flexid::control {
 
 struct ObserverOptions {
-  double torque_noise_n_m = 0.05;        ///< Process noise on the input channel (std).
-  double state_noise = 1e-6;             ///< Small white noise on every state (std, per step).
-  double encoder_noise_rad = 5e-4;       ///< Measurement noise std.
+  double torque_noise_n_m = 0.05;   ///< Process noise on the input channel (std).
+  double state_noise = 1e-6;        ///< Small white noise on every state (std, per step).
+  double encoder_noise_rad = 5e-4;  ///< Measurement noise std.
   double gauge_noise_per_m = 2e-3;
   /// The tip as the rig reconstructs it from its sensors, tip = w . [theta, gauge1..3]
   /// (model::tip_reconstruction_weights); empty: not available. Used only for a model without a

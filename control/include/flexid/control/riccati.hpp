@@ -4,10 +4,9 @@
 // LQR (seed eq. 4.9), the regulator equations of output regulation (seed eqs. 4.6-4.8) and a
 // steady-state Kalman filter. Every solver checks its residual; bad input (an unstabilizable
 // pair, a zero on an eigenvalue of the exosystem, ...) throws std::domain_error naming it.
+#include <Eigen/Dense>
 #include <complex>
 #include <functional>
-
-#include <Eigen/Dense>
 
 namespace flexid::control {
 
@@ -41,11 +40,11 @@ Eigen::MatrixXd solve_lyapunov(MatRef a, MatRef q);
 double care_relative_residual(MatRef a, MatRef b, MatRef q, MatRef r, MatRef n, MatRef x);
 
 struct CareResult {
-  Eigen::MatrixXd x;          ///< Stabilizing solution, symmetric positive semidefinite.
-  Eigen::MatrixXd k;          ///< R^-1 (B^T X + N^T): u = -K x is optimal (MATLAB's lqr sign).
+  Eigen::MatrixXd x;  ///< Stabilizing solution, symmetric positive semidefinite.
+  Eigen::MatrixXd k;  ///< R^-1 (B^T X + N^T): u = -K x is optimal (MATLAB's lqr sign).
   Eigen::VectorXcd closed_loop_poles;  ///< eig(A - B K).
   double relative_residual = 0;
-  int newton_steps = 0;       ///< Refinement steps taken after the Schur solution.
+  int newton_steps = 0;  ///< Refinement steps taken after the Schur solution.
 };
 struct CareOptions {
   double max_relative_residual = 1e-9;
@@ -57,8 +56,8 @@ struct CareOptions {
 /// Throws std::invalid_argument for bad sizes / R not positive definite, std::domain_error when
 /// (A, B) is not stabilizable or (Q, A) has an unobservable mode on the imaginary axis, or when
 /// the residual cannot be met.
-CareResult solve_care(MatRef a, MatRef b, MatRef q, MatRef r,
-                      MatRef n = Eigen::MatrixXd(), const CareOptions& options = {});
+CareResult solve_care(MatRef a, MatRef b, MatRef q, MatRef r, MatRef n = Eigen::MatrixXd(),
+                      const CareOptions& options = {});
 /// LQR with cost int x^T Q x + u^T R u + 2 x^T N u dt (seed eq. 4.9): the same as solve_care.
 inline CareResult lqr(MatRef a, MatRef b, MatRef q, MatRef r, MatRef n = Eigen::MatrixXd(),
                       const CareOptions& options = {}) {
@@ -69,7 +68,8 @@ inline CareResult lqr(MatRef a, MatRef b, MatRef q, MatRef r, MatRef n = Eigen::
 Eigen::VectorXcd unstabilizable_modes(MatRef a, MatRef b, double margin = 0.0);
 
 struct DareResult {
-  Eigen::MatrixXd x;  ///< Stabilizing solution of X = A^T X A - A^T X B (R + B^T X B)^-1 B^T X A + Q.
+  Eigen::MatrixXd
+      x;  ///< Stabilizing solution of X = A^T X A - A^T X B (R + B^T X B)^-1 B^T X A + Q.
   Eigen::MatrixXd k;  ///< (R + B^T X B)^-1 B^T X A.
   double relative_residual = 0;
   int iterations = 0;

@@ -14,11 +14,10 @@
 // derivative state on the left unstable invariant subspace of the zero dynamics), so repeated or
 // imaginary-axis zeros need no Vandermonde matrix. The system is solved in normalized time
 // tau = t/tf with scaled derivative coordinates (cond ~1e2-1e4 instead of ~1e14 in monomials).
+#include <Eigen/Dense>
 #include <complex>
 #include <functional>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/model/linear_model.hpp"
 
@@ -68,7 +67,7 @@ struct InversionPlan {
   /// u_p in the Bernstein basis on tau when the plan formed it there (special coordinates; empty
   /// in the transfer-function form): input() and tabulate_input() evaluate these when present.
   Eigen::VectorXd particular_control_points;
-  Eigen::VectorXcd zeros;         ///< Zeros of num.
+  Eigen::VectorXcd zeros;  ///< Zeros of num.
   std::vector<bool> zero_unstable;
   /// A_i per zero (seed eq. 3.4/3.5) when the zeros are distinct (else empty): the unstable ones
   /// are zero to rounding.
@@ -108,10 +107,10 @@ struct InversionPlan {
   /// Row 0 maps the stable coordinates to u (the transfer-function form keeps all of V_s,
   /// m x k; the special-coordinate form only that row, 1 x k).
   Eigen::MatrixXd stable_basis;
-  Eigen::MatrixXd stable_restriction; ///< T_s (k x k)
+  Eigen::MatrixXd stable_restriction;  ///< T_s (k x k)
   Eigen::VectorXd stable_state_at_0, stable_state_at_tf;
-  Eigen::MatrixXd companion;          ///< F (m x m), for the continuation without hold
-  Eigen::VectorXd post_state;         ///< xi_h(tf) - xi_final
+  Eigen::MatrixXd companion;   ///< F (m x m), for the continuation without hold
+  Eigen::VectorXd post_state;  ///< xi_h(tf) - xi_final
   bool held = true;
   double u_initial = 0;
   /// Modal form of the stable transients (when T_s is diagonalizable): u_h(tau) =
@@ -138,8 +137,8 @@ InversionPlan plan_stable_inversion(const model::LinearModel& g, const Inversion
 /// States of a continuous model driven by u(t) (any callable input), integrated by RK4 with
 /// `substeps` steps per sample: row k = x(k T), k = 0..samples-1.
 Eigen::MatrixXd simulate_continuous(const model::LinearModel& g,
-                                    const std::function<double(double)>& u,
-                                    double sample_period_s, int samples, int substeps = 20,
+                                    const std::function<double(double)>& u, double sample_period_s,
+                                    int samples, int substeps = 20,
                                     const Eigen::VectorXd& x0 = Eigen::VectorXd());
 
 }  // namespace flexid::control

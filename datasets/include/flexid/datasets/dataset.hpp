@@ -1,26 +1,26 @@
 #pragma once
 // In-memory experiment log: uniformly sampled columns with names that carry their units.
 // Files (CSV + YAML sidecar) are read and written by log_io.hpp; algorithms take a Dataset.
+#include <Eigen/Dense>
 #include <map>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <Eigen/Dense>
 
 namespace flexid::datasets {
 
 /// Canonical column names of the flexid log format (docs/log-format.md).
 namespace columns {
 inline constexpr std::string_view kTime = "time_s";
-inline constexpr std::string_view kTorqueCommand = "torque_cmd_Nm";  ///< Requested by the controller.
-inline constexpr std::string_view kTorque = "torque_Nm";             ///< Applied (after limits).
+inline constexpr std::string_view kTorqueCommand =
+    "torque_cmd_Nm";                                      ///< Requested by the controller.
+inline constexpr std::string_view kTorque = "torque_Nm";  ///< Applied (after limits).
 inline constexpr std::string_view kJointReference = "joint_ref_rad";
-inline constexpr std::string_view kJointAngle = "joint_angle_rad";   ///< Encoder, quantized.
-inline constexpr std::string_view kGauge1 = "gauge1_per_m";          ///< Curvature nu'' at gauge 1.
+inline constexpr std::string_view kJointAngle = "joint_angle_rad";  ///< Encoder, quantized.
+inline constexpr std::string_view kGauge1 = "gauge1_per_m";         ///< Curvature nu'' at gauge 1.
 inline constexpr std::string_view kGauge2 = "gauge2_per_m";
 inline constexpr std::string_view kGauge3 = "gauge3_per_m";
-inline constexpr std::string_view kTip = "tip_m";                    ///< Simulation truth only.
+inline constexpr std::string_view kTip = "tip_m";  ///< Simulation truth only.
 inline constexpr std::string_view kTipReference = "tip_ref_m";
 }  // namespace columns
 

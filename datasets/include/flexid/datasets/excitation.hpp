@@ -24,7 +24,6 @@ enum class ExcitationTarget {
   kJointReference,  ///< value() is the joint-angle reference in rad.
 };
 
-
 class Excitation {
  public:
   /// Throws std::invalid_argument naming the spec, the parameter and what was expected.

@@ -18,13 +18,13 @@ namespace flexid::datasets {
 struct ExperimentOptions {
   std::string preset = "ist-rig";  ///< Recorded in the metadata ("" when params came from a file).
   model::PhysicalParams params = model::preset("ist-rig");
-  std::string input;               ///< Excitation spec (excitation.hpp).
+  std::string input;  ///< Excitation spec (excitation.hpp).
   double duration_s = 1.0;
   double sample_period_s = 1e-3;
   int elements = 1;
   /// The nonlinear simulator's integrator (recorded in the sidecar as simulator_integrator).
   model::IntegrationMethod integrator = model::kDefaultIntegrator;
-  std::uint64_t seed = 1;          ///< Sensor noise seed.
+  std::uint64_t seed = 1;  ///< Sensor noise seed.
   /// Joint loop only: cutoff of the first-order filter on the encoder's backward difference
   /// that gives the PD its velocity (the rig has no tachometer). 0: unfiltered difference.
   double velocity_filter_hz = 200.0;

@@ -2,23 +2,23 @@
 // The flexid experiment log (docs/log-format.md): <log>.csv holds one header line of column
 // names that carry their units (time_s, torque_Nm, ...) and one line per sample, comma
 // separated, nothing else, so pandas.read_csv and MATLAB readtable read it as is; <log>.yaml
-// (the sidecar: run.csv -> run.yaml) holds the metadata. Simulated and real logs use the same format.
+// (the sidecar: run.csv -> run.yaml) holds the metadata. Simulated and real logs use the same
+// format.
 //
 // LogWriter appends rows and flushes them regularly (a kill -9 loses at most the last
 // flush_interval_s of data) and never replaces an existing file unless told to. LogReader
 // streams a log in chunks with memory independent of the file size, and checks everything:
 // header, cells, time stamps, sample period; warnings (e.g. a truncated last line) are returned
 // as data. read_log() is the convenience that returns a Dataset.
+#include <Eigen/Dense>
 #include <cstdint>
 #include <map>
-#include <optional>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/datasets/dataset.hpp"
 #include "flexid/model/joint_loop.hpp"
@@ -70,14 +70,14 @@ struct LogMetadata {
   double sample_period_s = 0.0;
   std::string source = "simulation";  ///< "simulation", "rig" or "import".
   std::string flexid_version = FLEXID_VERSION;
-  std::string start_time_utc;         ///< ISO 8601; LogWriter fills it when empty.
-  std::vector<std::string> columns;   ///< Same as the CSV header; LogWriter fills it.
-  std::string preset;                 ///< Preset the parameters came from, "" if from a file.
+  std::string start_time_utc;        ///< ISO 8601; LogWriter fills it when empty.
+  std::vector<std::string> columns;  ///< Same as the CSV header; LogWriter fills it.
+  std::string preset;                ///< Preset the parameters came from, "" if from a file.
   bool has_params = false;
   model::PhysicalParams params;
-  int elements = 0;                   ///< Hermite elements of the simulation (0: not simulated).
-  std::string input;                  ///< Excitation spec (excitation.hpp syntax).
-  std::string seed;                   ///< Noise seed, as text ("" when none).
+  int elements = 0;   ///< Hermite elements of the simulation (0: not simulated).
+  std::string input;  ///< Excitation spec (excitation.hpp syntax).
+  std::string seed;   ///< Noise seed, as text ("" when none).
   SensorInfo sensors;
   ControllerInfo controller;
   std::map<std::string, std::string> extra;  ///< Free-form key/value pairs.
@@ -93,7 +93,7 @@ LogMetadata read_log_metadata(const std::string& sidecar_file);
 void write_log_metadata(const std::string& sidecar_file, const LogMetadata& m, bool overwrite);
 
 struct LogWriterOptions {
-  bool overwrite = false;          ///< Replace existing log and sidecar files.
+  bool overwrite = false;  ///< Replace existing log and sidecar files.
   /// Wall-clock interval between flushes to the operating system: the most a kill -9 loses.
   double flush_interval_s = 0.05;
   std::size_t max_buffer_bytes = 1 << 20;  ///< Flush earlier when this much is buffered.

@@ -36,7 +36,6 @@ enum class ModelKind { kPhysical, kStateSpace, kPolynomial };
 /// "physical", "state_space", "polynomial".
 std::string to_string(ModelKind kind);
 
-
 /// Estimated parameters and their uncertainty (empty when nothing was estimated).
 struct ParameterEstimate {
   std::vector<std::string> names;

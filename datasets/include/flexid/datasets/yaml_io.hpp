@@ -9,12 +9,11 @@
 // document as JSON (infinity as 1.0e+999). The reader accepts YAML with or without a
 // directive, JSON, and OpenCV's "!!opencv-matrix" maps (rows, cols, dt, data), so files written
 // by cv::FileStorage directly also load.
+#include <Eigen/Dense>
 #include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/names.hpp"
@@ -105,9 +104,9 @@ class YamlReader {
 };
 
 /// The bare LinearModel layout (model files are datasets/model_file.hpp; this layout remains for
-/// the older files it reads). Writes a LinearModel as keys A B C D Ts (sample period, 0 for continuous time), states,
-/// inputs, outputs, state_names, input_names, output_names; under key when non-empty
-/// (a nested map), at the current level otherwise.
+/// the older files it reads). Writes a LinearModel as keys A B C D Ts (sample period, 0 for
+/// continuous time), states, inputs, outputs, state_names, input_names, output_names; under key
+/// when non-empty (a nested map), at the current level otherwise.
 void write_linear_model(YamlWriter& out, const model::LinearModel& m, std::string_view key = {});
 /// Reads what write_linear_model wrote (key empty: the keys of `in` itself).
 model::LinearModel read_linear_model(const YamlReader& in, std::string_view key = {});

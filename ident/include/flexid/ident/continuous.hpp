@@ -2,10 +2,9 @@
 // From an identified discrete model to the continuous transfer function of seed eq. (5.1):
 // numerator, denominator, zeros, poles, and which zeros are non-minimum phase. Tustin (with
 // optional prewarp) or the exact ZOH inverse, both through model::d2c.
+#include <Eigen/Dense>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/ident/polynomial_model.hpp"
 #include "flexid/model/linear_model.hpp"
@@ -22,15 +21,15 @@ struct ContinuousOptions {
 };
 
 struct ContinuousModel {
-  model::LinearModel model;        ///< Continuous state space.
-  model::TransferFunction tf;      ///< num/den in descending powers of s.
+  model::LinearModel model;    ///< Continuous state space.
+  model::TransferFunction tf;  ///< num/den in descending powers of s.
   Eigen::VectorXcd poles, zeros;
   /// Per zero: Re > 0.
   std::vector<bool> non_minimum_phase;
   /// Per zero: a Tustin image of a discrete zero at z = infinity (the discrete model's relative
   /// degree); it sits at s = 2/T (or the prewarped equivalent) and carries no physics.
   std::vector<bool> discretization_artifact;
-  std::string method;              ///< "tustin", "tustin (prewarp 120 rad/s)", "zoh".
+  std::string method;  ///< "tustin", "tustin (prewarp 120 rad/s)", "zoh".
   std::vector<std::string> warnings;
 
   int non_minimum_phase_count(bool include_artifacts = false) const;
@@ -47,7 +46,6 @@ ContinuousModel to_continuous(const PolynomialModel& discrete,
                               const ContinuousOptions& options = {});
 /// One channel of a discrete state-space model.
 ContinuousModel to_continuous(const model::LinearModel& discrete,
-                              const ContinuousOptions& options = {}, int output = 0,
-                              int input = 0);
+                              const ContinuousOptions& options = {}, int output = 0, int input = 0);
 
 }  // namespace flexid::ident

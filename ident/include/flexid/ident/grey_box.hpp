@@ -38,8 +38,8 @@ struct GreyBoxOptions {
 
 /// phi for one sample; no allocation.
 inline GreyBoxRegressor grey_box_regressor(const Eigen::Ref<const Eigen::Vector3d>& q,
-                                           const Eigen::Ref<const Eigen::Vector3d>& qd,
-                                           double tau, const GreyBoxOptions& o = {}) {
+                                           const Eigen::Ref<const Eigen::Vector3d>& qd, double tau,
+                                           const GreyBoxOptions& o = {}) {
   GreyBoxRegressor phi;
   const double s = !o.coulomb_friction || std::abs(qd(0)) < o.velocity_deadband_rad_s
                        ? 0.0
@@ -65,7 +65,8 @@ struct GreyBoxModel {
   /// [r + L, 1, 0] in nodal coordinates); friction is not part of the linear model.
   model::LinearModel continuous(const Eigen::Ref<const Eigen::MatrixXd>& output_rows) const;
   /// Exact ZOH discretization of continuous() at ts (model::c2d).
-  model::LinearModel discrete(double ts, const Eigen::Ref<const Eigen::MatrixXd>& output_rows) const;
+  model::LinearModel discrete(double ts,
+                              const Eigen::Ref<const Eigen::MatrixXd>& output_rows) const;
 };
 
 /// Report warnings every grey-box fit gives: those of add_model_warnings on the discrete tip

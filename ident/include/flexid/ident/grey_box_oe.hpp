@@ -20,9 +20,8 @@
 // torque step) it is a constant torque offset from the same instant as the step, which g
 // absorbs as a scale factor (poles and zeros are unchanged; g is then g (1 - f_c/|tau|)). The
 // start model's friction column is dropped.
-#include <vector>
-
 #include <Eigen/Dense>
+#include <vector>
 
 #include "flexid/ident/grey_box.hpp"
 #include "flexid/ident/validation.hpp"

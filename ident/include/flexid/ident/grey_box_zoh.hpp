@@ -27,10 +27,9 @@
 // estimate driven by the measured torque (an auxiliary-model IV, like IV4 without the noise
 // prefilter; the first model from the seed's Savitzky-Golay regression); consistent in open
 // loop.
+#include <Eigen/Dense>
 #include <stdexcept>
 #include <string>
-
-#include <Eigen/Dense>
 
 #include "flexid/ident/grey_box.hpp"
 #include "flexid/ident/rls.hpp"
@@ -132,8 +131,10 @@ class ZohGreyBoxRiv {
   void update(const ZohGreyBoxRegressor& z, const ZohGreyBoxRegressor& phi,
               const Eigen::Vector3d& y) {
     if (!z.allFinite() || !phi.allFinite() || !y.allFinite()) {
-      throw std::invalid_argument("ZohGreyBoxRiv::update: non-finite instrument, regressor or "
-                                  "output at update " + std::to_string(updates_));
+      throw std::invalid_argument(
+          "ZohGreyBoxRiv::update: non-finite instrument, regressor or "
+          "output at update " +
+          std::to_string(updates_));
     }
     const double l = forgetting_factor_;
     r_ = l * r_;

@@ -20,14 +20,13 @@
 //   gaugeN_gain       logged gauge N = gain * curvature + offset (calibration error)
 //   gaugeN_offset     [1/m]
 // The PhysicalParams key names (youngs_modulus_pa, ...) are accepted as aliases.
+#include <Eigen/Dense>
 #include <functional>
 #include <limits>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/datasets/dataset.hpp"
 #include "flexid/ident/validation.hpp"
@@ -42,16 +41,16 @@ std::vector<std::string> refine_parameter_names(int gauges = 3, int damped_modes
 
 /// How a log's input drives the simulation.
 enum class RefineLoop {
-  kAuto,           ///< Simulated PD loop when the log's controller.type is "joint-pd", else kTorque.
-  kTorque,         ///< Open loop from the logged applied torque (torque_Nm, else torque_cmd_Nm).
-  kJointPd,        ///< The PD joint loop of seed eq. (3.22) closed around the simulated encoder.
+  kAuto,     ///< Simulated PD loop when the log's controller.type is "joint-pd", else kTorque.
+  kTorque,   ///< Open loop from the logged applied torque (torque_Nm, else torque_cmd_Nm).
+  kJointPd,  ///< The PD joint loop of seed eq. (3.22) closed around the simulated encoder.
 };
 
 /// One experiment. Channels default to joint_angle_rad and every gaugeN_per_m column present.
 struct RefineLog {
   datasets::Dataset data;
-  std::string name;                  ///< Used in the report (file name).
-  std::vector<std::string> channels; ///< Empty: joint_angle_rad + all gauge columns.
+  std::string name;                   ///< Used in the report (file name).
+  std::vector<std::string> channels;  ///< Empty: joint_angle_rad + all gauge columns.
   RefineLoop loop = RefineLoop::kAuto;
   /// Joint PD loop: gains and the encoder velocity filter (0: unfiltered difference). NaN: from
   /// the metadata (controller.gains.kp, .kv, .velocity_filter_hz; required for kJointPd).
@@ -88,9 +87,9 @@ struct ParameterBound {
 
 /// What the progress callback sees after every Ceres iteration.
 struct RefineProgress {
-  int pass = 1;          ///< 1; 2 for the solve after re-estimating the channel weights.
+  int pass = 1;  ///< 1; 2 for the solve after re-estimating the channel weights.
   int iteration = 0;
-  double cost = 0.0;     ///< 1/2 sum of weighted squared residuals (robust-loss cost).
+  double cost = 0.0;  ///< 1/2 sum of weighted squared residuals (robust-loss cost).
   double gradient_max_norm = 0.0;
   double step_norm = 0.0;
   double trust_region_radius = 0.0;
@@ -107,8 +106,8 @@ struct RefineOptions {
   std::vector<ParameterBound> bounds;
   /// Start values of the calibration parameters (not part of PhysicalParams).
   double torque_gain = 1.0;
-  std::vector<double> gauge_gain;        ///< Per gauge (empty: 1).
-  std::vector<double> gauge_offset_per_m;///< Per gauge (empty: 0).
+  std::vector<double> gauge_gain;          ///< Per gauge (empty: 1).
+  std::vector<double> gauge_offset_per_m;  ///< Per gauge (empty: 0).
 
   RobustLoss loss = RobustLoss::kNone;
   /// Scale of the robust loss in weighted-residual units (noise standard deviations).
@@ -117,13 +116,13 @@ struct RefineOptions {
   /// from there (maximum likelihood with unknown per-channel noise variances).
   bool reweight_channels = true;
 
-  int elements = 0;                  ///< Hermite elements; 0: the first log's metadata, else 1.
-  double relative_tolerance = 1e-9;  ///< CVODES, tighter than the simulator's default: the
-  double absolute_tolerance = 1e-11; ///< finite differences divide its noise by the step.
+  int elements = 0;                   ///< Hermite elements; 0: the first log's metadata, else 1.
+  double relative_tolerance = 1e-9;   ///< CVODES, tighter than the simulator's default: the
+  double absolute_tolerance = 1e-11;  ///< finite differences divide its noise by the step.
   /// Central-difference step in the scaled parameters (relative change 1e-4 of each parameter;
   /// docs/refine.md: truncation and integrator-noise errors balance around 1e-5..1e-3).
   double difference_step = 1e-4;
-  int threads = 0;                   ///< Simulations in parallel; 0: hardware concurrency.
+  int threads = 0;  ///< Simulations in parallel; 0: hardware concurrency.
   /// Integrator of the simulator. The exponential one is about 25x faster than CVODES here
   /// and agrees with it to 1e-6 of the motion (tests/model/simulator_fast_test.cpp); kAuto
   /// selects CVODES with relative/absolute_tolerance below.
@@ -136,7 +135,7 @@ struct RefineOptions {
 
   /// Identifiability thresholds of the report.
   double correlation_warning = 0.95;
-  double condition_warning = 1e8;    ///< Of the scaled information matrix J^T J.
+  double condition_warning = 1e8;  ///< Of the scaled information matrix J^T J.
 
   std::function<void(const RefineProgress&)> progress;
 };
@@ -145,8 +144,8 @@ struct RefinedParameter {
   std::string name;
   std::string unit;
   double start = 0.0, value = 0.0;
-  double standard_deviation = 0.0;   ///< +inf when the data do not determine it.
-  double lower = 0.0, upper = 0.0;   ///< Bounds used (physical units).
+  double standard_deviation = 0.0;  ///< +inf when the data do not determine it.
+  double lower = 0.0, upper = 0.0;  ///< Bounds used (physical units).
   bool at_bound = false;
   /// value +- z * standard_deviation (z = normal_quantile(1 - (1 - level)/2)).
   std::pair<double, double> confidence_interval(double level = 0.99) const;
@@ -154,18 +153,18 @@ struct RefinedParameter {
 
 struct ChannelFit {
   std::string log, channel;
-  double fit_percent = 0.0;          ///< 100 (1 - ||y - yhat|| / ||y - mean y||).
-  double residual_rms = 0.0;         ///< In the channel's units.
-  double weight = 0.0;               ///< 1 / noise std used in the last pass.
+  double fit_percent = 0.0;   ///< 100 (1 - ||y - yhat|| / ||y - mean y||).
+  double residual_rms = 0.0;  ///< In the channel's units.
+  double weight = 0.0;        ///< 1 / noise std used in the last pass.
   int samples = 0;
 };
 
 struct RefineResult {
-  model::PhysicalParams params;      ///< Start params with the refined values written in.
+  model::PhysicalParams params;  ///< Start params with the refined values written in.
   double torque_gain = 1.0;
   std::vector<double> gauge_gain, gauge_offset_per_m;
   std::vector<RefinedParameter> parameters;  ///< Free parameters, in the order of options.free.
-  Eigen::MatrixXd covariance;        ///< Physical units (free parameters).
+  Eigen::MatrixXd covariance;                ///< Physical units (free parameters).
   Eigen::MatrixXd correlation;
   /// Scaled information matrix J^T J (weighted residuals, scaled parameters) and its condition.
   Eigen::MatrixXd information;
@@ -178,7 +177,7 @@ struct RefineResult {
   double residual_variance = 0.0;
   int residuals = 0, simulations = 0;
   double seconds = 0.0;
-  FitReport report;                  ///< Termination, iterations, costs, warnings.
+  FitReport report;  ///< Termination, iterations, costs, warnings.
   std::string ceres_brief, ceres_full;
   /// Identifiability and convergence problems (also in report.warnings).
   std::vector<std::string> warnings;
@@ -228,8 +227,7 @@ class RefineProblem {
   Eigen::MatrixXd jacobian(const Eigen::VectorXd& z, double h) const;
   /// Residuals and Jacobian together (the Jacobian reuses nothing from the residual but the
   /// thread pool; both run in parallel).
-  void evaluate(const Eigen::VectorXd& z, Eigen::VectorXd& r, Eigen::MatrixXd* j,
-                double h) const;
+  void evaluate(const Eigen::VectorXd& z, Eigen::VectorXd& r, Eigen::MatrixXd* j, double h) const;
 
   struct Impl;
 

@@ -17,13 +17,12 @@
 //
 // Rls<N, M> with fixed N (parameters) and M (outputs) performs no allocation at all;
 // Rls<> (dynamic) allocates once in the constructor and never in update().
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
-
-#include <Eigen/Dense>
 
 namespace flexid::ident {
 
@@ -48,8 +47,7 @@ class Rls {
   using Covariance = Eigen::Matrix<double, N, N>;
 
   /// Fixed sizes: Rls<7, 3> rls(options).
-  explicit Rls(const RlsOptions& options = {})
-    requires(N != Eigen::Dynamic && M != Eigen::Dynamic)
+  explicit Rls(const RlsOptions& options = {}) requires(N != Eigen::Dynamic && M != Eigen::Dynamic)
       : Rls(N, M, options) {}
   /// Dynamic sizes (or fixed, when they agree). Throws std::invalid_argument on bad sizes or
   /// options.
@@ -186,7 +184,8 @@ class Rls {
   /// NaN until there are more effective samples than parameters.
   Output noise_variance() const {
     const double dof = effective_samples_ - parameter_count();
-    if (dof <= 0.0) return Output::Constant(output_count(), std::numeric_limits<double>::quiet_NaN());
+    if (dof <= 0.0)
+      return Output::Constant(output_count(), std::numeric_limits<double>::quiet_NaN());
     return loss_ / dof;
   }
   /// Covariance of output m's parameters: sigma_m^2 P.

@@ -6,10 +6,9 @@
 // Generalized coordinates q = [theta, w_1, w'_1, ..., w_N, w'_N]: the joint angle and the
 // displacement and slope of the beam (relative to the rotating hub frame) at each element's
 // far node. Linear equations: M q'' + C q' + K q = [tau, 0, ..., 0]^T (seed eq. 2.5/4.39).
+#include <Eigen/Dense>
 #include <string>
 #include <string_view>
-
-#include <Eigen/Dense>
 
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/params.hpp"
@@ -72,11 +71,11 @@ class FlexibleLinkModel {
   Eigen::VectorXd natural_frequencies_rad_s() const;
 
   /// Row maps from q to physical outputs.
-  Eigen::RowVectorXd tip_displacement_row() const;     ///< (r+L) theta + nu(L)  [m]
-  Eigen::RowVectorXd hub_angle_row() const;            ///< theta [rad]
-  Eigen::RowVectorXd deflection_row(double s_m) const; ///< nu(s), s from the beam root [m]
-  Eigen::RowVectorXd slope_row(double s_m) const;      ///< nu'(s)
-  Eigen::RowVectorXd curvature_row(double s_m) const;  ///< nu''(s) [1/m]
+  Eigen::RowVectorXd tip_displacement_row() const;      ///< (r+L) theta + nu(L)  [m]
+  Eigen::RowVectorXd hub_angle_row() const;             ///< theta [rad]
+  Eigen::RowVectorXd deflection_row(double s_m) const;  ///< nu(s), s from the beam root [m]
+  Eigen::RowVectorXd slope_row(double s_m) const;       ///< nu'(s)
+  Eigen::RowVectorXd curvature_row(double s_m) const;   ///< nu''(s) [1/m]
   /// curvature_row(s_m) . q without forming the row (no allocation: the rig samples its gauges
   /// with it every tick).
   double curvature_at(double s_m, const Eigen::Ref<const Eigen::VectorXd>& q) const;
@@ -86,12 +85,11 @@ class FlexibleLinkModel {
   /// order given (default: tip).
   LinearModel state_space(const std::vector<OutputChannel>& outputs = {OutputChannel::kTip}) const;
   /// The same model in modal coordinates, optionally truncated (see ModalModel).
-  /// flexible_modes < 0 keeps every mode (the transfer functions equal state_space()'s); 0..dofs()-1
-  /// keeps the rigid mode and that many of the lowest flexible modes. Throws
+  /// flexible_modes < 0 keeps every mode (the transfer functions equal state_space()'s);
+  /// 0..dofs()-1 keeps the rigid mode and that many of the lowest flexible modes. Throws
   /// std::invalid_argument for more modes than the model has.
-  ModalModel modal_state_space(
-      const std::vector<OutputChannel>& outputs = {OutputChannel::kTip},
-      int flexible_modes = -1) const;
+  ModalModel modal_state_space(const std::vector<OutputChannel>& outputs = {OutputChannel::kTip},
+                               int flexible_modes = -1) const;
 
  private:
   PhysicalParams params_;

@@ -54,7 +54,8 @@ class JointPdLoop {
   /// One sample: updates v with the new encoder angle, returns the PD torque [N m] (unclamped).
   double update(JointPdState& s, double joint_angle_rad, double reference_rad,
                 double reference_rate_rad_s = 0.0) const {
-    s.velocity_rad_s = a_ * s.velocity_rad_s + (1.0 - a_) * (joint_angle_rad - s.last_angle_rad) / ts_;
+    s.velocity_rad_s =
+        a_ * s.velocity_rad_s + (1.0 - a_) * (joint_angle_rad - s.last_angle_rad) / ts_;
     s.last_angle_rad = joint_angle_rad;
     return gains_.kp_n_m_per_rad * (reference_rad - joint_angle_rad) +
            gains_.kv_n_m_s_per_rad * (reference_rate_rad_s - s.velocity_rad_s);

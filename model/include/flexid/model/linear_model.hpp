@@ -1,11 +1,10 @@
 #pragma once
 // One LTI type for continuous and discrete models: state space with a transfer-function view.
 // Used by model/ (physics), ident/ (identified models) and control/ (design).
+#include <Eigen/Dense>
 #include <complex>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 namespace flexid::model {
 
@@ -26,7 +25,7 @@ struct TransferFunction {
 struct ZeroPoleGain {
   Eigen::VectorXcd zeros;
   Eigen::VectorXcd poles;
-  double gain = 0.0;  ///< First nonzero Markov parameter (D, or C A^(r-1) B); 0: G = 0.
+  double gain = 0.0;         ///< First nonzero Markov parameter (D, or C A^(r-1) B); 0: G = 0.
   int relative_degree = -1;  ///< -1 when G is identically zero.
   double sample_period_s = 0.0;
 };

@@ -11,8 +11,8 @@ enum class DampingModel { kModal, kRayleigh };
 
 struct PhysicalParams {
   double beam_length_m = 0.5;
-  double beam_width_m = 0.001;   ///< Thickness in the bending direction (seed Table 2.1 "width").
-  double beam_height_m = 0.02;   ///< Extent out of the bending plane.
+  double beam_width_m = 0.001;  ///< Thickness in the bending direction (seed Table 2.1 "width").
+  double beam_height_m = 0.02;  ///< Extent out of the bending plane.
   double beam_density_kg_m3 = 7850.0;
   double youngs_modulus_pa = 209e9;
   double hub_radius_m = 0.075;
@@ -25,8 +25,8 @@ struct PhysicalParams {
   /// Modal damping ratio per flexible mode, lowest first; the last value is used for the
   /// remaining modes; empty means undamped.
   std::vector<double> modal_damping_ratios;
-  double rayleigh_mass_coefficient_per_s = 0.0;      ///< alpha in C = alpha M + beta K.
-  double rayleigh_stiffness_coefficient_s = 0.0;     ///< beta.
+  double rayleigh_mass_coefficient_per_s = 0.0;   ///< alpha in C = alpha M + beta K.
+  double rayleigh_stiffness_coefficient_s = 0.0;  ///< beta.
 
   double joint_viscous_friction_n_m_s_per_rad = 0.0;
   double joint_coulomb_friction_n_m = 0.0;

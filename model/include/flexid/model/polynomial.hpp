@@ -1,9 +1,8 @@
 #pragma once
 // Real polynomials as coefficient vectors in descending powers (MATLAB's convention):
 // p(s) = p[0] s^n + p[1] s^(n-1) + ... + p[n].
-#include <complex>
-
 #include <Eigen/Dense>
+#include <complex>
 
 namespace flexid::model {
 

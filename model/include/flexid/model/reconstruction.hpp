@@ -3,9 +3,8 @@
 // encoder and the strain gauges (weighted least squares over the gauges' curvature rows), and
 // q', q'' by Savitzky-Golay differentiation (offline non-causal for logs, causal for live use).
 // The RLS of seed eq. (4.50) needs q, q', q'' and tau.
-#include <vector>
-
 #include <Eigen/Dense>
+#include <vector>
 
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/sensors.hpp"
@@ -21,7 +20,8 @@ class CoordinateReconstructor {
  public:
   /// Throws std::invalid_argument when the gauges cannot determine w (too few, or H rank
   /// deficient), naming the counts.
-  CoordinateReconstructor(const FlexibleLinkModel& link, const std::vector<GaugeCalibration>& gauges);
+  CoordinateReconstructor(const FlexibleLinkModel& link,
+                          const std::vector<GaugeCalibration>& gauges);
 
   int dofs() const { return dofs_; }
   /// q from the encoder angle and the gauge readings; does not allocate.
@@ -75,7 +75,8 @@ Derivatives savitzky_golay(const Eigen::Ref<const Eigen::MatrixXd>& x, double sa
 /// fit). Ring buffer preallocated; push() does not allocate.
 class CausalSavitzkyGolay {
  public:
-  CausalSavitzkyGolay(int channels, double sample_period_s, const SavitzkyGolayOptions& options = {});
+  CausalSavitzkyGolay(int channels, double sample_period_s,
+                      const SavitzkyGolayOptions& options = {});
   void push(const Eigen::Ref<const Eigen::VectorXd>& x);
   void reset();
   /// True once the window is full (before that, outputs are zero).
@@ -99,10 +100,10 @@ class CausalSavitzkyGolay {
 struct ReconstructedTrajectory {
   Eigen::MatrixXd q, qdot, qddot;  ///< samples x dofs
 };
-ReconstructedTrajectory reconstruct_trajectory(const CoordinateReconstructor& reconstructor,
-                                               const Eigen::Ref<const Eigen::VectorXd>& encoder_angle_rad,
-                                               const Eigen::Ref<const Eigen::MatrixXd>& gauge_readings,
-                                               double sample_period_s,
-                                               const SavitzkyGolayOptions& options = {});
+ReconstructedTrajectory reconstruct_trajectory(
+    const CoordinateReconstructor& reconstructor,
+    const Eigen::Ref<const Eigen::VectorXd>& encoder_angle_rad,
+    const Eigen::Ref<const Eigen::MatrixXd>& gauge_readings, double sample_period_s,
+    const SavitzkyGolayOptions& options = {});
 
 }  // namespace flexid::model

@@ -3,11 +3,10 @@
 // bridges on the beam, plus a 'truth' tip channel for simulation only. Noise is reproducible
 // from a seed on every platform: std::mt19937_64 (fully specified by the standard) and our own
 // Box-Muller transform (std::normal_distribution is not portable across standard libraries).
+#include <Eigen/Dense>
 #include <cstdint>
 #include <random>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/model/flexible_link.hpp"
 
@@ -28,9 +27,9 @@ class GaussianNoise {
 };
 
 struct GaugeCalibration {
-  double position_m = 0.0;         ///< Along the beam from its root.
-  double gain_per_inv_m = 1.0;     ///< Bridge output per unit curvature nu'' [reading / (1/m)].
-  double offset = 0.0;             ///< Bridge output at zero curvature [reading].
+  double position_m = 0.0;      ///< Along the beam from its root.
+  double gain_per_inv_m = 1.0;  ///< Bridge output per unit curvature nu'' [reading / (1/m)].
+  double offset = 0.0;          ///< Bridge output at zero curvature [reading].
   /// Standard deviation of the additive white Gaussian noise [reading]. 1e-3 1/m of curvature is
   /// 0.5 microstrain on the 1 mm IST beam (strain = nu'' * width / 2).
   double noise_std = 1e-3;
@@ -53,7 +52,7 @@ struct SensorReading {
   std::int64_t encoder_counts = 0;
   double encoder_angle_rad = 0.0;  ///< encoder_counts * 2 pi / counts_per_rev.
   Eigen::VectorXd gauges;
-  double tip_truth_m = 0.0;        ///< (r + L) theta + nu(L), simulation only.
+  double tip_truth_m = 0.0;  ///< (r + L) theta + nu(L), simulation only.
 };
 
 class SensorSuite {

@@ -13,12 +13,11 @@
 // (M_nn: elastic mass without the tip's rotary inertia; K_g: geometric stiffness per theta'^2)
 //   (I(w)) theta'' + b^T w'' + 2 theta' w^T G w' + (C q')_0 = tau + tau_d + tau_friction
 //   b theta'' + M_ee w'' + (K_ee - theta'^2 G) w + (C q')_e = 0,   I(w) = M_00 + w^T G w.
+#include <Eigen/Dense>
 #include <limits>
 #include <memory>
 #include <stdexcept>
 #include <string>
-
-#include <Eigen/Dense>
 
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/params.hpp"
@@ -38,12 +37,12 @@ enum class IntegrationMethod {
   kAuto,   ///< CVODES: Adams when the discretization is not stiff (N <= 2), BDF otherwise.
   kBdf,    ///< CVODES BDF.
   kAdams,  ///< CVODES Adams.
-  /// Fast path (no CVODES; the commands' default, kDefaultIntegrator): the linear model of the current friction mode integrated
-  /// exactly over the held input (matrix exponentials precomputed at construction for substeps
-  /// T / 2^j), the quadratic remainder (hub-inertia growth, Coriolis, centrifugal) by the
-  /// exponential time-differencing RK4 (ETDRK4) with an embedded error estimate that halves or
-  /// doubles the substep against exponential_relative/absolute_tolerance; stick/slip switches
-  /// located by bisection to T / 2^28. While stuck and for nonlinear = false it is exact.
+  /// Fast path (no CVODES; the commands' default, kDefaultIntegrator): the linear model of the
+  /// current friction mode integrated exactly over the held input (matrix exponentials precomputed
+  /// at construction for substeps T / 2^j), the quadratic remainder (hub-inertia growth, Coriolis,
+  /// centrifugal) by the exponential time-differencing RK4 (ETDRK4) with an embedded error estimate
+  /// that halves or doubles the substep against exponential_relative/absolute_tolerance; stick/slip
+  /// switches located by bisection to T / 2^28. While stuck and for nonlinear = false it is exact.
   /// Accuracy against CVODES at rtol 1e-11 (tests/model/simulator_fast_test.cpp): state error
   /// < 1e-7 of each component's range on step, PRBS and friction spin-up inputs, N = 1, 2, 4
   /// (measured <= 2.5e-8); switch times within 1e-9 s (measured <= 5e-11 s); energy drift
@@ -62,8 +61,8 @@ std::string integrator_name(IntegrationMethod method);
 inline constexpr IntegrationMethod kDefaultIntegrator = IntegrationMethod::kExponential;
 
 struct SimulatorOptions {
-  int elements = 1;                          ///< Hermite elements (N).
-  double sample_period_s = 1e-3;             ///< Control period: torque held (ZOH) over it.
+  int elements = 1;               ///< Hermite elements (N).
+  double sample_period_s = 1e-3;  ///< Control period: torque held (ZOH) over it.
   double relative_tolerance = 1e-8;
   double absolute_tolerance = 1e-10;
   IntegrationMethod method = IntegrationMethod::kAuto;
@@ -96,16 +95,16 @@ struct SimState {
 
 /// What happened during one sample period.
 struct SimStep {
-  double time_s = 0.0;                  ///< Time at the end of the step.
+  double time_s = 0.0;  ///< Time at the end of the step.
   double commanded_torque_n_m = 0.0;
-  double applied_torque_n_m = 0.0;      ///< After saturation at +-torque_limit_n_m.
+  double applied_torque_n_m = 0.0;  ///< After saturation at +-torque_limit_n_m.
   double disturbance_torque_n_m = 0.0;
   bool saturated = false;
   /// Joint friction torque acting on the hub at the end of the step (opposes motion; when
   /// stuck, the reaction that holds the hub).
   double friction_torque_n_m = 0.0;
-  bool stuck = false;                   ///< Hub held by stiction at the end of the step.
-  int friction_switches = 0;            ///< Stick/slip/reversal events inside the step.
+  bool stuck = false;         ///< Hub held by stiction at the end of the step.
+  int friction_switches = 0;  ///< Stick/slip/reversal events inside the step.
   /// Time of the last stick/slip/reversal event inside the step; NaN if none.
   double last_friction_switch_time_s = std::numeric_limits<double>::quiet_NaN();
   /// CVODES internal steps (kExponential: substeps) taken in this call.
@@ -120,7 +119,7 @@ struct IntegratorStatistics {
   long error_test_failures = 0, nonlinear_convergence_failures = 0, jacobian_evaluations = 0;
   double last_step_s = 0.0;
   int last_order = 0;
-  bool adams = false;  ///< Method in use: Adams (true) or BDF.
+  bool adams = false;        ///< Method in use: Adams (true) or BDF.
   bool exponential = false;  ///< Method in use is kExponential.
 };
 

@@ -93,42 +93,43 @@ const char* to_string(FaultCode c);
 /// Why a datagram or a sample was not used (the events file of a rig log,
 /// docs/log-format.md "Events").
 enum class EventKind : std::uint8_t {
-  kShort,             ///< Shorter than its packet type (a zero-length datagram too).
-  kLong,              ///< Longer than its packet type.
-  kCorrupt,           ///< Bad magic, type, CRC or field value.
-  kWrongVersion,      ///< Another protocol version (v1 on a v2 link, or the reverse).
-  kForeignPeer,       ///< From an address other than the target's.
-  kUnauthenticated,   ///< v2 tag does not verify: wrong key, forged, or a stale session.
-  kHandshake,         ///< A handshake packet outside the handshake (retransmitted welcome).
-  kDuplicate,         ///< A sequence already accepted (replay).
-  kOutOfOrder,        ///< Older than the newest accepted sequence.
-  kSuperseded,        ///< Valid, but a newer sample was already queued.
-  kTimeAnomaly,       ///< Accepted by the transport, rejected by the loop: time not increasing.
-  kCommandEcho,       ///< The target reports applying a command this host never sent.
+  kShort,            ///< Shorter than its packet type (a zero-length datagram too).
+  kLong,             ///< Longer than its packet type.
+  kCorrupt,          ///< Bad magic, type, CRC or field value.
+  kWrongVersion,     ///< Another protocol version (v1 on a v2 link, or the reverse).
+  kForeignPeer,      ///< From an address other than the target's.
+  kUnauthenticated,  ///< v2 tag does not verify: wrong key, forged, or a stale session.
+  kHandshake,        ///< A handshake packet outside the handshake (retransmitted welcome).
+  kDuplicate,        ///< A sequence already accepted (replay).
+  kOutOfOrder,       ///< Older than the newest accepted sequence.
+  kSuperseded,       ///< Valid, but a newer sample was already queued.
+  kTimeAnomaly,      ///< Accepted by the transport, rejected by the loop: time not increasing.
+  kCommandEcho,      ///< The target reports applying a command this host never sent.
 };
 const char* to_string(EventKind k);
 
 /// One dropped datagram or rejected sample. Fixed size: recorded from the real-time loop.
 struct TransportEvent {
-  std::int64_t host_time_ns = 0;   ///< CLOCK_REALTIME at reception.
+  std::int64_t host_time_ns = 0;  ///< CLOCK_REALTIME at reception.
   EventKind kind = EventKind::kCorrupt;
-  std::uint32_t bytes = 0;         ///< Datagram length.
-  std::uint32_t peer_ipv4 = 0;     ///< Source address, host byte order (0: not a datagram).
+  std::uint32_t bytes = 0;      ///< Datagram length.
+  std::uint32_t peer_ipv4 = 0;  ///< Source address, host byte order (0: not a datagram).
   std::uint16_t peer_port = 0;
-  std::uint64_t sequence = 0;      ///< When known (authenticated packets and samples).
-  double value = 0.0;              ///< kTimeAnomaly: the sample's device time [s].
+  std::uint64_t sequence = 0;  ///< When known (authenticated packets and samples).
+  double value = 0.0;          ///< kTimeAnomaly: the sample's device time [s].
 };
 using EventRing = SpscRing<TransportEvent>;
 
 /// What the backend counted about its transport (udp: per drop reason).
 struct BackendCounters {
-  protocol::DropCounters sensor;   ///< Incoming sensor data.
+  protocol::DropCounters sensor;  ///< Incoming sensor data.
   std::uint64_t commands_sent = 0;
   std::uint64_t timeouts = 0;
 };
 
 struct BumplessOptions {
-  /// Torque mode: |first torque - torque applied before arm (zero: amplifier off)| must not exceed this.
+  /// Torque mode: |first torque - torque applied before arm (zero: amplifier off)| must not exceed
+  /// this.
   double torque_tolerance_n_m = 0.05;
   /// Joint-reference mode: |first reference - measured angle| must not exceed this.
   double angle_tolerance_rad = 1e-3;

@@ -65,7 +65,8 @@ class JointPdController final : public RigController {
   /// 1 kHz).
   static constexpr double kDefaultRateFilterS = 0.002;
   /// Throws std::invalid_argument naming the gain (model::JointPdLoop).
-  JointPdController(datasets::Excitation reference, const model::JointPdGains& gains, double period_s);
+  JointPdController(datasets::Excitation reference, const model::JointPdGains& gains,
+                    double period_s);
   std::string type() const override { return "joint-pd"; }
   std::string description() const override;
   std::map<std::string, double> gains() const override;
@@ -82,8 +83,7 @@ class JointPdController final : public RigController {
 
 /// From an excitation spec: torque signals -> OpenLoopController, joint-* -> JointPdController
 /// with the spec's gains.
-std::unique_ptr<RigController> make_excitation_controller(const std::string& spec,
-                                                          double period_s);
+std::unique_ptr<RigController> make_excitation_controller(const std::string& spec, double period_s);
 
 /// A controller designed by control/ on the loop (its workspace allocated here, once).
 std::unique_ptr<RigController> make_designed_controller(

@@ -4,8 +4,8 @@
 // that sent the first valid command packet, applies the freshest command, turns torque off when
 // commands stop (watchdog in EmulatedRig), and injects faults for tests: loss, constant delay,
 // jitter, duplicates and a stall.
-#include <atomic>
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -50,7 +50,7 @@ struct EmulatorStats {
   std::uint64_t sensor_sent = 0;
   std::uint64_t sensor_lost_injected = 0;
   std::uint64_t sensor_duplicated_injected = 0;
-  protocol::DropCounters commands;  ///< Incoming datagrams (commands and handshakes).
+  protocol::DropCounters commands;     ///< Incoming datagrams (commands and handshakes).
   std::uint64_t sessions_refused = 0;  ///< Authenticated hellos refused: another host's session.
   /// Commands that answered sample k but arrived after the deadline of sample k+1.
   std::uint64_t late_commands = 0;

@@ -14,11 +14,10 @@
 //   Biased on a ZOH-driven arm (q'' jumps at every sample; docs/seed-deviations.md RG1, I6).
 // The torque pushed with sample k must be the one held over [t_k, t_k+1) (the loop's torque
 // column in torque mode).
+#include <Eigen/Dense>
 #include <array>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/ident/grey_box.hpp"
 #include "flexid/ident/grey_box_zoh.hpp"
@@ -32,8 +31,8 @@ enum class LiveRlsMethod { kZohArx, kSavitzkyGolay };
 struct LiveRlsOptions {
   LiveRlsMethod method = LiveRlsMethod::kZohArx;
   /// kZohArx: a large prior (regressors are as small as 1e-6; P(0) = 1e8 would shrink them).
-  ident::ZohGreyBoxOptions zoh{.rls = {.forgetting_factor = 1.0, .initial_covariance = 1e14,
-                                       .max_covariance_trace = 1e20}};
+  ident::ZohGreyBoxOptions zoh{
+      .rls = {.forgetting_factor = 1.0, .initial_covariance = 1e14, .max_covariance_trace = 1e20}};
   /// kZohArx: 4th-order Butterworth low-pass at this corner (Hz; 0: none) applied alike to
   /// theta, w and tau before the regression. Filtering every signal of the linear difference
   /// equation with one LTI filter leaves it exact, while it removes the encoder quantization
@@ -101,8 +100,8 @@ class LiveRls {
   double period_s_;
   Eigen::Matrix<double, 2, 3> gauge_to_w_;
   Eigen::RowVector3d tip_row_;
-  Eigen::Matrix<double, 5, 3> output_rows_;  // tip, hub, gauge1..3 over q
-  Eigen::VectorXd w0_, w1_, w2_;  // SG weights at the window centre.
+  Eigen::Matrix<double, 5, 3> output_rows_;          // tip, hub, gauge1..3 over q
+  Eigen::VectorXd w0_, w1_, w2_;                     // SG weights at the window centre.
   Eigen::Matrix<double, 4, Eigen::Dynamic> window_;  // q (3) and tau, circular.
   int head_ = 0, count_ = 0;
   ident::GreyBoxRls rls_;

@@ -49,7 +49,7 @@ struct LoopOptions {
 
 struct TimingStats {
   std::uint64_t ticks = 0;
-  std::uint64_t deadline_misses = 0;  ///< Latency above one period.
+  std::uint64_t deadline_misses = 0;                       ///< Latency above one period.
   double p50_us = 0, p99_us = 0, p999_us = 0, max_us = 0;  ///< Sample arrival -> command sent.
 };
 

@@ -21,8 +21,8 @@
 namespace flexid::rig::protocol {
 
 inline constexpr std::uint32_t kMagic = 0x44495846u;  ///< "FXID" in little-endian byte order.
-inline constexpr std::uint16_t kVersion1 = 1;  ///< CRC-32 only: `--insecure`.
-inline constexpr std::uint16_t kVersion2 = 2;  ///< Authenticated (HMAC-SHA-256/128).
+inline constexpr std::uint16_t kVersion1 = 1;         ///< CRC-32 only: `--insecure`.
+inline constexpr std::uint16_t kVersion2 = 2;         ///< Authenticated (HMAC-SHA-256/128).
 inline constexpr int kGaugeCount = 3;
 
 enum class PacketType : std::uint8_t {
@@ -58,15 +58,15 @@ enum class CommandMode : std::uint8_t {
 
 /// Target -> host, once per period. 76 bytes on the wire (v1), 96 (v2).
 struct SensorPacket {
-  std::uint64_t sequence = 0;        ///< Increments by one per period, from 0 per session.
-  std::uint64_t target_time_ns = 0;  ///< Target clock at the sample instant.
-  std::int32_t encoder_counts = 0;   ///< Raw joint encoder (quadrature counts).
+  std::uint64_t sequence = 0;                ///< Increments by one per period, from 0 per session.
+  std::uint64_t target_time_ns = 0;          ///< Target clock at the sample instant.
+  std::int32_t encoder_counts = 0;           ///< Raw joint encoder (quadrature counts).
   std::array<double, kGaugeCount> gauges{};  ///< Raw gauge readings (target units, see docs).
-  std::uint32_t status = 0;          ///< StatusBit flags.
+  std::uint32_t status = 0;                  ///< StatusBit flags.
   /// Sequence of the last command applied (v2: kNoCommand before the first; v1: 0).
   std::uint64_t command_sequence = 0;
-  double applied_torque_n_m = 0.0;   ///< Torque actually applied over the last period.
-  double tip_truth_m = 0.0;          ///< Simulated tip position; NaN on hardware.
+  double applied_torque_n_m = 0.0;  ///< Torque actually applied over the last period.
+  double tip_truth_m = 0.0;         ///< Simulated tip position; NaN on hardware.
 };
 
 /// Host -> target, once per sensor packet. 32 bytes on the wire (v1), 56 (v2).
@@ -74,7 +74,7 @@ struct CommandPacket {
   std::uint64_t sequence = 0;         ///< Increments by one per command, from 0 per session.
   std::uint64_t sensor_sequence = 0;  ///< The sensor packet this command answers.
   CommandMode mode = CommandMode::kTorque;
-  bool enable = false;                ///< false: torque off (the amplifier is disabled).
+  bool enable = false;  ///< false: torque off (the amplifier is disabled).
   double value = 0.0;
 };
 
@@ -148,7 +148,7 @@ struct SessionKeys {
 SessionKeys derive_session_keys(const MacKey& key, const Nonce& host, const Nonce& target);
 /// The raw session key bytes (test vectors; nothing else needs them).
 std::array<std::uint8_t, 32> session_key_bytes(const MacKey& key, bool host_to_target,
-                                                const Nonce& host, const Nonce& target);
+                                               const Nonce& host, const Nonce& target);
 /// 16 hex digits identifying a key without revealing it: the first 8 bytes of
 /// HMAC-SHA-256(key, "flexid rig v2 key id"). Logged so both ends can be compared.
 std::string key_id(const MacKey& key);
@@ -181,21 +181,21 @@ DecodeError decode(std::span<const std::uint8_t> in, const MacKey& k, Welcome& p
 
 /// Counts of datagrams dropped by a receiver, by reason.
 struct DropCounters {
-  std::uint64_t received = 0;     ///< Datagrams seen (accepted or not).
+  std::uint64_t received = 0;  ///< Datagrams seen (accepted or not).
   std::uint64_t accepted = 0;
-  std::uint64_t short_packets = 0;   ///< kShort or kLong (a zero-length datagram is short).
-  std::uint64_t corrupt = 0;         ///< kBadMagic, kBadChecksum, kBadType, kBadValue.
+  std::uint64_t short_packets = 0;  ///< kShort or kLong (a zero-length datagram is short).
+  std::uint64_t corrupt = 0;        ///< kBadMagic, kBadChecksum, kBadType, kBadValue.
   std::uint64_t wrong_version = 0;
-  std::uint64_t foreign_peer = 0;    ///< From an address other than the session's peer.
+  std::uint64_t foreign_peer = 0;     ///< From an address other than the session's peer.
   std::uint64_t unauthenticated = 0;  ///< v2: tag does not verify (kBadMac).
   /// v2: handshake packets not taken (retransmissions, a hello refused because another host
   /// holds the session, a welcome for a nonce this host did not send).
   std::uint64_t handshake = 0;
-  std::uint64_t no_session = 0;      ///< v2 target: a command before any handshake.
-  std::uint64_t duplicates = 0;      ///< Sequence already accepted (a replay, in v2).
+  std::uint64_t no_session = 0;  ///< v2 target: a command before any handshake.
+  std::uint64_t duplicates = 0;  ///< Sequence already accepted (a replay, in v2).
   /// Sequence older than the newest accepted one (late, or beyond the replay window).
   std::uint64_t out_of_order = 0;
-  std::uint64_t lost = 0;            ///< Sequence gaps among accepted packets (never arrived).
+  std::uint64_t lost = 0;  ///< Sequence gaps among accepted packets (never arrived).
   /// Valid and in order but superseded by a newer packet already queued (the receiver fell
   /// behind; the control loop uses the freshest sample).
   std::uint64_t superseded = 0;
@@ -229,7 +229,10 @@ class ReplayWindow {
  public:
   static constexpr int kWidth = 64;
   bool accept(std::uint64_t sequence, DropCounters& counters);
-  void reset() { started_ = false; seen_ = 0; }
+  void reset() {
+    started_ = false;
+    seen_ = 0;
+  }
   bool started() const { return started_; }
   std::uint64_t last() const { return last_; }
 

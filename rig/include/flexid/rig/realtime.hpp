@@ -16,7 +16,7 @@ struct RealtimeRequest {
 struct RealtimeStatus {
   bool fifo = false;
   bool memory_locked = false;
-  std::string warning;  ///< Empty when everything requested was granted.
+  std::string warning;          ///< Empty when everything requested was granted.
   std::string summary() const;  ///< "SCHED_FIFO 80, memory locked" / "SCHED_OTHER, ...".
 };
 
@@ -37,7 +37,7 @@ WakeupLatency measure_wakeup_latency(double period_s, double duration_s);
 
 /// Whether this host can hold a period and a sensor timeout, and what to do when not.
 struct PlatformVerdict {
-  bool holds_period = false;   ///< p99.9 wake-up latency below half a period.
+  bool holds_period = false;  ///< p99.9 wake-up latency below half a period.
   /// The longest wake-up, counted twice (the host and a target on the same machine both wake
   /// late), still leaves one period before the sensor timeout.
   bool holds_sensor_timeout = false;

@@ -5,10 +5,9 @@
 // the numbers it saw when the log was recorded: replaying a sim run reproduces its commands bit
 // for bit. Commands are recorded (commands()) but drive nothing. read() returns kEnd after the
 // last row. Paced in real time or as fast as possible.
+#include <Eigen/Dense>
 #include <cstdint>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "flexid/datasets/log_import.hpp"
 #include "flexid/rig/backend.hpp"

@@ -4,10 +4,9 @@
 // watchdog, and stop requests (SIGINT/SIGTERM). Every trip latches until clear(): the torque
 // goes to zero (ramped over stop_ramp_s, or at once for a sensor timeout, when the state is
 // unknown) and the loop stops. filter() is real-time safe.
+#include <Eigen/Dense>
 #include <array>
 #include <cstdint>
-
-#include <Eigen/Dense>
 
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/rig/backend.hpp"
@@ -15,15 +14,15 @@
 namespace flexid::rig {
 
 struct SafetyLimits {
-  double torque_limit_n_m = 2.0;              ///< |tau| clamped to this.
-  double torque_rate_limit_n_m_per_s = 400.0; ///< |dtau/dt| clamped to this.
-  double joint_min_rad = -1.8;                ///< Soft limits: trip outside [min, max].
+  double torque_limit_n_m = 2.0;               ///< |tau| clamped to this.
+  double torque_rate_limit_n_m_per_s = 400.0;  ///< |dtau/dt| clamped to this.
+  double joint_min_rad = -1.8;                 ///< Soft limits: trip outside [min, max].
   double joint_max_rad = 1.8;
   /// |nu(L)| from the gauges; trip above. 45 mm: 90 % of the 10 %-of-L validity bound of the
   /// quadratic model (model/simulator.hpp), about what the 1 mm IST beam bears elastically.
   double tip_deflection_limit_m = 0.045;
-  int sensor_timeout_periods = 2;             ///< No fresh sample within this many periods.
-  double stop_ramp_s = 0.05;                  ///< Ramp to zero after a trip or stop request.
+  int sensor_timeout_periods = 2;  ///< No fresh sample within this many periods.
+  double stop_ramp_s = 0.05;       ///< Ramp to zero after a trip or stop request.
 };
 
 enum class Trip {
@@ -44,8 +43,7 @@ Eigen::Vector3d tip_deflection_weights(const model::PhysicalParams& p);
 
 class SafetySupervisor {
  public:
-  SafetySupervisor(const SafetyLimits& limits, const Eigen::Vector3d& tip_weights,
-                   double period_s);
+  SafetySupervisor(const SafetyLimits& limits, const Eigen::Vector3d& tip_weights, double period_s);
 
   /// Torque command -> torque to send, given this tick's sample. Checks the soft limits and
   /// the deflection, applies clamp and slew, and after a trip the ramp to zero.

@@ -5,6 +5,7 @@
 // the rig's parameters) or through the rig loop on any backend, and measures tracking,
 // vibration, torque and settling against limits.
 // Format and CSV columns: docs/scenarios.md.
+#include <Eigen/Dense>
 #include <cstdint>
 #include <limits>
 #include <map>
@@ -12,12 +13,10 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Dense>
-
 #include "flexid/control/designs.hpp"
-#include "flexid/model/simulator.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/ident/model_conversion.hpp"
+#include "flexid/model/simulator.hpp"
 #include "flexid/rig/safety.hpp"
 #include "flexid/rig/udp_backend.hpp"
 
@@ -33,9 +32,9 @@ struct ScenarioTask {
 
 struct ScenarioController {
   std::string name;
-  std::string type;  ///< One of scenario_controller_types().
-  double kp = 4.0, kv = 0.03;        ///< inversion (seed sec. 3.3.1).
-  double joint_pole_rad_s = -50.0;   ///< inversion-joint.
+  std::string type;                 ///< One of scenario_controller_types().
+  double kp = 4.0, kv = 0.03;       ///< inversion (seed sec. 3.3.1).
+  double joint_pole_rad_s = -50.0;  ///< inversion-joint.
   double q_weight = 100.0, r_weight = 1e-3, k1 = 5.0, k2 = 5.0;  ///< pf-imc (seed eq. 4.25).
   double chain_pole_rad_s = -120.0;  ///< pf-normal: the follower's chain poles (seed eq. 4.38).
 };
@@ -85,7 +84,7 @@ struct ScenarioFile {
   int elements = 1;
   /// plant.integrator: "exponential" (default) or "cvodes" (model::parse_integrator).
   model::IntegrationMethod integrator = model::kDefaultIntegrator;
-  std::string design_preset = "ist";     ///< Model the controllers are designed from ...
+  std::string design_preset = "ist";  ///< Model the controllers are designed from ...
   /// ... or a model file of any kind (design.model, relative to the scenario file; read with
   /// datasets::load_model_file and ident::design_model when the file is parsed).
   std::string design_model_file;
@@ -112,15 +111,15 @@ struct ScenarioResult {
   double rms_error_m = 0, peak_error_m = 0, residual_vibration_m = 0, peak_torque_n_m = 0;
   double settling_time_s = 0;  ///< Infinity when the tip never settles within the run.
   bool pass = false;
-  std::string failed;  ///< Limits violated ("rms_error_m;settling_time_s") or the fault.
+  std::string failed;         ///< Limits violated ("rms_error_m;settling_time_s") or the fault.
   std::string status = "ok";  ///< "ok" or "fault: <simulator message>".
   /// Per tick: t, tip, reference, applied torque, tip deflection, joint angle, gamma.
   Eigen::MatrixXd log;
 };
 
 struct ScenarioRunOptions {
-  int jobs = 1;           ///< Worker threads; results do not depend on it.
-  bool keep_logs = false; ///< Fill ScenarioResult::log.
+  int jobs = 1;            ///< Worker threads; results do not depend on it.
+  bool keep_logs = false;  ///< Fill ScenarioResult::log.
   /// "" (default): the in-process nonlinear simulator, runs in parallel. Otherwise a backend
   /// spec ("sim", "sim:fast", "udp://HOST:PORT"): every run goes through run_loop as
   /// `flexid rig run` does (calibration, safety limits, logging). There the perturbations act

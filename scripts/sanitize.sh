@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The test suite under AddressSanitizer + UndefinedBehaviorSanitizer (gcc; clang 14's ASan dies at
+# start-up on this glibc): a Release build with -DFLEXID_SANITIZERS=ON in ./build-asan, then
+# ctest without the soak, fuzz, package (the out-of-tree consumer is not built with the
+# sanitizer runtime) and format labels. Any report fails the run. .ci/run calls it after the
+# README's test command.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+jobs=$(nproc 2>/dev/null || echo 2)
+CC=gcc CXX=g++ cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Release -DFLEXID_SANITIZERS=ON \
+  -DBUILD_TESTING=ON -DFLEXID_BUILD_BENCHMARKS=OFF >/dev/null
+cmake --build build-asan -j"$jobs"
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+ctest --test-dir build-asan --output-on-failure -j"$jobs" -LE "soak|fuzz|package|format" --timeout 1200
