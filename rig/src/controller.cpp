@@ -126,14 +126,15 @@ std::unique_ptr<RigController> load_controller(const std::string& path, double p
   }
   if (type == "joint-pd") {
     const std::string ref = doc.has("reference") ? doc.text("reference") : "zero";
+    const double kp = doc.number("kp"), kv = doc.number("kv");  // these name file and key
     const double filter_s = doc.has("rate_filter_s") ? doc.number("rate_filter_s")
                                                      : JointPdController::kDefaultRateFilterS;
+    datasets::Excitation reference = datasets::Excitation::parse(ref);
     try {
       return std::make_unique<JointPdController>(
-          datasets::Excitation::parse(ref),
-          rig_joint_loop(doc.number("kp"), doc.number("kv"), period_s, filter_s), period_s);
+          std::move(reference), rig_joint_loop(kp, kv, period_s, filter_s), period_s);
     } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(path + ": " + e.what());
+      throw std::invalid_argument(path + ": " + e.what());  // the loop names the gain
     }
   }
   // Everything else is a designed controller (`flexid design ...`).
