@@ -17,7 +17,9 @@ mkdir -p "$corpus"
 # first byte that picks the loader: 2 = sidecar).
 if [ -z "$(ls -A "$corpus")" ]; then
   case "$target" in
-    log_import) cp datasets/*.csv "$corpus"/ 2>/dev/null || true ;;
+    # The first 16 KiB of each shipped log: whole logs (up to 0.9 MB) held the fuzzer at ~90
+    # executions/s (docs/bad-inputs.md); the 1 MiB line limit has unit tests of its own.
+    log_import) for f in datasets/*.csv; do head -c 16384 "$f" > "$corpus/$(basename "$f")"; done ;;
     model_file) for f in datasets/*.yaml; do head -c 65536 "$f" > "$corpus/$(basename "$f")"; done ;;
     documents)
       for f in datasets/*.yaml; do { printf '\002'; head -c 65535 "$f"; } > "$corpus/sidecar-$(basename "$f")"; done ;;
