@@ -144,6 +144,11 @@ Eigen::RowVectorXd tip_weights(const model::PhysicalParams& rig) {
 }
 
 void run_design(DesignArgs a) {
+  // Said before the design is computed, not after (issue 21: it used to plan, print and then
+  // say there was nothing to do).
+  if (a.out.empty() && !a.simulate) {
+    throw UsageError("nothing to do: give --out FILE to write the controller and/or --simulate");
+  }
   read_task(a);
   model::PhysicalParams params;
   const ident::DesignModel dm = design_model(a, &params);
@@ -293,7 +298,6 @@ void run_design(DesignArgs a) {
     std::printf("peak torque            %.4g N m\n", r.peak_torque_n_m);
     std::printf("L2 tracking error      %.4g m s^0.5\n", r.l2_error);
   }
-  if (a.out.empty() && !a.simulate) throw UsageError("nothing to do: give --out and/or --simulate");
 }
 
 // A design that fails on a many-mode physical model is usually one a reduced model gets right.

@@ -11,6 +11,15 @@
 namespace flexid::test {
 namespace {
 
+// Without --out or --simulate there is nothing to keep: said at once, before any planning (it
+// used to plan, print the plan and only then refuse).
+TEST(CliDesign, WithoutOutOrSimulateItIsAUsageErrorBeforeAnyPlanning) {
+  const CommandResult r = run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("nothing to do: give --out"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("plan:"), std::string::npos) << r.output;
+}
+
 TEST(CliDesign, InversionWritesAFiniteControllerFileAndSimulates) {
   TempDir dir;
   const std::string out = (dir.path() / "inv.yaml").string();
