@@ -20,7 +20,7 @@ option(FLEXID_NATIVE "Compile for the building machine's CPU (-march=native)" OF
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(GNUInstallDirs)
 # Where an installed flexid keeps the shipped logs and scenario files (relative to the prefix;
-# the executable finds them from its own location, docs/install.md).
+# the executable finds them from its own location; README "Installing").
 set(FLEXID_INSTALL_DATADIR ${CMAKE_INSTALL_DATADIR}/flexid)
 include(FlexidDependencies)
 include(FlexidHelpers)

@@ -5,7 +5,6 @@
 #include <memory>
 #include <sstream>
 #include <stdexcept>
-#include <unsupported/Eigen/MatrixFunctions>
 
 #include "flexid/control/planned_trajectory.hpp"
 #include "flexid/control/riccati.hpp"

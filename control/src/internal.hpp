@@ -1,6 +1,7 @@
 #pragma once
-// Helpers shared by the controller implementations in control/src (not installed): model records,
-// the steady-state Kalman observer at run time, output lookup.
+// Helpers shared by the controller implementations in control/src (not installed): output lookup,
+// Bernstein and zero-dynamics pieces, model records, the observer at run time, and the loaders
+// behind load_controller.
 #include <Eigen/Dense>
 #include <cmath>
 #include <memory>

@@ -3,7 +3,6 @@
 #include <memory>
 #include <sstream>
 #include <stdexcept>
-#include <unsupported/Eigen/MatrixFunctions>
 
 #include "flexid/control/designs.hpp"
 #include "flexid/control/riccati.hpp"

@@ -31,10 +31,10 @@ std::map<std::string, double> joint_loop_gains(const model::JointPdGains& g) {
 
 std::optional<model::JointPdGains> recorded_joint_loop(
     const std::map<std::string, std::string>& metadata) {
-  const auto value = [&](const char* key, bool& present) {
+  // Only the filter may be missing (then 0 Hz: the plain difference); kp and kv must be there.
+  const auto value = [&](const char* key) {
     const auto it = metadata.find(std::string("controller.gains.") + key);
-    present = it != metadata.end();
-    if (!present) return 0.0;
+    if (it == metadata.end()) return 0.0;
     double v = 0.0;
     const char* b = it->second.data();
     const char* e = b + it->second.size();
@@ -45,12 +45,13 @@ std::optional<model::JointPdGains> recorded_joint_loop(
     }
     return v;
   };
-  bool has_kp = false, has_kv = false, has_filter = false;
+  if (!metadata.count("controller.gains.kp") || !metadata.count("controller.gains.kv")) {
+    return std::nullopt;
+  }
   model::JointPdGains g;
-  g.kp_n_m_per_rad = value("kp", has_kp);
-  g.kv_n_m_s_per_rad = value("kv", has_kv);
-  g.velocity_filter_hz = value("velocity_filter_hz", has_filter);
-  if (!has_kp || !has_kv) return std::nullopt;
+  g.kp_n_m_per_rad = value("kp");
+  g.kv_n_m_s_per_rad = value("kv");
+  g.velocity_filter_hz = value("velocity_filter_hz");
   (void)model::JointPdLoop(g, 1.0);  // throws naming the gain that is not valid
   return g;
 }

@@ -157,7 +157,8 @@ struct YamlWriter::Impl {
   // as a double-quoted scalar, which YAML 1.1 and JSON read alike.
   static constexpr std::size_t kOpenCvTextLimit = 1000;
   std::string placeholder(std::size_t i) const {
-    return "flexid_long_text_" + std::to_string(nonce_) + "_" + std::to_string(i);
+    // Closed by "_end" so that placeholder 1 is not a prefix of placeholder 10.
+    return "flexid_long_text_" + std::to_string(nonce_) + "_" + std::to_string(i) + "_end";
   }
   std::string for_opencv(const std::string& text, std::vector<std::string>& long_texts) const {
     if (text.size() <= kOpenCvTextLimit) return text;

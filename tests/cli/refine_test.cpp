@@ -10,7 +10,6 @@
 #include "cli_runner.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/params_io.hpp"
-#include "flexid/model/joint_loop.hpp"
 #include "flexid/model/params.hpp"
 
 namespace {
@@ -46,8 +45,8 @@ TEST(RefineCommand, RefinesShippedStepAndPrbsLogsAndWritesParametersModelReadsBa
 }
 
 // A joint-PD experiment run by the rig loop records its loop (kp, kv and the velocity filter) as
-// typed gains: replaying model::JointPdLoop with them on the logged angle and reference gives
-// the logged command exactly, and refine accepts the log and moves a hub inertia 25 % off to the
+// typed gains, the logged command is that loop's on the logged angle and reference (the filter
+// written out independently), and refine accepts the log and moves a hub inertia 25 % off to the
 // simulated rig's. (Before the loop had one owner the rig recorded no gains and refine refused
 // the log.) Torque and rate limits are opened so the loop stays linear; what is left of the
 // error is refine's mean-corrected encoder inside the loop against the rig's quantized one.
@@ -69,16 +68,18 @@ TEST(RefineCommand, RefinesAJointPdLogFromRigExciteWithTheLoopItRecorded) {
   const double hz = meta.controller.gains.at("velocity_filter_hz");
   EXPECT_NEAR(hz, std::log(1.5) / (2e-3 * M_PI), 1e-9);
 
+  // The logged command is tau = kp (ref - theta) - kv v with the rig's filter written out here,
+  // not through model::JointPdLoop: v += Ts / (tau_f + Ts) (diff - v), tau_f = 2 ms, Ts = 1 ms.
   const flexid::datasets::Dataset d = flexid::datasets::read_log(log);
-  const flexid::model::JointPdLoop loop({20.0, 0.5, hz}, d.sample_period_s());
   const Eigen::VectorXd theta = d.column("joint_angle_rad"), ref = d.column("joint_ref_rad"),
                         cmd = d.column("torque_cmd_Nm");
-  flexid::model::JointPdState state;
-  loop.reset(state, theta(0));
-  double worst = 0.0;
+  const double ts = 1e-3, alpha = ts / (2e-3 + ts);
+  ASSERT_NEAR(d.sample_period_s(), ts, 1e-15);
+  double v = 0.0, worst = 0.0;
   const int pd_rows = d.samples() - 60;  // before the ramp to zero at the end of the run
   for (int k = 0; k < pd_rows; ++k) {
-    worst = std::max(worst, std::abs(loop.update(state, theta(k), ref(k)) - cmd(k)));
+    if (k > 0) v += alpha * ((theta(k) - theta(k - 1)) / ts - v);
+    worst = std::max(worst, std::abs(20.0 * (ref(k) - theta(k)) - 0.5 * v - cmd(k)));
   }
   EXPECT_LT(worst, 1e-12) << "the logged command is not the recorded loop's";
 
