@@ -12,7 +12,7 @@
 #include "flexid/ident/rls.hpp"
 #include "flexid/model/params.hpp"
 #include "flexid/model/polynomial.hpp"
-#include "flexid/rig/live_rls.hpp"
+#include "flexid/ident/live_rls.hpp"
 
 namespace {
 
@@ -67,9 +67,9 @@ BENCHMARK(BM_RlsZohGreyBox3x8);
 // reconstruction, 50 Hz prefilter, the Rls<8, 3> update and the recursive-IV sums.
 // Arg: 1 with the IV (default), 0 least squares only.
 void BM_LiveRlsPush(benchmark::State& state) {
-  rig::LiveRlsOptions o;
+  ident::LiveRlsOptions o;
   o.instrument_delay = state.range(0) ? 3 : 0;
-  rig::LiveRls live(model::preset("ist-rig"), 1e-3, o);
+  ident::LiveRls live(model::preset("ist-rig"), 1e-3, o);
   long t = 0;
   for (auto _ : state) {
     const double theta = 0.005 * std::sin(2e-3 * t) + ((t / 20) & 1 ? 1e-3 : -1e-3);

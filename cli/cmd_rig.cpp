@@ -136,9 +136,7 @@ void run(const RigArgs& a, bool excite) {
   std::signal(SIGTERM, SIG_DFL);
   std::cout << "log: " << a.out << "\n" << r.summary() << "\n";
   if (r.rls_model) {
-    std::cout << "live RLS: modes " << r.rls_modes->frequency_rad_s[0] << " rad/s (zeta "
-              << r.rls_modes->damping_ratio[0] << "), " << r.rls_modes->frequency_rad_s[1]
-              << " rad/s (zeta " << r.rls_modes->damping_ratio[1] << "); model saved to "
+    std::cout << "live RLS: modes " << ident::describe_modes(*r.rls_modes) << "; model saved to "
               << (a.rls_model.empty() ? a.out + ".rls-model.yaml" : a.rls_model) << "\n";
   }
   if (!r.clean) {

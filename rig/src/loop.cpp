@@ -153,11 +153,11 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
     base_cols.push_back(c);
     names.emplace_back(n);
   }
-  std::optional<LiveRls> rls;
+  std::optional<ident::LiveRls> rls;
   if (o.live_rls) {
     rls.emplace(o.metadata.has_params ? o.metadata.params : model::preset("ist"), ts,
                 o.live_rls_options);
-    for (auto& n : LiveRls::column_names()) names.push_back(n);
+    for (auto& n : ident::LiveRls::column_names()) names.push_back(n);
   }
 
   datasets::LogMetadata meta = o.metadata;
@@ -216,7 +216,7 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   std::atomic<bool> loop_done{false};
   std::atomic<std::uint64_t> overflows{0};
   std::string writer_error;
-  std::optional<LiveRls>* rls_ptr = &rls;
+  std::optional<ident::LiveRls>* rls_ptr = &rls;
   auto drain_events = [&] {
     TransportEvent e;
     char peer[32];
@@ -278,11 +278,8 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
           s << "t = " << row[0] << " s";
           if (*rls_ptr) {
             const auto& e = **rls_ptr;
-            const auto m = e.modes();
             s << "  RLS: " << e.updates() << " updates, trace(P) " << e.covariance_trace()
-              << ", modes " << m.frequency_rad_s[0] / (2 * M_PI) << " Hz (zeta "
-              << m.damping_ratio[0] << "), " << m.frequency_rad_s[1] / (2 * M_PI) << " Hz (zeta "
-              << m.damping_ratio[1] << ")";
+              << ", modes " << ident::describe_modes(e.modes());
           }
           o.print(s.str());
         }

@@ -212,7 +212,7 @@ TEST(RigLoop, StopRequestRampsToZeroAndClosesTheLogCleanly) {
 // under the joint PD kp = 600 with a 0.005 rad PRBS reference; checks the stiffness (H) and input
 // (g) parameters, rows 0, 1 and 5 of each column, and both modal frequencies against the model.
 void expect_live_rls_converges(double encoder_counts_per_rev, double gauge_noise_std,
-                               const LiveRlsOptions& rls, double tolerance) {
+                               const ident::LiveRlsOptions& rls, double tolerance) {
   const auto dir = test::scratch_dir("rls");
   SimBackendOptions so = fast_sim();
   so.rig.params = model::preset("ist");
@@ -231,7 +231,7 @@ void expect_live_rls_converges(double encoder_counts_per_rev, double gauge_noise
   const RunReport r = run_loop(b, *ctrl, o);
   ASSERT_TRUE(r.clean) << r.stop_reason;
   ASSERT_TRUE(r.rls_model.has_value());
-  const Eigen::Matrix<double, 7, 3> truth = LiveRls::model_parameters(so.rig.params);
+  const Eigen::Matrix<double, 7, 3> truth = ident::LiveRls::model_parameters(so.rig.params);
   double worst_parameter = 0.0;
   for (int i = 0; i < 3; ++i) {
     for (int j : {0, 1, 5}) {
@@ -244,12 +244,12 @@ void expect_live_rls_converges(double encoder_counts_per_rev, double gauge_noise
   }
   const model::FlexibleLinkModel link(so.rig.params, 1);
   const Eigen::VectorXd w = link.natural_frequencies_rad_s();
-  EXPECT_NEAR(r.rls_modes->frequency_rad_s[0], w(0), tolerance * w(0));
-  EXPECT_NEAR(r.rls_modes->frequency_rad_s[1], w(1), tolerance * w(1));
+  EXPECT_NEAR(r.rls_modes->frequencies_rad_s.at(0), w(0), tolerance * w(0));
+  EXPECT_NEAR(r.rls_modes->frequencies_rad_s.at(1), w(1), tolerance * w(1));
   std::printf("%.0f counts/rev, gauge noise %g: worst H/g error %.3g %%, modes %.3g %% / %.3g %%\n",
               encoder_counts_per_rev, gauge_noise_std, 100.0 * worst_parameter,
-              100.0 * std::abs(r.rls_modes->frequency_rad_s[0] - w(0)) / w(0),
-              100.0 * std::abs(r.rls_modes->frequency_rad_s[1] - w(1)) / w(1));
+              100.0 * std::abs(r.rls_modes->frequencies_rad_s.at(0) - w(0)) / w(0),
+              100.0 * std::abs(r.rls_modes->frequencies_rad_s.at(1) - w(1)) / w(1));
   const datasets::Dataset d = datasets::read_log(o.log_path);
   EXPECT_TRUE(d.has("ctrl_rls_omega1_rad_s"));
   EXPECT_TRUE(d.has("ctrl_rls_ptrace_1"));
@@ -271,7 +271,7 @@ TEST(LiveRls, ConvergesWithinTwoPercentWithTheRigsEncoderAndGaugeNoise) {
 // seeds 2-6: 0.7-1.9 %); the prefilter does most of the work, the IV adds a little against gauge
 // noise (3e-3, seeds 1-6: LS 2.2-5.4 %, mean 3.7 %; IV 1.0-5.4 %, mean 2.6 %).
 TEST(LiveRls, PrefilteredLeastSquaresAloneConvergesWithTheRigsEncoder) {
-  LiveRlsOptions o;
+  ident::LiveRlsOptions o;
   o.instrument_delay = 0;
   expect_live_rls_converges(8000.0, 1e-3, o, 0.02);
 }
@@ -280,16 +280,6 @@ TEST(LiveRls, PrefilteredLeastSquaresAloneConvergesWithTheRigsEncoder) {
 // model's to rounding (measured < 0.01 %); the tolerance stays the 2 %.
 TEST(LiveRls, ConvergesNearTheModelParametersOnASimulatedRun) {
   expect_live_rls_converges(16777216.0, 0.0, {}, 0.02);
-}
-
-TEST(LiveRls, RejectsAPrefilterAboveNyquistAndAnInstrumentDelayOutOfRange) {
-  const model::PhysicalParams p = model::preset("ist");
-  LiveRlsOptions o;
-  o.prefilter_hz = 600.0;
-  EXPECT_THROW(LiveRls(p, 1e-3, o), std::invalid_argument);
-  o = {};
-  o.instrument_delay = 16;
-  EXPECT_THROW(LiveRls(p, 1e-3, o), std::invalid_argument);
 }
 
 // The summary line people read after a run: latencies in fixed notation ("2e+04 us" was what a

@@ -14,7 +14,7 @@
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/rig/backend.hpp"
 #include "flexid/rig/controller.hpp"
-#include "flexid/rig/live_rls.hpp"
+#include "flexid/ident/live_rls.hpp"
 #include "flexid/rig/realtime.hpp"
 #include "flexid/rig/safety.hpp"
 
@@ -32,7 +32,7 @@ struct LoopOptions {
   /// backend, limits, timing, faults, calibration.
   datasets::LogMetadata metadata;
   bool live_rls = false;
-  LiveRlsOptions live_rls_options;
+  ident::LiveRlsOptions live_rls_options;
   std::string rls_model_path;  ///< Where the last estimate is saved ("" : <log>.rls-model.yaml).
   /// Progress lines (from the writer thread, about once a second); null: silent.
   std::function<void(const std::string&)> print;
@@ -70,7 +70,7 @@ struct RunReport {
   std::uint64_t events_recorded = 0;    ///< Lines in LOG.events.csv.
   std::uint64_t events_overflowed = 0;  ///< Events that did not fit the ring.
   std::optional<model::LinearModel> rls_model;
-  std::optional<ModalEstimate> rls_modes;
+  std::optional<ident::ModalEstimate> rls_modes;
   Eigen::Matrix<double, 7, 3> rls_parameters = Eigen::Matrix<double, 7, 3>::Zero();
   std::string summary() const;
 };

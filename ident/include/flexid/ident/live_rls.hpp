@@ -1,7 +1,9 @@
 #pragma once
 // Live identification during a rig run, on the samples the loop hands to the writer thread.
-// q = [theta, w(L), w'(L)] is reconstructed from the encoder and the gauges (least squares over
-// the gauge curvature rows of the N = 1 Hermite model). Two estimators of the seed's grey-box
+// It lives in ident/ (an estimator on in-memory samples); rig/'s loop feeds it from its writer
+// thread. q = [theta, w(L), w'(L)] is reconstructed from the encoder and the calibrated gauges by
+// model::CoordinateReconstructor (least squares over the gauge curvature rows of the N = 1
+// Hermite model), as the offline grey-box fit does. Two estimators of the seed's grey-box
 // parameters H = -M^-1 K, J = -M^-1 C, g = M^-1 e1:
 // - kZohArx (default): the ZOH-exact discrete regression of ident/grey_box_zoh.hpp (one
 //   Rls<8, 3>), updated one sample behind the loop; no differentiation. All signals pass one
@@ -21,10 +23,12 @@
 
 #include "flexid/ident/grey_box.hpp"
 #include "flexid/ident/grey_box_zoh.hpp"
+#include "flexid/ident/refine.hpp"
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/params.hpp"
+#include "flexid/model/reconstruction.hpp"
 
-namespace flexid::rig {
+namespace flexid::ident {
 
 enum class LiveRlsMethod { kZohArx, kSavitzkyGolay };
 
@@ -58,11 +62,6 @@ struct LiveRlsOptions {
   ident::GreyBoxOptions grey_box{.coulomb_friction = false};
 };
 
-struct ModalEstimate {
-  std::array<double, 2> frequency_rad_s{};  ///< Undamped natural frequencies, ascending.
-  std::array<double, 2> damping_ratio{};
-};
-
 class LiveRls {
  public:
   LiveRls(const model::PhysicalParams& p, double period_s, const LiveRlsOptions& o = {});
@@ -80,8 +79,9 @@ class LiveRls {
   /// The recursive IV estimator (kZohArx with instrument_delay > 0).
   const ident::ZohGreyBoxRiv& zoh_riv() const { return zoh_riv_; }
   const ident::GreyBoxRls& savitzky_golay_rls() const { return rls_; }
-  /// Modal frequencies/damping of the current estimate (eigenvalues: allocates; call about
-  /// once a second, not per sample).
+  /// Modal frequencies/damping of the current estimate's complex pole pairs, ascending, and the
+  /// rigid inertia from its rigid mode (ident::ModalEstimate, as refine reads off an identified
+  /// transfer function). Eigenvalues: allocates; call about once a second, not per sample.
   ModalEstimate modes() const;
   /// The discrete model of the current estimate at the run's period, outputs tip, hub and
   /// gauge1..3 (the rig's measurable channels: a design can observe it, as a grey-box model).
@@ -98,8 +98,7 @@ class LiveRls {
  private:
   LiveRlsOptions options_;
   double period_s_;
-  Eigen::Matrix<double, 2, 3> gauge_to_w_;
-  Eigen::RowVector3d tip_row_;
+  model::CoordinateReconstructor reconstructor_;     // calibrated curvatures -> q
   Eigen::Matrix<double, 5, 3> output_rows_;          // tip, hub, gauge1..3 over q
   Eigen::VectorXd w0_, w1_, w2_;                     // SG weights at the window centre.
   Eigen::Matrix<double, 4, Eigen::Dynamic> window_;  // q (3) and tau, circular.
@@ -122,7 +121,8 @@ class LiveRls {
   long long rows_ = 0;
   double filter(int signal, double x);
   Eigen::Matrix<double, 7, 3> zoh_parameters_ = Eigen::Matrix<double, 7, 3>::Zero();
-  ModalEstimate last_modes_{};
+  // The modal columns as of the last refresh_modes() (0 for a mode the estimate lacks).
+  std::array<double, 4> last_modes_{};
 
  public:
   /// Updates the continuous parameters (kZohArx) and the modal columns (call from the consumer
@@ -131,4 +131,8 @@ class LiveRls {
   void refresh_modes();
 };
 
-}  // namespace flexid::rig
+/// "7.81 Hz (zeta 0.0100), 37.0 Hz (zeta 0.0200)": the modes of an estimate as the live progress
+/// line and the run summary print them ("no complex pole pair yet" without one).
+std::string describe_modes(const ModalEstimate& modes);
+
+}  // namespace flexid::ident

@@ -1,29 +1,40 @@
-#include "flexid/rig/live_rls.hpp"
+#include "flexid/ident/live_rls.hpp"
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/reconstruction.hpp"
 
-namespace flexid::rig {
+namespace flexid::ident {
+namespace {
 
-LiveRls::LiveRls(const model::PhysicalParams& p, double period_s, const LiveRlsOptions& o)
-    : options_(o),
-      period_s_(period_s),
-      rls_(o.grey_box.rls),
-      zoh_rls_(o.zoh.rls),
-      zoh_riv_(o.zoh.rls.forgetting_factor) {
+// The loop hands over calibrated curvatures (1/m), so the reconstruction's gauges have unit gain
+// and no offset; zero noise gives the unweighted least squares over the three gauges.
+std::vector<model::GaugeCalibration> calibrated_gauges(const model::PhysicalParams& p) {
   if (p.gauge_positions_m.size() != 3) {
     throw std::invalid_argument("live RLS needs 3 gauges, got " +
                                 std::to_string(p.gauge_positions_m.size()));
   }
+  std::vector<model::GaugeCalibration> g;
+  for (double x : p.gauge_positions_m) {
+    g.push_back({.position_m = x, .gain_per_inv_m = 1.0, .offset = 0.0, .noise_std = 0.0});
+  }
+  return g;
+}
+
+}  // namespace
+
+LiveRls::LiveRls(const model::PhysicalParams& p, double period_s, const LiveRlsOptions& o)
+    : options_(o),
+      period_s_(period_s),
+      reconstructor_(model::FlexibleLinkModel(p, 1), calibrated_gauges(p)),
+      rls_(o.grey_box.rls),
+      zoh_rls_(o.zoh.rls),
+      zoh_riv_(o.zoh.rls.forgetting_factor) {
   const model::FlexibleLinkModel link(p, 1);
-  Eigen::Matrix<double, 3, 2> h;
-  for (int g = 0; g < 3; ++g) h.row(g) = link.curvature_row(p.gauge_positions_m[g]).tail(2);
-  gauge_to_w_ = (h.transpose() * h).ldlt().solve(h.transpose());
-  tip_row_ = link.tip_displacement_row();
   output_rows_.row(0) = link.output_row(model::OutputChannel::kTip);
   output_rows_.row(1) = link.output_row(model::OutputChannel::kHub);
   for (int g = 0; g < 3; ++g) output_rows_.row(2 + g) = link.curvature_row(p.gauge_positions_m[g]);
@@ -78,9 +89,7 @@ double LiveRls::covariance_trace() const {
                                                    : rls_.covariance_trace();
 }
 
-ident::GreyBoxModel LiveRls::model() const {
-  return ident::GreyBoxModel::from_parameters(parameters());
-}
+GreyBoxModel LiveRls::model() const { return GreyBoxModel::from_parameters(parameters()); }
 
 Eigen::Matrix<double, 7, 3> LiveRls::parameters() const {
   return options_.method == LiveRlsMethod::kZohArx ? zoh_parameters_ : rls_.parameters();
@@ -88,31 +97,35 @@ Eigen::Matrix<double, 7, 3> LiveRls::parameters() const {
 
 void LiveRls::refresh_modes() {
   if (options_.method == LiveRlsMethod::kZohArx && zoh_rls_.updates() > 0) {
-    ident::ZohGreyBoxParameters theta = zoh_rls_.parameters();
+    ZohGreyBoxParameters theta = zoh_rls_.parameters();
     if (options_.instrument_delay > 0) {
-      const int active = options_.zoh.coulomb_friction ? ident::kZohGreyBoxParameters
-                                                       : ident::kZohGreyBoxParameters - 1;
-      ident::ZohGreyBoxParameters iv;
+      const int active =
+          options_.zoh.coulomb_friction ? kZohGreyBoxParameters : kZohGreyBoxParameters - 1;
+      ZohGreyBoxParameters iv;
       if (zoh_riv_.solve(active, iv)) theta = iv;
     }
     try {
-      const ident::ZohConversion c =
-          ident::to_grey_box(ident::ZohArx::from_parameters(theta, period_s_));
+      const ZohConversion c = to_grey_box(ZohArx::from_parameters(theta, period_s_));
       const Eigen::Matrix<double, 7, 3> p = c.model.parameters();
       if (p.allFinite()) zoh_parameters_ = p;
     } catch (const std::domain_error&) {
       // Early estimates may have no ZOH equivalent (a real pole <= 0): keep the last one.
     }
   }
-  last_modes_ = modes();
+  const ModalEstimate m = modes();
+  for (std::size_t i = 0; i < 2; ++i) {
+    const bool found = i < m.frequencies_rad_s.size();
+    last_modes_[2 * i] = found ? m.frequencies_rad_s[i] : 0.0;
+    last_modes_[2 * i + 1] = found ? m.damping_ratios[i] : 0.0;
+  }
 }
 
 void LiveRls::push(double theta, const std::array<double, 3>& kappa, double tau) {
-  const Eigen::Vector3d k(kappa[0], kappa[1], kappa[2]);
+  const Eigen::Map<const Eigen::Vector3d> k(kappa.data());
+  Eigen::Vector3d q;
+  reconstructor_.reconstruct(theta, k, q);
   if (options_.method == LiveRlsMethod::kZohArx) {
     // Sample k completes the regression row of k - 1: y_k-1 = [theta_k - theta_k-1, w_k].
-    Eigen::Vector3d q;
-    q << theta, gauge_to_w_ * k;
     if (prefilter_) {
       if (count_ == 0) {
         // Start each filter in steady state at the first sample (unit DC gain): a run starts
@@ -128,9 +141,9 @@ void LiveRls::push(double theta, const std::array<double, 3>& kappa, double tau)
       tau = filter(3, tau);
     }
     if (count_ >= 2) {
-      const ident::ZohGreyBoxRegressor phi =
-          ident::zoh_grey_box_regressor(q1_, q2_, tau1_, tau2_, period_s_, options_.zoh);
-      const Eigen::Vector3d y = ident::zoh_grey_box_output(q, q1_);
+      const ZohGreyBoxRegressor phi =
+          zoh_grey_box_regressor(q1_, q2_, tau1_, tau2_, period_s_, options_.zoh);
+      const Eigen::Vector3d y = zoh_grey_box_output(q, q1_);
       zoh_rls_.update(phi, y);
       const int d = options_.instrument_delay;
       if (d > 0) {
@@ -152,15 +165,14 @@ void LiveRls::push(double theta, const std::array<double, 3>& kappa, double tau)
     return;
   }
   const int n = static_cast<int>(window_.cols());
-  window_.col(head_).head<2>().setZero();
-  window_(0, head_) = theta;
-  window_.col(head_).segment<2>(1) = gauge_to_w_ * k;
+  window_.col(head_).head<3>() = q;
   window_(3, head_) = tau;
   head_ = (head_ + 1) % n;
   if (count_ < n) ++count_;
   if (count_ < n) return;
   // Oldest sample is at head_; weights index 0 .. n-1 from oldest to newest.
-  Eigen::Vector3d q = Eigen::Vector3d::Zero(), qd = q, qdd = q;
+  q.setZero();
+  Eigen::Vector3d qd = q, qdd = q;
   for (int j = 0; j < n; ++j) {
     const int c = (head_ + j) % n;
     q += w0_(j) * window_.col(c).head<3>();
@@ -178,29 +190,40 @@ void LiveRls::push(double theta, const std::array<double, 3>& kappa, double tau)
     const int prev = (head_ + std::max(j - 1, 0)) % n;
     tau_c += w0_(j) * 0.5 * (window_(3, c) + window_(3, prev));
   }
-  const ident::GreyBoxRegressor phi = ident::grey_box_regressor(q, qd, tau_c, options_.grey_box);
+  const GreyBoxRegressor phi = grey_box_regressor(q, qd, tau_c, options_.grey_box);
   rls_.update(phi, qdd);
 }
 
 ModalEstimate LiveRls::modes() const {
-  ModalEstimate e;
-  const ident::GreyBoxModel g = model();
+  const GreyBoxModel g = model();
   Eigen::Matrix<double, 6, 6> a = Eigen::Matrix<double, 6, 6>::Zero();
   a.topRightCorner<3, 3>().setIdentity();
   a.bottomLeftCorner<3, 3>() = g.stiffness_part;
   a.bottomRightCorner<3, 3>() = g.damping_part;
   const Eigen::VectorXcd lambda = a.eigenvalues();
-  std::vector<std::pair<double, double>> modes;  // (omega, zeta) of complex pairs, Im > 0.
+  std::vector<std::pair<double, double>> pairs;  // (omega, zeta) of complex pairs, Im > 0.
   for (int i = 0; i < lambda.size(); ++i) {
     if (lambda(i).imag() > 1e-9) {
       const double w = std::abs(lambda(i));
-      modes.push_back({w, -lambda(i).real() / w});
+      pairs.push_back({w, -lambda(i).real() / w});
     }
   }
-  std::sort(modes.begin(), modes.end());
-  for (std::size_t i = 0; i < 2; ++i) {
-    e.frequency_rad_s[i] = i < modes.size() ? modes[i].first : 0.0;
-    e.damping_ratio[i] = i < modes.size() ? modes[i].second : 0.0;
+  std::sort(pairs.begin(), pairs.end());
+  ModalEstimate e;
+  for (const auto& [w, zeta] : pairs) {
+    e.frequencies_rad_s.push_back(w);
+    e.damping_ratios.push_back(zeta);
+  }
+  // Rigid mode: q'' = H q + J q' + g tau with H v = 0 (right null vector v, left w). Below the
+  // first flexible mode tau -> q ~ v w^T g / (w^T v s^2), so tau -> theta ~ 1 / (J_r s^2) with
+  // J_r = w^T v / (v_1 w^T g). The rigid mode of the estimate is where H is nearly singular.
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(g.stiffness_part,
+                                              Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::Vector3d s = svd.singularValues();
+  if (s(2) < 1e-9 * s(0)) {
+    const Eigen::Vector3d v = svd.matrixV().col(2), w = svd.matrixU().col(2);
+    const double den = v(0) * w.dot(g.input_part);
+    if (std::abs(den) > 0.0) e.rigid_inertia_kg_m2 = std::abs(w.dot(v) / den);
   }
   return e;
 }
@@ -215,7 +238,7 @@ model::LinearModel LiveRls::discrete_model() const {
 Eigen::Matrix<double, 7, 3> LiveRls::model_parameters(const model::PhysicalParams& p) {
   const model::FlexibleLinkModel link(p, 1);
   const Eigen::Matrix3d minv = link.mass().inverse();
-  ident::GreyBoxModel g;
+  GreyBoxModel g;
   g.stiffness_part = -minv * link.stiffness();
   g.damping_part = -minv * link.damping();
   g.input_part = minv.col(0);
@@ -246,10 +269,19 @@ void LiveRls::fill_columns(double* out) const {
     for (int j = 0; j < 7; ++j) *out++ = th(j, i);
   }
   *out++ = covariance_trace();
-  *out++ = last_modes_.frequency_rad_s[0];
-  *out++ = last_modes_.damping_ratio[0];
-  *out++ = last_modes_.frequency_rad_s[1];
-  *out++ = last_modes_.damping_ratio[1];
+  for (double m : last_modes_) *out++ = m;
 }
 
-}  // namespace flexid::rig
+std::string describe_modes(const ModalEstimate& modes) {
+  if (modes.frequencies_rad_s.empty()) return "no complex pole pair yet";
+  std::string out;
+  char buf[80];
+  for (std::size_t i = 0; i < modes.frequencies_rad_s.size(); ++i) {
+    std::snprintf(buf, sizeof buf, "%s%.3g Hz (zeta %.3g)", i ? ", " : "",
+                  modes.frequencies_rad_s[i] / (2.0 * M_PI), modes.damping_ratios[i]);
+    out += buf;
+  }
+  return out;
+}
+
+}  // namespace flexid::ident
