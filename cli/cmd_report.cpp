@@ -10,9 +10,9 @@
 #include "flexid/version.hpp"
 #include "log_options.hpp"
 #include "output_file.hpp"
-#include "report_html.hpp"
-#include "report_model.hpp"
-#include "report_run.hpp"
+#include "flexid/report/html.hpp"
+#include "flexid/report/model_report.hpp"
+#include "flexid/report/run_report.hpp"
 
 namespace flexid::cli {
 namespace {

@@ -6,7 +6,7 @@
 #include <stdexcept>
 
 #include "flexid/datasets/output_file.hpp"
-#include "report_html.hpp"
+#include "flexid/report/html.hpp"
 
 namespace flexid::cli {
 

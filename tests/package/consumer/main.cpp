@@ -1,4 +1,4 @@
-// Out-of-tree consumer of an installed flexid: one call into each of the five libraries, each
+// Out-of-tree consumer of an installed flexid: one call into each of the six libraries, each
 // checked against a number derived independently of flexid. Exit 0 when all hold.
 #include <Eigen/Dense>
 #include <cmath>
@@ -11,6 +11,7 @@
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/ident/pem.hpp"
 #include "flexid/model/linear_model.hpp"
+#include "flexid/report/html.hpp"
 #include "flexid/rig/protocol.hpp"
 #include "flexid/version.hpp"
 
@@ -74,5 +75,10 @@ int main() {
   for (int i = 0; i < 32; ++i) key[i] = static_cast<std::uint8_t>(i);
   check(flexid::rig::protocol::key_id(flexid::rig::protocol::MacKey(key)) == "ab053f3558211b58",
         "rig: key id of the protocol's test vector");
+
+  // report: the five characters HTML reserves, escaped as the HTML standard names them.
+  check(flexid::report::html_escape("<a href=\"x\">'&'</a>") ==
+            "&lt;a href=&quot;x&quot;&gt;&#39;&amp;&#39;&lt;/a&gt;",
+        "report: html_escape of the reserved characters");
   return failures == 0 ? 0 : 1;
 }

@@ -7,7 +7,7 @@
 #include <string_view>
 #include <vector>
 
-namespace flexid::cli::report {
+namespace flexid::report {
 
 enum class SeriesStyle {
   kLine,
@@ -114,4 +114,4 @@ class HtmlReport {
 /// Formats a number for a table: %.*g with the given significant digits, "—" for NaN.
 std::string format_number(double v, int digits = 5);
 
-}  // namespace flexid::cli::report
+}  // namespace flexid::report

@@ -1,4 +1,4 @@
-#include "report_run.hpp"
+#include "flexid/report/run_report.hpp"
 
 #include <cmath>
 #include <filesystem>
@@ -9,7 +9,7 @@
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/model/params.hpp"
 
-namespace flexid::cli::report {
+namespace flexid::report {
 namespace {
 
 namespace col = datasets::columns;
@@ -76,6 +76,63 @@ void read_csv_table(const std::string& path, std::vector<std::string>& header,
   if (header.empty()) throw std::invalid_argument(path + ": empty summary table");
 }
 
+RunMetrics measure_run(const datasets::Dataset& d, const std::string& name,
+                       std::vector<std::string>& warnings) {
+  RunMetrics m;
+  m.name = name;
+  const Eigen::VectorXd t = d.time();
+  m.duration_s = t.size() == 0 ? 0.0 : t(t.size() - 1) - t(0);
+  m.max_loop_time_s = std::nan("");
+  if (d.has(col::kTip) && d.has(col::kTipReference)) {
+    const Eigen::VectorXd e = d.column(col::kTipReference) - d.column(col::kTip);
+    m.rms_tracking_error_m = std::sqrt(e.squaredNorm() / std::max<Eigen::Index>(1, e.size()));
+    m.peak_tracking_error_m = e.size() ? e.cwiseAbs().maxCoeff() : 0.0;
+  } else {
+    m.rms_tracking_error_m = m.peak_tracking_error_m = std::nan("");
+    warnings.push_back(name + ": no " + std::string(col::kTip) + " and " +
+                       std::string(col::kTipReference) + " columns: no tracking error");
+  }
+  // The applied torque when logged, else the commanded one.
+  for (auto column : {col::kTorque, col::kTorqueCommand}) {
+    if (!d.has(column) || d.samples() == 0) continue;
+    if (column == col::kTorque || !d.has(col::kTorque)) {
+      m.peak_torque_n_m = d.column(column).cwiseAbs().maxCoeff();
+    }
+  }
+  for (const std::string& c : d.names()) {
+    if (is_gamma_column(c) || d.samples() == 0) continue;
+    if (is_timing_column(c)) {
+      if (contains(c, "period") || contains(c, "loop") || contains(c, "compute") ||
+          contains(c, "latency")) {
+        const double v = d.column(c).maxCoeff();
+        m.max_loop_time_s = std::isnan(m.max_loop_time_s) ? v : std::max(m.max_loop_time_s, v);
+      }
+    } else if (is_safety_column(c)) {
+      // One event per rising edge of a safety/fault column.
+      const Eigen::VectorXd v = d.column(c);
+      for (Eigen::Index k = 0; k < v.size(); ++k) {
+        if (v(k) != 0.0 && (k == 0 || v(k - 1) == 0.0)) m.events.push_back({c, t(k), v(k), {}});
+      }
+    }
+  }
+  if (const auto it = d.metadata.find("extra.rig_timing_deadline_misses"); it != d.metadata.end()) {
+    try {
+      m.deadline_misses = std::stoll(it->second);
+    } catch (const std::exception&) {
+      warnings.push_back(name + ": rig_timing_deadline_misses is not a count: '" + it->second +
+                         "'");
+    }
+  }
+  // A trip or fault the rig recorded in the log's metadata (no time: when the run stopped).
+  for (const auto& [key, value] : d.metadata) {
+    if (contains(key, "safety") || contains(key, "fault")) {
+      m.events.push_back({key, std::nan(""), std::nan(""), value});
+    }
+  }
+  m.safety_events = static_cast<int>(m.events.size());
+  return m;
+}
+
 std::string build_run_report(const RunReportOptions& o) {
   if (o.log_files.empty()) throw std::invalid_argument("report run: no log file given");
   std::vector<Run> runs;
@@ -118,10 +175,7 @@ std::string build_run_report(const RunReportOptions& o) {
     const std::vector<double> t = to_std(d.time());
     const std::uint32_t c = color(i);
     const std::string& n = r.name;
-    RunMetrics m;
-    m.name = n;
-    m.duration_s = t.empty() ? 0.0 : t.back() - t.front();
-    m.max_loop_time_s = std::nan("");
+    const RunMetrics m = measure_run(d, n, warnings);
     if (d.has(col::kTip)) {
       tip.series.push_back(
           {n + ": actual", t, to_std(d.column(col::kTip)), SeriesStyle::kLine, 2, c});
@@ -133,12 +187,6 @@ std::string build_run_report(const RunReportOptions& o) {
     if (d.has(col::kTip) && d.has(col::kTipReference)) {
       const Eigen::VectorXd e = d.column(col::kTipReference) - d.column(col::kTip);
       err.series.push_back({n, t, to_std(e), SeriesStyle::kLine, 2, c});
-      m.rms_tracking_error_m = std::sqrt(e.squaredNorm() / std::max<Eigen::Index>(1, e.size()));
-      m.peak_tracking_error_m = e.cwiseAbs().maxCoeff();
-    } else {
-      m.rms_tracking_error_m = m.peak_tracking_error_m = std::nan("");
-      warnings.push_back(n + ": no " + std::string(col::kTip) + " and " +
-                         std::string(col::kTipReference) + " columns: no tracking error");
     }
     if (d.has("sim_tip_deflection_m")) {
       def.series.push_back(
@@ -149,11 +197,9 @@ std::string build_run_report(const RunReportOptions& o) {
     }
     for (auto name : {col::kTorque, col::kTorqueCommand}) {
       if (!d.has(name)) continue;
-      const Eigen::VectorXd v = d.column(name);
       const bool cmd = name == col::kTorqueCommand;
-      torque.series.push_back(
-          {n + (cmd ? ": commanded" : ": applied"), t, to_std(v), SeriesStyle::kSteps, 2, c, cmd});
-      if (!cmd || !d.has(col::kTorque)) m.peak_torque_n_m = v.cwiseAbs().maxCoeff();
+      torque.series.push_back({n + (cmd ? ": commanded" : ": applied"), t, to_std(d.column(name)),
+                               SeriesStyle::kSteps, 2, c, cmd});
     }
     if (d.has(col::kJointAngle)) {
       joint.series.push_back(
@@ -163,7 +209,6 @@ std::string build_run_report(const RunReportOptions& o) {
       joint.series.push_back({n + ": reference", t, to_std(d.column(col::kJointReference)),
                               SeriesStyle::kLine, 2, c, true});
     }
-    int safety_events = 0;
     for (const std::string& cname : d.names()) {
       if (is_gamma_column(cname)) {
         have_gamma = true;
@@ -171,40 +216,17 @@ std::string build_run_report(const RunReportOptions& o) {
                                 c, is_reference(cname)});
       } else if (is_timing_column(cname)) {
         have_timing = true;
-        const Eigen::VectorXd v = d.column(cname);
-        timing.series.push_back({n + ": " + cname, t, to_std(v * 1e3), SeriesStyle::kLine, 2, c});
-        if (contains(cname, "period") || contains(cname, "loop") || contains(cname, "compute") ||
-            contains(cname, "latency")) {
-          m.max_loop_time_s = std::isnan(m.max_loop_time_s)
-                                  ? v.maxCoeff()
-                                  : std::max(m.max_loop_time_s, v.maxCoeff());
-        }
+        timing.series.push_back(
+            {n + ": " + cname, t, to_std(d.column(cname) * 1e3), SeriesStyle::kLine, 2, c});
       } else if (is_safety_column(cname)) {
         have_safety = true;
-        const Eigen::VectorXd v = d.column(cname);
-        safety.series.push_back({n + ": " + cname, t, to_std(v), SeriesStyle::kSteps, 2, c});
-        for (Eigen::Index k = 0; k < v.size(); ++k) {
-          const bool rising = v(k) != 0.0 && (k == 0 || v(k - 1) == 0.0);
-          if (!rising) continue;
-          ++safety_events;
-          events.push_back({n, cname, format_number(t[k], 6), format_number(v(k), 6)});
-        }
+        safety.series.push_back(
+            {n + ": " + cname, t, to_std(d.column(cname)), SeriesStyle::kSteps, 2, c});
       }
     }
-    m.safety_events = safety_events;
-    if (const auto it = d.metadata.find("extra.rig_timing_deadline_misses");
-        it != d.metadata.end()) {
-      try {
-        m.deadline_misses = std::stoll(it->second);
-      } catch (const std::exception&) {
-        warnings.push_back(n + ": rig_timing_deadline_misses is not a count: '" + it->second + "'");
-      }
-    }
-    for (const auto& [key, value] : d.metadata) {
-      if (contains(key, "safety") || contains(key, "fault")) {
-        events.push_back({n, key, "\u2014", value});
-        ++m.safety_events;
-      }
+    for (const SafetyEvent& e : m.events) {
+      events.push_back({n, e.source, std::isnan(e.time_s) ? "\u2014" : format_number(e.time_s, 6),
+                        e.text.empty() ? format_number(e.value, 6) : e.text});
     }
     rows.push_back(
         {m.name, format_number(m.duration_s, 5), format_number(m.rms_tracking_error_m, 4),
@@ -254,4 +276,4 @@ std::string build_run_report(const RunReportOptions& o) {
   return html.str();
 }
 
-}  // namespace flexid::cli::report
+}  // namespace flexid::report

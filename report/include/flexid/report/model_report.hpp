@@ -15,9 +15,9 @@
 #include "flexid/ident/validation.hpp"
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/params.hpp"
-#include "report_html.hpp"
+#include "flexid/report/html.hpp"
 
-namespace flexid::cli::report {
+namespace flexid::report {
 
 /// A model file (datasets/model_file.hpp) of any kind as the report uses it.
 struct IdentifiedModel {
@@ -59,4 +59,4 @@ struct ModelReportOptions {
 /// (message names the file or column), std::runtime_error when gnuplot fails.
 std::string build_model_report(const ModelReportOptions& options);
 
-}  // namespace flexid::cli::report
+}  // namespace flexid::report

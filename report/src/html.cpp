@@ -1,4 +1,4 @@
-#include "report_html.hpp"
+#include "flexid/report/html.hpp"
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -21,7 +21,7 @@
 #include "flexid/datasets/sha256.hpp"
 #include "flexid/version.hpp"
 
-namespace flexid::cli::report {
+namespace flexid::report {
 namespace {
 
 namespace fs = std::filesystem;
@@ -459,4 +459,4 @@ std::string HtmlReport::str() const {
   return html + body_ + "</body>\n</html>\n";
 }
 
-}  // namespace flexid::cli::report
+}  // namespace flexid::report

@@ -1,4 +1,4 @@
-#include "report_model.hpp"
+#include "flexid/report/model_report.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -17,7 +17,7 @@
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/lsim.hpp"
 
-namespace flexid::cli::report {
+namespace flexid::report {
 namespace {
 
 std::vector<double> to_std(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
@@ -363,4 +363,4 @@ std::string build_model_report(const ModelReportOptions& o) {
   return html.str();
 }
 
-}  // namespace flexid::cli::report
+}  // namespace flexid::report

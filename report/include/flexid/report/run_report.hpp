@@ -6,9 +6,9 @@
 
 #include "flexid/datasets/dataset.hpp"
 #include "flexid/datasets/log_import.hpp"
-#include "report_html.hpp"
+#include "flexid/report/html.hpp"
 
-namespace flexid::cli::report {
+namespace flexid::report {
 
 struct RunReportOptions {
   std::vector<std::string> log_files;
@@ -24,7 +24,16 @@ struct RunReportOptions {
   Provenance provenance;
 };
 
-/// Per-run figures shown in the report's table (also used by tests).
+/// A safety event of a run: the rising edge of a safety/fault/trip column, or a safety/fault
+/// entry of the log's metadata (time_s and value NaN, text the recorded value).
+struct SafetyEvent {
+  std::string source;  ///< Column or metadata key.
+  double time_s = 0.0;
+  double value = 0.0;
+  std::string text;
+};
+
+/// Per-run figures shown in the report's table.
 struct RunMetrics {
   std::string name;
   double duration_s = 0.0;
@@ -34,8 +43,16 @@ struct RunMetrics {
   /// NaN when the log has no timing column.
   double max_loop_time_s = 0.0;
   long long deadline_misses = -1;  ///< From the rig's metadata; -1 when not a rig log.
-  int safety_events = 0;
+  int safety_events = 0;           ///< events.size()
+  std::vector<SafetyEvent> events;
 };
+
+/// The run table's figures of one log: duration; RMS and peak of tip_ref_m - tip_m (NaN and a
+/// warning without both columns); peak |applied torque| (else |commanded|); the largest loop
+/// period/compute/latency column; the rig's deadline misses; safety events. Appends to
+/// warnings what it could not compute.
+RunMetrics measure_run(const datasets::Dataset& log, const std::string& name,
+                       std::vector<std::string>& warnings);
 
 /// Builds the report. Throws std::invalid_argument for unreadable logs (naming the file),
 /// std::runtime_error when gnuplot fails.
@@ -45,4 +62,4 @@ std::string build_run_report(const RunReportOptions& options);
 void read_csv_table(const std::string& path, std::vector<std::string>& header,
                     std::vector<std::vector<std::string>>& rows);
 
-}  // namespace flexid::cli::report
+}  // namespace flexid::report
