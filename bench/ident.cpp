@@ -8,11 +8,11 @@
 
 #include "flexid/ident/grey_box.hpp"
 #include "flexid/ident/grey_box_zoh.hpp"
+#include "flexid/ident/live_rls.hpp"
 #include "flexid/ident/pem.hpp"
 #include "flexid/ident/rls.hpp"
 #include "flexid/model/params.hpp"
 #include "flexid/model/polynomial.hpp"
-#include "flexid/ident/live_rls.hpp"
 
 namespace {
 

@@ -12,9 +12,9 @@
 #include <string>
 
 #include "flexid/datasets/log_io.hpp"
+#include "flexid/ident/live_rls.hpp"
 #include "flexid/rig/backend.hpp"
 #include "flexid/rig/controller.hpp"
-#include "flexid/ident/live_rls.hpp"
 #include "flexid/rig/realtime.hpp"
 #include "flexid/rig/safety.hpp"
 
