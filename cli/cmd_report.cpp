@@ -7,12 +7,12 @@
 #include "command.hpp"
 #include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
-#include "flexid/version.hpp"
-#include "log_options.hpp"
-#include "output_file.hpp"
 #include "flexid/report/html.hpp"
 #include "flexid/report/model_report.hpp"
 #include "flexid/report/run_report.hpp"
+#include "flexid/version.hpp"
+#include "log_options.hpp"
+#include "output_file.hpp"
 
 namespace flexid::cli {
 namespace {
