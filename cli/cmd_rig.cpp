@@ -103,7 +103,7 @@ void run(const RigArgs& a, bool excite) {
       a.params_file.empty() ? model::preset(a.preset) : datasets::load_params(a.params_file);
   std::unique_ptr<rig::Backend> backend = make_backend(a, p);
   const double ts = backend->period_s();
-  std::unique_ptr<rig::RigController> controller =
+  std::unique_ptr<control::Controller> controller =
       excite ? rig::make_excitation_controller(a.input, ts)
              : rig::load_controller(a.controller, ts);
 

@@ -97,6 +97,7 @@ class InversionController final : public Controller {
   void reset(const Measurement& m, Workspace& w) const override {
     auto& ws = static_cast<Ws&>(w);
     loop_.reset(ws.joint, m.joint_angle_rad);
+    ws.tip_ref_m = d_.y(0);  // the plan's start: the log has a tip_ref_m column
     ws.ticks = 0;
   }
   double update(const Measurement& m, Workspace& w) const override {
@@ -107,8 +108,8 @@ class InversionController final : public Controller {
     long k = std::lround(m.time_s / d_.ts);
     k = std::clamp(k, 0L, n - 1);
     ++ws.ticks;
-    ws.reference_m = d_.y(k);
-    ws.joint_reference_rad = d_.theta(k);
+    ws.tip_ref_m = d_.y(k);
+    ws.joint_ref_rad = d_.theta(k);
     // Joint input: the rig's PD of seed eq. 3.22 (no rate feedforward); torque input: u_ff plus
     // the PD on the planned angle and its rate.
     if (d_.joint_input) return loop_.update(ws.joint, m.joint_angle_rad, d_.theta(k));
@@ -360,7 +361,7 @@ ClosedLoopReport run_closed_loop(const Controller& c, model::Simulator& sim,
     measure(t);
     const double u = c.update(m, *ws);
     const double y = sim.tip_displacement_m(), defl = sim.tip_deflection_m();
-    const double e = y - ws->reference_m;
+    const double e = y - ws->tip_ref_m;
     r.max_tracking_error_m = std::max(r.max_tracking_error_m, std::abs(e));
     r.l2_error += e * e * ts;
     if (k >= steps - steps / 10) {
@@ -369,14 +370,15 @@ ClosedLoopReport run_closed_loop(const Controller& c, model::Simulator& sim,
     }
     if (t >= motion_end + 0.5)
       r.residual_vibration_m = std::max(r.residual_vibration_m, std::abs(defl));
-    r.log.row(k) << t, y, ws->reference_m, u, ws->gamma, defl;
+    // A controller without a path variable logs gamma 0 (the log holds no NaN).
+    r.log.row(k) << t, y, ws->tip_ref_m, u, std::isfinite(ws->gamma_1) ? ws->gamma_1 : 0.0, defl;
     const double dist = o.disturbance_torque ? o.disturbance_torque(t) : 0.0;
     const model::SimStep st = sim.step(u, dist);
     r.peak_torque_n_m = std::max(r.peak_torque_n_m, std::abs(st.applied_torque_n_m));
   }
   r.l2_error = std::sqrt(r.l2_error);
   r.stationary_error_m = n_tail ? sum_tail / n_tail : 0.0;
-  r.final_gamma = ws->gamma;
+  r.final_gamma = std::isfinite(ws->gamma_1) ? ws->gamma_1 : 0.0;
   return r;
 }
 

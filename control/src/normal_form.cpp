@@ -93,8 +93,9 @@ class NormalFormController final : public Controller {
     observer_reset(d_.obs.d, ws.obs, m);
     ws.g.fill(0.0);
     ws.g[1] = d_.r >= 2 ? 1.0 / d_.tf : 0.0;
-    ws.gamma = 0;
-    ws.gamma_rate = 1.0 / d_.tf;
+    ws.gamma_1 = 0;
+    ws.gamma_rate_per_s = 1.0 / d_.tf;
+    ws.tip_ref_m = d_.table(0, 0);  // y~_d at gamma = 0
     ws.ticks = 0;
   }
   double update(const Measurement& m, Workspace& w) const override {
@@ -156,10 +157,10 @@ class NormalFormController final : public Controller {
     double acc = dd[r] - d_.ck.row(r).dot(x);
     for (int k = 0; k < r; ++k) acc -= d_.kc(k) * (d_.ck.row(k).dot(x) - dd[k]);
     const double u = acc / d_.beta;
-    ws.reference_m = ws.row(0);
-    ws.estimated_output_m = d_.c_tip.dot(x);
-    ws.gamma = gam;
-    ws.gamma_rate = gd[1];
+    ws.tip_ref_m = ws.row(0);
+    ws.estimated_tip_m = d_.c_tip.dot(x);
+    ws.gamma_1 = gam;
+    ws.gamma_rate_per_s = gd[1];
     observer_predict(d_.obs.d, ws.obs, u);
     // Leader chain over the period with w held (exact).
     const double t = d_.ts;

@@ -140,7 +140,10 @@ class ImcController final : public Controller {
   void reset(const Measurement& m, Workspace& w) const override {
     auto& ws = static_cast<Ws&>(w);
     observer_reset(d_.obs.d, ws.obs, m);
-    ws.gamma = ws.gamma_rate = ws.gamma_d = 0;
+    ws.gamma_1 = ws.gamma_rate_per_s = ws.gamma_d = 0;
+    double y[3];
+    path_output(d_.path, 0.0, y);
+    ws.tip_ref_m = y[0];
     ws.ticks = 0;
   }
   double update(const Measurement& m, Workspace& w) const override {
@@ -149,12 +152,12 @@ class ImcController final : public Controller {
     // Timing law (seed eqs. 4.11-4.20 with the k1 e' term the seed drops).
     double vd[2];
     path_speed(d_.path, ws.gamma_d, vd);
-    const double e = ws.gamma - ws.gamma_d, ed = ws.gamma_rate - vd[0];
+    const double e = ws.gamma_1 - ws.gamma_d, ed = ws.gamma_rate_per_s - vd[0];
     const double z1 = ed + d_.k1 * e;
     const double acc = vd[1] * vd[0] - e - d_.k1 * ed - d_.k2 * z1;
     // Control u = -K x + L(gamma') w(gamma) (seed eqs. 4.5, 4.10).
-    path_state(d_.path, ws.gamma, ws.w);
-    const double v = std::clamp(ws.gamma_rate, d_.speeds(0), d_.speeds(d_.speeds.size() - 1));
+    path_state(d_.path, ws.gamma_1, ws.w);
+    const double v = std::clamp(ws.gamma_rate_per_s, d_.speeds(0), d_.speeds(d_.speeds.size() - 1));
     const double dv = d_.speeds(1) - d_.speeds(0);
     Eigen::Index i = std::min<Eigen::Index>(static_cast<Eigen::Index>((v - d_.speeds(0)) / dv),
                                             d_.speeds.size() - 2);
@@ -164,25 +167,25 @@ class ImcController final : public Controller {
       lw += ((1 - f) * d_.l_table(i, j) + f * d_.l_table(i + 1, j)) * ws.w(j);
     const double u = -d_.k.dot(x) + lw;
     double y[3];
-    path_output(d_.path, ws.gamma, y);
-    ws.reference_m = y[0];
-    ws.estimated_output_m = d_.c_tip.dot(x);
+    path_output(d_.path, ws.gamma_1, y);
+    ws.tip_ref_m = y[0];
+    ws.estimated_tip_m = d_.c_tip.dot(x);
     observer_predict(d_.obs.d, ws.obs, u);
     // Leader and reference integration over the period.
     const double t = d_.ts;
     double vd1[2];
     path_speed(d_.path, ws.gamma_d + 0.5 * t * vd[0], vd1);
     ws.gamma_d += t * vd1[0];
-    ws.gamma += t * ws.gamma_rate + 0.5 * t * t * acc;
-    ws.gamma_rate += t * acc;
+    ws.gamma_1 += t * ws.gamma_rate_per_s + 0.5 * t * t * acc;
+    ws.gamma_rate_per_s += t * acc;
     if (path_limited(d_.path)) {
       ws.gamma_d = std::clamp(ws.gamma_d, 0.0, 1.0);
-      if (ws.gamma >= 1.0) {
-        ws.gamma = 1.0;
-        ws.gamma_rate = std::min(ws.gamma_rate, 0.0);
-      } else if (ws.gamma <= 0.0) {
-        ws.gamma = 0.0;
-        ws.gamma_rate = std::max(ws.gamma_rate, 0.0);
+      if (ws.gamma_1 >= 1.0) {
+        ws.gamma_1 = 1.0;
+        ws.gamma_rate_per_s = std::min(ws.gamma_rate_per_s, 0.0);
+      } else if (ws.gamma_1 <= 0.0) {
+        ws.gamma_1 = 0.0;
+        ws.gamma_rate_per_s = std::max(ws.gamma_rate_per_s, 0.0);
       }
     }
     ++ws.ticks;

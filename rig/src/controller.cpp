@@ -18,12 +18,38 @@ OpenLoopController::OpenLoopController(datasets::Excitation e, double period_s)
   }
 }
 
-void OpenLoopController::start(const SensorSample&) {
-  delay_s_ = std::abs(e_.value(0.0)) > 0.0 ? period_s_ : 0.0;
+namespace {
+
+struct OpenLoopWorkspace final : control::Workspace {
+  double delay_s = 0.0;
+};
+struct JointPdWorkspace final : control::Workspace {
+  model::JointPdState state;
+  double theta0_rad = 0.0;
+};
+
+}  // namespace
+
+std::unique_ptr<control::Workspace> OpenLoopController::make_workspace() const {
+  return std::make_unique<OpenLoopWorkspace>();
 }
 
-double OpenLoopController::update(const SensorSample&, double t_s) {
-  return t_s < delay_s_ ? 0.0 : e_.value(t_s - delay_s_);
+void OpenLoopController::reset(const control::Measurement&, control::Workspace& w) const {
+  auto& ws = static_cast<OpenLoopWorkspace&>(w);
+  ws.delay_s = std::abs(e_.value(0.0)) > 0.0 ? period_s_ : 0.0;
+  ws.ticks = 0;
+}
+
+double OpenLoopController::update(const control::Measurement& m, control::Workspace& w) const {
+  auto& ws = static_cast<OpenLoopWorkspace&>(w);
+  ++ws.ticks;
+  return m.time_s < ws.delay_s ? 0.0 : e_.value(m.time_s - ws.delay_s);
+}
+
+void OpenLoopController::save(control::RecordWriter& out) const {
+  out.text("type", type());
+  out.number("sample_period_s", period_s_);
+  out.text("input", e_.spec());
 }
 
 JointPdController::JointPdController(datasets::Excitation reference,
@@ -38,15 +64,33 @@ std::map<std::string, double> JointPdController::gains() const {
   return datasets::joint_loop_gains(loop_.gains());
 }
 
-void JointPdController::start(const SensorSample& s) {
-  theta0_ = s.joint_angle_rad;
-  loop_.reset(state_, s.joint_angle_rad);
-  reference_ = theta0_;
+std::unique_ptr<control::Workspace> JointPdController::make_workspace() const {
+  return std::make_unique<JointPdWorkspace>();
 }
 
-double JointPdController::update(const SensorSample& s, double t_s) {
-  reference_ = theta0_ + r_.value(t_s);
-  return loop_.update(state_, s.joint_angle_rad, reference_);
+void JointPdController::reset(const control::Measurement& m, control::Workspace& w) const {
+  auto& ws = static_cast<JointPdWorkspace&>(w);
+  ws.theta0_rad = m.joint_angle_rad;
+  loop_.reset(ws.state, m.joint_angle_rad);
+  ws.joint_ref_rad = ws.theta0_rad;
+  ws.ticks = 0;
+}
+
+double JointPdController::update(const control::Measurement& m, control::Workspace& w) const {
+  auto& ws = static_cast<JointPdWorkspace&>(w);
+  ++ws.ticks;
+  ws.joint_ref_rad = ws.theta0_rad + r_.value(m.time_s);
+  return loop_.update(ws.state, m.joint_angle_rad, ws.joint_ref_rad);
+}
+
+void JointPdController::save(control::RecordWriter& out) const {
+  out.text("type", type());
+  out.number("sample_period_s", loop_.sample_period_s());
+  out.number("kp", loop_.gains().kp_n_m_per_rad);
+  out.number("kv", loop_.gains().kv_n_m_s_per_rad);
+  out.number("rate_filter_s", model::velocity_filter_time_constant_s(
+                                  loop_.gains().velocity_filter_hz, loop_.sample_period_s()));
+  out.text("reference", r_.spec());
 }
 
 namespace {
@@ -59,8 +103,8 @@ model::JointPdGains rig_joint_loop(double kp, double kv, double period_s, double
 
 }  // namespace
 
-std::unique_ptr<RigController> make_excitation_controller(const std::string& spec,
-                                                          double period_s) {
+std::unique_ptr<control::Controller> make_excitation_controller(const std::string& spec,
+                                                                double period_s) {
   datasets::Excitation e = datasets::Excitation::parse(spec);
   if (e.target() == datasets::ExcitationTarget::kJointReference) {
     const auto g = e.joint_pd();
@@ -73,53 +117,19 @@ std::unique_ptr<RigController> make_excitation_controller(const std::string& spe
   return std::make_unique<OpenLoopController>(e, period_s);
 }
 
-namespace {
-
-// A controller from control/ (a `flexid design` file) on the rig loop.
-class DesignedController final : public RigController {
- public:
-  explicit DesignedController(std::shared_ptr<const control::Controller> c)
-      : c_(std::move(c)), w_(c_->make_workspace()) {}
-  std::string type() const override { return c_->type(); }
-  std::string description() const override { return c_->description(); }
-  void start(const SensorSample& s) override {
-    t0_ = s.time_s;
-    c_->reset(measurement(s), *w_);
-  }
-  double update(const SensorSample& s, double) override { return c_->update(measurement(s), *w_); }
-  double reference() const override { return w_->joint_reference_rad; }
-  double tip_reference() const override { return w_->reference_m; }
-  double path_variable() const override {
-    return c_->type().rfind("pf-", 0) == 0 ? w_->gamma : std::numeric_limits<double>::quiet_NaN();
-  }
-
- private:
-  control::Measurement measurement(const SensorSample& s) const {
-    control::Measurement m;
-    m.time_s = s.time_s - t0_;
-    m.joint_angle_rad = s.joint_angle_rad;
-    m.gauge_curvature_per_m = s.curvature_per_m;
-    return m;
-  }
-  std::shared_ptr<const control::Controller> c_;  // const: update() keeps its state in w_.
-  std::unique_ptr<control::Workspace> w_;
-  double t0_ = 0.0;
-};
-
-}  // namespace
-
-std::unique_ptr<RigController> make_designed_controller(
-    std::shared_ptr<const control::Controller> c) {
-  if (!c) throw std::invalid_argument("make_designed_controller: no controller");
-  return std::make_unique<DesignedController>(std::move(c));
-}
-
-std::unique_ptr<RigController> load_controller(const std::string& path, double period_s) {
+std::unique_ptr<control::Controller> load_controller(const std::string& path, double period_s) {
   const auto doc = datasets::YamlReader::open(path);
   if (!doc.has("type")) {
     throw std::invalid_argument(doc.where("type") + ": missing (expected open-loop or joint-pd)");
   }
   const std::string type = doc.text("type");
+  if ((type == "open-loop" || type == "joint-pd") && doc.has("sample_period_s")) {
+    const double file_ts = doc.number("sample_period_s");
+    if (std::abs(file_ts - period_s) > 1e-12 * period_s) {
+      throw std::invalid_argument(doc.where("sample_period_s") + ": " + std::to_string(file_ts) +
+                                  " s, but the backend runs at " + std::to_string(period_s) + " s");
+    }
+  }
   if (type == "open-loop") {
     return std::make_unique<OpenLoopController>(datasets::Excitation::parse(doc.text("input")),
                                                 period_s);
@@ -145,7 +155,7 @@ std::unique_ptr<RigController> load_controller(const std::string& path, double p
         path + ": controller designed for a " + std::to_string(c->sample_period_s()) +
         " s period, the backend runs at " + std::to_string(period_s) + " s");
   }
-  return std::make_unique<DesignedController>(std::move(c));
+  return c;
 }
 
 }  // namespace flexid::rig

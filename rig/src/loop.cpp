@@ -74,7 +74,18 @@ std::string RunReport::summary() const {
   return s.str();
 }
 
-RunReport run_loop(Backend& backend, RigController& controller, const LoopOptions& o) {
+namespace {
+
+// The one conversion of a tick's sensor sample into what a controller reads.
+void to_measurement(const SensorSample& s, double t0_s, control::Measurement& m) {
+  m.time_s = s.time_s - t0_s;
+  m.joint_angle_rad = s.joint_angle_rad;
+  m.gauge_curvature_per_m = s.curvature_per_m;
+}
+
+}  // namespace
+
+RunReport run_loop(Backend& backend, const control::Controller& controller, const LoopOptions& o) {
   if (o.log_path.empty()) throw std::invalid_argument("run_loop: log_path is required");
   if (!(o.duration_s > 0.0)) throw std::invalid_argument("run_loop: duration_s must be > 0");
   RunReport report;
@@ -123,10 +134,15 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
     throw std::runtime_error(backend.describe() + ": no sensor sample before arming");
   }
   const bool has_tip = std::isfinite(probe.tip_truth_m);
-  controller.start(probe);
-  const bool has_ref = std::isfinite(controller.reference());
-  const bool has_tip_ref = std::isfinite(controller.tip_reference());
-  const bool has_gamma = std::isfinite(controller.path_variable());
+  // The controller's per-run state, made once: the loop itself never allocates.
+  const std::unique_ptr<control::Workspace> workspace = controller.make_workspace();
+  control::Workspace& ws = *workspace;
+  control::Measurement measurement;
+  to_measurement(probe, probe.time_s, measurement);
+  controller.reset(measurement, ws);
+  const bool has_ref = std::isfinite(ws.joint_ref_rad);
+  const bool has_tip_ref = std::isfinite(ws.tip_ref_m);
+  const bool has_gamma = std::isfinite(ws.gamma_1);
 
   std::vector<int> base_cols;
   std::vector<std::string> names;
@@ -306,6 +322,7 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
   backend.arm();
   std::int64_t last_fresh = detail::monotonic_ns();
   bool first = true;
+  double t0 = 0.0;  // device time of the first tick: controllers see time since then
   bool clean_stop = false;
   const char* end_reason = nullptr;
   char reason[240] = {};
@@ -359,7 +376,9 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
     previous_time = s.time_s;
     last_fresh = detail::monotonic_ns();
     if (first) {
-      controller.start(s);
+      t0 = s.time_s;
+      to_measurement(s, t0, measurement);
+      controller.reset(measurement, ws);
       report.first_sequence = s.sequence;
       first = false;
     }
@@ -373,21 +392,12 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
                                             ? "requested duration reached, ramping to zero"
                                             : "stop signal received, ramping to zero");
     }
-    const double requested = controller.update(s, t);
-    double applied = 0.0;
-    Command c;
-    if (controller.mode() == CommandMode::kTorque) {
-      // Bumpless: the first command equals the state the amplifier is in (off: zero torque);
-      // the rate limiter takes the torque to the controller's value from there.
-      applied = safety.filter_torque(ticks == 0 ? 0.0 : requested, s);
-      c = Command{CommandMode::kTorque, applied, true};
-    } else {
-      const double r = safety.filter_reference(requested, s);
-      c = std::isfinite(r) ? Command{CommandMode::kJointReference, r, true}
-                           : Command{CommandMode::kTorque, 0.0, false};
-      applied = s.applied_torque_n_m;
-    }
-    backend.write(c);
+    to_measurement(s, t0, measurement);
+    const double requested = controller.update(measurement, ws);
+    // Bumpless: the first command equals the state the amplifier is in (off: zero torque);
+    // the rate limiter takes the torque to the controller's value from there.
+    const double applied = safety.filter_torque(ticks == 0 ? 0.0 : requested, s);
+    backend.write(Command{CommandMode::kTorque, applied, true});
     const double latency_us =
         static_cast<double>(detail::realtime_ns() - s.raw.host_receive_ns) * 1e-3;
     hist.add(latency_us);
@@ -397,7 +407,7 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
     r.v[kTime] = t;
     r.v[kTorqueCmd] = std::isfinite(requested) ? requested : 0.0;
     r.v[kTorque] = applied;
-    r.v[kJointRef] = std::isfinite(controller.reference()) ? controller.reference() : 0.0;
+    r.v[kJointRef] = std::isfinite(ws.joint_ref_rad) ? ws.joint_ref_rad : 0.0;
     r.v[kJointAngle] = s.joint_angle_rad;
     r.v[kGauge1] = s.curvature_per_m[0];
     r.v[kGauge2] = s.curvature_per_m[1];
@@ -406,8 +416,8 @@ RunReport run_loop(Backend& backend, RigController& controller, const LoopOption
     r.v[kSequence] = static_cast<double>(s.sequence);
     r.v[kLatency] = latency_us * 1e-6;
     r.v[kTipEstimate] = safety.estimated_tip_deflection_m();
-    r.v[kTipRef] = std::isfinite(controller.tip_reference()) ? controller.tip_reference() : 0.0;
-    r.v[kGamma] = std::isfinite(controller.path_variable()) ? controller.path_variable() : 0.0;
+    r.v[kTipRef] = std::isfinite(ws.tip_ref_m) ? ws.tip_ref_m : 0.0;
+    r.v[kGamma] = std::isfinite(ws.gamma_1) ? ws.gamma_1 : 0.0;
     if (!ring.push(r)) overflows.fetch_add(1, std::memory_order_relaxed);
     if (backend.fault()) {
       safety.trip(Trip::kBackendFault, backend.fault().message);

@@ -378,10 +378,10 @@ Eigen::MatrixXd simulate(const ScenarioFile& f, const control::Controller& ctrl,
       const double dist = disturbance.at(t, rng, gauss);
       log(k, 0) = t;
       log(k, 1) = sim.tip_displacement_m();
-      log(k, 2) = workspace->reference_m;
+      log(k, 2) = workspace->tip_ref_m;
       log(k, 4) = sim.tip_deflection_m();
       log(k, 5) = sim.hub_angle_rad();
-      log(k, 6) = workspace->gamma;
+      log(k, 6) = workspace->gamma_1;
       const model::SimStep step = sim.step(torque, dist);
       log(k, 3) = step.applied_torque_n_m;
     }
@@ -393,44 +393,62 @@ Eigen::MatrixXd simulate(const ScenarioFile& f, const control::Controller& ctrl,
 }
 
 // A designed controller with a scenario's perturbations, as they can act on a real rig: noise
-// on the samples the controller sees, disturbance and noise torques added to its command.
-// Time is counted from start(), like the in-process run. No allocation in update().
-class PerturbedController final : public RigController {
+// on the samples the controller sees, disturbance and noise torques added to its command. Time
+// is counted from reset(), like the in-process run. The noise generator and the disturbance's
+// state are per run (the workspace); no allocation in update().
+class PerturbedController final : public control::Controller {
  public:
-  PerturbedController(std::unique_ptr<RigController> inner, const Perturbation& p,
+  PerturbedController(std::shared_ptr<const control::Controller> inner, const Perturbation& p,
                       const NoiseScales& noise, double ts, std::uint64_t seed)
-      : inner_(std::move(inner)), noise_(noise), disturbance_(p, ts), rng_(seed) {
-    if (inner_->mode() != CommandMode::kTorque && (disturbance_.any() || noise.torque_n_m > 0)) {
-      throw std::invalid_argument("disturbance torques need a torque-mode controller, not " +
-                                  inner_->type());
-    }
-  }
+      : inner_(std::move(inner)), p_(p), noise_(noise), ts_(ts), seed_(seed) {}
   std::string type() const override { return inner_->type(); }
   std::string description() const override { return inner_->description() + ", perturbed"; }
-  CommandMode mode() const override { return inner_->mode(); }
-  void start(const SensorSample& s) override {
-    t0_ = s.time_s;
-    inner_->start(s);
+  double sample_period_s() const override { return inner_->sample_period_s(); }
+  std::map<std::string, double> gains() const override { return inner_->gains(); }
+  std::unique_ptr<control::Workspace> make_workspace() const override {
+    return std::make_unique<Ws>(inner_->make_workspace(), p_, ts_, seed_);
   }
-  double update(const SensorSample& s, double t_s) override {
-    SensorSample m = s;
-    m.joint_angle_rad += noise_.joint_rad * gauss_(rng_);
-    for (int g = 0; g < 3; ++g) m.curvature_per_m[g] += noise_.gauge_per_m[g] * gauss_(rng_);
-    const double u = inner_->update(m, t_s);
-    if (inner_->mode() != CommandMode::kTorque) return u;
-    return u + noise_.torque_n_m * gauss_(rng_) + disturbance_.at(t_s - t0_, rng_, gauss_);
+  void reset(const control::Measurement& m, control::Workspace& w) const override {
+    auto& ws = static_cast<Ws&>(w);
+    inner_->reset(m, *ws.inner);
+    ws.report_from_inner();
   }
-  double reference() const override { return inner_->reference(); }
-  double tip_reference() const override { return inner_->tip_reference(); }
-  double path_variable() const override { return inner_->path_variable(); }
+  double update(const control::Measurement& m, control::Workspace& w) const override {
+    auto& ws = static_cast<Ws&>(w);
+    control::Measurement noisy = m;
+    noisy.joint_angle_rad += noise_.joint_rad * ws.gauss(ws.rng);
+    for (int g = 0; g < 3; ++g) {
+      noisy.gauge_curvature_per_m[g] += noise_.gauge_per_m[g] * ws.gauss(ws.rng);
+    }
+    const double u = inner_->update(noisy, *ws.inner);
+    ws.report_from_inner();
+    return u + noise_.torque_n_m * ws.gauss(ws.rng) + ws.disturbance.at(m.time_s, ws.rng, ws.gauss);
+  }
+  void save(control::RecordWriter& out) const override { inner_->save(out); }
 
  private:
-  std::unique_ptr<RigController> inner_;
+  struct Ws final : control::Workspace {
+    Ws(std::unique_ptr<control::Workspace> w, const Perturbation& p, double ts, std::uint64_t seed)
+        : inner(std::move(w)), disturbance(p, ts), rng(seed) {}
+    // What the loop logs is the inner controller's.
+    void report_from_inner() {
+      tip_ref_m = inner->tip_ref_m;
+      joint_ref_rad = inner->joint_ref_rad;
+      gamma_1 = inner->gamma_1;
+      gamma_rate_per_s = inner->gamma_rate_per_s;
+      estimated_tip_m = inner->estimated_tip_m;
+      ticks = inner->ticks;
+    }
+    std::unique_ptr<control::Workspace> inner;
+    Disturbance disturbance;
+    std::mt19937_64 rng;
+    std::normal_distribution<double> gauss{0.0, 1.0};
+  };
+  std::shared_ptr<const control::Controller> inner_;
+  const Perturbation& p_;
   NoiseScales noise_;
-  Disturbance disturbance_;
-  std::mt19937_64 rng_;
-  std::normal_distribution<double> gauss_{0.0, 1.0};
-  double t0_ = 0.0;
+  double ts_;
+  std::uint64_t seed_;
 };
 
 // One run through the rig loop on a backend; returns the same per-tick log as simulate(),
@@ -463,7 +481,7 @@ Eigen::MatrixXd run_on_backend(const ScenarioFile& f,
     u.period_s = ts;
     backend = std::make_unique<UdpBackend>(u);
   }
-  PerturbedController c(make_designed_controller(ctrl), p, noise, ts, seed);
+  const PerturbedController c(ctrl, p, noise, ts, seed);
   LoopOptions lo;
   lo.duration_s = f.task.duration_s;
   lo.limits = o.limits;

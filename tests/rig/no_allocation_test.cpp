@@ -107,7 +107,7 @@ TEST(AllocationCounter, SeesMallocNewAndEigen) {
   EXPECT_GE(n, 3);
 }
 
-std::unique_ptr<RigController> designed(const std::string& type, const std::string& dir) {
+std::unique_ptr<control::Controller> designed(const std::string& type, const std::string& dir) {
   const model::LinearModel plant =
       model::FlexibleLinkModel(model::preset("ist-rig"), 1)
           .state_space({model::OutputChannel::kTip, model::OutputChannel::kHub,
@@ -156,7 +156,7 @@ long loop_allocations(const std::string& controller, double duration_s) {
     udp.emplace(test::udp_to(emulator->port()));
   }
   Backend& b = udp ? static_cast<Backend&>(*udp) : sim;
-  std::unique_ptr<RigController> c =
+  std::unique_ptr<control::Controller> c =
       controller == "excitation" || controller == "udp"
           ? make_excitation_controller("prbs:amplitude=0.01,hold=0.01", 1e-3)
           : designed(controller, dir);

@@ -1,6 +1,9 @@
 #pragma once
 // Runtime controllers: one update() per control tick (1 kHz on the rig), no allocation in
-// reset()/update() (everything lives in a Workspace made once by make_workspace()). Every
+// reset()/update() (everything lives in a Workspace made once by make_workspace()). This is the
+// one controller interface: the designed controllers here, the rig's open-loop and joint-PD
+// controllers (rig/controller.hpp) and the scenario perturbations all implement it, and the rig
+// loop runs any of them. Every
 // controller saves everything it needs to a record (gains, tables, path parameters, the model it
 // came from) and load_controller() rebuilds it, so a file written by `flexid design` runs on the
 // rig unchanged. Records go through the abstract RecordWriter/RecordReader below; the YAML
@@ -10,6 +13,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -28,13 +32,17 @@ struct Measurement {
   int state_size = 0;
 };
 
-/// Per-run mutable data of a controller, plus what it reports each tick (for logs).
+/// Per-run mutable data of a controller, plus what it reports each tick, named like the log
+/// columns the rig loop writes them to (docs/log-format.md). NaN: the controller has no such
+/// signal; what is finite after reset() decides which of these columns a run's log has.
 struct Workspace {
   virtual ~Workspace() = default;
-  double reference_m = 0.0;              ///< Planned / path tip position y_d at this tick.
-  double estimated_output_m = 0.0;       ///< Model output (tip) from the state used this tick.
-  double gamma = 0.0, gamma_rate = 0.0;  ///< Path variable (path-following controllers).
-  double joint_reference_rad = std::numeric_limits<double>::quiet_NaN();
+  static constexpr double kNone = std::numeric_limits<double>::quiet_NaN();
+  double tip_ref_m = kNone;      ///< tip_ref_m: planned / path tip position y_d at this tick.
+  double joint_ref_rad = kNone;  ///< joint_ref_rad: the joint reference of a joint loop.
+  double gamma_1 = kNone;        ///< ctrl_gamma_1: path variable (path-following controllers).
+  double gamma_rate_per_s = kNone;
+  double estimated_tip_m = kNone;  ///< Model output (tip) from the state used this tick.
   long ticks = 0;
 };
 
@@ -68,7 +76,8 @@ class RecordReader {
 class Controller {
  public:
   virtual ~Controller() = default;
-  /// "inversion", "pf-imc", "pf-normal".
+  /// "inversion", "pf-imc", "pf-normal", the rig's "open-loop" and "joint-pd": recorded in the
+  /// log.
   virtual std::string type() const = 0;
   virtual std::string description() const = 0;
   virtual double sample_period_s() const = 0;
@@ -77,6 +86,9 @@ class Controller {
   virtual void reset(const Measurement& m, Workspace& w) const = 0;
   /// Torque command [N m] for this tick. Does not allocate.
   virtual double update(const Measurement& m, Workspace& w) const = 0;
+  /// Gains recorded in the log's controller.gains (typed; a joint-PD controller records kp, kv
+  /// and velocity_filter_hz, so `flexid refine` can replay its loop). Empty: none.
+  virtual std::map<std::string, double> gains() const { return {}; }
   /// Writes type, sample period and every parameter (throws std::domain_error on a non-finite
   /// value: no NaN is ever written to a controller file).
   virtual void save(RecordWriter& out) const = 0;

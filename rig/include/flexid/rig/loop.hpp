@@ -75,8 +75,11 @@ struct RunReport {
   std::string summary() const;
 };
 
-/// Runs one experiment. Throws std::runtime_error for set-up failures (open, calibrate, log
-/// creation); faults during the run are in the report (and the log).
-RunReport run_loop(Backend& backend, RigController& controller, const LoopOptions& options);
+/// Runs one experiment with any controller (its workspace is made here, once, before the loop;
+/// each tick's sensor sample becomes one control::Measurement, time since the first tick). The
+/// command is always a torque. Throws std::runtime_error for set-up failures (open, calibrate,
+/// log creation); faults during the run are in the report (and the log).
+RunReport run_loop(Backend& backend, const control::Controller& controller,
+                   const LoopOptions& options);
 
 }  // namespace flexid::rig
