@@ -5,6 +5,8 @@
 #include <memory>
 
 #include "command.hpp"
+#include "flexid/control/closed_loop.hpp"
+#include "flexid/control/controller_design.hpp"
 #include "flexid/control/designs.hpp"
 #include "flexid/control/normal_form.hpp"
 #include "flexid/datasets/dataset.hpp"
@@ -203,7 +205,11 @@ void run_design(DesignArgs a) {
                    a.model_file.empty() ? "the model" : a.model_file.c_str(), o.rigid_radius_m,
                    a.sim_preset.c_str());
     }
-    const control::InversionDesign d = control::design_inversion(g, o);
+    control::ControllerDesignOptions options;
+    options.inversion = o;
+    const control::ControllerDesign design =
+        control::design_controller(a.joint_input ? "inversion-joint" : "inversion", g, options);
+    const control::InversionDesign& d = *design.inversion;
     std::fprintf(stderr,
                  "plan: %d conditions, condition number %.3g (monomials of t: %.3g), "
                  "unstable-mode residual %.2g, table %zu samples\n",
@@ -233,7 +239,10 @@ void run_design(DesignArgs a) {
     o.max_speed = a.max_speed;
     o.sample_period_s = a.ts;
     o.observer.tip_weights = tip_weights(params);
-    const control::ImcDesign d = control::design_pf_imc(g, o);
+    control::ControllerDesignOptions options;
+    options.pf_imc = o;
+    const control::ControllerDesign design = control::design_controller("pf-imc", g, options);
+    const control::ImcDesign& d = *design.pf_imc;
     std::fprintf(stderr, "LQR residual %.2g, regulator residual %.2g over %d speeds in [0, %g]\n",
                  d.care_residual, d.max_regulator_residual, static_cast<int>(d.speeds.size()),
                  a.max_speed);
@@ -256,7 +265,10 @@ void run_design(DesignArgs a) {
     o.min_speed = a.min_speed;
     o.max_speed = a.max_path_speed;
     o.observer.tip_weights = tip_weights(params);
-    const control::NormalFormDesign d = control::design_pf_normal(g, o);
+    control::ControllerDesignOptions options;
+    options.pf_normal = o;
+    const control::ControllerDesign design = control::design_controller("pf-normal", g, options);
+    const control::NormalFormDesign& d = *design.pf_normal;
     std::fprintf(stderr,
                  "normal form: relative degree %d, %d unstable zero(s) (%d predicted by the "
                  "leader), beta %.4g; path plan %d conditions (cond %.3g); path table %zu rows\n",
@@ -291,10 +303,11 @@ void run_design(DesignArgs a) {
     co.duration_s = a.duration > 0 ? a.duration : default_duration;
     co.motion_end_s = motion_end;
     const control::ClosedLoopReport r = control::run_closed_loop(*c, sim, co);
-    std::printf("max tracking error     %.4g m\n", r.max_tracking_error_m);
+    if (!r.fault.empty()) throw std::runtime_error("simulation stopped: " + r.fault);
+    std::printf("max tracking error     %.4g m\n", r.peak_error_m);
     std::printf("stationary error       %.4g m\n", r.stationary_error_m);
     std::printf("residual vibration     %.4g m (max |tip deflection| after %.2f s)\n",
-                r.residual_vibration_m, motion_end + 0.5);
+                r.residual_vibration_m, motion_end + co.vibration_grace_s);
     std::printf("peak torque            %.4g N m\n", r.peak_torque_n_m);
     std::printf("L2 tracking error      %.4g m s^0.5\n", r.l2_error);
   }

@@ -9,7 +9,6 @@
 #include "flexid/control/planned_trajectory.hpp"
 #include "flexid/control/riccati.hpp"
 #include "flexid/model/polynomial.hpp"
-#include "flexid/model/simulator.hpp"
 #include "internal.hpp"
 
 // The stable-inversion design (seed ch. 3) and its controller, the joint PD by pole placement,
@@ -328,58 +327,6 @@ InversionDesign design_inversion(const model::LinearModel& plant, const Inversio
   }
   out.controller = std::make_shared<InversionController>(std::move(d));
   return out;
-}
-
-// ------------------------------------------------------------------ closed loop
-ClosedLoopReport run_closed_loop(const Controller& c, model::Simulator& sim,
-                                 const ClosedLoopOptions& o) {
-  const double ts = sim.options().sample_period_s;
-  if (std::abs(ts - c.sample_period_s()) > 1e-12) {
-    throw std::invalid_argument("run_closed_loop: simulator period " + std::to_string(ts) +
-                                " s differs from the controller's " +
-                                std::to_string(c.sample_period_s()) + " s");
-  }
-  const int steps = static_cast<int>(std::lround(o.duration_s / ts));
-  const auto& gauges = sim.params().gauge_positions_m;
-  auto ws = c.make_workspace();
-  ClosedLoopReport r;
-  r.log.resize(steps, 6);
-  Measurement m;
-  auto measure = [&](double t) {
-    m.time_s = t;
-    m.joint_angle_rad = sim.hub_angle_rad();
-    for (size_t g = 0; g < 3 && g < gauges.size(); ++g)
-      m.gauge_curvature_per_m[g] = sim.curvature_per_m(gauges[g]);
-  };
-  measure(0.0);
-  c.reset(m, *ws);
-  const double motion_end = o.motion_end_s >= 0 ? o.motion_end_s : 0.0;
-  double sum_tail = 0;
-  int n_tail = 0;
-  for (int k = 0; k < steps; ++k) {
-    const double t = k * ts;
-    measure(t);
-    const double u = c.update(m, *ws);
-    const double y = sim.tip_displacement_m(), defl = sim.tip_deflection_m();
-    const double e = y - ws->tip_ref_m;
-    r.max_tracking_error_m = std::max(r.max_tracking_error_m, std::abs(e));
-    r.l2_error += e * e * ts;
-    if (k >= steps - steps / 10) {
-      sum_tail += std::abs(e);
-      ++n_tail;
-    }
-    if (t >= motion_end + 0.5)
-      r.residual_vibration_m = std::max(r.residual_vibration_m, std::abs(defl));
-    // A controller without a path variable logs gamma 0 (the log holds no NaN).
-    r.log.row(k) << t, y, ws->tip_ref_m, u, std::isfinite(ws->gamma_1) ? ws->gamma_1 : 0.0, defl;
-    const double dist = o.disturbance_torque ? o.disturbance_torque(t) : 0.0;
-    const model::SimStep st = sim.step(u, dist);
-    r.peak_torque_n_m = std::max(r.peak_torque_n_m, std::abs(st.applied_torque_n_m));
-  }
-  r.l2_error = std::sqrt(r.l2_error);
-  r.stationary_error_m = n_tail ? sum_tail / n_tail : 0.0;
-  r.final_gamma = std::isfinite(ws->gamma_1) ? ws->gamma_1 : 0.0;
-  return r;
 }
 
 }  // namespace flexid::control

@@ -12,7 +12,9 @@
 #include <stdexcept>
 #include <thread>
 
+#include "flexid/control/closed_loop.hpp"
 #include "flexid/control/controller.hpp"
+#include "flexid/control/controller_design.hpp"
 #include "flexid/control/designs.hpp"
 #include "flexid/control/normal_form.hpp"
 #include "flexid/datasets/log_io.hpp"
@@ -33,7 +35,6 @@ namespace {
 constexpr int kMaxRepetitions = 100000;
 
 using datasets::YamlReader;
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Scalar PhysicalParams members a parameter spread may perturb.
 const std::vector<std::pair<std::string, double model::PhysicalParams::*>>& spread_members() {
@@ -245,61 +246,47 @@ model::LinearModel design_model(const ScenarioFile& f, double numerator_scale) {
   return m;
 }
 
+// The scenario's controller entry as options of the one design dispatch
+// (control::design_controller, as `flexid design`).
 std::shared_ptr<const control::Controller> design(const ScenarioFile& f,
                                                   const ScenarioController& c,
                                                   const model::LinearModel& plant) {
-  if (c.type == "pf-imc") {
-    if (!f.task.has_path) {
-      throw std::invalid_argument("controllers." + c.name +
-                                  ": type pf-imc needs task.path (the path to follow)");
-    }
-    control::ImcDesignOptions o;
-    o.path = f.task.path;
-    o.q_weight = c.q_weight;
-    o.r_weight = c.r_weight;
-    o.k1 = c.k1;
-    o.k2 = c.k2;
-    return control::design_pf_imc(plant, o).controller;
+  if (c.type == "pf-imc" && !f.task.has_path) {
+    throw std::invalid_argument("controllers." + c.name +
+                                ": type pf-imc needs task.path (the path to follow)");
   }
-  const bool joint_loop_model =
-      f.design_model && f.design_model->input == datasets::columns::kJointReference;
-  if (c.type == "pf-normal") {
-    if (joint_loop_model) {
-      throw std::invalid_argument("controllers." + c.name + ": the design model " +
-                                  f.design_model_file +
-                                  " is a joint-loop model (input "
-                                  "joint_ref_rad): type pf-normal needs a torque model");
-    }
-    control::NormalFormDesignOptions o;
-    o.task.tf_s = f.task.tf_s;
-    o.task.yf = f.task.tip_final_m;
-    o.chain_pole_rad_s = c.chain_pole_rad_s;
-    return control::design_pf_normal(plant, o).controller;
-  }
-  control::InversionDesignOptions o;
-  o.task.tf_s = f.task.tf_s;
-  o.task.yf = f.task.tip_final_m;
-  o.kp = c.kp;
-  o.kv = c.kv;
-  o.joint_input = c.type == "inversion-joint";
-  o.joint_pole_rad_s = c.joint_pole_rad_s;
-  if (joint_loop_model) {
+  control::ControllerDesignOptions o;
+  o.pf_imc.path = f.task.path;
+  o.pf_imc.q_weight = c.q_weight;
+  o.pf_imc.r_weight = c.r_weight;
+  o.pf_imc.k1 = c.k1;
+  o.pf_imc.k2 = c.k2;
+  o.pf_normal.task.tf_s = f.task.tf_s;
+  o.pf_normal.task.yf = f.task.tip_final_m;
+  o.pf_normal.chain_pole_rad_s = c.chain_pole_rad_s;
+  auto& inv = o.inversion;
+  inv.task.tf_s = f.task.tf_s;
+  inv.task.yf = f.task.tip_final_m;
+  inv.kp = c.kp;
+  inv.kv = c.kv;
+  inv.joint_pole_rad_s = c.joint_pole_rad_s;
+  if (f.design_model && f.design_model->input == datasets::columns::kJointReference) {
     // A model of the PD joint loop (seed ch. 5): plan the joint reference on it directly, under
     // the gains it was identified with.
-    if (!o.joint_input || !f.design_model->joint_loop) {
+    if (c.type != "inversion-joint" || !f.design_model->joint_loop) {
       throw std::invalid_argument(
           "the design model " + f.design_model_file + " is a joint-loop model (input " +
-          "joint_ref_rad)" + (o.joint_input ? " without joint_loop gains" : "") +
+          "joint_ref_rad)" + (c.type == "inversion-joint" ? " without joint_loop gains" : "") +
           ": only type inversion-joint runs on it, under the PD gains recorded in the file");
     }
     const auto& j = *f.design_model->joint_loop;
-    o.model_is_joint_loop = true;
-    o.joint_kp = j.kp_n_m_per_rad;
-    o.joint_kv = j.kv_n_m_s_per_rad;
-    o.rate_filter_s =
-        model::velocity_filter_time_constant_s(j.velocity_filter_hz, o.sample_period_s);
+    inv.model_is_joint_loop = true;
+    inv.joint_kp = j.kp_n_m_per_rad;
+    inv.joint_kv = j.kv_n_m_s_per_rad;
+    inv.rate_filter_s =
+        model::velocity_filter_time_constant_s(j.velocity_filter_hz, inv.sample_period_s);
   }
-  return control::design_inversion(plant, o).controller;
+  return control::design_controller(c.type, plant, o).controller;
 }
 
 struct NoiseScales {
@@ -341,7 +328,10 @@ class Disturbance {
   double white_value_ = 0.0, next_white_s_ = 0.0;
 };
 
-// One closed-loop run on the nonlinear simulator. Returns the per-tick log.
+// One closed-loop run on the nonlinear simulator (control::run_closed_loop) with the
+// perturbations: noise on what the controller measures and on its command, the disturbance
+// torque beside it; the noise draws in that order each tick from the run's generator. Returns
+// the per-tick log (control::ClosedLoopColumn layout).
 Eigen::MatrixXd simulate(const ScenarioFile& f, const control::Controller& ctrl,
                          const model::PhysicalParams& rig, const Perturbation& p,
                          const NoiseScales& noise, std::uint64_t seed, std::string& status) {
@@ -350,46 +340,24 @@ Eigen::MatrixXd simulate(const ScenarioFile& f, const control::Controller& ctrl,
   so.sample_period_s = ctrl.sample_period_s();
   so.method = f.integrator;
   model::Simulator sim(rig, so);
-  const double ts = so.sample_period_s;
-  const int n = static_cast<int>(std::llround(f.task.duration_s / ts)) + 1;
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> gauss(0.0, 1.0);
-  Disturbance disturbance(p, ts);
-  auto workspace = ctrl.make_workspace();
-  Eigen::MatrixXd log(n, 7);
-  const auto& gauges = rig.gauge_positions_m;
-  control::Measurement m;
-  auto measure = [&](double t) {
-    m.time_s = t;
-    m.joint_angle_rad = sim.hub_angle_rad() + noise.joint_rad * gauss(rng);
-    for (int g = 0; g < 3; ++g) {
-      const double s = g < static_cast<int>(gauges.size()) ? gauges[g] : 0.0;
-      m.gauge_curvature_per_m[g] = sim.curvature_per_m(s) + noise.gauge_per_m[g] * gauss(rng);
-    }
+  Disturbance disturbance(p, so.sample_period_s);
+  control::ClosedLoopOptions co;
+  // One row per tick from 0 to the duration inclusive.
+  co.duration_s = (std::llround(f.task.duration_s / so.sample_period_s) + 1) * so.sample_period_s;
+  co.motion_end_s = f.task.tf_s;
+  co.vibration_grace_s = 0.0;
+  co.settle_band_m = f.settle_band_m;
+  co.measurement_noise = [&](control::Measurement& m) {
+    m.joint_angle_rad += noise.joint_rad * gauss(rng);
+    for (int g = 0; g < 3; ++g) m.gauge_curvature_per_m[g] += noise.gauge_per_m[g] * gauss(rng);
   };
-  measure(0.0);
-  ctrl.reset(m, *workspace);
-  int k = 0;
-  try {
-    for (; k < n; ++k) {
-      const double t = k * ts;
-      if (k > 0) measure(t);
-      double torque = ctrl.update(m, *workspace) + noise.torque_n_m * gauss(rng);
-      const double dist = disturbance.at(t, rng, gauss);
-      log(k, 0) = t;
-      log(k, 1) = sim.tip_displacement_m();
-      log(k, 2) = workspace->tip_ref_m;
-      log(k, 4) = sim.tip_deflection_m();
-      log(k, 5) = sim.hub_angle_rad();
-      log(k, 6) = workspace->gamma_1;
-      const model::SimStep step = sim.step(torque, dist);
-      log(k, 3) = step.applied_torque_n_m;
-    }
-  } catch (const model::ValidityError& e) {
-    status = std::string("fault: ") + e.what();
-    log.conservativeResize(k, Eigen::NoChange);
-  }
-  return log;
+  co.command_noise = [&](double u) { return u + noise.torque_n_m * gauss(rng); };
+  co.disturbance_torque = [&](double t) { return disturbance.at(t, rng, gauss); };
+  control::ClosedLoopReport r = control::run_closed_loop(ctrl, sim, co);
+  if (!r.fault.empty()) status = "fault: " + r.fault;
+  return std::move(r.log);
 }
 
 // A designed controller with a scenario's perturbations, as they can act on a real rig: noise
@@ -527,10 +495,7 @@ Eigen::MatrixXd run_on_backend(const ScenarioFile& f,
 
 }  // namespace
 
-const std::vector<std::string>& scenario_controller_types() {
-  static const std::vector<std::string> t = {"inversion", "inversion-joint", "pf-imc", "pf-normal"};
-  return t;
-}
+const std::vector<std::string>& scenario_controller_types() { return control::controller_kinds(); }
 
 ScenarioFile parse_scenario_file(const YamlReader& doc) {
   require_known_keys(doc, {"name", "plant", "design", "task", "controllers", "scenarios", "limits",
@@ -694,40 +659,6 @@ ScenarioFile load_scenario_file(const std::string& path) {
   return parse_scenario_file(YamlReader::open(path));
 }
 
-void scenario_metrics(const Eigen::Ref<const Eigen::VectorXd>& t,
-                      const Eigen::Ref<const Eigen::VectorXd>& tip,
-                      const Eigen::Ref<const Eigen::VectorXd>& reference,
-                      const Eigen::Ref<const Eigen::VectorXd>& torque,
-                      const Eigen::Ref<const Eigen::VectorXd>& deflection, double tf_s,
-                      double settle_band_m, ScenarioResult& out) {
-  const Eigen::Index n = t.size();
-  if (n == 0) {
-    out.rms_error_m = out.peak_error_m = out.residual_vibration_m = out.peak_torque_n_m = kInf;
-    out.settling_time_s = kInf;
-    return;
-  }
-  const Eigen::VectorXd e = reference - tip;
-  out.rms_error_m = std::sqrt(e.squaredNorm() / static_cast<double>(n));
-  out.peak_error_m = e.cwiseAbs().maxCoeff();
-  out.peak_torque_n_m = torque.cwiseAbs().maxCoeff();
-  out.residual_vibration_m = 0.0;
-  for (Eigen::Index k = 0; k < n; ++k) {
-    if (t(k) >= tf_s)
-      out.residual_vibration_m = std::max(out.residual_vibration_m, std::abs(deflection(k)));
-  }
-  // Settling time: the first instant after which |tip - final reference| stays in the band.
-  const double target = reference(n - 1);
-  Eigen::Index last_out = -1;
-  for (Eigen::Index k = 0; k < n; ++k) {
-    if (std::abs(tip(k) - target) > settle_band_m) last_out = k;
-  }
-  if (last_out == n - 1) {
-    out.settling_time_s = kInf;
-  } else {
-    out.settling_time_s = last_out < 0 ? t(0) : t(last_out + 1);
-  }
-}
-
 std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const ScenarioRunOptions& o) {
   ScenarioFile with_integrator;
   if (o.integrator && *o.integrator != file.integrator) {
@@ -842,8 +773,17 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
                                             .string(),
                                         i == 0, res.status)
                        : simulate(f, *ctrl, rig, p, noise, res.seed, res.status);
-        scenario_metrics(log.col(0), log.col(1), log.col(2), log.col(3), log.col(4), f.task.tf_s,
-                         f.settle_band_m, res);
+        // The one metrics definition (control/closed_loop.hpp), residual vibration after tf.
+        control::ClosedLoopMetricsOptions mo;
+        mo.sample_period_s = ctrl->sample_period_s();
+        mo.motion_end_s = f.task.tf_s;
+        mo.settle_band_m = f.settle_band_m;
+        const control::ClosedLoopMetrics m = control::closed_loop_metrics(log, mo);
+        res.rms_error_m = m.rms_error_m;
+        res.peak_error_m = m.peak_error_m;
+        res.residual_vibration_m = m.residual_vibration_m;
+        res.peak_torque_n_m = m.peak_torque_n_m;
+        res.settling_time_s = m.settling_time_s;
         std::vector<std::string> failed;
         if (res.status != "ok") failed.push_back("fault");
         if (!(res.rms_error_m <= f.limits.rms_error_m)) failed.push_back("rms_error_m");

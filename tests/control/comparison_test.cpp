@@ -12,6 +12,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "flexid/control/closed_loop.hpp"
 #include "flexid/control/designs.hpp"
 #include "flexid/control/normal_form.hpp"
 #include "flexid/model/flexible_link.hpp"
@@ -69,15 +70,20 @@ Row run(const Controller& c, const std::function<double(double)>& dist) {
     row.failure = e.what();
     return row;
   }
+  if (!r.fault.empty()) {  // the simulator's validity watch tripped
+    row.failure = r.fault;
+    return row;
+  }
   row.finite = r.log.allFinite();
   row.rms = r.l2_error / std::sqrt(kDuration);
-  row.peak = r.max_tracking_error_m;
+  row.peak = r.peak_error_m;
   row.torque = r.peak_torque_n_m;
   // Residual vibration after the disturbances are gone and the motion is over (t >= 4.5 s).
   for (Eigen::Index k = 0; k < r.log.rows(); ++k) {
-    if (r.log(k, 0) >= 4.5) row.vibration = std::max(row.vibration, std::abs(r.log(k, 5)));
+    if (r.log(k, kLoopTime) >= 4.5)
+      row.vibration = std::max(row.vibration, std::abs(r.log(k, kLoopDeflection)));
   }
-  row.final_error = std::abs(r.log(r.log.rows() - 1, 1) - kYf);
+  row.final_error = std::abs(r.log(r.log.rows() - 1, kLoopTip) - kYf);
   return row;
 }
 
@@ -191,14 +197,15 @@ TEST(PathFollowingImc, SeedDisturbancesKeepErrorBoundedAndItRecovers) {
     const ClosedLoopReport r = run_closed_loop(*d.controller, sim, co);
     double late = 0;
     for (Eigen::Index k = 0; k < r.log.rows(); ++k) {
-      if (r.log(k, 0) >= 11.0) late = std::max(late, std::abs(r.log(k, 1) - r.log(k, 2)));
+      if (r.log(k, kLoopTime) >= 11.0)
+        late = std::max(late, std::abs(r.log(k, kLoopTip) - r.log(k, kLoopTipRef)));
     }
     std::printf(
         "pf-imc (4.21, wd = 7) with %s: max error %.3g m, error after 11 s %.3g m, peak "
         "torque %.3g N m\n",
-        names[s], r.max_tracking_error_m, late, r.peak_torque_n_m);
+        names[s], r.peak_error_m, late, r.peak_torque_n_m);
     EXPECT_TRUE(r.log.allFinite());
-    EXPECT_LT(r.max_tracking_error_m, 0.2) << names[s];
+    EXPECT_LT(r.peak_error_m, 0.2) << names[s];
     EXPECT_LT(late, 5e-3) << names[s];
   }
 }

@@ -6,6 +6,7 @@
 #include <map>
 #include <random>
 
+#include "flexid/control/closed_loop.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/polynomial.hpp"
 #include "flexid/model/simulator.hpp"
@@ -171,11 +172,11 @@ TEST(Inversion, PdClosedLoopOnNonlinearSimulatorReachesTarget) {
   // Seed sec. 3.3.1: stationary error 2.5e-7 m, residual vibration ~2e-7 m (quadratic model).
   std::cout << "inversion+PD (Kp=4, Kv=0.03) on the nonlinear IST model: stationary error "
             << r.stationary_error_m << " m, residual vibration " << r.residual_vibration_m
-            << " m, max tracking error " << r.max_tracking_error_m << " m, peak torque "
+            << " m, max tracking error " << r.peak_error_m << " m, peak torque "
             << r.peak_torque_n_m << " N m\n";
   EXPECT_LT(r.stationary_error_m, 1e-6);
   EXPECT_LT(r.residual_vibration_m, 1e-6);
-  EXPECT_LT(r.max_tracking_error_m, 5e-3);
+  EXPECT_LT(r.peak_error_m, 5e-3);
 }
 
 TEST(Inversion, JointInputVariantOnNonlinearSimulator) {
@@ -249,8 +250,8 @@ TEST(PathFollowingImc, ArcOnNonlinearModelRecoversFromTorqueSteps) {
   co.disturbance_torque = [](double t) { return (t > 4 && t < 6) ? 1.0 : 0.0; };
   const ClosedLoopReport r = run_closed_loop(*d.controller, sim, co);
   std::cout << "pf-imc arc (a1 = a2 = ms = 0.1) nonlinear, 1 N m step at 4-6 s: max error "
-            << r.max_tracking_error_m << " m, stationary " << r.stationary_error_m
-            << " m, final gamma " << r.final_gamma << "\n";
+            << r.peak_error_m << " m, stationary " << r.stationary_error_m << " m, final gamma "
+            << r.final_gamma << "\n";
   EXPECT_LT(r.stationary_error_m, 5e-3);
 }
 

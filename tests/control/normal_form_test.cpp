@@ -7,6 +7,7 @@
 #include <map>
 #include <random>
 
+#include "flexid/control/closed_loop.hpp"
 #include "flexid/control/designs.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/polynomial.hpp"
@@ -249,7 +250,7 @@ PfRun run_pf_normal(const NormalFormDesign& d, model::Simulator& sim, double dur
   out.gamma_end = (d.path_table.rows() - 1) * d.gamma_step;
   // gamma' > 0 while the leader moves: gamma strictly increasing until its end.
   for (Eigen::Index k = 1; k < out.r.log.rows(); ++k) {
-    const double g0 = out.r.log(k - 1, 4), g1 = out.r.log(k, 4);
+    const double g0 = out.r.log(k - 1, kLoopGamma), g1 = out.r.log(k, kLoopGamma);
     if (g0 < out.gamma_end - 1e-12) out.min_rate = std::min(out.min_rate, (g1 - g0) / 1e-3);
   }
   out.final_gamma = out.r.final_gamma;
@@ -266,11 +267,11 @@ TEST(NormalForm, TracksThePlanExactlyOnTheLinearModelWithTheTrueState) {
   so.friction = false;
   model::Simulator sim(model::preset("ist"), so);
   const PfRun p = run_pf_normal(d, sim, 4.0);
-  std::cout << "pf-normal, linear IST model: max error " << p.r.max_tracking_error_m
+  std::cout << "pf-normal, linear IST model: max error " << p.r.peak_error_m
             << " m, residual vibration " << p.r.residual_vibration_m << " m, peak torque "
             << p.r.peak_torque_n_m << " N m, final gamma " << p.final_gamma << "\n";
   EXPECT_TRUE(p.r.log.allFinite());
-  EXPECT_LT(p.r.max_tracking_error_m, 2e-3);
+  EXPECT_LT(p.r.peak_error_m, 2e-3);
   EXPECT_LT(p.r.stationary_error_m, 1e-4);
   EXPECT_GT(p.min_rate, 0.0);
   EXPECT_NEAR(p.final_gamma, p.gamma_end, 1e-9);
@@ -284,12 +285,12 @@ TEST(NormalForm, NonlinearRigWithDisturbancesKeepsErrorAndZeroDynamicsBounded) {
   model::Simulator sim(model::preset("ist-rig"), {});
   const PfRun p =
       run_pf_normal(d, sim, 6.0, [](double t) { return (t > 1.0 && t < 1.5) ? 0.5 : 0.0; });
-  std::cout << "pf-normal, nonlinear ist-rig, 0.5 N m pulse 1-1.5 s: max error "
-            << p.r.max_tracking_error_m << " m, stationary " << p.r.stationary_error_m
-            << " m, residual vibration " << p.r.residual_vibration_m << " m, peak torque "
-            << p.r.peak_torque_n_m << " N m, min gamma' " << p.min_rate << "\n";
+  std::cout << "pf-normal, nonlinear ist-rig, 0.5 N m pulse 1-1.5 s: max error " << p.r.peak_error_m
+            << " m, stationary " << p.r.stationary_error_m << " m, residual vibration "
+            << p.r.residual_vibration_m << " m, peak torque " << p.r.peak_torque_n_m
+            << " N m, min gamma' " << p.min_rate << "\n";
   EXPECT_TRUE(p.r.log.allFinite());
-  EXPECT_LT(p.r.max_tracking_error_m, 0.05);
+  EXPECT_LT(p.r.peak_error_m, 0.05);
   EXPECT_LT(p.r.stationary_error_m, 2e-3);
   EXPECT_GT(p.min_rate, 0.0);
 }

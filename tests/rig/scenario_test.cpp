@@ -61,38 +61,6 @@ std::string replace(std::string s, const std::string& from, const std::string& t
   return s.replace(at, from.size(), to);
 }
 
-TEST(ScenarioMetrics, MatchClosedFormsForSineErrorAndExponentialSettling) {
-  const int n = 4001;
-  const double ts = 1e-3, tau = 0.3, yf = -0.35, band = 0.005;
-  Eigen::VectorXd t(n), tip(n), ref(n), torque(n), defl(n);
-  for (int k = 0; k < n; ++k) {
-    t(k) = k * ts;
-    ref(k) = yf;
-    tip(k) = yf * (1.0 - std::exp(-t(k) / tau));
-    torque(k) = -0.7 * std::sin(2 * M_PI * t(k));
-    defl(k) = t(k) >= 2.0 ? 1e-4 * std::cos(40 * t(k)) : 0.05;
-  }
-  ScenarioResult r;
-  scenario_metrics(t, tip, ref, torque, defl, 2.0, band, r);
-  // |yf| e^{-t/tau} = band  =>  t = tau ln(|yf| / band).
-  EXPECT_NEAR(r.settling_time_s, tau * std::log(0.35 / band), 1.5 * ts);
-  EXPECT_NEAR(r.peak_error_m, 0.35, 1e-12);
-  // RMS of yf e^{-t/tau} over [0, T]: sqrt(yf^2 tau (1 - e^{-2T/tau}) / (2 T)).
-  const double T = 4.0;
-  EXPECT_NEAR(r.rms_error_m, std::sqrt(yf * yf * tau * (1 - std::exp(-2 * T / tau)) / (2 * T)),
-              2e-3 * r.rms_error_m);
-  EXPECT_NEAR(r.peak_torque_n_m, 0.7, 1e-6);
-  EXPECT_NEAR(r.residual_vibration_m, 1e-4, 1e-7);
-}
-
-TEST(ScenarioMetrics, NeverSettlingIsInfinite) {
-  Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(100, 0, 0.099);
-  Eigen::VectorXd ref = Eigen::VectorXd::Constant(100, 1.0), tip = Eigen::VectorXd::Zero(100);
-  ScenarioResult r;
-  scenario_metrics(t, tip, ref, tip, tip, 0.05, 0.01, r);
-  EXPECT_TRUE(std::isinf(r.settling_time_s));
-}
-
 TEST(ScenarioFileParse, ReadsTaskControllersPerturbationsAndSeeds) {
   const ScenarioFile f = small();
   EXPECT_EQ(f.name, "small");

@@ -13,7 +13,6 @@
 // Model outputs are found by name: "tip" (controlled output; output 0 when unnamed), "hub" (joint
 // angle) and "gauge1".."gauge3" (curvatures) for the observer.
 #include <Eigen/Dense>
-#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -24,10 +23,6 @@
 #include "flexid/control/stable_inversion.hpp"
 #include "flexid/model/joint_loop.hpp"
 #include "flexid/model/linear_model.hpp"
-
-namespace flexid::model {
-class Simulator;
-}
 
 namespace flexid::control {
 
@@ -135,25 +130,5 @@ struct ImcDesign {
   std::shared_ptr<const Controller> controller;
 };
 ImcDesign design_pf_imc(const model::LinearModel& plant, const ImcDesignOptions& o);
-
-// ---------------------------------------------------------------- closed-loop runs
-struct ClosedLoopOptions {
-  double duration_s = 5.0;
-  /// Tip reference after this time counts as "after the motion" (default: plan tf or 0).
-  double motion_end_s = -1;
-  std::function<double(double)> disturbance_torque;  ///< N m, may be empty.
-};
-struct ClosedLoopReport {
-  double max_tracking_error_m = 0;  ///< max |y - y_d| over the run.
-  double stationary_error_m = 0;    ///< mean |y - y_d| over the last 10 % of the run.
-  double residual_vibration_m = 0;  ///< max |tip deflection| after motion_end + 0.5 s.
-  double peak_torque_n_m = 0;
-  double final_gamma = 0;
-  double l2_error = 0;  ///< sqrt(int e^2 dt).
-  Eigen::MatrixXd log;  ///< t, y, y_d, torque, gamma, deflection per tick.
-};
-/// Runs the controller on the (nonlinear) simulator, one update per simulator step.
-ClosedLoopReport run_closed_loop(const Controller& c, model::Simulator& sim,
-                                 const ClosedLoopOptions& o);
 
 }  // namespace flexid::control

@@ -113,7 +113,8 @@ struct ScenarioResult {
   bool pass = false;
   std::string failed;         ///< Limits violated ("rms_error_m;settling_time_s") or the fault.
   std::string status = "ok";  ///< "ok" or "fault: <simulator message>".
-  /// Per tick: t, tip, reference, applied torque, tip deflection, joint angle, gamma.
+  /// Per tick, control::ClosedLoopColumn layout: t, tip, reference, applied torque, tip
+  /// deflection, joint angle, gamma.
   Eigen::MatrixXd log;
 };
 
@@ -154,14 +155,5 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file,
 
 /// The summary table as CSV (header + one line per result; columns in docs/scenarios.md).
 std::string scenario_summary_csv(const std::vector<ScenarioResult>& results);
-
-/// Metrics of one run from its samples (exposed for tests): tip, reference, torque and
-/// deflection sampled at t; final_reference is the target the tip settles to.
-void scenario_metrics(const Eigen::Ref<const Eigen::VectorXd>& t,
-                      const Eigen::Ref<const Eigen::VectorXd>& tip,
-                      const Eigen::Ref<const Eigen::VectorXd>& reference,
-                      const Eigen::Ref<const Eigen::VectorXd>& torque,
-                      const Eigen::Ref<const Eigen::VectorXd>& deflection, double tf_s,
-                      double settle_band_m, ScenarioResult& out);
 
 }  // namespace flexid::rig
