@@ -8,6 +8,7 @@
 #include "command.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/sha256.hpp"
+#include "flexid/rig/backend_factory.hpp"
 #include "flexid/rig/key_file.hpp"
 #include "flexid/rig/loop.hpp"
 #include "flexid/rig/replay_backend.hpp"
@@ -48,33 +49,21 @@ struct RigArgs {
 
 std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::PhysicalParams& p) {
   const rig::BackendSpec spec = rig::parse_backend_spec(a.backend);
-  switch (spec.kind) {
-    case rig::BackendSpec::Kind::kSim: {
-      rig::SimBackendOptions o;
-      o.realtime = spec.realtime;
-      o.rig.params = p;
-      o.rig.simulator.sample_period_s = a.period_s;
-      o.rig.simulator.method =
-          a.integrator.empty() ? model::kDefaultIntegrator : model::parse_integrator(a.integrator);
-      o.rig.gauge_noise_std = a.gauge_noise;
-      return std::make_unique<rig::SimBackend>(o);
-    }
-    case rig::BackendSpec::Kind::kUdp: {
-      rig::UdpBackendOptions o;
-      o.host = spec.host;
-      o.port = spec.port;
-      o.period_s = a.period_s;
-      apply_link_options(a.link, o, "flexid rig");
-      auto b = std::make_unique<rig::UdpBackend>(o);
-      std::cerr << "flexid rig: " << b->describe() << ", protocol " << b->protocol_description()
-                << (b->key_id().empty() ? "" : ", key id " + b->key_id()) << "\n";
-      return b;
-    }
-    case rig::BackendSpec::Kind::kReplay:
-      return std::make_unique<rig::ReplayBackend>(
-          rig::ReplayBackendOptions{spec.path, false, import_options(a.replay_log)});
+  rig::BackendOptions o;
+  o.period_s = a.period_s;
+  o.sim.params = p;
+  o.sim.simulator.method =
+      a.integrator.empty() ? model::kDefaultIntegrator : model::parse_integrator(a.integrator);
+  o.sim.gauge_noise_std = a.gauge_noise;
+  if (spec.kind == rig::BackendSpec::Kind::kUdp) apply_link_options(a.link, o.udp, "flexid rig");
+  if (spec.kind == rig::BackendSpec::Kind::kReplay) o.replay_import = import_options(a.replay_log);
+  std::unique_ptr<rig::Backend> b = rig::make_backend(spec, o);
+  if (spec.kind == rig::BackendSpec::Kind::kUdp) {
+    const auto& u = static_cast<const rig::UdpBackend&>(*b);
+    std::cerr << "flexid rig: " << u.describe() << ", protocol " << u.protocol_description()
+              << (u.key_id().empty() ? "" : ", key id " + u.key_id()) << "\n";
   }
-  throw UsageError("unreachable backend kind");
+  return b;
 }
 
 void run(const RigArgs& a, bool excite) {

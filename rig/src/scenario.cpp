@@ -23,6 +23,7 @@
 #include "flexid/model/params.hpp"
 #include "flexid/model/simulator.hpp"
 #include "flexid/rig/backend.hpp"
+#include "flexid/rig/backend_factory.hpp"
 #include "flexid/rig/controller.hpp"
 #include "flexid/rig/loop.hpp"
 #include "flexid/rig/sim_backend.hpp"
@@ -432,23 +433,14 @@ Eigen::MatrixXd run_on_backend(const ScenarioFile& f,
   if (spec.kind == BackendSpec::Kind::kUdp && !first_run && o.settle_s > 0.0) {
     std::this_thread::sleep_for(std::chrono::duration<double>(o.settle_s));
   }
-  std::unique_ptr<Backend> backend;
-  if (spec.kind == BackendSpec::Kind::kSim) {
-    SimBackendOptions so;
-    so.realtime = spec.realtime;
-    so.rig.params = rig;
-    so.rig.simulator.elements = f.elements;
-    so.rig.simulator.sample_period_s = ts;
-    so.rig.simulator.method = f.integrator;
-    so.rig.noise_seed = seed;
-    backend = std::make_unique<SimBackend>(so);
-  } else {
-    UdpBackendOptions u = o.link;
-    u.host = spec.host;
-    u.port = spec.port;
-    u.period_s = ts;
-    backend = std::make_unique<UdpBackend>(u);
-  }
+  BackendOptions bo;
+  bo.period_s = ts;
+  bo.sim.params = rig;
+  bo.sim.simulator.elements = f.elements;
+  bo.sim.simulator.method = f.integrator;
+  bo.sim.noise_seed = seed;
+  bo.udp = o.link;
+  const std::unique_ptr<Backend> backend = make_backend(spec, bo);
   const PerturbedController c(ctrl, p, noise, ts, seed);
   LoopOptions lo;
   lo.duration_s = f.task.duration_s;
