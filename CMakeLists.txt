@@ -37,16 +37,17 @@ endif()
 # The generated flexid/version.hpp (FLEXID_VERSION), public through flexid::model.
 configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/generated/include/flexid/version.hpp @ONLY)
 
-# Dependencies flow one way: datasets, model -> ident, control -> rig, report -> cli.
+# Dependencies flow one way: datasets, model -> ident, control -> rig -> studies; report -> cli.
 add_subdirectory(model)
 add_subdirectory(datasets)
 add_subdirectory(ident)
 add_subdirectory(control)
 add_subdirectory(rig)
+add_subdirectory(studies)
 add_subdirectory(report)
 add_subdirectory(cli)
 
-# The CMake package: install(EXPORT) of the six libraries as flexid::NAME, flexidConfig.cmake
+# The CMake package: install(EXPORT) of the seven libraries as flexid::NAME, flexidConfig.cmake
 # and its version file, the executable, and the shipped logs and scenario files.
 include(CMakePackageConfigHelpers)
 set(FLEXID_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/flexid)

@@ -2,7 +2,7 @@
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(flexid ${cli_sources})
 target_link_libraries(flexid PRIVATE flexid::model flexid::datasets flexid::ident flexid::control
-  flexid::rig flexid::report CLI11::CLI11)
+  flexid::rig flexid::studies flexid::report CLI11::CLI11)
 set_target_properties(flexid PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 # Where `flexid pipeline` finds the shipped data by default (overridable with --data/--scenarios):
 # PREFIX/FLEXID_INSTALL_DATADIR beside an installed executable, else this source tree.

@@ -9,7 +9,7 @@
 #include <thread>
 
 #include "command.hpp"
-#include "flexid/rig/scenario.hpp"
+#include "flexid/studies/campaign.hpp"
 #include "link_options.hpp"
 #include "option_checks.hpp"
 #include "output_file.hpp"
@@ -26,21 +26,21 @@ struct Args {
   bool check_only = false;
   std::string backend;
   rig::SafetyLimits limits;
-  double settle_s = rig::ScenarioRunOptions{}.settle_s;
+  double settle_s = studies::ScenarioRunOptions{}.settle_s;
   bool no_realtime = false;
   LinkArgs link;
   std::string integrator;
 };
 
 void run(const Args& a) {
-  const rig::ScenarioFile f = rig::load_scenario_file(a.file);
+  const studies::ScenarioFile f = studies::load_scenario_file(a.file);
   std::size_t runs = 0;
   for (const auto& s : f.scenarios) runs += static_cast<std::size_t>(s.repetitions);
   runs *= f.controllers.size();
   std::cout << "scenarios: " << a.file << ": " << f.controllers.size() << " controller(s) x "
             << f.scenarios.size() << " scenario(s) = " << runs << " run(s)\n";
   if (a.check_only) return;
-  rig::ScenarioRunOptions o;
+  studies::ScenarioRunOptions o;
   o.jobs = a.jobs > 0 ? a.jobs : std::max(1u, std::thread::hardware_concurrency());
   if (!a.integrator.empty()) o.integrator = model::parse_integrator(a.integrator);
   if (!a.backend.empty()) {
@@ -56,11 +56,11 @@ void run(const Args& a) {
               << "\n";
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const auto results = rig::run_scenarios(f, o);
+  const auto results = studies::run_scenarios(f, o);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::filesystem::create_directories(a.out);
   const std::string csv = (std::filesystem::path(a.out) / "summary.csv").string();
-  write_output_file(csv, rig::scenario_summary_csv(results), a.force);
+  write_output_file(csv, studies::scenario_summary_csv(results), a.force);
   int passed = 0;
   std::cout << std::left << std::setw(18) << "controller" << std::setw(22) << "scenario"
             << std::right << std::setw(5) << "rep" << std::setw(12) << "rms [m]" << std::setw(12)

@@ -59,10 +59,11 @@ target_link_libraries(fuzz_documents PRIVATE flexid::model Eigen3::Eigen flexid:
 target_compile_options(fuzz_documents PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_documents PRIVATE -fsanitize=fuzzer,address,undefined)
 
-# libFuzzer target for scenario files: rig/src/scenario.cpp instrumented, the rest of flexid
+# libFuzzer target for scenario files: studies/src/scenario_file.cpp instrumented, the rest of flexid
 # linked as built (the instrumented object's symbols take precedence over the archive's):
 #   build-fuzz/fuzz/fuzz_scenario_file -max_total_time=60 -timeout=10
-add_executable(fuzz_scenario_file fuzz_scenario_file.cpp ${PROJECT_SOURCE_DIR}/rig/src/scenario.cpp)
-target_link_libraries(fuzz_scenario_file PRIVATE flexid::rig)
+add_executable(fuzz_scenario_file fuzz_scenario_file.cpp
+  ${PROJECT_SOURCE_DIR}/studies/src/scenario_file.cpp)
+target_link_libraries(fuzz_scenario_file PRIVATE flexid::studies)
 target_compile_options(fuzz_scenario_file PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_scenario_file PRIVATE -fsanitize=fuzzer,address,undefined)

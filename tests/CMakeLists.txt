@@ -6,7 +6,7 @@ target_compile_definitions(flexid_test_support INTERFACE
   FLEXID_SOURCE_DIR="${PROJECT_SOURCE_DIR}" FLEXID_BINARY="$<TARGET_FILE:flexid>")
 
 # tests/ mirrors the source folders: one GoogleTest binary per folder.
-foreach(folder model datasets ident control rig report cli)
+foreach(folder model datasets ident control rig studies report cli)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
   if(sources)
     add_subdirectory(${folder})

@@ -7,5 +7,5 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 find_package(flexid 0.1 REQUIRED)
 add_executable(consumer main.cpp)
 target_link_libraries(consumer PRIVATE flexid::model flexid::datasets flexid::ident flexid::control
-  flexid::rig flexid::report)
+  flexid::rig flexid::studies flexid::report)
 target_compile_definitions(consumer PRIVATE CONSUMER_DATA_DIR="${flexid_DATA_DIR}")

@@ -1,4 +1,4 @@
-// Out-of-tree consumer of an installed flexid: one call into each of the six libraries, each
+// Out-of-tree consumer of an installed flexid: one call into each of the seven libraries, each
 // checked against a number derived independently of flexid. Exit 0 when all hold.
 #include <Eigen/Dense>
 #include <cmath>
@@ -13,6 +13,7 @@
 #include "flexid/model/linear_model.hpp"
 #include "flexid/report/html.hpp"
 #include "flexid/rig/protocol.hpp"
+#include "flexid/studies/scenario_file.hpp"
 #include "flexid/version.hpp"
 
 namespace {
@@ -80,5 +81,12 @@ int main() {
   check(flexid::report::html_escape("<a href=\"x\">'&'</a>") ==
             "&lt;a href=&quot;x&quot;&gt;&#39;&amp;&#39;&lt;/a&gt;",
         "report: html_escape of the reserved characters");
+
+  // studies: the shipped seed-validation scenario file has the seed's tf = 2.7 s and yf = -0.35 m
+  // (seed sec. 3.3), read from the installed data folder.
+  const flexid::studies::ScenarioFile sf = flexid::studies::load_scenario_file(
+      std::string(CONSUMER_DATA_DIR) + "/scenarios/seed-validation.yaml");
+  check(sf.task.tf_s == 2.7 && sf.task.tip_final_m == -0.35,
+        "studies: shipped seed-validation.yaml read from the installed data folder");
   return failures == 0 ? 0 : 1;
 }

@@ -1,7 +1,5 @@
 // Scenario files and the scenario runner: metrics against closed forms, validation of bad
 // files (naming the key), determinism for a seed and independence of the number of jobs.
-#include "flexid/rig/scenario.hpp"
-
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -9,9 +7,12 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "flexid/studies/campaign.hpp"
+
 namespace {
 
 using flexid::datasets::YamlReader;
+using namespace flexid::studies;
 using namespace flexid::rig;
 
 const char* kSmallFile = R"(

@@ -1,10 +1,7 @@
 #pragma once
-// Robustness scenarios (seed ch. 3 and 4 validation, made repeatable): a scenario file names a
-// task, the controllers (designed from a design model) and perturbations; run_scenarios() runs
-// every controller x scenario x repetition on the simulated rig (the nonlinear simulator with
-// the rig's parameters) or through the rig loop on any backend, and measures tracking,
-// vibration, torque and settling against limits.
-// Format and CSV columns: docs/scenarios.md.
+// The scenario file (docs/scenarios.md): a task, the controllers (designed from a design model)
+// and the perturbations of a robustness study (seed ch. 3 and 4 validation, made repeatable),
+// parsed and validated whole before anything runs. campaign.hpp runs it.
 #include <Eigen/Dense>
 #include <cstdint>
 #include <limits>
@@ -17,10 +14,8 @@
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/ident/model_conversion.hpp"
 #include "flexid/model/simulator.hpp"
-#include "flexid/rig/safety.hpp"
-#include "flexid/rig/udp_backend.hpp"
 
-namespace flexid::rig {
+namespace flexid::studies {
 
 struct ScenarioTask {
   double tip_final_m = -0.35;  ///< Seed sec. 3.3: yf = -0.35 m ...
@@ -104,56 +99,4 @@ struct ScenarioFile {
 ScenarioFile parse_scenario_file(const datasets::YamlReader& doc);
 ScenarioFile load_scenario_file(const std::string& path);
 
-struct ScenarioResult {
-  std::string controller, scenario;
-  int repetition = 0;
-  std::uint64_t seed = 0;
-  double rms_error_m = 0, peak_error_m = 0, residual_vibration_m = 0, peak_torque_n_m = 0;
-  double settling_time_s = 0;  ///< Infinity when the tip never settles within the run.
-  bool pass = false;
-  std::string failed;         ///< Limits violated ("rms_error_m;settling_time_s") or the fault.
-  std::string status = "ok";  ///< "ok" or "fault: <simulator message>".
-  /// Per tick, control::ClosedLoopColumn layout: t, tip, reference, applied torque, tip
-  /// deflection, joint angle, gamma.
-  Eigen::MatrixXd log;
-};
-
-struct ScenarioRunOptions {
-  int jobs = 1;            ///< Worker threads; results do not depend on it.
-  bool keep_logs = false;  ///< Fill ScenarioResult::log.
-  /// "" (default): the in-process nonlinear simulator, runs in parallel. Otherwise a backend
-  /// spec ("sim", "sim:fast", "udp://HOST:PORT"): every run goes through run_loop as
-  /// `flexid rig run` does (calibration, safety limits, logging). There the perturbations act
-  /// where a real rig allows: disturbance and noise torques are added to the command (so they
-  /// pass the torque and rate limits), measurement noise to the samples the controller sees.
-  /// Parameter spreads need the simulated rig (sim, sim:fast); udp runs go one at a time.
-  std::string backend;
-  /// Overrides the file's plant.integrator (in-process runs and the sim backends).
-  std::optional<model::IntegrationMethod> integrator;
-  /// Backend runs: one log per run, "<controller>-<scenario>-<repetition>.csv", in this
-  /// directory; empty: a temporary directory, removed afterwards.
-  std::string log_dir;
-  bool overwrite_logs = false;  ///< Replace existing logs in log_dir (else an error).
-  SafetyLimits limits;          ///< Backend runs: the loop's limits.
-  /// Backend runs on a paced backend (sim, udp): SCHED_FIFO + mlockall for the loop thread when
-  /// permitted, as `rig run` does. Never for sim:fast, whose loop runs flat out and would
-  /// starve the machine at real-time priority.
-  bool realtime = false;
-  /// udp runs: wait this long before each run after the first, so that the arm (which keeps
-  /// its state between runs) is at rest when calibration zeroes the encoder and the gauges.
-  double settle_s = 1.0;
-  /// udp runs: the link (key or insecure, bind address); host, port and period come from
-  /// `backend` and the controller.
-  UdpBackendOptions link;
-};
-
-/// Runs every controller x scenario x repetition. Deterministic for the file's seed: each run's
-/// seed is derived from (seed, controller, scenario, repetition) only. Throws
-/// std::invalid_argument when a controller cannot be designed for the task.
-std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file,
-                                          const ScenarioRunOptions& options = {});
-
-/// The summary table as CSV (header + one line per result; columns in docs/scenarios.md).
-std::string scenario_summary_csv(const std::vector<ScenarioResult>& results);
-
-}  // namespace flexid::rig
+}  // namespace flexid::studies

@@ -1,0 +1,72 @@
+#pragma once
+// Robustness campaigns: run_scenarios() runs every controller x scenario x repetition of a
+// scenario file on the simulated rig (the nonlinear simulator with the rig's parameters, in
+// process) or through the rig loop on any backend, and judges each run by the one closed-loop
+// metrics definition (control/closed_loop.hpp) against the file's limits. CSV columns:
+// docs/scenarios.md.
+#include <Eigen/Dense>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "flexid/model/simulator.hpp"
+#include "flexid/rig/safety.hpp"
+#include "flexid/rig/udp_backend.hpp"
+#include "flexid/studies/scenario_file.hpp"
+
+namespace flexid::studies {
+
+struct ScenarioResult {
+  std::string controller, scenario;
+  int repetition = 0;
+  std::uint64_t seed = 0;
+  double rms_error_m = 0, peak_error_m = 0, residual_vibration_m = 0, peak_torque_n_m = 0;
+  double settling_time_s = 0;  ///< Infinity when the tip never settles within the run.
+  bool pass = false;
+  std::string failed;         ///< Limits violated ("rms_error_m;settling_time_s") or the fault.
+  std::string status = "ok";  ///< "ok" or "fault: <simulator message>".
+  /// Per tick, control::ClosedLoopColumn layout: t, tip, reference, applied torque, tip
+  /// deflection, joint angle, gamma.
+  Eigen::MatrixXd log;
+};
+
+struct ScenarioRunOptions {
+  int jobs = 1;            ///< Worker threads; results do not depend on it.
+  bool keep_logs = false;  ///< Fill ScenarioResult::log.
+  /// "" (default): the in-process nonlinear simulator, runs in parallel. Otherwise a backend
+  /// spec ("sim", "sim:fast", "udp://HOST:PORT"): every run goes through run_loop as
+  /// `flexid rig run` does (calibration, safety limits, logging). There the perturbations act
+  /// where a real rig allows: disturbance and noise torques are added to the command (so they
+  /// pass the torque and rate limits), measurement noise to the samples the controller sees.
+  /// Parameter spreads need the simulated rig (sim, sim:fast); udp runs go one at a time.
+  std::string backend;
+  /// Overrides the file's plant.integrator (in-process runs and the sim backends).
+  std::optional<model::IntegrationMethod> integrator;
+  /// Backend runs: one log per run, "<controller>-<scenario>-<repetition>.csv", in this
+  /// directory; empty: a temporary directory, removed afterwards.
+  std::string log_dir;
+  bool overwrite_logs = false;  ///< Replace existing logs in log_dir (else an error).
+  rig::SafetyLimits limits;     ///< Backend runs: the loop's limits.
+  /// Backend runs on a paced backend (sim, udp): SCHED_FIFO + mlockall for the loop thread when
+  /// permitted, as `rig run` does. Never for sim:fast, whose loop runs flat out and would
+  /// starve the machine at real-time priority.
+  bool realtime = false;
+  /// udp runs: wait this long before each run after the first, so that the arm (which keeps
+  /// its state between runs) is at rest when calibration zeroes the encoder and the gauges.
+  double settle_s = 1.0;
+  /// udp runs: the link (key or insecure, bind address); host, port and period come from
+  /// `backend` and the controller.
+  rig::UdpBackendOptions link;
+};
+
+/// Runs every controller x scenario x repetition. Deterministic for the file's seed: each run's
+/// seed is derived from (seed, controller, scenario, repetition) only. Throws
+/// std::invalid_argument when a controller cannot be designed for the task.
+std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file,
+                                          const ScenarioRunOptions& options = {});
+
+/// The summary table as CSV (header + one line per result; columns in docs/scenarios.md).
+std::string scenario_summary_csv(const std::vector<ScenarioResult>& results);
+
+}  // namespace flexid::studies
