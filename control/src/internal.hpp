@@ -17,7 +17,7 @@ namespace flexid::control::detail {
 
 int require_output(const model::LinearModel& m, const std::string& name, const char* why);
 
-/// Polynomials of degree p - 1 on tau in [0, 1] in the Bernstein basis (stable_inversion.cpp):
+/// Polynomials of degree p - 1 on tau in [0, 1] in the Bernstein basis (bernstein.cpp):
 /// the monomial coefficients of the control points, c = T b (p x p, lower triangular), and the
 /// j-th derivative of the polynomial with control points b, as control points of the same degree.
 Eigen::MatrixXd bernstein_to_monomial(int p);
