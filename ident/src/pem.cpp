@@ -1,240 +1,39 @@
+// ARMAX and OE by prediction error: Levenberg-Marquardt in the difference basis and its starts.
 #include "flexid/ident/pem.hpp"
 
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstdio>
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
+
+#include "pem_internal.hpp"
 
 namespace flexid::ident {
 namespace {
 
+using detail::arx_least_squares;
+using detail::arx_qr;
+using detail::arx_start;
+using detail::ArxCore;
+using detail::Block;
+using detail::check_orders;
+using detail::check_samples;
+using detail::check_signals;
+using detail::difference_basis;
+using detail::difference_normal_equations;
+using detail::finish_report;
+using detail::Information;
+using detail::make_structure;
+using detail::NormalEquationsWorkspace;
+using detail::number;
+using detail::pick_best;
+using detail::solve_scaled;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
-
-// Numbers in messages: three significant digits at any scale (std::to_string prints a relative
-// cost decrease of 1e-12 as "0.000000").
-std::string number(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.3g", v);
-  return buf;
-}
-
-void check_signals(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
-                   double ts, const char* who) {
-  if (u.size() != y.size()) {
-    throw std::invalid_argument(std::string(who) + ": input has " + std::to_string(u.size()) +
-                                " samples, output " + std::to_string(y.size()));
-  }
-  if (!(ts > 0.0) || !std::isfinite(ts)) {
-    throw std::invalid_argument(std::string(who) + ": sample period must be > 0 s, got " +
-                                std::to_string(ts));
-  }
-  for (Eigen::Index t = 0; t < u.size(); ++t) {
-    if (!std::isfinite(u(t)) || !std::isfinite(y(t))) {
-      throw std::invalid_argument(std::string(who) + ": non-finite " +
-                                  (std::isfinite(u(t)) ? "output" : "input") + " at sample " +
-                                  std::to_string(t));
-    }
-  }
-  if (u.size() > 0 && (u.array() == u(0)).all()) {
-    throw std::invalid_argument(std::string(who) +
-                                ": the input is constant: no excitation, B cannot be identified");
-  }
-  if (y.size() > 0 && (y.array() == y(0)).all()) {
-    throw std::invalid_argument(std::string(who) + ": the output is constant");
-  }
-}
-
-void check_orders(int na, int nb, int nc, int nf, int nk, const char* who) {
-  if (na < 0 || nb < 1 || nc < 0 || nf < 0 || nk < 0) {
-    throw std::invalid_argument(std::string(who) + ": orders must satisfy na >= 0, nb >= 1, " +
-                                "nc >= 0, nf >= 0, nk >= 0 (got na " + std::to_string(na) +
-                                ", nb " + std::to_string(nb) + ", nc " + std::to_string(nc) +
-                                ", nf " + std::to_string(nf) + ", nk " + std::to_string(nk) + ")");
-  }
-}
-
-void check_samples(Eigen::Index n, int t0, int d, const char* who) {
-  // At least twice as many equations as parameters, and 10 more.
-  if (n - t0 < 2 * d + 10) {
-    throw std::invalid_argument(std::string(who) + ": " + std::to_string(n) +
-                                " samples are too few for " + std::to_string(d) +
-                                " parameters with a start-up of " + std::to_string(t0) +
-                                " samples (need at least " + std::to_string(t0 + 2 * d + 10) + ")");
-  }
-}
-
-/// Columns sign * x(t - lag - i), i = 0..count-1, of a Jacobian or regressor matrix (the lag
-/// basis, in which the coefficients of A, B, C, F are written).
-/// One group of regressor columns: count differences of a signal, lagged. Built on a vector's
-/// address, the block follows it (iterations refill and resize the filtered signals); built on
-/// a view (ARX on the caller's data, not copied), it keeps that view, which must outlive it.
-struct Block {
-  Block(const VectorXd* signal, int lag_, int count_, double sign_)
-      : owner(signal), lag(lag_), count(count_), sign(sign_) {}
-  Block(const Eigen::Ref<const VectorXd>& signal, int lag_, int count_, double sign_)
-      : data(signal.data()), size(signal.size()), lag(lag_), count(count_), sign(sign_) {}
-  Eigen::Map<const VectorXd> x() const {
-    return owner ? Eigen::Map<const VectorXd>(owner->data(), owner->size())
-                 : Eigen::Map<const VectorXd>(data, size);
-  }
-  const VectorXd* owner = nullptr;
-  const double* data = nullptr;
-  Eigen::Index size = 0;
-  int lag;
-  int count;
-  double sign;
-};
-
-int total_columns(const std::vector<Block>& blocks) {
-  int d = 0;
-  for (const auto& b : blocks) d += b.count;
-  return d;
-}
-
-// Every estimate is computed in the difference basis, never in the lag basis. At 1 kHz every
-// pole of a flexible arm sits near z = 1, so the lagged regressors x(t-1), ..., x(t-n) are
-// nearly equal: the column-scaled Jacobian of an ARMAX(6,6,6) of the IST joint loop has
-// condition ~2e12 (J^T J: ~1e24, numerically singular, and Gauss-Newton crawls to a point 20 %
-// above the noise floor). The same space is spanned by the differences (Delta^k x)(t - lag),
-// Delta = 1 - q^-1 (the delta operator of fast-sampling identification, Middleton & Goodwin),
-// with condition ~2e5. Column k of a block in that basis is the lag-basis J times M, with
-// M(j, k) = (-1)^j binom(k, j), so the lag coefficients are theta = M alpha; M is unit upper
-// triangular up to signs, hence exactly invertible.
-
-/// Block-diagonal M for blocks of these sizes.
-MatrixXd difference_basis(const std::vector<Block>& blocks) {
-  const int d = total_columns(blocks);
-  MatrixXd m = MatrixXd::Zero(d, d);
-  int o = 0;
-  for (const auto& b : blocks) {
-    for (int k = 0; k < b.count; ++k) {
-      double c = 1.0;  // (-1)^j binom(k, j)
-      for (int j = 0; j <= k; ++j) {
-        m(o + j, o + k) = c;
-        c = -c * (k - j) / (j + 1);
-      }
-    }
-    o += b.count;
-  }
-  return m;
-}
-
-/// J (rows t0..N-1) in the difference basis, into `j` (resized only when its shape changes, so
-/// iterations reuse it); `work` holds the signal being differenced. Samples before 0 are zero,
-/// as in the lag basis; every block needs t0 >= lag + count - 1 (no sample before 0 is read).
-void difference_jacobian(const std::vector<Block>& blocks, int t0, MatrixXd& j, VectorXd& work) {
-  const Eigen::Index n = blocks.empty() ? 0 : blocks.front().x().size(), rows = n - t0;
-  const int d = total_columns(blocks);
-  if (j.rows() != rows || j.cols() != d) j.resize(rows, d);
-  int c = 0;
-  for (const auto& b : blocks) {
-    if (b.count == 0) continue;
-    work = b.x();
-    for (int k = 0; k < b.count; ++k) {
-      j.col(c + k) = b.sign * work.segment(t0 - b.lag, rows);
-      for (Eigen::Index i = n - 1; i >= 1; --i) work(i) -= work(i - 1);  // Delta, in place
-    }
-    c += b.count;
-  }
-}
-
-/// J^T J and J^T r of the difference-basis J (rows t0..N-1; r has N - t0 entries) without
-/// forming J: it is built and multiplied out kRows rows at a time in `chunk`, each block's
-/// differences taken on a window of its signal in `window`. Both are reused across calls, so an
-/// iteration touches no new memory (a whole 64k x 16 J would be 8 MB of fresh pages per fit).
-struct NormalEquationsWorkspace {
-  /// Rows per chunk. A chunk kept under 96 KiB (below glibc's mmap threshold; 1024 rows at 12
-  /// columns) was tried: fit_arx at 64 k samples took 8.9 ms against 3.1 ms at 2048 rows, but
-  /// under the default allocator, whose timings swing as much from run to run
-  /// (docs/benchmarks.md), so nothing was shown either way; 2048 was kept.
-  static constexpr Eigen::Index kRows = 2048;
-  MatrixXd chunk;
-  VectorXd window;
-};
-
-void difference_normal_equations(const std::vector<Block>& blocks, int t0,
-                                 const Eigen::Ref<const VectorXd>& r, MatrixXd& gram,
-                                 VectorXd& grad, NormalEquationsWorkspace& ws) {
-  const Eigen::Index n = blocks.empty() ? 0 : blocks.front().x().size(), rows = n - t0;
-  const int d = total_columns(blocks);
-  gram.setZero(d, d);
-  grad.setZero(d);
-  const Eigen::Index chunk_rows = NormalEquationsWorkspace::kRows;
-  for (Eigen::Index first = 0; first < rows; first += chunk_rows) {
-    const Eigen::Index m = std::min(chunk_rows, rows - first);
-    if (ws.chunk.rows() < m || ws.chunk.cols() != d) ws.chunk.resize(chunk_rows, d);
-    int c = 0;
-    for (const auto& b : blocks) {
-      if (b.count == 0) continue;
-      // Rows first..first+m-1 are samples t = t0 + first + i; column k is (Delta^k x)(t - lag),
-      // which reads x back to t - lag - (count - 1) >= 0.
-      const Eigen::Index lead = b.count - 1, start = t0 + first - b.lag - lead;
-      ws.window = b.x().segment(start, m + lead);
-      for (int k = 0; k < b.count; ++k) {
-        ws.chunk.col(c + k).head(m) = b.sign * ws.window.tail(m);
-        if (k + 1 < b.count) {
-          for (Eigen::Index i = m + lead - 1; i >= 1; --i) ws.window(i) -= ws.window(i - 1);
-        }
-      }
-      c += b.count;
-    }
-    const auto j = ws.chunk.topRows(m);
-    gram.selfadjointView<Eigen::Lower>().rankUpdate(j.transpose());
-    grad.noalias() += j.transpose() * r.segment(first, m);
-  }
-  gram.triangularView<Eigen::StrictlyUpper>() = gram.transpose();
-}
-
-/// Solves (G + mu diag(G)) x = rhs with Jacobi scaling; false when not positive definite.
-bool solve_scaled(const MatrixXd& g, const VectorXd& rhs, double mu, VectorXd& x) {
-  const Eigen::Index d = g.rows();
-  VectorXd scale(d);
-  for (Eigen::Index i = 0; i < d; ++i) scale(i) = g(i, i) > 0.0 ? 1.0 / std::sqrt(g(i, i)) : 1.0;
-  MatrixXd h = scale.asDiagonal() * g * scale.asDiagonal();
-  h.diagonal().array() += mu;
-  Eigen::LLT<MatrixXd> llt(h);
-  if (llt.info() != Eigen::Success) return false;
-  x = scale.asDiagonal() * llt.solve(scale.asDiagonal() * rhs);
-  return x.allFinite();
-}
-
-/// Reciprocal condition estimate of the Jacobi-scaled Gram matrix (eigenvalue ratio).
-double scaled_rcond(const MatrixXd& g) {
-  const Eigen::Index d = g.rows();
-  if (d == 0) return 1.0;
-  VectorXd scale(d);
-  for (Eigen::Index i = 0; i < d; ++i) scale(i) = g(i, i) > 0.0 ? 1.0 / std::sqrt(g(i, i)) : 1.0;
-  const MatrixXd h = scale.asDiagonal() * g * scale.asDiagonal();
-  Eigen::SelfAdjointEigenSolver<MatrixXd> es(h, Eigen::EigenvaluesOnly);
-  const double mx = es.eigenvalues().maxCoeff();
-  return mx > 0.0 ? std::max(0.0, es.eigenvalues().minCoeff()) / mx : 0.0;
-}
-
-/// The information an estimate's covariance comes from: the Gram matrix of the difference-basis
-/// Jacobian and the basis M (covariance of theta = M alpha: sigma^2 M G^-1 M^T).
-struct Information {
-  MatrixXd gram, basis;
-};
-
-/// sigma^2 M G^-1 M^T (scaled); infinity everywhere when G is singular.
-MatrixXd covariance_from_information(const Information& info, double sigma2) {
-  const MatrixXd& g = info.gram;
-  const Eigen::Index d = g.rows();
-  VectorXd scale(d);
-  for (Eigen::Index i = 0; i < d; ++i) scale(i) = g(i, i) > 0.0 ? 1.0 / std::sqrt(g(i, i)) : 1.0;
-  const MatrixXd h = scale.asDiagonal() * g * scale.asDiagonal();
-  Eigen::LDLT<MatrixXd> ldlt(h);
-  if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().array() > 0.0).all()) {
-    return MatrixXd::Constant(d, d, std::numeric_limits<double>::infinity());
-  }
-  const MatrixXd inv = ldlt.solve(MatrixXd::Identity(d, d));
-  const MatrixXd w = info.basis * scale.asDiagonal();
-  return sigma2 * w * inv * w.transpose();
-}
 
 VectorXd fir(const VectorXd& p, const VectorXd& x) { return filter(p, VectorXd::Ones(1), x); }
 
@@ -293,66 +92,6 @@ double step_in_standard_deviations(const MatrixXd& gram, const VectorXd& step, d
   const double sigma2 = 2.0 * cost / std::max<Eigen::Index>(1, samples - step.size());
   if (!(sigma2 > 0.0)) return 0.0;
   return std::sqrt(std::max(0.0, step.dot(gram * step)) / sigma2);
-}
-
-PolynomialModel make_structure(int na, int nb, int nc, int nf, int nk, double ts) {
-  PolynomialModel m;
-  m.a = VectorXd::Zero(na + 1);
-  m.a(0) = 1.0;
-  m.b = VectorXd::Zero(nk + nb);
-  m.c = VectorXd::Zero(nc + 1);
-  m.c(0) = 1.0;
-  m.f = VectorXd::Zero(nf + 1);
-  m.f(0) = 1.0;
-  m.nk = nk;
-  m.sample_period_s = ts;
-  return m;
-}
-
-/// Everything a report holds that depends only on the final model and the data.
-void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
-                   const Eigen::Ref<const VectorXd>& y, int t0, const Information* info,
-                   bool residual_tests, const ResidualTestOptions& ro) {
-  FitReport& r = fit.report;
-  const PolynomialModel& m = fit.model;
-  r.structure = m.structure();
-  const int d = m.parameter_count();
-  const int ns = static_cast<int>(y.size()) - t0;
-  r.samples = ns;
-  r.parameters = d;
-  const VectorXd yhat1 = predict(m, u, y, 1);
-  const VectorXd e = (y - yhat1).tail(ns);
-  const double sse = e.squaredNorm();
-  r.final_cost = 0.5 * sse;
-  r.loss = sse / ns;
-  const double lv = std::log(std::max(r.loss, std::numeric_limits<double>::min()));
-  r.aic = ns * lv + 2.0 * d;
-  r.bic = ns * lv + d * std::log(static_cast<double>(ns));
-  r.fpe = r.loss * (1.0 + static_cast<double>(d) / ns) / (1.0 - static_cast<double>(d) / ns);
-  fit.noise_variance = sse / std::max(1, ns - d);
-  if (info && info->gram.rows() == d) {
-    fit.covariance = covariance_from_information(*info, fit.noise_variance);
-    fit.standard_deviations = fit.covariance.diagonal().cwiseSqrt();
-    const double rc = scaled_rcond(info->gram);
-    if (rc < 1e-12) {
-      r.warnings.push_back(
-          "poor excitation: the information matrix is (nearly) singular "
-          "(reciprocal condition " +
-          number(rc) + "); parameters are not all identifiable from these data");
-    }
-  }
-  r.prediction_fit = Fit{fit_percent(y.tail(ns), yhat1.tail(ns)), 1};
-  const VectorXd ysim = simulate(m, u);
-  r.simulation_fit = {fit_percent(y.tail(ns), ysim.tail(ns)), 0};
-  if (residual_tests) {
-    ResidualTestOptions o = ro;
-    o.max_lag = std::min(o.max_lag, std::max(1, (ns - 10) / 2));
-    r.residuals = residual_test(e, u.tail(ns), o);
-  }
-  add_model_warnings(input_transfer_function(m), r.warnings);
-  if (m.nc() > 0 && max_root_modulus(m.c) > 0.999) {
-    r.warnings.push_back("noise polynomial C has a root on the unit circle");
-  }
 }
 
 struct LmTolerances {
@@ -446,138 +185,6 @@ void warn_if_not_converged(FitReport& r) {
     r.warnings.push_back("not converged (" + to_string(r.termination) + "): " + r.message);
   }
 }
-
-/// Indices of the best entries by each criterion.
-void pick_best(OrderScan& scan) {
-  for (int i = 0; i < static_cast<int>(scan.entries.size()); ++i) {
-    const auto& e = scan.entries[i];
-    if (scan.best_aic < 0 || e.aic < scan.entries[scan.best_aic].aic) scan.best_aic = i;
-    if (scan.best_bic < 0 || e.bic < scan.entries[scan.best_bic].bic) scan.best_bic = i;
-    if (scan.best_fpe < 0 || e.fpe < scan.entries[scan.best_fpe].fpe) scan.best_fpe = i;
-  }
-}
-
-struct ArxCore {
-  VectorXd theta;
-  Information info;  ///< For the covariance.
-  double rank_ratio = 1.0;
-  int rank = 0;
-  bool qr = true;  ///< Solved by the QR (else the normal equations, arx_least_squares).
-};
-
-/// ARX by column-pivoted Householder QR of the column-scaled regressor matrix (rows t0..N-1) in
-/// the difference basis.
-ArxCore arx_qr(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y, int na,
-               int nb, int nk, int t0) {
-  const std::vector<Block> blocks = {{y, 1, na, -1.0}, {u, nk, nb, 1.0}};
-  const int d = na + nb;
-  const Eigen::Index rows = y.size() - t0;
-  MatrixXd phi;
-  VectorXd work;
-  difference_jacobian(blocks, t0, phi, work);
-  ArxCore core;
-  core.info.basis = difference_basis(blocks);
-  core.info.gram = MatrixXd::Zero(d, d);
-  core.info.gram.selfadjointView<Eigen::Lower>().rankUpdate(phi.transpose());
-  core.info.gram = core.info.gram.selfadjointView<Eigen::Lower>();
-  VectorXd scale = phi.colwise().norm().transpose();
-  for (int j = 0; j < d; ++j) scale(j) = scale(j) > 0.0 ? 1.0 / scale(j) : 1.0;
-  phi = phi * scale.asDiagonal();
-  Eigen::ColPivHouseholderQR<Eigen::Ref<MatrixXd>> qr(phi);
-  qr.setThreshold(1e-13);
-  core.rank = static_cast<int>(qr.rank());
-  core.theta = core.info.basis * (scale.asDiagonal() * qr.solve(y.tail(rows)));
-  const VectorXd rdiag = qr.matrixR().diagonal().cwiseAbs();
-  core.rank_ratio = rdiag.size() ? rdiag.minCoeff() / std::max(1e-300, rdiag.maxCoeff()) : 1.0;
-  return core;
-}
-
-int arx_start(int na, int nb, int nk) { return std::max(na, nk + nb - 1); }
-
-/// Below this Jacobi-scaled reciprocal condition of the difference-basis Gram matrix, ARX goes
-/// to the QR: the normal equations lose ~eps / rcond of the solution (1e-6 at the threshold,
-/// far below the statistical error of any estimate from data), the QR only ~eps / sqrt(rcond),
-/// and it finds the rank of a poorly excited regressor.
-constexpr double kArxNormalEquationsMinRcond = 1e-10;
-
-/// ARX by the normal equations of the difference-basis regressor, streamed in chunks
-/// (difference_normal_equations: no N x d copy of the regressor, no copy of the signals), solved
-/// by Cholesky with Jacobi scaling; the column-pivoted QR (arx_qr) when they are ill-conditioned.
-/// The QR was 56 % of fit_arx at 64 k samples (6.4 ms), the Gram matrix it also formed 14 %.
-ArxCore arx_least_squares(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
-                          int na, int nb, int nk, int t0) {
-  const std::vector<Block> blocks = {{y, 1, na, -1.0}, {u, nk, nb, 1.0}};
-  ArxCore core;
-  VectorXd rhs, alpha;
-  NormalEquationsWorkspace ws;
-  difference_normal_equations(blocks, t0, y.tail(y.size() - t0), core.info.gram, rhs, ws);
-  const double rcond = scaled_rcond(core.info.gram);
-  if (!(rcond >= kArxNormalEquationsMinRcond) || !solve_scaled(core.info.gram, rhs, 0.0, alpha)) {
-    return arx_qr(u, y, na, nb, nk, t0);
-  }
-  core.info.basis = difference_basis(blocks);
-  core.theta = core.info.basis * alpha;
-  core.rank = na + nb;
-  core.rank_ratio = std::sqrt(rcond);  // what the QR's |R| diagonal ratio estimates
-  core.qr = false;
-  return core;
-}
-
-}  // namespace
-
-ArxFit fit_arx(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y, double ts,
-               const ArxOptions& o) {
-  check_signals(u, y, ts, "fit_arx");
-  check_orders(o.na, o.nb, 0, 0, o.nk, "fit_arx");
-  const int t0 = arx_start(o.na, o.nb, o.nk), d = o.na + o.nb;
-  check_samples(y.size(), t0, d, "fit_arx");
-  const ArxCore core = arx_least_squares(u, y, o.na, o.nb, o.nk, t0);
-  ArxFit fit;
-  fit.model = with_parameters(make_structure(o.na, o.nb, 0, 0, o.nk, ts), core.theta);
-  fit.report.method = core.qr ? "arx (least squares, QR)" : "arx (least squares, normal equations)";
-  fit.report.termination = Termination::kDirect;
-  if (core.rank < d) {
-    fit.report.message = "rank-deficient regressor (rank " + std::to_string(core.rank) + " of " +
-                         std::to_string(d) + "): minimum-norm-like basic solution";
-    fit.report.warnings.push_back("poor excitation: regressor rank " + std::to_string(core.rank) +
-                                  " < " + std::to_string(d) + " parameters");
-  }
-  finish_report(fit, u, y, t0, &core.info, o.residual_tests, o.residual_options);
-  fit.report.initial_cost = fit.report.final_cost;
-  return fit;
-}
-
-ArxFit fit_arx_rls(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
-                   double ts, const ArxOptions& o, const RlsOptions& ropt) {
-  check_signals(u, y, ts, "fit_arx_rls");
-  check_orders(o.na, o.nb, 0, 0, o.nk, "fit_arx_rls");
-  const int t0 = arx_start(o.na, o.nb, o.nk), d = o.na + o.nb;
-  check_samples(y.size(), t0, d, "fit_arx_rls");
-  RlsXd rls(d, 1, ropt);
-  VectorXd phi(d), yt(1);
-  for (Eigen::Index t = t0; t < y.size(); ++t) {
-    for (int i = 0; i < o.na; ++i) phi(i) = -y(t - 1 - i);
-    for (int i = 0; i < o.nb; ++i) phi(o.na + i) = t - o.nk - i >= 0 ? u(t - o.nk - i) : 0.0;
-    yt(0) = y(t);
-    rls.update(phi, yt);
-  }
-  ArxFit fit;
-  fit.model = with_parameters(make_structure(o.na, o.nb, 0, 0, o.nk, ts), rls.parameters().col(0));
-  fit.report.method = "arx (recursive least squares, UD)";
-  fit.report.termination = Termination::kDirect;
-  if (rls.frozen_updates() > (y.size() - t0) / 2) {
-    fit.report.warnings.push_back(
-        "poor excitation: forgetting was suspended (covariance bound) in " +
-        std::to_string(rls.frozen_updates()) + " of " + std::to_string(y.size() - t0) + " updates");
-  }
-  finish_report(fit, u, y, t0, nullptr, o.residual_tests, o.residual_options);
-  fit.covariance = rls.parameter_covariance(0);
-  fit.standard_deviations = fit.covariance.diagonal().cwiseSqrt();
-  fit.report.initial_cost = fit.report.final_cost;
-  return fit;
-}
-
-namespace {
 
 /// Keeps the monic polynomial whose other coefficients are the last nc entries of theta (C of
 /// ARMAX, F of OE) strictly stable by reflecting roots, so the filter by its inverse is.
@@ -897,10 +504,6 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
   return fit;
 }
 
-ArxFit fit_arx(const datasets::Dataset& data, std::string_view input, std::string_view output,
-               const ArxOptions& options) {
-  return fit_arx(data.column(input), data.column(output), data.sample_period_s(), options);
-}
 ArmaxFit fit_armax(const datasets::Dataset& data, std::string_view input, std::string_view output,
                    const ArmaxOptions& options) {
   return fit_armax(data.column(input), data.column(output), data.sample_period_s(), options);
@@ -908,50 +511,6 @@ ArmaxFit fit_armax(const datasets::Dataset& data, std::string_view input, std::s
 OeFit fit_oe(const datasets::Dataset& data, std::string_view input, std::string_view output,
              const OeOptions& options) {
   return fit_oe(data.column(input), data.column(output), data.sample_period_s(), options);
-}
-
-void attach_validation(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
-                       const Eigen::Ref<const VectorXd>& y, const ValidationOptions& options) {
-  const Validation v = validate(fit.model, u, y, options);
-  fit.report.validation_simulation_fit = v.simulation;
-  fit.report.validation_prediction_fit = v.prediction;
-  fit.report.validation_residuals = v.residuals;
-  for (const auto& w : v.warnings) fit.report.warnings.push_back("validation: " + w);
-}
-
-OrderScan scan_arx_orders(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
-                          double ts, int na_min, int na_max, int nb_min, int nb_max, int nk) {
-  check_signals(u, y, ts, "scan_arx_orders");
-  if (na_min > na_max || nb_min > nb_max) {
-    throw std::invalid_argument("scan_arx_orders: empty order range");
-  }
-  check_orders(na_min, nb_min, 0, 0, nk, "scan_arx_orders");
-  const int t0 = arx_start(na_max, nb_max, nk);
-  check_samples(y.size(), t0, na_max + nb_max, "scan_arx_orders");
-  OrderScan scan;
-  const int ns = static_cast<int>(y.size()) - t0;
-  for (int na = na_min; na <= na_max; ++na) {
-    for (int nb = nb_min; nb <= nb_max; ++nb) {
-      const ArxCore core = arx_least_squares(u, y, na, nb, nk, t0);
-      const PolynomialModel m = with_parameters(make_structure(na, nb, 0, 0, nk, ts), core.theta);
-      OrderScanEntry e;
-      e.structure = m.structure();
-      e.na = na;
-      e.nb = nb;
-      e.nk = nk;
-      e.parameters = na + nb;
-      const VectorXd r = (y - predict(m, u, y, 1)).tail(ns);
-      e.loss = r.squaredNorm() / ns;
-      const double lv = std::log(std::max(e.loss, std::numeric_limits<double>::min()));
-      e.aic = ns * lv + 2.0 * e.parameters;
-      e.bic = ns * lv + e.parameters * std::log(static_cast<double>(ns));
-      e.fpe = e.loss * (1.0 + double(e.parameters) / ns) / (1.0 - double(e.parameters) / ns);
-      e.fit_percent = fit_percent(y.tail(ns), simulate(m, u).tail(ns));
-      scan.entries.push_back(e);
-    }
-  }
-  pick_best(scan);
-  return scan;
 }
 
 OrderScan scan_armax_orders(const Eigen::Ref<const VectorXd>& u,

@@ -1,0 +1,95 @@
+#pragma once
+// Internals shared by the pem*.cpp sources (not installed): regressors, checks, reports, ARX.
+#include <Eigen/Dense>
+#include <string>
+#include <vector>
+
+#include "flexid/ident/pem.hpp"
+
+namespace flexid::ident::detail {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+// --- Regressors in the difference basis (pem_regressors.cpp) -----------------------------------
+
+/// Columns sign * x(t - lag - i), i = 0..count-1, of a Jacobian or regressor matrix (the lag
+/// basis, in which the coefficients of A, B, C, F are written).
+/// One group of regressor columns: count differences of a signal, lagged. Built on a vector's
+/// address, the block follows it (iterations refill and resize the filtered signals); built on
+/// a view (ARX on the caller's data, not copied), it keeps that view, which must outlive it.
+struct Block {
+  Block(const VectorXd* signal, int lag_, int count_, double sign_)
+      : owner(signal), lag(lag_), count(count_), sign(sign_) {}
+  Block(const Eigen::Ref<const VectorXd>& signal, int lag_, int count_, double sign_)
+      : data(signal.data()), size(signal.size()), lag(lag_), count(count_), sign(sign_) {}
+  Eigen::Map<const VectorXd> x() const {
+    return owner ? Eigen::Map<const VectorXd>(owner->data(), owner->size())
+                 : Eigen::Map<const VectorXd>(data, size);
+  }
+  const VectorXd* owner = nullptr;
+  const double* data = nullptr;
+  Eigen::Index size = 0;
+  int lag;
+  int count;
+  double sign;
+};
+
+MatrixXd difference_basis(const std::vector<Block>& blocks);
+void difference_jacobian(const std::vector<Block>& blocks, int t0, MatrixXd& j, VectorXd& work);
+
+/// Buffers of difference_normal_equations, reused across calls.
+struct NormalEquationsWorkspace {
+  /// Rows per chunk. A chunk kept under 96 KiB (below glibc's mmap threshold; 1024 rows at 12
+  /// columns) was tried: fit_arx at 64 k samples took 8.9 ms against 3.1 ms at 2048 rows, but
+  /// under the default allocator, whose timings swing as much from run to run
+  /// (docs/benchmarks.md), so nothing was shown either way; 2048 was kept.
+  static constexpr Eigen::Index kRows = 2048;
+  MatrixXd chunk;
+  VectorXd window;
+};
+
+void difference_normal_equations(const std::vector<Block>& blocks, int t0,
+                                 const Eigen::Ref<const VectorXd>& r, MatrixXd& gram,
+                                 VectorXd& grad, NormalEquationsWorkspace& ws);
+bool solve_scaled(const MatrixXd& g, const VectorXd& rhs, double mu, VectorXd& x);
+double scaled_rcond(const MatrixXd& g);
+
+/// The information an estimate's covariance comes from: the Gram matrix of the difference-basis
+/// Jacobian and the basis M (covariance of theta = M alpha: sigma^2 M G^-1 M^T).
+struct Information {
+  MatrixXd gram, basis;
+};
+
+MatrixXd covariance_from_information(const Information& info, double sigma2);
+
+// --- Argument checks and reports (pem_report.cpp) ----------------------------------------------
+
+std::string number(double v);
+void check_signals(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
+                   double ts, const char* who);
+void check_orders(int na, int nb, int nc, int nf, int nk, const char* who);
+void check_samples(Eigen::Index n, int t0, int d, const char* who);
+PolynomialModel make_structure(int na, int nb, int nc, int nf, int nk, double ts);
+void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
+                   const Eigen::Ref<const VectorXd>& y, int t0, const Information* info,
+                   bool residual_tests, const ResidualTestOptions& ro);
+void pick_best(OrderScan& scan);
+
+// --- ARX (pem_arx.cpp) --------------------------------------------------------------------------
+
+struct ArxCore {
+  VectorXd theta;
+  Information info;  ///< For the covariance.
+  double rank_ratio = 1.0;
+  int rank = 0;
+  bool qr = true;  ///< Solved by the QR (else the normal equations, arx_least_squares).
+};
+
+ArxCore arx_qr(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y, int na,
+               int nb, int nk, int t0);
+int arx_start(int na, int nb, int nk);
+ArxCore arx_least_squares(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const VectorXd>& y,
+                          int na, int nb, int nk, int t0);
+
+}  // namespace flexid::ident::detail
