@@ -49,6 +49,9 @@ struct Stage {
   std::vector<std::string> args;
   /// One line for the summary, from the stage's outputs (empty: none).
   std::function<std::string()> summarize;
+  /// Exit 1 ("ran, a check failed": scenario runs over their limits) is a result, not a failed
+  /// stage: the summary says how many.
+  bool checks_may_fail = false;
 };
 
 std::string self_executable() {
@@ -360,6 +363,7 @@ void run(const PipelineArgs& a) {
     scenario_args.insert(scenario_args.end(), {"--integrator", a.integrator});
   add("scenarios", "robustness scenarios (" + scenario_file.filename().string() + ")",
       scenario_args, [&] { return scenario_summary(o("scenarios/summary.csv")); });
+  stages.back().checks_may_fail = true;
   std::vector<std::string> report_args = {"report", "run"};
   for (const Design& dsg : designs) report_args.push_back(o("runs/" + dsg.name + ".csv"));
   report_args.insert(report_args.end(),
@@ -381,12 +385,12 @@ void run(const PipelineArgs& a) {
     const std::string log = o("stages/" + num.str() + "-" + s.name + ".txt");
     std::string line = "flexid";
     for (const auto& arg : s.args) line += " " + quote(arg);
-    commands << line << "\n";
+    commands << line << (s.checks_may_fail ? " || test $? -eq 1" : "") << "\n";
     std::cerr << "[" << k + 1 << "/" << n << "] " << s.title << " ... " << std::flush;
     const auto t0 = std::chrono::steady_clock::now();
     const int code = run_child(exe, s.args, log);
     const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (code != 0) {
+    if (code != 0 && !(code == kExitCheckFailed && s.checks_may_fail)) {
       std::cerr << "FAILED (exit " << code << ", " << fmt(dt, 2) << " s)\n"
                 << tail_of(log, 15) << "  full output: " << log << "\n  command: " << line << "\n";
       write_output_file(o("commands.sh"), commands.str(), true);

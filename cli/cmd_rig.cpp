@@ -129,8 +129,11 @@ void run(const RigArgs& a, bool excite) {
               << (a.rls_model.empty() ? a.out + ".rls-model.yaml" : a.rls_model) << "\n";
   }
   if (!r.clean) {
-    std::cerr << "flexid rig: stopped: " << r.stop_reason << "\n";
-    std::exit(3);
+    throw CommandExit(kExitDeviceFault, "rig: stopped: " + r.stop_reason);
+  }
+  if (g_stop.load()) {
+    throw CommandExit(kExitInterrupted,
+                      "rig: interrupted; torque ramped to zero, log kept: " + a.out);
   }
 }
 
@@ -219,10 +222,7 @@ void check(const CheckArgs& a) {
             << "holds_sensor_timeout: " << (v.holds_sensor_timeout ? "yes" : "no") << "\n"
             << "suggested_sensor_timeout_periods: " << v.suggested_sensor_timeout_periods << "\n";
   std::cerr << "flexid rig check: " << v.summary << "\n";
-  if (!v.advice.empty()) {
-    std::cerr << "flexid rig check: " << v.advice << "\n";
-    std::exit(4);
-  }
+  if (!v.advice.empty()) throw CommandExit(kExitDeviceFault, "rig check: " + v.advice);
 }
 
 const bool registered = register_command("rig", [](CLI::App& app) {

@@ -78,6 +78,11 @@ void run(const Args& a) {
   std::cout << "scenarios: " << passed << "/" << results.size() << " passed in "
             << std::setprecision(3) << wall << " s with " << o.jobs << " job(s); wrote " << csv
             << "\n";
+  if (passed < static_cast<int>(results.size())) {
+    throw CommandExit(kExitCheckFailed, "scenarios: " + std::to_string(results.size() - passed) +
+                                            " of " + std::to_string(results.size()) +
+                                            " run(s) failed their limits (" + csv + ")");
+  }
 }
 
 const bool registered = register_command("scenarios", [](CLI::App& app) {

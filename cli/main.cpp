@@ -1,9 +1,11 @@
 #include <malloc.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <exception>
 #include <iostream>
 #include <string>
+#include <vector>
 
 #include "command.hpp"
 #include "flexid/datasets/output_file.hpp"
@@ -32,6 +34,65 @@ std::string terminal_safe(const std::string& s) {
   }
   return out;
 }
+namespace {
+
+std::size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] != b[j - 1])});
+      diagonal = up;
+    }
+  }
+  return row[b.size()];
+}
+
+}  // namespace
+
+// An option the command does not have, named before anything else is checked (CLI11 would
+// first complain about a required option the user may well have given under the misspelt name).
+// Empty when every --long option of the command line is known.
+std::string unknown_option(CLI::App& app, int argc, char** argv) {
+  CLI::App* cmd = &app;
+  std::string path = "flexid";
+  int i = 1;
+  for (; i < argc; ++i) {
+    CLI::App* sub = nullptr;
+    for (CLI::App* s : cmd->get_subcommands({})) {
+      if (s->get_name() == argv[i]) sub = s;
+    }
+    if (!sub) break;
+    cmd = sub;
+    path += std::string(" ") + argv[i];
+  }
+  for (; i < argc; ++i) {
+    const std::string token = argv[i];
+    if (token == "--") break;
+    if (token.size() < 3 || token.compare(0, 2, "--") != 0) continue;
+    const std::string name = token.substr(0, token.find('='));
+    if (cmd->get_option_no_throw(name)) continue;
+    std::string closest;
+    std::size_t best = 3;  // suggest only near misses
+    for (const CLI::Option* o : cmd->get_options()) {
+      for (const std::string& l : o->get_lnames()) {
+        const std::size_t d = edit_distance(name.substr(2), l);
+        if (d < best) {
+          best = d;
+          closest = "--" + l;
+        }
+      }
+    }
+    return path + ": unknown option '" + terminal_safe(name) + "'" +
+           (closest.empty() ? "" : " (did you mean " + closest + "?)") + "; " + path +
+           " --help lists the options";
+  }
+  return {};
+}
+
 }  // namespace flexid::cli
 
 int main(int argc, char** argv) {
@@ -51,13 +112,41 @@ int main(int argc, char** argv) {
                        std::string("flexid ") + FLEXID_VERSION + " (" FLEXID_GIT_REVISION ")");
   app.require_subcommand(1);
   for (auto& c : flexid::cli::commands()) c.setup(app);
+  using flexid::cli::kExitBadInput;
+  // An unknown command is named as such (CLI11 would say "A subcommand is required").
+  if (argc > 1 && argv[1][0] != '-') {
+    const std::string given = argv[1];
+    bool known = false;
+    std::string list;
+    for (const auto* sub : app.get_subcommands({})) {
+      known = known || sub->get_name() == given;
+      list += (list.empty() ? "" : ", ") + sub->get_name();
+    }
+    if (!known) {
+      std::cerr << "flexid: unknown command '" << flexid::cli::terminal_safe(given)
+                << "' (commands: " << list << "; flexid --help)\n";
+      return kExitBadInput;
+    }
+  }
+  if (const std::string unknown = flexid::cli::unknown_option(app, argc, argv); !unknown.empty()) {
+    std::cerr << unknown << "\n";
+    return kExitBadInput;
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help and --version end here with 0; every other parse error is bad usage: exit 2, not
+    // CLI11's 105-109 (docs/cli.md).
+    if (e.get_exit_code() == 0) return app.exit(e);
+    std::cerr << "flexid: " << flexid::cli::terminal_safe(e.what())
+              << " (--help lists the options)\n";
+    return kExitBadInput;
+  } catch (const flexid::cli::CommandExit& e) {
+    if (*e.what()) std::cerr << "flexid: " << flexid::cli::terminal_safe(e.what()) << "\n";
+    return e.code;
   } catch (const std::exception& e) {
     std::cerr << "flexid: " << flexid::cli::terminal_safe(e.what()) << "\n";
-    return 2;
+    return kExitBadInput;
   }
-  return 0;
+  return flexid::cli::kExitOk;
 }

@@ -254,7 +254,7 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
       r = run_flexid("rig run --backend sim:fast --no-realtime --controller " + out +
                      " --duration 0.3 --out " + out + ".run.csv");
       if (std::find(c.may_trip.begin(), c.may_trip.end(), d) != c.may_trip.end() &&
-          r.exit_code == 3) {
+          r.exit_code == 4) {  // a safety trip: a fault, exit 4 (docs/cli.md)
         EXPECT_NE(r.output.find("tip deflection limit"), std::string::npos) << d << "\n"
                                                                             << r.output;
         EXPECT_TRUE(fs::exists(out + ".run.csv")) << d;  // the run up to the stop is logged

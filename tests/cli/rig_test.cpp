@@ -122,7 +122,8 @@ TEST(CliRig, StoppingTheEmulatorWithSigstopStopsTheRigWithinTwoPeriods) {
   kill(emu, SIGTERM);
   waitpid(emu, nullptr, 0);
   const std::string out = slurp(dir.file("rig.txt"));
-  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 3) << out;
+  // A stalled target is a device fault: exit 4 (docs/cli.md).
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 4) << out;
   EXPECT_NE(out.find("no fresh sensor data within 2 periods"), std::string::npos) << out;
   datasets::LogReadOptions gaps_ok;
   gaps_ok.jitter_tolerance = 100.0;

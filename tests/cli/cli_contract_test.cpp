@@ -1,0 +1,103 @@
+// The command-line contract of docs/cli.md, checked on every subcommand the binary has: help
+// exits 0, an unknown command or option and a missing argument exit 2 naming what was wrong,
+// and each kind of outcome has its own exit code.
+#include <gtest/gtest.h>
+
+#include <regex>
+#include <sstream>
+
+#include "cli_runner.hpp"
+
+namespace {
+
+using flexid::test::run_flexid;
+using flexid::test::TempDir;
+
+// The subcommands listed under "Subcommands:" in `prefix --help`.
+std::vector<std::string> subcommands_of(const std::string& prefix) {
+  const auto r = run_flexid(prefix + " --help");
+  std::vector<std::string> subs;
+  const auto at = r.output.find("Subcommands:");
+  if (at == std::string::npos) return subs;
+  std::istringstream in(r.output.substr(at));
+  std::string line;
+  std::getline(in, line);
+  const std::regex entry("^  ([a-z][a-z0-9-]*)( |$)");
+  while (std::getline(in, line)) {
+    std::smatch m;
+    if (std::regex_search(line, m, entry)) subs.push_back(m[1]);
+  }
+  return subs;
+}
+
+// Every leaf command line: "design", "rig run", "report model", ...
+std::vector<std::string> leaf_commands() {
+  std::vector<std::string> leaves;
+  for (const auto& top : subcommands_of("")) {
+    const auto nested = subcommands_of(top);
+    if (nested.empty()) leaves.push_back(top);
+    for (const auto& n : nested) leaves.push_back(top + " " + n);
+  }
+  return leaves;
+}
+
+TEST(CliContract, EveryCommandHasHelpThatExitsZero) {
+  const auto leaves = leaf_commands();
+  ASSERT_GE(leaves.size(), 15u);  // design, greybox, identify, ..., rig run, report model, ...
+  for (const auto& c : leaves) {
+    const auto r = run_flexid(c + " --help");
+    EXPECT_EQ(r.exit_code, 0) << c << "\n" << r.output;
+    EXPECT_NE(r.output.find("Usage:"), std::string::npos) << c;
+  }
+}
+
+TEST(CliContract, AnUnknownOptionOnAnyCommandExitsTwoNamingIt) {
+  for (const auto& c : leaf_commands()) {
+    const auto r = run_flexid(c + " --no-such-option 1");
+    EXPECT_EQ(r.exit_code, 2) << c << "\n" << r.output;
+    EXPECT_NE(r.output.find("--no-such-option"), std::string::npos) << c << "\n" << r.output;
+  }
+}
+
+// Seen: "A subcommand is required", exit 106.
+TEST(CliContract, AnUnknownCommandIsNamedAndExitsTwo) {
+  const auto r = run_flexid("identfy --method arx");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("unknown command 'identfy'"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("identify"), std::string::npos) << r.output;  // the list of commands
+  EXPECT_EQ(run_flexid("").exit_code, 2);
+}
+
+// Seen: usage errors exited 105/106/109 while other bad input exited 2.
+TEST(CliContract, AMissingRequiredOptionOrBadValueExitsTwo) {
+  auto r = run_flexid("identify");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  r = run_flexid("simulate --duration fast --out x.csv");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--duration"), std::string::npos) << r.output;
+  EXPECT_EQ(run_flexid("--version").exit_code, 0);
+}
+
+// A campaign whose runs exceed their limits ran: exit 1, with the summary written.
+TEST(CliContract, ScenariosWithRunsOverTheirLimitsExitOneAndKeepTheSummary) {
+  TempDir dir;
+  const auto r = run_flexid("scenarios run " + std::string(FLEXID_SOURCE_DIR) +
+                            "/scenarios/seed-validation.yaml --out " + dir.file("sc"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("run(s) failed their limits"), std::string::npos) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(dir.file("sc/summary.csv")));
+}
+
+// A safety trip on the (simulated) rig is a fault: exit 4, the log up to the trip kept.
+TEST(CliContract, ARigRunStoppedByASafetyTripExitsFourAndKeepsTheLog) {
+  TempDir dir;
+  const auto r = run_flexid(
+      "rig excite --backend sim:fast --no-realtime --duration 2 --input step:amplitude=1.5 "
+      "--tip-limit 0.001 --out " +
+      dir.file("trip.csv"));
+  EXPECT_EQ(r.exit_code, 4) << r.output;
+  EXPECT_NE(r.output.find("tip deflection limit"), std::string::npos) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(dir.file("trip.csv")));
+}
+
+}  // namespace
