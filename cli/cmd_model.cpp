@@ -185,7 +185,7 @@ const bool registered = register_command("model", [](CLI::App& app) {
   auto* preset_opt = cmd->add_option("--preset", args->preset, "Parameter preset (ist, ist-rig)")
                          ->capture_default_str();
   cmd->add_option("--params", args->params_file,
-                  "Physical parameters YAML (see `flexid model --help`)")
+                  "Physical parameters YAML (the format: docs/log-format.md, \"Parameter files\")")
       ->excludes(preset_opt)
       ->check(CLI::ExistingFile);
   cmd->add_option("--elements", args->elements, "Number of Hermite finite elements N")

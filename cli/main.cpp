@@ -103,6 +103,9 @@ int main(int argc, char** argv) {
   // fault on these machines. Measured (docs/benchmarks.md): refine of the pipeline 0.70-0.73 ->
   // 0.63-0.66 s wall (user 1.02-1.08 -> 0.98-1.03 s), ARMAX(6,6,4,1) on 64 k samples 48.9 ->
   // 39.5 ms.
+  // Results and progress reach a pipe (`| tee`) line by line, in order with stderr, and a
+  // Ctrl-C loses no finished line (stdout is block-buffered by default when not a terminal).
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
   mallopt(M_MMAP_THRESHOLD, 64 << 20);
   mallopt(M_TRIM_THRESHOLD, 128 << 20);
   // No command may write over a file it read (datasets/output_file.hpp), --force or not.

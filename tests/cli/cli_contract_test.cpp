@@ -2,9 +2,13 @@
 // exits 0, an unknown command or option and a missing argument exit 2 naming what was wrong,
 // and each kind of outcome has its own exit code.
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
 
+#include <chrono>
 #include <regex>
 #include <sstream>
+#include <thread>
 
 #include "cli_runner.hpp"
 
@@ -86,6 +90,34 @@ TEST(CliContract, ScenariosWithRunsOverTheirLimitsExitOneAndKeepTheSummary) {
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find("run(s) failed their limits"), std::string::npos) << r.output;
   EXPECT_TRUE(std::filesystem::exists(dir.file("sc/summary.csv")));
+}
+
+// Seen: scenarios output was block-buffered when piped, so `| tee` showed nothing until the end
+// and Ctrl-C lost the table. With stdout to a file (not a terminal), the lines printed before
+// an interruption must be in the file: a paced campaign (5 s runs) interrupted after a second.
+TEST(CliContract, StdoutReachesAFileLineByLineSoAnInterruptionLosesNoPrintedLine) {
+  TempDir dir;
+  const pid_t pid = flexid::test::spawn_flexid(
+      {"scenarios", "run", std::string(FLEXID_SOURCE_DIR) + "/scenarios/seed-validation.yaml",
+       "--backend", "sim", "--no-realtime", "--out", dir.file("sc")},
+      dir.file("out.txt"));
+  ASSERT_GT(pid, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  const std::string out = flexid::test::slurp(dir.file("out.txt"));
+  EXPECT_NE(out.find("2 controller(s) x 6 scenario(s) = 20 run(s)"), std::string::npos) << out;
+  EXPECT_NE(out.find("through the rig loop on sim"), std::string::npos) << out;
+}
+
+// Seen: `model --params` said "see `flexid model --help`" in `flexid model --help`.
+TEST(CliContract, NoHelpTextSendsTheReaderToItself) {
+  for (const auto& c : leaf_commands()) {
+    const auto r = run_flexid(c + " --help");
+    EXPECT_EQ(r.output.find("`flexid " + c + " --help`"), std::string::npos) << c << "\n"
+                                                                             << r.output;
+  }
 }
 
 // A safety trip on the (simulated) rig is a fault: exit 4, the log up to the trip kept.
