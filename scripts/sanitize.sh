@@ -2,8 +2,8 @@
 # The test suite under AddressSanitizer + UndefinedBehaviorSanitizer (gcc; clang 14's ASan dies at
 # start-up on this glibc): a Release build with -DFLEXID_SANITIZERS=ON in ./build-asan, then
 # ctest without the soak, fuzz, package (the out-of-tree consumer is not built with the
-# sanitizer runtime) and format labels. Any report fails the run. Not yet called by .ci/run
-# (a fresh-clone run of both has not been timed).
+# sanitizer runtime) and format labels. Any report fails the run. .ci/run calls it after
+# scripts/test.sh (which has installed the packages).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
