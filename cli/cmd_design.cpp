@@ -76,9 +76,9 @@ ident::DesignModel design_model(const DesignArgs& a, model::PhysicalParams* para
   co.fast_zero_ratio = a.fast_zero_ratio;
   co.cancellation_tolerance = a.cancellation_tolerance;
   ident::DesignModel dm = ident::design_model(file, co, where);
-  std::fprintf(stderr, "model: %s (%s%s)\n", where.c_str(), datasets::to_string(file.kind).c_str(),
+  std::fprintf(stdout, "model: %s (%s%s)\n", where.c_str(), datasets::to_string(file.kind).c_str(),
                file.structure.empty() ? "" : (", " + file.structure).c_str());
-  for (const auto& n : dm.notes) std::fprintf(stderr, "  %s\n", n.c_str());
+  for (const auto& n : dm.notes) std::fprintf(stdout, "  %s\n", n.c_str());
   return dm;
 }
 
@@ -210,13 +210,13 @@ void run_design(DesignArgs a) {
     const control::ControllerDesign design =
         control::design_controller(a.joint_input ? "inversion-joint" : "inversion", g, options);
     const control::InversionDesign& d = *design.inversion;
-    std::fprintf(stderr,
+    std::fprintf(stdout,
                  "plan: %d conditions, condition number %.3g (monomials of t: %.3g), "
                  "unstable-mode residual %.2g, table %zu samples\n",
                  d.plan.conditions, d.plan.condition_number, d.plan.monomial_condition_number,
                  d.plan.unstable_mode_residual, static_cast<size_t>(d.u_table.size()));
     if (a.joint_input)
-      std::fprintf(stderr, "joint PD: kp = %.4g N m/rad, kv = %.4g N m s/rad\n",
+      std::fprintf(stdout, "joint PD: kp = %.4g N m/rad, kv = %.4g N m s/rad\n",
                    d.joint_gains.kp_n_m_per_rad, d.joint_gains.kv_n_m_s_per_rad);
     c = d.controller;
     motion_end = a.tf;
@@ -243,7 +243,7 @@ void run_design(DesignArgs a) {
     options.pf_imc = o;
     const control::ControllerDesign design = control::design_controller("pf-imc", g, options);
     const control::ImcDesign& d = *design.pf_imc;
-    std::fprintf(stderr, "LQR residual %.2g, regulator residual %.2g over %d speeds in [0, %g]\n",
+    std::fprintf(stdout, "LQR residual %.2g, regulator residual %.2g over %d speeds in [0, %g]\n",
                  d.care_residual, d.max_regulator_residual, static_cast<int>(d.speeds.size()),
                  a.max_speed);
     c = d.controller;
@@ -269,17 +269,17 @@ void run_design(DesignArgs a) {
     options.pf_normal = o;
     const control::ControllerDesign design = control::design_controller("pf-normal", g, options);
     const control::NormalFormDesign& d = *design.pf_normal;
-    std::fprintf(stderr,
+    std::fprintf(stdout,
                  "normal form: relative degree %d, %d unstable zero(s) (%d predicted by the "
                  "leader), beta %.4g; path plan %d conditions (cond %.3g); path table %zu rows\n",
                  d.scb.relative_degree, d.unstable_zeros, d.leader_zeros, d.scb.beta,
                  d.plan.conditions, d.plan.condition_number,
                  static_cast<size_t>(d.path_table.rows()));
-    std::fprintf(stderr, "zero dynamics with F:");
+    std::fprintf(stdout, "zero dynamics with F:");
     for (Eigen::Index i = 0; i < d.zero_dynamics_poles.size(); ++i)
-      std::fprintf(stderr, " %.4g%+.4gi", d.zero_dynamics_poles(i).real(),
+      std::fprintf(stdout, " %.4g%+.4gi", d.zero_dynamics_poles(i).real(),
                    d.zero_dynamics_poles(i).imag());
-    std::fprintf(stderr, "\n");
+    std::fprintf(stdout, "\n");
     c = d.controller;
     motion_end = a.tf;
     default_duration = a.tf + 2.0;
@@ -291,7 +291,7 @@ void run_design(DesignArgs a) {
     control::YamlRecordWriter<datasets::YamlWriter> rec(w);
     c->save(rec);
     w.save(a.out, a.force);
-    std::fprintf(stderr, "wrote %s (%s)\n", a.out.c_str(), c->description().c_str());
+    std::fprintf(stdout, "wrote %s (%s)\n", a.out.c_str(), c->description().c_str());
   }
   if (a.simulate) {
     model::SimulatorOptions so;

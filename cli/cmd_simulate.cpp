@@ -77,7 +77,7 @@ void run(const SimulateArgs& a) {
   }
   if (show) std::fprintf(stderr, "\n");
   if (!a.quiet) {
-    std::fprintf(stderr,
+    std::fprintf(stdout,
                  "wrote %s (%lld samples, %s sidecar); max |tip deflection| %.4g m "
                  "(%.2g %% of L), max |torque| %.4g N m, %lld saturated samples, %.2f s\n",
                  a.out.c_str(), static_cast<long long>(s.samples),
@@ -111,7 +111,7 @@ const bool registered = register_command("simulate", [](CLI::App& app) {
                   "joint-* inputs: cutoff [Hz] of the PD's velocity filter (0: raw difference)")
       ->capture_default_str();
   cmd->add_flag("--force", args->force, "Replace an existing log and sidecar");
-  cmd->add_flag("--quiet", args->quiet, "No progress or summary on stderr");
+  cmd->add_flag("--quiet", args->quiet, "No progress (stderr) and no summary (stdout)");
   add_integrator_option(cmd, args->integrator);
   cmd->callback([args] { run(*args); });
 });

@@ -120,6 +120,20 @@ TEST(CliContract, NoHelpTextSendsTheReaderToItself) {
   }
 }
 
+// Seen: summaries went to stdout for identify/greybox/validate/report but to stderr for simulate
+// and design. Results go to stdout: with stderr discarded the summary is still there.
+TEST(CliContract, SimulateAndDesignPrintTheirSummariesOnStdout) {
+  TempDir dir;
+  auto r = run_flexid("simulate --input step:amplitude=0.05 --duration 0.5 --out " +
+                      dir.file("s.csv") + " 2>/dev/null | cat");
+  EXPECT_NE(r.output.find("wrote " + dir.file("s.csv")), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("simulating:"), std::string::npos) << r.output;  // progress: stderr
+  r = run_flexid("design inversion --preset ist --yf -0.35 --tf 2.7 --out " + dir.file("c.yaml") +
+                 " 2>/dev/null | cat");
+  EXPECT_NE(r.output.find("plan: "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("wrote " + dir.file("c.yaml")), std::string::npos) << r.output;
+}
+
 // A safety trip on the (simulated) rig is a fault: exit 4, the log up to the trip kept.
 TEST(CliContract, ARigRunStoppedByASafetyTripExitsFourAndKeepsTheLog) {
   TempDir dir;
