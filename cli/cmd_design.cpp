@@ -23,7 +23,7 @@ namespace {
 
 struct DesignArgs {
   std::string kind;
-  std::string model_file, preset, task_file, out, sim_preset = "ist-rig";
+  std::string model_file, preset, task_file, out, sim_preset{model::kDefaultPreset};
   int elements = 0;  ///< 0: the model file's (1 for a preset).
   int modes = -1;    ///< Flexible modes kept (physical models); -1: all.
   double fast_zero_ratio = 10.0, cancellation_tolerance = 1e-2;

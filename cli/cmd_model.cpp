@@ -18,7 +18,7 @@ namespace flexid::cli {
 namespace {
 
 struct ModelArgs {
-  std::string preset = "ist";
+  std::string preset{model::kDefaultPreset};
   std::string params_file;
   int elements = 1;
   std::string output = "tip";

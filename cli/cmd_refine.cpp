@@ -20,7 +20,7 @@ namespace {
 struct RefineArgs {
   std::vector<std::string> logs;
   LogOptions log_options;
-  std::string preset = "ist-rig";
+  std::string preset{model::kDefaultPreset};
   std::string params_file;
   std::string free = "EI,rhoA,hub_inertia";
   std::string out;

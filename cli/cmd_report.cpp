@@ -62,8 +62,9 @@ const bool registered = register_command("report", [](CLI::App& app) {
                     "log is its own, else the whole log)");
   add_initial_condition_option(model, args->initial_condition);
   add_log_options(model, args->model_log);
-  model->add_option("--preset", args->model.preset,
-                    "Physical model preset for comparison (default: the log's preset, else ist)");
+  model->add_option(
+      "--preset", args->model.preset,
+      "Physical model preset for comparison (default: the log's preset, else ist-rig)");
   model->add_option("--params", args->model.params_file, "Physical parameter file instead")
       ->check(CLI::ExistingFile);
   model->add_option("--horizon", args->model.horizon, "k of the k-step prediction fit")

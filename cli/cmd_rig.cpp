@@ -33,7 +33,7 @@ struct RigArgs {
   bool live_rls = false;
   std::string out;
   bool force = false;
-  std::string preset = "ist-rig";
+  std::string preset{model::kDefaultPreset};
   std::string params_file;
   double period_s = 1e-3;
   rig::SafetyLimits limits;

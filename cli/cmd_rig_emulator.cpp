@@ -17,7 +17,7 @@ std::atomic<bool> g_stop{false};
 extern "C" void on_stop(int) { g_stop.store(true); }
 
 struct EmulatorArgs {
-  std::string preset = "ist-rig";
+  std::string preset{model::kDefaultPreset};
   std::string params_file;
   std::string listen = "127.0.0.1:5005";
   double period_s = 1e-3;

@@ -27,7 +27,7 @@ constexpr const char* kInputHelp =
     "  every signal also takes start=S (0 before it) and offset=O";
 
 struct SimulateArgs {
-  std::string preset = "ist-rig";
+  std::string preset{model::kDefaultPreset};
   std::string params_file;
   std::string input;
   double duration_s = 0.0;

@@ -163,7 +163,8 @@ std::string build_model_report(const ModelReportOptions& o) {
   std::string preset = o.preset;
   if (preset.empty()) {
     const auto it = data.metadata.find("preset");
-    preset = it != data.metadata.end() && !it->second.empty() ? it->second : "ist";
+    preset = it != data.metadata.end() && !it->second.empty() ? it->second
+                                                              : std::string(model::kDefaultPreset);
   }
   const bool own_params = first.kind == datasets::ModelKind::kPhysical;
   const model::PhysicalParams params = own_params ? first.params

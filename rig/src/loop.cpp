@@ -92,7 +92,9 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
   const double ts = backend.period_s();
   SafetySupervisor safety(
       o.limits,
-      tip_deflection_weights(o.metadata.has_params ? o.metadata.params : model::preset("ist")), ts);
+      tip_deflection_weights(o.metadata.has_params ? o.metadata.params
+                                                   : model::preset(model::kDefaultPreset)),
+      ts);
 
   // Know the platform before the device streams (a target would time out the host meanwhile):
   // the wake-up latency under the loop's own scheduling, then back to the caller's policy.
@@ -171,8 +173,8 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
   }
   std::optional<ident::LiveRls> rls;
   if (o.live_rls) {
-    rls.emplace(o.metadata.has_params ? o.metadata.params : model::preset("ist"), ts,
-                o.live_rls_options);
+    rls.emplace(o.metadata.has_params ? o.metadata.params : model::preset(model::kDefaultPreset),
+                ts, o.live_rls_options);
     for (auto& n : ident::LiveRls::column_names()) names.push_back(n);
   }
 

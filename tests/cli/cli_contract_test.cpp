@@ -134,6 +134,20 @@ TEST(CliContract, SimulateAndDesignPrintTheirSummariesOnStdout) {
   EXPECT_NE(r.output.find("wrote " + dir.file("c.yaml")), std::string::npos) << r.output;
 }
 
+// Seen: the default preset was ist for two commands and ist-rig for the rest.
+TEST(CliContract, EveryCommandWithAPresetDefaultsToTheSameOne) {
+  int with_preset = 0;
+  const std::regex preset_default("--preset TEXT=([a-z-]+)");
+  for (const auto& c : leaf_commands()) {
+    const auto r = run_flexid(c + " --help");
+    std::smatch m;
+    if (!std::regex_search(r.output, m, preset_default)) continue;
+    ++with_preset;
+    EXPECT_EQ(m[1], "ist-rig") << c;
+  }
+  EXPECT_GE(with_preset, 4);  // model, simulate, refine, rig run/excite, rig-emulator
+}
+
 // A safety trip on the (simulated) rig is a fault: exit 4, the log up to the trip kept.
 TEST(CliContract, ARigRunStoppedByASafetyTripExitsFourAndKeepsTheLog) {
   TempDir dir;

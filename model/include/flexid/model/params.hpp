@@ -55,6 +55,9 @@ struct PhysicalParams {
 /// behind seed eqs. (3.16) and (4.23)) and "ist-rig" (the same arm with the damping, joint
 /// friction and torque limit of the simulated rig).
 std::vector<std::string> preset_names();
+/// The one default of every command and file that takes a preset: the rig as it is ("ist-rig");
+/// "ist" is asked for by name where the seed's undamped design model is meant.
+inline constexpr std::string_view kDefaultPreset = "ist-rig";
 /// Throws std::invalid_argument naming the unknown preset and the known ones.
 PhysicalParams preset(std::string_view name);
 

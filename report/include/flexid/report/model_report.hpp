@@ -47,7 +47,7 @@ struct ModelReportOptions {
   /// How to read the log (flexid log, or another tool's file: --map, --ts, ...).
   datasets::LogImportOptions log_import;
   /// Physical model for the pole-zero map and Bode plot (unless the first model is physical):
-  /// parameter file, else preset name; empty: the log's preset, else ist.
+  /// parameter file, else preset name; empty: the log's preset, else model::kDefaultPreset.
   std::string preset;
   std::string params_file;
   int horizon = 5;   ///< k of the k-step-ahead prediction fit.
