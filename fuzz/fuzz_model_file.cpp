@@ -1,8 +1,9 @@
 // libFuzzer target: arbitrary bytes as a model file (datasets/model_file.hpp) through
 // read_model_file, and what loads written back and read again. Bad input must end in a
 // std::exception; a crash, a hang or a model that does not survive its own round trip is a
-// finding. The YAML text is parsed by libyaml into flexid's bounded tree (datasets/yaml_io.cpp);
-// OpenCV's parser, which hung on crafted documents, no longer sees it. Run with -timeout=10.
+// finding. The YAML text is parsed by libyaml into flexid's bounded tree
+// (datasets/yaml_reader.cpp); OpenCV's parser, which hung on crafted documents, no longer sees it.
+// Run with -timeout=10.
 #include <cstdint>
 #include <cstdlib>
 #include <exception>
