@@ -1,6 +1,6 @@
 #pragma once
 // Internal: the buffered line reader shared by the log reader (log_reader.cpp) and the importer of
-// other tools' files (log_import.cpp). Memory is one buffer of at most about 1 MiB: a line longer
+// other tools' files (log_import*.cpp). Memory is one buffer of at most about 1 MiB: a line longer
 // than kMaxLineBytes is an error, so a file without line ends cannot make a reader grow without
 // limit.
 #include <fcntl.h>
