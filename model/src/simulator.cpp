@@ -1,23 +1,17 @@
+// Simulator: options checks, construction and integrator choice, stepping (CVODES or exponential).
 #include "flexid/model/simulator.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
+#include <string>
+#include <utility>
 
-#include "cvodes_integrator.hpp"
-#include "simulator_fast.hpp"
+#include "simulator_impl.hpp"
 
 namespace flexid::model {
-namespace {
-
-using Vec = Eigen::VectorXd;
-using Mat = Eigen::MatrixXd;
-using ConstMapVec = Eigen::Map<const Eigen::VectorXd>;
-
-// Auto method choice: Adams (non-stiff) while the highest natural frequency of the
-// discretization is moderate; BDF once the finite-element modes make the system stiff.
-constexpr double kAdamsMaxFrequencyRadS = 5000.0;
-constexpr int kMaxFrictionSwitchesPerStep = 200;
+namespace detail {
 
 std::string format_double(double v) {
   std::ostringstream os;
@@ -25,6 +19,17 @@ std::string format_double(double v) {
   os << v;
   return os.str();
 }
+
+}  // namespace detail
+
+namespace {
+
+using detail::format_double;
+
+// Auto method choice: Adams (non-stiff) while the highest natural frequency of the
+// discretization is moderate; BDF once the finite-element modes make the system stiff.
+constexpr double kAdamsMaxFrequencyRadS = 5000.0;
+constexpr int kMaxFrictionSwitchesPerStep = 200;
 
 void validate_options(const SimulatorOptions& o) {
   auto bad = [](const std::string& name, const std::string& expected, double v) {
@@ -66,392 +71,132 @@ void validate_options(const SimulatorOptions& o) {
 
 }  // namespace
 
-struct Simulator::Impl final : detail::OdeSystem {
-  enum class Mode { kSlip, kStick };
+Simulator::Impl::Impl(const PhysicalParams& p, const SimulatorOptions& o)
+    : params(p), opts((validate_options(o), o)), link(p, o.elements) {
+  n = link.dofs();
+  ne = n - 1;
+  ny = 2 * n;
+  m = link.mass();
+  k = link.stiffness();
+  c = link.damping();
+  c(0, 0) -= params.joint_viscous_friction_n_m_s_per_rad;  // joint friction handled below
+  if (!opts.structural_damping) c.setZero();
+  g = Mat::Zero(ne, ne);
+  if (opts.nonlinear) {
+    // The hub-inertia growth comes from the distance nu of each beam point from the radial
+    // line: int rho A nu^2 (+ m_tip nu(L)^2). elastic_mass() also carries the tip's rotary
+    // inertia on the tip slope, which turns with the hub and does not move off-axis.
+    Mat mnn = link.elastic_mass();
+    mnn(ne - 1, ne - 1) -= params.tip_inertia_kg_m2;
+    g = mnn - link.geometric_stiffness_per_rate2().bottomRightCorner(ne, ne);
+    g = 0.5 * (g + g.transpose());
+  }
+  m_inv = m.llt().solve(Mat::Identity(n, n));
+  m_inv = 0.5 * (m_inv + m_inv.transpose());
+  const Mat mee = m.bottomRightCorner(ne, ne);
+  mee_inv = mee.llt().solve(Mat::Identity(ne, ne));
+  u = m_inv.col(0);
+  u0 = u(0);
+  b = m.col(0).tail(ne);
+  tip_row = link.tip_displacement_row();
+  deflection_tip_row = link.deflection_row(params.beam_length_m);
 
-  PhysicalParams params;
-  SimulatorOptions opts;
-  FlexibleLinkModel link;
-  int n, ne, ny;
-
-  // Constant matrices of the quadratic model (see simulator.hpp / docs/simulator.md).
-  Mat m, k, c;      // M(0), K, C (structural damping only; joint friction is separate)
-  Mat g;            // G = M_nn - K_g on the elastic coordinates (zero if linear)
-  Mat m_inv;        // M(0)^-1
-  Mat mee_inv;      // M_ee^-1 (the hub held still)
-  Vec u;            // M(0)^-1 e_0
-  Vec b;            // M_e0: rigid-elastic coupling
-  double u0 = 0.0;  // e_0^T M(0)^-1 e_0
-  Eigen::RowVectorXd tip_row, deflection_tip_row;
-
-  double viscous = 0.0, coulomb = 0.0, breakaway = 0.0;
-  bool stick_slip = false;  // Coulomb or stiction present: hybrid friction with root finding
-
-  // Hybrid friction state.
-  Mode mode = Mode::kSlip;
-  double slip_direction = 0.0;  // sign of theta' while slipping against Coulomb friction
-  double input = 0.0;           // held torque at the joint: saturated command + disturbance
-  bool need_restart = true;
-  bool adams = false;
-
-  // Workspace (no allocation in step()).
-  mutable Vec f, qdd, gw, gwd, tmp_n, y, ydot_scratch;
-  mutable Mat a, dfdq, dfdqd, dq, dqd;
-
-  SimState state;
-  mutable Vec acceleration;
-  mutable bool acceleration_current = false;  // the fast path computes q'' only on request
-  long step_index = 0;
-  double start_time = 0.0;
-  double last_friction = 0.0;
-
-  std::unique_ptr<detail::CvodesIntegrator> integrator;  // CVODES methods
-  std::unique_ptr<detail::ExponentialIntegrator> fast;   // kExponential
-  long fast_substeps = 0, fast_evaluations = 0;
-
-  Impl(const PhysicalParams& p, const SimulatorOptions& o)
-      : params(p), opts((validate_options(o), o)), link(p, o.elements) {
-    n = link.dofs();
-    ne = n - 1;
-    ny = 2 * n;
-    m = link.mass();
-    k = link.stiffness();
-    c = link.damping();
-    c(0, 0) -= params.joint_viscous_friction_n_m_s_per_rad;  // joint friction handled below
-    if (!opts.structural_damping) c.setZero();
-    g = Mat::Zero(ne, ne);
-    if (opts.nonlinear) {
-      // The hub-inertia growth comes from the distance nu of each beam point from the radial
-      // line: int rho A nu^2 (+ m_tip nu(L)^2). elastic_mass() also carries the tip's rotary
-      // inertia on the tip slope, which turns with the hub and does not move off-axis.
-      Mat mnn = link.elastic_mass();
-      mnn(ne - 1, ne - 1) -= params.tip_inertia_kg_m2;
-      g = mnn - link.geometric_stiffness_per_rate2().bottomRightCorner(ne, ne);
-      g = 0.5 * (g + g.transpose());
-    }
-    m_inv = m.llt().solve(Mat::Identity(n, n));
-    m_inv = 0.5 * (m_inv + m_inv.transpose());
-    const Mat mee = m.bottomRightCorner(ne, ne);
-    mee_inv = mee.llt().solve(Mat::Identity(ne, ne));
-    u = m_inv.col(0);
-    u0 = u(0);
-    b = m.col(0).tail(ne);
-    tip_row = link.tip_displacement_row();
-    deflection_tip_row = link.deflection_row(params.beam_length_m);
-
-    if (opts.friction) {
-      viscous = params.joint_viscous_friction_n_m_s_per_rad;
-      coulomb = params.joint_coulomb_friction_n_m;
-      breakaway =
-          params.joint_static_friction_n_m > 0.0 ? params.joint_static_friction_n_m : coulomb;
-      stick_slip = coulomb > 0.0 || breakaway > 0.0;
-    }
-
-    f.resize(n);
-    qdd.resize(n);
-    gw.resize(ne);
-    gwd.resize(ne);
-    tmp_n.resize(n);
-    y.resize(ny);
-    ydot_scratch.resize(ny);
-    a.resize(n, n);
-    dfdq.resize(n, n);
-    dfdqd.resize(n, n);
-    dq.resize(n, n);
-    dqd.resize(n, n);
-    acceleration = Vec::Zero(n);
-
-    if (opts.method == IntegrationMethod::kExponential) {
-      detail::ExponentialModel em;
-      em.m = m;
-      em.k = k;
-      em.c = c;
-      em.g = g;
-      em.m_inv = m_inv;
-      em.mee_inv = mee_inv;
-      em.u = u;
-      em.b = b;
-      em.u0 = u0;
-      em.deflection_tip_row = deflection_tip_row;
-      em.nonlinear = opts.nonlinear;
-      em.viscous = viscous;
-      em.coulomb = coulomb;
-      em.breakaway = breakaway;
-      em.stick_slip = stick_slip;
-      em.sample_period_s = opts.sample_period_s;
-      em.relative_tolerance = opts.exponential_relative_tolerance;
-      em.absolute_tolerance = opts.exponential_absolute_tolerance;
-      em.max_accuracy_level = opts.exponential_max_level;
-      fast = detail::make_exponential_integrator(em);
-      return;
-    }
-    detail::CvodesSettings settings;
-    settings.relative_tolerance = opts.relative_tolerance;
-    settings.absolute_tolerance = opts.absolute_tolerance;
-    IntegrationMethod method = opts.method;
-    if (method == IntegrationMethod::kAuto) {
-      const double w_max = link.natural_frequencies_rad_s().maxCoeff();
-      method =
-          w_max <= kAdamsMaxFrequencyRadS ? IntegrationMethod::kAdams : IntegrationMethod::kBdf;
-    }
-    adams = method == IntegrationMethod::kAdams;
-    settings.method = method == IntegrationMethod::kAdams ? detail::LinearMultistep::kAdams
-                                                          : detail::LinearMultistep::kBdf;
-    integrator = std::make_unique<detail::CvodesIntegrator>(ny, stick_slip ? 2 : 0, this, settings);
+  if (opts.friction) {
+    viscous = params.joint_viscous_friction_n_m_s_per_rad;
+    coulomb = params.joint_coulomb_friction_n_m;
+    breakaway = params.joint_static_friction_n_m > 0.0 ? params.joint_static_friction_n_m : coulomb;
+    stick_slip = coulomb > 0.0 || breakaway > 0.0;
   }
 
-  // --- Equations of motion --------------------------------------------------------------------
+  f.resize(n);
+  qdd.resize(n);
+  gw.resize(ne);
+  gwd.resize(ne);
+  tmp_n.resize(n);
+  y.resize(ny);
+  ydot_scratch.resize(ny);
+  a.resize(n, n);
+  dfdq.resize(n, n);
+  dfdqd.resize(n, n);
+  dq.resize(n, n);
+  dqd.resize(n, n);
+  acceleration = Vec::Zero(n);
 
-  // Generalized forces without joint friction: f = e0 input - K q - C q' - h(q, q'), and the
-  // quadratic-model quantities delta = w^T G w, G w, G w'.
-  template <typename Q, typename QD>
-  double forces(const Q& q, const QD& qd, double tau) const {
-    const auto w = q.tail(ne);
-    const auto wd = qd.tail(ne);
-    const double thd = qd(0);
-    f.noalias() = -k * q;
-    f.noalias() -= c * qd;
-    f(0) += tau;
-    double delta = 0.0;
-    if (opts.nonlinear) {
-      gw.noalias() = g * w;
-      gwd.noalias() = g * wd;
-      delta = w.dot(gw);
-      f(0) -= 2.0 * thd * w.dot(gwd);  // Coriolis: d/dt (w^T G w) theta'
-      f.tail(ne) += thd * thd * gw;    // centrifugal softening (M_nn) and stiffening (K_g)
-    } else {
-      gw.setZero();
-      gwd.setZero();
-    }
-    return delta;
+  if (opts.method == IntegrationMethod::kExponential) {
+    detail::ExponentialModel em;
+    em.m = m;
+    em.k = k;
+    em.c = c;
+    em.g = g;
+    em.m_inv = m_inv;
+    em.mee_inv = mee_inv;
+    em.u = u;
+    em.b = b;
+    em.u0 = u0;
+    em.deflection_tip_row = deflection_tip_row;
+    em.nonlinear = opts.nonlinear;
+    em.viscous = viscous;
+    em.coulomb = coulomb;
+    em.breakaway = breakaway;
+    em.stick_slip = stick_slip;
+    em.sample_period_s = opts.sample_period_s;
+    em.relative_tolerance = opts.exponential_relative_tolerance;
+    em.absolute_tolerance = opts.exponential_absolute_tolerance;
+    em.max_accuracy_level = opts.exponential_max_level;
+    fast = detail::make_exponential_integrator(em);
+    return;
   }
-
-  // Friction torque while slipping.
-  double slip_friction(double thd) const { return -viscous * thd - coulomb * slip_direction; }
-
-  // q'' for the given mode; returns the joint friction torque (the holding reaction if stuck).
-  template <typename Q, typename QD>
-  double accelerations(const Q& q, const QD& qd, Mode md, double* delta_out = nullptr) const {
-    const double delta = forces(q, qd, input);
-    if (delta_out) *delta_out = delta;
-    if (md == Mode::kStick) {
-      qdd(0) = 0.0;
-      qdd.tail(ne).noalias() = mee_inv * f.tail(ne);
-      return b.dot(qdd.tail(ne)) - f(0);
-    }
-    const double fr = slip_friction(qd(0));
-    f(0) += fr;
-    // M(q) = M(0) + delta e0 e0^T: Sherman-Morrison on the constant inverse.
-    qdd.noalias() = m_inv * f;
-    qdd -= (delta * u.dot(f) / (1.0 + delta * u0)) * u;
-    return fr;
+  detail::CvodesSettings settings;
+  settings.relative_tolerance = opts.relative_tolerance;
+  settings.absolute_tolerance = opts.absolute_tolerance;
+  IntegrationMethod method = opts.method;
+  if (method == IntegrationMethod::kAuto) {
+    const double w_max = link.natural_frequencies_rad_s().maxCoeff();
+    method = w_max <= kAdamsMaxFrequencyRadS ? IntegrationMethod::kAdams : IntegrationMethod::kBdf;
   }
+  adams = method == IntegrationMethod::kAdams;
+  settings.method = method == IntegrationMethod::kAdams ? detail::LinearMultistep::kAdams
+                                                        : detail::LinearMultistep::kBdf;
+  integrator = std::make_unique<detail::CvodesIntegrator>(ny, stick_slip ? 2 : 0, this, settings);
+}
 
-  // Friction torque that would hold the hub still at state (q, q') with the current input.
-  template <typename Q, typename QD>
-  double holding_torque(const Q& q, const QD& qd) const {
-    return accelerations(q, qd, Mode::kStick);
+// kExponential: one sample period (same ZOH, saturation and friction-mode logic as CVODES).
+void Simulator::Impl::fast_step(double joint_input, double t1, SimStep& out) {
+  load_state();
+  if (need_restart || joint_input != input) {
+    input = joint_input;
+    prepare_restart();
+    need_restart = false;
   }
-
-  // The Jacobian of [q'; q''] w.r.t. [q; q'] in mode md, column-major into jac (ny x ny).
-  template <typename Q, typename QD>
-  void jacobian_into(const Q& q, const QD& qd, Mode md, double* jac) const {
-    Eigen::Map<Mat> j(jac, ny, ny);
-    j.setZero();
-    j.topRightCorner(n, n).setIdentity();
-    double delta = 0.0;
-    accelerations(q, qd, md, &delta);  // fills f (with friction if slipping), gw, gwd
-    const double thd = qd(0);
-    dfdq = -k;
-    dfdqd = -c;
-    if (opts.nonlinear) {
-      dfdq.row(0).tail(ne) -= 2.0 * thd * gwd.transpose();
-      dfdq.bottomRightCorner(ne, ne) += thd * thd * g;
-      const auto w = q.tail(ne);
-      dfdqd(0, 0) -= 2.0 * w.dot(gwd);
-      dfdqd.row(0).tail(ne) -= 2.0 * thd * gw.transpose();
-      dfdqd.col(0).tail(ne) += 2.0 * thd * gw;
-    }
-    if (md == Mode::kStick) {
-      j.block(n + 1, 0, ne, n).noalias() = mee_inv * dfdq.bottomRows(ne);
-      j.block(n + 1, n, ne, n).noalias() = mee_inv * dfdqd.bottomRows(ne);
-      return;
-    }
-    dfdqd(0, 0) -= viscous;
-    const double s = delta / (1.0 + delta * u0);
-    a = m_inv;
-    a.noalias() -= s * u * u.transpose();
-    dq.noalias() = a * dfdq;
-    dqd.noalias() = a * dfdqd;
-    if (opts.nonlinear) {
-      // d/dw of -delta/(1 + delta u0) u (u^T f) with d delta/dw = 2 G w.
-      const double scale = -u.dot(f) / ((1.0 + delta * u0) * (1.0 + delta * u0));
-      dq.rightCols(ne).noalias() += (scale * 2.0) * u * gw.transpose();
-    }
-    j.bottomLeftCorner(n, n) = dq;
-    j.bottomRightCorner(n, n) = dqd;
+  bool is_stuck = mode == Mode::kStick;
+  detail::ExponentialStepResult r;
+  try {
+    r = fast->advance(y.data(), input, is_stuck, slip_direction, kMaxFrictionSwitchesPerStep);
+  } catch (const detail::FrictionChatter& e) {
+    need_restart = true;
+    throw ValidityError("simulator: at t = " + format_double(state.time_s + e.offset_s) +
+                        " s more than " + std::to_string(kMaxFrictionSwitchesPerStep) +
+                        " stick/slip switches in one sample period (friction chatter)");
   }
-
-  // --- OdeSystem ------------------------------------------------------------------------------
-
-  int rhs(double, const double* yp, double* ydot) override {
-    const ConstMapVec yv(yp, ny);
-    Eigen::Map<Vec> yd(ydot, ny);
-    accelerations(yv.head(n), yv.tail(n), mode);
-    yd.head(n) = yv.tail(n);
-    if (mode == Mode::kStick) yd(0) = 0.0;
-    yd.tail(n) = qdd;
-    return 0;
+  mode = is_stuck ? Mode::kStick : Mode::kSlip;
+  fast_substeps += r.substeps;
+  fast_evaluations += r.nonlinear_evaluations;
+  try {
+    check_validity_values(r.tip_deflection_m, r.mass_determinant_ratio, t1);
+  } catch (...) {
+    need_restart = true;
+    throw;
   }
-
-  int jacobian(double, const double* yp, const double*, double* jac) override {
-    const ConstMapVec yv(yp, ny);
-    jacobian_into(yv.head(n), yv.tail(n), mode, jac);
-    if (mode == Mode::kStick) jac[0 + n * ny] = 0.0;  // d theta_dot/d theta' held at 0
-    return 0;
+  if (r.friction_switches > 0) {
+    out.last_friction_switch_time_s = state.time_s + r.last_switch_offset_s;
   }
-
-  int roots(double, const double* yp, double* gout) override {
-    const ConstMapVec yv(yp, ny);
-    if (mode == Mode::kSlip) {
-      gout[0] = yv(n);  // theta' crossing zero: stick or reverse
-      gout[1] = 1.0;
-    } else {
-      const double hold = holding_torque(yv.head(n), yv.tail(n));
-      gout[0] = breakaway - hold;
-      gout[1] = breakaway + hold;
-    }
-    return 0;
-  }
-
-  // --- Hybrid friction logic ------------------------------------------------------------------
-
-  // Decides stick or slip at a state with theta' = 0 (or when stuck): stick while the holding
-  // torque is within the break-away level, else slip in the direction the net torque drives.
-  void decide_mode_at_rest() {
-    const double hold = holding_torque(y.head(n), y.tail(n));
-    if (std::abs(hold) <= breakaway) {
-      mode = Mode::kStick;
-      slip_direction = 0.0;
-      y(n) = 0.0;
-    } else {
-      mode = Mode::kSlip;
-      slip_direction = hold > 0.0 ? -1.0 : 1.0;
-    }
-  }
-
-  void prepare_restart() {
-    if (!stick_slip) {
-      mode = Mode::kSlip;
-      slip_direction = 0.0;
-      return;
-    }
-    const double thd = y(n);
-    if (mode == Mode::kStick || thd == 0.0) {
-      decide_mode_at_rest();
-    } else {
-      mode = Mode::kSlip;
-      slip_direction = thd > 0.0 ? 1.0 : -1.0;
-    }
-  }
-
-  void load_state() {
-    y.head(n) = state.q;
-    y.tail(n) = state.qdot;
-  }
-
-  void store_state(double t) {
-    state.q = y.head(n);
-    state.qdot = y.tail(n);
-    state.time_s = t;
-  }
-
-  template <typename Q>
-  double mass_determinant_ratio(const Q& q) const {
-    if (!opts.nonlinear) return 1.0;
-    const auto w = q.tail(ne);
-    gw.noalias() = g * w;
-    return 1.0 + w.dot(gw) * u0;
-  }
-
-  template <typename Q>
-  void check_validity(const Q& q, double t) const {
-    check_validity_values(deflection_tip_row.dot(q), mass_determinant_ratio(q), t);
-  }
-
-  void check_validity_values(double nu_l, double ratio, double t) const {
-    const double limit = opts.max_tip_deflection_fraction * params.beam_length_m;
-    if (!(std::abs(nu_l) <= limit)) {
-      throw ValidityError("simulator: at t = " + format_double(t) +
-                          " s the tip deflection |nu(L)| = " + format_double(std::abs(nu_l)) +
-                          " m exceeds " + format_double(opts.max_tip_deflection_fraction) +
-                          " x L = " + format_double(limit) +
-                          " m, beyond which the model quadratic in the deformation is not valid "
-                          "(reduce the torque or raise max_tip_deflection_fraction)");
-    }
-    if (!(ratio >= opts.min_mass_determinant_ratio)) {
-      throw ValidityError("simulator: at t = " + format_double(t) +
-                          " s the mass matrix M(q) is losing positive definiteness (det M(q) / "
-                          "det M(0) = " +
-                          format_double(ratio) + " < " +
-                          format_double(opts.min_mass_determinant_ratio) +
-                          "): the deformation is outside the quadratic model's validity");
-    }
-  }
-
-  void finish_sample() {
-    last_friction = accelerations(state.q, state.qdot, mode);
-    acceleration = qdd;
-    acceleration_current = true;
-  }
-
-  const Vec& current_acceleration() const {
-    if (!acceleration_current) {
-      accelerations(state.q, state.qdot, mode);
-      acceleration = qdd;
-      acceleration_current = true;
-    }
-    return acceleration;
-  }
-
-  // kExponential: one sample period (same ZOH, saturation and friction-mode logic as CVODES).
-  void fast_step(double joint_input, double t1, SimStep& out) {
-    load_state();
-    if (need_restart || joint_input != input) {
-      input = joint_input;
-      prepare_restart();
-      need_restart = false;
-    }
-    bool is_stuck = mode == Mode::kStick;
-    detail::ExponentialStepResult r;
-    try {
-      r = fast->advance(y.data(), input, is_stuck, slip_direction, kMaxFrictionSwitchesPerStep);
-    } catch (const detail::FrictionChatter& e) {
-      need_restart = true;
-      throw ValidityError("simulator: at t = " + format_double(state.time_s + e.offset_s) +
-                          " s more than " + std::to_string(kMaxFrictionSwitchesPerStep) +
-                          " stick/slip switches in one sample period (friction chatter)");
-    }
-    mode = is_stuck ? Mode::kStick : Mode::kSlip;
-    fast_substeps += r.substeps;
-    fast_evaluations += r.nonlinear_evaluations;
-    try {
-      check_validity_values(r.tip_deflection_m, r.mass_determinant_ratio, t1);
-    } catch (...) {
-      need_restart = true;
-      throw;
-    }
-    if (r.friction_switches > 0) {
-      out.last_friction_switch_time_s = state.time_s + r.last_switch_offset_s;
-    }
-    store_state(t1);
-    ++step_index;
-    last_friction = r.friction_torque_n_m;
-    acceleration_current = false;
-    out.friction_switches = r.friction_switches;
-    out.integrator_steps = r.substeps;
-  }
-};
+  store_state(t1);
+  ++step_index;
+  last_friction = r.friction_torque_n_m;
+  acceleration_current = false;
+  out.friction_switches = r.friction_switches;
+  out.integrator_steps = r.substeps;
+}
 
 Simulator::Simulator(const PhysicalParams& p, const SimulatorOptions& o)
     : impl_(std::make_unique<Impl>(p, o)) {
