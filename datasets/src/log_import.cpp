@@ -170,7 +170,8 @@ LoadedLog Importer::assemble() {
   m.extra["import_file"] = path_;
   std::string file_names;  // as in the file: pandas' index column has no name
   for (std::size_t j = 0; j < cols_.size(); ++j) {
-    file_names += (j ? "," : "") + (cols_[j].unnamed_index ? std::string() : cols_[j].file_name);
+    if (j) file_names += ',';
+    if (!cols_[j].unnamed_index) file_names += cols_[j].file_name;
   }
   m.extra["import_columns"] = file_names;
   std::vector<std::string> map;

@@ -1,4 +1,5 @@
 // Files from other tools: the first content line (header or data, separator) and cell parsing.
+#include <algorithm>
 #include <cstddef>
 #include <stdexcept>
 #include <string>
@@ -19,9 +20,12 @@ std::string_view unquote(std::string_view s) {
 /// Cell text for a message: quoted, and cut short so a garbage line cannot flood the terminal.
 std::string shown(std::string_view s) {
   constexpr std::size_t kMax = 60;
-  if (s.size() <= kMax) return "'" + std::string(s) + "'";
-  return "'" + std::string(s.substr(0, kMax)) + "...' (" + std::to_string(s.size()) +
-         " characters)";
+  // Appended piece by piece: GCC 12 at -O3 warns (-Wrestrict, a false positive) on
+  // "'" + std::string(...) once this function is compiled on its own.
+  std::string out = "'";
+  out.append(s.substr(0, std::min(s.size(), kMax)));
+  if (s.size() <= kMax) return out += "'";
+  return out += "...' (" + std::to_string(s.size()) + " characters)";
 }
 
 CellStatus parse_cell(std::string_view cell, double& out) {
