@@ -148,6 +148,25 @@ TEST(CliContract, EveryCommandWithAPresetDefaultsToTheSameOne) {
   EXPECT_GE(with_preset, 4);  // model, simulate, refine, rig run/excite, rig-emulator
 }
 
+// Ctrl-C on a paced rig run: torque ramped to zero, the log kept, exit 3 (it was 0).
+TEST(CliContract, AnInterruptedRigRunExitsThreeAndKeepsItsLog) {
+  TempDir dir;
+  const pid_t pid = flexid::test::spawn_flexid(
+      {"rig", "excite", "--backend", "sim", "--no-realtime", "--duration", "30", "--input",
+       "sine:amplitude=0.01,frequency=1", "--out", dir.file("run.csv")},
+      dir.file("out.txt"));
+  ASSERT_GT(pid, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  const std::string out = flexid::test::slurp(dir.file("out.txt"));
+  ASSERT_TRUE(WIFEXITED(status)) << out;
+  EXPECT_EQ(WEXITSTATUS(status), 3) << out;
+  EXPECT_NE(out.find("interrupted"), std::string::npos) << out;
+  EXPECT_TRUE(std::filesystem::exists(dir.file("run.csv")));
+}
+
 // A safety trip on the (simulated) rig is a fault: exit 4, the log up to the trip kept.
 TEST(CliContract, ARigRunStoppedByASafetyTripExitsFourAndKeepsTheLog) {
   TempDir dir;
