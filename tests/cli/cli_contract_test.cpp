@@ -45,6 +45,24 @@ std::vector<std::string> leaf_commands() {
   return leaves;
 }
 
+// Runs `flexid args` with its output to a file, sends SIGINT after 1.5 s and waits for it.
+struct Interrupted {
+  int exit_code = -1;  ///< -1: did not exit normally
+  std::string output;
+};
+Interrupted interrupt_after_1500_ms(const std::vector<std::string>& args, const TempDir& dir) {
+  const pid_t pid = flexid::test::spawn_flexid(args, dir.file("out.txt"));
+  Interrupted r;
+  if (pid <= 0) return r;
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.output = flexid::test::slurp(dir.file("out.txt"));
+  return r;
+}
+
 TEST(CliContract, EveryCommandHasHelpThatExitsZero) {
   const auto leaves = leaf_commands();
   ASSERT_GE(leaves.size(), 15u);  // design, greybox, identify, ..., rig run, report model, ...
@@ -97,16 +115,11 @@ TEST(CliContract, ScenariosWithRunsOverTheirLimitsExitOneAndKeepTheSummary) {
 // an interruption must be in the file: a paced campaign (5 s runs) interrupted after a second.
 TEST(CliContract, StdoutReachesAFileLineByLineSoAnInterruptionLosesNoPrintedLine) {
   TempDir dir;
-  const pid_t pid = flexid::test::spawn_flexid(
+  const Interrupted r = interrupt_after_1500_ms(
       {"scenarios", "run", std::string(FLEXID_SOURCE_DIR) + "/scenarios/seed-validation.yaml",
        "--backend", "sim", "--no-realtime", "--out", dir.file("sc")},
-      dir.file("out.txt"));
-  ASSERT_GT(pid, 0);
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
-  kill(pid, SIGINT);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  const std::string out = flexid::test::slurp(dir.file("out.txt"));
+      dir);
+  const std::string& out = r.output;
   EXPECT_NE(out.find("2 controller(s) x 6 scenario(s) = 20 run(s)"), std::string::npos) << out;
   EXPECT_NE(out.find("through the rig loop on sim"), std::string::npos) << out;
 }
@@ -151,18 +164,12 @@ TEST(CliContract, EveryCommandWithAPresetDefaultsToTheSameOne) {
 // Ctrl-C on a paced rig run: torque ramped to zero, the log kept, exit 3 (it was 0).
 TEST(CliContract, AnInterruptedRigRunExitsThreeAndKeepsItsLog) {
   TempDir dir;
-  const pid_t pid = flexid::test::spawn_flexid(
+  const Interrupted r = interrupt_after_1500_ms(
       {"rig", "excite", "--backend", "sim", "--no-realtime", "--duration", "30", "--input",
        "sine:amplitude=0.01,frequency=1", "--out", dir.file("run.csv")},
-      dir.file("out.txt"));
-  ASSERT_GT(pid, 0);
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
-  kill(pid, SIGINT);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  const std::string out = flexid::test::slurp(dir.file("out.txt"));
-  ASSERT_TRUE(WIFEXITED(status)) << out;
-  EXPECT_EQ(WEXITSTATUS(status), 3) << out;
+      dir);
+  const std::string& out = r.output;
+  EXPECT_EQ(r.exit_code, 3) << out;
   EXPECT_NE(out.find("interrupted"), std::string::npos) << out;
   EXPECT_TRUE(std::filesystem::exists(dir.file("run.csv")));
 }
