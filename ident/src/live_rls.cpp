@@ -30,7 +30,9 @@ std::vector<model::GaugeCalibration> calibrated_gauges(const model::PhysicalPara
 LiveRls::LiveRls(const model::PhysicalParams& p, double period_s, const LiveRlsOptions& o)
     : options_(o),
       period_s_(period_s),
-      reconstructor_(model::FlexibleLinkModel(p, 1), calibrated_gauges(p)),
+      gauge_to_w_(
+          model::CoordinateReconstructor(model::FlexibleLinkModel(p, 1), calibrated_gauges(p))
+              .estimator()),
       rls_(o.grey_box.rls),
       zoh_rls_(o.zoh.rls),
       zoh_riv_(o.zoh.rls.forgetting_factor) {
@@ -121,9 +123,9 @@ void LiveRls::refresh_modes() {
 }
 
 void LiveRls::push(double theta, const std::array<double, 3>& kappa, double tau) {
-  const Eigen::Map<const Eigen::Vector3d> k(kappa.data());
   Eigen::Vector3d q;
-  reconstructor_.reconstruct(theta, k, q);
+  q(0) = theta;
+  q.tail<2>().noalias() = gauge_to_w_ * Eigen::Map<const Eigen::Vector3d>(kappa.data());
   if (options_.method == LiveRlsMethod::kZohArx) {
     // Sample k completes the regression row of k - 1: y_k-1 = [theta_k - theta_k-1, w_k].
     if (prefilter_) {

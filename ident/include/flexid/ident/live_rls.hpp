@@ -98,7 +98,9 @@ class LiveRls {
  private:
   LiveRlsOptions options_;
   double period_s_;
-  model::CoordinateReconstructor reconstructor_;     // calibrated curvatures -> q
+  // w = E kappa: the estimator of model::CoordinateReconstructor for the three calibrated gauges,
+  // held at its fixed size (at dynamic size a push took 200 ns instead of 182, BM_LiveRlsPush/1).
+  Eigen::Matrix<double, 2, 3> gauge_to_w_;
   Eigen::Matrix<double, 5, 3> output_rows_;          // tip, hub, gauge1..3 over q
   Eigen::VectorXd w0_, w1_, w2_;                     // SG weights at the window centre.
   Eigen::Matrix<double, 4, Eigen::Dynamic> window_;  // q (3) and tau, circular.
