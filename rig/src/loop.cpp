@@ -377,9 +377,9 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
     }
     previous_time = s.time_s;
     last_fresh = detail::monotonic_ns();
+    if (first) t0 = s.time_s;
+    to_measurement(s, t0, measurement);  // once per tick: reset() and update() read the same
     if (first) {
-      t0 = s.time_s;
-      to_measurement(s, t0, measurement);
       controller.reset(measurement, ws);
       report.first_sequence = s.sequence;
       first = false;
@@ -394,7 +394,6 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
                                             ? "requested duration reached, ramping to zero"
                                             : "stop signal received, ramping to zero");
     }
-    to_measurement(s, t0, measurement);
     const double requested = controller.update(measurement, ws);
     // Bumpless: the first command equals the state the amplifier is in (off: zero torque);
     // the rate limiter takes the torque to the controller's value from there.

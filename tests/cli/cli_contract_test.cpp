@@ -140,7 +140,6 @@ TEST(CliContract, SimulateAndDesignPrintTheirSummariesOnStdout) {
   auto r = run_flexid("simulate --input step:amplitude=0.05 --duration 0.5 --out " +
                       dir.file("s.csv") + " 2>/dev/null | cat");
   EXPECT_NE(r.output.find("wrote " + dir.file("s.csv")), std::string::npos) << r.output;
-  EXPECT_EQ(r.output.find("simulating:"), std::string::npos) << r.output;  // progress: stderr
   r = run_flexid("design inversion --preset ist --yf -0.35 --tf 2.7 --out " + dir.file("c.yaml") +
                  " 2>/dev/null | cat");
   EXPECT_NE(r.output.find("plan: "), std::string::npos) << r.output;

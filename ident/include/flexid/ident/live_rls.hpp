@@ -26,7 +26,6 @@
 #include "flexid/ident/refine.hpp"
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/params.hpp"
-#include "flexid/model/reconstruction.hpp"
 
 namespace flexid::ident {
 
