@@ -17,6 +17,7 @@
 #include "flexid/model/reconstruction.hpp"
 #include "flexid/model/simulator.hpp"
 #include "option_checks.hpp"
+#include "output.hpp"
 
 namespace flexid::cli {
 namespace {
@@ -76,9 +77,13 @@ ident::DesignModel design_model(const DesignArgs& a, model::PhysicalParams* para
   co.fast_zero_ratio = a.fast_zero_ratio;
   co.cancellation_tolerance = a.cancellation_tolerance;
   ident::DesignModel dm = ident::design_model(file, co, where);
-  std::fprintf(stdout, "model: %s (%s%s)\n", where.c_str(), datasets::to_string(file.kind).c_str(),
+  print_result("model: %s (%s%s)\n", where.c_str(), datasets::to_string(file.kind).c_str(),
                file.structure.empty() ? "" : (", " + file.structure).c_str());
-  for (const auto& n : dm.notes) std::fprintf(stdout, "  %s\n", n.c_str());
+  for (const auto& n : dm.notes) print_result("  %s\n", n.c_str());
+  summary()["model"] = {{"source", where},
+                        {"kind", datasets::to_string(file.kind)},
+                        {"structure", file.structure},
+                        {"notes", dm.notes}};
   return dm;
 }
 
@@ -99,10 +104,12 @@ void joint_loop_options(const DesignArgs& a, const ident::DesignModel& dm,
       return std::isfinite(given) && std::abs(given - recorded) > 1e-12 * std::abs(recorded);
     };
     if (differs(kp, j.kp_n_m_per_rad) || differs(kv, j.kv_n_m_s_per_rad)) {
-      std::fprintf(stderr,
-                   "warning: --joint-kp/--joint-kv differ from the gains the model was "
-                   "identified under (kp = %.6g, kv = %.6g): the plan assumes the recorded loop\n",
-                   j.kp_n_m_per_rad, j.kv_n_m_s_per_rad);
+      char text[256];
+      std::snprintf(text, sizeof text,
+                    "--joint-kp/--joint-kv differ from the gains the model was identified under "
+                    "(kp = %.6g, kv = %.6g): the plan assumes the recorded loop",
+                    j.kp_n_m_per_rad, j.kv_n_m_s_per_rad);
+      warn("design", text);
     }
     if (!std::isfinite(kp)) kp = j.kp_n_m_per_rad;
     if (!std::isfinite(kv)) kv = j.kv_n_m_s_per_rad;
@@ -198,26 +205,39 @@ void run_design(DesignArgs a) {
       // rigid-body angle of the planned tip over the rig's r + L, exact where the beam is at
       // rest, as the observers reconstruct the tip from the rig's encoder and gauges.
       o.rigid_radius_m = params.hub_radius_m + params.beam_length_m;
-      std::fprintf(stderr,
-                   "note: %s has no joint-angle output: the joint PD follows theta_d = y_d / "
-                   "(r + L) = y_d / %.4g m (the rig's %s; exact at rest, off by the deflection "
-                   "during the motion); --kp 0 --kv 0 for the feedforward torque alone\n",
-                   a.model_file.empty() ? "the model" : a.model_file.c_str(), o.rigid_radius_m,
-                   a.sim_preset.c_str());
+      char note[512];
+      std::snprintf(note, sizeof note,
+                    "note: %s has no joint-angle output: the joint PD follows theta_d = y_d / "
+                    "(r + L) = y_d / %.4g m (the rig's %s; exact at rest, off by the deflection "
+                    "during the motion); --kp 0 --kv 0 for the feedforward torque alone\n",
+                    a.model_file.empty() ? "the model" : a.model_file.c_str(), o.rigid_radius_m,
+                    a.sim_preset.c_str());
+      progress() << note;
     }
     control::ControllerDesignOptions options;
     options.inversion = o;
     const control::ControllerDesign design =
         control::design_controller(a.joint_input ? "inversion-joint" : "inversion", g, options);
     const control::InversionDesign& d = *design.inversion;
-    std::fprintf(stdout,
-                 "plan: %d conditions, condition number %.3g (monomials of t: %.3g), "
-                 "unstable-mode residual %.2g, table %zu samples\n",
-                 d.plan.conditions, d.plan.condition_number, d.plan.monomial_condition_number,
-                 d.plan.unstable_mode_residual, static_cast<size_t>(d.u_table.size()));
+    print_result(
+        "plan: %d conditions, condition number %.3g (monomials of t: %.3g), "
+        "unstable-mode residual %.2g, table %zu samples\n",
+        d.plan.conditions, d.plan.condition_number, d.plan.monomial_condition_number,
+        d.plan.unstable_mode_residual, static_cast<size_t>(d.u_table.size()));
     if (a.joint_input)
-      std::fprintf(stdout, "joint PD: kp = %.4g N m/rad, kv = %.4g N m s/rad\n",
+      print_result("joint PD: kp = %.4g N m/rad, kv = %.4g N m s/rad\n",
                    d.joint_gains.kp_n_m_per_rad, d.joint_gains.kv_n_m_s_per_rad);
+    summary()["plan"] = {{"conditions", d.plan.conditions},
+                         {"condition_number", to_json(d.plan.condition_number)},
+                         {"monomial_condition_number", to_json(d.plan.monomial_condition_number)},
+                         {"unstable_mode_residual", to_json(d.plan.unstable_mode_residual)},
+                         {"table_samples", d.u_table.size()},
+                         {"yf_m", a.yf},
+                         {"tf_s", a.tf}};
+    if (a.joint_input) {
+      summary()["joint_pd"] = {{"kp_Nm_per_rad", d.joint_gains.kp_n_m_per_rad},
+                               {"kv_Nm_s_per_rad", d.joint_gains.kv_n_m_s_per_rad}};
+    }
     c = d.controller;
     motion_end = a.tf;
     default_duration = a.tf + 2.0;
@@ -243,9 +263,13 @@ void run_design(DesignArgs a) {
     options.pf_imc = o;
     const control::ControllerDesign design = control::design_controller("pf-imc", g, options);
     const control::ImcDesign& d = *design.pf_imc;
-    std::fprintf(stdout, "LQR residual %.2g, regulator residual %.2g over %d speeds in [0, %g]\n",
+    print_result("LQR residual %.2g, regulator residual %.2g over %d speeds in [0, %g]\n",
                  d.care_residual, d.max_regulator_residual, static_cast<int>(d.speeds.size()),
                  a.max_speed);
+    summary()["lqr"] = {{"care_residual", to_json(d.care_residual)},
+                        {"max_regulator_residual", to_json(d.max_regulator_residual)},
+                        {"speeds", d.speeds.size()},
+                        {"max_speed", a.max_speed}};
     c = d.controller;
     default_duration = 15.0;
     motion_end = a.path == "arc" ? 12.0 : 5.0;
@@ -269,17 +293,29 @@ void run_design(DesignArgs a) {
     options.pf_normal = o;
     const control::ControllerDesign design = control::design_controller("pf-normal", g, options);
     const control::NormalFormDesign& d = *design.pf_normal;
-    std::fprintf(stdout,
-                 "normal form: relative degree %d, %d unstable zero(s) (%d predicted by the "
-                 "leader), beta %.4g; path plan %d conditions (cond %.3g); path table %zu rows\n",
-                 d.scb.relative_degree, d.unstable_zeros, d.leader_zeros, d.scb.beta,
-                 d.plan.conditions, d.plan.condition_number,
-                 static_cast<size_t>(d.path_table.rows()));
-    std::fprintf(stdout, "zero dynamics with F:");
+    print_result(
+        "normal form: relative degree %d, %d unstable zero(s) (%d predicted by the "
+        "leader), beta %.4g; path plan %d conditions (cond %.3g); path table %zu rows\n",
+        d.scb.relative_degree, d.unstable_zeros, d.leader_zeros, d.scb.beta, d.plan.conditions,
+        d.plan.condition_number, static_cast<size_t>(d.path_table.rows()));
+    print_result("zero dynamics with F:");
     for (Eigen::Index i = 0; i < d.zero_dynamics_poles.size(); ++i)
-      std::fprintf(stdout, " %.4g%+.4gi", d.zero_dynamics_poles(i).real(),
-                   d.zero_dynamics_poles(i).imag());
-    std::fprintf(stdout, "\n");
+      print_result(" %.4g%+.4gi", d.zero_dynamics_poles(i).real(), d.zero_dynamics_poles(i).imag());
+    print_result("\n");
+    nlohmann::json zd = nlohmann::json::array();
+    for (Eigen::Index i = 0; i < d.zero_dynamics_poles.size(); ++i) {
+      zd.push_back({d.zero_dynamics_poles(i).real(), d.zero_dynamics_poles(i).imag()});
+    }
+    summary()["normal_form"] = {{"relative_degree", d.scb.relative_degree},
+                                {"unstable_zeros", d.unstable_zeros},
+                                {"leader_zeros", d.leader_zeros},
+                                {"beta", to_json(d.scb.beta)},
+                                {"plan_conditions", d.plan.conditions},
+                                {"plan_condition_number", to_json(d.plan.condition_number)},
+                                {"path_table_rows", d.path_table.rows()},
+                                {"zero_dynamics_poles", zd},
+                                {"yf_m", a.yf},
+                                {"tf_s", a.tf}};
     c = d.controller;
     motion_end = a.tf;
     default_duration = a.tf + 2.0;
@@ -291,7 +327,9 @@ void run_design(DesignArgs a) {
     control::YamlRecordWriter<datasets::YamlWriter> rec(w);
     c->save(rec);
     w.save(a.out, a.force);
-    std::fprintf(stdout, "wrote %s (%s)\n", a.out.c_str(), c->description().c_str());
+    record_written(a.out);
+    summary()["controller"] = {{"file", a.out}, {"description", c->description()}};
+    print_result("wrote %s (%s)\n", a.out.c_str(), c->description().c_str());
   }
   if (a.simulate) {
     model::SimulatorOptions so;
@@ -304,12 +342,19 @@ void run_design(DesignArgs a) {
     co.motion_end_s = motion_end;
     const control::ClosedLoopReport r = control::run_closed_loop(*c, sim, co);
     if (!r.fault.empty()) throw std::runtime_error("simulation stopped: " + r.fault);
-    std::printf("max tracking error     %.4g m\n", r.peak_error_m);
-    std::printf("stationary error       %.4g m\n", r.stationary_error_m);
-    std::printf("residual vibration     %.4g m (max |tip deflection| after %.2f s)\n",
-                r.residual_vibration_m, motion_end + co.vibration_grace_s);
-    std::printf("peak torque            %.4g N m\n", r.peak_torque_n_m);
-    std::printf("L2 tracking error      %.4g m s^0.5\n", r.l2_error);
+    summary()["simulation"] = {{"duration_s", co.duration_s},
+                               {"peak_error_m", to_json(r.peak_error_m)},
+                               {"stationary_error_m", to_json(r.stationary_error_m)},
+                               {"residual_vibration_m", to_json(r.residual_vibration_m)},
+                               {"residual_vibration_from_s", motion_end + co.vibration_grace_s},
+                               {"peak_torque_Nm", to_json(r.peak_torque_n_m)},
+                               {"l2_error_m_s05", to_json(r.l2_error)}};
+    print_result("max tracking error     %.4g m\n", r.peak_error_m);
+    print_result("stationary error       %.4g m\n", r.stationary_error_m);
+    print_result("residual vibration     %.4g m (max |tip deflection| after %.2f s)\n",
+                 r.residual_vibration_m, motion_end + co.vibration_grace_s);
+    print_result("peak torque            %.4g N m\n", r.peak_torque_n_m);
+    print_result("L2 tracking error      %.4g m s^0.5\n", r.l2_error);
   }
 }
 
@@ -347,8 +392,8 @@ void add_common(CLI::App* cmd, std::shared_ptr<DesignArgs> a) {
       ->capture_default_str();
   cmd->add_option("--task", a->task_file,
                   "Task YAML (yf_m, tf_s, y0_m; path, wd, speed, a1, a2, ms)");
-  cmd->add_option("--yf", a->yf, "Final tip position [m]");
-  cmd->add_option("--tf", a->tf, "Motion time [s]");
+  cmd->add_option("--yf", a->yf, "Final tip position [m] (yf_m in --task and scenario files)");
+  cmd->add_option("--tf", a->tf, "Motion time [s] (tf_s in --task and scenario files)");
   cmd->add_option("--y0", a->y0, "Initial tip position [m]")->capture_default_str();
   cmd->add_option("--ts", a->ts, "Controller sample period [s]")
       ->capture_default_str()

@@ -16,6 +16,7 @@
 #include <sstream>
 
 #include "command.hpp"
+#include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/params_io.hpp"
@@ -26,6 +27,7 @@
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/reconstruction.hpp"
 #include "log_options.hpp"
+#include "output.hpp"
 #include "output_file.hpp"
 
 namespace flexid::cli {
@@ -225,7 +227,7 @@ void run(const GreyBoxArgs& a) {
   const char* method_label = a.method == "zoh"     ? "ZOH-exact ARX"
                              : a.method == "sg-oe" ? "RLS + output-error refinement"
                                                    : "RLS";
-  std::cout << std::setprecision(5) << "grey-box " << method_label << " (method " << a.method << ")"
+  results() << std::setprecision(5) << "grey-box " << method_label << " (method " << a.method << ")"
             << " (seed eqs. 4.39-4.51) on " << a.log << ", " << log.data.samples() << " samples at "
             << ts * 1e3 << " ms\n"
             << report.brief() << "\n"
@@ -239,7 +241,26 @@ void run(const GreyBoxArgs& a) {
             << "physical model (" << (a.params_file.empty() ? "sidecar/preset" : a.params_file)
             << ") poles:" << roots_text(physical.poles()) << "\n"
             << "physical model tip zeros:" << roots_text(physical.zeros()) << "\n";
-  for (const auto& w : report.warnings) std::cout << "warning: " << w << "\n";
+  for (const auto& w : report.warnings) {
+    results() << "warning: " << w << "\n";
+    record_warning(w);
+  }
+  nlohmann::json& j = summary();
+  j = fit_report_json(report);
+  j["log"] = a.log;
+  j["method_label"] = method_label;
+  j["samples"] = log.data.samples();
+  j["sample_period_s"] = ts;
+  const auto roots = [](const Eigen::VectorXcd& r) {
+    nlohmann::json out = nlohmann::json::array();
+    for (Eigen::Index i = 0; i < r.size(); ++i) out.push_back({r(i).real(), r(i).imag()});
+    return out;
+  };
+  j["poles"] = roots(m.poles());
+  j["tip_zeros"] = roots(m.zeros(0, 0));
+  j["physical_poles"] = roots(physical.poles());
+  j["physical_tip_zeros"] = roots(physical.zeros());
+  if (a.method != "sg-oe") j["coulomb_friction_Nm"] = gb.coulomb_friction_n_m() + 0.0;
   if (a.out.empty()) return;
   // The model file (kind state_space, continuous, outputs tip, hub, gauges): what design,
   // validate and report read; H, J, g, h and their standard deviations are the estimate.
@@ -289,7 +310,8 @@ void run(const GreyBoxArgs& a) {
                {"tip_zeros", roots_matrix(m.zeros(0, 0))},
                {"coulomb_friction_n_m", gb.coulomb_friction_n_m() + 0.0}};  // + 0.0: no "-0"
   datasets::save_model_file(a.out, f, a.force);
-  std::cout << "wrote " << a.out << "\n";
+  record_written(a.out);
+  results() << "wrote " << a.out << "\n";
 }
 
 const bool registered = register_command("greybox", [](CLI::App& app) {

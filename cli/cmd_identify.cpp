@@ -15,7 +15,9 @@
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/ident/continuous.hpp"
 #include "flexid/ident/pem.hpp"
+#include "interrupt.hpp"
 #include "log_options.hpp"
+#include "output.hpp"
 #include "output_file.hpp"
 
 namespace flexid::cli {
@@ -62,7 +64,7 @@ struct IdentifyArgs {
   std::string log;
   std::string orders;
   std::string input = "torque_Nm";
-  std::string output = "tip_m";
+  std::string output;      ///< Empty: tip_m when the log has it, else joint_angle_rad.
   LogOptions log_options;  ///< --columns, --ts, --map, --skip-lines.
   std::string estimate;
   std::string validate;
@@ -202,8 +204,18 @@ datasets::ModelFile polynomial_model_file(const ident::PolynomialFit& fit, const
   return f;
 }
 
-void run(const IdentifyArgs& a) {
+void run(IdentifyArgs a) {
   const datasets::Dataset data = load_log(a.log, a.log_options);
+  if (a.output.empty()) {
+    // A default that exists on a real rig's log: its encoder angle. A simulated or
+    // reconstructed log has the tip, what the seed's ch. 5 identification models.
+    a.output = data.has(datasets::columns::kTip) ? std::string(datasets::columns::kTip)
+                                                 : std::string(datasets::columns::kJointAngle);
+    if (a.output != datasets::columns::kTip) {
+      progress() << "flexid identify: " << a.log << " has no tip_m: output " << a.output
+                 << " (give --output to choose)\n";
+    }
+  }
   for (const auto& col : {a.input, a.output}) {
     if (!data.has(col)) {
       std::string known;
@@ -241,6 +253,8 @@ void run(const IdentifyArgs& a) {
     opt.nc = o[2];
     opt.nk = o[3];
     opt.max_iterations = a.max_iterations;
+    opt.stop_requested = [] { return stop_requested(); };
+    const StopOnSignal stop;
     fit = ident::fit_armax(u, y, ts, opt);
   } else if (a.method == "oe") {
     const std::vector<int> o =
@@ -250,6 +264,8 @@ void run(const IdentifyArgs& a) {
     opt.nf = o[1];
     opt.nk = o[2];
     opt.max_iterations = a.max_iterations;
+    opt.stop_requested = [] { return stop_requested(); };
+    const StopOnSignal stop;
     fit = ident::fit_oe(u, y, ts, opt);
   } else {
     std::vector<int> o =
@@ -288,12 +304,36 @@ void run(const IdentifyArgs& a) {
     cont_error = e.what();
     fit.report.warnings.push_back(std::string("no continuous model: ") + e.what());
   }
-  std::cout << fit.report.full_report();
-  if (cont) std::cout << describe_continuous(*cont);
+  results() << fit.report.full_report();
+  if (cont) results() << describe_continuous(*cont);
+  for (const auto& w : fit.report.warnings) record_warning(w);  // the report shows them
+  nlohmann::json& j = summary();
+  j = fit_report_json(fit.report);
+  j["log"] = a.log;
+  j["input"] = a.input;
+  j["output"] = a.output;
+  j["sample_period_s"] = ts;
+  j["model"] = {
+      {"na", fit.model.na()},      {"nb", fit.model.nb()},      {"nc", fit.model.nc()},
+      {"nf", fit.model.nf()},      {"nk", fit.model.nk},        {"a", to_json(fit.model.a)},
+      {"b", to_json(fit.model.b)}, {"c", to_json(fit.model.c)}, {"f", to_json(fit.model.f)}};
+  j["standard_deviations"] = to_json(fit.standard_deviations);
+  j["noise_variance"] = to_json(fit.noise_variance);
+  if (cont) {
+    j["continuous"] = {
+        {"method", cont->method}, {"num", to_json(cont->tf.num)}, {"den", to_json(cont->tf.den)}};
+  }
   if (!a.out.empty()) {
     datasets::save_model_file(a.out, polynomial_model_file(fit, a, data, cont ? &*cont : nullptr),
                               a.force);
-    std::cout << "wrote " << a.out << "\n";
+    record_written(a.out);
+    results() << "wrote " << a.out << "\n";
+  }
+  if (fit.report.termination == ident::Termination::kInterrupted) {
+    throw CommandExit(kExitInterrupted,
+                      "identify: interrupted after " + std::to_string(fit.report.iterations) +
+                          " iterations" +
+                          (a.out.empty() ? "" : "; the best estimate so far is in " + a.out));
   }
 }
 
@@ -309,7 +349,8 @@ const bool registered = register_command("identify", [](CLI::App& app) {
                   "armax: na,nb,nc,nk (default 6,6,4,1, seed ch. 5); arx/rls: na,nb,nk "
                   "(default 6,6,1); oe: nb,nf,nk (default 6,6,1)");
   cmd->add_option("--input", args->input, "Input column")->capture_default_str();
-  cmd->add_option("--output", args->output, "Output column")->capture_default_str();
+  cmd->add_option("--output", args->output,
+                  "Output column (default tip_m when the log has it, else joint_angle_rad)");
   add_log_options(cmd, args->log_options);
   cmd->add_option("--estimate", args->estimate, "Estimation time range T0:T1 [s]");
   cmd->add_option("--validate", args->validate, "Validation time range T0:T1 [s] or a second log");

@@ -12,6 +12,7 @@
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/model/flexible_link.hpp"
+#include "output.hpp"
 #include "output_file.hpp"
 
 namespace flexid::cli {
@@ -97,6 +98,31 @@ void run(const ModelArgs& a) {
   const Eigen::VectorXcd poles = clean(modal.poles()), zeros = clean(modal.zeros());
   const std::string source = a.params_file.empty() ? "preset " + a.preset : a.params_file;
 
+  if (a.format == "json") {
+    if (!a.out.empty()) {
+      throw UsageError("--format json prints the summary on stdout; --out writes text or yaml");
+    }
+    output_settings().format = OutputFormat::kJson;
+    const auto roots = [](const Eigen::VectorXcd& r) {
+      nlohmann::json out = nlohmann::json::array();
+      for (Eigen::Index i = 0; i < r.size(); ++i) out.push_back({r(i).real(), r(i).imag()});
+      return out;
+    };
+    nlohmann::json& j = summary();
+    j["source"] = source;
+    j["elements"] = a.elements;
+    j["output"] = a.output;
+    j["flexural_rigidity_Nm2"] = p.flexural_rigidity_n_m2();
+    j["mass_per_length_kg_m"] = p.mass_per_length_kg_m();
+    j["hub_inertia_kg_m2"] = p.hub_inertia_kg_m2;
+    j["rigid_inertia_kg_m2"] = p.rigid_inertia_kg_m2();
+    j["natural_frequencies_rad_s"] = to_json(link.natural_frequencies_rad_s());
+    j["poles"] = roots(poles);
+    j["zeros"] = roots(zeros);
+    if (tf_finite) j["transfer_function"] = {{"num", to_json(num)}, {"den", to_json(den)}};
+    j["dc_gain"] = to_json(dc);
+    return;
+  }
   if (a.format == "yaml") {
     // The model file (docs/model-format.md, kind physical): what design, validate and report
     // read. The matrices below it are details for people and other tools.
@@ -134,12 +160,13 @@ void run(const ModelArgs& a) {
       std::cout << w.str();
     } else {
       w.save(a.out, a.force);
-      std::cerr << "flexid model: wrote " << a.out << "\n";
+      record_written(a.out);
+      progress() << "flexid model: wrote " << a.out << "\n";
     }
     return;
   }
   if (a.format != "text") {
-    throw UsageError("--format: expected text or yaml, got '" + a.format + "'");
+    throw UsageError("--format: expected text, yaml or json, got '" + a.format + "'");
   }
   std::ostringstream os;
   os << std::setprecision(6);
@@ -175,7 +202,8 @@ void run(const ModelArgs& a) {
     std::cout << os.str();
   } else {
     write_output_file(a.out, os.str(), a.force);
-    std::cerr << "flexid model: wrote " << a.out << "\n";
+    record_written(a.out);
+    progress() << "flexid model: wrote " << a.out << "\n";
   }
 }
 
@@ -194,8 +222,9 @@ const bool registered = register_command("model", [](CLI::App& app) {
   cmd->add_option("--output", args->output, "Output: tip, hub, gauge1, gauge2, gauge3")
       ->capture_default_str();
   cmd->add_option("--format", args->format,
-                  "text (for people) or yaml (the model file, docs/model-format.md, with the "
-                  "matrices, transfer function, poles and zeros under details)")
+                  "text (for people), yaml (the model file, docs/model-format.md, with the "
+                  "matrices, transfer function, poles and zeros under details) or json (the "
+                  "summary envelope of docs/cli.md on stdout)")
       ->capture_default_str();
   cmd->add_option("--out", args->out, "Write to this file instead of standard output");
   cmd->add_flag("--force", args->force, "Overwrite --out if it exists");

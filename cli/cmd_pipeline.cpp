@@ -11,6 +11,7 @@
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -22,8 +23,10 @@
 #include "command.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
+#include "interrupt.hpp"
 #include "link_options.hpp"
 #include "option_checks.hpp"
+#include "output.hpp"
 #include "output_file.hpp"
 
 namespace flexid::cli {
@@ -108,9 +111,20 @@ int run_child(const std::string& exe, const std::vector<std::string>& args,
     execv(exe.c_str(), argv.data());
     _exit(127);
   }
+  // Polled, not blocking: on SIGINT/SIGTERM the stage is told once (a Ctrl-C at a terminal has
+  // reached it already; a `kill` of the pipeline has not) and waited for, so that it keeps what
+  // it has done and ends with its own exit code.
   int status = 0;
-  while (waitpid(pid, &status, 0) < 0) {
-    if (errno != EINTR) throw std::runtime_error("pipeline: waitpid failed");
+  bool forwarded = false;
+  while (true) {
+    const pid_t r = waitpid(pid, &status, WNOHANG);
+    if (r == pid) break;
+    if (r < 0 && errno != EINTR) throw std::runtime_error("pipeline: waitpid failed");
+    if (stop_requested() && !forwarded) {
+      kill(pid, SIGINT);
+      forwarded = true;
+    }
+    usleep(20000);
   }
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
@@ -376,8 +390,10 @@ void run(const PipelineArgs& a) {
   commands << "#!/bin/sh\n# The commands flexid pipeline ran, in order.\nset -e\n";
   std::vector<std::string> summary;
   const int n = static_cast<int>(stages.size());
-  std::cerr << "flexid pipeline: " << n << " stages; data " << data.string() << ", backend "
-            << a.backend << ", results in " << out.string() << "\n";
+  progress() << "flexid pipeline: " << n << " stages; data " << data.string() << ", backend "
+             << a.backend << ", results in " << out.string() << "\n";
+  nlohmann::json stage_rows = nlohmann::json::array();
+  const StopOnSignal stop;
   for (int k = 0; k < n; ++k) {
     const Stage& s = stages[k];
     std::ostringstream num;
@@ -386,27 +402,55 @@ void run(const PipelineArgs& a) {
     std::string line = "flexid";
     for (const auto& arg : s.args) line += " " + quote(arg);
     commands << line << (s.checks_may_fail ? " || test $? -eq 1" : "") << "\n";
-    std::cerr << "[" << k + 1 << "/" << n << "] " << s.title << " ... " << std::flush;
+    progress() << "[" << k + 1 << "/" << n << "] " << s.title << " ... " << std::flush;
     const auto t0 = std::chrono::steady_clock::now();
     const int code = run_child(exe, s.args, log);
     const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (code != 0 && !(code == kExitCheckFailed && s.checks_may_fail)) {
-      std::cerr << "FAILED (exit " << code << ", " << fmt(dt, 2) << " s)\n"
-                << tail_of(log, 15) << "  full output: " << log << "\n  command: " << line << "\n";
+    nlohmann::json row = {{"stage", s.name}, {"exit_code", code}, {"seconds", dt}, {"log", log}};
+    if (stop_requested() || code == kExitInterrupted || code == 128 + SIGINT) {
+      progress() << "interrupted (exit " << code << ", " << fmt(dt, 2) << " s)\n";
+      stage_rows.push_back(row);
+      cli::summary()["stages"] = stage_rows;
       write_output_file(o("commands.sh"), commands.str(), true);
-      throw std::runtime_error("pipeline stopped at stage " + std::to_string(k + 1) + " (" +
-                               s.name + ")");
+      record_written(o("commands.sh"));
+      throw CommandExit(kExitInterrupted,
+                        "pipeline: interrupted in stage " + std::to_string(k + 1) + " (" + s.name +
+                            "); stages 1-" + std::to_string(k) + " are done in " + out.string() +
+                            " (each stage's output in " + o("stages") + ")");
+    }
+    if (code != 0 && !(code == kExitCheckFailed && s.checks_may_fail)) {
+      progress() << "FAILED (exit " << code << ", " << fmt(dt, 2) << " s)\n";
+      std::cerr << tail_of(log, 15) << "  full output: " << log << "\n  command: " << line << "\n";
+      stage_rows.push_back(row);
+      cli::summary()["stages"] = stage_rows;
+      write_output_file(o("commands.sh"), commands.str(), true);
+      // A stage that found a fault keeps its code (4); anything else is a failed stage.
+      throw CommandExit(code == kExitDeviceFault ? kExitDeviceFault : kExitBadInput,
+                        "pipeline stopped at stage " + std::to_string(k + 1) + " (" + s.name + ")");
     }
     std::string result = s.summarize ? s.summarize() : "";
-    std::cerr << "done (" << fmt(dt, 2) << " s)" << (result.empty() ? "" : ": " + result) << "\n";
+    progress() << "done (" << fmt(dt, 2) << " s)" << (result.empty() ? "" : ": " + result) << "\n";
     if (!result.empty()) summary.push_back(s.name + ": " + result);
+    row["result"] = result;
+    stage_rows.push_back(row);
   }
   write_output_file(o("commands.sh"), commands.str(), true);
   const double total =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  std::cout << "\nflexid pipeline: " << n << " stages in " << fmt(total, 3) << " s\n";
-  for (const auto& l : summary) std::cout << "  " << l << "\n";
-  std::cout << "reports:     " << o("model-report.html") << "\n             "
+  record_written(o("commands.sh"));
+  cli::summary() = {
+      {"stages", stage_rows},
+      {"seconds", total},
+      {"out", out.string()},
+      {"reports", {o("model-report.html"), o("model-report-torque.html"), o("run-report.html")}},
+      {"scenario_summary", o("scenarios/summary.csv")},
+      {"models", o("models")},
+      {"controllers", o("controllers")},
+      {"rig_logs", o("runs")},
+      {"commands", o("commands.sh")}};
+  results() << "\nflexid pipeline: " << n << " stages in " << fmt(total, 3) << " s\n";
+  for (const auto& l : summary) results() << "  " << l << "\n";
+  results() << "reports:     " << o("model-report.html") << "\n             "
             << o("model-report-torque.html") << "\n             " << o("run-report.html") << "\n"
             << "scenarios:   " << o("scenarios/summary.csv") << "\n"
             << "models:      " << o("models") << "\n"

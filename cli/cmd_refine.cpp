@@ -11,7 +11,9 @@
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/ident/refine.hpp"
+#include "interrupt.hpp"
 #include "log_options.hpp"
+#include "output.hpp"
 #include "output_file.hpp"
 
 namespace flexid::cli {
@@ -31,7 +33,6 @@ struct RefineArgs {
   int max_iterations = 50;
   int threads = 0;
   bool force = false;
-  bool quiet = false;
   bool full = false;
 };
 
@@ -76,7 +77,7 @@ void run(const RefineArgs& a) {
     ident::RefineLog l = ident::make_refine_log(
         datasets::read_any_log(path, import_options(a.log_options), &warnings),
         std::filesystem::path(path).filename().string());
-    for (const auto& w : warnings) std::fprintf(stderr, "flexid refine: warning: %s\n", w.c_str());
+    for (const auto& w : warnings) warn("refine", w);
     l.channels = a.channels;
     logs.push_back(std::move(l));
   }
@@ -93,27 +94,72 @@ void run(const RefineArgs& a) {
   o.loss_scale = a.loss_scale;
   o.max_iterations = a.max_iterations;
   o.threads = a.threads;
-  if (!a.quiet) {
+  if (!quiet()) {
     o.progress = [](const ident::RefineProgress& p) {
       std::fprintf(stderr, "refine: pass %d iteration %3d  cost %.6e  |gradient| %.3e  %.2f s\n",
                    p.pass, p.iteration, p.cost, p.gradient_max_norm, p.seconds);
       std::fflush(stderr);
     };
   }
+  // Ctrl-C stops at the best estimate so far; it is printed and written like a finished fit,
+  // marked interrupted (not converged), and the command exits 3.
+  o.stop_requested = [] { return stop_requested(); };
   ident::RefineResult r;
-  try {
-    r = ident::refine(start, logs, o);
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
+  {
+    const StopOnSignal stop;
+    try {
+      r = ident::refine(start, logs, o);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
   }
-  std::printf("%s", r.table().c_str());
-  std::printf("torque_gain %.6g, gauge gains", r.torque_gain);
-  for (double g : r.gauge_gain) std::printf(" %.6g", g);
-  std::printf(", gauge offsets [1/m]");
-  for (double g : r.gauge_offset_per_m) std::printf(" %.6g", g);
-  std::printf("\n");
-  if (a.full) std::printf("%s\n", r.ceres_full.c_str());
-  if (!a.quiet) std::fprintf(stderr, "%s\n", r.ceres_brief.c_str());
+  const bool interrupted = r.report.termination == ident::Termination::kInterrupted;
+  char line[64];
+  results() << r.table() << "torque_gain "
+            << (std::snprintf(line, sizeof line, "%.6g", r.torque_gain), line) << ", gauge gains";
+  for (double g : r.gauge_gain)
+    results() << " " << (std::snprintf(line, sizeof line, "%.6g", g), line);
+  results() << ", gauge offsets [1/m]";
+  for (double g : r.gauge_offset_per_m) {
+    results() << " " << (std::snprintf(line, sizeof line, "%.6g", g), line);
+  }
+  results() << "\n";
+  if (a.full) results() << r.ceres_full << "\n";
+  progress() << r.ceres_brief << "\n";
+  nlohmann::json& j = summary();
+  j["termination"] = ident::to_string(r.report.termination);
+  j["converged"] = r.report.converged();
+  j["iterations"] = r.report.iterations;
+  j["initial_cost"] = to_json(r.report.initial_cost);
+  j["final_cost"] = to_json(r.report.final_cost);
+  j["seconds"] = r.seconds;
+  j["simulations"] = r.simulations;
+  j["condition_number"] = to_json(r.condition_number);
+  j["identifiable"] = r.identifiable;
+  nlohmann::json params = nlohmann::json::array();
+  for (const auto& p : r.parameters) {
+    const auto ci = p.confidence_interval(0.99);
+    params.push_back({{"name", p.name},
+                      {"unit", p.unit},
+                      {"start", p.start},
+                      {"value", p.value},
+                      {"standard_deviation", to_json(p.standard_deviation)},
+                      {"interval_99", {to_json(ci.first), to_json(ci.second)}},
+                      {"at_bound", p.at_bound}});
+  }
+  j["parameters"] = params;
+  nlohmann::json fits = nlohmann::json::array();
+  for (const auto& f : r.fits) {
+    fits.push_back({{"log", f.log},
+                    {"channel", f.channel},
+                    {"fit_percent", to_json(f.fit_percent)},
+                    {"residual_rms", to_json(f.residual_rms)}});
+  }
+  j["fits"] = fits;
+  j["torque_gain"] = r.torque_gain;
+  j["gauge_gain"] = r.gauge_gain;
+  j["gauge_offset_per_m"] = r.gauge_offset_per_m;
+  for (const auto& w : r.warnings) record_warning(w);  // the table shows them
   if (!a.out.empty()) {
     // A physical model file (docs/model-format.md): the refined parameters with their standard
     // deviations and correlations; every command that takes --params or --model reads it.
@@ -152,7 +198,15 @@ void run(const RefineArgs& a) {
                  {"condition_number", r.condition_number},
                  {"termination", ident::to_string(r.report.termination)}};
     datasets::save_model_file(a.out, f, a.force);
-    if (!a.quiet) std::fprintf(stderr, "wrote %s\n", a.out.c_str());
+    record_written(a.out);
+    results() << "wrote " << a.out
+              << (interrupted ? " (interrupted: the best estimate so far)" : "") << "\n";
+  }
+  if (interrupted) {
+    throw CommandExit(kExitInterrupted,
+                      "refine: interrupted after " + std::to_string(r.report.iterations) +
+                          " iterations" +
+                          (a.out.empty() ? "" : "; the best estimate is in " + a.out));
   }
 }
 
@@ -193,7 +247,6 @@ const bool registered = register_command("refine", [](CLI::App& app) {
                   "deviations and correlations)");
   cmd->add_flag("--force", args->force, "Replace an existing --out file");
   cmd->add_flag("--full-report", args->full, "Print Ceres' full report");
-  cmd->add_flag("--quiet", args->quiet, "No progress on stderr");
   cmd->callback([args] { run(*args); });
 });
 

@@ -12,6 +12,7 @@
 #include "flexid/report/run_report.hpp"
 #include "flexid/version.hpp"
 #include "log_options.hpp"
+#include "output.hpp"
 #include "output_file.hpp"
 
 namespace flexid::cli {
@@ -37,7 +38,10 @@ struct Args {
 
 void write(const Args& a, const std::string& html) {
   write_output_file(a.out, html, a.force);
-  std::cout << "report: wrote " << a.out << " (" << html.size() / 1024 << " KiB)\n";
+  record_written(a.out);
+  summary()["report"] = a.out;
+  summary()["bytes"] = html.size();
+  results() << "report: wrote " << a.out << " (" << html.size() / 1024 << " KiB)\n";
 }
 
 const bool registered = register_command("report", [](CLI::App& app) {

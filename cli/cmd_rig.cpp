@@ -1,6 +1,5 @@
 // flexid rig run / rig excite: run a controller or an identification experiment on a rig
 // backend (sim, udp://HOST:PORT, replay:LOG) through the real-time loop (rig/loop.hpp).
-#include <csignal>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -14,16 +13,15 @@
 #include "flexid/rig/replay_backend.hpp"
 #include "flexid/rig/sim_backend.hpp"
 #include "flexid/rig/udp_backend.hpp"
+#include "interrupt.hpp"
 #include "link_options.hpp"
 #include "log_options.hpp"
 #include "option_checks.hpp"
+#include "output.hpp"
 #include "safety_options.hpp"
 
 namespace flexid::cli {
 namespace {
-
-std::atomic<bool> g_stop{false};
-extern "C" void on_stop_signal(int) { g_stop.store(true); }
 
 struct RigArgs {
   std::string backend = "sim";
@@ -60,8 +58,8 @@ std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::Physic
   std::unique_ptr<rig::Backend> b = rig::make_backend(spec, o);
   if (spec.kind == rig::BackendSpec::Kind::kUdp) {
     const auto& u = static_cast<const rig::UdpBackend&>(*b);
-    std::cerr << "flexid rig: " << u.describe() << ", protocol " << u.protocol_description()
-              << (u.key_id().empty() ? "" : ", key id " + u.key_id()) << "\n";
+    progress() << "flexid rig: " << u.describe() << ", protocol " << u.protocol_description()
+               << (u.key_id().empty() ? "" : ", key id " + u.key_id()) << "\n";
   }
   return b;
 }
@@ -115,23 +113,47 @@ void run(const RigArgs& a, bool excite) {
     o.metadata.extra["rig_controller_file"] = a.controller;
     o.metadata.extra["rig_controller_sha256"] = datasets::file_sha256(a.controller);
   }
-  o.print = [](const std::string& line) { std::cerr << "flexid rig: " << line << "\n"; };
-  o.stop_request = &g_stop;
+  o.print = [](const std::string& line) { progress() << "flexid rig: " << line << "\n"; };
+  o.stop_request = &stop_flag();
   o.platform_check_s = a.platform_check_s;
-  std::signal(SIGINT, on_stop_signal);
-  std::signal(SIGTERM, on_stop_signal);
-  const rig::RunReport r = rig::run_loop(*backend, *controller, o);
-  std::signal(SIGINT, SIG_DFL);
-  std::signal(SIGTERM, SIG_DFL);
-  std::cout << "log: " << a.out << "\n" << r.summary() << "\n";
+  rig::RunReport r;
+  {
+    const StopOnSignal stop;
+    r = rig::run_loop(*backend, *controller, o);
+  }
+  record_written(a.out);
+  record_written(datasets::sidecar_path(a.out));
+  results() << "log: " << a.out << "\n" << r.summary() << "\n";
+  const std::string rls_path = a.rls_model.empty() ? a.out + ".rls-model.yaml" : a.rls_model;
   if (r.rls_model) {
-    std::cout << "live RLS: modes " << ident::describe_modes(*r.rls_modes) << "; model saved to "
-              << (a.rls_model.empty() ? a.out + ".rls-model.yaml" : a.rls_model) << "\n";
+    record_written(rls_path);
+    results() << "live RLS: modes " << ident::describe_modes(*r.rls_modes) << "; model saved to "
+              << rls_path << "\n";
+  }
+  nlohmann::json& j = summary();
+  j["log"] = a.out;
+  j["backend"] = a.backend;
+  j["clean"] = r.clean;
+  j["stop_reason"] = r.stop_reason;
+  j["interrupted"] = stop_requested();
+  j["ticks"] = r.timing.ticks;
+  j["deadline_misses"] = r.timing.deadline_misses;
+  j["latency_us"] = {{"p50", to_json(r.timing.p50_us)},
+                     {"p99", to_json(r.timing.p99_us)},
+                     {"p999", to_json(r.timing.p999_us)},
+                     {"max", to_json(r.timing.max_us)}};
+  j["rows_logged"] = r.rows_logged;
+  j["sensor_packets"] = {{"accepted", r.counters.sensor.accepted},
+                         {"lost", r.counters.sensor.lost},
+                         {"dropped", r.counters.sensor.dropped()}};
+  j["realtime"] = r.realtime.summary();
+  if (r.rls_model) {
+    j["live_rls"] = {{"modes", ident::describe_modes(*r.rls_modes)}, {"model", rls_path}};
   }
   if (!r.clean) {
     throw CommandExit(kExitDeviceFault, "rig: stopped: " + r.stop_reason);
   }
-  if (g_stop.load()) {
+  if (stop_requested()) {
     throw CommandExit(kExitInterrupted,
                       "rig: interrupted; torque ramped to zero, log kept: " + a.out);
   }
@@ -186,8 +208,11 @@ struct KeygenArgs {
 
 void keygen(const KeygenArgs& a) {
   const rig::protocol::Key k = rig::write_new_key_file(a.out);
-  std::cout << "rig key written to " << a.out << " (mode 0600), key id "
-            << rig::protocol::key_id(rig::protocol::MacKey(k))
+  const std::string id = rig::protocol::key_id(rig::protocol::MacKey(k));
+  record_written(a.out);
+  summary()["key_file"] = a.out;
+  summary()["key_id"] = id;
+  results() << "rig key written to " << a.out << " (mode 0600), key id " << id
             << ": give the target the same file (`flexid rig-emulator --key " << a.out << "`)\n";
 }
 
@@ -199,15 +224,29 @@ struct CheckArgs {
 };
 
 void check(const CheckArgs& a) {
-  std::cerr << "flexid rig check: measuring wake-up latency for " << a.duration_s << " s at "
-            << a.period_s * 1e3 << " ms...\n";
+  progress() << "flexid rig check: measuring wake-up latency for " << a.duration_s << " s at "
+             << a.period_s * 1e3 << " ms...\n";
   const rig::RealtimeStatus rt =
       a.no_realtime ? rig::RealtimeStatus{} : rig::setup_realtime_thread({});
-  if (!rt.warning.empty()) std::cerr << "flexid rig check: warning: " << rt.warning << "\n";
+  if (!rt.warning.empty()) warn("rig check", rt.warning);
   const rig::WakeupLatency w = rig::measure_wakeup_latency(a.period_s, a.duration_s);
   const rig::PlatformVerdict v = rig::assess_platform(w, rt, a.sensor_timeout_periods);
   // Stable key: value lines (docs/rig-protocol.md, "Knowing the platform").
-  std::cout << "period_s: " << a.period_s << "\n"
+  summary() = {{"period_s", a.period_s},
+               {"samples", w.samples},
+               {"scheduling", rt.summary()},
+               {"rt_kernel", v.rt_kernel},
+               {"isolated_cpus", v.isolated_cpus},
+               {"wakeup_p50_us", to_json(w.p50_us)},
+               {"wakeup_p99_us", to_json(w.p99_us)},
+               {"wakeup_p999_us", to_json(w.p999_us)},
+               {"wakeup_max_us", to_json(w.max_us)},
+               {"later_than_period", w.over_period},
+               {"holds_period", v.holds_period},
+               {"sensor_timeout_periods", a.sensor_timeout_periods},
+               {"holds_sensor_timeout", v.holds_sensor_timeout},
+               {"suggested_sensor_timeout_periods", v.suggested_sensor_timeout_periods}};
+  results() << "period_s: " << a.period_s << "\n"
             << "samples: " << w.samples << "\n"
             << "scheduling: " << rt.summary() << "\n"
             << "rt_kernel: " << (v.rt_kernel ? "yes" : "no") << "\n"
@@ -221,7 +260,7 @@ void check(const CheckArgs& a) {
             << "sensor_timeout_periods: " << a.sensor_timeout_periods << "\n"
             << "holds_sensor_timeout: " << (v.holds_sensor_timeout ? "yes" : "no") << "\n"
             << "suggested_sensor_timeout_periods: " << v.suggested_sensor_timeout_periods << "\n";
-  std::cerr << "flexid rig check: " << v.summary << "\n";
+  progress() << "flexid rig check: " << v.summary << "\n";
   if (!v.advice.empty()) throw CommandExit(kExitDeviceFault, "rig check: " + v.advice);
 }
 

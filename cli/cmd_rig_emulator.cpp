@@ -1,6 +1,5 @@
 // flexid rig-emulator: the simulated rig served over docs/rig-protocol.md at its period in real
 // time, with its own watchdog and fault injection, as a separate process.
-#include <csignal>
 #include <iostream>
 
 #include "command.hpp"
@@ -8,13 +7,12 @@
 #include "flexid/rig/emulator.hpp"
 #include "flexid/rig/key_file.hpp"
 #include "flexid/rig/realtime.hpp"
+#include "interrupt.hpp"
 #include "option_checks.hpp"
+#include "output.hpp"
 
 namespace flexid::cli {
 namespace {
-
-std::atomic<bool> g_stop{false};
-extern "C" void on_stop(int) { g_stop.store(true); }
 
 struct EmulatorArgs {
   std::string preset{model::kDefaultPreset};
@@ -83,19 +81,33 @@ void run(const EmulatorArgs& a) {
   rig::Emulator emulator(o);
   if (!a.no_realtime) {
     const auto rt = rig::setup_realtime_thread({});
-    if (!rt.warning.empty()) std::cerr << "flexid rig-emulator: warning: " << rt.warning << "\n";
+    if (!rt.warning.empty()) warn("rig-emulator", rt.warning);
   }
-  std::signal(SIGINT, on_stop);
-  std::signal(SIGTERM, on_stop);
-  std::cout << "flexid rig-emulator: serving " << (a.params_file.empty() ? a.preset : a.params_file)
+  const StopOnSignal stop;
+  results() << "flexid rig-emulator: serving " << (a.params_file.empty() ? a.preset : a.params_file)
             << " on " << o.listen_host << ":" << emulator.port() << " every " << a.period_s * 1e3
             << " ms, watchdog "
             << (a.no_watchdog ? std::string("off") : std::to_string(a.watchdog_ms) + " ms")
             << ", protocol " << (o.insecure ? "v1 (insecure)" : "v2, key id " + emulator.key_id())
             << std::endl;
-  emulator.run(g_stop);
+  emulator.run(stop_flag());
   const rig::EmulatorStats s = emulator.stats();
-  std::cout << "flexid rig-emulator: " << s.ticks << " ticks, " << s.sensor_sent
+  summary() = {{"ticks", s.ticks},
+               {"sensor_sent", s.sensor_sent},
+               {"commands_accepted", s.commands.accepted},
+               {"commands_dropped", s.commands.dropped()},
+               {"commands_lost", s.commands.lost},
+               {"late_commands", s.late_commands},
+               {"watchdog_trips", s.watchdog_trips},
+               {"overruns", s.overruns},
+               {"dropped_unauthenticated", s.commands.unauthenticated},
+               {"dropped_wrong_version", s.commands.wrong_version},
+               {"dropped_foreign_peer", s.commands.foreign_peer},
+               {"dropped_no_session", s.commands.no_session},
+               {"dropped_short", s.commands.short_packets},
+               {"sessions_refused", s.sessions_refused},
+               {"simulation_fault", s.simulation_fault}};
+  results() << "flexid rig-emulator: " << s.ticks << " ticks, " << s.sensor_sent
             << " sensor packets sent, " << s.commands.accepted << " commands accepted ("
             << s.commands.dropped() << " dropped, " << s.commands.lost << " lost), "
             << s.late_commands << " late, " << s.watchdog_trips << " watchdog trips, " << s.overruns
@@ -105,7 +117,8 @@ void run(const EmulatorArgs& a) {
             << s.commands.short_packets << " short, " << s.sessions_refused << " sessions refused"
             << std::endl;
   if (s.simulation_fault) {
-    std::cout << "flexid rig-emulator: " << s.fault_message.data()
+    summary()["fault_message"] = std::string(s.fault_message.data());
+    results() << "flexid rig-emulator: " << s.fault_message.data()
               << " (latched: the rig reported a fault to every session after it)" << std::endl;
   }
 }

@@ -10,8 +10,10 @@
 
 #include "command.hpp"
 #include "flexid/studies/campaign.hpp"
+#include "interrupt.hpp"
 #include "link_options.hpp"
 #include "option_checks.hpp"
+#include "output.hpp"
 #include "output_file.hpp"
 #include "safety_options.hpp"
 
@@ -37,8 +39,10 @@ void run(const Args& a) {
   std::size_t runs = 0;
   for (const auto& s : f.scenarios) runs += static_cast<std::size_t>(s.repetitions);
   runs *= f.controllers.size();
-  std::cout << "scenarios: " << a.file << ": " << f.controllers.size() << " controller(s) x "
+  results() << "scenarios: " << a.file << ": " << f.controllers.size() << " controller(s) x "
             << f.scenarios.size() << " scenario(s) = " << runs << " run(s)\n";
+  summary()["file"] = a.file;
+  summary()["runs_planned"] = runs;
   if (a.check_only) return;
   studies::ScenarioRunOptions o;
   o.jobs = a.jobs > 0 ? a.jobs : std::max(1u, std::thread::hardware_concurrency());
@@ -52,35 +56,72 @@ void run(const Args& a) {
     o.limits = a.limits;
     o.settle_s = a.settle_s;
     o.realtime = !a.no_realtime;
-    std::cout << "scenarios: through the rig loop on " << a.backend << ", logs in " << o.log_dir
+    results() << "scenarios: through the rig loop on " << a.backend << ", logs in " << o.log_dir
               << "\n";
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const auto results = studies::run_scenarios(f, o);
+  // Ctrl-C: no new run starts, a run on a backend stops with its torque ramped to zero, and the
+  // finished rows are written and printed (exit 3).
+  o.stop_request = &stop_flag();
+  o.on_result = [&](const studies::ScenarioResult& r, std::size_t done, std::size_t total) {
+    progress() << "scenarios: [" << done << "/" << total << "] " << r.controller << " x "
+               << r.scenario << " #" << r.repetition << ": "
+               << (r.pass ? "pass" : "FAIL " + r.failed) << "\n";
+  };
+  std::vector<studies::ScenarioResult> finished;
+  {
+    const StopOnSignal stop;
+    finished = studies::run_scenarios(f, o);
+  }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::filesystem::create_directories(a.out);
   const std::string csv = (std::filesystem::path(a.out) / "summary.csv").string();
-  write_output_file(csv, studies::scenario_summary_csv(results), a.force);
+  write_output_file(csv, studies::scenario_summary_csv(finished), a.force);
+  record_written(csv);
   int passed = 0;
-  std::cout << std::left << std::setw(18) << "controller" << std::setw(22) << "scenario"
+  nlohmann::json rows = nlohmann::json::array();
+  results() << std::left << std::setw(18) << "controller" << std::setw(22) << "scenario"
             << std::right << std::setw(5) << "rep" << std::setw(12) << "rms [m]" << std::setw(12)
             << "peak [m]" << std::setw(12) << "vib [m]" << std::setw(10) << "tau [Nm]"
             << std::setw(10) << "settle"
             << "  result\n";
-  for (const auto& r : results) {
+  for (const auto& r : finished) {
     passed += r.pass;
-    std::cout << std::left << std::setw(18) << r.controller << std::setw(22) << r.scenario
+    rows.push_back({{"controller", r.controller},
+                    {"scenario", r.scenario},
+                    {"repetition", r.repetition},
+                    {"seed", r.seed},
+                    {"rms_error_m", to_json(r.rms_error_m)},
+                    {"peak_error_m", to_json(r.peak_error_m)},
+                    {"residual_vibration_m", to_json(r.residual_vibration_m)},
+                    {"peak_torque_Nm", to_json(r.peak_torque_n_m)},
+                    {"settling_time_s", to_json(r.settling_time_s)},
+                    {"pass", r.pass},
+                    {"failed", r.failed},
+                    {"status", r.status}});
+    results() << std::left << std::setw(18) << r.controller << std::setw(22) << r.scenario
               << std::right << std::setw(5) << r.repetition << std::setprecision(3) << std::setw(12)
               << r.rms_error_m << std::setw(12) << r.peak_error_m << std::setw(12)
               << r.residual_vibration_m << std::setw(10) << r.peak_torque_n_m << std::setw(10)
               << r.settling_time_s << "  " << (r.pass ? "pass" : "FAIL " + r.failed) << "\n";
   }
-  std::cout << "scenarios: " << passed << "/" << results.size() << " passed in "
+  results() << "scenarios: " << passed << "/" << finished.size() << " passed in "
             << std::setprecision(3) << wall << " s with " << o.jobs << " job(s); wrote " << csv
             << "\n";
-  if (passed < static_cast<int>(results.size())) {
-    throw CommandExit(kExitCheckFailed, "scenarios: " + std::to_string(results.size() - passed) +
-                                            " of " + std::to_string(results.size()) +
+  summary()["summary_csv"] = csv;
+  summary()["runs_finished"] = finished.size();
+  summary()["passed"] = passed;
+  summary()["wall_s"] = wall;
+  summary()["jobs"] = o.jobs;
+  summary()["runs"] = rows;
+  if (stop_requested() || finished.size() < runs) {
+    throw CommandExit(kExitInterrupted,
+                      "scenarios: interrupted after " + std::to_string(finished.size()) + " of " +
+                          std::to_string(runs) + " run(s); their rows are in " + csv);
+  }
+  if (passed < static_cast<int>(finished.size())) {
+    throw CommandExit(kExitCheckFailed, "scenarios: " + std::to_string(finished.size() - passed) +
+                                            " of " + std::to_string(finished.size()) +
                                             " run(s) failed their limits (" + csv + ")");
   }
 }

@@ -9,6 +9,7 @@
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/model/simulator.hpp"
 #include "option_checks.hpp"
+#include "output.hpp"
 
 namespace flexid::cli {
 namespace {
@@ -37,7 +38,6 @@ struct SimulateArgs {
   std::uint64_t seed = 1;
   double velocity_filter_hz = 200.0;
   bool force = false;
-  bool quiet = false;
   std::string integrator;
 };
 
@@ -58,7 +58,7 @@ void run(const SimulateArgs& a) {
   o.velocity_filter_hz = a.velocity_filter_hz;
   if (!a.integrator.empty()) o.integrator = model::parse_integrator(a.integrator);
   // Progress only for runs that take a while, and only where someone is watching.
-  const bool show = !a.quiet && isatty(STDERR_FILENO) && a.duration_s / a.ts > 20000;
+  const bool show = !quiet() && isatty(STDERR_FILENO) && a.duration_s / a.ts > 20000;
   if (show) {
     o.progress = [](double f) {
       std::fprintf(stderr, "\rsimulating: %3d %%", static_cast<int>(100 * f + 0.5));
@@ -76,15 +76,23 @@ void run(const SimulateArgs& a) {
                      "; reduce the amplitude or the duration to stay within the model's validity");
   }
   if (show) std::fprintf(stderr, "\n");
-  if (!a.quiet) {
-    std::fprintf(stdout,
-                 "wrote %s (%lld samples, %s sidecar); max |tip deflection| %.4g m "
-                 "(%.2g %% of L), max |torque| %.4g N m, %lld saturated samples, %.2f s\n",
-                 a.out.c_str(), static_cast<long long>(s.samples),
-                 datasets::sidecar_path(a.out).c_str(), s.max_abs_tip_deflection_m,
-                 100.0 * s.max_abs_tip_deflection_m / o.params.beam_length_m, s.max_abs_torque_n_m,
-                 static_cast<long long>(s.saturated_samples), s.wall_time_s);
-  }
+  record_written(a.out);
+  record_written(datasets::sidecar_path(a.out));
+  summary() = {{"log", a.out},
+               {"samples", s.samples},
+               {"max_abs_tip_deflection_m", s.max_abs_tip_deflection_m},
+               {"max_abs_torque_Nm", s.max_abs_torque_n_m},
+               {"saturated_samples", s.saturated_samples},
+               {"wall_time_s", s.wall_time_s}};
+  char line[512];
+  std::snprintf(line, sizeof line,
+                "wrote %s (%lld samples, %s sidecar); max |tip deflection| %.4g m "
+                "(%.2g %% of L), max |torque| %.4g N m, %lld saturated samples, %.2f s\n",
+                a.out.c_str(), static_cast<long long>(s.samples),
+                datasets::sidecar_path(a.out).c_str(), s.max_abs_tip_deflection_m,
+                100.0 * s.max_abs_tip_deflection_m / o.params.beam_length_m, s.max_abs_torque_n_m,
+                static_cast<long long>(s.saturated_samples), s.wall_time_s);
+  results() << line;
 }
 
 const bool registered = register_command("simulate", [](CLI::App& app) {
@@ -111,7 +119,6 @@ const bool registered = register_command("simulate", [](CLI::App& app) {
                   "joint-* inputs: cutoff [Hz] of the PD's velocity filter (0: raw difference)")
       ->capture_default_str();
   cmd->add_flag("--force", args->force, "Replace an existing log and sidecar");
-  cmd->add_flag("--quiet", args->quiet, "No progress (stderr) and no summary (stdout)");
   add_integrator_option(cmd, args->integrator);
   cmd->callback([args] { run(*args); });
 });

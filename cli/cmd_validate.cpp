@@ -11,6 +11,7 @@
 #include "flexid/ident/model_conversion.hpp"
 #include "flexid/ident/validation.hpp"
 #include "log_options.hpp"
+#include "output.hpp"
 
 namespace flexid::cli {
 
@@ -58,20 +59,34 @@ void run(const ValidateArgs& a) {
   vo.horizon = a.horizon;
   const ident::Validation v =
       m.polynomial ? ident::validate(m.poly, u, y, vo) : ident::validate(m.ss, u, y, vo);
-  std::cout << "model        " << a.model << ": " << datasets::to_string(file.kind) << ", "
+  results() << "model        " << a.model << ": " << datasets::to_string(file.kind) << ", "
             << m.description << "\n";
-  std::cout << "data         " << a.log << " (" << data.samples() << " samples, " << input << " -> "
+  results() << "data         " << a.log << " (" << data.samples() << " samples, " << input << " -> "
             << output << ")\n";
   const Eigen::VectorXcd poles =
       m.polynomial ? ident::input_transfer_function(m.poly).poles() : m.ss.poles();
   double worst = 0.0;
   for (Eigen::Index i = 0; i < poles.size(); ++i) worst = std::max(worst, std::abs(poles(i)));
-  if (worst > 1.0 + 1e-9) {
-    std::cout << "warning      the model is unstable (a pole at |z| = " << worst
-              << " > 1): its simulation diverges and the simulation fit says nothing; judge it by "
-                 "the prediction fit\n";
+  const bool unstable = worst > 1.0 + 1e-9;
+  if (unstable) {
+    const std::string text = "the model is unstable (a pole at |z| = " + std::to_string(worst) +
+                             " > 1): its simulation diverges and the simulation fit says "
+                             "nothing; judge it by the prediction fit";
+    results() << "warning      " << text << "\n";
+    record_warning(text);
   }
-  std::cout << v.report();
+  results() << v.report();
+  for (const auto& w : v.warnings) record_warning(w);
+  summary() = validation_json(v);
+  summary()["model"] = a.model;
+  summary()["model_kind"] = datasets::to_string(file.kind);
+  summary()["model_description"] = m.description;
+  summary()["log"] = a.log;
+  summary()["samples"] = data.samples();
+  summary()["input"] = input;
+  summary()["output"] = output;
+  summary()["max_pole_magnitude"] = worst;
+  summary()["horizon"] = a.horizon;
 }
 
 const bool registered = register_command("validate", [](CLI::App& app) {

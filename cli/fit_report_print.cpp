@@ -6,6 +6,7 @@
 
 #include "command.hpp"
 #include "flexid/datasets/log_io.hpp"
+#include "output.hpp"
 
 namespace flexid::cli {
 
@@ -54,6 +55,68 @@ void run_with_usage_errors(const std::function<void()>& body) {
   } catch (const std::out_of_range& e) {
     throw UsageError(e.what());
   }
+}
+
+}  // namespace flexid::cli
+
+namespace flexid::cli {
+
+nlohmann::json fit_json(const ident::Fit& f) {
+  return {{"percent", to_json(f.percent)}, {"label", f.label()}};
+}
+
+nlohmann::json residual_test_json(const ident::ResidualTest& r) {
+  return {{"samples", r.samples},
+          {"max_lag", r.max_lag},
+          {"confidence", r.confidence},
+          {"bound", to_json(r.bound)},
+          {"autocorrelation_violations", r.autocorrelation_violations},
+          {"cross_correlation_violations", r.cross_correlation_violations},
+          {"ljung_box_statistic", to_json(r.ljung_box_statistic)},
+          {"ljung_box_threshold", to_json(r.ljung_box_threshold)},
+          {"cross_statistic", to_json(r.cross_statistic)},
+          {"cross_threshold", to_json(r.cross_threshold)},
+          {"white", r.white},
+          {"independent", r.independent}};
+}
+
+nlohmann::json fit_report_json(const ident::FitReport& r) {
+  nlohmann::json j = {{"method", r.method},
+                      {"structure", r.structure},
+                      {"termination", ident::to_string(r.termination)},
+                      {"converged", r.converged()},
+                      {"message", r.message},
+                      {"iterations", r.iterations},
+                      {"initial_cost", to_json(r.initial_cost)},
+                      {"final_cost", to_json(r.final_cost)},
+                      {"samples", r.samples},
+                      {"parameters", r.parameters},
+                      {"simulation_fit", fit_json(r.simulation_fit)},
+                      {"loss", to_json(r.loss)},
+                      {"aic", to_json(r.aic)},
+                      {"bic", to_json(r.bic)},
+                      {"fpe", to_json(r.fpe)},
+                      {"warnings", r.warnings}};
+  if (r.prediction_fit) j["prediction_fit"] = fit_json(*r.prediction_fit);
+  if (r.residuals) j["residuals"] = residual_test_json(*r.residuals);
+  if (r.validation_simulation_fit) {
+    j["validation_simulation_fit"] = fit_json(*r.validation_simulation_fit);
+  }
+  if (r.validation_prediction_fit) {
+    j["validation_prediction_fit"] = fit_json(*r.validation_prediction_fit);
+  }
+  if (r.validation_residuals)
+    j["validation_residuals"] = residual_test_json(*r.validation_residuals);
+  return j;
+}
+
+nlohmann::json validation_json(const ident::Validation& v) {
+  nlohmann::json j = {{"simulation_fit", fit_json(v.simulation)},
+                      {"prediction_fit", fit_json(v.prediction)},
+                      {"residuals", residual_test_json(v.residuals)},
+                      {"warnings", v.warnings}};
+  if (v.x0.size() > 0) j["x0"] = to_json(v.x0);
+  return j;
 }
 
 }  // namespace flexid::cli

@@ -26,3 +26,14 @@ ident::InitialCondition parse_initial_condition(const std::string& text);
 void run_with_usage_errors(const std::function<void()>& body);
 
 }  // namespace flexid::cli
+
+// The JSON forms of the fit reports (docs/cli.md, "--format json"): the same names as the model
+// file's fit keys where both exist.
+#include <nlohmann/json.hpp>
+
+namespace flexid::cli {
+nlohmann::json fit_json(const ident::Fit& f);
+nlohmann::json residual_test_json(const ident::ResidualTest& r);
+nlohmann::json fit_report_json(const ident::FitReport& r);
+nlohmann::json validation_json(const ident::Validation& v);
+}  // namespace flexid::cli

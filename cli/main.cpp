@@ -1,9 +1,11 @@
 #include <malloc.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <exception>
 #include <iostream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -11,6 +13,7 @@
 #include "flexid/datasets/output_file.hpp"
 #include "flexid/version.hpp"
 #include "flexid_git_revision.hpp"
+#include "output.hpp"
 
 namespace flexid::cli {
 std::vector<Command>& commands() {
@@ -49,6 +52,83 @@ std::size_t edit_distance(const std::string& a, const std::string& b) {
     }
   }
   return row[b.size()];
+}
+
+std::string full_name(const CLI::App* cmd) {
+  std::string name = cmd->get_name();
+  for (const CLI::App* p = cmd->get_parent(); p && p->get_parent(); p = p->get_parent()) {
+    name = p->get_name() + " " + name;
+  }
+  return name;
+}
+
+// Every leaf command gets --quiet, --verbose and --format (text | json) here, so no command can
+// lack them and their meaning is the same everywhere (docs/cli.md). A command with its own
+// --format (model: text | yaml) accepts json there as well.
+void add_output_options(CLI::App* cmd) {
+  const auto subs = cmd->get_subcommands({});
+  if (!subs.empty()) {
+    for (CLI::App* s : subs) add_output_options(s);
+    return;
+  }
+  auto* q = cmd->add_flag_callback(
+      "-q,--quiet", [] { output_settings().verbosity = Verbosity::kQuiet; },
+      "No progress, notes or text summary (warnings and errors still on stderr)");
+  cmd->add_flag_callback(
+         "-v,--verbose", [] { output_settings().verbosity = Verbosity::kVerbose; },
+         "Also the options in effect, timings and per-iteration detail on stderr")
+      ->excludes(q);
+  if (!cmd->get_option_no_throw("--format")) {
+    cmd->add_option_function<std::string>(
+           "--format",
+           [](const std::string& f) {
+             output_settings().format = f == "json" ? OutputFormat::kJson : OutputFormat::kText;
+           },
+           "Summary on stdout: text (for people) or json (one document, docs/cli.md)")
+        ->check(CLI::IsMember({"text", "json"}))
+        ->default_str("text");
+  }
+  // --verbose starts with the options in effect, defaults included: what was actually run.
+  cmd->parse_complete_callback([cmd] {
+    if (!verbose()) return;
+    std::cerr << "flexid " << full_name(cmd) << ": options in effect:\n";
+    std::istringstream lines(cmd->config_to_str(true, false));
+    for (std::string line; std::getline(lines, line);) {
+      if (line.rfind("quiet", 0) != 0 && line.rfind("verbose", 0) != 0) {
+        std::cerr << "  " << line << "\n";
+      }
+    }
+  });
+}
+
+// "design inversion": the command named by the leading words of the command line (so also when
+// parsing failed).
+std::string command_path(CLI::App& app, int argc, char** argv) {
+  std::string path;
+  CLI::App* cmd = &app;
+  for (int i = 1; i < argc; ++i) {
+    CLI::App* sub = nullptr;
+    for (CLI::App* s : cmd->get_subcommands({})) {
+      if (s->get_name() == argv[i]) sub = s;
+    }
+    if (!sub) break;
+    cmd = sub;
+    path += (path.empty() ? "" : " ") + cmd->get_name();
+  }
+  return path;
+}
+
+// --format json seen on the command line before parsing, so that even a usage error is answered
+// with a JSON document.
+bool json_requested(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string t = argv[i];
+    if (t == "--format=json" ||
+        (t == "--format" && i + 1 < argc && std::string(argv[i + 1]) == "json")) {
+      return true;
+    }
+  }
+  return false;
 }
 
 }  // namespace
@@ -115,7 +195,28 @@ int main(int argc, char** argv) {
                        std::string("flexid ") + FLEXID_VERSION + " (" FLEXID_GIT_REVISION ")");
   app.require_subcommand(1);
   for (auto& c : flexid::cli::commands()) c.setup(app);
+  flexid::cli::add_output_options(&app);
   using flexid::cli::kExitBadInput;
+  namespace cli = flexid::cli;
+  const auto started = std::chrono::steady_clock::now();
+  // The one place a command's outcome is reported: the message on stderr, and with --format json
+  // the envelope on stdout (even for a usage error, so a script always gets a document).
+  const auto finish = [&](int code, const std::string& message) {
+    if (!message.empty()) {
+      std::cerr << (message.rfind("flexid ", 0) == 0 ? "" : "flexid: ")
+                << cli::terminal_safe(message) << "\n";
+    }
+    if (cli::json_output() || cli::json_requested(argc, argv)) {
+      std::cout << cli::json_envelope(cli::command_path(app, argc, argv), code, message).dump(2)
+                << "\n";
+    }
+    if (cli::verbose()) {
+      std::cerr << "flexid: exit " << code << " after "
+                << std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count()
+                << " s\n";
+    }
+    return code;
+  };
   // An unknown command is named as such (CLI11 would say "A subcommand is required").
   if (argc > 1 && argv[1][0] != '-') {
     const std::string given = argv[1];
@@ -126,14 +227,12 @@ int main(int argc, char** argv) {
       list += (list.empty() ? "" : ", ") + sub->get_name();
     }
     if (!known) {
-      std::cerr << "flexid: unknown command '" << flexid::cli::terminal_safe(given)
-                << "' (commands: " << list << "; flexid --help)\n";
-      return kExitBadInput;
+      return finish(kExitBadInput,
+                    "unknown command '" + given + "' (commands: " + list + "; flexid --help)");
     }
   }
-  if (const std::string unknown = flexid::cli::unknown_option(app, argc, argv); !unknown.empty()) {
-    std::cerr << unknown << "\n";
-    return kExitBadInput;
+  if (const std::string unknown = cli::unknown_option(app, argc, argv); !unknown.empty()) {
+    return finish(kExitBadInput, unknown);
   }
   try {
     app.parse(argc, argv);
@@ -141,15 +240,11 @@ int main(int argc, char** argv) {
     // --help and --version end here with 0; every other parse error is bad usage: exit 2, not
     // CLI11's 105-109 (docs/cli.md).
     if (e.get_exit_code() == 0) return app.exit(e);
-    std::cerr << "flexid: " << flexid::cli::terminal_safe(e.what())
-              << " (--help lists the options)\n";
-    return kExitBadInput;
-  } catch (const flexid::cli::CommandExit& e) {
-    if (*e.what()) std::cerr << "flexid: " << flexid::cli::terminal_safe(e.what()) << "\n";
-    return e.code;
+    return finish(kExitBadInput, std::string(e.what()) + " (--help lists the options)");
+  } catch (const cli::CommandExit& e) {
+    return finish(e.code, e.what());
   } catch (const std::exception& e) {
-    std::cerr << "flexid: " << flexid::cli::terminal_safe(e.what()) << "\n";
-    return kExitBadInput;
+    return finish(kExitBadInput, e.what());
   }
-  return flexid::cli::kExitOk;
+  return finish(cli::kExitOk, "");
 }

@@ -6,7 +6,7 @@ plant:
 design:
   preset: ist
 task:
-  tip_final_m: 0.39269908
+  yf_m: 0.39269908
   tf_s: 5.0
   duration_s: 8.0
   path:

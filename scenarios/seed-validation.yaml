@@ -9,7 +9,7 @@ design:
   preset: ist
 task:
   # seed sec. 3.3: yf = -0.35 m ...
-  tip_final_m: -0.35
+  yf_m: -0.35
   # ... in tf = 2.7 s
   tf_s: 2.7
   duration_s: 5.0

@@ -97,6 +97,7 @@ double step_in_standard_deviations(const MatrixXd& gram, const VectorXd& step, d
 struct LmTolerances {
   int max_iterations;
   double function_tolerance, parameter_tolerance, step_tolerance_sd;
+  const std::function<bool()>* stop_requested = nullptr;
 };
 
 /// Levenberg-Marquardt on 1/2 sum e^2 over `samples` equations with Gauss-Newton Gram matrix
@@ -117,6 +118,11 @@ void levenberg_marquardt(VectorXd& theta, double& cost, const MatrixXd& gram, co
   int it = 0;
   VectorXd step;
   for (; it < o.max_iterations; ++it) {
+    if (o.stop_requested && *o.stop_requested && (*o.stop_requested)()) {
+      term = Termination::kInterrupted;
+      message = "interrupted at iteration " + std::to_string(it) + ": the best estimate so far";
+      break;
+    }
     bool accepted = false;
     while (!accepted) {
       if (!solve_scaled(gram, -grad, mu, step)) {
@@ -298,8 +304,9 @@ Information iterate_armax(const VectorXd& u, const VectorXd& y, const Polynomial
   report.initial_cost = cost;
   levenberg_marquardt(
       alpha, cost, info.gram, grad,
-      {o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.step_tolerance_sd}, n - t0,
-      report, project, [&](const VectorXd& a) { return evaluate(to_lag(a), e_t); },
+      {o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.step_tolerance_sd,
+       &o.stop_requested},
+      n - t0, report, project, [&](const VectorXd& a) { return evaluate(to_lag(a), e_t); },
       [&] { std::swap(e, e_t); }, linearize);
   theta = to_lag(alpha);
   report.final_cost = cost;
@@ -490,8 +497,10 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
   VectorXd yhat_t, e_t;
   levenberg_marquardt(
       alpha, cost, info.gram, grad,
-      {o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.step_tolerance_sd}, n - t0,
-      fit.report, project, [&](const VectorXd& a) { return evaluate(to_lag(a), yhat_t, e_t); },
+      {o.max_iterations, o.function_tolerance, o.parameter_tolerance, o.step_tolerance_sd,
+       &o.stop_requested},
+      n - t0, fit.report, project,
+      [&](const VectorXd& a) { return evaluate(to_lag(a), yhat_t, e_t); },
       [&] {
         std::swap(yhat, yhat_t);
         std::swap(e, e_t);

@@ -249,8 +249,15 @@ class ProgressCallback : public ceres::IterationCallback {
       p.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
       o_.progress(p);
     }
+    // SOLVER_TERMINATE_SUCCESSFULLY, not SOLVER_ABORT: Ceres copies back the parameters only
+    // for a usable solution, and the last accepted step is one (the best cost so far).
+    if (o_.stop_requested && o_.stop_requested()) {
+      stopped = true;
+      return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+    }
     return ceres::SOLVER_CONTINUE;
   }
+  bool stopped = false;
 
  private:
   const RefineOptions& o_;
@@ -325,6 +332,7 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
   Eigen::VectorXd x = Eigen::VectorXd::Ones(n);  // x = 1 + z: relative parameter tolerance
   double initial_cost = -1.0;
   int iterations = 0;
+  bool interrupted = false;
   ceres::Solver::Summary summary;
   const int passes = o.reweight_channels ? 2 : 1;
   for (int pass = 1; pass <= passes; ++pass) {
@@ -352,7 +360,8 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
     ceres::Solve(so, &problem, &summary);
     if (initial_cost < 0.0) initial_cost = summary.initial_cost;
     iterations += static_cast<int>(summary.iterations.size()) - 1;
-    if (pass == passes) break;
+    interrupted = cb.stopped;
+    if (pass == passes || interrupted) break;
     // Re-estimate each channel's noise level from its residual at this optimum.
     Eigen::VectorXd r;
     try {
@@ -505,8 +514,11 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
   out.ceres_brief = summary.BriefReport();
   out.ceres_full = summary.FullReport();
   out.report.termination =
-      detail::termination_from_ceres(summary.termination_type, summary.message);
-  out.report.message = summary.message;
+      interrupted ? Termination::kInterrupted
+                  : detail::termination_from_ceres(summary.termination_type, summary.message);
+  out.report.message = interrupted ? "interrupted at iteration " + std::to_string(iterations) +
+                                         ": the best estimate so far"
+                                   : summary.message;
   out.report.iterations = iterations;
   out.report.initial_cost = initial_cost;
   out.report.final_cost = summary.final_cost;
@@ -515,7 +527,7 @@ RefineResult refine(const model::PhysicalParams& start, const std::vector<Refine
   if (!out.fits.empty()) out.report.simulation_fit = Fit{out.fits.front().fit_percent, 0};
   out.report.loss = have_j ? r.squaredNorm() / m : 0.0;
   if (!out.report.converged()) {
-    out.warnings.push_back("did not converge: " + summary.message);
+    out.warnings.push_back("did not converge: " + out.report.message);
   }
   out.report.warnings = out.warnings;
   out.simulations = static_cast<int>(P.simulations.load());

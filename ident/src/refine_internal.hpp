@@ -20,8 +20,8 @@ inline constexpr double kInf = std::numeric_limits<double>::infinity();
 // --- Free parameters (refine_parameters.cpp) ---------------------------------------------------
 
 enum class Kind {
-  kYoungs,
-  kDensity,
+  kFlexuralRigidity,
+  kMassPerLength,
   kHubInertia,
   kZeta,
   kViscous,

@@ -71,12 +71,19 @@ Spec make_spec(const std::string& raw, const model::PhysicalParams& p, const Ref
     s.typical = start > 0.0 ? start : typical;
     s.lower = 0.0;
   };
-  if (name == "EI" || name == "youngs_modulus_pa") {
-    s.name = "EI";
-    positive(Kind::kYoungs, "Pa (E)", p.youngs_modulus_pa);
-  } else if (name == "rhoA" || name == "beam_density_kg_m3") {
-    s.name = "rhoA";
-    positive(Kind::kDensity, "kg/m^3 (rho)", p.beam_density_kg_m3);
+  if (name == "youngs_modulus_pa" || name == "beam_density_kg_m3") {
+    // Not aliases: EI and rhoA are in N m^2 and kg/m, as every summary prints them, so a bound
+    // given under the PhysicalParams name (in Pa or kg/m^3) would be read in the wrong unit.
+    throw std::invalid_argument(
+        "refine: '" + name + "' is refined as " +
+        (name[0] == 'y' ? std::string("EI (flexural rigidity E I, N m^2)")
+                        : std::string("rhoA (mass per length rho A, kg/m)")) +
+        " with the beam's geometry fixed; name it so, with bounds in that unit");
+  }
+  if (name == "EI") {
+    positive(Kind::kFlexuralRigidity, "N m^2", p.flexural_rigidity_n_m2());
+  } else if (name == "rhoA") {
+    positive(Kind::kMassPerLength, "kg/m", p.mass_per_length_kg_m());
   } else if (name == "hub_inertia" || name == "hub_inertia_kg_m2") {
     s.name = "hub_inertia";
     positive(Kind::kHubInertia, "kg m^2", p.hub_inertia_kg_m2);
@@ -161,11 +168,11 @@ void apply(const std::vector<Spec>& specs, const Eigen::Ref<const Eigen::VectorX
     const Spec& s = specs[i];
     const double v = s.value(z(static_cast<Eigen::Index>(i)));
     switch (s.kind) {
-      case Kind::kYoungs:
-        p.youngs_modulus_pa = v;
+      case Kind::kFlexuralRigidity:  // EI = E I with I fixed by the beam's geometry
+        p.youngs_modulus_pa = v / p.second_moment_of_area_m4();
         break;
-      case Kind::kDensity:
-        p.beam_density_kg_m3 = v;
+      case Kind::kMassPerLength:  // rho A with A fixed
+        p.beam_density_kg_m3 = v / p.cross_section_area_m2();
         break;
       case Kind::kHubInertia:
         p.hub_inertia_kg_m2 = std::max(v, 0.0);

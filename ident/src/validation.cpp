@@ -170,6 +170,8 @@ std::string to_string(Termination t) {
       return "direct";
     case Termination::kFailed:
       return "failed";
+    case Termination::kInterrupted:
+      return "interrupted";
   }
   return "?";
 }

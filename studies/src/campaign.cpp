@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <mutex>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -100,8 +101,12 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
   std::vector<ScenarioResult> results(jobs.size());
   std::atomic<std::size_t> next{0};
   std::vector<std::string> errors(jobs.size());
+  std::vector<char> finished(jobs.size(), 0);
+  std::mutex report_mutex;
+  std::size_t finished_count = 0;
+  const auto stopping = [&] { return o.stop_request && o.stop_request->load(); };
   auto worker = [&] {
-    for (std::size_t i; (i = next.fetch_add(1)) < jobs.size();) {
+    for (std::size_t i; !stopping() && (i = next.fetch_add(1)) < jobs.size();) {
       const Job& j = jobs[i];
       const Scenario& sc = f.scenarios[j.s];
       const Perturbation& p = sc.perturbation;
@@ -174,6 +179,11 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
         res.pass = failed.empty();
         for (const auto& s : failed) res.failed += (res.failed.empty() ? "" : ";") + s;
         if (o.keep_logs) res.log = log;
+        if (res.status == "interrupted") continue;  // a backend run cut short by the stop
+        const std::lock_guard<std::mutex> lock(report_mutex);
+        finished[i] = 1;
+        ++finished_count;
+        if (o.on_result) o.on_result(res, finished_count, jobs.size());
       } catch (const std::exception& e) {
         errors[i] = res.controller + " x " + res.scenario + ": " + e.what();
       }
@@ -192,6 +202,13 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
   }
   for (const auto& e : errors) {
     if (!e.empty()) throw std::invalid_argument(e);
+  }
+  if (finished_count < results.size()) {
+    std::vector<ScenarioResult> done;
+    for (std::size_t i = 0; i < results.size(); ++i) {
+      if (finished[i]) done.push_back(std::move(results[i]));
+    }
+    return done;
   }
   return results;
 }

@@ -151,11 +151,11 @@ std::shared_ptr<const control::Controller> design(const ScenarioFile& f,
   o.pf_imc.k1 = c.k1;
   o.pf_imc.k2 = c.k2;
   o.pf_normal.task.tf_s = f.task.tf_s;
-  o.pf_normal.task.yf = f.task.tip_final_m;
+  o.pf_normal.task.yf = f.task.yf_m;
   o.pf_normal.chain_pole_rad_s = c.chain_pole_rad_s;
   auto& inv = o.inversion;
   inv.task.tf_s = f.task.tf_s;
-  inv.task.yf = f.task.tip_final_m;
+  inv.task.yf = f.task.yf_m;
   inv.kp = c.kp;
   inv.kv = c.kv;
   inv.joint_pole_rad_s = c.joint_pole_rad_s;
@@ -244,8 +244,10 @@ Eigen::MatrixXd run_on_backend(const ScenarioFile& f,
   lo.metadata.params = rig;
   lo.metadata.extra["scenario_file"] = f.name;
   lo.metadata.extra["scenario_seed"] = std::to_string(seed);
+  lo.stop_request = o.stop_request;
   const RunReport r = run_loop(*backend, c, lo);
   if (!r.clean) status = "fault: " + r.stop_reason;
+  if (r.clean && o.stop_request && o.stop_request->load()) status = "interrupted";
   if (r.rows_logged == 0) return Eigen::MatrixXd::Zero(0, 7);  // e.g. a fault latched in the device
   datasets::LogReadOptions ro;
   ro.allow_missing_samples = true;  // udp: superseded or lost sensor packets

@@ -285,9 +285,15 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
     }
   }
   const YamlReader task = doc.child("task");
-  require_known_keys(task, {"tip_final_m", "tf_s", "duration_s", "path"});
-  require_keys(task, {"tip_final_m", "tf_s", "duration_s"});
-  f.task.tip_final_m = finite(task, "tip_final_m");
+  if (task.has("tip_final_m")) {
+    // One spelling with design's task files and --yf (issue 21); an old file is told the new key.
+    throw std::invalid_argument(task.where("tip_final_m") +
+                                ": renamed yf_m (the final tip position [m], as in design task "
+                                "files and `flexid design --yf`)");
+  }
+  require_known_keys(task, {"yf_m", "tf_s", "duration_s", "path"});
+  require_keys(task, {"yf_m", "tf_s", "duration_s"});
+  f.task.yf_m = finite(task, "yf_m");
   f.task.tf_s = positive(task, "tf_s");
   f.task.duration_s = positive(task, "duration_s");
   // Documented bounds (docs/scenarios.md): an hour per run, and a tip position the plant's
@@ -301,11 +307,10 @@ ScenarioFile parse_scenario_file(const YamlReader& doc) {
   }
   {
     const double reach = model::preset(f.plant_preset).tip_reach_m();
-    if (std::abs(f.task.tip_final_m) > reach) {
-      throw std::invalid_argument(
-          task.where("tip_final_m") + ": " + std::to_string(f.task.tip_final_m) +
-          " m is beyond the arm's reach: |tip_final_m| <= " + std::to_string(reach) +
-          " m (half a turn of the plant's arm)");
+    if (std::abs(f.task.yf_m) > reach) {
+      throw std::invalid_argument(task.where("yf_m") + ": " + std::to_string(f.task.yf_m) +
+                                  " m is beyond the arm's reach: |yf_m| <= " +
+                                  std::to_string(reach) + " m (half a turn of the plant's arm)");
     }
   }
   if (task.has("path")) {

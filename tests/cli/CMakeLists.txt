@@ -1,6 +1,7 @@
 # End-to-end tests that run the flexid executable.
 file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
-flexid_add_test(test_cli SOURCES ${sources} DEPS flexid::datasets flexid::model flexid::ident flexid::control TIMEOUT 300)
+flexid_add_test(test_cli SOURCES ${sources} DEPS flexid::datasets flexid::model flexid::ident flexid::control
+  nlohmann_json::nlohmann_json TIMEOUT 300)
 add_dependencies(test_cli flexid)
 # 10 s per controller against the emulator process (ctest -L soak; not in CI).
 flexid_add_test(test_cli_soak SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/rig_soak.cpp

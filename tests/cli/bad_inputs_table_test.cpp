@@ -88,10 +88,10 @@ TEST(BadInputTable, EveryCaseIsRefusedWithItsMessageAndTheDocShowsThem) {
   ::chmod((d + "/open.key").c_str(), 0644);
   ASSERT_EQ(run_flexid("rig keygen --out " + d + "/rig.key").exit_code, 0);
   dir.write("reps.yaml",
-            "name: x\ntask:\n  tip_final_m: -0.1\n  tf_s: 0.5\n  duration_s: 0.7\ncontrollers:\n"
+            "name: x\ntask:\n  yf_m: -0.1\n  tf_s: 0.5\n  duration_s: 0.7\ncontrollers:\n"
             "  torque:\n    type: inversion\nscenarios:\n  noisy:\n    repetitions: 1000000000\n");
   dir.write("long.yaml",
-            "name: x\ntask:\n  tip_final_m: -0.1\n  tf_s: 0.5\n  duration_s: 1.0e9\ncontrollers:\n"
+            "name: x\ntask:\n  yf_m: -0.1\n  tf_s: 0.5\n  duration_s: 1.0e9\ncontrollers:\n"
             "  torque:\n    type: inversion\nscenarios:\n  nominal: {}\n");
   const std::string log = src + "/datasets/ist-prbs.csv";
   const std::string run =

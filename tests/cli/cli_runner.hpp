@@ -34,6 +34,20 @@ inline CommandResult run_flexid(const std::string& args) {
   return r;
 }
 
+/// Runs a shell command line (not flexid) and captures stdout and stderr (or stdout alone) and
+/// the exit code.
+inline CommandResult run_shell(const std::string& command, bool with_stderr = true) {
+  CommandResult r;
+  FILE* pipe = popen((command + (with_stderr ? " 2>&1" : " 2>/dev/null")).c_str(), "r");
+  if (!pipe) return r;
+  std::array<char, 4096> buf{};
+  std::size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) r.output.append(buf.data(), n);
+  const int status = pclose(pipe);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
 /// Starts `flexid args...` in the background with stdout and stderr to output_file; returns
 /// the pid (the caller signals and reaps it). For the emulator and for runs a test interrupts.
 inline pid_t spawn_flexid(const std::vector<std::string>& args, const std::string& output_file) {

@@ -37,7 +37,7 @@ std::map<std::string, double> scenario_rms(const test::TempDir& dir, const std::
   const std::string file = dir.file(tag + ".yaml"), out = dir.file(tag);
   std::ofstream(file) << "name: " << tag << "\nplant: {preset: ist-rig, elements: 8}\n"
                       << "design: {model: physical.yaml" << design << "}\n"
-                      << "task:\n  tip_final_m: -0.35\n  tf_s: 2.7\n  duration_s: 4\n"
+                      << "task:\n  yf_m: -0.35\n  tf_s: 2.7\n  duration_s: 4\n"
                       << "  path: {kind: smooth_step, yf: -0.35, wd: 7, speed: 1}\n"
                       << "controllers:\n  inversion: {type: inversion}\n  pf-imc: {type: pf-imc}\n"
                       << "  pf-normal: {type: pf-normal}\n"

@@ -266,7 +266,7 @@ TEST(ModelChain, EveryModelFileACommandWritesFeedsEveryCommandThatReadsModels) {
     const bool joint = c.file == m.armax_joint;
     const std::string scenario = dir.file("s" + std::to_string(k) + ".yaml");
     std::ofstream(scenario) << "name: chain\nplant: {preset: ist-rig}\ndesign: {model: \"" << c.file
-                            << "\"}\ntask: {tip_final_m: -0.35, tf_s: 2.7, duration_s: 3}\n"
+                            << "\"}\ntask: {yf_m: -0.35, tf_s: 2.7, duration_s: 3}\n"
                             << "controllers:\n  c: {type: "
                             << (joint ? "inversion-joint" : "inversion")
                             << "}\nscenarios:\n  nominal: {}\n";

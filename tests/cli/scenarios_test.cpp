@@ -22,7 +22,7 @@ using flexid::test::TempDir;
 const char* kFile = R"(
 name: cli-small
 task:
-  tip_final_m: -0.1
+  yf_m: -0.1
   tf_s: 0.5
   duration_s: 0.7
 controllers:
@@ -69,7 +69,7 @@ TEST(ScenariosCli, JobsTwoWritesTheSameSummaryAsJobsOne) {
 const char* kUdpFile = R"(
 name: cli-udp
 task:
-  tip_final_m: -0.1
+  yf_m: -0.1
   tf_s: 0.5
   duration_s: 0.7
 controllers:
@@ -142,11 +142,11 @@ TEST(ScenariosCli, NegativeDurationAndMissingKeyFailNamingTheKey) {
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.output.find("task.duration_s"), std::string::npos) << r.output;
   std::string missing = kFile;
-  missing.erase(missing.find("  tip_final_m: -0.1\n"), 20);
+  missing.erase(missing.find("  yf_m: -0.1\n"), 13);
   std::ofstream(dir.file("missing.yaml")) << missing;
   r = run_flexid("scenarios run " + dir.file("missing.yaml") + " --out " + dir.file("out"));
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.output.find("task.tip_final_m"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("task.yf_m"), std::string::npos) << r.output;
   EXPECT_FALSE(std::filesystem::exists(dir.file("out")));
 }
 

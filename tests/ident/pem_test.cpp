@@ -138,6 +138,28 @@ TEST(FitArmax, RecoversSixthOrderSystemOfSeedChapter5Structure) {
   }
 }
 
+// A stop request (flexid identify on SIGINT) ends the iterations at the estimate reached so far:
+// reported as interrupted and not converged, after exactly the iterations allowed, with a cost
+// no higher than the start's (LM only accepts decreases) and above the converged optimum.
+TEST(FitArmax, AStopRequestEndsAtTheBestEstimateSoFarReportedAsInterrupted) {
+  const PolynomialModel truth = armax_6641();
+  const Eigen::VectorXd u = random_binary(8000, 1.0, 21);
+  const Eigen::VectorXd y = sim::simulate_armax(truth, u, gaussian(8000, 0.05, 121));
+  ArmaxOptions o{.na = 6, .nb = 6, .nc = 4, .nk = 1};
+  const ArmaxFit full = fit_armax(u, y, 1e-3, o);
+  ASSERT_EQ(full.report.termination, Termination::kConverged);
+  ASSERT_GT(full.report.iterations, 2);
+  int polls = 0;
+  o.stop_requested = [&polls] { return ++polls > 2; };
+  const ArmaxFit cut = fit_armax(u, y, 1e-3, o);
+  EXPECT_EQ(cut.report.termination, Termination::kInterrupted);
+  EXPECT_FALSE(cut.report.converged());
+  EXPECT_EQ(cut.report.iterations, 2);
+  EXPECT_LE(cut.report.final_cost, cut.report.initial_cost);
+  EXPECT_GE(cut.report.final_cost, full.report.final_cost * (1 - 1e-12));
+  EXPECT_NE(cut.report.message.find("interrupted"), std::string::npos) << cut.report.message;
+}
+
 TEST(FitOe, RecoversOutputErrorSystemWithWhiteMeasurementNoise) {
   PolynomialModel truth;
   truth.b = Eigen::Vector3d(0.0, 0.2, 0.1);

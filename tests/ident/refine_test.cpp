@@ -72,8 +72,8 @@ model::PhysicalParams perturbed(const model::PhysicalParams& p) {
 }
 
 double value_of(const model::PhysicalParams& p, const RefineCalibration& c, const std::string& n) {
-  if (n == "EI") return p.youngs_modulus_pa;
-  if (n == "rhoA") return p.beam_density_kg_m3;
+  if (n == "EI") return p.flexural_rigidity_n_m2();
+  if (n == "rhoA") return p.mass_per_length_kg_m();
   if (n == "hub_inertia") return p.hub_inertia_kg_m2;
   if (n == "zeta1") return p.modal_damping_ratios.at(0);
   if (n == "zeta2") return p.modal_damping_ratios.at(1);
@@ -256,6 +256,42 @@ TEST(RefineStart, MatchingTwoModesAndTheInertiaRecoversEIRhoAAndHubInertia) {
   EXPECT_NEAR(g.params.beam_density_kg_m3 / truth.beam_density_kg_m3, 1.0, 1e-6);
   EXPECT_NEAR(g.params.hub_inertia_kg_m2 / truth.hub_inertia_kg_m2, 1.0, 1e-6);
   EXPECT_EQ(g.params.modal_damping_ratios, (std::vector<double>{0.012, 0.021}));
+}
+
+TEST(RefineInput, EiAndRhoAAreFlexuralRigidityAndMassPerLengthInTheirOwnUnits) {
+  // The pipeline prints EI 0.3483 N m^2 and rho A 0.157 kg/m for ist-rig; a bound in those
+  // units is what a user types (it used to be compared with E = 2.09e11 Pa and refused).
+  const auto truth = model::preset("ist-rig");
+  const double ei = truth.flexural_rigidity_n_m2(), rho_a = truth.mass_per_length_kg_m();
+  ASSERT_NEAR(
+      ei, truth.youngs_modulus_pa * truth.beam_height_m * std::pow(truth.beam_width_m, 3) / 12.0,
+      1e-12 * ei);
+  const Dataset d = measured(torque_log(excitation(400, 2)), truth, {}, 0.0, 0.0, 2);
+  model::PhysicalParams start = truth;
+  start.youngs_modulus_pa *= 1.1;
+  RefineOptions o;
+  o.free = {"EI", "rhoA"};
+  o.bounds = {{"EI", 0.8 * ei, 1.25 * ei}, {"rhoA", 0.8 * rho_a, 1.25 * rho_a}};
+  const RefineResult r = refine(start, {make_refine_log(d)}, o);
+  ASSERT_EQ(r.parameters.size(), 2u);
+  EXPECT_EQ(r.parameters[0].unit, "N m^2");
+  EXPECT_NEAR(r.parameters[0].start, 1.1 * ei, 1e-9 * ei);
+  EXPECT_NEAR(r.parameters[0].value / ei, 1.0, 1e-5);
+  EXPECT_EQ(r.parameters[1].unit, "kg/m");
+  EXPECT_NEAR(r.parameters[1].value / rho_a, 1.0, 1e-5);
+  // The refined value is what the parameters give back (E = EI / I, rho = rhoA / A).
+  EXPECT_NEAR(r.params.flexural_rigidity_n_m2(), r.parameters[0].value, 1e-12 * ei);
+  EXPECT_NEAR(r.params.mass_per_length_kg_m(), r.parameters[1].value, 1e-12 * rho_a);
+  // The PhysicalParams names are in Pa and kg/m^3: refused with a pointer to the right name.
+  RefineOptions alias;
+  alias.free = {"youngs_modulus_pa"};
+  try {
+    refine(truth, {make_refine_log(d)}, alias);
+    ADD_FAILURE() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("refined as EI"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("N m^2"), std::string::npos) << e.what();
+  }
 }
 
 TEST(RefineInput, RejectsUnknownNamesEmptyLogsMissingColumnsAndStartsOutsideBounds) {

@@ -18,7 +18,7 @@ using namespace flexid::rig;
 const char* kSmallFile = R"(
 name: small
 task:
-  tip_final_m: -0.1
+  yf_m: -0.1
   tf_s: 0.6
   duration_s: 0.8
 controllers:

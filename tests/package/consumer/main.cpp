@@ -86,7 +86,7 @@ int main() {
   // (seed sec. 3.3), read from the installed data folder.
   const flexid::studies::ScenarioFile sf = flexid::studies::load_scenario_file(
       std::string(CONSUMER_DATA_DIR) + "/scenarios/seed-validation.yaml");
-  check(sf.task.tf_s == 2.7 && sf.task.tip_final_m == -0.35,
+  check(sf.task.tf_s == 2.7 && sf.task.yf_m == -0.35,
         "studies: shipped seed-validation.yaml read from the installed data folder");
   return failures == 0 ? 0 : 1;
 }

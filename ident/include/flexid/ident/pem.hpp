@@ -13,6 +13,7 @@
 // Parameter covariance sigma^2 (J^T J)^-1 and standard deviations; an order scan with
 // AIC/BIC/FPE. Seed ch. 5 uses ARMAX(6,6,4,1) at 1 ms from joint angle to tip.
 #include <Eigen/Dense>
+#include <functional>
 #include <optional>
 #include <string_view>
 #include <vector>
@@ -56,6 +57,9 @@ struct ArmaxOptions {
   std::optional<PolynomialModel> initial_model;
   bool residual_tests = true;
   ResidualTestOptions residual_options{};
+  /// Polled once per iteration; true stops at the current (best so far) estimate, reported as
+  /// Termination::kInterrupted (flexid identify on SIGINT).
+  std::function<bool()> stop_requested{};
 };
 
 struct OeOptions {
@@ -66,6 +70,7 @@ struct OeOptions {
   double step_tolerance_sd = 1e-3;  ///< As in ArmaxOptions.
   bool residual_tests = true;
   ResidualTestOptions residual_options{};
+  std::function<bool()> stop_requested{};  ///< As in ArmaxOptions.
 };
 
 /// A fitted polynomial model with its uncertainty and report.

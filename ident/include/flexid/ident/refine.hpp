@@ -7,8 +7,9 @@
 // analysis and which parameter combinations cannot be identified.
 //
 // Refinable parameters, by name (physical units in the result):
-//   EI                youngs_modulus_pa (EI = E I with the beam's geometry fixed)
-//   rhoA              beam_density_kg_m3 (rho A with the cross-section fixed)
+//   EI                flexural rigidity E I [N m^2], as the summaries print it; it sets
+//                     youngs_modulus_pa = EI / I with the beam's geometry fixed
+//   rhoA              mass per length rho A [kg/m]; sets beam_density_kg_m3 = rhoA / A
 //   hub_inertia       hub_inertia_kg_m2
 //   zeta1, zeta2, ... modal_damping_ratios[i]
 //   viscous_friction  joint_viscous_friction_n_m_s_per_rad
@@ -19,7 +20,9 @@
 //   torque_gain       applied torque = torque_gain * logged torque (torque-constant error)
 //   gaugeN_gain       logged gauge N = gain * curvature + offset (calibration error)
 //   gaugeN_offset     [1/m]
-// The PhysicalParams key names (youngs_modulus_pa, ...) are accepted as aliases.
+// The PhysicalParams key names of the others (hub_inertia_kg_m2, ...) are accepted as aliases;
+// youngs_modulus_pa and beam_density_kg_m3 are refused with a pointer to EI and rhoA (their units
+// differ).
 #include <Eigen/Dense>
 #include <functional>
 #include <limits>
@@ -138,6 +141,10 @@ struct RefineOptions {
   double condition_warning = 1e8;  ///< Of the scaled information matrix J^T J.
 
   std::function<void(const RefineProgress&)> progress;
+  /// Polled after every iteration; true stops the solve at the best estimate so far (the last
+  /// accepted step), reported as Termination::kInterrupted, not converged, with its covariance
+  /// and fits (flexid refine on SIGINT).
+  std::function<bool()> stop_requested{};
 };
 
 struct RefinedParameter {

@@ -83,6 +83,7 @@ enum class Termination {
   kNoProgress,     ///< No step reduced the cost (LM damping saturated).
   kDirect,         ///< Non-iterative estimate (least squares, RLS).
   kFailed,         ///< Numerical failure; the model is the best one found before it.
+  kInterrupted,    ///< Stopped on request (SIGINT); the model is the best one found so far.
 };
 std::string to_string(Termination t);
 

@@ -5,7 +5,9 @@
 // metrics definition (control/closed_loop.hpp) against the file's limits. CSV columns:
 // docs/scenarios.md.
 #include <Eigen/Dense>
+#include <atomic>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -58,9 +60,17 @@ struct ScenarioRunOptions {
   /// udp runs: the link (key or insecure, bind address); host, port and period come from
   /// `backend` and the controller.
   rig::UdpBackendOptions link;
+  /// When set and true (SIGINT): no further run starts, a backend run in progress stops as
+  /// `rig run` does (torque ramped to zero, its log kept) and is left out of the results, an
+  /// in-process run in progress finishes. run_scenarios returns the finished runs, in order.
+  const std::atomic<bool>* stop_request = nullptr;
+  /// Called after each finished run (from the worker threads, one call at a time) with the
+  /// number of runs finished so far and the total: progress for long campaigns.
+  std::function<void(const ScenarioResult&, std::size_t finished, std::size_t total)> on_result;
 };
 
-/// Runs every controller x scenario x repetition. Deterministic for the file's seed: each run's
+/// Runs every controller x scenario x repetition (fewer when stopped: see stop_request).
+/// Deterministic for the file's seed: each run's
 /// seed is derived from (seed, controller, scenario, repetition) only. Throws
 /// std::invalid_argument when a controller cannot be designed for the task.
 std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file,

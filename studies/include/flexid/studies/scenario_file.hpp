@@ -18,10 +18,10 @@
 namespace flexid::studies {
 
 struct ScenarioTask {
-  double tip_final_m = -0.35;  ///< Seed sec. 3.3: yf = -0.35 m ...
-  double tf_s = 2.7;           ///< ... in tf = 2.7 s (also "after tf" for residual vibration).
-  double duration_s = 5.0;     ///< Simulated time per run.
-  bool has_path = false;       ///< Path for path-following controllers (seed sec. 4.1.3).
+  double yf_m = -0.35;      ///< Seed sec. 3.3: yf = -0.35 m ...
+  double tf_s = 2.7;        ///< ... in tf = 2.7 s (also "after tf" for residual vibration).
+  double duration_s = 5.0;  ///< Simulated time per run.
+  bool has_path = false;    ///< Path for path-following controllers (seed sec. 4.1.3).
   control::PathSpec path;
 };
 
