@@ -281,7 +281,7 @@ TEST(Interruption, ScenariosOnAUdpRigRampTheTorqueToZeroAndKeepTheFinishedRows) 
   TempDir dir;
   std::ofstream(dir.file("s.yaml")) << R"(
 name: long-udp
-task: {yf_m: -0.1, tf_s: 10, duration_s: 20}
+task: {yf_m: -0.3, tf_s: 4, duration_s: 20}
 controllers: {torque: {type: inversion}}
 scenarios: {nominal: {}}
 limits: {rms_error_m: 0.05}
@@ -309,7 +309,7 @@ limits: {rms_error_m: 0.05}
                                               {.allow_missing_samples = true});
   const Eigen::VectorXd tau = log.column("torque_Nm");  // applied (the command is torque_cmd)
   ASSERT_GT(tau.size(), 400);
-  // Interrupted mid-motion (t ~ 2 s of a 10 s move): torque was applied, and the host took it
+  // Interrupted mid-motion (t ~ 2 s of a 4 s move): torque was applied, and the host took it
   // to zero before it let go.
   EXPECT_GT(tau.tail(400).cwiseAbs().maxCoeff(), 1e-4);
   EXPECT_EQ(tau(tau.size() - 1), 0.0) << "the last command of the ramp";

@@ -18,7 +18,9 @@ run_step("cmake --install" ${CMAKE_COMMAND} --install "${BUILD_DIR}" --prefix "$
 foreach(f lib/cmake/flexid/flexidConfig.cmake lib/cmake/flexid/flexidConfigVersion.cmake
     include/flexid/version.hpp include/flexid/ident/pem.hpp bin/flexid
     share/flexid/datasets/ist-prbs.csv share/flexid/datasets/ist-prbs.yaml
-    share/flexid/scenarios/seed-validation.yaml)
+    share/flexid/scenarios/seed-validation.yaml
+    share/bash-completion/completions/flexid share/zsh/vendor-completions/_flexid
+    share/man/man1/flexid.1)
   if(NOT EXISTS "${prefix}/${f}")
     message(FATAL_ERROR "the install has no ${f}")
   endif()
@@ -36,6 +38,13 @@ message(STATUS "${step_output}")
 run_step("flexid --version" "${prefix}/bin/flexid" --version)
 if(NOT step_output MATCHES "^flexid [0-9]+\\.[0-9]+\\.[0-9]+ \\(")
   message(FATAL_ERROR "flexid --version printed '${step_output}', expected 'flexid X.Y.Z (REVISION)'")
+endif()
+
+# The installed completion script is the one the installed binary generates (not a stale copy).
+run_step("flexid completion bash" "${prefix}/bin/flexid" completion bash)
+file(READ "${prefix}/share/bash-completion/completions/flexid" installed_completion)
+if(NOT installed_completion STREQUAL step_output)
+  message(FATAL_ERROR "the installed bash completion differs from `flexid completion bash`")
 endif()
 
 # The installed pipeline takes its default data from PREFIX/share/flexid: with one shipped log

@@ -106,6 +106,15 @@ TEST(ScenarioFileParse, MissingKeyNamesIt) {
   EXPECT_NE(e.find("missing"), std::string::npos) << e;
 }
 
+// Seen: the final tip position was yf_m in task files, --yf on the command line and
+// tip_final_m in scenario files. One spelling now; a file with the old key is told the new one.
+TEST(ScenarioFileParse, TheFinalTipPositionIsYfMAsInTaskFilesAndTheOldKeyIsNamed) {
+  EXPECT_EQ(small().task.yf_m, -0.1);
+  const std::string e = error_of(replace(kSmallFile, "yf_m:", "tip_final_m:"));
+  EXPECT_NE(e.find("task.tip_final_m"), std::string::npos) << e;
+  EXPECT_NE(e.find("renamed yf_m"), std::string::npos) << e;
+}
+
 TEST(ScenarioFileParse, MisspelledKeySuggestsTheClosest) {
   const std::string e = error_of(replace(kSmallFile, "repetitions: 2", "repetiitons: 2"));
   EXPECT_NE(e.find("scenarios.noisy.repetiitons"), std::string::npos) << e;
