@@ -1,15 +1,20 @@
 // flexid scenarios run FILE [--jobs N] [--out DIR] [--backend SPEC]: robustness scenarios on
 // the simulated rig, or through the rig loop on any backend (docs/scenarios.md). The whole file
 // is validated before anything runs.
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <thread>
 
 #include "command.hpp"
+#include "flexid/datasets/output_file.hpp"
+#include "flexid/datasets/sha256.hpp"
 #include "flexid/studies/campaign.hpp"
+#include "flexid/studies/campaign_state.hpp"
 #include "interrupt.hpp"
 #include "link_options.hpp"
 #include "option_checks.hpp"
@@ -32,26 +37,83 @@ struct Args {
   bool no_realtime = false;
   LinkArgs link;
   std::string integrator;
+  std::string shard;
+  std::string resume;
 };
+
+std::string run_list(const std::vector<std::size_t>& runs) {
+  std::string s;
+  for (std::size_t i = 0; i < runs.size() && i < 10; ++i) {
+    s += (s.empty() ? "" : ", ") + std::to_string(runs[i]);
+  }
+  if (runs.size() > 10) s += ", ... (" + std::to_string(runs.size()) + " in all)";
+  return s;
+}
 
 void run(const Args& a) {
   const studies::ScenarioFile f = studies::load_scenario_file(a.file);
-  std::size_t runs = 0;
-  for (const auto& s : f.scenarios) runs += static_cast<std::size_t>(s.repetitions);
-  runs *= f.controllers.size();
+  const std::size_t total = studies::scenario_run_count(f);
+  // Which runs this invocation makes: all, a shard, or what a resumed campaign lacks.
+  studies::CampaignState state;
+  state.scenario_file = a.file;
+  state.scenario_sha256 = datasets::file_sha256(a.file);
+  state.runs_total = total;
+  state.shard = a.shard;
+  std::optional<studies::CampaignPart> previous;
+  std::vector<std::size_t> selected;
+  std::string out_dir = a.out;
+  if (!a.resume.empty()) {
+    if (!a.shard.empty()) throw UsageError("--resume continues a campaign; it takes no --shard");
+    try {
+      previous = studies::read_campaign_part(a.resume);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--resume: ") + e.what());
+    }
+    if (previous->state.scenario_sha256 != state.scenario_sha256) {
+      throw UsageError("--resume " + a.resume + ": its runs are of another scenario file (" +
+                       previous->state.scenario_file + ", sha256 " +
+                       previous->state.scenario_sha256 + ") than " + a.file + " (sha256 " +
+                       state.scenario_sha256 + ")");
+    }
+    state.shard = previous->state.shard;
+    std::vector<char> done(total, 0);
+    for (const std::size_t r : previous->state.finished_runs) done[r] = 1;
+    const std::vector<std::size_t> in_scope =
+        state.shard.empty() ? std::vector<std::size_t>{} : studies::shard_runs(state.shard, total);
+    for (std::size_t r = 0; r < total; ++r) {
+      const bool mine =
+          state.shard.empty() || std::binary_search(in_scope.begin(), in_scope.end(), r);
+      if (mine && !done[r]) selected.push_back(r);
+    }
+    out_dir = a.resume;
+  } else if (!a.shard.empty()) {
+    try {
+      selected = studies::shard_runs(a.shard, total);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+  }
+  const std::size_t runs = a.shard.empty() && a.resume.empty() ? total : selected.size();
   results() << "scenarios: " << a.file << ": " << f.controllers.size() << " controller(s) x "
-            << f.scenarios.size() << " scenario(s) = " << runs << " run(s)\n";
+            << f.scenarios.size() << " scenario(s) = " << total << " run(s)\n";
   summary()["file"] = a.file;
   summary()["runs_planned"] = runs;
+  if (!a.shard.empty()) results() << "scenarios: shard " << a.shard << ": " << runs << " run(s)\n";
+  if (previous) {
+    results() << "scenarios: resuming " << a.resume << ": " << previous->rows.size()
+              << " run(s) done, " << runs << " to run\n";
+  }
   if (a.check_only) return;
   studies::ScenarioRunOptions o;
+  o.only_runs = selected;
+  if (runs == 0 && !o.only_runs.empty()) o.only_runs.clear();
   o.jobs = a.jobs > 0 ? a.jobs : std::max(1u, std::thread::hardware_concurrency());
   if (!a.integrator.empty()) o.integrator = model::parse_integrator(a.integrator);
   if (!a.backend.empty()) {
     o.backend = a.backend;
     if (a.backend.rfind("udp://", 0) == 0) apply_link_options(a.link, o.link, "flexid scenarios");
     // Every run's log is kept, beside the summary (never replaced without --force).
-    o.log_dir = (std::filesystem::path(a.out) / "logs").string();
+    o.log_dir = (std::filesystem::path(out_dir) / "logs").string();
     o.overwrite_logs = a.force;
     o.limits = a.limits;
     o.settle_s = a.settle_s;
@@ -69,14 +131,36 @@ void run(const Args& a) {
                << (r.pass ? "pass" : "FAIL " + r.failed) << "\n";
   };
   std::vector<studies::ScenarioResult> finished;
-  {
+  if (runs > 0) {
     const StopOnSignal stop;
     finished = studies::run_scenarios(f, o);
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::filesystem::create_directories(a.out);
-  const std::string csv = (std::filesystem::path(a.out) / "summary.csv").string();
-  write_output_file(csv, studies::scenario_summary_csv(finished), a.force);
+  std::filesystem::create_directories(out_dir);
+  const std::string csv = (std::filesystem::path(out_dir) / "summary.csv").string();
+  const std::string state_file = (std::filesystem::path(out_dir) / "campaign.yaml").string();
+  for (const auto& r : finished) state.finished_runs.push_back(r.run_index);
+  std::string csv_text = studies::scenario_summary_csv(finished);
+  std::size_t campaign_done = finished.size();
+  int campaign_failed = -1;  // -1: this invocation's rows are the whole story
+  if (previous) {
+    // The resumed campaign's own files: its earlier rows and the new ones, in run order.
+    const studies::MergedCampaign merged = studies::merge_campaign_parts(
+        {*previous, studies::campaign_part(out_dir, state, csv_text)});
+    csv_text = merged.summary_csv;
+    state.finished_runs = merged.state.finished_runs;
+    campaign_done = state.finished_runs.size();
+    campaign_failed = merged.failed;
+  }
+  if (previous) {
+    // Read as input, rewritten on purpose: the new files keep every row the old ones had.
+    datasets::release_input_file(state_file);
+    datasets::release_input_file(csv);
+  }
+  // The state first: a summary without its campaign.yaml could not be merged or resumed.
+  write_output_file(state_file, studies::campaign_state_yaml(state), a.force || previous);
+  write_output_file(csv, csv_text, a.force || previous);
+  record_written(state_file);
   record_written(csv);
   int passed = 0;
   nlohmann::json rows = nlohmann::json::array();
@@ -114,15 +198,70 @@ void run(const Args& a) {
   summary()["wall_s"] = wall;
   summary()["jobs"] = o.jobs;
   summary()["runs"] = rows;
-  if (stop_requested() || finished.size() < runs) {
-    throw CommandExit(kExitInterrupted,
-                      "scenarios: interrupted after " + std::to_string(finished.size()) + " of " +
-                          std::to_string(runs) + " run(s); their rows are in " + csv);
+  summary()["campaign_runs_finished"] = campaign_done;
+  if (previous || !a.shard.empty()) {
+    results() << "scenarios: " << out_dir << " holds " << campaign_done << " of " << total
+              << " run(s) of the campaign"
+              << (state.shard.empty() ? "" : " (shard " + state.shard + ")") << "\n";
   }
-  if (passed < static_cast<int>(finished.size())) {
-    throw CommandExit(kExitCheckFailed, "scenarios: " + std::to_string(finished.size() - passed) +
-                                            " of " + std::to_string(finished.size()) +
+  if (stop_requested() || finished.size() < runs) {
+    throw CommandExit(kExitInterrupted, "scenarios: interrupted after " +
+                                            std::to_string(finished.size()) + " of " +
+                                            std::to_string(runs) + " run(s); their rows are in " +
+                                            csv + " (`flexid scenarios run " + a.file +
+                                            " --resume " + out_dir + "` runs the rest)");
+  }
+  const std::size_t failed =
+      campaign_failed >= 0 ? static_cast<std::size_t>(campaign_failed) : finished.size() - passed;
+  if (failed > 0) {
+    throw CommandExit(kExitCheckFailed, "scenarios: " + std::to_string(failed) + " of " +
+                                            std::to_string(campaign_done) +
                                             " run(s) failed their limits (" + csv + ")");
+  }
+}
+
+struct MergeArgs {
+  std::vector<std::string> dirs;
+  std::string out;
+  bool force = false;
+};
+
+// Shards (or any campaign directories of one scenario file) into one summary, identical to the
+// summary of the whole campaign run at once.
+void merge(const MergeArgs& a) {
+  std::vector<studies::CampaignPart> parts;
+  studies::MergedCampaign m;
+  try {
+    for (const auto& d : a.dirs) parts.push_back(studies::read_campaign_part(d));
+    m = studies::merge_campaign_parts(parts);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("scenarios merge: ") + e.what());
+  }
+  if (!m.missing.empty()) {
+    throw UsageError("scenarios merge: " + std::to_string(m.missing.size()) + " of " +
+                     std::to_string(m.state.runs_total) + " run(s) are in none of the " +
+                     "directories: run " + run_list(m.missing) + " (`flexid scenarios run " +
+                     m.state.scenario_file + " --resume DIR` on the shard that lacks them)");
+  }
+  std::filesystem::create_directories(a.out);
+  const std::string csv = (std::filesystem::path(a.out) / "summary.csv").string();
+  const std::string state_file = (std::filesystem::path(a.out) / "campaign.yaml").string();
+  write_output_file(state_file, studies::campaign_state_yaml(m.state), a.force);
+  write_output_file(csv, m.summary_csv, a.force);
+  record_written(state_file);
+  record_written(csv);
+  const std::size_t n = m.state.finished_runs.size();
+  summary() = {{"summary_csv", csv},
+               {"parts", a.dirs},
+               {"runs", n},
+               {"passed", n - static_cast<std::size_t>(m.failed)},
+               {"scenario_sha256", m.state.scenario_sha256}};
+  results() << "scenarios merge: " << parts.size() << " part(s), " << n << " run(s), "
+            << n - static_cast<std::size_t>(m.failed) << " passed; wrote " << csv << "\n";
+  if (m.failed > 0) {
+    throw CommandExit(kExitCheckFailed, "scenarios merge: " + std::to_string(m.failed) + " of " +
+                                            std::to_string(n) + " run(s) failed their limits (" +
+                                            csv + ")");
   }
 }
 
@@ -149,7 +288,21 @@ const bool registered = register_command("scenarios", [](CLI::App& app) {
               "With --backend sim or udp://: do not request SCHED_FIFO / mlockall for the loop");
   add_link_options(r, args->link, "With --backend ");
   add_integrator_option(r, args->integrator);
+  auto* shard = r->add_option("--shard", args->shard,
+                              "Run only shard K of N (K/N: the runs i with i mod N = K - 1); merge "
+                              "the shards' --out directories with `scenarios merge`");
+  r->add_option("--resume", args->resume,
+                "Continue the campaign in this --out directory: run only the runs its "
+                "campaign.yaml does not list, then write the whole summary there")
+      ->excludes(shard);
   r->callback([args] { run(*args); });
+  auto margs = std::make_shared<MergeArgs>();
+  CLI::App* m = sc->add_subcommand(
+      "merge", "Merge the --out directories of a campaign's shards into one summary.csv");
+  m->add_option("dirs", margs->dirs, "Campaign directories (each with campaign.yaml)")->required();
+  m->add_option("--out", margs->out, "Directory for the merged summary.csv")->required();
+  m->add_flag("--force", margs->force, "Overwrite an existing merged summary");
+  m->callback([margs] { merge(*margs); });
 });
 
 }  // namespace

@@ -51,6 +51,14 @@ void note_input_file(const std::string& path) {
   g.inputs.emplace(std::make_pair(st.st_dev, st.st_ino), path);
 }
 
+void release_input_file(const std::string& path) {
+  InputGuard& g = input_guard();
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return;
+  std::lock_guard<std::mutex> lock(g.mutex);
+  g.inputs.erase({st.st_dev, st.st_ino});
+}
+
 void check_not_an_input(const std::string& path) {
   InputGuard& g = input_guard();
   if (!g.on.load()) return;

@@ -48,11 +48,25 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
   struct Job {
     std::size_t c, s;
     int r;
+    std::size_t index;
   };
+  const std::size_t total = scenario_run_count(f);
+  std::vector<char> selected(total, o.only_runs.empty() ? 1 : 0);
+  for (const std::size_t i : o.only_runs) {
+    if (i >= total) {
+      throw std::invalid_argument("run " + std::to_string(i) + " is not in the campaign (" +
+                                  std::to_string(total) + " runs: 0.." + std::to_string(total - 1) +
+                                  ")");
+    }
+    selected[i] = 1;
+  }
   std::vector<Job> jobs;
+  std::size_t index = 0;
   for (std::size_t c = 0; c < f.controllers.size(); ++c) {
     for (std::size_t s = 0; s < f.scenarios.size(); ++s) {
-      for (int r = 0; r < f.scenarios[s].repetitions; ++r) jobs.push_back({c, s, r});
+      for (int r = 0; r < f.scenarios[s].repetitions; ++r, ++index) {
+        if (selected[index]) jobs.push_back({c, s, r, index});
+      }
     }
   }
   const model::PhysicalParams plant_params = model::preset(f.plant_preset);
@@ -111,6 +125,7 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
       const Scenario& sc = f.scenarios[j.s];
       const Perturbation& p = sc.perturbation;
       ScenarioResult& res = results[i];
+      res.run_index = j.index;
       res.controller = f.controllers[j.c].name;
       res.scenario = sc.name;
       res.repetition = j.r;
@@ -211,6 +226,12 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
     return done;
   }
   return results;
+}
+
+std::size_t scenario_run_count(const ScenarioFile& file) {
+  std::size_t per_controller = 0;
+  for (const auto& s : file.scenarios) per_controller += static_cast<std::size_t>(s.repetitions);
+  return per_controller * file.controllers.size();
 }
 
 std::string scenario_summary_csv(const std::vector<ScenarioResult>& results) {

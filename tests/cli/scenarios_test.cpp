@@ -169,3 +169,106 @@ TEST(ScenariosCli, ABillionRepetitionsAreRefusedNamingTheKeyNotRunForever) {
 }
 
 }  // namespace
+
+namespace {
+
+// Shards run separately (as Slurm array tasks or GNU parallel would) and merged give the same
+// summary as the whole campaign at once, byte for byte: each run's seed depends on its index.
+TEST(ScenariosShards, ShardsMergedGiveTheWholeCampaignsSummaryByteForByte) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << kFile;
+  ASSERT_EQ(
+      run_flexid("scenarios run " + dir.file("s.yaml") + " --jobs 2 -q --out " + dir.file("whole"))
+          .exit_code,
+      0);
+  std::string parts;
+  for (int k = 1; k <= 3; ++k) {
+    const std::string out = dir.file("shard" + std::to_string(k));
+    const auto r = run_flexid("scenarios run " + dir.file("s.yaml") + " --jobs 1 --shard " +
+                              std::to_string(k) + "/3 --out " + out);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    EXPECT_NE(r.output.find("holds 2 of 6 run(s) of the campaign (shard " + std::to_string(k)),
+              std::string::npos)
+        << r.output;
+    parts += " " + out;
+  }
+  const auto m = run_flexid("scenarios merge" + parts + " --out " + dir.file("merged"));
+  ASSERT_EQ(m.exit_code, 0) << m.output;
+  EXPECT_EQ(slurp(dir.file("merged/summary.csv")), slurp(dir.file("whole/summary.csv")));
+  // More shards than runs: the empty shards merge too.
+  parts.clear();
+  for (int k = 1; k <= 8; ++k) {
+    const std::string out = dir.file("s8-" + std::to_string(k));
+    ASSERT_EQ(run_flexid("scenarios run " + dir.file("s.yaml") + " -q --shard " +
+                         std::to_string(k) + "/8 --out " + out)
+                  .exit_code,
+              0);
+    parts += " " + out;
+  }
+  ASSERT_EQ(run_flexid("scenarios merge" + parts + " --out " + dir.file("merged8")).exit_code, 0);
+  EXPECT_EQ(slurp(dir.file("merged8/summary.csv")), slurp(dir.file("whole/summary.csv")));
+}
+
+TEST(ScenariosShards, MergeRefusesAnotherScenarioFilesShardAndMissingRunsNamingThem) {
+  TempDir dir;
+  std::string other = kFile;
+  other.replace(other.find("seed: 3"), 7, "seed: 4");
+  std::ofstream(dir.file("s.yaml")) << kFile;
+  std::ofstream(dir.file("t.yaml")) << other;
+  for (int k = 1; k <= 2; ++k) {
+    ASSERT_EQ(run_flexid("scenarios run " + dir.file("s.yaml") + " -q --shard " +
+                         std::to_string(k) + "/2 --out " + dir.file("s" + std::to_string(k)))
+                  .exit_code,
+              0);
+  }
+  ASSERT_EQ(
+      run_flexid("scenarios run " + dir.file("t.yaml") + " -q --shard 2/2 --out " + dir.file("t2"))
+          .exit_code,
+      0);
+  auto r = run_flexid("scenarios merge " + dir.file("s1") + " " + dir.file("t2") + " --out " +
+                      dir.file("m"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("a shard of another scenario file"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(dir.file("t2")), std::string::npos) << r.output;
+  r = run_flexid("scenarios merge " + dir.file("s1") + " --out " + dir.file("m"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("3 of 6 run(s) are in none of the directories: run 1, 3, 5"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("m/summary.csv")));
+}
+
+// A campaign that stopped early (Ctrl-C, a killed job) is continued with --resume: only the
+// runs its campaign.yaml lacks run, and the summary becomes the whole campaign's.
+TEST(ScenariosShards, ResumeRunsOnlyTheMissingRunsAndEndsWithTheWholeSummary) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << kFile;
+  ASSERT_EQ(run_flexid("scenarios run " + dir.file("s.yaml") + " -q --out " + dir.file("whole"))
+                .exit_code,
+            0);
+  // What an interrupted whole campaign leaves: runs 0 and 3 done (a shard's rows, relabelled).
+  ASSERT_EQ(run_flexid("scenarios run " + dir.file("s.yaml") + " -q --shard 1/3 --out " +
+                       dir.file("stopped"))
+                .exit_code,
+            0);
+  std::string state = slurp(dir.file("stopped/campaign.yaml"));
+  state.replace(state.find("shard: \"1/3\""), 12, "shard: \"\"");
+  std::ofstream(dir.file("stopped/campaign.yaml")) << state;
+  const auto r =
+      run_flexid("scenarios run " + dir.file("s.yaml") + " --resume " + dir.file("stopped"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("2 run(s) done, 4 to run"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("[4/4]"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("[5/"), std::string::npos) << r.output;
+  EXPECT_EQ(slurp(dir.file("stopped/summary.csv")), slurp(dir.file("whole/summary.csv")));
+  // Resuming with another scenario file is refused before anything runs.
+  std::string other = kFile;
+  other.replace(other.find("seed: 3"), 7, "seed: 5");
+  std::ofstream(dir.file("t.yaml")) << other;
+  const auto bad =
+      run_flexid("scenarios run " + dir.file("t.yaml") + " --resume " + dir.file("stopped"));
+  EXPECT_EQ(bad.exit_code, 2) << bad.output;
+  EXPECT_NE(bad.output.find("another scenario file"), std::string::npos) << bad.output;
+}
+
+}  // namespace

@@ -6,8 +6,11 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 
 #include "flexid/studies/campaign.hpp"
+#include "flexid/studies/campaign_state.hpp"
+#include "flexid_test/temp_dir.hpp"
 
 namespace {
 
@@ -284,3 +287,74 @@ TEST(ScenarioRunner, BackendsThatCannotRunAScenarioAreRejectedBeforeAnyRun) {
 }
 
 }  // namespace
+
+namespace flexid::studies {
+namespace {
+
+TEST(CampaignShards, ShardKOfNHoldsTheIndicesCongruentToKMinusOne) {
+  EXPECT_EQ(shard_runs("1/3", 7), (std::vector<std::size_t>{0, 3, 6}));
+  EXPECT_EQ(shard_runs("3/3", 7), (std::vector<std::size_t>{2, 5}));
+  EXPECT_TRUE(shard_runs("5/5", 3).empty());
+  for (const char* bad : {"0/3", "4/3", "3", "a/b", "1/3x", "-1/3"}) {
+    EXPECT_THROW(shard_runs(bad, 7), std::invalid_argument) << bad;
+  }
+}
+
+TEST(CampaignShards, MergeOrdersRowsByRunAndReportsMissingRunsAndConflicts) {
+  CampaignState a{.scenario_file = "s.yaml",
+                  .scenario_sha256 = "h",
+                  .runs_total = 4,
+                  .shard = "1/2",
+                  .finished_runs = {0, 2}};
+  CampaignState b = a;
+  b.shard = "2/2";
+  b.finished_runs = {3};
+  const std::string header =
+      "controller,scenario,repetition,seed,rms_error_m,peak_error_m,"
+      "residual_vibration_m,peak_torque_Nm,settling_time_s,pass,failed,"
+      "status\n";
+  const CampaignPart pa = campaign_part("A", a,
+                                        header +
+                                            "c,s,0,1,0,0,0,0,0,pass,,ok\n"
+                                            "c,s,2,3,0,0,0,0,0,fail,rms_error_m,ok\n");
+  const CampaignPart pb = campaign_part("B", b, header + "c,s,3,4,0,0,0,0,0,pass,,ok\n");
+  const MergedCampaign m = merge_campaign_parts({pb, pa});
+  EXPECT_EQ(m.state.finished_runs, (std::vector<std::size_t>{0, 2, 3}));
+  EXPECT_EQ(m.missing, (std::vector<std::size_t>{1}));
+  EXPECT_EQ(m.failed, 1);
+  EXPECT_EQ(m.summary_csv, header +
+                               "c,s,0,1,0,0,0,0,0,pass,,ok\nc,s,2,3,0,0,0,0,0,fail,"
+                               "rms_error_m,ok\nc,s,3,4,0,0,0,0,0,pass,,ok\n");
+  // The same run with another row: two campaigns mixed up.
+  CampaignState c = b;
+  c.finished_runs = {2};
+  const CampaignPart pc = campaign_part("C", c, header + "c,s,2,9,0,0,0,0,0,pass,,ok\n");
+  EXPECT_THROW(merge_campaign_parts({pa, pc}), std::invalid_argument);
+  CampaignState d = b;
+  d.scenario_sha256 = "other";
+  EXPECT_THROW(
+      merge_campaign_parts({pa, campaign_part("D", d, header + "c,s,3,4,0,0,0,0,0,pass,,ok\n")}),
+      std::invalid_argument);
+  // Rows and campaign.yaml that disagree.
+  EXPECT_THROW(campaign_part("E", a, header + "c,s,0,1,0,0,0,0,0,pass,,ok\n"),
+               std::invalid_argument);
+}
+
+TEST(CampaignShards, CampaignStateRoundTripsThroughItsYaml) {
+  flexid::test::TempDir dir;
+  const CampaignState s{.scenario_file = "x.yaml",
+                        .scenario_sha256 = "abc",
+                        .runs_total = 1000000,
+                        .shard = "2/64",
+                        .finished_runs = {1, 65, 999937}};
+  std::ofstream(dir.file("campaign.yaml")) << campaign_state_yaml(s);
+  const CampaignState r = read_campaign_state(dir.path().string());
+  EXPECT_EQ(r.scenario_file, s.scenario_file);
+  EXPECT_EQ(r.scenario_sha256, s.scenario_sha256);
+  EXPECT_EQ(r.runs_total, s.runs_total);
+  EXPECT_EQ(r.shard, s.shard);
+  EXPECT_EQ(r.finished_runs, s.finished_runs);
+}
+
+}  // namespace
+}  // namespace flexid::studies

@@ -25,6 +25,10 @@ void write_file_atomically(const std::string& path, std::string_view contents, b
 void enable_input_guard(bool on = true);
 /// Remembers path as an input (when the guard is on). Called by the readers.
 void note_input_file(const std::string& path);
+/// Takes path off the inputs: for a command that updates a file it read on purpose and keeps
+/// everything the file held (a resumed campaign rewrites its own campaign.yaml and summary.csv
+/// with every earlier row in them).
+void release_input_file(const std::string& path);
 /// Throws std::runtime_error naming both paths when path (if it exists) is a file this
 /// process read while the guard was on.
 void check_not_an_input(const std::string& path);

@@ -20,6 +20,9 @@
 namespace flexid::studies {
 
 struct ScenarioResult {
+  /// Position in the whole campaign (controller-major, then scenario, then repetition): the
+  /// key that shards, merges and resumes use.
+  std::size_t run_index = 0;
   std::string controller, scenario;
   int repetition = 0;
   std::uint64_t seed = 0;
@@ -64,6 +67,11 @@ struct ScenarioRunOptions {
   /// `rig run` does (torque ramped to zero, its log kept) and is left out of the results, an
   /// in-process run in progress finishes. run_scenarios returns the finished runs, in order.
   const std::atomic<bool>* stop_request = nullptr;
+  /// Run only these runs of the campaign (ScenarioResult::run_index; any order, duplicates
+  /// ignored); empty: all. A shard (`--shard K/N`: the indices i with i mod N = K - 1) or the
+  /// runs a resumed campaign still lacks. Each run's seed depends on its index only, so the
+  /// rows are the same as in the whole campaign.
+  std::vector<std::size_t> only_runs;
   /// Called after each finished run (from the worker threads, one call at a time) with the
   /// number of runs finished so far and the total: progress for long campaigns.
   std::function<void(const ScenarioResult&, std::size_t finished, std::size_t total)> on_result;
@@ -75,6 +83,9 @@ struct ScenarioRunOptions {
 /// std::invalid_argument when a controller cannot be designed for the task.
 std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file,
                                           const ScenarioRunOptions& options = {});
+
+/// The number of runs of the whole campaign: controllers x sum of the scenarios' repetitions.
+std::size_t scenario_run_count(const ScenarioFile& file);
 
 /// The summary table as CSV (header + one line per result; columns in docs/scenarios.md).
 std::string scenario_summary_csv(const std::vector<ScenarioResult>& results);
