@@ -16,6 +16,12 @@ option(FLEXID_SANITIZERS "Build with AddressSanitizer and UndefinedBehaviorSanit
 # FMA where present), for a lab PC that builds and runs flexid itself; docs/benchmarks.md shows
 # both.
 option(FLEXID_NATIVE "Compile for the building machine's CPU (-march=native)" OFF)
+# The Python module `flexid` (python/, docs/python.md): pybind11 bindings of the libraries.
+option(FLEXID_PYTHON "Build the Python module flexid (pybind11; docs/python.md)" OFF)
+if(FLEXID_PYTHON)
+  # The static libraries are linked into a shared Python extension: position-independent code.
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(GNUInstallDirs)
@@ -46,6 +52,9 @@ add_subdirectory(rig)
 add_subdirectory(studies)
 add_subdirectory(report)
 add_subdirectory(cli)
+if(FLEXID_PYTHON)
+  add_subdirectory(python)
+endif()
 
 # The CMake package: install(EXPORT) of the seven libraries as flexid::NAME, flexidConfig.cmake
 # and its version file, the executable, and the shipped logs and scenario files.

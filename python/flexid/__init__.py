@@ -1,0 +1,577 @@
+"""flexid from Python: model files, logs, identification, validation, controller design and
+simulation of single-link flexible manipulators (docs/python.md).
+
+Every function calls the C++ libraries the ``flexid`` command calls (the extension ``_flexid``),
+with the options of the command of the same name, in the same units and with the same defaults.
+Results are dataclasses whose fields are the keys of the file the command writes for the same
+thing (docs/model-format.md): ``result.fit.percent``, ``result.estimate.parameters``,
+``result.details["loss"]``, ``result.polynomial.a``. Bad input raises ValueError with the
+library's message, which names the file, the key or the option.
+
+Not here yet: n4sid (subspace identification) has no C++ implementation (issue 17).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from . import _flexid
+from ._flexid import (  # noqa: F401  (re-exported)
+    Controller,
+    Fit,
+    FitReport,
+    ModelFile,
+    PhysicalParams,
+    ResidualTest,
+    __version__,
+    controller_kinds,
+    load_controller,
+    load_model,
+    make_polynomial_model,
+    make_state_space_model,
+    physical_params,
+    preset_names,
+    save_model,
+)
+
+__all__ = [
+    "Controller", "ModelFile", "PhysicalParams", "Fit", "FitReport", "ResidualTest",
+    "FitResult", "ValidationResult", "DesignResult", "ClosedLoopResult", "SimulationResult",
+    "load_model", "save_model", "model_to_dict", "make_polynomial_model",
+    "make_state_space_model", "read_log", "read_log_info", "read_log_frame",
+    "identify_arx", "identify_rls", "identify_armax", "identify_oe", "greybox", "validate",
+    "design", "design_inversion", "design_inversion_joint", "design_pf_imc", "design_pf_normal",
+    "controller_kinds", "simulate", "simulate_closed_loop", "load_controller",
+    "physical_params", "preset_names", "__version__",
+]
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Model files: nested views with the keys of the file.
+
+
+@dataclass
+class FitSummary:
+    """The file's ``fit``: percent, kind, data."""
+    percent: float
+    kind: str
+    data: str
+
+
+@dataclass
+class Estimate:
+    """The file's ``estimate``."""
+    parameter_names: List[str]
+    parameters: np.ndarray
+    standard_deviations: np.ndarray
+    correlations: np.ndarray
+    noise_variance: float
+
+
+@dataclass
+class Polynomial:
+    """The file's ``polynomial`` (idpoly convention, ascending powers of q^-1)."""
+    na: int
+    nb: int
+    nc: int
+    nf: int
+    nk: int
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    f: np.ndarray
+    continuous_method: str
+    prewarp_rad_s: float
+
+
+@dataclass
+class StateSpace:
+    """The file's ``state_space``."""
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    state_names: List[str]
+
+
+def _fit_summary(m: ModelFile) -> FitSummary:
+    return FitSummary(m.fit_percent, m.fit_kind, m.fit_data)
+
+
+def _estimate(m: ModelFile) -> Estimate:
+    return Estimate(list(m.parameter_names), m.parameters, m.standard_deviations,
+                    m.correlations, m.noise_variance)
+
+
+def _polynomial(m: ModelFile) -> Optional[Polynomial]:
+    if m.kind != "polynomial":
+        return None
+    return Polynomial(m.na, m.nb, m.nc, m.nf, m.nk, m.a, m.b, m.c, m.f, m.continuous_method,
+                      m.prewarp_rad_s)
+
+
+def _state_space(m: ModelFile) -> Optional[StateSpace]:
+    if m.kind != "state_space":
+        return None
+    return StateSpace(m.A, m.B, m.C, m.D, list(m.state_names))
+
+
+def model_to_dict(m: ModelFile) -> Dict[str, Any]:
+    """The model as a nested dict with the keys of its file (docs/model-format.md)."""
+    d: Dict[str, Any] = {"kind": m.kind, "name": m.name, "method": m.method,
+                         "structure": m.structure, "command": m.command,
+                         "data": {"logs": list(m.logs),
+                                  "estimation_range_s": m.estimation_range_s,
+                                  "validation_range_s": m.validation_range_s,
+                                  "validation_log": m.validation_log},
+                         "inputs": list(m.inputs), "outputs": list(m.outputs),
+                         "sample_period_s": m.sample_period_s, "joint_loop": m.joint_loop,
+                         "fit": _fit_summary(m).__dict__, "warnings": list(m.warnings),
+                         "estimate": _estimate(m).__dict__, "details": m.details}
+    if m.kind == "polynomial":
+        d["polynomial"] = _polynomial(m).__dict__
+    elif m.kind == "state_space":
+        d["state_space"] = _state_space(m).__dict__
+    else:
+        d["physical"] = {"preset": m.preset, "elements": m.elements}
+    return d
+
+
+ModelFile.to_dict = model_to_dict  # type: ignore[attr-defined]
+ModelFile.fit = property(_fit_summary)  # type: ignore[attr-defined]
+ModelFile.estimate = property(_estimate)  # type: ignore[attr-defined]
+ModelFile.polynomial = property(_polynomial)  # type: ignore[attr-defined]
+ModelFile.state_space = property(_state_space)  # type: ignore[attr-defined]
+
+
+def _as_model(model: Union[ModelFile, PathLike]) -> Tuple[ModelFile, str]:
+    if isinstance(model, ModelFile):
+        return model, "model"
+    path = os.fspath(model)
+    return load_model(path), path
+
+
+# ---------------------------------------------------------------------------------------------
+# Logs.
+
+
+def read_log(path: PathLike) -> Dict[str, np.ndarray]:
+    """Column name -> numpy array of a flexid log (CSV + sidecar) or another tool's file, read
+    as the commands read it (every sample checked; ValueError names file, line and column)."""
+    names, data, _, _, _ = _flexid._read_log(os.fspath(path))
+    return {n: np.array(data[:, i]) for i, n in enumerate(names)}
+
+
+@dataclass
+class LogInfo:
+    """A log's sample period, flattened sidecar metadata and reader warnings."""
+    sample_period_s: float
+    columns: List[str]
+    metadata: Dict[str, str]
+    warnings: List[str]
+
+
+def read_log_info(path: PathLike) -> LogInfo:
+    names, _, ts, metadata, warnings = _flexid._read_log(os.fspath(path))
+    return LogInfo(ts, list(names), dict(metadata), list(warnings))
+
+
+def read_log_frame(path: PathLike):
+    """The log as a pandas DataFrame (columns as in the CSV; ``attrs`` hold the sample period
+    and the sidecar's metadata). Needs pandas."""
+    try:
+        import pandas as pd
+    except ImportError as e:  # pragma: no cover - depends on the machine
+        raise ImportError("flexid.read_log_frame needs pandas (Debian: python3-pandas; "
+                          "pip: pandas); flexid.read_log returns the same columns as a dict of "
+                          "numpy arrays without it") from e
+    names, data, ts, metadata, _ = _flexid._read_log(os.fspath(path))
+    frame = pd.DataFrame(np.array(data), columns=list(names))
+    frame.attrs["sample_period_s"] = ts
+    frame.attrs["metadata"] = dict(metadata)
+    return frame
+
+
+# ---------------------------------------------------------------------------------------------
+# Identification.
+
+
+@dataclass
+class FitResult:
+    """A fitted model with the keys of the model file ``flexid identify/greybox --out`` writes
+    (``fit``, ``estimate``, ``details``, ``polynomial`` or ``state_space``), the file itself
+    (``model``: save_model(result.model, path) writes it) and the fit report (``report``)."""
+    kind: str
+    method: str
+    structure: str
+    inputs: List[str]
+    outputs: List[str]
+    sample_period_s: float
+    joint_loop: Optional[Dict[str, Any]]
+    fit: FitSummary
+    warnings: List[str]
+    estimate: Estimate
+    polynomial: Optional[Polynomial]
+    state_space: Optional[StateSpace]
+    details: Dict[str, Any]
+    model: ModelFile = field(repr=False)
+    report: FitReport = field(repr=False)
+
+    @property
+    def cost(self) -> float:
+        """1/2 sum e^2 over the estimation data at the estimate."""
+        return self.report.final_cost
+
+    @property
+    def initial_cost(self) -> float:
+        return self.report.initial_cost
+
+    @property
+    def iterations(self) -> int:
+        return self.report.iterations
+
+    @property
+    def converged(self) -> bool:
+        return self.report.converged
+
+    @property
+    def termination(self) -> str:
+        return self.report.termination
+
+    @property
+    def fit_percent(self) -> float:
+        """fit.percent: the validation simulation fit when validated, else the estimation one."""
+        return self.fit.percent
+
+    @property
+    def parameters(self) -> np.ndarray:
+        return self.estimate.parameters
+
+    def save(self, path: PathLike, overwrite: bool = False) -> None:
+        save_model(self.model, os.fspath(path), overwrite)
+
+
+def _fit_result(r) -> FitResult:
+    m = r.model
+    return FitResult(kind=m.kind, method=m.method, structure=m.structure, inputs=list(m.inputs),
+                     outputs=list(m.outputs), sample_period_s=m.sample_period_s,
+                     joint_loop=m.joint_loop, fit=_fit_summary(m), warnings=list(m.warnings),
+                     estimate=_estimate(m), polynomial=_polynomial(m),
+                     state_space=_state_space(m), details=m.details, model=m, report=r.report)
+
+
+def _range(value, what: str) -> Optional[Tuple[float, float]]:
+    """(t0, t1), "T0:T1" or None."""
+    if value is None:
+        return None
+    if isinstance(value, str):
+        parts = value.split(":")
+        if len(parts) != 2:
+            raise ValueError(f"{what}: expected T0:T1 [s], got '{value}'")
+        try:
+            value = (float(parts[0]), float(parts[1]))
+        except ValueError:
+            raise ValueError(f"{what}: expected T0:T1 [s], got '{value}'") from None
+    t0, t1 = (float(v) for v in value)
+    if not (math.isfinite(t0) and math.isfinite(t1) and t0 < t1):
+        raise ValueError(f"{what}: expected T0 < T1 [s], got {t0}:{t1}")
+    return (t0, t1)
+
+
+def _looks_like_range(value) -> bool:
+    if isinstance(value, (tuple, list)):
+        return True
+    if isinstance(value, str):
+        parts = value.split(":")
+        if len(parts) == 2:
+            try:
+                float(parts[0]), float(parts[1])
+                return True
+            except ValueError:
+                return False
+    return False
+
+
+def _identify(method: str, data, orders, input: str, output: str, estimate, validate,
+              max_iterations: int, forgetting: float, continuous: str, prewarp: float,
+              initial_condition: str, ts: Optional[float]) -> FitResult:
+    orders = [] if orders is None else [int(o) for o in orders]
+    if isinstance(data, (str, os.PathLike)):
+        if ts is not None:
+            raise ValueError("ts: the sample period of a log comes from the log")
+        v_range, v_log = None, ""
+        if validate is not None:
+            if _looks_like_range(validate):
+                v_range = _range(validate, "validate")
+            else:
+                v_log = os.fspath(validate)
+        r = _flexid._identify_log(method, os.fspath(data), orders, input, output,
+                                  _range(estimate, "estimate"), v_range, v_log, max_iterations,
+                                  forgetting, continuous, prewarp, initial_condition)
+    else:
+        if estimate is not None:
+            raise ValueError("estimate: a time range applies to a log; slice the arrays instead")
+        try:
+            u, y = data
+        except (TypeError, ValueError):
+            raise ValueError("data: a log path or a pair (u, y) of 1-D arrays") from None
+        if ts is None:
+            raise ValueError("ts: the sample period [s] is required with arrays")
+        u_val = y_val = None
+        if validate is not None:
+            try:
+                u_val, y_val = validate
+            except (TypeError, ValueError):
+                raise ValueError("validate: a pair (u, y) of 1-D arrays with array data") from None
+            u_val = np.ascontiguousarray(u_val, dtype=float).ravel()
+            y_val = np.ascontiguousarray(y_val, dtype=float).ravel()
+        r = _flexid._identify_arrays(method, np.ascontiguousarray(u, dtype=float).ravel(),
+                                     np.ascontiguousarray(y, dtype=float).ravel(), float(ts),
+                                     orders, u_val, y_val, max_iterations, forgetting,
+                                     continuous, prewarp, initial_condition, input, output)
+    return _fit_result(r)
+
+
+_DEFAULT_MAX_ITERATIONS = 1000  # ident::kDefaultMaxIterations, identify --max-iterations
+
+
+def identify_arx(data, *, orders: Optional[Sequence[int]] = None, input: str = "torque_Nm",
+                 output: str = "tip_m", estimate=None, validate=None, ts: Optional[float] = None,
+                 continuous: str = "tustin", prewarp: float = 0.0,
+                 initial_condition: str = "estimate") -> FitResult:
+    """ARX by QR least squares, as ``flexid identify arx``. data: a log path, or (u, y) arrays
+    with ts [s]. orders: na, nb, nk (default 6, 6, 1). estimate: (t0, t1) [s] of the log;
+    validate: (t0, t1), "T0:T1", another log, or (u, y) arrays."""
+    return _identify("arx", data, orders, input, output, estimate, validate,
+                     _DEFAULT_MAX_ITERATIONS, 1.0, continuous, prewarp, initial_condition, ts)
+
+
+def identify_rls(data, *, orders: Optional[Sequence[int]] = None, input: str = "torque_Nm",
+                 output: str = "tip_m", estimate=None, validate=None, ts: Optional[float] = None,
+                 forgetting: float = 1.0, continuous: str = "tustin", prewarp: float = 0.0,
+                 initial_condition: str = "estimate") -> FitResult:
+    """ARX by recursive least squares, as ``flexid identify rls`` (forgetting in (0, 1])."""
+    return _identify("rls", data, orders, input, output, estimate, validate,
+                     _DEFAULT_MAX_ITERATIONS, forgetting, continuous, prewarp, initial_condition,
+                     ts)
+
+
+def identify_armax(data, *, orders: Optional[Sequence[int]] = None, input: str = "torque_Nm",
+                   output: str = "tip_m", estimate=None, validate=None,
+                   ts: Optional[float] = None, max_iterations: int = _DEFAULT_MAX_ITERATIONS,
+                   continuous: str = "tustin", prewarp: float = 0.0,
+                   initial_condition: str = "estimate") -> FitResult:
+    """ARMAX by the prediction-error method, as ``flexid identify armax``. orders: na, nb, nc,
+    nk (default 6, 6, 4, 1: seed ch. 5)."""
+    return _identify("armax", data, orders, input, output, estimate, validate, max_iterations,
+                     1.0, continuous, prewarp, initial_condition, ts)
+
+
+def identify_oe(data, *, orders: Optional[Sequence[int]] = None, input: str = "torque_Nm",
+                output: str = "tip_m", estimate=None, validate=None, ts: Optional[float] = None,
+                max_iterations: int = _DEFAULT_MAX_ITERATIONS, continuous: str = "tustin",
+                prewarp: float = 0.0, initial_condition: str = "estimate") -> FitResult:
+    """Output error by the prediction-error method, as ``flexid identify oe``. orders: nb, nf,
+    nk (default 6, 6, 1)."""
+    return _identify("oe", data, orders, input, output, estimate, validate, max_iterations, 1.0,
+                     continuous, prewarp, initial_condition, ts)
+
+
+def greybox(log: PathLike, *, method: str = "sg-oe", oe_structure: str = "beam",
+            half_window: int = 15, iv_iterations: int = 3, coulomb: bool = False,
+            preset: Optional[str] = None, params: Optional[PathLike] = None) -> FitResult:
+    """Grey-box M, C, K (seed sec. 4.3) from a log with joint_angle_rad, torque_Nm and gauges,
+    as ``flexid greybox``: a continuous state-space model with outputs tip, hub, gauges."""
+    r = _flexid._greybox(os.fspath(log), method, oe_structure, int(half_window),
+                         int(iv_iterations), bool(coulomb), preset or "",
+                         "" if params is None else os.fspath(params))
+    return _fit_result(r)
+
+
+@dataclass
+class ValidationResult:
+    """What ``flexid validate`` reports: simulation and k-step prediction fits (percent, how
+    started), the residual tests, the simulated and predicted outputs."""
+    simulation: Fit
+    prediction: Fit
+    residuals: ResidualTest
+    simulated: np.ndarray
+    predicted: np.ndarray
+    initial_condition: str
+    x0: np.ndarray
+    warnings: List[str]
+    text: str = field(repr=False)
+
+    @property
+    def simulation_fit_percent(self) -> float:
+        return self.simulation.percent
+
+    @property
+    def prediction_fit_percent(self) -> float:
+        return self.prediction.percent
+
+    def report(self) -> str:
+        """The lines ``flexid validate`` prints after its model and data lines."""
+        return self.text
+
+
+def validate(model: Union[ModelFile, PathLike], log: PathLike, *, input: Optional[str] = None,
+             output: Optional[str] = None, range=None, horizon: int = 1,
+             initial_condition: str = "estimate") -> ValidationResult:
+    """Fits and residual tests of a model (a ModelFile or a file) on a log, as
+    ``flexid validate`` (input/output default to the model's; range: (t0, t1) [s])."""
+    m, where = _as_model(model)
+    v = _flexid._validate(m, os.fspath(log), input or "", output or "",
+                          _range(range, "range"), int(horizon), initial_condition, where)
+    return ValidationResult(v.simulation, v.prediction, v.residuals, v.simulated, v.predicted,
+                            v.initial_condition, v.x0, list(v.warnings), v.report())
+
+
+# ---------------------------------------------------------------------------------------------
+# Design and simulation.
+
+
+@dataclass
+class DesignResult:
+    """A designed controller (``controller.save(path)`` writes what ``flexid design --out``
+    writes), when its motion ends, the design's figures and the conversion notes."""
+    kind: str
+    controller: Controller
+    motion_end_s: float
+    default_duration_s: float
+    diagnostics: Dict[str, float]
+    notes: List[str]
+    rig: PhysicalParams = field(repr=False)
+
+    def save(self, path: PathLike, overwrite: bool = False) -> None:
+        self.controller.save(os.fspath(path), overwrite)
+
+
+def design(kind: str, model: Union[ModelFile, PathLike, None] = None,
+           options: Optional[Dict[str, Any]] = None, **more: Any) -> DesignResult:
+    """A controller of a kind in controller_kinds() ("inversion", "inversion-joint", "pf-imc",
+    "pf-normal") from a model (a ModelFile or a file; or options preset="ist-rig"), as
+    ``flexid design KIND``. Options have the names of the command's flags (``--max-speed``:
+    max_speed), their units and defaults: yf [m], tf [s], y0, ts, kp, kv, pole, joint_kp,
+    joint_kv, velocity_filter_hz, seed_constraints, path, wd, speed, a1, a2, ms, q, r, k1, k2,
+    max_speed, chain_pole, zd_min_decay, leader_pole, leader_horizon, leader_weight, min_speed,
+    max_path_speed, elements, modes, fast_zero_ratio, cancellation_tolerance, sim_preset."""
+    opts = dict(options or {})
+    opts.update(more)
+    m, where = (None, "") if model is None else _as_model(model)
+    r = _flexid._design(kind, m, opts, where)
+    return DesignResult(r.kind, r.controller, r.motion_end_s, r.default_duration_s,
+                        dict(r.diagnostics), list(r.notes), r.rig)
+
+
+def design_inversion(model=None, **options) -> DesignResult:
+    """Stable inversion + joint PD (seed ch. 3): ``flexid design inversion``."""
+    return design("inversion", model, options)
+
+
+def design_inversion_joint(model=None, **options) -> DesignResult:
+    """Stable inversion planned as a joint-angle reference: ``design inversion --joint-input``."""
+    return design("inversion-joint", model, options)
+
+
+def design_pf_imc(model=None, **options) -> DesignResult:
+    """Path following with internal model control (seed sec. 4.1): ``design pf-imc``."""
+    return design("pf-imc", model, options)
+
+
+def design_pf_normal(model=None, **options) -> DesignResult:
+    """Normal-form path following (seed sec. 4.2): ``design pf-normal``."""
+    return design("pf-normal", model, options)
+
+
+_LOOP_COLUMNS = ["time_s", "tip_m", "tip_ref_m", "torque_Nm", "tip_deflection_m",
+                 "joint_angle_rad", "gamma"]
+
+
+@dataclass
+class ClosedLoopResult:
+    """A controller's run on the nonlinear simulated rig and its metrics (what
+    ``flexid design --simulate`` prints; control/closed_loop.hpp defines them)."""
+    rms_error_m: float
+    peak_error_m: float
+    l2_error: float
+    stationary_error_m: float
+    residual_vibration_m: float
+    peak_torque_n_m: float
+    settling_time_s: float
+    final_gamma: float
+    fault: str
+    motion_end_s: float
+    vibration_grace_s: float
+    log: Dict[str, np.ndarray] = field(repr=False)
+
+
+def simulate_closed_loop(controller: Union[DesignResult, Controller, PathLike], *,
+                         duration: Optional[float] = None, preset: Optional[str] = None,
+                         params: Optional[PathLike] = None, motion_end_s: Optional[float] = None,
+                         integrator: Optional[str] = None) -> ClosedLoopResult:
+    """Runs a controller on the nonlinear simulated rig, one update per step, as
+    ``flexid design ... --simulate``: a DesignResult runs on the rig its design names (the
+    physical model's parameters, else sim_preset) for its default duration; a Controller or a
+    controller file on preset/params (default ist-rig)."""
+    if isinstance(controller, DesignResult):
+        rig = controller.rig
+        end = controller.motion_end_s
+        length = controller.default_duration_s
+        c = controller.controller
+    else:
+        c = controller if isinstance(controller, Controller) else load_controller(
+            os.fspath(controller))
+        rig, end, length = None, 0.0, 5.0
+    if preset is not None or params is not None or rig is None:
+        rig = physical_params(preset or "ist-rig", "" if params is None else os.fspath(params))
+    if motion_end_s is not None:
+        end = float(motion_end_s)
+    if duration is not None:
+        length = float(duration)
+    r = _flexid._closed_loop(c, rig, length, end, integrator or "")
+    log = np.asarray(r.log)
+    return ClosedLoopResult(r.rms_error_m, r.peak_error_m, r.l2_error, r.stationary_error_m,
+                            r.residual_vibration_m, r.peak_torque_n_m, r.settling_time_s,
+                            r.final_gamma, r.fault, r.motion_end_s, r.vibration_grace_s,
+                            {n: np.array(log[:, i]) for i, n in enumerate(_LOOP_COLUMNS)
+                             if i < log.shape[1]})
+
+
+@dataclass
+class SimulationResult:
+    """An experiment on the simulated rig (``flexid simulate``): its summary and the log."""
+    samples: int
+    max_abs_tip_deflection_m: float
+    max_abs_torque_n_m: float
+    saturated_samples: int
+    wall_time_s: float
+    path: Optional[str]
+    log: Dict[str, np.ndarray] = field(repr=False)
+
+
+def simulate(input: str, duration: float, out: Optional[PathLike] = None, *,
+             preset: str = "ist-rig", params: Optional[PathLike] = None, ts: float = 1e-3,
+             elements: int = 1, seed: int = 1, velocity_filter_hz: float = 200.0,
+             integrator: Optional[str] = None, force: bool = False) -> SimulationResult:
+    """Runs an experiment on the simulated IST rig, as ``flexid simulate --input INPUT
+    --duration DURATION --out OUT``; the log (and its sidecar) is written to out, or to a
+    temporary file that is removed when out is None."""
+    with tempfile.TemporaryDirectory(prefix="flexid-simulate-") as tmp:
+        path = os.fspath(out) if out is not None else os.path.join(tmp, "simulation.csv")
+        s = _flexid._simulate(input, float(duration), path, preset,
+                              "" if params is None else os.fspath(params), float(ts),
+                              int(elements), int(seed), float(velocity_filter_hz),
+                              integrator or "", bool(force))
+        log = read_log(path)
+    return SimulationResult(s["samples"], s["max_abs_tip_deflection_m"],
+                            s["max_abs_torque_n_m"], s["saturated_samples"], s["wall_time_s"],
+                            None if out is None else os.fspath(out), log)
