@@ -21,6 +21,14 @@ option(FLEXID_PYTHON "Build the Python module flexid (pybind11; docs/python.md)"
 if(FLEXID_PYTHON)
   # The static libraries are linked into a shared Python extension: position-independent code.
   set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+  # The Debian interpreter is the one pybind11-dev, python3-numpy and python3-pytest belong to; a
+  # python3 earlier on PATH (pyenv, a virtualenv) may lack them. -DPython3_EXECUTABLE=... overrides.
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python3 COMPONENTS Interpreter Development REQUIRED)
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(pybind11 CONFIG REQUIRED)
 endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)

@@ -2,15 +2,7 @@
 # Python package flexid/ around it, assembled in ${CMAKE_CURRENT_BINARY_DIR}/flexid so that
 # PYTHONPATH=build/python imports it from the build tree, and installed by `cmake --install` into
 # PREFIX/lib/pythonX.Y/site-packages/flexid.
-#
-# The Debian interpreter is the one pybind11-dev, python3-numpy and python3-pytest belong to; a
-# python3 earlier on PATH (pyenv, a virtualenv) may lack them. -DPython3_EXECUTABLE=... overrides.
-if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
-  set(Python3_EXECUTABLE /usr/bin/python3)
-endif()
-find_package(Python3 COMPONENTS Interpreter Development REQUIRED)
-set(PYBIND11_FINDPYTHON ON)
-find_package(pybind11 CONFIG REQUIRED)
+# Python3 and pybind11 are found by the top-level CMakeLists.txt.
 
 file(GLOB python_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 pybind11_add_module(flexid_python MODULE ${python_sources})

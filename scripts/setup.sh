@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs every Debian package flexid needs (only what is missing, so a second run is fast),
-# then configures and builds flexid in Release into ./build.
+# then configures and builds flexid in Release into ./build, with the Python module
+# (-DFLEXID_PYTHON=ON: build/python/flexid, docs/python.md).
 # Usage: scripts/setup.sh [extra cmake -D options]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -12,6 +13,7 @@ packages=(
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   gnuplot-nox chromium clang-format-14
   python3-yaml python3-opencv
+  pybind11-dev python3-numpy python3-pytest
 )
 missing=()
 for p in "${packages[@]}"; do
@@ -27,6 +29,7 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 
 jobs=$(nproc 2>/dev/null || echo 2)
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=ON -DFLEXID_BUILD_BENCHMARKS=OFF "$@" >/dev/null
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=ON -DFLEXID_BUILD_BENCHMARKS=OFF \
+  -DFLEXID_PYTHON=ON "$@" >/dev/null
 cmake --build build -j"$jobs"
 echo "setup: flexid built in $root/build (binary: build/flexid)"

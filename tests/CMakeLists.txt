@@ -33,3 +33,29 @@ set_tests_properties(Package.InstalledFlexidServesAnOutOfTreeFindPackageConsumer
 add_test(NAME Format.EveryTrackedSourceFollowsClangFormat
   COMMAND ${PROJECT_SOURCE_DIR}/scripts/format-check.sh)
 set_tests_properties(Format.EveryTrackedSourceFollowsClangFormat PROPERTIES LABELS format)
+
+# The Python module (docs/python.md): the pytest suite in tests/python, one ctest per file, on the
+# package assembled in the build tree, and the example script docs/examples/pipeline.py. Each
+# Python function is checked against the flexid executable's result on the same data.
+if(FLEXID_PYTHON)
+  set(python_test_env
+    PYTHONPATH=${PROJECT_BINARY_DIR}/python
+    FLEXID_BINARY=$<TARGET_FILE:flexid>
+    FLEXID_SOURCE_DIR=${PROJECT_SOURCE_DIR}
+    PYTHONDONTWRITEBYTECODE=1)
+  file(GLOB python_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/test_*.py)
+  foreach(test_file ${python_tests})
+    get_filename_component(test_name ${test_file} NAME_WE)
+    add_test(NAME Python.${test_name}
+      COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${test_file}
+      WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+    set_tests_properties(Python.${test_name} PROPERTIES LABELS python TIMEOUT 600
+      ENVIRONMENT "${python_test_env}")
+  endforeach()
+  add_test(NAME Python.ExamplePipelineScriptRuns
+    COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/docs/examples/pipeline.py
+      --out ${PROJECT_BINARY_DIR}/python-example
+    WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+  set_tests_properties(Python.ExamplePipelineScriptRuns PROPERTIES LABELS python TIMEOUT 600
+    ENVIRONMENT "${python_test_env}")
+endif()
