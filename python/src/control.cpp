@@ -147,7 +147,8 @@ DesignResult design(std::string kind, const std::optional<datasets::ModelFile>& 
   }
   datasets::ModelFile file;
   std::string where = where_in.empty() ? "model" : where_in;
-  if (!a.preset.empty() && model_file) throw std::invalid_argument("give a model or a preset, not both");
+  if (!a.preset.empty() && model_file)
+    throw std::invalid_argument("give a model or a preset, not both");
   if (!a.preset.empty()) {
     file.kind = datasets::ModelKind::kPhysical;
     file.params = model::preset(a.preset);
@@ -156,7 +157,8 @@ DesignResult design(std::string kind, const std::optional<datasets::ModelFile>& 
     file.outputs = {std::string(datasets::columns::kTip)};
     where = "preset " + a.preset;
   } else {
-    if (!model_file) throw std::invalid_argument("design: a model or options preset=NAME is required");
+    if (!model_file)
+      throw std::invalid_argument("design: a model or options preset=NAME is required");
     file = *model_file;
   }
   if ((a.elements > 0 || a.modes >= 0) && file.kind != datasets::ModelKind::kPhysical) {
@@ -182,13 +184,15 @@ DesignResult design(std::string kind, const std::optional<datasets::ModelFile>& 
                                 " m");
   }
   if (std::isfinite(a.tf) && !(a.tf > 0.0 && a.tf <= 3600.0)) {
-    throw std::invalid_argument("tf " + std::to_string(a.tf) + " s: tf must be > 0 and at most 3600 s");
+    throw std::invalid_argument("tf " + std::to_string(a.tf) +
+                                " s: tf must be > 0 and at most 3600 s");
   }
   const model::LinearModel& g = dm.model;
   const bool joint_loop_model = dm.input == datasets::columns::kJointReference;
   if (joint_loop_model && kind != "inversion") {
-    throw std::invalid_argument(where + ": its input is joint_ref_rad (a model of the PD joint loop); " +
-                                kind + " commands torque and needs a torque-input model (torque_Nm)");
+    throw std::invalid_argument(
+        where + ": its input is joint_ref_rad (a model of the PD joint loop); " + kind +
+        " commands torque and needs a torque-input model (torque_Nm)");
   }
   if (!joint_loop_model && dm.input != datasets::columns::kTorque) {
     throw std::invalid_argument(where + ": its input is '" + dm.input +
@@ -408,18 +412,23 @@ void bind_control(py::module_& m) {
         py::arg("where"));
 
   py::class_<ClosedLoopResult>(m, "_ClosedLoopResult")
-      .def_property_readonly("rms_error_m", [](const ClosedLoopResult& r) { return r.report.rms_error_m; })
-      .def_property_readonly("peak_error_m", [](const ClosedLoopResult& r) { return r.report.peak_error_m; })
-      .def_property_readonly("l2_error", [](const ClosedLoopResult& r) { return r.report.l2_error; })
+      .def_property_readonly("rms_error_m",
+                             [](const ClosedLoopResult& r) { return r.report.rms_error_m; })
+      .def_property_readonly("peak_error_m",
+                             [](const ClosedLoopResult& r) { return r.report.peak_error_m; })
+      .def_property_readonly("l2_error",
+                             [](const ClosedLoopResult& r) { return r.report.l2_error; })
       .def_property_readonly("stationary_error_m",
                              [](const ClosedLoopResult& r) { return r.report.stationary_error_m; })
-      .def_property_readonly("residual_vibration_m",
-                             [](const ClosedLoopResult& r) { return r.report.residual_vibration_m; })
+      .def_property_readonly(
+          "residual_vibration_m",
+          [](const ClosedLoopResult& r) { return r.report.residual_vibration_m; })
       .def_property_readonly("peak_torque_n_m",
                              [](const ClosedLoopResult& r) { return r.report.peak_torque_n_m; })
       .def_property_readonly("settling_time_s",
                              [](const ClosedLoopResult& r) { return r.report.settling_time_s; })
-      .def_property_readonly("final_gamma", [](const ClosedLoopResult& r) { return r.report.final_gamma; })
+      .def_property_readonly("final_gamma",
+                             [](const ClosedLoopResult& r) { return r.report.final_gamma; })
       .def_property_readonly("log", [](const ClosedLoopResult& r) { return r.report.log; })
       .def_property_readonly("fault", [](const ClosedLoopResult& r) { return r.report.fault; })
       .def_readonly("motion_end_s", &ClosedLoopResult::motion_end_s)
@@ -432,8 +441,7 @@ void bind_control(py::module_& m) {
       "_simulate",
       [](const std::string& input, double duration, const std::string& out,
          const std::string& preset, const std::string& params_file, double ts, int elements,
-         std::uint64_t seed, double velocity_filter_hz, const std::string& integrator,
-         bool force) {
+         std::uint64_t seed, double velocity_filter_hz, const std::string& integrator, bool force) {
         datasets::ExperimentOptions o;
         if (params_file.empty()) {
           o.preset = preset;

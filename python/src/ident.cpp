@@ -447,7 +447,8 @@ ident::Validation validate(const datasets::ModelFile& file, const std::string& l
   ident::ValidationOptions vo;
   vo.initial_condition = initial_condition_of(initial_condition);
   vo.horizon = horizon;
-  if (horizon < 1) throw std::invalid_argument("horizon must be >= 1, got " + std::to_string(horizon));
+  if (horizon < 1)
+    throw std::invalid_argument("horizon must be >= 1, got " + std::to_string(horizon));
   return m.polynomial ? ident::validate(m.poly, u, y, vo) : ident::validate(m.ss, u, y, vo);
 }
 
@@ -457,8 +458,9 @@ void bind_ident(py::module_& m) {
   py::class_<ident::Fit>(m, "Fit")
       .def_readonly("percent", &ident::Fit::percent)
       .def_readonly("horizon", &ident::Fit::horizon)
-      .def_property_readonly("initial_condition",
-                             [](const ident::Fit& f) { return ident::to_string(f.initial_condition); })
+      .def_property_readonly(
+          "initial_condition",
+          [](const ident::Fit& f) { return ident::to_string(f.initial_condition); })
       .def_property_readonly("label", &ident::Fit::label);
   py::class_<ident::ResidualTest>(m, "ResidualTest")
       .def_readonly("samples", &ident::ResidualTest::samples)
@@ -480,8 +482,8 @@ void bind_ident(py::module_& m) {
   py::class_<ident::FitReport>(m, "FitReport")
       .def_readonly("method", &ident::FitReport::method)
       .def_readonly("structure", &ident::FitReport::structure)
-      .def_property_readonly("termination",
-                             [](const ident::FitReport& r) { return ident::to_string(r.termination); })
+      .def_property_readonly(
+          "termination", [](const ident::FitReport& r) { return ident::to_string(r.termination); })
       .def_readonly("message", &ident::FitReport::message)
       .def_readonly("iterations", &ident::FitReport::iterations)
       .def_readonly("initial_cost", &ident::FitReport::initial_cost)
@@ -525,8 +527,8 @@ void bind_ident(py::module_& m) {
          const Range& validate_range, const std::string& validate_log, int max_iterations,
          double forgetting, const std::string& continuous, double prewarp,
          const std::string& initial_condition) {
-        IdentifyArgs a{method, std::move(orders), max_iterations, forgetting, continuous, prewarp,
-                       initial_condition};
+        IdentifyArgs a{method,     std::move(orders), max_iterations,   forgetting,
+                       continuous, prewarp,           initial_condition};
         return identify_log(a, log, input, output, estimate, validate_range, validate_log);
       },
       py::arg("method"), py::arg("log"), py::arg("orders"), py::arg("input"), py::arg("output"),
@@ -543,8 +545,8 @@ void bind_ident(py::module_& m) {
         if (u_val.has_value() != y_val.has_value()) {
           throw std::invalid_argument("validation data need both u and y");
         }
-        IdentifyArgs a{method, std::move(orders), max_iterations, forgetting, continuous, prewarp,
-                       initial_condition};
+        IdentifyArgs a{method,     std::move(orders), max_iterations,   forgetting,
+                       continuous, prewarp,           initial_condition};
         FitResult r = identify(a, u, y, ts, u_val ? &*u_val : nullptr, y_val ? &*y_val : nullptr);
         r.model.inputs = {input};
         r.model.outputs = {output};

@@ -31,7 +31,8 @@ ModelKind kind_of(const std::string& text) {
   if (text == "physical") return ModelKind::kPhysical;
   if (text == "state_space") return ModelKind::kStateSpace;
   if (text == "polynomial") return ModelKind::kPolynomial;
-  throw std::invalid_argument("kind: '" + text + "' (expected physical, state_space or polynomial)");
+  throw std::invalid_argument("kind: '" + text +
+                              "' (expected physical, state_space or polynomial)");
 }
 
 py::object detail_value(const datasets::DetailValue& v) {
@@ -61,10 +62,12 @@ void bind_models(py::module_& m) {
       .def_readwrite("structure", &ModelFile::structure)
       .def_readwrite("command", &ModelFile::command)
       .def_readwrite("logs", &ModelFile::logs)
-      .def_property_readonly("estimation_range_s",
-                             [](const ModelFile& f) { return optional_range(f.estimation_range_s); })
-      .def_property_readonly("validation_range_s",
-                             [](const ModelFile& f) { return optional_range(f.validation_range_s); })
+      .def_property_readonly(
+          "estimation_range_s",
+          [](const ModelFile& f) { return optional_range(f.estimation_range_s); })
+      .def_property_readonly(
+          "validation_range_s",
+          [](const ModelFile& f) { return optional_range(f.validation_range_s); })
       .def_readwrite("validation_log", &ModelFile::validation_log)
       .def_readwrite("inputs", &ModelFile::inputs)
       .def_readwrite("outputs", &ModelFile::outputs)
@@ -84,8 +87,7 @@ void bind_models(py::module_& m) {
       .def_readwrite("fit_data", &ModelFile::fit_data)
       .def_readwrite("warnings", &ModelFile::warnings)
       // estimate
-      .def_property_readonly("parameter_names",
-                             [](const ModelFile& f) { return f.estimate.names; })
+      .def_property_readonly("parameter_names", [](const ModelFile& f) { return f.estimate.names; })
       .def_property_readonly("parameters", [](const ModelFile& f) { return f.estimate.values; })
       .def_property_readonly("standard_deviations",
                              [](const ModelFile& f) { return f.estimate.standard_deviations; })
@@ -157,8 +159,8 @@ void bind_models(py::module_& m) {
          std::vector<std::string> inputs, std::vector<std::string> outputs) {
         ModelFile file;
         file.kind = ModelKind::kStateSpace;
-        file.state_space = model::LinearModel(std::move(a), std::move(b), std::move(c),
-                                              std::move(d), ts);
+        file.state_space =
+            model::LinearModel(std::move(a), std::move(b), std::move(c), std::move(d), ts);
         file.sample_period_s = ts;
         file.inputs = std::move(inputs);
         file.outputs = std::move(outputs);
@@ -177,8 +179,8 @@ void bind_models(py::module_& m) {
         datasets::save_model_file(path, model, overwrite);
       },
       py::arg("model"), py::arg("path"), py::arg("overwrite") = false,
-        "Checks and writes a model file (.json: JSON); refuses to replace a file unless "
-        "overwrite.");
+      "Checks and writes a model file (.json: JSON); refuses to replace a file unless "
+      "overwrite.");
 }
 
 void bind_logs(py::module_& m) {
