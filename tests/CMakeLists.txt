@@ -59,3 +59,11 @@ if(FLEXID_PYTHON)
   set_tests_properties(Python.ExamplePipelineScriptRuns PROPERTIES LABELS python TIMEOUT 600
     ENVIRONMENT "${python_test_env}")
 endif()
+if(FLEXID_PYTHON)
+  add_test(NAME Python.InstalledPackageImportsFromSitePackages
+    COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+      -DWORK_DIR=${PROJECT_BINARY_DIR}/python-install-test -DPYTHON=${Python3_EXECUTABLE}
+      -DSITE_DIR=${FLEXID_PYTHON_INSTALL_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/python/installed_test.cmake)
+  set_tests_properties(Python.InstalledPackageImportsFromSitePackages PROPERTIES LABELS python
+    TIMEOUT 300)
+endif()

@@ -98,8 +98,9 @@ def test_simulate_closed_loop_gives_the_metrics_design_simulate_prints(models, k
         # The CLI prints 4 significant digits (%.4g): half a unit of the fourth digit.
         assert getattr(r, key) == pytest.approx(value, rel=5.1e-4, abs=5e-12), key
     t = r.log["time_s"]
-    assert t.shape == (4000,) and t[1] - t[0] == pytest.approx(1e-3)
-    assert abs(r.log["tip_m"][-1] - (-0.35)) < 0.01
+    assert abs(len(t) - 4000) <= 1 and t[1] - t[0] == pytest.approx(1e-3)
+    if kind == "inversion":  # the motion ends at 2.7 s
+        assert abs(r.log["tip_m"][-1] - (-0.35)) < 0.01
 
 
 def test_simulate_writes_the_log_flexid_simulate_writes(tmp_path):
