@@ -1,8 +1,8 @@
 # The Python module flexid (docs/python.md): the pybind11 extension _flexid (src/) and the pure
 # Python package flexid/ around it, assembled in ${CMAKE_CURRENT_BINARY_DIR}/flexid so that
 # PYTHONPATH=build/python imports it from the build tree, and installed by `cmake --install` into
-# PREFIX/lib/pythonX.Y/site-packages/flexid.
-# Python3 and pybind11 are found by the top-level CMakeLists.txt.
+# PREFIX/lib/pythonX.Y/site-packages/flexid. Python3 and pybind11 are found by the top-level
+# CMakeLists.txt.
 
 file(GLOB python_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 pybind11_add_module(flexid_python MODULE ${python_sources})
@@ -12,12 +12,19 @@ set(flexid_python_package_dir ${CMAKE_CURRENT_BINARY_DIR}/flexid)
 set_target_properties(flexid_python PROPERTIES OUTPUT_NAME _flexid
   LIBRARY_OUTPUT_DIRECTORY ${flexid_python_package_dir})
 
-# The pure-Python files, copied beside the extension at every build.
+# The pure-Python files, copied beside the extension whenever one changes (building
+# flexid_python copies them too).
 file(GLOB python_files CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/flexid/*.py)
-add_custom_command(TARGET flexid_python POST_BUILD
-  COMMAND ${CMAKE_COMMAND} -E make_directory ${flexid_python_package_dir}
-  COMMAND ${CMAKE_COMMAND} -E copy_if_different ${python_files} ${flexid_python_package_dir}
-  COMMENT "assembling the Python package flexid in ${flexid_python_package_dir}")
+set(copied_python_files)
+foreach(python_file ${python_files})
+  get_filename_component(python_file_name ${python_file} NAME)
+  add_custom_command(OUTPUT ${flexid_python_package_dir}/${python_file_name}
+    COMMAND ${CMAKE_COMMAND} -E copy ${python_file} ${flexid_python_package_dir}/${python_file_name}
+    DEPENDS ${python_file})
+  list(APPEND copied_python_files ${flexid_python_package_dir}/${python_file_name})
+endforeach()
+add_custom_target(flexid_python_package ALL DEPENDS ${copied_python_files})
+add_dependencies(flexid_python flexid_python_package)
 
 # PREFIX/lib/python3.11/site-packages: what PYTHONPATH (or a .pth file) points an interpreter at.
 set(FLEXID_PYTHON_INSTALL_DIR

@@ -31,13 +31,9 @@ from ._flexid import (  # noqa: F401  (re-exported)
     ResidualTest,
     __version__,
     controller_kinds,
-    load_controller,
-    load_model,
     make_polynomial_model,
     make_state_space_model,
-    physical_params,
     preset_names,
-    save_model,
 )
 
 __all__ = [
@@ -52,6 +48,42 @@ __all__ = [
 ]
 
 PathLike = Union[str, "os.PathLike[str]"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Files: paths as str or os.PathLike.
+
+
+def load_model(path: PathLike) -> ModelFile:
+    """Reads a model file of any kind (YAML or JSON); ValueError names the file and key."""
+    return _flexid.load_model(os.fspath(path))
+
+
+def save_model(model: ModelFile, path: PathLike, overwrite: bool = False) -> None:
+    """Checks and writes a model file (.json: JSON); RuntimeError when the file exists and
+    overwrite is not given."""
+    _flexid.save_model(model, os.fspath(path), overwrite)
+
+
+def load_controller(path: PathLike, sample_period_s: float = 1e-3) -> Controller:
+    """Reads a controller file (`flexid design --out`, or the rig's open-loop / joint-pd)."""
+    return _flexid.load_controller(os.fspath(path), sample_period_s)
+
+
+def physical_params(preset: str = "ist-rig", params: Optional[PathLike] = None) -> PhysicalParams:
+    """Rig parameters of a preset (preset_names()) or of a parameter file."""
+    return _flexid.physical_params(preset, "" if params is None else os.fspath(params))
+
+
+_controller_save = Controller.save
+
+
+def _save_controller(self: Controller, path: PathLike, overwrite: bool = False) -> None:
+    """Writes the controller file (what `flexid design --out` writes)."""
+    _controller_save(self, os.fspath(path), overwrite)
+
+
+Controller.save = _save_controller  # type: ignore[method-assign]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -532,7 +564,7 @@ def simulate_closed_loop(controller: Union[DesignResult, Controller, PathLike], 
             os.fspath(controller))
         rig, end, length = None, 0.0, 5.0
     if preset is not None or params is not None or rig is None:
-        rig = physical_params(preset or "ist-rig", "" if params is None else os.fspath(params))
+        rig = physical_params(preset or "ist-rig", params)
     if motion_end_s is not None:
         end = float(motion_end_s)
     if duration is not None:

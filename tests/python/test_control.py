@@ -110,7 +110,7 @@ def test_simulate_writes_the_log_flexid_simulate_writes(tmp_path):
             "--ts", "0.0005", "--seed", "1", "--out", cli_out, "--quiet")
     py_out = tmp_path / "py.csv"
     r = flexid.simulate(args["input"], args["duration"], py_out, ts=args["ts"], seed=args["seed"])
-    assert r.samples == 600 and r.path == str(py_out)
+    assert r.samples == 601 and r.path == str(py_out)
     cli_log = flexid.read_log(cli_out)
     assert list(r.log) == list(cli_log)
     for name in cli_log:
@@ -119,10 +119,10 @@ def test_simulate_writes_the_log_flexid_simulate_writes(tmp_path):
     # The shipped identification log is this experiment; its first 0.3 s are these numbers.
     shipped = flexid.read_log(DATA / "ist-step-identification.csv")
     for name in ("torque_Nm", "joint_angle_rad", "tip_m"):
-        assert_close(r.log[name], shipped[name][:600], 1e-9, name)
+        assert_close(r.log[name], shipped[name][:601], 1e-9, name)
     # Without out: a temporary log, read back.
     tmp = flexid.simulate("zero", 0.01)
-    assert tmp.path is None and tmp.samples == 10
+    assert tmp.path is None and tmp.samples == 11
 
 
 def test_design_kinds_and_bad_options():

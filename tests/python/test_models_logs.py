@@ -36,7 +36,7 @@ def test_save_model_round_trips_an_identified_model_and_the_cli_reads_it(tmp_pat
     a = run_cli("validate", cli_file, DATA / "ist-prbs.csv")
     b = run_cli("validate", again, DATA / "ist-prbs.csv")
     assert a.splitlines()[1:] == b.splitlines()[1:]
-    with pytest.raises(RuntimeError, match="exists"):
+    with pytest.raises(RuntimeError, match="refusing to overwrite"):
         flexid.save_model(m, again)
 
 
@@ -89,11 +89,11 @@ def test_read_log_frame_is_a_dataframe_or_says_pandas_is_missing():
 
 
 def test_bad_files_raise_value_error_naming_file_and_key(tmp_path):
-    bad = tmp_path / "bad.yaml"
+    bad = tmp_path / "bad-model.yaml"
     bad.write_text("format: flexid-model\nformat_version: 1\nkind: polynomial\n"
                    "sample_period_s: 0.001\ninputs: [torque_Nm]\noutputs: [tip_m]\n"
                    "polynomial:\n  a: [2, 0.5]\n  b: [0, 1]\n  nk: 1\n")
-    with pytest.raises(ValueError, match="bad.yaml"):
+    with pytest.raises(ValueError, match="bad-model.yaml"):
         flexid.load_model(bad)
     log = tmp_path / "bad.csv"
     log.write_text("time_s,torque_Nm\n0,0\n0.001,zero\n")
