@@ -59,10 +59,19 @@ def load_model(path: PathLike) -> ModelFile:
     return _flexid.load_model(os.fspath(path))
 
 
+def _overwrite_message(e: RuntimeError) -> RuntimeError:
+    """The library's refusal names the commands' flag; here the argument is overwrite."""
+    text = str(e).replace("(--force replaces it)", "(overwrite=True replaces it)")
+    return RuntimeError(text)
+
+
 def save_model(model: ModelFile, path: PathLike, overwrite: bool = False) -> None:
     """Checks and writes a model file (.json: JSON); RuntimeError when the file exists and
     overwrite is not given."""
-    _flexid.save_model(model, os.fspath(path), overwrite)
+    try:
+        _flexid.save_model(model, os.fspath(path), overwrite)
+    except RuntimeError as e:
+        raise _overwrite_message(e) from None
 
 
 def load_controller(path: PathLike, sample_period_s: float = 1e-3) -> Controller:
@@ -80,7 +89,10 @@ _controller_save = Controller.save
 
 def _save_controller(self: Controller, path: PathLike, overwrite: bool = False) -> None:
     """Writes the controller file (what `flexid design --out` writes)."""
-    _controller_save(self, os.fspath(path), overwrite)
+    try:
+        _controller_save(self, os.fspath(path), overwrite)
+    except RuntimeError as e:
+        raise _overwrite_message(e) from None
 
 
 Controller.save = _save_controller  # type: ignore[method-assign]
@@ -599,10 +611,13 @@ def simulate(input: str, duration: float, out: Optional[PathLike] = None, *,
     temporary file that is removed when out is None."""
     with tempfile.TemporaryDirectory(prefix="flexid-simulate-") as tmp:
         path = os.fspath(out) if out is not None else os.path.join(tmp, "simulation.csv")
-        s = _flexid._simulate(input, float(duration), path, preset,
-                              "" if params is None else os.fspath(params), float(ts),
-                              int(elements), int(seed), float(velocity_filter_hz),
-                              integrator or "", bool(force))
+        try:
+            s = _flexid._simulate(input, float(duration), path, preset,
+                                  "" if params is None else os.fspath(params), float(ts),
+                                  int(elements), int(seed), float(velocity_filter_hz),
+                                  integrator or "", bool(force))
+        except RuntimeError as e:
+            raise RuntimeError(str(e).replace("--force", "force=True")) from None
         log = read_log(path)
     return SimulationResult(s["samples"], s["max_abs_tip_deflection_m"],
                             s["max_abs_torque_n_m"], s["saturated_samples"], s["wall_time_s"],

@@ -36,7 +36,7 @@ def test_save_model_round_trips_an_identified_model_and_the_cli_reads_it(tmp_pat
     a = run_cli("validate", cli_file, DATA / "ist-prbs.csv")
     b = run_cli("validate", again, DATA / "ist-prbs.csv")
     assert a.splitlines()[1:] == b.splitlines()[1:]
-    with pytest.raises(RuntimeError, match="refusing to overwrite"):
+    with pytest.raises(RuntimeError, match=r"refusing to overwrite.*overwrite=True"):
         flexid.save_model(m, again)
 
 
