@@ -467,14 +467,30 @@ class ValidationResult:
         return self.text
 
 
-def validate(model: Union[ModelFile, PathLike], log: PathLike, *, input: Optional[str] = None,
+def validate(model: Union[ModelFile, PathLike], data, *, input: Optional[str] = None,
              output: Optional[str] = None, range=None, horizon: int = 1,
-             initial_condition: str = "estimate") -> ValidationResult:
+             initial_condition: str = "estimate", ts: Optional[float] = None) -> ValidationResult:
     """Fits and residual tests of a model (a ModelFile or a file) on a log, as
-    ``flexid validate`` (input/output default to the model's; range: (t0, t1) [s])."""
+    ``flexid validate`` (input/output default to the model's; range: (t0, t1) [s]), or on
+    arrays: data = (u, y) with ts [s] (output picks the model's output, a log column name)."""
     m, where = _as_model(model)
-    v = _flexid._validate(m, os.fspath(log), input or "", output or "",
-                          _range(range, "range"), int(horizon), initial_condition, where)
+    if isinstance(data, (str, os.PathLike)):
+        if ts is not None:
+            raise ValueError("ts: the sample period of a log comes from the log")
+        v = _flexid._validate(m, os.fspath(data), input or "", output or "",
+                              _range(range, "range"), int(horizon), initial_condition, where)
+    else:
+        if range is not None or input is not None:
+            raise ValueError("range and input apply to a log; slice or choose the arrays instead")
+        try:
+            u, y = data
+        except (TypeError, ValueError):
+            raise ValueError("data: a log path or a pair (u, y) of 1-D arrays") from None
+        if ts is None:
+            raise ValueError("ts: the sample period [s] is required with arrays")
+        v = _flexid._validate_arrays(m, np.ascontiguousarray(u, dtype=float).ravel(),
+                                     np.ascontiguousarray(y, dtype=float).ravel(), float(ts),
+                                     output or "", int(horizon), initial_condition, where)
     return ValidationResult(v.simulation, v.prediction, v.residuals, v.simulated, v.predicted,
                             v.initial_condition, v.x0, list(v.warnings), v.report())
 

@@ -1,6 +1,7 @@
 // Identification (ident/pem.hpp, grey_box*.hpp) and validation (ident/validation.hpp), as
 // `flexid identify`, `flexid greybox` and `flexid validate` run them (cli/cmd_identify.cpp,
 // cmd_greybox.cpp, cmd_validate.cpp), with the same options, defaults and units.
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -452,6 +453,26 @@ ident::Validation validate(const datasets::ModelFile& file, const std::string& l
   return m.polynomial ? ident::validate(m.poly, u, y, vo) : ident::validate(m.ss, u, y, vo);
 }
 
+// The same on arrays (u, y at sample period ts) instead of a log.
+ident::Validation validate_arrays(const datasets::ModelFile& file, const Eigen::VectorXd& u,
+                                  const Eigen::VectorXd& y, double ts, const std::string& output,
+                                  int horizon, const std::string& initial_condition,
+                                  const std::string& where) {
+  if (!(ts > 0.0)) throw std::invalid_argument("ts must be > 0 s, got " + std::to_string(ts));
+  const bool model_has_output =
+      !output.empty() &&
+      (file.kind == datasets::ModelKind::kPhysical ||
+       std::find(file.outputs.begin(), file.outputs.end(), output) != file.outputs.end());
+  const ident::SimulationModel m =
+      ident::simulation_model(file, ts, model_has_output ? output : std::string(), where);
+  ident::ValidationOptions vo;
+  vo.initial_condition = initial_condition_of(initial_condition);
+  vo.horizon = horizon;
+  if (horizon < 1)
+    throw std::invalid_argument("horizon must be >= 1, got " + std::to_string(horizon));
+  return m.polynomial ? ident::validate(m.poly, u, y, vo) : ident::validate(m.ss, u, y, vo);
+}
+
 }  // namespace
 
 void bind_ident(py::module_& m) {
@@ -568,6 +589,9 @@ void bind_ident(py::module_& m) {
       py::arg("iv_iterations"), py::arg("coulomb"), py::arg("preset"), py::arg("params"));
   m.def("_validate", &validate, py::arg("model"), py::arg("log"), py::arg("input"),
         py::arg("output"), py::arg("range"), py::arg("horizon"), py::arg("initial_condition"),
+        py::arg("where"));
+  m.def("_validate_arrays", &validate_arrays, py::arg("model"), py::arg("u"), py::arg("y"),
+        py::arg("ts"), py::arg("output"), py::arg("horizon"), py::arg("initial_condition"),
         py::arg("where"));
 }
 

@@ -127,6 +127,19 @@ def test_validate_prints_what_the_cli_prints_and_reproduces_the_identify_fit(tmp
     assert v5.prediction.horizon == 5 and v5.initial_condition == "zero"
 
 
+def test_validate_on_arrays_is_validate_on_the_log(tmp_path):
+    out = tmp_path / "oe.yaml"
+    run_cli("identify", "oe", PRBS, "--orders", "2,2,1", "--out", out)
+    log = flexid.read_log(PRBS)
+    ts = flexid.read_log_info(PRBS).sample_period_s
+    a = flexid.validate(out, PRBS)
+    b = flexid.validate(out, (log["torque_Nm"], log["tip_m"]), ts=ts)
+    assert b.report() == a.report()
+    assert_close(b.simulated, a.simulated, 0.0, "simulated")
+    with pytest.raises(ValueError, match="ts"):
+        flexid.validate(out, (log["torque_Nm"], log["tip_m"]))
+
+
 def test_validate_takes_a_greybox_state_space_model(tmp_path):
     out = tmp_path / "greybox.yaml"
     run_cli("greybox", STEP, "--method", "sg", "--out", out)
