@@ -1,7 +1,8 @@
 #pragma once
 // The pybind11 extension _flexid (docs/python.md): each bind_* registers one part of it. The
 // functions call the libraries as the commands do (cli/cmd_*.cpp); none computes anything the
-// libraries do not.
+// libraries do not. Those that only touch C++ data (fits, validation, closed-loop runs) release
+// the GIL while they run, so other Python threads go on.
 #include <pybind11/eigen.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>

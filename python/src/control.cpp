@@ -434,8 +434,9 @@ void bind_control(py::module_& m) {
       .def_readonly("motion_end_s", &ClosedLoopResult::motion_end_s)
       .def_readonly("vibration_grace_s", &ClosedLoopResult::vibration_grace_s)
       .def_readonly("duration_s", &ClosedLoopResult::duration_s);
-  m.def("_closed_loop", &closed_loop, py::arg("controller"), py::arg("rig"), py::arg("duration_s"),
-        py::arg("motion_end_s"), py::arg("integrator"));
+  m.def("_closed_loop", &closed_loop, py::call_guard<py::gil_scoped_release>(),
+        py::arg("controller"), py::arg("rig"), py::arg("duration_s"), py::arg("motion_end_s"),
+        py::arg("integrator"));
 
   m.def(
       "_simulate",

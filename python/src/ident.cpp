@@ -552,9 +552,10 @@ void bind_ident(py::module_& m) {
                        continuous, prewarp,           initial_condition};
         return identify_log(a, log, input, output, estimate, validate_range, validate_log);
       },
-      py::arg("method"), py::arg("log"), py::arg("orders"), py::arg("input"), py::arg("output"),
-      py::arg("estimate"), py::arg("validate_range"), py::arg("validate_log"),
-      py::arg("max_iterations"), py::arg("forgetting"), py::arg("continuous"), py::arg("prewarp"),
+      py::call_guard<py::gil_scoped_release>(), py::arg("method"), py::arg("log"),
+      py::arg("orders"), py::arg("input"), py::arg("output"), py::arg("estimate"),
+      py::arg("validate_range"), py::arg("validate_log"), py::arg("max_iterations"),
+      py::arg("forgetting"), py::arg("continuous"), py::arg("prewarp"),
       py::arg("initial_condition"));
   m.def(
       "_identify_arrays",
@@ -573,10 +574,10 @@ void bind_ident(py::module_& m) {
         r.model.outputs = {output};
         return r;
       },
-      py::arg("method"), py::arg("u"), py::arg("y"), py::arg("ts"), py::arg("orders"),
-      py::arg("u_val"), py::arg("y_val"), py::arg("max_iterations"), py::arg("forgetting"),
-      py::arg("continuous"), py::arg("prewarp"), py::arg("initial_condition"), py::arg("input"),
-      py::arg("output"));
+      py::call_guard<py::gil_scoped_release>(), py::arg("method"), py::arg("u"), py::arg("y"),
+      py::arg("ts"), py::arg("orders"), py::arg("u_val"), py::arg("y_val"),
+      py::arg("max_iterations"), py::arg("forgetting"), py::arg("continuous"), py::arg("prewarp"),
+      py::arg("initial_condition"), py::arg("input"), py::arg("output"));
   m.def(
       "_greybox",
       [](const std::string& log, const std::string& method, const std::string& oe_structure,
@@ -585,14 +586,15 @@ void bind_ident(py::module_& m) {
         GreyBoxArgs a{method, oe_structure, half_window, iv_iterations, coulomb, preset, params};
         return greybox(log, a);
       },
-      py::arg("log"), py::arg("method"), py::arg("oe_structure"), py::arg("half_window"),
-      py::arg("iv_iterations"), py::arg("coulomb"), py::arg("preset"), py::arg("params"));
-  m.def("_validate", &validate, py::arg("model"), py::arg("log"), py::arg("input"),
-        py::arg("output"), py::arg("range"), py::arg("horizon"), py::arg("initial_condition"),
-        py::arg("where"));
-  m.def("_validate_arrays", &validate_arrays, py::arg("model"), py::arg("u"), py::arg("y"),
-        py::arg("ts"), py::arg("output"), py::arg("horizon"), py::arg("initial_condition"),
-        py::arg("where"));
+      py::call_guard<py::gil_scoped_release>(), py::arg("log"), py::arg("method"),
+      py::arg("oe_structure"), py::arg("half_window"), py::arg("iv_iterations"), py::arg("coulomb"),
+      py::arg("preset"), py::arg("params"));
+  m.def("_validate", &validate, py::call_guard<py::gil_scoped_release>(), py::arg("model"),
+        py::arg("log"), py::arg("input"), py::arg("output"), py::arg("range"), py::arg("horizon"),
+        py::arg("initial_condition"), py::arg("where"));
+  m.def("_validate_arrays", &validate_arrays, py::call_guard<py::gil_scoped_release>(),
+        py::arg("model"), py::arg("u"), py::arg("y"), py::arg("ts"), py::arg("output"),
+        py::arg("horizon"), py::arg("initial_condition"), py::arg("where"));
 }
 
 }  // namespace flexid::python

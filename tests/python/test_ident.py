@@ -211,3 +211,13 @@ def test_bad_input_raises_value_error_with_the_library_message():
                         PRBS, initial_condition="guess")
     with pytest.raises(ValueError, match="method"):
         flexid.greybox(STEP, method="magic")
+
+
+def test_fits_in_threads_give_the_serial_numbers():
+    # The fits release the GIL; two at once must not disturb each other.
+    from concurrent.futures import ThreadPoolExecutor
+    serial = flexid.identify_oe(PRBS, orders=(2, 2, 1)).estimate.parameters
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        runs = list(pool.map(lambda _: flexid.identify_oe(PRBS, orders=(2, 2, 1)), range(2)))
+    for r in runs:
+        assert_close(r.estimate.parameters, serial, 0.0, "parameters")
