@@ -14,6 +14,7 @@
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/ident/continuous.hpp"
+#include "flexid/ident/identify.hpp"
 #include "flexid/ident/pem.hpp"
 #include "interrupt.hpp"
 #include "log_options.hpp"
@@ -101,17 +102,11 @@ std::vector<int> parse_orders(const std::string& text, const std::string& method
   return v;
 }
 
-// The model file (kind polynomial) of a fit: what design, validate and report read. Report
-// figures and the continuous view go under details.
-datasets::ModelFile polynomial_model_file(const ident::PolynomialFit& fit, const IdentifyArgs& a,
-                                          const datasets::Dataset& data,
-                                          const ident::ContinuousModel* cont) {
-  const ident::PolynomialModel& m = fit.model;
-  const ident::FitReport& r = fit.report;
-  datasets::ModelFile f;
-  f.kind = datasets::ModelKind::kPolynomial;
-  f.method = r.method;
-  f.structure = r.structure;
+// The model file of the identification (ident::polynomial_model_file) with where it came from:
+// the command, the log and ranges, the channel and, for a joint-loop model, the PD it ran under.
+datasets::ModelFile model_file(const ident::Identification& id, const ident::IdentifyOptions& o,
+                               const IdentifyArgs& a, const datasets::Dataset& data) {
+  datasets::ModelFile f = ident::polynomial_model_file(id, o);
   f.command = own_command_line();
   f.logs = {a.log};
   if (!a.estimate.empty()) f.estimation_range_s = parse_range(a.estimate, "--estimate");
@@ -124,83 +119,8 @@ datasets::ModelFile polynomial_model_file(const ident::PolynomialFit& fit, const
   }
   f.inputs = {a.input};
   f.outputs = {a.output};
-  f.sample_period_s = m.sample_period_s;
-  f.polynomial = m;
-  f.continuous_method = a.continuous;
-  f.prewarp_rad_s = a.prewarp;
   // A model of the joint loop carries the PD it was identified under (the log's controller).
-  if (a.input == datasets::columns::kJointReference) {
-    std::optional<model::JointPdGains> loop;
-    try {
-      loop = datasets::recorded_joint_loop(data.metadata);
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(a.log + ": " + e.what());
-    }
-    if (loop) {
-      f.joint_loop = *loop;
-    } else {
-      f.warnings.push_back(
-          "the log records no joint-PD gains: `flexid design inversion "
-          "--joint-input` will need --joint-kp and --joint-kv");
-    }
-  }
-  const ident::Fit& best =
-      r.validation_simulation_fit ? *r.validation_simulation_fit : r.simulation_fit;
-  f.fit_percent = best.percent;
-  f.fit_kind = best.label();
-  f.fit_data = r.validation_simulation_fit ? "validation" : "estimation";
-  for (const auto& w : r.warnings) f.warnings.push_back(w);
-  f.estimate.names = m.parameter_names();
-  f.estimate.values = m.parameters();
-  f.estimate.standard_deviations = fit.standard_deviations;
-  int undetermined = 0;
-  for (auto& sd : f.estimate.standard_deviations) {
-    if (!std::isfinite(sd)) {
-      sd = INFINITY;  // NaN from a singular covariance: not determined by these data
-      ++undetermined;
-    }
-  }
-  if (f.estimate.standard_deviations.size() != f.estimate.values.size()) {
-    f.estimate.standard_deviations.resize(0);
-  }
-  if (undetermined > 0) {
-    f.warnings.push_back("the parameter covariance is singular: " + std::to_string(undetermined) +
-                         " of " + std::to_string(f.estimate.values.size()) +
-                         " standard deviations are not determined by these data (written as .inf)");
-  }
-  f.estimate.noise_variance = fit.noise_variance;
-  auto& d = f.details;
-  if (r.validation_simulation_fit) {
-    d.emplace_back("validation_initial_condition",
-                   ident::to_string(r.validation_simulation_fit->initial_condition));
-  }
-  if (r.validation_prediction_fit) {
-    d.emplace_back("validation_prediction_fit_percent", r.validation_prediction_fit->percent);
-    d.emplace_back("validation_prediction_fit_kind", r.validation_prediction_fit->label());
-  }
-  if (r.prediction_fit) d.emplace_back("prediction_fit_percent", r.prediction_fit->percent);
-  d.emplace_back("estimation_fit_percent", r.simulation_fit.percent);
-  d.emplace_back("termination", ident::to_string(r.termination));
-  d.emplace_back("iterations", static_cast<double>(r.iterations));
-  d.emplace_back("loss", r.loss);
-  d.emplace_back("aic", r.aic);
-  d.emplace_back("bic", r.bic);
-  d.emplace_back("fpe", r.fpe);
-  if (r.residuals)
-    d.emplace_back("residuals_white", std::string(r.residuals->white ? "yes" : "no"));
-  if (cont) {
-    d.emplace_back("continuous_method", cont->method);
-    d.emplace_back("continuous_num", Eigen::MatrixXd(cont->tf.num.transpose()));
-    d.emplace_back("continuous_den", Eigen::MatrixXd(cont->tf.den.transpose()));
-    d.emplace_back("continuous_poles", complex_rows(cont->poles));  // rows: real, imaginary
-    d.emplace_back("continuous_zeros", complex_rows(cont->zeros));
-    Eigen::MatrixXd flags(cont->zeros.size(), 2);
-    for (Eigen::Index i = 0; i < cont->zeros.size(); ++i) {
-      flags(i, 0) = cont->non_minimum_phase[static_cast<std::size_t>(i)] ? 1.0 : 0.0;
-      flags(i, 1) = cont->discretization_artifact[static_cast<std::size_t>(i)] ? 1.0 : 0.0;
-    }
-    d.emplace_back("continuous_zero_flags_nmp_artifact", flags);
-  }
+  ident::attach_joint_loop(f, a.input, data, a.log);
   return f;
 }
 
@@ -243,67 +163,29 @@ void run(IdentifyArgs a) {
   }
   const Eigen::VectorXd u = est.column(a.input), y = est.column(a.output);
   const double ts = est.sample_period_s();
-  ident::PolynomialFit fit;
-  if (a.method == "armax") {
-    const std::vector<int> o =
-        a.orders.empty() ? std::vector<int>{6, 6, 4, 1} : parse_orders(a.orders, a.method);
-    ident::ArmaxOptions opt;
-    opt.na = o[0];
-    opt.nb = o[1];
-    opt.nc = o[2];
-    opt.nk = o[3];
-    opt.max_iterations = a.max_iterations;
-    opt.stop_requested = [] { return stop_requested(); };
-    const StopOnSignal stop;
-    fit = ident::fit_armax(u, y, ts, opt);
-  } else if (a.method == "oe") {
-    const std::vector<int> o =
-        a.orders.empty() ? std::vector<int>{6, 6, 1} : parse_orders(a.orders, a.method);
-    ident::OeOptions opt;
-    opt.nb = o[0];
-    opt.nf = o[1];
-    opt.nk = o[2];
-    opt.max_iterations = a.max_iterations;
-    opt.stop_requested = [] { return stop_requested(); };
-    const StopOnSignal stop;
-    fit = ident::fit_oe(u, y, ts, opt);
-  } else {
-    std::vector<int> o =
-        a.orders.empty() ? std::vector<int>{6, 6, 1} : parse_orders(a.orders, a.method);
-    if (o.size() == 4) o = {o[0], o[1], o[3]};
-    ident::ArxOptions opt;
-    opt.na = o[0];
-    opt.nb = o[1];
-    opt.nk = o[2];
-    if (a.method == "rls") {
-      ident::RlsOptions r;
-      r.forgetting_factor = a.forgetting;
-      r.initial_covariance = 1e8;
-      fit = ident::fit_arx_rls(u, y, ts, opt, r);
-    } else {
-      fit = ident::fit_arx(u, y, ts, opt);
-    }
-  }
-  if (has_validation) {
-    ident::ValidationOptions vo;
-    vo.initial_condition = parse_initial_condition(a.initial_condition);
-    ident::attach_validation(fit, val.column(a.input), val.column(a.output), vo);
-  }
-  ident::ContinuousOptions copt;
-  if (a.continuous == "zoh") {
-    copt.method = model::DiscretizationMethod::kZoh;
-  } else if (a.continuous != "tustin") {
+  ident::IdentifyOptions opt;
+  opt.method = a.method;
+  opt.orders = a.orders.empty() ? std::vector<int>{} : parse_orders(a.orders, a.method);
+  opt.max_iterations = a.max_iterations;
+  opt.forgetting_factor = a.forgetting;
+  if (a.continuous != "tustin" && a.continuous != "zoh") {
     throw UsageError("--continuous must be tustin or zoh, got '" + a.continuous + "'");
   }
-  copt.prewarp_rad_s = a.prewarp;
-  std::optional<ident::ContinuousModel> cont;
-  std::string cont_error;
-  try {
-    cont = ident::to_continuous(fit.model, copt);
-  } catch (const std::exception& e) {
-    cont_error = e.what();
-    fit.report.warnings.push_back(std::string("no continuous model: ") + e.what());
+  opt.continuous = a.continuous;
+  opt.prewarp_rad_s = a.prewarp;
+  opt.validation_initial_condition = parse_initial_condition(a.initial_condition);
+  // Ctrl-C ends armax/oe at the best estimate so far; it is written, and the exit code is 3.
+  opt.stop_requested = [] { return stop_requested(); };
+  ident::Identification id;
+  {
+    const StopOnSignal stop;
+    const Eigen::VectorXd u_val = has_validation ? val.column(a.input) : Eigen::VectorXd();
+    const Eigen::VectorXd y_val = has_validation ? val.column(a.output) : Eigen::VectorXd();
+    id = ident::identify_polynomial(u, y, ts, opt, has_validation ? &u_val : nullptr,
+                                    has_validation ? &y_val : nullptr);
   }
+  const ident::PolynomialFit& fit = id.fit;
+  const std::optional<ident::ContinuousModel>& cont = id.continuous;
   results() << fit.report.full_report();
   if (cont) results() << describe_continuous(*cont);
   for (const auto& w : fit.report.warnings) record_warning(w);  // the report shows them
@@ -324,8 +206,7 @@ void run(IdentifyArgs a) {
         {"method", cont->method}, {"num", to_json(cont->tf.num)}, {"den", to_json(cont->tf.den)}};
   }
   if (!a.out.empty()) {
-    datasets::save_model_file(a.out, polynomial_model_file(fit, a, data, cont ? &*cont : nullptr),
-                              a.force);
+    datasets::save_model_file(a.out, model_file(id, opt, a, data), a.force);
     record_written(a.out);
     results() << "wrote " << a.out << "\n";
   }

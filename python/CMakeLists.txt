@@ -7,7 +7,7 @@
 file(GLOB python_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 pybind11_add_module(flexid_python MODULE ${python_sources})
 target_link_libraries(flexid_python PRIVATE flexid::model flexid::datasets flexid::ident
-  flexid::control flexid::rig)
+  flexid::control flexid::rig flexid::studies)
 set(flexid_python_package_dir ${CMAKE_CURRENT_BINARY_DIR}/flexid)
 set_target_properties(flexid_python PROPERTIES OUTPUT_NAME _flexid
   LIBRARY_OUTPUT_DIRECTORY ${flexid_python_package_dir})

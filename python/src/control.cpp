@@ -22,6 +22,7 @@
 #include "flexid/model/reconstruction.hpp"
 #include "flexid/model/simulator.hpp"
 #include "flexid/rig/controller.hpp"
+#include "flexid/studies/design_task.hpp"
 
 namespace flexid::python {
 namespace {
@@ -34,22 +35,8 @@ ControllerPtr held(std::shared_ptr<const control::Controller> c) {
 }
 
 /// The options of `flexid design KIND` (flag names without the dashes, - as _) and their
-/// defaults.
-struct DesignArgs {
-  std::string preset, sim_preset{model::kDefaultPreset};
-  int elements = 0, modes = -1;
-  double fast_zero_ratio = 10.0, cancellation_tolerance = 1e-2;
-  double joint_kp = NAN, joint_kv = NAN, velocity_filter_hz = NAN;
-  double ts = 1e-3;
-  double yf = NAN, tf = NAN, y0 = 0.0;
-  double kp = 4.0, kv = 0.03, pole = -50.0;
-  bool joint_input = false, seed_constraints = false;
-  std::string path = "smooth-step";
-  double wd = 20, speed = 1.0, a1 = 0.1, a2 = 0.1, ms = 0.1, q = 100, r = 1e-3, k1 = 5, k2 = 5;
-  double max_speed = 5.0;
-  double chain_pole = -120.0, zd_min_decay = 1.0, leader_pole = -20.0, leader_horizon = 0.1,
-         leader_weight = 1.0, min_speed = 0.25, max_path_speed = 2.0;
-};
+/// defaults: the command's own task aggregate.
+using DesignArgs = studies::DesignTask;
 
 DesignArgs design_args(const py::dict& options) {
   DesignArgs a;
@@ -77,7 +64,7 @@ DesignArgs design_args(const py::dict& options) {
       {"k2", &a.k2},
       {"max_speed", &a.max_speed},
       {"chain_pole", &a.chain_pole},
-      {"zd_min_decay", &a.zd_min_decay},
+      {"zd_min_decay", &a.zd_decay},
       {"leader_pole", &a.leader_pole},
       {"leader_horizon", &a.leader_horizon},
       {"leader_weight", &a.leader_weight},
@@ -119,13 +106,6 @@ DesignArgs design_args(const py::dict& options) {
   return a;
 }
 
-Eigen::RowVectorXd tip_weights(const model::PhysicalParams& rig) {
-  std::vector<model::GaugeCalibration> gauges;
-  for (double x : rig.gauge_positions_m) gauges.push_back({.position_m = x});
-  if (gauges.size() != 3) return {};
-  return model::tip_reconstruction_weights(model::FlexibleLinkModel(rig, 1), gauges);
-}
-
 struct DesignResult {
   std::string kind;
   ControllerPtr controller;
@@ -136,174 +116,39 @@ struct DesignResult {
   double sample_period_s = 1e-3;
 };
 
-// cli/cmd_design.cpp's design_model(), joint_loop_options() and run_design() up to the
-// controller, without printing; a model given as a file object or none (options["preset"]).
+// `flexid design` up to the controller, without printing (studies/design_task.hpp); a model
+// given as a file object or none (options["preset"]).
 DesignResult design(std::string kind, const std::optional<datasets::ModelFile>& model_file,
                     const py::dict& options, const std::string& where_in) {
   DesignArgs a = design_args(options);
-  if (kind == "inversion-joint") {
-    kind = "inversion";
-    a.joint_input = true;
-  }
-  datasets::ModelFile file;
-  std::string where = where_in.empty() ? "model" : where_in;
-  if (!a.preset.empty() && model_file)
-    throw std::invalid_argument("give a model or a preset, not both");
-  if (!a.preset.empty()) {
-    file.kind = datasets::ModelKind::kPhysical;
-    file.params = model::preset(a.preset);
-    file.preset = a.preset;
-    file.inputs = {std::string(datasets::columns::kTorque)};
-    file.outputs = {std::string(datasets::columns::kTip)};
-    where = "preset " + a.preset;
-  } else {
-    if (!model_file)
-      throw std::invalid_argument("design: a model or options preset=NAME is required");
-    file = *model_file;
-  }
-  if ((a.elements > 0 || a.modes >= 0) && file.kind != datasets::ModelKind::kPhysical) {
-    throw std::invalid_argument(std::string(a.elements > 0 ? "elements" : "modes") +
-                                " applies to physical models; " + where + " is a " +
-                                datasets::to_string(file.kind) + " model");
-  }
+  a.kind = kind;
+  const studies::DesignOutcome dz = studies::design_from_model(
+      model_file ? &*model_file : nullptr, where_in.empty() ? "model" : where_in, a);
   DesignResult res;
-  res.rig = file.kind == datasets::ModelKind::kPhysical ? file.params : model::preset(a.sim_preset);
+  res.rig = dz.rig;
   res.sample_period_s = a.ts;
-  ident::DesignConversionOptions co = ident::sampled_design_conversion(a.ts);
-  co.elements = a.elements > 0 ? a.elements : (a.preset.empty() ? 0 : 1);
-  co.flexible_modes = a.modes;
-  co.fast_zero_ratio = a.fast_zero_ratio;
-  co.cancellation_tolerance = a.cancellation_tolerance;
-  const ident::DesignModel dm = ident::design_model(file, co, where);
-  res.notes = dm.notes;
-  const model::PhysicalParams& params = res.rig;
-  const double reach = params.tip_reach_m();
-  if (std::isfinite(a.yf) && std::abs(a.yf) > reach) {
-    throw std::invalid_argument("yf " + std::to_string(a.yf) +
-                                " m is beyond the arm's reach: |yf| <= " + std::to_string(reach) +
-                                " m");
-  }
-  if (std::isfinite(a.tf) && !(a.tf > 0.0 && a.tf <= 3600.0)) {
-    throw std::invalid_argument("tf " + std::to_string(a.tf) +
-                                " s: tf must be > 0 and at most 3600 s");
-  }
-  const model::LinearModel& g = dm.model;
-  const bool joint_loop_model = dm.input == datasets::columns::kJointReference;
-  if (joint_loop_model && kind != "inversion") {
-    throw std::invalid_argument(
-        where + ": its input is joint_ref_rad (a model of the PD joint loop); " + kind +
-        " commands torque and needs a torque-input model (torque_Nm)");
-  }
-  if (!joint_loop_model && dm.input != datasets::columns::kTorque) {
-    throw std::invalid_argument(where + ": its input is '" + dm.input +
-                                "'; a design needs torque_Nm or joint_ref_rad");
-  }
-  control::ControllerDesignOptions options_all;
+  res.notes = dz.model.notes;
+  res.notes.insert(res.notes.end(), dz.notes.begin(), dz.notes.end());
+  res.notes.insert(res.notes.end(), dz.warnings.begin(), dz.warnings.end());
   auto& diag = res.diagnostics;
-  if (kind == "inversion") {
-    if (!std::isfinite(a.yf) || !std::isfinite(a.tf))
-      throw std::invalid_argument("inversion needs yf and tf");
-    control::InversionDesignOptions o;
-    o.task = a.seed_constraints ? control::seed_eq320_task(a.tf, a.yf) : control::InversionTask{};
-    o.task.tf_s = a.tf;
-    o.task.yf = a.yf;
-    o.task.y0 = a.y0;
-    o.sample_period_s = a.ts;
-    o.kp = a.kp;
-    o.kv = a.kv;
-    o.joint_input = a.joint_input;
-    o.joint_pole_rad_s = a.pole;
-    if (joint_loop_model) {
-      if (!a.joint_input) {
-        throw std::invalid_argument(where + ": its input is " + dm.input +
-                                    " (a model of the PD joint loop): plan the joint reference "
-                                    "with joint_input=True (kind inversion-joint)");
-      }
-      double kp = a.joint_kp, kv = a.joint_kv, filter_hz = a.velocity_filter_hz;
-      if (dm.joint_loop) {
-        if (!std::isfinite(kp)) kp = dm.joint_loop->kp_n_m_per_rad;
-        if (!std::isfinite(kv)) kv = dm.joint_loop->kv_n_m_s_per_rad;
-        if (!std::isfinite(filter_hz)) filter_hz = dm.joint_loop->velocity_filter_hz;
-      }
-      if (!std::isfinite(kp) || !std::isfinite(kv)) {
-        throw std::invalid_argument(where +
-                                    " records no joint loop (joint_loop: kp, kv): give joint_kp "
-                                    "and joint_kv, the PD gains the model was identified under");
-      }
-      if (!std::isfinite(filter_hz)) filter_hz = 0.0;
-      o.model_is_joint_loop = true;
-      o.joint_kp = kp;
-      o.joint_kv = kv;
-      o.rate_filter_s = model::velocity_filter_time_constant_s(filter_hz, a.ts);
-    }
-    if (!joint_loop_model && control::find_output(g, "hub") < 0 && (a.kp != 0 || a.kv != 0)) {
-      o.rigid_radius_m = params.hub_radius_m + params.beam_length_m;
-      res.notes.push_back("no joint-angle output: the joint PD follows theta_d = y_d / (r + L)");
-    }
-    options_all.inversion = o;
-    const control::ControllerDesign d0 =
-        control::design_controller(a.joint_input ? "inversion-joint" : "inversion", g, options_all);
-    const control::InversionDesign& d = *d0.inversion;
+  if (dz.design.inversion) {
+    const control::InversionDesign& d = *dz.design.inversion;
     diag["plan_conditions"] = d.plan.conditions;
     diag["plan_condition_number"] = d.plan.condition_number;
     diag["plan_monomial_condition_number"] = d.plan.monomial_condition_number;
     diag["unstable_mode_residual"] = d.plan.unstable_mode_residual;
     diag["table_samples"] = static_cast<double>(d.u_table.size());
-    if (a.joint_input) {
+    if (dz.design.kind == "inversion-joint") {
       diag["joint_kp"] = d.joint_gains.kp_n_m_per_rad;
       diag["joint_kv"] = d.joint_gains.kv_n_m_s_per_rad;
     }
-    res.kind = d0.kind;
-    res.controller = held(d.controller);
-    res.motion_end_s = a.tf;
-    res.default_duration_s = a.tf + 2.0;
-  } else if (kind == "pf-imc") {
-    control::ImcDesignOptions o;
-    if (a.path != "smooth-step" && a.path != "arc")
-      throw std::invalid_argument("path must be smooth-step or arc");
-    o.path.kind = a.path == "arc" ? control::PathKind::kArc : control::PathKind::kSmoothStep;
-    o.path.yf = std::isfinite(a.yf) ? a.yf : (a.path == "arc" ? 0.575 * M_PI / 2 : M_PI / 8);
-    o.path.wd = a.wd;
-    o.path.speed = a.speed;
-    o.path.a1 = a.a1;
-    o.path.a2 = a.a2;
-    o.path.ms = a.ms;
-    o.q_weight = a.q;
-    o.r_weight = a.r;
-    o.k1 = a.k1;
-    o.k2 = a.k2;
-    o.max_speed = a.max_speed;
-    o.sample_period_s = a.ts;
-    o.observer.tip_weights = tip_weights(params);
-    options_all.pf_imc = o;
-    const control::ControllerDesign d0 = control::design_controller("pf-imc", g, options_all);
-    const control::ImcDesign& d = *d0.pf_imc;
+  } else if (dz.design.pf_imc) {
+    const control::ImcDesign& d = *dz.design.pf_imc;
     diag["care_residual"] = d.care_residual;
     diag["max_regulator_residual"] = d.max_regulator_residual;
     diag["speeds"] = static_cast<double>(d.speeds.size());
-    res.kind = d0.kind;
-    res.controller = held(d.controller);
-    res.default_duration_s = 15.0;
-    res.motion_end_s = a.path == "arc" ? 12.0 : 5.0;
-  } else if (kind == "pf-normal") {
-    if (!std::isfinite(a.yf) || !std::isfinite(a.tf))
-      throw std::invalid_argument("pf-normal needs yf and tf");
-    control::NormalFormDesignOptions o;
-    o.task.tf_s = a.tf;
-    o.task.yf = a.yf;
-    o.task.y0 = a.y0;
-    o.sample_period_s = a.ts;
-    o.chain_pole_rad_s = a.chain_pole;
-    o.zero_dynamics_min_decay_rad_s = a.zd_min_decay;
-    o.leader_pole_rad_s = a.leader_pole;
-    o.leader_horizon_s = a.leader_horizon;
-    o.leader_weight = a.leader_weight;
-    o.min_speed = a.min_speed;
-    o.max_speed = a.max_path_speed;
-    o.observer.tip_weights = tip_weights(params);
-    options_all.pf_normal = o;
-    const control::ControllerDesign d0 = control::design_controller("pf-normal", g, options_all);
-    const control::NormalFormDesign& d = *d0.pf_normal;
+  } else if (dz.design.pf_normal) {
+    const control::NormalFormDesign& d = *dz.design.pf_normal;
     diag["relative_degree"] = d.scb.relative_degree;
     diag["unstable_zeros"] = d.unstable_zeros;
     diag["leader_zeros"] = d.leader_zeros;
@@ -311,15 +156,11 @@ DesignResult design(std::string kind, const std::optional<datasets::ModelFile>& 
     diag["plan_conditions"] = d.plan.conditions;
     diag["plan_condition_number"] = d.plan.condition_number;
     diag["path_table_rows"] = static_cast<double>(d.path_table.rows());
-    res.kind = d0.kind;
-    res.controller = held(d.controller);
-    res.motion_end_s = a.tf;
-    res.default_duration_s = a.tf + 2.0;
-  } else {
-    // The library's message names the known kinds.
-    control::design_controller(kind, g, options_all);
-    throw std::invalid_argument("unknown design '" + kind + "'");
   }
+  res.kind = dz.design.kind;
+  res.controller = held(dz.controller);
+  res.motion_end_s = dz.motion_end_s;
+  res.default_duration_s = dz.default_duration_s;
   return res;
 }
 

@@ -129,7 +129,7 @@ def test_design_kinds_and_bad_options():
     assert flexid.controller_kinds() == ["inversion", "inversion-joint", "pf-imc", "pf-normal"]
     with pytest.raises(ValueError, match="unknown option 'speeed'"):
         flexid.design("pf-imc", options=dict(preset="ist-rig", speeed=2))
-    with pytest.raises(ValueError, match="inversion needs yf and tf"):
+    with pytest.raises(ValueError, match="inversion needs --yf and --tf"):
         flexid.design_inversion(preset="ist-rig")
     with pytest.raises(ValueError, match="beyond the arm's reach"):
         flexid.design_inversion(preset="ist-rig", yf=1e6, tf=2)
