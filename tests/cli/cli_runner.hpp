@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <regex>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -19,20 +21,6 @@ struct CommandResult {
   int exit_code = -1;
   std::string output;  ///< stdout and stderr, interleaved
 };
-
-/// Runs `flexid <args>` through the shell (args are passed verbatim).
-inline CommandResult run_flexid(const std::string& args) {
-  const std::string cmd = std::string(FLEXID_BINARY) + " " + args + " 2>&1";
-  CommandResult r;
-  FILE* pipe = popen(cmd.c_str(), "r");
-  if (!pipe) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) r.output.append(buf.data(), n);
-  const int status = pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
 
 /// Runs a shell command line (not flexid) and captures stdout and stderr (or stdout alone) and
 /// the exit code.
@@ -46,6 +34,40 @@ inline CommandResult run_shell(const std::string& command, bool with_stderr = tr
   const int status = pclose(pipe);
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;
+}
+
+/// Runs `flexid <args>` through the shell (args are passed verbatim), stdout and stderr
+/// interleaved.
+inline CommandResult run_flexid(const std::string& args) {
+  return run_shell(std::string(FLEXID_BINARY) + " " + args);
+}
+
+/// The subcommands listed under "Subcommands:" in `flexid prefix --help`.
+inline std::vector<std::string> subcommands_of(const std::string& prefix) {
+  const auto r = run_flexid(prefix + " --help");
+  std::vector<std::string> subs;
+  const auto at = r.output.find("Subcommands:");
+  if (at == std::string::npos) return subs;
+  std::istringstream in(r.output.substr(at));
+  std::string line;
+  std::getline(in, line);
+  const std::regex entry("^  ([a-z][a-z0-9-]*)( |$)");
+  while (std::getline(in, line)) {
+    std::smatch m;
+    if (std::regex_search(line, m, entry)) subs.push_back(m[1]);
+  }
+  return subs;
+}
+
+/// Every leaf command line of the binary: "design inversion", "rig run", "validate", ...
+inline std::vector<std::string> leaf_commands() {
+  std::vector<std::string> leaves;
+  for (const auto& top : subcommands_of("")) {
+    const auto nested = subcommands_of(top);
+    if (nested.empty()) leaves.push_back(top);
+    for (const auto& n : nested) leaves.push_back(top + " " + n);
+  }
+  return leaves;
 }
 
 /// Starts `flexid args...` in the background with stdout and stderr to output_file; returns

@@ -29,31 +29,8 @@ using nlohmann::json;
 
 const std::string kData = std::string(FLEXID_SOURCE_DIR) + "/datasets/";
 
-std::vector<std::string> subcommands_of(const std::string& prefix) {
-  const auto r = run_flexid(prefix + " --help");
-  std::vector<std::string> subs;
-  const auto at = r.output.find("Subcommands:");
-  if (at == std::string::npos) return subs;
-  std::istringstream in(r.output.substr(at));
-  std::string line;
-  std::getline(in, line);
-  const std::regex entry("^  ([a-z][a-z0-9-]*)( |$)");
-  while (std::getline(in, line)) {
-    std::smatch m;
-    if (std::regex_search(line, m, entry)) subs.push_back(m[1]);
-  }
-  return subs;
-}
-
-std::vector<std::string> leaf_commands() {
-  std::vector<std::string> leaves;
-  for (const auto& top : subcommands_of("")) {
-    const auto nested = subcommands_of(top);
-    if (nested.empty()) leaves.push_back(top);
-    for (const auto& n : nested) leaves.push_back(top + " " + n);
-  }
-  return leaves;
-}
+using flexid::test::leaf_commands;
+using flexid::test::subcommands_of;
 
 // stdout only (stderr discarded), parsed as one JSON document.
 json json_of(const std::string& args, int* exit_code = nullptr) {
