@@ -4,6 +4,10 @@ add_executable(flexid ${cli_sources})
 target_link_libraries(flexid PRIVATE flexid::model flexid::datasets flexid::ident flexid::control
   flexid::rig flexid::studies flexid::report CLI11::CLI11 nlohmann_json::nlohmann_json)
 set_target_properties(flexid PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+if(FLEXID_WITH_MPI)
+  target_link_libraries(flexid PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(flexid PRIVATE FLEXID_WITH_MPI=1)
+endif()
 # Where `flexid pipeline` finds the shipped data by default (overridable with --data/--scenarios):
 # PREFIX/FLEXID_INSTALL_DATADIR beside an installed executable, else this source tree.
 target_compile_definitions(flexid PRIVATE

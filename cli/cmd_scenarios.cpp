@@ -8,6 +8,7 @@
 #include <iostream>
 #include <memory>
 #include <optional>
+#include <sstream>
 #include <thread>
 
 #include "command.hpp"
@@ -17,6 +18,7 @@
 #include "flexid/studies/campaign_state.hpp"
 #include "interrupt.hpp"
 #include "link_options.hpp"
+#include "mpi_world.hpp"
 #include "option_checks.hpp"
 #include "output.hpp"
 #include "output_file.hpp"
@@ -51,6 +53,25 @@ std::string run_list(const std::vector<std::size_t>& runs) {
 }
 
 void run(const Args& a) {
+  // Under mpirun each rank runs its share of the runs and rank 0 writes the summary.
+  const MpiWorld world;
+  if (launched_by_mpi() && !built_with_mpi()) {
+    throw UsageError(
+        "scenarios: started by an MPI launcher, but this flexid was built without MPI: "
+        "configure with -DFLEXID_WITH_MPI=ON (packages libopenmpi-dev openmpi-bin) and rebuild, "
+        "or share the campaign out with --shard K/N and `scenarios merge`");
+  }
+  const bool distributed = world.size() > 1, root = world.rank() == 0;
+  if (distributed && a.backend.rfind("udp://", 0) == 0) {
+    throw UsageError("--backend " + a.backend + " under " + std::to_string(world.size()) +
+                     " MPI ranks: one physical rig takes one run at a time; run it without "
+                     "mpirun");
+  }
+  if (!root) {
+    // Rank 0 speaks for the campaign; the others only report their own errors.
+    output_settings().verbosity = Verbosity::kQuiet;
+    output_settings().silent = true;
+  }
   const studies::ScenarioFile f = studies::load_scenario_file(a.file);
   const std::size_t total = studies::scenario_run_count(f);
   // Which runs this invocation makes: all, a shard, or what a resumed campaign lacks.
@@ -105,8 +126,24 @@ void run(const Args& a) {
   }
   if (a.check_only) return;
   studies::ScenarioRunOptions o;
+  std::size_t my_runs = runs;
+  if (distributed) {
+    // Rank r of N takes every N-th run of this invocation's runs, from the r-th.
+    std::vector<std::size_t> all = selected;
+    if (a.shard.empty() && a.resume.empty()) {
+      all.resize(total);
+      for (std::size_t i = 0; i < total; ++i) all[i] = i;
+    }
+    selected.clear();
+    for (std::size_t i = static_cast<std::size_t>(world.rank()); i < all.size();
+         i += static_cast<std::size_t>(world.size())) {
+      selected.push_back(all[i]);
+    }
+    my_runs = selected.size();
+    // Ranks share the machine: no real-time priority for paced simulated runs.
+    o.realtime = false;
+  }
   o.only_runs = selected;
-  if (runs == 0 && !o.only_runs.empty()) o.only_runs.clear();
   o.jobs = a.jobs > 0 ? a.jobs : std::max(1u, std::thread::hardware_concurrency());
   if (!a.integrator.empty()) o.integrator = model::parse_integrator(a.integrator);
   if (!a.backend.empty()) {
@@ -131,27 +168,65 @@ void run(const Args& a) {
                << (r.pass ? "pass" : "FAIL " + r.failed) << "\n";
   };
   std::vector<studies::ScenarioResult> finished;
-  if (runs > 0) {
+  std::string error;  // a run that could not be made (the rows of the others are kept)
+  if (my_runs > 0) {
     const StopOnSignal stop;
-    finished = studies::run_scenarios(f, o);
+    try {
+      finished = studies::run_scenarios(f, o);
+    } catch (const std::invalid_argument& e) {
+      if (!distributed) throw;
+      error = e.what();
+    }
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::filesystem::create_directories(out_dir);
   const std::string csv = (std::filesystem::path(out_dir) / "summary.csv").string();
   const std::string state_file = (std::filesystem::path(out_dir) / "campaign.yaml").string();
   for (const auto& r : finished) state.finished_runs.push_back(r.run_index);
-  std::string csv_text = studies::scenario_summary_csv(finished);
-  std::size_t campaign_done = finished.size();
-  int campaign_failed = -1;  // -1: this invocation's rows are the whole story
-  if (previous) {
-    // The resumed campaign's own files: its earlier rows and the new ones, in run order.
-    const studies::MergedCampaign merged = studies::merge_campaign_parts(
-        {*previous, studies::campaign_part(out_dir, state, csv_text)});
-    csv_text = merged.summary_csv;
-    state.finished_runs = merged.state.finished_runs;
-    campaign_done = state.finished_runs.size();
-    campaign_failed = merged.failed;
+  // This process's rows, every rank's under MPI, and a resumed campaign's earlier rows: merged
+  // into one summary in run order (studies/campaign_state.hpp).
+  std::vector<studies::CampaignPart> parts;
+  if (previous) parts.push_back(*previous);
+  std::vector<std::string> rank_errors;
+  if (distributed) {
+    std::ostringstream mine;
+    mine << error << "\n";
+    const std::string rows = studies::scenario_summary_csv(finished);
+    mine << rows.substr(rows.find('\n') + 1);
+    for (const auto& r : finished) mine << "#" << r.run_index << "\n";
+    const std::vector<std::string> all = world.gather(mine.str());
+    if (!root) {
+      if (!error.empty())
+        throw UsageError("scenarios (rank " + std::to_string(world.rank()) + "): " + error);
+      return;
+    }
+    const std::string header = studies::scenario_summary_csv({});
+    for (std::size_t r = 0; r < all.size(); ++r) {
+      std::istringstream in(all[r]);
+      std::string line, text = header;
+      std::getline(in, line);
+      if (!line.empty()) rank_errors.push_back("rank " + std::to_string(r) + ": " + line);
+      studies::CampaignState rs = state;
+      rs.finished_runs.clear();
+      while (std::getline(in, line)) {
+        if (line.empty()) continue;
+        if (line[0] == '#') {
+          rs.finished_runs.push_back(std::stoul(line.substr(1)));
+        } else {
+          text += line + "\n";
+        }
+      }
+      parts.push_back(studies::campaign_part("rank " + std::to_string(r), rs, text));
+    }
+  } else {
+    parts.push_back(
+        studies::campaign_part(out_dir, state, studies::scenario_summary_csv(finished)));
   }
+  const studies::MergedCampaign merged = studies::merge_campaign_parts(parts);
+  const std::string csv_text = merged.summary_csv;
+  state.finished_runs = merged.state.finished_runs;
+  const std::size_t campaign_done = state.finished_runs.size();
+  const int campaign_failed = merged.failed;
   if (previous) {
     // Read as input, rewritten on purpose: the new files keep every row the old ones had.
     datasets::release_input_file(state_file);
@@ -162,13 +237,16 @@ void run(const Args& a) {
   write_output_file(csv, csv_text, a.force || previous);
   record_written(state_file);
   record_written(csv);
+  const std::size_t done_now = campaign_done - (previous ? previous->rows.size() : 0);
   int passed = 0;
   nlohmann::json rows = nlohmann::json::array();
-  results() << std::left << std::setw(18) << "controller" << std::setw(22) << "scenario"
-            << std::right << std::setw(5) << "rep" << std::setw(12) << "rms [m]" << std::setw(12)
-            << "peak [m]" << std::setw(12) << "vib [m]" << std::setw(10) << "tau [Nm]"
-            << std::setw(10) << "settle"
-            << "  result\n";
+  if (!distributed) {
+    results() << std::left << std::setw(18) << "controller" << std::setw(22) << "scenario"
+              << std::right << std::setw(5) << "rep" << std::setw(12) << "rms [m]" << std::setw(12)
+              << "peak [m]" << std::setw(12) << "vib [m]" << std::setw(10) << "tau [Nm]"
+              << std::setw(10) << "settle"
+              << "  result\n";
+  }
   for (const auto& r : finished) {
     passed += r.pass;
     rows.push_back({{"controller", r.controller},
@@ -183,38 +261,53 @@ void run(const Args& a) {
                     {"pass", r.pass},
                     {"failed", r.failed},
                     {"status", r.status}});
+    if (distributed) continue;
     results() << std::left << std::setw(18) << r.controller << std::setw(22) << r.scenario
               << std::right << std::setw(5) << r.repetition << std::setprecision(3) << std::setw(12)
               << r.rms_error_m << std::setw(12) << r.peak_error_m << std::setw(12)
               << r.residual_vibration_m << std::setw(10) << r.peak_torque_n_m << std::setw(10)
               << r.settling_time_s << "  " << (r.pass ? "pass" : "FAIL " + r.failed) << "\n";
   }
-  results() << "scenarios: " << passed << "/" << finished.size() << " passed in "
-            << std::setprecision(3) << wall << " s with " << o.jobs << " job(s); wrote " << csv
-            << "\n";
+  if (distributed) {
+    // Rank 0 has the others' rows as CSV only: the totals, and the rows are in the summary.
+    passed = static_cast<int>(campaign_done) - campaign_failed;
+    results() << "scenarios: " << passed << "/" << campaign_done << " passed in "
+              << std::setprecision(3) << wall << " s on " << world.size() << " MPI ranks x "
+              << o.jobs << " job(s); wrote " << csv << "\n";
+    summary()["ranks"] = world.size();
+  } else {
+    results() << "scenarios: " << passed << "/" << finished.size() << " passed in "
+              << std::setprecision(3) << wall << " s with " << o.jobs << " job(s); wrote " << csv
+              << "\n";
+    summary()["runs"] = rows;
+  }
   summary()["summary_csv"] = csv;
-  summary()["runs_finished"] = finished.size();
+  summary()["runs_finished"] = done_now;
   summary()["passed"] = passed;
   summary()["wall_s"] = wall;
   summary()["jobs"] = o.jobs;
-  summary()["runs"] = rows;
   summary()["campaign_runs_finished"] = campaign_done;
   if (previous || !a.shard.empty()) {
     results() << "scenarios: " << out_dir << " holds " << campaign_done << " of " << total
               << " run(s) of the campaign"
               << (state.shard.empty() ? "" : " (shard " + state.shard + ")") << "\n";
   }
-  if (stop_requested() || finished.size() < runs) {
-    throw CommandExit(kExitInterrupted, "scenarios: interrupted after " +
-                                            std::to_string(finished.size()) + " of " +
-                                            std::to_string(runs) + " run(s); their rows are in " +
-                                            csv + " (`flexid scenarios run " + a.file +
-                                            " --resume " + out_dir + "` runs the rest)");
+  const std::string resume_hint =
+      " (`flexid scenarios run " + a.file + " --resume " + out_dir + "` runs the rest)";
+  if (!rank_errors.empty()) {
+    std::string all;
+    for (const auto& e : rank_errors) all += "\n  " + e;
+    throw UsageError("scenarios: runs failed on " + std::to_string(rank_errors.size()) +
+                     " rank(s); the " + std::to_string(done_now) + " finished run(s) are in " +
+                     csv + resume_hint + ":" + all);
   }
-  const std::size_t failed =
-      campaign_failed >= 0 ? static_cast<std::size_t>(campaign_failed) : finished.size() - passed;
-  if (failed > 0) {
-    throw CommandExit(kExitCheckFailed, "scenarios: " + std::to_string(failed) + " of " +
+  if (stop_requested() || done_now < runs) {
+    throw CommandExit(kExitInterrupted, "scenarios: interrupted after " + std::to_string(done_now) +
+                                            " of " + std::to_string(runs) +
+                                            " run(s); their rows are in " + csv + resume_hint);
+  }
+  if (campaign_failed > 0) {
+    throw CommandExit(kExitCheckFailed, "scenarios: " + std::to_string(campaign_failed) + " of " +
                                             std::to_string(campaign_done) +
                                             " run(s) failed their limits (" + csv + ")");
   }

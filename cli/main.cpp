@@ -206,7 +206,7 @@ int main(int argc, char** argv) {
       std::cerr << (message.rfind("flexid ", 0) == 0 ? "" : "flexid: ")
                 << cli::terminal_safe(message) << "\n";
     }
-    if (cli::json_output() || cli::json_requested(argc, argv)) {
+    if ((cli::json_output() || cli::json_requested(argc, argv)) && !cli::output_settings().silent) {
       std::cout << cli::json_envelope(cli::command_path(app, argc, argv), code, message).dump(2)
                 << "\n";
     }

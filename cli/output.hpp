@@ -22,6 +22,8 @@ enum class OutputFormat { kText, kJson };
 struct OutputSettings {
   Verbosity verbosity = Verbosity::kNormal;
   OutputFormat format = OutputFormat::kText;
+  /// An MPI rank other than 0: no JSON document either (rank 0 answers for the campaign).
+  bool silent = false;
 };
 OutputSettings& output_settings();
 

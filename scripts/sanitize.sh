@@ -6,13 +6,15 @@
 # scripts/test.sh (which has installed the packages). No Python module here (-DFLEXID_PYTHON=OFF):
 # an ASan-built extension loaded by an uninstrumented python3 needs the ASan runtime
 # LD_PRELOADed into the interpreter (and then reports the interpreter's own leaks), so the
-# pytest suite runs in the ordinary build only.
+# pytest suite runs in the ordinary build only. No MPI either (-DFLEXID_WITH_MPI=OFF): OpenMPI's
+# start-up allocations stay reachable at exit and LeakSanitizer reports them; the build without
+# MPI is tested here instead (the command says how to enable it).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 jobs=$(nproc 2>/dev/null || echo 2)
 CC=gcc CXX=g++ cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Release -DFLEXID_SANITIZERS=ON \
-  -DBUILD_TESTING=ON -DFLEXID_BUILD_BENCHMARKS=OFF -DFLEXID_PYTHON=OFF >/dev/null
+  -DBUILD_TESTING=ON -DFLEXID_BUILD_BENCHMARKS=OFF -DFLEXID_PYTHON=OFF -DFLEXID_WITH_MPI=OFF >/dev/null
 cmake --build build-asan -j"$jobs"
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1

@@ -7,3 +7,8 @@ add_dependencies(test_cli flexid)
 flexid_add_test(test_cli_soak SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/rig_soak.cpp
   DEPS flexid::datasets flexid::model LABELS soak TIMEOUT 900)
 add_dependencies(test_cli_soak flexid)
+# The MPI campaign tests need mpirun (FindMPI's MPIEXEC_EXECUTABLE) when flexid has MPI.
+if(FLEXID_WITH_MPI)
+  target_compile_definitions(test_cli PRIVATE FLEXID_WITH_MPI=1
+    FLEXID_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+endif()

@@ -272,3 +272,64 @@ TEST(ScenariosShards, ResumeRunsOnlyTheMissingRunsAndEndsWithTheWholeSummary) {
 }
 
 }  // namespace
+
+namespace {
+
+#ifdef FLEXID_WITH_MPI
+// `mpirun -n N flexid scenarios run FILE`: OpenMPI's launcher on localhost, oversubscribed
+// beyond the 2 cores (and as root, as CI runs).
+flexid::test::CommandResult mpirun(int ranks, const std::string& args) {
+  std::string cmd = std::string(FLEXID_MPIEXEC) + " --oversubscribe -n " + std::to_string(ranks);
+  if (geteuid() == 0) cmd += " --allow-run-as-root";
+  return flexid::test::run_shell(cmd + " " + FLEXID_BINARY + " " + args);
+}
+
+// Ranks take every N-th run; rank 0 gathers the rows: the same summary as --jobs, byte for byte,
+// at 1 rank, 4 ranks and more ranks than runs.
+TEST(ScenariosMpi, RanksGiveTheSameSummaryAsJobsByteForByte) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << kFile;
+  ASSERT_EQ(
+      run_flexid("scenarios run " + dir.file("s.yaml") + " --jobs 2 -q --out " + dir.file("jobs"))
+          .exit_code,
+      0);
+  for (const int n : {1, 4, 9}) {
+    const std::string out = dir.file("mpi" + std::to_string(n));
+    const auto r = mpirun(n, "scenarios run " + dir.file("s.yaml") + " --jobs 1 --out " + out);
+    ASSERT_EQ(r.exit_code, 0) << n << " ranks:\n" << r.output;
+    EXPECT_EQ(slurp(out + "/summary.csv"), slurp(dir.file("jobs/summary.csv"))) << n;
+    if (n > 1) {
+      EXPECT_NE(r.output.find("6/6 passed"), std::string::npos) << r.output;
+      EXPECT_NE(r.output.find("on " + std::to_string(n) + " MPI ranks"), std::string::npos)
+          << r.output;
+    }
+    // campaign.yaml as for the whole campaign: it merges and resumes like any other.
+    EXPECT_EQ(slurp(out + "/campaign.yaml"), slurp(dir.file("jobs/campaign.yaml"))) << n;
+  }
+}
+
+// One physical rig cannot serve several ranks at once.
+TEST(ScenariosMpi, AUdpBackendUnderSeveralRanksIsRefused) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << kFile;
+  const auto r = mpirun(2, "scenarios run " + dir.file("s.yaml") +
+                               " --backend udp://127.0.0.1:5999 --insecure --out " + dir.file("u"));
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("one physical rig takes one run at a time"), std::string::npos)
+      << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("u/summary.csv")));
+}
+#else
+// Built without MPI: a launch under mpirun is refused with how to enable it.
+TEST(ScenariosMpi, WithoutMpiALaunchByMpirunSaysHowToEnableIt) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << kFile;
+  const auto r =
+      flexid::test::run_shell("OMPI_COMM_WORLD_SIZE=2 " + std::string(FLEXID_BINARY) +
+                              " scenarios run " + dir.file("s.yaml") + " --out " + dir.file("o"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("-DFLEXID_WITH_MPI=ON"), std::string::npos) << r.output;
+}
+#endif
+
+}  // namespace
