@@ -140,8 +140,6 @@ void run(const Args& a) {
       selected.push_back(all[i]);
     }
     my_runs = selected.size();
-    // Ranks share the machine: no real-time priority for paced simulated runs.
-    o.realtime = false;
   }
   o.only_runs = selected;
   o.jobs = a.jobs > 0 ? a.jobs : std::max(1u, std::thread::hardware_concurrency());
@@ -158,6 +156,8 @@ void run(const Args& a) {
     results() << "scenarios: through the rig loop on " << a.backend << ", logs in " << o.log_dir
               << "\n";
   }
+  // Ranks share the machine: no real-time priority for paced simulated runs.
+  if (distributed) o.realtime = false;
   const auto t0 = std::chrono::steady_clock::now();
   // Ctrl-C: no new run starts, a run on a backend stops with its torque ramped to zero, and the
   // finished rows are written and printed (exit 3).
