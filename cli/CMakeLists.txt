@@ -29,7 +29,10 @@ set(flexid_generated_share ${CMAKE_BINARY_DIR}/share)
 add_custom_command(TARGET flexid POST_BUILD
   COMMAND ${CMAKE_COMMAND} -E make_directory ${flexid_generated_share}/bash-completion/completions
     ${flexid_generated_share}/zsh/vendor-completions ${flexid_generated_share}/man/man1
-  COMMAND sh -c "\"$1\" completion bash > \"$2\" && \"$1\" completion zsh > \"$3\" && \"$1\" man > \"$4\""
+  # (A generator step, not a test: LeakSanitizer's exit report of a sanitizer build has no
+  # business failing the link; the leak checks are ctest's.)
+  COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=0
+    sh -c "\"$1\" completion bash > \"$2\" && \"$1\" completion zsh > \"$3\" && \"$1\" man > \"$4\""
     flexid-generate $<TARGET_FILE:flexid>
     ${flexid_generated_share}/bash-completion/completions/flexid
     ${flexid_generated_share}/zsh/vendor-completions/_flexid
