@@ -21,7 +21,6 @@ struct OptionInfo {
   std::string short_name;   ///< "-q" or empty
   std::string description;  ///< One line.
   bool takes_value = false;
-  bool file = false;  ///< An existing file is expected (ExistingFile).
   std::vector<std::string> choices;
   std::string type;  ///< "TEXT", "FLOAT", ... for the man page.
   std::string default_value;
@@ -64,7 +63,6 @@ OptionInfo describe(const CLI::Option* o) {
   i.takes_value = o->get_type_size_max() > 0 || o->get_positional();
   i.type = o->get_type_name();
   i.choices = choices_of(i.type);
-  i.file = i.type.find("FILE") != std::string::npos;
   i.default_value = o->get_default_str();
   return i;
 }

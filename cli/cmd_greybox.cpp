@@ -43,17 +43,6 @@ struct GreyBoxArgs {
   LogOptions log_options;
 };
 
-std::string roots_text(const Eigen::VectorXcd& r) {
-  std::ostringstream os;
-  os << std::setprecision(5);
-  for (const auto& z : r) {
-    os << " " << z.real();
-    if (std::abs(z.imag()) > 1e-9 * std::abs(z))
-      os << (z.imag() < 0 ? "-" : "+") << std::abs(z.imag()) << "j";
-  }
-  return os.str();
-}
-
 void run(const GreyBoxArgs& a) {
   const datasets::LoadedLog log =
       load_full_log(a.log, a.log_options,
@@ -61,28 +50,16 @@ void run(const GreyBoxArgs& a) {
                                           std::string(datasets::columns::kTorque)}});
   // The beam geometry maps gauge curvatures to the elastic coordinates; it comes from the log's
   // metadata unless the user gives it.
-  model::PhysicalParams p;
-  if (!a.params_file.empty()) {
-    p = datasets::load_params(a.params_file);
-  } else if (!a.preset.empty()) {
-    p = model::preset(a.preset);
-  } else if (log.metadata.has_params) {
-    p = log.metadata.params;
-  } else {
-    throw UsageError(a.log + ": the sidecar holds no rig parameters; pass --params or --preset");
-  }
+  const model::PhysicalParams p =
+      datasets::rig_params_for_log(log.metadata, a.params_file, a.preset, a.log);
   ident::GreyBoxRunOptions o;
   o.method = a.method;
   o.oe_structure = a.oe_structure;
   o.half_window = a.half_window;
   o.iv_iterations = a.iv_iterations;
   o.coulomb_friction = a.coulomb;
-  ident::GreyBoxRun run;
-  try {
-    run = ident::run_grey_box(log.data, log.metadata.sensors, p, o, a.log);
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
-  }
+  // Bad input (missing gauges or columns) is std::invalid_argument: exit 2 naming the log.
+  const ident::GreyBoxRun run = ident::run_grey_box(log.data, log.metadata.sensors, p, o, a.log);
   const double ts = log.data.sample_period_s();
   const model::LinearModel& m = run.state_space;
   const model::LinearModel& physical = run.nominal;
@@ -99,11 +76,11 @@ void run(const GreyBoxArgs& a) {
                                                   "scales M, C, K together)")
                                     : std::to_string(gb.coulomb_friction_n_m()) + " N m")
             << "\n"
-            << "poles:" << roots_text(m.poles()) << "\n"
-            << "tip zeros:" << roots_text(m.zeros(0, 0)) << "\n"
+            << "poles:" << ident::format_roots(m.poles()) << "\n"
+            << "tip zeros:" << ident::format_roots(m.zeros(0, 0)) << "\n"
             << "physical model (" << (a.params_file.empty() ? "sidecar/preset" : a.params_file)
-            << ") poles:" << roots_text(physical.poles()) << "\n"
-            << "physical model tip zeros:" << roots_text(physical.zeros()) << "\n";
+            << ") poles:" << ident::format_roots(physical.poles()) << "\n"
+            << "physical model tip zeros:" << ident::format_roots(physical.zeros()) << "\n";
   for (const auto& w : report.warnings) {
     results() << "warning: " << w << "\n";
     record_warning(w);

@@ -33,11 +33,6 @@ std::string complex_text(std::complex<double> z) {
   }
   return buf;
 }
-Eigen::MatrixXd complex_rows(const Eigen::VectorXcd& z) {
-  Eigen::MatrixXd m(z.size(), 2);
-  for (Eigen::Index i = 0; i < z.size(); ++i) m.row(i) << z(i).real(), z(i).imag();
-  return m;
-}
 }  // namespace
 
 std::string describe_continuous(const ident::ContinuousModel& c) {
@@ -168,9 +163,6 @@ void run(IdentifyArgs a) {
   opt.orders = a.orders.empty() ? std::vector<int>{} : parse_orders(a.orders, a.method);
   opt.max_iterations = a.max_iterations;
   opt.forgetting_factor = a.forgetting;
-  if (a.continuous != "tustin" && a.continuous != "zoh") {
-    throw UsageError("--continuous must be tustin or zoh, got '" + a.continuous + "'");
-  }
   opt.continuous = a.continuous;
   opt.prewarp_rad_s = a.prewarp;
   opt.validation_initial_condition = parse_initial_condition(a.initial_condition);
@@ -244,7 +236,8 @@ const bool registered = register_command("identify", [](CLI::App& app) {
   cmd->add_option("--forgetting", args->forgetting, "rls: forgetting factor in (0, 1]")
       ->capture_default_str();
   cmd->add_option("--continuous", args->continuous, "Discrete -> continuous: tustin | zoh")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::IsMember({"tustin", "zoh"}));
   cmd->add_option("--prewarp", args->prewarp, "Tustin prewarp frequency [rad/s] (0: none)");
   cmd->add_flag("--force", args->force, "Replace an existing --out file");
   add_initial_condition_option(cmd, args->initial_condition);

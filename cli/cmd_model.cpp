@@ -28,12 +28,6 @@ struct ModelArgs {
   bool force = false;
 };
 
-Eigen::MatrixXd roots_matrix(const Eigen::VectorXcd& r) {
-  Eigen::MatrixXd m(r.size(), 2);
-  for (Eigen::Index i = 0; i < r.size(); ++i) m.row(i) << r(i).real(), r(i).imag();
-  return m;
-}
-
 // Coefficients below 1e-9 of the largest are round-off of exactly-zero terms (undamped
 // models have even polynomials): print them as 0 so that people and tools see the structure.
 Eigen::VectorXd clean(Eigen::VectorXd p) {
@@ -144,8 +138,8 @@ void run(const ModelArgs& a) {
         {"B", ss.b()},
         {"C", ss.c()},
         {"D", ss.d()},
-        {"poles", roots_matrix(poles)},
-        {"zeros", roots_matrix(zeros)},
+        {"poles", datasets::complex_rows(poles)},
+        {"zeros", datasets::complex_rows(zeros)},
         {"natural_frequencies_rad_s",
          Eigen::MatrixXd(link.natural_frequencies_rad_s().transpose())},
         {"rigid_inertia_kg_m2", p.rigid_inertia_kg_m2()},

@@ -114,16 +114,12 @@ void run(const RefineArgs& a) {
     }
   }
   const bool interrupted = r.report.termination == ident::Termination::kInterrupted;
-  char line[64];
-  results() << r.table() << "torque_gain "
-            << (std::snprintf(line, sizeof line, "%.6g", r.torque_gain), line) << ", gauge gains";
-  for (double g : r.gauge_gain)
-    results() << " " << (std::snprintf(line, sizeof line, "%.6g", g), line);
-  results() << ", gauge offsets [1/m]";
-  for (double g : r.gauge_offset_per_m) {
-    results() << " " << (std::snprintf(line, sizeof line, "%.6g", g), line);
-  }
-  results() << "\n";
+  results() << r.table();
+  print_result("torque_gain %.6g, gauge gains", r.torque_gain);
+  for (double g : r.gauge_gain) print_result(" %.6g", g);
+  print_result(", gauge offsets [1/m]");
+  for (double g : r.gauge_offset_per_m) print_result(" %.6g", g);
+  print_result("\n");
   if (a.full) results() << r.ceres_full << "\n";
   progress() << r.ceres_brief << "\n";
   nlohmann::json& j = summary();

@@ -52,6 +52,41 @@ std::string run_list(const std::vector<std::size_t>& runs) {
   return s;
 }
 
+// Under MPI, every rank's finished rows (and the error that stopped its runs, if any) on rank 0
+// as campaign parts; nothing on the other ranks. A rank sends its error line, its summary rows
+// and its run numbers ("#N" lines).
+std::vector<studies::CampaignPart> gather_rank_parts(
+    const MpiWorld& world, const studies::CampaignState& state,
+    const std::vector<studies::ScenarioResult>& finished, const std::string& error,
+    std::vector<std::string>& rank_errors) {
+  std::ostringstream mine;
+  mine << error << "\n";
+  const std::string rows = studies::scenario_summary_csv(finished);
+  mine << rows.substr(rows.find('\n') + 1);
+  for (const auto& r : finished) mine << "#" << r.run_index << "\n";
+  const std::vector<std::string> all = world.gather(mine.str());
+  std::vector<studies::CampaignPart> parts;
+  const std::string header = studies::scenario_summary_csv({});
+  for (std::size_t r = 0; r < all.size(); ++r) {
+    std::istringstream in(all[r]);
+    std::string line, text = header;
+    std::getline(in, line);
+    if (!line.empty()) rank_errors.push_back("rank " + std::to_string(r) + ": " + line);
+    studies::CampaignState rs = state;
+    rs.finished_runs.clear();
+    while (std::getline(in, line)) {
+      if (line.empty()) continue;
+      if (line[0] == '#') {
+        rs.finished_runs.push_back(std::stoul(line.substr(1)));
+      } else {
+        text += line + "\n";
+      }
+    }
+    parts.push_back(studies::campaign_part("rank " + std::to_string(r), rs, text));
+  }
+  return parts;
+}
+
 void run(const Args& a) {
   // Under mpirun each rank runs its share of the runs and rank 0 writes the summary.
   const MpiWorld world;
@@ -179,9 +214,6 @@ void run(const Args& a) {
     }
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::filesystem::create_directories(out_dir);
-  const std::string csv = (std::filesystem::path(out_dir) / "summary.csv").string();
-  const std::string state_file = (std::filesystem::path(out_dir) / "campaign.yaml").string();
   for (const auto& r : finished) state.finished_runs.push_back(r.run_index);
   // This process's rows, every rank's under MPI, and a resumed campaign's earlier rows: merged
   // into one summary in run order (studies/campaign_state.hpp).
@@ -189,39 +221,22 @@ void run(const Args& a) {
   if (previous) parts.push_back(*previous);
   std::vector<std::string> rank_errors;
   if (distributed) {
-    std::ostringstream mine;
-    mine << error << "\n";
-    const std::string rows = studies::scenario_summary_csv(finished);
-    mine << rows.substr(rows.find('\n') + 1);
-    for (const auto& r : finished) mine << "#" << r.run_index << "\n";
-    const std::vector<std::string> all = world.gather(mine.str());
+    std::vector<studies::CampaignPart> ranks =
+        gather_rank_parts(world, state, finished, error, rank_errors);
     if (!root) {
-      if (!error.empty())
+      if (!error.empty()) {
         throw UsageError("scenarios (rank " + std::to_string(world.rank()) + "): " + error);
+      }
       return;
     }
-    const std::string header = studies::scenario_summary_csv({});
-    for (std::size_t r = 0; r < all.size(); ++r) {
-      std::istringstream in(all[r]);
-      std::string line, text = header;
-      std::getline(in, line);
-      if (!line.empty()) rank_errors.push_back("rank " + std::to_string(r) + ": " + line);
-      studies::CampaignState rs = state;
-      rs.finished_runs.clear();
-      while (std::getline(in, line)) {
-        if (line.empty()) continue;
-        if (line[0] == '#') {
-          rs.finished_runs.push_back(std::stoul(line.substr(1)));
-        } else {
-          text += line + "\n";
-        }
-      }
-      parts.push_back(studies::campaign_part("rank " + std::to_string(r), rs, text));
-    }
+    parts.insert(parts.end(), ranks.begin(), ranks.end());
   } else {
     parts.push_back(
         studies::campaign_part(out_dir, state, studies::scenario_summary_csv(finished)));
   }
+  std::filesystem::create_directories(out_dir);
+  const std::string csv = (std::filesystem::path(out_dir) / "summary.csv").string();
+  const std::string state_file = (std::filesystem::path(out_dir) / "campaign.yaml").string();
   const studies::MergedCampaign merged = studies::merge_campaign_parts(parts);
   const std::string csv_text = merged.summary_csv;
   state.finished_runs = merged.state.finished_runs;

@@ -36,12 +36,8 @@ void run(const ValidateArgs& a) {
   }
   // --output names the log column; it also picks the model output when the model has it (a
   // physical model has them all).
-  const bool model_has_output =
-      !a.output.empty() &&
-      (file.kind == datasets::ModelKind::kPhysical ||
-       std::find(file.outputs.begin(), file.outputs.end(), a.output) != file.outputs.end());
   const ident::SimulationModel m = ident::simulation_model(
-      file, data.sample_period_s(), model_has_output ? a.output : std::string(), a.model);
+      file, data.sample_period_s(), ident::model_output_for_column(file, a.output), a.model);
   const std::string input = a.input.empty() ? m.input : a.input;
   const std::string output = a.output.empty() ? m.output : a.output;
   for (const auto& col : {input, output}) {

@@ -249,4 +249,14 @@ LogMetadata read_log_metadata(const std::string& sidecar_file) {
   return m;
 }
 
+model::PhysicalParams rig_params_for_log(const LogMetadata& metadata,
+                                         const std::string& params_file, const std::string& preset,
+                                         const std::string& where) {
+  if (!params_file.empty()) return load_params(params_file);
+  if (!preset.empty()) return model::preset(preset);
+  if (metadata.has_params) return metadata.params;
+  throw std::invalid_argument(where +
+                              ": the sidecar holds no rig parameters; pass --params or --preset");
+}
+
 }  // namespace flexid::datasets

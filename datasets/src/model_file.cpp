@@ -626,4 +626,10 @@ ModelFile load_model_file(const std::string& path) {
   return read_model_file(YamlReader::open(path));
 }
 
+Eigen::MatrixXd complex_rows(const Eigen::Ref<const Eigen::VectorXcd>& z) {
+  Eigen::MatrixXd m(z.size(), 2);
+  for (Eigen::Index i = 0; i < z.size(); ++i) m.row(i) << z(i).real(), z(i).imag();
+  return m;
+}
+
 }  // namespace flexid::datasets

@@ -11,15 +11,8 @@
 #include "flexid/model/reconstruction.hpp"
 
 namespace flexid::ident {
-namespace {
 
-Eigen::MatrixXd roots_matrix(const Eigen::VectorXcd& r) {
-  Eigen::MatrixXd m(r.size(), 2);
-  for (Eigen::Index i = 0; i < r.size(); ++i) m.row(i) << r(i).real(), r(i).imag();
-  return m;
-}
-
-std::string roots_text(const Eigen::VectorXcd& r) {
+std::string format_roots(const Eigen::VectorXcd& r) {
   std::ostringstream os;
   os << std::setprecision(5);
   for (const auto& z : r) {
@@ -29,8 +22,6 @@ std::string roots_text(const Eigen::VectorXcd& r) {
   }
   return os.str();
 }
-
-}  // namespace
 
 GreyBoxRun run_grey_box(const datasets::Dataset& data, const datasets::SensorInfo& sensors,
                         const model::PhysicalParams& p, const GreyBoxRunOptions& a,
@@ -160,8 +151,8 @@ GreyBoxRun run_grey_box(const datasets::Dataset& data, const datasets::SensorInf
       }
       const GreyBoxOeFit oe =
           fit_grey_box_oe(fit.model, y, r, data.column("torque_Nm"), ts, rows, oo);
-      os << "\nstart (sg) poles:" << roots_text(fit.continuous.poles())
-         << "\nstart (sg) tip zeros:" << roots_text(fit.continuous.zeros(0, 0))
+      os << "\nstart (sg) poles:" << format_roots(fit.continuous.poles())
+         << "\nstart (sg) tip zeros:" << format_roots(fit.continuous.zeros(0, 0))
          << "\nsg report: " << fit.report.brief()
          << "\noutput-error refinement: " << oe.report.message << ", " << oe.seconds
          << " s, channel weights " << oe.weights.transpose();
@@ -230,8 +221,8 @@ GreyBoxRun run_grey_box(const datasets::Dataset& data, const datasets::SensorInf
       if (!std::isfinite(sd)) sd = INFINITY;
     }
   }
-  f.details = {{"poles", roots_matrix(m.poles())},
-               {"tip_zeros", roots_matrix(m.zeros(0, 0))},
+  f.details = {{"poles", datasets::complex_rows(m.poles())},
+               {"tip_zeros", datasets::complex_rows(m.zeros(0, 0))},
                {"coulomb_friction_n_m", gb.coulomb_friction_n_m() + 0.0}};  // + 0.0: no "-0"
   return run;
 }

@@ -7,15 +7,7 @@
 #include "flexid/datasets/log_io.hpp"
 
 namespace flexid::ident {
-namespace {
-
-Eigen::MatrixXd complex_rows(const Eigen::VectorXcd& z) {
-  Eigen::MatrixXd m(z.size(), 2);
-  for (Eigen::Index i = 0; i < z.size(); ++i) m.row(i) << z(i).real(), z(i).imag();
-  return m;
-}
-
-}  // namespace
+namespace {}  // namespace
 
 std::vector<int> identify_orders(const std::string& method, std::vector<int> o) {
   if (method != "rls" && method != "arx" && method != "armax" && method != "oe") {
@@ -156,8 +148,8 @@ datasets::ModelFile polynomial_model_file(const Identification& id, const Identi
     d.emplace_back("continuous_method", c.method);
     d.emplace_back("continuous_num", Eigen::MatrixXd(c.tf.num.transpose()));
     d.emplace_back("continuous_den", Eigen::MatrixXd(c.tf.den.transpose()));
-    d.emplace_back("continuous_poles", complex_rows(c.poles));  // rows: real, imaginary
-    d.emplace_back("continuous_zeros", complex_rows(c.zeros));
+    d.emplace_back("continuous_poles", datasets::complex_rows(c.poles));  // rows: real, imaginary
+    d.emplace_back("continuous_zeros", datasets::complex_rows(c.zeros));
     Eigen::MatrixXd flags(c.zeros.size(), 2);
     for (Eigen::Index i = 0; i < c.zeros.size(); ++i) {
       flags(i, 0) = c.non_minimum_phase[static_cast<std::size_t>(i)] ? 1.0 : 0.0;

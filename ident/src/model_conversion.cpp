@@ -295,6 +295,13 @@ DesignModel design_model(const datasets::ModelFile& f, const DesignConversionOpt
   return out;
 }
 
+std::string model_output_for_column(const datasets::ModelFile& file, const std::string& column) {
+  const bool has = !column.empty() && (file.kind == datasets::ModelKind::kPhysical ||
+                                       std::find(file.outputs.begin(), file.outputs.end(),
+                                                 column) != file.outputs.end());
+  return has ? column : std::string();
+}
+
 SimulationModel simulation_model(const datasets::ModelFile& f, double ts, const std::string& output,
                                  const std::string& where) {
   if (!(ts > 0.0)) throw std::invalid_argument(where + ": simulation needs a sample period > 0");

@@ -39,12 +39,6 @@ ident::InitialCondition initial_condition_of(const std::string& text) {
   throw std::invalid_argument("initial_condition must be estimate or zero, got '" + text + "'");
 }
 
-Eigen::MatrixXd complex_rows(const Eigen::VectorXcd& z) {
-  Eigen::MatrixXd m(z.size(), 2);
-  for (Eigen::Index i = 0; i < z.size(); ++i) m.row(i) << z(i).real(), z(i).imag();
-  return m;
-}
-
 struct IdentifyArgs {
   std::string method;
   std::vector<int> orders;
@@ -120,17 +114,8 @@ FitResult greybox(const std::string& log_path, const GreyBoxArgs& a) {
   import.required_columns = {std::string(datasets::columns::kJointAngle),
                              std::string(datasets::columns::kTorque)};
   const datasets::LoadedLog log = datasets::load_any_log(log_path, import);
-  model::PhysicalParams p;
-  if (!a.params_file.empty()) {
-    p = datasets::load_params(a.params_file);
-  } else if (!a.preset.empty()) {
-    p = model::preset(a.preset);
-  } else if (log.metadata.has_params) {
-    p = log.metadata.params;
-  } else {
-    throw std::invalid_argument(log_path +
-                                ": the sidecar holds no rig parameters; pass params or preset");
-  }
+  const model::PhysicalParams p =
+      datasets::rig_params_for_log(log.metadata, a.params_file, a.preset, log_path);
   // The command's own grey-box run (ident/grey_box_run.hpp): the same model as the CLI.
   ident::GreyBoxRunOptions o;
   o.method = a.method;
@@ -150,20 +135,14 @@ ident::Validation validate(const datasets::ModelFile& file, const std::string& l
                            const std::string& where) {
   datasets::Dataset data = load_dataset(log);
   if (range) data = data.slice_time(range->first, range->second);
-  const bool model_has_output =
-      !output_in.empty() &&
-      (file.kind == datasets::ModelKind::kPhysical ||
-       std::find(file.outputs.begin(), file.outputs.end(), output_in) != file.outputs.end());
   const ident::SimulationModel m = ident::simulation_model(
-      file, data.sample_period_s(), model_has_output ? output_in : std::string(), where);
+      file, data.sample_period_s(), ident::model_output_for_column(file, output_in), where);
   const std::string input = input_in.empty() ? m.input : input_in;
   const std::string output = output_in.empty() ? m.output : output_in;
   const Eigen::VectorXd u = column_of(data, input, log), y = column_of(data, output, log);
   ident::ValidationOptions vo;
   vo.initial_condition = initial_condition_of(initial_condition);
   vo.horizon = horizon;
-  if (horizon < 1)
-    throw std::invalid_argument("horizon must be >= 1, got " + std::to_string(horizon));
   return m.polynomial ? ident::validate(m.poly, u, y, vo) : ident::validate(m.ss, u, y, vo);
 }
 
@@ -173,17 +152,11 @@ ident::Validation validate_arrays(const datasets::ModelFile& file, const Eigen::
                                   int horizon, const std::string& initial_condition,
                                   const std::string& where) {
   if (!(ts > 0.0)) throw std::invalid_argument("ts must be > 0 s, got " + std::to_string(ts));
-  const bool model_has_output =
-      !output.empty() &&
-      (file.kind == datasets::ModelKind::kPhysical ||
-       std::find(file.outputs.begin(), file.outputs.end(), output) != file.outputs.end());
   const ident::SimulationModel m =
-      ident::simulation_model(file, ts, model_has_output ? output : std::string(), where);
+      ident::simulation_model(file, ts, ident::model_output_for_column(file, output), where);
   ident::ValidationOptions vo;
   vo.initial_condition = initial_condition_of(initial_condition);
   vo.horizon = horizon;
-  if (horizon < 1)
-    throw std::invalid_argument("horizon must be >= 1, got " + std::to_string(horizon));
   return m.polynomial ? ident::validate(m.poly, u, y, vo) : ident::validate(m.ss, u, y, vo);
 }
 

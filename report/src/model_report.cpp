@@ -135,12 +135,7 @@ std::string build_model_report(const ModelReportOptions& o) {
         " (" + format_number(range->first, 4) + " to " + format_number(range->second, 4) + " s)";
   }
   for (auto& m : models) {
-    const std::string model_output =
-        !o.output_column.empty() && (m.model.kind == datasets::ModelKind::kPhysical ||
-                                     std::find(m.model.outputs.begin(), m.model.outputs.end(),
-                                               o.output_column) != m.model.outputs.end())
-            ? o.output_column
-            : std::string();
+    const std::string model_output = ident::model_output_for_column(m.model, o.output_column);
     m.sim = ident::simulation_model(m.model, ts, model_output, m.file);
     m.input_column = o.input_column.empty() ? m.sim.input : o.input_column;
     m.output_column = o.output_column.empty() ? m.sim.output : o.output_column;

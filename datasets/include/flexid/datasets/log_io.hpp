@@ -86,6 +86,13 @@ struct LogMetadata {
   std::map<std::string, std::string> flatten() const;
 };
 
+/// The rig parameters a command uses with a log: a parameter file when given, else a preset when
+/// given, else those the log's sidecar recorded. Throws std::invalid_argument naming `where`
+/// when none of the three is there.
+model::PhysicalParams rig_params_for_log(const LogMetadata& metadata,
+                                         const std::string& params_file, const std::string& preset,
+                                         const std::string& where);
+
 /// The sidecar of a log: run.csv -> run.yaml (a path not ending in .csv gets .yaml appended).
 std::string sidecar_path(const std::string& log_path);
 /// Reads a sidecar; throws std::invalid_argument naming the file and key on a bad document.

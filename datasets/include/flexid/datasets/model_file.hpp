@@ -47,6 +47,10 @@ struct ParameterEstimate {
   double noise_variance = std::numeric_limits<double>::quiet_NaN();  ///< NaN: not estimated.
 };
 
+/// How a model file writes complex numbers under `details` (poles, zeros): one row per number,
+/// real part then imaginary part.
+Eigen::MatrixXd complex_rows(const Eigen::Ref<const Eigen::VectorXcd>& z);
+
 /// Informational figures a command adds (loss, AIC, poles, ...): written under `details`, read
 /// back as they were, never needed to use the model.
 using DetailValue = std::variant<double, std::string, Eigen::MatrixXd, std::vector<std::string>>;

@@ -45,4 +45,7 @@ GreyBoxRun run_grey_box(const datasets::Dataset& data, const datasets::SensorInf
                         const model::PhysicalParams& params, const GreyBoxRunOptions& options,
                         const std::string& where);
 
+/// Roots for people, on one line: " -1.2 -0.5+3j -0.5-3j" (5 significant digits).
+std::string format_roots(const Eigen::VectorXcd& roots);
+
 }  // namespace flexid::ident

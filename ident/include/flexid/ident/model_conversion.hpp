@@ -74,6 +74,12 @@ DesignModel design_model(const datasets::ModelFile& file,
                          const DesignConversionOptions& options = {},
                          const std::string& where = "model");
 
+/// The model output that simulation_model() should take to compare with log column `column`:
+/// the column itself when the model has that output (a physical model has them all), else ""
+/// (the model's own output, compared with `column` all the same: an identified tip model against
+/// a reconstructed tip, say).
+std::string model_output_for_column(const datasets::ModelFile& file, const std::string& column);
+
 /// A discrete simulation model of one output at sample period ts, for validation on a log.
 /// Polynomial models are used as they are (their sample period must equal ts); state-space and
 /// physical models are discretized by ZOH (the input is held over each sample on the rig) or,
