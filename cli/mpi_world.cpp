@@ -72,6 +72,13 @@ int MpiWorld::broadcast(int value) const {
   return value;
 }
 
+bool MpiWorld::all(bool value) const {
+  if (size_ == 1) return value;
+  int mine = value ? 1 : 0, every = 0;
+  check(MPI_Allreduce(&mine, &every, 1, MPI_INT, MPI_LAND, MPI_COMM_WORLD), "MPI_Allreduce");
+  return every != 0;
+}
+
 #else
 
 bool built_with_mpi() { return false; }
@@ -79,6 +86,7 @@ MpiWorld::MpiWorld() {}
 MpiWorld::~MpiWorld() {}
 std::vector<std::string> MpiWorld::gather(const std::string& text) const { return {text}; }
 int MpiWorld::broadcast(int value) const { return value; }
+bool MpiWorld::all(bool value) const { return value; }
 
 #endif
 

@@ -29,6 +29,8 @@ class MpiWorld {
   std::vector<std::string> gather(const std::string& text) const;
   /// Rank 0's value on every rank.
   int broadcast(int value) const;
+  /// Whether value is true on every rank (on every rank; a barrier too).
+  bool all(bool value) const;
 
  private:
   bool initialized_ = false;

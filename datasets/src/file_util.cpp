@@ -73,8 +73,22 @@ void check_not_an_input(const std::string& path) {
                            "not replace an input)");
 }
 
-void write_file_atomically(const std::string& path, std::string_view contents, bool overwrite,
-                           unsigned mode) {
+namespace {
+void write_all(int fd, std::string_view bytes, const std::string& path) {
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      throw std::runtime_error(sys_error("cannot write", path));
+    }
+    done += static_cast<std::size_t>(n);
+  }
+}
+}  // namespace
+
+AtomicFileWriter::AtomicFileWriter(const std::string& path, bool overwrite, unsigned mode)
+    : path_(path), overwrite_(overwrite) {
   check_not_an_input(path);
   if (!overwrite && fs::exists(path)) {
     throw std::runtime_error("refusing to overwrite existing file '" + path +
@@ -83,48 +97,70 @@ void write_file_atomically(const std::string& path, std::string_view contents, b
   const fs::path target(path);
   const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
   std::random_device rd;
-  const std::string tmp =
-      (dir / ("." + target.filename().string() + ".tmp" + std::to_string(rd()))).string();
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW,
-                        static_cast<mode_t>(mode & 0600));
-  if (fd < 0) throw std::runtime_error(sys_error("cannot create", tmp));
-  ::fchmod(fd, static_cast<mode_t>(mode));  // data files: 0644 whatever the umask; keys 0600
-  std::size_t done = 0;
-  while (done < contents.size()) {
-    const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      const std::string msg = sys_error("cannot write", tmp);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      throw std::runtime_error(msg);
+  tmp_ = (dir / ("." + target.filename().string() + ".tmp" + std::to_string(rd()))).string();
+  fd_ = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW,
+               static_cast<mode_t>(mode & 0600));
+  if (fd_ < 0) throw std::runtime_error(sys_error("cannot create", tmp_));
+  ::fchmod(fd_, static_cast<mode_t>(mode));  // data files: 0644 whatever the umask; keys 0600
+}
+
+AtomicFileWriter::~AtomicFileWriter() {
+  if (fd_ >= 0) ::close(fd_);
+  if (!tmp_.empty()) ::unlink(tmp_.c_str());
+}
+
+void AtomicFileWriter::write(std::string_view bytes) {
+  if (fd_ < 0) throw std::logic_error("AtomicFileWriter: write after commit");
+  write_all(fd_, bytes, tmp_);
+}
+
+void AtomicFileWriter::commit() {
+  if (fd_ < 0) throw std::logic_error("AtomicFileWriter: commit twice");
+  const int fd = fd_;
+  fd_ = -1;
+  if (::fsync(fd) != 0 || ::close(fd) != 0)
+    throw std::runtime_error(sys_error("cannot write", tmp_));
+  if (overwrite_) {
+    check_not_an_input(path_);
+    if (::rename(tmp_.c_str(), path_.c_str()) != 0) {
+      throw std::runtime_error(sys_error("cannot replace", path_));
     }
-    done += static_cast<std::size_t>(n);
-  }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
-    const std::string msg = sys_error("cannot write", tmp);
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(msg);
-  }
-  if (overwrite) {
-    if (::rename(tmp.c_str(), path.c_str()) != 0) {
-      const std::string msg = sys_error("cannot replace", path);
-      ::unlink(tmp.c_str());
-      throw std::runtime_error(msg);
-    }
+    tmp_.clear();
     return;
   }
   // link() fails with EEXIST when path appeared meanwhile: no race can clobber a user's file.
-  if (::link(tmp.c_str(), path.c_str()) != 0) {
-    const bool existed = errno == EEXIST;
-    const std::string msg =
-        existed ? "refusing to overwrite existing file '" + path + "' (--force replaces it)"
-                : sys_error("cannot create", path);
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(msg);
+  if (::link(tmp_.c_str(), path_.c_str()) != 0) {
+    if (errno == EEXIST) {
+      throw std::runtime_error("refusing to overwrite existing file '" + path_ +
+                               "' (--force replaces it)");
+    }
+    throw std::runtime_error(sys_error("cannot create", path_));
   }
-  ::unlink(tmp.c_str());
 }
+
+void write_file_atomically(const std::string& path, std::string_view contents, bool overwrite,
+                           unsigned mode) {
+  AtomicFileWriter w(path, overwrite, mode);
+  w.write(contents);
+  w.commit();
+}
+
+AppendOnlyFile::AppendOnlyFile(const std::string& path, unsigned mode) : path_(path) {
+  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_APPEND | O_CLOEXEC | O_NOFOLLOW,
+               static_cast<mode_t>(mode));
+  if (fd_ < 0) {
+    if (errno == EEXIST) {
+      throw std::runtime_error("refusing to overwrite existing file '" + path + "'");
+    }
+    throw std::runtime_error(sys_error("cannot create", path));
+  }
+}
+
+AppendOnlyFile::~AppendOnlyFile() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void AppendOnlyFile::append(std::string_view bytes) { write_all(fd_, bytes, path_); }
 
 }  // namespace flexid::datasets
 

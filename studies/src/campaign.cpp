@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "flexid/control/closed_loop.hpp"
+#include "flexid/studies/campaign_state.hpp"
 #include "internal.hpp"
 
 namespace flexid::studies {
@@ -45,12 +46,9 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
     with_integrator.integrator = *o.integrator;
   }
   const ScenarioFile& f = o.integrator && *o.integrator != file.integrator ? with_integrator : file;
-  struct Job {
-    std::size_t c, s;
-    int r;
-    std::size_t index;
-  };
   const std::size_t total = scenario_run_count(f);
+  // The runs to make as one flag per run of the campaign (not a list of jobs): a million-run
+  // campaign costs a megabyte here. Run i is (controller, scenario, repetition) by arithmetic.
   std::vector<char> selected(total, o.only_runs.empty() ? 1 : 0);
   for (const std::size_t i : o.only_runs) {
     if (i >= total) {
@@ -60,15 +58,28 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
     }
     selected[i] = 1;
   }
-  std::vector<Job> jobs;
-  std::size_t index = 0;
-  for (std::size_t c = 0; c < f.controllers.size(); ++c) {
-    for (std::size_t s = 0; s < f.scenarios.size(); ++s) {
-      for (int r = 0; r < f.scenarios[s].repetitions; ++r, ++index) {
-        if (selected[index]) jobs.push_back({c, s, r, index});
-      }
-    }
+  const std::size_t job_count =
+      static_cast<std::size_t>(std::count(selected.begin(), selected.end(), 1));
+  std::vector<std::size_t> first_of_scenario(f.scenarios.size() + 1, 0);
+  for (std::size_t s = 0; s < f.scenarios.size(); ++s) {
+    first_of_scenario[s + 1] =
+        first_of_scenario[s] + static_cast<std::size_t>(f.scenarios[s].repetitions);
   }
+  const std::size_t per_controller = first_of_scenario.back();
+  struct Job {
+    std::size_t c, s;
+    int r;
+    std::size_t index;
+  };
+  const auto job_of = [&](std::size_t index) {
+    Job j{index / per_controller, 0, 0, index};
+    const std::size_t within = index % per_controller;
+    j.s = static_cast<std::size_t>(
+        std::upper_bound(first_of_scenario.begin(), first_of_scenario.end(), within) -
+        first_of_scenario.begin() - 1);
+    j.r = static_cast<int>(within - first_of_scenario[j.s]);
+    return j;
+  };
   const model::PhysicalParams plant_params = model::preset(f.plant_preset);
   // Backend runs: everything that cannot work is said before the first run.
   const bool on_backend = !o.backend.empty();
@@ -112,24 +123,39 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
                                   ": cannot design: " + e.what());
     }
   }
-  std::vector<ScenarioResult> results(jobs.size());
-  std::atomic<std::size_t> next{0};
-  std::vector<std::string> errors(jobs.size());
-  std::vector<char> finished(jobs.size(), 0);
-  std::mutex report_mutex;
+  // Results in run order when kept; else each lives in its worker until on_result has it.
+  std::vector<ScenarioResult> results(o.keep_results ? job_count : 0);
+  std::vector<char> finished(o.keep_results ? job_count : 0, 0);
+  std::string first_error;
+  std::mutex report_mutex, dispatch_mutex;
   std::size_t finished_count = 0;
+  // The next run: its index and its slot in results, taken together so that slots follow run
+  // order.
+  std::size_t next_index = 0, next_slot = 0;
+  const auto take = [&](std::size_t& index, std::size_t& slot) {
+    const std::lock_guard<std::mutex> lock(dispatch_mutex);
+    while (next_index < total && !selected[next_index]) ++next_index;
+    if (next_index >= total) return false;
+    index = next_index++;
+    slot = next_slot++;
+    return true;
+  };
+  std::atomic<bool> first_run_started{false};
   const auto stopping = [&] { return o.stop_request && o.stop_request->load(); };
   auto worker = [&] {
-    for (std::size_t i; !stopping() && (i = next.fetch_add(1)) < jobs.size();) {
-      const Job& j = jobs[i];
+    ScenarioResult local;
+    for (std::size_t index = 0, slot = 0; !stopping() && take(index, slot);) {
+      const Job j = job_of(index);
       const Scenario& sc = f.scenarios[j.s];
       const Perturbation& p = sc.perturbation;
-      ScenarioResult& res = results[i];
+      ScenarioResult& res = o.keep_results ? results[slot] : local;
+      res = ScenarioResult{};
       res.run_index = j.index;
       res.controller = f.controllers[j.c].name;
       res.scenario = sc.name;
       res.repetition = j.r;
       res.seed = run_seed(f.seed, j.c, j.s, j.r);
+      const bool first_run = !first_run_started.exchange(true);
       try {
         std::shared_ptr<const control::Controller> ctrl = nominal[j.c];
         if (p.numerator_scale != 1.0) {
@@ -169,7 +195,7 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
                                         (log_dir / (res.controller + "-" + res.scenario + "-" +
                                                     std::to_string(res.repetition) + ".csv"))
                                             .string(),
-                                        i == 0, res.status)
+                                        first_run, res.status)
                        : simulate(f, *ctrl, rig, p, noise, res.seed, res.status);
         // The one metrics definition (control/closed_loop.hpp), residual vibration after tf.
         control::ClosedLoopMetricsOptions mo;
@@ -196,17 +222,26 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
         if (o.keep_logs) res.log = log;
         if (res.status == "interrupted") continue;  // a backend run cut short by the stop
         const std::lock_guard<std::mutex> lock(report_mutex);
-        finished[i] = 1;
+        if (o.keep_results) finished[slot] = 1;
         ++finished_count;
-        if (o.on_result) o.on_result(res, finished_count, jobs.size());
+        if (o.on_result) o.on_result(res, finished_count, job_count);
       } catch (const std::exception& e) {
-        errors[i] = res.controller + " x " + res.scenario + ": " + e.what();
+        const std::string what = res.controller + " x " + res.scenario + " #" +
+                                 std::to_string(res.repetition) + " (run " +
+                                 std::to_string(res.run_index) + "): " + e.what();
+        const std::lock_guard<std::mutex> lock(report_mutex);
+        if (o.on_error) {
+          o.on_error(res.run_index, what);
+        } else if (first_error.empty()) {
+          first_error = what;
+        }
       }
     }
   };
   // One device serves one session: udp runs go one at a time.
   const int max_jobs = on_backend && spec.kind == BackendSpec::Kind::kUdp ? 1 : o.jobs;
-  const int threads = std::max(1, std::min<int>(max_jobs, static_cast<int>(jobs.size())));
+  const int threads = std::max(1, static_cast<int>(std::min<std::size_t>(
+                                      static_cast<std::size_t>(std::max(1, max_jobs)), job_count)));
   std::vector<std::thread> pool;
   for (int k = 1; k < threads; ++k) pool.emplace_back(worker);
   worker();
@@ -215,9 +250,8 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file, const Scenar
     std::error_code ignored;
     std::filesystem::remove_all(log_dir, ignored);
   }
-  for (const auto& e : errors) {
-    if (!e.empty()) throw std::invalid_argument(e);
-  }
+  if (!first_error.empty()) throw std::invalid_argument(first_error);
+  if (!o.keep_results) return {};
   if (finished_count < results.size()) {
     std::vector<ScenarioResult> done;
     for (std::size_t i = 0; i < results.size(); ++i) {
@@ -234,21 +268,23 @@ std::size_t scenario_run_count(const ScenarioFile& file) {
   return per_controller * file.controllers.size();
 }
 
-std::string scenario_summary_csv(const std::vector<ScenarioResult>& results) {
+std::string scenario_summary_row(const ScenarioResult& r) {
   std::ostringstream os;
   os.precision(9);
-  os << "controller,scenario,repetition,seed,rms_error_m,peak_error_m,residual_vibration_m,"
-        "peak_torque_Nm,settling_time_s,pass,failed,status\n";
-  for (const auto& r : results) {
-    std::string status = r.status;
-    std::replace(status.begin(), status.end(), ',', ';');
-    std::replace(status.begin(), status.end(), '\n', ' ');
-    os << r.controller << ',' << r.scenario << ',' << r.repetition << ',' << r.seed << ','
-       << r.rms_error_m << ',' << r.peak_error_m << ',' << r.residual_vibration_m << ','
-       << r.peak_torque_n_m << ',' << r.settling_time_s << ',' << (r.pass ? "pass" : "fail") << ','
-       << r.failed << ',' << status << '\n';
-  }
+  std::string status = r.status;
+  std::replace(status.begin(), status.end(), ',', ';');
+  std::replace(status.begin(), status.end(), '\n', ' ');
+  os << r.run_index << ',' << r.controller << ',' << r.scenario << ',' << r.repetition << ','
+     << r.seed << ',' << r.rms_error_m << ',' << r.peak_error_m << ',' << r.residual_vibration_m
+     << ',' << r.peak_torque_n_m << ',' << r.settling_time_s << ',' << (r.pass ? "pass" : "fail")
+     << ',' << r.failed << ',' << status << '\n';
   return os.str();
+}
+
+std::string scenario_summary_csv(const std::vector<ScenarioResult>& results) {
+  std::string csv = campaign_summary_header();
+  for (const auto& r : results) csv += scenario_summary_row(r);
+  return csv;
 }
 
 }  // namespace flexid::studies

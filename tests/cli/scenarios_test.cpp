@@ -5,9 +5,11 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sstream>
 #include <thread>
 
@@ -55,7 +57,8 @@ TEST(ScenariosCli, JobsTwoWritesTheSameSummaryAsJobsOne) {
   EXPECT_EQ(a, b);
   // Header + 2 controllers x (1 + 2) runs.
   EXPECT_EQ(std::count(a.begin(), a.end(), '\n'), 7);
-  EXPECT_EQ(a.rfind("controller,scenario,repetition,seed,rms_error_m,", 0), 0u);
+  EXPECT_EQ(a.rfind("run,controller,scenario,repetition,seed,rms_error_m,", 0), 0u);
+  EXPECT_NE(a.find("\n5,joint,noisy,1,"), std::string::npos) << a;
 }
 
 // The same file through the rig loop against the emulator process on loopback: every run's
@@ -255,11 +258,12 @@ TEST(ScenariosShards, ResumeRunsOnlyTheMissingRunsAndEndsWithTheWholeSummary) {
   state.replace(state.find("shard: \"1/3\""), 12, "shard: \"\"");
   std::ofstream(dir.file("stopped/campaign.yaml")) << state;
   const auto r =
-      run_flexid("scenarios run " + dir.file("s.yaml") + " --resume " + dir.file("stopped"));
+      run_flexid("scenarios run " + dir.file("s.yaml") + " -v --resume " + dir.file("stopped"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("2 run(s) done, 4 to run"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("[4/4]"), std::string::npos) << r.output;
   EXPECT_EQ(r.output.find("[5/"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("4/4 passed"), std::string::npos) << r.output;
   EXPECT_EQ(slurp(dir.file("stopped/summary.csv")), slurp(dir.file("whole/summary.csv")));
   // Resuming with another scenario file is refused before anything runs.
   std::string other = kFile;
@@ -269,6 +273,157 @@ TEST(ScenariosShards, ResumeRunsOnlyTheMissingRunsAndEndsWithTheWholeSummary) {
       run_flexid("scenarios run " + dir.file("t.yaml") + " --resume " + dir.file("stopped"));
   EXPECT_EQ(bad.exit_code, 2) << bad.output;
   EXPECT_NE(bad.output.find("another scenario file"), std::string::npos) << bad.output;
+}
+
+}  // namespace
+
+namespace {
+
+// A campaign long enough to be stopped in the middle: 2 controllers x 601 runs of 3 s.
+std::string long_campaign() {
+  std::string text = kFile;
+  text.replace(text.find("duration_s: 0.7"), 15, "duration_s: 3");
+  text.replace(text.find("repetitions: 2"), 14, "repetitions: 300");
+  return text;
+}
+
+std::size_t journal_rows(const std::string& dir) {
+  std::size_t rows = 0;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/rows", ec)) {
+    const std::string t = slurp(e.path().string());
+    const auto lines = static_cast<std::size_t>(std::count(t.begin(), t.end(), '\n'));
+    rows += lines > 0 ? lines - 1 : 0;
+  }
+  return rows;
+}
+
+// Waits until the campaign in dir has journaled at least `rows` rows (or 60 s pass).
+bool wait_for_rows(const std::string& dir, std::size_t rows) {
+  for (int i = 0; i < 6000; ++i) {
+    if (journal_rows(dir) >= rows) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
+// Rows reach the journal as each run finishes: a campaign killed with SIGKILL (no handler, no
+// merge) keeps every finished run, and --resume makes only the others, ending with the whole
+// campaign's summary byte for byte.
+TEST(ScenariosCampaign, AKilledCampaignKeepsItsFinishedRunsAndResumesToTheWholeSummary) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << long_campaign();
+  ASSERT_EQ(
+      run_flexid("scenarios run " + dir.file("s.yaml") + " -q --jobs 2 --out " + dir.file("whole"))
+          .exit_code,
+      0);
+  const pid_t pid = flexid::test::spawn_flexid(
+      {"scenarios", "run", dir.file("s.yaml"), "--jobs", "2", "--out", dir.file("killed")},
+      dir.file("killed.txt"));
+  ASSERT_TRUE(wait_for_rows(dir.file("killed"), 40));
+  kill(pid, SIGKILL);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the campaign ended before it could be killed";
+  ASSERT_FALSE(std::filesystem::exists(dir.file("killed/summary.csv")));
+  const std::size_t kept = journal_rows(dir.file("killed"));
+  EXPECT_GE(kept, 40u);
+  const auto r = run_flexid("scenarios run " + dir.file("s.yaml") + " --jobs 2 --resume " +
+                            dir.file("killed"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("resuming " + dir.file("killed") + ": " + std::to_string(kept) +
+                          " run(s) done, " + std::to_string(602 - kept) + " to run"),
+            std::string::npos)
+      << r.output;
+  EXPECT_EQ(slurp(dir.file("killed/summary.csv")), slurp(dir.file("whole/summary.csv")));
+  EXPECT_EQ(slurp(dir.file("killed/campaign.yaml")), slurp(dir.file("whole/campaign.yaml")));
+  EXPECT_FALSE(std::filesystem::exists(dir.file("killed/rows")));  // merged, then removed
+}
+
+// A run that cannot be made (here: its log would overwrite a file already there) is left out
+// and named with its run number; every other row is kept, campaign.yaml lists the missing run,
+// and --resume makes it once the cause is gone.
+TEST(ScenariosCampaign, ARunThatCannotBeMadeIsNamedAndTheOthersAreKeptForResume) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << kFile;
+  ASSERT_EQ(run_flexid("scenarios run " + dir.file("s.yaml") + " -q --backend sim:fast --out " +
+                       dir.file("whole"))
+                .exit_code,
+            0);
+  std::filesystem::create_directories(dir.file("c/logs"));
+  std::ofstream(dir.file("c/logs/joint-nominal-0.csv")) << "a user's file\n";
+  auto r = run_flexid("scenarios run " + dir.file("s.yaml") + " --backend sim:fast --out " +
+                      dir.file("c"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("1 run(s) could not be made; the 5 finished run(s) are in"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("joint x nominal #0 (run 3): refusing to overwrite existing file"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("holds 5 of 6 run(s) of the campaign; missing: run 3"), std::string::npos)
+      << r.output;
+  EXPECT_NE(slurp(dir.file("c/campaign.yaml")).find("missing_runs: \"3\""), std::string::npos);
+  EXPECT_EQ(slurp(dir.file("c/logs/joint-nominal-0.csv")), "a user's file\n");
+  std::filesystem::remove(dir.file("c/logs/joint-nominal-0.csv"));
+  r = run_flexid("scenarios run " + dir.file("s.yaml") + " --backend sim:fast --resume " +
+                 dir.file("c"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("5 run(s) done, 1 to run"), std::string::npos) << r.output;
+  EXPECT_EQ(slurp(dir.file("c/summary.csv")), slurp(dir.file("whole/summary.csv")));
+}
+
+// An --out that holds a campaign is never mixed into: continued with --resume, replaced with
+// --force, else refused before anything runs.
+TEST(ScenariosCampaign, AnOutputHoldingACampaignIsResumedOrReplacedNeverMixedInto) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << kFile;
+  ASSERT_EQ(
+      run_flexid("scenarios run " + dir.file("s.yaml") + " -q --out " + dir.file("o")).exit_code,
+      0);
+  const std::string before = slurp(dir.file("o/summary.csv"));
+  auto r = run_flexid("scenarios run " + dir.file("s.yaml") + " --out " + dir.file("o"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find(dir.file("o") + " holds a campaign"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--resume " + dir.file("o") + "` continues it, --force replaces it"),
+            std::string::npos)
+      << r.output;
+  EXPECT_EQ(slurp(dir.file("o/summary.csv")), before);
+  r = run_flexid("scenarios run " + dir.file("s.yaml") + " -q --force --out " + dir.file("o"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(slurp(dir.file("o/summary.csv")), before);
+  // A resumed complete campaign runs nothing and keeps its rows.
+  r = run_flexid("scenarios run " + dir.file("s.yaml") + " --resume " + dir.file("o"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("6 run(s) done, 0 to run"), std::string::npos) << r.output;
+  EXPECT_EQ(slurp(dir.file("o/summary.csv")), before);
+}
+
+// Progress: runs done / total, rate and ETA about once a second; off when stderr is not a
+// terminal unless --progress.
+TEST(ScenariosCampaign, ProgressGivesRunsDoneAndAnEtaAboutOnceASecond) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << long_campaign();
+  const auto t0 = std::chrono::steady_clock::now();
+  auto r = run_flexid("scenarios run " + dir.file("s.yaml") + " --jobs 1 --progress --out " +
+                      dir.file("p"));
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::regex line("scenarios: ([0-9]+)/602 runs \\([0-9]+ %\\), [0-9.e+]+ runs/s(, ETA )?");
+  std::size_t lines = 0, last = 0;
+  bool eta = false;
+  for (std::sregex_iterator it(r.output.begin(), r.output.end(), line), end; it != end; ++it) {
+    ++lines;
+    const std::size_t done = std::stoul((*it)[1]);
+    EXPECT_GE(done, last) << r.output;  // never goes back
+    last = done;
+    eta = eta || (*it)[2].matched;
+  }
+  EXPECT_GE(lines, 1u) << r.output;
+  EXPECT_LE(static_cast<double>(lines), wall + 1.0) << r.output;
+  EXPECT_TRUE(eta || lines == 0) << r.output;
+  r = run_flexid("scenarios run " + dir.file("s.yaml") + " --jobs 2 --out " + dir.file("q"));
+  EXPECT_EQ(r.output.find("/602 runs ("), std::string::npos) << "not a terminal: quiet";
 }
 
 }  // namespace
@@ -306,6 +461,79 @@ TEST(ScenariosMpi, RanksGiveTheSameSummaryAsJobsByteForByte) {
     // campaign.yaml as for the whole campaign: it merges and resumes like any other.
     EXPECT_EQ(slurp(out + "/campaign.yaml"), slurp(dir.file("jobs/campaign.yaml"))) << n;
   }
+}
+
+// Every rank journals its rows: a rank killed with SIGKILL ends the job (mpirun aborts the
+// others), every finished run of every rank is kept, and --resume (here on 2 ranks) completes
+// the campaign to the whole summary.
+TEST(ScenariosMpi, ARankKilledWithSigkillThenResumeGivesTheWholeSummary) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << long_campaign();
+  ASSERT_EQ(
+      run_flexid("scenarios run " + dir.file("s.yaml") + " -q --jobs 2 --out " + dir.file("whole"))
+          .exit_code,
+      0);
+  std::string cmd = std::string(FLEXID_MPIEXEC) + " --oversubscribe -n 3";
+  if (geteuid() == 0) cmd += " --allow-run-as-root";
+  cmd += std::string(" ") + FLEXID_BINARY + " scenarios run " + dir.file("s.yaml") +
+         " --jobs 1 --out " + dir.file("k") + " > " + dir.file("mpirun.txt") + " 2>&1";
+  const pid_t shell = fork();
+  if (shell == 0) {
+    execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  ASSERT_TRUE(wait_for_rows(dir.file("k"), 60));
+  // One rank: a flexid process whose command line names this campaign's --out.
+  pid_t rank = 0;
+  for (const auto& e : std::filesystem::directory_iterator("/proc")) {
+    const std::string name = e.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::string cmdline = slurp(e.path().string() + "/cmdline");
+    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
+    if (cmdline.rfind(FLEXID_BINARY, 0) == 0 && cmdline.find(dir.file("k")) != std::string::npos) {
+      rank = static_cast<pid_t>(std::stol(name));
+      break;
+    }
+  }
+  ASSERT_GT(rank, 0);
+  kill(rank, SIGKILL);
+  int status = 0;
+  waitpid(shell, &status, 0);
+  EXPECT_NE(WEXITSTATUS(status), 0) << slurp(dir.file("mpirun.txt"));
+  const std::size_t kept = journal_rows(dir.file("k"));
+  EXPECT_GE(kept, 60u);
+  const auto r =
+      mpirun(2, "scenarios run " + dir.file("s.yaml") + " --jobs 1 --resume " + dir.file("k"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find(std::to_string(kept) + " run(s) done"), std::string::npos) << r.output;
+  EXPECT_EQ(slurp(dir.file("k/summary.csv")), slurp(dir.file("whole/summary.csv")));
+}
+
+// A run that throws on one rank: the other ranks' and that rank's other rows are kept, the
+// error names the rank and the run, and --resume makes the run.
+TEST(ScenariosMpi, ARunThatThrowsOnOneRankKeepsEveryOtherRow) {
+  TempDir dir;
+  std::ofstream(dir.file("s.yaml")) << kFile;
+  ASSERT_EQ(run_flexid("scenarios run " + dir.file("s.yaml") + " -q --backend sim:fast --out " +
+                       dir.file("whole"))
+                .exit_code,
+            0);
+  std::filesystem::create_directories(dir.file("m/logs"));
+  std::ofstream(dir.file("m/logs/joint-nominal-0.csv")) << "a user's file\n";
+  auto r = mpirun(3, "scenarios run " + dir.file("s.yaml") + " --jobs 1 --backend sim:fast " +
+                         "--out " + dir.file("m"));
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("rank 0: joint x nominal #0 (run 3): refusing to overwrite"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("missing: run 3"), std::string::npos) << r.output;
+  const std::string rows = slurp(dir.file("m/summary.csv"));
+  EXPECT_EQ(std::count(rows.begin(), rows.end(), '\n'), 6) << rows;  // header + 5 runs
+  std::filesystem::remove(dir.file("m/logs/joint-nominal-0.csv"));
+  r = mpirun(3, "scenarios run " + dir.file("s.yaml") + " --jobs 1 --backend sim:fast --resume " +
+                    dir.file("m"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(slurp(dir.file("m/summary.csv")), slurp(dir.file("whole/summary.csv")));
 }
 
 // One physical rig cannot serve several ranks at once.

@@ -1,8 +1,11 @@
 // Scenario files and the scenario runner: metrics against closed forms, validation of bad
 // files (naming the key), determinism for a seed and independence of the number of jobs.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -300,44 +303,187 @@ TEST(CampaignShards, ShardKOfNHoldsTheIndicesCongruentToKMinusOne) {
   }
 }
 
-TEST(CampaignShards, MergeOrdersRowsByRunAndReportsMissingRunsAndConflicts) {
-  CampaignState a{.scenario_file = "s.yaml",
-                  .scenario_sha256 = "h",
-                  .runs_total = 4,
-                  .shard = "1/2",
-                  .finished_runs = {0, 2}};
-  CampaignState b = a;
-  b.shard = "2/2";
-  b.finished_runs = {3};
-  const std::string header =
-      "controller,scenario,repetition,seed,rms_error_m,peak_error_m,"
-      "residual_vibration_m,peak_torque_Nm,settling_time_s,pass,failed,"
-      "status\n";
-  const CampaignPart pa = campaign_part("A", a,
-                                        header +
-                                            "c,s,0,1,0,0,0,0,0,pass,,ok\n"
-                                            "c,s,2,3,0,0,0,0,0,fail,rms_error_m,ok\n");
-  const CampaignPart pb = campaign_part("B", b, header + "c,s,3,4,0,0,0,0,0,pass,,ok\n");
-  const MergedCampaign m = merge_campaign_parts({pb, pa});
-  EXPECT_EQ(m.state.finished_runs, (std::vector<std::size_t>{0, 2, 3}));
-  EXPECT_EQ(m.missing, (std::vector<std::size_t>{1}));
-  EXPECT_EQ(m.failed, 1);
-  EXPECT_EQ(m.summary_csv, header +
-                               "c,s,0,1,0,0,0,0,0,pass,,ok\nc,s,2,3,0,0,0,0,0,fail,"
-                               "rms_error_m,ok\nc,s,3,4,0,0,0,0,0,pass,,ok\n");
-  // The same run with another row: two campaigns mixed up.
-  CampaignState c = b;
-  c.finished_runs = {2};
-  const CampaignPart pc = campaign_part("C", c, header + "c,s,2,9,0,0,0,0,0,pass,,ok\n");
-  EXPECT_THROW(merge_campaign_parts({pa, pc}), std::invalid_argument);
-  CampaignState d = b;
-  d.scenario_sha256 = "other";
-  EXPECT_THROW(
-      merge_campaign_parts({pa, campaign_part("D", d, header + "c,s,3,4,0,0,0,0,0,pass,,ok\n")}),
-      std::invalid_argument);
-  // Rows and campaign.yaml that disagree.
-  EXPECT_THROW(campaign_part("E", a, header + "c,s,0,1,0,0,0,0,0,pass,,ok\n"),
-               std::invalid_argument);
+std::string row(std::size_t run, const char* pass = "pass", std::uint64_t seed = 1) {
+  return std::to_string(run) + ",c,s," + std::to_string(run) + "," + std::to_string(seed) +
+         ",0,0,0,0,0," + pass + "," + (std::string(pass) == "fail" ? "rms_error_m" : "") + ",ok\n";
+}
+
+std::string write_rows(const flexid::test::TempDir& dir, const std::string& name,
+                       const std::vector<std::size_t>& runs, const char* tail = "") {
+  std::string text = campaign_summary_header();
+  for (const std::size_t r : runs) text += row(r, r % 5 == 2 ? "fail" : "pass");
+  std::ofstream(dir.file(name), std::ios::binary) << text << tail;
+  return dir.file(name);
+}
+
+std::string slurp_file(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
+}
+
+// Rows of any number of files (a summary, journals in completion order) come out once each, in
+// run order; the runs no file has are reported as ranges of the scope's runs.
+TEST(CampaignMerge, OrdersRowsByRunDedupesAndReportsMissingRanges) {
+  flexid::test::TempDir dir;
+  const auto a = write_rows(dir, "a.csv", {0, 2, 9});
+  const auto b = write_rows(dir, "b.csv", {8, 3, 2});  // out of order, run 2 twice (same row)
+  CampaignMergeOptions o;
+  o.runs_total = 12;
+  const CampaignMerge m = merge_campaign_rows({a, b}, dir.file("out.csv"), o, false);
+  EXPECT_EQ(m.rows, 5u);
+  EXPECT_EQ(m.failed, 1u);  // run 2
+  EXPECT_EQ(m.missing, 7u);
+  using R = std::vector<std::pair<std::size_t, std::size_t>>;
+  EXPECT_EQ(m.missing_ranges, (R{{1, 1}, {4, 7}, {10, 11}}));
+  EXPECT_EQ(format_run_ranges(m.missing_ranges, m.missing), "1, 4-7, 10-11");
+  EXPECT_EQ(format_run_ranges(m.missing_ranges, m.missing, 2), "1, 4-7, ... (7 runs in all)");
+  EXPECT_EQ(slurp_file(dir.file("out.csv")),
+            campaign_summary_header() + row(0) + row(2, "fail") + row(3) + row(8) + row(9));
+  // Without overwrite an existing output is refused; the inputs are never touched.
+  EXPECT_THROW(merge_campaign_rows({a}, dir.file("out.csv"), o, false), std::runtime_error);
+  // In a shard's scope (2/3: runs 1, 4, 7, 10) a missing range counts the shard's runs.
+  const auto s = write_rows(dir, "s.csv", {1, 10});
+  o.shard = "2/3";
+  const CampaignMerge ms = merge_campaign_rows({s}, dir.file("shard.csv"), o, false);
+  EXPECT_EQ(ms.missing, 2u);
+  EXPECT_EQ(ms.missing_ranges, (R{{4, 7}}));
+  // A row outside the shard is another shard's: refused naming the file and line.
+  try {
+    merge_campaign_rows({a}, dir.file("x.csv"), o, false);
+    ADD_FAILURE() << "run 0 is not in shard 2/3";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("a.csv:2: run 0 is not in shard 2/3"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir.file("x.csv")));
+}
+
+TEST(CampaignMerge, RefusesOneRunWithTwoDifferentRowsNamingBothFiles) {
+  flexid::test::TempDir dir;
+  const auto a = write_rows(dir, "a.csv", {0, 1});
+  std::ofstream(dir.file("b.csv")) << campaign_summary_header() << row(1, "pass", 99);
+  CampaignMergeOptions o;
+  o.runs_total = 2;
+  try {
+    merge_campaign_rows({a, dir.file("b.csv")}, dir.file("out.csv"), o, false);
+    ADD_FAILURE() << "two rows for run 1";
+  } catch (const std::invalid_argument& e) {
+    const std::string w = e.what();
+    EXPECT_NE(w.find("run 1 differs between"), std::string::npos) << w;
+    EXPECT_NE(w.find("a.csv:3"), std::string::npos) << w;
+    EXPECT_NE(w.find("b.csv:2"), std::string::npos) << w;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir.file("out.csv")));
+  // missing_is_error (merging shards): the runs nobody has, and no output.
+  o.runs_total = 5;
+  o.missing_is_error = true;
+  try {
+    merge_campaign_rows({a}, dir.file("out.csv"), o, false);
+    ADD_FAILURE() << "runs 2-4 are missing";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("3 of 5 run(s) are in none of the directories: run 2-4"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir.file("out.csv")));
+}
+
+// A process killed mid-write leaves a last line without its newline: that run is not finished
+// (it runs again on --resume). Anything else malformed is named by file, line and column.
+TEST(CampaignMerge, ATornLastLineIsNotAFinishedRunAndBadRowsAreNamed) {
+  flexid::test::TempDir dir;
+  const auto torn = write_rows(dir, "torn.csv", {0, 1}, "2,c,s,2,1,0,0,0");
+  const std::vector<char> done = finished_runs({torn}, 4);
+  EXPECT_EQ(done, (std::vector<char>{1, 1, 0, 0}));
+  std::ofstream(dir.file("empty.csv")) << "";
+  std::ofstream(dir.file("half-header.csv")) << "run,controller,sce";
+  EXPECT_EQ(finished_runs({dir.file("empty.csv"), dir.file("half-header.csv")}, 2),
+            (std::vector<char>{0, 0}));
+  std::ofstream(dir.file("bad.csv")) << campaign_summary_header() << row(0) << "x" << row(1);
+  try {
+    finished_runs({dir.file("bad.csv")}, 4);
+    ADD_FAILURE();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.csv:3, column 1 (run): expected a run number"),
+              std::string::npos)
+        << e.what();
+  }
+  std::ofstream(dir.file("far.csv")) << campaign_summary_header() << row(7);
+  EXPECT_THROW(finished_runs({dir.file("far.csv")}, 4), std::invalid_argument);
+  std::ofstream(dir.file("other.csv")) << "controller,scenario\n" << row(0);
+  try {
+    finished_runs({dir.file("other.csv")}, 4);
+    ADD_FAILURE();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("other.csv:1: expected the campaign summary header"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+// A journal far out of run order (one slow run while the others finish) is sorted in pieces
+// and the pieces merged in passes: the same summary as from an ordered file, whatever the
+// heap size and fan-in.
+TEST(CampaignMerge, AJournalOutOfOrderIsSortedInPiecesToTheSameSummary) {
+  flexid::test::TempDir dir;
+  std::vector<std::size_t> shuffled(1000);
+  for (std::size_t i = 0; i < shuffled.size(); ++i) shuffled[i] = (i * 389) % 1000;  // a cycle
+  std::vector<std::size_t> ordered(1000);
+  for (std::size_t i = 0; i < ordered.size(); ++i) ordered[i] = i;
+  const auto j = write_rows(dir, "journal.csv", shuffled);
+  const auto sorted = write_rows(dir, "sorted.csv", ordered);
+  CampaignMergeOptions o;
+  o.runs_total = 1000;
+  for (const std::size_t chunk : {1, 7, 64, 100000}) {
+    o.sort_chunk_rows = chunk;
+    o.merge_fan_in = chunk < 10 ? 3 : 64;  // hundreds of pieces, merged three at a time
+    const std::string out = dir.file("out" + std::to_string(chunk) + ".csv");
+    const CampaignMerge m = merge_campaign_rows({j}, out, o, false);
+    EXPECT_EQ(m.rows, 1000u);
+    EXPECT_EQ(m.missing, 0u);
+    EXPECT_EQ(slurp_file(out), slurp_file(sorted)) << chunk;
+  }
+  // The pieces are temporary: only the inputs and the outputs remain.
+  std::size_t files = 0;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir.path())) ++files;
+  EXPECT_EQ(files, 6u);
+}
+
+// The merge streams: its peak memory does not grow with the number of rows (measured in a child
+// process by its maximum resident set size, 20 000 rows against 400 000).
+TEST(CampaignMerge, PeakMemoryDoesNotGrowWithTheNumberOfRows) {
+  flexid::test::TempDir dir;
+  const auto peak_kib = [&](std::size_t n) -> long {
+    // Two journals of interleaved runs, each slightly out of order (as two threads write).
+    std::ofstream a(dir.file("a.csv")), b(dir.file("b.csv"));
+    a << campaign_summary_header();
+    b << campaign_summary_header();
+    for (std::size_t i = 0; i < n; i += 4) {
+      a << row(i + 2) << row(i);
+      b << row(i + 3) << row(i + 1);
+    }
+    a.close();
+    b.close();
+    const pid_t child = fork();
+    if (child == 0) {
+      CampaignMergeOptions o;
+      o.runs_total = n;
+      o.sort_chunk_rows = 4096;
+      const CampaignMerge m =
+          merge_campaign_rows({dir.file("a.csv"), dir.file("b.csv")}, dir.file("out.csv"), o, true);
+      _exit(m.rows == n ? 0 : 1);
+    }
+    int status = 0;
+    struct rusage usage {};
+    wait4(child, &status, 0, &usage);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << n;
+    return usage.ru_maxrss;
+  };
+  const long few = peak_kib(20000), many = peak_kib(400000);
+  // 380 000 more rows of ~60 bytes would be ~22 MB if held (measured: ~0.2 MB more).
+  EXPECT_LT(many - few, 1024) << few << " KiB vs " << many << " KiB";
+  RecordProperty("peak_kib_20000_rows", static_cast<int>(few));
+  RecordProperty("peak_kib_400000_rows", static_cast<int>(many));
 }
 
 TEST(CampaignShards, CampaignStateRoundTripsThroughItsYaml) {
@@ -346,14 +492,63 @@ TEST(CampaignShards, CampaignStateRoundTripsThroughItsYaml) {
                         .scenario_sha256 = "abc",
                         .runs_total = 1000000,
                         .shard = "2/64",
-                        .finished_runs = {1, 65, 999937}};
+                        .runs_finished = 999,
+                        .runs_failed = 3,
+                        .missing_runs = "1-63, 65"};
   std::ofstream(dir.file("campaign.yaml")) << campaign_state_yaml(s);
   const CampaignState r = read_campaign_state(dir.path().string());
   EXPECT_EQ(r.scenario_file, s.scenario_file);
   EXPECT_EQ(r.scenario_sha256, s.scenario_sha256);
   EXPECT_EQ(r.runs_total, s.runs_total);
   EXPECT_EQ(r.shard, s.shard);
-  EXPECT_EQ(r.finished_runs, s.finished_runs);
+  EXPECT_EQ(r.runs_finished, s.runs_finished);
+  EXPECT_EQ(r.runs_failed, s.runs_failed);
+  EXPECT_EQ(r.missing_runs, s.missing_runs);
+  std::ofstream(dir.file("campaign.yaml")) << "scenario_file: a\nscenario_sha256: b\n"
+                                           << "runs_total: 4\nshard: \"5/3\"\n";
+  EXPECT_THROW(read_campaign_state(dir.path().string()), std::invalid_argument);
+}
+
+// A run that throws (here: its log file exists and would be overwritten) is reported through
+// on_error and the campaign goes on; the others are returned.
+TEST(RunScenarios, ARunThatThrowsIsReportedAndTheOthersAreKept) {
+  flexid::test::TempDir dir;
+  const ScenarioFile f = small();
+  ScenarioRunOptions o;
+  o.jobs = 2;
+  o.backend = "sim:fast";
+  o.log_dir = dir.path().string();
+  std::ofstream(dir.file("joint-noisy-1.csv")) << "a user's file\n";
+  std::vector<std::pair<std::size_t, std::string>> errors;
+  o.on_error = [&](std::size_t run, const std::string& e) { errors.emplace_back(run, e); };
+  const auto r = run_scenarios(f, o);
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0].first, 2u);
+  EXPECT_NE(errors[0].second.find("joint x noisy #1 (run 2)"), std::string::npos)
+      << errors[0].second;
+  ASSERT_EQ(r.size(), scenario_run_count(f) - 1);
+  for (std::size_t i = 0; i < r.size(); ++i) EXPECT_EQ(r[i].run_index, i < 2 ? i : i + 1);
+  EXPECT_EQ(slurp_file(dir.file("joint-noisy-1.csv")), "a user's file\n");
+  // Without on_error the first such error is thrown once the others are done.
+  std::filesystem::remove_all(dir.file("joint-nominal-0.csv"));
+  o.on_error = nullptr;
+  o.overwrite_logs = false;
+  EXPECT_THROW(run_scenarios(f, o), std::invalid_argument);
+}
+
+// keep_results off: nothing is returned, every row reaches on_result once.
+TEST(RunScenarios, StreamedResultsReachOnResultOnceEachAndAreNotKept) {
+  const ScenarioFile f = small();
+  ScenarioRunOptions o;
+  o.jobs = 2;
+  const std::string kept = scenario_summary_csv(run_scenarios(f, o));
+  o.keep_results = false;
+  std::vector<ScenarioResult> seen;
+  o.on_result = [&](const ScenarioResult& r, std::size_t, std::size_t) { seen.push_back(r); };
+  EXPECT_TRUE(run_scenarios(f, o).empty());
+  std::sort(seen.begin(), seen.end(),
+            [](const auto& a, const auto& b) { return a.run_index < b.run_index; });
+  EXPECT_EQ(scenario_summary_csv(seen), kept);
 }
 
 }  // namespace

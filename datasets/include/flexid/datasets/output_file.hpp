@@ -16,6 +16,43 @@ namespace flexid::datasets {
 void write_file_atomically(const std::string& path, std::string_view contents, bool overwrite,
                            unsigned mode = 0644);
 
+/// write_file_atomically for contents too large to hold: write() them in pieces, then commit()
+/// (fsync, then rename or link as above). Destroyed uncommitted (an exception, a stop), the
+/// temporary is removed and `path` is untouched. The overwrite check is made on construction,
+/// before anything is computed, and again (race-free) on commit.
+class AtomicFileWriter {
+ public:
+  AtomicFileWriter(const std::string& path, bool overwrite, unsigned mode = 0644);
+  ~AtomicFileWriter();
+  AtomicFileWriter(const AtomicFileWriter&) = delete;
+  AtomicFileWriter& operator=(const AtomicFileWriter&) = delete;
+  void write(std::string_view bytes);
+  void commit();
+
+ private:
+  std::string path_, tmp_;
+  bool overwrite_;
+  int fd_ = -1;
+};
+
+/// A journal: a new file (O_EXCL: never an existing one, never through a link) to which each
+/// append() goes in one write(2) at the end, so that a process killed at any moment (SIGKILL)
+/// leaves every completed append on disk and at most one torn last line. Throws
+/// std::runtime_error naming the file.
+class AppendOnlyFile {
+ public:
+  explicit AppendOnlyFile(const std::string& path, unsigned mode = 0644);
+  ~AppendOnlyFile();
+  AppendOnlyFile(const AppendOnlyFile&) = delete;
+  AppendOnlyFile& operator=(const AppendOnlyFile&) = delete;
+  void append(std::string_view bytes);
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+};
+
 /// The input guard. Once enabled (the flexid executable does, first thing), every file a
 /// datasets reader opens (YAML documents, logs, imported files, hashed report inputs) is
 /// remembered by device and inode, and writing over any of them is refused with or without

@@ -75,6 +75,14 @@ struct ScenarioRunOptions {
   /// Called after each finished run (from the worker threads, one call at a time) with the
   /// number of runs finished so far and the total: progress for long campaigns.
   std::function<void(const ScenarioResult&, std::size_t finished, std::size_t total)> on_result;
+  /// Set: a run that throws (its design, its log file, its device) is reported here, from the
+  /// worker thread, one call at a time with on_result, and the campaign goes on; run_scenarios
+  /// returns the other runs. Unset: run_scenarios throws the first such error once the other
+  /// runs are done.
+  std::function<void(std::size_t run_index, const std::string& error)> on_error;
+  /// Return the results. Off, run_scenarios returns nothing and holds no run's result after
+  /// on_result: a campaign of a million runs in constant memory (on_result streams the rows).
+  bool keep_results = true;
 };
 
 /// Runs every controller x scenario x repetition (fewer when stopped: see stop_request).
@@ -87,7 +95,10 @@ std::vector<ScenarioResult> run_scenarios(const ScenarioFile& file,
 /// The number of runs of the whole campaign: controllers x sum of the scenarios' repetitions.
 std::size_t scenario_run_count(const ScenarioFile& file);
 
-/// The summary table as CSV (header + one line per result; columns in docs/scenarios.md).
+/// The summary table as CSV (campaign_summary_header() + one line per result, in the order
+/// given; columns in docs/scenarios.md).
 std::string scenario_summary_csv(const std::vector<ScenarioResult>& results);
+/// One result's summary line, with its newline.
+std::string scenario_summary_row(const ScenarioResult& result);
 
 }  // namespace flexid::studies
