@@ -393,13 +393,9 @@ void run(const Args& a) {
   RankOutcome all = mine;
   if (distributed) {
     const std::vector<std::string> texts = world.gather(encode(mine));
-    if (!root) {
-      if (mine.errors > 0) {
-        throw UsageError("scenarios (rank " + std::to_string(world.rank()) +
-                         "): " + mine.messages.front());
-      }
-      return;
-    }
+    // The other ranks are done: rank 0 reports their errors and sets the exit code (a rank
+    // exiting non-zero now would make mpirun kill rank 0 in the middle of the merge).
+    if (!root) return;
     all = {};
     for (std::size_t r = 0; r < texts.size(); ++r) {
       const RankOutcome o_r = decode(texts[r]);

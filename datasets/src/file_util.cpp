@@ -97,7 +97,11 @@ AtomicFileWriter::AtomicFileWriter(const std::string& path, bool overwrite, unsi
   const fs::path target(path);
   const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
   std::random_device rd;
-  tmp_ = (dir / ("." + target.filename().string() + ".tmp" + std::to_string(rd()))).string();
+  std::string name = target.filename().string();
+  name.insert(0, 1, '.');
+  name += ".tmp";
+  name += std::to_string(rd());
+  tmp_ = (dir / name).string();
   fd_ = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW,
                static_cast<mode_t>(mode & 0600));
   if (fd_ < 0) throw std::runtime_error(sys_error("cannot create", tmp_));

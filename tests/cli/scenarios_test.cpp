@@ -509,8 +509,8 @@ TEST(ScenariosMpi, ARankKilledWithSigkillThenResumeGivesTheWholeSummary) {
   EXPECT_EQ(slurp(dir.file("k/summary.csv")), slurp(dir.file("whole/summary.csv")));
 }
 
-// A run that throws on one rank: the other ranks' and that rank's other rows are kept, the
-// error names the rank and the run, and --resume makes the run.
+// A run that throws on one rank: the other ranks' and that rank's other rows are kept, rank 0
+// names the rank and the run, and --resume makes the run.
 TEST(ScenariosMpi, ARunThatThrowsOnOneRankKeepsEveryOtherRow) {
   TempDir dir;
   std::ofstream(dir.file("s.yaml")) << kFile;
@@ -520,10 +520,11 @@ TEST(ScenariosMpi, ARunThatThrowsOnOneRankKeepsEveryOtherRow) {
             0);
   std::filesystem::create_directories(dir.file("m/logs"));
   std::ofstream(dir.file("m/logs/joint-nominal-0.csv")) << "a user's file\n";
-  auto r = mpirun(3, "scenarios run " + dir.file("s.yaml") + " --jobs 1 --backend sim:fast " +
+  // Two ranks: run 3 is rank 1's; rank 0 reports it and exits 2 after the merge.
+  auto r = mpirun(2, "scenarios run " + dir.file("s.yaml") + " --jobs 1 --backend sim:fast " +
                          "--out " + dir.file("m"));
-  EXPECT_NE(r.exit_code, 0) << r.output;
-  EXPECT_NE(r.output.find("rank 0: joint x nominal #0 (run 3): refusing to overwrite"),
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("rank 1: joint x nominal #0 (run 3): refusing to overwrite"),
             std::string::npos)
       << r.output;
   EXPECT_NE(r.output.find("missing: run 3"), std::string::npos) << r.output;
