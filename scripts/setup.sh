@@ -14,7 +14,7 @@ packages=(
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   gnuplot-nox chromium clang-format-14 zsh groff-base
   python3-yaml python3-opencv
-  pybind11-dev python3-numpy python3-pytest
+  pybind11-dev python3-numpy python3-pytest python3-pandas
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -85,7 +85,12 @@ def test_read_log_frame_is_a_dataframe_or_says_pandas_is_missing():
     frame = flexid.read_log_frame(DATA / "ist-prbs.csv")
     log = flexid.read_log(DATA / "ist-prbs.csv")
     assert list(frame.columns) == list(log)
-    assert_close(frame["tip_m"].to_numpy(), log["tip_m"], 0.0, "tip_m")
+    for name in log:
+        assert_close(frame[name].to_numpy(), log[name], 0.0, name)
+    assert frame.attrs["sample_period_s"] == pytest.approx(flexid.read_log_info(
+        DATA / "ist-prbs.csv").sample_period_s, rel=0)
+    # The frame is pandas' own: its arithmetic agrees with numpy's on the same columns.
+    assert frame["torque_Nm"].abs().max() == np.abs(log["torque_Nm"]).max()
 
 
 def test_bad_files_raise_value_error_naming_file_and_key(tmp_path):
