@@ -1,6 +1,6 @@
-# Imported targets for the three dependencies that ship no CMake config (Debian 12 packages
-# libopencv-core-dev, libsodium-dev, libyaml-dev). Included by cmake/FlexidDependencies.cmake when
-# flexid is built and by flexidConfig.cmake when another project uses an installed flexid, so
+# Imported targets for the four dependencies that ship no CMake config (Debian 12 packages
+# libopencv-core-dev, libsodium-dev, libyaml-dev, libfftw3-dev). Included by
+# cmake/FlexidDependencies.cmake when flexid is built and by flexidConfig.cmake when another project uses an installed flexid, so
 # both link the same libraries under the same names.
 find_package(PkgConfig REQUIRED)
 
@@ -29,4 +29,12 @@ pkg_check_modules(FLEXID_LIBYAML REQUIRED IMPORTED_TARGET yaml-0.1>=0.2)
 if(NOT TARGET flexid::libyaml)
   add_library(flexid::libyaml INTERFACE IMPORTED)
   target_link_libraries(flexid::libyaml INTERFACE PkgConfig::FLEXID_LIBYAML)
+endif()
+
+# FFTW (libfftw3-dev): the FFTs of the frequency-response estimates (ident/src/fft.hpp wraps it
+# once). Found through pkg-config.
+pkg_check_modules(FLEXID_FFTW3 REQUIRED IMPORTED_TARGET fftw3>=3.3)
+if(NOT TARGET flexid::fftw3)
+  add_library(flexid::fftw3 INTERFACE IMPORTED)
+  target_link_libraries(flexid::fftw3 INTERFACE PkgConfig::FLEXID_FFTW3)
 endif()

@@ -1,0 +1,350 @@
+// Nonparametric frequency response: Welch (H1, H2, reference as instrument) and periodic
+// averaging, and peak picking.
+#include "flexid/ident/frf.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+
+#include "fft.hpp"
+
+namespace flexid::ident {
+namespace {
+
+using cd = std::complex<double>;
+using Eigen::Index;
+using Eigen::MatrixXcd;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+constexpr double kPi = 3.14159265358979323846;
+
+VectorXd make_window(const std::string& name, int n) {
+  VectorXd w(n);
+  for (int i = 0; i < n; ++i) {
+    const double c = std::cos(2.0 * kPi * i / n);  // periodic: for spectral averaging
+    if (name == "hann") {
+      w(i) = 0.5 - 0.5 * c;
+    } else if (name == "hamming") {
+      w(i) = 0.54 - 0.46 * c;
+    } else if (name == "rectangular") {
+      w(i) = 1.0;
+    } else {
+      throw std::invalid_argument("estimate_frf: window '" + name +
+                                  "': expected hann, hamming or rectangular");
+    }
+  }
+  return w;
+}
+
+// One segment of x (from `start`, `n` samples), mean removed when asked, windowed, transformed
+// into bins[0 .. bins).
+void transform(detail::RealFft& fft, const double* x, Index start, const VectorXd& w, bool detrend,
+               std::vector<cd>& bins) {
+  const int n = fft.size();
+  double mean = 0.0;
+  if (detrend) {
+    for (int i = 0; i < n; ++i) mean += x[start + i];
+    mean /= n;
+  }
+  double* in = fft.input();
+  for (int i = 0; i < n; ++i) in[i] = (x[start + i] - mean) * w(i);
+  fft.execute();
+  bins.assign(fft.output(), fft.output() + fft.bins());
+}
+
+void check_inputs(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const MatrixXd>& y,
+                  double ts, const VectorXd* r) {
+  if (!(ts > 0.0) || !std::isfinite(ts)) {
+    throw std::invalid_argument("estimate_frf: sample period ts must be > 0 s");
+  }
+  if (y.rows() != u.size()) {
+    throw std::invalid_argument("estimate_frf: y has " + std::to_string(y.rows()) + " samples, u " +
+                                std::to_string(u.size()) + " (expected the same)");
+  }
+  if (y.cols() < 1) throw std::invalid_argument("estimate_frf: y has no output column");
+  if (r && r->size() != u.size()) {
+    throw std::invalid_argument("estimate_frf: reference has " + std::to_string(r->size()) +
+                                " samples, u " + std::to_string(u.size()));
+  }
+  if (!u.allFinite() || !y.allFinite() || (r && !r->allFinite())) {
+    throw std::invalid_argument("estimate_frf: non-finite samples (NaN or inf) in the data");
+  }
+}
+
+FrfEstimate periodic(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const MatrixXd>& y,
+                     double ts, const FrfOptions& o) {
+  const int p = o.period_samples;
+  const Index whole = u.size() / p;
+  const Index m = whole - o.skip_periods;
+  if (o.skip_periods < 0) {
+    throw std::invalid_argument("estimate_frf: skip_periods must be >= 0");
+  }
+  if (p < 4 || m < 2) {
+    throw std::invalid_argument(
+        "estimate_frf: period_samples " + std::to_string(p) + ": expected >= 4 and at least " +
+        std::to_string(o.skip_periods + 2) + " whole periods in the " + std::to_string(u.size()) +
+        " samples (skip_periods " + std::to_string(o.skip_periods) + ", then 2 to average)");
+  }
+  detail::RealFft fft(p);
+  const int bins = fft.bins();
+  const VectorXd rect = VectorXd::Ones(p);
+  const Index outs = y.cols();
+  std::vector<cd> ub(bins), yb(bins);
+  std::vector<cd> u_mean(bins, 0.0);
+  MatrixXcd y_sum = MatrixXcd::Zero(bins, outs);
+  MatrixXd y_sq = MatrixXd::Zero(bins, outs);  // sum |Y_m|^2
+  for (Index k = 0; k < m; ++k) {
+    const Index start = (o.skip_periods + k) * p;
+    transform(fft, u.data(), start, rect, false, ub);
+    for (int b = 0; b < bins; ++b) u_mean[b] += ub[b] / static_cast<double>(m);
+    for (Index j = 0; j < outs; ++j) {
+      transform(fft, y.col(j).data(), start, rect, false, yb);
+      for (int b = 0; b < bins; ++b) {
+        y_sum(b, j) += yb[b];
+        y_sq(b, j) += std::norm(yb[b]);
+      }
+    }
+  }
+  double u_max = 0.0;
+  for (int b = 1; b < bins; ++b) u_max = std::max(u_max, std::abs(u_mean[b]));
+  if (!(u_max > 0.0)) throw std::invalid_argument("estimate_frf: the input is constant");
+  // Excited lines: within 60 dB of the strongest (a multisine's lines are within a few dB).
+  std::vector<int> excited;
+  for (int b = 1; b < bins; ++b) {
+    if (std::abs(u_mean[b]) > 1e-3 * u_max) excited.push_back(b);
+  }
+  FrfEstimate e;
+  const auto lines = static_cast<Index>(excited.size());
+  e.frequency_hz.resize(lines);
+  e.response.resize(lines, outs);
+  e.coherence.resize(lines, outs);
+  e.std_dev.resize(lines, outs);
+  e.unexcited_odd_rms = VectorXd::Zero(outs);
+  e.unexcited_even_rms = VectorXd::Zero(outs);
+  e.noise_rms = VectorXd::Zero(outs);
+  const double md = static_cast<double>(m);
+  for (Index j = 0; j < outs; ++j) {
+    std::vector<char> is_excited(bins, 0);
+    for (Index i = 0; i < lines; ++i) {
+      const int b = excited[static_cast<std::size_t>(i)];
+      is_excited[b] = 1;
+      const cd y_mean = y_sum(b, j) / md;
+      // Sample variance over periods, then the standard error of the mean.
+      const double var = std::max(0.0, (y_sq(b, j) - md * std::norm(y_mean)) / (md - 1.0));
+      const double se2 = var / md;
+      e.frequency_hz(i) = b / (p * ts);
+      e.response(i, j) = y_mean / u_mean[b];
+      e.std_dev(i, j) = std::sqrt(se2) / std::abs(u_mean[b]);
+      const double total = std::norm(y_mean) + se2;
+      e.coherence(i, j) = total > 0.0 ? std::norm(y_mean) / total : 0.0;
+      e.noise_rms(j) += se2;
+    }
+    // In output units: a sinusoid of amplitude A has |Y_k| = A P / 2.
+    const double amplitude = 2.0 / p;
+    if (lines > 0) {
+      e.noise_rms(j) = amplitude * std::sqrt(e.noise_rms(j) / static_cast<double>(lines));
+    }
+    int odd = 0, even = 0;
+    for (int b = 1; b < bins; ++b) {
+      if (is_excited[b]) continue;
+      const double a2 = std::norm(y_sum(b, j) / md);
+      if (b % 2 == 1) {
+        e.unexcited_odd_rms(j) += a2;
+        ++odd;
+      } else {
+        e.unexcited_even_rms(j) += a2;
+        ++even;
+      }
+    }
+    if (odd > 0) e.unexcited_odd_rms(j) = amplitude * std::sqrt(e.unexcited_odd_rms(j) / odd);
+    if (even > 0) {
+      e.unexcited_even_rms(j) = amplitude * std::sqrt(e.unexcited_even_rms(j) / even);
+    }
+  }
+  e.averages = static_cast<int>(m);
+  e.segment_length = p;
+  e.window = "rectangular";
+  e.method = "periodic (Y/U averaged over " + std::to_string(m) + " periods)";
+  return e;
+}
+
+}  // namespace
+
+FrfEstimate estimate_frf(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const MatrixXd>& y,
+                         double ts, const FrfOptions& o, const VectorXd* r) {
+  check_inputs(u, y, ts, r);
+  if (o.period_samples > 0) {
+    if (r) {
+      throw std::invalid_argument(
+          "estimate_frf: periodic mode takes no reference (average the closed loop's periods "
+          "and divide, or use Welch with the reference)");
+    }
+    return periodic(u, y, ts, o);
+  }
+  if (o.period_samples < 0)
+    throw std::invalid_argument("estimate_frf: period_samples must be >= 0");
+  const Index n = u.size();
+  const int len = o.segment_length > 0 ? o.segment_length : static_cast<int>(2 * n / 9);
+  if (len < 8 || len > n) {
+    throw std::invalid_argument("estimate_frf: segment_length " + std::to_string(len) +
+                                ": expected 8 .. " + std::to_string(n) + " (the samples)");
+  }
+  if (!(o.overlap >= 0.0 && o.overlap < 1.0)) {
+    throw std::invalid_argument("estimate_frf: overlap " + std::to_string(o.overlap) +
+                                ": expected a fraction in [0, 1)");
+  }
+  const VectorXd w = make_window(o.window, len);
+  const int step = std::max(1, len - static_cast<int>(std::lround(o.overlap * len)));
+  const auto segments = static_cast<int>(1 + (n - len) / step);
+  detail::RealFft fft(len);
+  const int bins = fft.bins(), first = o.detrend ? 1 : 0;
+  const Index outs = y.cols();
+  std::vector<cd> ub, rb, yb;
+  VectorXd s_uu = VectorXd::Zero(bins), s_rr = VectorXd::Zero(bins);
+  Eigen::VectorXcd s_ru = Eigen::VectorXcd::Zero(bins);
+  MatrixXcd s_uy = MatrixXcd::Zero(bins, outs), s_ry = MatrixXcd::Zero(bins, outs);
+  MatrixXd s_yy = MatrixXd::Zero(bins, outs);
+  for (int k = 0; k < segments; ++k) {
+    const Index start = static_cast<Index>(k) * step;
+    transform(fft, u.data(), start, w, o.detrend, ub);
+    if (r) transform(fft, r->data(), start, w, o.detrend, rb);
+    for (int b = 0; b < bins; ++b) {
+      s_uu(b) += std::norm(ub[b]);
+      if (r) {
+        s_rr(b) += std::norm(rb[b]);
+        s_ru(b) += std::conj(rb[b]) * ub[b];
+      }
+    }
+    for (Index j = 0; j < outs; ++j) {
+      transform(fft, y.col(j).data(), start, w, o.detrend, yb);
+      for (int b = 0; b < bins; ++b) {
+        s_uy(b, j) += std::conj(ub[b]) * yb[b];
+        s_yy(b, j) += std::norm(yb[b]);
+        if (r) s_ry(b, j) += std::conj(rb[b]) * yb[b];
+      }
+    }
+  }
+  FrfEstimate e;
+  const Index count = bins - first;
+  e.frequency_hz.resize(count);
+  e.response.resize(count, outs);
+  e.coherence.resize(count, outs);
+  e.std_dev.resize(count, outs);
+  const double two_n = 2.0 * segments;
+  const double tiny = std::numeric_limits<double>::min();
+  // Relative standard deviation of a spectral ratio from its coherence (Bendat and Piersol).
+  const auto rel_var = [&](double g2) {
+    return g2 > 0.0 ? (1.0 - g2) / (two_n * g2) : std::numeric_limits<double>::infinity();
+  };
+  double coherence_sum = 0.0;
+  for (Index i = 0; i < count; ++i) {
+    const int b = static_cast<int>(i) + first;
+    e.frequency_hz(i) = b / (len * ts);
+    for (Index j = 0; j < outs; ++j) {
+      cd g;
+      double g2, rv;
+      if (r) {
+        g = s_ry(b, j) / (s_ru(b) + tiny);
+        g2 = std::norm(s_ry(b, j)) / std::max(tiny, s_rr(b) * s_yy(b, j));
+        const double g2_ru = std::norm(s_ru(b)) / std::max(tiny, s_rr(b) * s_uu(b));
+        rv = rel_var(g2) + rel_var(g2_ru);
+      } else {
+        g2 = std::norm(s_uy(b, j)) / std::max(tiny, s_uu(b) * s_yy(b, j));
+        g = o.estimator == FrfEstimator::kH1 ? s_uy(b, j) / std::max(tiny, s_uu(b))
+                                             : s_yy(b, j) / (std::conj(s_uy(b, j)) + tiny);
+        rv = rel_var(g2);
+      }
+      e.response(i, j) = g;
+      e.coherence(i, j) = std::clamp(g2, 0.0, 1.0);
+      e.std_dev(i, j) = std::abs(g) * std::sqrt(rv);
+      coherence_sum += e.coherence(i, j);
+    }
+  }
+  e.averages = segments;
+  e.segment_length = len;
+  e.overlap = o.overlap;
+  e.window = o.window;
+  e.method = r                                  ? "reference as instrument (S_ry/S_ru)"
+             : o.estimator == FrfEstimator::kH1 ? "H1 (S_uy/S_uu)"
+                                                : "H2 (S_yy/S_yu)";
+  if (segments < 4) {
+    e.warnings.push_back("only " + std::to_string(segments) +
+                         " segment(s) averaged: the coherence is biased towards 1 and the "
+                         "standard deviations are rough (shorter segments average more)");
+  }
+  if (count > 0 && coherence_sum / static_cast<double>(count * outs) < 0.5) {
+    e.warnings.push_back(std::string("mean coherence below 0.5: the ") +
+                         (r ? "reference" : "input") +
+                         " explains less than half of the output's power over the band (noise, "
+                         "nonlinearity, or too little excitation)");
+  }
+  return e;
+}
+
+std::vector<FrfPeak> pick_frf_peaks(const FrfEstimate& frf, int output, double prominence_db,
+                                    double min_coherence, int max_peaks) {
+  if (output < 0 || output >= frf.response.cols()) {
+    throw std::invalid_argument("pick_frf_peaks: output " + std::to_string(output) +
+                                " of an FRF with " + std::to_string(frf.response.cols()) +
+                                " output(s)");
+  }
+  const Index n = frf.response.rows();
+  VectorXd mag(n), db(n);
+  for (Index i = 0; i < n; ++i) {
+    mag(i) = std::abs(frf.response(i, output));
+    db(i) = 20.0 * std::log10(std::max(mag(i), 1e-300));
+  }
+  struct Candidate {
+    Index i;
+    double prominence;
+  };
+  std::vector<Candidate> found;
+  for (Index i = 1; i + 1 < n; ++i) {
+    if (!(mag(i) > mag(i - 1) && mag(i) >= mag(i + 1))) continue;
+    // Topographic prominence: down to the lowest point before a higher peak on each side.
+    double left = db(i), right = db(i);
+    for (Index k = i - 1; k >= 0 && db(k) <= db(i); --k) left = std::min(left, db(k));
+    for (Index k = i + 1; k < n && db(k) <= db(i); ++k) right = std::min(right, db(k));
+    const double prominence = db(i) - std::max(left, right);
+    if (prominence >= prominence_db && frf.coherence(i, output) >= min_coherence) {
+      found.push_back({i, prominence});
+    }
+  }
+  std::sort(found.begin(), found.end(),
+            [](const Candidate& a, const Candidate& b) { return a.prominence > b.prominence; });
+  if (static_cast<int>(found.size()) > max_peaks) found.resize(static_cast<std::size_t>(max_peaks));
+  std::sort(found.begin(), found.end(),
+            [](const Candidate& a, const Candidate& b) { return a.i < b.i; });
+  std::vector<FrfPeak> peaks;
+  const Eigen::VectorXd& f = frf.frequency_hz;
+  for (const Candidate& c : found) {
+    FrfPeak p;
+    p.frequency_hz = f(c.i);
+    p.magnitude = mag(c.i);
+    p.coherence = frf.coherence(c.i, output);
+    const double half = mag(c.i) / std::sqrt(2.0);
+    // The -3 dB crossings on either side, linearly interpolated between bins.
+    double f1 = std::numeric_limits<double>::quiet_NaN(), f2 = f1;
+    for (Index k = c.i; k > 0; --k) {
+      if (mag(k - 1) < half) {
+        f1 = f(k - 1) + (half - mag(k - 1)) / (mag(k) - mag(k - 1)) * (f(k) - f(k - 1));
+        break;
+      }
+    }
+    for (Index k = c.i; k + 1 < n; ++k) {
+      if (mag(k + 1) < half) {
+        f2 = f(k) + (mag(k) - half) / (mag(k) - mag(k + 1)) * (f(k + 1) - f(k));
+        break;
+      }
+    }
+    p.damping_ratio = (f2 - f1) / (2.0 * p.frequency_hz);
+    peaks.push_back(p);
+  }
+  return peaks;
+}
+
+}  // namespace flexid::ident
