@@ -342,6 +342,10 @@ std::vector<FrfPeak> pick_frf_peaks(const FrfEstimate& frf, int output, double p
       }
     }
     p.damping_ratio = (f2 - f1) / (2.0 * p.frequency_hz);
+    const double bin = n > 1 ? (f(n - 1) - f(0)) / static_cast<double>(n - 1) : 0.0;
+    // A band of a few bins is the window's own width (a Hann line alone spans ~4 bins at
+    // -3 dB once leakage of a random excitation is in): 5 bins before the width means damping.
+    p.damping_resolved = std::isfinite(p.damping_ratio) && f2 - f1 >= 5.0 * bin;
     peaks.push_back(p);
   }
   return peaks;

@@ -244,6 +244,13 @@ TEST(PickFrfPeaks, ReadsTheNaturalFrequencyAndDampingOfEachModeOffTheFrf) {
   EXPECT_NEAR(peaks[1].frequency_hz, 45.0, 0.3);
   EXPECT_NEAR(peaks[1].damping_ratio, 0.04, 0.006);
   EXPECT_GT(peaks[0].coherence, 0.9);
+  EXPECT_TRUE(peaks[0].damping_resolved && peaks[1].damping_resolved);
+  // Short segments (1 Hz bins) cannot resolve a 0.28 Hz band: flagged, an upper bound.
+  o.segment_length = 1000;
+  const auto coarse = pick_frf_peaks(estimate_frf(u, y, kTs, o), 0);
+  ASSERT_FALSE(coarse.empty());
+  EXPECT_FALSE(coarse[0].damping_resolved);
+  EXPECT_GT(coarse[0].damping_ratio, 0.02);
   EXPECT_THROW(pick_frf_peaks(e, 1), std::invalid_argument);
 }
 

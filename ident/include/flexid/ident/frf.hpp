@@ -77,6 +77,9 @@ struct FrfPeak {
   double magnitude = 0;      ///< |G| at the peak.
   double damping_ratio = 0;  ///< (f2 - f1) / (2 f_n) between the -3 dB points; NaN if unbounded.
   double coherence = 0;      ///< At the peak.
+  /// Whether the half-power band spans at least 5 bins; else damping_ratio is an upper bound
+  /// set by the resolution and the window (longer segments resolve it).
+  bool damping_resolved = false;
 };
 
 /// Local maxima of |G| (column `output`) that stand at least `prominence_db` above the lowest
