@@ -3,6 +3,7 @@
 // on the simulated 8-element rig as well as the one-element design.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -47,12 +48,25 @@ std::map<std::string, double> scenario_rms(const test::TempDir& dir, const std::
   std::map<std::string, double> rms;
   std::ifstream csv(out + "/summary.csv");
   std::string line;
-  std::getline(csv, line);  // controller,scenario,repetition,seed,rms_error_m,...,pass,...
+  // Columns by name (docs/scenarios.md): run,controller,scenario,...,rms_error_m,...,pass,...
+  const auto split = [](const std::string& text) {
+    std::vector<std::string> cells;
+    std::stringstream ss(text);
+    for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+    return cells;
+  };
+  std::getline(csv, line);
+  const std::vector<std::string> header = split(line);
+  const auto column = [&](const std::string& name) {
+    return static_cast<std::size_t>(std::find(header.begin(), header.end(), name) - header.begin());
+  };
+  const std::size_t controller = column("controller"), rms_col = column("rms_error_m"),
+                    pass = column("pass");
+  EXPECT_LT(pass, header.size()) << line;
   while (std::getline(csv, line)) {
-    std::stringstream ss(line);
-    std::string cells[10];
-    for (auto& c : cells) std::getline(ss, c, ',');
-    if (cells[9] == "pass") rms[cells[0]] = std::stod(cells[4]);
+    const std::vector<std::string> cells = split(line);
+    if (cells.size() <= pass) continue;
+    if (cells[pass] == "pass") rms[cells[controller]] = std::stod(cells[rms_col]);
   }
   return rms;
 }
