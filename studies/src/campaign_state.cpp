@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <queue>
 #include <random>
 #include <sstream>
@@ -205,25 +206,38 @@ std::vector<std::string> sorted_pieces(const std::string& path, std::size_t tota
   return pieces;
 }
 
+// The rows of files each in run order, merged: one row at a time, in run order.
+class MergedRows {
+ public:
+  MergedRows(const std::vector<std::string>& inputs, std::size_t total) {
+    for (const auto& f : inputs) {
+      streams_.push_back(std::make_unique<RowStream>(f, total));
+      if (streams_.back()->next()) heads_.emplace(streams_.back()->run(), streams_.size() - 1);
+    }
+  }
+  /// The stream whose current row comes next, or nullptr at the end.
+  RowStream* top() const { return heads_.empty() ? nullptr : streams_[heads_.top().second].get(); }
+  /// Past top()'s row.
+  void advance() {
+    const std::size_t i = heads_.top().second;
+    heads_.pop();
+    if (streams_[i]->next()) heads_.emplace(streams_[i]->run(), i);
+  }
+
+ private:
+  std::vector<std::unique_ptr<RowStream>> streams_;
+  using Head = std::pair<std::size_t, std::size_t>;  // run, stream
+  std::priority_queue<Head, std::vector<Head>, std::greater<>> heads_;
+};
+
 // Sorted files merged into one sorted file, duplicates kept (they are judged in the last pass).
 std::string merge_pass(const std::vector<std::string>& inputs, std::size_t total,
                        ScratchNames& names) {
-  std::vector<std::unique_ptr<RowStream>> streams;
-  using Head = std::pair<std::size_t, std::size_t>;  // run, stream
-  std::priority_queue<Head, std::vector<Head>, std::greater<>> heads;
-  for (const auto& f : inputs) {
-    streams.push_back(std::make_unique<RowStream>(f, total));
-    if (streams.back()->next()) heads.emplace(streams.back()->run(), streams.size() - 1);
-  }
+  MergedRows rows(inputs, total);
   const std::string path = names.next();
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   out << campaign_summary_header();
-  while (!heads.empty()) {
-    const std::size_t i = heads.top().second;
-    heads.pop();
-    out << streams[i]->row() << '\n';
-    if (streams[i]->next()) heads.emplace(streams[i]->run(), i);
-  }
+  for (RowStream* s; (s = rows.top()) != nullptr; rows.advance()) out << s->row() << '\n';
   if (!out.flush()) throw std::runtime_error("cannot write " + path);
   return path;
 }
@@ -345,13 +359,7 @@ CampaignMerge merge_campaign_rows(const std::vector<std::string>& files, const s
     }
     inputs = std::move(merged);
   }
-  std::vector<std::unique_ptr<RowStream>> streams;
-  using Head = std::pair<std::size_t, std::size_t>;  // run, stream
-  std::priority_queue<Head, std::vector<Head>, std::greater<>> heads;
-  for (const auto& f : inputs) {
-    streams.push_back(std::make_unique<RowStream>(f, total));
-    if (streams.back()->next()) heads.emplace(streams.back()->run(), streams.size() - 1);
-  }
+  std::optional<MergedRows> rows(std::in_place, inputs, total);
   datasets::AtomicFileWriter out(out_csv, overwrite);
   std::string buffer = campaign_summary_header();
   CampaignMerge m;
@@ -359,40 +367,37 @@ CampaignMerge merge_campaign_rows(const std::vector<std::string>& files, const s
   bool any = false;
   std::size_t last_run = 0;
   std::string last_row, last_where;
-  while (!heads.empty()) {
-    const auto [run, i] = heads.top();
-    heads.pop();
-    RowStream& s = *streams[i];
+  for (RowStream* s; (s = rows->top()) != nullptr; rows->advance()) {
+    const std::size_t run = s->run();
     if (any && run == last_run) {
-      if (s.row() != last_row) {
+      if (s->row() != last_row) {
         throw std::invalid_argument("run " + std::to_string(run) + " differs between " +
-                                    last_where + " and " + s.where() +
+                                    last_where + " and " + s->where() +
                                     " (rows of two campaigns mixed up?)");
       }
-    } else {
-      if (!scope.contains(run)) {
-        throw std::invalid_argument(s.where() + ": run " + std::to_string(run) +
-                                    " is not in shard " + o.shard);
-      }
-      if (expect < run) {
-        m.missing_ranges.emplace_back(expect, run - scope.step);
-        m.missing += (run - expect) / scope.step;
-      }
-      expect = run + scope.step;
-      buffer += s.row();
-      buffer += '\n';
-      ++m.rows;
-      m.failed += s.failed();
-      any = true;
-      last_run = run;
-      last_row = s.row();
-      last_where = s.where();
-      if (buffer.size() > (1u << 20)) {
-        out.write(buffer);
-        buffer.clear();
-      }
+      continue;
     }
-    if (s.next()) heads.emplace(s.run(), i);
+    if (!scope.contains(run)) {
+      throw std::invalid_argument(s->where() + ": run " + std::to_string(run) +
+                                  " is not in shard " + o.shard);
+    }
+    if (expect < run) {
+      m.missing_ranges.emplace_back(expect, run - scope.step);
+      m.missing += (run - expect) / scope.step;
+    }
+    expect = run + scope.step;
+    buffer += s->row();
+    buffer += '\n';
+    ++m.rows;
+    m.failed += s->failed();
+    any = true;
+    last_run = run;
+    last_row = s->row();
+    last_where = s->where();
+    if (buffer.size() > (1u << 20)) {
+      out.write(buffer);
+      buffer.clear();
+    }
   }
   if (expect < total) {
     const std::size_t last = expect + (total - 1 - expect) / scope.step * scope.step;
@@ -405,7 +410,7 @@ CampaignMerge merge_campaign_rows(const std::vector<std::string>& files, const s
                                 format_run_ranges(m.missing_ranges, m.missing));
   }
   out.write(buffer);
-  streams.clear();
+  rows.reset();  // every input closed before the output replaces one of them
   out.commit();
   return m;
 }

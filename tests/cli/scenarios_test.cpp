@@ -343,15 +343,21 @@ TEST(ScenariosCampaign, AKilledCampaignKeepsItsFinishedRunsAndResumesToTheWholeS
 // A run that cannot be made (here: its log would overwrite a file already there) is left out
 // and named with its run number; every other row is kept, campaign.yaml lists the missing run,
 // and --resume makes it once the cause is gone.
-TEST(ScenariosCampaign, ARunThatCannotBeMadeIsNamedAndTheOthersAreKeptForResume) {
-  TempDir dir;
+// The whole campaign on sim:fast in DIR/whole, and in DIR/out a user's file where run 3
+// (joint x nominal #0) would write its log: that run cannot be made.
+void whole_and_a_blocked_run(const TempDir& dir, const std::string& out) {
   std::ofstream(dir.file("s.yaml")) << kFile;
   ASSERT_EQ(run_flexid("scenarios run " + dir.file("s.yaml") + " -q --backend sim:fast --out " +
                        dir.file("whole"))
                 .exit_code,
             0);
-  std::filesystem::create_directories(dir.file("c/logs"));
-  std::ofstream(dir.file("c/logs/joint-nominal-0.csv")) << "a user's file\n";
+  std::filesystem::create_directories(dir.file(out + "/logs"));
+  std::ofstream(dir.file(out + "/logs/joint-nominal-0.csv")) << "a user's file\n";
+}
+
+TEST(ScenariosCampaign, ARunThatCannotBeMadeIsNamedAndTheOthersAreKeptForResume) {
+  TempDir dir;
+  whole_and_a_blocked_run(dir, "c");
   auto r = run_flexid("scenarios run " + dir.file("s.yaml") + " --backend sim:fast --out " +
                       dir.file("c"));
   EXPECT_EQ(r.exit_code, 2) << r.output;
@@ -513,13 +519,7 @@ TEST(ScenariosMpi, ARankKilledWithSigkillThenResumeGivesTheWholeSummary) {
 // names the rank and the run, and --resume makes the run.
 TEST(ScenariosMpi, ARunThatThrowsOnOneRankKeepsEveryOtherRow) {
   TempDir dir;
-  std::ofstream(dir.file("s.yaml")) << kFile;
-  ASSERT_EQ(run_flexid("scenarios run " + dir.file("s.yaml") + " -q --backend sim:fast --out " +
-                       dir.file("whole"))
-                .exit_code,
-            0);
-  std::filesystem::create_directories(dir.file("m/logs"));
-  std::ofstream(dir.file("m/logs/joint-nominal-0.csv")) << "a user's file\n";
+  whole_and_a_blocked_run(dir, "m");
   // Two ranks: run 3 is rank 1's; rank 0 reports it and exits 2 after the merge.
   auto r = mpirun(2, "scenarios run " + dir.file("s.yaml") + " --jobs 1 --backend sim:fast " +
                          "--out " + dir.file("m"));
