@@ -1,0 +1,472 @@
+#include "flexid/ident/subspace.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+namespace flexid::ident {
+namespace {
+
+std::string num(double v) {
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+int ceil_div(int a, int b) { return (a + b - 1) / b; }
+
+// Sizes, finiteness and excitation of (u, Y); the RMS of each column.
+void check_data(const Eigen::Ref<const Eigen::MatrixXd>& u,
+                const Eigen::Ref<const Eigen::MatrixXd>& y, Eigen::VectorXd& su,
+                Eigen::VectorXd& sy) {
+  if (u.cols() < 1) throw std::invalid_argument("u: expected at least one input column, got 0");
+  if (y.cols() < 1) throw std::invalid_argument("Y: expected at least one output column, got 0");
+  if (u.rows() != y.rows()) {
+    throw std::invalid_argument("u and Y: expected the same number of samples (rows), got " +
+                                std::to_string(u.rows()) + " and " + std::to_string(y.rows()));
+  }
+  for (const auto* m : {&u, &y}) {
+    const char* name = m == &u ? "u" : "Y";
+    for (Eigen::Index c = 0; c < m->cols(); ++c) {
+      for (Eigen::Index r = 0; r < m->rows(); ++r) {
+        if (!std::isfinite((*m)(r, c))) {
+          throw std::invalid_argument(std::string(name) + ": expected finite samples, got " +
+                                      num((*m)(r, c)) + " at sample " + std::to_string(r) +
+                                      ", column " + std::to_string(c));
+        }
+      }
+    }
+  }
+  const double n = static_cast<double>(std::max<Eigen::Index>(u.rows(), 1));
+  su = (u.colwise().squaredNorm().array() / n).sqrt().transpose();
+  sy = (y.colwise().squaredNorm().array() / n).sqrt().transpose();
+  for (Eigen::Index c = 0; c < u.cols(); ++c) {
+    if (!(su(c) > 0.0)) {
+      throw std::invalid_argument("u: input column " + std::to_string(c) +
+                                  " is zero (expected an exciting input)");
+    }
+  }
+  for (Eigen::Index c = 0; c < y.cols(); ++c) {
+    const double range = y.col(c).maxCoeff() - y.col(c).minCoeff();
+    if (!(range > 0.0)) {
+      throw std::invalid_argument("Y: output column " + std::to_string(c) +
+                                  " is constant (expected a varying output; the fit % is "
+                                  "undefined)");
+    }
+  }
+}
+
+// Least squares min ||Phi theta - y|| accumulated block by block: R and Q^T y of the rows seen
+// so far (Householder QR of [R, Q^T y; Phi_block, y_block]), then a complete orthogonal
+// decomposition of the column-scaled R for the (minimum-norm) solution.
+class IncrementalLeastSquares {
+ public:
+  explicit IncrementalLeastSquares(Eigen::Index q) : q_(q), r_(Eigen::MatrixXd::Zero(q + 1, q + 1)) {}
+
+  void add(const Eigen::Ref<const Eigen::MatrixXd>& phi, const Eigen::Ref<const Eigen::VectorXd>& y) {
+    Eigen::MatrixXd m(q_ + 1 + phi.rows(), q_ + 1);
+    m.topRows(q_ + 1) = r_;
+    m.bottomLeftCorner(phi.rows(), q_) = phi;
+    m.bottomRightCorner(phi.rows(), 1) = y;
+    Eigen::HouseholderQR<Eigen::Ref<Eigen::MatrixXd>> qr(m);
+    r_ = m.topRows(q_ + 1).triangularView<Eigen::Upper>();
+  }
+
+  // theta and the numerical rank.
+  Eigen::VectorXd solve(int* rank) const {
+    const Eigen::MatrixXd r = r_.topLeftCorner(q_, q_);
+    Eigen::VectorXd scale = r.colwise().norm().transpose();
+    for (Eigen::Index i = 0; i < scale.size(); ++i) {
+      if (!(scale(i) > 0.0)) scale(i) = 1.0;
+    }
+    const Eigen::MatrixXd rs = r * scale.cwiseInverse().asDiagonal();
+    Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(rs);
+    cod.setThreshold(1e-11);
+    const Eigen::VectorXd z = cod.solve(Eigen::VectorXd(r_.col(q_).head(q_)));
+    if (rank) *rank = static_cast<int>(cod.rank());
+    return z.cwiseQuotient(scale);
+  }
+
+ private:
+  Eigen::Index q_;
+  Eigen::MatrixXd r_;
+};
+
+constexpr Eigen::Index kBlockSamples = 1024;
+
+// Simulated output of (A, B, C, D) from x0 (scaled or not: the caller's units).
+Eigen::MatrixXd simulate(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
+                         const Eigen::MatrixXd& c, const Eigen::MatrixXd& d,
+                         const Eigen::VectorXd& x0, const Eigen::Ref<const Eigen::MatrixXd>& u) {
+  Eigen::MatrixXd y(u.rows(), c.rows());
+  Eigen::VectorXd x = x0;
+  for (Eigen::Index t = 0; t < u.rows(); ++t) {
+    const Eigen::VectorXd ut = u.row(t).transpose();
+    y.row(t) = (c * x + d * ut).transpose();
+    x = a * x + b * ut;
+  }
+  return y;
+}
+
+// B, D (when estimate_d) and x0 by linear least squares on the simulation error of every
+// output; all in the caller's (scaled) units. rows of the regressor: (t, output r).
+void fit_b_d_x0(const Eigen::MatrixXd& a, const Eigen::MatrixXd& c,
+                const Eigen::Ref<const Eigen::MatrixXd>& u,
+                const Eigen::Ref<const Eigen::MatrixXd>& y, bool estimate_b, bool estimate_d,
+                Eigen::MatrixXd& b, Eigen::MatrixXd& d, Eigen::VectorXd& x0, int* rank) {
+  const Eigen::Index n = a.rows(), m = u.cols(), p = c.rows(), N = u.rows();
+  const Eigen::Index nb = estimate_b ? n * m : 0, nd = estimate_d ? p * m : 0;
+  const Eigen::Index q = nb + nd + n;
+  // Known part of the response (B and D fixed when not estimated).
+  Eigen::MatrixXd known = Eigen::MatrixXd::Zero(N, p);
+  if (!estimate_b || !estimate_d) {
+    const Eigen::MatrixXd bk = estimate_b ? Eigen::MatrixXd::Zero(n, m) : b;
+    const Eigen::MatrixXd dk = estimate_d ? Eigen::MatrixXd::Zero(p, m) : d;
+    known = simulate(a, bk, c, dk, Eigen::VectorXd::Zero(n), u);
+  }
+  IncrementalLeastSquares ls(q);
+  // State sensitivities X_j(t) = dx(t)/dB(:, j) (n x n per input), and C A^t for x0.
+  std::vector<Eigen::MatrixXd> xs(static_cast<std::size_t>(m), Eigen::MatrixXd::Zero(n, n));
+  Eigen::MatrixXd cat = c;
+  Eigen::MatrixXd phi(kBlockSamples * p, q);
+  Eigen::VectorXd rhs(kBlockSamples * p);
+  Eigen::Index rows = 0;
+  for (Eigen::Index t = 0; t < N; ++t) {
+    const Eigen::Index r0 = rows * p;
+    Eigen::Index col = 0;
+    if (estimate_b) {
+      for (Eigen::Index j = 0; j < m; ++j) {
+        phi.block(r0, col, p, n) = c * xs[static_cast<std::size_t>(j)];
+        col += n;
+      }
+    }
+    if (estimate_d) {
+      for (Eigen::Index j = 0; j < m; ++j) {
+        phi.block(r0, col, p, p) = u(t, j) * Eigen::MatrixXd::Identity(p, p);
+        col += p;
+      }
+    }
+    phi.block(r0, col, p, n) = cat;
+    rhs.segment(r0, p) = (y.row(t) - known.row(t)).transpose();
+    ++rows;
+    if (rows == kBlockSamples || t + 1 == N) {
+      ls.add(phi.topRows(rows * p), rhs.head(rows * p));
+      rows = 0;
+    }
+    if (estimate_b) {
+      for (Eigen::Index j = 0; j < m; ++j) {
+        Eigen::MatrixXd& xj = xs[static_cast<std::size_t>(j)];
+        xj = a * xj;
+        xj.diagonal().array() += u(t, j);
+      }
+    }
+    cat = cat * a;
+  }
+  const Eigen::VectorXd theta = ls.solve(rank);
+  Eigen::Index col = 0;
+  if (estimate_b) {
+    b.resize(n, m);
+    for (Eigen::Index j = 0; j < m; ++j, col += n) b.col(j) = theta.segment(col, n);
+  }
+  if (estimate_d) {
+    d.resize(p, m);
+    for (Eigen::Index j = 0; j < m; ++j, col += p) d.col(j) = theta.segment(col, p);
+  } else if (estimate_b) {
+    d = Eigen::MatrixXd::Zero(p, m);
+  }
+  x0 = theta.segment(col, n);
+}
+
+Eigen::VectorXd per_output_fit(const Eigen::Ref<const Eigen::MatrixXd>& y,
+                               const Eigen::MatrixXd& yhat) {
+  Eigen::VectorXd f(y.cols());
+  for (Eigen::Index r = 0; r < y.cols(); ++r) {
+    const Eigen::VectorXd yr = y.col(r);
+    const double den = (yr.array() - yr.mean()).matrix().norm();
+    f(r) = den > 0.0 ? 100.0 * (1.0 - (yr - yhat.col(r)).norm() / den)
+                     : std::numeric_limits<double>::quiet_NaN();
+  }
+  return f;
+}
+
+std::string poles_text(const Eigen::VectorXcd& z) {
+  std::ostringstream os;
+  for (Eigen::Index i = 0; i < z.size(); ++i) {
+    if (i) os << ", ";
+    os << num(z(i).real());
+    if (z(i).imag() != 0.0) os << (z(i).imag() > 0 ? "+" : "") << num(z(i).imag()) << "j";
+    os << " (|z| " << num(std::abs(z(i))) << ")";
+  }
+  return os.str();
+}
+
+}  // namespace
+
+model::LinearModel N4sidFit::model() const { return model::LinearModel(A, B, C, D, ts); }
+
+N4sidFit fit_n4sid(const Eigen::Ref<const Eigen::MatrixXd>& u,
+                   const Eigen::Ref<const Eigen::MatrixXd>& Y, double ts, const N4sidOptions& o) {
+  if (!(ts > 0.0) || !std::isfinite(ts)) {
+    throw std::invalid_argument("ts: expected a sample period > 0 s, got " + num(ts));
+  }
+  Eigen::VectorXd su, sy;
+  check_data(u, Y, su, sy);
+  const int N = static_cast<int>(u.rows()), m = static_cast<int>(u.cols()),
+            p = static_cast<int>(Y.cols());
+  if (o.order < 0) {
+    throw std::invalid_argument("order: expected >= 0 (0: chosen from the singular values), got " +
+                                std::to_string(o.order));
+  }
+  if (o.order == 0 && o.max_order < 1) {
+    throw std::invalid_argument("max_order: expected >= 1, got " + std::to_string(o.max_order));
+  }
+  if (o.horizon < 0) {
+    throw std::invalid_argument("horizon: expected >= 0 (0: chosen from the data), got " +
+                                std::to_string(o.horizon));
+  }
+  N4sidFit fit;
+  fit.ts = ts;
+  fit.samples = N;
+  const int nmax = o.order > 0 ? o.order : o.max_order;
+  const int s_min = ceil_div(nmax, p) + 1;
+  const auto columns = [&](int s) { return N - 2 * s + 1; };
+  const auto rows = [&](int s) { return 2 * s * (m + p); };
+  int s = o.horizon;
+  if (s > 0) {
+    if (s < s_min) {
+      throw std::invalid_argument(
+          "horizon: expected >= ceil(" + std::string(o.order > 0 ? "order" : "max_order") +
+          " / outputs) + 1 = " + std::to_string(s_min) + " block rows, got " + std::to_string(s));
+    }
+    if (columns(s) < rows(s)) {
+      throw std::invalid_argument("u, Y: " + std::to_string(N) + " samples are too few for horizon " +
+                                  std::to_string(s) + " (expected N >= " +
+                                  std::to_string(2 * s + rows(s) - 1) + ")");
+    }
+  } else {
+    s = std::max(10, 2 * ceil_div(nmax, p) + 2);
+    const int wanted = s;
+    while (s > s_min && columns(s) < 4 * rows(s)) --s;
+    if (columns(s) < rows(s)) {
+      throw std::invalid_argument("u, Y: " + std::to_string(N) + " samples are too few for order " +
+                                  std::to_string(nmax) + " (expected N >= " +
+                                  std::to_string(2 * s + rows(s) - 1) + " at the smallest horizon " +
+                                  std::to_string(s) + ")");
+    }
+    if (s < wanted) {
+      fit.warnings.push_back("horizon reduced from " + std::to_string(wanted) + " to " +
+                             std::to_string(s) + " block rows: only " + std::to_string(N) +
+                             " samples");
+    }
+  }
+  fit.horizon = s;
+
+  // Scaled data; the transposed block Hankel matrix [Uf | Up | Yp | Yf] (j x 2 s (m + p)).
+  const Eigen::MatrixXd us = u * su.cwiseInverse().asDiagonal();
+  const Eigen::MatrixXd ys = Y * sy.cwiseInverse().asDiagonal();
+  const int j = columns(s), ms = m * s, ps = p * s;
+  Eigen::MatrixXd h(j, rows(s));
+  for (int i = 0; i < s; ++i) {
+    h.block(0, i * m, j, m) = us.middleRows(s + i, j);       // Uf
+    h.block(0, ms + i * m, j, m) = us.middleRows(i, j);      // Up
+    h.block(0, 2 * ms + i * p, j, p) = ys.middleRows(i, j);  // Yp
+    h.block(0, 2 * ms + ps + i * p, j, p) = ys.middleRows(s + i, j);  // Yf
+  }
+  Eigen::HouseholderQR<Eigen::Ref<Eigen::MatrixXd>> qr(h);
+  // L = R^T; L32 = rows Yf, columns Wp of L = (rows Wp, columns Yf of R)^T.
+  const int wp = ms + ps;
+  const Eigen::MatrixXd l32 = h.block(ms, ms + wp, wp, ps).transpose();
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(l32, Eigen::ComputeThinU);
+  fit.singular_values = svd.singularValues();
+  const Eigen::VectorXd& sv = fit.singular_values;
+  const int nsv = static_cast<int>(sv.size());
+  const int order_cap = std::min((s - 1) * p, nsv - 1);
+  int n = o.order;
+  if (n > order_cap) {
+    throw std::invalid_argument("order: expected at most " + std::to_string(order_cap) +
+                                " at horizon " + std::to_string(s) + " with " + std::to_string(p) +
+                                " output(s), got " + std::to_string(n));
+  }
+  const double floor = sv(0) * 1e-15;
+  const auto gap = [&](int k) {  // log10(sigma_k / sigma_(k+1)), k = 1..nsv-1
+    return std::log10(std::max(sv(k - 1), floor)) - std::log10(std::max(sv(k), floor));
+  };
+  if (!(sv(0) > 0.0)) throw std::invalid_argument("Y: the outputs do not respond to the past data");
+  if (n == 0) {
+    const int top = std::min(o.max_order, order_cap);
+    n = 1;
+    for (int k = 2; k <= top; ++k) {
+      if (gap(k) > gap(n)) n = k;
+    }
+    if (n == top && top < nsv - 1) {
+      fit.warnings.push_back("the order chosen is the max_order bound " + std::to_string(top) +
+                             ": the largest singular-value gap may lie beyond it");
+    }
+  }
+  fit.order = n;
+  fit.order_gap_decades = gap(n);
+
+  // Gamma_s = U_n S_n^(1/2); C = first block row; A by shift invariance.
+  const Eigen::MatrixXd gamma =
+      svd.matrixU().leftCols(n) * sv.head(n).cwiseSqrt().asDiagonal();
+  const Eigen::MatrixXd cs = gamma.topRows(p);
+  Eigen::MatrixXd a = gamma.topRows((s - 1) * p).colPivHouseholderQr().solve(gamma.bottomRows((s - 1) * p));
+
+  Eigen::EigenSolver<Eigen::MatrixXd> eig(a);
+  Eigen::VectorXcd poles = eig.eigenvalues();
+  if (poles.cwiseAbs().maxCoeff() >= 1.0 && o.enforce_stability) {
+    Eigen::VectorXcd reflected = poles;
+    int moved = 0;
+    for (Eigen::Index i = 0; i < poles.size(); ++i) {
+      const double r = std::abs(poles(i));
+      if (r > 1.0) {
+        reflected(i) = poles(i) / (r * r);
+        ++moved;
+      }
+    }
+    if (moved > 0) {
+      const Eigen::MatrixXcd v = eig.eigenvectors();
+      a = (v * reflected.asDiagonal() * v.inverse()).real();
+      fit.warnings.push_back(std::to_string(moved) + " unstable pole(s) reflected into the unit " +
+                             "circle (enforce_stability): " + poles_text(poles));
+      poles = Eigen::EigenSolver<Eigen::MatrixXd>(a).eigenvalues();
+    }
+  }
+  fit.poles = poles;
+  fit.stable = poles.cwiseAbs().maxCoeff() < 1.0;
+  if (!fit.stable) {
+    Eigen::VectorXcd bad(poles.size());
+    Eigen::Index k = 0;
+    for (Eigen::Index i = 0; i < poles.size(); ++i) {
+      if (std::abs(poles(i)) >= 1.0) bad(k++) = poles(i);
+    }
+    fit.warnings.push_back("the model is not stable: pole(s) on or outside the unit circle " +
+                           poles_text(bad.head(k)) +
+                           " (an integrating mode, e.g. an arm's rigid mode under torque, sits at "
+                           "z = 1; enforce_stability reflects poles beyond it)");
+  }
+
+  Eigen::MatrixXd bs, ds = Eigen::MatrixXd::Zero(p, m);
+  Eigen::VectorXd x0;
+  int rank = 0;
+  fit_b_d_x0(a, cs, us, ys, true, o.estimate_d, bs, ds, x0, &rank);
+  const int unknowns = n * m + (o.estimate_d ? p * m : 0) + n;
+  if (rank < unknowns) {
+    fit.warnings.push_back("B, D, x0: the data determine " + std::to_string(rank) + " of " +
+                           std::to_string(unknowns) +
+                           " combinations (the minimum-norm solution is used)");
+  }
+  fit.A = a;
+  fit.B = bs * su.cwiseInverse().asDiagonal();
+  fit.C = sy.asDiagonal() * cs;
+  fit.D = sy.asDiagonal() * ds * su.cwiseInverse().asDiagonal();
+  fit.x0 = x0;
+  const Eigen::MatrixXd yhat = simulate(fit.A, fit.B, fit.C, fit.D, fit.x0, u);
+  fit.fit_percent = per_output_fit(Y, yhat);
+  if (j < 10 * rows(s)) {
+    fit.warnings.push_back("short data for horizon " + std::to_string(s) + ": " +
+                           std::to_string(j) + " Hankel columns for " + std::to_string(rows(s)) +
+                           " rows (the estimate is noisier than with >= 10x as many)");
+  }
+  return fit;
+}
+
+Eigen::VectorXd simulation_fit_percent(const model::LinearModel& lm,
+                                       const Eigen::Ref<const Eigen::MatrixXd>& u,
+                                       const Eigen::Ref<const Eigen::MatrixXd>& Y,
+                                       Eigen::VectorXd* x0_out) {
+  if (lm.is_continuous()) {
+    throw std::invalid_argument("model: expected a discrete model (sample period > 0)");
+  }
+  Eigen::VectorXd su, sy;
+  check_data(u, Y, su, sy);
+  if (u.cols() != lm.inputs() || Y.cols() != lm.outputs()) {
+    throw std::invalid_argument("u, Y: expected " + std::to_string(lm.inputs()) + " input and " +
+                                std::to_string(lm.outputs()) + " output columns, got " +
+                                std::to_string(u.cols()) + " and " + std::to_string(Y.cols()));
+  }
+  const Eigen::MatrixXd ys = Y * sy.cwiseInverse().asDiagonal();
+  const Eigen::MatrixXd cs = sy.cwiseInverse().asDiagonal() * lm.c();
+  Eigen::MatrixXd b = lm.b(), d = sy.cwiseInverse().asDiagonal() * lm.d();
+  Eigen::VectorXd x0;
+  fit_b_d_x0(lm.a(), cs, u, ys, false, false, b, d, x0, nullptr);
+  const Eigen::MatrixXd yhat = simulate(lm.a(), lm.b(), lm.c(), lm.d(), x0, u);
+  if (x0_out) *x0_out = x0;
+  return per_output_fit(Y, yhat);
+}
+
+void attach_validation(N4sidFit& fit, const Eigen::Ref<const Eigen::MatrixXd>& u,
+                       const Eigen::Ref<const Eigen::MatrixXd>& Y) {
+  fit.validation_fit_percent = simulation_fit_percent(fit.model(), u, Y);
+}
+
+FitReport n4sid_report(const N4sidFit& fit) {
+  FitReport r;
+  r.method = "n4sid (PO-MOESP)";
+  r.structure = "state space, " + std::to_string(fit.order) + " states, discrete";
+  r.termination = Termination::kDirect;
+  r.message = "order " + std::to_string(fit.order) + " (singular-value gap " +
+              num(fit.order_gap_decades) + " decades), horizon " + std::to_string(fit.horizon);
+  r.samples = fit.samples;
+  const auto n = fit.A.rows(), m = fit.B.cols(), p = fit.C.rows();
+  r.parameters = static_cast<int>(n * n + n * m + p * n + (fit.D.isZero(0.0) ? 0 : p * m));
+  r.simulation_fit = Fit{fit.fit_percent.size() ? fit.fit_percent(0) : 0.0, 0,
+                         InitialCondition::kEstimate};
+  if (fit.validation_fit_percent.size() > 0) {
+    r.validation_simulation_fit = Fit{fit.validation_fit_percent(0), 0, InitialCondition::kEstimate};
+  }
+  r.warnings = fit.warnings;
+  return r;
+}
+
+datasets::ModelFile n4sid_model_file(const N4sidFit& fit, const std::vector<std::string>& inputs,
+                                     const std::vector<std::string>& outputs) {
+  if (static_cast<Eigen::Index>(inputs.size()) != fit.B.cols()) {
+    throw std::invalid_argument("inputs: expected " + std::to_string(fit.B.cols()) +
+                                " names (columns of B), got " + std::to_string(inputs.size()));
+  }
+  if (static_cast<Eigen::Index>(outputs.size()) != fit.C.rows()) {
+    throw std::invalid_argument("outputs: expected " + std::to_string(fit.C.rows()) +
+                                " names (rows of C), got " + std::to_string(outputs.size()));
+  }
+  const FitReport r = n4sid_report(fit);
+  datasets::ModelFile f;
+  f.kind = datasets::ModelKind::kStateSpace;
+  f.method = r.method;
+  f.structure = r.structure;
+  f.sample_period_s = fit.ts;
+  f.inputs = inputs;
+  f.outputs = outputs;
+  f.state_space = fit.model();
+  f.state_space.input_names = inputs;
+  for (const auto& o : outputs) f.state_space.output_names.push_back(datasets::channel_of_column(o));
+  for (int i = 0; i < fit.order; ++i) f.state_space.state_names.push_back("x" + std::to_string(i + 1));
+  const bool validated = fit.validation_fit_percent.size() > 0;
+  const Fit& best = validated ? *r.validation_simulation_fit : r.simulation_fit;
+  f.fit_percent = best.percent;
+  f.fit_kind = best.label();
+  f.fit_data = validated ? "validation" : "estimation";
+  f.warnings = fit.warnings;
+  auto& d = f.details;
+  const auto row = [](const Eigen::VectorXd& v) { return Eigen::MatrixXd(v.transpose()); };
+  if (validated) {
+    d.emplace_back("validation_initial_condition", to_string(InitialCondition::kEstimate));
+    d.emplace_back("validation_fit_percent_per_output", row(fit.validation_fit_percent));
+  }
+  d.emplace_back("estimation_fit_percent", r.simulation_fit.percent);
+  d.emplace_back("estimation_fit_percent_per_output", row(fit.fit_percent));
+  d.emplace_back("termination", to_string(r.termination));
+  d.emplace_back("order", static_cast<double>(fit.order));
+  d.emplace_back("horizon", static_cast<double>(fit.horizon));
+  d.emplace_back("order_gap_decades", fit.order_gap_decades);
+  d.emplace_back("singular_values", row(fit.singular_values));
+  d.emplace_back("stable", std::string(fit.stable ? "yes" : "no"));
+  d.emplace_back("poles", datasets::complex_rows(fit.poles));  // rows: real, imaginary
+  d.emplace_back("x0", row(fit.x0));
+  return f;
+}
+
+}  // namespace flexid::ident
