@@ -1,5 +1,8 @@
 // flexid identify rls|arx|armax|oe LOG: black-box identification of one input-output channel
 // of a log, with estimation/validation split, a short report and the model as YAML.
+// flexid identify n4sid LOG --outputs A,B,...: a multi-output discrete state-space model by
+// subspace identification (ident/subspace.hpp), with the same log, split and file handling.
+#include <algorithm>
 #include <cmath>
 #include <complex>
 #include <cstdio>
@@ -16,6 +19,7 @@
 #include "flexid/ident/continuous.hpp"
 #include "flexid/ident/identify.hpp"
 #include "flexid/ident/pem.hpp"
+#include "flexid/ident/subspace.hpp"
 #include "interrupt.hpp"
 #include "log_options.hpp"
 #include "output.hpp"
@@ -71,6 +75,12 @@ struct IdentifyArgs {
   double prewarp = 0.0;
   bool force = false;
   std::string initial_condition = "estimate";
+  // n4sid
+  std::string outputs;  ///< Comma-separated columns; empty: as --output's default.
+  int order = 0, max_order = 10, horizon = 0;
+  bool estimate_d = false, enforce_stability = false;
+  // Which method-specific options were given (refused for the other methods).
+  std::vector<std::string> polynomial_options_given, n4sid_options_given;
 };
 
 std::vector<int> parse_orders(const std::string& text, const std::string& method) {
@@ -119,7 +129,218 @@ datasets::ModelFile model_file(const ident::Identification& id, const ident::Ide
   return f;
 }
 
+std::vector<std::string> split_columns(const std::string& text) {
+  std::vector<std::string> v;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (item.empty()) throw UsageError("--outputs: empty column name in '" + text + "'");
+    if (std::find(v.begin(), v.end(), item) != v.end()) {
+      throw UsageError("--outputs: '" + item + "' is given twice (in '" + text + "')");
+    }
+    v.push_back(item);
+  }
+  if (v.empty()) throw UsageError("--outputs: expected COL,COL,..., got '" + text + "'");
+  return v;
+}
+
+std::string column_list(const datasets::Dataset& data) {
+  std::string known;
+  for (const auto& n : data.names()) known += (known.empty() ? "" : ", ") + n;
+  return known;
+}
+
+Eigen::MatrixXd columns_of(const datasets::Dataset& data, const std::vector<std::string>& cols) {
+  Eigen::MatrixXd m(data.samples(), static_cast<Eigen::Index>(cols.size()));
+  for (std::size_t i = 0; i < cols.size(); ++i)
+    m.col(static_cast<Eigen::Index>(i)) = data.column(cols[i]);
+  return m;
+}
+
+std::string percent_list(const std::vector<std::string>& names, const Eigen::VectorXd& f) {
+  std::ostringstream os;
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.2f%%", f(static_cast<Eigen::Index>(i)));
+    os << (i ? ", " : "") << names[i] << " " << buf;
+  }
+  return os.str();
+}
+
+// flexid identify n4sid: ident::fit_n4sid on the estimation range, validation per output, the
+// model file (kind state_space, discrete) with the command's provenance.
+void run_n4sid(IdentifyArgs a) {
+  if (!a.polynomial_options_given.empty()) {
+    std::string given;
+    for (const auto& o : a.polynomial_options_given) given += (given.empty() ? "" : ", ") + o;
+    throw UsageError("identify n4sid: " + given +
+                     " apply to rls|arx|armax|oe only (n4sid takes --outputs, --order, "
+                     "--max-order, --horizon, --estimate-d, --enforce-stability)");
+  }
+  const datasets::Dataset data = load_log(a.log, a.log_options);
+  std::vector<std::string> outputs;
+  if (a.outputs.empty()) {
+    outputs = {data.has(datasets::columns::kTip) ? std::string(datasets::columns::kTip)
+                                                 : std::string(datasets::columns::kJointAngle)};
+    if (outputs[0] != datasets::columns::kTip) {
+      progress() << "flexid identify: " << a.log << " has no tip_m: output " << outputs[0]
+                 << " (give --outputs to choose)\n";
+    }
+  } else {
+    outputs = split_columns(a.outputs);
+  }
+  if (std::find(outputs.begin(), outputs.end(), a.input) != outputs.end()) {
+    throw UsageError("--outputs: '" + a.input + "' is the input (--input)");
+  }
+  std::vector<std::string> needed = outputs;
+  needed.insert(needed.begin(), a.input);
+  for (const auto& col : needed) {
+    if (!data.has(col)) {
+      throw UsageError(a.log + ": no column '" + col + "' (columns: " + column_list(data) + ")");
+    }
+  }
+  datasets::Dataset est = data, val;
+  bool has_validation = false;
+  if (!a.estimate.empty()) {
+    const auto [t0, t1] = parse_range(a.estimate, "--estimate");
+    est = data.slice_time(t0, t1);
+  }
+  if (!a.validate.empty()) {
+    if (looks_like_range(a.validate)) {
+      const auto [t0, t1] = parse_range(a.validate, "--validate");
+      val = data.slice_time(t0, t1);
+    } else {
+      val = load_log(a.validate, a.log_options);
+      for (const auto& col : needed) {
+        if (!val.has(col)) {
+          throw UsageError(a.validate + ": no column '" + col + "' (columns: " + column_list(val) +
+                           ")");
+        }
+      }
+    }
+    has_validation = true;
+  }
+  const double ts = est.sample_period_s();
+  ident::N4sidOptions opt;
+  opt.order = a.order;
+  opt.max_order = a.max_order;
+  opt.horizon = a.horizon;
+  opt.estimate_d = a.estimate_d;
+  opt.enforce_stability = a.enforce_stability;
+  detail() << "flexid identify: n4sid on " << est.samples() << " samples, " << outputs.size()
+           << " output(s)\n";
+  if (has_validation && std::abs(val.sample_period_s() - ts) > 1e-9 * ts) {
+    throw UsageError(a.validate + ": sample period " + std::to_string(val.sample_period_s()) +
+                     " s differs from the estimation data's " + std::to_string(ts) + " s");
+  }
+  const Eigen::MatrixXd u_val = has_validation ? columns_of(val, {a.input}) : Eigen::MatrixXd();
+  const Eigen::MatrixXd y_val = has_validation ? columns_of(val, outputs) : Eigen::MatrixXd();
+  // The library's run (ident::identify_n4sid): the same model as Python's identify_n4sid.
+  ident::N4sidIdentification id = ident::identify_n4sid(
+      columns_of(est, {a.input}), columns_of(est, outputs), ts, opt, {a.input}, outputs,
+      has_validation ? &u_val : nullptr, has_validation ? &y_val : nullptr);
+  const ident::N4sidFit& fit = id.fit;
+  const Eigen::VectorXd& sv = fit.singular_values;
+  print_result(
+      "n4sid (PO-MOESP): state space, %d states, discrete, Ts = %g s; horizon %d block "
+      "rows, %d samples\n",
+      fit.order, ts, fit.horizon, fit.samples);
+  results() << "singular values:";
+  const Eigen::Index shown = std::min<Eigen::Index>(sv.size(), 12);
+  for (Eigen::Index i = 0; i < shown; ++i) {
+    char buf[48];
+    std::snprintf(buf, sizeof buf, " %ld:%.4g", static_cast<long>(i + 1), sv(i));
+    results() << buf;
+  }
+  results() << (sv.size() > shown ? " ... (" + std::to_string(sv.size()) + " in the model file)"
+                                  : std::string())
+            << "\n";
+  print_result("order %d (%s): gap sigma%d/sigma%d = %.3g decades\n", fit.order,
+               a.order > 0 ? "given by --order"
+                           : ("largest gap among orders 1.." + std::to_string(a.max_order)).c_str(),
+               fit.order, fit.order + 1, fit.order_gap_decades);
+  std::ostringstream poles;
+  for (Eigen::Index i = 0; i < fit.poles.size(); ++i) poles << " " << complex_text(fit.poles(i));
+  results() << "poles (z):" << poles.str() << "\n";
+  results() << "stable: " << (fit.stable ? "yes" : "no") << "\n";
+  results() << "fit (simulation, x0 estimated), estimation: "
+            << percent_list(outputs, fit.fit_percent) << "\n";
+  if (has_validation) {
+    results() << "fit (simulation, x0 estimated), validation: "
+              << percent_list(outputs, fit.validation_fit_percent) << "\n";
+  }
+  for (const auto& w : fit.warnings) {
+    results() << "warning: " << w << "\n";
+    record_warning(w);
+  }
+  const auto per_output = [&](const Eigen::VectorXd& f) {
+    nlohmann::json o = nlohmann::json::object();
+    for (std::size_t i = 0; i < outputs.size(); ++i)
+      o[outputs[i]] = to_json(f(static_cast<Eigen::Index>(i)));
+    return o;
+  };
+  const auto matrix = [](const Eigen::MatrixXd& m) {
+    nlohmann::json rows = nlohmann::json::array();
+    for (Eigen::Index r = 0; r < m.rows(); ++r)
+      rows.push_back(to_json(Eigen::VectorXd(m.row(r).transpose())));
+    return rows;
+  };
+  nlohmann::json& j = summary();
+  const ident::FitReport report = ident::n4sid_report(fit);
+  j["method"] = report.method;
+  j["structure"] = report.structure;
+  j["termination"] = ident::to_string(report.termination);
+  j["log"] = a.log;
+  j["input"] = a.input;
+  j["outputs"] = outputs;
+  j["sample_period_s"] = ts;
+  j["samples"] = fit.samples;
+  j["order"] = fit.order;
+  j["order_chosen"] = a.order > 0 ? "given" : "gap";
+  j["max_order"] = a.max_order;
+  j["horizon"] = fit.horizon;
+  j["singular_values"] = to_json(sv);
+  j["order_gap_decades"] = to_json(fit.order_gap_decades);
+  j["fit_percent"] = per_output(fit.fit_percent);
+  if (has_validation) j["validation_fit_percent"] = per_output(fit.validation_fit_percent);
+  j["stable"] = fit.stable;
+  nlohmann::json pj = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < fit.poles.size(); ++i) {
+    pj.push_back({to_json(fit.poles(i).real()), to_json(fit.poles(i).imag())});
+  }
+  j["poles"] = pj;
+  j["model"] = {{"A", matrix(fit.A)},
+                {"B", matrix(fit.B)},
+                {"C", matrix(fit.C)},
+                {"D", matrix(fit.D)},
+                {"x0", to_json(fit.x0)}};
+  j["warnings"] = fit.warnings;
+  if (!a.out.empty()) {
+    datasets::ModelFile& f = id.file;
+    f.command = own_command_line();
+    f.logs = {a.log};
+    if (!a.estimate.empty()) f.estimation_range_s = parse_range(a.estimate, "--estimate");
+    if (!a.validate.empty()) {
+      if (looks_like_range(a.validate)) {
+        f.validation_range_s = parse_range(a.validate, "--validate");
+      } else {
+        f.validation_log = a.validate;
+      }
+    }
+    ident::attach_joint_loop(f, a.input, data, a.log);
+    datasets::save_model_file(a.out, f, a.force);
+    record_written(a.out);
+    results() << "wrote " << a.out << "\n";
+  }
+}
+
 void run(IdentifyArgs a) {
+  if (a.method == "n4sid") return run_n4sid(std::move(a));
+  if (!a.n4sid_options_given.empty()) {
+    std::string given;
+    for (const auto& o : a.n4sid_options_given) given += (given.empty() ? "" : ", ") + o;
+    throw UsageError("identify " + a.method + ": " + given + " apply to n4sid only");
+  }
   const datasets::Dataset data = load_log(a.log, a.log_options);
   if (a.output.empty()) {
     // A default that exists on a real rig's log: its encoder angle. A simulated or
@@ -213,10 +434,12 @@ void run(IdentifyArgs a) {
 const bool registered = register_command("identify", [](CLI::App& app) {
   auto args = std::make_shared<IdentifyArgs>();
   CLI::App* cmd = app.add_subcommand(
-      "identify", "Identify a discrete polynomial model (ARX by RLS or QR, ARMAX, OE) from a log");
-  cmd->add_option("method", args->method, "rls | arx | armax | oe")
+      "identify",
+      "Identify a discrete polynomial model (ARX by RLS or QR, ARMAX, OE) or a multi-output "
+      "state-space model (n4sid) from a log");
+  cmd->add_option("method", args->method, "rls | arx | armax | oe | n4sid")
       ->required()
-      ->check(CLI::IsMember({"rls", "arx", "armax", "oe"}));
+      ->check(CLI::IsMember({"rls", "arx", "armax", "oe", "n4sid"}));
   cmd->add_option("log", args->log, "flexid log (CSV + sidecar) or plain numeric file")->required();
   cmd->add_option("--orders", args->orders,
                   "armax: na,nb,nc,nk (default 6,6,4,1, seed ch. 5); arx/rls: na,nb,nk "
@@ -241,7 +464,37 @@ const bool registered = register_command("identify", [](CLI::App& app) {
   cmd->add_option("--prewarp", args->prewarp, "Tustin prewarp frequency [rad/s] (0: none)");
   cmd->add_flag("--force", args->force, "Replace an existing --out file");
   add_initial_condition_option(cmd, args->initial_condition);
-  cmd->callback([args] { run_with_usage_errors([&] { run(*args); }); });
+  cmd->add_option("--outputs", args->outputs,
+                  "n4sid: output columns COL,COL,... (default tip_m when the log has it, else "
+                  "joint_angle_rad)");
+  cmd->add_option("--order", args->order,
+                  "n4sid: model order (0: the largest gap of the log singular values)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--max-order", args->max_order, "n4sid: largest order the gap is sought in")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--horizon", args->horizon,
+                  "n4sid: block rows of the Hankel matrices (0: chosen from the order and data)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--estimate-d", args->estimate_d,
+                "n4sid: estimate the feedthrough D (default: D = 0, strictly proper)");
+  cmd->add_flag("--enforce-stability", args->enforce_stability,
+                "n4sid: reflect poles outside the unit circle into it (default: report them)");
+  cmd->callback([args, cmd] {
+    args->polynomial_options_given.clear();
+    args->n4sid_options_given.clear();
+    for (const char* o : {"--orders", "--output", "--max-iterations", "--forgetting",
+                          "--continuous", "--prewarp", "--initial-condition"}) {
+      if (cmd->count(o) > 0) args->polynomial_options_given.push_back(o);
+    }
+    for (const char* o : {"--outputs", "--order", "--max-order", "--horizon", "--estimate-d",
+                          "--enforce-stability"}) {
+      if (cmd->count(o) > 0) args->n4sid_options_given.push_back(o);
+    }
+    run_with_usage_errors([&] { run(*args); });
+  });
 });
 
 }  // namespace

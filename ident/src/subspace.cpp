@@ -64,9 +64,11 @@ void check_data(const Eigen::Ref<const Eigen::MatrixXd>& u,
 // decomposition of the column-scaled R for the (minimum-norm) solution.
 class IncrementalLeastSquares {
  public:
-  explicit IncrementalLeastSquares(Eigen::Index q) : q_(q), r_(Eigen::MatrixXd::Zero(q + 1, q + 1)) {}
+  explicit IncrementalLeastSquares(Eigen::Index q)
+      : q_(q), r_(Eigen::MatrixXd::Zero(q + 1, q + 1)) {}
 
-  void add(const Eigen::Ref<const Eigen::MatrixXd>& phi, const Eigen::Ref<const Eigen::VectorXd>& y) {
+  void add(const Eigen::Ref<const Eigen::MatrixXd>& phi,
+           const Eigen::Ref<const Eigen::VectorXd>& y) {
     Eigen::MatrixXd m(q_ + 1 + phi.rows(), q_ + 1);
     m.topRows(q_ + 1) = r_;
     m.bottomLeftCorner(phi.rows(), q_) = phi;
@@ -96,6 +98,9 @@ class IncrementalLeastSquares {
 };
 
 constexpr Eigen::Index kBlockSamples = 1024;
+
+// Rows 2 s (m + p) of the Hankel matrix the default horizon aims at (docs/identification.md).
+constexpr int kDefaultHankelRows = 360;
 
 // Simulated output of (A, B, C, D) from x0 (scaled or not: the caller's units).
 Eigen::MatrixXd simulate(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
@@ -242,24 +247,24 @@ N4sidFit fit_n4sid(const Eigen::Ref<const Eigen::MatrixXd>& u,
           " / outputs) + 1 = " + std::to_string(s_min) + " block rows, got " + std::to_string(s));
     }
     if (columns(s) < rows(s)) {
-      throw std::invalid_argument("u, Y: " + std::to_string(N) + " samples are too few for horizon " +
-                                  std::to_string(s) + " (expected N >= " +
-                                  std::to_string(2 * s + rows(s) - 1) + ")");
+      throw std::invalid_argument("u, Y: " + std::to_string(N) +
+                                  " samples are too few for horizon " + std::to_string(s) +
+                                  " (expected N >= " + std::to_string(2 * s + rows(s) - 1) + ")");
     }
   } else {
-    s = std::max(10, 2 * ceil_div(nmax, p) + 2);
-    const int wanted = s;
-    while (s > s_min && columns(s) < 4 * rows(s)) --s;
+    const int for_order = 2 * ceil_div(nmax, p) + 2;
+    s = std::max(ceil_div(kDefaultHankelRows, 2 * (m + p)), for_order);
+    while (s > s_min && columns(s) < 10 * rows(s)) --s;
     if (columns(s) < rows(s)) {
       throw std::invalid_argument("u, Y: " + std::to_string(N) + " samples are too few for order " +
-                                  std::to_string(nmax) + " (expected N >= " +
-                                  std::to_string(2 * s + rows(s) - 1) + " at the smallest horizon " +
-                                  std::to_string(s) + ")");
+                                  std::to_string(nmax) +
+                                  " (expected N >= " + std::to_string(2 * s + rows(s) - 1) +
+                                  " at the smallest horizon " + std::to_string(s) + ")");
     }
-    if (s < wanted) {
-      fit.warnings.push_back("horizon reduced from " + std::to_string(wanted) + " to " +
-                             std::to_string(s) + " block rows: only " + std::to_string(N) +
-                             " samples");
+    if (s < for_order) {
+      fit.warnings.push_back("horizon reduced to " + std::to_string(s) + " block rows (" +
+                             std::to_string(for_order) + " suit order " + std::to_string(nmax) +
+                             "): only " + std::to_string(N) + " samples");
     }
   }
   fit.horizon = s;
@@ -270,9 +275,9 @@ N4sidFit fit_n4sid(const Eigen::Ref<const Eigen::MatrixXd>& u,
   const int j = columns(s), ms = m * s, ps = p * s;
   Eigen::MatrixXd h(j, rows(s));
   for (int i = 0; i < s; ++i) {
-    h.block(0, i * m, j, m) = us.middleRows(s + i, j);       // Uf
-    h.block(0, ms + i * m, j, m) = us.middleRows(i, j);      // Up
-    h.block(0, 2 * ms + i * p, j, p) = ys.middleRows(i, j);  // Yp
+    h.block(0, i * m, j, m) = us.middleRows(s + i, j);                // Uf
+    h.block(0, ms + i * m, j, m) = us.middleRows(i, j);               // Up
+    h.block(0, 2 * ms + i * p, j, p) = ys.middleRows(i, j);           // Yp
     h.block(0, 2 * ms + ps + i * p, j, p) = ys.middleRows(s + i, j);  // Yf
   }
   Eigen::HouseholderQR<Eigen::Ref<Eigen::MatrixXd>> qr(h);
@@ -310,10 +315,10 @@ N4sidFit fit_n4sid(const Eigen::Ref<const Eigen::MatrixXd>& u,
   fit.order_gap_decades = gap(n);
 
   // Gamma_s = U_n S_n^(1/2); C = first block row; A by shift invariance.
-  const Eigen::MatrixXd gamma =
-      svd.matrixU().leftCols(n) * sv.head(n).cwiseSqrt().asDiagonal();
+  const Eigen::MatrixXd gamma = svd.matrixU().leftCols(n) * sv.head(n).cwiseSqrt().asDiagonal();
   const Eigen::MatrixXd cs = gamma.topRows(p);
-  Eigen::MatrixXd a = gamma.topRows((s - 1) * p).colPivHouseholderQr().solve(gamma.bottomRows((s - 1) * p));
+  Eigen::MatrixXd a =
+      gamma.topRows((s - 1) * p).colPivHouseholderQr().solve(gamma.bottomRows((s - 1) * p));
 
   Eigen::EigenSolver<Eigen::MatrixXd> eig(a);
   Eigen::VectorXcd poles = eig.eigenvalues();
@@ -413,10 +418,11 @@ FitReport n4sid_report(const N4sidFit& fit) {
   r.samples = fit.samples;
   const auto n = fit.A.rows(), m = fit.B.cols(), p = fit.C.rows();
   r.parameters = static_cast<int>(n * n + n * m + p * n + (fit.D.isZero(0.0) ? 0 : p * m));
-  r.simulation_fit = Fit{fit.fit_percent.size() ? fit.fit_percent(0) : 0.0, 0,
-                         InitialCondition::kEstimate};
+  r.simulation_fit =
+      Fit{fit.fit_percent.size() ? fit.fit_percent(0) : 0.0, 0, InitialCondition::kEstimate};
   if (fit.validation_fit_percent.size() > 0) {
-    r.validation_simulation_fit = Fit{fit.validation_fit_percent(0), 0, InitialCondition::kEstimate};
+    r.validation_simulation_fit =
+        Fit{fit.validation_fit_percent(0), 0, InitialCondition::kEstimate};
   }
   r.warnings = fit.warnings;
   return r;
@@ -442,8 +448,10 @@ datasets::ModelFile n4sid_model_file(const N4sidFit& fit, const std::vector<std:
   f.outputs = outputs;
   f.state_space = fit.model();
   f.state_space.input_names = inputs;
-  for (const auto& o : outputs) f.state_space.output_names.push_back(datasets::channel_of_column(o));
-  for (int i = 0; i < fit.order; ++i) f.state_space.state_names.push_back("x" + std::to_string(i + 1));
+  for (const auto& o : outputs)
+    f.state_space.output_names.push_back(datasets::channel_of_column(o));
+  for (int i = 0; i < fit.order; ++i)
+    f.state_space.state_names.push_back("x" + std::to_string(i + 1));
   const bool validated = fit.validation_fit_percent.size() > 0;
   const Fit& best = validated ? *r.validation_simulation_fit : r.simulation_fit;
   f.fit_percent = best.percent;
@@ -467,6 +475,30 @@ datasets::ModelFile n4sid_model_file(const N4sidFit& fit, const std::vector<std:
   d.emplace_back("poles", datasets::complex_rows(fit.poles));  // rows: real, imaginary
   d.emplace_back("x0", row(fit.x0));
   return f;
+}
+
+N4sidIdentification identify_n4sid(const Eigen::Ref<const Eigen::MatrixXd>& u,
+                                   const Eigen::Ref<const Eigen::MatrixXd>& Y, double ts,
+                                   const N4sidOptions& options,
+                                   const std::vector<std::string>& inputs,
+                                   const std::vector<std::string>& outputs,
+                                   const Eigen::MatrixXd* u_val, const Eigen::MatrixXd* y_val) {
+  if ((u_val == nullptr) != (y_val == nullptr)) {
+    throw std::invalid_argument("identify_n4sid: validation needs both u and Y");
+  }
+  if (static_cast<Eigen::Index>(inputs.size()) != u.cols()) {
+    throw std::invalid_argument("inputs: expected " + std::to_string(u.cols()) +
+                                " names (columns of u), got " + std::to_string(inputs.size()));
+  }
+  if (static_cast<Eigen::Index>(outputs.size()) != Y.cols()) {
+    throw std::invalid_argument("outputs: expected " + std::to_string(Y.cols()) +
+                                " names (columns of Y), got " + std::to_string(outputs.size()));
+  }
+  N4sidIdentification id;
+  id.fit = fit_n4sid(u, Y, ts, options);
+  if (u_val) attach_validation(id.fit, *u_val, *y_val);
+  id.file = n4sid_model_file(id.fit, inputs, outputs);
+  return id;
 }
 
 }  // namespace flexid::ident

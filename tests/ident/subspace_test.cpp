@@ -87,8 +87,8 @@ TEST(FitN4sid, RecoversKnownFourthOrderTwoOutputSystemFromNoisyData) {
   const model::LinearModel sys = two_mode_system();
   const int n = 8000;
   // The pole error of a consistent estimate scales as the noise-to-signal ratio over sqrt(N):
-  // tolerance (noise / signal) / sqrt(N), 5.6e-4 in z at 5 % noise. Measured 0.1 x that at both
-  // noise levels (5.6e-5 and 5.5e-6): the error falls with the noise as it should.
+  // tolerance (noise / signal) / sqrt(N), 5.6e-4 in z at 5 % noise. Measured 0.06 x that at both
+  // noise levels (3.2e-5 and 3.2e-6): the error falls with the noise as it should.
   for (const double noise : {0.05, 0.005}) {
     const Data d = simulate(sys, n, noise, 3);
     N4sidOptions o;
@@ -215,7 +215,8 @@ TEST(FitN4sid, ReflectsUnstablePolesOnlyWhenAskedAndReportsThem) {
   // A slightly unstable mode (|z| = 1.002) that the data show clearly.
   Eigen::MatrixXd a(2, 2);
   a << 1.002 * std::cos(0.3), -1.002 * std::sin(0.3), 1.002 * std::sin(0.3), 1.002 * std::cos(0.3);
-  const model::LinearModel sys(a, Eigen::MatrixXd::Ones(2, 1), Eigen::MatrixXd(Eigen::RowVector2d(1.0, 0.0)),
+  const model::LinearModel sys(a, Eigen::MatrixXd::Ones(2, 1),
+                               Eigen::MatrixXd(Eigen::RowVector2d(1.0, 0.0)),
                                Eigen::MatrixXd::Zero(1, 1), kTs);
   const Data d = simulate(sys, 1500, 0.0, 13);
   N4sidOptions o;
@@ -223,13 +224,19 @@ TEST(FitN4sid, ReflectsUnstablePolesOnlyWhenAskedAndReportsThem) {
   const N4sidFit kept = fit_n4sid(d.u, d.y, kTs, o);
   EXPECT_FALSE(kept.stable);
   EXPECT_NEAR(kept.poles.cwiseAbs().maxCoeff(), 1.002, 1e-6);
-  ASSERT_FALSE(kept.warnings.empty());
-  EXPECT_NE(kept.warnings.back().find("not stable"), std::string::npos) << kept.warnings.back();
+  const auto has_warning = [](const N4sidFit& f, const std::string& part) {
+    for (const auto& w : f.warnings) {
+      if (w.find(part) != std::string::npos) return true;
+    }
+    return false;
+  };
+  EXPECT_TRUE(has_warning(kept, "not stable: pole(s) on or outside the unit circle"));
   o.enforce_stability = true;
   const N4sidFit reflected = fit_n4sid(d.u, d.y, kTs, o);
   EXPECT_TRUE(reflected.stable);
   EXPECT_NEAR(reflected.poles.cwiseAbs().maxCoeff(), 1.0 / 1.002, 1e-6);
-  EXPECT_NE(reflected.warnings.front().find("reflected"), std::string::npos);
+  EXPECT_TRUE(has_warning(reflected, "2 unstable pole(s) reflected into the unit circle"));
+  EXPECT_FALSE(has_warning(reflected, "not stable"));
 }
 
 // Hub torque -> tip, hub angle and the three gauges of the IST rig's linear model (two Hermite
@@ -251,8 +258,8 @@ TEST(FitN4sid, FlexibleLinkModelFromSimulatedDataGivesItsFirstTwoModesWithinOneP
   const N4sidFit fit = fit_n4sid(u, y, kTs, o);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::cout << "n4sid on " << n << " samples, 1 input, 5 outputs, horizon " << fit.horizon
-            << ": " << seconds << " s\n";
+  std::cout << "n4sid on " << n << " samples, 1 input, 5 outputs, horizon " << fit.horizon << ": "
+            << seconds << " s\n";
   // Continuous poles of the estimate, flexible modes: the complex pairs by |s| (natural
   // frequency); the truth: the two lowest natural frequencies of the link.
   std::vector<double> found;
@@ -269,20 +276,22 @@ TEST(FitN4sid, FlexibleLinkModelFromSimulatedDataGivesItsFirstTwoModesWithinOneP
   // Measured: 48.897 and 153.16 rad/s against 48.906 and 153.20 (0.02 % off).
   // The gauges see the flexible modes only: measured 98.7-98.9 % (1 % noise), required > 95 %.
   // The tip and hub angle also carry the rigid mode, an integrator and the joint-friction pole
-  // 0.18 rad/s, both within 2e-4 of z = 1 at 1 kHz: a 10-sample horizon sees them as one real
+  // 0.18 rad/s, both within 2e-4 of z = 1 at 1 kHz: a 30-sample horizon sees them as one real
   // pole near z = 1 (order 7 is the gap), and the drift of 20 s of open-loop PRBS torque is
   // simulated poorly (3 % measured; docs/identification.md): printed, not required.
   for (Eigen::Index r = 2; r < y.cols(); ++r) EXPECT_GT(fit.fit_percent(r), 95.0) << r;
   std::cout << "fit % per output (tip, hub, gauge1..3): " << fit.fit_percent.transpose() << "\n";
 }
 
-TEST(N4sidModelFile, RecordsOrderSingularValuesAndFitsUnderDetails) {
+TEST(IdentifyN4sid, ValidatesOnHeldOutDataAndRecordsOrderSingularValuesAndFitsInTheModelFile) {
   const Data d = simulate(two_mode_system(), 3000, 0.01, 17);
-  N4sidFit fit = fit_n4sid(d.u, d.y, kTs, {});
   const Data v = simulate(two_mode_system(), 2000, 0.01, 18);
-  attach_validation(fit, v.u, v.y);
+  const N4sidIdentification id =
+      identify_n4sid(d.u, d.y, kTs, {}, {"torque_Nm"}, {"tip_m", "joint_angle_rad"}, &v.u, &v.y);
+  const N4sidFit& fit = id.fit;
+  const datasets::ModelFile& f = id.file;
   ASSERT_EQ(fit.validation_fit_percent.size(), 2);
-  const datasets::ModelFile f = n4sid_model_file(fit, {"torque_Nm"}, {"tip_m", "joint_angle_rad"});
+  EXPECT_GT(fit.validation_fit_percent.minCoeff(), 98.0);  // 1 % noise: at most ~99 %
   EXPECT_EQ(f.kind, datasets::ModelKind::kStateSpace);
   EXPECT_EQ(f.method.rfind("n4sid", 0), 0u) << f.method;
   EXPECT_EQ(f.sample_period_s, kTs);
@@ -304,6 +313,8 @@ TEST(N4sidModelFile, RecordsOrderSingularValuesAndFitsUnderDetails) {
   EXPECT_NE(detail("estimation_fit_percent"), nullptr);
   EXPECT_NE(detail("validation_fit_percent_per_output"), nullptr);
   EXPECT_THROW(n4sid_model_file(fit, {"torque_Nm"}, {"tip_m"}), std::invalid_argument);
+  EXPECT_THROW(identify_n4sid(d.u, d.y, kTs, {}, {"torque_Nm"}, {"tip_m", "joint_angle_rad"}, &v.u),
+               std::invalid_argument);
   datasets::check_model_file(f);
 }
 

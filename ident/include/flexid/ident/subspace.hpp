@@ -46,9 +46,12 @@ struct N4sidOptions {
   /// arm); also what the default horizon is sized for.
   int max_order = 10;
   /// Block rows s of the Hankel matrices (past and future each span s samples); 0 chooses
-  /// max(10, 2 ceil(n / p) + 2) with n the order (or max_order), reduced while the data are too
-  /// short (at least 4 s (m + p) columns), never below ceil(n / p) + 1. Explicit: needs
-  /// s >= ceil(n / p) + 1 and N >= 2 s + 2 s (m + p) - 1.
+  /// max(ceil(180 / (m + p)), 2 ceil(n / p) + 2) with n the order (or max_order): a Hankel
+  /// matrix of about 360 rows, 60 block rows for one input and two outputs (at 1 kHz the arm's
+  /// lightly damped modes need tens of samples of horizon: 12 block rows fit the shipped
+  /// joint-loop log's tip 81 %, 60 fit it 98.5 %); reduced (with a warning) while the data are
+  /// too short (fewer than 10 x as many columns as rows), never below ceil(n / p) + 1. Explicit:
+  /// needs s >= ceil(n / p) + 1 and N >= 2 s + 2 s (m + p) - 1.
   int horizon = 0;
   /// Estimate the feedthrough D; false (the default) fixes D = 0, a strictly proper model (the
   /// arm's torque -> outputs: no output moves within the sample a torque is applied).
@@ -115,5 +118,20 @@ FitReport n4sid_report(const N4sidFit& fit);
 /// Throws std::invalid_argument when the names do not match the matrices.
 datasets::ModelFile n4sid_model_file(const N4sidFit& fit, const std::vector<std::string>& inputs,
                                      const std::vector<std::string>& outputs);
+
+/// An identification run as `flexid identify n4sid` and Python's identify_n4sid make it (one
+/// owner, so both give the same model number for number): the fit, the validation on held-out
+/// data when given (both or neither), and the model file (provenance is the caller's to add).
+struct N4sidIdentification {
+  N4sidFit fit;
+  datasets::ModelFile file;
+};
+N4sidIdentification identify_n4sid(const Eigen::Ref<const Eigen::MatrixXd>& u,
+                                   const Eigen::Ref<const Eigen::MatrixXd>& Y, double ts,
+                                   const N4sidOptions& options,
+                                   const std::vector<std::string>& inputs,
+                                   const std::vector<std::string>& outputs,
+                                   const Eigen::MatrixXd* u_validation = nullptr,
+                                   const Eigen::MatrixXd* y_validation = nullptr);
 
 }  // namespace flexid::ident
