@@ -8,7 +8,9 @@ thing (docs/model-format.md): ``result.fit.percent``, ``result.estimate.paramete
 ``result.details["loss"]``, ``result.polynomial.a``. Bad input raises ValueError with the
 library's message, which names the file, the key or the option.
 
-Not here yet: n4sid (subspace identification) has no C++ implementation (issue 17).
+Subspace identification (``identify_n4sid``, PO-MOESP) gives a multi-output discrete
+state-space model (``N4sidResult``: the model file's keys plus the singular values, order,
+per-output fits, poles and A, B, C, D, x0).
 """
 
 from __future__ import annotations
@@ -41,7 +43,8 @@ __all__ = [
     "FitResult", "ValidationResult", "DesignResult", "ClosedLoopResult", "SimulationResult",
     "load_model", "save_model", "model_to_dict", "make_polynomial_model",
     "make_state_space_model", "read_log", "read_log_info", "read_log_frame",
-    "identify_arx", "identify_rls", "identify_armax", "identify_oe", "greybox", "validate",
+    "identify_arx", "identify_rls", "identify_armax", "identify_oe", "identify_n4sid",
+    "N4sidResult", "greybox", "validate",
     "design", "design_inversion", "design_inversion_joint", "design_pf_imc", "design_pf_normal",
     "controller_kinds", "simulate", "simulate_closed_loop", "load_controller",
     "physical_params", "preset_names", "__version__",
@@ -427,6 +430,109 @@ def identify_oe(data, *, orders: Optional[Sequence[int]] = None, input: str = "t
     nk (default 6, 6, 1)."""
     return _identify("oe", data, orders, input, output, estimate, validate, max_iterations, 1.0,
                      continuous, prewarp, initial_condition, ts)
+
+
+@dataclass
+class N4sidResult(FitResult):
+    """An n4sid fit (``flexid identify n4sid``): the model file's keys as in FitResult (kind
+    state_space, discrete), and the subspace fit itself: ``order``, ``horizon`` (block rows),
+    ``singular_values`` (all of them, largest first: the order is their largest gap),
+    ``order_gap_decades``, ``fit_percent_per_output`` and ``validation_fit_percent_per_output``
+    (output name -> %, simulation from an estimated x0), ``poles`` (z), ``stable``, and the
+    matrices ``A``, ``B``, ``C``, ``D``, ``x0``."""
+    order: int
+    horizon: int
+    singular_values: np.ndarray
+    order_gap_decades: float
+    fit_percent_per_output: Dict[str, float]
+    validation_fit_percent_per_output: Dict[str, float]
+    poles: np.ndarray
+    stable: bool
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    x0: np.ndarray
+
+
+def _n4sid_result(r) -> N4sidResult:
+    m, f = r.model, r.fit
+    base = _fit_result(r)
+    names = list(m.outputs)
+    per = lambda v: {n: float(v[i]) for i, n in enumerate(names)} if len(v) else {}  # noqa: E731
+    return N4sidResult(**{k: getattr(base, k) for k in base.__dataclass_fields__},
+                       order=f.order, horizon=f.horizon, singular_values=f.singular_values,
+                       order_gap_decades=f.order_gap_decades,
+                       fit_percent_per_output=per(f.fit_percent),
+                       validation_fit_percent_per_output=per(f.validation_fit_percent),
+                       poles=f.poles, stable=f.stable, A=f.A, B=f.B, C=f.C, D=f.D, x0=f.x0)
+
+
+def _as_columns(a, what: str) -> np.ndarray:
+    """A 1-D array (one column) or a 2-D samples x columns array, as float64."""
+    x = np.asarray(a, dtype=float)
+    if x.ndim == 1:
+        x = x.reshape(-1, 1)
+    if x.ndim != 2:
+        raise ValueError(f"{what}: expected a 1-D array or a samples x columns 2-D array, "
+                         f"got {x.ndim} dimensions")
+    return np.asfortranarray(x)
+
+
+def identify_n4sid(data, *, input: str = "torque_Nm", outputs: Optional[Sequence[str]] = None,
+                   order: int = 0, max_order: int = 10, horizon: int = 0,
+                   estimate_d: bool = False, enforce_stability: bool = False, estimate=None,
+                   validate=None, ts: Optional[float] = None,
+                   inputs: Optional[Sequence[str]] = None) -> N4sidResult:
+    """Subspace identification (PO-MOESP) of a multi-output discrete state-space model, as
+    ``flexid identify n4sid``. data: a log path (outputs: its column names, default tip_m when
+    the log has it, else joint_angle_rad), or (u, Y) arrays (samples x inputs, samples x
+    outputs; 1-D for one column) with ts [s] (outputs/inputs then name the model's signals,
+    default y1.., and input). order 0: the largest gap of the log singular values among orders
+    1..max_order; horizon 0: chosen from the order and the data. estimate: (t0, t1) [s] of the
+    log; validate: (t0, t1), "T0:T1", another log, or (u, Y) arrays."""
+    order, max_order, horizon = int(order), int(max_order), int(horizon)
+    if isinstance(data, (str, os.PathLike)):
+        if ts is not None:
+            raise ValueError("ts: the sample period of a log comes from the log")
+        if inputs is not None:
+            raise ValueError("inputs: a log's input is the column named by input")
+        v_range, v_log = None, ""
+        if validate is not None:
+            if _looks_like_range(validate):
+                v_range = _range(validate, "validate")
+            else:
+                v_log = os.fspath(validate)
+        r = _flexid._identify_n4sid_log(os.fspath(data), input,
+                                        [] if outputs is None else [str(o) for o in outputs],
+                                        _range(estimate, "estimate"), v_range, v_log, order,
+                                        max_order, horizon, bool(estimate_d),
+                                        bool(enforce_stability))
+        return _n4sid_result(r)
+    if estimate is not None:
+        raise ValueError("estimate: a time range applies to a log; slice the arrays instead")
+    try:
+        u, y = data
+    except (TypeError, ValueError):
+        raise ValueError("data: a log path or a pair (u, Y) of arrays") from None
+    if ts is None:
+        raise ValueError("ts: the sample period [s] is required with arrays")
+    u, y = _as_columns(u, "u"), _as_columns(y, "Y")
+    u_val = y_val = None
+    if validate is not None:
+        try:
+            u_val, y_val = validate
+        except (TypeError, ValueError):
+            raise ValueError("validate: a pair (u, Y) of arrays with array data") from None
+        u_val, y_val = _as_columns(u_val, "validate u"), _as_columns(y_val, "validate Y")
+    in_names = [str(n) for n in inputs] if inputs is not None else (
+        [input] if u.shape[1] == 1 else [f"u{i + 1}" for i in range(u.shape[1])])
+    out_names = ([str(n) for n in outputs] if outputs is not None
+                 else [f"y{i + 1}" for i in range(y.shape[1])])
+    r = _flexid._identify_n4sid_arrays(u, y, float(ts), u_val, y_val, order, max_order, horizon,
+                                       bool(estimate_d), bool(enforce_stability), in_names,
+                                       out_names)
+    return _n4sid_result(r)
 
 
 def greybox(log: PathLike, *, method: str = "sg-oe", oe_structure: str = "beam",

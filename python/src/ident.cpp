@@ -18,6 +18,7 @@
 #include "flexid/ident/identify.hpp"
 #include "flexid/ident/model_conversion.hpp"
 #include "flexid/ident/pem.hpp"
+#include "flexid/ident/subspace.hpp"
 #include "flexid/ident/validation.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/reconstruction.hpp"
@@ -95,6 +96,85 @@ FitResult identify_log(const IdentifyArgs& a, const std::string& log, const std:
   f.validation_log = validate_log;
   f.inputs = {input};
   f.outputs = {output};
+  ident::attach_joint_loop(f, input, data, log);
+  return r;
+}
+
+/// An n4sid fit, its model file and its report (the shape of FitResult, with the fit itself).
+struct N4sidResult {
+  datasets::ModelFile model;
+  ident::FitReport report;
+  ident::N4sidFit fit;
+};
+
+struct N4sidArgs {
+  int order = 0, max_order = 10, horizon = 0;
+  bool estimate_d = false, enforce_stability = false;
+};
+
+N4sidResult identify_n4sid(const N4sidArgs& a, const Eigen::MatrixXd& u, const Eigen::MatrixXd& y,
+                           double ts, const Eigen::MatrixXd* u_val, const Eigen::MatrixXd* y_val,
+                           const std::vector<std::string>& inputs,
+                           const std::vector<std::string>& outputs) {
+  ident::N4sidOptions o;
+  o.order = a.order;
+  o.max_order = a.max_order;
+  o.horizon = a.horizon;
+  o.estimate_d = a.estimate_d;
+  o.enforce_stability = a.enforce_stability;
+  // The command's own run (ident/subspace.hpp): the same model as the CLI.
+  ident::N4sidIdentification id = ident::identify_n4sid(u, y, ts, o, inputs, outputs, u_val, y_val);
+  N4sidResult r;
+  r.report = ident::n4sid_report(id.fit);
+  r.model = std::move(id.file);
+  r.fit = std::move(id.fit);
+  return r;
+}
+
+Eigen::MatrixXd columns_of(const datasets::Dataset& data, const std::vector<std::string>& names,
+                           const std::string& where) {
+  Eigen::MatrixXd m(data.samples(), static_cast<Eigen::Index>(names.size()));
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    m.col(static_cast<Eigen::Index>(i)) = column_of(data, names[i], where);
+  }
+  return m;
+}
+
+// `flexid identify n4sid` without its printing: the same slicing, default outputs and file.
+N4sidResult identify_n4sid_log(const N4sidArgs& a, const std::string& log, const std::string& input,
+                               std::vector<std::string> outputs, const Range& estimate,
+                               const Range& validate_range, const std::string& validate_log) {
+  const datasets::Dataset data = load_dataset(log);
+  if (outputs.empty()) {
+    outputs = {data.has(datasets::columns::kTip) ? std::string(datasets::columns::kTip)
+                                                 : std::string(datasets::columns::kJointAngle)};
+  }
+  datasets::Dataset est = estimate ? data.slice_time(estimate->first, estimate->second) : data;
+  std::optional<datasets::Dataset> val;
+  if (validate_range) {
+    val = data.slice_time(validate_range->first, validate_range->second);
+  } else if (!validate_log.empty()) {
+    val = load_dataset(validate_log);
+  }
+  const Eigen::MatrixXd u = columns_of(est, {input}, log), y = columns_of(est, outputs, log);
+  Eigen::MatrixXd uv, yv;
+  if (val) {
+    const std::string& where = validate_log.empty() ? log : validate_log;
+    if (std::abs(val->sample_period_s() - est.sample_period_s()) > 1e-9 * est.sample_period_s()) {
+      throw std::invalid_argument(
+          where + ": sample period " + std::to_string(val->sample_period_s()) +
+          " s differs from the estimation data's " + std::to_string(est.sample_period_s()) + " s");
+    }
+    uv = columns_of(*val, {input}, where);
+    yv = columns_of(*val, outputs, where);
+  }
+  N4sidResult r = identify_n4sid(a, u, y, est.sample_period_s(), val ? &uv : nullptr,
+                                 val ? &yv : nullptr, {input}, outputs);
+  datasets::ModelFile& f = r.model;
+  f.logs = {log};
+  f.estimation_range_s = estimate;
+  f.validation_range_s = validate_range;
+  f.validation_log = validate_log;
   ident::attach_joint_loop(f, input, data, log);
   return r;
 }
@@ -265,6 +345,57 @@ void bind_ident(py::module_& m) {
       py::arg("ts"), py::arg("orders"), py::arg("u_val"), py::arg("y_val"),
       py::arg("max_iterations"), py::arg("forgetting"), py::arg("continuous"), py::arg("prewarp"),
       py::arg("initial_condition"), py::arg("input"), py::arg("output"));
+  py::class_<ident::N4sidFit>(m, "N4sidFit")
+      .def_readonly("A", &ident::N4sidFit::A)
+      .def_readonly("B", &ident::N4sidFit::B)
+      .def_readonly("C", &ident::N4sidFit::C)
+      .def_readonly("D", &ident::N4sidFit::D)
+      .def_readonly("x0", &ident::N4sidFit::x0)
+      .def_readonly("ts", &ident::N4sidFit::ts)
+      .def_readonly("order", &ident::N4sidFit::order)
+      .def_readonly("horizon", &ident::N4sidFit::horizon)
+      .def_readonly("singular_values", &ident::N4sidFit::singular_values)
+      .def_readonly("order_gap_decades", &ident::N4sidFit::order_gap_decades)
+      .def_readonly("fit_percent", &ident::N4sidFit::fit_percent)
+      .def_readonly("validation_fit_percent", &ident::N4sidFit::validation_fit_percent)
+      .def_readonly("poles", &ident::N4sidFit::poles)
+      .def_readonly("stable", &ident::N4sidFit::stable)
+      .def_readonly("samples", &ident::N4sidFit::samples)
+      .def_readonly("warnings", &ident::N4sidFit::warnings);
+  py::class_<N4sidResult>(m, "_N4sidResult")
+      .def_readonly("model", &N4sidResult::model)
+      .def_readonly("report", &N4sidResult::report)
+      .def_readonly("fit", &N4sidResult::fit);
+  m.def(
+      "_identify_n4sid_log",
+      [](const std::string& log, const std::string& input, std::vector<std::string> outputs,
+         const Range& estimate, const Range& validate_range, const std::string& validate_log,
+         int order, int max_order, int horizon, bool estimate_d, bool enforce_stability) {
+        const N4sidArgs a{order, max_order, horizon, estimate_d, enforce_stability};
+        return identify_n4sid_log(a, log, input, std::move(outputs), estimate, validate_range,
+                                  validate_log);
+      },
+      py::call_guard<py::gil_scoped_release>(), py::arg("log"), py::arg("input"),
+      py::arg("outputs"), py::arg("estimate"), py::arg("validate_range"), py::arg("validate_log"),
+      py::arg("order"), py::arg("max_order"), py::arg("horizon"), py::arg("estimate_d"),
+      py::arg("enforce_stability"));
+  m.def(
+      "_identify_n4sid_arrays",
+      [](const Eigen::MatrixXd& u, const Eigen::MatrixXd& y, double ts,
+         const std::optional<Eigen::MatrixXd>& u_val, const std::optional<Eigen::MatrixXd>& y_val,
+         int order, int max_order, int horizon, bool estimate_d, bool enforce_stability,
+         const std::vector<std::string>& inputs, const std::vector<std::string>& outputs) {
+        if (u_val.has_value() != y_val.has_value()) {
+          throw std::invalid_argument("validation data need both u and Y");
+        }
+        const N4sidArgs a{order, max_order, horizon, estimate_d, enforce_stability};
+        return identify_n4sid(a, u, y, ts, u_val ? &*u_val : nullptr, y_val ? &*y_val : nullptr,
+                              inputs, outputs);
+      },
+      py::call_guard<py::gil_scoped_release>(), py::arg("u"), py::arg("y"), py::arg("ts"),
+      py::arg("u_val"), py::arg("y_val"), py::arg("order"), py::arg("max_order"),
+      py::arg("horizon"), py::arg("estimate_d"), py::arg("enforce_stability"), py::arg("inputs"),
+      py::arg("outputs"));
   m.def(
       "_greybox",
       [](const std::string& log, const std::string& method, const std::string& oe_structure,

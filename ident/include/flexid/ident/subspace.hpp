@@ -49,9 +49,9 @@ struct N4sidOptions {
   /// max(ceil(180 / (m + p)), 2 ceil(n / p) + 2) with n the order (or max_order): a Hankel
   /// matrix of about 360 rows, 60 block rows for one input and two outputs (at 1 kHz the arm's
   /// lightly damped modes need tens of samples of horizon: 12 block rows fit the shipped
-  /// joint-loop log's tip 81 %, 60 fit it 98.5 %); reduced (with a warning) while the data are
-  /// too short (fewer than 10 x as many columns as rows), never below ceil(n / p) + 1. Explicit:
-  /// needs s >= ceil(n / p) + 1 and N >= 2 s + 2 s (m + p) - 1.
+  /// joint-loop log's held-out tip 81 % at best, the default 56 fit it 98.2 %); reduced (with a
+  /// warning) while the data are too short (fewer than 10 x as many columns as rows), never below
+  /// ceil(n / p) + 1. Explicit: needs s >= ceil(n / p) + 1 and N >= 2 s + 2 s (m + p) - 1.
   int horizon = 0;
   /// Estimate the feedthrough D; false (the default) fixes D = 0, a strictly proper model (the
   /// arm's torque -> outputs: no output moves within the sample a torque is applied).
