@@ -123,7 +123,7 @@ TEST(BadInputTable, EveryCaseIsRefusedWithItsMessageAndTheDocShowsThem) {
        "--ts: expected a finite value in [1e-06, 3600] s"},
       {"an n4sid horizon the log is too short for",
        "identify n4sid " + log + " --horizon 3000 --out DIR/x.yaml",
-       "5115 samples are too few for horizon 3000"},
+       "5116 samples are too few for horizon 3000"},
       {"a run of 1e9 s in a scenario file", "scenarios run DIR/long.yaml --check",
        "task.duration_s: must be at most 3600 s per run"},
       {"a billion repetitions", "scenarios run DIR/reps.yaml --check",
