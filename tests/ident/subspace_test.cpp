@@ -159,6 +159,32 @@ TEST(FitN4sid, EstimatesANonzeroFeedthroughWhenAskedAndMissesItOtherwise) {
   EXPECT_LT(sp.fit_percent.minCoeff(), 99.0);
 }
 
+TEST(FitN4sid, TwoInputsWithFeedthroughAreRecoveredFromNoiseFreeData) {
+  const model::LinearModel one = two_mode_system();
+  Eigen::MatrixXd b(4, 2), d(2, 2);
+  b << 1.0, 0.2, 0.0, -0.5, 0.6, 0.0, 0.3, 1.0;
+  d << 0.0, 0.3, -0.1, 0.0;
+  const model::LinearModel sys(one.a(), b, one.c(), d, kTs);
+  Eigen::MatrixXd u(3000, 2);
+  u.col(0) = random_binary(3000, 1.0, 41, 3);
+  u.col(1) = random_binary(3000, 2.0, 42, 2);
+  const Eigen::MatrixXd y = model::lsim(sys, u).y;
+  N4sidOptions o;
+  o.estimate_d = true;
+  const N4sidFit fit = fit_n4sid(u, y, kTs, o);
+  ASSERT_EQ(fit.order, 4);
+  ASSERT_EQ(fit.B.cols(), 2);
+  EXPECT_LT((fit.D - d).cwiseAbs().maxCoeff(), 1e-6) << fit.D;
+  for (Eigen::Index r = 0; r < 2; ++r) EXPECT_GT(fit.fit_percent(r), 99.9) << r;
+  Eigen::MatrixXd ak = Eigen::MatrixXd::Identity(4, 4), tk = ak;
+  for (int k = 0; k < 20; ++k) {  // Markov parameters C A^k B, every input-output pair
+    const Eigen::MatrixXd hk = fit.C * ak * fit.B, tr = sys.c() * tk * sys.b();
+    EXPECT_LT((hk - tr).norm(), 1e-6 * tr.norm() + 1e-9) << "k = " << k;
+    ak = ak * fit.A;
+    tk = tk * sys.a();
+  }
+}
+
 // The message of what f throws (std::invalid_argument), or "(nothing thrown)".
 std::string thrown(const std::function<void()>& f) {
   try {
