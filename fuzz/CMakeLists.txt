@@ -67,3 +67,12 @@ add_executable(fuzz_scenario_file fuzz_scenario_file.cpp
 target_link_libraries(fuzz_scenario_file PRIVATE flexid::studies)
 target_compile_options(fuzz_scenario_file PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_scenario_file PRIVATE -fsanitize=fuzzer,address,undefined)
+
+# libFuzzer target for campaign row files (summary.csv, journals): studies/src/campaign_state.cpp
+# instrumented, the rest of flexid linked as built:
+#   build-fuzz/fuzz/fuzz_campaign_rows -max_total_time=60 -timeout=10
+add_executable(fuzz_campaign_rows fuzz_campaign_rows.cpp
+  ${PROJECT_SOURCE_DIR}/studies/src/campaign_state.cpp)
+target_link_libraries(fuzz_campaign_rows PRIVATE flexid::studies)
+target_compile_options(fuzz_campaign_rows PRIVATE -fsanitize=fuzzer,address,undefined -g)
+target_link_options(fuzz_campaign_rows PRIVATE -fsanitize=fuzzer,address,undefined)

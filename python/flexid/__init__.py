@@ -42,7 +42,7 @@ __all__ = [
     "Controller", "ModelFile", "PhysicalParams", "Fit", "FitReport", "ResidualTest",
     "FitResult", "ValidationResult", "DesignResult", "ClosedLoopResult", "SimulationResult",
     "load_model", "save_model", "model_to_dict", "make_polynomial_model",
-    "make_state_space_model", "read_log", "read_log_info", "read_log_frame",
+    "make_state_space_model", "Log", "read_log", "read_log_info", "read_log_frame",
     "identify_arx", "identify_rls", "identify_armax", "identify_oe", "identify_n4sid",
     "N4sidResult", "greybox", "validate",
     "design", "design_inversion", "design_inversion_joint", "design_pf_imc", "design_pf_normal",
@@ -210,10 +210,65 @@ def _as_model(model: Union[ModelFile, PathLike]) -> Tuple[ModelFile, str]:
 # Logs.
 
 
-def read_log(path: PathLike) -> Dict[str, np.ndarray]:
+@dataclass(frozen=True)
+class Log:
+    """A log file with how to read it when another tool wrote it: the commands' ``--map``,
+    ``--columns``, ``--skip-lines`` and ``--ts`` (docs/log-format.md, "Logs from other tools").
+    Every function that takes a log path takes a Log too::
+
+        flexid.identify_arx(flexid.Log("run.csv", map={"u": "torque_Nm", "y": "tip_m"},
+                                       ts=1e-3, skip_lines=2))
+
+    map: the file's column name -> flexid column (its role); columns: a headerless file's column
+    names in file order ("" or "skip" to drop one); ts: the sample period [s] (needed without a
+    time_s column, else checked against it); skip_lines: lines before the header or the data."""
+    path: PathLike
+    map: Optional[Dict[str, str]] = None
+    columns: Optional[Sequence[str]] = None
+    ts: Optional[float] = None
+    skip_lines: int = 0
+
+    def _format(self):
+        f = _flexid._LogFormat()
+        if self.map:
+            f.column_map = {str(k): str(v) for k, v in self.map.items()}
+        if self.columns:
+            f.plain_columns = [str(c) for c in self.columns]
+        if self.ts is not None:
+            if not float(self.ts) > 0:
+                raise ValueError(f"ts: the sample period must be > 0 s, got {self.ts}")
+            f.sample_period_s = float(self.ts)
+        if int(self.skip_lines) < 0:
+            raise ValueError(f"skip_lines: expected >= 0, got {self.skip_lines}")
+        f.skip_lines = int(self.skip_lines)
+        return f
+
+
+def _is_log(data) -> bool:
+    return isinstance(data, (str, os.PathLike, Log))
+
+
+def _log_source(data):
+    """(path, format) of a log path or a Log."""
+    if isinstance(data, Log):
+        return os.fspath(data.path), data._format()
+    return os.fspath(data), _flexid._LogFormat()
+
+
+def _read(path, map, columns, ts, skip_lines):
+    log = path if isinstance(path, Log) else Log(path, map, columns, ts, skip_lines)
+    if isinstance(path, Log) and (map or columns or ts is not None or skip_lines):
+        raise ValueError("give the reading options in the Log or as arguments, not both")
+    return _flexid._read_log(*_log_source(log))
+
+
+def read_log(path: Union[PathLike, Log], *, map: Optional[Dict[str, str]] = None,
+             columns: Optional[Sequence[str]] = None, ts: Optional[float] = None,
+             skip_lines: int = 0) -> Dict[str, np.ndarray]:
     """Column name -> numpy array of a flexid log (CSV + sidecar) or another tool's file, read
-    as the commands read it (every sample checked; ValueError names file, line and column)."""
-    names, data, _, _, _ = _flexid._read_log(os.fspath(path))
+    as the commands read it (every sample checked; ValueError names file, line and column).
+    map, columns, ts, skip_lines: as Log (another tool's file)."""
+    names, data, _, _, _ = _read(path, map, columns, ts, skip_lines)
     return {n: np.array(data[:, i]) for i, n in enumerate(names)}
 
 
@@ -226,23 +281,27 @@ class LogInfo:
     warnings: List[str]
 
 
-def read_log_info(path: PathLike) -> LogInfo:
-    names, _, ts, metadata, warnings = _flexid._read_log(os.fspath(path))
-    return LogInfo(ts, list(names), dict(metadata), list(warnings))
+def read_log_info(path: Union[PathLike, Log], *, map: Optional[Dict[str, str]] = None,
+                  columns: Optional[Sequence[str]] = None, ts: Optional[float] = None,
+                  skip_lines: int = 0) -> LogInfo:
+    names, _, period, metadata, warnings = _read(path, map, columns, ts, skip_lines)
+    return LogInfo(period, list(names), dict(metadata), list(warnings))
 
 
-def read_log_frame(path: PathLike):
+def read_log_frame(path: Union[PathLike, Log], *, map: Optional[Dict[str, str]] = None,
+                   columns: Optional[Sequence[str]] = None, ts: Optional[float] = None,
+                   skip_lines: int = 0):
     """The log as a pandas DataFrame (columns as in the CSV; ``attrs`` hold the sample period
-    and the sidecar's metadata). Needs pandas."""
+    and the sidecar's metadata). Needs pandas. map, columns, ts, skip_lines: as Log."""
     try:
         import pandas as pd
     except ImportError as e:  # pragma: no cover - depends on the machine
         raise ImportError("flexid.read_log_frame needs pandas (Debian: python3-pandas; "
                           "pip: pandas); flexid.read_log returns the same columns as a dict of "
                           "numpy arrays without it") from e
-    names, data, ts, metadata, _ = _flexid._read_log(os.fspath(path))
+    names, data, period, metadata, _ = _read(path, map, columns, ts, skip_lines)
     frame = pd.DataFrame(np.array(data), columns=list(names))
-    frame.attrs["sample_period_s"] = ts
+    frame.attrs["sample_period_s"] = period
     frame.attrs["metadata"] = dict(metadata)
     return frame
 
@@ -351,18 +410,19 @@ def _identify(method: str, data, orders, input: str, output: str, estimate, vali
               max_iterations: int, forgetting: float, continuous: str, prewarp: float,
               initial_condition: str, ts: Optional[float]) -> FitResult:
     orders = [] if orders is None else [int(o) for o in orders]
-    if isinstance(data, (str, os.PathLike)):
+    if _is_log(data):
         if ts is not None:
-            raise ValueError("ts: the sample period of a log comes from the log")
+            raise ValueError("ts: the sample period of a log comes from the log (or Log(ts=))")
         v_range, v_log = None, ""
         if validate is not None:
             if _looks_like_range(validate):
                 v_range = _range(validate, "validate")
             else:
-                v_log = os.fspath(validate)
-        r = _flexid._identify_log(method, os.fspath(data), orders, input, output,
+                v_log = os.fspath(validate.path if isinstance(validate, Log) else validate)
+        path, fmt = _log_source(data)
+        r = _flexid._identify_log(method, path, orders, input, output,
                                   _range(estimate, "estimate"), v_range, v_log, max_iterations,
-                                  forgetting, continuous, prewarp, initial_condition)
+                                  forgetting, continuous, prewarp, initial_condition, fmt)
     else:
         if estimate is not None:
             raise ValueError("estimate: a time range applies to a log; slice the arrays instead")
@@ -492,9 +552,9 @@ def identify_n4sid(data, *, input: str = "torque_Nm", outputs: Optional[Sequence
     1..max_order; horizon 0: chosen from the order and the data. estimate: (t0, t1) [s] of the
     log; validate: (t0, t1), "T0:T1", another log, or (u, Y) arrays."""
     order, max_order, horizon = int(order), int(max_order), int(horizon)
-    if isinstance(data, (str, os.PathLike)):
+    if _is_log(data):
         if ts is not None:
-            raise ValueError("ts: the sample period of a log comes from the log")
+            raise ValueError("ts: the sample period of a log comes from the log (or Log(ts=))")
         if inputs is not None:
             raise ValueError("inputs: a log's input is the column named by input")
         v_range, v_log = None, ""
@@ -502,12 +562,13 @@ def identify_n4sid(data, *, input: str = "torque_Nm", outputs: Optional[Sequence
             if _looks_like_range(validate):
                 v_range = _range(validate, "validate")
             else:
-                v_log = os.fspath(validate)
-        r = _flexid._identify_n4sid_log(os.fspath(data), input,
+                v_log = os.fspath(validate.path if isinstance(validate, Log) else validate)
+        path, fmt = _log_source(data)
+        r = _flexid._identify_n4sid_log(path, input,
                                         [] if outputs is None else [str(o) for o in outputs],
                                         _range(estimate, "estimate"), v_range, v_log, order,
                                         max_order, horizon, bool(estimate_d),
-                                        bool(enforce_stability))
+                                        bool(enforce_stability), fmt)
         return _n4sid_result(r)
     if estimate is not None:
         raise ValueError("estimate: a time range applies to a log; slice the arrays instead")
@@ -535,14 +596,15 @@ def identify_n4sid(data, *, input: str = "torque_Nm", outputs: Optional[Sequence
     return _n4sid_result(r)
 
 
-def greybox(log: PathLike, *, method: str = "sg-oe", oe_structure: str = "beam",
+def greybox(log: Union[PathLike, Log], *, method: str = "sg-oe", oe_structure: str = "beam",
             half_window: int = 15, iv_iterations: int = 3, coulomb: bool = False,
             preset: Optional[str] = None, params: Optional[PathLike] = None) -> FitResult:
     """Grey-box M, C, K (seed sec. 4.3) from a log with joint_angle_rad, torque_Nm and gauges,
     as ``flexid greybox``: a continuous state-space model with outputs tip, hub, gauges."""
-    r = _flexid._greybox(os.fspath(log), method, oe_structure, int(half_window),
+    path, fmt = _log_source(log)
+    r = _flexid._greybox(path, method, oe_structure, int(half_window),
                          int(iv_iterations), bool(coulomb), preset or "",
-                         "" if params is None else os.fspath(params))
+                         "" if params is None else os.fspath(params), fmt)
     return _fit_result(r)
 
 
@@ -580,11 +642,13 @@ def validate(model: Union[ModelFile, PathLike], data, *, input: Optional[str] = 
     ``flexid validate`` (input/output default to the model's; range: (t0, t1) [s]), or on
     arrays: data = (u, y) with ts [s] (output picks the model's output, a log column name)."""
     m, where = _as_model(model)
-    if isinstance(data, (str, os.PathLike)):
+    if _is_log(data):
         if ts is not None:
-            raise ValueError("ts: the sample period of a log comes from the log")
-        v = _flexid._validate(m, os.fspath(data), input or "", output or "",
-                              _range(range, "range"), int(horizon), initial_condition, where)
+            raise ValueError("ts: the sample period of a log comes from the log (or Log(ts=))")
+        path, fmt = _log_source(data)
+        v = _flexid._validate(m, path, input or "", output or "",
+                              _range(range, "range"), int(horizon), initial_condition, where,
+                              fmt)
     else:
         if range is not None or input is not None:
             raise ValueError("range and input apply to a log; slice or choose the arrays instead")

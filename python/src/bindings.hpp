@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "flexid/datasets/dataset.hpp"
+#include "flexid/datasets/log_import.hpp"
 
 namespace flexid::python {
 
@@ -22,8 +23,10 @@ void bind_logs(py::module_& m);
 void bind_ident(py::module_& m);
 void bind_control(py::module_& m);
 
-/// The log as the commands read it (datasets::load_any_log, no import options).
-datasets::Dataset load_dataset(const std::string& path);
+/// The log as the commands read it (datasets::load_any_log), with the import options of
+/// another tool's file (flexid.Log: --columns, --map, --ts, --skip-lines of the commands).
+datasets::Dataset load_dataset(const std::string& path,
+                               const datasets::LogImportOptions& format = {});
 /// data.column(name), or std::invalid_argument naming the file and the columns it has.
 Eigen::VectorXd column_of(const datasets::Dataset& data, const std::string& name,
                           const std::string& where);

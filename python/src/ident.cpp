@@ -69,8 +69,9 @@ FitResult identify(const IdentifyArgs& a, const Eigen::VectorXd& u, const Eigen:
 
 FitResult identify_log(const IdentifyArgs& a, const std::string& log, const std::string& input,
                        const std::string& output, const Range& estimate,
-                       const Range& validate_range, const std::string& validate_log) {
-  const datasets::Dataset data = load_dataset(log);
+                       const Range& validate_range, const std::string& validate_log,
+                       const datasets::LogImportOptions& format) {
+  const datasets::Dataset data = load_dataset(log, format);
   column_of(data, input, log);
   column_of(data, output, log);
   datasets::Dataset est = estimate ? data.slice_time(estimate->first, estimate->second) : data;
@@ -78,7 +79,7 @@ FitResult identify_log(const IdentifyArgs& a, const std::string& log, const std:
   if (validate_range) {
     val = data.slice_time(validate_range->first, validate_range->second);
   } else if (!validate_log.empty()) {
-    val = load_dataset(validate_log);
+    val = load_dataset(validate_log, format);
     column_of(*val, input, validate_log);
     column_of(*val, output, validate_log);
   }
@@ -143,8 +144,9 @@ Eigen::MatrixXd columns_of(const datasets::Dataset& data, const std::vector<std:
 // `flexid identify n4sid` without its printing: the same slicing, default outputs and file.
 N4sidResult identify_n4sid_log(const N4sidArgs& a, const std::string& log, const std::string& input,
                                std::vector<std::string> outputs, const Range& estimate,
-                               const Range& validate_range, const std::string& validate_log) {
-  const datasets::Dataset data = load_dataset(log);
+                               const Range& validate_range, const std::string& validate_log,
+                               const datasets::LogImportOptions& format) {
+  const datasets::Dataset data = load_dataset(log, format);
   if (outputs.empty()) {
     outputs = {data.has(datasets::columns::kTip) ? std::string(datasets::columns::kTip)
                                                  : std::string(datasets::columns::kJointAngle)};
@@ -154,7 +156,7 @@ N4sidResult identify_n4sid_log(const N4sidArgs& a, const std::string& log, const
   if (validate_range) {
     val = data.slice_time(validate_range->first, validate_range->second);
   } else if (!validate_log.empty()) {
-    val = load_dataset(validate_log);
+    val = load_dataset(validate_log, format);
   }
   const Eigen::MatrixXd u = columns_of(est, {input}, log), y = columns_of(est, outputs, log);
   Eigen::MatrixXd uv, yv;
@@ -189,8 +191,9 @@ struct GreyBoxArgs {
 };
 
 // `flexid greybox` without its printing.
-FitResult greybox(const std::string& log_path, const GreyBoxArgs& a) {
-  datasets::LogImportOptions import;
+FitResult greybox(const std::string& log_path, const GreyBoxArgs& a,
+                  const datasets::LogImportOptions& format) {
+  datasets::LogImportOptions import = format;
   import.required_columns = {std::string(datasets::columns::kJointAngle),
                              std::string(datasets::columns::kTorque)};
   const datasets::LoadedLog log = datasets::load_any_log(log_path, import);
@@ -212,8 +215,8 @@ FitResult greybox(const std::string& log_path, const GreyBoxArgs& a) {
 ident::Validation validate(const datasets::ModelFile& file, const std::string& log,
                            const std::string& input_in, const std::string& output_in,
                            const Range& range, int horizon, const std::string& initial_condition,
-                           const std::string& where) {
-  datasets::Dataset data = load_dataset(log);
+                           const std::string& where, const datasets::LogImportOptions& format) {
+  datasets::Dataset data = load_dataset(log, format);
   if (range) data = data.slice_time(range->first, range->second);
   const ident::SimulationModel m = ident::simulation_model(
       file, data.sample_period_s(), ident::model_output_for_column(file, output_in), where);
@@ -314,16 +317,16 @@ void bind_ident(py::module_& m) {
          const std::string& input, const std::string& output, const Range& estimate,
          const Range& validate_range, const std::string& validate_log, int max_iterations,
          double forgetting, const std::string& continuous, double prewarp,
-         const std::string& initial_condition) {
+         const std::string& initial_condition, const datasets::LogImportOptions& format) {
         IdentifyArgs a{method,     std::move(orders), max_iterations,   forgetting,
                        continuous, prewarp,           initial_condition};
-        return identify_log(a, log, input, output, estimate, validate_range, validate_log);
+        return identify_log(a, log, input, output, estimate, validate_range, validate_log, format);
       },
       py::call_guard<py::gil_scoped_release>(), py::arg("method"), py::arg("log"),
       py::arg("orders"), py::arg("input"), py::arg("output"), py::arg("estimate"),
       py::arg("validate_range"), py::arg("validate_log"), py::arg("max_iterations"),
       py::arg("forgetting"), py::arg("continuous"), py::arg("prewarp"),
-      py::arg("initial_condition"));
+      py::arg("initial_condition"), py::arg("format"));
   m.def(
       "_identify_arrays",
       [](const std::string& method, const Eigen::VectorXd& u, const Eigen::VectorXd& y, double ts,
@@ -370,15 +373,16 @@ void bind_ident(py::module_& m) {
       "_identify_n4sid_log",
       [](const std::string& log, const std::string& input, std::vector<std::string> outputs,
          const Range& estimate, const Range& validate_range, const std::string& validate_log,
-         int order, int max_order, int horizon, bool estimate_d, bool enforce_stability) {
+         int order, int max_order, int horizon, bool estimate_d, bool enforce_stability,
+         const datasets::LogImportOptions& format) {
         const N4sidArgs a{order, max_order, horizon, estimate_d, enforce_stability};
         return identify_n4sid_log(a, log, input, std::move(outputs), estimate, validate_range,
-                                  validate_log);
+                                  validate_log, format);
       },
       py::call_guard<py::gil_scoped_release>(), py::arg("log"), py::arg("input"),
       py::arg("outputs"), py::arg("estimate"), py::arg("validate_range"), py::arg("validate_log"),
       py::arg("order"), py::arg("max_order"), py::arg("horizon"), py::arg("estimate_d"),
-      py::arg("enforce_stability"));
+      py::arg("enforce_stability"), py::arg("format"));
   m.def(
       "_identify_n4sid_arrays",
       [](const Eigen::MatrixXd& u, const Eigen::MatrixXd& y, double ts,
@@ -400,16 +404,16 @@ void bind_ident(py::module_& m) {
       "_greybox",
       [](const std::string& log, const std::string& method, const std::string& oe_structure,
          int half_window, int iv_iterations, bool coulomb, const std::string& preset,
-         const std::string& params) {
+         const std::string& params, const datasets::LogImportOptions& format) {
         GreyBoxArgs a{method, oe_structure, half_window, iv_iterations, coulomb, preset, params};
-        return greybox(log, a);
+        return greybox(log, a, format);
       },
       py::call_guard<py::gil_scoped_release>(), py::arg("log"), py::arg("method"),
       py::arg("oe_structure"), py::arg("half_window"), py::arg("iv_iterations"), py::arg("coulomb"),
-      py::arg("preset"), py::arg("params"));
+      py::arg("preset"), py::arg("params"), py::arg("format"));
   m.def("_validate", &validate, py::call_guard<py::gil_scoped_release>(), py::arg("model"),
         py::arg("log"), py::arg("input"), py::arg("output"), py::arg("range"), py::arg("horizon"),
-        py::arg("initial_condition"), py::arg("where"));
+        py::arg("initial_condition"), py::arg("where"), py::arg("format"));
   m.def("_validate_arrays", &validate_arrays, py::call_guard<py::gil_scoped_release>(),
         py::arg("model"), py::arg("u"), py::arg("y"), py::arg("ts"), py::arg("output"),
         py::arg("horizon"), py::arg("initial_condition"), py::arg("where"));

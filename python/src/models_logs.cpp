@@ -8,8 +8,8 @@
 
 namespace flexid::python {
 
-datasets::Dataset load_dataset(const std::string& path) {
-  return datasets::load_any_log(path).data;
+datasets::Dataset load_dataset(const std::string& path, const datasets::LogImportOptions& format) {
+  return datasets::load_any_log(path, format).data;
 }
 
 Eigen::VectorXd column_of(const datasets::Dataset& data, const std::string& name,
@@ -184,14 +184,22 @@ void bind_models(py::module_& m) {
 }
 
 void bind_logs(py::module_& m) {
+  // How another tool's file is read (the commands' --map, --columns, --skip-lines, --ts);
+  // flexid.Log builds it, datasets::load_any_log checks it against the file.
+  py::class_<datasets::LogImportOptions>(m, "_LogFormat")
+      .def(py::init<>())
+      .def_readwrite("column_map", &datasets::LogImportOptions::column_map)
+      .def_readwrite("plain_columns", &datasets::LogImportOptions::plain_columns)
+      .def_readwrite("skip_lines", &datasets::LogImportOptions::skip_lines)
+      .def_readwrite("sample_period_s", &datasets::LogImportOptions::sample_period_s);
   m.def(
       "_read_log",
-      [](const std::string& path) {
-        datasets::LoadedLog log = datasets::load_any_log(path);
+      [](const std::string& path, const datasets::LogImportOptions& format) {
+        datasets::LoadedLog log = datasets::load_any_log(path, format);
         return py::make_tuple(log.data.names(), log.data.data(), log.data.sample_period_s(),
                               log.metadata.flatten(), log.warnings);
       },
-      py::arg("path"),
+      py::arg("path"), py::arg("format") = datasets::LogImportOptions{},
       "(column names, samples x columns matrix, sample period, flattened metadata, warnings) "
       "of a flexid log or another tool's file, as the commands read it.");
 }
