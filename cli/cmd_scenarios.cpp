@@ -481,7 +481,8 @@ void run(const Args& a) {
     results() << "with " << o.jobs << " job(s)";
   }
   results() << "; wrote " << csv << "\n";
-  summary()["runs"] = rows;
+  // Under MPI rank 0 has only its own rows at hand: the campaign's are in summary.csv.
+  if (!distributed) summary()["runs"] = rows;
   summary()["summary_csv"] = csv;
   summary()["runs_finished"] = all.done;
   summary()["passed"] = passed;
