@@ -6,9 +6,13 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <complex>
 #include <random>
+
+#include "flexid/model/flexible_link.hpp"
+#include "flexid/model/linear_model.hpp"
 
 namespace {
 
@@ -225,6 +229,59 @@ TEST(EstimateFrf, TheReferenceAsInstrumentRemovesTheClosedLoopBias) {
   EXPECT_GT(err_open / bins, 0.2);  // the open-loop estimate is far off
   EXPECT_LT(err_iv / bins, 0.05);
   EXPECT_GE(within, 0.9 * bins);
+}
+
+// The ist-rig link (two beam elements, torque -> tip and gauge 1), ZOH-discretized at 1 kHz and
+// driven by white torque with measurement noise on both outputs: where the coherence is above
+// 0.9 the estimate is within 1 dB and 5 degrees of the model's exact response.
+TEST(EstimateFrf, AFlexibleLinkLogMatchesTheModelsExactResponseWithin1DbAnd5Degrees) {
+  using flexid::model::OutputChannel;
+  const flexid::model::LinearModel g =
+      flexid::model::c2d(flexid::model::FlexibleLinkModel(flexid::model::preset("ist-rig"), 2)
+                             .state_space({OutputChannel::kTip, OutputChannel::kGauge1}),
+                         kTs);
+  const Eigen::Index n = 1 << 20;
+  const VectorXd u = white(n, 0.05, 31);
+  Eigen::MatrixXd y(n, 2);
+  VectorXd x = VectorXd::Zero(g.a().rows());
+  for (Eigen::Index t = 0; t < n; ++t) {
+    y.row(t) = (g.c() * x + g.d() * u(t)).transpose();
+    x = g.a() * x + g.b() * u(t);
+  }
+  // Noise at 1 % of each output's spread; the gauge (the tip drifts with the rigid mode).
+  for (Eigen::Index j = 0; j < 2; ++j) {
+    const double spread = (y.col(j).array() - y.col(j).mean()).matrix().norm() / std::sqrt(n);
+    y.col(j) += white(n, 0.01 * spread, 40 + static_cast<unsigned>(j));
+  }
+  // 16 s segments (0.06 Hz bins, 127 averages): at coherence 0.9 the phase's standard deviation
+  // is 1.2 degrees, and the first mode's half-power band (about 0.1 Hz) is two bins.
+  FrfOptions o;
+  o.segment_length = 16384;
+  const auto e = estimate_frf(u, y.col(1), kTs, o);
+  int checked = 0;
+  for (Eigen::Index i = 0; i < e.frequency_hz.size(); ++i) {
+    const double f = e.frequency_hz(i);
+    if (f < 1.0 || f > 100.0 || e.coherence(i, 0) < 0.9) continue;
+    const std::complex<double> exact = g.frequency_response(2 * kPi * f)(1, 0);
+    const std::complex<double> ratio = e.response(i, 0) / exact;
+    EXPECT_LT(std::abs(20 * std::log10(std::abs(ratio))), 1.0) << f << " Hz";
+    EXPECT_LT(std::abs(std::arg(ratio)) * 180 / kPi, 5.0) << f << " Hz";
+    ++checked;
+  }
+  EXPECT_GT(checked, 1200);  // most of the 1 620 bins from 1 to 100 Hz
+  // Its two lowest resonances are the model's first two flexible modes, within a bin.
+  const auto peaks = pick_frf_peaks(e, 0);
+  ASSERT_GE(peaks.size(), 2u);
+  const Eigen::VectorXcd poles = g.poles();
+  std::vector<double> modes;
+  for (Eigen::Index k = 0; k < poles.size(); ++k) {
+    const std::complex<double> s = std::log(poles(k)) / kTs;
+    if (s.imag() > 1.0) modes.push_back(std::abs(s) / (2 * kPi));
+  }
+  std::sort(modes.begin(), modes.end());
+  ASSERT_GE(modes.size(), 2u);
+  EXPECT_NEAR(peaks[0].frequency_hz, modes[0], 0.05);
+  EXPECT_NEAR(peaks[1].frequency_hz, modes[1], 0.05);
 }
 
 TEST(PickFrfPeaks, ReadsTheNaturalFrequencyAndDampingOfEachModeOffTheFrf) {
