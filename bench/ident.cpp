@@ -6,6 +6,7 @@
 #include <random>
 #include <vector>
 
+#include "flexid/ident/frf.hpp"
 #include "flexid/ident/grey_box.hpp"
 #include "flexid/ident/grey_box_zoh.hpp"
 #include "flexid/ident/live_rls.hpp"
@@ -185,6 +186,28 @@ void BM_Arx66(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_Arx66)->Args({64000, 1})->Args({64000, 0})->Unit(benchmark::kMillisecond);
+
+// Frequency response of a 1 M-sample log (issue 17: target < 100 ms), white torque through a
+// lightly damped mode: Welch H1 with the default eight 50 %-overlapping Hann segments (233 k
+// samples each, a non-power-of-2 FFTW size), and with 16 384-sample segments (127 averages).
+void BM_EstimateFrf1M(benchmark::State& state) {
+  const Eigen::Index n = 1 << 20;
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g(0.0, 1.0);
+  Eigen::VectorXd u(n);
+  Eigen::MatrixXd y = Eigen::MatrixXd::Zero(n, 1);
+  for (auto& v : u) v = g(rng);
+  const double r = 0.999, c = 2 * r * std::cos(2 * 3.14159265358979 * 8e-3);
+  for (Eigen::Index t = 2; t < n; ++t) y(t, 0) = c * y(t - 1, 0) - r * r * y(t - 2, 0) + u(t - 1);
+  ident::FrfOptions o;
+  o.segment_length = static_cast<int>(state.range(0));
+  for (auto _ : state) {
+    const ident::FrfEstimate e = ident::estimate_frf(u, y, 1e-3, o);
+    benchmark::DoNotOptimize(e.response.data());
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(n) * state.iterations());
+}
+BENCHMARK(BM_EstimateFrf1M)->Arg(0)->Arg(16384)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -19,7 +19,8 @@ enum class FrfEstimator {
 
 struct FrfOptions {
   /// Samples per segment; 0: MATLAB's default, eight segments with 50 % overlap
-  /// (floor(2 N / 9)). Periodic mode: ignored (a segment is a period).
+  /// (floor(2 N / 9)), rounded down to a product of 2, 3, 5 and 7 (FFTW's fast sizes).
+  /// Periodic mode: ignored (a segment is a period).
   int segment_length = 0;
   double overlap = 0.5;         ///< Fraction of a segment shared with the next, in [0, 1).
   std::string window = "hann";  ///< hann | hamming | rectangular (periodic Hann/Hamming).
