@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets with clang into ./build-fuzz and runs one of them.
 # Usage: scripts/fuzz.sh TARGET SECONDS
-#   TARGET: rig_protocol, rig_key_file, log_import, model_file, documents, scenario_file.
+#   TARGET: rig_protocol, rig_key_file, log_import, model_file, documents, scenario_file,
+#   campaign_rows.
 #   ctest -L fuzz runs each for 10 minutes (not in CI).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -23,6 +24,16 @@ if [ -z "$(ls -A "$corpus")" ]; then
     model_file) for f in datasets/*.yaml; do head -c 65536 "$f" > "$corpus/$(basename "$f")"; done ;;
     documents)
       for f in datasets/*.yaml; do { printf '\002'; head -c 65535 "$f"; } > "$corpus/sidecar-$(basename "$f")"; done ;;
+    # Two bytes (runs in the campaign, where the text splits into two files), then summary rows:
+    # in order, out of order, a duplicate, a torn last line.
+    campaign_rows)
+      header='run,controller,scenario,repetition,seed,rms_error_m,peak_error_m,residual_vibration_m,peak_torque_Nm,settling_time_s,pass,failed,status'
+      row() { printf '%s,torque,nominal,%s,7,0.001,0.002,0.0003,0.1,0.37,%s,%s,ok\n' "$1" "$1" "$2" "$3"; }
+      { printf '\007\120'; echo "$header"; row 0 pass ''; row 2 fail rms_error_m; row 1 pass '';
+        echo "$header"; row 4 pass ''; row 3 pass ''; row 2 fail rms_error_m; printf '5,torq'; } \
+        > "$corpus/journals.csv"
+      { printf '\003\377'; echo "$header"; row 0 pass ''; row 1 pass ''; row 2 pass ''; } \
+        > "$corpus/summary.csv" ;;
   esac
 fi
 dict=()
