@@ -150,6 +150,43 @@ std::string column_list(const datasets::Dataset& data) {
   return known;
 }
 
+// The estimation data (--estimate: a range of the log, else all of it) and the validation data
+// (--validate: a range, or another log read with the same options), both checked for the
+// columns the fit needs: one split for the polynomial methods and n4sid.
+struct SplitData {
+  datasets::Dataset estimation, validation;
+  bool has_validation = false;
+};
+SplitData split_data(const datasets::Dataset& data, const IdentifyArgs& a,
+                     const std::vector<std::string>& needed) {
+  for (const auto& col : needed) {
+    if (!data.has(col)) {
+      throw UsageError(a.log + ": no column '" + col + "' (columns: " + column_list(data) + ")");
+    }
+  }
+  SplitData d{data, {}, false};
+  if (!a.estimate.empty()) {
+    const auto [t0, t1] = parse_range(a.estimate, "--estimate");
+    d.estimation = data.slice_time(t0, t1);
+  }
+  if (!a.validate.empty()) {
+    if (looks_like_range(a.validate)) {
+      const auto [t0, t1] = parse_range(a.validate, "--validate");
+      d.validation = data.slice_time(t0, t1);
+    } else {
+      d.validation = load_log(a.validate, a.log_options);
+      for (const auto& col : needed) {
+        if (!d.validation.has(col)) {
+          throw UsageError(a.validate + ": no column '" + col +
+                           "' (columns: " + column_list(d.validation) + ")");
+        }
+      }
+    }
+    d.has_validation = true;
+  }
+  return d;
+}
+
 Eigen::MatrixXd columns_of(const datasets::Dataset& data, const std::vector<std::string>& cols) {
   Eigen::MatrixXd m(data.samples(), static_cast<Eigen::Index>(cols.size()));
   for (std::size_t i = 0; i < cols.size(); ++i)
@@ -194,32 +231,7 @@ void run_n4sid(IdentifyArgs a) {
   }
   std::vector<std::string> needed = outputs;
   needed.insert(needed.begin(), a.input);
-  for (const auto& col : needed) {
-    if (!data.has(col)) {
-      throw UsageError(a.log + ": no column '" + col + "' (columns: " + column_list(data) + ")");
-    }
-  }
-  datasets::Dataset est = data, val;
-  bool has_validation = false;
-  if (!a.estimate.empty()) {
-    const auto [t0, t1] = parse_range(a.estimate, "--estimate");
-    est = data.slice_time(t0, t1);
-  }
-  if (!a.validate.empty()) {
-    if (looks_like_range(a.validate)) {
-      const auto [t0, t1] = parse_range(a.validate, "--validate");
-      val = data.slice_time(t0, t1);
-    } else {
-      val = load_log(a.validate, a.log_options);
-      for (const auto& col : needed) {
-        if (!val.has(col)) {
-          throw UsageError(a.validate + ": no column '" + col + "' (columns: " + column_list(val) +
-                           ")");
-        }
-      }
-    }
-    has_validation = true;
-  }
+  const auto [est, val, has_validation] = split_data(data, a, needed);
   const double ts = est.sample_period_s();
   ident::N4sidOptions opt;
   opt.order = a.order;
@@ -352,31 +364,7 @@ void run(IdentifyArgs a) {
                  << " (give --output to choose)\n";
     }
   }
-  for (const auto& col : {a.input, a.output}) {
-    if (!data.has(col)) {
-      std::string known;
-      for (const auto& n : data.names()) known += (known.empty() ? "" : ", ") + n;
-      throw UsageError(a.log + ": no column '" + col + "' (columns: " + known + ")");
-    }
-  }
-  datasets::Dataset est = data, val;
-  bool has_validation = false;
-  if (!a.estimate.empty()) {
-    const auto [t0, t1] = parse_range(a.estimate, "--estimate");
-    est = data.slice_time(t0, t1);
-  }
-  if (!a.validate.empty()) {
-    if (looks_like_range(a.validate)) {
-      const auto [t0, t1] = parse_range(a.validate, "--validate");
-      val = data.slice_time(t0, t1);
-    } else {
-      val = load_log(a.validate, a.log_options);
-      if (!val.has(a.input) || !val.has(a.output)) {
-        throw UsageError(a.validate + ": needs columns '" + a.input + "' and '" + a.output + "'");
-      }
-    }
-    has_validation = true;
-  }
+  const auto [est, val, has_validation] = split_data(data, a, {a.input, a.output});
   const Eigen::VectorXd u = est.column(a.input), y = est.column(a.output);
   const double ts = est.sample_period_s();
   ident::IdentifyOptions opt;
