@@ -452,6 +452,11 @@ TEST(CampaignMerge, AJournalOutOfOrderIsSortedInPiecesToTheSameSummary) {
 // The merge streams: its peak memory does not grow with the number of rows (measured in a child
 // process by its maximum resident set size, 20 000 rows against 400 000).
 TEST(CampaignMerge, PeakMemoryDoesNotGrowWithTheNumberOfRows) {
+#if defined(__SANITIZE_ADDRESS__)
+  // AddressSanitizer keeps freed memory resident (its quarantine, 256 MB): the peak resident
+  // size then measures the allocations made, not the memory held. Release builds measure it.
+  GTEST_SKIP() << "peak RSS is not the merge's memory under AddressSanitizer";
+#endif
   flexid::test::TempDir dir;
   const auto peak_kib = [&](std::size_t n) -> long {
     // Two journals of interleaved runs, each slightly out of order (as two threads write).
