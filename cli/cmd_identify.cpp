@@ -107,11 +107,9 @@ std::vector<int> parse_orders(const std::string& text, const std::string& method
   return v;
 }
 
-// The model file of the identification (ident::polynomial_model_file) with where it came from:
-// the command, the log and ranges, the channel and, for a joint-loop model, the PD it ran under.
-datasets::ModelFile model_file(const ident::Identification& id, const ident::IdentifyOptions& o,
-                               const IdentifyArgs& a, const datasets::Dataset& data) {
-  datasets::ModelFile f = ident::polynomial_model_file(id, o);
+// Where a model came from, for both method families: the command, the log, the estimation
+// range and the validation range or log.
+void add_provenance(datasets::ModelFile& f, const IdentifyArgs& a) {
   f.command = own_command_line();
   f.logs = {a.log};
   if (!a.estimate.empty()) f.estimation_range_s = parse_range(a.estimate, "--estimate");
@@ -122,6 +120,14 @@ datasets::ModelFile model_file(const ident::Identification& id, const ident::Ide
       f.validation_log = a.validate;
     }
   }
+}
+
+// The model file of the identification (ident::polynomial_model_file) with where it came from:
+// the command, the log and ranges, the channel and, for a joint-loop model, the PD it ran under.
+datasets::ModelFile model_file(const ident::Identification& id, const ident::IdentifyOptions& o,
+                               const IdentifyArgs& a, const datasets::Dataset& data) {
+  datasets::ModelFile f = ident::polynomial_model_file(id, o);
+  add_provenance(f, a);
   f.inputs = {a.input};
   f.outputs = {a.output};
   // A model of the joint loop carries the PD it was identified under (the log's controller).
@@ -329,16 +335,7 @@ void run_n4sid(IdentifyArgs a) {
   j["warnings"] = fit.warnings;
   if (!a.out.empty()) {
     datasets::ModelFile& f = id.file;
-    f.command = own_command_line();
-    f.logs = {a.log};
-    if (!a.estimate.empty()) f.estimation_range_s = parse_range(a.estimate, "--estimate");
-    if (!a.validate.empty()) {
-      if (looks_like_range(a.validate)) {
-        f.validation_range_s = parse_range(a.validate, "--validate");
-      } else {
-        f.validation_log = a.validate;
-      }
-    }
+    add_provenance(f, a);
     ident::attach_joint_loop(f, a.input, data, a.log);
     datasets::save_model_file(a.out, f, a.force);
     record_written(a.out);

@@ -406,6 +406,19 @@ def _looks_like_range(value) -> bool:
     return False
 
 
+def _log_and_validation(data, validate):
+    """(path, format, validation range, validation log) of a log given to identify_*: validate
+    is a range of it or another log, read with the same options."""
+    v_range, v_log = None, ""
+    if validate is not None:
+        if _looks_like_range(validate):
+            v_range = _range(validate, "validate")
+        else:
+            v_log = os.fspath(validate.path if isinstance(validate, Log) else validate)
+    path, fmt = _log_source(data)
+    return path, fmt, v_range, v_log
+
+
 def _identify(method: str, data, orders, input: str, output: str, estimate, validate,
               max_iterations: int, forgetting: float, continuous: str, prewarp: float,
               initial_condition: str, ts: Optional[float]) -> FitResult:
@@ -413,13 +426,7 @@ def _identify(method: str, data, orders, input: str, output: str, estimate, vali
     if _is_log(data):
         if ts is not None:
             raise ValueError("ts: the sample period of a log comes from the log (or Log(ts=))")
-        v_range, v_log = None, ""
-        if validate is not None:
-            if _looks_like_range(validate):
-                v_range = _range(validate, "validate")
-            else:
-                v_log = os.fspath(validate.path if isinstance(validate, Log) else validate)
-        path, fmt = _log_source(data)
+        path, fmt, v_range, v_log = _log_and_validation(data, validate)
         r = _flexid._identify_log(method, path, orders, input, output,
                                   _range(estimate, "estimate"), v_range, v_log, max_iterations,
                                   forgetting, continuous, prewarp, initial_condition, fmt)
@@ -557,13 +564,7 @@ def identify_n4sid(data, *, input: str = "torque_Nm", outputs: Optional[Sequence
             raise ValueError("ts: the sample period of a log comes from the log (or Log(ts=))")
         if inputs is not None:
             raise ValueError("inputs: a log's input is the column named by input")
-        v_range, v_log = None, ""
-        if validate is not None:
-            if _looks_like_range(validate):
-                v_range = _range(validate, "validate")
-            else:
-                v_log = os.fspath(validate.path if isinstance(validate, Log) else validate)
-        path, fmt = _log_source(data)
+        path, fmt, v_range, v_log = _log_and_validation(data, validate)
         r = _flexid._identify_n4sid_log(path, input,
                                         [] if outputs is None else [str(o) for o in outputs],
                                         _range(estimate, "estimate"), v_range, v_log, order,
