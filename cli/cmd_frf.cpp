@@ -11,6 +11,7 @@
 #include "fit_report_print.hpp"
 #include "flexid/datasets/dataset.hpp"
 #include "flexid/ident/frf.hpp"
+#include "flexid/ident/modal.hpp"
 #include "log_options.hpp"
 #include "output.hpp"
 #include "output_file.hpp"
@@ -33,7 +34,151 @@ struct FrfArgs {
   bool force = false;
   double prominence_db = 6.0;
   double min_coherence = 0.8;
+  // Modal parameters (ident/modal.hpp): off unless --modes.
+  std::string modes;       // "", "auto" or a count
+  std::string modal_data;  // "" (automatic), record or frf
+  std::string band;        // F0:F1 [Hz]
+  ident::ModalOptions modal;
+  std::string modes_out, stabilization_out;
 };
+
+// Modes CSV: one row per mode; per output the residue and the mode shape (docs/identification.md).
+std::string modes_csv(const ident::ModalFit& fit, const std::vector<std::string>& outputs) {
+  std::ostringstream os;
+  os.precision(10);
+  os << "mode,frequency_hz,damping_ratio,frequency_spread_hz,damping_spread,stable_orders,"
+        "order_used,complexity";
+  for (const auto& o : outputs)
+    os << "," << o << "_residue_re," << o << "_residue_im," << o << "_shape";
+  os << "\n";
+  for (std::size_t k = 0; k < fit.modes.size(); ++k) {
+    const auto& m = fit.modes[k];
+    os << k + 1 << "," << m.frequency_hz << "," << m.damping_ratio << "," << m.frequency_spread_hz
+       << "," << m.damping_spread << "," << m.stable_orders << "," << m.order_used << ","
+       << m.complexity;
+    for (Eigen::Index j = 0; j < m.residues.size(); ++j) {
+      os << "," << m.residues(j).real() << "," << m.residues(j).imag() << "," << m.shape(j);
+    }
+    os << "\n";
+  }
+  return os.str();
+}
+
+// Stabilization diagram CSV: every in-band pole of every order.
+std::string stabilization_csv(const ident::ModalFit& fit) {
+  std::ostringstream os;
+  os.precision(10);
+  os << "order,frequency_hz,damping_ratio,stable_frequency,stable\n";
+  for (const auto& p : fit.diagram) {
+    os << p.order << "," << p.frequency_hz << "," << p.damping_ratio << ","
+       << (p.stable_frequency ? 1 : 0) << "," << (p.stable ? 1 : 0) << "\n";
+  }
+  return os.str();
+}
+
+// --modes: the modal fit on the record's DFT (open loop, not periodic: the full resolution, no
+// window) or on the FRF (closed loop with the reference as instrument, or a multisine), and its
+// report, JSON and files.
+nlohmann::json run_modes(const FrfArgs& a, const datasets::Dataset& data,
+                         const std::vector<std::string>& outputs, const Eigen::MatrixXd& y,
+                         const ident::FrfEstimate& e, bool closed_loop) {
+  ident::ModalOptions mo = a.modal;
+  if (a.modes != "auto") {
+    try {
+      std::size_t used = 0;
+      mo.modes = std::stoi(a.modes, &used);
+      if (used != a.modes.size() || mo.modes < 1) throw std::invalid_argument("");
+    } catch (const std::exception&) {
+      throw UsageError("--modes " + a.modes + ": expected auto or a count >= 1");
+    }
+  }
+  std::string source = a.modal_data;
+  if (source.empty()) source = closed_loop || a.frf.period_samples > 0 ? "frf" : "record";
+  if (source == "record" && closed_loop) {
+    warn("frf",
+         "--modal-data record on closed-loop data: the record's equation error is biased "
+         "by the noise the loop feeds back (frf uses the reference as instrument)");
+  }
+  const double ts = data.sample_period_s();
+  double f0 = 0.0, f1 = 0.0;
+  if (!a.band.empty()) {
+    std::tie(f0, f1) = parse_range(a.band, "--band");
+    if (!(f0 >= 0.0 && f1 > f0))
+      throw UsageError("--band " + a.band + ": expected F0:F1 with 0 <= F0 < F1 [Hz]");
+  }
+  ident::FrequencyData fd;
+  try {
+    if (source == "record") {
+      fd = ident::record_spectra(data.column(a.input), y, ts, f0, f1);
+    } else {
+      fd = ident::frequency_data(e, ts, 0.0);
+      // The band: lines outside get no weight.
+      if (!a.band.empty()) {
+        for (Eigen::Index k = 0; k < fd.frequency_hz.size(); ++k) {
+          if (fd.frequency_hz(k) < f0 || fd.frequency_hz(k) > f1) fd.weight.row(k).setZero();
+        }
+      }
+    }
+    fd.output_names = outputs;
+  } catch (const std::invalid_argument& ex) {
+    throw UsageError(a.log + ": frf --modes: " + std::string(ex.what()));
+  }
+  ident::ModalFit fit;
+  try {
+    fit = ident::fit_modes(fd, mo);
+  } catch (const std::invalid_argument& ex) {
+    std::string m = ex.what();
+    for (const auto& [from, to] : std::vector<std::pair<std::string, std::string>>{
+             {"max_order", "--max-order"}, {"min_order", "--max-order"}}) {
+      const auto at = m.find(from);
+      if (at != std::string::npos) m.replace(at, from.size(), to);
+    }
+    throw UsageError(a.log + ": frf --modes: " + m);
+  }
+  results() << "modes        LSCF on the "
+            << (source == "record" ? "record's DFT (with its transient)" : "FRF") << ", orders "
+            << mo.min_order << " to " << mo.max_order << ", " << mo.sk_iterations
+            << " Sanathanan-Koerner reweightings; " << fit.modes.size()
+            << " mode(s) stable in frequency (" << 100 * mo.frequency_tolerance
+            << " %) and damping (" << 100 * mo.damping_tolerance << " %)\n";
+  nlohmann::json mj = nlohmann::json::array();
+  for (std::size_t k = 0; k < fit.modes.size(); ++k) {
+    const auto& m = fit.modes[k];
+    results() << "  " << k + 1 << "  " << std::setw(9) << std::setprecision(6) << m.frequency_hz
+              << " Hz  damping " << std::setprecision(4) << m.damping_ratio << "  (+- "
+              << std::setprecision(2) << m.frequency_spread_hz << " Hz, " << m.damping_spread
+              << "; stable at " << m.stable_orders << " orders)  shape";
+    nlohmann::json shape = nlohmann::json::object(), res = nlohmann::json::object();
+    for (std::size_t j = 0; j < outputs.size(); ++j) {
+      const auto jj = static_cast<Eigen::Index>(j);
+      results() << " " << outputs[j] << " " << std::setprecision(3) << m.shape(jj);
+      shape[outputs[j]] = m.shape(jj);
+      res[outputs[j]] = {m.residues(jj).real(), m.residues(jj).imag()};
+    }
+    results() << "\n";
+    mj.push_back({{"frequency_hz", m.frequency_hz},
+                  {"damping_ratio", m.damping_ratio},
+                  {"frequency_spread_hz", m.frequency_spread_hz},
+                  {"damping_spread", m.damping_spread},
+                  {"stable_orders", m.stable_orders},
+                  {"order_used", m.order_used},
+                  {"complexity", m.complexity},
+                  {"shape", shape},
+                  {"residue", res}});
+  }
+  for (const auto& w : fit.warnings) warn("frf", w);
+  if (!a.modes_out.empty()) {
+    write_output_file(a.modes_out, modes_csv(fit, outputs), a.force);
+    record_written(a.modes_out);
+    results() << "wrote        " << a.modes_out << "\n";
+  }
+  if (!a.stabilization_out.empty()) {
+    write_output_file(a.stabilization_out, stabilization_csv(fit), a.force);
+    record_written(a.stabilization_out);
+    results() << "wrote        " << a.stabilization_out << "\n";
+  }
+  return {{"data", source}, {"orders", fit.orders}, {"modes", mj}};
+}
 
 std::string db(double x) {
   std::ostringstream s;
@@ -67,6 +212,12 @@ std::string frf_csv(const ident::FrfEstimate& e, const std::vector<std::string>&
 }
 
 void run(const FrfArgs& a) {
+  if (a.modes.empty() && (!a.modes_out.empty() || !a.stabilization_out.empty() || !a.band.empty() ||
+                          !a.modal_data.empty())) {
+    throw UsageError(
+        "--band, --modal-data, --modes-out and --stabilization-out apply to the "
+        "modal fit: add --modes auto or --modes N");
+  }
   datasets::Dataset data = load_log(a.log, a.log_options);
   if (!a.range.empty()) {
     const auto [t0, t1] = parse_range(a.range, "--range");
@@ -185,6 +336,9 @@ void run(const FrfArgs& a) {
                {"segment_length", e.segment_length},
                {"bins", e.frequency_hz.size()},
                {"outputs", out_json}};
+  if (!a.modes.empty()) {
+    summary()["modal"] = run_modes(a, data, outputs, y, e, reference != "none");
+  }
   if (!a.out.empty()) {
     write_output_file(a.out, frf_csv(e, outputs), a.force);
     record_written(a.out);
@@ -233,6 +387,21 @@ const bool registered = register_command("frf", [](CLI::App& app) {
   cmd->add_option("--min-coherence", args->min_coherence,
                   "Resonances: only where the coherence is at least this")
       ->capture_default_str();
+  cmd->add_option("--modes", args->modes,
+                  "Modal parameters (LSCF, stabilization diagram): auto (every stable mode) or "
+                  "the count of the most persistent modes");
+  cmd->add_option("--max-order", args->modal.max_order,
+                  "--modes: highest LSCF order (orders 2, 4, .. are fitted)")
+      ->capture_default_str()
+      ->check(CLI::Range(2, 400));
+  cmd->add_option("--band", args->band, "--modes: frequency band F0:F1 [Hz] the fit uses");
+  cmd->add_option("--modal-data", args->modal_data,
+                  "--modes: record (the whole record's DFT: full resolution, open loop) or frf "
+                  "(default: frf for closed-loop or periodic data, else record)")
+      ->check(CLI::IsMember({"record", "frf"}));
+  cmd->add_option("--modes-out", args->modes_out, "--modes: CSV of the modes");
+  cmd->add_option("--stabilization-out", args->stabilization_out,
+                  "--modes: CSV of the stabilization diagram (every pole of every order)");
   cmd->add_option("--out", args->out, "CSV of the estimate (docs/identification.md)");
   cmd->add_flag("--force", args->force, "Overwrite an existing --out file");
   cmd->callback([args] { run_with_usage_errors([&] { run(*args); }); });

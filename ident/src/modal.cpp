@@ -277,12 +277,12 @@ double robust_spread(const std::vector<double>& v, double med) {
   return 1.4826 * median(dev);
 }
 
-// Residue of B_o / A at the simple root z of A, as a continuous-time residue (see Mode).
-cd residue_at(const LscfFit& fit, Index o, cd z, double ts) {
-  const Index n = fit.order;
-  VectorXd da(n);
-  for (Index i = 0; i < n; ++i) da(i) = fit.denominator(i) * static_cast<double>(n - i);
-  const cd rho = model::poly_eval(fit.numerators.col(o), z) / model::poly_eval(da, z);
+// Residue of num / den at the simple root z of den, as a continuous-time residue (see Mode).
+cd residue_at(const VectorXd& num, const VectorXd& den, cd z, double ts) {
+  const Index n = den.size() - 1;
+  VectorXd dd(n);
+  for (Index i = 0; i < n; ++i) dd(i) = den(i) * static_cast<double>(n - i);
+  const cd rho = model::poly_eval(num, z) / model::poly_eval(dd, z);
   return rho / (z * ts);
 }
 
@@ -298,10 +298,18 @@ FrequencyData frequency_data(const FrfEstimate& frf, double sample_period_s, dou
         "frequency_data: the FRF's response, coherence and std_dev "
         "must all have one row per frequency and one column per output");
   }
-  d.frequency_hz = frf.frequency_hz;
-  d.input = VectorXcd::Ones(f);
-  d.output = frf.response;
-  d.weight.setZero(f, m);
+  // The lines strictly inside (0, Nyquist): an FRF's last bin may be the Nyquist frequency,
+  // where a real signal's spectrum holds no phase.
+  const double nyquist = 0.5 / sample_period_s;
+  std::vector<Index> keep;
+  for (Index k = 0; k < f; ++k) {
+    if (frf.frequency_hz(k) > 0.0 && frf.frequency_hz(k) < nyquist) keep.push_back(k);
+  }
+  const Index fk = static_cast<Index>(keep.size());
+  d.frequency_hz.resize(fk);
+  d.input = VectorXcd::Ones(fk);
+  d.output.resize(fk, m);
+  d.weight.setZero(fk, m);
   for (Index o = 0; o < m; ++o) {
     double largest = 0.0;
     for (Index k = 0; k < f; ++k) {
@@ -309,13 +317,16 @@ FrequencyData frequency_data(const FrfEstimate& frf, double sample_period_s, dou
       if (s > 0.0 && std::isfinite(s)) largest = std::max(largest, 1.0 / s);
     }
     if (largest == 0.0) largest = 1.0;
-    for (Index k = 0; k < f; ++k) {
+    for (Index i = 0; i < fk; ++i) {
+      const Index k = keep[static_cast<std::size_t>(i)];
+      d.frequency_hz(i) = frf.frequency_hz(k);
+      d.output(i, o) = frf.response(k, o);
       const double s = frf.std_dev(k, o);
-      d.weight(k, o) = (s > 0.0 && std::isfinite(s)) ? 1.0 / s : largest;
-      if (!(frf.coherence(k, o) >= min_coherence)) d.weight(k, o) = 0.0;
-      if (!std::isfinite(std::abs(d.output(k, o)))) {
-        d.output(k, o) = 0.0;
-        d.weight(k, o) = 0.0;
+      d.weight(i, o) = (s > 0.0 && std::isfinite(s)) ? 1.0 / s : largest;
+      if (!(frf.coherence(k, o) >= min_coherence)) d.weight(i, o) = 0.0;
+      if (!std::isfinite(std::abs(d.output(i, o)))) {
+        d.output(i, o) = 0.0;
+        d.weight(i, o) = 0.0;
       }
     }
   }
@@ -419,9 +430,10 @@ ModalFit fit_modes(const FrequencyData& data, const ModalOptions& o) {
     if (o.sk_iterations > 0) fit = refine_sk(data, std::move(fit), o.sk_iterations);
     fits.push_back(std::move(fit));
     out.orders.push_back(n);
+    const VectorXcd& ps = fits.back().poles_s;
     std::vector<StabilizationPole> current;
-    for (Index k = 0; k < fits.back().poles_s.size(); ++k) {
-      const cd s = fits.back().poles_s(k);
+    for (Index k = 0; k < ps.size(); ++k) {
+      const cd s = ps(k);
       if (!(s.imag() > 0.0)) continue;
       StabilizationPole p;
       p.order = n;
@@ -520,21 +532,22 @@ ModalFit fit_modes(const FrequencyData& data, const ModalOptions& o) {
   }
   for (auto& c : candidates) {
     Mode& m = c.mode;
-    const auto it = std::find(out.orders.begin(), out.orders.end(), m.order_used);
-    const LscfFit& fit = fits[static_cast<std::size_t>(it - out.orders.begin())];
+    const auto at = static_cast<std::size_t>(
+        std::find(out.orders.begin(), out.orders.end(), m.order_used) - out.orders.begin());
+    const LscfFit& fit = fits[at];
+    const VectorXcd& ps = fit.poles_s;
     // The pole of that order nearest the mode.
     Index best = 0;
     double dist = std::numeric_limits<double>::infinity();
-    for (Index k = 0; k < fit.poles_s.size(); ++k) {
-      const cd s = fit.poles_s(k);
-      if (!(s.imag() > 0.0)) continue;
-      const double dd = std::abs(std::abs(s) / (2.0 * kPi) - m.frequency_hz);
+    for (Index k = 0; k < ps.size(); ++k) {
+      if (!(ps(k).imag() > 0.0)) continue;
+      const double dd = std::abs(std::abs(ps(k)) / (2.0 * kPi) - m.frequency_hz);
       if (dd < dist) dist = dd, best = k;
     }
-    const Index outputs = data.output.cols();
-    m.residues.resize(outputs);
-    for (Index q = 0; q < outputs; ++q) {
-      m.residues(q) = residue_at(fit, q, fit.poles_z(best), data.sample_period_s);
+    const cd z = std::exp(ps(best) * data.sample_period_s);
+    m.residues.resize(data.output.cols());
+    for (Index q = 0; q < data.output.cols(); ++q) {
+      m.residues(q) = residue_at(fit.numerators.col(q), fit.denominator, z, data.sample_period_s);
     }
     Index big = 0;
     m.residues.cwiseAbs().maxCoeff(&big);

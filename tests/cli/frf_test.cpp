@@ -90,6 +90,79 @@ TEST(FrfCli, AMultisineLogIsAveragedOverItsPeriodsOnTheExcitedLines) {
   EXPECT_EQ(r.exit_code, 2) << r.output;
 }
 
+// A 20 s open-loop PRBS log of the simulated rig (4 elements; without the joint's Coulomb and
+// static friction, which at this torque would make the hub stick and slip, and without its
+// viscous friction, so the damping is the parameter file's modal ratios): --modes 2 gives the
+// model's first two flexible modes to 0.5 % in frequency and 10 % in damping, the stabilization
+// diagram and modes as CSV, and the same modes in the JSON summary.
+TEST(FrfCli, ModesOfASimulatedPrbsLogAreTheModelsFlexibleModes) {
+  TempDir dir;
+  {
+    std::ofstream p(dir.file("rig.yaml"));
+    p << "beam_length_m: 0.5\nbeam_width_m: 0.001\nbeam_height_m: 0.02\n"
+         "beam_density_kg_m3: 7850\nyoungs_modulus_pa: 2.09e11\nhub_radius_m: 0.075\n"
+         "hub_inertia_kg_m2: 0.00132\ntip_mass_kg: 0\ntip_inertia_kg_m2: 0\n"
+         "damping_model: modal\nmodal_damping_ratios: [0.01, 0.02]\n"
+         "rayleigh_mass_coefficient_per_s: 0\nrayleigh_stiffness_coefficient_s: 0\n"
+         "joint_viscous_friction_n_m_s_per_rad: 0\njoint_coulomb_friction_n_m: 0\n"
+         "joint_static_friction_n_m: 0\ntorque_limit_n_m: 2\n"
+         "gauge_positions_m: [0.045, 0.18, 0.32]\n";
+  }
+  auto r = run_flexid("simulate --params " + dir.file("rig.yaml") +
+                      " --input prbs:amplitude=0.02,hold=0.005,bits=12 --duration 20 "
+                      "--elements 4 --out " +
+                      dir.file("p.csv"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto e = result_of("frf " + dir.file("p.csv") +
+                           " --output gauge1_per_m,gauge2_per_m,gauge3_per_m,joint_angle_rad"
+                           " --modes 2 --band 1:60 --modes-out " +
+                           dir.file("modes.csv") + " --stabilization-out " + dir.file("stab.csv"));
+  const auto model = result_of("model --params " + dir.file("rig.yaml") + " --elements 4");
+  const auto& modal = e["modal"];
+  EXPECT_EQ(modal["data"], "record");
+  ASSERT_EQ(modal["modes"].size(), 2u) << modal;
+  const double zeta[2] = {0.01, 0.02};
+  for (int m = 0; m < 2; ++m) {
+    const double f_model =
+        model["natural_frequencies_rad_s"][m].get<double>() / (2 * 3.14159265358979323846);
+    const auto& mode = modal["modes"][m];
+    EXPECT_NEAR(mode["frequency_hz"].get<double>() / f_model, 1.0, 0.005) << mode;
+    EXPECT_NEAR(mode["damping_ratio"].get<double>() / zeta[m], 1.0, 0.10) << mode;
+    // The largest residue of the first mode is at the root gauge; the shape is +1 there.
+    EXPECT_EQ(mode["shape"].size(), 4u);
+  }
+  EXPECT_DOUBLE_EQ(modal["modes"][0]["shape"]["gauge1_per_m"].get<double>(), 1.0);
+  // The files: a row per mode; a row per in-band pole of every order, with its marks.
+  std::istringstream modes(slurp(dir.file("modes.csv")));
+  std::string line;
+  std::getline(modes, line);
+  EXPECT_EQ(line.rfind("mode,frequency_hz,damping_ratio,frequency_spread_hz,damping_spread,"
+                       "stable_orders,order_used,complexity,gauge1_per_m_residue_re,",
+                       0),
+            0u)
+      << line;
+  int rows = 0;
+  while (std::getline(modes, line)) ++rows;
+  EXPECT_EQ(rows, 2);
+  std::istringstream stab(slurp(dir.file("stab.csv")));
+  std::getline(stab, line);
+  EXPECT_EQ(line, "order,frequency_hz,damping_ratio,stable_frequency,stable");
+  int stable = 0, poles = 0;
+  while (std::getline(stab, line)) {
+    ++poles;
+    stable += line.back() == '1';
+  }
+  EXPECT_GT(poles, 20);
+  EXPECT_GT(stable, 10);
+  // Modal options without --modes are refused.
+  r = run_flexid("frf " + dir.file("p.csv") + " --band 1:60");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("add --modes"), std::string::npos) << r.output;
+  r = run_flexid("frf " + dir.file("p.csv") + " --modes two");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--modes two: expected auto or a count"), std::string::npos);
+}
+
 TEST(FrfCli, BadOptionsAndColumnsAreNamed) {
   const std::string log = std::string(FLEXID_SOURCE_DIR) + "/datasets/ist-prbs.csv";
   auto r = run_flexid("frf " + log + " --segment 100000");

@@ -6,9 +6,10 @@
 // shape at the sensors). docs/identification.md, "Modal parameters".
 //
 // The fit is in discrete time, in powers of Omega_k = exp(-j w_k Ts): for sampled data the
-// model is then exact (a ZOH-sampled plant is rational in z), and the basis is orthogonal on
-// the unit circle, which keeps orders of 60 and more well conditioned where powers of j w are
-// not. Two kinds of data:
+// model is then exact (a ZOH-sampled plant is rational in z), and the basis, on the unit circle,
+// stays far better conditioned than powers of j w, which at 1 kHz span 1 to 3e3 rad/s (still,
+// on a band a tenth of the circle the normal equations' condition is ~1e8: noise-free data give
+// poles to ~1e-7, not 1e-15). Two kinds of data:
 //   - an FRF (ident/frf.hpp): A(Omega) H_o - B_o(Omega) ~ 0, weighted by 1 / sigma;
 //   - the DFT of a whole record (record_spectra): A(Omega) Y_o - B_o(Omega) U - I_o(Omega) ~ 0,
 //     where I_o, of degree n - 1, is the transient of a finite record (Pintelon and Schoukens,
