@@ -20,6 +20,7 @@
 #include "flexid/ident/identify.hpp"
 #include "flexid/ident/pem.hpp"
 #include "flexid/ident/subspace.hpp"
+#include "flexid/ident/tfest.hpp"
 #include "interrupt.hpp"
 #include "log_options.hpp"
 #include "output.hpp"
@@ -79,8 +80,11 @@ struct IdentifyArgs {
   std::string outputs;  ///< Comma-separated columns; empty: as --output's default.
   int order = 0, max_order = 10, horizon = 0;
   bool estimate_d = false, enforce_stability = false;
+  // tfest
+  int poles = 4, zeros = -1, integrators = 0, segment = 0;
+  std::string band;
   // Which method-specific options were given (refused for the other methods).
-  std::vector<std::string> polynomial_options_given, n4sid_options_given;
+  std::vector<std::string> polynomial_options_given, n4sid_options_given, tfest_options_given;
 };
 
 std::vector<int> parse_orders(const std::string& text, const std::string& method) {
@@ -343,7 +347,148 @@ void run_n4sid(IdentifyArgs a) {
   }
 }
 
+// flexid identify tfest: the FRF of the estimation range (Welch H1, or the joint reference as
+// instrument on closed-loop logs, as flexid frf), ident::fit_tfest on the band, the model file
+// (kind state_space, continuous) with the command's provenance.
+void run_tfest(IdentifyArgs a) {
+  std::string refused;
+  for (const auto& o : a.polynomial_options_given) {
+    if (o != "--output" && o != "--max-iterations") refused += (refused.empty() ? "" : ", ") + o;
+  }
+  for (const auto& o : a.n4sid_options_given) refused += (refused.empty() ? "" : ", ") + o;
+  if (!refused.empty()) {
+    throw UsageError("identify tfest: " + refused +
+                     " do not apply (tfest takes --output, --poles, --zeros, --integrators, "
+                     "--band, --segment, --max-iterations)");
+  }
+  if (!a.validate.empty()) {
+    throw UsageError(
+        "identify tfest: --validate: validate the model with flexid validate MODEL "
+        "LOG (it simulates the continuous model on the log)");
+  }
+  const datasets::Dataset data = load_log(a.log, a.log_options);
+  if (a.output.empty()) {
+    a.output = data.has(datasets::columns::kTip) ? std::string(datasets::columns::kTip)
+                                                 : std::string(datasets::columns::kJointAngle);
+  }
+  const SplitData split = split_data(data, a, {a.input, a.output});
+  const datasets::Dataset& est = split.estimation;
+  const double ts = est.sample_period_s();
+  const std::string reference = closed_loop_instrument(est, a.input);
+  ident::FrfOptions fo;
+  fo.segment_length = a.segment;
+  const Eigen::VectorXd r = reference != "none" ? est.column(reference) : Eigen::VectorXd();
+  ident::FrfEstimate e;
+  try {
+    e = ident::estimate_frf(est.column(a.input), est.column(a.output), ts, fo,
+                            reference != "none" ? &r : nullptr);
+  } catch (const std::invalid_argument& ex) {
+    std::string m = ex.what();
+    const auto at = m.find("segment_length");
+    if (at != std::string::npos) m.replace(at, 14, "--segment");
+    throw UsageError(a.log + ": identify tfest: " + m);
+  }
+  double f0 = 0.0, f1 = 0.1 / ts;
+  if (!a.band.empty()) {
+    std::tie(f0, f1) = parse_range(a.band, "--band");
+    if (!(f0 >= 0.0 && f1 > f0)) {
+      throw UsageError("--band " + a.band + ": expected F0:F1 with 0 <= F0 < F1 [Hz]");
+    }
+  }
+  ident::FrequencyData fd = ident::frequency_data(e, ts, 0.0);
+  fd.output_names = {a.output};
+  for (Eigen::Index k = 0; k < fd.frequency_hz.size(); ++k) {
+    if (fd.frequency_hz(k) < f0 || fd.frequency_hz(k) > f1) fd.weight(k, 0) = 0.0;
+  }
+  ident::TfestOptions to;
+  to.poles = a.poles;
+  to.integrators = a.integrators;
+  to.zeros = a.zeros >= 0 ? a.zeros : std::max(0, a.poles + a.integrators - 2);
+  to.max_iterations = a.max_iterations;
+  ident::TfestFit fit;
+  try {
+    fit = ident::fit_tfest(fd, to);
+  } catch (const std::invalid_argument& ex) {
+    std::string m = ex.what();
+    for (const auto& [from, to_flag] : std::vector<std::pair<std::string, std::string>>{
+             {"poles ", "--poles "}, {"zeros ", "--zeros "}, {"integrators ", "--integrators "}}) {
+      const auto at = m.find(from);
+      if (at != std::string::npos) m.replace(at, from.size(), to_flag);
+    }
+    throw UsageError(a.log + ": identify tfest: " + m);
+  }
+  results() << "tfest        " << fit.report.structure << ", continuous; FRF " << e.method
+            << (reference != "none" ? " with " + reference : std::string()) << ", " << e.averages
+            << " segments of " << e.segment_length << " samples; band " << f0 << " to " << f1
+            << " Hz (" << fit.report.samples << " lines)\n";
+  results() << "start        " << fit.start << "\n";
+  results() << "termination  " << ident::to_string(fit.report.termination) << " after "
+            << fit.report.iterations << " iterations (cost " << fit.report.initial_cost << " -> "
+            << fit.report.final_cost << ")\n";
+  print_result("fit          %.2f %% (frequency response, weighted by 1/sigma)\n", fit.fit_percent);
+  nlohmann::json mj = nlohmann::json::array();
+  for (std::size_t i = 0; i < fit.frequency_hz.size(); ++i) {
+    print_result("mode %zu       %.5g Hz +- %.2g, damping %.4g +- %.2g\n", i + 1,
+                 fit.frequency_hz[i], fit.frequency_std_hz[i], fit.damping_ratio[i],
+                 fit.damping_std[i]);
+    mj.push_back({{"frequency_hz", fit.frequency_hz[i]},
+                  {"frequency_std_hz", to_json(fit.frequency_std_hz[i])},
+                  {"damping_ratio", fit.damping_ratio[i]},
+                  {"damping_std", to_json(fit.damping_std[i])}});
+  }
+  std::ostringstream zs, ps;
+  for (Eigen::Index i = 0; i < fit.zeros.size(); ++i) zs << " " << complex_text(fit.zeros(i));
+  for (Eigen::Index i = 0; i < fit.poles.size(); ++i) ps << " " << complex_text(fit.poles(i));
+  results() << "poles (s):" << ps.str() << "\nzeros (s):" << zs.str() << "\n";
+  for (const auto& w : fit.warnings) {
+    results() << "warning: " << w << "\n";
+    record_warning(w);
+  }
+  const auto complex_json = [](const Eigen::VectorXcd& v) {
+    nlohmann::json j = nlohmann::json::array();
+    for (Eigen::Index i = 0; i < v.size(); ++i) j.push_back({v(i).real(), v(i).imag()});
+    return j;
+  };
+  nlohmann::json& j = summary();
+  j["method"] = fit.report.method;
+  j["structure"] = fit.report.structure;
+  j["termination"] = ident::to_string(fit.report.termination);
+  j["iterations"] = fit.report.iterations;
+  j["log"] = a.log;
+  j["input"] = a.input;
+  j["output"] = a.output;
+  j["frf_method"] = e.method;
+  j["reference"] = reference == "none" ? nlohmann::json() : nlohmann::json(reference);
+  j["band_hz"] = {f0, f1};
+  j["lines"] = fit.report.samples;
+  j["fit_percent"] = fit.fit_percent;
+  j["modes"] = mj;
+  j["num"] = to_json(fit.tf.num);
+  j["den"] = to_json(fit.tf.den);
+  j["poles"] = complex_json(fit.poles);
+  j["zeros"] = complex_json(fit.zeros);
+  j["warnings"] = fit.warnings;
+  if (!a.out.empty()) {
+    datasets::ModelFile f = ident::tfest_model_file(fit, a.input, a.output);
+    add_provenance(f, a);
+    f.details.emplace_back("frf_method", e.method);
+    f.details.emplace_back("frf_segment_length", static_cast<double>(e.segment_length));
+    f.details.emplace_back("band_hz",
+                           Eigen::MatrixXd((Eigen::MatrixXd(1, 2) << f0, f1).finished()));
+    ident::attach_joint_loop(f, a.input, data, a.log);
+    datasets::save_model_file(a.out, f, a.force);
+    record_written(a.out);
+    results() << "wrote " << a.out << "\n";
+  }
+}
+
 void run(IdentifyArgs a) {
+  if (a.method == "tfest") return run_tfest(std::move(a));
+  if (!a.tfest_options_given.empty()) {
+    std::string given;
+    for (const auto& o : a.tfest_options_given) given += (given.empty() ? "" : ", ") + o;
+    throw UsageError("identify " + a.method + ": " + given + " apply to tfest only");
+  }
   if (a.method == "n4sid") return run_n4sid(std::move(a));
   if (!a.n4sid_options_given.empty()) {
     std::string given;
@@ -421,10 +566,11 @@ const bool registered = register_command("identify", [](CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "identify",
       "Identify a discrete polynomial model (ARX by RLS or QR, ARMAX, OE) or a multi-output "
-      "state-space model (n4sid) from a log");
-  cmd->add_option("method", args->method, "rls | arx | armax | oe | n4sid")
+      "state-space model (n4sid) from a log, or a continuous transfer function fitted to its "
+      "frequency response (tfest)");
+  cmd->add_option("method", args->method, "rls | arx | armax | oe | n4sid | tfest")
       ->required()
-      ->check(CLI::IsMember({"rls", "arx", "armax", "oe", "n4sid"}));
+      ->check(CLI::IsMember({"rls", "arx", "armax", "oe", "n4sid", "tfest"}));
   cmd->add_option("log", args->log, "flexid log (CSV + sidecar) or plain numeric file")->required();
   cmd->add_option("--orders", args->orders,
                   "armax: na,nb,nc,nk (default 6,6,4,1, seed ch. 5); arx/rls: na,nb,nk "
@@ -467,9 +613,28 @@ const bool registered = register_command("identify", [](CLI::App& app) {
                 "n4sid: estimate the feedthrough D (default: D = 0, strictly proper)");
   cmd->add_flag("--enforce-stability", args->enforce_stability,
                 "n4sid: reflect poles outside the unit circle into it (default: report them)");
+  cmd->add_option("--poles", args->poles,
+                  "tfest: free poles (pairs for the modes; one real pole if odd)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--zeros", args->zeros,
+                  "tfest: zeros (default: poles + integrators - 2, a position-like output)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--integrators", args->integrators,
+                  "tfest: poles fixed at s = 0 (2 for the rigid mode of torque -> tip or hub)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--band", args->band, "tfest: frequency band F0:F1 [Hz] (default 0 to 0.1/Ts)");
+  cmd->add_option("--segment", args->segment,
+                  "tfest: samples per Welch segment of the FRF (default: 8 segments, 50 % overlap)")
+      ->check(CLI::NonNegativeNumber);
   cmd->callback([args, cmd] {
     args->polynomial_options_given.clear();
     args->n4sid_options_given.clear();
+    args->tfest_options_given.clear();
+    for (const char* o : {"--poles", "--zeros", "--integrators", "--band", "--segment"}) {
+      if (cmd->count(o) > 0) args->tfest_options_given.push_back(o);
+    }
     for (const char* o : {"--orders", "--output", "--max-iterations", "--forgetting",
                           "--continuous", "--prewarp", "--initial-condition"}) {
       if (cmd->count(o) > 0) args->polynomial_options_given.push_back(o);

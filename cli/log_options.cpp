@@ -97,4 +97,11 @@ datasets::Dataset load_log(const std::string& path, const LogOptions& o,
   return std::move(load_full_log(path, o, base).data);
 }
 
+std::string closed_loop_instrument(const datasets::Dataset& data, const std::string& input) {
+  const auto ref = datasets::columns::kJointReference;
+  if (!data.has(ref) || input == ref) return "none";
+  const Eigen::VectorXd r = data.column(ref);
+  return r.size() > 0 && r.maxCoeff() > r.minCoeff() ? std::string(ref) : "none";
+}
+
 }  // namespace flexid::cli

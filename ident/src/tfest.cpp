@@ -116,10 +116,17 @@ TfestFit fit_tfest(const FrequencyData& data, const TfestOptions& o) {
   const double w_ref = 2.0 * kPi * f_hi;
 
   TfestFit out;
-  // The start: the most persistent LSCF modes as the pairs.
+  // The start: the most persistent LSCF modes as the pairs, of s^k H (the integrators taken
+  // out: a double integrator's 40 dB/decade slope would otherwise dwarf the resonances).
   ModalOptions mo = o.start;
   mo.modes = 0;
-  const ModalFit modal = fit_modes(one, mo);
+  FrequencyData flat = one;
+  for (Index k = 0; k < flat.frequency_hz.size(); ++k) {
+    const cd sk = std::pow(cd(0.0, 2.0 * kPi * flat.frequency_hz(k)), o.integrators);
+    flat.output(k, 0) *= sk;
+    flat.weight(k, 0) /= std::abs(sk);
+  }
+  const ModalFit modal = fit_modes(flat, mo);
   std::vector<Mode> modes = modal.modes;
   std::stable_sort(modes.begin(), modes.end(),
                    [](const auto& a, const auto& b) { return a.stable_orders > b.stable_orders; });
@@ -127,14 +134,46 @@ TfestFit fit_tfest(const FrequencyData& data, const TfestOptions& o) {
   const int found = static_cast<int>(modes.size());
   std::sort(modes.begin(), modes.end(),
             [](const auto& a, const auto& b) { return a.frequency_hz < b.frequency_hz; });
+  // Fewer stable modes than pairs: the most prominent peaks of |s^k H| that are not modes yet
+  // (prominence: |H| over the geometric mean of |H| at 0.8 f and 1.25 f).
+  std::vector<std::pair<double, double>> starts;  // (frequency, damping)
+  for (const auto& m : modes) starts.push_back({m.frequency_hz, m.damping_ratio});
+  if (static_cast<int>(starts.size()) < l.pairs) {
+    const auto mag_at = [&](double fq) {
+      Index best = lines.front();
+      for (Index k : lines) {
+        if (std::abs(flat.frequency_hz(k) - fq) < std::abs(flat.frequency_hz(best) - fq)) best = k;
+      }
+      return std::abs(flat.output(best, 0));
+    };
+    std::vector<std::pair<double, double>> peaks;  // (prominence, frequency)
+    for (std::size_t i = 1; i + 1 < lines.size(); ++i) {
+      const double m0 = std::abs(flat.output(lines[i - 1], 0)),
+                   m1 = std::abs(flat.output(lines[i], 0)),
+                   m2 = std::abs(flat.output(lines[i + 1], 0));
+      if (!(m1 > m0 && m1 >= m2)) continue;
+      const double fq = flat.frequency_hz(lines[i]);
+      peaks.push_back({m1 / std::sqrt(mag_at(0.8 * fq) * mag_at(1.25 * fq)), fq});
+    }
+    std::sort(peaks.begin(), peaks.end(), [](auto& a, auto& b) { return a.first > b.first; });
+    for (const auto& [prominence, fq] : peaks) {
+      if (static_cast<int>(starts.size()) >= l.pairs) break;
+      const bool taken = std::any_of(starts.begin(), starts.end(),
+                                     [&](auto& st) { return std::abs(st.first / fq - 1.0) < 0.1; });
+      if (!taken) starts.push_back({fq, 0.02});
+    }
+  }
+  const int peaks_used = static_cast<int>(starts.size()) - found;
+  std::sort(starts.begin(), starts.end());
   VectorXd th = VectorXd::Zero(l.size());
   for (int i = 0; i < l.pairs; ++i) {
     double fi = 0.0, zi = 0.05;
-    if (i < found) {
-      fi = modes[static_cast<std::size_t>(i)].frequency_hz;
-      zi = modes[static_cast<std::size_t>(i)].damping_ratio;
+    if (i < static_cast<int>(starts.size())) {
+      fi = starts[static_cast<std::size_t>(i)].first;
+      zi = starts[static_cast<std::size_t>(i)].second;
     } else {  // log-evenly over the band
-      fi = f_lo * std::pow(f_hi / f_lo, (i - found + 1.0) / (l.pairs - found + 1.0));
+      const int n = static_cast<int>(starts.size());
+      fi = f_lo * std::pow(f_hi / f_lo, (i - n + 1.0) / (l.pairs - n + 1.0));
     }
     th(l.pair(i)) = std::log(2.0 * kPi * fi / w_ref);
     th(l.pair(i) + 1) = zi;
@@ -296,6 +335,47 @@ TfestFit fit_tfest(const FrequencyData& data, const TfestOptions& o) {
   }
   out.fit_percent = ref > 0.0 ? 100.0 * (1.0 - std::sqrt(err / ref)) : 0.0;
   return out;
+}
+
+datasets::ModelFile tfest_model_file(const TfestFit& fit, const std::string& input,
+                                     const std::string& output) {
+  datasets::ModelFile f;
+  f.kind = datasets::ModelKind::kStateSpace;
+  f.method = "tfest";
+  f.structure = "continuous transfer function, " + fit.report.structure;
+  f.sample_period_s = 0.0;
+  f.inputs = {input};
+  f.outputs = {output};
+  f.state_space = model::balance(model::LinearModel::from_transfer_function(fit.tf));
+  f.state_space.input_names = {input};
+  f.state_space.output_names = {datasets::channel_of_column(output)};
+  for (int i = 0; i < f.state_space.states(); ++i) {
+    f.state_space.state_names.push_back("x" + std::to_string(i + 1));
+  }
+  f.fit_percent = fit.fit_percent;
+  f.fit_kind = "frequency response (weighted by 1/sigma)";
+  f.fit_data = "estimation";
+  f.warnings = fit.warnings;
+  f.estimate.names = fit.parameter_names;
+  f.estimate.values = fit.parameters;
+  f.estimate.standard_deviations = fit.parameter_std;
+  auto& d = f.details;
+  const auto row = [](const std::vector<double>& v) {
+    return Eigen::MatrixXd(
+        Eigen::Map<const Eigen::RowVectorXd>(v.data(), static_cast<Index>(v.size())));
+  };
+  d.emplace_back("termination", to_string(fit.report.termination));
+  d.emplace_back("iterations", static_cast<double>(fit.report.iterations));
+  d.emplace_back("start", fit.start);
+  d.emplace_back("num", Eigen::MatrixXd(fit.tf.num.transpose()));
+  d.emplace_back("den", Eigen::MatrixXd(fit.tf.den.transpose()));
+  d.emplace_back("poles", datasets::complex_rows(fit.poles));
+  d.emplace_back("zeros", datasets::complex_rows(fit.zeros));
+  d.emplace_back("mode_frequency_hz", row(fit.frequency_hz));
+  d.emplace_back("mode_frequency_std_hz", row(fit.frequency_std_hz));
+  d.emplace_back("mode_damping_ratio", row(fit.damping_ratio));
+  d.emplace_back("mode_damping_std", row(fit.damping_std));
+  return f;
 }
 
 }  // namespace flexid::ident

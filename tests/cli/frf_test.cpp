@@ -90,13 +90,10 @@ TEST(FrfCli, AMultisineLogIsAveragedOverItsPeriodsOnTheExcitedLines) {
   EXPECT_EQ(r.exit_code, 2) << r.output;
 }
 
-// A 20 s open-loop PRBS log of the simulated rig (4 elements; without the joint's Coulomb and
-// static friction, which at this torque would make the hub stick and slip, and without its
-// viscous friction, so the damping is the parameter file's modal ratios): --modes 2 gives the
-// model's first two flexible modes to 0.5 % in frequency and 10 % in damping, the stabilization
-// diagram and modes as CSV, and the same modes in the JSON summary.
-TEST(FrfCli, ModesOfASimulatedPrbsLogAreTheModelsFlexibleModes) {
-  TempDir dir;
+// The ist-rig parameters without the joint's Coulomb and static friction (at the small torques
+// an open-loop log allows, they make the hub stick and slip) and with the given viscous
+// friction, simulated for 20 s under a 0.02 N m PRBS on 4 elements into dir/p.csv.
+void simulate_frictionless_prbs(const TempDir& dir, double viscous_n_m_s_per_rad = 0.0) {
   {
     std::ofstream p(dir.file("rig.yaml"));
     p << "beam_length_m: 0.5\nbeam_width_m: 0.001\nbeam_height_m: 0.02\n"
@@ -104,15 +101,27 @@ TEST(FrfCli, ModesOfASimulatedPrbsLogAreTheModelsFlexibleModes) {
          "hub_inertia_kg_m2: 0.00132\ntip_mass_kg: 0\ntip_inertia_kg_m2: 0\n"
          "damping_model: modal\nmodal_damping_ratios: [0.01, 0.02]\n"
          "rayleigh_mass_coefficient_per_s: 0\nrayleigh_stiffness_coefficient_s: 0\n"
-         "joint_viscous_friction_n_m_s_per_rad: 0\njoint_coulomb_friction_n_m: 0\n"
+         "joint_viscous_friction_n_m_s_per_rad: "
+      << viscous_n_m_s_per_rad
+      << "\njoint_coulomb_friction_n_m: 0\n"
          "joint_static_friction_n_m: 0\ntorque_limit_n_m: 2\n"
          "gauge_positions_m: [0.045, 0.18, 0.32]\n";
   }
-  auto r = run_flexid("simulate --params " + dir.file("rig.yaml") +
-                      " --input prbs:amplitude=0.02,hold=0.005,bits=12 --duration 20 "
-                      "--elements 4 --out " +
-                      dir.file("p.csv"));
+  const auto r = run_flexid("simulate --params " + dir.file("rig.yaml") +
+                            " --input prbs:amplitude=0.02,hold=0.005,bits=12 --duration 20 "
+                            "--elements 4 --out " +
+                            dir.file("p.csv"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
+}
+
+// A 20 s open-loop PRBS log of the simulated rig (4 elements; without the joint's Coulomb and
+// static friction, which at this torque would make the hub stick and slip, and without its
+// viscous friction, so the damping is the parameter file's modal ratios): --modes 2 gives the
+// model's first two flexible modes to 0.5 % in frequency and 10 % in damping, the stabilization
+// diagram and modes as CSV, and the same modes in the JSON summary.
+TEST(FrfCli, ModesOfASimulatedPrbsLogAreTheModelsFlexibleModes) {
+  TempDir dir;
+  simulate_frictionless_prbs(dir);
   const auto e = result_of("frf " + dir.file("p.csv") +
                            " --output gauge1_per_m,gauge2_per_m,gauge3_per_m,joint_angle_rad"
                            " --modes 2 --band 1:60 --modes-out " +
@@ -155,12 +164,55 @@ TEST(FrfCli, ModesOfASimulatedPrbsLogAreTheModelsFlexibleModes) {
   EXPECT_GT(poles, 20);
   EXPECT_GT(stable, 10);
   // Modal options without --modes are refused.
-  r = run_flexid("frf " + dir.file("p.csv") + " --band 1:60");
+  auto r = run_flexid("frf " + dir.file("p.csv") + " --band 1:60");
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("add --modes"), std::string::npos) << r.output;
   r = run_flexid("frf " + dir.file("p.csv") + " --modes two");
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("--modes two: expected auto or a count"), std::string::npos);
+}
+
+// identify tfest on the same log: torque -> gauge1 with two pole pairs gives the model's first
+// two flexible modes to 2 % (tfest fits the Welch FRF, whose single 16 s Hann segment smooths
+// a 0.2 Hz-wide resonance: frf --modes, on the record, is the precise modal estimate),
+// and its model file feeds validate; torque -> tip with the rigid mode as two integrators
+// feeds design inversion.
+TEST(IdentifyTfestCli, AFittedTransferFunctionHasTheModelsModesAndFeedsValidateAndDesign) {
+  TempDir dir;
+  simulate_frictionless_prbs(dir, 0.002);  // the preset's viscous friction
+  const auto fit = result_of("identify tfest " + dir.file("p.csv") +
+                             " --output gauge1_per_m --poles 4 --band 1:40 --segment 16384 --out " +
+                             dir.file("g.yaml"));
+  const auto model = result_of("model --params " + dir.file("rig.yaml") + " --elements 4");
+  ASSERT_EQ(fit["modes"].size(), 2u) << fit;
+  for (int m = 0; m < 2; ++m) {
+    const double f_model =
+        model["natural_frequencies_rad_s"][m].get<double>() / (2 * 3.14159265358979323846);
+    EXPECT_NEAR(fit["modes"][m]["frequency_hz"].get<double>() / f_model, 1.0, 0.02) << fit;
+  }
+  EXPECT_EQ(fit["termination"], "converged");
+  EXPECT_EQ(fit["frf_method"], "H1 (S_uy/S_uu)");
+  EXPECT_GT(fit["fit_percent"].get<double>(), 50.0);
+  const auto v = result_of("validate " + dir.file("g.yaml") + " " + dir.file("p.csv"));
+  EXPECT_EQ(v["model_kind"], "state_space");
+  EXPECT_GT(v["simulation_fit"]["percent"].get<double>(), 70.0) << v;
+  auto r = run_flexid("identify tfest " + dir.file("p.csv") +
+                      " --output tip_m --poles 4 --integrators 2 --band 1:40 --out " +
+                      dir.file("tip.yaml"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = run_flexid("design inversion --model " + dir.file("tip.yaml") + " --yf 0.1 --tf 1 --out " +
+                 dir.file("ctl.yaml"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  // Options of other methods, and tfest's own on them, are refused by name.
+  r = run_flexid("identify tfest " + dir.file("p.csv") + " --orders 2,2,1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("--orders do not apply"), std::string::npos) << r.output;
+  r = run_flexid("identify arx " + dir.file("p.csv") + " --poles 4");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("--poles apply to tfest only"), std::string::npos) << r.output;
+  r = run_flexid("identify tfest " + dir.file("p.csv") + " --poles 2 --zeros 5");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("a proper model"), std::string::npos) << r.output;
 }
 
 TEST(FrfCli, BadOptionsAndColumnsAreNamed) {

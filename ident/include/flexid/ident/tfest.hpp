@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "flexid/datasets/model_file.hpp"
 #include "flexid/ident/modal.hpp"
 #include "flexid/ident/validation.hpp"
 #include "flexid/model/linear_model.hpp"
@@ -50,5 +51,12 @@ struct TfestFit {
 /// Throws std::invalid_argument naming the option (counts, an improper model, an output out
 /// of range) or for malformed data (ident/modal.hpp's checks).
 TfestFit fit_tfest(const FrequencyData& data, const TfestOptions& options = {});
+
+/// The model file of a fit (docs/model-format.md): kind state_space, continuous (a balanced
+/// observable realization of num/den), input and output named by their log columns, the fit's
+/// parameters with standard deviations, and num, den, poles, zeros and the modes under details.
+/// Provenance (command, log, FRF settings) is the caller's to add.
+datasets::ModelFile tfest_model_file(const TfestFit& fit, const std::string& input,
+                                     const std::string& output);
 
 }  // namespace flexid::ident
