@@ -186,6 +186,131 @@ FrfEstimate periodic(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const
   return e;
 }
 
+// The local polynomial method on the whole record. With a reference, the loop's input and the
+// outputs are all regressed on the reference (G_ru, G_ry: the noise the loop feeds back into u
+// is independent of r), and the plant is G_ry / G_ru.
+FrfEstimate local_polynomial(const Eigen::Ref<const VectorXd>& u,
+                             const Eigen::Ref<const MatrixXd>& y, double ts, const FrfOptions& o,
+                             const VectorXd* r) {
+  const bool rational = o.method == FrfMethod::kLocalRational;
+  const int degree = o.lpm_degree;
+  // Unknowns: G's numerator (degree + 1), the transient's (degree + 1), the denominator's
+  // (degree, its constant is 1). The default width leaves 3 degrees of freedom (or 4: odd).
+  const int unknowns = 2 * (degree + 1) + (rational ? degree : 0);
+  const int half = o.lpm_half_width > 0 ? o.lpm_half_width : (unknowns + 3) / 2;
+  const int width = 2 * half + 1;
+  if (degree < 0 || width - unknowns < 1) {
+    throw std::invalid_argument("estimate_frf: lpm_degree " + std::to_string(degree) +
+                                " and lpm_half_width " + std::to_string(half) +
+                                ": expected degree >= 0 and 2 half_width + 1 > 2 (degree + 1) "
+                                "(bins beyond the unknowns, for the noise)");
+  }
+  const Index n = u.size();
+  const Index last = (n - 1) / 2;  // bins 1 .. last: inside (0, Nyquist)
+  if (last < width) {
+    throw std::invalid_argument("estimate_frf: the local polynomial method needs " +
+                                std::to_string(2 * width + 2) + " samples or more (" +
+                                std::to_string(width) + " bins), the data have " +
+                                std::to_string(n));
+  }
+  detail::RealFft fft(static_cast<int>(n));
+  const VectorXd rect = VectorXd::Ones(n);
+  std::vector<cd> buf;
+  const auto spectrum = [&](const double* x) {
+    transform(fft, x, 0, rect, true, buf);
+    return Eigen::Map<const Eigen::VectorXcd>(buf.data(), static_cast<Index>(buf.size())).eval();
+  };
+  const Eigen::VectorXcd x = spectrum(r ? r->data() : u.data());
+  // Regressed signals: (u if a reference), then the outputs.
+  const Index outs = y.cols(), regressed = outs + (r ? 1 : 0);
+  MatrixXcd z(x.size(), regressed);
+  if (r) z.col(0) = spectrum(u.data());
+  for (Index j = 0; j < outs; ++j) z.col(j + (r ? 1 : 0)) = spectrum(y.col(j).data());
+
+  FrfEstimate e;
+  e.frequency_hz.resize(last);
+  e.response.resize(last, outs);
+  e.coherence.resize(last, outs);
+  e.std_dev.resize(last, outs);
+  MatrixXcd k(width, unknowns);
+  const double q = width - unknowns;
+  double coherence_sum = 0.0;
+  Eigen::VectorXcd g(regressed);
+  VectorXd var(regressed), g2(regressed);
+  for (Index b = 1; b <= last; ++b) {
+    // The window of bins around b, shifted inside 1 .. last at the ends.
+    const Index lo = std::clamp<Index>(b - half, 1, last - width + 1);
+    for (int i = 0; i < width; ++i) {
+      const double off = static_cast<double>(lo + i - b) / half;
+      double p = 1.0;
+      for (int s = 0; s <= degree; ++s, p *= off) {
+        k(i, s) = x(lo + i) * p;
+        k(i, degree + 1 + s) = p;
+      }
+    }
+    for (Index j = 0; j < regressed; ++j) {
+      const Eigen::VectorXcd zj = z.col(j).segment(lo, width);
+      // The rational method's denominator terms: -Z(k + r) r^s, s = 1 .. degree.
+      if (rational) {
+        for (int i = 0; i < width; ++i) {
+          const double off = static_cast<double>(lo + i - b) / half;
+          double p = off;
+          for (int s = 1; s <= degree; ++s, p *= off) k(i, 2 * (degree + 1) + s - 1) = -zj(i) * p;
+        }
+      }
+      const Eigen::ColPivHouseholderQR<MatrixXcd> qr(k);
+      if (qr.rank() < unknowns) {
+        throw std::invalid_argument(
+            "estimate_frf: the " + std::string(r ? "reference" : "input") +
+            " does not excite the bins around " +
+            std::to_string(static_cast<double>(b) / (static_cast<double>(n) * ts)) +
+            " Hz (the local methods need a broadband signal; use Welch or a band the input "
+            "excites)");
+      }
+      // [(K^H K)^-1]_00: the variance factor of G's estimate.
+      const MatrixXcd kinv = qr.solve(MatrixXcd::Identity(width, width));
+      const double factor = kinv.row(0).squaredNorm();
+      const Eigen::VectorXcd theta = kinv * zj;
+      const double noise = (zj - k * theta).squaredNorm() / q;
+      g(j) = theta(0);
+      var(j) = noise * factor;
+      const double signal = std::norm(theta(0) * x(b));
+      g2(j) = signal + noise > 0.0 ? signal / (signal + noise) : 0.0;
+    }
+    const Index i = b - 1;
+    e.frequency_hz(i) = static_cast<double>(b) / (static_cast<double>(n) * ts);
+    for (Index j = 0; j < outs; ++j) {
+      if (r) {
+        const cd gry = g(j + 1), gru = g(0);
+        const cd plant = gry / gru;
+        e.response(i, j) = plant;
+        e.std_dev(i, j) =
+            std::abs(plant) * std::sqrt(var(j + 1) / std::max(std::norm(gry), 1e-300) +
+                                        var(0) / std::max(std::norm(gru), 1e-300));
+        e.coherence(i, j) = std::min(g2(j + 1), g2(0));
+      } else {
+        e.response(i, j) = g(j);
+        e.std_dev(i, j) = std::sqrt(var(j));
+        e.coherence(i, j) = g2(j);
+      }
+      coherence_sum += e.coherence(i, j);
+    }
+  }
+  e.averages = 1;
+  e.segment_length = static_cast<int>(n);
+  e.window = "rectangular";
+  e.method = std::string(rational ? "local rational" : "local polynomial") + " (degree " +
+             std::to_string(degree) + ", " + std::to_string(width) + " bins)" +
+             (r ? ", reference as instrument (G_ry/G_ru)" : "");
+  if (coherence_sum / static_cast<double>(last * outs) < 0.5) {
+    e.warnings.push_back(std::string("mean coherence below 0.5: the ") +
+                         (r ? "reference" : "input") +
+                         " explains less than half of the output's power over the band (noise, "
+                         "nonlinearity, or too little excitation)");
+  }
+  return e;
+}
+
 }  // namespace
 
 FrfEstimate estimate_frf(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const MatrixXd>& y,
@@ -201,6 +326,7 @@ FrfEstimate estimate_frf(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<c
   }
   if (o.period_samples < 0)
     throw std::invalid_argument("estimate_frf: period_samples must be >= 0");
+  if (o.method != FrfMethod::kWelch) return local_polynomial(u, y, ts, o, r);
   const Index n = u.size();
   const int len =
       o.segment_length > 0 ? o.segment_length : fast_fft_size(static_cast<int>(2 * n / 9));

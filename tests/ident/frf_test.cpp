@@ -284,6 +284,52 @@ TEST(EstimateFrf, AFlexibleLinkLogMatchesTheModelsExactResponseWithin1DbAnd5Degr
   EXPECT_NEAR(peaks[1].frequency_hz, modes[1], 0.05);
 }
 
+// A 20 s record of a mode 0.28 Hz wide at half power (7 Hz, 2 % damping: the IST rig's first
+// mode) with output noise, at the record's 0.05 Hz resolution (5 lines across the band), the
+// transient estimated: the local rational estimate is within 3 of its own standard deviations
+// at 95 % of the lines and within 0.5 dB at the peak; the local polynomial one flattens the
+// peak by about 1.4 dB (a 9-line quadratic cannot follow 5 lines of resonance), and Welch's
+// default (2.2 s Hann segments, 0.45 Hz bins) smooths it by about 3 dB.
+TEST(EstimateFrf, TheLocalRationalMethodResolvesAResonanceWelchSmearsWithinItsStandardDeviation) {
+  const Mode mode(2 * kPi * 7.0, 0.02);
+  const Eigen::Index n = 20000;
+  const VectorXd u = white(n, 1.0, 61);
+  const VectorXd y = mode.filter(u) + white(n, 0.02, 62);
+  const auto peak_error_db = [&](const flexid::ident::FrfEstimate& e) {
+    Eigen::Index peak = 0;
+    for (Eigen::Index i = 0; i < e.frequency_hz.size(); ++i) {
+      if (std::abs(e.response(i, 0)) > std::abs(e.response(peak, 0))) peak = i;
+    }
+    // Against the exact resonance peak |G(7 Hz)| ~ 1 / (2 zeta).
+    double exact = 0.0;
+    for (double f = 6.5; f < 7.5; f += 1e-4) exact = std::max(exact, std::abs(mode.at(f)));
+    return 20 * std::log10(std::abs(e.response(peak, 0)) / exact);
+  };
+  FrfOptions o;
+  o.method = flexid::ident::FrfMethod::kLocalRational;
+  const auto e = estimate_frf(u, y, kTs, o);
+  EXPECT_EQ(e.method, "local rational (degree 2, 11 bins)");
+  EXPECT_DOUBLE_EQ(e.frequency_hz(0), 1.0 / (n * kTs));
+  int within = 0, lines = 0;
+  for (Eigen::Index i = 0; i < e.frequency_hz.size(); ++i) {
+    const double f = e.frequency_hz(i);
+    if (f < 1.0 || f > 60.0) continue;
+    ++lines;
+    within += std::abs(e.response(i, 0) - mode.at(f)) < 3 * e.std_dev(i, 0);
+  }
+  EXPECT_GT(within, 0.95 * lines) << within << " of " << lines;
+  o.method = flexid::ident::FrfMethod::kLocalPolynomial;
+  const auto lpm = estimate_frf(u, y, kTs, o);
+  EXPECT_EQ(lpm.method, "local polynomial (degree 2, 9 bins)");
+  const double lrm_db = peak_error_db(e), lpm_db = peak_error_db(lpm),
+               welch_db = peak_error_db(estimate_frf(u, y, kTs));
+  std::cout << "peak |G| error: local rational " << lrm_db << " dB, local polynomial " << lpm_db
+            << " dB, Welch " << welch_db << " dB\n";
+  EXPECT_LT(std::abs(lrm_db), 0.5);
+  EXPECT_LT(lpm_db, -0.7);
+  EXPECT_LT(welch_db, -2.0);
+}
+
 TEST(PickFrfPeaks, ReadsTheNaturalFrequencyAndDampingOfEachModeOffTheFrf) {
   const Mode m1(2 * kPi * 7.0, 0.02), m2(2 * kPi * 45.0, 0.04);
   const VectorXd u = white(1 << 18, 1.0, 21);

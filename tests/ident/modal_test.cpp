@@ -13,6 +13,7 @@
 #include <iostream>
 
 #include "flexid/model/flexible_link.hpp"
+#include "flexid/model/joint_loop.hpp"
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/lsim.hpp"
 #include "flexid/model/params.hpp"
@@ -166,6 +167,63 @@ TEST(FitModes, FindsTheIstRigsFirstTwoModesFromA20sPrbsLogWithQuantizationAndGau
       return std::abs(m.frequency_hz / t.first - 1.0) < 0.01;
     });
     EXPECT_TRUE(real) << m.frequency_hz << " Hz";
+  }
+}
+
+// Under the PD joint loop (seed eq. 3.22) the quantized encoder's noise feeds back into the
+// torque. The local polynomial FRF with the reference as instrument (G_ry / G_ru, ident/frf.hpp)
+// is the open-loop plant, leakage-free at the record's resolution, and its modes are the
+// plant's; the FRF's own sigma weights the fit.
+TEST(FitModes, FindsThePlantsModesFromClosedLoopDataThroughTheReferenceInstrumentedFrf) {
+  using model::OutputChannel;
+  const model::FlexibleLinkModel link(model::preset("ist-rig"), 4);
+  const model::LinearModel gc =
+      link.state_space({OutputChannel::kHub, OutputChannel::kGauge1, OutputChannel::kGauge2});
+  const model::LinearModel g = model::c2d(gc, kTs);
+  const model::JointPdLoop loop(
+      {.kp_n_m_per_rad = 45.0, .kv_n_m_s_per_rad = 1.0, .velocity_filter_hz = 200.0}, kTs);
+  const int n = 20000;
+  const VectorXd r = random_binary(n, 0.02, 17, 10);
+  const VectorXd gauge_noise = gaussian(2 * n, 1e-3, 91);
+  const double count = 2 * kPi / 8000;
+  VectorXd u(n);
+  MatrixXd y(n, 3);  // hub (quantized), gauge1, gauge2 (noisy)
+  VectorXd x = VectorXd::Zero(g.a().rows());
+  model::JointPdState state;
+  for (int t = 0; t < n; ++t) {
+    const VectorXd out = g.c() * x;
+    const double hub = count * std::round(out(0) / count);
+    if (t == 0) loop.reset(state, hub);
+    u(t) = loop.update(state, hub, r(t));
+    y(t, 0) = hub;
+    y(t, 1) = out(1) + gauge_noise(2 * t);
+    y(t, 2) = out(2) + gauge_noise(2 * t + 1);
+    x = g.a() * x + g.b() * u(t);
+  }
+  std::vector<std::pair<double, double>> truth;
+  const Eigen::VectorXcd p = gc.poles();
+  for (Eigen::Index k = 0; k < p.size(); ++k) {
+    if (p(k).imag() > 1.0)
+      truth.push_back({std::abs(p(k)) / (2 * kPi), -p(k).real() / std::abs(p(k))});
+  }
+  std::sort(truth.begin(), truth.end());
+  FrfOptions fo;
+  fo.method = FrfMethod::kLocalPolynomial;
+  const FrfEstimate e = estimate_frf(u, y, kTs, fo, &r);
+  EXPECT_EQ(e.method, "local polynomial (degree 2, 9 bins), reference as instrument (G_ry/G_ru)");
+  FrequencyData d = frequency_data(e, kTs);
+  for (Eigen::Index k = 0; k < d.frequency_hz.size(); ++k) {
+    if (d.frequency_hz(k) < 1.0 || d.frequency_hz(k) > 60.0) d.weight.row(k).setZero();
+  }
+  const ModalFit fit = fit_modes(d, ModalOptions{.max_order = 40, .modes = 2});
+  ASSERT_EQ(fit.modes.size(), 2u);
+  for (std::size_t k = 0; k < 2; ++k) {
+    const Mode& m = fit.modes[k];
+    std::cout << "closed loop, plant mode " << k + 1 << ": " << m.frequency_hz << " Hz (true "
+              << truth[k].first << "), zeta " << m.damping_ratio << " (true " << truth[k].second
+              << ")\n";
+    EXPECT_NEAR(m.frequency_hz / truth[k].first, 1.0, 0.005) << k;
+    EXPECT_NEAR(m.damping_ratio / truth[k].second, 1.0, 0.10) << k;
   }
 }
 

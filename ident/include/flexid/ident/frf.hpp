@@ -17,7 +17,28 @@ enum class FrfEstimator {
   kH2,  ///< S_yy / S_yu: unbiased by input noise; biased by output noise.
 };
 
+enum class FrfMethod {
+  kWelch,  ///< Averaged periodograms of windowed segments (MATLAB's tfestimate).
+  /// The local polynomial method (Pintelon, Schoukens et al., 2010): the whole record's DFT,
+  /// and at each bin G and the transient (leakage) term as polynomials of the bin offset over
+  /// a few neighbouring bins, fitted by least squares; the residual gives the noise and the
+  /// FRF's standard deviation. No window: the full resolution of the record, and leakage is
+  /// estimated rather than smeared, so a resonance narrower than a Welch bin is resolved.
+  kLocalPolynomial,
+  /// The local rational method (McKelvey and Guerin, 2012): as kLocalPolynomial, with G a ratio
+  /// of local polynomials (denominator 1 at the bin), which follows a resonance only a few lines
+  /// wide where a local polynomial flattens its peak (a 2 % mode at 7 Hz on a 20 s record: 1.4
+  /// dB low by the local polynomial). The choice for lightly damped structures.
+  kLocalRational,
+};
+
 struct FrfOptions {
+  FrfMethod method = FrfMethod::kWelch;
+  /// kLocalPolynomial, kLocalRational: degree of the local polynomials (of G, or of its
+  /// numerator and denominator, and of the transient), and the bins on each side (0: the
+  /// fewest that leave 3 degrees of freedom for the noise: degree + 2, rational 3 degree / 2 + 2).
+  int lpm_degree = 2;
+  int lpm_half_width = 0;
   /// Samples per segment; 0: MATLAB's default, eight segments with 50 % overlap
   /// (floor(2 N / 9)), rounded down to a product of 2, 3, 5 and 7 (FFTW's fast sizes).
   /// Periodic mode: ignored (a segment is a period).
@@ -51,8 +72,10 @@ struct FrfEstimate {
   int segment_length = 0;  ///< Samples per segment or period.
   double overlap = 0.0;
   std::string window;
-  /// "H1 (S_uy/S_uu)", "H2 (S_yy/S_yu)", "reference as instrument (S_ry/S_ru)", or
-  /// "periodic (Y/U averaged over P periods)".
+  /// "H1 (S_uy/S_uu)", "H2 (S_yy/S_yu)", "reference as instrument (S_ry/S_ru)",
+  /// "periodic (Y/U averaged over P periods)", "local polynomial (degree 2, 9 bins)",
+  /// "local rational (degree 2, 11 bins)", each local one possibly followed by ", reference as
+  /// instrument (G_ry/G_ru)".
   std::string method;
   /// Periodic mode, per output, in output units (the amplitude of a sinusoid at a line): RMS
   /// amplitude at the lines the input does not excite, odd and even multiples of the
