@@ -30,6 +30,7 @@ struct FrfArgs {
   std::string range;
   ident::FrfOptions frf;
   std::string estimator = "h1";
+  std::string method = "welch";
   std::string out;
   bool force = false;
   double prominence_db = 6.0;
@@ -246,6 +247,7 @@ void run(const FrfArgs& a) {
   }
   ident::FrfOptions o = a.frf;
   o.estimator = a.estimator == "h2" ? ident::FrfEstimator::kH2 : ident::FrfEstimator::kH1;
+  o.method = frf_method(a.method);
   const Eigen::VectorXd r = reference != "none" ? data.column(reference) : Eigen::VectorXd();
   ident::FrfEstimate e;
   try {
@@ -259,7 +261,9 @@ void run(const FrfArgs& a) {
                                                           {"period_samples", "--period"},
                                                           {"skip_periods", "--skip-periods"},
                                                           {"overlap", "--overlap"},
-                                                          {"window", "--window"}}) {
+                                                          {"window", "--window"},
+                                                          {"lpm_degree", "--lpm-degree"},
+                                                          {"lpm_half_width", "--lpm-degree"}}) {
       const auto at = m.find(from);
       if (at != std::string::npos) m.replace(at, from.size(), to);
     }
@@ -275,10 +279,15 @@ void run(const FrfArgs& a) {
               << "noise the loop feeds back; --reference none for it)";
   }
   results() << "\n";
-  results() << "averaging    " << e.averages
-            << (o.period_samples > 0 ? " periods of " : " segments of ") << e.segment_length
-            << " samples";
-  if (o.period_samples == 0) results() << ", " << e.window << " window, overlap " << e.overlap;
+  if (o.method != ident::FrfMethod::kWelch && o.period_samples == 0) {
+    results() << "record       " << e.segment_length << " samples, no window, the transient "
+              << "estimated at each bin";
+  } else {
+    results() << "averaging    " << e.averages
+              << (o.period_samples > 0 ? " periods of " : " segments of ") << e.segment_length
+              << " samples";
+    if (o.period_samples == 0) results() << ", " << e.window << " window, overlap " << e.overlap;
+  }
   results() << "; " << e.frequency_hz.size() << " bins, "
             << (e.frequency_hz.size() ? e.frequency_hz(0) : 0.0) << " to "
             << (e.frequency_hz.size() ? e.frequency_hz(e.frequency_hz.size() - 1) : 0.0) << " Hz\n";
@@ -364,6 +373,14 @@ const bool registered = register_command("frf", [](CLI::App& app) {
   cmd->add_option("--window", args->frf.window, "hann, hamming or rectangular")
       ->capture_default_str()
       ->check(CLI::IsMember({"hann", "hamming", "rectangular"}));
+  cmd->add_option("--method", args->method,
+                  "welch (averaged segments), lpm (local polynomial) or lrm (local rational: the "
+                  "whole record's resolution, leakage estimated; lrm for lightly damped modes)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"welch", "lpm", "lrm"}));
+  cmd->add_option("--lpm-degree", args->frf.lpm_degree, "lpm, lrm: degree of the local polynomials")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--estimator", args->estimator, "h1 (S_uy/S_uu) or h2 (S_yy/S_yu)")
       ->capture_default_str()
       ->check(CLI::IsMember({"h1", "h2"}));

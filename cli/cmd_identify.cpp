@@ -82,6 +82,7 @@ struct IdentifyArgs {
   bool estimate_d = false, enforce_stability = false;
   // tfest
   int poles = 4, zeros = -1, integrators = 0, segment = 0;
+  std::string frf = "lrm";
   std::string band;
   // Which method-specific options were given (refused for the other methods).
   std::vector<std::string> polynomial_options_given, n4sid_options_given, tfest_options_given;
@@ -377,6 +378,7 @@ void run_tfest(IdentifyArgs a) {
   const std::string reference = closed_loop_instrument(est, a.input);
   ident::FrfOptions fo;
   fo.segment_length = a.segment;
+  fo.method = frf_method(a.frf);
   const Eigen::VectorXd r = reference != "none" ? est.column(reference) : Eigen::VectorXd();
   ident::FrfEstimate e;
   try {
@@ -625,6 +627,12 @@ const bool registered = register_command("identify", [](CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--band", args->band, "tfest: frequency band F0:F1 [Hz] (default 0 to 0.1/Ts)");
+  cmd->add_option(
+         "--frf", args->frf,
+         "tfest: the FRF fitted: lrm (local rational: the record's full resolution, no leakage), "
+         "lpm or welch (flexid frf --method)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"welch", "lpm", "lrm"}));
   cmd->add_option("--segment", args->segment,
                   "tfest: samples per Welch segment of the FRF (default: 8 segments, 50 % overlap)")
       ->check(CLI::NonNegativeNumber);
@@ -632,7 +640,7 @@ const bool registered = register_command("identify", [](CLI::App& app) {
     args->polynomial_options_given.clear();
     args->n4sid_options_given.clear();
     args->tfest_options_given.clear();
-    for (const char* o : {"--poles", "--zeros", "--integrators", "--band", "--segment"}) {
+    for (const char* o : {"--poles", "--zeros", "--integrators", "--band", "--segment", "--frf"}) {
       if (cmd->count(o) > 0) args->tfest_options_given.push_back(o);
     }
     for (const char* o : {"--orders", "--output", "--max-iterations", "--forgetting",

@@ -97,6 +97,13 @@ datasets::Dataset load_log(const std::string& path, const LogOptions& o,
   return std::move(load_full_log(path, o, base).data);
 }
 
+ident::FrfMethod frf_method(const std::string& name) {
+  if (name == "welch") return ident::FrfMethod::kWelch;
+  if (name == "lpm") return ident::FrfMethod::kLocalPolynomial;
+  if (name == "lrm") return ident::FrfMethod::kLocalRational;
+  throw UsageError("FRF method '" + name + "': expected welch, lpm or lrm");
+}
+
 std::string closed_loop_instrument(const datasets::Dataset& data, const std::string& input) {
   const auto ref = datasets::columns::kJointReference;
   if (!data.has(ref) || input == ref) return "none";

@@ -8,6 +8,7 @@
 
 #include "flexid/datasets/dataset.hpp"
 #include "flexid/datasets/log_import.hpp"
+#include "flexid/ident/frf.hpp"
 
 namespace flexid::cli {
 
@@ -41,5 +42,8 @@ datasets::Dataset load_log(const std::string& path, const LogOptions& o,
 /// (the log was then recorded under the PD joint loop, whose torque feeds back the noise), else
 /// "none". One rule for flexid frf and identify tfest.
 std::string closed_loop_instrument(const datasets::Dataset& data, const std::string& input);
+
+/// --method of flexid frf and --frf of identify tfest: welch, lpm or lrm.
+ident::FrfMethod frf_method(const std::string& name);
 
 }  // namespace flexid::cli

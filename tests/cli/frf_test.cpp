@@ -172,30 +172,38 @@ TEST(FrfCli, ModesOfASimulatedPrbsLogAreTheModelsFlexibleModes) {
   EXPECT_NE(r.output.find("--modes two: expected auto or a count"), std::string::npos);
 }
 
-// identify tfest on the same log: torque -> gauge1 with two pole pairs gives the model's first
-// two flexible modes to 2 % (tfest fits the Welch FRF, whose single 16 s Hann segment smooths
-// a 0.2 Hz-wide resonance: frf --modes, on the record, is the precise modal estimate),
+// identify tfest on the same log: torque -> gauge1 with two pole pairs fitted to the local
+// rational FRF (the default) gives the model's first two flexible modes to 0.5 % (the
+// continuous model leaves out the ZOH's half-sample delay: 0.15 % at 24 Hz), and on Welch's
+// FRF (one 16 s Hann segment, which smooths the 0.27 Hz-wide first resonance) to 2 %;
 // and its model file feeds validate; torque -> tip with the rigid mode as two integrators
 // feeds design inversion.
 TEST(IdentifyTfestCli, AFittedTransferFunctionHasTheModelsModesAndFeedsValidateAndDesign) {
   TempDir dir;
   simulate_frictionless_prbs(dir, 0.002);  // the preset's viscous friction
-  const auto fit = result_of("identify tfest " + dir.file("p.csv") +
-                             " --output gauge1_per_m --poles 4 --band 1:40 --segment 16384 --out " +
-                             dir.file("g.yaml"));
+  const auto fit =
+      result_of("identify tfest " + dir.file("p.csv") +
+                " --output gauge1_per_m --poles 4 --band 1:40 --out " + dir.file("g.yaml"));
+  const auto welch = result_of("identify tfest " + dir.file("p.csv") +
+                               " --output gauge1_per_m --poles 4 --band 1:40 --frf welch "
+                               "--segment 16384");
   const auto model = result_of("model --params " + dir.file("rig.yaml") + " --elements 4");
   ASSERT_EQ(fit["modes"].size(), 2u) << fit;
+  ASSERT_EQ(welch["modes"].size(), 2u) << welch;
   for (int m = 0; m < 2; ++m) {
     const double f_model =
         model["natural_frequencies_rad_s"][m].get<double>() / (2 * 3.14159265358979323846);
-    EXPECT_NEAR(fit["modes"][m]["frequency_hz"].get<double>() / f_model, 1.0, 0.02) << fit;
+    EXPECT_NEAR(fit["modes"][m]["frequency_hz"].get<double>() / f_model, 1.0, 0.005) << fit;
+    EXPECT_NEAR(welch["modes"][m]["frequency_hz"].get<double>() / f_model, 1.0, 0.02) << welch;
   }
   EXPECT_EQ(fit["termination"], "converged");
-  EXPECT_EQ(fit["frf_method"], "H1 (S_uy/S_uu)");
-  EXPECT_GT(fit["fit_percent"].get<double>(), 50.0);
+  EXPECT_EQ(fit["frf_method"], "local rational (degree 2, 11 bins)");
+  EXPECT_EQ(welch["frf_method"], "H1 (S_uy/S_uu)");
+  EXPECT_GT(fit["fit_percent"].get<double>(), 90.0);
+  // and its model file feeds validate: the simulated model follows the log.
   const auto v = result_of("validate " + dir.file("g.yaml") + " " + dir.file("p.csv"));
   EXPECT_EQ(v["model_kind"], "state_space");
-  EXPECT_GT(v["simulation_fit"]["percent"].get<double>(), 70.0) << v;
+  EXPECT_GT(v["simulation_fit"]["percent"].get<double>(), 85.0) << v;
   auto r = run_flexid("identify tfest " + dir.file("p.csv") +
                       " --output tip_m --poles 4 --integrators 2 --band 1:40 --out " +
                       dir.file("tip.yaml"));
