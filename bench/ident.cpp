@@ -10,8 +10,13 @@
 #include "flexid/ident/grey_box.hpp"
 #include "flexid/ident/grey_box_zoh.hpp"
 #include "flexid/ident/live_rls.hpp"
+#include "flexid/ident/modal.hpp"
 #include "flexid/ident/pem.hpp"
 #include "flexid/ident/rls.hpp"
+#include "flexid/ident/subspace.hpp"
+#include "flexid/ident/tfest.hpp"
+#include "flexid/model/flexible_link.hpp"
+#include "flexid/model/linear_model.hpp"
 #include "flexid/model/params.hpp"
 #include "flexid/model/polynomial.hpp"
 
@@ -208,6 +213,149 @@ void BM_EstimateFrf1M(benchmark::State& state) {
   state.SetItemsProcessed(static_cast<std::int64_t>(n) * state.iterations());
 }
 BENCHMARK(BM_EstimateFrf1M)->Arg(0)->Arg(16384)->Unit(benchmark::kMillisecond);
+
+// A 1 M-sample log through a lightly damped mode, for the FRF estimators.
+struct ModeLog {
+  Eigen::VectorXd u;
+  Eigen::MatrixXd y;
+};
+ModeLog mode_log(Eigen::Index n) {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g(0.0, 1.0);
+  ModeLog d{Eigen::VectorXd(n), Eigen::MatrixXd::Zero(n, 1)};
+  for (auto& v : d.u) v = g(rng);
+  const double r = 0.999, c = 2 * r * std::cos(2 * 3.14159265358979 * 8e-3);
+  for (Eigen::Index t = 2; t < n; ++t) {
+    d.y(t, 0) = c * d.y(t - 1, 0) - r * r * d.y(t - 2, 0) + d.u(t - 1) + 0.01 * g(rng);
+  }
+  return d;
+}
+
+// The local polynomial (0) and local rational (1) FRF of a 20 s and a 1 M-sample log: one
+// small complex least-squares problem per bin.
+void BM_EstimateFrfLocal(benchmark::State& state) {
+  const ModeLog d = mode_log(state.range(1));
+  ident::FrfOptions o;
+  o.method =
+      state.range(0) == 0 ? ident::FrfMethod::kLocalPolynomial : ident::FrfMethod::kLocalRational;
+  for (auto _ : state) {
+    const ident::FrfEstimate e = ident::estimate_frf(d.u, d.y, 1e-3, o);
+    benchmark::DoNotOptimize(e.response.data());
+  }
+  state.SetItemsProcessed(state.range(1) * state.iterations());
+}
+BENCHMARK(BM_EstimateFrfLocal)
+    ->Args({0, 20000})
+    ->Args({1, 20000})
+    ->Args({0, 1 << 20})
+    ->Args({1, 1 << 20})
+    ->Unit(benchmark::kMillisecond);
+
+// The IST rig's linear model (4 elements), 20 s of PRBS torque, hub and three gauges: the
+// record's spectra over 1-60 Hz (1 180 lines) and LSCF at orders 2 .. 40 with 5
+// Sanathanan-Koerner passes each (frf --modes' default).
+void BM_FitModes(benchmark::State& state) {
+  using model::OutputChannel;
+  const model::LinearModel g =
+      model::c2d(model::FlexibleLinkModel(model::preset("ist-rig"), 4)
+                     .state_space({OutputChannel::kHub, OutputChannel::kGauge1,
+                                   OutputChannel::kGauge2, OutputChannel::kGauge3}),
+                 1e-3);
+  const int n = 20000;
+  std::mt19937_64 rng(11);
+  Eigen::VectorXd u(n);
+  for (int t = 0; t < n; ++t) u(t) = (t % 5 == 0 ? ((rng() & 1) ? 0.02 : -0.02) : u(t - 1));
+  Eigen::MatrixXd y(n, 4);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(g.a().rows());
+  std::normal_distribution<double> noise(0.0, 1e-3);
+  for (int t = 0; t < n; ++t) {
+    y.row(t) = (g.c() * x).transpose();
+    for (int j = 1; j < 4; ++j) y(t, j) += noise(rng);
+    x = g.a() * x + g.b() * u(t);
+  }
+  ident::ModalOptions o;
+  o.max_order = static_cast<int>(state.range(0));
+  for (auto _ : state) {
+    const ident::FrequencyData d = ident::record_spectra(u, y, 1e-3, 1.0, 60.0);
+    const ident::ModalFit fit = ident::fit_modes(d, o);
+    benchmark::DoNotOptimize(fit.modes.data());
+  }
+}
+BENCHMARK(BM_FitModes)->Arg(40)->Arg(20)->Unit(benchmark::kMillisecond);
+
+// tfest on 500 FRF lines (issue 17: target < 50 ms): two modes, 4 poles and 2 zeros, from the
+// exact response with 2 % noise, start included.
+void BM_FitTfest500Lines(benchmark::State& state) {
+  const auto block = [](double f_hz, double zeta) {
+    const double w = 2 * 3.14159265358979 * f_hz;
+    Eigen::Matrix2d a;
+    a << 0.0, 1.0, -w * w, -2.0 * zeta * w;
+    return a;
+  };
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(4, 4);
+  a.topLeftCorner(2, 2) = block(6.0, 0.02);
+  a.bottomRightCorner(2, 2) = block(31.0, 0.04);
+  Eigen::MatrixXd b(4, 1), c(1, 4);
+  b << 0.0, 1.0, 0.0, 1.0;
+  c << 1.0, 0.0, 2.0, 0.0;
+  const model::LinearModel sys(a, b, c, Eigen::MatrixXd::Zero(1, 1));
+  ident::FrequencyData d;
+  d.sample_period_s = 1e-3;
+  d.frequency_hz = Eigen::VectorXd::LinSpaced(500, 0.5, 80.0);
+  d.input = Eigen::VectorXcd::Ones(500);
+  d.output.resize(500, 1);
+  d.weight.resize(500, 1);
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> e(0.0, 1.0);
+  for (int k = 0; k < 500; ++k) {
+    const std::complex<double> h =
+        sys.frequency_response(2 * 3.14159265358979 * d.frequency_hz(k))(0, 0);
+    const double sigma = 0.02 * std::abs(h);
+    d.output(k, 0) = h + sigma / std::sqrt(2.0) * std::complex<double>(e(rng), e(rng));
+    d.weight(k, 0) = 1.0 / sigma;
+  }
+  ident::TfestOptions o;
+  o.poles = 4;
+  o.zeros = 2;
+  for (auto _ : state) {
+    const ident::TfestFit fit = ident::fit_tfest(d, o);
+    benchmark::DoNotOptimize(fit.tf.den.data());
+  }
+}
+BENCHMARK(BM_FitTfest500Lines)->Unit(benchmark::kMillisecond);
+
+// n4sid on 64 k samples, one input, five outputs (issue 17: target < 200 ms), order 6.
+void BM_FitN4sid64k(benchmark::State& state) {
+  using model::OutputChannel;
+  const model::LinearModel g =
+      model::c2d(model::FlexibleLinkModel(model::preset("ist-rig"), 2)
+                     .state_space({OutputChannel::kTip, OutputChannel::kHub, OutputChannel::kGauge1,
+                                   OutputChannel::kGauge2, OutputChannel::kGauge3}),
+                 1e-3);
+  const int n = 64000;
+  std::mt19937_64 rng(13);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  Eigen::MatrixXd u(n, 1);
+  for (int t = 0; t < n; ++t) u(t, 0) = (t % 3 == 0 ? ((rng() & 1) ? 0.05 : -0.05) : u(t - 1, 0));
+  Eigen::MatrixXd y(n, 5);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(g.a().rows());
+  for (int t = 0; t < n; ++t) {
+    y.row(t) = (g.c() * x + g.d() * u(t, 0)).transpose();
+    x = g.a() * x + g.b() * u(t, 0);
+  }
+  for (int j = 0; j < 5; ++j) {
+    const double rms = y.col(j).norm() / std::sqrt(static_cast<double>(n));
+    for (int t = 0; t < n; ++t) y(t, j) += 0.01 * rms * noise(rng);
+  }
+  ident::N4sidOptions o;
+  o.order = 6;
+  o.horizon = static_cast<int>(state.range(0));
+  for (auto _ : state) {
+    const ident::N4sidFit fit = ident::fit_n4sid(u, y, 1e-3, o);
+    benchmark::DoNotOptimize(fit.A.data());
+  }
+}
+BENCHMARK(BM_FitN4sid64k)->Arg(0)->Arg(10)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

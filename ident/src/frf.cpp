@@ -186,6 +186,8 @@ FrfEstimate periodic(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const
   return e;
 }
 
+constexpr int kMaxUnknowns = 20, kMaxWindow = 41;
+
 // The local polynomial method on the whole record. With a reference, the loop's input and the
 // outputs are all regressed on the reference (G_ru, G_ry: the noise the loop feeds back into u
 // is independent of r), and the plant is G_ry / G_ru.
@@ -199,6 +201,12 @@ FrfEstimate local_polynomial(const Eigen::Ref<const VectorXd>& u,
   const int unknowns = 2 * (degree + 1) + (rational ? degree : 0);
   const int half = o.lpm_half_width > 0 ? o.lpm_half_width : (unknowns + 3) / 2;
   const int width = 2 * half + 1;
+  if (unknowns > kMaxUnknowns || width > kMaxWindow) {
+    throw std::invalid_argument("estimate_frf: lpm_degree " + std::to_string(degree) +
+                                " and lpm_half_width " + std::to_string(half) + ": at most " +
+                                std::to_string(kMaxUnknowns) + " unknowns and " +
+                                std::to_string(kMaxWindow) + " bins per window");
+  }
   if (degree < 0 || width - unknowns < 1) {
     throw std::invalid_argument("estimate_frf: lpm_degree " + std::to_string(degree) +
                                 " and lpm_half_width " + std::to_string(half) +
@@ -232,11 +240,37 @@ FrfEstimate local_polynomial(const Eigen::Ref<const VectorXd>& u,
   e.response.resize(last, outs);
   e.coherence.resize(last, outs);
   e.std_dev.resize(last, outs);
-  MatrixXcd k(width, unknowns);
+  // Fixed-capacity matrices: the per-bin problems live on the stack (no allocation per bin).
+  using Window = Eigen::Matrix<cd, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxWindow, kMaxUnknowns>;
+  using Square = Eigen::Matrix<cd, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxUnknowns, kMaxUnknowns>;
+  using WindowVector = Eigen::Matrix<cd, Eigen::Dynamic, 1, 0, kMaxWindow, 1>;
+  using UnknownVector = Eigen::Matrix<cd, Eigen::Dynamic, 1, 0, kMaxUnknowns, 1>;
+  Window k(width, unknowns);
   const double q = width - unknowns;
   double coherence_sum = 0.0;
   Eigen::VectorXcd g(regressed);
   VectorXd var(regressed), g2(regressed);
+  Square minv(unknowns, unknowns), m(unknowns, unknowns);
+  const Square identity = Square::Identity(unknowns, unknowns);
+  WindowVector zj(width);
+  UnknownVector theta(unknowns);
+  double factor = 0.0;
+  // Normal equations of the small problem (unknowns x unknowns, Hermitian): far cheaper than a
+  // pivoted QR of the window; the regressor's offsets are scaled into [-1, 1]. Once per bin for
+  // the local polynomial method (its regressor is the same for every output), per output for
+  // the rational one (its regressor holds the output).
+  // False where the window is singular: the input does not excite it (a PRBS held H samples
+  // has nulls at multiples of 1 / (H T)).
+  const auto solve_window = [&]() {
+    m.noalias() = k.adjoint() * k;
+    const Eigen::LDLT<Square> ldlt(m);
+    minv = ldlt.solve(identity);
+    factor = minv(0, 0).real();
+    return ldlt.info() == Eigen::Success && factor > 0.0 && std::isfinite(factor) &&
+           minv.allFinite();
+  };
+  Index unexcited = 0;
+  double first_unexcited_hz = 0.0;
   for (Index b = 1; b <= last; ++b) {
     // The window of bins around b, shifted inside 1 .. last at the ends.
     const Index lo = std::clamp<Index>(b - half, 1, last - width + 1);
@@ -248,8 +282,9 @@ FrfEstimate local_polynomial(const Eigen::Ref<const VectorXd>& u,
         k(i, degree + 1 + s) = p;
       }
     }
+    bool bin_ok = true;
     for (Index j = 0; j < regressed; ++j) {
-      const Eigen::VectorXcd zj = z.col(j).segment(lo, width);
+      zj = z.col(j).segment(lo, width);
       // The rational method's denominator terms: -Z(k + r) r^s, s = 1 .. degree.
       if (rational) {
         for (int i = 0; i < width; ++i) {
@@ -258,19 +293,11 @@ FrfEstimate local_polynomial(const Eigen::Ref<const VectorXd>& u,
           for (int s = 1; s <= degree; ++s, p *= off) k(i, 2 * (degree + 1) + s - 1) = -zj(i) * p;
         }
       }
-      const Eigen::ColPivHouseholderQR<MatrixXcd> qr(k);
-      if (qr.rank() < unknowns) {
-        throw std::invalid_argument(
-            "estimate_frf: the " + std::string(r ? "reference" : "input") +
-            " does not excite the bins around " +
-            std::to_string(static_cast<double>(b) / (static_cast<double>(n) * ts)) +
-            " Hz (the local methods need a broadband signal; use Welch or a band the input "
-            "excites)");
+      if ((rational || j == 0) && !solve_window()) {
+        bin_ok = false;
+        break;
       }
-      // [(K^H K)^-1]_00: the variance factor of G's estimate.
-      const MatrixXcd kinv = qr.solve(MatrixXcd::Identity(width, width));
-      const double factor = kinv.row(0).squaredNorm();
-      const Eigen::VectorXcd theta = kinv * zj;
+      theta.noalias() = minv * (k.adjoint() * zj);
       const double noise = (zj - k * theta).squaredNorm() / q;
       g(j) = theta(0);
       var(j) = noise * factor;
@@ -279,6 +306,14 @@ FrfEstimate local_polynomial(const Eigen::Ref<const VectorXd>& u,
     }
     const Index i = b - 1;
     e.frequency_hz(i) = static_cast<double>(b) / (static_cast<double>(n) * ts);
+    if (!bin_ok) {
+      // Left out: no estimate, no weight (ident::frequency_data gives such lines none).
+      if (unexcited++ == 0) first_unexcited_hz = e.frequency_hz(i);
+      e.response.row(i).setZero();
+      e.coherence.row(i).setZero();
+      e.std_dev.row(i).setConstant(std::numeric_limits<double>::infinity());
+      continue;
+    }
     for (Index j = 0; j < outs; ++j) {
       if (r) {
         const cd gry = g(j + 1), gru = g(0);
@@ -302,6 +337,16 @@ FrfEstimate local_polynomial(const Eigen::Ref<const VectorXd>& u,
   e.method = std::string(rational ? "local rational" : "local polynomial") + " (degree " +
              std::to_string(degree) + ", " + std::to_string(width) + " bins)" +
              (r ? ", reference as instrument (G_ry/G_ru)" : "");
+  if (unexcited > 0) {
+    e.warnings.push_back(std::to_string(unexcited) + " bin(s) from " +
+                         std::to_string(first_unexcited_hz) + " Hz on left out: the " +
+                         (r ? "reference" : "input") +
+                         " does not excite them (response 0, coherence 0, std_dev inf)");
+  }
+  if (unexcited == last) {
+    throw std::invalid_argument(std::string("estimate_frf: the ") + (r ? "reference" : "input") +
+                                " excites no bin (a constant or empty signal?)");
+  }
   if (coherence_sum / static_cast<double>(last * outs) < 0.5) {
     e.warnings.push_back(std::string("mean coherence below 0.5: the ") +
                          (r ? "reference" : "input") +

@@ -120,6 +120,9 @@ TfestFit fit_tfest(const FrequencyData& data, const TfestOptions& o) {
   // out: a double integrator's 40 dB/decade slope would otherwise dwarf the resonances).
   ModalOptions mo = o.start;
   mo.modes = 0;
+  // The diagram needs orders well above the pairs sought (computational poles take the noise
+  // and the modes out of band), not the 40 a modal survey uses: 4 per pair + 8.
+  if (mo.max_order <= 0) mo.max_order = std::max(12, 4 * (o.poles / 2) + 8);
   FrequencyData flat = one;
   for (Index k = 0; k < flat.frequency_hz.size(); ++k) {
     const cd sk = std::pow(cd(0.0, 2.0 * kPi * flat.frequency_hz(k)), o.integrators);

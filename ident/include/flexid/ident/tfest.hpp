@@ -26,9 +26,10 @@ struct TfestOptions {
   int integrators = 0;  ///< Poles fixed at s = 0.
   int output = 0;       ///< The column of the data fitted.
   int max_iterations = 100;
-  /// The start: fit_modes on the same data with these options; the most persistent modes give
-  /// the pairs (fewer modes than pairs: the rest spread log-evenly over the band).
-  ModalOptions start{};
+  /// The start: fit_modes on the same data with these options (max_order 0: 4 per pair + 8,
+  /// at least 12); the most persistent modes give the pairs, then the most prominent peaks of
+  /// |H|, then log-even frequencies over the band.
+  ModalOptions start{.max_order = 0};
 };
 
 struct TfestFit {
