@@ -229,7 +229,7 @@ void run(const FrfArgs& a) {
   // Closed loop: a log with the joint reference was recorded under the PD joint loop (the torque
   // feeds back the noise), so by default the reference is the instrument.
   std::string reference = a.reference;
-  if (reference.empty()) reference = closed_loop_instrument(data, a.input);
+  if (reference.empty()) reference = datasets::closed_loop_instrument(data, a.input);
   std::vector<std::string> needed = {a.input};
   needed.insert(needed.end(), outputs.begin(), outputs.end());
   if (reference != "none") needed.push_back(reference);

@@ -375,7 +375,7 @@ void run_tfest(IdentifyArgs a) {
   const SplitData split = split_data(data, a, {a.input, a.output});
   const datasets::Dataset& est = split.estimation;
   const double ts = est.sample_period_s();
-  const std::string reference = closed_loop_instrument(est, a.input);
+  const std::string reference = datasets::closed_loop_instrument(est, a.input);
   ident::FrfOptions fo;
   fo.segment_length = a.segment;
   fo.method = frf_method(a.frf);

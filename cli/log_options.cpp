@@ -104,11 +104,4 @@ ident::FrfMethod frf_method(const std::string& name) {
   throw UsageError("FRF method '" + name + "': expected welch, lpm or lrm");
 }
 
-std::string closed_loop_instrument(const datasets::Dataset& data, const std::string& input) {
-  const auto ref = datasets::columns::kJointReference;
-  if (!data.has(ref) || input == ref) return "none";
-  const Eigen::VectorXd r = data.column(ref);
-  return r.size() > 0 && r.maxCoeff() > r.minCoeff() ? std::string(ref) : "none";
-}
-
 }  // namespace flexid::cli

@@ -37,12 +37,6 @@ datasets::LoadedLog load_full_log(const std::string& path, const LogOptions& o,
 datasets::Dataset load_log(const std::string& path, const LogOptions& o,
                            const datasets::LogImportOptions& base = {});
 
-/// The instrument for closed-loop frequency-response estimates (ident::estimate_frf's
-/// reference): joint_ref_rad when the log has a varying one and it is not the input itself
-/// (the log was then recorded under the PD joint loop, whose torque feeds back the noise), else
-/// "none". One rule for flexid frf and identify tfest.
-std::string closed_loop_instrument(const datasets::Dataset& data, const std::string& input);
-
 /// --method of flexid frf and --frf of identify tfest: welch, lpm or lrm.
 ident::FrfMethod frf_method(const std::string& name);
 

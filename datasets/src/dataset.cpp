@@ -92,4 +92,11 @@ void Dataset::set_column(std::string_view name, const Eigen::Ref<const Eigen::Ve
   names_.emplace_back(name);
 }
 
+std::string closed_loop_instrument(const Dataset& data, const std::string& input) {
+  const std::string ref(columns::kJointReference);
+  if (!data.has(ref) || input == ref) return "none";
+  const Eigen::VectorXd r = data.column(ref);
+  return r.size() > 0 && r.maxCoeff() > r.minCoeff() ? ref : "none";
+}
+
 }  // namespace flexid::datasets

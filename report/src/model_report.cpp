@@ -4,6 +4,7 @@
 #include <cmath>
 #include <complex>
 #include <filesystem>
+#include <limits>
 #include <numbers>
 #include <stdexcept>
 
@@ -12,6 +13,7 @@
 #include "flexid/datasets/model_file.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
+#include "flexid/ident/frf.hpp"
 #include "flexid/ident/model_conversion.hpp"
 #include "flexid/ident/validation.hpp"
 #include "flexid/model/flexible_link.hpp"
@@ -325,11 +327,59 @@ std::string build_model_report(const ModelReportOptions& o) {
         models[i].sim.polynomial ? ident::to_linear_model(models[i].sim.poly) : models[i].sim.ss;
     bode(g, models[i].name, color(i), false);
   }
+  // The log's own frequency response (ident::estimate_frf, local rational: the whole record,
+  // leakage estimated; on a closed-loop log the joint reference is the instrument) with its
+  // +-1 sigma band, where the coherence is at least 0.5.
+  std::string measured_note;
+  try {
+    const std::string instrument = datasets::closed_loop_instrument(data, in_col);
+    const Eigen::VectorXd r = instrument != "none" ? data.column(instrument) : Eigen::VectorXd();
+    ident::FrfOptions fo;
+    fo.method = ident::FrfMethod::kLocalRational;
+    const ident::FrfEstimate e = ident::estimate_frf(data.column(in_col), data.column(out_col), ts,
+                                                     fo, instrument != "none" ? &r : nullptr);
+    Series m_db{"measured (" + e.method + ")", {}, {}, SeriesStyle::kLine, 1, 0x111111, false};
+    Series hi{"measured +-1 sigma", {}, {}, SeriesStyle::kLine, 1, 0x999999, true};
+    Series lo{"", {}, {}, SeriesStyle::kLine, 1, 0x999999, true};
+    Series m_ph{"measured", {}, {}, SeriesStyle::kLine, 1, 0x111111, false};
+    std::vector<double> phase_rad;
+    for (Eigen::Index k = 0; k < e.frequency_hz.size(); ++k) {
+      const double w = 2.0 * std::numbers::pi * e.frequency_hz(k);
+      if (w < w_min || w > w_max) continue;
+      const std::complex<double> g = e.response(k, 0);
+      const bool shown = e.coherence(k, 0) >= 0.5 && std::abs(g) > 0.0;
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      const double sd = e.std_dev(k, 0);
+      m_db.x.push_back(w);
+      m_db.y.push_back(shown ? 20.0 * std::log10(std::abs(g)) : nan);
+      hi.x.push_back(w);
+      hi.y.push_back(shown ? 20.0 * std::log10(std::abs(g) + sd) : nan);
+      lo.x.push_back(w);
+      lo.y.push_back(shown && sd < std::abs(g) ? 20.0 * std::log10(std::abs(g) - sd) : nan);
+      m_ph.x.push_back(w);
+      phase_rad.push_back(std::arg(g));
+    }
+    m_ph.y = unwrap_deg(phase_rad);
+    for (std::size_t k = 0; k < m_ph.y.size(); ++k) {
+      if (!std::isfinite(m_db.y[k])) m_ph.y[k] = std::numeric_limits<double>::quiet_NaN();
+    }
+    if (!m_db.x.empty()) {
+      mag.series.insert(mag.series.begin(), {std::move(m_db), std::move(hi), std::move(lo)});
+      phase.series.insert(phase.series.begin(), std::move(m_ph));
+      measured_note = " Black: the log's measured frequency response (" + e.method +
+                      (instrument != "none" ? ", " + instrument + " as instrument" : "") +
+                      ") with its +-1 sigma band (grey, dashed), where the coherence is 0.5 or "
+                      "more.";
+    }
+  } catch (const std::invalid_argument& ex) {
+    all_warnings.push_back("measured frequency response not shown: " + std::string(ex.what()));
+  }
   html.heading("Poles, zeros and frequency response", 2, "poles-zeros");
   html.plot(pz, any_discrete ? "x: poles, o: zeros. Continuous models (and the physical model) "
                                "are shown after ZOH discretization at the log's sample period."
                              : "x: poles, o: zeros.");
   html.plot_row({mag, phase});
+  if (!measured_note.empty()) html.paragraph(measured_note.substr(1));
 
   // Parameters.
   std::vector<std::vector<std::string>> prows;

@@ -212,6 +212,17 @@ TEST_F(ReportModel, ListsParametersWithStandardDeviationsAndFitWarnings) {
   EXPECT_NE(html_.find("5-step prediction fit"), std::string::npos);
 }
 
+// The Bode plot carries the log's own frequency response (local rational, ident::estimate_frf)
+// and its +-1 sigma band beside the models' curves, and says what it is.
+TEST_F(ReportModel, OverlaysTheLogsMeasuredFrequencyResponseWithItsSigmaBand) {
+  const std::size_t bode = html_.find("id=\"bode-magnitude\"");
+  ASSERT_NE(bode, std::string::npos);
+  EXPECT_NE(html_.find("measured (local rational (degree 2, 11 bins))", bode), std::string::npos);
+  EXPECT_NE(html_.find("measured +-1 sigma", bode), std::string::npos);
+  EXPECT_NE(html_.find("the log&#39;s measured frequency response (local rational"),
+            std::string::npos);
+}
+
 TEST_F(ReportModel, ProvenanceHashesMatchSha256sum) {
   for (const std::string f : {dir_.file("true_arx.yaml"), log_, ds::sidecar_path(log_)}) {
     const std::string expected = shell("sha256sum '" + f + "'").substr(0, 64);

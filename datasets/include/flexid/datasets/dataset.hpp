@@ -58,4 +58,10 @@ class Dataset {
   double ts_ = 0.0;
 };
 
+/// The instrument for closed-loop frequency-response estimates (ident::estimate_frf's
+/// reference): joint_ref_rad when the log has a varying one and it is not the input itself (the
+/// log was then recorded under the PD joint loop, whose torque feeds back the noise), else
+/// "none". One rule for flexid frf, identify tfest and the model report's measured FRF.
+std::string closed_loop_instrument(const Dataset& data, const std::string& input);
+
 }  // namespace flexid::datasets
