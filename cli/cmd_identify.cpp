@@ -72,6 +72,7 @@ struct IdentifyArgs {
   std::string out;
   double forgetting = 1.0;
   int max_iterations = ident::kDefaultMaxIterations;
+  std::string start = "default";
   std::string continuous = "tustin";
   double prewarp = 0.0;
   bool force = false;
@@ -515,6 +516,10 @@ void run(IdentifyArgs a) {
   opt.method = a.method;
   opt.orders = a.orders.empty() ? std::vector<int>{} : parse_orders(a.orders, a.method);
   opt.max_iterations = a.max_iterations;
+  if (a.start == "n4sid" && a.method != "armax" && a.method != "oe") {
+    throw UsageError("identify " + a.method + ": --start n4sid applies to armax and oe");
+  }
+  opt.subspace_start = a.start == "n4sid";
   opt.forgetting_factor = a.forgetting;
   opt.continuous = a.continuous;
   opt.prewarp_rad_s = a.prewarp;
@@ -589,6 +594,11 @@ const bool registered = register_command("identify", [](CLI::App& app) {
                   "reported as not converged)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
+  cmd->add_option("--start", args->start,
+                  "armax, oe: default (Hannan-Rissanen and OE, or Steiglitz-McBride) or n4sid "
+                  "(also a subspace model of the same order; the lower-cost start is iterated)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"default", "n4sid"}));
   cmd->add_option("--forgetting", args->forgetting, "rls: forgetting factor in (0, 1]")
       ->capture_default_str();
   cmd->add_option("--continuous", args->continuous, "Discrete -> continuous: tustin | zoh")
@@ -643,7 +653,7 @@ const bool registered = register_command("identify", [](CLI::App& app) {
     for (const char* o : {"--poles", "--zeros", "--integrators", "--band", "--segment", "--frf"}) {
       if (cmd->count(o) > 0) args->tfest_options_given.push_back(o);
     }
-    for (const char* o : {"--orders", "--output", "--max-iterations", "--forgetting",
+    for (const char* o : {"--orders", "--output", "--max-iterations", "--start", "--forgetting",
                           "--continuous", "--prewarp", "--initial-condition"}) {
       if (cmd->count(o) > 0) args->polynomial_options_given.push_back(o);
     }

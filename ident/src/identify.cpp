@@ -51,6 +51,7 @@ Identification identify_polynomial(const Eigen::Ref<const Eigen::VectorXd>& u,
     opt.nc = o[2];
     opt.nk = o[3];
     opt.max_iterations = a.max_iterations;
+    opt.subspace_start = a.subspace_start;
     opt.stop_requested = a.stop_requested;
     fit = fit_armax(u, y, ts, opt);
   } else if (a.method == "oe") {
@@ -59,6 +60,7 @@ Identification identify_polynomial(const Eigen::Ref<const Eigen::VectorXd>& u,
     opt.nf = o[1];
     opt.nk = o[2];
     opt.max_iterations = a.max_iterations;
+    opt.subspace_start = a.subspace_start;
     opt.stop_requested = a.stop_requested;
     fit = fit_oe(u, y, ts, opt);
   } else {

@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "flexid/ident/subspace.hpp"
 #include "pem_internal.hpp"
 
 namespace flexid::ident {
@@ -336,28 +337,59 @@ bool hannan_rissanen_start(const VectorXd& u, const VectorXd& y, double ts, cons
                                   th + nc, theta);
 }
 
+/// The subspace start: n4sid's model of order `den` (no feedthrough) as B/F in powers of q^-1:
+/// F its characteristic polynomial, B its numerator shifted by nk and cut or padded to nb
+/// coefficients. False when n4sid fails (too few samples for its Hankel matrices).
+bool subspace_start(const VectorXd& u, const VectorXd& y, double ts, int den, int nb, int nk,
+                    VectorXd& f_tail, VectorXd& b) {
+  if (den < 1) return false;
+  N4sidOptions no;
+  no.order = den;
+  no.max_order = std::max(den, 10);
+  N4sidFit fit;
+  try {
+    fit = fit_n4sid(u, y, ts, no);
+  } catch (const std::invalid_argument&) {
+    return false;
+  }
+  const model::TransferFunction g = fit.model().transfer_function();
+  const double lead = g.den(0);
+  if (!(std::abs(lead) > 0.0) || g.den.size() != den + 1) return false;
+  f_tail = g.den.tail(den) / lead;
+  // num in descending powers of z, degree <= den: as q^-1 coefficients from q^0 it is
+  // right-aligned in a vector of den + 1.
+  VectorXd full = VectorXd::Zero(den + 1);
+  full.tail(g.num.size()) = g.num / lead;
+  b = VectorXd::Zero(nb);
+  for (int i = 0; i < nb; ++i) {
+    if (nk + i <= den) b(i) = full(nk + i);
+  }
+  return f_tail.allFinite() && b.allFinite();
+}
+
 /// The output-error start: A = F and B of OE(nb, na, nk) by Steiglitz-McBride, input dynamics
 /// found without a noise model to bias them; then C. With nc >= na, C = F (zero-padded) makes the
 /// ARMAX predictor the OE one exactly (white output noise is ARMAX with C = A); else C is the MA
 /// part of the equation error v = A y - B u by Hannan-Rissanen on v.
-bool output_error_start(const VectorXd& u, const VectorXd& y, const ArmaxOptions& o,
-                        VectorXd& theta) {
-  const VectorXd bf = steiglitz_mcbride(u, y, o.nb, o.na, o.nk, arx_start(o.na, o.nb, o.nk));
-  PolynomialModel oe;
-  oe.f = VectorXd(o.na + 1);
-  oe.f << 1.0, bf.tail(o.na);
-  oe.b = VectorXd::Zero(o.nk + o.nb);
-  oe.b.tail(o.nb) = bf.head(o.nb);
+// An ARMAX start from an input model B / F (F monic, its tail f_tail; b the nb coefficients
+// after the nk delays): A = F; with nc >= na, C = F (zero-padded) makes the ARMAX predictor the
+// OE one exactly (white output noise is ARMAX with C = A); else C is the MA part of the
+// equation error v = A y - B u by Hannan-Rissanen on v.
+bool armax_start_from_input_model(const VectorXd& u, const VectorXd& y, const ArmaxOptions& o,
+                                  const VectorXd& f_tail, const VectorXd& b, VectorXd& theta) {
   const int na = o.na, nb = o.nb, nc = o.nc;
   theta.resize(na + nb + nc);
-  theta.head(na) = oe.f.tail(na);
-  theta.segment(na, nb) = oe.b.tail(nb);
+  theta.head(na) = f_tail;
+  theta.segment(na, nb) = b;
   if (nc >= na) {
     theta.tail(nc).setZero();
-    theta.segment(na + nb, na) = oe.f.tail(na);
+    theta.segment(na + nb, na) = f_tail;
     return theta.allFinite();
   }
-  const VectorXd v = fir(oe.f, y) - fir(oe.b, u);
+  VectorXd f(na + 1), bq = VectorXd::Zero(o.nk + nb);
+  f << 1.0, f_tail;
+  bq.tail(nb) = b;
+  const VectorXd v = fir(f, y) - fir(bq, u);
   const Eigen::Index n = v.size();
   const int nh = std::min<int>(std::max(20, 4 * nc), static_cast<int>(n / 20));
   const int t0 = std::max(arx_start(na, nb, o.nk), nh);
@@ -372,6 +404,12 @@ bool output_error_start(const VectorXd& u, const VectorXd& y, const ArmaxOptions
   if (!difference_least_squares({{&ehat, 1, nc, 1.0}}, rest, t0 + nc, c)) return false;
   theta.tail(nc) = c;
   return theta.allFinite();
+}
+
+bool output_error_start(const VectorXd& u, const VectorXd& y, const ArmaxOptions& o,
+                        VectorXd& theta) {
+  const VectorXd bf = steiglitz_mcbride(u, y, o.nb, o.na, o.nk, arx_start(o.na, o.nb, o.nk));
+  return armax_start_from_input_model(u, y, o, bf.tail(o.na), bf.head(o.nb), theta);
 }
 
 }  // namespace
@@ -406,6 +444,10 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
       throw std::invalid_argument("fit_armax: initial_model has non-finite coefficients");
     }
     starts.emplace_back("the given initial model", m.parameters());
+  } else if (VectorXd f_tail, b, sub; o.subspace_start &&
+                                      subspace_start(u, y, ts, na, nb, nk, f_tail, b) &&
+                                      armax_start_from_input_model(u, y, o, f_tail, b, sub)) {
+    starts.emplace_back("n4sid", sub);
   } else {
     VectorXd th;
     if (nc > 0 && hannan_rissanen_start(u, y, ts, o, th)) {
@@ -472,6 +514,22 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
   VectorXd theta = steiglitz_mcbride(u, y, nb, nf, nk, t0);
   double cost = 0.0;
   cost = evaluate(theta, yhat, e);
+  std::string start_name = "Steiglitz-McBride";
+  VectorXd f_tail, b;
+  if (o.subspace_start && subspace_start(u, y, ts, nf, nb, nk, f_tail, b)) {
+    VectorXd th(d);
+    th.head(nb) = b;
+    th.tail(nf) = f_tail;
+    VectorXd yhat_s, e_s;
+    const double c = evaluate(th, yhat_s, e_s);
+    if (std::isfinite(c)) {
+      theta = th;
+      cost = c;
+      std::swap(yhat, yhat_s);
+      std::swap(e, e_s);
+      start_name = "n4sid";
+    }
+  }
   fit.report.initial_cost = cost;
 
   // As in fit_armax, the iteration runs on difference-basis coefficients.
@@ -508,6 +566,7 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
       linearize);
   theta = to_lag(alpha);
   fit.model = with_parameters(structure, theta);
+  if (o.subspace_start) fit.report.message += " (started from " + start_name + ")";
   finish_report(fit, u, y, t0, &info, o.residual_tests, o.residual_options);
   warn_if_not_converged(fit.report);
   return fit;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <complex>
+#include <iostream>
 
 #include "flexid/model/linear_model.hpp"
 #include "flexid_test/matrix_compare.hpp"
@@ -244,6 +245,61 @@ TEST(FitOe, ReachesTheNoiseFloorOfAFastSampledSixthOrderLoopAndItsDcGain) {
   const double true_cost = 0.5 * (y - simulate(truth, u)).tail(n - 6).squaredNorm();
   EXPECT_LT(fit.report.final_cost, true_cost) << fit.report.full_report();
   EXPECT_NEAR(dc_gain(fit.model) / dc_gain(truth), 1.0, 5e-4);
+}
+
+// Two lightly damped modes (poles at |z| = 0.99, the rig's case at 1 kHz) with white output
+// noise (C = A). Iterated from the subspace start (n4sid of order na) ARMAX converges to the
+// same minimum as from the default starts (Hannan-Rissanen, OE), in as many iterations here (5;
+// on the shipped joint-loop log 125 against 122): a second, independent start, not a faster one.
+TEST(FitArmax, TheSubspaceStartReachesTheSameMinimumOnLightlyDampedData) {
+  PolynomialModel truth;
+  truth.a = sim::poly_q(sim::conj_pairs({{0.99, 0.05}, {0.99, 0.3}}));
+  Eigen::VectorXd b(5);
+  b << 0.0, 0.02, -0.01, 0.015, 0.005;
+  truth.b = b;
+  truth.c = truth.a;
+  truth.nk = 1;
+  truth.sample_period_s = 1e-3;
+  const int n = 16000;
+  const Eigen::VectorXd u = random_binary(n, 1.0, 41, 2);
+  const Eigen::VectorXd y = sim::simulate_armax(truth, u, gaussian(n, 0.05, 42));
+  ArmaxOptions o{.na = 4, .nb = 4, .nc = 4, .nk = 1};
+  o.max_iterations = 400;
+  const ArmaxFit plain = fit_armax(u, y, 1e-3, o);
+  o.subspace_start = true;
+  const ArmaxFit sub = fit_armax(u, y, 1e-3, o);
+  std::cout << "default start: " << plain.report.iterations << " iterations, cost "
+            << plain.report.final_cost << " (" << plain.report.message
+            << "); n4sid start: " << sub.report.iterations << " iterations, cost "
+            << sub.report.final_cost << " (" << sub.report.message << ")\n";
+  EXPECT_NE(sub.report.message.find("started from n4sid"), std::string::npos);
+  EXPECT_EQ(sub.report.termination, Termination::kConverged) << sub.report.full_report();
+  EXPECT_NEAR(sub.report.final_cost / plain.report.final_cost, 1.0, 1e-6);
+  EXPECT_LE(sub.report.iterations, plain.report.iterations + 5);
+}
+
+TEST(FitOe, TheSubspaceStartReachesTheSameMinimum) {
+  PolynomialModel truth;
+  truth.f = sim::poly_q(sim::conj_pairs({{0.99, 0.05}, {0.99, 0.3}}));
+  Eigen::VectorXd b(5);
+  b << 0.0, 0.02, -0.01, 0.015, 0.005;
+  truth.b = b;
+  truth.nk = 1;
+  truth.sample_period_s = 1e-3;
+  const int n = 16000;
+  const Eigen::VectorXd u = random_binary(n, 1.0, 43, 2);
+  const Eigen::VectorXd y = simulate(truth, u) + gaussian(n, 0.05, 44);
+  OeOptions o{.nb = 4, .nf = 4, .nk = 1};
+  o.max_iterations = 400;
+  const OeFit plain = fit_oe(u, y, 1e-3, o);
+  o.subspace_start = true;
+  const OeFit sub = fit_oe(u, y, 1e-3, o);
+  std::cout << "OE default start: " << plain.report.iterations << " iterations, cost "
+            << plain.report.final_cost << "; subspace option: " << sub.report.iterations
+            << " iterations, cost " << sub.report.final_cost << " (" << sub.report.message << ")\n";
+  EXPECT_NE(sub.report.message.find("started from n4sid"), std::string::npos);
+  EXPECT_EQ(sub.report.termination, Termination::kConverged) << sub.report.full_report();
+  EXPECT_NEAR(sub.report.final_cost / plain.report.final_cost, 1.0, 1e-6);
 }
 
 TEST(FitArmax, AGivenInitialModelIsIteratedFromAndMustHaveTheFittedStructure) {

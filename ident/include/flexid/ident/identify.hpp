@@ -24,9 +24,11 @@ struct IdentifyOptions {
   /// (nc ignored) (default 6,6,1); oe: nb,nf,nk (default 6,6,1). Empty: the default.
   std::vector<int> orders;
   int max_iterations = kDefaultMaxIterations;  ///< armax, oe.
-  double forgetting_factor = 1.0;              ///< rls, in (0, 1].
-  std::string continuous = "tustin";           ///< tustin | zoh
-  double prewarp_rad_s = 0.0;                  ///< Tustin prewarp (0: none).
+  /// armax, oe: also start from a subspace (n4sid) model (ArmaxOptions::subspace_start).
+  bool subspace_start = false;
+  double forgetting_factor = 1.0;     ///< rls, in (0, 1].
+  std::string continuous = "tustin";  ///< tustin | zoh
+  double prewarp_rad_s = 0.0;         ///< Tustin prewarp (0: none).
   InitialCondition validation_initial_condition = InitialCondition::kEstimate;
   std::function<bool()> stop_requested{};  ///< armax, oe: see ArmaxOptions::stop_requested.
 };

@@ -55,6 +55,11 @@ struct ArmaxOptions {
   /// estimate on new data; its orders must be na, nb, nc, nk. Unset: the better (lower cost) of
   /// two starts, Hannan-Rissanen and output error.
   std::optional<PolynomialModel> initial_model;
+  /// Start from a subspace model instead (fit_n4sid of order na, ident/subspace.hpp): B/A of
+  /// its transfer function, C = A (white output noise) when nc >= na, else the MA part of the
+  /// equation error (as the OE start); the default starts when n4sid fails. Costs an n4sid fit
+  /// of the data (about 0.3 s at 20 k samples).
+  bool subspace_start = false;
   bool residual_tests = true;
   ResidualTestOptions residual_options{};
   /// Polled once per iteration; true stops at the current (best so far) estimate, reported as
@@ -68,6 +73,8 @@ struct OeOptions {
   double function_tolerance = 1e-10;
   double parameter_tolerance = 1e-9;
   double step_tolerance_sd = 1e-3;  ///< As in ArmaxOptions.
+  /// As ArmaxOptions::subspace_start (order nf), instead of Steiglitz-McBride.
+  bool subspace_start = false;
   bool residual_tests = true;
   ResidualTestOptions residual_options{};
   std::function<bool()> stop_requested{};  ///< As in ArmaxOptions.
