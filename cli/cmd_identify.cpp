@@ -2,6 +2,8 @@
 // of a log, with estimation/validation split, a short report and the model as YAML.
 // flexid identify n4sid LOG --outputs A,B,...: a multi-output discrete state-space model by
 // subspace identification (ident/subspace.hpp), with the same log, split and file handling.
+// flexid identify closed-loop LOG: the plant from a joint-loop log by the indirect and direct
+// methods, compared (cmd_identify_closed_loop.cpp).
 #include <algorithm>
 #include <cmath>
 #include <complex>
@@ -12,6 +14,7 @@
 #include <optional>
 #include <sstream>
 
+#include "cmd_identify_closed_loop.hpp"
 #include "command.hpp"
 #include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
@@ -79,8 +82,9 @@ struct IdentifyArgs {
   std::string outputs;  ///< Comma-separated columns; empty: as --output's default.
   int order = 0, max_order = 10, horizon = 0;
   bool estimate_d = false, enforce_stability = false;
+  ClosedLoopArgs closed_loop;
   // Which method-specific options were given (refused for the other methods).
-  std::vector<std::string> polynomial_options_given, n4sid_options_given;
+  std::vector<std::string> polynomial_options_given, n4sid_options_given, closed_loop_options_given;
 };
 
 std::vector<int> parse_orders(const std::string& text, const std::string& method) {
@@ -343,7 +347,32 @@ void run_n4sid(IdentifyArgs a) {
   }
 }
 
+// flexid identify closed-loop: the n4sid options it shares (--outputs, --order, --max-order,
+// --horizon), the closed-loop ones, the log, --estimate and --out.
+void run_closed_loop_method(const IdentifyArgs& a) {
+  std::vector<std::string> refused = a.polynomial_options_given;
+  for (const auto& o : a.n4sid_options_given)
+    if (o == "--estimate-d" || o == "--enforce-stability") refused.push_back(o);
+  if (!a.validate.empty()) refused.emplace_back("--validate");
+  if (!refused.empty()) {
+    std::string given;
+    for (const auto& o : refused) given += (given.empty() ? "" : ", ") + o;
+    throw UsageError("identify closed-loop: " + given +
+                     " do not apply (closed-loop takes --outputs, --order, --max-order, "
+                     "--horizon, --estimate and its own options; validate the written model with "
+                     "flexid validate)");
+  }
+  run_closed_loop({a.log, a.log_options, a.input, a.outputs, a.order, a.max_order, a.horizon,
+                   a.estimate, a.out, a.force},
+                  a.closed_loop);
+}
+
 void run(IdentifyArgs a) {
+  if (a.method == "closed-loop") return run_closed_loop_method(a);
+  if (!a.closed_loop_options_given.empty()) {
+    throw UsageError("identify " + a.method + ": " + a.closed_loop_options_given.front() +
+                     " applies to closed-loop only");
+  }
   if (a.method == "n4sid") return run_n4sid(std::move(a));
   if (!a.n4sid_options_given.empty()) {
     std::string given;
@@ -420,11 +449,12 @@ const bool registered = register_command("identify", [](CLI::App& app) {
   auto args = std::make_shared<IdentifyArgs>();
   CLI::App* cmd = app.add_subcommand(
       "identify",
-      "Identify a discrete polynomial model (ARX by RLS or QR, ARMAX, OE) or a multi-output "
-      "state-space model (n4sid) from a log");
-  cmd->add_option("method", args->method, "rls | arx | armax | oe | n4sid")
+      "Identify a discrete polynomial model (ARX by RLS or QR, ARMAX, OE), a multi-output "
+      "state-space model (n4sid) or the open-loop plant of a joint-loop log (closed-loop) from a "
+      "log");
+  cmd->add_option("method", args->method, "rls | arx | armax | oe | n4sid | closed-loop")
       ->required()
-      ->check(CLI::IsMember({"rls", "arx", "armax", "oe", "n4sid"}));
+      ->check(CLI::IsMember({"rls", "arx", "armax", "oe", "n4sid", "closed-loop"}));
   cmd->add_option("log", args->log, "flexid log (CSV + sidecar) or plain numeric file")->required();
   cmd->add_option("--orders", args->orders,
                   "armax: na,nb,nc,nk (default 6,6,4,1, seed ch. 5); arx/rls: na,nb,nk "
@@ -467,9 +497,14 @@ const bool registered = register_command("identify", [](CLI::App& app) {
                 "n4sid: estimate the feedthrough D (default: D = 0, strictly proper)");
   cmd->add_flag("--enforce-stability", args->enforce_stability,
                 "n4sid: reflect poles outside the unit circle into it (default: report them)");
+  add_closed_loop_options(cmd, args->closed_loop);
   cmd->callback([args, cmd] {
     args->polynomial_options_given.clear();
     args->n4sid_options_given.clear();
+    args->closed_loop_options_given.clear();
+    for (const auto& o : closed_loop_option_names()) {
+      if (cmd->count(o) > 0) args->closed_loop_options_given.push_back(o);
+    }
     for (const char* o : {"--orders", "--output", "--max-iterations", "--forgetting",
                           "--continuous", "--prewarp", "--initial-condition"}) {
       if (cmd->count(o) > 0) args->polynomial_options_given.push_back(o);

@@ -351,11 +351,15 @@ ModalSummary modal_summary(const model::LinearModel& m, double max_damping,
 }
 
 std::string ClosedLoopComparison::verdict() const {
-  const std::size_t compared = modes.size();
   std::ostringstream os;
-  os << (agree ? "agree" : "DISAGREE") << ": worst " << fixed(worst_frequency_disagreement_percent, 2)
-     << " % in frequency over " << compared << " mode(s) (tolerance " << num(agreement_percent)
-     << " %)";
+  os << (agree ? "agree" : "DISAGREE") << ": worst "
+     << fixed(worst_frequency_disagreement_percent, 2) << " % in frequency over " << judged_modes
+     << " excited mode(s) (tolerance " << num(agreement_percent) << " %)";
+  int unmatched = 0;
+  for (const auto& m : modes) unmatched += m.excited && !m.matched;
+  if (unmatched > 0) os << ", " << unmatched << " excited mode(s) found by one method only";
+  if (judged_modes < static_cast<int>(modes.size()))
+    os << "; " << modes.size() - static_cast<std::size_t>(judged_modes) << " not excited, not judged";
   return os.str();
 }
 
@@ -392,6 +396,13 @@ double controller_mismatch(const Eigen::Ref<const Eigen::VectorXd>& r,
   }
   return ref > 0.0 ? 100.0 * std::sqrt(err / ref) : kNaN;
 }
+
+// States the inversion found cancelled. A loop model that holds the loop's own controller state
+// cancels two (the copy's difference from it, uncontrollable; the loop's own, unobservable).
+int cancelled(const PlantRecovery& r) {
+  return r.minimal.uncontrollable_removed + r.minimal.unobservable_removed + r.truncated;
+}
+constexpr int kControllerCancellations = 2;
 
 }  // namespace
 
@@ -434,6 +445,11 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
     throw std::invalid_argument("min_coherence: expected a value in [0, 1], got " +
                                 num(o.min_coherence));
   }
+  if (!(o.band_low_hz >= 0.0) || !(o.band_high_hz >= 0.0) ||
+      (o.band_high_hz > 0.0 && !(o.band_high_hz > o.band_low_hz))) {
+    throw std::invalid_argument("band_low_hz, band_high_hz: expected 0 <= low < high (or both 0), "
+                                "got " + num(o.band_low_hz) + " and " + num(o.band_high_hz));
+  }
   if (!(o.band_fraction > 0.0 && o.band_fraction < 1.0)) {
     throw std::invalid_argument("band_fraction: expected a value in (0, 1), got " +
                                 num(o.band_fraction));
@@ -456,8 +472,9 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
   Eigen::VectorXd r = r_in, tau = tau_in;
   Eigen::MatrixXd y = y_in;
   if (o.remove_means) {
+    // Not the torque's: through the rigid mode's integrator a constant torque is a ramp, so
+    // removing it would make torque and angle disagree; an output offset is a constant state.
     r.array() -= r.mean();
-    tau.array() -= tau.mean();
     y.rowwise() -= y.colwise().mean();
   }
   if (!(out.controller_mismatch_percent <= o.controller_mismatch_percent)) {
@@ -477,18 +494,43 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
   no.horizon = o.horizon;
   try {
     out.closed_loop = fit_n4sid(r, y, ts, no);
+    out.indirect = recover_plant(out.closed_loop.model(), joint_output, gains, o.recovery);
+    out.closed_loop_order_choice = o.closed_loop_order > 0 ? "given" : "gap";
+    if (o.closed_loop_order == 0 && cancelled(out.indirect) < kControllerCancellations) {
+      // Up from the gap, at the same horizon, to the first order whose inversion cancels.
+      const int cap = std::min(o.max_order, (out.closed_loop.horizon - 1) * static_cast<int>(y.cols()));
+      no.horizon = out.closed_loop.horizon;
+      bool found = false;
+      for (int n = out.closed_loop.order + 1; n <= cap && !found; ++n) {
+        no.order = n;
+        N4sidFit fit = fit_n4sid(r, y, ts, no);
+        PlantRecovery rec = recover_plant(fit.model(), joint_output, gains, o.recovery);
+        if (cancelled(rec) >= kControllerCancellations) {
+          out.closed_loop = std::move(fit);
+          out.indirect = std::move(rec);
+          out.closed_loop_order_choice = "cancellation";
+          found = true;
+        }
+      }
+      if (!found) {
+        out.warnings.push_back(
+            "no closed-loop order from the singular-value gap (" +
+            std::to_string(out.closed_loop.order) + ") up to " + std::to_string(cap) +
+            " gave an inversion that cancels the controller's state: the gap's order is used, "
+            "and the loop model may lack the loop's own dynamics; give the order");
+      }
+    }
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(std::string("closed loop (n4sid of reference -> outputs): ") +
                                 e.what());
   }
   for (const auto& w : out.closed_loop.warnings) out.warnings.push_back("closed loop n4sid: " + w);
-  out.indirect = recover_plant(out.closed_loop.model(), joint_output, gains, o.recovery);
 
   // Direct: torque -> output(s) from the logged torque.
   const int order = o.direct_order > 0 ? o.direct_order : out.indirect.plant.states();
   if (o.direct == DirectMethod::kArmax) {
     int col = o.direct_output;
-    if (col < 0) col = y.cols() > 1 ? (joint_output == 0 ? 1 : 0) : joint_output;
+    if (col < 0) col = joint_output;
     ArmaxOptions ao;
     ao.na = ao.nb = ao.nc = order;
     ao.nk = 1;
@@ -598,53 +640,78 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
   fo.segment_length = o.coherence_segment;
   const FrfEstimate frf = estimate_frf(r, y, ts, fo);
   const double bin = frf.frequency_hz.size() > 1 ? frf.frequency_hz(1) - frf.frequency_hz(0) : 0.0;
-  out.agree = !out.modes.empty();
-  out.excited = !out.modes.empty();
   out.worst_frequency_disagreement_percent = 0.0;
-  for (auto& c : out.modes) {
-    const double f = freq(c);
-    const double half = std::max(o.band_fraction * f, 3.0 * bin);
+  int judged = 0, matched_modes = 0, matched_excited = 0;
+  bool within = true;
+  // The coherence averaged over [f0, f1], of the output that has the most.
+  const auto band_coherence = [&](double f0, double f1) {
     double best = 0.0;
     for (Eigen::Index k = 0; k < frf.coherence.cols(); ++k) {
       double sum = 0.0;
       int count = 0;
       for (Eigen::Index i = 0; i < frf.frequency_hz.size(); ++i) {
-        if (std::abs(frf.frequency_hz(i) - f) <= half) {
+        if (frf.frequency_hz(i) >= f0 && frf.frequency_hz(i) <= f1) {
           sum += frf.coherence(i, k);
           ++count;
         }
       }
       if (count > 0) best = std::max(best, sum / count);
     }
+    return best;
+  };
+  for (auto& c : out.modes) {
+    const double f = freq(c);
+    const double half = std::max(o.band_fraction * f, 3.0 * bin);
+    const double best = band_coherence(f - half, f + half);
     c.coherence = best;
     c.excited = best >= o.min_coherence;
+    if (c.matched) ++matched_modes;
     if (!c.excited) {
-      out.excited = false;
-      out.warnings.push_back("the reference does not excite the band of the mode at " +
-                             fixed(f, 3) + " Hz: coherence of the reference with the outputs " +
-                             fixed(best, 3) + " in " + fixed(f - half, 2) + ".." +
-                             fixed(f + half, 2) + " Hz (expected >= " + num(o.min_coherence) +
-                             "); neither estimate of that mode is supported by the data");
+      out.warnings.push_back(
+          "the reference does not excite the band of the mode at " + fixed(f, 3) + " Hz" +
+          (c.matched ? "" : std::isnan(c.indirect_hz) ? " (direct only)" : " (indirect only)") +
+          ": coherence of the reference with the outputs " + fixed(best, 3) + " in " +
+          fixed(f - half, 2) + ".." + fixed(f + half, 2) + " Hz (expected >= " +
+          num(o.min_coherence) + "); the data do not support it, and it is not judged");
+      continue;
     }
+    ++judged;
     if (c.matched) {
+      ++matched_excited;
       out.worst_frequency_disagreement_percent =
           std::max(out.worst_frequency_disagreement_percent, c.frequency_disagreement_percent);
-      if (c.frequency_disagreement_percent > o.agreement_percent) out.agree = false;
+      if (c.frequency_disagreement_percent > o.agreement_percent) within = false;
     } else {
-      out.agree = false;
+      within = false;  // an excited mode that only one method has
+    }
+  }
+  out.judged_modes = judged;
+  out.agree = judged > 0 && within;
+  out.excited = matched_modes > 0 && matched_excited == matched_modes;
+  if (o.band_high_hz > o.band_low_hz) {
+    out.band_coherence = band_coherence(o.band_low_hz, o.band_high_hz);
+    if (!(out.band_coherence >= o.min_coherence)) {
+      out.excited = false;
+      out.warnings.push_back("the reference does not excite the band of interest " +
+                             fixed(o.band_low_hz, 2) + ".." + fixed(o.band_high_hz, 2) +
+                             " Hz: coherence of the reference with the outputs " +
+                             fixed(out.band_coherence, 3) + " there (expected >= " +
+                             num(o.min_coherence) + ")");
     }
   }
   if (!out.agree && o.closed_loop_order == 0) {
     out.warnings.push_back(
         "the closed loop's order " + std::to_string(out.closed_loop.order) +
-        " came from the largest singular-value gap, which on closed-loop data tends to miss the "
-        "loop's weak fast states; the loop of a plant with the rigid mode and m flexible modes "
-        "has 2 m + 3 states (2 m + 2 and the velocity filter's): give the order");
+        " was chosen from the data; the loop of a plant with the rigid mode and m flexible modes "
+        "has 2 m + 3 states (2 m + 2 and the velocity filter's): give the order if that is not "
+        "it");
   }
   if (out.modes.empty()) {
     out.warnings.push_back(
         "no flexible mode (complex pole pair with damping < " + num(o.max_mode_damping) +
-        ") in either estimate: nothing to compare; the reference may not excite the flexible band");
+        " above " + num(o.rigid_below_hz) +
+        " Hz) in either estimate: nothing to compare; the reference does not excite a flexible "
+        "band, or the plant has none");
   }
   return out;
 }

@@ -304,8 +304,12 @@ TEST(IdentifyClosedLoop, IndirectAndDirectAgreeWithin2PercentAndWithTheTrueModes
   const model::LinearModel g = ist_plant();
   const ClosedLoopLog log = simulate_log(g, sim::random_binary(20000, 0.02, 7, 10), kGains, 11);
   ClosedLoopOptions o;
-  o.closed_loop_order = 7;
+  o.direct_output = 1;  // the tip, as flexid identify closed-loop chooses when the log has it
+  // The closed loop's order chosen from the data: the gap (5 here) raised to 7, where the
+  // inversion cancels the controller's two states.
   const ClosedLoopComparison c = identify_closed_loop(log.r, log.tau, log.y, 0, kTs, kGains, o);
+  EXPECT_EQ(c.closed_loop.order, 7);
+  EXPECT_EQ(c.closed_loop_order_choice, "cancellation");
   const ModalSummary truth = modal_summary(g);
   print(c, truth);
   EXPECT_TRUE(c.agree) << c.verdict();
@@ -334,24 +338,55 @@ TEST(IdentifyClosedLoop, IndirectAndDirectAgreeWithin2PercentAndWithTheTrueModes
   // The same log with the direct method n4sid on the torque (biased in closed loop; here, with
   // little noise, close).
   ClosedLoopOptions n = o;
+  n.closed_loop_order = 7;
   n.direct = DirectMethod::kN4sid;
   const ClosedLoopComparison cn = identify_closed_loop(log.r, log.tau, log.y, 0, kTs, kGains, n);
   print(cn, truth);
   EXPECT_EQ(cn.modes.size(), truth.flexible.size());
+  EXPECT_TRUE(cn.agree) << cn.verdict();
+  // ARMAX on the quantized joint angle (the library's default output) as well.
+  ClosedLoopOptions j = n;
+  j.direct = DirectMethod::kArmax;
+  j.direct_output = -1;
+  const ClosedLoopComparison cj = identify_closed_loop(log.r, log.tau, log.y, 0, kTs, kGains, j);
+  print(cj, truth);
+  EXPECT_TRUE(cj.agree) << cj.verdict();
 }
 
-TEST(IdentifyClosedLoop, WarnsThatASlowSinusoidalReferenceDoesNotExciteTheModes) {
+// A 0.5 Hz sinusoid drives the loop at one frequency: around the modes the outputs hold only the
+// encoder's counts and the sensor noise. With the band of the modes given (5-45 Hz) the
+// coherence there says so; without, the estimates have no flexible mode to judge, which is said
+// too. The PRBS log of the same loop passes the same band check.
+TEST(IdentifyClosedLoop, WarnsThatASlowSinusoidalReferenceDoesNotExciteTheModesButPrbsDoes) {
   const model::LinearModel g = ist_plant();
   Eigen::VectorXd r(20000);
   for (Eigen::Index t = 0; t < r.size(); ++t) r(t) = 0.02 * std::sin(2 * kPi * 0.5 * t * kTs);
-  const ClosedLoopLog log = simulate_log(g, r, kGains, 13);
+  const ClosedLoopLog sine = simulate_log(g, r, kGains, 13);
   ClosedLoopOptions o;
   o.closed_loop_order = 7;
-  const ClosedLoopComparison c = identify_closed_loop(log.r, log.tau, log.y, 0, kTs, kGains, o);
+  o.band_low_hz = 5.0;
+  o.band_high_hz = 45.0;
+  const ClosedLoopComparison c = identify_closed_loop(sine.r, sine.tau, sine.y, 0, kTs, kGains, o);
   print(c, modal_summary(g));
+  std::cout << "sinusoid: coherence over 5-45 Hz " << c.band_coherence << "\n";
   EXPECT_FALSE(c.excited);
-  EXPECT_TRUE(has_warning(c, "does not excite")) << c.verdict();
+  EXPECT_LT(c.band_coherence, 0.5);
+  EXPECT_TRUE(has_warning(c, "does not excite the band of interest 5.00..45.00 Hz")) << c.verdict();
+  EXPECT_FALSE(c.agree);  // nothing the data support to judge
   for (const auto& m : c.modes) EXPECT_LT(m.coherence, 0.5);
+  ClosedLoopOptions no_band = o;
+  no_band.band_low_hz = no_band.band_high_hz = 0.0;
+  const ClosedLoopComparison u =
+      identify_closed_loop(sine.r, sine.tau, sine.y, 0, kTs, kGains, no_band);
+  EXPECT_FALSE(u.excited);
+  EXPECT_TRUE(has_warning(u, "does not excite")) << u.verdict();
+
+  const ClosedLoopLog prbs = simulate_log(g, sim::random_binary(20000, 0.02, 7, 10), kGains, 11);
+  const ClosedLoopComparison p = identify_closed_loop(prbs.r, prbs.tau, prbs.y, 0, kTs, kGains, o);
+  std::cout << "PRBS: coherence over 5-45 Hz " << p.band_coherence << "\n";
+  EXPECT_TRUE(p.excited);
+  EXPECT_GT(p.band_coherence, 0.9);
+  EXPECT_FALSE(has_warning(p, "does not excite"));
 }
 
 TEST(IdentifyClosedLoop, WarnsWhenTheRecordedGainsDoNotReproduceTheLoggedTorque) {

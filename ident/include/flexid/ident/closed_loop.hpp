@@ -47,6 +47,7 @@
 #include <Eigen/Dense>
 #include <complex>
 #include <functional>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -99,7 +100,7 @@ struct PlantRecoveryOptions {
   /// at the controller pole that an identified, inexact closed loop cancels only nearly). The
   /// Gramians are those of A / rho, rho = 1.001 max(1, max|z|), so the rigid mode's integrator
   /// (z = 1) has a finite, large one and is always kept. 0: no truncation.
-  double hankel_tolerance = 1e-5;
+  double hankel_tolerance = 1e-4;
 };
 
 struct PlantRecovery {
@@ -165,8 +166,14 @@ enum class DirectMethod {
 };
 
 struct ClosedLoopOptions {
-  /// n4sid of the closed loop r -> outputs: its order (0: the largest singular-value gap up to
-  /// max_order) and horizon (0: chosen), as N4sidOptions.
+  /// n4sid of the closed loop r -> outputs: its order and horizon (0: chosen, as N4sidOptions).
+  /// Order 0: n4sid's largest singular-value gap, raised one at a time (up to max_order, at the
+  /// same horizon) until the inversion cancels two states (removed by the minimal realization or
+  /// balanced truncation: the controller's copy and the loop's own state, above). The algebra is
+  /// exact only when the loop model holds the loop's controller state, and on closed-loop data
+  /// the largest gap often falls
+  /// before the loop's fast, weakly excited states (ist-rig, joint angle and tip: 97 -> 7.0 is
+  /// the largest gap, at order 5; the loop has 7 states, and at 7 two states cancel).
   int closed_loop_order = 0;
   int max_order = 10;
   int horizon = 0;
@@ -174,20 +181,24 @@ struct ClosedLoopOptions {
   DirectMethod direct = DirectMethod::kArmax;
   /// ARMAX: na = nb = nc = this, nk = 1; n4sid: the order. 0: the indirect plant's order.
   int direct_order = 0;
-  /// Output (column of the outputs) the ARMAX fit uses; -1: the first that is not the joint
-  /// angle (a tip or gauge sees the flexible modes best), else the joint angle. n4sid uses all.
+  /// Output (column of the outputs) the ARMAX fit uses; -1: the joint angle. A tip sees the
+  /// flexible modes best (on the nonlinear ist-rig simulator, with friction and the encoder's
+  /// counts, the first mode from the angle came out 3 % low, from the tip within 0.01 %); a
+  /// gauge does not see the rigid mode (torque -> curvature has zeros at s = 0), so give it
+  /// direct_order = the plant's order - 2. n4sid uses all outputs.
   int direct_output = -1;
   int max_iterations = kDefaultMaxIterations;  ///< ARMAX.
-  /// The verdict: every flexible mode of each method has a partner in the other within this
-  /// relative frequency difference (%).
+  /// The verdict: every excited flexible mode (below) of each method has a partner in the other
+  /// within this relative frequency difference (%).
   double agreement_percent = 2.0;
   /// Modes are flexible below this damping ratio and at or above rigid_below_hz; slower poles
   /// are the rigid mode (modal_summary).
   double max_mode_damping = 0.5;
   double rigid_below_hz = 1.0;
-  /// Remove the mean of the reference, the torque and each output first (constant offsets:
-  /// the encoder's truncation to a whole count reads half a count low on average, gauges have
-  /// offsets, the rig's reference starts at the initial angle), as n4sid expects.
+  /// Remove the mean of the reference and of each output first (constant offsets: the
+  /// encoder's truncation to a whole count reads half a count low on average, gauges have
+  /// offsets, the rig's reference starts at the initial angle), as n4sid expects. Not the
+  /// torque's: through the rigid mode's integrator a constant torque is a ramp.
   bool remove_means = true;
   /// Only modes below this frequency are compared (0: all; the modes the sample rate can hold).
   double max_mode_hz = 0.0;
@@ -196,6 +207,11 @@ struct ClosedLoopOptions {
   /// min_coherence.
   double min_coherence = 0.5;
   double band_fraction = 0.1;
+  /// A band of interest known beforehand (band_low_hz < band_high_hz, e.g. the modes of a model
+  /// or of an earlier identification): the coherence averaged over it must be at least
+  /// min_coherence as well. Without it (0, 0) only the bands of the modes found are checked, and
+  /// a log whose estimates have no mode at all gets a warning of its own.
+  double band_low_hz = 0.0, band_high_hz = 0.0;
   /// Welch segment for the coherence (0: estimate_frf's default, eight segments).
   int coherence_segment = 0;
   /// The logged torque is compared with the recorded loop run on the logged angle and
@@ -217,12 +233,18 @@ struct ModeComparison {
   bool matched = false;
   /// Largest band-averaged coherence of the reference with an output around the mode.
   double coherence = 0.0;
+  /// coherence >= min_coherence: the data support the mode, and the verdict judges it; a mode
+  /// the reference does not excite (one method's fit of the noise beyond the band, say) is
+  /// listed with a warning, not judged.
   bool excited = false;
 };
 
 /// What identify_closed_loop found (a disagreement is data, as in Ceres' Solver::Summary).
 struct ClosedLoopComparison {
   N4sidFit closed_loop;       ///< r -> outputs.
+  /// How its order was chosen: "given", "gap" (n4sid's, whose inversion cancelled) or
+  /// "cancellation" (raised from the gap until it did).
+  std::string closed_loop_order_choice;
   PlantRecovery indirect;     ///< torque -> outputs.
   model::LinearModel direct;  ///< torque -> direct output(s), discrete.
   std::string direct_method;  ///< "ARMAX(6,6,6,1) on output 1" / "n4sid (PO-MOESP), 6 states".
@@ -231,17 +253,23 @@ struct ClosedLoopComparison {
   ModalSummary indirect_modes, direct_modes;
   /// Ascending in frequency; the indirect mode's (or the unmatched direct mode's).
   std::vector<ModeComparison> modes;
-  double worst_frequency_disagreement_percent = 0.0;  ///< Over matched modes.
+  double worst_frequency_disagreement_percent = 0.0;  ///< Over the judged, matched modes.
   double agreement_percent = 2.0;
-  /// Every compared mode matched within agreement_percent (and there is at least one).
+  int judged_modes = 0;  ///< The excited ones.
+  /// At least one mode judged, and every judged mode matched within agreement_percent.
   bool agree = false;
-  /// Every compared mode excited (and there is at least one).
+  /// The reference excites the band of interest: every mode both methods found is excited (and
+  /// there is at least one), and so is the given band. False is what the warning "does not
+  /// excite" says.
   bool excited = false;
+  /// The coherence averaged over the given band (the best output); NaN without one.
+  double band_coherence = std::numeric_limits<double>::quiet_NaN();
   /// RMS of logged torque minus the recorded loop's torque on the logged data (% of the
   /// torque's RMS), skipping the filter's start-up; NaN when not computed.
   double controller_mismatch_percent = 0.0;
   std::vector<std::string> warnings;
-  /// "agree: worst 0.4 % (2 modes, tolerance 2 %)" or "DISAGREE: ...".
+  /// "agree: worst 0.05 % in frequency over 2 excited mode(s) (tolerance 2 %)" or
+  /// "DISAGREE: ...", with the modes found by one method only and those not judged.
   std::string verdict() const;
 };
 
