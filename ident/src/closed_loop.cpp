@@ -761,23 +761,36 @@ datasets::ModelFile closed_loop_model_file(const ClosedLoopComparison& c,
   d.emplace_back("unobservable_removed", static_cast<double>(c.indirect.minimal.unobservable_removed));
   d.emplace_back("balanced_truncation_removed", static_cast<double>(c.indirect.truncated));
   d.emplace_back("direct_method", c.direct_method);
-  std::vector<double> fi, zi, fd, zd, dis;
+  // The matched modes one row each (YAML matrices hold no NaN): indirect Hz, damping, direct
+  // Hz, damping, frequency disagreement %, coherence; the modes one method alone found apart.
+  std::vector<std::vector<double>> rows;
+  std::vector<double> indirect_only, direct_only;
   for (const auto& m : c.modes) {
-    fi.push_back(m.indirect_hz);
-    zi.push_back(m.indirect_damping);
-    fd.push_back(m.direct_hz);
-    zd.push_back(m.direct_damping);
-    dis.push_back(m.frequency_disagreement_percent);
+    if (m.matched) {
+      rows.push_back({m.indirect_hz, m.indirect_damping, m.direct_hz, m.direct_damping,
+                      m.frequency_disagreement_percent, m.coherence});
+    } else if (std::isnan(m.direct_hz)) {
+      indirect_only.push_back(m.indirect_hz);
+    } else {
+      direct_only.push_back(m.direct_hz);
+    }
   }
-  d.emplace_back("indirect_mode_hz", row(fi));
-  d.emplace_back("indirect_damping", row(zi));
-  d.emplace_back("direct_mode_hz", row(fd));
-  d.emplace_back("direct_damping", row(zd));
-  d.emplace_back("frequency_disagreement_percent", row(dis));
+  Eigen::MatrixXd modes(static_cast<Eigen::Index>(rows.size()), 6);
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    for (Eigen::Index j = 0; j < 6; ++j) modes(static_cast<Eigen::Index>(i), j) = rows[i][static_cast<std::size_t>(j)];
+  }
+  d.emplace_back("mode_columns",
+                 std::vector<std::string>{"indirect_hz", "indirect_damping", "direct_hz",
+                                          "direct_damping", "frequency_disagreement_percent",
+                                          "coherence"});
+  d.emplace_back("modes", modes);
+  d.emplace_back("indirect_only_mode_hz", row(indirect_only));
+  d.emplace_back("direct_only_mode_hz", row(direct_only));
   d.emplace_back("agreement_percent", c.agreement_percent);
   d.emplace_back("methods_agree", std::string(c.agree ? "yes" : "no"));
   d.emplace_back("reference_excites_modes", std::string(c.excited ? "yes" : "no"));
-  d.emplace_back("controller_mismatch_percent", c.controller_mismatch_percent);
+  if (std::isfinite(c.controller_mismatch_percent))
+    d.emplace_back("controller_mismatch_percent", c.controller_mismatch_percent);
   d.emplace_back("poles", datasets::complex_rows(g.poles()));
   return f;
 }

@@ -150,9 +150,9 @@ TEST(RecoverPlant, RecoversAKnownPlantExactlyFromItsExactClosedLoop) {
     std::cout << "velocity filter " << filter_hz << " Hz: worst pole error " << pole_error
               << " (z), worst relative FRF error (1-450 Hz) " << frf_error << "\n  "
               << rec.notes[0] << "\n";
-    // Measured 1.7e-10 / 3.9e-9 (200 Hz), 4.8e-11 / 1.1e-9 (50 Hz), 2.0e-10 / 4.6e-9 (none): the
-    // rounding of A - B (kp + kv c) c_theta in the closed loop itself (kp + kv c = 761 N m/rad at
-    // 200 Hz) amplified by the rigid pair's eigenvalue condition (z = 1 and 0.99982).
+    // Measured 1.7e-10 / 7.9e-10 (200 Hz), 4.8e-11 / 2.2e-10 (50 Hz), 2.5e-10 / 1.2e-9 (none):
+    // the rounding of A - B (kp + kv c) c_theta in the closed loop itself (kp + kv c = 761 N m/rad
+    // at 200 Hz) amplified by the rigid pair's eigenvalue condition (z = 1 and 0.99982).
     EXPECT_LT(pole_error, 1e-9) << rec.plant.poles().transpose();
     EXPECT_LT(frf_error, 1e-8);
   }
@@ -173,8 +173,12 @@ TEST(RecoverPlant, AStiffUnfilteredLoopLosesOnlyWhatItsOwnRoundingHolds) {
   const model::JointPdGains k{600.0, 8.0, 0.0};
   const PlantRecovery rec = recover_plant(hand_closed_loop(g, k), 0, k);
   ASSERT_EQ(rec.plant.states(), g.states()) << rec.notes[0];
-  EXPECT_LT(worst_pole_error(rec.plant.poles(), g.poles()), 5e-8);
-  EXPECT_LT(worst_relative_frf_error(rec.plant, g, kCheckHz), 5e-7);
+  const double pole_error = worst_pole_error(rec.plant.poles(), g.poles());
+  const double frf_error = worst_relative_frf_error(rec.plant, g, kCheckHz);
+  std::cout << "kp 600, kv 8, unfiltered: worst pole error " << pole_error
+            << " (z), worst relative FRF error (1-450 Hz) " << frf_error << "\n";
+  EXPECT_LT(pole_error, 5e-8);
+  EXPECT_LT(frf_error, 5e-7);
 }
 
 TEST(RecoverPlant, TheFrequencyResponseLevelInversionGivesThePlantsResponse) {
