@@ -98,17 +98,25 @@ nlohmann::json modes_json(const std::vector<ident::ModeComparison>& modes) {
 
 nlohmann::json poles_json(const Eigen::VectorXcd& z) {
   nlohmann::json pj = nlohmann::json::array();
-  for (Eigen::Index i = 0; i < z.size(); ++i) pj.push_back({to_json(z(i).real()), to_json(z(i).imag())});
+  for (Eigen::Index i = 0; i < z.size(); ++i)
+    pj.push_back({to_json(z(i).real()), to_json(z(i).imag())});
   return pj;
 }
 
 }  // namespace
 
 const std::vector<std::string>& closed_loop_option_names() {
-  static const std::vector<std::string> names = {
-      "--reference",     "--kp",           "--kv",           "--velocity-filter-hz",
-      "--direct",        "--direct-order", "--direct-output", "--agreement-percent",
-      "--min-coherence", "--max-mode-hz",  "--band-hz"};
+  static const std::vector<std::string> names = {"--reference",
+                                                 "--kp",
+                                                 "--kv",
+                                                 "--velocity-filter-hz",
+                                                 "--direct",
+                                                 "--direct-order",
+                                                 "--direct-output",
+                                                 "--agreement-percent",
+                                                 "--min-coherence",
+                                                 "--max-mode-hz",
+                                                 "--band-hz"};
   return names;
 }
 
@@ -178,8 +186,7 @@ void run_closed_loop(const ClosedLoopRun& run, const ClosedLoopArgs& a) {
   needed.insert(needed.begin(), {a.reference, run.torque});
   for (const auto& col : needed) {
     if (!data.has(col)) {
-      throw UsageError(run.log + ": no column '" + col + "' (columns: " + columns_text(data) +
-                       ")" +
+      throw UsageError(run.log + ": no column '" + col + "' (columns: " + columns_text(data) + ")" +
                        (col == a.reference ? "; closed-loop identification needs the joint "
                                              "reference the loop ran on"
                                            : ""));
@@ -187,13 +194,10 @@ void run_closed_loop(const ClosedLoopRun& run, const ClosedLoopArgs& a) {
   }
   std::string gains_source;
   const model::JointPdGains gains = loop_gains(a, data, run.log, gains_source);
-  const datasets::Dataset est =
-      run.estimate.empty()
-          ? data
-          : [&] {
-              const auto [t0, t1] = parse_range(run.estimate, "--estimate");
-              return data.slice_time(t0, t1);
-            }();
+  const datasets::Dataset est = run.estimate.empty() ? data : [&] {
+    const auto [t0, t1] = parse_range(run.estimate, "--estimate");
+    return data.slice_time(t0, t1);
+  }();
   const double ts = est.sample_period_s();
   const int joint_output = static_cast<int>(joint_it - outputs.begin());
   Eigen::MatrixXd y(est.samples(), static_cast<Eigen::Index>(outputs.size()));
@@ -217,13 +221,11 @@ void run_closed_loop(const ClosedLoopRun& run, const ClosedLoopArgs& a) {
   {
     const auto it = std::find(outputs.begin(), outputs.end(), direct_output);
     if (it == outputs.end()) {
-      throw UsageError("--direct-output: '" + direct_output + "' is not among the outputs (" +
-                       [&] {
-                         std::string s;
-                         for (const auto& c : outputs) s += (s.empty() ? "" : ", ") + c;
-                         return s;
-                       }() +
-                       ")");
+      throw UsageError("--direct-output: '" + direct_output + "' is not among the outputs (" + [&] {
+        std::string s;
+        for (const auto& c : outputs) s += (s.empty() ? "" : ", ") + c;
+        return s;
+      }() + ")");
     }
     o.direct_output = static_cast<int>(it - outputs.begin());
   }
@@ -261,7 +263,8 @@ void run_closed_loop(const ClosedLoopRun& run, const ClosedLoopArgs& a) {
                gains_source == "log" ? "recorded in the log" : "given by --kp/--kv");
   std::string outs;
   for (std::size_t i = 0; i < outputs.size(); ++i) {
-    outs += (i ? ", " : "") + outputs[i] + " " + cell(c.closed_loop.fit_percent(static_cast<Eigen::Index>(i)), 2) + "%";
+    outs += (i ? ", " : "") + outputs[i] + " " +
+            cell(c.closed_loop.fit_percent(static_cast<Eigen::Index>(i)), 2) + "%";
   }
   print_result("indirect: n4sid %s -> outputs, order %d (%s), fit %s\n", a.reference.c_str(),
                c.closed_loop.order,
@@ -281,8 +284,10 @@ void run_closed_loop(const ClosedLoopRun& run, const ClosedLoopArgs& a) {
     results() << "\n";
   }
   results() << "  " << c.indirect.notes.front() << "\n";
-  results() << "direct: " << c.direct_method << (a.direct == "armax" ? " (" + direct_output + ")" : std::string()) << ": " << ident::to_string(c.direct_report.termination)
-            << ", simulation fit " << cell(c.direct_report.simulation_fit.percent, 2) << "%\n";
+  results() << "direct: " << c.direct_method
+            << (a.direct == "armax" ? " (" + direct_output + ")" : std::string()) << ": "
+            << ident::to_string(c.direct_report.termination) << ", simulation fit "
+            << cell(c.direct_report.simulation_fit.percent, 2) << "%\n";
   results() << "mode  indirect Hz   zeta     direct Hz     zeta     freq diff %  zeta diff %  "
                "coherence\n";
   int k = 0;
@@ -343,15 +348,15 @@ void run_closed_loop(const ClosedLoopRun& run, const ClosedLoopArgs& a) {
                       {"horizon", c.closed_loop.horizon},
                       {"fit_percent", fits},
                       {"poles", poles_json(c.closed_loop.poles)}};
-  j["indirect"] = {{"states", c.indirect.plant.states()},
-                   {"augmented_states", c.indirect.augmented_states},
-                   {"uncontrollable_removed", c.indirect.minimal.uncontrollable_removed},
-                   {"unobservable_removed", c.indirect.minimal.unobservable_removed},
-                   {"minimal_tolerance", c.indirect.minimal.tolerance},
-                   {"balanced_truncation_removed", c.indirect.truncated},
-                   {"hankel_singular_values_relative",
-                    to_json(c.indirect.hankel_singular_values_relative)},
-                   {"poles", poles_json(c.indirect.plant.poles())}};
+  j["indirect"] = {
+      {"states", c.indirect.plant.states()},
+      {"augmented_states", c.indirect.augmented_states},
+      {"uncontrollable_removed", c.indirect.minimal.uncontrollable_removed},
+      {"unobservable_removed", c.indirect.minimal.unobservable_removed},
+      {"minimal_tolerance", c.indirect.minimal.tolerance},
+      {"balanced_truncation_removed", c.indirect.truncated},
+      {"hankel_singular_values_relative", to_json(c.indirect.hankel_singular_values_relative)},
+      {"poles", poles_json(c.indirect.plant.poles())}};
   j["direct"] = {{"method", c.direct_method},
                  {"termination", ident::to_string(c.direct_report.termination)},
                  {"converged", c.direct_report.converged()},
@@ -387,11 +392,11 @@ void run_closed_loop(const ClosedLoopRun& run, const ClosedLoopArgs& a) {
     throw CommandExit(kExitInterrupted, "identify closed-loop: interrupted in the direct fit");
   }
   if (!c.agree) {
-    throw CommandExit(kExitCheckFailed,
-                      "identify closed-loop: the indirect and direct estimates " +
-                          std::string(c.modes.empty() ? "have no flexible mode to compare"
-                                                      : "disagree") +
-                          " (" + c.verdict() + ")");
+    throw CommandExit(
+        kExitCheckFailed,
+        "identify closed-loop: the indirect and direct estimates " +
+            std::string(c.modes.empty() ? "have no flexible mode to compare" : "disagree") + " (" +
+            c.verdict() + ")");
   }
 }
 

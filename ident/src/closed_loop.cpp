@@ -34,7 +34,8 @@ struct Feedback {
 Feedback feedback_of(const model::JointPdGains& gains, double ts) {
   const model::JointPdLoop loop(gains, ts);  // throws for bad gains or ts
   const double a = loop.filter_pole(), c = (1.0 - a) / ts;
-  return {a, -(1.0 - a) * c, gains.kv_n_m_s_per_rad, gains.kp_n_m_per_rad + gains.kv_n_m_s_per_rad * c};
+  return {a, -(1.0 - a) * c, gains.kv_n_m_s_per_rad,
+          gains.kp_n_m_per_rad + gains.kv_n_m_s_per_rad * c};
 }
 
 void require_discrete_siso_input(const model::LinearModel& m, const char* what) {
@@ -109,7 +110,8 @@ Eigen::MatrixXd stein(const Eigen::MatrixXd& f, const Eigen::MatrixXd& w) {
     for (Eigen::Index j = 0; j < n; ++j) k.block(i * n, j * n, n, n) -= f(i, j) * f;
   }
   // vec(F X F^T) = (F kron F) vec(X) with column-major vec: block (i, j) of F kron F is f(i,j) F.
-  const Eigen::VectorXd x = k.partialPivLu().solve(Eigen::Map<const Eigen::VectorXd>(w.data(), n * n));
+  const Eigen::VectorXd x =
+      k.partialPivLu().solve(Eigen::Map<const Eigen::VectorXd>(w.data(), n * n));
   Eigen::MatrixXd out = Eigen::Map<const Eigen::MatrixXd>(x.data(), n, n);
   return 0.5 * (out + out.transpose());
 }
@@ -124,9 +126,9 @@ Eigen::MatrixXd psd_factor(const Eigen::MatrixXd& p) {
 
 model::LinearModel joint_loop_feedback(const model::JointPdGains& gains, double ts) {
   const Feedback k = feedback_of(gains, ts);
-  return model::LinearModel(Eigen::MatrixXd::Constant(1, 1, k.a), Eigen::MatrixXd::Constant(1, 1, k.b),
-                            Eigen::MatrixXd::Constant(1, 1, k.c), Eigen::MatrixXd::Constant(1, 1, k.d),
-                            ts);
+  return model::LinearModel(
+      Eigen::MatrixXd::Constant(1, 1, k.a), Eigen::MatrixXd::Constant(1, 1, k.b),
+      Eigen::MatrixXd::Constant(1, 1, k.c), Eigen::MatrixXd::Constant(1, 1, k.d), ts);
 }
 
 model::LinearModel close_joint_loop(const model::LinearModel& plant, int joint_output,
@@ -211,7 +213,8 @@ model::LinearModel balanced_truncation(const model::LinearModel& m, double tol,
   const Eigen::MatrixXd cw = w.asDiagonal() * m.c();
   const Eigen::MatrixXd q = stein(f.transpose(), cw.transpose() * cw);
   const Eigen::MatrixXd lc = psd_factor(p), lo = psd_factor(q);
-  Eigen::JacobiSVD<Eigen::MatrixXd> svd(lo.transpose() * lc, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(lo.transpose() * lc,
+                                        Eigen::ComputeFullU | Eigen::ComputeFullV);
   const Eigen::VectorXd s = svd.singularValues();
   hsv_relative = s(0) > 0.0 ? Eigen::VectorXd(s / s(0)) : s;
   if (!(tol > 0.0) || !(s(0) > 0.0)) return m;
@@ -220,7 +223,8 @@ model::LinearModel balanced_truncation(const model::LinearModel& m, double tol,
   if (r == n || r == 0) return m;
   const Eigen::VectorXd isq = s.head(r).cwiseSqrt().cwiseInverse();
   const Eigen::MatrixXd tr = lc * svd.matrixV().leftCols(r) * isq.asDiagonal();
-  const Eigen::MatrixXd tl = isq.asDiagonal() * svd.matrixU().leftCols(r).transpose() * lo.transpose();
+  const Eigen::MatrixXd tl =
+      isq.asDiagonal() * svd.matrixU().leftCols(r).transpose() * lo.transpose();
   removed = static_cast<int>(n - r);
   model::LinearModel out(tl * m.a() * tr, tl * m.b(), m.c() * tr, m.d(), m.sample_period_s());
   out.input_names = m.input_names;
@@ -262,7 +266,8 @@ PlantRecovery recover_plant(const model::LinearModel& cl, int joint_output,
   r.minimal = minimal_realization(augmented, o.minimal_tolerance);
   r.plant = balanced_truncation(r.minimal.model, o.hankel_tolerance,
                                 r.hankel_singular_values_relative, r.truncated);
-  for (int i = 0; i < r.plant.states(); ++i) r.plant.state_names.push_back("x" + std::to_string(i + 1));
+  for (int i = 0; i < r.plant.states(); ++i)
+    r.plant.state_names.push_back("x" + std::to_string(i + 1));
   std::ostringstream note;
   note << "the loop's inversion has " << r.augmented_states << " states (" << n
        << " of the closed loop, 1 of the controller); the minimal realization (tolerance "
@@ -288,8 +293,7 @@ Eigen::MatrixXcd plant_frf_from_closed_loop(const Eigen::Ref<const Eigen::Vector
                                             double ts) {
   if (t.rows() != f_hz.size()) {
     throw std::invalid_argument("closed_loop: expected one row per frequency (" +
-                                std::to_string(f_hz.size()) + "), got " +
-                                std::to_string(t.rows()));
+                                std::to_string(f_hz.size()) + "), got " + std::to_string(t.rows()));
   }
   if (joint_output < 0 || joint_output >= t.cols()) {
     throw std::invalid_argument("joint_output: expected a column of closed_loop (0.." +
@@ -307,8 +311,7 @@ Eigen::MatrixXcd plant_frf_from_closed_loop(const Eigen::Ref<const Eigen::Vector
   return g;
 }
 
-ModalSummary modal_summary(const model::LinearModel& m, double max_damping,
-                           double rigid_below_hz) {
+ModalSummary modal_summary(const model::LinearModel& m, double max_damping, double rigid_below_hz) {
   if (m.is_continuous()) {
     throw std::invalid_argument("model: expected a discrete model (sample period > 0)");
   }
@@ -359,7 +362,8 @@ std::string ClosedLoopComparison::verdict() const {
   for (const auto& m : modes) unmatched += m.excited && !m.matched;
   if (unmatched > 0) os << ", " << unmatched << " excited mode(s) found by one method only";
   if (judged_modes < static_cast<int>(modes.size()))
-    os << "; " << modes.size() - static_cast<std::size_t>(judged_modes) << " not excited, not judged";
+    os << "; " << modes.size() - static_cast<std::size_t>(judged_modes)
+       << " not excited, not judged";
   return os.str();
 }
 
@@ -416,15 +420,17 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
     throw std::invalid_argument("ts: expected a sample period > 0 s, got " + num(ts));
   }
   if (r_in.size() != tau_in.size() || r_in.size() != y_in.rows()) {
-    throw std::invalid_argument("reference, torque and outputs: expected the same number of "
-                                "samples, got " + std::to_string(r_in.size()) + ", " +
-                                std::to_string(tau_in.size()) + " and " + std::to_string(y_in.rows()));
+    throw std::invalid_argument(
+        "reference, torque and outputs: expected the same number of "
+        "samples, got " +
+        std::to_string(r_in.size()) + ", " + std::to_string(tau_in.size()) + " and " +
+        std::to_string(y_in.rows()));
   }
   if (y_in.cols() < 1) throw std::invalid_argument("outputs: expected at least one column, got 0");
   if (joint_output < 0 || joint_output >= y_in.cols()) {
     throw std::invalid_argument("joint_output: expected a column of outputs (0.." +
-                                std::to_string(y_in.cols() - 1) + ") holding the joint angle, got " +
-                                std::to_string(joint_output));
+                                std::to_string(y_in.cols() - 1) +
+                                ") holding the joint angle, got " + std::to_string(joint_output));
   }
   check_series(r_in, "reference");
   check_series(tau_in, "torque");
@@ -432,7 +438,8 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
   if (!(r_in.maxCoeff() > r_in.minCoeff())) {
     throw std::invalid_argument(
         "reference: expected a varying joint reference (the indirect method identifies the loop "
-        "from it), got a constant " + num(r_in(0)));
+        "from it), got a constant " +
+        num(r_in(0)));
   }
   if (!(gains.kp_n_m_per_rad > 0.0)) {
     throw std::invalid_argument("gains: kp must be > 0 N m/rad, got " + num(gains.kp_n_m_per_rad));
@@ -447,8 +454,10 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
   }
   if (!(o.band_low_hz >= 0.0) || !(o.band_high_hz >= 0.0) ||
       (o.band_high_hz > 0.0 && !(o.band_high_hz > o.band_low_hz))) {
-    throw std::invalid_argument("band_low_hz, band_high_hz: expected 0 <= low < high (or both 0), "
-                                "got " + num(o.band_low_hz) + " and " + num(o.band_high_hz));
+    throw std::invalid_argument(
+        "band_low_hz, band_high_hz: expected 0 <= low < high (or both 0), "
+        "got " +
+        num(o.band_low_hz) + " and " + num(o.band_high_hz));
   }
   if (!(o.band_fraction > 0.0 && o.band_fraction < 1.0)) {
     throw std::invalid_argument("band_fraction: expected a value in (0, 1), got " +
@@ -460,8 +469,9 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
                                 std::to_string(o.direct_output));
   }
   if (o.direct_order < 0) {
-    throw std::invalid_argument("direct_order: expected >= 0 (0: the indirect plant's order), got " +
-                                std::to_string(o.direct_order));
+    throw std::invalid_argument(
+        "direct_order: expected >= 0 (0: the indirect plant's order), got " +
+        std::to_string(o.direct_order));
   }
   ClosedLoopComparison out;
   out.agreement_percent = o.agreement_percent;
@@ -469,7 +479,8 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
   // The loop's own check runs on the data as logged (the controller saw the offsets).
   out.controller_mismatch_percent =
       controller_mismatch(r_in, tau_in, y_in.col(joint_output), gains, ts);
-  Eigen::VectorXd r = r_in, tau = tau_in;
+  const Eigen::Ref<const Eigen::VectorXd>& tau = tau_in;
+  Eigen::VectorXd r = r_in;
   Eigen::MatrixXd y = y_in;
   if (o.remove_means) {
     // Not the torque's: through the rigid mode's integrator a constant torque is a ramp, so
@@ -481,8 +492,8 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
     out.warnings.push_back(
         "the recorded loop (" + model::JointPdLoop(gains, ts).describe() +
         ") run on the logged angle and reference differs from the logged torque by " +
-        fixed(out.controller_mismatch_percent, 2) + " % RMS (expected <= " +
-        num(o.controller_mismatch_percent) +
+        fixed(out.controller_mismatch_percent, 2) +
+        " % RMS (expected <= " + num(o.controller_mismatch_percent) +
         " %): wrong gains, saturation or another control law; the indirect estimate inverts the "
         "wrong controller");
   }
@@ -498,7 +509,8 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
     out.closed_loop_order_choice = o.closed_loop_order > 0 ? "given" : "gap";
     if (o.closed_loop_order == 0 && cancelled(out.indirect) < kControllerCancellations) {
       // Up from the gap, at the same horizon, to the first order whose inversion cancels.
-      const int cap = std::min(o.max_order, (out.closed_loop.horizon - 1) * static_cast<int>(y.cols()));
+      const int cap =
+          std::min(o.max_order, (out.closed_loop.horizon - 1) * static_cast<int>(y.cols()));
       no.horizon = out.closed_loop.horizon;
       bool found = false;
       for (int n = out.closed_loop.order + 1; n <= cap && !found; ++n) {
@@ -611,7 +623,8 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
       c.direct_hz = d.frequency_hz;
       c.direct_damping = d.damping_ratio;
       c.matched = true;
-      c.frequency_disagreement_percent = 100.0 * std::abs(c.direct_hz - c.indirect_hz) / c.indirect_hz;
+      c.frequency_disagreement_percent =
+          100.0 * std::abs(c.direct_hz - c.indirect_hz) / c.indirect_hz;
       c.damping_disagreement_percent =
           100.0 * std::abs(c.direct_damping - c.indirect_damping) / c.indirect_damping;
     } else {
@@ -667,12 +680,15 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
     c.excited = best >= o.min_coherence;
     if (c.matched) ++matched_modes;
     if (!c.excited) {
-      out.warnings.push_back(
-          "the reference does not excite the band of the mode at " + fixed(f, 3) + " Hz" +
-          (c.matched ? "" : std::isnan(c.indirect_hz) ? " (direct only)" : " (indirect only)") +
-          ": coherence of the reference with the outputs " + fixed(best, 3) + " in " +
-          fixed(f - half, 2) + ".." + fixed(f + half, 2) + " Hz (expected >= " +
-          num(o.min_coherence) + "); the data do not support it, and it is not judged");
+      out.warnings.push_back("the reference does not excite the band of the mode at " +
+                             fixed(f, 3) + " Hz" +
+                             (c.matched                   ? ""
+                              : std::isnan(c.indirect_hz) ? " (direct only)"
+                                                          : " (indirect only)") +
+                             ": coherence of the reference with the outputs " + fixed(best, 3) +
+                             " in " + fixed(f - half, 2) + ".." + fixed(f + half, 2) +
+                             " Hz (expected >= " + num(o.min_coherence) +
+                             "); the data do not support it, and it is not judged");
       continue;
     }
     ++judged;
@@ -692,11 +708,10 @@ ClosedLoopComparison identify_closed_loop(const Eigen::Ref<const Eigen::VectorXd
     out.band_coherence = band_coherence(o.band_low_hz, o.band_high_hz);
     if (!(out.band_coherence >= o.min_coherence)) {
       out.excited = false;
-      out.warnings.push_back("the reference does not excite the band of interest " +
-                             fixed(o.band_low_hz, 2) + ".." + fixed(o.band_high_hz, 2) +
-                             " Hz: coherence of the reference with the outputs " +
-                             fixed(out.band_coherence, 3) + " there (expected >= " +
-                             num(o.min_coherence) + ")");
+      out.warnings.push_back(
+          "the reference does not excite the band of interest " + fixed(o.band_low_hz, 2) + ".." +
+          fixed(o.band_high_hz, 2) + " Hz: coherence of the reference with the outputs " +
+          fixed(out.band_coherence, 3) + " there (expected >= " + num(o.min_coherence) + ")");
     }
   }
   if (!out.agree && o.closed_loop_order == 0) {
@@ -735,9 +750,11 @@ datasets::ModelFile closed_loop_model_file(const ClosedLoopComparison& c,
   f.state_space = g;
   f.state_space.input_names = {torque_column};
   f.state_space.output_names.clear();
-  for (const auto& o : outputs) f.state_space.output_names.push_back(datasets::channel_of_column(o));
+  for (const auto& o : outputs)
+    f.state_space.output_names.push_back(datasets::channel_of_column(o));
   f.state_space.state_names.clear();
-  for (int i = 0; i < g.states(); ++i) f.state_space.state_names.push_back("x" + std::to_string(i + 1));
+  for (int i = 0; i < g.states(); ++i)
+    f.state_space.state_names.push_back("x" + std::to_string(i + 1));
   // The plant's own fit cannot be read off closed-loop data without the loop: the figure is the
   // closed loop's (r -> first output), which the plant reproduces under the recorded gains.
   if (c.closed_loop.fit_percent.size() > 0) {
@@ -748,7 +765,8 @@ datasets::ModelFile closed_loop_model_file(const ClosedLoopComparison& c,
   f.warnings = c.warnings;
   auto& d = f.details;
   const auto row = [](const std::vector<double>& v) {
-    return Eigen::MatrixXd(Eigen::Map<const Eigen::RowVectorXd>(v.data(), static_cast<Eigen::Index>(v.size())));
+    return Eigen::MatrixXd(
+        Eigen::Map<const Eigen::RowVectorXd>(v.data(), static_cast<Eigen::Index>(v.size())));
   };
   d.emplace_back("identified_under_kp_n_m_per_rad", gains.kp_n_m_per_rad);
   d.emplace_back("identified_under_kv_n_m_s_per_rad", gains.kv_n_m_s_per_rad);
@@ -757,8 +775,10 @@ datasets::ModelFile closed_loop_model_file(const ClosedLoopComparison& c,
   d.emplace_back("closed_loop_horizon", static_cast<double>(c.closed_loop.horizon));
   d.emplace_back("closed_loop_fit_percent_per_output",
                  Eigen::MatrixXd(c.closed_loop.fit_percent.transpose()));
-  d.emplace_back("uncontrollable_removed", static_cast<double>(c.indirect.minimal.uncontrollable_removed));
-  d.emplace_back("unobservable_removed", static_cast<double>(c.indirect.minimal.unobservable_removed));
+  d.emplace_back("uncontrollable_removed",
+                 static_cast<double>(c.indirect.minimal.uncontrollable_removed));
+  d.emplace_back("unobservable_removed",
+                 static_cast<double>(c.indirect.minimal.unobservable_removed));
   d.emplace_back("balanced_truncation_removed", static_cast<double>(c.indirect.truncated));
   d.emplace_back("direct_method", c.direct_method);
   // The matched modes one row each (YAML matrices hold no NaN): indirect Hz, damping, direct
@@ -777,12 +797,13 @@ datasets::ModelFile closed_loop_model_file(const ClosedLoopComparison& c,
   }
   Eigen::MatrixXd modes(static_cast<Eigen::Index>(rows.size()), 6);
   for (std::size_t i = 0; i < rows.size(); ++i) {
-    for (Eigen::Index j = 0; j < 6; ++j) modes(static_cast<Eigen::Index>(i), j) = rows[i][static_cast<std::size_t>(j)];
+    for (Eigen::Index j = 0; j < 6; ++j)
+      modes(static_cast<Eigen::Index>(i), j) = rows[i][static_cast<std::size_t>(j)];
   }
-  d.emplace_back("mode_columns",
-                 std::vector<std::string>{"indirect_hz", "indirect_damping", "direct_hz",
-                                          "direct_damping", "frequency_disagreement_percent",
-                                          "coherence"});
+  d.emplace_back(
+      "mode_columns",
+      std::vector<std::string>{"indirect_hz", "indirect_damping", "direct_hz", "direct_damping",
+                               "frequency_disagreement_percent", "coherence"});
   d.emplace_back("modes", modes);
   d.emplace_back("indirect_only_mode_hz", row(indirect_only));
   d.emplace_back("direct_only_mode_hz", row(direct_only));

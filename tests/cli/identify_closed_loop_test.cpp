@@ -109,8 +109,8 @@ TEST(IdentifyClosedLoopCli, TheMethodsAgreeAndThePlantValidatesAndDesigns) {
 TEST(IdentifyClosedLoopCli, ADisagreementBeyondTheToleranceExitsOneAndStillWritesThePlant) {
   test::TempDir dir;
   const std::string log = simulate_prbs_log(dir), plant = dir.file("plant.yaml");
-  const CommandResult r = run_flexid("identify closed-loop " + log +
-                                     " --agreement-percent 0.0001 --out " + plant);
+  const CommandResult r =
+      run_flexid("identify closed-loop " + log + " --agreement-percent 0.0001 --out " + plant);
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find("verdict: DISAGREE"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("the indirect and direct estimates disagree"), std::string::npos)
@@ -126,12 +126,10 @@ TEST(IdentifyClosedLoopCli, ASlowSinusoidalReferenceIsWarnedAboutAndTheBandCheck
                        log)
                 .exit_code,
             0);
-  const CommandResult r =
-      run_flexid("identify closed-loop " + log + " --order 7 --band-hz 5:45");
+  const CommandResult r = run_flexid("identify closed-loop " + log + " --order 7 --band-hz 5:45");
   std::printf("%s", r.output.c_str());
   EXPECT_EQ(r.exit_code, 1) << r.output;  // nothing the data support agrees
-  EXPECT_NE(r.output.find("does not excite the band of interest 5.00..45.00 Hz"),
-            std::string::npos)
+  EXPECT_NE(r.output.find("does not excite the band of interest 5.00..45.00 Hz"), std::string::npos)
       << r.output;
 }
 

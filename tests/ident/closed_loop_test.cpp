@@ -34,8 +34,8 @@ constexpr double kEncoderRad = 2.0 * kPi / 8000.0;
 model::LinearModel ist_plant() {
   using model::OutputChannel;
   const model::FlexibleLinkModel link(model::preset("ist-rig"), 1);
-  return model::c2d(link.state_space({OutputChannel::kHub, OutputChannel::kTip, OutputChannel::kGauge1}),
-                    kTs);
+  return model::c2d(
+      link.state_space({OutputChannel::kHub, OutputChannel::kTip, OutputChannel::kGauge1}), kTs);
 }
 
 // The closed loop r -> outputs written out from the loop's two remembered values, the last angle
@@ -53,9 +53,9 @@ model::LinearModel hand_closed_loop(const model::LinearModel& g, const model::Jo
   Eigen::MatrixXd acl = Eigen::MatrixXd::Zero(n + 2, n + 2);
   acl.topLeftCorner(n, n) = g.a();
   acl.topRows(n) += g.b() * kx;
-  acl.block(n, 0, 1, n) = ct;                           // theta_{k} becomes the last angle
-  acl.block(n + 1, 0, 1, n) = c * ct;                   // v_k = a v_{k-1} + c theta_k
-  acl(n + 1, n) = -c;                                   //       - c theta_{k-1}
+  acl.block(n, 0, 1, n) = ct;          // theta_{k} becomes the last angle
+  acl.block(n + 1, 0, 1, n) = c * ct;  // v_k = a v_{k-1} + c theta_k
+  acl(n + 1, n) = -c;                  //       - c theta_{k-1}
   acl(n + 1, n + 1) = a;
   Eigen::MatrixXd bcl = Eigen::MatrixXd::Zero(n + 2, 1);
   bcl.topRows(n) = kp * g.b();
@@ -148,8 +148,8 @@ TEST(RecoverPlant, RecoversAKnownPlantExactlyFromItsExactClosedLoop) {
     const double pole_error = worst_pole_error(rec.plant.poles(), g.poles());
     const double frf_error = worst_relative_frf_error(rec.plant, g, kCheckHz);
     std::cout << "velocity filter " << filter_hz << " Hz: worst pole error " << pole_error
-              << " (z), worst relative FRF error (1-450 Hz) " << frf_error << "\n  "
-              << rec.notes[0] << "\n";
+              << " (z), worst relative FRF error (1-450 Hz) " << frf_error << "\n  " << rec.notes[0]
+              << "\n";
     // Measured 1.7e-10 / 7.9e-10 (200 Hz), 4.8e-11 / 2.2e-10 (50 Hz), 2.5e-10 / 1.2e-9 (none):
     // the rounding of A - B (kp + kv c) c_theta in the closed loop itself (kp + kv c = 761 N m/rad
     // at 200 Hz) amplified by the rigid pair's eigenvalue condition (z = 1 and 0.99982).
@@ -422,9 +422,8 @@ TEST(IdentifyClosedLoop, BadInputThrowsNamingTheParameterAndWhatWasExpected) {
   const auto contains = [](const std::string& m, const std::string& part) {
     return m.find(part) != std::string::npos;
   };
-  std::string m = thrown([&] {
-    identify_closed_loop(log.r.head(100), log.tau, log.y, 0, kTs, kGains);
-  });
+  std::string m =
+      thrown([&] { identify_closed_loop(log.r.head(100), log.tau, log.y, 0, kTs, kGains); });
   EXPECT_TRUE(contains(m, "reference, torque and outputs") && contains(m, "same number")) << m;
   m = thrown([&] { identify_closed_loop(log.r, log.tau, log.y, 3, kTs, kGains); });
   EXPECT_TRUE(contains(m, "joint_output") && contains(m, "joint angle")) << m;

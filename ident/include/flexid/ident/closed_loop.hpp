@@ -135,7 +135,7 @@ Eigen::MatrixXcd plant_frf_from_closed_loop(const Eigen::Ref<const Eigen::Vector
 /// A lightly damped (flexible) mode of a discrete model: its pole pair mapped to continuous time
 /// by the ZOH inverse, s = ln(z) / Ts (the eigenvalues of d2c's matrix logarithm).
 struct ModalMode {
-  double frequency_hz = 0.0;  ///< Natural frequency |s| / 2 pi.
+  double frequency_hz = 0.0;   ///< Natural frequency |s| / 2 pi.
   double damping_ratio = 0.0;  ///< -Re(s) / |s|.
   std::complex<double> pole_z, pole_s;
 };
@@ -241,7 +241,7 @@ struct ModeComparison {
 
 /// What identify_closed_loop found (a disagreement is data, as in Ceres' Solver::Summary).
 struct ClosedLoopComparison {
-  N4sidFit closed_loop;       ///< r -> outputs.
+  N4sidFit closed_loop;  ///< r -> outputs.
   /// How its order was chosen: "given", "gap" (n4sid's, whose inversion cancelled) or
   /// "cancellation" (raised from the gap until it did).
   std::string closed_loop_order_choice;
