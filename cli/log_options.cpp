@@ -97,4 +97,11 @@ datasets::Dataset load_log(const std::string& path, const LogOptions& o,
   return std::move(load_full_log(path, o, base).data);
 }
 
+ident::FrfMethod frf_method(const std::string& name) {
+  if (name == "welch") return ident::FrfMethod::kWelch;
+  if (name == "lpm") return ident::FrfMethod::kLocalPolynomial;
+  if (name == "lrm") return ident::FrfMethod::kLocalRational;
+  throw UsageError("FRF method '" + name + "': expected welch, lpm or lrm");
+}
+
 }  // namespace flexid::cli

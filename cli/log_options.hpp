@@ -8,6 +8,7 @@
 
 #include "flexid/datasets/dataset.hpp"
 #include "flexid/datasets/log_import.hpp"
+#include "flexid/ident/frf.hpp"
 
 namespace flexid::cli {
 
@@ -35,5 +36,8 @@ datasets::LoadedLog load_full_log(const std::string& path, const LogOptions& o,
 /// The same, returning the Dataset.
 datasets::Dataset load_log(const std::string& path, const LogOptions& o,
                            const datasets::LogImportOptions& base = {});
+
+/// --method of flexid frf and --frf of identify tfest: welch, lpm or lrm.
+ident::FrfMethod frf_method(const std::string& name);
 
 }  // namespace flexid::cli
