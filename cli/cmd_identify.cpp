@@ -2,6 +2,8 @@
 // of a log, with estimation/validation split, a short report and the model as YAML.
 // flexid identify n4sid LOG --outputs A,B,...: a multi-output discrete state-space model by
 // subspace identification (ident/subspace.hpp), with the same log, split and file handling.
+// flexid identify closed-loop LOG: the plant from a joint-loop log by the indirect and direct
+// methods, compared (cmd_identify_closed_loop.cpp).
 #include <algorithm>
 #include <cmath>
 #include <complex>
@@ -12,6 +14,7 @@
 #include <optional>
 #include <sstream>
 
+#include "cmd_identify_closed_loop.hpp"
 #include "command.hpp"
 #include "fit_report_print.hpp"
 #include "flexid/datasets/log_io.hpp"
@@ -85,8 +88,10 @@ struct IdentifyArgs {
   int poles = 4, zeros = -1, integrators = 0, segment = 0;
   std::string frf = "lrm";
   std::string band;
+  ClosedLoopArgs closed_loop;
   // Which method-specific options were given (refused for the other methods).
-  std::vector<std::string> polynomial_options_given, n4sid_options_given, tfest_options_given;
+  std::vector<std::string> polynomial_options_given, n4sid_options_given, tfest_options_given,
+      closed_loop_options_given;
 };
 
 std::vector<int> parse_orders(const std::string& text, const std::string& method) {
@@ -485,7 +490,33 @@ void run_tfest(IdentifyArgs a) {
   }
 }
 
+// flexid identify closed-loop: the n4sid options it shares (--outputs, --order, --max-order,
+// --horizon), the closed-loop ones, the log, --estimate and --out.
+void run_closed_loop_method(const IdentifyArgs& a) {
+  std::vector<std::string> refused = a.polynomial_options_given;
+  refused.insert(refused.end(), a.tfest_options_given.begin(), a.tfest_options_given.end());
+  for (const auto& o : a.n4sid_options_given)
+    if (o == "--estimate-d" || o == "--enforce-stability") refused.push_back(o);
+  if (!a.validate.empty()) refused.emplace_back("--validate");
+  if (!refused.empty()) {
+    std::string given;
+    for (const auto& o : refused) given += (given.empty() ? "" : ", ") + o;
+    throw UsageError("identify closed-loop: " + given +
+                     " do not apply (closed-loop takes --outputs, --order, --max-order, "
+                     "--horizon, --estimate and its own options; validate the written model with "
+                     "flexid validate)");
+  }
+  run_closed_loop({a.log, a.log_options, a.input, a.outputs, a.order, a.max_order, a.horizon,
+                   a.estimate, a.out, a.force},
+                  a.closed_loop);
+}
+
 void run(IdentifyArgs a) {
+  if (a.method == "closed-loop") return run_closed_loop_method(a);
+  if (!a.closed_loop_options_given.empty()) {
+    throw UsageError("identify " + a.method + ": " + a.closed_loop_options_given.front() +
+                     " applies to closed-loop only");
+  }
   if (a.method == "tfest") return run_tfest(std::move(a));
   if (!a.tfest_options_given.empty()) {
     std::string given;
@@ -573,11 +604,11 @@ const bool registered = register_command("identify", [](CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "identify",
       "Identify a discrete polynomial model (ARX by RLS or QR, ARMAX, OE) or a multi-output "
-      "state-space model (n4sid) from a log, or a continuous transfer function fitted to its "
-      "frequency response (tfest)");
-  cmd->add_option("method", args->method, "rls | arx | armax | oe | n4sid | tfest")
+      "state-space model (n4sid) from a log, a continuous transfer function fitted to its "
+      "frequency response (tfest), or the open-loop plant of a joint-loop log (closed-loop)");
+  cmd->add_option("method", args->method, "rls | arx | armax | oe | n4sid | tfest | closed-loop")
       ->required()
-      ->check(CLI::IsMember({"rls", "arx", "armax", "oe", "n4sid", "tfest"}));
+      ->check(CLI::IsMember({"rls", "arx", "armax", "oe", "n4sid", "tfest", "closed-loop"}));
   cmd->add_option("log", args->log, "flexid log (CSV + sidecar) or plain numeric file")->required();
   cmd->add_option("--orders", args->orders,
                   "armax: na,nb,nc,nk (default 6,6,4,1, seed ch. 5); arx/rls: na,nb,nk "
@@ -646,10 +677,15 @@ const bool registered = register_command("identify", [](CLI::App& app) {
   cmd->add_option("--segment", args->segment,
                   "tfest: samples per Welch segment of the FRF (default: 8 segments, 50 % overlap)")
       ->check(CLI::NonNegativeNumber);
+  add_closed_loop_options(cmd, args->closed_loop);
   cmd->callback([args, cmd] {
     args->polynomial_options_given.clear();
     args->n4sid_options_given.clear();
     args->tfest_options_given.clear();
+    args->closed_loop_options_given.clear();
+    for (const auto& o : closed_loop_option_names()) {
+      if (cmd->count(o) > 0) args->closed_loop_options_given.push_back(o);
+    }
     for (const char* o : {"--poles", "--zeros", "--integrators", "--band", "--segment", "--frf"}) {
       if (cmd->count(o) > 0) args->tfest_options_given.push_back(o);
     }
