@@ -406,15 +406,7 @@ TEST(IdentifyClosedLoop, WarnsWhenTheRecordedGainsDoNotReproduceTheLoggedTorque)
   EXPECT_TRUE(has_warning(c, "differs from the logged torque")) << c.verdict();
 }
 
-// The message of what f throws (std::invalid_argument), or "(nothing thrown)".
-std::string thrown(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "(nothing thrown)";
-}
+using sim::thrown;
 
 TEST(IdentifyClosedLoop, BadInputThrowsNamingTheParameterAndWhatWasExpected) {
   const model::LinearModel g = ist_plant();

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <complex>
+#include <functional>
 #include <iostream>
 
 #include "flexid/model/flexible_link.hpp"
@@ -31,24 +32,8 @@ using sim::random_binary;
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kTs = 1e-3;
 
-// Two modes (6 Hz, 2 % and 31 Hz, 4 %) seen by two outputs with opposite sign on the second
-// mode, continuous, then ZOH-sampled.
-model::LinearModel two_modes() {
-  const auto block = [](double f_hz, double zeta) {
-    const double w = 2 * kPi * f_hz;
-    Eigen::Matrix2d a;
-    a << 0.0, 1.0, -w * w, -2.0 * zeta * w;
-    return a;
-  };
-  MatrixXd a = MatrixXd::Zero(4, 4);
-  a.topLeftCorner(2, 2) = block(6.0, 0.02);
-  a.bottomRightCorner(2, 2) = block(31.0, 0.04);
-  MatrixXd b(4, 1);
-  b << 0.0, 1.0, 0.0, 1.0;
-  MatrixXd c(2, 4);
-  c << 1.0, 0.0, 2.0, 0.0, 0.5, 0.0, -3.0, 0.0;
-  return model::c2d(model::LinearModel(a, b, c, MatrixXd::Zero(2, 1)), kTs);
-}
+// sim::two_modes_continuous, ZOH-sampled.
+model::LinearModel two_modes() { return model::c2d(sim::two_modes_continuous(), kTs); }
 
 // Exact residues of C (zI - A)^-1 B at each eigenvalue z_r: (C v_r)(w_r B), as continuous
 // residues rho / (z_r Ts) (see Mode::residues).
@@ -141,13 +126,7 @@ TEST(FitModes, FindsTheIstRigsFirstTwoModesFromA20sPrbsLogWithQuantizationAndGau
   for (Eigen::Index t = 0; t < n; ++t) y(t, 0) = count * std::round(y(t, 0) / count);
   for (Eigen::Index j = 1; j < 4; ++j) y.col(j) += gaussian(n, 1e-3, 50 + j);
   // The true flexible modes: the continuous model's poles.
-  std::vector<std::pair<double, double>> truth;
-  const Eigen::VectorXcd p = gc.poles();
-  for (Eigen::Index k = 0; k < p.size(); ++k) {
-    if (p(k).imag() > 1.0)
-      truth.push_back({std::abs(p(k)) / (2 * kPi), -p(k).real() / std::abs(p(k))});
-  }
-  std::sort(truth.begin(), truth.end());
+  const auto truth = sim::continuous_modes(gc);
   ASSERT_GE(truth.size(), 2u);
 
   FrequencyData d = record_spectra(u, y, kTs, 1.0, 60.0);
@@ -200,13 +179,7 @@ TEST(FitModes, FindsThePlantsModesFromClosedLoopDataThroughTheReferenceInstrumen
     y(t, 2) = out(2) + gauge_noise(2 * t + 1);
     x = g.a() * x + g.b() * u(t);
   }
-  std::vector<std::pair<double, double>> truth;
-  const Eigen::VectorXcd p = gc.poles();
-  for (Eigen::Index k = 0; k < p.size(); ++k) {
-    if (p(k).imag() > 1.0)
-      truth.push_back({std::abs(p(k)) / (2 * kPi), -p(k).real() / std::abs(p(k))});
-  }
-  std::sort(truth.begin(), truth.end());
+  const auto truth = sim::continuous_modes(gc);
   FrfOptions fo;
   fo.method = FrfMethod::kLocalPolynomial;
   const FrfEstimate e = estimate_frf(u, y, kTs, fo, &r);
@@ -241,14 +214,7 @@ TEST(FitModes, BadOptionsAndDataAreRefusedNamingTheParameter) {
   const model::LinearModel g = two_modes();
   const VectorXd u = random_binary(2000, 1.0, 5, 2);
   const MatrixXd y = model::lsim(g, u).y;
-  const auto message = [](auto&& f) {
-    try {
-      f();
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
+  const auto message = [](const std::function<void()>& f) { return sim::thrown(f); };
   EXPECT_NE(message([&] { record_spectra(u, y, kTs, 10.0, 10.5); }).find("8 or more"),
             std::string::npos);
   EXPECT_NE(message([&] { record_spectra(u, y, kTs, 0.0, 600.0); }).find("Nyquist"),

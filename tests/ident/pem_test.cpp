@@ -247,19 +247,27 @@ TEST(FitOe, ReachesTheNoiseFloorOfAFastSampledSixthOrderLoopAndItsDcGain) {
   EXPECT_NEAR(dc_gain(fit.model) / dc_gain(truth), 1.0, 5e-4);
 }
 
-// Two lightly damped modes (poles at |z| = 0.99, the rig's case at 1 kHz) with white output
-// noise (C = A). Iterated from the subspace start (n4sid of order na) ARMAX converges to the
-// same minimum as from the default starts (Hannan-Rissanen, OE), in as many iterations here (5;
-// on the shipped joint-loop log 125 against 122): a second, independent start, not a faster one.
-TEST(FitArmax, TheSubspaceStartReachesTheSameMinimumOnLightlyDampedData) {
-  PolynomialModel truth;
-  truth.a = sim::poly_q(sim::conj_pairs({{0.99, 0.05}, {0.99, 0.3}}));
+// OE(4,4,1): two lightly damped modes, poles at |z| = 0.99 (the rig's case at 1 kHz).
+PolynomialModel lightly_damped_two_modes() {
+  PolynomialModel m;
+  m.f = sim::poly_q(sim::conj_pairs({{0.99, 0.05}, {0.99, 0.3}}));
   Eigen::VectorXd b(5);
   b << 0.0, 0.02, -0.01, 0.015, 0.005;
-  truth.b = b;
+  m.b = b;
+  m.nk = 1;
+  m.sample_period_s = 1e-3;
+  return m;
+}
+
+// The same as ARMAX with white output noise (C = A). Iterated from the subspace start (n4sid of
+// order na) ARMAX converges to the same minimum as from the default starts (Hannan-Rissanen, OE),
+// in as many iterations here (5; on the shipped joint-loop log 125 against 122): a second,
+// independent start, not a faster one.
+TEST(FitArmax, TheSubspaceStartReachesTheSameMinimumOnLightlyDampedData) {
+  PolynomialModel truth = lightly_damped_two_modes();
+  truth.a = truth.f;
+  truth.f = Eigen::VectorXd::Ones(1);
   truth.c = truth.a;
-  truth.nk = 1;
-  truth.sample_period_s = 1e-3;
   const int n = 16000;
   const Eigen::VectorXd u = random_binary(n, 1.0, 41, 2);
   const Eigen::VectorXd y = sim::simulate_armax(truth, u, gaussian(n, 0.05, 42));
@@ -279,13 +287,7 @@ TEST(FitArmax, TheSubspaceStartReachesTheSameMinimumOnLightlyDampedData) {
 }
 
 TEST(FitOe, TheSubspaceStartReachesTheSameMinimum) {
-  PolynomialModel truth;
-  truth.f = sim::poly_q(sim::conj_pairs({{0.99, 0.05}, {0.99, 0.3}}));
-  Eigen::VectorXd b(5);
-  b << 0.0, 0.02, -0.01, 0.015, 0.005;
-  truth.b = b;
-  truth.nk = 1;
-  truth.sample_period_s = 1e-3;
+  const PolynomialModel truth = lightly_damped_two_modes();
   const int n = 16000;
   const Eigen::VectorXd u = random_binary(n, 1.0, 43, 2);
   const Eigen::VectorXd y = simulate(truth, u) + gaussian(n, 0.05, 44);

@@ -185,15 +185,7 @@ TEST(FitN4sid, TwoInputsWithFeedthroughAreRecoveredFromNoiseFreeData) {
   }
 }
 
-// The message of what f throws (std::invalid_argument), or "(nothing thrown)".
-std::string thrown(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "(nothing thrown)";
-}
+using sim::thrown;
 
 TEST(FitN4sid, BadInputsThrowNamingTheParameterAndWhatWasExpected) {
   const Data d = simulate(two_mode_system(), 400, 0.0, 11);

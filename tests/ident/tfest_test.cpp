@@ -25,23 +25,9 @@ using Eigen::VectorXd;
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kTs = 1e-3;
 
-// G(s) = 1 / (s^2 + 2 z1 w1 s + w1^2) + 2 / (s^2 + 2 z2 w2 s + w2^2): 4 poles, 2 zeros.
-model::LinearModel two_modes() {
-  const auto block = [](double f_hz, double zeta) {
-    const double w = 2 * kPi * f_hz;
-    Eigen::Matrix2d a;
-    a << 0.0, 1.0, -w * w, -2.0 * zeta * w;
-    return a;
-  };
-  MatrixXd a = MatrixXd::Zero(4, 4);
-  a.topLeftCorner(2, 2) = block(6.0, 0.02);
-  a.bottomRightCorner(2, 2) = block(31.0, 0.04);
-  MatrixXd b(4, 1);
-  b << 0.0, 1.0, 0.0, 1.0;
-  MatrixXd c(1, 4);
-  c << 1.0, 0.0, 2.0, 0.0;
-  return model::LinearModel(a, b, c, MatrixXd::Zero(1, 1));
-}
+// Output 0 of sim::two_modes_continuous: G(s) = 1 / (s^2 + 2 z1 w1 s + w1^2) + 2 / (...):
+// 4 poles, 2 zeros.
+model::LinearModel two_modes() { return sim::two_modes_continuous().select({0}, {0}); }
 
 FrequencyData exact_frf(const model::LinearModel& g, double f0, double f1, int lines) {
   FrequencyData d;
@@ -133,16 +119,11 @@ TEST(FitTfest, HoldsTheRigidModeAsFixedIntegratorsAndFindsTheFlexibleModes) {
       model::FlexibleLinkModel(model::preset("ist-rig"), 4).state_space({OutputChannel::kHub});
   const FrequencyData d = exact_frf(g, 1.0, 40.0, 400);
   const TfestFit fit = fit_tfest(d, {.poles = 4, .zeros = 4, .integrators = 2});
-  const Eigen::VectorXcd p = g.poles();
-  std::vector<double> modes;
-  for (Eigen::Index k = 0; k < p.size(); ++k) {
-    if (p(k).imag() > 1.0) modes.push_back(std::abs(p(k)) / (2 * kPi));
-  }
-  std::sort(modes.begin(), modes.end());
+  const auto modes = sim::continuous_modes(g);
   ASSERT_EQ(fit.frequency_hz.size(), 2u);
   // The modes above the band leave a residual stiffness the 4 zeros absorb: 0.5 %.
-  EXPECT_NEAR(fit.frequency_hz[0] / modes[0], 1.0, 0.005);
-  EXPECT_NEAR(fit.frequency_hz[1] / modes[1], 1.0, 0.005);
+  EXPECT_NEAR(fit.frequency_hz[0] / modes[0].first, 1.0, 0.005);
+  EXPECT_NEAR(fit.frequency_hz[1] / modes[1].first, 1.0, 0.005);
   EXPECT_EQ(std::abs(fit.poles(0)), 0.0);
   EXPECT_EQ(std::abs(fit.poles(1)), 0.0);
   EXPECT_GT(fit.fit_percent, 95.0);
@@ -150,14 +131,7 @@ TEST(FitTfest, HoldsTheRigidModeAsFixedIntegratorsAndFindsTheFlexibleModes) {
 
 TEST(FitTfest, BadOptionsAreRefusedNamingThem) {
   const FrequencyData d = exact_frf(two_modes(), 0.5, 80.0, 50);
-  const auto message = [&](TfestOptions o) {
-    try {
-      fit_tfest(d, o);
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
+  const auto message = [&](TfestOptions o) { return sim::thrown([&] { fit_tfest(d, o); }); };
   EXPECT_NE(message({.poles = 0}).find("expected poles >= 1"), std::string::npos);
   EXPECT_NE(message({.poles = 2, .zeros = 3}).find("a proper model"), std::string::npos);
   EXPECT_NE(message({.poles = 2, .zeros = 0, .integrators = 0, .output = 1}).find("output 1"),
