@@ -361,6 +361,12 @@ FrfEstimate local_polynomial(const Eigen::Ref<const VectorXd>& u,
 FrfEstimate estimate_frf(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const MatrixXd>& y,
                          double ts, const FrfOptions& o, const VectorXd* r) {
   check_inputs(u, y, ts, r);
+  if (o.period_samples > 0 && o.method != FrfMethod::kWelch) {
+    throw std::invalid_argument(
+        "estimate_frf: period_samples with a local method: a periodic input is averaged over "
+        "its periods (method Welch, the default); the local methods are for non-periodic "
+        "records");
+  }
   if (o.period_samples > 0) {
     if (r) {
       throw std::invalid_argument(

@@ -380,6 +380,13 @@ TEST(EstimateFrf, BadOptionsAndDataAreRefusedNamingTheParameter) {
   o = {};
   o.period_samples = 400;
   EXPECT_NE(message(o).find("period_samples 400"), std::string::npos);  // 2 periods, skip 1
+  o.method = flexid::ident::FrfMethod::kLocalRational;
+  EXPECT_NE(message(o).find("period_samples with a local method"), std::string::npos);
+  o = {};
+  o.method = flexid::ident::FrfMethod::kLocalPolynomial;
+  o.lpm_degree = 12;
+  EXPECT_NE(message(o).find("lpm_degree 12"), std::string::npos);
+  o = {};
   const VectorXd short_r = u.head(10);
   EXPECT_NE(message({}, &short_r).find("reference has 10 samples"), std::string::npos);
   VectorXd bad = u;
