@@ -519,8 +519,13 @@ ModalFit fit_modes(const FrequencyData& data, const ModalOptions& o) {
     candidates.push_back(std::move(cand));
   }
   if (o.modes > 0) {
-    std::stable_sort(candidates.begin(), candidates.end(),
-                     [](const auto& a, const auto& b) { return a.persistence > b.persistence; });
+    // Most persistent first, ties by frequency. std::sort with a total order, not
+    // std::stable_sort: gcc 12's stable_sort buffer (operator new(nothrow), then free) trips
+    // AddressSanitizer's alloc-dealloc-mismatch check.
+    std::sort(candidates.begin(), candidates.end(), [](const auto& a, const auto& b) {
+      return a.persistence != b.persistence ? a.persistence > b.persistence
+                                            : a.mode.frequency_hz < b.mode.frequency_hz;
+    });
     if (static_cast<int>(candidates.size()) < o.modes) {
       out.warnings.push_back(std::to_string(o.modes) + " modes were asked for, " +
                              std::to_string(candidates.size()) +

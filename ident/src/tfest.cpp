@@ -131,8 +131,12 @@ TfestFit fit_tfest(const FrequencyData& data, const TfestOptions& o) {
   }
   const ModalFit modal = fit_modes(flat, mo);
   std::vector<Mode> modes = modal.modes;
-  std::stable_sort(modes.begin(), modes.end(),
-                   [](const auto& a, const auto& b) { return a.stable_orders > b.stable_orders; });
+  // Most persistent first, ties by frequency (std::sort with a total order: see fit_modes on
+  // std::stable_sort under AddressSanitizer).
+  std::sort(modes.begin(), modes.end(), [](const auto& a, const auto& b) {
+    return a.stable_orders != b.stable_orders ? a.stable_orders > b.stable_orders
+                                              : a.frequency_hz < b.frequency_hz;
+  });
   if (static_cast<int>(modes.size()) > l.pairs) modes.resize(static_cast<std::size_t>(l.pairs));
   const int found = static_cast<int>(modes.size());
   std::sort(modes.begin(), modes.end(),
