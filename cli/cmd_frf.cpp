@@ -102,23 +102,13 @@ nlohmann::json run_modes(const FrfArgs& a, const datasets::Dataset& data,
   }
   const double ts = data.sample_period_s();
   double f0 = 0.0, f1 = 0.0;
-  if (!a.band.empty()) {
-    std::tie(f0, f1) = parse_range(a.band, "--band");
-    if (!(f0 >= 0.0 && f1 > f0))
-      throw UsageError("--band " + a.band + ": expected F0:F1 with 0 <= F0 < F1 [Hz]");
-  }
+  if (!a.band.empty()) std::tie(f0, f1) = parse_band(a.band, "--band");
   ident::FrequencyData fd;
   try {
     if (source == "record") {
       fd = ident::record_spectra(data.column(a.input), y, ts, f0, f1);
     } else {
-      fd = ident::frequency_data(e, ts, 0.0);
-      // The band: lines outside get no weight.
-      if (!a.band.empty()) {
-        for (Eigen::Index k = 0; k < fd.frequency_hz.size(); ++k) {
-          if (fd.frequency_hz(k) < f0 || fd.frequency_hz(k) > f1) fd.weight.row(k).setZero();
-        }
-      }
+      fd = ident::frequency_data(e, ts, 0.0, f0, f1);
     }
     fd.output_names = outputs;
   } catch (const std::invalid_argument& ex) {
@@ -128,13 +118,9 @@ nlohmann::json run_modes(const FrfArgs& a, const datasets::Dataset& data,
   try {
     fit = ident::fit_modes(fd, mo);
   } catch (const std::invalid_argument& ex) {
-    std::string m = ex.what();
-    for (const auto& [from, to] : std::vector<std::pair<std::string, std::string>>{
-             {"max_order", "--max-order"}, {"min_order", "--max-order"}}) {
-      const auto at = m.find(from);
-      if (at != std::string::npos) m.replace(at, from.size(), to);
-    }
-    throw UsageError(a.log + ": frf --modes: " + m);
+    throw UsageError(
+        a.log + ": frf --modes: " +
+        with_flag_names(ex.what(), {{"max_order", "--max-order"}, {"min_order", "--max-order"}}));
   }
   results() << "modes        LSCF on the "
             << (source == "record" ? "record's DFT (with its transient)" : "FRF") << ", orders "
@@ -255,19 +241,14 @@ void run(const FrfArgs& a) {
                             reference != "none" ? &r : nullptr);
   } catch (const std::invalid_argument& ex) {
     // The library names its options; say them as this command's flags.
-    std::string m = ex.what();
-    for (const auto& [from, to] :
-         std::vector<std::pair<std::string, std::string>>{{"segment_length", "--segment"},
-                                                          {"period_samples", "--period"},
-                                                          {"skip_periods", "--skip-periods"},
-                                                          {"overlap", "--overlap"},
-                                                          {"window", "--window"},
-                                                          {"lpm_degree", "--lpm-degree"},
-                                                          {"lpm_half_width", "--lpm-degree"}}) {
-      const auto at = m.find(from);
-      if (at != std::string::npos) m.replace(at, from.size(), to);
-    }
-    throw UsageError(a.log + ": frf: " + m);
+    throw UsageError(a.log + ": frf: " +
+                     with_flag_names(ex.what(), {{"segment_length", "--segment"},
+                                                 {"period_samples", "--period"},
+                                                 {"skip_periods", "--skip-periods"},
+                                                 {"overlap", "--overlap"},
+                                                 {"window", "--window"},
+                                                 {"lpm_degree", "--lpm-degree"},
+                                                 {"lpm_half_width", "--lpm-degree"}}));
   }
   results() << "frf          " << a.log << " (" << data.samples() << " samples, "
             << 1.0 / data.sample_period_s() << " Hz): " << a.input << " -> ";

@@ -391,23 +391,14 @@ void run_tfest(IdentifyArgs a) {
     e = ident::estimate_frf(est.column(a.input), est.column(a.output), ts, fo,
                             reference != "none" ? &r : nullptr);
   } catch (const std::invalid_argument& ex) {
-    std::string m = ex.what();
-    const auto at = m.find("segment_length");
-    if (at != std::string::npos) m.replace(at, 14, "--segment");
-    throw UsageError(a.log + ": identify tfest: " + m);
+    throw UsageError(
+        a.log + ": identify tfest: " +
+        with_flag_names(ex.what(), {{"segment_length", "--segment"}, {"lpm_degree", "--frf"}}));
   }
   double f0 = 0.0, f1 = 0.1 / ts;
-  if (!a.band.empty()) {
-    std::tie(f0, f1) = parse_range(a.band, "--band");
-    if (!(f0 >= 0.0 && f1 > f0)) {
-      throw UsageError("--band " + a.band + ": expected F0:F1 with 0 <= F0 < F1 [Hz]");
-    }
-  }
-  ident::FrequencyData fd = ident::frequency_data(e, ts, 0.0);
+  if (!a.band.empty()) std::tie(f0, f1) = parse_band(a.band, "--band");
+  ident::FrequencyData fd = ident::frequency_data(e, ts, 0.0, f0, f1);
   fd.output_names = {a.output};
-  for (Eigen::Index k = 0; k < fd.frequency_hz.size(); ++k) {
-    if (fd.frequency_hz(k) < f0 || fd.frequency_hz(k) > f1) fd.weight(k, 0) = 0.0;
-  }
   ident::TfestOptions to;
   to.poles = a.poles;
   to.integrators = a.integrators;
@@ -417,13 +408,10 @@ void run_tfest(IdentifyArgs a) {
   try {
     fit = ident::fit_tfest(fd, to);
   } catch (const std::invalid_argument& ex) {
-    std::string m = ex.what();
-    for (const auto& [from, to_flag] : std::vector<std::pair<std::string, std::string>>{
-             {"poles ", "--poles "}, {"zeros ", "--zeros "}, {"integrators ", "--integrators "}}) {
-      const auto at = m.find(from);
-      if (at != std::string::npos) m.replace(at, from.size(), to_flag);
-    }
-    throw UsageError(a.log + ": identify tfest: " + m);
+    throw UsageError(a.log + ": identify tfest: " +
+                     with_flag_names(ex.what(), {{"poles ", "--poles "},
+                                                 {"zeros ", "--zeros "},
+                                                 {"integrators ", "--integrators "}}));
   }
   results() << "tfest        " << fit.report.structure << ", continuous; FRF " << e.method
             << (reference != "none" ? " with " + reference : std::string()) << ", " << e.averages

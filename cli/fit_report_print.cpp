@@ -33,6 +33,27 @@ std::pair<double, double> parse_range(const std::string& text, const std::string
   return {t0, t1};
 }
 
+std::pair<double, double> parse_band(const std::string& text, const std::string& option) {
+  const auto colon = text.find(':');
+  if (!looks_like_range(text)) {
+    throw UsageError(option + " " + text + ": expected F0:F1 with 0 <= F0 < F1 [Hz]");
+  }
+  const double f0 = std::stod(text.substr(0, colon)), f1 = std::stod(text.substr(colon + 1));
+  if (!(f0 >= 0.0 && f1 > f0)) {
+    throw UsageError(option + " " + text + ": expected F0:F1 with 0 <= F0 < F1 [Hz]");
+  }
+  return {f0, f1};
+}
+
+std::string with_flag_names(std::string message,
+                            const std::vector<std::pair<std::string, std::string>>& names) {
+  for (const auto& [from, to] : names) {
+    const auto at = message.find(from);
+    if (at != std::string::npos) message.replace(at, from.size(), to);
+  }
+  return message;
+}
+
 void add_initial_condition_option(CLI::App* cmd, std::string& value) {
   cmd->add_option("--initial-condition", value,
                   "Start of the validation simulation and predictor: estimate (least squares on "

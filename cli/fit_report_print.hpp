@@ -5,6 +5,7 @@
 #include <functional>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "flexid/datasets/dataset.hpp"
 #include "flexid/ident/validation.hpp"
@@ -15,6 +16,14 @@ namespace flexid::cli {
 bool looks_like_range(const std::string& text);
 /// Throws UsageError naming `option` unless text is T0:T1 with T1 > T0.
 std::pair<double, double> parse_range(const std::string& text, const std::string& option);
+
+/// Throws UsageError naming `option` unless text is F0:F1 [Hz] with 0 <= F0 < F1.
+std::pair<double, double> parse_band(const std::string& text, const std::string& option);
+
+/// A library's std::invalid_argument message with its parameter names said as this command's
+/// flags (the first occurrence of each `from` replaced by its `to`).
+std::string with_flag_names(std::string message,
+                            const std::vector<std::pair<std::string, std::string>>& names);
 
 /// Adds --initial-condition (estimate | zero, default estimate as MATLAB's compare) to cmd.
 void add_initial_condition_option(CLI::App* cmd, std::string& value);

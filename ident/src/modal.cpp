@@ -288,7 +288,8 @@ cd residue_at(const VectorXd& num, const VectorXd& den, cd z, double ts) {
 
 }  // namespace
 
-FrequencyData frequency_data(const FrfEstimate& frf, double sample_period_s, double min_coherence) {
+FrequencyData frequency_data(const FrfEstimate& frf, double sample_period_s, double min_coherence,
+                             double min_hz, double max_hz) {
   FrequencyData d;
   d.sample_period_s = sample_period_s;
   const Index f = frf.frequency_hz.size(), m = frf.response.cols();
@@ -298,12 +299,15 @@ FrequencyData frequency_data(const FrfEstimate& frf, double sample_period_s, dou
         "frequency_data: the FRF's response, coherence and std_dev "
         "must all have one row per frequency and one column per output");
   }
-  // The lines strictly inside (0, Nyquist): an FRF's last bin may be the Nyquist frequency,
-  // where a real signal's spectrum holds no phase.
+  // The band's lines strictly inside (0, Nyquist): an FRF's last bin may be the Nyquist
+  // frequency, where a real signal's spectrum holds no phase.
   const double nyquist = 0.5 / sample_period_s;
   std::vector<Index> keep;
   for (Index k = 0; k < f; ++k) {
-    if (frf.frequency_hz(k) > 0.0 && frf.frequency_hz(k) < nyquist) keep.push_back(k);
+    const double fk = frf.frequency_hz(k);
+    if (fk > 0.0 && fk < nyquist && fk >= min_hz && (max_hz <= 0.0 || fk <= max_hz)) {
+      keep.push_back(k);
+    }
   }
   const Index fk = static_cast<Index>(keep.size());
   d.frequency_hz.resize(fk);

@@ -188,13 +188,16 @@ TfestFit fit_tfest(const FrequencyData& data, const TfestOptions& o) {
   for (int j = 0; j < l.reals; ++j) th(l.real(j)) = 1.0;
   out.start = "LSCF: " + std::to_string(found) + " of " + std::to_string(l.pairs) +
               " pole pairs from stable modes" +
-              (found < l.pairs ? " (the rest spread over the band)" : "");
+              (peaks_used > 0 ? ", " + std::to_string(peaks_used) + " from peaks of |H|" : "") +
+              (found + peaks_used < l.pairs ? " (the rest spread over the band)" : "");
   if (found < l.pairs) {
-    out.warnings.push_back(std::to_string(l.pairs) +
-                           " pole pairs asked for, the stabilization "
-                           "diagram shows " +
-                           std::to_string(found) +
-                           " modes: the others started log-evenly over the band");
+    out.warnings.push_back(
+        std::to_string(l.pairs) +
+        " pole pairs asked for, the stabilization "
+        "diagram shows " +
+        std::to_string(found) + " modes: " + std::to_string(peaks_used) +
+        " started at peaks of |H|" +
+        (found + peaks_used < l.pairs ? ", the rest log-evenly over the band" : ""));
   }
   // The numerator for that denominator: linear least squares.
   {

@@ -184,10 +184,7 @@ TEST(FitModes, FindsThePlantsModesFromClosedLoopDataThroughTheReferenceInstrumen
   fo.method = FrfMethod::kLocalPolynomial;
   const FrfEstimate e = estimate_frf(u, y, kTs, fo, &r);
   EXPECT_EQ(e.method, "local polynomial (degree 2, 9 bins), reference as instrument (G_ry/G_ru)");
-  FrequencyData d = frequency_data(e, kTs);
-  for (Eigen::Index k = 0; k < d.frequency_hz.size(); ++k) {
-    if (d.frequency_hz(k) < 1.0 || d.frequency_hz(k) > 60.0) d.weight.row(k).setZero();
-  }
+  const FrequencyData d = frequency_data(e, kTs, 0.0, 1.0, 60.0);
   const ModalFit fit = fit_modes(d, ModalOptions{.max_order = 40, .modes = 2});
   ASSERT_EQ(fit.modes.size(), 2u);
   for (std::size_t k = 0; k < 2; ++k) {
@@ -214,7 +211,7 @@ TEST(FitModes, BadOptionsAndDataAreRefusedNamingTheParameter) {
   const model::LinearModel g = two_modes();
   const VectorXd u = random_binary(2000, 1.0, 5, 2);
   const MatrixXd y = model::lsim(g, u).y;
-  const auto message = [](const std::function<void()>& f) { return sim::thrown(f); };
+  const auto message = sim::thrown;
   EXPECT_NE(message([&] { record_spectra(u, y, kTs, 10.0, 10.5); }).find("8 or more"),
             std::string::npos);
   EXPECT_NE(message([&] { record_spectra(u, y, kTs, 0.0, 600.0); }).find("Nyquist"),

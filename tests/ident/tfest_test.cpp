@@ -97,10 +97,7 @@ TEST(FitTfest, ModesOfAWelchEstimateFromASampledRecordAreWithinHalfAPercent) {
   FrfOptions fo;
   fo.segment_length = 16384;
   const FrfEstimate e = estimate_frf(u, y, kTs, fo);
-  FrequencyData d = frequency_data(e, kTs);
-  for (Eigen::Index k = 0; k < d.frequency_hz.size(); ++k) {
-    if (d.frequency_hz(k) < 1.0 || d.frequency_hz(k) > 60.0) d.weight(k, 0) = 0.0;
-  }
+  const FrequencyData d = frequency_data(e, kTs, 0.0, 1.0, 60.0);
   const TfestFit fit = fit_tfest(d, {.poles = 4, .zeros = 2});
   ASSERT_EQ(fit.frequency_hz.size(), 2u);
   const double f_true[2] = {6.0, 31.0}, z_true[2] = {0.02, 0.04};

@@ -39,10 +39,11 @@ struct FrequencyData {
   std::vector<std::string> output_names;  ///< Optional, for reports.
 };
 
-/// The FRF as modal data: weights 1 / std_dev (lines where std_dev is 0 or not finite are
-/// weighted by the largest finite weight; lines with coherence below min_coherence get 0).
+/// The FRF as modal data: the lines in [min_hz, max_hz] (max_hz 0: up to Nyquist, which is
+/// left out), weights 1 / std_dev (lines where std_dev is 0 or not finite are weighted by the
+/// largest finite weight; lines with coherence below min_coherence get 0).
 FrequencyData frequency_data(const FrfEstimate& frf, double sample_period_s,
-                             double min_coherence = 0.0);
+                             double min_coherence = 0.0, double min_hz = 0.0, double max_hz = 0.0);
 
 /// The DFT of the whole record of u and y (means removed), at the bins between min_hz and
 /// max_hz (0: up to 0.45 / ts), each output weighted by 1 / its rms over those bins (so each
