@@ -120,6 +120,18 @@ datasets::ModelFile polynomial_model_file(const Identification& id, const Identi
   if (f.estimate.standard_deviations.size() != f.estimate.values.size()) {
     f.estimate.standard_deviations.resize(0);
   }
+  // The correlations complete the covariance (ident/uncertainty.hpp: the Bode band, pole and
+  // zero ellipses and design --uncertainty need the whole of it, not its diagonal).
+  const Eigen::Index np = f.estimate.values.size();
+  if (undetermined == 0 && np > 0 && f.estimate.standard_deviations.size() == np &&
+      fit.covariance.rows() == np && fit.covariance.cols() == np && fit.covariance.allFinite() &&
+      (f.estimate.standard_deviations.array() > 0.0).all()) {
+    const Eigen::VectorXd inv = f.estimate.standard_deviations.cwiseInverse();
+    Eigen::MatrixXd r = inv.asDiagonal() * fit.covariance * inv.asDiagonal();
+    r = 0.5 * (r + r.transpose()).eval();
+    r.diagonal().setOnes();
+    f.estimate.correlations = r;
+  }
   if (undetermined > 0) {
     f.warnings.push_back("the parameter covariance is singular: " + std::to_string(undetermined) +
                          " of " + std::to_string(f.estimate.values.size()) +
