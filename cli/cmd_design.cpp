@@ -4,6 +4,7 @@
 #include <iostream>
 #include <memory>
 #include <optional>
+#include <sstream>
 
 #include "command.hpp"
 #include "flexid/control/closed_loop.hpp"
@@ -18,8 +19,10 @@
 #include "flexid/model/reconstruction.hpp"
 #include "flexid/model/simulator.hpp"
 #include "flexid/studies/design_task.hpp"
+#include "flexid/studies/design_uncertainty.hpp"
 #include "option_checks.hpp"
 #include "output.hpp"
+#include "output_file.hpp"
 
 namespace flexid::cli {
 namespace {
@@ -30,7 +33,98 @@ struct DesignArgs {
   bool simulate = false, force = false;
   double duration = 0.0;
   std::string integrator;  // --simulate
+  int uncertainty = 0;     // --uncertainty: sampled models (0: off)
+  std::uint64_t uncertainty_seed = 1;
+  std::string uncertainty_out;
 };
+
+// The envelope of the planned input over the sampled designs (docs/cli.md, "design
+// --uncertainty"): one row per table sample.
+std::string envelope_csv(const studies::DesignUncertainty& u) {
+  std::ostringstream os;
+  os.precision(10);
+  os << "t_s,nominal,mean,std,p2_5,p97_5,min,max\n";
+  for (Eigen::Index k = 0; k < u.time_s.size(); ++k) {
+    os << u.time_s(k) << "," << u.nominal(k) << "," << u.mean(k) << "," << u.std_dev(k) << ","
+       << u.lower_2_5(k) << "," << u.upper_97_5(k) << "," << u.minimum(k) << "," << u.maximum(k)
+       << "\n";
+  }
+  return os.str();
+}
+
+void report_uncertainty(const DesignArgs& a, const datasets::ModelFile& file) {
+  studies::DesignUncertaintyOptions o;
+  o.samples = a.uncertainty;
+  o.seed = a.uncertainty_seed;
+  int shown = 0;
+  o.progress = [&](int done, int total) {
+    if (done * 10 / total > shown || done == total) {
+      shown = done * 10 / total;
+      progress() << "uncertainty: " << done << " of " << total << " sampled designs\n";
+    }
+  };
+  const studies::DesignUncertainty u = studies::design_uncertainty(file, a.model_file, a.t, o);
+  const char* unit = u.signal == "torque_Nm" ? "N m" : "rad";
+  print_result(
+      "uncertainty: %d models drawn from the parameter covariance (seed %llu), %d "
+      "designed\n",
+      u.samples, static_cast<unsigned long long>(a.uncertainty_seed), u.designed);
+  nlohmann::json zeros = nlohmann::json::array();
+  for (const auto& z : u.unstable_zeros) {
+    const double sr = std::sqrt(z.linearized.covariance(0, 0)),
+                 si = std::sqrt(z.linearized.covariance(1, 1));
+    print_result(
+        "  unstable zero %.5g%+.5gi rad/s: +-%.3g%+.3gi (first order), +-%.3g%+.3gi "
+        "(%d sampled designs)\n",
+        z.linearized.value.real(), z.linearized.value.imag(), sr, si, z.sampled_re_std,
+        z.sampled_im_std, z.sampled);
+    zeros.push_back({{"re", z.linearized.value.real()},
+                     {"im", z.linearized.value.imag()},
+                     {"re_std", to_json(sr)},
+                     {"im_std", to_json(si)},
+                     {"sampled_re_std", to_json(z.sampled_re_std)},
+                     {"sampled_im_std", to_json(z.sampled_im_std)},
+                     {"sampled", z.sampled}});
+  }
+  double widest = 0.0;
+  Eigen::Index at = 0;
+  for (Eigen::Index k = 0; k < u.time_s.size(); ++k) {
+    if (u.upper_97_5(k) - u.lower_2_5(k) > widest) {
+      widest = u.upper_97_5(k) - u.lower_2_5(k);
+      at = k;
+    }
+  }
+  print_result(
+      "  planned %s: peak %.4g %s nominal, %.4g +- %.3g over the samples (max %.4g); "
+      "95 %% envelope widest %.3g %s at t = %.3f s\n",
+      u.signal.c_str(), u.nominal_peak, unit, u.peak_mean, u.peak_std, u.peak_max, widest, unit,
+      u.time_s.size() > 0 ? u.time_s(at) : 0.0);
+  if (u.changed_unstable_zero_count > 0) {
+    warn("design", std::to_string(u.changed_unstable_zero_count) + " of " +
+                       std::to_string(u.designed) +
+                       " sampled models have another number of unstable zeros than the nominal "
+                       "one: the plan's structure is not determined by these data");
+  }
+  for (const auto& f : u.failures) warn("design", "sampled design failed: " + f);
+  summary()["uncertainty"] = {{"samples", u.samples},
+                              {"seed", a.uncertainty_seed},
+                              {"designed", u.designed},
+                              {"signal", u.signal},
+                              {"nominal_peak", to_json(u.nominal_peak)},
+                              {"peak_mean", to_json(u.peak_mean)},
+                              {"peak_std", to_json(u.peak_std)},
+                              {"peak_max", to_json(u.peak_max)},
+                              {"envelope95_widest", to_json(widest)},
+                              {"changed_unstable_zero_count", u.changed_unstable_zero_count},
+                              {"unstable_zeros", zeros},
+                              {"failures", u.failures}};
+  if (!a.uncertainty_out.empty()) {
+    write_output_file(a.uncertainty_out, envelope_csv(u), a.force);
+    record_written(a.uncertainty_out);
+    print_result("wrote %s (envelope of the planned %s)\n", a.uncertainty_out.c_str(),
+                 u.signal.c_str());
+  }
+}
 
 void read_task(DesignArgs& a) {
   if (a.task_file.empty()) return;
@@ -51,8 +145,13 @@ void read_task(DesignArgs& a) {
 void run_design(DesignArgs a) {
   // Said before the design is computed, not after (issue 21: it used to plan, print and then
   // say there was nothing to do).
-  if (a.out.empty() && !a.simulate) {
-    throw UsageError("nothing to do: give --out FILE to write the controller and/or --simulate");
+  if (a.out.empty() && !a.simulate && a.uncertainty == 0) {
+    throw UsageError(
+        "nothing to do: give --out FILE to write the controller, --simulate and/or "
+        "--uncertainty N");
+  }
+  if (!a.uncertainty_out.empty() && a.uncertainty == 0) {
+    throw UsageError("--uncertainty-out needs --uncertainty N (the number of sampled models)");
   }
   read_task(a);
   std::optional<datasets::ModelFile> file;
@@ -128,6 +227,11 @@ void run_design(DesignArgs a) {
                                 {"zero_dynamics_poles", zd},
                                 {"yf_m", a.t.yf},
                                 {"tf_s", a.t.tf}};
+  }
+  if (a.uncertainty > 0) {
+    if (!file)
+      throw UsageError("--uncertainty needs --model FILE (an identified polynomial model)");
+    report_uncertainty(a, *file);
   }
   const std::shared_ptr<const control::Controller>& c = dz.controller;
   const double motion_end = dz.motion_end_s, default_duration = dz.default_duration_s;
@@ -244,6 +348,15 @@ const bool registered = register_command("design", [](CLI::App& app) {
         "Joint-loop model: the PD's velocity low-pass [Hz] (default: the file's; 0: none)");
     cmd->add_flag("--seed-constraints", a->t.seed_constraints,
                   "Only the 12 conditions of seed eq. (3.20)");
+    cmd->add_option("--uncertainty", a->uncertainty,
+                    "Design on N models drawn from the identified model's parameter covariance: "
+                    "confidence of the unstable zeros and the envelope of the planned input")
+        ->check(CLI::Range(2, 100000));
+    cmd->add_option("--uncertainty-seed", a->uncertainty_seed, "Seed of the sampled models")
+        ->capture_default_str();
+    cmd->add_option(
+        "--uncertainty-out", a->uncertainty_out,
+        "CSV of the planned input's envelope (t_s,nominal,mean,std,p2_5,p97_5,min,max)");
     cmd->callback([a] { run(*a); });
   }
   {

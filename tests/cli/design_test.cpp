@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 
 #include "cli_runner.hpp"
@@ -118,6 +119,69 @@ TEST(CliDesign, TipOnlyModelIsObservedThroughTheReconstructedTipAndOtherOutputsA
   r = run_flexid("design pf-imc --model " + m + " --out " + (dir.path() / "c2.yaml").string());
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("no output named 'tip'"), std::string::npos) << r.output;
+}
+
+// The seed ch. 5 chain with its uncertainty: ARMAX of the PD joint loop on the shipped log (the
+// file carries the whole covariance), then the joint-reference plan on 40 models drawn from it.
+TEST(CliDesign, UncertaintyPropagatesTheIdentifiedCovarianceToTheJointReferencePlan) {
+  TempDir dir;
+  const std::string model = (dir.path() / "armax.yaml").string();
+  const std::string env = (dir.path() / "envelope.csv").string();
+  const std::string log = std::string(FLEXID_SOURCE_DIR) + "/datasets/ist-joint-prbs-kp45.csv";
+  CommandResult r = run_flexid("identify armax " + log +
+                               " --input joint_ref_rad --output tip_m --estimate 0:3.5 "
+                               "--validate 3.5:5.1 --out " +
+                               model);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const datasets::ModelFile m = datasets::load_model_file(model);
+  const Eigen::Index n = m.estimate.values.size();
+  ASSERT_EQ(m.estimate.correlations.rows(), n);
+  EXPECT_LT((m.estimate.correlations - m.estimate.correlations.transpose()).cwiseAbs().maxCoeff(),
+            1e-12);
+  EXPECT_LT((m.estimate.correlations.diagonal().array() - 1.0).abs().maxCoeff(), 1e-12);
+  EXPECT_LE(m.estimate.correlations.cwiseAbs().maxCoeff(), 1.0 + 1e-12);
+
+  const std::string design = "design inversion --joint-input --model " + model +
+                             " --yf -0.35 --tf 2.7 --uncertainty 40 --uncertainty-out " + env;
+  r = run_flexid(design);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("40 models drawn from the parameter covariance"), std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("unstable zero"), std::string::npos) << r.output;
+  std::ifstream f(env);
+  std::string line;
+  std::getline(f, line);
+  EXPECT_EQ(line, "t_s,nominal,mean,std,p2_5,p97_5,min,max");
+  int rows = 0;
+  double last_nominal = 0.0, last_t = -1.0;
+  while (std::getline(f, line)) {
+    double v[8];
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf", &v[0], &v[1], &v[2],
+                          &v[3], &v[4], &v[5], &v[6], &v[7]),
+              8)
+        << line;
+    EXPECT_GT(v[0], last_t);
+    EXPECT_GE(v[3], 0.0);
+    EXPECT_LE(v[6], v[4] + 1e-12);
+    EXPECT_LE(v[4], v[5] + 1e-12);
+    EXPECT_LE(v[5], v[7] + 1e-12);
+    last_t = v[0];
+    last_nominal = v[1];
+    ++rows;
+  }
+  EXPECT_GT(rows, 2700);         // the plan runs past tf = 2.7 s at 1 ms
+  EXPECT_LT(last_nominal, 0.0);  // at rest after the motion, on yf's side
+  // A second run does not overwrite the envelope without --force.
+  r = run_flexid(design);
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find(env), std::string::npos) << r.output;
+}
+
+TEST(CliDesign, UncertaintyOfAPhysicalModelNamesWhatItNeeds) {
+  const CommandResult r =
+      run_flexid("design inversion --preset ist --yf 0.3 --tf 1.5 --uncertainty 10");
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("--uncertainty needs --model FILE"), std::string::npos) << r.output;
 }
 
 }  // namespace
