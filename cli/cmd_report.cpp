@@ -71,6 +71,11 @@ const bool registered = register_command("report", [](CLI::App& app) {
       "Physical model preset for comparison (default: the log's preset, else ist-rig)");
   model->add_option("--params", args->model.params_file, "Physical parameter file instead")
       ->check(CLI::ExistingFile);
+  model
+      ->add_option("--pz-plane", args->model.pz_plane,
+                   "Pole-zero map in the s-plane (discrete roots mapped by ln(z)/T) or z-plane")
+      ->check(CLI::IsMember({"s", "z"}))
+      ->capture_default_str();
   model->add_option("--horizon", args->model.horizon, "k of the k-step prediction fit")
       ->capture_default_str();
   model->add_option("--max-lag", args->model.max_lag, "Lags of the residual correlations")

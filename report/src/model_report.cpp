@@ -15,6 +15,7 @@
 #include "flexid/datasets/yaml_io.hpp"
 #include "flexid/ident/frf.hpp"
 #include "flexid/ident/model_conversion.hpp"
+#include "flexid/ident/uncertainty.hpp"
 #include "flexid/ident/validation.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/lsim.hpp"
@@ -283,21 +284,112 @@ std::string build_model_report(const ModelReportOptions& o) {
   html.heading("Residual analysis", 2, "residuals");
   html.plot_row({acf, ccf});
 
-  // Pole-zero map and Bode plot: identified models against the physical model.
-  // Every model is shown as simulated: discrete at the log's sample period.
-  const bool any_discrete = true;
-  Plot pz{"pole-zero", any_discrete ? "Pole-zero map (z-plane)" : "Pole-zero map (s-plane)", "real",
-          "imaginary"};
-  pz.equal_axes = any_discrete;
-  pz.unit_circle = any_discrete;
+  // Pole-zero map and Bode plot: identified models against the physical model. Every model is
+  // shown as simulated (discrete at the log's sample period); in the s-plane its roots are
+  // mapped by s = ln(z) / T (exact for the poles of a sampled continuous system) and the physical
+  // model is shown as it is. Polynomial models with a recorded covariance get +-1 sigma
+  // confidence ellipses around their poles and zeros (ident/uncertainty.hpp, first order, as
+  // MATLAB's showConfidence).
+  const bool s_plane = o.pz_plane != "z";
+  if (o.pz_plane != "s" && o.pz_plane != "z") {
+    throw std::invalid_argument("report model: --pz-plane must be s or z, got '" + o.pz_plane +
+                                "'");
+  }
+  Plot pz{"pole-zero", s_plane ? "Pole-zero map (s-plane)" : "Pole-zero map (z-plane)",
+          s_plane ? "real [rad/s]" : "real", s_plane ? "imaginary [rad/s]" : "imaginary"};
+  pz.equal_axes = true;
+  pz.unit_circle = !s_plane;
   pz.height_px = 460;
-  const model::LinearModel physical_view = any_discrete ? model::c2d(physical, ts) : physical;
-  add_roots(pz, physical_view.poles(), physical_name + " poles", 2, 0x444444);
-  add_roots(pz, physical_view.zeros(), physical_name + " zeros", 6, 0x444444);
+  const auto to_plane = [&](std::complex<double> z) { return s_plane ? std::log(z) / ts : z; };
+  const auto view = [&](const Eigen::VectorXcd& roots) {
+    Eigen::VectorXcd v(roots.size());
+    for (Eigen::Index k = 0; k < roots.size(); ++k) v(k) = to_plane(roots(k));
+    return v;
+  };
+  const model::LinearModel physical_z = model::c2d(physical, ts);
+  std::vector<std::pair<std::string, PoleZero>> shown;
+  shown.push_back({physical_name, s_plane ? PoleZero{physical.poles(), physical.zeros()}
+                                          : PoleZero{physical_z.poles(), physical_z.zeros()}});
+  for (const auto& m : models) {
+    const PoleZero r = pole_zero(m);
+    shown.push_back({m.name, {view(r.poles), view(r.zeros)}});
+  }
+  // In the s-plane a 1 kHz model's sampling zeros sit near |s| = pi / T, far beyond the modes:
+  // the view ends at 3 times the largest pole modulus (and Nyquist), and says what it leaves.
+  double radius = std::numeric_limits<double>::infinity();
+  if (s_plane) {
+    double largest = 0.0;
+    for (const auto& [name, r] : shown) {
+      for (const auto& p : r.poles) {
+        if (std::isfinite(std::abs(p))) largest = std::max(largest, std::abs(p));
+      }
+    }
+    radius = std::min(std::numbers::pi / ts, 3.0 * std::max(largest, 1.0));
+  }
+  int beyond = 0;
+  const auto clip = [&](const Eigen::VectorXcd& r) {
+    std::vector<std::complex<double>> kept;
+    for (const auto& z : r) {
+      if (std::abs(z) <= radius) {
+        kept.push_back(z);
+      } else if (std::isfinite(std::abs(z))) {
+        ++beyond;
+      }
+    }
+    return Eigen::Map<const Eigen::VectorXcd>(kept.data(), static_cast<Eigen::Index>(kept.size()))
+        .eval();
+  };
+  for (std::size_t i = 0; i < shown.size(); ++i) {
+    const std::uint32_t c = i == 0 ? 0x444444u : color(i - 1);
+    add_roots(pz, clip(shown[i].second.poles), shown[i].first + " poles", 2, c);
+    add_roots(pz, clip(shown[i].second.zeros), shown[i].first + " zeros", 6, c);
+  }
+  int with_ellipses = 0;
   for (std::size_t i = 0; i < models.size(); ++i) {
-    const PoleZero r = pole_zero(models[i]);
-    add_roots(pz, r.poles, models[i].name + " poles", 2, color(i));
-    add_roots(pz, r.zeros, models[i].name + " zeros", 6, color(i));
+    const IdentifiedModel& m = models[i];
+    if (!m.sim.polynomial || m.model.kind != datasets::ModelKind::kPolynomial) continue;
+    Eigen::MatrixXd cov;
+    try {
+      cov = ident::parameter_covariance(m.model.estimate, m.file);
+    } catch (const std::invalid_argument&) {
+      continue;  // no covariance recorded (or not determined): no ellipses to draw
+    }
+    if (cov.rows() != m.sim.poly.parameter_count()) continue;
+    ident::PoleZeroConfidence pzc = ident::pole_zero_confidence(m.sim.poly, cov);
+    if (s_plane) pzc = ident::to_s_plane(pzc, ident::SPlaneMap::kZoh);
+    Series e{m.name + " +-1 sigma", {}, {}, SeriesStyle::kLine, 1, color(i), false};
+    for (const auto* roots : {&pzc.poles, &pzc.zeros}) {
+      for (const auto& r : *roots) {
+        if (!(std::abs(r.value) <= radius)) continue;
+        const auto pts = ident::confidence_ellipse(r, 1.0);
+        if (pts.empty()) continue;
+        for (const auto& q : pts) {
+          e.x.push_back(q.real());
+          e.y.push_back(q.imag());
+        }
+        e.x.push_back(std::numeric_limits<double>::quiet_NaN());  // a gap between ellipses
+        e.y.push_back(std::numeric_limits<double>::quiet_NaN());
+      }
+    }
+    if (!e.x.empty()) {
+      pz.series.push_back(std::move(e));
+      ++with_ellipses;
+    }
+  }
+  std::string pz_note =
+      s_plane ? "x: poles, o: zeros, in the s-plane: the models' discrete roots at the log's "
+                "sample period mapped by s = ln(z) / T, the physical model's continuous roots as "
+                "they are."
+              : "x: poles, o: zeros. Continuous models (and the physical model) are shown after "
+                "ZOH discretization at the log's sample period.";
+  if (with_ellipses > 0) {
+    pz_note +=
+        " Closed curves: +-1 sigma confidence ellipses of the roots from the parameter "
+        "covariance (first order).";
+  }
+  if (beyond > 0) {
+    pz_note += " " + std::to_string(beyond) + " root(s) beyond |s| = " + format_number(radius, 4) +
+               " rad/s (3 times the largest pole modulus) are not drawn; --pz-plane z shows all.";
   }
   Plot mag{"bode-magnitude", "Bode magnitude", "frequency [rad/s]", "|G| [dB]"};
   Plot phase{"bode-phase", "Bode phase", "frequency [rad/s]", "phase [deg]"};
@@ -326,6 +418,45 @@ std::string build_model_report(const ModelReportOptions& o) {
     const model::LinearModel g =
         models[i].sim.polynomial ? ident::to_linear_model(models[i].sim.poly) : models[i].sim.ss;
     bode(g, models[i].name, color(i), false);
+  }
+  // The models' +-1 sigma band from their parameter covariance (first order; polynomial models
+  // that record one).
+  int with_band = 0;
+  for (std::size_t i = 0; i < models.size(); ++i) {
+    const IdentifiedModel& m = models[i];
+    if (!m.sim.polynomial || m.model.kind != datasets::ModelKind::kPolynomial) continue;
+    Eigen::MatrixXd cov;
+    try {
+      cov = ident::parameter_covariance(m.model.estimate, m.file);
+    } catch (const std::invalid_argument&) {
+      continue;
+    }
+    if (cov.rows() != m.sim.poly.parameter_count()) continue;
+    Eigen::VectorXd w(n_w), f(n_w);
+    for (int k = 0; k < n_w; ++k) {
+      w(k) = w_min * std::pow(w_max / w_min, k / (n_w - 1.0));
+      f(k) = std::min(w(k), 0.999 * w_max) / (2.0 * std::numbers::pi);
+    }
+    const ident::ResponseBand band = ident::response_band(m.sim.poly, cov, f);
+    std::vector<double> ph(n_w);
+    for (int k = 0; k < n_w; ++k) ph[k] = std::arg(band.response(k));
+    const std::vector<double> ph_deg = unwrap_deg(ph);
+    Series mhi{m.name + " +-1 sigma", {}, {}, SeriesStyle::kLine, 1, color(i), true};
+    Series mlo{"", {}, {}, SeriesStyle::kLine, 1, color(i), true};
+    Series phi = mhi, plo = mlo;
+    for (int k = 0; k < n_w; ++k) {
+      const double sd = band.magnitude_db_std(k), sp = band.phase_deg_std(k);
+      for (Series* sr : {&mhi, &mlo, &phi, &plo}) sr->x.push_back(w(k));
+      mhi.y.push_back(band.magnitude_db(k) + sd);
+      mlo.y.push_back(band.magnitude_db(k) - sd);
+      phi.y.push_back(ph_deg[k] + sp);
+      plo.y.push_back(ph_deg[k] - sp);
+    }
+    mag.series.push_back(std::move(mhi));
+    mag.series.push_back(std::move(mlo));
+    phase.series.push_back(std::move(phi));
+    phase.series.push_back(std::move(plo));
+    ++with_band;
   }
   // The log's own frequency response (ident::estimate_frf, local rational: the whole record,
   // leakage estimated; on a closed-loop log the joint reference is the instrument) with its
@@ -375,10 +506,13 @@ std::string build_model_report(const ModelReportOptions& o) {
     all_warnings.push_back("measured frequency response not shown: " + std::string(ex.what()));
   }
   html.heading("Poles, zeros and frequency response", 2, "poles-zeros");
-  html.plot(pz, any_discrete ? "x: poles, o: zeros. Continuous models (and the physical model) "
-                               "are shown after ZOH discretization at the log's sample period."
-                             : "x: poles, o: zeros.");
+  html.plot(pz, pz_note);
   html.plot_row({mag, phase});
+  if (with_band > 0) {
+    measured_note +=
+        " Thin dashed lines in a model's colour: its +-1 sigma band from the "
+        "parameter covariance (first order).";
+  }
   if (!measured_note.empty()) html.paragraph(measured_note.substr(1));
 
   // Parameters.

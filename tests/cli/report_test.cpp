@@ -223,6 +223,33 @@ TEST_F(ReportModel, OverlaysTheLogsMeasuredFrequencyResponseWithItsSigmaBand) {
             std::string::npos);
 }
 
+// The fixture's models record standard deviations: their +-1 sigma band joins the Bode plot and
+// their roots get confidence ellipses, in the s-plane by default.
+TEST_F(ReportModel, DrawsTheModelsCovarianceAsABodeBandAndRootEllipsesInTheSPlane) {
+  const std::size_t pz = html_.find("id=\"pole-zero\"");
+  const std::size_t bode = html_.find("id=\"bode-magnitude\"");
+  ASSERT_NE(pz, std::string::npos);
+  ASSERT_NE(bode, std::string::npos);
+  EXPECT_NE(html_.find("Pole-zero map (s-plane)"), std::string::npos);
+  EXPECT_NE(html_.find("true_arx +-1 sigma", pz), std::string::npos);
+  EXPECT_NE(html_.find("true_arx +-1 sigma", bode), std::string::npos);
+  EXPECT_NE(html_.find("confidence ellipses of the roots"), std::string::npos);
+  EXPECT_NE(html_.find("its +-1 sigma band from the parameter covariance"), std::string::npos);
+}
+
+TEST_F(ReportModel, ZPlaneOnRequest) {
+  const std::string out = dir_.file("z.html");
+  const auto r = run_flexid("report model " + dir_.file("true_arx.yaml") + " --log " + log_ +
+                            " --pz-plane z --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string html = slurp(out);
+  EXPECT_NE(html.find("Pole-zero map (z-plane)"), std::string::npos);
+  const auto bad = run_flexid("report model " + dir_.file("true_arx.yaml") + " --log " + log_ +
+                              " --pz-plane w --out " + dir_.file("w.html"));
+  EXPECT_EQ(bad.exit_code, 2) << bad.output;
+  EXPECT_NE(bad.output.find("--pz-plane"), std::string::npos) << bad.output;
+}
+
 TEST_F(ReportModel, ProvenanceHashesMatchSha256sum) {
   for (const std::string f : {dir_.file("true_arx.yaml"), log_, ds::sidecar_path(log_)}) {
     const std::string expected = shell("sha256sum '" + f + "'").substr(0, 64);

@@ -50,6 +50,9 @@ struct ModelReportOptions {
   /// parameter file, else preset name; empty: the log's preset, else model::kDefaultPreset.
   std::string preset;
   std::string params_file;
+  /// Pole-zero map: "s" (continuous: discrete roots mapped by s = ln(z) / T, which at 1 kHz
+  /// spreads what the z-plane bunches at z = 1) or "z".
+  std::string pz_plane = "s";
   int horizon = 5;   ///< k of the k-step-ahead prediction fit.
   int max_lag = 25;  ///< Lags of the residual correlations.
   Provenance provenance;
