@@ -1,13 +1,16 @@
 // flexid rig run / rig excite: run a controller or an identification experiment on a rig
 // backend (sim, udp://HOST:PORT, replay:LOG) through the real-time loop (rig/loop.hpp).
+#include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <memory>
 
 #include "command.hpp"
+#include "flexid/datasets/excitation.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/sha256.hpp"
 #include "flexid/rig/backend_factory.hpp"
+#include "flexid/rig/excitation_check.hpp"
 #include "flexid/rig/key_file.hpp"
 #include "flexid/rig/loop.hpp"
 #include "flexid/rig/replay_backend.hpp"
@@ -42,7 +45,8 @@ struct RigArgs {
   LogOptions replay_log;  ///< replay:LOG from another tool: --map, --ts, --columns, --skip-lines.
   LinkArgs link;
   double platform_check_s = 1.0;
-  std::string integrator;  ///< sim backends; empty: model::kDefaultIntegrator
+  std::string integrator;              ///< sim backends; empty: model::kDefaultIntegrator
+  bool skip_excitation_check = false;  // excite
 };
 
 std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::PhysicalParams& p) {
@@ -62,6 +66,48 @@ std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::Physic
                << (u.key_id().empty() ? "" : ", key id " + u.key_id()) << "\n";
   }
   return b;
+}
+
+// Before the arm moves: the excitation against the supervisor's limits (rig/excitation_check.hpp).
+void preflight_excitation(const RigArgs& a, const model::PhysicalParams& p, double ts) {
+  const datasets::Excitation e = datasets::Excitation::parse(a.input);
+  if (!e.harmonics().empty()) {
+    progress() << "flexid rig: multisine, " << e.harmonics().size() << " lines from "
+               << e.harmonics().front() * e.fundamental_hz() << " to "
+               << e.harmonics().back() * e.fundamental_hz() << " Hz, crest factor "
+               << e.crest_factor() << "\n";
+  }
+  rig::ExcitationCheckOptions o;
+  o.sample_period_s = ts;
+  o.duration_s = a.duration_s > 0.0 ? a.duration_s : o.max_duration_s;
+  const rig::ExcitationCheck c = rig::check_excitation(e, p, a.limits, o);
+  char line[256];
+  std::snprintf(line, sizeof line,
+                "flexid rig: excitation check: peak %s %.4g, predicted peak torque %.4g N m, tip "
+                "deflection %.4g m (limits %.4g N m, %.4g m)\n",
+                c.joint_reference ? "reference [rad]" : "torque [N m]", c.peak_command,
+                c.predicted_peak_torque_n_m, c.predicted_peak_tip_deflection_m,
+                a.limits.torque_limit_n_m, a.limits.tip_deflection_limit_m);
+  progress() << line;
+  summary()["excitation_check"] = {
+      {"peak_command", c.peak_command},
+      {"predicted_peak_torque_Nm", c.predicted_peak_torque_n_m},
+      {"predicted_peak_tip_deflection_m", c.predicted_peak_tip_deflection_m},
+      {"predicted_joint_range_rad", {c.predicted_joint_min_rad, c.predicted_joint_max_rad}},
+      {"violations", c.violations},
+      {"skipped", a.skip_excitation_check}};
+  for (const auto& w : c.warnings) warn("rig", w);
+  if (c.violations.empty()) return;
+  std::string text;
+  for (const auto& v : c.violations) text += (text.empty() ? "" : "; ") + v;
+  if (a.skip_excitation_check) {
+    warn("rig", text +
+                    " (--skip-excitation-check: running it anyway; the supervisor still "
+                    "clamps and trips)");
+    return;
+  }
+  throw UsageError("rig excite: " + text +
+                   ". Nothing was sent to the rig; --skip-excitation-check runs it anyway");
 }
 
 void run(const RigArgs& a, bool excite) {
@@ -90,6 +136,7 @@ void run(const RigArgs& a, bool excite) {
       a.params_file.empty() ? model::preset(a.preset) : datasets::load_params(a.params_file);
   std::unique_ptr<rig::Backend> backend = make_backend(a, p);
   const double ts = backend->period_s();
+  if (excite) preflight_excitation(a, p, ts);
   std::unique_ptr<control::Controller> controller =
       excite ? rig::make_excitation_controller(a.input, ts)
              : rig::load_controller(a.controller, ts);
@@ -280,6 +327,8 @@ const bool registered = register_command("rig", [](CLI::App& app) {
   ex_cmd
       ->add_option("--input", ex_args->input, "Excitation spec, e.g. prbs:amplitude=0.05,hold=0.01")
       ->required();
+  ex_cmd->add_flag("--skip-excitation-check", ex_args->skip_excitation_check,
+                   "Run even when the excitation is predicted to break the torque or tip limit");
   ex_cmd->callback([ex_args] { run(*ex_args, true); });
 
   auto kg_args = std::make_shared<KeygenArgs>();

@@ -5,9 +5,11 @@
 #include <iostream>
 
 #include "command.hpp"
+#include "flexid/datasets/excitation.hpp"
 #include "flexid/datasets/experiment.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/model/simulator.hpp"
+#include "flexid/rig/safety.hpp"
 #include "option_checks.hpp"
 #include "output.hpp"
 
@@ -93,6 +95,28 @@ void run(const SimulateArgs& a) {
                 100.0 * s.max_abs_tip_deflection_m / o.params.beam_length_m, s.max_abs_torque_n_m,
                 static_cast<long long>(s.saturated_samples), s.wall_time_s);
   results() << line;
+  const datasets::Excitation e = datasets::Excitation::parse(a.input);
+  if (!e.harmonics().empty()) {
+    std::snprintf(line, sizeof line,
+                  "multisine: %zu lines from %.4g to %.4g Hz, crest factor %.4f\n",
+                  e.harmonics().size(), e.harmonics().front() * e.fundamental_hz(),
+                  e.harmonics().back() * e.fundamental_hz(), e.crest_factor());
+    results() << line;
+    summary()["crest_factor"] = e.crest_factor();
+  }
+  // The same input on the rig, under the supervisor's default limits (flexid rig excite checks
+  // it before the arm moves): said here, where it costs nothing.
+  const rig::SafetyLimits limits;
+  if (s.max_abs_torque_n_m > limits.torque_limit_n_m) {
+    warn("simulate", "the torque reaches " + std::to_string(s.max_abs_torque_n_m) +
+                         " N m; on the rig it would be clamped at the default --torque-limit " +
+                         std::to_string(limits.torque_limit_n_m) + " N m");
+  }
+  if (s.max_abs_tip_deflection_m > limits.tip_deflection_limit_m) {
+    warn("simulate", "the tip deflection reaches " + std::to_string(s.max_abs_tip_deflection_m) +
+                         " m; on the rig the supervisor would trip at the default --tip-limit " +
+                         std::to_string(limits.tip_deflection_limit_m) + " m");
+  }
 }
 
 const bool registered = register_command("simulate", [](CLI::App& app) {

@@ -31,7 +31,7 @@ if(NOT TARGET flexid::libyaml)
   target_link_libraries(flexid::libyaml INTERFACE PkgConfig::FLEXID_LIBYAML)
 endif()
 
-# FFTW (libfftw3-dev): the FFTs of the frequency-response estimates (ident/src/fft.hpp wraps it
+# FFTW (libfftw3-dev): the FFTs of the frequency-response estimates (model/fft.hpp wraps it
 # once). Found through pkg-config.
 pkg_check_modules(FLEXID_FFTW3 REQUIRED IMPORTED_TARGET fftw3>=3.3)
 if(NOT TARGET flexid::fftw3)

@@ -46,6 +46,16 @@ target_link_libraries(fuzz_model_file PRIVATE flexid::model Eigen3::Eigen flexid
 target_compile_options(fuzz_model_file PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_model_file PRIVATE -fsanitize=fuzzer,address,undefined)
 
+# libFuzzer target for the excitation spec parser (datasets/excitation.hpp), same sources:
+#   cmake --build build-fuzz --target fuzz_excitation_spec
+#   build-fuzz/fuzz/fuzz_excitation_spec -max_total_time=60 -timeout=10
+add_executable(fuzz_excitation_spec fuzz_excitation_spec.cpp ${fuzz_log_sources})
+target_include_directories(fuzz_excitation_spec PRIVATE ${PROJECT_SOURCE_DIR}/datasets/include)
+target_link_libraries(fuzz_excitation_spec PRIVATE flexid::model Eigen3::Eigen
+  flexid::opencv_core flexid::sodium flexid::libyaml)
+target_compile_options(fuzz_excitation_spec PRIVATE -fsanitize=fuzzer,address,undefined -g)
+target_link_options(fuzz_excitation_spec PRIVATE -fsanitize=fuzzer,address,undefined)
+
 # libFuzzer target for the parameter, controller and sidecar loaders (one YAML reader under
 # all of them); datasets and control compiled in (instrumented):
 #   cmake --build build-fuzz --target fuzz_documents

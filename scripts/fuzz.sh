@@ -26,6 +26,13 @@ if [ -z "$(ls -A "$corpus")" ]; then
       for f in datasets/*.yaml; do { printf '\002'; head -c 65535 "$f"; } > "$corpus/sidecar-$(basename "$f")"; done ;;
     # Two bytes (runs in the campaign, where the text splits into two files), then summary rows:
     # in order, out of order, a duplicate, a torn last line.
+    excitation_spec)
+      for s in 'step:amplitude=0.05,start=0.1' 'prbs:amplitude=0.02,bits=10,hold=0.005' \
+        'chirp:amplitude=0.02,f0=0.5,f1=40,duration=10' 'joint-square:amplitude=0.02,period=2' \
+        'multisine:amplitude=0.02,f0=0.5,f1=40,count=80,spacing=linear,phases=crest' \
+        'multisine:amplitude=0.02,f0=0.5,f1=40,count=40,lines=random-odd,group=4,seed=3'; do
+        printf '%s' "$s" > "$corpus/$(printf '%s' "$s" | cksum | cut -d' ' -f1)"
+      done ;;
     campaign_rows)
       header='run,controller,scenario,repetition,seed,rms_error_m,peak_error_m,residual_vibration_m,peak_torque_Nm,settling_time_s,pass,failed,status'
       row() { printf '%s,torque,nominal,%s,7,0.001,0.002,0.0003,0.1,0.37,%s,%s,ok\n' "$1" "$1" "$2" "$3"; }

@@ -17,7 +17,7 @@ endforeach()
 # `ctest -L fuzz`; never in CI (scripts/test.sh excludes the label). RUN_SERIAL: each fuzzer
 # wants a core, and they share build-fuzz.
 foreach(target rig_protocol rig_key_file log_import model_file documents scenario_file
-    campaign_rows)
+    campaign_rows excitation_spec)
   add_test(NAME fuzz_${target}_10_minutes COMMAND ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh ${target} 600)
   set_tests_properties(fuzz_${target}_10_minutes PROPERTIES LABELS fuzz TIMEOUT 1500 RUN_SERIAL ON)
 endforeach()

@@ -3,14 +3,19 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <complex>
+#include <cstdint>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <optional>
+#include <random>
 #include <stdexcept>
 
 #include "file_util.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/datasets/yaml_io.hpp"
+#include "flexid/model/fft.hpp"
 
 namespace flexid::datasets {
 
@@ -236,6 +241,61 @@ const std::vector<int>& taps(int bits) {
   return table.at(static_cast<std::size_t>(bits));
 }
 
+// Phases of a multisine with equal amplitudes at the given harmonics that lower its crest factor,
+// from `start`: iterative clipping (Van der Ouderaa, van Brussel and Renneboog, 1988). On an
+// oversampled grid of one period the signal is clipped at a fraction of its peak, the clipped
+// signal's phases at the excited lines kept and its amplitudes reset; the clipping level comes
+// closer to the peak whenever 30 passes bring no improvement. The best phases seen are returned.
+std::vector<double> low_crest_phases(const std::vector<double>& harmonics,
+                                     std::vector<double> start) {
+  const int top = static_cast<int>(harmonics.back());
+  int n = 64;
+  while (n < 16 * top) n *= 2;
+  model::RealInverseFft synth(n);
+  model::RealFft analyse(n);
+  const auto crest = [&](const std::vector<double>& ph) {
+    std::fill(synth.input(), synth.input() + synth.bins(), std::complex<double>(0.0));
+    for (std::size_t i = 0; i < harmonics.size(); ++i) {
+      synth.input()[static_cast<int>(harmonics[i])] = std::polar(1.0, ph[i]);
+    }
+    synth.execute();
+    double peak = 0.0, square = 0.0;
+    for (int t = 0; t < n; ++t) {
+      peak = std::max(peak, std::abs(synth.output()[t]));
+      square += synth.output()[t] * synth.output()[t];
+    }
+    return std::pair{peak, std::sqrt(square / n)};
+  };
+  std::vector<double> best = start, ph = std::move(start);
+  double best_crest = std::numeric_limits<double>::infinity();
+  double level = 0.85;  // clip at this fraction of the peak
+  int stale = 0;
+  // 600 passes reach the plateau on up to a few thousand lines; on the largest grids fewer (each
+  // pass is two FFTs of n), at least 60.
+  const int passes = static_cast<int>(
+      std::clamp(3e8 / (static_cast<double>(n) * std::log2(static_cast<double>(n))), 60.0, 600.0));
+  for (int it = 0; it < passes && level < 0.999; ++it) {
+    const auto [peak, rms] = crest(ph);
+    if (peak / rms < best_crest * (1.0 - 1e-6)) {
+      best_crest = peak / rms;
+      best = ph;
+      stale = 0;
+    } else if (++stale >= 30) {
+      level = 0.5 * (1.0 + level);
+      stale = 0;
+    }
+    const double clip = level * peak;
+    for (int t = 0; t < n; ++t) {
+      analyse.input()[t] = std::clamp(synth.output()[t], -clip, clip);
+    }
+    analyse.execute();
+    for (std::size_t i = 0; i < harmonics.size(); ++i) {
+      ph[i] = std::arg(analyse.output()[static_cast<int>(harmonics[i])]);
+    }
+  }
+  return best;
+}
+
 std::shared_ptr<Table> read_table(const Params& p, const std::string& path,
                                   const std::string& column) {
   std::string first;
@@ -402,35 +462,105 @@ Excitation Excitation::parse(std::string_view spec_in) {
     p.require(f1 >= x->f0, "f1", "f1 >= f0");
     p.require(count >= 1 && count == std::floor(count), "count", "a whole number >= 1");
     const bool log_spacing = p.text("spacing", {"log", "linear"}) == "log";
+    const std::string lines = p.text("lines", {"all", "odd", "random-odd"});
+    const std::string phases = p.text("phases", {"schroeder", "random", "crest"});
+    const bool random_odd = lines == "random-odd";
+    const double group = random_odd ? p.number("group", 4.0) : 0.0;
+    const bool seeded = phases == "random" || random_odd;
+    const double seed = seeded ? p.number("seed", 1.0) : 0.0;
+    if (random_odd) {
+      p.require(group >= 2 && group <= 64 && group == std::floor(group), "group",
+                "a whole number of odd lines from 2 to 64 (one of each group is left out)");
+    }
+    if (seeded) {
+      p.require(seed >= 0 && seed < 9.007199254740992e15 && seed == std::floor(seed), "seed",
+                "a whole number >= 0");
+    }
     // Components are harmonics of f0, so the signal is periodic with period 1/f0 and its peak
     // over one period is its peak for all time.
+    // At most 2^17 harmonics: the peak grid is 64 points per period of the top one (8 M
+    // samples there), and f1 / f0 must fit an int before it is rounded to one.
+    constexpr double kMaxHarmonics = 131072.0;
+    p.require(std::round(f1 / x->f0) <= kMaxHarmonics, "f1",
+              "at most " + std::to_string(static_cast<int>(kMaxHarmonics)) +
+                  " harmonics of f0 (f1 / f0 <= 131072)");
     const int top = static_cast<int>(std::round(f1 / x->f0));
-    p.require(
-        count <= top, "count",
-        "at most round(f1/f0) = " + std::to_string(top) + " components (harmonics of f0 up to f1)");
+    // The harmonics lines= allows: every one up to f1, or the odd ones (even nonlinear
+    // distortion then shows at the even lines, which carry no input).
+    std::vector<double> candidates;
+    for (int h = 1; h <= top; h += lines == "all" ? 1 : 2) candidates.push_back(h);
+    p.require(count <= static_cast<double>(candidates.size()), "count",
+              "at most " + std::to_string(candidates.size()) + " components (the " +
+                  (lines == "all" ? std::string("harmonics") : std::string("odd harmonics")) +
+                  " of f0 up to f1)");
     const int k = static_cast<int>(count);
+    const int nc = static_cast<int>(candidates.size());
     for (int i = 0; i < k; ++i) {
       const double frac = k == 1 ? 0.0 : static_cast<double>(i) / (k - 1);
-      const double h = log_spacing ? std::round(std::pow(static_cast<double>(top), frac))
-                                   : std::round(1.0 + frac * (top - 1));
+      double h;
+      if (log_spacing) {
+        // The candidate nearest to top^frac from above.
+        const double target = std::round(std::pow(static_cast<double>(top), frac));
+        const auto it = std::lower_bound(candidates.begin(), candidates.end(), target);
+        h = it == candidates.end() ? candidates.back() : *it;
+      } else {
+        h = candidates[static_cast<std::size_t>(std::lround(frac * (nc - 1)))];
+      }
       if (x->harmonics.empty() || h > x->harmonics.back()) x->harmonics.push_back(h);
     }
-    // Log spacing collapses at the low end; fill up with the next unused harmonics.
-    for (double h = 1; static_cast<int>(x->harmonics.size()) < k && h <= top; ++h) {
-      if (std::find(x->harmonics.begin(), x->harmonics.end(), h) == x->harmonics.end()) {
-        x->harmonics.push_back(h);
+    // Log spacing collapses at the low end; fill up with the next unused candidates.
+    for (std::size_t c = 0; static_cast<int>(x->harmonics.size()) < k && c < candidates.size();
+         ++c) {
+      if (std::find(x->harmonics.begin(), x->harmonics.end(), candidates[c]) ==
+          x->harmonics.end()) {
+        x->harmonics.push_back(candidates[c]);
       }
     }
     std::sort(x->harmonics.begin(), x->harmonics.end());
-    // Schroeder phases keep the crest factor low (flat amplitude spectrum).
-    const int n = static_cast<int>(x->harmonics.size());
-    for (int i = 0; i < n; ++i) x->phases.push_back(-std::numbers::pi * i * (i + 1) / n);
-    const long grid = 64L * top;
-    double unit_peak = 0.0;
-    for (long j = 0; j < grid; ++j) {
-      unit_peak = std::max(unit_peak, std::abs(x->unit(static_cast<double>(j) / grid / x->f0)));
+    std::mt19937_64 rng(static_cast<std::uint64_t>(seed));
+    const auto uniform = [&rng] { return static_cast<double>(rng() >> 11) * 0x1.0p-53; };
+    if (random_odd) {
+      // Random-odd multisine (Pintelon and Schoukens): one line of each group of consecutive odd
+      // lines is left out at random; odd nonlinear distortion shows at those detection lines.
+      std::vector<double> kept;
+      const auto g = static_cast<std::size_t>(group);
+      for (std::size_t b = 0; b < x->harmonics.size(); b += g) {
+        const std::size_t len = std::min(g, x->harmonics.size() - b);
+        const std::size_t drop =
+            len < g ? len : static_cast<std::size_t>(uniform() * static_cast<double>(len));
+        for (std::size_t i = 0; i < len; ++i) {
+          if (i != drop) kept.push_back(x->harmonics[b + i]);
+        }
+      }
+      x->harmonics = kept;
     }
+    const int n = static_cast<int>(x->harmonics.size());
+    if (phases == "random") {
+      for (int i = 0; i < n; ++i) x->phases.push_back(kTwoPi * uniform());
+    } else {
+      // Schroeder phases keep the crest factor low (flat amplitude spectrum); the start of the
+      // crest-factor design.
+      for (int i = 0; i < n; ++i) x->phases.push_back(-std::numbers::pi * i * (i + 1) / n);
+      if (phases == "crest") x->phases = low_crest_phases(x->harmonics, x->phases);
+    }
+    // The peak over one period on a grid of at least 64 points per period of the top harmonic
+    // (within 0.2 % of the true peak), by one inverse FFT: the c2r transform of e^{j phi} / 2 at
+    // the harmonics is sum cos(2 pi h t / N + phi).
+    int grid = 64;
+    while (grid < 64 * top) grid *= 2;
+    model::RealInverseFft synth(grid);
+    std::fill(synth.input(), synth.input() + synth.bins(), std::complex<double>(0.0));
+    for (int i = 0; i < n; ++i) {
+      synth.input()[static_cast<int>(x->harmonics[i])] = std::polar(0.5, x->phases[i]);
+    }
+    synth.execute();
+    double unit_peak = 0.0;
+    for (int j = 0; j < grid; ++j) unit_peak = std::max(unit_peak, std::abs(synth.output()[j]));
     x->scale = amplitude / unit_peak;
+    // rms of sum cos = sqrt(n / 2) exactly; the grid's peak is within 0.2 % of the true one.
+    e.crest_factor_ = unit_peak / std::sqrt(0.5 * n);
+    e.harmonics_ = x->harmonics;
+    e.fundamental_hz_ = x->f0;
     peak = std::abs(amplitude);
     sig = x;
   } else if (e.kind_ == "zero") {

@@ -9,7 +9,7 @@
 #include <numeric>
 #include <stdexcept>
 
-#include "fft.hpp"
+#include "flexid/model/fft.hpp"
 
 namespace flexid::ident {
 namespace {
@@ -42,7 +42,7 @@ VectorXd make_window(const std::string& name, int n) {
 
 // One segment of x (from `start`, `n` samples), mean removed when asked, windowed, transformed
 // into bins[0 .. bins).
-void transform(detail::RealFft& fft, const double* x, Index start, const VectorXd& w, bool detrend,
+void transform(model::RealFft& fft, const double* x, Index start, const VectorXd& w, bool detrend,
                std::vector<cd>& bins) {
   const int n = fft.size();
   double mean = 0.0;
@@ -103,7 +103,7 @@ FrfEstimate periodic(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<const
         std::to_string(o.skip_periods + 2) + " whole periods in the " + std::to_string(u.size()) +
         " samples (skip_periods " + std::to_string(o.skip_periods) + ", then 2 to average)");
   }
-  detail::RealFft fft(p);
+  model::RealFft fft(p);
   const int bins = fft.bins();
   const VectorXd rect = VectorXd::Ones(p);
   const Index outs = y.cols();
@@ -221,7 +221,7 @@ FrfEstimate local_polynomial(const Eigen::Ref<const VectorXd>& u,
                                 std::to_string(width) + " bins), the data have " +
                                 std::to_string(n));
   }
-  detail::RealFft fft(static_cast<int>(n));
+  model::RealFft fft(static_cast<int>(n));
   const VectorXd rect = VectorXd::Ones(n);
   std::vector<cd> buf;
   const auto spectrum = [&](const double* x) {
@@ -392,7 +392,7 @@ FrfEstimate estimate_frf(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<c
   const VectorXd w = make_window(o.window, len);
   const int step = std::max(1, len - static_cast<int>(std::lround(o.overlap * len)));
   const auto segments = static_cast<int>(1 + (n - len) / step);
-  detail::RealFft fft(len);
+  model::RealFft fft(len);
   const int bins = fft.bins(), first = o.detrend ? 1 : 0;
   const Index outs = y.cols();
   std::vector<cd> ub, rb, yb;

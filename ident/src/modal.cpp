@@ -9,7 +9,7 @@
 #include <numeric>
 #include <stdexcept>
 
-#include "fft.hpp"
+#include "flexid/model/fft.hpp"
 #include "flexid/model/polynomial.hpp"
 
 namespace flexid::ident {
@@ -377,7 +377,7 @@ FrequencyData record_spectra(const Eigen::Ref<const VectorXd>& u,
   d.transient = true;
   d.frequency_hz.resize(f);
   for (Index k = 0; k < f; ++k) d.frequency_hz(k) = static_cast<double>(k0 + k) * df;
-  detail::RealFft fft(static_cast<int>(n));
+  model::RealFft fft(static_cast<int>(n));
   const auto spectrum = [&](const auto& x) {
     const double mean = x.mean();
     for (Index t = 0; t < n; ++t) fft.input()[t] = x(t) - mean;

@@ -153,11 +153,35 @@ TEST(CliContract, ARigRunStoppedByASafetyTripExitsFourAndKeepsTheLog) {
   TempDir dir;
   const auto r = run_flexid(
       "rig excite --backend sim:fast --no-realtime --duration 2 --input step:amplitude=1.5 "
-      "--tip-limit 0.001 --out " +
+      "--tip-limit 0.001 --skip-excitation-check --out " +
       dir.file("trip.csv"));
   EXPECT_EQ(r.exit_code, 4) << r.output;
   EXPECT_NE(r.output.find("tip deflection limit"), std::string::npos) << r.output;
   EXPECT_TRUE(std::filesystem::exists(dir.file("trip.csv")));
+}
+
+// The same experiment without the override: refused before anything is sent (usage error, no
+// log), naming the predicted deflection and the limit.
+TEST(CliContract, AnExcitationPredictedToTripTheRigIsRefusedBeforeTheArmMoves) {
+  TempDir dir;
+  const auto r = run_flexid(
+      "rig excite --backend sim:fast --no-realtime --duration 2 --input step:amplitude=1.5 "
+      "--tip-limit 0.001 --out " +
+      dir.file("trip.csv"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("the tip deflection is predicted to reach"), std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("beyond the limit 0.001 m"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("Nothing was sent to the rig"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("trip.csv")));
+  const auto clamp = run_flexid(
+      "rig excite --backend sim:fast --no-realtime --duration 1 --input step:amplitude=2.5 "
+      "--out " +
+      dir.file("clamp.csv"));
+  EXPECT_EQ(clamp.exit_code, 2) << clamp.output;
+  EXPECT_NE(clamp.output.find("peak torque 2.5 N m exceeds the torque limit 2 N m"),
+            std::string::npos)
+      << clamp.output;
 }
 
 }  // namespace

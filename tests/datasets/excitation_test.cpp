@@ -136,6 +136,95 @@ TEST(Excitation, MultisinePeakIsTheAmplitudeAndSpectrumIsFlatOnHarmonicsOfF0) {
   for (double a : mag) EXPECT_NEAR(a, mag.front(), 1e-9);
 }
 
+// Amplitudes at harmonics 1..h_max of one sampled period (2 |DFT| / n).
+std::vector<double> line_amplitudes(const std::vector<double>& v, int h_max) {
+  const int n = static_cast<int>(v.size());
+  std::vector<double> a(static_cast<std::size_t>(h_max) + 1, 0.0);
+  for (int h = 1; h <= h_max; ++h) {
+    std::complex<double> c = 0;
+    for (int k = 0; k < n; ++k) c += v[k] * std::polar(1.0, -2 * std::numbers::pi * h * k / n);
+    a[static_cast<std::size_t>(h)] = 2.0 * std::abs(c) / n;
+  }
+  return a;
+}
+
+TEST(Excitation, CrestDesignLowersTheCrestFactorAndKeepsTheSpectrumFlat) {
+  // 80 consecutive harmonics: Schroeder's phases give 1.69, clipping brings them to ~1.44
+  // (a sine alone has sqrt 2 = 1.414).
+  const Excitation schroeder =
+      Excitation::parse("multisine:amplitude=0.02,f0=0.5,f1=40,count=80,spacing=linear");
+  const Excitation crest = Excitation::parse(
+      "multisine:amplitude=0.02,f0=0.5,f1=40,count=80,spacing=linear,phases=crest");
+  EXPECT_GT(schroeder.crest_factor(), 1.6);
+  EXPECT_LT(crest.crest_factor(), 1.5);
+  EXPECT_LT(crest.crest_factor(), schroeder.crest_factor() - 0.2);
+  const auto v = sample_excitation(crest, 1e-3, 2000);  // one period
+  double peak = 0.0, square = 0.0;
+  for (double x : v) {
+    peak = std::max(peak, std::abs(x));
+    square += x * x;
+  }
+  EXPECT_NEAR(peak, 0.02, 0.02 * 0.005);
+  // The crest factor the excitation reports is the sampled signal's.
+  EXPECT_NEAR(peak / std::sqrt(square / v.size()), crest.crest_factor(), 0.01);
+  const std::vector<double> a = line_amplitudes(v, 120);
+  for (int h = 1; h <= 80; ++h) EXPECT_NEAR(a[h], a[1], 1e-9) << h;
+  for (int h = 81; h <= 120; ++h) EXPECT_LT(a[h], 1e-9) << h;
+}
+
+TEST(Excitation, OneComponentMultisineHasTheCrestFactorOfASine) {
+  EXPECT_NEAR(Excitation::parse("multisine:amplitude=1,f0=2,f1=2,count=1").crest_factor(),
+              std::sqrt(2.0), 1e-4);
+  EXPECT_TRUE(std::isnan(Excitation::parse("step:amplitude=1").crest_factor()));
+}
+
+TEST(Excitation, OddMultisineExcitesOnlyOddHarmonics) {
+  const Excitation e = Excitation::parse(
+      "multisine:amplitude=0.02,f0=0.5,f1=40,count=40,spacing=linear,lines=odd,phases=crest");
+  ASSERT_EQ(e.harmonics().size(), 40u);
+  for (double h : e.harmonics()) EXPECT_EQ(std::fmod(h, 2.0), 1.0) << h;
+  const std::vector<double> a = line_amplitudes(sample_excitation(e, 1e-3, 2000), 80);
+  for (int h = 2; h <= 80; h += 2) EXPECT_LT(a[h], 1e-9) << h;
+  EXPECT_NE(error_of([] {
+              Excitation::parse("multisine:amplitude=1,f0=0.5,f1=40,count=41,lines=odd");
+            }).find("at most 40 components (the odd harmonics"),
+            std::string::npos);
+}
+
+TEST(Excitation, RandomOddMultisineLeavesOneLineOfEachGroupOutReproducibly) {
+  const std::string spec =
+      "multisine:amplitude=0.02,f0=0.5,f1=40,count=40,spacing=linear,lines=random-odd";
+  const Excitation a = Excitation::parse(spec);
+  const Excitation b = Excitation::parse(spec);
+  const Excitation c = Excitation::parse(spec + ",seed=7");
+  ASSERT_EQ(a.harmonics().size(), 30u);  // 10 groups of 4 odd lines, one out of each
+  EXPECT_EQ(a.harmonics(), b.harmonics());
+  EXPECT_NE(a.harmonics(), c.harmonics());
+  for (int g = 0; g < 10; ++g) {
+    int in_group = 0;
+    for (double h : a.harmonics()) in_group += (h >= 8 * g + 1 && h <= 8 * g + 7) ? 1 : 0;
+    EXPECT_EQ(in_group, 3) << "group " << g;
+  }
+  EXPECT_NE(a.spec().find("lines=random-odd"), std::string::npos) << a.spec();
+  EXPECT_NE(a.spec().find("seed=1"), std::string::npos) << a.spec();
+  EXPECT_NE(error_of([&] { Excitation::parse(spec + ",group=1"); }).find("parameter 'group'"),
+            std::string::npos);
+  // A seed means nothing to Schroeder phases on every line: named as unknown, not ignored.
+  EXPECT_NE(error_of([] {
+              Excitation::parse("multisine:amplitude=1,f0=0.5,f1=40,count=4,seed=3");
+            }).find("unknown parameter 'seed'"),
+            std::string::npos);
+}
+
+TEST(Excitation, RandomPhasesAreReproducibleFromTheSeed) {
+  const std::string spec = "multisine:amplitude=0.02,f0=0.5,f1=40,count=20,phases=random";
+  const auto a = sample_excitation(Excitation::parse(spec), 1e-3, 500);
+  const auto b = sample_excitation(Excitation::parse(spec), 1e-3, 500);
+  const auto c = sample_excitation(Excitation::parse(spec + ",seed=2"), 1e-3, 500);
+  EXPECT_EQ(a, b);
+  EXPECT_NE(a, c);
+}
+
 TEST(Excitation, CsvTableIsHeldBetweenItsTimeStamps) {
   flexid::test::TempDir dir;
   const std::string headed = dir.write("u.csv", "time_s,torque_cmd_Nm\n0,1\n0.5,2\n1,3\n");

@@ -10,6 +10,7 @@
 // Every signal is 0 before `start` (s, default 0) and has `offset` added (default 0). Frequencies
 // are in Hz, times in s. The full syntax with every parameter is in docs/log-format.md and
 // `flexid simulate --help`; Excitation::spec() gives the spec with all defaults filled in.
+#include <limits>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -43,6 +44,13 @@ class Excitation {
   const model::JointPdGains& joint_pd() const { return pd_; }
   /// Largest |value| over the signal (exact for all kinds; multisine: within 0.2 %).
   double peak() const { return peak_; }
+  /// Multisine: peak / rms over a period (sqrt 2 for one sine; Schroeder phases ~1.4-1.8, the
+  /// crest design lower); NaN for the other kinds.
+  double crest_factor() const { return crest_factor_; }
+  /// Multisine: the excited harmonics of f0, ascending (empty for the other kinds).
+  const std::vector<double>& harmonics() const { return harmonics_; }
+  /// Multisine: f0 [Hz], the period's inverse (0 for the other kinds).
+  double fundamental_hz() const { return fundamental_hz_; }
 
   struct Signal;
 
@@ -52,6 +60,9 @@ class Excitation {
   std::string kind_, spec_;
   model::JointPdGains pd_;
   double peak_ = 0.0;
+  double crest_factor_ = std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> harmonics_;
+  double fundamental_hz_ = 0.0;
 };
 
 /// Fills out[k] = e.value(k * ts) for k = 0..n-1.

@@ -5,7 +5,7 @@
 // excitation (a multisine) averaged over whole periods with no window and no leakage; and for
 // closed-loop data the reference as instrument (S_ry / S_ru), which the feedback of the output
 // noise into the input does not bias (docs/identification.md, "Frequency response").
-// FFTs by FFTW (libfftw3), wrapped once (src/fft.hpp).
+// FFTs by FFTW (libfftw3), wrapped once (model/fft.hpp).
 #include <Eigen/Dense>
 #include <string>
 #include <vector>
