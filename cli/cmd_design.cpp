@@ -351,7 +351,7 @@ const bool registered = register_command("design", [](CLI::App& app) {
     cmd->add_option("--uncertainty", a->uncertainty,
                     "Design on N models drawn from the identified model's parameter covariance: "
                     "confidence of the unstable zeros and the envelope of the planned input")
-        ->check(CLI::Range(2, 100000));
+        ->check(CLI::Range(2, 10000));
     cmd->add_option("--uncertainty-seed", a->uncertainty_seed, "Seed of the sampled models")
         ->capture_default_str();
     cmd->add_option(
