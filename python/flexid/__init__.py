@@ -48,6 +48,9 @@ __all__ = [
     "design", "design_inversion", "design_inversion_joint", "design_pf_imc", "design_pf_normal",
     "controller_kinds", "simulate", "simulate_closed_loop", "load_controller",
     "physical_params", "preset_names", "__version__",
+    "Frf", "frf", "Mode", "modes", "TfestResult", "identify_tfest", "ResponseBand",
+    "response_band", "RootConfidence", "pole_zero_confidence", "DesignUncertainty",
+    "design_uncertainty",
 ]
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -809,3 +812,232 @@ def simulate(input: str, duration: float, out: Optional[PathLike] = None, *,
     return SimulationResult(s["samples"], s["max_abs_tip_deflection_m"],
                             s["max_abs_torque_n_m"], s["saturated_samples"], s["wall_time_s"],
                             None if out is None else os.fspath(out), log)
+
+
+# ---------------------------------------------------------------------------------------------
+# Frequency domain and uncertainty (docs/identification.md).
+
+
+@dataclass
+class Frf:
+    """A nonparametric frequency response (``flexid frf``): one column per output."""
+    frequency_hz: np.ndarray
+    response: np.ndarray   # complex, bins x outputs
+    coherence: np.ndarray
+    std_dev: np.ndarray    # of |G|
+    method: str
+    averages: int
+    outputs: List[str]
+    reference: str         # the instrument column, or "none"
+    sample_period_s: float
+    warnings: List[str]
+
+
+def frf(data, *, input: str = "torque_Nm", outputs: Optional[Sequence[str]] = None,
+        reference: Optional[str] = "auto", method: str = "welch", segment: int = 0,
+        overlap: float = 0.5, window: str = "hann", estimator: str = "h1", period: int = 0,
+        skip_periods: int = 1, lpm_degree: int = 2, ts: Optional[float] = None) -> Frf:
+    """The frequency response input -> outputs, as ``flexid frf``: method welch (H1/H2,
+    segment, overlap, window), lpm or lrm (local polynomial / rational over the whole record);
+    period > 0: a multisine's periods averaged. data: a log path or Log (reference "auto": the
+    joint reference when the log was recorded under the PD joint loop, None: none), or (u, Y)
+    arrays with ts [s] (reference: None or an array)."""
+    args = (method, int(segment), float(overlap), window, estimator, int(period),
+            int(skip_periods), int(lpm_degree))
+    if _is_log(data):
+        if ts is not None:
+            raise ValueError("ts: the sample period of a log comes from the log (or Log(ts=))")
+        path, fmt = _log_source(data)
+        e, ref, outs, period_s = _flexid._frf_log(
+            path, input, [] if outputs is None else [str(o) for o in outputs],
+            "none" if reference is None else str(reference), *args, fmt)
+    else:
+        try:
+            u, y = data
+        except (TypeError, ValueError):
+            raise ValueError("data: a log path or a pair (u, Y) of arrays") from None
+        if ts is None:
+            raise ValueError("ts: the sample period [s] is required with arrays")
+        u = np.asarray(u, dtype=float).reshape(-1)
+        y = _as_columns(y, "Y")
+        r = None
+        if reference is not None and not isinstance(reference, str):
+            r = np.asarray(reference, dtype=float).reshape(-1)
+        elif isinstance(reference, str) and reference not in ("auto", "none"):
+            raise ValueError("reference: with arrays, an array (or None)")
+        e = _flexid._frf(u, y, float(ts), r, *args)
+        ref = "none" if r is None else "reference"
+        outs = ([str(o) for o in outputs] if outputs is not None
+                else [f"y{i + 1}" for i in range(y.shape[1])])
+        period_s = float(ts)
+    return Frf(np.array(e.frequency_hz), np.array(e.response), np.array(e.coherence),
+               np.array(e.std_dev), e.method, e.averages, list(outs), ref, period_s,
+               list(e.warnings))
+
+
+@dataclass
+class Mode:
+    """A structural mode (``flexid frf --modes``): medians over the stable orders."""
+    frequency_hz: float
+    damping_ratio: float
+    frequency_spread_hz: float
+    damping_spread: float
+    stable_orders: int
+    residues: np.ndarray
+    shape: np.ndarray
+    complexity: float
+
+
+def _mode(m) -> Mode:
+    return Mode(m.frequency_hz, m.damping_ratio, m.frequency_spread_hz, m.damping_spread,
+                m.stable_orders, np.array(m.residues), np.array(m.shape), m.complexity)
+
+
+def modes(data, *, count: int = 0, band: Optional[Tuple[float, float]] = None,
+          max_order: int = 40, min_coherence: float = 0.0, ts: Optional[float] = None,
+          **frf_options: Any) -> List[Mode]:
+    """Natural frequencies, damping ratios and mode shapes by LSCF with a stabilization
+    diagram (``flexid frf --modes``). data: an Frf, a log or Log (its FRF by frf(**frf_options),
+    default the local rational method), or (u, Y) arrays with ts, fitted on the whole record's
+    spectrum. count 0: every persistent mode; band: (f0, f1) [Hz]."""
+    lo, hi = (0.0, 0.0) if band is None else (float(band[0]), float(band[1]))
+    if not isinstance(data, Frf) and not _is_log(data):
+        if frf_options:
+            raise ValueError("frf options apply to a log, not to arrays")
+        try:
+            u, y = data
+        except (TypeError, ValueError):
+            raise ValueError("data: an Frf, a log path or a pair (u, Y) of arrays") from None
+        if ts is None:
+            raise ValueError("ts: the sample period [s] is required with arrays")
+        fit = _flexid._modes_from_record(np.asarray(u, dtype=float).reshape(-1),
+                                         _as_columns(y, "Y"), float(ts), lo, hi, int(count),
+                                         int(max_order))
+        return [_mode(m) for m in fit.modes]
+    e = data if isinstance(data, Frf) else frf(data, **{"method": "lrm", **frf_options})
+    fit = _flexid._modes_from_frf(e.frequency_hz, e.response, e.std_dev, e.coherence,
+                                  e.sample_period_s, float(min_coherence), lo, hi, int(count),
+                                  int(max_order))
+    return [_mode(m) for m in fit.modes]
+
+
+@dataclass
+class TfestResult:
+    """A continuous transfer function fitted to an FRF (``flexid identify tfest``)."""
+    model: ModelFile
+    num: np.ndarray
+    den: np.ndarray
+    poles: np.ndarray
+    zeros: np.ndarray
+    frequency_hz: List[float]
+    damping_ratio: List[float]
+    frequency_std_hz: List[float]
+    damping_std: List[float]
+    fit_percent: float
+    start: str
+    warnings: List[str]
+
+    def save(self, path: PathLike, overwrite: bool = False) -> None:
+        save_model(self.model, path, overwrite)
+
+
+def identify_tfest(data, *, poles: int = 4, zeros: int = 2, integrators: int = 0,
+                   output: Optional[str] = None, band: Optional[Tuple[float, float]] = None,
+                   min_coherence: float = 0.0, **frf_options: Any) -> TfestResult:
+    """tfest: N(s) / (s^k D(s)) fitted to an FRF by weighted nonlinear least squares, started
+    from the LSCF modes. data: an Frf, or a log / Log whose FRF frf(**frf_options) makes (default
+    the local rational method). output: the FRF column fitted (default the first)."""
+    e = data if isinstance(data, Frf) else frf(data, **{"method": "lrm", **frf_options})
+    j = 0 if output is None else e.outputs.index(output) if output in e.outputs else -1
+    if j < 0:
+        raise ValueError(f"output: '{output}' is not among the FRF's outputs {e.outputs}")
+    lo, hi = (0.0, 0.0) if band is None else (float(band[0]), float(band[1]))
+    fit, model = _flexid._tfest(e.frequency_hz, e.response, e.std_dev, e.coherence,
+                                e.sample_period_s, float(min_coherence), lo, hi, int(poles),
+                                int(zeros), int(integrators), j,
+                                frf_options.get("input", "torque_Nm"), e.outputs[j])
+    return TfestResult(model, np.array(fit.num), np.array(fit.den), np.array(fit.poles),
+                       np.array(fit.zeros), list(fit.frequency_hz), list(fit.damping_ratio),
+                       list(fit.frequency_std_hz), list(fit.damping_std), fit.fit_percent,
+                       fit.start, list(fit.warnings))
+
+
+@dataclass
+class ResponseBand:
+    """The frequency response of an identified polynomial model with its first-order +-1
+    sigma from the parameter covariance (the band ``report model`` draws)."""
+    frequency_hz: np.ndarray
+    response: np.ndarray
+    magnitude_db: np.ndarray
+    phase_deg: np.ndarray
+    magnitude_db_std: np.ndarray
+    phase_deg_std: np.ndarray
+
+
+def response_band(model: Union[ModelFile, PathLike], frequency_hz) -> ResponseBand:
+    """G = B/(A F) of a polynomial model file (identify arx|armax|oe) at the frequencies [Hz]
+    (0 .. Nyquist), with the +-1 sigma of |G| in dB and of the phase in degrees."""
+    m, where = _as_model(model)
+    b = _flexid._response_band(m, np.asarray(frequency_hz, dtype=float).reshape(-1), where)
+    return ResponseBand(np.array(b.frequency_hz), np.array(b.response), np.array(b.magnitude_db),
+                        np.array(b.phase_deg), np.array(b.magnitude_db_std),
+                        np.array(b.phase_deg_std))
+
+
+@dataclass
+class RootConfidence:
+    """A pole or zero with the first-order covariance of (Re, Im)."""
+    value: complex
+    covariance: np.ndarray
+    modulus_std: float
+    angle_std: float
+
+
+def pole_zero_confidence(model: Union[ModelFile, PathLike], plane: str = "z"
+                         ) -> Tuple[List[RootConfidence], List[RootConfidence]]:
+    """(poles, zeros) of a polynomial model file with their covariance; plane "s" maps them
+    by the file's continuous method (Tustin, with its prewarp, or ZOH)."""
+    m, where = _as_model(model)
+    p, z = _flexid._pole_zero_confidence(m, plane, where)
+    conv = lambda r: RootConfidence(complex(r.value), np.array(r.covariance),  # noqa: E731
+                                    r.modulus_std, r.angle_std)
+    return [conv(r) for r in p], [conv(r) for r in z]
+
+
+@dataclass
+class DesignUncertainty:
+    """``flexid design inversion --uncertainty N``: the plan on N models drawn from the
+    identified covariance. Arrays are per table sample; unstable_zeros: (value [rad/s],
+    first-order covariance of (Re, Im), sampled Re std, sampled Im std, designs matched)."""
+    signal: str
+    time_s: np.ndarray
+    nominal: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+    p2_5: np.ndarray
+    p97_5: np.ndarray
+    min: np.ndarray
+    max: np.ndarray
+    nominal_peak: float
+    peak_mean: float
+    peak_std: float
+    samples: int
+    designed: int
+    changed_unstable_zero_count: int
+    unstable_zeros: List[Tuple[complex, np.ndarray, float, float, int]]
+    failures: List[str]
+
+
+def design_uncertainty(model: Union[ModelFile, PathLike], samples: int = 200, seed: int = 1,
+                       kind: str = "inversion", **options: Any) -> DesignUncertainty:
+    """The stable-inversion plan's uncertainty (kind inversion or inversion-joint; options as
+    design()) on `samples` models drawn from the model file's parameter covariance."""
+    m, where = _as_model(model)
+    u = _flexid._design_uncertainty(kind, m, dict(options), where, int(samples), int(seed))
+    zs = [(complex(z.value), np.array(z.covariance), z.sampled_re_std, z.sampled_im_std,
+           z.sampled) for z in u.unstable_zeros]
+    return DesignUncertainty(u.signal, np.array(u.time_s), np.array(u.nominal), np.array(u.mean),
+                             np.array(u.std), np.array(u.p2_5), np.array(u.p97_5),
+                             np.array(u.min), np.array(u.max), u.nominal_peak, u.peak_mean,
+                             u.peak_std, u.samples, u.designed, u.changed_unstable_zero_count,
+                             zs, list(u.failures))

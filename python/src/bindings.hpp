@@ -22,6 +22,7 @@ void bind_models(py::module_& m);
 void bind_logs(py::module_& m);
 void bind_ident(py::module_& m);
 void bind_control(py::module_& m);
+void bind_frequency(py::module_& m);
 
 /// The log as the commands read it (datasets::load_any_log), with the import options of
 /// another tool's file (flexid.Log: --columns, --map, --ts, --skip-lines of the commands).

@@ -23,6 +23,7 @@
 #include "flexid/model/simulator.hpp"
 #include "flexid/rig/controller.hpp"
 #include "flexid/studies/design_task.hpp"
+#include "flexid/studies/design_uncertainty.hpp"
 
 namespace flexid::python {
 namespace {
@@ -251,6 +252,48 @@ void bind_control(py::module_& m) {
       .def_readonly("sample_period_s", &DesignResult::sample_period_s);
   m.def("_design", &design, py::arg("kind"), py::arg("model"), py::arg("options"),
         py::arg("where"));
+
+  py::class_<studies::UncertainZero>(m, "_UncertainZero")
+      .def_property_readonly("value",
+                             [](const studies::UncertainZero& z) { return z.linearized.value; })
+      .def_property_readonly(
+          "covariance", [](const studies::UncertainZero& z) { return z.linearized.covariance; })
+      .def_readonly("sampled_re_std", &studies::UncertainZero::sampled_re_std)
+      .def_readonly("sampled_im_std", &studies::UncertainZero::sampled_im_std)
+      .def_readonly("sampled", &studies::UncertainZero::sampled);
+  py::class_<studies::DesignUncertainty>(m, "_DesignUncertainty")
+      .def_readonly("signal", &studies::DesignUncertainty::signal)
+      .def_readonly("time_s", &studies::DesignUncertainty::time_s)
+      .def_readonly("nominal", &studies::DesignUncertainty::nominal)
+      .def_readonly("mean", &studies::DesignUncertainty::mean)
+      .def_readonly("std", &studies::DesignUncertainty::std_dev)
+      .def_readonly("p2_5", &studies::DesignUncertainty::lower_2_5)
+      .def_readonly("p97_5", &studies::DesignUncertainty::upper_97_5)
+      .def_readonly("min", &studies::DesignUncertainty::minimum)
+      .def_readonly("max", &studies::DesignUncertainty::maximum)
+      .def_readonly("nominal_peak", &studies::DesignUncertainty::nominal_peak)
+      .def_readonly("peak_mean", &studies::DesignUncertainty::peak_mean)
+      .def_readonly("peak_std", &studies::DesignUncertainty::peak_std)
+      .def_readonly("samples", &studies::DesignUncertainty::samples)
+      .def_readonly("designed", &studies::DesignUncertainty::designed)
+      .def_readonly("changed_unstable_zero_count",
+                    &studies::DesignUncertainty::changed_unstable_zero_count)
+      .def_readonly("unstable_zeros", &studies::DesignUncertainty::unstable_zeros)
+      .def_readonly("failures", &studies::DesignUncertainty::failures);
+  m.def(
+      "_design_uncertainty",
+      [](const std::string& kind, const datasets::ModelFile& file, const py::dict& options,
+         const std::string& where, int samples, std::uint64_t seed) {
+        DesignArgs a = design_args(options);
+        a.kind = kind;
+        studies::DesignUncertaintyOptions o;
+        o.samples = samples;
+        o.seed = seed;
+        py::gil_scoped_release release;
+        return studies::design_uncertainty(file, where.empty() ? "model" : where, a, o);
+      },
+      py::arg("kind"), py::arg("model"), py::arg("options"), py::arg("where"), py::arg("samples"),
+      py::arg("seed"));
 
   py::class_<ClosedLoopResult>(m, "_ClosedLoopResult")
       .def_property_readonly("rms_error_m",

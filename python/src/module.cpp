@@ -10,4 +10,5 @@ PYBIND11_MODULE(_flexid, m) {
   flexid::python::bind_logs(m);
   flexid::python::bind_ident(m);
   flexid::python::bind_control(m);
+  flexid::python::bind_frequency(m);
 }
