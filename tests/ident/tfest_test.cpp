@@ -61,6 +61,36 @@ TEST(FitTfest, RecoversAKnownTransferFunctionFromItsExactFrequencyResponse) {
   EXPECT_EQ(fit.zeros.size(), 2);
 }
 
+// A start the stabilization diagram cannot give (one order only: no pole is stable over three):
+// the pairs start at the most prominent peaks of |H| and still reach the true modes; a pair
+// beyond the peaks starts log-evenly over the band, and both are said.
+TEST(FitTfest, StartsAtThePeaksOfTheResponseWhenTheDiagramShowsTooFewModes) {
+  const model::LinearModel g = two_modes();
+  TfestOptions o{.poles = 4, .zeros = 2};
+  o.start.min_order = 2;
+  o.start.max_order = 2;
+  const TfestFit fit = fit_tfest(exact_frf(g, 0.5, 80.0, 300), o);
+  EXPECT_NE(fit.start.find("0 of 2 pole pairs from stable modes, 2 from peaks of |H|"),
+            std::string::npos)
+      << fit.start;
+  ASSERT_FALSE(fit.warnings.empty());
+  EXPECT_NE(fit.warnings.front().find("2 started at peaks of |H|"), std::string::npos)
+      << fit.warnings.front();
+  ASSERT_EQ(fit.frequency_hz.size(), 2u);
+  EXPECT_NEAR(fit.frequency_hz[0] / 6.0, 1.0, 1e-8);
+  EXPECT_NEAR(fit.frequency_hz[1] / 31.0, 1.0, 1e-8);
+
+  TfestOptions three{.poles = 6, .zeros = 2};
+  three.start.min_order = 2;
+  three.start.max_order = 2;
+  const TfestFit more = fit_tfest(exact_frf(g, 0.5, 80.0, 300), three);
+  EXPECT_NE(more.start.find("2 from peaks of |H| (the rest spread over the band)"),
+            std::string::npos)
+      << more.start;
+  EXPECT_NE(more.warnings.front().find("the rest log-evenly over the band"), std::string::npos)
+      << more.warnings.front();
+}
+
 // The exact response plus complex Gaussian noise of known sigma per line, weighted by 1 / sigma:
 // the modes lie within 3 of the fit's own standard deviations of the truth (the covariance is
 // honest, not decorative).
