@@ -833,6 +833,17 @@ class Frf:
     warnings: List[str]
 
 
+def _record(data, ts: Optional[float]) -> Tuple[np.ndarray, np.ndarray]:
+    """(u, Y) arrays of a record: u 1-D, Y samples x outputs; ts required."""
+    try:
+        u, y = data
+    except (TypeError, ValueError):
+        raise ValueError("data: a log path or a pair (u, Y) of arrays") from None
+    if ts is None:
+        raise ValueError("ts: the sample period [s] is required with arrays")
+    return np.asarray(u, dtype=float).reshape(-1), _as_columns(y, "Y")
+
+
 def frf(data, *, input: str = "torque_Nm", outputs: Optional[Sequence[str]] = None,
         reference: Optional[str] = "auto", method: str = "welch", segment: int = 0,
         overlap: float = 0.5, window: str = "hann", estimator: str = "h1", period: int = 0,
@@ -852,14 +863,7 @@ def frf(data, *, input: str = "torque_Nm", outputs: Optional[Sequence[str]] = No
             path, input, [] if outputs is None else [str(o) for o in outputs],
             "none" if reference is None else str(reference), *args, fmt)
     else:
-        try:
-            u, y = data
-        except (TypeError, ValueError):
-            raise ValueError("data: a log path or a pair (u, Y) of arrays") from None
-        if ts is None:
-            raise ValueError("ts: the sample period [s] is required with arrays")
-        u = np.asarray(u, dtype=float).reshape(-1)
-        y = _as_columns(y, "Y")
+        u, y = _record(data, ts)
         r = None
         if reference is not None and not isinstance(reference, str):
             r = np.asarray(reference, dtype=float).reshape(-1)
@@ -904,15 +908,8 @@ def modes(data, *, count: int = 0, band: Optional[Tuple[float, float]] = None,
     if not isinstance(data, Frf) and not _is_log(data):
         if frf_options:
             raise ValueError("frf options apply to a log, not to arrays")
-        try:
-            u, y = data
-        except (TypeError, ValueError):
-            raise ValueError("data: an Frf, a log path or a pair (u, Y) of arrays") from None
-        if ts is None:
-            raise ValueError("ts: the sample period [s] is required with arrays")
-        fit = _flexid._modes_from_record(np.asarray(u, dtype=float).reshape(-1),
-                                         _as_columns(y, "Y"), float(ts), lo, hi, int(count),
-                                         int(max_order))
+        u, y = _record(data, ts)
+        fit = _flexid._modes_from_record(u, y, float(ts), lo, hi, int(count), int(max_order))
         return [_mode(m) for m in fit.modes]
     e = data if isinstance(data, Frf) else frf(data, **{"method": "lrm", **frf_options})
     fit = _flexid._modes_from_frf(e.frequency_hz, e.response, e.std_dev, e.coherence,

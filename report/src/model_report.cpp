@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 
 #include "flexid/control/designs.hpp"
@@ -85,6 +86,19 @@ void add_roots(Plot& plot, const Eigen::VectorXcd& r, const std::string& label, 
     s.y.push_back(z.imag());
   }
   plot.series.push_back(std::move(s));
+}
+
+// The parameter covariance of a polynomial model that records one (ident/uncertainty.hpp);
+// none for other kinds or when a deviation is missing or not determined: no band, no ellipses.
+std::optional<Eigen::MatrixXd> covariance_of(const IdentifiedModel& m) {
+  if (!m.sim.polynomial || m.model.kind != datasets::ModelKind::kPolynomial) return std::nullopt;
+  try {
+    Eigen::MatrixXd cov = ident::parameter_covariance(m.model.estimate, m.file);
+    if (cov.rows() != m.sim.poly.parameter_count()) return std::nullopt;
+    return cov;
+  } catch (const std::invalid_argument&) {
+    return std::nullopt;
+  }
 }
 
 constexpr std::uint32_t kPalette[] = {0x0072b2, 0xd55e00, 0x009e73, 0xcc79a7,
@@ -347,15 +361,9 @@ std::string build_model_report(const ModelReportOptions& o) {
   int with_ellipses = 0;
   for (std::size_t i = 0; i < models.size(); ++i) {
     const IdentifiedModel& m = models[i];
-    if (!m.sim.polynomial || m.model.kind != datasets::ModelKind::kPolynomial) continue;
-    Eigen::MatrixXd cov;
-    try {
-      cov = ident::parameter_covariance(m.model.estimate, m.file);
-    } catch (const std::invalid_argument&) {
-      continue;  // no covariance recorded (or not determined): no ellipses to draw
-    }
-    if (cov.rows() != m.sim.poly.parameter_count()) continue;
-    ident::PoleZeroConfidence pzc = ident::pole_zero_confidence(m.sim.poly, cov);
+    const std::optional<Eigen::MatrixXd> cov = covariance_of(m);
+    if (!cov) continue;
+    ident::PoleZeroConfidence pzc = ident::pole_zero_confidence(m.sim.poly, *cov);
     if (s_plane) pzc = ident::to_s_plane(pzc, ident::SPlaneMap::kZoh);
     Series e{m.name + " +-1 sigma", {}, {}, SeriesStyle::kLine, 1, color(i), false};
     for (const auto* roots : {&pzc.poles, &pzc.zeros}) {
@@ -424,20 +432,14 @@ std::string build_model_report(const ModelReportOptions& o) {
   int with_band = 0;
   for (std::size_t i = 0; i < models.size(); ++i) {
     const IdentifiedModel& m = models[i];
-    if (!m.sim.polynomial || m.model.kind != datasets::ModelKind::kPolynomial) continue;
-    Eigen::MatrixXd cov;
-    try {
-      cov = ident::parameter_covariance(m.model.estimate, m.file);
-    } catch (const std::invalid_argument&) {
-      continue;
-    }
-    if (cov.rows() != m.sim.poly.parameter_count()) continue;
+    const std::optional<Eigen::MatrixXd> cov = covariance_of(m);
+    if (!cov) continue;
     Eigen::VectorXd w(n_w), f(n_w);
     for (int k = 0; k < n_w; ++k) {
       w(k) = w_min * std::pow(w_max / w_min, k / (n_w - 1.0));
       f(k) = std::min(w(k), 0.999 * w_max) / (2.0 * std::numbers::pi);
     }
-    const ident::ResponseBand band = ident::response_band(m.sim.poly, cov, f);
+    const ident::ResponseBand band = ident::response_band(m.sim.poly, *cov, f);
     std::vector<double> ph(n_w);
     for (int k = 0; k < n_w; ++k) ph[k] = std::arg(band.response(k));
     const std::vector<double> ph_deg = unwrap_deg(ph);
