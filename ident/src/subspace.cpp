@@ -6,6 +6,9 @@
 #include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <vector>
+
+#include "flexid/ident/detail/n4sid_factorization.hpp"
 
 namespace flexid::ident {
 namespace {
@@ -61,18 +64,20 @@ void check_data(const Eigen::Ref<const Eigen::MatrixXd>& u,
 
 // Least squares min ||Phi theta - y|| accumulated block by block: R and Q^T y of the rows seen
 // so far (Householder QR of [R, Q^T y; Phi_block, y_block]), then a complete orthogonal
-// decomposition of the column-scaled R for the (minimum-norm) solution.
+// decomposition of the column-scaled R for the (minimum-norm) solution. The stacked matrix is
+// one buffer sized for the largest block (max_rows), reused by every add.
 class IncrementalLeastSquares {
  public:
-  explicit IncrementalLeastSquares(Eigen::Index q)
-      : q_(q), r_(Eigen::MatrixXd::Zero(q + 1, q + 1)) {}
+  IncrementalLeastSquares(Eigen::Index q, Eigen::Index max_rows)
+      : q_(q), r_(Eigen::MatrixXd::Zero(q + 1, q + 1)), work_(q + 1 + max_rows, q + 1) {}
 
   void add(const Eigen::Ref<const Eigen::MatrixXd>& phi,
            const Eigen::Ref<const Eigen::VectorXd>& y) {
-    Eigen::MatrixXd m(q_ + 1 + phi.rows(), q_ + 1);
-    m.topRows(q_ + 1) = r_;
-    m.bottomLeftCorner(phi.rows(), q_) = phi;
-    m.bottomRightCorner(phi.rows(), 1) = y;
+    const Eigen::Index rows = q_ + 1 + phi.rows();
+    work_.topRows(q_ + 1) = r_;
+    work_.block(q_ + 1, 0, phi.rows(), q_) = phi;
+    work_.block(q_ + 1, q_, phi.rows(), 1) = y;
+    Eigen::Ref<Eigen::MatrixXd> m = work_.topRows(rows);
     Eigen::HouseholderQR<Eigen::Ref<Eigen::MatrixXd>> qr(m);
     r_ = m.topRows(q_ + 1).triangularView<Eigen::Upper>();
   }
@@ -85,8 +90,14 @@ class IncrementalLeastSquares {
       if (!(scale(i) > 0.0)) scale(i) = 1.0;
     }
     const Eigen::MatrixXd rs = r * scale.cwiseInverse().asDiagonal();
-    Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(rs);
+    // The threshold is set before compute: the decomposition builds its Z reflectors for the
+    // rank it finds then, and solve() uses the rank at the current threshold. Set afterwards
+    // (as this did before), a rank below the default threshold's made solve() apply reflectors
+    // that were never computed (uninitialised memory: results that changed from run to run in
+    // rank-deficient cases, e.g. the closed-loop test's sinusoidal reference).
+    Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(rs.rows(), rs.cols());
     cod.setThreshold(1e-11);
+    cod.compute(rs);
     const Eigen::VectorXd z = cod.solve(Eigen::VectorXd(r_.col(q_).head(q_)));
     if (rank) *rank = static_cast<int>(cod.rank());
     return z.cwiseQuotient(scale);
@@ -95,6 +106,7 @@ class IncrementalLeastSquares {
  private:
   Eigen::Index q_;
   Eigen::MatrixXd r_;
+  Eigen::MatrixXd work_;  // [R, Q^T y; Phi_block, y_block]
 };
 
 constexpr Eigen::Index kBlockSamples = 1024;
@@ -106,12 +118,17 @@ constexpr int kDefaultHankelRows = 360;
 Eigen::MatrixXd simulate(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
                          const Eigen::MatrixXd& c, const Eigen::MatrixXd& d,
                          const Eigen::VectorXd& x0, const Eigen::Ref<const Eigen::MatrixXd>& u) {
+  // Coefficient-based (lazy) products into preallocated vectors: no allocation per sample.
   Eigen::MatrixXd y(u.rows(), c.rows());
-  Eigen::VectorXd x = x0;
+  Eigen::VectorXd x = x0, x_next(x0.size()), ut(u.cols()), yt(c.rows());
   for (Eigen::Index t = 0; t < u.rows(); ++t) {
-    const Eigen::VectorXd ut = u.row(t).transpose();
-    y.row(t) = (c * x + d * ut).transpose();
-    x = a * x + b * ut;
+    ut = u.row(t).transpose();
+    yt.noalias() = c.lazyProduct(x);
+    yt.noalias() += d.lazyProduct(ut);
+    y.row(t) = yt.transpose();
+    x_next.noalias() = a.lazyProduct(x);
+    x_next.noalias() += b.lazyProduct(ut);
+    x.swap(x_next);
   }
   return y;
 }
@@ -125,18 +142,23 @@ void fit_b_d_x0(const Eigen::MatrixXd& a, const Eigen::MatrixXd& c,
   const Eigen::Index n = a.rows(), m = u.cols(), p = c.rows(), N = u.rows();
   const Eigen::Index nb = estimate_b ? n * m : 0, nd = estimate_d ? p * m : 0;
   const Eigen::Index q = nb + nd + n;
-  // Known part of the response (B and D fixed when not estimated).
-  Eigen::MatrixXd known = Eigen::MatrixXd::Zero(N, p);
-  if (!estimate_b || !estimate_d) {
+  // Known part of the response (B and D fixed when not estimated); none (exactly zero, not
+  // simulated) when the fixed B and D are zero, as fit_n4sid's D = 0 with B estimated.
+  const bool known_b = !estimate_b && !b.isZero(0.0), known_d = !estimate_d && !d.isZero(0.0);
+  Eigen::MatrixXd known;
+  if (known_b || known_d) {
     const Eigen::MatrixXd bk = estimate_b ? Eigen::MatrixXd::Zero(n, m) : b;
     const Eigen::MatrixXd dk = estimate_d ? Eigen::MatrixXd::Zero(p, m) : d;
     known = simulate(a, bk, c, dk, Eigen::VectorXd::Zero(n), u);
   }
-  IncrementalLeastSquares ls(q);
-  // State sensitivities X_j(t) = dx(t)/dB(:, j) (n x n per input), and C A^t for x0.
+  IncrementalLeastSquares ls(q, kBlockSamples * p);
+  // State sensitivities X_j(t) = dx(t)/dB(:, j) (n x n per input), and C A^t for x0. The
+  // per-sample updates are coefficient-based products into preallocated matrices swapped with
+  // the old ones (no allocation per sample; n = 6: a few hundred flops a sample).
   std::vector<Eigen::MatrixXd> xs(static_cast<std::size_t>(m), Eigen::MatrixXd::Zero(n, n));
-  Eigen::MatrixXd cat = c;
-  Eigen::MatrixXd phi(kBlockSamples * p, q);
+  Eigen::MatrixXd x_next(n, n);
+  Eigen::MatrixXd cat = c, cat_next(p, n);
+  Eigen::MatrixXd phi = Eigen::MatrixXd::Zero(kBlockSamples * p, q);
   Eigen::VectorXd rhs(kBlockSamples * p);
   Eigen::Index rows = 0;
   for (Eigen::Index t = 0; t < N; ++t) {
@@ -144,18 +166,23 @@ void fit_b_d_x0(const Eigen::MatrixXd& a, const Eigen::MatrixXd& c,
     Eigen::Index col = 0;
     if (estimate_b) {
       for (Eigen::Index j = 0; j < m; ++j) {
-        phi.block(r0, col, p, n) = c * xs[static_cast<std::size_t>(j)];
+        phi.block(r0, col, p, n).noalias() = c.lazyProduct(xs[static_cast<std::size_t>(j)]);
         col += n;
       }
     }
     if (estimate_d) {
       for (Eigen::Index j = 0; j < m; ++j) {
-        phi.block(r0, col, p, p) = u(t, j) * Eigen::MatrixXd::Identity(p, p);
+        // u(t, j) I (the off-diagonal zeros are phi's initial ones, never overwritten).
+        phi.block(r0, col, p, p).diagonal().setConstant(u(t, j));
         col += p;
       }
     }
     phi.block(r0, col, p, n) = cat;
-    rhs.segment(r0, p) = (y.row(t) - known.row(t)).transpose();
+    if (known.size() > 0) {
+      rhs.segment(r0, p) = (y.row(t) - known.row(t)).transpose();
+    } else {
+      rhs.segment(r0, p) = y.row(t).transpose();
+    }
     ++rows;
     if (rows == kBlockSamples || t + 1 == N) {
       ls.add(phi.topRows(rows * p), rhs.head(rows * p));
@@ -164,11 +191,13 @@ void fit_b_d_x0(const Eigen::MatrixXd& a, const Eigen::MatrixXd& c,
     if (estimate_b) {
       for (Eigen::Index j = 0; j < m; ++j) {
         Eigen::MatrixXd& xj = xs[static_cast<std::size_t>(j)];
-        xj = a * xj;
-        xj.diagonal().array() += u(t, j);
+        x_next.noalias() = a.lazyProduct(xj);
+        x_next.diagonal().array() += u(t, j);
+        xj.swap(x_next);
       }
     }
-    cat = cat * a;
+    cat_next.noalias() = cat.lazyProduct(a);
+    cat.swap(cat_next);
   }
   const Eigen::VectorXd theta = ls.solve(rank);
   Eigen::Index col = 0;
@@ -189,12 +218,117 @@ Eigen::VectorXd per_output_fit(const Eigen::Ref<const Eigen::MatrixXd>& y,
                                const Eigen::MatrixXd& yhat) {
   Eigen::VectorXd f(y.cols());
   for (Eigen::Index r = 0; r < y.cols(); ++r) {
-    const Eigen::VectorXd yr = y.col(r);
+    const auto yr = y.col(r);
     const double den = (yr.array() - yr.mean()).matrix().norm();
     f(r) = den > 0.0 ? 100.0 * (1.0 - (yr - yhat.col(r)).norm() / den)
                      : std::numeric_limits<double>::quiet_NaN();
   }
   return f;
+}
+
+// Column k of the transposed block Hankel matrix H = [Uf | Up | Yp | Yf] (j x 2 s (m + p), j =
+// N - 2 s + 1) is a shifted channel of the scaled data z = [u Y]: z(shift + t, channel) for
+// t = 0..j-1. Uf and Yf are shifted by s + i, Up and Yp by i (block row i = 0..s-1).
+struct HankelColumn {
+  int shift, channel;
+};
+HankelColumn hankel_column(int col, int m, int p, int s) {
+  const int ms = m * s, ps = p * s;
+  if (col < ms) return {s + col / m, col % m};                                 // Uf
+  if (col < 2 * ms) return {(col - ms) / m, (col - ms) % m};                   // Up
+  if (col < 2 * ms + ps) return {(col - 2 * ms) / p, m + (col - 2 * ms) % p};  // Yp
+  return {s + (col - 2 * ms - ps) / p, m + (col - 2 * ms - ps) % p};           // Yf
+}
+
+// L32 (rows Yf, columns Wp of L in [Uf; Wp; Yf] = L Q^T) from the Householder QR of H itself
+// (N x 2 s (m + p) doubles: 184 MB and 8.3 G flops at the benchmark's 64 k x 360).
+void l32_from_qr(const Eigen::MatrixXd& z, int m, int s, Eigen::MatrixXd& l32) {
+  const int q = static_cast<int>(z.cols()), p = q - m;
+  const int j = static_cast<int>(z.rows()) - 2 * s + 1, ms = m * s, ps = p * s, wp = ms + ps;
+  Eigen::MatrixXd h(j, 2 * s * q);
+  for (int col = 0; col < h.cols(); ++col) {
+    const HankelColumn hc = hankel_column(col, m, p, s);
+    h.col(col) = z.col(hc.channel).segment(hc.shift, j);
+  }
+  Eigen::HouseholderQR<Eigen::Ref<Eigen::MatrixXd>> qr(h);
+  // L = R^T; L32 = rows Yf, columns Wp of L = (rows Wp, columns Yf of R)^T.
+  l32 = h.block(ms, ms + wp, wp, ps).transpose();
+}
+
+// L32 from the Cholesky factor of the Gram matrix G = H^T H = R^T R, built from lag sums of z
+// without forming H: with K = 2 s shifts, the (shift k1, shift k2) block of channel products is
+//   S(k1, k2) = sum_{t<j} z(k1 + t, :)^T z(k2 + t, :),
+// S(0, d) = z(0:j)^T z(d:d+j) (2 s products of (m + p) x j by j x (m + p): 2 s (m + p)^2 N
+// multiply-adds, 138 M at 64 k, s = 30, m + p = 6, against the QR's N (2 s (m + p))^2 = 8.3 G),
+// and along each diagonal
+//   S(k1 + 1, k2 + 1) = S(k1, k2) + z(k1 + j, :)^T z(k2 + j, :) - z(k1, :)^T z(k2, :)
+// (the window slides by one sample: one product enters, one leaves); S(k2, k1) = S(k1, k2)^T.
+// The Cholesky factor R_c = L_c^T equals the QR's R up to the signs of its rows (both are the
+// unique triangular factor of G with a positive diagonal, once signs are fixed), so L32 is the
+// same block of L_c, up to the signs of its columns; the SVD's left singular vectors and values
+// do not see them.
+//
+// Accuracy: G has the squared condition number of H, and the Cholesky factor's worst-case
+// relative error is about eps cond(G) (Higham, Accuracy and Stability of Numerical Algorithms,
+// ch. 10), against the QR's eps cond(H). This does not hurt here because output noise keeps H
+// well conditioned and what MOESP uses (L32's dominant singular subspace, the signal's) comes
+// from the well-conditioned leading part of the factor: the columns are unit RMS, the inputs
+// (Uf, Up, first) are exciting, and only the trailing directions (the noise's share of Yp and
+// Yf) are small. Measured with LLT's reciprocal condition estimate (1-norm) of G:
+//  - the benchmark's record (64 k samples, 1 % noise, 360 columns): rcond 1.9e-7 (cond(G) ~5e6,
+//    bound eps cond(G) ~1e-9);
+//  - the unit test's two-mode record at 1 % noise: rcond 4.1e-8, poles of the two paths agree
+//    to 4e-16 relative; at 0.1 % noise: rcond 4.1e-10 (bound ~5e-7), poles agree to 8e-16;
+//  - the closed-loop identification tests: rcond 6e-10 to 1e-9.
+// Noise-free data of an exactly low order make H rank deficient (rank 2 s m + n): G is then
+// singular to working precision (the Cholesky factorization fails, or its factor is
+// meaningless). So the Gram path is taken only when the factorization succeeds and rcond(G) >=
+// kGramMinRcond (cond(G) <= 1e10, bound ~2e-6, in practice round-off as measured above);
+// otherwise fit_n4sid falls back to the Householder QR of H (l32_from_qr): slower, never less
+// accurate.
+constexpr double kGramMinRcond = 1e-10;
+
+bool l32_from_gram(const Eigen::MatrixXd& z, int m, int s, Eigen::MatrixXd& l32) {
+  const int q = static_cast<int>(z.cols()), p = q - m, k_shifts = 2 * s;
+  const int j = static_cast<int>(z.rows()) - k_shifts + 1, ms = m * s, ps = p * s, wp = ms + ps;
+  const int size = k_shifts * q;
+  // gz: row/column index shift * q + channel; the blocks S(k1, k2), k1 <= k2, are filled.
+  Eigen::MatrixXd gz(size, size);
+  const auto z0 = z.topRows(j);
+  for (int d = 0; d < k_shifts; ++d) {
+    gz.block(0, d * q, q, q).noalias() = z0.transpose() * z.middleRows(d, j);
+  }
+  for (int k1 = 1; k1 < k_shifts; ++k1) {
+    for (int k2 = k1; k2 < k_shifts; ++k2) {
+      for (int c2 = 0; c2 < q; ++c2) {
+        const double in2 = z(k2 - 1 + j, c2), out2 = z(k2 - 1, c2);
+        for (int c1 = 0; c1 < q; ++c1) {
+          gz(k1 * q + c1, k2 * q + c2) = gz((k1 - 1) * q + c1, (k2 - 1) * q + c2) +
+                                         z(k1 - 1 + j, c1) * in2 - z(k1 - 1, c1) * out2;
+        }
+      }
+    }
+  }
+  // G in H's column order, from gz's upper triangle (G is symmetric).
+  std::vector<int> index(static_cast<std::size_t>(size));
+  for (int col = 0; col < size; ++col) {
+    const HankelColumn hc = hankel_column(col, m, p, s);
+    index[static_cast<std::size_t>(col)] = hc.shift * q + hc.channel;
+  }
+  Eigen::MatrixXd g(size, size);
+  for (int b = 0; b < size; ++b) {
+    for (int a = 0; a < size; ++a) {
+      const int ia = index[static_cast<std::size_t>(a)], ib = index[static_cast<std::size_t>(b)];
+      g(a, b) = gz(std::min(ia, ib), std::max(ia, ib));
+    }
+  }
+  const Eigen::LLT<Eigen::MatrixXd> llt(g);
+  if (llt.info() != Eigen::Success) return false;
+  const double rcond = llt.rcond();
+  if (!(rcond >= kGramMinRcond)) return false;
+  // L's block below the diagonal: rows Yf, columns Wp.
+  l32 = llt.matrixLLT().block(ms + wp, ms, ps, wp);
+  return true;
 }
 
 std::string poles_text(const Eigen::VectorXcd& z) {
@@ -212,8 +346,11 @@ std::string poles_text(const Eigen::VectorXcd& z) {
 
 model::LinearModel N4sidFit::model() const { return model::LinearModel(A, B, C, D, ts); }
 
+namespace detail {
+
 N4sidFit fit_n4sid(const Eigen::Ref<const Eigen::MatrixXd>& u,
-                   const Eigen::Ref<const Eigen::MatrixXd>& Y, double ts, const N4sidOptions& o) {
+                   const Eigen::Ref<const Eigen::MatrixXd>& Y, double ts, const N4sidOptions& o,
+                   N4sidFactorization factorization, N4sidFactorization* used) {
   if (!(ts > 0.0) || !std::isfinite(ts)) {
     throw std::invalid_argument("ts: expected a sample period > 0 s, got " + num(ts));
   }
@@ -269,21 +406,23 @@ N4sidFit fit_n4sid(const Eigen::Ref<const Eigen::MatrixXd>& u,
   }
   fit.horizon = s;
 
-  // Scaled data; the transposed block Hankel matrix [Uf | Up | Yp | Yf] (j x 2 s (m + p)).
-  const Eigen::MatrixXd us = u * su.cwiseInverse().asDiagonal();
-  const Eigen::MatrixXd ys = Y * sy.cwiseInverse().asDiagonal();
-  const int j = columns(s), ms = m * s, ps = p * s;
-  Eigen::MatrixXd h(j, rows(s));
-  for (int i = 0; i < s; ++i) {
-    h.block(0, i * m, j, m) = us.middleRows(s + i, j);                // Uf
-    h.block(0, ms + i * m, j, m) = us.middleRows(i, j);               // Up
-    h.block(0, 2 * ms + i * p, j, p) = ys.middleRows(i, j);           // Yp
-    h.block(0, 2 * ms + ps + i * p, j, p) = ys.middleRows(s + i, j);  // Yf
+  // Scaled data z = [u Y] (each column unit RMS); L32 of the LQ factorization of the block
+  // Hankel matrix [Uf; Wp; Yf] from its Gram matrix's Cholesky factor, or from the Householder QR
+  // of the (transposed) Hankel matrix itself when the Gram matrix is ill-conditioned.
+  Eigen::MatrixXd z(N, m + p);
+  z.leftCols(m) = u * su.cwiseInverse().asDiagonal();
+  z.rightCols(p) = Y * sy.cwiseInverse().asDiagonal();
+  const auto us = z.leftCols(m);
+  const auto ys = z.rightCols(p);
+  const int j = columns(s);
+  Eigen::MatrixXd l32;
+  N4sidFactorization ran = N4sidFactorization::kHouseholderQr;
+  if (factorization != N4sidFactorization::kHouseholderQr && l32_from_gram(z, m, s, l32)) {
+    ran = N4sidFactorization::kGramCholesky;
+  } else {
+    l32_from_qr(z, m, s, l32);
   }
-  Eigen::HouseholderQR<Eigen::Ref<Eigen::MatrixXd>> qr(h);
-  // L = R^T; L32 = rows Yf, columns Wp of L = (rows Wp, columns Yf of R)^T.
-  const int wp = ms + ps;
-  const Eigen::MatrixXd l32 = h.block(ms, ms + wp, wp, ps).transpose();
+  if (used) *used = ran;
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(l32, Eigen::ComputeThinU);
   fit.singular_values = svd.singularValues();
   const Eigen::VectorXd& sv = fit.singular_values;
@@ -314,8 +453,16 @@ N4sidFit fit_n4sid(const Eigen::Ref<const Eigen::MatrixXd>& u,
   fit.order = n;
   fit.order_gap_decades = gap(n);
 
-  // Gamma_s = U_n S_n^(1/2); C = first block row; A by shift invariance.
-  const Eigen::MatrixXd gamma = svd.matrixU().leftCols(n) * sv.head(n).cwiseSqrt().asDiagonal();
+  // Gamma_s = U_n S_n^(1/2); C = first block row; A by shift invariance. The sign of each
+  // singular vector is fixed (its largest entry positive): the Cholesky and QR factors differ by
+  // the signs of their rows, which would otherwise show as a sign flip of state coordinates.
+  Eigen::MatrixXd un = svd.matrixU().leftCols(n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    Eigen::Index imax = 0;
+    un.col(k).cwiseAbs().maxCoeff(&imax);
+    if (un(imax, k) < 0.0) un.col(k) = -un.col(k);
+  }
+  const Eigen::MatrixXd gamma = un * sv.head(n).cwiseSqrt().asDiagonal();
   const Eigen::MatrixXd cs = gamma.topRows(p);
   Eigen::MatrixXd a =
       gamma.topRows((s - 1) * p).colPivHouseholderQr().solve(gamma.bottomRows((s - 1) * p));
@@ -377,6 +524,13 @@ N4sidFit fit_n4sid(const Eigen::Ref<const Eigen::MatrixXd>& u,
                            " rows (the estimate is noisier than with >= 10x as many)");
   }
   return fit;
+}
+
+}  // namespace detail
+
+N4sidFit fit_n4sid(const Eigen::Ref<const Eigen::MatrixXd>& u,
+                   const Eigen::Ref<const Eigen::MatrixXd>& Y, double ts, const N4sidOptions& o) {
+  return detail::fit_n4sid(u, Y, ts, o, detail::N4sidFactorization::kAuto);
 }
 
 Eigen::VectorXd simulation_fit_percent(const model::LinearModel& lm,

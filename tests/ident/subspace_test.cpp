@@ -9,6 +9,7 @@
 #include <functional>
 #include <vector>
 
+#include "flexid/ident/detail/n4sid_factorization.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/lsim.hpp"
@@ -139,6 +140,71 @@ TEST(FitN4sid, NoiseFreeDataFitEveryOutputAbove99Point9Percent) {
     ak = ak * fit.A;
     tk = tk * sys.a();
   }
+}
+
+// fit_n4sid takes the LQ factor of the block Hankel matrix from its Gram matrix's Cholesky
+// factor (fast); the Householder QR of the Hankel matrix itself is the reference. On noisy data
+// both give the same model to round-off: the order, singular values, poles (1e-8 relative),
+// fits and, with the singular vectors' signs fixed, the same state basis.
+TEST(FitN4sid, GramCholeskyPathMatchesTheQrPathOnTheSameData) {
+  using detail::N4sidFactorization;
+  const model::LinearModel sys = two_mode_system(0.3, -0.1);
+  for (const double noise : {0.01, 0.001}) {
+    const Data d = simulate(sys, 8000, noise, 41);
+    N4sidOptions o;  // order from the gap
+    o.estimate_d = true;
+    N4sidFactorization used_auto = N4sidFactorization::kAuto, used_qr = N4sidFactorization::kAuto;
+    const N4sidFit gram =
+        detail::fit_n4sid(d.u, d.y, kTs, o, N4sidFactorization::kAuto, &used_auto);
+    const N4sidFit qr =
+        detail::fit_n4sid(d.u, d.y, kTs, o, N4sidFactorization::kHouseholderQr, &used_qr);
+    EXPECT_EQ(used_auto, N4sidFactorization::kGramCholesky) << "noise " << noise;
+    EXPECT_EQ(used_qr, N4sidFactorization::kHouseholderQr) << "noise " << noise;
+    ASSERT_EQ(gram.order, 4) << "noise " << noise;
+    ASSERT_EQ(qr.order, 4) << "noise " << noise;
+    EXPECT_EQ(gram.horizon, qr.horizon);
+    ASSERT_EQ(gram.singular_values.size(), qr.singular_values.size());
+    // The signal's singular values (the noise's are small and move with round-off more).
+    for (Eigen::Index k = 0; k < 4; ++k) {
+      EXPECT_NEAR(gram.singular_values(k), qr.singular_values(k), 1e-8 * qr.singular_values(k))
+          << "noise " << noise << ", k " << k;
+    }
+    double worst = 0.0;
+    for (Eigen::Index i = 0; i < qr.poles.size(); ++i) {
+      double best = 1e300;
+      for (Eigen::Index k = 0; k < gram.poles.size(); ++k) {
+        best = std::min(best, std::abs(gram.poles(k) - qr.poles(i)) / std::abs(qr.poles(i)));
+      }
+      worst = std::max(worst, best);
+    }
+    EXPECT_LT(worst, 1e-8) << "noise " << noise;
+    std::cout << "noise " << noise << ": poles agree to " << worst << " relative\n";
+    EXPECT_LT((gram.A - qr.A).norm(), 1e-7 * qr.A.norm()) << "noise " << noise;
+    EXPECT_LT((gram.B - qr.B).norm(), 1e-7 * qr.B.norm()) << "noise " << noise;
+    EXPECT_LT((gram.C - qr.C).norm(), 1e-7 * qr.C.norm()) << "noise " << noise;
+    EXPECT_LT((gram.D - qr.D).norm(), 1e-7 * qr.D.norm()) << "noise " << noise;
+    for (Eigen::Index r = 0; r < 2; ++r) {
+      EXPECT_NEAR(gram.fit_percent(r), qr.fit_percent(r), 1e-8) << "noise " << noise;
+    }
+  }
+}
+
+// Noise-free data of an exactly fourth-order system make the Hankel matrix rank deficient and
+// its Gram matrix singular to working precision: fit_n4sid falls back to the QR and still finds
+// the true poles.
+TEST(FitN4sid, NoiseFreeExactlyLowOrderRecordFallsBackToTheQrAndGivesTheTruePoles) {
+  using detail::N4sidFactorization;
+  const model::LinearModel sys = two_mode_system();
+  const Data d = simulate(sys, 4000, 0.0, 43);
+  N4sidOptions o;
+  o.order = 4;
+  N4sidFactorization used = N4sidFactorization::kAuto;
+  const N4sidFit fit = detail::fit_n4sid(d.u, d.y, kTs, o, N4sidFactorization::kAuto, &used);
+  EXPECT_EQ(used, N4sidFactorization::kHouseholderQr);
+  EXPECT_LT(worst_pole_error(fit.poles, sys.poles()), 1e-8) << fit.poles.transpose();
+  // fit_n4sid itself takes the same path.
+  const N4sidFit public_fit = fit_n4sid(d.u, d.y, kTs, o);
+  EXPECT_EQ((public_fit.A - fit.A).norm(), 0.0);
 }
 
 TEST(FitN4sid, EstimatesANonzeroFeedthroughWhenAskedAndMissesItOtherwise) {

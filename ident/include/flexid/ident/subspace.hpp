@@ -10,11 +10,14 @@
 // System Identification", 2007, ch. 9.6): the past inputs and outputs are the instruments.
 //  1. Each input and output channel is scaled to unit RMS (not detrended: remove offsets first).
 //  2. Block Hankel matrices of s block rows (the horizon) of the future inputs Uf, the past data
-//     Wp = [Up; Yp] and the future outputs Yf; the LQ factorization of [Uf; Wp; Yf] (Householder
-//     QR of its transpose, only R kept) gives L32, the part of Yf explained by the past once the
-//     future inputs are projected out. Its column space is that of the extended observability
-//     matrix Gamma_s = [C; CA; ...; CA^(s-1)] (instrumented: unbiased under output noise that
-//     is uncorrelated with the past, unlike plain MOESP).
+//     Wp = [Up; Yp] and the future outputs Yf; the LQ factorization of [Uf; Wp; Yf] gives L32,
+//     the part of Yf explained by the past once the future inputs are projected out. L32's
+//     column space is that of the extended observability matrix Gamma_s = [C; CA; ...;
+//     CA^(s-1)] (instrumented: unbiased under output noise that is uncorrelated with the past,
+//     unlike plain MOESP). The triangular factor L is the Cholesky factor of the Hankel matrix's
+//     Gram matrix, built from lag sums of the data without forming the Hankel matrix
+//     (O(N s (m + p)^2)); when that Gram matrix is ill-conditioned (noise-free data of an exactly
+//     low order), the Householder QR of the Hankel matrix's transpose (only R kept) instead.
 //  3. SVD of L32 (JacobiSVD): the singular values (all of them are reported) show the order as
 //     the largest gap on a log scale; Gamma_s = U_n S_n^(1/2).
 //  4. C is Gamma_s's first block row; A solves the shift invariance
