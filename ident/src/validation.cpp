@@ -257,10 +257,14 @@ InitialStateFit fit_free_response(const Eigen::VectorXd& zero, Eigen::MatrixXd b
   Eigen::VectorXd scale = basis.colwise().norm().transpose();
   for (Eigen::Index j = 0; j < scale.size(); ++j) scale(j) = scale(j) > 0.0 ? 1.0 / scale(j) : 0.0;
   basis *= scale.asDiagonal();
-  Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(basis);
   // Relative to the largest |R_ii| of unit columns: directions below this move the response
-  // by less than rounding of the data would; leaving them out keeps x0 from blowing up.
+  // by less than rounding of the data would; leaving them out keeps x0 from blowing up. Set
+  // before the decomposition: the complete orthogonal factor is built for the rank the threshold
+  // gives at compute() (set after, rank() and solve() disagree and solve() reads past the part
+  // it built).
+  Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(basis.rows(), basis.cols());
   cod.setThreshold(1e-10);
+  cod.compute(basis);
   f.rank = static_cast<int>(cod.rank());
   const Eigen::VectorXd xs = cod.solve(y - zero);
   f.response = zero + basis * xs;
