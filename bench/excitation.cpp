@@ -28,13 +28,7 @@ BENCHMARK(BM_MultisineSchroeder)->Arg(80)->Arg(1000)->Unit(benchmark::kMilliseco
 
 void BM_MultisineCrestDesign(benchmark::State& s) {
   const std::string spec = multisine(static_cast<int>(s.range(0)), "crest");
-  double crest = 0.0;
-  for (auto _ : s) {
-    const datasets::Excitation e = datasets::Excitation::parse(spec);
-    crest = e.crest_factor();
-    benchmark::DoNotOptimize(crest);
-  }
-  s.counters["crest_factor"] = crest;
+  for (auto _ : s) benchmark::DoNotOptimize(datasets::Excitation::parse(spec));
 }
 BENCHMARK(BM_MultisineCrestDesign)->Arg(80)->Arg(1000)->Unit(benchmark::kMillisecond);
 
