@@ -148,13 +148,14 @@ std::string render_svg(const Plot& plot) {
   std::ostringstream gp;
   const fs::path svg_path = dir.path() / "plot.svg";
   gp << "set terminal svg size " << plot.width_px << "," << plot.height_px
-     << " dynamic noenhanced font 'sans,11' background '#ffffff'\n";
+     << " dynamic noenhanced font 'sans,13' background '#ffffff'\n";
   gp << "set output " << gp_quote(svg_path.string()) << "\n";
   gp << "set encoding utf8\nset termoption noenhanced\n";
   gp << "set title " << gp_quote(plot.title) << "\n";
   gp << "set xlabel " << gp_quote(plot.x_label) << "\n";
   gp << "set ylabel " << gp_quote(plot.y_label) << "\n";
-  gp << "set grid lc rgb '#dddddd'\nset key outside right top box opaque\n";
+  // The legend below the plot, entries side by side: at the right it took ~40 % of the width.
+  gp << "set grid lc rgb '#dddddd'\nset key below box\n";
   gp << "set border lc rgb '#444444'\nset tics nomirror\n";
   if (plot.log_x) gp << "set logscale x\nset format x '%g'\n";
   if (plot.log_y) gp << "set logscale y\n";
@@ -379,14 +380,22 @@ void HtmlReport::plot(const Plot& p, std::string_view caption) { body_ += figure
 
 void HtmlReport::plot_row(const std::vector<Plot>& plots) {
   body_ += "<div class=\"plot-row\">\n";
-  for (const Plot& p : plots) body_ += figure(p, {});
+  for (const Plot& p : plots) {
+    // Half the page's column each: drawn at half the default width, not scaled down to it
+    // (text at 13 px stays 13 px instead of shrinking to 7).
+    Plot half = p;
+    if (half.width_px == Plot{}.width_px) half.width_px = Plot{}.width_px / 2;
+    body_ += figure(half, {});
+  }
   body_ += "</div>\n";
 }
 
 void HtmlReport::table(const std::vector<std::string>& header,
                        const std::vector<std::vector<std::string>>& rows, std::string_view id,
                        std::string_view caption) {
-  body_ += "<table";
+  // Wide tables (a scenario summary has a dozen columns) scroll inside their box instead of
+  // pushing the page sideways; printed, they wrap.
+  body_ += "<div class=\"table-wrap\"><table";
   if (!id.empty()) body_ += " id=\"" + html_escape(id) + "\"";
   body_ += ">\n";
   if (!caption.empty()) body_ += "<caption>" + html_escape(caption) + "</caption>\n";
@@ -405,7 +414,7 @@ void HtmlReport::table(const std::vector<std::string>& header,
     }
     body_ += "</tr>\n";
   }
-  body_ += "</tbody></table>\n";
+  body_ += "</tbody></table></div>\n";
 }
 
 void HtmlReport::warnings(const std::vector<std::string>& items, std::string_view id) {
@@ -454,6 +463,10 @@ std::string HtmlReport::str() const {
       "ul.warnings li.warning{color:#8a4b00}ul.warnings li.none{color:#3a7a3a}\n"
       "td.pass{color:#1d6b1d;font-weight:600}td.fail{color:#b00020;font-weight:600}\n"
       "code{font-size:0.9em;word-break:break-all}figcaption{font-size:0.9em;color:#555}\n"
+      ".table-wrap{overflow-x:auto;max-width:100%}\n"
+      "@media print{body{max-width:none;margin:0}.table-wrap{overflow:visible}"
+      "table{font-size:0.8em}td,th{word-break:break-word}figure.plot{break-inside:avoid}"
+      ".plot-row figure.plot{flex:1 1 45%}}\n"
       "</style>\n</head>\n<body>\n<h1>" +
       html_escape(title_) + "</h1>\n";
   return html + body_ + "</body>\n</html>\n";

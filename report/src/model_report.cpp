@@ -311,7 +311,9 @@ std::string build_model_report(const ModelReportOptions& o) {
   }
   Plot pz{"pole-zero", s_plane ? "Pole-zero map (s-plane)" : "Pole-zero map (z-plane)",
           s_plane ? "real [rad/s]" : "real", s_plane ? "imaginary [rad/s]" : "imaginary"};
-  pz.equal_axes = true;
+  // Equal axes for the z-plane (the unit circle round); not in the s-plane, where the modes'
+  // imaginary parts are several times the real parts and an equal-aspect frame is a thin strip.
+  pz.equal_axes = !s_plane;
   pz.unit_circle = !s_plane;
   pz.height_px = 460;
   const auto to_plane = [&](std::complex<double> z) { return s_plane ? std::log(z) / ts : z; };

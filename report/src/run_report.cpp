@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -165,6 +166,10 @@ std::string build_run_report(const RunReportOptions& o) {
   Plot gamma{"gamma", "Path variable: gamma vs desired gamma", "time [s]", "gamma"};
   Plot timing{"loop-timing", "Loop timing", "time [s]", "time [ms]"};
   Plot safety{"safety-events", "Safety events", "time [s]", "active"};
+  Plot timing_hist{"loop-timing-histogram", "Loop timing histogram", "time [ms]",
+                   "samples (log scale)"};
+  timing_hist.log_y = true;
+  double deadline_ms = 0.0;
   std::vector<std::vector<std::string>> rows;
   std::vector<std::vector<std::string>> events;
   bool have_gamma = false, have_timing = false, have_safety = false;
@@ -216,8 +221,37 @@ std::string build_run_report(const RunReportOptions& o) {
                                 c, is_reference(cname)});
       } else if (is_timing_column(cname)) {
         have_timing = true;
-        timing.series.push_back(
-            {n + ": " + cname, t, to_std(d.column(cname) * 1e3), SeriesStyle::kLine, 2, c});
+        const Eigen::VectorXd ms = d.column(cname) * 1e3;
+        timing.series.push_back({n + ": " + cname, t, to_std(ms), SeriesStyle::kLine, 2, c});
+        // The deadline is the sample period: a latency or compute time beyond it, or a measured
+        // period beyond 1.5 of it (a late tick), is marked; the histogram shows how the rest
+        // spread below it.
+        const double period_ms = d.sample_period_s() * 1e3;
+        deadline_ms = std::max(deadline_ms, period_ms);
+        const double late_ms = contains(cname, "period") ? 1.5 * period_ms : period_ms;
+        Series miss{n + ": " + cname + " late", {}, {}, SeriesStyle::kPoints, 2, c};
+        miss.marker = 7;
+        for (Eigen::Index k = 0; k < ms.size(); ++k) {
+          if (ms(k) > late_ms) {
+            miss.x.push_back(t[static_cast<std::size_t>(k)]);
+            miss.y.push_back(ms(k));
+          }
+        }
+        if (!miss.x.empty()) timing.series.push_back(std::move(miss));
+        constexpr int kBins = 60;
+        const double top = std::max(ms.maxCoeff(), period_ms) * 1.02;
+        std::vector<double> centres(kBins), counts(kBins, 0.0);
+        for (int b = 0; b < kBins; ++b) centres[b] = (b + 0.5) * top / kBins;
+        for (Eigen::Index k = 0; k < ms.size(); ++k) {
+          if (!std::isfinite(ms(k)) || ms(k) < 0.0) continue;
+          counts[std::min(kBins - 1, static_cast<int>(ms(k) / top * kBins))] += 1.0;
+        }
+        // Empty bins are gaps (log scale), not zeros.
+        for (double& v : counts) {
+          if (v == 0.0) v = std::numeric_limits<double>::quiet_NaN();
+        }
+        timing_hist.series.push_back(
+            {n + ": " + cname, centres, counts, SeriesStyle::kImpulses, 4, c});
       } else if (is_safety_column(cname)) {
         have_safety = true;
         safety.series.push_back(
@@ -249,20 +283,33 @@ std::string build_run_report(const RunReportOptions& o) {
   html.plot(def, "nu(L) = tip - (r + L) theta unless the log records the simulated deflection.");
   html.heading("Actuation and joint", 2, "actuation");
   html.plot_row({torque, joint});
+  // Plots of data no run has are left out (said in a line instead of an empty frame).
   html.heading("Path following", 2, "path-following");
-  if (!have_gamma) {
+  if (have_gamma) {
+    html.plot(gamma);
+  } else {
     html.paragraph(
         "No run logs the path variable (ctrl_gamma* columns): no path-following "
         "controller in these runs.");
-    gamma.series.clear();
   }
-  html.plot(gamma);
   html.heading("Loop timing and safety", 2, "loop");
-  if (!have_timing) html.paragraph("No loop-timing columns in these logs.");
-  html.plot(timing);
-  if (!have_safety) html.paragraph("No safety-event columns in these logs.");
-  html.plot(safety);
-  html.table({"run", "event", "time [s]", "value"}, events, "safety-table");
+  if (have_timing) {
+    timing.horizontal_lines = {deadline_ms};
+    timing.horizontal_lines_label = "sample period (deadline)";
+    html.plot(timing,
+              "Filled circles: late samples (a latency or compute time beyond the sample "
+              "period, a measured period beyond 1.5 of it).");
+    timing_hist.vertical_lines = {deadline_ms};
+    html.plot(timing_hist, "Dotted line: the sample period (the deadline).");
+  } else {
+    html.paragraph("No loop-timing columns in these logs.");
+  }
+  if (have_safety) {
+    html.plot(safety);
+  } else {
+    html.paragraph("No safety-event columns in these logs.");
+  }
+  if (!events.empty()) html.table({"run", "event", "time [s]", "value"}, events, "safety-table");
   if (!o.summary_csv.empty()) {
     std::vector<std::string> header;
     std::vector<std::vector<std::string>> srows;

@@ -352,10 +352,39 @@ TEST(ReportRun, ShowsRunsSideBySideWithTheirTrackingErrorsAndOpensInChromium) {
   if (!have_chromium()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
   const BrowserResult b = open_in_browser(out, dir);
   EXPECT_TRUE(b.console.empty()) << b.console.front();
-  expect_plots_in_dom(b.dom, {"tip-trajectory", "tracking-error", "tip-deformation", "torque",
-                              "joint-angle", "gamma", "loop-timing", "safety-events"});
+  expect_plots_in_dom(
+      b.dom, {"tip-trajectory", "tracking-error", "tip-deformation", "torque", "joint-angle",
+              "gamma", "loop-timing", "loop-timing-histogram", "safety-events"});
   const PixelStats px = screenshot_stats(out, dir);
   EXPECT_GT(px.non_white, px.width * px.height / 50);
+}
+
+// Plots of data no run has are left out, not drawn empty; a latency beyond the sample period is
+// marked late and the timing histogram counts every sample.
+TEST(ReportRun, LeavesOutPlotsOfAbsentDataAndMarksLateSamples) {
+  TempDir dir;
+  const std::vector<std::string> names = {"time_s", "torque_Nm", "joint_angle_rad", "tip_m",
+                                          "ctrl_latency_s"};
+  const int n = 400;
+  Eigen::MatrixXd d(n, names.size());
+  for (int k = 0; k < n; ++k) {
+    d.row(k) << k * 1e-3, 0.01, 0.001 * k, 0.002 * k, (k % 100 == 7 ? 1.4e-3 : 60e-6);
+  }
+  ds::LogMetadata meta;
+  meta.sample_period_s = 1e-3;
+  ds::write_log(dir.file("plain.csv"), ds::Dataset(names, d, 1e-3), meta);
+  const std::string out = dir.file("run.html");
+  const auto r = run_flexid("report run " + dir.file("plain.csv") + " --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string html = slurp(out);
+  for (const char* absent : {"id=\"gamma\"", "id=\"safety-events\"", "id=\"safety-table\""}) {
+    EXPECT_EQ(html.find(absent), std::string::npos) << absent;
+  }
+  EXPECT_NE(html.find("No run logs the path variable"), std::string::npos);
+  EXPECT_NE(html.find("No safety-event columns"), std::string::npos);
+  EXPECT_NE(html.find("id=\"loop-timing-histogram\""), std::string::npos);
+  EXPECT_NE(html.find("ctrl_latency_s late"), std::string::npos);
+  EXPECT_NE(html.find("class=\"table-wrap\""), std::string::npos);
 }
 
 // A rig log as the udp backend writes it: a sensor-to-command latency column, two samples

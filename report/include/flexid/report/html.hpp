@@ -42,7 +42,10 @@ struct Plot {
   std::string horizontal_lines_label;
   /// Vertical reference lines (e.g. tf, the start of a disturbance window).
   std::vector<double> vertical_lines;
-  int width_px = 860, height_px = 340;
+  /// The SVG's own size: at the page's 1200 px column a full-width plot is drawn at about its
+  /// own scale, so its 13 px text stays 12 px or more at 1280-1920 px windows (plot_row draws
+  /// its plots at half this width for the same reason).
+  int width_px = 1160, height_px = 420;
   /// Series longer than this are reduced by min/max decimation (peaks are kept).
   int max_points_per_series = 4000;
 };
