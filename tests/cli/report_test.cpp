@@ -96,6 +96,36 @@ PixelStats screenshot_stats(const std::string& html_path, const TempDir& dir) {
   return s;
 }
 
+// The smallest rendered text in any plot of the report, in CSS px, in a window `width` px wide:
+// a copy of the report with a script that multiplies each SVG text's font size by its element's
+// scale on screen (getScreenCTM) and writes the minimum into the page.
+double min_plot_text_px(const std::string& html_path, const TempDir& dir, int width) {
+  const std::string probe = dir.file("text-probe.html");
+  std::string html = slurp(html_path);
+  const std::string script =
+      "<script>\nwindow.addEventListener('load', () => { let min = 1e9, n = 0;\n"
+      " for (const t of document.querySelectorAll('figure.plot svg text')) {\n"
+      "  if (!t.textContent.trim()) continue;\n"
+      "  const px = parseFloat(getComputedStyle(t).fontSize) * t.getScreenCTM().a;\n"
+      "  if (px > 0) { min = Math.min(min, px); n++; } }\n"
+      " const p = document.createElement('pre'); p.id = 'probe';\n"
+      " p.textContent = 'MINTEXT ' + min + ' ' + n + ' END'; document.body.appendChild(p); });\n"
+      "</script>\n";
+  html.insert(html.rfind("</body>"), script);
+  std::ofstream(probe) << html;
+  const std::string dom = shell(chromium("--window-size=" + std::to_string(width) +
+                                         ",1200 --virtual-time-budget=10000 --dump-dom 'file://" +
+                                         probe + "' 2>/dev/null"));
+  // The result's element, not the script's own text.
+  const std::string mark = "<pre id=\"probe\">MINTEXT ";
+  const std::size_t at = dom.find(mark);
+  if (at == std::string::npos) return std::nan("");
+  double px = 0.0;
+  int texts = 0;
+  std::istringstream(dom.substr(at + mark.size())) >> px >> texts;
+  return texts > 0 ? px : std::nan("");
+}
+
 void expect_plots_in_dom(const std::string& dom, const std::vector<std::string>& ids) {
   for (const auto& id : ids) {
     const std::regex figure("<figure class=\"plot\" id=\"" + id + "\"[^>]*>\\s*<svg");
@@ -270,6 +300,28 @@ TEST_F(ReportModel, OpensInHeadlessChromiumWithEveryPlotAndNoConsoleError) {
   ASSERT_GT(px.width, 0) << "no screenshot";
   EXPECT_GT(px.non_white, px.width * px.height / 50) << "screenshot is (nearly) blank";
   EXPECT_GT(px.colours, 16);
+}
+
+// Issue 20: text in the plots is 12 px or more in a 1280 px and a 1920 px window (full-width
+// plots and the half-width ones of a row alike).
+TEST_F(ReportModel, PlotTextIsAtLeastTwelvePixelsAt1280And1920PixelWindows) {
+  if (!have_chromium()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
+  for (int width : {1280, 1920}) {
+    const double px = min_plot_text_px(out_, dir_, width);
+    EXPECT_GE(px, 12.0) << "at " << width << " px";
+  }
+}
+
+// The probe itself: an 11 px text in an SVG drawn at half its size reads as 5.5 px.
+TEST(ReportBrowserCheck, TextProbeMeasuresRenderedSize) {
+  if (!have_chromium()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
+  TempDir dir;
+  const std::string page = dir.file("small.html");
+  std::ofstream(page) << "<!DOCTYPE html><html><body><figure class=\"plot\">"
+                         "<svg width=\"430\" height=\"170\" viewBox=\"0 0 860 340\">"
+                         "<text x=\"10\" y=\"20\" font-size=\"11\">label</text></svg>"
+                         "</figure></body></html>\n";
+  EXPECT_NEAR(min_plot_text_px(page, dir, 1280), 5.5, 0.01);
 }
 
 TEST(ReportBrowserCheck, DetectsConsoleErrorsAndBlankPages) {
