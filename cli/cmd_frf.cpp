@@ -211,7 +211,7 @@ void run(const FrfArgs& a) {
     data = data.slice_time(t0, t1);
   }
   std::vector<std::string> outputs = a.outputs;
-  if (outputs.empty()) outputs = {std::string(data.has(col::kTip) ? col::kTip : col::kJointAngle)};
+  if (outputs.empty()) outputs = {datasets::default_output_column(data)};
   // Closed loop: a log with the joint reference was recorded under the PD joint loop (the torque
   // feeds back the noise), so by default the reference is the instrument.
   std::string reference = a.reference;

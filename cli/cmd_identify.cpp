@@ -234,8 +234,7 @@ void run_n4sid(IdentifyArgs a) {
   const datasets::Dataset data = load_log(a.log, a.log_options);
   std::vector<std::string> outputs;
   if (a.outputs.empty()) {
-    outputs = {data.has(datasets::columns::kTip) ? std::string(datasets::columns::kTip)
-                                                 : std::string(datasets::columns::kJointAngle)};
+    outputs = {datasets::default_output_column(data)};
     if (outputs[0] != datasets::columns::kTip) {
       progress() << "flexid identify: " << a.log << " has no tip_m: output " << outputs[0]
                  << " (give --outputs to choose)\n";
@@ -375,8 +374,7 @@ void run_tfest(IdentifyArgs a) {
   }
   const datasets::Dataset data = load_log(a.log, a.log_options);
   if (a.output.empty()) {
-    a.output = data.has(datasets::columns::kTip) ? std::string(datasets::columns::kTip)
-                                                 : std::string(datasets::columns::kJointAngle);
+    a.output = datasets::default_output_column(data);
   }
   const SplitData split = split_data(data, a, {a.input, a.output});
   const datasets::Dataset& est = split.estimation;
@@ -519,10 +517,7 @@ void run(IdentifyArgs a) {
   }
   const datasets::Dataset data = load_log(a.log, a.log_options);
   if (a.output.empty()) {
-    // A default that exists on a real rig's log: its encoder angle. A simulated or
-    // reconstructed log has the tip, what the seed's ch. 5 identification models.
-    a.output = data.has(datasets::columns::kTip) ? std::string(datasets::columns::kTip)
-                                                 : std::string(datasets::columns::kJointAngle);
+    a.output = datasets::default_output_column(data);
     if (a.output != datasets::columns::kTip) {
       progress() << "flexid identify: " << a.log << " has no tip_m: output " << a.output
                  << " (give --output to choose)\n";

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include "command.hpp"
 #include "flexid/datasets/excitation.hpp"
@@ -69,14 +70,10 @@ std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::Physic
 }
 
 // Before the arm moves: the excitation against the supervisor's limits (rig/excitation_check.hpp).
-void preflight_excitation(const RigArgs& a, const model::PhysicalParams& p, double ts) {
-  const datasets::Excitation e = datasets::Excitation::parse(a.input);
-  if (!e.harmonics().empty()) {
-    progress() << "flexid rig: multisine, " << e.harmonics().size() << " lines from "
-               << e.harmonics().front() * e.fundamental_hz() << " to "
-               << e.harmonics().back() * e.fundamental_hz() << " Hz, crest factor "
-               << e.crest_factor() << "\n";
-  }
+void preflight_excitation(const RigArgs& a, const datasets::Excitation& e,
+                          const model::PhysicalParams& p, double ts) {
+  const std::string lines = datasets::describe_multisine(e);
+  if (!lines.empty()) progress() << "flexid rig: multisine, " << lines << "\n";
   rig::ExcitationCheckOptions o;
   o.sample_period_s = ts;
   o.duration_s = a.duration_s > 0.0 ? a.duration_s : o.max_duration_s;
@@ -136,9 +133,13 @@ void run(const RigArgs& a, bool excite) {
       a.params_file.empty() ? model::preset(a.preset) : datasets::load_params(a.params_file);
   std::unique_ptr<rig::Backend> backend = make_backend(a, p);
   const double ts = backend->period_s();
-  if (excite) preflight_excitation(a, p, ts);
+  std::optional<datasets::Excitation> excitation;
+  if (excite) {
+    excitation = datasets::Excitation::parse(a.input);
+    preflight_excitation(a, *excitation, p, ts);
+  }
   std::unique_ptr<control::Controller> controller =
-      excite ? rig::make_excitation_controller(a.input, ts)
+      excite ? rig::make_excitation_controller(*excitation, ts)
              : rig::load_controller(a.controller, ts);
 
   rig::LoopOptions o;

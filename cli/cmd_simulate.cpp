@@ -95,14 +95,10 @@ void run(const SimulateArgs& a) {
                 100.0 * s.max_abs_tip_deflection_m / o.params.beam_length_m, s.max_abs_torque_n_m,
                 static_cast<long long>(s.saturated_samples), s.wall_time_s);
   results() << line;
-  const datasets::Excitation e = datasets::Excitation::parse(a.input);
-  if (!e.harmonics().empty()) {
-    std::snprintf(line, sizeof line,
-                  "multisine: %zu lines from %.4g to %.4g Hz, crest factor %.4f\n",
-                  e.harmonics().size(), e.harmonics().front() * e.fundamental_hz(),
-                  e.harmonics().back() * e.fundamental_hz(), e.crest_factor());
-    results() << line;
-    summary()["crest_factor"] = e.crest_factor();
+  const std::string lines = datasets::describe_multisine(s.excitation);
+  if (!lines.empty()) {
+    results() << "multisine: " << lines << "\n";
+    summary()["crest_factor"] = s.excitation.crest_factor();
   }
   // The same input on the rig, under the supervisor's default limits (flexid rig excite checks
   // it before the arm moves): said here, where it costs nothing.

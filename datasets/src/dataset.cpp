@@ -99,4 +99,8 @@ std::string closed_loop_instrument(const Dataset& data, const std::string& input
   return r.size() > 0 && r.maxCoeff() > r.minCoeff() ? ref : "none";
 }
 
+std::string default_output_column(const Dataset& data) {
+  return std::string(data.has(columns::kTip) ? columns::kTip : columns::kJointAngle);
+}
+
 }  // namespace flexid::datasets

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <complex>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <map>
 #include <numbers>
@@ -241,6 +242,21 @@ const std::vector<int>& taps(int bits) {
   return table.at(static_cast<std::size_t>(bits));
 }
 
+// One period of sum_i cos(2 pi h_i t / N + phi_i) on synth's N points (the c2r transform of
+// e^{j phi} / 2 at the harmonics) into synth.output(); returns its peak |value|. Its rms is
+// sqrt(K / 2) for K distinct harmonics whatever the phases: the crest factor is peak / that.
+double synthesize_period(model::RealInverseFft& synth, const std::vector<double>& harmonics,
+                         const std::vector<double>& phases) {
+  std::fill(synth.input(), synth.input() + synth.bins(), std::complex<double>(0.0));
+  for (std::size_t i = 0; i < harmonics.size(); ++i) {
+    synth.input()[static_cast<int>(harmonics[i])] = std::polar(0.5, phases[i]);
+  }
+  synth.execute();
+  double peak = 0.0;
+  for (int t = 0; t < synth.size(); ++t) peak = std::max(peak, std::abs(synth.output()[t]));
+  return peak;
+}
+
 // Phases of a multisine with equal amplitudes at the given harmonics that lower its crest factor,
 // from `start`: iterative clipping (Van der Ouderaa, van Brussel and Renneboog, 1988). On an
 // oversampled grid of one period the signal is clipped at a fraction of its peak, the clipped
@@ -253,21 +269,9 @@ std::vector<double> low_crest_phases(const std::vector<double>& harmonics,
   while (n < 16 * top) n *= 2;
   model::RealInverseFft synth(n);
   model::RealFft analyse(n);
-  const auto crest = [&](const std::vector<double>& ph) {
-    std::fill(synth.input(), synth.input() + synth.bins(), std::complex<double>(0.0));
-    for (std::size_t i = 0; i < harmonics.size(); ++i) {
-      synth.input()[static_cast<int>(harmonics[i])] = std::polar(1.0, ph[i]);
-    }
-    synth.execute();
-    double peak = 0.0, square = 0.0;
-    for (int t = 0; t < n; ++t) {
-      peak = std::max(peak, std::abs(synth.output()[t]));
-      square += synth.output()[t] * synth.output()[t];
-    }
-    return std::pair{peak, std::sqrt(square / n)};
-  };
+  // The rms does not depend on the phases: the lowest peak is the lowest crest factor.
   std::vector<double> best = start, ph = std::move(start);
-  double best_crest = std::numeric_limits<double>::infinity();
+  double best_peak = std::numeric_limits<double>::infinity();
   double level = 0.85;  // clip at this fraction of the peak
   int stale = 0;
   // 600 passes reach the plateau on up to a few thousand lines; on the largest grids fewer (each
@@ -275,9 +279,9 @@ std::vector<double> low_crest_phases(const std::vector<double>& harmonics,
   const int passes = static_cast<int>(
       std::clamp(3e8 / (static_cast<double>(n) * std::log2(static_cast<double>(n))), 60.0, 600.0));
   for (int it = 0; it < passes && level < 0.999; ++it) {
-    const auto [peak, rms] = crest(ph);
-    if (peak / rms < best_crest * (1.0 - 1e-6)) {
-      best_crest = peak / rms;
+    const double peak = synthesize_period(synth, harmonics, ph);
+    if (peak < best_peak * (1.0 - 1e-6)) {
+      best_peak = peak;
       best = ph;
       stale = 0;
     } else if (++stale >= 30) {
@@ -544,18 +548,11 @@ Excitation Excitation::parse(std::string_view spec_in) {
       if (phases == "crest") x->phases = low_crest_phases(x->harmonics, x->phases);
     }
     // The peak over one period on a grid of at least 64 points per period of the top harmonic
-    // (within 0.2 % of the true peak), by one inverse FFT: the c2r transform of e^{j phi} / 2 at
-    // the harmonics is sum cos(2 pi h t / N + phi).
+    // (within 0.2 % of the true peak), by one inverse FFT.
     int grid = 64;
     while (grid < 64 * top) grid *= 2;
     model::RealInverseFft synth(grid);
-    std::fill(synth.input(), synth.input() + synth.bins(), std::complex<double>(0.0));
-    for (int i = 0; i < n; ++i) {
-      synth.input()[static_cast<int>(x->harmonics[i])] = std::polar(0.5, x->phases[i]);
-    }
-    synth.execute();
-    double unit_peak = 0.0;
-    for (int j = 0; j < grid; ++j) unit_peak = std::max(unit_peak, std::abs(synth.output()[j]));
+    const double unit_peak = synthesize_period(synth, x->harmonics, x->phases);
     x->scale = amplitude / unit_peak;
     // rms of sum cos = sqrt(n / 2) exactly; the grid's peak is within 0.2 % of the true one.
     e.crest_factor_ = unit_peak / std::sqrt(0.5 * n);
@@ -604,6 +601,15 @@ double Excitation::value(double t_s) const {
   const Signal& s = *signal_;
   if (t_s < s.start - kEdgeTolerance) return s.offset;
   return s.offset + s.at(std::max(0.0, t_s - s.start));
+}
+
+std::string describe_multisine(const Excitation& e) {
+  if (e.harmonics().empty()) return "";
+  char text[160];
+  std::snprintf(text, sizeof text, "%zu lines from %.4g to %.4g Hz, crest factor %.4f",
+                e.harmonics().size(), e.harmonics().front() * e.fundamental_hz(),
+                e.harmonics().back() * e.fundamental_hz(), e.crest_factor());
+  return text;
 }
 
 std::vector<double> sample_excitation(const Excitation& e, double sample_period_s, long n) {

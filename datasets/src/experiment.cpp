@@ -142,6 +142,7 @@ ExperimentSummary run_experiment(const ExperimentOptions& o, const std::string& 
   }
   log.close();
   if (o.progress) o.progress(1.0);
+  summary.excitation = e;
   summary.wall_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return summary;

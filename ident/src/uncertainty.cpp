@@ -41,23 +41,6 @@ cd derivative_at(const Eigen::VectorXd& p, cd r) {
   return acc;
 }
 
-void fill_stds(RootConfidence& rc) {
-  if (!rc.covariance.allFinite()) {
-    rc.modulus_std = rc.angle_std = kInf;
-    return;
-  }
-  const double mod = std::abs(rc.value);
-  if (!(mod > 0.0) || !std::isfinite(mod)) {
-    rc.modulus_std = std::sqrt(std::max(0.0, rc.covariance.trace()));
-    rc.angle_std = kInf;
-    return;
-  }
-  const Eigen::Vector2d gm(rc.value.real() / mod, rc.value.imag() / mod);
-  const Eigen::Vector2d ga(-rc.value.imag() / (mod * mod), rc.value.real() / (mod * mod));
-  rc.modulus_std = std::sqrt(std::max(0.0, gm.dot(rc.covariance * gm)));
-  rc.angle_std = std::sqrt(std::max(0.0, ga.dot(rc.covariance * ga)));
-}
-
 // First-order covariance of the roots of the descending polynomial p, whose coefficient p(j) is
 // parameter first + j - skip (coefficients j < skip are fixed: the monic 1 of A and F).
 void add_roots(const Eigen::VectorXd& p, int skip, int first,
@@ -68,17 +51,14 @@ void add_roots(const Eigen::VectorXd& p, int skip, int first,
   const Eigen::Index m = p.size() - 1;
   const double scale = p.cwiseAbs().maxCoeff();
   for (Eigen::Index i = 0; i < roots.size(); ++i) {
-    RootConfidence rc;
-    rc.value = roots(i);
-    const cd dp = derivative_at(p, rc.value);
+    const cd r = roots(i);
+    const cd dp = derivative_at(p, r);
     // A repeated root's first-order sensitivity is unbounded (it moves as sqrt of a perturbation).
     // The companion eigenvalues split a double root by ~sqrt(eps) = 1.5e-8 relative, so p'(r) of
     // a computed double root is ~1e-8, not 0: below 1e-6 the pair counts as repeated.
-    const double rel = std::abs(dp) / (scale * std::max(1.0, std::pow(std::abs(rc.value), m - 1)));
+    const double rel = std::abs(dp) / (scale * std::max(1.0, std::pow(std::abs(r), m - 1)));
     if (!(rel > 1e-6)) {
-      rc.covariance.setConstant(kInf);
-      fill_stds(rc);
-      out.push_back(rc);
+      out.push_back(root_confidence(r, Eigen::Matrix2d::Constant(kInf)));
       continue;
     }
     Eigen::Matrix<double, 2, Eigen::Dynamic> jac = Eigen::MatrixXd::Zero(2, covariance.cols());
@@ -89,15 +69,36 @@ void add_roots(const Eigen::VectorXd& p, int skip, int first,
         jac(0, first + j - skip) = d.real();
         jac(1, first + j - skip) = d.imag();
       }
-      power *= rc.value;
+      power *= r;
     }
-    rc.covariance = jac * covariance * jac.transpose();
-    fill_stds(rc);
-    out.push_back(rc);
+    out.push_back(root_confidence(r, jac * covariance * jac.transpose()));
   }
 }
 
 }  // namespace
+
+RootConfidence root_confidence(std::complex<double> value, const Eigen::Matrix2d& covariance) {
+  RootConfidence rc;
+  rc.value = value;
+  rc.covariance = covariance;
+  if (!covariance.allFinite()) {
+    rc.covariance.setConstant(kInf);
+    rc.modulus_std = rc.angle_std = kInf;
+    return rc;
+  }
+  const double mod = std::abs(value);
+  if (!(mod > 0.0) || !std::isfinite(mod)) {
+    rc.modulus_std = std::sqrt(std::max(0.0, covariance.trace()));
+    rc.angle_std = kInf;
+    return rc;
+  }
+  // d|w| = (Re w dRe + Im w dIm) / |w|, d arg w = (Re w dIm - Im w dRe) / |w|^2.
+  const Eigen::Vector2d gm(value.real() / mod, value.imag() / mod);
+  const Eigen::Vector2d ga(-value.imag() / (mod * mod), value.real() / (mod * mod));
+  rc.modulus_std = std::sqrt(std::max(0.0, gm.dot(covariance * gm)));
+  rc.angle_std = std::sqrt(std::max(0.0, ga.dot(covariance * ga)));
+  return rc;
+}
 
 Eigen::MatrixXd parameter_covariance(const datasets::ParameterEstimate& e,
                                      const std::string& where) {
@@ -181,22 +182,15 @@ ResponseBand response_band(const model::PolynomialModel& m,
       jac(1, na + k - 1) = d.imag();
       zb *= zinv;
     }
-    const Eigen::Matrix2d c = jac * covariance * jac.transpose();
-    band.covariance[static_cast<std::size_t>(i)] = c;
+    const RootConfidence polar = root_confidence(g, jac * covariance * jac.transpose());
+    band.covariance[static_cast<std::size_t>(i)] = polar.covariance;
     band.response(i) = g;
     const double mag = std::abs(g);
     band.magnitude_db(i) = 20.0 * std::log10(mag);
     band.phase_deg(i) = std::arg(g) * kDeg;
-    if (mag > 0.0) {
-      const Eigen::Vector2d gm(g.real() / mag, g.imag() / mag);
-      const Eigen::Vector2d ga(-g.imag() / (mag * mag), g.real() / (mag * mag));
-      // d(20 log10 |G|) = 20 / ln 10 * d|G| / |G|.
-      band.magnitude_db_std(i) =
-          20.0 / std::log(10.0) * std::sqrt(std::max(0.0, gm.dot(c * gm))) / mag;
-      band.phase_deg_std(i) = kDeg * std::sqrt(std::max(0.0, ga.dot(c * ga)));
-    } else {
-      band.magnitude_db_std(i) = band.phase_deg_std(i) = kInf;
-    }
+    // d(20 log10 |G|) = 20 / ln 10 * d|G| / |G|.
+    band.magnitude_db_std(i) = mag > 0.0 ? 20.0 / std::log(10.0) * polar.modulus_std / mag : kInf;
+    band.phase_deg_std(i) = kDeg * polar.angle_std;
   }
   return band;
 }
@@ -217,27 +211,22 @@ PoleZeroConfidence pole_zero_confidence(const model::PolynomialModel& m,
 RootConfidence map_to_s_plane(const RootConfidence& r, double ts, SPlaneMap map,
                               double prewarp_rad_s) {
   if (!(ts > 0.0)) throw std::invalid_argument("map_to_s_plane: expected a sample period > 0");
-  RootConfidence s;
-  cd d;  // ds/dz
+  cd s, d;  // s(z) and ds/dz
   if (map == SPlaneMap::kZoh) {
-    s.value = std::log(r.value) / ts;
+    s = std::log(r.value) / ts;
     d = 1.0 / (ts * r.value);
   } else {
     const double c =
         prewarp_rad_s > 0.0 ? prewarp_rad_s / std::tan(0.5 * prewarp_rad_s * ts) : 2.0 / ts;
-    s.value = c * (r.value - 1.0) / (r.value + 1.0);
+    s = c * (r.value - 1.0) / (r.value + 1.0);
     d = 2.0 * c / ((r.value + 1.0) * (r.value + 1.0));
   }
   // Multiplication by the complex derivative, as a real 2x2 map of (Re, Im).
   Eigen::Matrix2d jm;
   jm << d.real(), -d.imag(), d.imag(), d.real();
-  s.covariance = r.covariance.allFinite() ? Eigen::Matrix2d(jm * r.covariance * jm.transpose())
-                                          : Eigen::Matrix2d::Constant(kInf);
-  if (!std::isfinite(s.value.real()) || !std::isfinite(s.value.imag())) {
-    s.covariance.setConstant(kInf);
-  }
-  fill_stds(s);
-  return s;
+  const bool finite = std::isfinite(s.real()) && std::isfinite(s.imag());
+  return root_confidence(s, finite ? Eigen::Matrix2d(jm * r.covariance * jm.transpose())
+                                   : Eigen::Matrix2d::Constant(kInf));
 }
 
 PoleZeroConfidence to_s_plane(const PoleZeroConfidence& z, SPlaneMap map, double prewarp_rad_s) {

@@ -80,7 +80,7 @@ void bind_frequency(py::module_& m) {
          const datasets::LogImportOptions& format) {
         const datasets::Dataset data = load_dataset(log, format);
         const Eigen::VectorXd u = column_of(data, input, log);
-        if (outputs.empty()) outputs = {data.has("tip_m") ? "tip_m" : "joint_angle_rad"};
+        if (outputs.empty()) outputs = {datasets::default_output_column(data)};
         Eigen::MatrixXd y(u.size(), static_cast<Eigen::Index>(outputs.size()));
         for (std::size_t j = 0; j < outputs.size(); ++j) {
           y.col(static_cast<Eigen::Index>(j)) = column_of(data, outputs[j], log);

@@ -148,8 +148,7 @@ N4sidResult identify_n4sid_log(const N4sidArgs& a, const std::string& log, const
                                const datasets::LogImportOptions& format) {
   const datasets::Dataset data = load_dataset(log, format);
   if (outputs.empty()) {
-    outputs = {data.has(datasets::columns::kTip) ? std::string(datasets::columns::kTip)
-                                                 : std::string(datasets::columns::kJointAngle)};
+    outputs = {datasets::default_output_column(data)};
   }
   datasets::Dataset est = estimate ? data.slice_time(estimate->first, estimate->second) : data;
   std::optional<datasets::Dataset> val;

@@ -406,14 +406,19 @@ std::string build_model_report(const ModelReportOptions& o) {
   mag.log_x = phase.log_x = true;
   const double w_max = std::numbers::pi / ts;
   const double w_min = std::min(1.0, w_max / 1e3);
+  // One grid for every Bode line and band: log-spaced to Nyquist; discrete models are evaluated
+  // just below it (w_discrete), where the response is real and the phase jumps.
   const int n_w = 400;
+  std::vector<double> w(n_w), w_discrete(n_w);
+  for (int k = 0; k < n_w; ++k) {
+    w[k] = w_min * std::pow(w_max / w_min, k / (n_w - 1.0));
+    w_discrete[k] = std::min(w[k], 0.999 * w_max);
+  }
   auto bode = [&](const model::LinearModel& g, const std::string& name, std::uint32_t c,
                   bool dashed) {
-    std::vector<double> w(n_w), db(n_w), ph(n_w);
+    std::vector<double> db(n_w), ph(n_w);
     for (int k = 0; k < n_w; ++k) {
-      w[k] = w_min * std::pow(w_max / w_min, k / (n_w - 1.0));
-      // Just below Nyquist for discrete models, where the response is real and phase jumps.
-      const double wk = g.is_continuous() ? w[k] : std::min(w[k], 0.999 * w_max);
+      const double wk = g.is_continuous() ? w[k] : w_discrete[k];
       const std::complex<double> h = g.frequency_response(wk)(0, 0);
       db[k] = 20.0 * std::log10(std::abs(h));
       ph[k] = std::arg(h);
@@ -436,11 +441,8 @@ std::string build_model_report(const ModelReportOptions& o) {
     const IdentifiedModel& m = models[i];
     const std::optional<Eigen::MatrixXd> cov = covariance_of(m);
     if (!cov) continue;
-    Eigen::VectorXd w(n_w), f(n_w);
-    for (int k = 0; k < n_w; ++k) {
-      w(k) = w_min * std::pow(w_max / w_min, k / (n_w - 1.0));
-      f(k) = std::min(w(k), 0.999 * w_max) / (2.0 * std::numbers::pi);
-    }
+    const Eigen::VectorXd f =
+        Eigen::Map<const Eigen::VectorXd>(w_discrete.data(), n_w) / (2.0 * std::numbers::pi);
     const ident::ResponseBand band = ident::response_band(m.sim.poly, *cov, f);
     std::vector<double> ph(n_w);
     for (int k = 0; k < n_w; ++k) ph[k] = std::arg(band.response(k));
@@ -450,7 +452,7 @@ std::string build_model_report(const ModelReportOptions& o) {
     Series phi = mhi, plo = mlo;
     for (int k = 0; k < n_w; ++k) {
       const double sd = band.magnitude_db_std(k), sp = band.phase_deg_std(k);
-      for (Series* sr : {&mhi, &mlo, &phi, &plo}) sr->x.push_back(w(k));
+      for (Series* sr : {&mhi, &mlo, &phi, &plo}) sr->x.push_back(w[k]);
       mhi.y.push_back(band.magnitude_db(k) + sd);
       mlo.y.push_back(band.magnitude_db(k) - sd);
       phi.y.push_back(ph_deg[k] + sp);

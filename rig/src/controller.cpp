@@ -105,7 +105,11 @@ model::JointPdGains rig_joint_loop(double kp, double kv, double period_s, double
 
 std::unique_ptr<control::Controller> make_excitation_controller(const std::string& spec,
                                                                 double period_s) {
-  datasets::Excitation e = datasets::Excitation::parse(spec);
+  return make_excitation_controller(datasets::Excitation::parse(spec), period_s);
+}
+
+std::unique_ptr<control::Controller> make_excitation_controller(const datasets::Excitation& e,
+                                                                double period_s) {
   if (e.target() == datasets::ExcitationTarget::kJointReference) {
     const auto g = e.joint_pd();
     return std::make_unique<JointPdController>(

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "flexid/control/designs.hpp"
 #include "flexid/model/flexible_link.hpp"
 #include "flexid/model/linear_model.hpp"
 
@@ -18,43 +19,37 @@ ExcitationCheck check_excitation(const datasets::Excitation& e, const model::Phy
   ExcitationCheck c;
   c.joint_reference = e.target() == datasets::ExcitationTarget::kJointReference;
   c.peak_command = e.peak();
-  // Continuous model, outputs tip and hub angle; the deflection at the beam's end is
-  // tip - (r + L) theta, the quantity the supervisor estimates from the gauges.
+  // Outputs: the deflection at the beam's end, tip - (r + L) theta (what the supervisor
+  // estimates from the gauges), the hub angle, and its rate C_hub A x (a position output has
+  // C_hub B = 0), from which the PD's torque follows.
   const model::LinearModel g =
       model::FlexibleLinkModel(p, std::max(1, o.elements))
           .state_space({model::OutputChannel::kTip, model::OutputChannel::kHub});
-  const Eigen::MatrixXd& a = g.a();
-  const Eigen::MatrixXd& b = g.b();
   const Eigen::RowVectorXd c_hub = g.c().row(1);
-  const Eigen::RowVectorXd c_def = g.c().row(0) - (p.hub_radius_m + p.beam_length_m) * c_hub;
-  // Under the joint PD: tau = kp (r - theta) - kv theta', theta' = C_hub A x (a position output
-  // has C_hub B = 0).
-  Eigen::RowVectorXd k_state = Eigen::RowVectorXd::Zero(a.cols());
-  double kp = 0.0;
-  if (c.joint_reference) {
-    kp = e.joint_pd().kp_n_m_per_rad;
-    k_state = kp * c_hub + e.joint_pd().kv_n_m_s_per_rad * (c_hub * a);
-  }
-  const Eigen::MatrixXd a_cl = a - b * k_state;
-  const Eigen::MatrixXd b_cl = c.joint_reference ? Eigen::MatrixXd(b * kp) : b;
-  Eigen::MatrixXd c_out(2, a.cols());
-  c_out << c_def, c_hub;
-  const model::LinearModel cl(a_cl, b_cl, c_out, Eigen::MatrixXd::Zero(2, 1));
-  const model::LinearModel d = model::c2d(cl, o.sample_period_s);
+  Eigen::MatrixXd c_out(3, g.a().cols());
+  c_out << g.c().row(0) - (p.hub_radius_m + p.beam_length_m) * c_hub, c_hub, c_hub * g.a();
+  model::LinearModel plant(g.a(), g.b(), c_out, Eigen::MatrixXd::Zero(3, 1));
+  plant.output_names = {"deflection", "hub", "hub_rate"};
+  // Under the joint PD: the one closed loop of the design code (control::joint_closed_loop).
+  const model::JointPdGains pd = e.joint_pd();
+  const model::LinearModel d = model::c2d(
+      c.joint_reference ? control::joint_closed_loop(plant, pd) : plant, o.sample_period_s);
   const double simulated = std::min(o.duration_s, o.max_duration_s);
   const long n = std::max(1L, std::lround(simulated / o.sample_period_s));
   c.simulated_s = static_cast<double>(n) * o.sample_period_s;
   const std::vector<double> u = datasets::sample_excitation(e, o.sample_period_s, n);
-  Eigen::VectorXd x = Eigen::VectorXd::Zero(a.cols()), next(a.cols());
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(d.a().cols()), next(d.a().cols());
+  Eigen::Vector3d y;
   double peak_def = 0.0, peak_tau = 0.0, th_min = 0.0, th_max = 0.0;
   for (long k = 0; k < n; ++k) {
-    const double def = d.c().row(0).dot(x), th = d.c().row(1).dot(x);
     const double uk = u[static_cast<std::size_t>(k)];
-    const double tau = c.joint_reference ? kp * uk - k_state.dot(x) : uk;
-    peak_def = std::max(peak_def, std::abs(def));
+    y.noalias() = d.c() * x;
+    const double tau =
+        c.joint_reference ? pd.kp_n_m_per_rad * (uk - y(1)) - pd.kv_n_m_s_per_rad * y(2) : uk;
+    peak_def = std::max(peak_def, std::abs(y(0)));
     peak_tau = std::max(peak_tau, std::abs(tau));
-    th_min = std::min(th_min, th);
-    th_max = std::max(th_max, th);
+    th_min = std::min(th_min, y(1));
+    th_max = std::max(th_max, y(1));
     next.noalias() = d.a() * x + d.b().col(0) * uk;
     x.swap(next);
   }

@@ -63,6 +63,15 @@ void joint_loop_options(const DesignTask& a, const ident::DesignModel& dm, const
 
 }  // namespace
 
+ident::DesignConversionOptions design_conversion(const DesignTask& a) {
+  ident::DesignConversionOptions co = ident::sampled_design_conversion(a.ts);
+  co.elements = a.elements > 0 ? a.elements : (a.preset.empty() ? 0 : 1);
+  co.flexible_modes = a.modes;
+  co.fast_zero_ratio = a.fast_zero_ratio;
+  co.cancellation_tolerance = a.cancellation_tolerance;
+  return co;
+}
+
 DesignOutcome design_from_model(const datasets::ModelFile* given, const std::string& where_in,
                                 const DesignTask& task) {
   DesignTask a = task;
@@ -97,12 +106,7 @@ DesignOutcome design_from_model(const datasets::ModelFile* given, const std::str
   out.model_kind = file.kind;
   out.model_structure = file.structure;
   out.rig = file.kind == datasets::ModelKind::kPhysical ? file.params : model::preset(a.sim_preset);
-  ident::DesignConversionOptions co = ident::sampled_design_conversion(a.ts);
-  co.elements = a.elements > 0 ? a.elements : (a.preset.empty() ? 0 : 1);
-  co.flexible_modes = a.modes;
-  co.fast_zero_ratio = a.fast_zero_ratio;
-  co.cancellation_tolerance = a.cancellation_tolerance;
-  out.model = ident::design_model(file, co, out.where);
+  out.model = ident::design_model(file, design_conversion(a), out.where);
   const ident::DesignModel& dm = out.model;
   const model::PhysicalParams& params = out.rig;
   // A tip position the arm cannot reach is a typo, not a plan (1e6 m was planned and written).

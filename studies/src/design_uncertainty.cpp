@@ -72,9 +72,7 @@ DesignUncertainty design_uncertainty(const datasets::ModelFile& file, const std:
   const Eigen::VectorXcd& nz = nominal.model.unstable_zeros;
   out.unstable_zeros.resize(static_cast<std::size_t>(nz.size()));
   if (nz.size() > 0) {
-    ident::DesignConversionOptions co = ident::sampled_design_conversion(task.ts);
-    co.fast_zero_ratio = task.fast_zero_ratio;
-    co.cancellation_tolerance = task.cancellation_tolerance;
+    const ident::DesignConversionOptions co = design_conversion(task);
     const Eigen::VectorXd theta = file.polynomial.parameters();
     const Eigen::Index p = theta.size();
     Eigen::MatrixXd jac = Eigen::MatrixXd::Zero(2 * nz.size(), p);
@@ -105,21 +103,11 @@ DesignUncertainty design_uncertainty(const datasets::ModelFile& file, const std:
       }
     }
     for (Eigen::Index i = 0; i < nz.size(); ++i) {
-      ident::RootConfidence& r = out.unstable_zeros[static_cast<std::size_t>(i)].linearized;
-      r.value = nz(i);
-      if (ok) {
-        const auto ji = jac.middleRows(2 * i, 2);
-        r.covariance = ji * cov * ji.transpose();
-        const double m = std::abs(r.value);
-        const Eigen::Vector2d gm(r.value.real() / m, r.value.imag() / m);
-        const Eigen::Vector2d ga(-r.value.imag() / (m * m), r.value.real() / (m * m));
-        r.modulus_std = std::sqrt(std::max(0.0, gm.dot(r.covariance * gm)));
-        r.angle_std = std::sqrt(std::max(0.0, ga.dot(r.covariance * ga)));
-      } else {
-        // A step of 1e-3 sigma changed the zeros' count: no first-order answer.
-        r.covariance.setConstant(std::numeric_limits<double>::infinity());
-        r.modulus_std = r.angle_std = std::numeric_limits<double>::infinity();
-      }
+      const auto ji = jac.middleRows(2 * i, 2);
+      // !ok: a step of 1e-3 sigma changed the zeros' count: no first-order answer (infinite).
+      out.unstable_zeros[static_cast<std::size_t>(i)].linearized = ident::root_confidence(
+          nz(i), ok ? Eigen::Matrix2d(ji * cov * ji.transpose())
+                    : Eigen::Matrix2d::Constant(std::numeric_limits<double>::infinity()));
     }
   }
 

@@ -192,16 +192,14 @@ TEST(PoleZeroConfidence, PredictedPoleSpreadMatchesTheSpreadOfArxEstimatesOverNo
   o.na = 2;
   o.nb = 2;
   o.residual_tests = false;
+  const std::complex<double> p0 = std::polar(0.9, 0.4);  // the true upper pole
   double predicted = 0.0, spread = 0.0;
-  std::complex<double> p0;
   for (int r = 0; r < runs; ++r) {
-    PolynomialModel arx = truth;  // ARX noise: y = B/A u + 1/A e
-    const Eigen::VectorXd e = sim::gaussian(n, 0.1, 100 + r);
-    const Eigen::VectorXd y = sim::simulate_armax(arx, u, e);
+    // ARX noise (C = 1): y = B/A u + 1/A e.
+    const Eigen::VectorXd y = sim::simulate_armax(truth, u, sim::gaussian(n, 0.1, 100 + r));
     const ArxFit fit = fit_arx(u, y, truth.sample_period_s, o);
     const PoleZeroConfidence pz = pole_zero_confidence(fit.model, fit.covariance);
     const RootConfidence& up = pz.poles[0].value.imag() > 0 ? pz.poles[0] : pz.poles[1];
-    if (r == 0) p0 = std::polar(0.9, 0.4);
     predicted += up.modulus_std * up.modulus_std;
     spread += std::pow(std::abs(up.value) - std::abs(p0), 2);
   }

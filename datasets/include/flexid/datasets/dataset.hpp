@@ -64,4 +64,9 @@ class Dataset {
 /// "none". One rule for flexid frf, identify tfest and the model report's measured FRF.
 std::string closed_loop_instrument(const Dataset& data, const std::string& input);
 
+/// The output column a command takes when none is named: tip_m when the log has it (a simulated
+/// or reconstructed log: what the seed's ch. 5 identification models), else joint_angle_rad (a
+/// real rig's encoder). One rule for frf, identify and the Python module.
+std::string default_output_column(const Dataset& data);
+
 }  // namespace flexid::datasets

@@ -65,6 +65,10 @@ class Excitation {
   double fundamental_hz_ = 0.0;
 };
 
+/// "80 lines from 0.5 to 40 Hz, crest factor 1.442" for a multisine, "" for the other kinds
+/// (what simulate and rig excite say about the signal they run).
+std::string describe_multisine(const Excitation& e);
+
 /// Fills out[k] = e.value(k * ts) for k = 0..n-1.
 std::vector<double> sample_excitation(const Excitation& e, double sample_period_s, long n);
 

@@ -38,6 +38,7 @@ struct ExperimentSummary {
   double max_abs_torque_n_m = 0.0;
   std::int64_t saturated_samples = 0;
   double wall_time_s = 0.0;
+  Excitation excitation;  ///< The input as parsed (its spec, peak, multisine lines, crest factor).
 };
 
 /// Log columns of an experiment: time_s, torque_cmd_Nm, torque_Nm, [joint_ref_rad,

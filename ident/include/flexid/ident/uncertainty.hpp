@@ -49,9 +49,13 @@ ResponseBand response_band(const model::PolynomialModel& m,
 struct RootConfidence {
   std::complex<double> value;
   Eigen::Matrix2d covariance = Eigen::Matrix2d::Zero();
-  /// Standard deviations of |r| and of the damping-free angle arg(r) (rad).
+  /// Standard deviations of |r| and of arg(r) (rad).
   double modulus_std = 0.0, angle_std = 0.0;
 };
+/// A complex quantity with the covariance of its (Re, Im) and the first-order deviations of
+/// its modulus and argument that follow (+inf when the covariance is not finite; the argument's
+/// +inf at 0). One place for roots, mapped roots and frequency responses alike.
+RootConfidence root_confidence(std::complex<double> value, const Eigen::Matrix2d& covariance);
 struct PoleZeroConfidence {
   /// Poles: the roots of A and of F (the delays' poles at z = 0 are exact and left out); zeros:
   /// the finite roots of B (b1 .. b_nb). Continuous after to_s_plane.
@@ -67,7 +71,7 @@ PoleZeroConfidence pole_zero_confidence(const model::PolynomialModel& m,
 enum class SPlaneMap { kZoh, kTustin };
 PoleZeroConfidence to_s_plane(const PoleZeroConfidence& z_plane, SPlaneMap map,
                               double prewarp_rad_s = 0.0);
-/// One root mapped (exposed for the report's z-plane view of the same map).
+/// One root mapped.
 RootConfidence map_to_s_plane(const RootConfidence& r, double sample_period_s, SPlaneMap map,
                               double prewarp_rad_s = 0.0);
 

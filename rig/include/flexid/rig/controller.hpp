@@ -64,6 +64,9 @@ class JointPdController final : public control::Controller {
 /// with the spec's gains.
 std::unique_ptr<control::Controller> make_excitation_controller(const std::string& spec,
                                                                 double period_s);
+/// The same from an excitation already parsed (rig excite checks it first).
+std::unique_ptr<control::Controller> make_excitation_controller(const datasets::Excitation& e,
+                                                                double period_s);
 
 /// Loads a controller file (YAML with `type`): "open-loop" (key input: excitation spec),
 /// "joint-pd" (kp, kv, reference: spec, rate_filter_s), or any controller written by `flexid

@@ -56,6 +56,11 @@ struct DesignOutcome {
   std::vector<std::string> warnings;  ///< Gains given that differ from the recorded loop, ...
 };
 
+/// How design_from_model turns a model file into the design model for this task (the sample
+/// period's Nyquist limit and default modes, elements, modes, the zero cleanup's tolerances):
+/// one place, for the design and for what differentiates through it (design_uncertainty).
+ident::DesignConversionOptions design_conversion(const DesignTask& task);
+
 /// Designs task.kind from `file` (nullptr: task.preset's physical model), named `where` in
 /// messages. Throws std::invalid_argument for a task that cannot apply (a tip beyond reach, a
 /// kind the model's input does not allow, missing gains, ...) and what control::design_controller
