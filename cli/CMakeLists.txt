@@ -2,7 +2,7 @@
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(flexid ${cli_sources})
 target_link_libraries(flexid PRIVATE flexid::model flexid::datasets flexid::ident flexid::control
-  flexid::rig flexid::studies flexid::report CLI11::CLI11 nlohmann_json::nlohmann_json)
+  flexid::rig flexid::studies flexid::report flexid::live CLI11::CLI11 nlohmann_json::nlohmann_json)
 set_target_properties(flexid PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 if(FLEXID_WITH_MPI)
   target_link_libraries(flexid PRIVATE MPI::MPI_CXX)

@@ -34,7 +34,19 @@ struct Args {
   report::RunReportOptions run;
   std::string out;
   bool force = false;
+  bool static_plots = false;
 };
+
+// Both reports: interactive plots by default, gnuplot SVG on request.
+void add_rendering_flag(CLI::App* cmd, Args& a) {
+  cmd->add_flag("--static", a.static_plots,
+                "Static gnuplot SVG plots and no script (default: interactive uPlot plots with "
+                "zoom, pan, hover read-out and legend toggling, inlined for offline use)");
+}
+
+report::PlotRendering rendering(const Args& a) {
+  return a.static_plots ? report::PlotRendering::kStatic : report::PlotRendering::kInteractive;
+}
 
 void write(const Args& a, const std::string& html) {
   write_output_file(a.out, html, a.force);
@@ -82,7 +94,9 @@ const bool registered = register_command("report", [](CLI::App& app) {
       ->capture_default_str();
   model->add_option("--out", args->out, "Report file")->required();
   model->add_flag("--force", args->force, "Overwrite the report file");
+  add_rendering_flag(model, *args);
   model->callback([args] {
+    args->model.rendering = rendering(*args);
     std::vector<std::string> inputs = args->model.model_files;
     inputs.push_back(args->model.log_file);
     const std::string sidecar = datasets::sidecar_path(args->model.log_file);
@@ -108,7 +122,9 @@ const bool registered = register_command("report", [](CLI::App& app) {
   run->add_option("--out", args->out, "Report file")->required();
   run->add_flag("--force", args->force, "Overwrite the report file");
   add_log_options(run, args->run_log);
+  add_rendering_flag(run, *args);
   run->callback([args] {
+    args->run.rendering = rendering(*args);
     std::vector<std::string> inputs;
     for (const auto& f : args->run.log_files) {
       inputs.push_back(f);

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <optional>
 
@@ -10,6 +11,8 @@
 #include "flexid/datasets/excitation.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/sha256.hpp"
+#include "flexid/live/server.hpp"
+#include "flexid/live/topics.hpp"
 #include "flexid/rig/backend_factory.hpp"
 #include "flexid/rig/excitation_check.hpp"
 #include "flexid/rig/key_file.hpp"
@@ -48,6 +51,9 @@ struct RigArgs {
   double platform_check_s = 1.0;
   std::string integrator;              ///< sim backends; empty: model::kDefaultIntegrator
   bool skip_excitation_check = false;  // excite
+  std::string serve;                   ///< Live view address (HOST:PORT); empty: none.
+  bool serve_public = false;
+  std::string mcap;  ///< MCAP recording of the live topics; empty: none.
 };
 
 std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::PhysicalParams& p) {
@@ -129,6 +135,24 @@ void run(const RigArgs& a, bool excite) {
       }
     }
   }
+  if (!a.mcap.empty() && (a.mcap == a.out || a.mcap == datasets::sidecar_path(a.out))) {
+    throw UsageError("rig: --mcap " + a.mcap + " is the log or its sidecar; choose another file");
+  }
+  // A wrong --serve is a usage error found before anything runs.
+  std::optional<live::ServerOptions> serve;
+  if (!a.serve.empty()) {
+    try {
+      serve = live::parse_serve_address(a.serve, "--serve");
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("rig: ") + e.what());
+    }
+    serve->allow_public = a.serve_public;
+    if (!live::is_loopback_address(serve->address) && !a.serve_public) {
+      throw UsageError("rig: --serve " + serve->address +
+                       " is not a loopback address: the live view would be reachable from the "
+                       "network; add --serve-public to allow it");
+    }
+  }
   const model::PhysicalParams p =
       a.params_file.empty() ? model::preset(a.preset) : datasets::load_params(a.params_file);
   std::unique_ptr<rig::Backend> backend = make_backend(a, p);
@@ -164,6 +188,31 @@ void run(const RigArgs& a, bool excite) {
   o.print = [](const std::string& line) { progress() << "flexid rig: " << line << "\n"; };
   o.stop_request = &stop_flag();
   o.platform_check_s = a.platform_check_s;
+  // The live view and the MCAP recording: observers on the loop's writer thread (docs/live.md).
+  std::unique_ptr<live::Server> server;
+  std::unique_ptr<live::McapSink> mcap;
+  std::vector<std::unique_ptr<live::RigTopics>> topics;
+  if (serve) {
+    server = std::make_unique<live::Server>(*serve);
+    if (!live::is_loopback_address(serve->address)) {
+      progress() << "flexid rig: warning: the live view listens on " << serve->address
+                 << ", reachable from the network (--serve-public); it is read-only and "
+                    "unauthenticated: anyone who can reach it sees the run\n";
+    }
+    const std::string url = server->url();
+    progress() << "flexid rig: live view: " << url << " (Foxglove Studio: ws://"
+               << url.substr(7, url.size() - 8) << ")\n";
+    topics.push_back(std::make_unique<live::RigTopics>(*server));
+    o.observers.push_back(topics.back().get());
+  }
+  if (!a.mcap.empty()) {
+    std::map<std::string, std::string> run_meta = {{"log", a.out}, {"backend", a.backend}};
+    run_meta[excite ? "input" : "controller_file"] = excite ? a.input : a.controller;
+    mcap = std::make_unique<live::McapSink>(a.mcap, a.force, std::move(run_meta));
+    topics.push_back(std::make_unique<live::RigTopics>(
+        *mcap, live::RigTopicsOptions{.max_signal_rate_hz = 0.0}));
+    o.observers.push_back(topics.back().get());
+  }
   rig::RunReport r;
   {
     const StopOnSignal stop;
@@ -172,6 +221,25 @@ void run(const RigArgs& a, bool excite) {
   record_written(a.out);
   record_written(datasets::sidecar_path(a.out));
   results() << "log: " << a.out << "\n" << r.summary() << "\n";
+  nlohmann::json live_json = nlohmann::json::object();
+  if (mcap) {
+    mcap->finish();
+    record_written(a.mcap);
+    results() << "mcap: " << a.mcap << " (" << mcap->messages() << " messages)\n";
+    live_json["mcap"] = {{"file", a.mcap}, {"messages", mcap->messages()}};
+  }
+  if (server) {
+    const live::ServerCounters c = server->counters();
+    results() << "live view: " << c.connections << " client(s), " << c.messages_sent
+              << " messages sent, " << c.messages_dropped << " dropped (slow clients), "
+              << c.requests_refused << " requests refused (read-only)\n";
+    live_json["serve"] = {{"url", server->url()},
+                          {"clients", c.connections},
+                          {"messages_sent", c.messages_sent},
+                          {"messages_dropped", c.messages_dropped},
+                          {"requests_refused", c.requests_refused},
+                          {"connections_refused", c.connections_refused}};
+  }
   const std::string rls_path = a.rls_model.empty() ? a.out + ".rls-model.yaml" : a.rls_model;
   if (r.rls_model) {
     record_written(rls_path);
@@ -195,6 +263,7 @@ void run(const RigArgs& a, bool excite) {
                          {"lost", r.counters.sensor.lost},
                          {"dropped", r.counters.sensor.dropped()}};
   j["realtime"] = r.realtime.summary();
+  if (!live_json.empty()) j["live"] = live_json;
   if (r.rls_model) {
     j["live_rls"] = {{"modes", ident::describe_modes(*r.rls_modes)}, {"model", rls_path}};
   }
@@ -221,7 +290,14 @@ void add_common(CLI::App* cmd, RigArgs& a) {
   cmd->add_option("--rls-model", a.rls_model,
                   "Where to save the last RLS model (default LOG.rls-model.yaml)");
   cmd->add_option("--out", a.out, "Log to write (CSV + YAML sidecar)")->required();
-  cmd->add_flag("--force", a.force, "Overwrite an existing log");
+  cmd->add_flag("--force", a.force, "Overwrite an existing log (and MCAP file)");
+  cmd->add_option("--serve", a.serve,
+                  "Serve a live view of the run on HOST:PORT (127.0.0.1:8765; port 0: any free "
+                  "one): a web page, and the Foxglove WebSocket protocol for Foxglove Studio");
+  cmd->add_flag("--serve-public", a.serve_public,
+                "Allow --serve on an address other than loopback (reachable from the network)");
+  cmd->add_option("--mcap", a.mcap,
+                  "Also record the live topics (every sample, status, live RLS) as MCAP");
   cmd->add_option("--preset", a.preset, "Rig parameters for sim (ist, ist-rig)")
       ->capture_default_str();
   cmd->add_option("--params", a.params_file, "Rig parameters YAML instead of a preset");

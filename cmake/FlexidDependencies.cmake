@@ -5,6 +5,8 @@ find_package(SUNDIALS 6.4 REQUIRED COMPONENTS cvodes nvecserial sunmatrixdense s
 find_package(CLI11 2.1 REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(Threads REQUIRED)
+# Boost.Beast and Boost.Asio for the live view's server (header-only; Debian libboost-dev).
+find_package(Boost 1.74 REQUIRED)
 
 # MPI (OpenMPI, libopenmpi-dev) for `mpirun -n N flexid scenarios run` (docs/scenarios.md): on
 # when found unless -DFLEXID_WITH_MPI=OFF; -DFLEXID_WITH_MPI=ON without it is an error.

@@ -86,3 +86,12 @@ add_executable(fuzz_campaign_rows fuzz_campaign_rows.cpp
 target_link_libraries(fuzz_campaign_rows PRIVATE flexid::studies)
 target_compile_options(fuzz_campaign_rows PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_campaign_rows PRIVATE -fsanitize=fuzzer,address,undefined)
+
+# libFuzzer target for the live view's client requests (live/protocol.hpp): the parser
+# instrumented, nlohmann's JSON header-only:
+#   build-fuzz/fuzz/fuzz_live_protocol -max_total_time=60 -timeout=10
+add_executable(fuzz_live_protocol fuzz_live_protocol.cpp ${PROJECT_SOURCE_DIR}/live/src/protocol.cpp)
+target_include_directories(fuzz_live_protocol PRIVATE ${PROJECT_SOURCE_DIR}/live/include)
+target_link_libraries(fuzz_live_protocol PRIVATE nlohmann_json::nlohmann_json)
+target_compile_options(fuzz_live_protocol PRIVATE -fsanitize=fuzzer,address,undefined -g)
+target_link_options(fuzz_live_protocol PRIVATE -fsanitize=fuzzer,address,undefined)

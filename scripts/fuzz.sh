@@ -2,7 +2,7 @@
 # Builds the libFuzzer targets with clang into ./build-fuzz and runs one of them.
 # Usage: scripts/fuzz.sh TARGET SECONDS
 #   TARGET: rig_protocol, rig_key_file, log_import, model_file, documents, scenario_file,
-#   campaign_rows.
+#   campaign_rows, excitation_spec, live_protocol.
 #   ctest -L fuzz runs each for 10 minutes (not in CI).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -31,6 +31,12 @@ if [ -z "$(ls -A "$corpus")" ]; then
         'chirp:amplitude=0.02,f0=0.5,f1=40,duration=10' 'joint-square:amplitude=0.02,period=2' \
         'multisine:amplitude=0.02,f0=0.5,f1=40,count=80,spacing=linear,phases=crest' \
         'multisine:amplitude=0.02,f0=0.5,f1=40,count=40,lines=random-odd,group=4,seed=3'; do
+        printf '%s' "$s" > "$corpus/$(printf '%s' "$s" | cksum | cut -d' ' -f1)"
+      done ;;
+    live_protocol)
+      for s in '{"op":"subscribe","subscriptions":[{"id":0,"channelId":1},{"id":1,"channelId":2}]}' \
+        '{"op":"unsubscribe","subscriptionIds":[0,1]}' '{"op":"advertise","channels":[]}' \
+        '{"op":"getParameters","parameterNames":["a"],"id":"x"}'; do
         printf '%s' "$s" > "$corpus/$(printf '%s' "$s" | cksum | cut -d' ' -f1)"
       done ;;
     campaign_rows)

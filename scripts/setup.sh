@@ -10,7 +10,7 @@ cd "$root"
 packages=(
   build-essential cmake pkg-config git
   libeigen3-dev libceres-dev libsundials-dev libopencv-core-dev libcli11-dev libsodium-dev libyaml-dev
-  libfftw3-dev
+  libfftw3-dev libboost-dev
   nlohmann-json3-dev libopenmpi-dev openmpi-bin
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   gnuplot-nox chromium clang-format-14 zsh groff-base
@@ -28,6 +28,23 @@ if [ ${#missing[@]} -gt 0 ]; then
   [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
   $sudo_cmd apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# The interactive reports' front-end packages (uPlot, inlined into every report at build time,
+# and playwright-core for the browser tests), exactly as pinned by report/web/package-lock.json.
+# npm ci only when the installed tree does not match (package.json pins exact versions), so a
+# second run is fast.
+if ! command -v npm >/dev/null 2>&1; then
+  echo "setup: installing nodejs npm"
+  sudo_cmd=""
+  [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends nodejs npm
+fi
+if ! (cd report/web && npm ls --all >/dev/null 2>&1 &&
+      [ -f node_modules/uplot/dist/uPlot.iife.min.js ]); then
+  echo "setup: npm ci in report/web"
+  (cd report/web && npm ci --no-audit --no-fund --loglevel=error)
 fi
 
 jobs=$(nproc 2>/dev/null || echo 2)

@@ -6,7 +6,7 @@ target_compile_definitions(flexid_test_support INTERFACE
   FLEXID_SOURCE_DIR="${PROJECT_SOURCE_DIR}" FLEXID_BINARY="$<TARGET_FILE:flexid>")
 
 # tests/ mirrors the source folders: one GoogleTest binary per folder.
-foreach(folder model datasets ident control rig studies report cli)
+foreach(folder model datasets ident control rig studies report live cli)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
   if(sources)
     add_subdirectory(${folder})
@@ -17,7 +17,7 @@ endforeach()
 # `ctest -L fuzz`; never in CI (scripts/test.sh excludes the label). RUN_SERIAL: each fuzzer
 # wants a core, and they share build-fuzz.
 foreach(target rig_protocol rig_key_file log_import model_file documents scenario_file
-    campaign_rows excitation_spec)
+    campaign_rows excitation_spec live_protocol)
   add_test(NAME fuzz_${target}_10_minutes COMMAND ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh ${target} 600)
   set_tests_properties(fuzz_${target}_10_minutes PROPERTIES LABELS fuzz TIMEOUT 1500 RUN_SERIAL ON)
 endforeach()

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cerrno>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -19,9 +20,28 @@
 #include <stdexcept>
 
 #include "flexid/datasets/sha256.hpp"
+#include "flexid/report/web_assets.hpp"
 #include "flexid/version.hpp"
 
 namespace flexid::report {
+namespace web {
+// report/CMakeLists.txt embeds these (cmake/embed_files.cmake).
+extern const unsigned char kUplotJs[], kUplotCss[], kUplotPackageJson[], kReportJs[], kLiveJs[];
+extern const std::size_t kUplotJsSize, kUplotCssSize, kUplotPackageJsonSize, kReportJsSize,
+    kLiveJsSize;
+
+namespace {
+std::string_view view(const unsigned char* bytes, std::size_t size) {
+  return {reinterpret_cast<const char*>(bytes), size};
+}
+}  // namespace
+
+std::string_view uplot_js() { return view(kUplotJs, kUplotJsSize); }
+std::string_view uplot_css() { return view(kUplotCss, kUplotCssSize); }
+std::string_view report_js() { return view(kReportJs, kReportJsSize); }
+std::string_view live_js() { return view(kLiveJs, kLiveJsSize); }
+}  // namespace web
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -103,7 +123,193 @@ bool looks_numeric(const std::string& s) {
   return end != s.c_str() && (*end == '\0' || *end == ' ' || *end == '%');
 }
 
+// A JSON string that is also safe inside an HTML <script>: '<' is escaped, so neither "</script>"
+// nor "<!--" can occur.
+void append_json_string(std::string& out, std::string_view text) {
+  out += '"';
+  for (const char c : text) {
+    const auto u = static_cast<unsigned char>(c);
+    switch (c) {
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      case '\r':
+        out += "\\r";
+        break;
+      case '<':
+        out += "\\u003c";
+        break;
+      case '>':
+        out += "\\u003e";
+        break;
+      case '&':
+        out += "\\u0026";
+        break;
+      default:
+        if (u < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x", u);
+          out += buf;
+        } else {
+          out += c;
+        }
+    }
+  }
+  out += '"';
+}
+
+void append_json_number(std::string& out, double v) {
+  if (!std::isfinite(v)) {
+    out += "null";
+    return;
+  }
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 9);
+  out.append(buf, r.ptr);
+}
+
+void check_plot(const Plot& plot) {
+  if (!valid_id(plot.id)) {
+    throw std::invalid_argument("plot id '" + plot.id + "': expected [a-z0-9-]+");
+  }
+  for (const Series& s : plot.series) {
+    if (s.x.size() != s.y.size()) {
+      throw std::invalid_argument("plot " + plot.id + ", series '" + s.label + "': x has " +
+                                  std::to_string(s.x.size()) + " values, y " +
+                                  std::to_string(s.y.size()));
+    }
+  }
+}
+
+const char* style_name(SeriesStyle s) {
+  switch (s) {
+    case SeriesStyle::kPoints:
+      return "points";
+    case SeriesStyle::kImpulses:
+      return "impulses";
+    case SeriesStyle::kSteps:
+      return "steps";
+    case SeriesStyle::kLine:
+      break;
+  }
+  return "line";
+}
+
 }  // namespace
+
+std::string plot_json(const Plot& plot) {
+  check_plot(plot);
+  // Runs of a run report share their time vector: each distinct vector is written once.
+  std::vector<const std::vector<double>*> columns;
+  const auto column_of = [&](const std::vector<double>& v) {
+    for (std::size_t i = 0; i < columns.size(); ++i) {
+      if (columns[i] == &v || *columns[i] == v) return i;
+    }
+    columns.push_back(&v);
+    return columns.size() - 1;
+  };
+  std::vector<std::pair<std::size_t, std::size_t>> xy;
+  std::size_t values = 0;
+  for (const Series& s : plot.series) {
+    const std::size_t x = column_of(s.x);  // x first: the order is part of the format
+    xy.emplace_back(x, column_of(s.y));
+    values += 2 * s.x.size();
+  }
+  std::string out;
+  out.reserve(256 + 12 * values);
+  const auto key = [&](const char* k) {
+    out += out.back() == '{' ? "\"" : ",\"";
+    out += k;
+    out += "\":";
+  };
+  const auto flag = [&](const char* k, bool b) {
+    key(k);
+    out += b ? "true" : "false";
+  };
+  const auto numbers = [&](const std::vector<double>& v) {
+    out += '[';
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      if (i) out += ',';
+      append_json_number(out, v[i]);
+    }
+    out += ']';
+  };
+  out += '{';
+  key("id");
+  append_json_string(out, plot.id);
+  key("title");
+  append_json_string(out, plot.title);
+  key("x_label");
+  append_json_string(out, plot.x_label);
+  key("y_label");
+  append_json_string(out, plot.y_label);
+  flag("log_x", plot.log_x);
+  flag("log_y", plot.log_y);
+  flag("equal_axes", plot.equal_axes);
+  flag("unit_circle", plot.unit_circle);
+  flag("xy_plane", plot.xy_plane || plot.equal_axes);
+  key("hlines");
+  numbers(plot.horizontal_lines);
+  key("hlines_label");
+  append_json_string(out, plot.horizontal_lines_label);
+  key("vlines");
+  numbers(plot.vertical_lines);
+  key("height");
+  out += std::to_string(plot.height_px);
+  key("series");
+  out += '[';
+  for (std::size_t i = 0; i < plot.series.size(); ++i) {
+    const Series& s = plot.series[i];
+    out += i ? ",{" : "{";
+    key("label");
+    append_json_string(out, s.label);
+    key("style");
+    append_json_string(out, style_name(s.style));
+    key("marker");
+    out += std::to_string(s.marker);
+    key("color");
+    if (s.color == 0) {
+      out += "null";
+    } else {
+      char buf[16];
+      std::snprintf(buf, sizeof buf, "\"#%06x\"", static_cast<unsigned>(s.color & 0xffffffu));
+      out += buf;
+    }
+    flag("dashed", s.dashed);
+    key("x");
+    out += std::to_string(xy[i].first);
+    key("y");
+    out += std::to_string(xy[i].second);
+    out += '}';
+  }
+  out += ']';
+  key("columns");
+  out += '[';
+  for (std::size_t i = 0; i < columns.size(); ++i) {
+    if (i) out += ',';
+    numbers(*columns[i]);
+  }
+  out += "]}";
+  return out;
+}
+
+std::string uplot_version() {
+  const std::string package(web::view(web::kUplotPackageJson, web::kUplotPackageJsonSize));
+  const std::size_t key = package.find("\"version\"");
+  const std::size_t q1 = package.find('"', package.find(':', key) + 1);
+  const std::size_t q2 = package.find('"', q1 + 1);
+  if (key == std::string::npos || q1 == std::string::npos || q2 == std::string::npos) return "?";
+  return package.substr(q1 + 1, q2 - q1 - 1);
+}
 
 void decimate_min_max(std::vector<double>& x, std::vector<double>& y, int max_points) {
   const std::size_t n = x.size();
@@ -134,16 +340,7 @@ void decimate_min_max(std::vector<double>& x, std::vector<double>& y, int max_po
 }
 
 std::string render_svg(const Plot& plot) {
-  if (!valid_id(plot.id)) {
-    throw std::invalid_argument("plot id '" + plot.id + "': expected [a-z0-9-]+");
-  }
-  for (const Series& s : plot.series) {
-    if (s.x.size() != s.y.size()) {
-      throw std::invalid_argument("plot " + plot.id + ", series '" + s.label + "': x has " +
-                                  std::to_string(s.x.size()) + " values, y " +
-                                  std::to_string(s.y.size()));
-    }
-  }
+  check_plot(plot);
   TempDir dir;
   std::ostringstream gp;
   const fs::path svg_path = dir.path() / "plot.svg";
@@ -347,7 +544,8 @@ std::string format_number(double v, int digits) {
   return buf;
 }
 
-HtmlReport::HtmlReport(std::string title) : title_(std::move(title)) {}
+HtmlReport::HtmlReport(std::string title, PlotRendering rendering)
+    : title_(std::move(title)), rendering_(rendering) {}
 
 void HtmlReport::heading(std::string_view text, int level, std::string_view id) {
   level = std::clamp(level, 1, 4);
@@ -368,10 +566,18 @@ std::string HtmlReport::figure(const Plot& plot, std::string_view caption) {
   if (std::find(plot_ids_.begin(), plot_ids_.end(), plot.id) != plot_ids_.end()) {
     throw std::invalid_argument("plot id '" + plot.id + "' used twice in one report");
   }
-  std::string svg = render_svg(plot);
-  plot_ids_.push_back(plot.id);
   std::string html = "<figure class=\"plot\" id=\"" + plot.id + "\" data-series=\"" +
-                     std::to_string(plot.series.size()) + "\">\n" + svg;
+                     std::to_string(plot.series.size()) + "\"";
+  if (rendering_ == PlotRendering::kStatic) {
+    html += ">\n" + render_svg(plot);
+  } else {
+    // The script draws into .plot-host; the height is reserved so that the page does not jump.
+    html += " data-plot>\n<div class=\"plot-host\" style=\"min-height:" +
+            std::to_string(plot.height_px) +
+            "px\"></div>\n<script type=\"application/json\" class=\"plot-data\">" +
+            plot_json(plot) + "</script>\n";
+  }
+  plot_ids_.push_back(plot.id);
   if (!caption.empty()) html += "<figcaption>" + html_escape(caption) + "</figcaption>\n";
   return html + "</figure>\n";
 }
@@ -392,18 +598,20 @@ void HtmlReport::plot_row(const std::vector<Plot>& plots) {
 
 void HtmlReport::table(const std::vector<std::string>& header,
                        const std::vector<std::vector<std::string>>& rows, std::string_view id,
-                       std::string_view caption) {
+                       std::string_view caption, bool sortable) {
   // Wide tables (a scenario summary has a dozen columns) scroll inside their box instead of
   // pushing the page sideways; printed, they wrap.
   body_ += "<div class=\"table-wrap\"><table";
   if (!id.empty()) body_ += " id=\"" + html_escape(id) + "\"";
+  if (sortable && rendering_ == PlotRendering::kInteractive) body_ += " class=\"sortable\"";
   body_ += ">\n";
   if (!caption.empty()) body_ += "<caption>" + html_escape(caption) + "</caption>\n";
   body_ += "<thead><tr>";
   for (const auto& h : header) body_ += "<th>" + html_escape(h) + "</th>";
   body_ += "</tr></thead>\n<tbody>\n";
   for (const auto& row : rows) {
-    body_ += "<tr>";
+    const bool failed = std::find(row.begin(), row.end(), "fail") != row.end();
+    body_ += failed ? "<tr class=\"failed\">" : "<tr>";
     for (const auto& cell : row) {
       if (cell == "pass" || cell == "fail") {
         body_ += "<td class=\"" + cell + "\">";
@@ -467,9 +675,37 @@ std::string HtmlReport::str() const {
       "@media print{body{max-width:none;margin:0}.table-wrap{overflow:visible}"
       "table{font-size:0.8em}td,th{word-break:break-word}figure.plot{break-inside:avoid}"
       ".plot-row figure.plot{flex:1 1 45%}}\n"
-      "</style>\n</head>\n<body>\n<h1>" +
-      html_escape(title_) + "</h1>\n";
-  return html + body_ + "</body>\n</html>\n";
+      "tr.failed td{background:#fdecee}\n";
+  if (rendering_ == PlotRendering::kStatic) {
+    html += "</style>\n</head>\n<body>\n<h1>" + html_escape(title_) + "</h1>\n";
+    return html + body_ + "</body>\n</html>\n";
+  }
+  // Interactive: uPlot's stylesheet and script, then flexid's (report/web/flexid-report.js),
+  // inlined so that the file opens offline; each plot's data is in its figure.
+  html +=
+      ".plot-row figure.plot{min-width:0}.plot-host{width:100%}"
+      ".uplot{font-family:inherit}.u-title{font-size:15px!important;font-weight:600}"
+      ".u-legend{font-size:13px!important}.u-legend .u-marker{width:1.2em;height:0.35em}"
+      ".plot-readout{font-size:13px;color:#333;min-height:1.3em;font-variant-numeric:tabular-nums}"
+      ".plot-help{font-size:0.85em;color:#666}"
+      "table.sortable th{cursor:pointer;user-select:none}"
+      "table.sortable th[aria-sort=ascending]::after{content:' \\25B2'}"
+      "table.sortable th[aria-sort=descending]::after{content:' \\25BC'}\n";
+  html += web::uplot_css();
+  html += "\n</style>\n</head>\n<body>\n<h1>" + html_escape(title_) + "</h1>\n";
+  if (!plot_ids_.empty()) {
+    html +=
+        "<p class=\"plot-help\">Plots: drag to zoom, mouse wheel to zoom about the cursor, "
+        "shift-drag to pan, double-click to reset; click a legend entry to hide or show its "
+        "series.</p>\n";
+  }
+  html += body_;
+  html += "<script>\n";
+  html += web::uplot_js();
+  html += "\n</script>\n<script>\n";
+  html += web::report_js();
+  html += "\n</script>\n</body>\n</html>\n";
+  return html;
 }
 
 }  // namespace flexid::report

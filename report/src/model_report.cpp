@@ -201,7 +201,7 @@ std::string build_model_report(const ModelReportOptions& o) {
     }
   }
 
-  HtmlReport html("flexid model report");
+  HtmlReport html("flexid model report", o.rendering);
   html.paragraph("Log " + o.log_file + ": " + std::to_string(data.samples()) + " samples at " +
                  format_number(ts * 1e3, 4) + " ms scored (" + range_note + "); input " + in_col +
                  ", output " + out_col + ". Models: " + std::to_string(models.size()) +
@@ -315,6 +315,7 @@ std::string build_model_report(const ModelReportOptions& o) {
   // imaginary parts are several times the real parts and an equal-aspect frame is a thin strip.
   pz.equal_axes = !s_plane;
   pz.unit_circle = !s_plane;
+  pz.xy_plane = true;
   pz.height_px = 460;
   const auto to_plane = [&](std::complex<double> z) { return s_plane ? std::log(z) / ts : z; };
   const auto view = [&](const Eigen::VectorXcd& roots) {

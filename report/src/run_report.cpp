@@ -270,20 +270,26 @@ std::string build_run_report(const RunReportOptions& o) {
          std::to_string(m.safety_events)});
   }
 
-  HtmlReport html("flexid run report");
+  HtmlReport html("flexid run report", o.rendering);
   html.paragraph(std::to_string(runs.size()) +
                  " run(s): solid lines are measured, dashed lines "
                  "desired/commanded; one colour per run.");
   html.table({"run", "duration [s]", "RMS tracking error [m]", "peak tracking error [m]",
               "peak torque [N m]", "max loop time [ms]", "deadline misses", "safety events"},
-             rows, "run-table");
+             rows, "run-table", {}, true);
   html.heading("Tip", 2, "tip");
-  html.plot(tip);
-  html.plot(err);
-  html.plot(def, "nu(L) = tip - (r + L) theta unless the log records the simulated deflection.");
+  // Plots of data no run has are left out (said in a line instead of an empty frame).
+  if (!tip.series.empty()) html.plot(tip);
+  if (!err.series.empty()) {
+    html.plot(err);
+  } else {
+    html.paragraph("No run logs both tip_m and tip_ref_m: no tracking error to plot.");
+  }
+  if (!def.series.empty()) {
+    html.plot(def, "nu(L) = tip - (r + L) theta unless the log records the simulated deflection.");
+  }
   html.heading("Actuation and joint", 2, "actuation");
   html.plot_row({torque, joint});
-  // Plots of data no run has are left out (said in a line instead of an empty frame).
   html.heading("Path following", 2, "path-following");
   if (have_gamma) {
     html.plot(gamma);
@@ -315,7 +321,7 @@ std::string build_run_report(const RunReportOptions& o) {
     std::vector<std::vector<std::string>> srows;
     read_csv_table(o.summary_csv, header, srows);
     html.heading("Scenario summary", 2, "scenario-summary");
-    html.table(header, srows, "summary-table", o.summary_csv);
+    html.table(header, srows, "summary-table", o.summary_csv, true);
   }
   html.heading("Warnings", 2, "warnings-heading");
   html.warnings(warnings, "warnings");

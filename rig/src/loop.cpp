@@ -46,6 +46,7 @@ enum Column : int {
 
 struct Row {
   std::array<double, kBaseColumns> v;
+  Trip trip;  ///< The safety state of the tick (observers only; not a log column).
 };
 
 std::string fmt(double v) {
@@ -261,6 +262,21 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
       }
     }
   };
+  // Observers run on the writer thread: one that throws is dropped (its error joins the stop
+  // reason), the log goes on.
+  std::vector<LoopObserver*> observers = o.observers;
+  std::string observer_error;
+  const auto notify = [&](const auto& call) {
+    for (auto it = observers.begin(); it != observers.end();) {
+      try {
+        call(**it);
+        ++it;
+      } catch (const std::exception& ex) {
+        if (observer_error.empty()) observer_error = ex.what();
+        it = observers.erase(it);
+      }
+    }
+  };
   std::thread writer_thread([&] {
     std::vector<double> row(names.size());
     Row r;
@@ -282,14 +298,19 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
             writer_error = ex.what();
           }
         }
+        if (!observers.empty()) notify([&](LoopObserver& obs) { obs.sample(row.data(), r.trip); });
       }
     };
+    notify([&](LoopObserver& obs) { obs.start(names, ts); });
     while (!loop_done.load(std::memory_order_acquire)) {
       drain();
       const std::int64_t now = detail::monotonic_ns();
       if (now - last_print > 1000000000LL) {
         last_print = now;
         if (*rls_ptr) (**rls_ptr).refresh_modes();
+        notify([&](LoopObserver& obs) {
+          obs.progress(*rls_ptr ? &**rls_ptr : nullptr, overflows.load(std::memory_order_relaxed));
+        });
         if (o.print && !row.empty()) {
           std::ostringstream s;
           s.precision(4);
@@ -419,6 +440,7 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
     r.v[kTipEstimate] = safety.estimated_tip_deflection_m();
     r.v[kTipRef] = std::isfinite(ws.tip_ref_m) ? ws.tip_ref_m : 0.0;
     r.v[kGamma] = std::isfinite(ws.gamma_1) ? ws.gamma_1 : 0.0;
+    r.trip = safety.tripped();
     if (!ring.push(r)) overflows.fetch_add(1, std::memory_order_relaxed);
     if (backend.fault()) {
       safety.trip(Trip::kBackendFault, backend.fault().message);
@@ -496,6 +518,8 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
     }
   }
   if (!writer_error.empty()) report.stop_reason += "; log writer error: " + writer_error;
+  if (!observer_error.empty())
+    report.stop_reason += "; live view/recorder error: " + observer_error;
   report.rows_logged = writer->rows_written();
   writer->close();
 
@@ -532,6 +556,7 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
   meta.extra["rig_sensor_out_of_order"] = std::to_string(sc.out_of_order);
   meta.extra["rig_commands_sent"] = std::to_string(report.counters.commands_sent);
   datasets::write_log_metadata(datasets::sidecar_path(o.log_path), meta, true);
+  notify([&](LoopObserver& obs) { obs.finish(report); });
   return report;
 }
 

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <regex>
 #include <sstream>
@@ -44,8 +45,56 @@ std::string chromium(const std::string& args) {
 
 struct BrowserResult {
   std::string dom;
-  std::vector<std::string> console;  ///< Console messages (the reports hold no script at all).
+  std::vector<std::string> console;  ///< Console messages.
 };
+
+bool have_browser_driver() {
+  return have_chromium() && !shell("command -v node 2>/dev/null").empty() &&
+         std::ifstream(std::string(FLEXID_SOURCE_DIR) +
+                       "/report/web/node_modules/playwright-core/package.json")
+             .good();
+}
+
+// tests/report/browser_check.cjs: the report in headless Chromium through the DevTools
+// protocol (playwright-core), as a reader sees it: console errors, what each plot drew, the
+// smallest text on screen, and the results of mouse interactions (see the script's header).
+nlohmann::json check_in_browser(const std::string& html_path, const std::string& args = {}) {
+  const std::string src = FLEXID_SOURCE_DIR;
+  const std::string out =
+      shell("FLEXID_WEB_MODULES='" + src + "/report/web/node_modules' timeout 120 node '" + src +
+            "/tests/report/browser_check.cjs' '" + html_path + "' " + args + " 2>&1");
+  const std::size_t brace = out.rfind("\n{", out.size() - 2);
+  const std::string json = out.substr(brace == std::string::npos ? 0 : brace + 1);
+  try {
+    return nlohmann::json::parse(json);
+  } catch (const std::exception&) {
+    ADD_FAILURE() << "browser_check failed: " << out;
+    return nlohmann::json::object();
+  }
+}
+
+// Every listed plot is drawn on a canvas with data in every series, and nothing was logged.
+void expect_interactive_plots(const nlohmann::json& b, const std::vector<std::string>& ids) {
+  ASSERT_TRUE(b.contains("plots"));
+  EXPECT_TRUE(b["console"].empty()) << b["console"].dump();
+  for (const auto& id : ids) {
+    const auto it = std::find_if(b["plots"].begin(), b["plots"].end(),
+                                 [&](const nlohmann::json& p) { return p["id"] == id; });
+    ASSERT_NE(it, b["plots"].end()) << "plot " << id << " missing";
+    EXPECT_EQ((*it)["rendering"], "canvas") << id;
+    EXPECT_GT((*it)["series"].get<int>(), 0) << id;
+    EXPECT_GT((*it)["points"].get<long>(), 0) << id;
+  }
+}
+
+const nlohmann::json& plot_of(const nlohmann::json& b, const std::string& id) {
+  for (const auto& p : b["plots"]) {
+    if (p["id"] == id) return p;
+  }
+  static const nlohmann::json none = nlohmann::json::object();
+  ADD_FAILURE() << "plot " << id << " missing";
+  return none;
+}
 
 BrowserResult open_in_browser(const std::string& html_path, const TempDir& dir) {
   const std::string err = dir.file("chromium.err");
@@ -291,24 +340,91 @@ TEST_F(ReportModel, ProvenanceHashesMatchSha256sum) {
   EXPECT_NE(html_.find(std::string("id=\"flexid-version\">") + FLEXID_VERSION), std::string::npos);
 }
 
-TEST_F(ReportModel, OpensInHeadlessChromiumWithEveryPlotAndNoConsoleError) {
-  if (!have_chromium()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
-  const BrowserResult b = open_in_browser(out_, dir_);
-  EXPECT_TRUE(b.console.empty()) << b.console.front();
-  expect_plots_in_dom(b.dom, plots_);
+TEST_F(ReportModel, OpensInHeadlessChromiumWithEveryPlotDrawnAndNoConsoleError) {
+  if (!have_browser_driver()) GTEST_SKIP() << "chromium or report/web's npm packages missing";
+  const nlohmann::json b = check_in_browser(out_);
+  expect_interactive_plots(b, plots_);
+  // Full resolution: the measured output and both models' simulations, every one of the log's
+  // 3000 samples (the static SVG kept at most 4000 points per series).
+  EXPECT_EQ(plot_of(b, "fit-simulation")["points"], 3 * 3000);
+  EXPECT_EQ(plot_of(b, "pole-zero")["mode"], "xy");
+  EXPECT_EQ(plot_of(b, "bode-magnitude")["mode"], "x");
   const PixelStats px = screenshot_stats(out_, dir_);
   ASSERT_GT(px.width, 0) << "no screenshot";
   EXPECT_GT(px.non_white, px.width * px.height / 50) << "screenshot is (nearly) blank";
   EXPECT_GT(px.colours, 16);
 }
 
-// Issue 20: text in the plots is 12 px or more in a 1280 px and a 1920 px window (full-width
-// plots and the half-width ones of a row alike).
+// Issue 20: text in the plots (axis labels on the canvas at its on-screen scale, legends,
+// titles) is 12 px or more in a 1280 px and a 1920 px window, full-width plots and the
+// half-width ones of a row alike.
 TEST_F(ReportModel, PlotTextIsAtLeastTwelvePixelsAt1280And1920PixelWindows) {
-  if (!have_chromium()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
+  if (!have_browser_driver()) GTEST_SKIP() << "chromium or report/web's npm packages missing";
   for (int width : {1280, 1920}) {
-    const double px = min_plot_text_px(out_, dir_, width);
-    EXPECT_GE(px, 12.0) << "at " << width << " px";
+    const nlohmann::json b = check_in_browser(out_, "--width " + std::to_string(width));
+    ASSERT_TRUE(b.contains("min_text_px")) << b.dump();
+    EXPECT_GE(b["min_text_px"].get<double>(), 12.0) << "at " << width << " px";
+    for (const auto& p : b["plots"]) EXPECT_NEAR(p["scale"].get<double>(), 1.0, 1e-6) << p["id"];
+  }
+}
+
+// Issue 20: a mouse drag across the middle third of a plot zooms to that third (as the
+// DevTools protocol's mouse events deliver it, not a call into the page), a wheel step zooms
+// further in about the cursor, a double-click restores the full range.
+TEST_F(ReportModel, DragAndWheelZoomTheVisibleRangeAndDoubleClickRestoresIt) {
+  if (!have_browser_driver()) GTEST_SKIP() << "chromium or report/web's npm packages missing";
+  const nlohmann::json b = check_in_browser(out_, "--zoom fit-simulation");
+  ASSERT_TRUE(b.contains("zoom")) << b.dump();
+  const auto range = [&](const char* k) {
+    return std::pair(b["zoom"][k][0].get<double>(), b["zoom"][k][1].get<double>());
+  };
+  const auto [t0, t1] = range("before");
+  const auto [d0, d1] = range("dragged");
+  const auto [w0, w1] = range("wheeled");
+  const auto [r0, r1] = range("reset");
+  const double span = t1 - t0;
+  EXPECT_NEAR(d0, t0 + span / 3, 0.02 * span);
+  EXPECT_NEAR(d1, t0 + 2 * span / 3, 0.02 * span);
+  EXPECT_LT(w1 - w0, 0.85 * (d1 - d0));  // one wheel step zooms by 0.8
+  EXPECT_GT(w0, d0);
+  EXPECT_LT(w1, d1);
+  EXPECT_DOUBLE_EQ(r0, t0);
+  EXPECT_DOUBLE_EQ(r1, t1);
+}
+
+// A click on a legend entry hides its series; hovering reads out values under the cursor.
+TEST_F(ReportModel, LegendClickHidesASeriesAndHoverReadsOutValues) {
+  if (!have_browser_driver()) GTEST_SKIP() << "chromium or report/web's npm packages missing";
+  const nlohmann::json b =
+      check_in_browser(out_, "--toggle fit-simulation --hover fit-simulation --hover pole-zero");
+  ASSERT_TRUE(b.contains("toggle")) << b.dump();
+  EXPECT_TRUE(b["toggle"]["hidden"].get<bool>()) << b["toggle"].dump();
+  ASSERT_TRUE(b.contains("hover")) << b.dump();
+  // Time plot: the legend shows the cursor's time and each series' value there.
+  const auto& t = b["hover"]["fit-simulation"];
+  EXPECT_NEAR(std::stod(t["x"].get<std::string>()), t["expected_x"].get<double>(),
+              0.01 * t["x_span"].get<double>());
+  EXPECT_GE(t["values"].size(), 3u);
+  // Pole-zero map: the nearest root's label and coordinates.
+  const std::string pz = b["hover"]["pole-zero"]["readout"];
+  EXPECT_NE(pz.find("real [rad/s]"), std::string::npos) << pz;
+  EXPECT_NE(pz.find("imaginary [rad/s]"), std::string::npos) << pz;
+}
+
+// --static: the gnuplot SVG report without any script, still readable at 12 px.
+TEST_F(ReportModel, StaticReportIsGnuplotSvgWithoutScript) {
+  const std::string out = dir_.file("static.html");
+  const auto r = run_flexid("report model " + dir_.file("true_arx.yaml") + " --log " + log_ +
+                            " --static --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string html = slurp(out);
+  EXPECT_EQ(html.find("<script"), std::string::npos);
+  if (!have_chromium()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
+  const BrowserResult b = open_in_browser(out, dir_);
+  EXPECT_TRUE(b.console.empty()) << b.console.front();
+  expect_plots_in_dom(b.dom, plots_);
+  for (int width : {1280, 1920}) {
+    EXPECT_GE(min_plot_text_px(out, dir_, width), 12.0) << "at " << width << " px";
   }
 }
 
@@ -401,14 +517,47 @@ TEST(ReportRun, ShowsRunsSideBySideWithTheirTrackingErrorsAndOpensInChromium) {
   EXPECT_NEAR(table_number(html, "inversion", 4), 0.15, 1e-12);  // peak applied torque
   EXPECT_EQ(table_number(html, "inversion", 7), 1.0);            // one safety event
   EXPECT_NE(html.find("id=\"summary-table\""), std::string::npos);
-  if (!have_chromium()) GTEST_SKIP() << "chromium is not installed (scripts/setup.sh installs it)";
-  const BrowserResult b = open_in_browser(out, dir);
-  EXPECT_TRUE(b.console.empty()) << b.console.front();
-  expect_plots_in_dom(
-      b.dom, {"tip-trajectory", "tracking-error", "tip-deformation", "torque", "joint-angle",
-              "gamma", "loop-timing", "loop-timing-histogram", "safety-events"});
+  if (!have_browser_driver()) GTEST_SKIP() << "chromium or report/web's npm packages missing";
+  // The run table sorts by a column when its header is clicked (RMS error: numbers as numbers).
+  const nlohmann::json b = check_in_browser(out, "--sort run-table:2");
+  expect_interactive_plots(
+      b, {"tip-trajectory", "tracking-error", "tip-deformation", "torque", "joint-angle", "gamma",
+          "loop-timing", "loop-timing-histogram", "safety-events"});
+  ASSERT_TRUE(b.contains("sort")) << b.dump();
+  const auto numbers = [](const nlohmann::json& cells) {
+    std::vector<double> v;
+    for (const auto& c : cells) v.push_back(std::stod(c.get<std::string>()));
+    return v;
+  };
+  const std::vector<double> asc = numbers(b["sort"]["first"]);
+  const std::vector<double> desc = numbers(b["sort"]["second"]);
+  ASSERT_EQ(asc.size(), 2u);
+  EXPECT_TRUE(std::is_sorted(asc.begin(), asc.end()));
+  EXPECT_TRUE(std::is_sorted(desc.rbegin(), desc.rend()));
   const PixelStats px = screenshot_stats(out, dir);
   EXPECT_GT(px.non_white, px.width * px.height / 50);
+}
+
+// A scenario summary's failed rows are highlighted, in the static report as well.
+TEST(ReportRun, HighlightsFailedScenarioRows) {
+  TempDir dir;
+  write_run_log(dir.file("inversion.csv"), 0.002, false);
+  std::ofstream(dir.file("summary.csv")) << "controller,scenario,rms_error_m,pass\n"
+                                            "inversion,nominal,0.0014,pass\n"
+                                            "inversion,payload,0.031,fail\n";
+  for (const char* mode : {"", " --static"}) {
+    const std::string out = dir.file("run.html");
+    const auto r = run_flexid("report run " + dir.file("inversion.csv") + " --summary " +
+                              dir.file("summary.csv") + mode + " --force --out " + out);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const std::string html = slurp(out);
+    EXPECT_NE(html.find("<tr class=\"failed\"><td>inversion</td><td>payload</td>"),
+              std::string::npos)
+        << mode;
+    EXPECT_EQ(html.find("<tr class=\"failed\"><td>inversion</td><td>nominal</td>"),
+              std::string::npos)
+        << mode;
+  }
 }
 
 // Plots of data no run has are left out, not drawn empty; a latency beyond the sample period is

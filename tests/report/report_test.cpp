@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <regex>
 
 #include "flexid/datasets/dataset.hpp"
@@ -190,6 +191,72 @@ TEST(RenderSvg, RejectsSeriesOfUnequalLengthNamingThePlotAndSeries) {
   }
   p.id = "Bad Id";
   EXPECT_THROW(render_svg(p), std::invalid_argument);
+}
+
+// The interactive plot's data: what a JSON parser reads back is the plot, to 9 digits.
+TEST(PlotJson, ParsesBackToTheSeriesWithGapsAsNullAndSharedVectorsStoredOnce) {
+  Plot p;
+  p.id = "fit";
+  p.title = "tip </script><!-- & \"quotes\"";
+  p.x_label = "time [s]";
+  p.log_y = true;
+  p.horizontal_lines = {-0.5, 0.5};
+  const std::vector<double> t = {0.0, 1e-3, 2e-3, 3e-3};
+  p.series.push_back({"measured", t, {1.0, std::nan(""), -2.5e-7, 123456.789}});
+  p.series.push_back({"model", t, {0.1, 0.2, 0.3, 0.4}, SeriesStyle::kSteps, 2, 0x1f77b4, true});
+  const std::string text = plot_json(p);
+  // Inlined in a <script>: the closing tag and an HTML comment opener cannot appear.
+  EXPECT_EQ(text.find("</"), std::string::npos);
+  EXPECT_EQ(text.find("<!--"), std::string::npos);
+  const nlohmann::json j = nlohmann::json::parse(text);
+  EXPECT_EQ(j["title"], p.title);
+  EXPECT_EQ(j["log_y"], true);
+  EXPECT_EQ(j["hlines"], nlohmann::json::array({-0.5, 0.5}));
+  ASSERT_EQ(j["series"].size(), 2u);
+  // The two series share their time vector: one column for it, one per y.
+  EXPECT_EQ(j["columns"].size(), 3u);
+  EXPECT_EQ(j["series"][0]["x"], j["series"][1]["x"]);
+  const auto& y0 = j["columns"][j["series"][0]["y"].get<int>()];
+  EXPECT_TRUE(y0[1].is_null());
+  EXPECT_DOUBLE_EQ(y0[2].get<double>(), -2.5e-7);
+  EXPECT_DOUBLE_EQ(y0[3].get<double>(), 123456.789);
+  EXPECT_EQ(j["series"][1]["style"], "steps");
+  EXPECT_EQ(j["series"][1]["color"], "#1f77b4");
+  EXPECT_EQ(j["series"][1]["dashed"], true);
+  EXPECT_TRUE(j["series"][0]["color"].is_null());
+}
+
+TEST(PlotJson, KeepsNineSignificantDigits) {
+  Plot p;
+  p.id = "digits";
+  p.series.push_back({"y", {1.0}, {3.14159265358979}});
+  const nlohmann::json j = nlohmann::json::parse(plot_json(p));
+  EXPECT_NEAR(j["columns"][1][0].get<double>(), 3.14159265358979, 5e-9);
+  p.series[0].y = {1.0, 2.0};
+  EXPECT_THROW(plot_json(p), std::invalid_argument);
+}
+
+// An interactive report inlines uPlot and its data, a static one neither.
+TEST(HtmlReport, InteractiveReportInlinesUplotAndEachPlotsDataStaticOneTheSvg) {
+  Plot p;
+  p.id = "step";
+  p.series.push_back({"y", {0, 1, 2}, {0, 1, 0}});
+  HtmlReport interactive("r");
+  interactive.plot(p);
+  const std::string a = interactive.str();
+  EXPECT_NE(a.find("https://github.com/leeoniya/uPlot (v" + uplot_version() + ")"),
+            std::string::npos);
+  EXPECT_NE(a.find("<figure class=\"plot\" id=\"step\" data-series=\"1\" data-plot>"),
+            std::string::npos);
+  EXPECT_NE(a.find("<script type=\"application/json\" class=\"plot-data\">{\"id\":\"step\""),
+            std::string::npos);
+  EXPECT_EQ(a.find("<svg"), std::string::npos);
+  EXPECT_EQ(uplot_version(), "1.6.32");  // report/web/package.json pins it
+  HtmlReport fixed("r", PlotRendering::kStatic);
+  fixed.plot(p);
+  const std::string b = fixed.str();
+  EXPECT_EQ(b.find("<script"), std::string::npos);
+  EXPECT_NE(b.find("<svg"), std::string::npos);
 }
 
 }  // namespace

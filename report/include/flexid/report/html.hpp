@@ -1,7 +1,9 @@
 #pragma once
-// Self-contained HTML reports with plots rendered by gnuplot's SVG terminal (docs/reports.md).
-// Every plot is an inline <svg> inside <figure class="plot" id="...">, so a report is one file
-// that opens offline, holds no JavaScript and can be checked by reading its DOM.
+// Self-contained HTML reports (docs/reports.md). Every plot is a <figure class="plot" id="...">:
+// interactive by default (its data as JSON, drawn by uPlot, which is inlined with flexid's
+// report script: zoom, pan, hover read-out, legend toggling), or, for a static report, an inline
+// <svg> rendered by gnuplot's SVG terminal. Either way a report is one file that opens offline
+// and can be checked from its DOM.
 #include <cstdint>
 #include <string>
 #include <string_view>
@@ -37,6 +39,10 @@ struct Plot {
   /// Same scale on both axes (pole-zero maps) and the unit circle drawn (discrete-time maps).
   bool equal_axes = false;
   bool unit_circle = false;
+  /// Series are sets of points in a plane (pole-zero maps), not functions of x: the
+  /// interactive plot zooms in x and y and reads out the nearest point instead of the values
+  /// at the cursor's x. Implied by equal_axes.
+  bool xy_plane = false;
   /// Horizontal reference lines drawn dashed (e.g. the +-99 % bound) with one legend entry.
   std::vector<double> horizontal_lines;
   std::string horizontal_lines_label;
@@ -49,6 +55,21 @@ struct Plot {
   /// Series longer than this are reduced by min/max decimation (peaks are kept).
   int max_points_per_series = 4000;
 };
+
+/// How a report draws its plots.
+enum class PlotRendering {
+  kInteractive,  ///< uPlot on a canvas from the embedded data (full resolution); the default.
+  kStatic,       ///< gnuplot SVG, no script at all (`--static`): prints and archives as drawn.
+};
+
+/// The plot as the JSON object the interactive report's script reads (docs/reports.md, "Plot
+/// data"): identical x or y vectors are stored once in "columns", non-finite values are null,
+/// numbers keep 9 significant digits, and "</" never appears (the object is inlined in a
+/// <script>). Throws std::invalid_argument as render_svg does.
+std::string plot_json(const Plot& plot);
+
+/// The uPlot version inlined into interactive reports (from its npm package).
+std::string uplot_version();
 
 /// Renders the plot with gnuplot (`gnuplot` on PATH, or $FLEXID_GNUPLOT) and returns the SVG
 /// element (no XML prolog), its element ids prefixed with the plot id so that several plots
@@ -85,20 +106,23 @@ std::string utc_now_iso8601();
 /// Builds one HTML document; sections are appended in order.
 class HtmlReport {
  public:
-  explicit HtmlReport(std::string title);
+  explicit HtmlReport(std::string title, PlotRendering rendering = PlotRendering::kInteractive);
 
   void heading(std::string_view text, int level = 2, std::string_view id = {});
   void paragraph(std::string_view text, std::string_view css_class = {});
   /// Inline pre-escaped HTML (for callers that build small fragments themselves).
   void raw(std::string_view html);
-  /// Renders the plot (render_svg) as <figure class="plot" id=plot.id> with a caption.
+  /// Adds the plot as <figure class="plot" id=plot.id> with a caption: its data for the
+  /// interactive script (plot_json), or its SVG (render_svg) in a static report.
   void plot(const Plot& plot, std::string_view caption = {});
   /// Several plots next to each other (wrapping on narrow screens).
   void plot_row(const std::vector<Plot>& plots);
-  /// A table; cells are escaped. Numeric-looking cells are right-aligned.
+  /// A table; cells are escaped. Numeric-looking cells are right-aligned; "pass"/"fail" cells
+  /// are coloured and a row with a "fail" is highlighted. A sortable table (interactive
+  /// reports) sorts by a column when its header is clicked (numbers as numbers).
   void table(const std::vector<std::string>& header,
              const std::vector<std::vector<std::string>>& rows, std::string_view id = {},
-             std::string_view caption = {});
+             std::string_view caption = {}, bool sortable = false);
   /// A list of warnings (class "warning"); "No warnings." when empty.
   void warnings(const std::vector<std::string>& items, std::string_view id = {});
   void provenance(const Provenance& p);
@@ -109,6 +133,7 @@ class HtmlReport {
 
  private:
   std::string title_;
+  PlotRendering rendering_;
   std::string body_;
   std::vector<std::string> plot_ids_;
   std::string figure(const Plot& plot, std::string_view caption);

@@ -55,6 +55,8 @@ struct ModelReportOptions {
   std::string pz_plane = "s";
   int horizon = 5;   ///< k of the k-step-ahead prediction fit.
   int max_lag = 25;  ///< Lags of the residual correlations.
+  /// Interactive plots (the default) or gnuplot SVG without script (`--static`).
+  PlotRendering rendering = PlotRendering::kInteractive;
   Provenance provenance;
 };
 

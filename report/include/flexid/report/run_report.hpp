@@ -21,6 +21,8 @@ struct RunReportOptions {
   double settle_band_m = 0.005;
   /// How to read the logs (flexid logs, or other tools' files: --map, --ts, ...).
   datasets::LogImportOptions log_import;
+  /// Interactive plots (the default) or gnuplot SVG without script (`--static`).
+  PlotRendering rendering = PlotRendering::kInteractive;
   Provenance provenance;
 };
 

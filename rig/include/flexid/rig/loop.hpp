@@ -10,6 +10,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/ident/live_rls.hpp"
@@ -19,6 +20,25 @@
 #include "flexid/rig/safety.hpp"
 
 namespace flexid::rig {
+
+struct RunReport;
+
+/// What the writer thread sees of a run, for live views and recorders (live/topics.hpp).
+/// Called on the writer thread only, never on the loop's: a slow observer delays the log
+/// writer (the ring holds ring_capacity samples of that), never a tick.
+class LoopObserver {
+ public:
+  virtual ~LoopObserver() = default;
+  /// Before the first sample: the log's columns (time_s first) and the sample period [s].
+  virtual void start(const std::vector<std::string>& columns, double sample_period_s) = 0;
+  /// Every logged row, in the log's column order, with the safety state of its tick.
+  virtual void sample(const double* row, Trip trip) = 0;
+  /// About once a second, after the live RLS refreshed its modes (null without live RLS), with
+  /// the samples lost to a full ring so far.
+  virtual void progress(const ident::LiveRls* rls, std::uint64_t ring_overflows) = 0;
+  /// After the last sample, with the run's report (timing, trip, stop reason).
+  virtual void finish(const RunReport& report) = 0;
+};
 
 struct LoopOptions {
   double duration_s = 10.0;
@@ -42,6 +62,8 @@ struct LoopOptions {
   std::size_t ring_capacity = 8192;
   /// Capacity of the transport-event ring (power of two); events beyond it are counted.
   std::size_t event_capacity = 8192;
+  /// Called from the writer thread (see LoopObserver); not owned, may be empty.
+  std::vector<LoopObserver*> observers;
   /// Paced backends: measure the wake-up latency this long before opening the device
   /// (measure_wakeup_latency) and record the verdict; 0 skips it.
   double platform_check_s = 1.0;
