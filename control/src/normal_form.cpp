@@ -94,6 +94,7 @@ class NormalFormController final : public Controller {
     ws.g.fill(0.0);
     ws.g[1] = d_.r >= 2 ? 1.0 / d_.tf : 0.0;
     ws.gamma_1 = 0;
+    ws.gamma_ref_1 = 0;
     ws.gamma_rate_per_s = 1.0 / d_.tf;
     ws.tip_ref_m = d_.table(0, 0);  // y~_d at gamma = 0
     ws.ticks = 0;
@@ -161,6 +162,7 @@ class NormalFormController final : public Controller {
     ws.estimated_tip_m = d_.c_tip.dot(x);
     ws.gamma_1 = gam;
     ws.gamma_rate_per_s = gd[1];
+    ws.gamma_ref_1 = std::min(m.time_s * v_nom, gamma_end);  // the nominal timing t / tf
     observer_predict(d_.obs.d, ws.obs, u);
     // Leader chain over the period with w held (exact).
     const double t = d_.ts;

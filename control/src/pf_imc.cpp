@@ -140,7 +140,7 @@ class ImcController final : public Controller {
   void reset(const Measurement& m, Workspace& w) const override {
     auto& ws = static_cast<Ws&>(w);
     observer_reset(d_.obs.d, ws.obs, m);
-    ws.gamma_1 = ws.gamma_rate_per_s = ws.gamma_d = 0;
+    ws.gamma_1 = ws.gamma_rate_per_s = ws.gamma_d = ws.gamma_ref_1 = 0;
     double y[3];
     path_output(d_.path, 0.0, y);
     ws.tip_ref_m = y[0];
@@ -188,6 +188,7 @@ class ImcController final : public Controller {
         ws.gamma_rate_per_s = std::max(ws.gamma_rate_per_s, 0.0);
       }
     }
+    ws.gamma_ref_1 = ws.gamma_d;  // the leader, at the same instant as gamma_1
     ++ws.ticks;
     return u;
   }

@@ -84,6 +84,8 @@
       for (const a of state.values.values()) a.splice(0, k);
     }
     $('live-time').textContent = fmt(t, 6);
+    // Milliseconds from the page's navigation start to the first value shown (tests read it).
+    if (state.first_value_ms === undefined) state.first_value_ms = performance.now();
     state.dirty = true;
   }
 
@@ -124,7 +126,10 @@
     const ws = new WebSocket('ws://' + location.host + '/', ['foxglove.websocket.v1']);
     ws.binaryType = 'arraybuffer';
     const decoder = new TextDecoder();
-    ws.onopen = () => { $('live-connection').textContent = 'connected'; };
+    ws.onopen = () => {
+      $('live-connection').textContent = 'connected';
+      state.open_ms = performance.now();
+    };
     ws.onclose = () => {
       $('live-connection').textContent = 'closed';
       if ($('live-state').textContent !== 'stopped') note('connection closed: the run has ended or the server stopped');

@@ -380,12 +380,19 @@
         throw err;
       }
     }
-    window.addEventListener('beforeprint', () => {
+    // Print (A4): plots drawn at the printable width, restored afterwards. Both the print events
+    // and the print media query, which fires when print media are emulated as well.
+    const toPrint = () => {
       for (const p of plots) p.uplot.setSize({ width: Math.min(PRINT_WIDTH_PX, p.uplot.width), height: p.spec.height });
-    });
-    window.addEventListener('afterprint', () => {
+    };
+    const toScreen = () => {
       for (const p of plots) p.uplot.setSize({ width: Math.max(320, p.figure.querySelector('.plot-host').clientWidth), height: p.spec.height });
-    });
+    };
+    window.addEventListener('beforeprint', toPrint);
+    window.addEventListener('afterprint', toScreen);
+    if (window.matchMedia) {
+      window.matchMedia('print').addEventListener('change', (e) => (e.matches ? toPrint() : toScreen()));
+    }
   }
 
   if (document.readyState === 'loading') document.addEventListener('DOMContentLoaded', init);

@@ -41,6 +41,7 @@ enum Column : int {
   kTipEstimate,
   kTipRef,
   kGamma,
+  kGammaRef,
   kBaseColumns
 };
 
@@ -146,6 +147,7 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
   const bool has_ref = std::isfinite(ws.joint_ref_rad);
   const bool has_tip_ref = std::isfinite(ws.tip_ref_m);
   const bool has_gamma = std::isfinite(ws.gamma_1);
+  const bool has_gamma_ref = std::isfinite(ws.gamma_ref_1);
 
   std::vector<int> base_cols;
   std::vector<std::string> names;
@@ -163,12 +165,14 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
       {kLatency, "ctrl_latency_s"},
       {kTipEstimate, "ctrl_tip_deflection_m"},
       {kTipRef, col::kTipReference},
-      {kGamma, "ctrl_gamma_1"}};
+      {kGamma, "ctrl_gamma_1"},
+      {kGammaRef, "ctrl_gamma_ref_1"}};
   for (const auto& [c, n] : all) {
     if (c == kTip && !has_tip) continue;
     if (c == kJointRef && !has_ref) continue;
     if (c == kTipRef && !has_tip_ref) continue;
     if (c == kGamma && !has_gamma) continue;
+    if (c == kGammaRef && !has_gamma_ref) continue;
     base_cols.push_back(c);
     names.emplace_back(n);
   }
@@ -440,6 +444,7 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
     r.v[kTipEstimate] = safety.estimated_tip_deflection_m();
     r.v[kTipRef] = std::isfinite(ws.tip_ref_m) ? ws.tip_ref_m : 0.0;
     r.v[kGamma] = std::isfinite(ws.gamma_1) ? ws.gamma_1 : 0.0;
+    r.v[kGammaRef] = std::isfinite(ws.gamma_ref_1) ? ws.gamma_ref_1 : 0.0;
     r.trip = safety.tripped();
     if (!ring.push(r)) overflows.fetch_add(1, std::memory_order_relaxed);
     if (backend.fault()) {

@@ -98,6 +98,7 @@ class PerturbedController final : public control::Controller {
       joint_ref_rad = inner->joint_ref_rad;
       gamma_1 = inner->gamma_1;
       gamma_rate_per_s = inner->gamma_rate_per_s;
+      gamma_ref_1 = inner->gamma_ref_1;
       estimated_tip_m = inner->estimated_tip_m;
       ticks = inner->ticks;
     }

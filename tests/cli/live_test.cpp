@@ -110,8 +110,8 @@ TEST(RigLiveView, FoxgloveClientAndThePageSeeTheRunAndMcapHoldsEverySample) {
   // The page: a time value within 1 s of loading, changing in the next second.
   const auto& page = b["page"];
   EXPECT_TRUE(page["console"].empty()) << page["console"].dump();
-  ASSERT_FALSE(page["first_value_ms"].is_null()) << page.dump();
-  EXPECT_LT(page["first_value_ms"].get<double>(), 1000.0);
+  ASSERT_FALSE(page["page_first_value_ms"].is_null()) << page.dump();
+  EXPECT_LT(page["page_first_value_ms"].get<double>(), 1000.0) << page.dump();
   EXPECT_GE(page["values"].size(), 3u) << page.dump();
   EXPECT_GE(page["plots"].get<int>(), 3);
   EXPECT_NE(text.find("live view: 2 client(s)"), std::string::npos) << text;

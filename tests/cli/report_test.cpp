@@ -411,6 +411,18 @@ TEST_F(ReportModel, LegendClickHidesASeriesAndHoverReadsOutValues) {
   EXPECT_NE(pz.find("imaginary [rad/s]"), std::string::npos) << pz;
 }
 
+// Issue 20: printed to A4 (Chromium's own PDF), the plots are redrawn at the printable width
+// (210 mm less 2 x 10 mm margins = 718 px at 96 dpi) and the report spans several pages.
+TEST_F(ReportModel, PrintsToA4WithThePlotsWithinThePrintableWidth) {
+  if (!have_browser_driver()) GTEST_SKIP() << "chromium or report/web's npm packages missing";
+  const nlohmann::json b = check_in_browser(out_, "--print '" + dir_.file("report.pdf") + "'");
+  ASSERT_TRUE(b.contains("print")) << b.dump();
+  EXPECT_GT(b["print"]["widest_plot_px"].get<double>(), 300.0);
+  EXPECT_LE(b["print"]["widest_plot_px"].get<double>(), 718.0);
+  EXPECT_LE(b["print"]["widest_table_px"].get<double>(), 718.0);
+  EXPECT_GE(b["print"]["pdf_pages"].get<int>(), 2);
+}
+
 // --static: the gnuplot SVG report without any script, still readable at 12 px.
 TEST_F(ReportModel, StaticReportIsGnuplotSvgWithoutScript) {
   const std::string out = dir_.file("static.html");

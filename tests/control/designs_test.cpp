@@ -238,6 +238,29 @@ TEST(PathFollowingImc, ConvergesOnLinearModelWithBoundedStates) {
   EXPECT_NEAR(r.final_gamma, 6.0, 0.5);
 }
 
+// The desired path variable the rig logs (ctrl_gamma_ref_1) is the leader gamma_d of the timing
+// law: on a smooth-step path its speed is the constant `speed`, so after k periods it is
+// k T speed, whatever gamma itself does.
+TEST(PathFollowingImc, DesiredPathVariableIsTheLeadersTimingLaw) {
+  ImcDesignOptions o;
+  o.path.kind = PathKind::kSmoothStep;
+  o.path.yf = M_PI / 8;
+  o.path.wd = 7;
+  o.path.speed = 0.8;
+  const ImcDesign d = design_pf_imc(ist_model(), o);
+  auto ws = d.controller->make_workspace();
+  Measurement m;
+  d.controller->reset(m, *ws);
+  EXPECT_EQ(ws->gamma_ref_1, 0.0);
+  for (int k = 1; k <= 1500; ++k) {
+    m.time_s = k * 1e-3;
+    m.joint_angle_rad = 0.01 * k * 1e-3;  // gamma follows its own dynamics, gamma_d does not
+    d.controller->update(m, *ws);
+  }
+  EXPECT_NEAR(ws->gamma_ref_1, 1500 * 1e-3 * 0.8, 1e-9);
+  EXPECT_NE(ws->gamma_1, ws->gamma_ref_1);
+}
+
 TEST(PathFollowingImc, ArcOnNonlinearModelRecoversFromTorqueSteps) {
   ImcDesignOptions o;
   o.path.kind = PathKind::kArc;

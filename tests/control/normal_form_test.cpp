@@ -277,6 +277,25 @@ TEST(NormalForm, TracksThePlanExactlyOnTheLinearModelWithTheTrueState) {
   EXPECT_NEAR(p.final_gamma, p.gamma_end, 1e-9);
 }
 
+// The desired path variable the rig logs (ctrl_gamma_ref_1) is the nominal timing t / tf, held
+// at the path table's end, whatever the leader does to gamma itself.
+TEST(NormalForm, DesiredPathVariableIsTheNominalTimingHeldAtTheEnd) {
+  NormalFormDesignOptions o;
+  o.task = task(2.7, -0.35);
+  const NormalFormDesign d = design_pf_normal(ist_model(), o);
+  const double gamma_end = (d.path_table.rows() - 1) * d.gamma_step;
+  auto ws = d.controller->make_workspace();
+  Measurement m;
+  d.controller->reset(m, *ws);
+  EXPECT_EQ(ws->gamma_ref_1, 0.0);
+  for (int k = 0; k <= 5000; ++k) {
+    m.time_s = k * 1e-3;
+    d.controller->update(m, *ws);
+    if (k == 1000) EXPECT_NEAR(ws->gamma_ref_1, 1.0 / 2.7, 1e-12);
+  }
+  EXPECT_NEAR(ws->gamma_ref_1, std::min(5.0 / 2.7, gamma_end), 1e-12);
+}
+
 TEST(NormalForm, NonlinearRigWithDisturbancesKeepsErrorAndZeroDynamicsBounded) {
   const model::LinearModel g = ist_model("ist-rig");
   NormalFormDesignOptions o;

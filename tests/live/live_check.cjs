@@ -2,8 +2,10 @@
 // tests/cli/live_test.cpp:
 //   foxglove: what npm @foxglove/ws-protocol's FoxgloveClient (over npm ws) saw in WINDOW s:
 //             serverInfo, the advertised topics, messages per topic, the first message of each
-//   page:     headless Chromium (playwright-core) on the live page: ms from load to the first
-//             time value shown, the values seen in the next second, the plots drawn, console errors
+//   page:     headless Chromium (playwright-core) on the live page: ms from the navigation's
+//             start to the first time value shown (measured outside, and by the page itself:
+//             performance.now() when it showed the value, and when its WebSocket opened), the
+//             values seen in the next second, the plots drawn, console errors
 //   stalled:  with --stall: a second WebSocket client that subscribes to everything and then
 //             stops reading (its socket paused), kept open until the server closes it; with
 //             --stall-only nothing else is done (no browser, no reading client): the stall is
@@ -100,6 +102,10 @@ async function page() {
       if (isFinite(v) && v !== out.values[out.values.length - 1]) out.values.push(v);
     }
     out.plots = await p.evaluate(() => (window.flexidLive ? window.flexidLive.plots.length : 0));
+    // The page's own clock: from its navigation start to the WebSocket's open and the first
+    // value shown.
+    out.page_first_value_ms = await p.evaluate(() => window.flexidLive && window.flexidLive.first_value_ms);
+    out.page_open_ms = await p.evaluate(() => window.flexidLive && window.flexidLive.open_ms);
     out.state = await p.textContent('#live-state');
     out.connection = await p.textContent('#live-connection');
   } finally {

@@ -15,8 +15,10 @@
 //             on an x-y plot, the read-out with the cursor on the first marker
 //   sort:     with --sort TABLE_ID:COLUMN: the column's cells after one and two header clicks
 //   screenshot: with --screenshot PNG: written at the window size
+//   print:    with --print PDF: under print media laid out at A4's printable width, the widest
+//             plot canvas and table [CSS px]; then the A4 PDF Chromium prints (its page count)
 // Usage: node browser_check.cjs REPORT.html [--width PX] [--zoom ID] [--toggle ID] [--hover ID]
-//        [--sort TABLE:COL] [--screenshot PNG]; needs FLEXID_WEB_MODULES (report/web/node_modules).
+//        [--sort TABLE:COL] [--screenshot PNG] [--print PDF]; needs FLEXID_WEB_MODULES (report/web/node_modules).
 'use strict';
 const path = require('path');
 const modules = process.env.FLEXID_WEB_MODULES;
@@ -36,6 +38,7 @@ function parseArgs(argv) {
     else if (k === '--hover') (a.hover = a.hover || []).push(argv[++i]);
     else if (k === '--sort') a.sort = argv[++i];
     else if (k === '--screenshot') a.screenshot = argv[++i];
+    else if (k === '--print') a.print = argv[++i];
     else a.file = k;
   }
   return a;
@@ -182,6 +185,22 @@ function parseArgs(argv) {
       result.sort.second = await cells();
     }
     if (args.screenshot) await page.screenshot({ path: args.screenshot, fullPage: true });
+    if (args.print) {
+      // As Chromium lays a page out for A4 with its default margins: print media, 718 px of
+      // printable width (210 mm - 2 x 0.4 in at 96 dpi) plus the body's 1em padding.
+      await page.emulateMedia({ media: 'print' });
+      await page.setViewportSize({ width: 750, height: 1000 });
+      await page.waitForTimeout(300);
+      result.print = await page.evaluate(() => ({
+        widest_plot_px: Math.max(0, ...Array.from(document.querySelectorAll('figure.plot canvas'))
+          .map((c) => c.getBoundingClientRect().width)),
+        widest_table_px: Math.max(0, ...Array.from(document.querySelectorAll('table'))
+          .map((t) => t.getBoundingClientRect().width)),
+      }));
+      await page.pdf({ path: args.print, format: 'A4', printBackground: true });
+      const pdf = require('fs').readFileSync(args.print, 'latin1');
+      result.print.pdf_pages = (pdf.match(/\/Type\s*\/Page[^s]/g) || []).length;
+    }
   } finally {
     await browser.close();
   }

@@ -42,6 +42,10 @@ struct Workspace {
   double joint_ref_rad = kNone;  ///< joint_ref_rad: the joint reference of a joint loop.
   double gamma_1 = kNone;        ///< ctrl_gamma_1: path variable (path-following controllers).
   double gamma_rate_per_s = kNone;
+  /// ctrl_gamma_ref_1: the desired path variable, the timing the path was planned for (the
+  /// speed assignment's gamma_d, or the nominal t / tf), against which gamma_1 runs ahead or
+  /// behind.
+  double gamma_ref_1 = kNone;
   double estimated_tip_m = kNone;  ///< Model output (tip) from the state used this tick.
   long ticks = 0;
 };
