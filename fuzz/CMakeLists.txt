@@ -90,8 +90,10 @@ target_link_options(fuzz_campaign_rows PRIVATE -fsanitize=fuzzer,address,undefin
 # libFuzzer target for the live view's client requests (live/protocol.hpp): the parser
 # instrumented, nlohmann's JSON header-only:
 #   build-fuzz/fuzz/fuzz_live_protocol -max_total_time=60 -timeout=10
-add_executable(fuzz_live_protocol fuzz_live_protocol.cpp ${PROJECT_SOURCE_DIR}/live/src/protocol.cpp)
-target_include_directories(fuzz_live_protocol PRIVATE ${PROJECT_SOURCE_DIR}/live/include)
+add_executable(fuzz_live_protocol fuzz_live_protocol.cpp ${PROJECT_SOURCE_DIR}/live/src/protocol.cpp
+  ${PROJECT_SOURCE_DIR}/datasets/src/json_text.cpp)
+target_include_directories(fuzz_live_protocol PRIVATE ${PROJECT_SOURCE_DIR}/live/include
+  ${PROJECT_SOURCE_DIR}/datasets/include)
 target_link_libraries(fuzz_live_protocol PRIVATE nlohmann_json::nlohmann_json)
 target_compile_options(fuzz_live_protocol PRIVATE -fsanitize=fuzzer,address,undefined -g)
 target_link_options(fuzz_live_protocol PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -149,7 +149,8 @@ struct Server::Impl {
   std::atomic<int> clients{0};
   std::atomic<std::size_t> posted_bytes{0};
   std::atomic<std::uint64_t> connections{0}, http_requests{0}, sent{0}, dropped{0}, refused{0},
-      connections_refused{0};
+      connections_refused{0}, handler_errors{0};
+  std::uint16_t port = 0;  ///< The bound port (set before the server thread starts).
 
   void accept();
   void deliver(std::uint32_t channel, std::uint64_t time_ns, const std::string& payload);
@@ -170,7 +171,8 @@ struct WsSession : std::enable_shared_from_this<WsSession> {
     bool text;
   };
   std::deque<Out> queue;
-  std::size_t queued_bytes = 0;
+  Out in_flight;                 ///< The frame async_write is sending: owned until it completes.
+  std::size_t queued_bytes = 0;  ///< Queued and in flight.
   bool writing = false, open = false;
   std::unordered_map<std::uint32_t, std::uint32_t> subscriptions;  // subscription -> channel
 
@@ -282,26 +284,28 @@ struct WsSession : std::enable_shared_from_this<WsSession> {
 
   void write() {
     writing = true;
-    const Out& f = queue.front();
-    ws.text(f.text);
+    in_flight = std::move(queue.front());
+    queue.pop_front();
+    ws.text(in_flight.text);
     ws.async_write(
-        net::buffer(*f.data),
+        net::buffer(*in_flight.data),
         [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_write(ec); });
   }
 
   void on_write(beast::error_code ec) {
     writing = false;
-    if (ec) {
+    const Out done = std::move(in_flight);
+    in_flight = {};
+    if (ec || !open) {
       close();
       return;
     }
-    const Out& f = queue.front();
-    if (!f.text) srv.sent.fetch_add(1, std::memory_order_relaxed);
-    queued_bytes -= f.data->size();
-    queue.pop_front();
-    if (open && !queue.empty()) write();
+    if (!done.text) srv.sent.fetch_add(1, std::memory_order_relaxed);
+    queued_bytes -= done.data->size();
+    if (!queue.empty()) write();
   }
 
+  // Idempotent; a write in flight keeps its buffer (in_flight) until it completes.
   void close() {
     if (!open) return;
     open = false;
@@ -454,8 +458,20 @@ Server::Server(const ServerOptions& options) : impl_(std::make_unique<Impl>(opti
     throw std::runtime_error("live view: cannot listen on " + options.address + ":" +
                              std::to_string(options.port) + ": " + ec.message());
   }
+  impl_->port = a.local_endpoint().port();
   impl_->accept();
-  impl_->thread = std::thread([impl = impl_.get()] { impl->ioc.run(); });
+  impl_->thread = std::thread([impl = impl_.get()] {
+    // A handler that throws (none should: requests are parsed with their errors caught) must
+    // not take the process, and the rig, down with it: the server goes on.
+    for (;;) {
+      try {
+        impl->ioc.run();
+        return;
+      } catch (const std::exception&) {
+        impl->handler_errors.fetch_add(1);
+      }
+    }
+  });
 }
 
 Server::~Server() {
@@ -471,7 +487,7 @@ Server::~Server() {
   if (impl->thread.joinable()) impl->thread.join();
 }
 
-std::uint16_t Server::port() const { return impl_->acceptor.local_endpoint().port(); }
+std::uint16_t Server::port() const { return impl_->port; }
 
 std::string Server::url() const {
   const std::string host = impl_->options.address.find(':') != std::string::npos

@@ -19,6 +19,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "flexid/datasets/json_text.hpp"
 #include "flexid/datasets/sha256.hpp"
 #include "flexid/report/web_assets.hpp"
 #include "flexid/version.hpp"
@@ -123,60 +124,6 @@ bool looks_numeric(const std::string& s) {
   return end != s.c_str() && (*end == '\0' || *end == ' ' || *end == '%');
 }
 
-// A JSON string that is also safe inside an HTML <script>: '<' is escaped, so neither "</script>"
-// nor "<!--" can occur.
-void append_json_string(std::string& out, std::string_view text) {
-  out += '"';
-  for (const char c : text) {
-    const auto u = static_cast<unsigned char>(c);
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      case '<':
-        out += "\\u003c";
-        break;
-      case '>':
-        out += "\\u003e";
-        break;
-      case '&':
-        out += "\\u0026";
-        break;
-      default:
-        if (u < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", u);
-          out += buf;
-        } else {
-          out += c;
-        }
-    }
-  }
-  out += '"';
-}
-
-void append_json_number(std::string& out, double v) {
-  if (!std::isfinite(v)) {
-    out += "null";
-    return;
-  }
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 9);
-  out.append(buf, r.ptr);
-}
-
 void check_plot(const Plot& plot) {
   if (!valid_id(plot.id)) {
     throw std::invalid_argument("plot id '" + plot.id + "': expected [a-z0-9-]+");
@@ -239,19 +186,19 @@ std::string plot_json(const Plot& plot) {
     out += '[';
     for (std::size_t i = 0; i < v.size(); ++i) {
       if (i) out += ',';
-      append_json_number(out, v[i]);
+      datasets::append_json_number(out, v[i]);
     }
     out += ']';
   };
   out += '{';
   key("id");
-  append_json_string(out, plot.id);
+  datasets::append_json_string(out, plot.id);
   key("title");
-  append_json_string(out, plot.title);
+  datasets::append_json_string(out, plot.title);
   key("x_label");
-  append_json_string(out, plot.x_label);
+  datasets::append_json_string(out, plot.x_label);
   key("y_label");
-  append_json_string(out, plot.y_label);
+  datasets::append_json_string(out, plot.y_label);
   flag("log_x", plot.log_x);
   flag("log_y", plot.log_y);
   flag("equal_axes", plot.equal_axes);
@@ -260,7 +207,7 @@ std::string plot_json(const Plot& plot) {
   key("hlines");
   numbers(plot.horizontal_lines);
   key("hlines_label");
-  append_json_string(out, plot.horizontal_lines_label);
+  datasets::append_json_string(out, plot.horizontal_lines_label);
   key("vlines");
   numbers(plot.vertical_lines);
   key("height");
@@ -271,9 +218,9 @@ std::string plot_json(const Plot& plot) {
     const Series& s = plot.series[i];
     out += i ? ",{" : "{";
     key("label");
-    append_json_string(out, s.label);
+    datasets::append_json_string(out, s.label);
     key("style");
-    append_json_string(out, style_name(s.style));
+    datasets::append_json_string(out, style_name(s.style));
     key("marker");
     out += std::to_string(s.marker);
     key("color");

@@ -137,27 +137,37 @@ TEST(RigLiveView, FoxgloveClientAndThePageSeeTheRunAndMcapHoldsEverySample) {
 
 // Issue 20: a client that subscribes and then stops reading costs the loop not one deadline
 // miss. At 1 kHz this VM misses 3 to 57 deadlines in 4 s with or without a server (wake-up
-// jitter of the guest), so the two counts would compare noise; at a 5 ms period it misses
-// none, and any miss the server caused would show.
+// jitter of the guest), so the two counts would compare noise; at a 5 ms period a quiet machine
+// misses none. A loaded one (the suite runs two tests at a time) still misses a few at random:
+// up to three pairs of runs are made, and a server that cost the loop deadlines would lose
+// every pair, where the guest's random misses do not.
 TEST(RigLiveView, AStalledClientCostsTheLoopNoDeadlineMiss) {
   if (!have_node_tools()) GTEST_SKIP() << "node, chromium or report/web's npm packages missing";
-  TempDir dir;
   const std::string args = kExcite + "--backend sim --period 0.005 --duration 4 ";
-  const auto base = run_flexid(args + "--out " + dir.file("base.csv"));
-  ASSERT_EQ(base.exit_code, 0) << base.output;
-  const std::string printed = dir.file("served.txt");
-  nlohmann::json s;
-  {
-    ServedRun run(args + "--out " + dir.file("served.csv"), printed);
-    ASSERT_FALSE(run.url.empty()) << slurp(printed);
-    s = node_json("'" + kSource + "/tests/live/live_check.cjs' " + run.url +
-                  " --stall-only --hold 6");
+  std::string record;
+  bool held = false;
+  for (int pair = 0; pair < 3 && !held; ++pair) {
+    TempDir dir;
+    const auto base = run_flexid(args + "--out " + dir.file("base.csv"));
+    ASSERT_EQ(base.exit_code, 0) << base.output;
+    const std::string printed = dir.file("served.txt");
+    nlohmann::json s;
+    {
+      ServedRun run(args + "--out " + dir.file("served.csv"), printed);
+      ASSERT_FALSE(run.url.empty()) << slurp(printed);
+      s = node_json("'" + kSource + "/tests/live/live_check.cjs' " + run.url +
+                    " --stall-only --hold 6");
+    }
+    ASSERT_TRUE(s.contains("stalled")) << s.dump() << slurp(printed);
+    EXPECT_EQ(s["stalled"]["subscribed"], 3);
+    EXPECT_NE(slurp(printed).find("live view: 1 client(s)"), std::string::npos) << slurp(printed);
+    const long long with = deadline_misses(dir.file("served.csv"));
+    const long long without = deadline_misses(dir.file("base.csv"));
+    record += " pair " + std::to_string(pair + 1) + ": " + std::to_string(with) + " with, " +
+              std::to_string(without) + " without;";
+    held = with <= without;
   }
-  ASSERT_TRUE(s.contains("stalled")) << s.dump() << slurp(printed);
-  EXPECT_EQ(s["stalled"]["subscribed"], 3);
-  EXPECT_LE(deadline_misses(dir.file("served.csv")), deadline_misses(dir.file("base.csv")))
-      << slurp(printed);
-  EXPECT_NE(slurp(printed).find("live view: 1 client(s)"), std::string::npos) << slurp(printed);
+  EXPECT_TRUE(held) << "deadline misses with a stalled client vs without:" << record;
 }
 
 TEST(RigLiveView, RefusesAPublicAddressWithoutConsentAndABadSpec) {

@@ -166,8 +166,10 @@ TEST(LiveServer, PublicAddressNeedsConsentAndBadSpecsAreRejected) {
   }
 }
 
-// A client that stops reading (its TCP window fills) loses messages, counted; the publisher
-// never waits and a client that reads gets every message.
+// A client that stops reading (its TCP window fills) loses messages, counted; publishing never
+// waits for it, and a client that reads gets every message. The publisher sends bursts of 50 kB
+// (well inside a client's 256 kB queue) and lets the reading client catch up between them, so
+// that the test holds on a loaded machine too.
 TEST(LiveServer, AStalledClientLosesMessagesWhileTheOtherGetsEveryOne) {
   Server server({.address = "127.0.0.1", .port = 0, .client_queue_bytes = 256 * 1024});
   const std::uint32_t ch = server.add_channel({0, "/rig/signals", "flexid.RigSignals", "{}"});
@@ -184,24 +186,37 @@ TEST(LiveServer, AStalledClientLosesMessagesWhileTheOtherGetsEveryOne) {
   const int n = 20000;  // 20 MB: far beyond the stalled client's queue and socket buffers
   std::atomic<int> received{0};
   std::thread reader([&] {
-    for (int i = 0; i < n; ++i) {
-      reading.binary();
-      ++received;
+    try {
+      for (int i = 0; i < n; ++i) {
+        reading.binary();
+        ++received;
+      }
+    } catch (const std::exception&) {  // closed below if a message never came
     }
   });
-  const auto t0 = std::chrono::steady_clock::now();
-  for (int i = 0; i < n; ++i) {
+  double publish_s = 0.0;
+  bool caught_up = true;
+  for (int i = 0; i < n && caught_up; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
     server.message(ch, i, payload);
-    // In bursts of 50 kB, well inside a client's 256 kB queue, so that the reading client
-    // keeps up.
-    if (i % 50 == 49) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    publish_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (i % 50 == 49) {
+      for (int w = 0; w < 2000 && received.load() < i + 1; ++w) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+      caught_up = received.load() == i + 1;
+    }
   }
-  const double publish_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!caught_up) {
+    beast::error_code ignored;
+    reading.ws.next_layer().close(ignored);
+  }
   reader.join();
+  EXPECT_TRUE(caught_up) << "the reading client got " << received.load() << " messages";
   EXPECT_EQ(received.load(), n);
   EXPECT_GT(server.counters().messages_dropped, 0u);
-  EXPECT_LT(publish_s, 10.0);  // 400 sleeps of 1 ms plus posting: never blocked by a client
+  // 20 000 calls that only post to the server's thread: never a wait for a client.
+  EXPECT_LT(publish_s, 2.0);
 }
 
 }  // namespace

@@ -10,6 +10,8 @@
 #include <string_view>
 #include <vector>
 
+#include "flexid/datasets/json_text.hpp"
+
 namespace flexid::live {
 
 inline constexpr std::string_view kSubprotocol = "foxglove.websocket.v1";
@@ -54,8 +56,8 @@ struct ClientRequest {
 ClientRequest parse_client_request(std::string_view text);
 inline constexpr std::size_t kMaxIdsPerRequest = 1024;
 
-/// JSON helpers for the payloads (numbers: 9 significant digits, non-finite as null).
-void append_json_string(std::string& out, std::string_view text);
-void append_json_number(std::string& out, double v);
+/// The payloads' JSON text: datasets' one writer (9 significant digits, non-finite as null).
+using datasets::append_json_number;
+using datasets::append_json_string;
 
 }  // namespace flexid::live
