@@ -143,6 +143,11 @@ TEST(RigLiveView, FoxgloveClientAndThePageSeeTheRunAndMcapHoldsEverySample) {
 // every pair, where the guest's random misses do not.
 TEST(RigLiveView, AStalledClientCostsTheLoopNoDeadlineMiss) {
   if (!have_node_tools()) GTEST_SKIP() << "node, chromium or report/web's npm packages missing";
+#if defined(__SANITIZE_ADDRESS__)
+  // The flexid under test is the sanitized one: its timing (2-3 times slower in every thread)
+  // is not the product's, and deadline counts say nothing about the Release loop.
+  GTEST_SKIP() << "deadline counts of an AddressSanitizer build are not the loop's timing";
+#endif
   const std::string args = kExcite + "--backend sim --period 0.005 --duration 4 ";
   std::string record;
   bool held = false;
