@@ -24,8 +24,12 @@ namespace ds = flexid::datasets;
 const std::string kSource = FLEXID_SOURCE_DIR;
 const std::string kModules = kSource + "/report/web/node_modules";
 
+// playwright-core needs Node.js 20 or later (its package's engines field).
 bool have_node_tools() {
-  return run_shell("command -v node && command -v chromium").exit_code == 0 &&
+  return run_shell(
+             "command -v chromium && node -e "
+             "'process.exit(parseInt(process.versions.node) >= 20 ? 0 : 1)'")
+                 .exit_code == 0 &&
          std::ifstream(kModules + "/@foxglove/ws-protocol/package.json").good() &&
          std::ifstream(kModules + "/@mcap/core/package.json").good();
 }

@@ -48,8 +48,13 @@ struct BrowserResult {
   std::vector<std::string> console;  ///< Console messages.
 };
 
+// playwright-core needs Node.js 20 or later (its package's engines field).
 bool have_browser_driver() {
-  return have_chromium() && !shell("command -v node 2>/dev/null").empty() &&
+  return have_chromium() &&
+         !shell(
+              "node -e 'process.exit(parseInt(process.versions.node) >= 20 ? 0 : 1)' "
+              "2>/dev/null && echo yes")
+              .empty() &&
          std::ifstream(std::string(FLEXID_SOURCE_DIR) +
                        "/report/web/node_modules/playwright-core/package.json")
              .good();
