@@ -138,19 +138,17 @@ void run(const RigArgs& a, bool excite) {
   if (!a.mcap.empty() && (a.mcap == a.out || a.mcap == datasets::sidecar_path(a.out))) {
     throw UsageError("rig: --mcap " + a.mcap + " is the log or its sidecar; choose another file");
   }
-  // A wrong --serve is a usage error found before anything runs.
-  std::optional<live::ServerOptions> serve;
+  // The live view's server is made before anything runs: a wrong --serve (or a public address
+  // without --serve-public, which the server refuses) is a usage error.
+  std::unique_ptr<live::Server> server;
+  live::ServerOptions so;
   if (!a.serve.empty()) {
     try {
-      serve = live::parse_serve_address(a.serve, "--serve");
+      so = live::parse_serve_address(a.serve, "--serve");
+      so.allow_public = a.serve_public;
+      server = std::make_unique<live::Server>(so);
     } catch (const std::invalid_argument& e) {
       throw UsageError(std::string("rig: ") + e.what());
-    }
-    serve->allow_public = a.serve_public;
-    if (!live::is_loopback_address(serve->address) && !a.serve_public) {
-      throw UsageError("rig: --serve " + serve->address +
-                       " is not a loopback address: the live view would be reachable from the "
-                       "network; add --serve-public to allow it");
     }
   }
   const model::PhysicalParams p =
@@ -189,19 +187,16 @@ void run(const RigArgs& a, bool excite) {
   o.stop_request = &stop_flag();
   o.platform_check_s = a.platform_check_s;
   // The live view and the MCAP recording: observers on the loop's writer thread (docs/live.md).
-  std::unique_ptr<live::Server> server;
   std::unique_ptr<live::McapSink> mcap;
   std::vector<std::unique_ptr<live::RigTopics>> topics;
-  if (serve) {
-    server = std::make_unique<live::Server>(*serve);
-    if (!live::is_loopback_address(serve->address)) {
-      progress() << "flexid rig: warning: the live view listens on " << serve->address
+  if (server) {
+    if (!live::is_loopback_address(so.address)) {
+      progress() << "flexid rig: warning: the live view listens on " << so.address
                  << ", reachable from the network (--serve-public); it is read-only and "
                     "unauthenticated: anyone who can reach it sees the run\n";
     }
-    const std::string url = server->url();
-    progress() << "flexid rig: live view: " << url << " (Foxglove Studio: ws://"
-               << url.substr(7, url.size() - 8) << ")\n";
+    progress() << "flexid rig: live view: " << server->url()
+               << " (Foxglove Studio: " << server->websocket_url() << ")\n";
     topics.push_back(std::make_unique<live::RigTopics>(*server));
     o.observers.push_back(topics.back().get());
   }

@@ -496,6 +496,11 @@ std::string Server::url() const {
   return "http://" + host + ":" + std::to_string(port()) + "/";
 }
 
+std::string Server::websocket_url() const {
+  const std::string page = url();
+  return "ws" + page.substr(4, page.size() - 5);  // http://H:P/ -> ws://H:P
+}
+
 std::uint32_t Server::add_channel(const Channel& channel) {
   Channel c = channel;
   c.id = impl_->next_channel.fetch_add(1);

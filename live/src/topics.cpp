@@ -61,6 +61,10 @@ std::string RigTopics::rls_schema() {
          "\"damping_ratios\":{\"type\":\"array\",\"items\":{\"type\":\"number\"}}}}";
 }
 
+std::uint64_t RigTopics::stamp(double t) const {
+  return start_unix_ns_ + static_cast<std::uint64_t>(std::max(0.0, t - t0_) * 1e9 + 0.5);
+}
+
 RigTopics::RigTopics(MessageSink& sink, const RigTopicsOptions& options)
     : sink_(sink), options_(options) {}
 
@@ -104,8 +108,6 @@ void RigTopics::sample(const double* row, rig::Trip trip) {
     torque_limited_ = true;
   }
   trip_ = trip;
-  const std::uint64_t stamp =
-      start_unix_ns_ + static_cast<std::uint64_t>(std::max(0.0, t - t0_) * 1e9 + 0.5);
   if ((rows_ - 1) % signal_every_ == 0) {
     json_.clear();
     json_ += '{';
@@ -116,7 +118,7 @@ void RigTopics::sample(const double* row, rig::Trip trip) {
       append_json_number(json_, row[i]);
     }
     json_ += '}';
-    sink_.message(signals_channel_, stamp, json_);
+    sink_.message(signals_channel_, stamp(t), json_);
     ++signals_;
   }
   if ((rows_ - 1) % status_every_ == 0) publish_status(t, false, {});
@@ -143,9 +145,7 @@ void RigTopics::publish_status(double t, bool final, std::string_view stop_reaso
     append_json_string(json_, stop_reason);
   }
   json_ += '}';
-  const std::uint64_t stamp =
-      start_unix_ns_ + static_cast<std::uint64_t>(std::max(0.0, t - t0_) * 1e9 + 0.5);
-  sink_.message(status_channel_, stamp, json_);
+  sink_.message(status_channel_, stamp(t), json_);
   max_latency_s_ = 0.0;
   torque_limited_ = false;
 }
@@ -171,9 +171,7 @@ void RigTopics::progress(const ident::LiveRls* rls, std::uint64_t ring_overflows
     append_json_number(json_, m.damping_ratios[i]);
   }
   json_ += "]}";
-  const std::uint64_t stamp =
-      start_unix_ns_ + static_cast<std::uint64_t>(std::max(0.0, last_t_ - t0_) * 1e9 + 0.5);
-  sink_.message(rls_channel_, stamp, json_);
+  sink_.message(rls_channel_, stamp(last_t_), json_);
 }
 
 void RigTopics::finish(const rig::RunReport& report) {

@@ -56,7 +56,8 @@ class Server : public MessageSink {
   Server& operator=(const Server&) = delete;
 
   std::uint16_t port() const;
-  std::string url() const;  ///< http://ADDRESS:PORT/
+  std::string url() const;            ///< http://ADDRESS:PORT/ (the page)
+  std::string websocket_url() const;  ///< ws://ADDRESS:PORT (Foxglove Studio)
 
   /// MessageSink: channels are advertised to clients connected now and later; message() posts
   /// to the server's thread and returns (thread-safe, never blocks on a client).

@@ -58,6 +58,8 @@ class RigTopics : public rig::LoopObserver {
 
  private:
   void publish_status(double t, bool final, std::string_view stop_reason);
+  /// A sample time as the messages' timestamp: the wall clock at start() plus t - t0.
+  std::uint64_t stamp(double t) const;
 
   MessageSink& sink_;
   RigTopicsOptions options_;
