@@ -12,6 +12,7 @@ void SimBackend::open() {
   rig_.reset();
   open_ = true;
   started_ = false;
+  rebase_ = false;
   sequence_ = 0;
   command_sequence_ = 0;
   counters_ = {};
@@ -32,7 +33,7 @@ ReadStatus SimBackend::read_raw(RawSample& out, double /*timeout_s*/) {
   std::int64_t receive_ns;
   if (realtime_) {
     std::int64_t deadline;
-    if (!started_) {
+    if (!started_ || rebase_) {
       deadline = detail::monotonic_ns();
     } else {
       deadline = detail::to_ns(next_) + period_ns;
@@ -45,6 +46,7 @@ ReadStatus SimBackend::read_raw(RawSample& out, double /*timeout_s*/) {
     receive_ns = detail::realtime_ns();
   }
   started_ = true;
+  rebase_ = false;
   out = rig_.sample(sequence_++);
   out.host_receive_ns = receive_ns;
   ++counters_.sensor.received;

@@ -144,7 +144,9 @@ TEST(RigLiveView, FoxgloveClientAndThePageSeeTheRunAndMcapHoldsEverySample) {
 // jitter of the guest), so the two counts would compare noise; at a 5 ms period a quiet machine
 // misses none. A loaded one (the suite runs two tests at a time) still misses a few at random:
 // up to three pairs of runs are made, and a server that cost the loop deadlines would lose
-// every pair, where the guest's random misses do not.
+// every pair, where the guest's random misses do not. (Each served run used to lose its first
+// sample: the sim's schedule ran on through the server's start-up until SimBackend re-based it
+// at arm; in CI all three pairs lost by that one sample, 1:0, 1:0, 2:0.)
 TEST(RigLiveView, AStalledClientCostsTheLoopNoDeadlineMiss) {
   if (!have_node_tools()) GTEST_SKIP() << "node, chromium or report/web's npm packages missing";
 #if defined(__SANITIZE_ADDRESS__)

@@ -36,11 +36,13 @@ void write_pd_controller(const std::string& path) {
       << "type: joint-pd\nkp: 2.0\nkv: 0.1\nreference: \"joint-square:amplitude=0.02,period=1\"\n";
 }
 
-// The 2-period sensor watchdog is tested below; here it is relaxed to 20 periods because on a
+// The 2-period sensor watchdog is tested below; here it is relaxed to 200 periods because on a
 // shared, loaded machine loopback packets can wait several ms in ksoftirqd (SCHED_OTHER) even
-// when both processes run SCHED_FIFO. For the same reason the target's 20 ms watchdog (its own
-// test: Emulator.TurnsTorqueOffWhenCommandsStop) is 200 ms here: under a parallel ctest it
-// once tripped.
+// when both processes run SCHED_FIFO, and the emulator process itself can be held off a core by
+// the SCHED_FIFO loops of the tests running beside it (20 periods tripped once in CI, at
+// t = 0.99 s). For the same reason the target's 20 ms watchdog (its own test:
+// Emulator.TurnsTorqueOffWhenCommandsStop) is 200 ms here: under a parallel ctest it once
+// tripped. This test is about every sample being logged or counted, not about the watchdog.
 TEST(CliRig, RunsAControllerAgainstTheEmulatorProcessAndLogsEverySample) {
   TempDir dir;
   const int port = free_udp_port();
@@ -54,7 +56,7 @@ TEST(CliRig, RunsAControllerAgainstTheEmulatorProcessAndLogsEverySample) {
   const CommandResult r = run_flexid(
       "rig run --backend udp://127.0.0.1:" + std::to_string(port) + " --key " + key +
       " --controller " + dir.file("pd.yaml") +
-      " --duration 2 --sensor-timeout 20 --platform-check 0.2 --out " + dir.file("run.csv"));
+      " --duration 2 --sensor-timeout 200 --platform-check 0.2 --out " + dir.file("run.csv"));
   kill(emu, SIGTERM);
   waitpid(emu, nullptr, 0);
   ASSERT_EQ(r.exit_code, 0) << r.output;

@@ -3,8 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
+#include <thread>
 
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/rig/replay_backend.hpp"
@@ -34,6 +37,32 @@ TEST(Backend, CalibrationRemovesEncoderOffsetAndGaugeOffsets) {
   ASSERT_EQ(b.read(s, 0.1), ReadStatus::kOk);
   EXPECT_EQ(s.joint_angle_rad, 0.0);
   for (double k : s.curvature_per_m) EXPECT_NEAR(k, 0.0, 1e-12);
+}
+
+// The paced sim's schedule restarts at arm: what the host did between calibration and the first
+// tick (here 40 ms of sleep, in the CLI log files, threads, mlockall, a live-view server) does
+// not make the first samples late. Before, the first loop sample arrived 40 ms "late" and every
+// sample after it was late until the schedule had caught up.
+TEST(SimBackend, PacedScheduleRestartsAtArmSoTheFirstTicksAreOnTime) {
+  SimBackendOptions o;
+  o.realtime = true;
+  SimBackend b(o);
+  b.open();
+  b.calibrate(5);
+  std::this_thread::sleep_for(std::chrono::milliseconds(40));
+  b.arm();
+  SensorSample s;
+  const auto lateness_ms = [&] {
+    timespec now{};
+    clock_gettime(CLOCK_REALTIME, &now);
+    const std::int64_t now_ns = now.tv_sec * 1000000000LL + now.tv_nsec;
+    return static_cast<double>(now_ns - s.raw.host_receive_ns) * 1e-6;
+  };
+  ASSERT_EQ(b.read(s, 0.1), ReadStatus::kOk);
+  EXPECT_LT(lateness_ms(), 20.0);  // 40 without the restart; a loaded guest can add a few ms
+  b.write(Command{CommandMode::kTorque, 0.0, true});
+  ASSERT_EQ(b.read(s, 0.1), ReadStatus::kOk);
+  EXPECT_LT(lateness_ms(), 20.0);  // one period (1 ms) after the first, not 39 ms overdue
 }
 
 TEST(Backend, FirstCommandAfterArmThatJumpsLatchesABumpFaultAndAppliesNoTorque) {

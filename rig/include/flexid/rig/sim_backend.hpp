@@ -28,12 +28,17 @@ class SimBackend final : public Backend {
  protected:
   ReadStatus read_raw(RawSample& out, double timeout_s) override;
   void write_raw(const Command& c) override;
+  /// The paced schedule restarts at arm: the host time spent between calibration and the first
+  /// tick (log files, threads, mlockall, a live-view server) is not the device's, and would
+  /// otherwise make the first samples late by all of it.
+  void on_arm() override { rebase_ = true; }
 
  private:
   EmulatedRig rig_;
   bool realtime_;
   bool open_ = false;
   bool started_ = false;
+  bool rebase_ = false;
   std::uint64_t sequence_ = 0;
   std::uint32_t command_sequence_ = 0;
   timespec next_{};
