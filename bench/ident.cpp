@@ -19,6 +19,7 @@
 #include "flexid/model/linear_model.hpp"
 #include "flexid/model/params.hpp"
 #include "flexid/model/polynomial.hpp"
+#include "pem_internal.hpp"  // detail::gram_update (ident/src is on this target's path)
 
 namespace {
 
@@ -191,6 +192,25 @@ void BM_Arx66(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_Arx66)->Args({64000, 1})->Args({64000, 0})->Unit(benchmark::kMillisecond);
+
+// G += J^T J on one 2048-row chunk of the prediction-error normal equations, d columns (16: an
+// ARMAX(6,6,4) linearization; 40: the Hannan-Rissanen ARX(20,20)). Arg 1: the blocked kernel
+// ident uses (its AVX2 + FMA clone where the CPU has them); arg 0: Eigen's rankUpdate, the
+// baseline, in the same run.
+void BM_GramChunk(benchmark::State& state) {
+  const Eigen::Index d = state.range(0), m = 2048;
+  const Eigen::MatrixXd j = Eigen::MatrixXd::Random(m, d);
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(d, d);
+  for (auto _ : state) {
+    if (state.range(1)) {
+      flexid::ident::detail::gram_update(j, g);
+    } else {
+      g.selfadjointView<Eigen::Lower>().rankUpdate(j.transpose());
+    }
+    benchmark::DoNotOptimize(g.data());
+  }
+}
+BENCHMARK(BM_GramChunk)->Args({16, 0})->Args({16, 1})->Args({40, 0})->Args({40, 1});
 
 // Frequency response of a 1 M-sample log (issue 17: target < 100 ms), white torque through a
 // lightly damped mode: Welch H1 with the default eight 50 %-overlapping Hann segments (233 k

@@ -38,6 +38,35 @@ using Eigen::VectorXd;
 
 VectorXd fir(const VectorXd& p, const VectorXd& x) { return filter(p, VectorXd::Ones(1), x); }
 
+/// The signal-length buffers of an ARMAX or OE fit (starts and iterations), one set per thread
+/// and kept between fits, as Pinocchio keeps Data: a fit of 64 k samples touches about a dozen
+/// vectors of 0.5 MB, and fresh ones come from the kernel page by page under glibc's default
+/// thresholds (~12 us per 4 KiB page; 2 100 faults per such fit before these were kept). Each
+/// member has one user at a time (the comments say whose). A fit leaves them allocated unless
+/// they hold more than kKeepBytes, so a thread that fitted a very long log once does not keep
+/// its memory.
+struct SignalScratch {
+  static constexpr Eigen::Index kKeepBytes = 64 << 20;
+  VectorXd yf, uf, ef, e, e_t;  // iterate_armax
+  VectorXd work;                // prediction_errors_into's B/F u (unused for ARMAX)
+  VectorXd sm_y, sm_u, sm_sim;  // steiglitz_mcbride
+  VectorXd ehat, start_e;       // hannan_rissanen_start; the comparison of starts
+  VectorXd u, y;                // fit_armax's copies of its signals
+  static SignalScratch& for_this_thread() {
+    thread_local SignalScratch s;
+    return s;
+  }
+  void release_if_large() {
+    VectorXd* all[] = {&yf,   &uf,   &ef,     &e,    &e_t,     &work, &sm_y,
+                       &sm_u, &sm_sim, &ehat, &start_e, &u, &y};
+    Eigen::Index bytes = 0;
+    for (const VectorXd* v : all) bytes += v->size() * static_cast<Eigen::Index>(sizeof(double));
+    if (bytes > kKeepBytes) {
+      for (VectorXd* v : all) v->resize(0);
+    }
+  }
+};
+
 /// x_k / P for K signals at once, P monic (P(0) = 1), zero initial conditions: the K recursions
 /// are independent, so interleaving them fills the pipeline that one recursion leaves waiting on
 /// its previous sample (three cost little more than one).
@@ -78,7 +107,7 @@ bool difference_least_squares(const std::vector<Block>& blocks, const VectorXd& 
                               VectorXd& x) {
   MatrixXd gram;
   VectorXd rhs, alpha;
-  NormalEquationsWorkspace ws;
+  NormalEquationsWorkspace& ws = NormalEquationsWorkspace::for_this_thread();
   difference_normal_equations(blocks, t0, y.tail(y.size() - t0), gram, rhs, ws);
   if (!solve_scaled(gram, rhs, 0.0, alpha) && !solve_scaled(gram, rhs, 1e-10, alpha)) return false;
   x = difference_basis(blocks) * alpha;
@@ -225,12 +254,14 @@ struct DifferenceCoordinates {
 VectorXd steiglitz_mcbride(const VectorXd& u, const VectorXd& y, int nb, int nf, int nk, int t0) {
   const int d = nb + nf;
   const Eigen::Index n = y.size();
-  const VectorXd one = VectorXd::Ones(1);
+  SignalScratch& scratch = SignalScratch::for_this_thread();
+  VectorXd& ysim = scratch.sm_sim;
   const auto cost_of = [&](const VectorXd& th) {
     VectorXd f(nf + 1), b = VectorXd::Zero(nk + nb);
     f << 1.0, th.tail(nf);
     b.tail(nb) = th.head(nb);
-    const double c = 0.5 * (y - filter(b, f, u)).tail(n - t0).squaredNorm();
+    filter_into(b, f, u, ysim);
+    const double c = 0.5 * (y - ysim).tail(n - t0).squaredNorm();
     return std::isfinite(c) ? c : std::numeric_limits<double>::infinity();
   };
   VectorXd theta(d), x;
@@ -243,7 +274,8 @@ VectorXd steiglitz_mcbride(const VectorXd& u, const VectorXd& y, int nb, int nf,
   for (int pass = 0; pass < 5 && nf > 0; ++pass) {
     VectorXd f(nf + 1);
     f << 1.0, theta.tail(nf);
-    VectorXd yfl, ufl;
+    VectorXd& yfl = scratch.sm_y;
+    VectorXd& ufl = scratch.sm_u;
     all_pole_filter<2>(f, {&y, &u}, {&yfl, &ufl});
     if (!difference_least_squares({{&yfl, 1, nf, -1.0}, {&ufl, nk, nb, 1.0}}, yfl, t0, x)) break;
     VectorXd cand(d);
@@ -269,12 +301,12 @@ Information iterate_armax(const VectorXd& u, const VectorXd& y, const Polynomial
   // One-step prediction error e = (A y - B u)/C: the equation error first, then 1/C. (Not
   // A (y/C) - B (u/C): at 1 kHz, with C's roots near z = 1 like A's, y/C is ~1e6 times y and
   // the difference cancels nearly every digit, so LM stalls on rounding in the cost.)
-  VectorXd yf, uf, e, ef, e_t;
-  const VectorXd one = VectorXd::Ones(1);
+  // Every buffer is this thread's, reused by every trial and linearization and the next fit.
+  SignalScratch& scratch = SignalScratch::for_this_thread();
+  VectorXd &yf = scratch.yf, &uf = scratch.uf, &e = scratch.e, &ef = scratch.ef,
+           &e_t = scratch.e_t, &unused = scratch.work;
   const auto evaluate = [&](const VectorXd& th, VectorXd& e_out) {
-    const PolynomialModel m = with_parameters(structure, th);
-    e_out = fir(m.a, y) - fir(m.b, u);
-    if (nc) e_out = filter(one, m.c, e_out);
+    prediction_errors_into(with_parameters(structure, th), u, y, e_out, unused);
     const double cost = 0.5 * e_out.tail(n - t0).squaredNorm();
     return std::isfinite(cost) ? cost : std::numeric_limits<double>::infinity();
   };
@@ -285,7 +317,7 @@ Information iterate_armax(const VectorXd& u, const VectorXd& y, const Polynomial
   const auto to_lag = [&](const VectorXd& alpha) { return coords.to_lag(alpha); };
   Information info;
   info.basis = coords.basis;
-  NormalEquationsWorkspace ws;
+  NormalEquationsWorkspace& ws = NormalEquationsWorkspace::for_this_thread();
   VectorXd grad;
   const auto linearize = [&](const VectorXd& alpha) {
     const PolynomialModel m = with_parameters(structure, to_lag(alpha));
@@ -332,7 +364,9 @@ bool hannan_rissanen_start(const VectorXd& u, const VectorXd& y, double ts, cons
     return false;
   }
   const PolynomialModel high = with_parameters(make_structure(nh, nh, 0, 0, nk, ts), x);
-  const VectorXd ehat = fir(high.a, y) - fir(high.b, u);
+  SignalScratch& scratch = SignalScratch::for_this_thread();
+  VectorXd& ehat = scratch.ehat;  // A y - B u of the high-order ARX (its C is 1)
+  prediction_errors_into(high, u, y, ehat, scratch.work);
   return difference_least_squares({{&y, 1, na, -1.0}, {&u, nk, nb, 1.0}, {&ehat, 1, nc, 1.0}}, y,
                                   th + nc, theta);
 }
@@ -419,7 +453,10 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
   check_signals(u_in, y_in, ts, "fit_armax");
   check_orders(o.na, o.nb, o.nc, 0, o.nk, "fit_armax");
   if (o.max_iterations < 0) throw std::invalid_argument("fit_armax: max_iterations must be >= 0");
-  const VectorXd u = u_in, y = y_in;
+  SignalScratch& scratch = SignalScratch::for_this_thread();
+  scratch.u = u_in;
+  scratch.y = y_in;
+  const VectorXd &u = scratch.u, &y = scratch.y;
   const Eigen::Index n = y.size();
   const int na = o.na, nb = o.nb, nc = o.nc, nk = o.nk, d = na + nb + nc;
   const int t0 = std::max(arx_start(na, nb, nk), nc);
@@ -467,9 +504,10 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
   std::size_t best = 0;
   if (starts.size() > 1) {
     double best_cost = std::numeric_limits<double>::infinity();
+    VectorXd &e = scratch.start_e, &unused = scratch.work;
     for (std::size_t k = 0; k < starts.size(); ++k) {
       stabilize_tail(starts[k].second, nc);
-      const VectorXd e = prediction_errors(with_parameters(structure, starts[k].second), u, y);
+      prediction_errors_into(with_parameters(structure, starts[k].second), u, y, e, unused);
       const double c = 0.5 * e.tail(n - t0).squaredNorm();
       if (c < best_cost) {
         best_cost = c;
@@ -485,6 +523,7 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
   fit.model = with_parameters(structure, theta);
   finish_report(fit, u, y, t0, &info, o.residual_tests, o.residual_options);
   warn_if_not_converged(fit.report);
+  SignalScratch::for_this_thread().release_if_large();
   return fit;
 }
 
@@ -505,7 +544,8 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
   VectorXd yhat, e, uf, yhf;
   const auto evaluate = [&](const VectorXd& th, VectorXd& yhat_out, VectorXd& e_out) {
     const PolynomialModel m = with_parameters(structure, th);
-    yhat_out = filter(m.b, m.f, u);
+    filter_into(m.b, m.f, u, yhat_out);
+    e_out.resize(n);
     e_out = y - yhat_out;
     const double cost = 0.5 * e_out.tail(n - t0).squaredNorm();
     return std::isfinite(cost) ? cost : std::numeric_limits<double>::infinity();
@@ -538,7 +578,7 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
   const auto to_lag = [&](const VectorXd& alpha) { return coords.to_lag(alpha); };
   Information info;
   info.basis = coords.basis;
-  NormalEquationsWorkspace ws;
+  NormalEquationsWorkspace& ws = NormalEquationsWorkspace::for_this_thread();
   VectorXd grad;
   const auto linearize = [&](const VectorXd& alpha) {
     const PolynomialModel m = with_parameters(structure, to_lag(alpha));
@@ -569,6 +609,7 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
   if (o.subspace_start) fit.report.message += " (started from " + start_name + ")";
   finish_report(fit, u, y, t0, &info, o.residual_tests, o.residual_options);
   warn_if_not_converged(fit.report);
+  SignalScratch::for_this_thread().release_if_large();
   return fit;
 }
 

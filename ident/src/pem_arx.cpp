@@ -71,7 +71,7 @@ ArxCore arx_least_squares(const Eigen::Ref<const VectorXd>& u, const Eigen::Ref<
   const std::vector<Block> blocks = {{y, 1, na, -1.0}, {u, nk, nb, 1.0}};
   ArxCore core;
   VectorXd rhs, alpha;
-  NormalEquationsWorkspace ws;
+  NormalEquationsWorkspace& ws = NormalEquationsWorkspace::for_this_thread();
   difference_normal_equations(blocks, t0, y.tail(y.size() - t0), core.info.gram, rhs, ws);
   const double rcond = scaled_rcond(core.info.gram);
   if (!(rcond >= kArxNormalEquationsMinRcond) || !solve_scaled(core.info.gram, rhs, 0.0, alpha)) {

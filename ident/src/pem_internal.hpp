@@ -45,9 +45,17 @@ struct NormalEquationsWorkspace {
   /// under the default allocator, whose timings swing as much from run to run
   /// (docs/benchmarks.md), so nothing was shown either way; 2048 was kept.
   static constexpr Eigen::Index kRows = 2048;
-  MatrixXd chunk;
+  VectorXd chunk_storage;  ///< kRows x d, column-major, for any d up to its size / kRows
   VectorXd window;
+  /// This thread's buffers, kept between fits: a fit forms normal equations ten times or more
+  /// (starts, iterations), and fresh buffers of 0.2-0.7 MB each came from the kernel every time
+  /// under glibc's default thresholds (~12 us per 4 KiB page). Bounded by kRows times the
+  /// largest column count the thread has used.
+  static NormalEquationsWorkspace& for_this_thread();
 };
+
+/// gram (d x d; its lower triangle) += J^T J: the blocked kernel of gram_kernel.cpp.
+void gram_update(const Eigen::Ref<const MatrixXd, 0, Eigen::OuterStride<>>& j, MatrixXd& gram);
 
 void difference_normal_equations(const std::vector<Block>& blocks, int t0,
                                  const Eigen::Ref<const VectorXd>& r, MatrixXd& gram,

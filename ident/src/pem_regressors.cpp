@@ -82,27 +82,44 @@ void difference_normal_equations(const std::vector<Block>& blocks, int t0,
   const Eigen::Index chunk_rows = NormalEquationsWorkspace::kRows;
   for (Eigen::Index first = 0; first < rows; first += chunk_rows) {
     const Eigen::Index m = std::min(chunk_rows, rows - first);
-    if (ws.chunk.rows() < m || ws.chunk.cols() != d) ws.chunk.resize(chunk_rows, d);
+    // The chunk is a view on storage that only grows: the same thread's fits of other column
+    // counts reuse it.
+    if (ws.chunk_storage.size() < chunk_rows * d) ws.chunk_storage.resize(chunk_rows * d);
+    Eigen::Map<MatrixXd> chunk(ws.chunk_storage.data(), chunk_rows, d);
     int c = 0;
     for (const auto& b : blocks) {
       if (b.count == 0) continue;
       // Rows first..first+m-1 are samples t = t0 + first + i; column k is (Delta^k x)(t - lag),
       // which reads x back to t - lag - (count - 1) >= 0.
-      const Eigen::Index lead = b.count - 1, start = t0 + first - b.lag - lead;
-      ws.window = b.x().segment(start, m + lead);
+      const Eigen::Index lead = b.count - 1, start = t0 + first - b.lag - lead, len = m + lead;
+      // Two halves of one buffer, sized once: each difference is taken out of place from one
+      // into the other, a loop without a carried dependency that the compiler vectorizes.
+      if (ws.window.size() < 2 * len) ws.window.resize(2 * (chunk_rows + lead));
+      double* cur = ws.window.data();
+      double* nxt = cur + ws.window.size() / 2;
+      const double* x = b.x().data() + start;
+      std::copy(x, x + len, cur);
       for (int k = 0; k < b.count; ++k) {
-        ws.chunk.col(c + k).head(m) = b.sign * ws.window.tail(m);
+        chunk.col(c + k).head(m) = b.sign * Eigen::Map<const VectorXd>(cur + lead, m);
         if (k + 1 < b.count) {
-          for (Eigen::Index i = m + lead - 1; i >= 1; --i) ws.window(i) -= ws.window(i - 1);
+          const double* __restrict from = cur;
+          double* __restrict to = nxt;
+          for (Eigen::Index i = 1; i < len; ++i) to[i] = from[i] - from[i - 1];
+          std::swap(cur, nxt);
         }
       }
       c += b.count;
     }
-    const auto j = ws.chunk.topRows(m);
-    gram.selfadjointView<Eigen::Lower>().rankUpdate(j.transpose());
+    const auto j = chunk.topRows(m);
+    gram_update(j, gram);
     grad.noalias() += j.transpose() * r.segment(first, m);
   }
   gram.triangularView<Eigen::StrictlyUpper>() = gram.transpose();
+}
+
+NormalEquationsWorkspace& NormalEquationsWorkspace::for_this_thread() {
+  thread_local NormalEquationsWorkspace ws;
+  return ws;
 }
 
 /// Solves (G + mu diag(G)) x = rhs with Jacobi scaling; false when not positive definite.

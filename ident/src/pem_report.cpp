@@ -7,6 +7,7 @@
 #include <string>
 
 #include "flexid/ident/pem.hpp"
+#include "flexid/model/polynomial.hpp"
 #include "pem_internal.hpp"
 
 namespace flexid::ident {
@@ -96,8 +97,14 @@ void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
   const int ns = static_cast<int>(y.size()) - t0;
   r.samples = ns;
   r.parameters = d;
-  const VectorXd yhat1 = predict(m, u, y, 1);
-  const VectorXd e = (y - yhat1).tail(ns);
+  // One filter pass gives the one-step errors (in the form that keeps the digits at 1 kHz) and,
+  // from them, the one-step prediction. The three signal-length temporaries are this thread's,
+  // kept between reports like the fits' own buffers (pem.cpp, SignalScratch), unless large.
+  thread_local VectorXd e_all, yhat1, ysim, work;
+  prediction_errors_into(m, u, y, e_all, work);
+  yhat1.resize(y.size());
+  yhat1 = y - e_all;
+  const auto e = e_all.tail(ns);
   const double sse = e.squaredNorm();
   r.final_cost = 0.5 * sse;
   r.loss = sse / ns;
@@ -118,12 +125,15 @@ void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
     }
   }
   r.prediction_fit = Fit{fit_percent(y.tail(ns), yhat1.tail(ns)), 1};
-  const VectorXd ysim = simulate(m, u);
+  filter_into(m.b, model::poly_mul(m.a, m.f), u, ysim);  // simulate(m, u)
   r.simulation_fit = {fit_percent(y.tail(ns), ysim.tail(ns)), 0};
   if (residual_tests) {
     ResidualTestOptions o = ro;
     o.max_lag = std::min(o.max_lag, std::max(1, (ns - 10) / 2));
     r.residuals = residual_test(e, u.tail(ns), o);
+  }
+  if (static_cast<std::size_t>(y.size()) * sizeof(double) * 4 > (64u << 20)) {
+    for (VectorXd* v : {&e_all, &yhat1, &ysim, &work}) v->resize(0);
   }
   add_model_warnings(input_transfer_function(m), r.warnings);
   if (m.nc() > 0 && max_root_modulus(m.c) > 0.999) {

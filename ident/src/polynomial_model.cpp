@@ -3,42 +3,138 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "flexid/model/polynomial.hpp"
 
 namespace flexid::ident {
 
+namespace {
+
+/// One FIR term of fir_all_pole: sum_j c[j] x(t - j), j = 0..nc-1.
+struct FirTerm {
+  const double* c;
+  Eigen::Index nc;
+  const double* x;
+};
+
+/// Samples per block of fir_all_pole: the block of y and the x windows it reads stay in L1.
+constexpr Eigen::Index kFilterBlock = 256;
+
+/// y(t) = sum over terms of sum_j c[j] x(t - j) - sum_{j=1}^{na-1} a[j] y(t - j), t = 0..n-1,
+/// zero initial conditions, a monic (a[0] = 1 is not read). y must not alias any x.
+///
+/// Written for the dependency chain, the whole cost of these filters (each PEM iteration runs
+/// them over every sample): the FIR sums do not depend on y, so a block's are formed tap by tap
+/// with contiguous inner loops the compiler vectorizes; the recursion then adds its terms from
+/// the oldest sample to the newest, so only the last multiply-add waits for y(t - 1).
+void fir_all_pole(const FirTerm* terms, int count, const double* a, Eigen::Index na, Eigen::Index n,
+                  double* __restrict y) {
+  Eigen::Index warm = na - 1;
+  for (int k = 0; k < count; ++k) warm = std::max(warm, terms[k].nc - 1);
+  warm = std::min(warm, n);
+  for (Eigen::Index t = 0; t < warm; ++t) {
+    double acc = 0.0;
+    for (int k = 0; k < count; ++k) {
+      const FirTerm& f = terms[k];
+      for (Eigen::Index j = std::min(f.nc - 1, t); j >= 0; --j) acc += f.c[j] * f.x[t - j];
+    }
+    for (Eigen::Index j = std::min(na - 1, t); j >= 1; --j) acc -= a[j] * y[t - j];
+    y[t] = acc;
+  }
+  for (Eigen::Index b0 = warm; b0 < n; b0 += kFilterBlock) {
+    const Eigen::Index m = std::min(kFilterBlock, n - b0);
+    double* __restrict yb = y + b0;
+    for (Eigen::Index i = 0; i < m; ++i) yb[i] = 0.0;
+    for (int k = 0; k < count; ++k) {
+      const FirTerm& f = terms[k];
+      for (Eigen::Index j = 0; j < f.nc; ++j) {
+        const double cj = f.c[j];
+        const double* __restrict xs = f.x + b0 - j;
+        for (Eigen::Index i = 0; i < m; ++i) yb[i] += cj * xs[i];
+      }
+    }
+    if (na > 1) {
+      for (Eigen::Index i = 0; i < m; ++i) {
+        double acc = 0.0;
+        for (Eigen::Index j = na - 1; j >= 1; --j) acc += a[j] * yb[i - j];
+        yb[i] -= acc;
+      }
+    }
+  }
+}
+
+/// Coefficients divided by p(0), so the recursions never divide: into `scaled` when p(0) != 1.
+const double* monic(const Eigen::Ref<const Eigen::VectorXd>& p, double d0,
+                    Eigen::VectorXd& scaled) {
+  if (d0 == 1.0) return p.data();
+  scaled = p / d0;
+  return scaled.data();
+}
+
+void check_no_alias(const Eigen::VectorXd& out, const Eigen::Ref<const Eigen::VectorXd>& x,
+                    const char* who) {
+  if (out.size() > 0 && out.data() == x.data()) {
+    throw std::invalid_argument(std::string(who) + ": the output must not be the input vector");
+  }
+}
+
+}  // namespace
+
+void filter_into(const Eigen::Ref<const Eigen::VectorXd>& num,
+                 const Eigen::Ref<const Eigen::VectorXd>& den,
+                 const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::VectorXd& y) {
+  if (den.size() < 1 || den(0) == 0.0) throw std::invalid_argument("filter: den(0) must be != 0");
+  check_no_alias(y, x, "filter_into");
+  const double d0 = den(0);
+  Eigen::VectorXd num_scaled, den_scaled;  // only when den(0) != 1 (a few coefficients)
+  const FirTerm term{monic(num, d0, num_scaled), num.size(), x.data()};
+  const double* a = monic(den, d0, den_scaled);
+  if (y.size() != x.size()) y.resize(x.size());
+  fir_all_pole(&term, 1, a, den.size(), x.size(), y.data());
+}
+
 Eigen::VectorXd filter(const Eigen::Ref<const Eigen::VectorXd>& num,
                        const Eigen::Ref<const Eigen::VectorXd>& den,
                        const Eigen::Ref<const Eigen::VectorXd>& x) {
-  if (den.size() < 1 || den(0) == 0.0) throw std::invalid_argument("filter: den(0) must be != 0");
-  const Eigen::Index n = x.size(), nb = num.size(), na = den.size();
-  const double d0 = den(0);
-  Eigen::VectorXd y(n);
-  const Eigen::Index warm = std::min<Eigen::Index>(n, std::max(nb, na));
-  const double* xp = x.data();
-  const double* bp = num.data();
-  const double* ap = den.data();
-  for (Eigen::Index t = 0; t < warm; ++t) {
-    double acc = 0.0;
-    const Eigen::Index jb = std::min<Eigen::Index>(nb - 1, t);
-    for (Eigen::Index j = 0; j <= jb; ++j) acc += num(j) * x(t - j);
-    const Eigen::Index ja = std::min<Eigen::Index>(na - 1, t);
-    for (Eigen::Index j = 1; j <= ja; ++j) acc -= den(j) * y(t - j);
-    y(t) = acc / d0;
-  }
-  // Steady part without bounds (the hot loop of every PEM iteration). The sums run from the
-  // oldest sample to the newest, so only the last multiply-add waits for y(t-1): the others
-  // overlap the previous samples' (one chain of na + nb dependent operations per sample was
-  // four times slower).
-  double* yp = y.data();
-  for (Eigen::Index t = warm; t < n; ++t) {
-    double acc = 0.0;
-    for (Eigen::Index j = nb - 1; j >= 0; --j) acc += bp[j] * xp[t - j];
-    for (Eigen::Index j = na - 1; j >= 1; --j) acc -= ap[j] * yp[t - j];
-    yp[t] = d0 == 1.0 ? acc : acc / d0;
-  }
+  Eigen::VectorXd y(x.size());
+  filter_into(num, den, x, y);
   return y;
+}
+
+void prediction_errors_into(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
+                            const Eigen::Ref<const Eigen::VectorXd>& y, Eigen::VectorXd& e,
+                            Eigen::VectorXd& work) {
+  if (u.size() != y.size()) {
+    throw std::invalid_argument("prediction_errors: u and y lengths differ");
+  }
+  if (m.c.size() < 1 || m.c(0) == 0.0) {
+    throw std::invalid_argument("prediction_errors: C(0) must be != 0");
+  }
+  check_no_alias(e, u, "prediction_errors_into");
+  check_no_alias(e, y, "prediction_errors_into");
+  const Eigen::Index n = y.size();
+  const double c0 = m.c(0);
+  // e = (A y - B/F u) / C: the equation error first, then 1/C. (Not y - yhat from the
+  // predictor's two filters: at 1 kHz, with C's roots near z = 1 like A's, those outputs are
+  // large and nearly equal, and their difference loses digits the minimization needs.)
+  Eigen::VectorXd a_scaled, b_neg, c_scaled, one_neg;
+  a_scaled = m.a / c0;
+  const double* c = monic(m.c, c0, c_scaled);
+  if (e.size() != n) e.resize(n);
+  const bool has_f = m.f.size() > 1 || (m.f.size() == 1 && m.f(0) != 1.0);
+  FirTerm terms[2];
+  terms[0] = {a_scaled.data(), a_scaled.size(), y.data()};
+  if (!has_f) {
+    b_neg = -m.b / c0;
+    terms[1] = {b_neg.data(), b_neg.size(), u.data()};
+  } else {
+    check_no_alias(work, u, "prediction_errors_into");
+    filter_into(m.b, m.f, u, work);
+    one_neg = Eigen::VectorXd::Constant(1, -1.0 / c0);
+    terms[1] = {one_neg.data(), 1, work.data()};
+  }
+  fir_all_pole(terms, 2, c, m.c.size(), n, e.data());
 }
 
 Eigen::VectorXd simulate(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u) {
@@ -81,7 +177,9 @@ Eigen::VectorXd predict(const PolynomialModel& m, const Eigen::Ref<const Eigen::
 Eigen::VectorXd prediction_errors(const PolynomialModel& m,
                                   const Eigen::Ref<const Eigen::VectorXd>& u,
                                   const Eigen::Ref<const Eigen::VectorXd>& y) {
-  return y - predict(m, u, y, 1);
+  Eigen::VectorXd e(y.size()), work;
+  prediction_errors_into(m, u, y, e, work);
+  return e;
 }
 
 Eigen::VectorXcd roots_in_z(const Eigen::Ref<const Eigen::VectorXd>& p) {

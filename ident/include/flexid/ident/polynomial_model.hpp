@@ -22,6 +22,12 @@ Eigen::VectorXd filter(const Eigen::Ref<const Eigen::VectorXd>& num,
                        const Eigen::Ref<const Eigen::VectorXd>& den,
                        const Eigen::Ref<const Eigen::VectorXd>& x);
 
+/// filter() into a caller-held vector, resized only when its size is not x's: the form for
+/// loops (an iteration reuses the vector and touches no new memory). y must not be x.
+void filter_into(const Eigen::Ref<const Eigen::VectorXd>& num,
+                 const Eigen::Ref<const Eigen::VectorXd>& den,
+                 const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::VectorXd& y);
+
 /// Noise-free simulation y = B/(A F) u, zero initial conditions.
 Eigen::VectorXd simulate(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u);
 
@@ -39,10 +45,16 @@ struct PredictorFilters {
 };
 PredictorFilters predictor_filters(const PolynomialModel& m, int k);
 
-/// One-step prediction errors e(t) = y(t) - yhat(t | t-1).
+/// One-step prediction errors e(t) = y(t) - yhat(t | t-1), computed as (A y - B/F u) / C
+/// (zero initial conditions).
 Eigen::VectorXd prediction_errors(const PolynomialModel& m,
                                   const Eigen::Ref<const Eigen::VectorXd>& u,
                                   const Eigen::Ref<const Eigen::VectorXd>& y);
+/// prediction_errors() into caller-held vectors (e, and `work` for B/F u when F != 1), resized
+/// only when their sizes differ: what the prediction-error iterations evaluate at every trial.
+void prediction_errors_into(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
+                            const Eigen::Ref<const Eigen::VectorXd>& y, Eigen::VectorXd& e,
+                            Eigen::VectorXd& work);
 
 /// Roots of a polynomial in q^-1 (ascending powers, p(0) != 0) as z-plane values: the roots of
 /// z^n p(z^-1).
