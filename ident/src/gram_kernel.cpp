@@ -1,5 +1,6 @@
 // The Gram-matrix update of the chunked normal equations (difference_normal_equations), the
 // floating-point bulk of every prediction-error fit: ~N d^2 / 2 multiply-adds per call.
+#include <algorithm>
 #include <cstring>
 
 #include "pem_internal.hpp"
@@ -34,48 +35,49 @@ typedef double V4 __attribute__((vector_size(32)));
   return t;
 }
 
-/// G(lower) += J^T J for J (m x d, column-major, leading dimension ld): 2 x 2 blocks of column
-/// dot products, each pair of column loads shared by four products. Built twice, for x86-64-v3
-/// (AVX2 + FMA, chosen at load time where the CPU has them) and for the portable baseline, so the
-/// default build stays portable and still uses the machine.
+/// G(lower) += J^T J for J (m x d, column-major, leading dimension ld), in blocks of 4 x 2
+/// column dot products (eight accumulators; six column loads feed eight multiply-adds) over
+/// row blocks of kRowBlock, so the columns a block reads stay in L1. Built twice, for x86-64-v3
+/// (AVX2 + FMA, chosen at load time where the CPU has them) and for the portable baseline, so
+/// the default build stays portable and still uses the machine. The strictly upper triangle is
+/// not written.
 __attribute__((target_clones("arch=x86-64-v3", "default"))) void dot_block_update(
     const double* j, Eigen::Index ld, Eigen::Index m, Eigen::Index d, double* g) {
-  const Eigen::Index m4 = m - m % 4;
-  Eigen::Index k = 0;
-  for (; k + 1 < d; k += 2) {
-    const double* a0 = j + k * ld;
-    const double* a1 = a0 + ld;
-    for (Eigen::Index l = 0; l < k; l += 2) {
-      const double* b0 = j + l * ld;
-      const double* b1 = b0 + ld;
-      V4 s00 = {0.0, 0.0, 0.0, 0.0}, s01 = s00, s10 = s00, s11 = s00;
-      for (Eigen::Index i = 0; i < m4; i += 4) {
-        const V4 x0 = load4(a0 + i), x1 = load4(a1 + i), y0 = load4(b0 + i), y1 = load4(b1 + i);
-        s00 += x0 * y0;
-        s01 += x0 * y1;
-        s10 += x1 * y0;
-        s11 += x1 * y1;
+  constexpr Eigen::Index kRowBlock = 256;
+  for (Eigen::Index r0 = 0; r0 < m; r0 += kRowBlock) {
+    const Eigen::Index mr = std::min(kRowBlock, m - r0), m4 = mr - mr % 4;
+    Eigen::Index k = 0;
+    for (; k + 3 < d; k += 4) {
+      const double* a[4] = {j + k * ld + r0, j + (k + 1) * ld + r0, j + (k + 2) * ld + r0,
+                            j + (k + 3) * ld + r0};
+      for (Eigen::Index l = 0; l < k + 4; l += 2) {
+        const double* b0 = j + l * ld + r0;
+        const double* b1 = b0 + ld;
+        V4 s[4][2] = {};
+        for (Eigen::Index i = 0; i < m4; i += 4) {
+          const V4 y0 = load4(b0 + i), y1 = load4(b1 + i);
+          for (int q = 0; q < 4; ++q) {
+            const V4 x = load4(a[q] + i);
+            s[q][0] += x * y0;
+            s[q][1] += x * y1;
+          }
+        }
+        for (int q = 0; q < 4; ++q) {
+          double t0 = sum4(s[q][0]), t1 = sum4(s[q][1]);
+          for (Eigen::Index i = m4; i < mr; ++i) {
+            t0 += a[q][i] * b0[i];
+            t1 += a[q][i] * b1[i];
+          }
+          const Eigen::Index row = k + q;
+          if (l <= row) g[row + l * d] += t0;
+          if (l + 1 <= row) g[row + (l + 1) * d] += t1;
+        }
       }
-      double t00 = sum4(s00), t01 = sum4(s01), t10 = sum4(s10), t11 = sum4(s11);
-      for (Eigen::Index i = m4; i < m; ++i) {
-        t00 += a0[i] * b0[i];
-        t01 += a0[i] * b1[i];
-        t10 += a1[i] * b0[i];
-        t11 += a1[i] * b1[i];
-      }
-      g[k + l * d] += t00;
-      g[k + (l + 1) * d] += t01;
-      g[k + 1 + l * d] += t10;
-      g[k + 1 + (l + 1) * d] += t11;
     }
-    // The diagonal 2 x 2 block: three products.
-    g[k + k * d] += dot(a0, a0, m);
-    g[k + 1 + k * d] += dot(a1, a0, m);
-    g[k + 1 + (k + 1) * d] += dot(a1, a1, m);
-  }
-  if (k < d) {  // odd d: the last column against every column
-    const double* a = j + k * ld;
-    for (Eigen::Index l = 0; l <= k; ++l) g[k + l * d] += dot(a, j + l * ld, m);
+    for (; k < d; ++k) {  // the last d % 4 columns against every column up to the diagonal
+      const double* a = j + k * ld + r0;
+      for (Eigen::Index l = 0; l <= k; ++l) g[k + l * d] += dot(a, j + l * ld + r0, mr);
+    }
   }
 }
 
@@ -88,9 +90,10 @@ bool has_avx2_fma() {
 
 void gram_update(const Eigen::Ref<const MatrixXd, 0, Eigen::OuterStride<>>& j, MatrixXd& gram) {
   const Eigen::Index d = j.cols();
-  // Measured on 2048-row chunks (docs/benchmarks.md): the blocked dot products are 1.8x
-  // (d = 16) and 5.5x (d = 40) faster than Eigen's rankUpdate with AVX2 + FMA; in the portable
-  // SSE2 code they win only from about two dozen columns, below which Eigen's kernel is faster.
+  // On 2048-row chunks (bench_ident BM_GramChunk, docs/benchmarks.md) the blocked dot products
+  // beat Eigen's rankUpdate with AVX2 + FMA at every width measured; in portable SSE2 code a
+  // first 2 x 2 version won only from about two dozen columns (1.5x slower at 16, 2.2x faster
+  // at 40), so below that Eigen's kernel stays.
   if (has_avx2_fma() || d >= 24) {
     dot_block_update(j.data(), j.outerStride(), j.rows(), d, gram.data());
   } else {

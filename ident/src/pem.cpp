@@ -57,8 +57,8 @@ struct SignalScratch {
     return s;
   }
   void release_if_large() {
-    VectorXd* all[] = {&yf,   &uf,   &ef,     &e,    &e_t,     &work, &sm_y,
-                       &sm_u, &sm_sim, &ehat, &start_e, &u, &y};
+    VectorXd* all[] = {&yf,   &uf,     &ef,   &e,       &e_t, &work, &sm_y,
+                       &sm_u, &sm_sim, &ehat, &start_e, &u,   &y};
     Eigen::Index bytes = 0;
     for (const VectorXd* v : all) bytes += v->size() * static_cast<Eigen::Index>(sizeof(double));
     if (bytes > kKeepBytes) {
@@ -123,6 +123,16 @@ double step_in_standard_deviations(const MatrixXd& gram, const VectorXd& step, d
   if (!(sigma2 > 0.0)) return 0.0;
   return std::sqrt(std::max(0.0, step.dot(gram * step)) / sigma2);
 }
+
+/// When no damped step lowers the cost, the point is a minimum to the cost's own rounding if the
+/// undamped Gauss-Newton step is below this many parameter standard deviations. At 1 kHz the
+/// Jacobi-scaled J^T J has condition ~1e10, so rounding at the cost's last digits moves the
+/// computed step by a few hundredths of a standard deviation: the ARMAX(6,6,6) of a fast-sampled
+/// loop (tests/ident/pem_test.cpp) ended at 0.046 after one change of summation order in J^T J,
+/// at a point where a step of that size would lower the cost by 1.3e-7 of itself in theory and
+/// lowered it not at all. A tenth of a standard deviation is a change no test on the data can
+/// see (and an expected improvement far below MATLAB's default 0.01 %).
+constexpr double kSaturatedStepSd = 0.1;
 
 struct LmTolerances {
   int max_iterations;
@@ -196,7 +206,9 @@ void levenberg_marquardt(VectorXd& theta, double& cost, const MatrixXd& gram, co
       const double sd = solve_scaled(gram, -grad, 1e-12, gn)
                             ? step_in_standard_deviations(gram, gn, cost, samples)
                             : std::numeric_limits<double>::infinity();
-      term = sd <= 10.0 * o.step_tolerance_sd ? Termination::kConverged : Termination::kNoProgress;
+      term = sd <= std::max(10.0 * o.step_tolerance_sd, kSaturatedStepSd)
+                 ? Termination::kConverged
+                 : Termination::kNoProgress;
       message = term == Termination::kConverged
                     ? "no further decrease at a stationary point (Gauss-Newton step " + number(sd) +
                           " parameter standard deviations)"
@@ -303,8 +315,8 @@ Information iterate_armax(const VectorXd& u, const VectorXd& y, const Polynomial
   // the difference cancels nearly every digit, so LM stalls on rounding in the cost.)
   // Every buffer is this thread's, reused by every trial and linearization and the next fit.
   SignalScratch& scratch = SignalScratch::for_this_thread();
-  VectorXd &yf = scratch.yf, &uf = scratch.uf, &e = scratch.e, &ef = scratch.ef,
-           &e_t = scratch.e_t, &unused = scratch.work;
+  VectorXd &yf = scratch.yf, &uf = scratch.uf, &e = scratch.e, &ef = scratch.ef, &e_t = scratch.e_t,
+           &unused = scratch.work;
   const auto evaluate = [&](const VectorXd& th, VectorXd& e_out) {
     prediction_errors_into(with_parameters(structure, th), u, y, e_out, unused);
     const double cost = 0.5 * e_out.tail(n - t0).squaredNorm();
