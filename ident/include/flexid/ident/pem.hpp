@@ -46,7 +46,10 @@ struct ArmaxOptions {
   double parameter_tolerance = 1e-9;
   /// ... or the step, measured in parameter standard deviations (sqrt(d^T J^T J d) / sigma),
   /// is below this: further iterations move the estimate by a negligible fraction of its own
-  /// uncertainty (MATLAB stops far earlier, at a 0.01 % expected improvement).
+  /// uncertainty (MATLAB stops far earlier, at a 0.01 % expected improvement). When no damped
+  /// step lowers the cost any more, the fit counts as converged if the undamped Gauss-Newton
+  /// step is under max(10 step_tolerance_sd, 0.1) standard deviations (the cost's rounding at
+  /// 1 kHz; else termination is kNoProgress).
   double step_tolerance_sd = 1e-3;
   /// Order of each polynomial of the high-order ARX used to start; 0 chooses
   /// min(max(20, 2 (na + nc)), N / 20).
