@@ -5,6 +5,11 @@ target_link_libraries(flexid_test_support INTERFACE Eigen3::Eigen GTest::gtest)
 target_compile_definitions(flexid_test_support INTERFACE
   FLEXID_SOURCE_DIR="${PROJECT_SOURCE_DIR}" FLEXID_BINARY="$<TARGET_FILE:flexid>")
 
+# The malloc interposition of flexid_test/allocation_counter.hpp, linked only by the binaries
+# that count allocations (test_rig, test_ident).
+add_library(flexid_test_allocation_counter STATIC ${CMAKE_CURRENT_SOURCE_DIR}/support/allocation_counter.cpp)
+target_link_libraries(flexid_test_allocation_counter PUBLIC flexid_test_support)
+
 # tests/ mirrors the source folders: one GoogleTest binary per folder.
 foreach(folder model datasets ident control rig studies report live cli)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)

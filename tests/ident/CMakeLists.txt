@@ -1,5 +1,5 @@
 file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
-flexid_add_test(test_ident SOURCES ${sources} DEPS flexid::ident)
+flexid_add_test(test_ident SOURCES ${sources} DEPS flexid::ident flexid_test_allocation_counter)
 # Long runs (not in CI): ctest -L soak.
 flexid_add_test(test_ident_soak SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/rls_soak.cpp
   DEPS flexid::ident LABELS soak TIMEOUT 1800)

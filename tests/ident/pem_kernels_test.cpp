@@ -4,70 +4,14 @@
 // written out directly in the test.
 #include <gtest/gtest.h>
 
-#include <cstddef>
-#include <cstdlib>
 #include <random>
 #include <thread>
 #include <utility>
 
 #include "flexid/ident/pem.hpp"
+#include "flexid_test/allocation_counter.hpp"
 #include "ident_test_support.hpp"
 #include "pem_internal.hpp"  // detail::gram_update (white box: ident/src is on this path)
-
-#if defined(__SANITIZE_ADDRESS__)
-#define FLEXID_COUNT_MALLOC 0  // ASan owns malloc.
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define FLEXID_COUNT_MALLOC 0
-#endif
-#endif
-#ifndef FLEXID_COUNT_MALLOC
-#define FLEXID_COUNT_MALLOC 1
-#endif
-
-namespace {
-// Allocations of at least 64 KiB made by this thread while counting (as tests/rig's
-// no_allocation_test interposes malloc: forwarding to glibc's __libc_* entry points).
-thread_local bool t_counting = false;
-thread_local long t_large = 0;
-constexpr std::size_t kLarge = 64 * 1024;
-}  // namespace
-
-#if FLEXID_COUNT_MALLOC
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-void __libc_free(void*);
-void* malloc(std::size_t n) noexcept {
-  if (t_counting && n >= kLarge) ++t_large;
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t n, std::size_t s) noexcept {
-  if (t_counting && n * s >= kLarge) ++t_large;
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, std::size_t n) noexcept {
-  if (t_counting && n >= kLarge) ++t_large;
-  return __libc_realloc(p, n);
-}
-void* memalign(std::size_t a, std::size_t n) noexcept {
-  if (t_counting && n >= kLarge) ++t_large;
-  return __libc_memalign(a, n);
-}
-void* aligned_alloc(std::size_t a, std::size_t n) noexcept {
-  if (t_counting && n >= kLarge) ++t_large;
-  return __libc_memalign(a, n);
-}
-int posix_memalign(void** out, std::size_t a, std::size_t n) noexcept {
-  if (t_counting && n >= kLarge) ++t_large;
-  *out = __libc_memalign(a, n);
-  return *out ? 0 : 12;  // ENOMEM
-}
-void free(void* p) noexcept { __libc_free(p); }
-}
-#endif
 
 namespace flexid::ident {
 namespace {
@@ -187,7 +131,8 @@ TEST(GramUpdate, EqualsTheColumnDotProductsForOddAndEvenSizes) {
 // allocated three and every linearization one more); and a thread's second fit reuses the
 // signal-length buffers of its first.
 TEST(FitArmax, IterationsMakeNoLargeAllocation) {
-  if (!FLEXID_COUNT_MALLOC) GTEST_SKIP() << "malloc belongs to the sanitizer in this build";
+  if (!test::allocation_counting_available())
+    GTEST_SKIP() << "malloc belongs to the sanitizer in this build";
   PolynomialModel truth;
   truth.a = sim::poly_q(sim::conj_pairs({{0.99, 0.05}, {0.99, 0.3}}));
   truth.b = (VectorXd(5) << 0.0, 0.02, -0.01, 0.015, 0.005).finished();
@@ -205,11 +150,11 @@ TEST(FitArmax, IterationsMakeNoLargeAllocation) {
     o.parameter_tolerance = 0.0;
     o.step_tolerance_sd = 0.0;
     o.residual_tests = false;
-    t_large = 0;
-    t_counting = true;
-    const ArmaxFit fit = fit_armax(u, y, 1e-3, o);
-    t_counting = false;
-    return std::pair<long, int>(t_large, fit.report.iterations);
+    int ran = 0;
+    const long large = test::allocations_of([&] {
+                         ran = fit_armax(u, y, 1e-3, o).report.iterations;
+                       }).large;  // 64 KiB or more
+    return std::pair<long, int>(large, ran);
   };
   // On a thread of its own, whose buffers no earlier test has made.
   std::pair<long, int> runs[3];

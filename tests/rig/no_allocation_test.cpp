@@ -1,9 +1,8 @@
 // The 1 kHz loop never allocates (issue 6): counted, not assumed. malloc and friends are
-// interposed for this test binary (forwarding to glibc's __libc_* entry points, as Drake's
-// LimitMalloc does) and counted on the calling thread only, which is the loop thread of
-// run_loop. Set-up and tear-down allocate about the same in every run; a loop that allocated
-// per tick would allocate 1500 times more in a run 1.5 s longer. Eigen's heap goes through
-// malloc too, so it is seen.
+// interposed for this test binary (flexid_test/allocation_counter.hpp) and counted on the
+// calling thread only, which is the loop thread of run_loop. Set-up and tear-down allocate about
+// the same in every run; a loop that allocated per tick would allocate 1500 times more in a run 1.5
+// s longer. Eigen's heap goes through malloc too, so it is seen.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -12,6 +11,7 @@
 #include <fstream>
 #include <optional>
 #include <thread>
+#include <utility>
 
 #include "flexid/control/controller.hpp"
 #include "flexid/control/designs.hpp"
@@ -22,62 +22,9 @@
 #include "flexid/rig/loop.hpp"
 #include "flexid/rig/sim_backend.hpp"
 #include "flexid/rig/udp_backend.hpp"
+#include "flexid_test/allocation_counter.hpp"
 #include "flexid_test/param_name.hpp"
 #include "rig_test_support.hpp"
-
-#if defined(__SANITIZE_ADDRESS__)
-#define FLEXID_COUNT_MALLOC 0  // ASan owns malloc.
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define FLEXID_COUNT_MALLOC 0
-#endif
-#endif
-#ifndef FLEXID_COUNT_MALLOC
-#define FLEXID_COUNT_MALLOC 1
-#endif
-
-namespace {
-// Initial-exec TLS in the executable: reading it never allocates (no recursion into malloc).
-thread_local bool t_counting = false;
-thread_local long t_allocations = 0;
-}  // namespace
-
-#if FLEXID_COUNT_MALLOC
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-void __libc_free(void*);
-
-void* malloc(std::size_t n) noexcept {
-  if (t_counting) ++t_allocations;
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t n, std::size_t s) noexcept {
-  if (t_counting) ++t_allocations;
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, std::size_t n) noexcept {
-  if (t_counting) ++t_allocations;
-  return __libc_realloc(p, n);
-}
-void* memalign(std::size_t a, std::size_t n) noexcept {
-  if (t_counting) ++t_allocations;
-  return __libc_memalign(a, n);
-}
-void* aligned_alloc(std::size_t a, std::size_t n) noexcept {
-  if (t_counting) ++t_allocations;
-  return __libc_memalign(a, n);
-}
-int posix_memalign(void** out, std::size_t a, std::size_t n) noexcept {
-  if (t_counting) ++t_allocations;
-  *out = __libc_memalign(a, n);
-  return *out ? 0 : 12;  // ENOMEM
-}
-void free(void* p) noexcept { __libc_free(p); }
-}
-#endif
 
 namespace flexid::rig {
 namespace {
@@ -85,15 +32,12 @@ namespace {
 // Allocations made by this thread while f runs.
 template <class F>
 long allocations_of(F&& f) {
-  t_allocations = 0;
-  t_counting = true;
-  f();
-  t_counting = false;
-  return t_allocations;
+  return ::flexid::test::allocations_of(std::forward<F>(f)).all;
 }
 
 TEST(AllocationCounter, SeesMallocNewAndEigen) {
-  if (!FLEXID_COUNT_MALLOC) GTEST_SKIP() << "malloc belongs to the sanitizer in this build";
+  if (!::flexid::test::allocation_counting_available())
+    GTEST_SKIP() << "malloc belongs to the sanitizer in this build";
   // volatile: the compiler may elide a malloc/free or new/delete pair it can see through.
   void* volatile p = nullptr;
   const long n = allocations_of([&] {
@@ -174,7 +118,8 @@ long loop_allocations(const std::string& controller, double duration_s) {
 class LoopAllocations : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(LoopAllocations, DoNotGrowWithTheNumberOfTicks) {
-  if (!FLEXID_COUNT_MALLOC) GTEST_SKIP() << "malloc belongs to the sanitizer in this build";
+  if (!::flexid::test::allocation_counting_available())
+    GTEST_SKIP() << "malloc belongs to the sanitizer in this build";
   const long short_run = loop_allocations(GetParam(), 0.5);
   const long long_run = loop_allocations(GetParam(), 2.0);
   EXPECT_GT(short_run, 0);  // Set-up allocates (log writer, ring, threads): the counter works.
