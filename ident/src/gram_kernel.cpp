@@ -2,6 +2,8 @@
 // floating-point bulk of every prediction-error fit: ~N d^2 / 2 multiply-adds per call.
 #include <algorithm>
 #include <cstring>
+#include <stdexcept>
+#include <string>
 
 #include "pem_internal.hpp"
 
@@ -90,6 +92,10 @@ bool has_avx2_fma() {
 
 void gram_update(const Eigen::Ref<const MatrixXd, 0, Eigen::OuterStride<>>& j, MatrixXd& gram) {
   const Eigen::Index d = j.cols();
+  if (gram.rows() != d || gram.cols() != d) {
+    throw std::logic_error("gram_update: gram must be " + std::to_string(d) + " x " +
+                           std::to_string(d));
+  }
   // On 2048-row chunks (bench_ident BM_GramChunk, docs/benchmarks.md) the blocked dot products
   // beat Eigen's rankUpdate with AVX2 + FMA at every width measured; in portable SSE2 code a
   // first 2 x 2 version won only from about two dozen columns (1.5x slower at 16, 2.2x faster

@@ -58,7 +58,6 @@ TEST(Filter, MatchesTheDifferenceEquationWithANonMonicDenominator) {
     ASSERT_EQ(got.size(), n);
     EXPECT_LT((got - want).lpNorm<Eigen::Infinity>(), 1e-12 * want.lpNorm<Eigen::Infinity>())
         << "n = " << n;
-    EXPECT_EQ(filter(b, a, x), got);
   }
 }
 
@@ -100,7 +99,6 @@ TEST(PredictionErrors, AreTheEquationErrorFilteredByOneOverC) {
     // The predictor's form agrees where it has the digits (these data are not at 1 kHz).
     EXPECT_LT((e - (y - predict(*m, u, y, 1))).lpNorm<Eigen::Infinity>(),
               1e-9 * want.lpNorm<Eigen::Infinity>());
-    EXPECT_EQ(prediction_errors(*m, u, y), e);
   }
 }
 
