@@ -9,6 +9,7 @@
 
 #include "command.hpp"
 #include "flexid/datasets/excitation.hpp"
+#include "flexid/datasets/mcap.hpp"
 #include "flexid/datasets/params_io.hpp"
 #include "flexid/datasets/sha256.hpp"
 #include "flexid/live/server.hpp"
@@ -53,7 +54,8 @@ struct RigArgs {
   bool skip_excitation_check = false;  // excite
   std::string serve;                   ///< Live view address (HOST:PORT); empty: none.
   bool serve_public = false;
-  std::string mcap;  ///< MCAP recording of the live topics; empty: none.
+  std::string mcap;                       ///< MCAP recording of the live topics; empty: none.
+  std::string mcap_compression = "zstd";  ///< MCAP chunk compression: zstd or none.
 };
 
 std::unique_ptr<rig::Backend> make_backend(const RigArgs& a, const model::PhysicalParams& p) {
@@ -203,7 +205,9 @@ void run(const RigArgs& a, bool excite) {
   if (!a.mcap.empty()) {
     std::map<std::string, std::string> run_meta = {{"log", a.out}, {"backend", a.backend}};
     run_meta[excite ? "input" : "controller_file"] = excite ? a.input : a.controller;
-    mcap = std::make_unique<live::McapSink>(a.mcap, a.force, std::move(run_meta));
+    datasets::McapOptions mcap_options;
+    mcap_options.compression = datasets::parse_mcap_compression(a.mcap_compression);
+    mcap = std::make_unique<live::McapSink>(a.mcap, a.force, std::move(run_meta), mcap_options);
     topics.push_back(std::make_unique<live::RigTopics>(
         *mcap, live::RigTopicsOptions{.max_signal_rate_hz = 0.0}));
     o.observers.push_back(topics.back().get());
@@ -293,6 +297,10 @@ void add_common(CLI::App* cmd, RigArgs& a) {
                 "Allow --serve on an address other than loopback (reachable from the network)");
   cmd->add_option("--mcap", a.mcap,
                   "Also record the live topics (every sample, status, live RLS) as MCAP");
+  cmd->add_option("--mcap-compression", a.mcap_compression,
+                  "MCAP chunk compression: zstd (as ROS 2 and the mcap CLI write) or none")
+      ->check(CLI::IsMember({"zstd", "none"}))
+      ->capture_default_str();
   cmd->add_option("--preset", a.preset, "Rig parameters for sim (ist, ist-rig)")
       ->capture_default_str();
   cmd->add_option("--params", a.params_file, "Rig parameters YAML instead of a preset");

@@ -1,5 +1,6 @@
-# Imported targets for the four dependencies that ship no CMake config (Debian 12 packages
-# libopencv-core-dev, libsodium-dev, libyaml-dev, libfftw3-dev). Included by
+# Imported targets for the dependencies that ship no CMake config (Debian 12 packages
+# libopencv-core-dev, libsodium-dev, libyaml-dev, libfftw3-dev, zlib1g-dev) and for zstd, whose
+# Debian config names its targets differently across releases; pkg-config finds all of them alike. Included by
 # cmake/FlexidDependencies.cmake when flexid is built and by flexidConfig.cmake when another project uses an installed flexid, so
 # both link the same libraries under the same names.
 find_package(PkgConfig REQUIRED)
@@ -37,4 +38,17 @@ pkg_check_modules(FLEXID_FFTW3 REQUIRED IMPORTED_TARGET fftw3>=3.3)
 if(NOT TARGET flexid::fftw3)
   add_library(flexid::fftw3 INTERFACE IMPORTED)
   target_link_libraries(flexid::fftw3 INTERFACE PkgConfig::FLEXID_FFTW3)
+endif()
+
+# zstd (libzstd-dev) and zlib (zlib1g-dev): MCAP recordings' chunk compression and their CRC-32
+# (datasets/mcap.hpp).
+pkg_check_modules(FLEXID_ZSTD REQUIRED IMPORTED_TARGET libzstd>=1.4)
+if(NOT TARGET flexid::zstd)
+  add_library(flexid::zstd INTERFACE IMPORTED)
+  target_link_libraries(flexid::zstd INTERFACE PkgConfig::FLEXID_ZSTD)
+endif()
+pkg_check_modules(FLEXID_ZLIB REQUIRED IMPORTED_TARGET zlib>=1.2)
+if(NOT TARGET flexid::zlib)
+  add_library(flexid::zlib INTERFACE IMPORTED)
+  target_link_libraries(flexid::zlib INTERFACE PkgConfig::FLEXID_ZLIB)
 endif()

@@ -10,7 +10,7 @@ cd "$root"
 packages=(
   build-essential cmake pkg-config git
   libeigen3-dev libceres-dev libsundials-dev libopencv-core-dev libcli11-dev libsodium-dev libyaml-dev
-  libfftw3-dev libboost-dev
+  libfftw3-dev libboost-dev libzstd-dev zlib1g-dev
   nlohmann-json3-dev libopenmpi-dev openmpi-bin
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   gnuplot-nox chromium clang-format-14 zsh groff-base

@@ -181,8 +181,8 @@ void RigTopics::finish(const rig::RunReport& report) {
 }
 
 McapSink::McapSink(const std::string& path, bool overwrite,
-                   std::map<std::string, std::string> run_metadata)
-    : writer_(path, overwrite, "flexid " FLEXID_VERSION) {
+                   std::map<std::string, std::string> run_metadata, datasets::McapOptions options)
+    : writer_(path, overwrite, "flexid " FLEXID_VERSION, options) {
   if (!run_metadata.empty()) writer_.add_metadata("flexid.run", run_metadata);
 }
 

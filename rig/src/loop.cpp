@@ -236,6 +236,7 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
   }
 
   SpscRing<Row> ring(o.ring_capacity);
+  const bool paced = backend.paced();
   std::atomic<bool> loop_done{false};
   std::atomic<std::uint64_t> overflows{0};
   std::string writer_error;
@@ -446,7 +447,15 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
     r.v[kGamma] = std::isfinite(ws.gamma_1) ? ws.gamma_1 : 0.0;
     r.v[kGammaRef] = std::isfinite(ws.gamma_ref_1) ? ws.gamma_ref_1 : 0.0;
     r.trip = safety.tripped();
-    if (!ring.push(r)) overflows.fetch_add(1, std::memory_order_relaxed);
+    if (!ring.push(r)) {
+      if (paced) {
+        overflows.fetch_add(1, std::memory_order_relaxed);  // a tick is never late for the log
+      } else {
+        // Unpaced (sim:fast): no clock to keep, so the loop waits for the writer rather than
+        // lose the row; the writer drains every 5 ms until loop_done, whatever its errors.
+        while (!ring.push(r)) std::this_thread::sleep_for(std::chrono::microseconds(200));
+      }
+    }
     if (backend.fault()) {
       safety.trip(Trip::kBackendFault, backend.fault().message);
       break;

@@ -31,7 +31,8 @@ bool have_node_tools() {
              "'process.exit(parseInt(process.versions.node) >= 20 ? 0 : 1)'")
                  .exit_code == 0 &&
          std::ifstream(kModules + "/@foxglove/ws-protocol/package.json").good() &&
-         std::ifstream(kModules + "/@mcap/core/package.json").good();
+         std::ifstream(kModules + "/@mcap/core/package.json").good() &&
+         std::ifstream(kModules + "/fzstd/package.json").good();
 }
 
 nlohmann::json node_json(const std::string& script_and_args) {
@@ -137,6 +138,13 @@ TEST(RigLiveView, FoxgloveClientAndThePageSeeTheRunAndMcapHoldsEverySample) {
                    log.column("torque_Nm")(log.samples() - 1));
   EXPECT_EQ(m["last"]["/rig/status"]["message"]["state"], "stopped");
   EXPECT_EQ(m["metadata"][0]["name"], "flexid.run");
+  // Through the summary's indexes, as Foxglove Studio seeks: zstd chunks, every message of
+  // every topic, in time order, and the metadata found by its index.
+  EXPECT_GE(m["indexed"]["chunks"].get<int>(), 1);
+  EXPECT_EQ(m["indexed"]["compression"], nlohmann::json::array({"zstd"}));
+  EXPECT_EQ(m["indexed"]["counts"], m["counts"]);
+  EXPECT_TRUE(m["indexed"]["time_ordered"].get<bool>());
+  EXPECT_EQ(m["indexed"]["metadata"], nlohmann::json::array({"flexid.run"}));
 }
 
 // Issue 20: a client that subscribes and then stops reading costs the loop not one deadline
@@ -201,6 +209,11 @@ TEST(RigLiveView, RefusesAPublicAddressWithoutConsentAndABadSpec) {
                  " --out " + dir.file("d.csv"));
   EXPECT_NE(r.exit_code, 0) << r.output;
   EXPECT_EQ(slurp(dir.file("keep.mcap")), "recorded");
+  r = run_flexid(kExcite + "--backend sim:fast --duration 0.5 --mcap " + dir.file("e.mcap") +
+                 " --mcap-compression lz4 --out " + dir.file("e.csv"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--mcap-compression"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::ifstream(dir.file("e.csv")).good());  // nothing ran
 }
 
 }  // namespace

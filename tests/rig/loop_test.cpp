@@ -126,6 +126,41 @@ TEST(RigLoop, StepRunLogsEverySampleWithTimingMetadata) {
   }
 }
 
+// A writer slower than the loop: an observer that takes 20 us a row against a 16-row ring.
+class SlowObserver : public LoopObserver {
+ public:
+  void start(const std::vector<std::string>&, double) override {}
+  void sample(const double*, Trip) override {
+    ++rows;
+    std::this_thread::sleep_for(std::chrono::microseconds(20));
+  }
+  void progress(const ident::LiveRls*, std::uint64_t) override {}
+  void finish(const RunReport&) override {}
+  std::uint64_t rows = 0;
+};
+
+// sim:fast has no clock to keep: a full ring makes the loop wait for the writer, it does not
+// drop rows (it used to: 60 s of sim:fast excitation logged 51 594 of 60 050 ticks).
+TEST(RigLoop, UnpacedBackendLogsEveryTickWhenTheWriterFallsBehind) {
+  const auto dir = test::scratch_dir("slow_writer");
+  SimBackend b(fast_sim());
+  ASSERT_FALSE(b.paced());
+  OpenLoopController c(datasets::Excitation::parse("step:amplitude=0.1,start=0.05"), 1e-3);
+  LoopOptions o = test::quick_options(dir + "/run.csv", 0.4);
+  o.ring_capacity = 16;
+  SlowObserver slow;
+  o.observers.push_back(&slow);
+  const RunReport r = run_loop(b, c, o);
+  EXPECT_TRUE(r.clean) << r.stop_reason;
+  EXPECT_EQ(r.ring_overflows, 0u);
+  EXPECT_GE(r.timing.ticks, 400u);
+  EXPECT_EQ(r.rows_logged, r.timing.ticks);
+  EXPECT_EQ(slow.rows, r.timing.ticks);
+  const datasets::LoadedLog log = datasets::load_log(o.log_path);
+  EXPECT_EQ(static_cast<std::uint64_t>(log.data.samples()), r.timing.ticks);
+  EXPECT_EQ(log.metadata.extra.at("rig_ring_overflows"), "0");
+}
+
 TEST(RigLoop, TorqueLimitClampsAndRateLimitSlews) {
   const model::PhysicalParams p = model::preset("ist-rig");
   SafetyLimits l;

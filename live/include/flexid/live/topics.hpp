@@ -85,7 +85,8 @@ class RigTopics : public rig::LoopObserver {
 class McapSink : public MessageSink {
  public:
   McapSink(const std::string& path, bool overwrite,
-           std::map<std::string, std::string> run_metadata = {});
+           std::map<std::string, std::string> run_metadata = {},
+           datasets::McapOptions options = {});
   std::uint32_t add_channel(const Channel& channel) override;
   void message(std::uint32_t channel, std::uint64_t time_ns, std::string_view json) override;
   void finish() override;

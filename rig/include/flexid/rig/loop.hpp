@@ -58,7 +58,10 @@ struct LoopOptions {
   std::function<void(const std::string&)> print;
   /// Set (e.g. by a signal handler) to ramp to zero and stop. May be null.
   const std::atomic<bool>* stop_request = nullptr;
-  /// Ring capacity in samples (power of two; 8192 = 8 s at 1 kHz of writer stall).
+  /// Ring capacity in samples (power of two; 8192 = 8 s at 1 kHz of writer stall). On a paced
+  /// backend a sample that finds the ring full is dropped and counted (ring_overflows): the
+  /// tick comes first. On an unpaced one (sim:fast) the loop waits for the writer instead, so
+  /// every sample is logged.
   std::size_t ring_capacity = 8192;
   /// Capacity of the transport-event ring (power of two); events beyond it are counted.
   std::size_t event_capacity = 8192;
