@@ -77,7 +77,7 @@ void RigTopics::start(const std::vector<std::string>& columns, double sample_per
           ? std::max(1, static_cast<int>(std::ceil(fs / options_.max_signal_rate_hz - 1e-9)))
           : 1;
   status_every_ = std::max(1, static_cast<int>(std::lround(fs / options_.status_rate_hz)));
-  latency_col_ = column_index(columns, "ctrl_latency_s");
+  latency_col_ = column_index(columns, datasets::columns::kLatency);
   torque_col_ = column_index(columns, datasets::columns::kTorque);
   torque_cmd_col_ = column_index(columns, datasets::columns::kTorqueCommand);
   signals_channel_ =
@@ -100,7 +100,7 @@ void RigTopics::sample(const double* row, rig::Trip trip) {
   // The status' figures see every sample, whatever the signal rate.
   if (latency_col_ >= 0) {
     const double lat = row[latency_col_];
-    if (lat > ts_) ++misses_;
+    if (datasets::is_deadline_miss(lat, ts_)) ++misses_;
     max_latency_s_ = std::max(max_latency_s_, lat);
   }
   if (torque_col_ >= 0 && torque_cmd_col_ >= 0 &&

@@ -7,6 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "flexid/datasets/dataset.hpp"
 #include "flexid/datasets/log_io.hpp"
 #include "flexid/model/params.hpp"
 
@@ -228,11 +229,12 @@ std::string build_run_report(const RunReportOptions& o) {
         // spread below it.
         const double period_ms = d.sample_period_s() * 1e3;
         deadline_ms = std::max(deadline_ms, period_ms);
-        const double late_ms = contains(cname, "period") ? 1.5 * period_ms : period_ms;
+        const bool measured_period = contains(cname, "period");
         Series miss{n + ": " + cname + " late", {}, {}, SeriesStyle::kPoints, 2, c};
         miss.marker = 7;
         for (Eigen::Index k = 0; k < ms.size(); ++k) {
-          if (ms(k) > late_ms) {
+          if (measured_period ? ms(k) > 1.5 * period_ms
+                              : datasets::is_deadline_miss(ms(k) * 1e-3, d.sample_period_s())) {
             miss.x.push_back(t[static_cast<std::size_t>(k)]);
             miss.y.push_back(ms(k));
           }

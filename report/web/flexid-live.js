@@ -3,11 +3,16 @@
 // foxglove.websocket.v1), subscribes to every advertised topic and shows the last seconds of
 // the run: tip, joint and torque against their references, loop latency, the live-RLS modes and
 // the safety state. uPlot (inlined before this script) draws; nothing is fetched from elsewhere.
+// When the connection closes (the run ended, or the network dropped it) the page reconnects,
+// 0.5 s after the close and backing off to 5 s; a server with another sessionId is the next run
+// on that address, and the page starts over with it, as a scope does when the model restarts.
 (function () {
   'use strict';
 
   const WINDOW_S = 10;        // seconds of signals kept on screen
   const REDRAW_MS = 50;       // at most 20 redraws a second
+  const RETRY_FIRST_MS = 500;  // first reconnection attempt after a close
+  const RETRY_MAX_MS = 5000;   // attempts back off to one every 5 s
   const FONT = '13px system-ui, -apple-system, "Segoe UI", Helvetica, Arial, sans-serif';
   const PALETTE = ['#1f77b4', '#d62728', '#2ca02c', '#9467bd', '#ff7f0e', '#8c564b'];
 
@@ -31,6 +36,10 @@
     plots: [],             // {spec, uplot, cols}
     dirty: false,
     messages: 0,
+    session: undefined,    // the server's sessionId: one per run
+    sessions: 0,           // runs seen by this page
+    reconnects: 0,         // connections opened after the first
+    retry_ms: RETRY_FIRST_MS,
   };
   window.flexidLive = state;  // for tests and the console
 
@@ -65,6 +74,22 @@
       new ResizeObserver(() => u.setSize({ width: width(), height: 260 })).observe(div);
       state.plots.push({ spec, uplot: u, cols });
     }
+  }
+
+  // A new run: its columns may differ (another controller), so the plots are made again.
+  function startOver() {
+    for (const p of state.plots) p.uplot.destroy();
+    $('plots').replaceChildren();
+    state.plots = [];
+    state.columns = null;
+    state.t = [];
+    state.values = new Map();
+    state.channels = new Map();
+    for (const id of ['live-time', 'live-state', 'live-trip', 'live-misses', 'live-latency',
+                      'live-samples', 'live-modes', 'live-trace']) {
+      if ($(id)) $(id).textContent = '-';
+    }
+    state.dirty = false;
   }
 
   function onSignals(msg) {
@@ -126,18 +151,34 @@
     const ws = new WebSocket('ws://' + location.host + '/', ['foxglove.websocket.v1']);
     ws.binaryType = 'arraybuffer';
     const decoder = new TextDecoder();
+    let opened = false;
     ws.onopen = () => {
+      opened = true;
       $('live-connection').textContent = 'connected';
-      state.open_ms = performance.now();
+      if (state.open_ms === undefined) state.open_ms = performance.now();
+      else state.reconnects++;
+      state.retry_ms = RETRY_FIRST_MS;
     };
     ws.onclose = () => {
-      $('live-connection').textContent = 'closed';
-      if ($('live-state').textContent !== 'stopped') note('connection closed: the run has ended or the server stopped');
+      const wait = state.retry_ms;
+      state.retry_ms = Math.min(RETRY_MAX_MS, state.retry_ms * 2);
+      $('live-connection').textContent = 'closed; reconnecting every ' + fmt(wait / 1000, 2) + ' s';
+      if (opened && $('live-state').textContent !== 'stopped') {
+        note('connection closed: the run has ended or the server stopped; waiting for the next run');
+      }
+      setTimeout(connect, wait);
     };
     ws.onmessage = (ev) => {
       if (typeof ev.data === 'string') {
         const m = JSON.parse(ev.data);
-        if (m.op === 'advertise') {
+        if (m.op === 'serverInfo') {
+          if (state.session !== undefined && m.sessionId !== state.session) {
+            startOver();
+            note('a new run on this address');
+          }
+          if (m.sessionId !== state.session) state.sessions++;
+          state.session = m.sessionId;
+        } else if (m.op === 'advertise') {
           const subs = [];
           for (const c of m.channels) {
             state.channels.set(c.id, c.topic);

@@ -162,7 +162,7 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
       {kGauge3, col::kGauge3},
       {kTip, col::kTip},
       {kSequence, "ctrl_sequence_counts"},
-      {kLatency, "ctrl_latency_s"},
+      {kLatency, col::kLatency},
       {kTipEstimate, "ctrl_tip_deflection_m"},
       {kTipRef, col::kTipReference},
       {kGamma, "ctrl_gamma_1"},
@@ -429,7 +429,7 @@ RunReport run_loop(Backend& backend, const control::Controller& controller, cons
         static_cast<double>(detail::realtime_ns() - s.raw.host_receive_ns) * 1e-3;
     hist.add(latency_us);
     ++ticks;
-    if (latency_us * 1e-6 > ts) ++misses;
+    if (datasets::is_deadline_miss(latency_us * 1e-6, ts)) ++misses;
     Row r;
     r.v[kTime] = t;
     r.v[kTorqueCmd] = std::isfinite(requested) ? requested : 0.0;

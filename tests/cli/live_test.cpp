@@ -55,14 +55,16 @@ long long deadline_misses(const std::string& log) {
 // Paced at 1 kHz (--backend sim), with the live RLS so that every topic has messages.
 const std::string kExcite = "rig excite --input prbs:amplitude=0.02,bits=10,hold=0.005 --live-rls ";
 
-// Starts `flexid ARGS --serve 127.0.0.1:0` on a thread and returns the URL it prints (empty
-// when none came within 4 s); `printed` collects its output.
+// Starts `flexid ARGS --serve ADDRESS` (by default 127.0.0.1:0, any free port) on a thread
+// and returns the URL it prints (empty when none came within 4 s); `printed` collects its
+// output.
 struct ServedRun {
   std::thread thread;
   std::string url;
-  ServedRun(const std::string& args, const std::string& printed) {
-    thread = std::thread([args, printed] {
-      run_shell(std::string(FLEXID_BINARY) + " " + args + " --serve 127.0.0.1:0 > '" + printed +
+  ServedRun(const std::string& args, const std::string& printed,
+            const std::string& address = "127.0.0.1:0") {
+    thread = std::thread([args, printed, address] {
+      run_shell(std::string(FLEXID_BINARY) + " " + args + " --serve " + address + " > '" + printed +
                 "' 2>&1");
     });
     for (int i = 0; i < 400 && url.empty(); ++i) {
@@ -145,6 +147,47 @@ TEST(RigLiveView, FoxgloveClientAndThePageSeeTheRunAndMcapHoldsEverySample) {
   EXPECT_EQ(m["indexed"]["counts"], m["counts"]);
   EXPECT_TRUE(m["indexed"]["time_ordered"].get<bool>());
   EXPECT_EQ(m["indexed"]["metadata"], nlohmann::json::array({"flexid.run"}));
+}
+
+// A page left open between runs behaves as a scope does when the model restarts: when its run
+// ends it keeps trying the address, and when the next run serves there (another sessionId) it
+// starts over and shows that run.
+TEST(RigLiveView, ThePageReconnectsToTheNextRunOnTheSameAddressAndStartsOver) {
+  if (!have_node_tools()) GTEST_SKIP() << "node, chromium or report/web's npm packages missing";
+  TempDir dir;
+  nlohmann::json b;
+  std::thread watcher;
+  std::string address;
+  {
+    ServedRun first(kExcite + "--backend sim --duration 2 --out " + dir.file("one.csv"),
+                    dir.file("one.txt"));
+    ASSERT_FALSE(first.url.empty()) << slurp(dir.file("one.txt"));
+    const std::size_t host = first.url.find("//") + 2;
+    address = first.url.substr(host, first.url.find('/', host) - host);
+    watcher = std::thread([&b, url = first.url] {
+      b = node_json("'" + kSource + "/tests/live/live_check.cjs' " + url + " --reconnect 25");
+    });
+  }                                                      // the first run ends here
+  std::this_thread::sleep_for(std::chrono::seconds(1));  // the page finds nobody, and retries
+  {
+    ServedRun second(kExcite + "--backend sim --duration 4 --out " + dir.file("two.csv"),
+                     dir.file("two.txt"), address);
+    EXPECT_FALSE(second.url.empty()) << slurp(dir.file("two.txt"));
+    watcher.join();
+  }
+  ASSERT_TRUE(b.contains("reconnect")) << b.dump();
+  const auto& r = b["reconnect"];
+  EXPECT_TRUE(r["console"].empty()) << r.dump();
+  EXPECT_EQ(r["sessions"].get<int>(), 2) << r.dump();
+  EXPECT_GE(r["reconnects"].get<int>(), 1) << r.dump();
+  EXPECT_GE(r["refused"].get<int>(), 1) << r.dump();  // it did try while nobody listened
+  EXPECT_GE(r["plots"].get<int>(), 3) << r.dump();
+  EXPECT_EQ(r["connection"], "connected");
+  // The first run was seen near its end; the second from its start, counting up again.
+  ASSERT_FALSE(r["first_run_last_t"].is_null()) << r.dump();
+  ASSERT_GE(r["second_run_t"].size(), 3u) << r.dump();
+  EXPECT_LT(r["second_run_t"][0].get<double>(), r["first_run_last_t"].get<double>()) << r.dump();
+  EXPECT_LT(r["second_run_t"][0].get<double>(), r["second_run_t"][2].get<double>()) << r.dump();
 }
 
 // Issue 20: a client that subscribes and then stops reading costs the loop not one deadline

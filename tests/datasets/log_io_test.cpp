@@ -59,6 +59,16 @@ std::string raw_log(const TempDir& dir, const std::string& body, double ts = 1e-
 
 // --- Round trip --------------------------------------------------------------------------------
 
+// The one deadline rule the loop, the live status and the run report share: on time up to
+// the period itself, late beyond it (a 1 kHz tick at exactly 1 ms met its deadline).
+TEST(DeadlineRule, ALatencyUpToThePeriodIsOnTimeAndBeyondItIsAMiss) {
+  EXPECT_FALSE(is_deadline_miss(0.0, 1e-3));
+  EXPECT_FALSE(is_deadline_miss(1e-3, 1e-3));
+  EXPECT_TRUE(is_deadline_miss(std::nextafter(1e-3, 1.0), 1e-3));
+  EXPECT_TRUE(is_deadline_miss(4e-3, 1e-3));
+  static_assert(!is_deadline_miss(5e-3, 5e-3));  // usable where constants are
+}
+
 TEST(LogFile, WriterAndReaderRoundTripValuesAndMetadataExactly) {
   TempDir dir;
   const std::string path = dir.file("run.csv");

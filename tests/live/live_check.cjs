@@ -10,8 +10,13 @@
 //             stops reading (its socket paused), kept open until the server closes it; with
 //             --stall-only nothing else is done (no browser, no reading client): the stall is
 //             held for --hold S seconds (default 10), then the object is printed
-// Usage: node live_check.cjs URL [--stall | --stall-only [--hold S]] [--window S]; needs
-// FLEXID_WEB_MODULES.
+//   reconnect: with --reconnect S, only the page: it is loaded during one run and watched for up
+//             to S seconds until it has reconnected to the next run on the same address and
+//             shows that run's values (sessions, reconnections, the first run's last time and
+//             the times shown after, plots, console errors other than the refused
+//             reconnection attempts between the runs)
+// Usage: node live_check.cjs URL [--stall | --stall-only [--hold S] | --reconnect S]
+// [--window S]; needs FLEXID_WEB_MODULES.
 'use strict';
 const path = require('path');
 const modules = process.env.FLEXID_WEB_MODULES;
@@ -114,7 +119,55 @@ async function page() {
   return out;
 }
 
+async function reconnect(limitS) {
+  const browser = await chromium.launch({
+    executablePath: process.env.FLEXID_CHROMIUM || '/usr/bin/chromium',
+    args: ['--no-sandbox', '--disable-gpu'],
+  });
+  const out = { console: [], refused: 0, first_run_last_t: null, second_run_t: [], sessions: 0,
+                reconnects: 0, plots: 0, connection: null };
+  try {
+    const p = await browser.newPage({ viewport: { width: 1400, height: 1000 } });
+    p.on('console', (m) => {
+      if (m.type() !== 'error') return;
+      // Between the runs nothing listens: each attempt is refused, and Chromium says so.
+      if (/WebSocket connection to .* failed/.test(m.text())) out.refused++;
+      else out.console.push(m.text());
+    });
+    p.on('pageerror', (e) => out.console.push(String(e)));
+    await p.goto(url);
+    const live = () => p.evaluate(() => ({
+      sessions: window.flexidLive.sessions, reconnects: window.flexidLive.reconnects,
+      t: window.flexidLive.t.length ? window.flexidLive.t[window.flexidLive.t.length - 1] : null,
+      plots: window.flexidLive.plots.length,
+    }));
+    const t0 = Date.now();
+    for (; Date.now() - t0 < limitS * 1000; await sleep(100)) {
+      const s = await live();
+      if (s.sessions <= 1) {
+        if (s.t !== null) out.first_run_last_t = s.t;
+        continue;
+      }
+      if (s.t !== null && (out.second_run_t.length === 0 ||
+                           s.t !== out.second_run_t[out.second_run_t.length - 1])) {
+        out.second_run_t.push(s.t);
+      }
+      Object.assign(out, { sessions: s.sessions, reconnects: s.reconnects, plots: s.plots });
+      if (out.second_run_t.length >= 3) break;
+    }
+    out.connection = await p.textContent('#live-connection');
+  } finally {
+    await browser.close();
+  }
+  return out;
+}
+
 (async () => {
+  const ri = process.argv.indexOf('--reconnect');
+  if (ri > 0) {
+    process.stdout.write(JSON.stringify({ reconnect: await reconnect(Number(process.argv[ri + 1])) }) + '\n');
+    process.exit(0);
+  }
   const info = { subscribed: 0, read_before_pause: 0 };
   const stalled = stall ? stalledClient(info) : null;
   if (stallOnly) {

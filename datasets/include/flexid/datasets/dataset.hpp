@@ -22,7 +22,16 @@ inline constexpr std::string_view kGauge2 = "gauge2_per_m";
 inline constexpr std::string_view kGauge3 = "gauge3_per_m";
 inline constexpr std::string_view kTip = "tip_m";  ///< Simulation truth only.
 inline constexpr std::string_view kTipReference = "tip_ref_m";
+inline constexpr std::string_view kLatency = "ctrl_latency_s";  ///< Sensor to command, per tick.
 }  // namespace columns
+
+/// The one deadline rule of a loop log (docs/log-format.md): a tick whose sensor-to-command
+/// latency (ctrl_latency_s) exceeds the sample period missed its deadline. The rig loop counts
+/// rig_timing_deadline_misses with it, the live status its deadline_misses, the run report its
+/// late samples.
+constexpr bool is_deadline_miss(double latency_s, double sample_period_s) {
+  return latency_s > sample_period_s;
+}
 
 class Dataset {
  public:
