@@ -32,40 +32,12 @@ using detail::make_structure;
 using detail::NormalEquationsWorkspace;
 using detail::number;
 using detail::pick_best;
+using detail::SignalScratch;
 using detail::solve_scaled;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
 VectorXd fir(const VectorXd& p, const VectorXd& x) { return filter(p, VectorXd::Ones(1), x); }
-
-/// The signal-length buffers of an ARMAX or OE fit (starts and iterations), one set per thread
-/// and kept between fits, as Pinocchio keeps Data: a fit of 64 k samples touches about a dozen
-/// vectors of 0.5 MB, and fresh ones come from the kernel page by page under glibc's default
-/// thresholds (~12 us per 4 KiB page; 2 100 faults per such fit before these were kept). Each
-/// member has one user at a time (the comments say whose). A fit leaves them allocated unless
-/// they hold more than kKeepBytes, so a thread that fitted a very long log once does not keep
-/// its memory.
-struct SignalScratch {
-  static constexpr Eigen::Index kKeepBytes = 64 << 20;
-  VectorXd yf, uf, ef, e, e_t;  // iterate_armax
-  VectorXd work;                // prediction_errors_into's B/F u (unused for ARMAX)
-  VectorXd sm_y, sm_u, sm_sim;  // steiglitz_mcbride
-  VectorXd ehat, start_e;       // hannan_rissanen_start; the comparison of starts
-  VectorXd u, y;                // fit_armax's copies of its signals
-  static SignalScratch& for_this_thread() {
-    thread_local SignalScratch s;
-    return s;
-  }
-  void release_if_large() {
-    VectorXd* all[] = {&yf,   &uf,     &ef,   &e,       &e_t, &work, &sm_y,
-                       &sm_u, &sm_sim, &ehat, &start_e, &u,   &y};
-    Eigen::Index bytes = 0;
-    for (const VectorXd* v : all) bytes += v->size() * static_cast<Eigen::Index>(sizeof(double));
-    if (bytes > kKeepBytes) {
-      for (VectorXd* v : all) v->resize(0);
-    }
-  }
-};
 
 /// x_k / P for K signals at once, P monic (P(0) = 1), zero initial conditions: the K recursions
 /// are independent, so interleaving them fills the pipeline that one recursion leaves waiting on
@@ -535,7 +507,6 @@ ArmaxFit fit_armax(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<cons
   fit.model = with_parameters(structure, theta);
   finish_report(fit, u, y, t0, &info, o.residual_tests, o.residual_options);
   warn_if_not_converged(fit.report);
-  SignalScratch::for_this_thread().release_if_large();
   return fit;
 }
 
@@ -621,7 +592,6 @@ OeFit fit_oe(const Eigen::Ref<const VectorXd>& u_in, const Eigen::Ref<const Vect
   if (o.subspace_start) fit.report.message += " (started from " + start_name + ")";
   finish_report(fit, u, y, t0, &info, o.residual_tests, o.residual_options);
   warn_if_not_converged(fit.report);
-  SignalScratch::for_this_thread().release_if_large();
   return fit;
 }
 

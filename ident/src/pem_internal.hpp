@@ -54,6 +54,24 @@ struct NormalEquationsWorkspace {
   static NormalEquationsWorkspace& for_this_thread();
 };
 
+/// The signal-length buffers of the prediction-error fits (pem.cpp) and of their report
+/// (finish_report), this thread's, kept between fits like Pinocchio's Data: a 64 k-sample
+/// ARMAX fit touched ~2 100 fresh pages (~12 us each) when each iteration and the report made
+/// their own. finish_report, the end of every fit, releases them all when together they hold
+/// more than kKeepBytes, so one long record does not pin its memory for the thread's life.
+/// Each member has one user at a time (the comments say whose).
+struct SignalScratch {
+  static constexpr Eigen::Index kKeepBytes = Eigen::Index{64} << 20;
+  VectorXd yf, uf, ef, e, e_t;                 // iterate_armax
+  VectorXd work;                               // prediction_errors_into's B/F u (also the report's)
+  VectorXd sm_y, sm_u, sm_sim;                 // steiglitz_mcbride
+  VectorXd ehat, start_e;                      // hannan_rissanen_start; the comparison of starts
+  VectorXd u, y;                               // fit_armax's copies of its signals
+  VectorXd report_e, report_yhat, report_sim;  // finish_report
+  static SignalScratch& for_this_thread();
+  void release_if_large();
+};
+
 /// gram (d x d; its lower triangle) += J^T J: the blocked kernel of gram_kernel.cpp.
 void gram_update(const Eigen::Ref<const MatrixXd, 0, Eigen::OuterStride<>>& j, MatrixXd& gram);
 

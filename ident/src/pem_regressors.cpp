@@ -122,6 +122,21 @@ NormalEquationsWorkspace& NormalEquationsWorkspace::for_this_thread() {
   return ws;
 }
 
+SignalScratch& SignalScratch::for_this_thread() {
+  thread_local SignalScratch s;
+  return s;
+}
+
+void SignalScratch::release_if_large() {
+  VectorXd* all[] = {&yf,     &uf,   &ef,      &e, &e_t, &work,     &sm_y,        &sm_u,
+                     &sm_sim, &ehat, &start_e, &u, &y,   &report_e, &report_yhat, &report_sim};
+  Eigen::Index bytes = 0;
+  for (const VectorXd* v : all) bytes += v->size() * static_cast<Eigen::Index>(sizeof(double));
+  if (bytes > kKeepBytes) {
+    for (VectorXd* v : all) v->resize(0);
+  }
+}
+
 /// Solves (G + mu diag(G)) x = rhs with Jacobi scaling; false when not positive definite.
 bool solve_scaled(const MatrixXd& g, const VectorXd& rhs, double mu, VectorXd& x) {
   const Eigen::Index d = g.rows();

@@ -98,10 +98,11 @@ void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
   r.samples = ns;
   r.parameters = d;
   // One filter pass gives the one-step errors (in the form that keeps the digits at 1 kHz) and,
-  // from them, the one-step prediction. The three signal-length temporaries are this thread's,
-  // kept between reports like the fits' own buffers (pem.cpp, SignalScratch), unless large.
-  thread_local VectorXd e_all, yhat1, ysim, work;
-  prediction_errors_into(m, u, y, e_all, work);
+  // from them, the one-step prediction. The signal-length temporaries are the thread's
+  // SignalScratch, kept between fits.
+  SignalScratch& scratch = SignalScratch::for_this_thread();
+  VectorXd &e_all = scratch.report_e, &yhat1 = scratch.report_yhat, &ysim = scratch.report_sim;
+  prediction_errors_into(m, u, y, e_all, scratch.work);
   yhat1.resize(y.size());
   yhat1 = y - e_all;
   const auto e = e_all.tail(ns);
@@ -125,20 +126,18 @@ void finish_report(PolynomialFit& fit, const Eigen::Ref<const VectorXd>& u,
     }
   }
   r.prediction_fit = Fit{fit_percent(y.tail(ns), yhat1.tail(ns)), 1};
-  filter_into(m.b, model::poly_mul(m.a, m.f), u, ysim);  // simulate(m, u)
+  simulate_into(m, u, ysim);
   r.simulation_fit = {fit_percent(y.tail(ns), ysim.tail(ns)), 0};
   if (residual_tests) {
     ResidualTestOptions o = ro;
     o.max_lag = std::min(o.max_lag, std::max(1, (ns - 10) / 2));
     r.residuals = residual_test(e, u.tail(ns), o);
   }
-  if (static_cast<std::size_t>(y.size()) * sizeof(double) * 4 > (64u << 20)) {
-    for (VectorXd* v : {&e_all, &yhat1, &ysim, &work}) v->resize(0);
-  }
   add_model_warnings(input_transfer_function(m), r.warnings);
   if (m.nc() > 0 && max_root_modulus(m.c) > 0.999) {
     r.warnings.push_back("noise polynomial C has a root on the unit circle");
   }
+  scratch.release_if_large();  // u and y may be the scratch's own copies: not used below
 }
 
 /// Indices of the best entries by each criterion.

@@ -138,8 +138,14 @@ void prediction_errors_into(const PolynomialModel& m, const Eigen::Ref<const Eig
 }
 
 Eigen::VectorXd simulate(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u) {
-  const Eigen::VectorXd af = model::poly_mul(m.a, m.f);
-  return filter(m.b, af, u);
+  Eigen::VectorXd y;
+  simulate_into(m, u, y);
+  return y;
+}
+
+void simulate_into(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
+                   Eigen::VectorXd& y) {
+  filter_into(m.b, model::poly_mul(m.a, m.f), u, y);
 }
 
 PredictorFilters predictor_filters(const PolynomialModel& m, int k) {

@@ -30,6 +30,10 @@ void filter_into(const Eigen::Ref<const Eigen::VectorXd>& num,
 
 /// Noise-free simulation y = B/(A F) u, zero initial conditions.
 Eigen::VectorXd simulate(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u);
+/// simulate() into a caller-held vector, resized only when its size is not u's (the fit
+/// report's form: its buffer is kept between fits). y must not be u.
+void simulate_into(const PolynomialModel& m, const Eigen::Ref<const Eigen::VectorXd>& u,
+                   Eigen::VectorXd& y);
 
 /// k-step-ahead prediction yhat(t | t - k) from past y and u (k >= 1); k = 1 is the one-step
 /// predictor whose error is the PEM residual. For OE (no noise model) it equals simulate().
