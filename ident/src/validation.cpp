@@ -26,6 +26,37 @@ std::string fit_line(const Fit& first, const std::optional<Fit>& second) {
   return s;
 }
 
+/// out[k - k_lo] = sum_t (x(t) - mx) (y(t + k) - my) over the t where both exist, for
+/// k = k_lo..k_hi (the unnormalized lagged products of the residual tests). Summed block by block
+/// of kBlock samples, every lag of a block while its two windows sit in L1, with the means taken
+/// off inside the block: one pass over each signal and no signal-length copy. The lag-by-lag
+/// form (one dot product of two centered copies per lag) streamed both signals once per lag and
+/// faulted in two fresh copies per call: 1.7 ms of a 4.4 ms ARX fit at 64 k samples.
+void centered_lagged_products(const Eigen::Ref<const Eigen::VectorXd>& x, double mx,
+                              const Eigen::Ref<const Eigen::VectorXd>& y, double my, int k_lo,
+                              int k_hi, double* out) {
+  constexpr Eigen::Index kBlock = 512;
+  const Eigen::Index n = x.size(), span = k_hi - k_lo;
+  std::fill(out, out + span + 1, 0.0);
+  Eigen::VectorXd xb(kBlock), yb(kBlock + span);
+  for (Eigen::Index b = 0; b < n; b += kBlock) {
+    const Eigen::Index len = std::min(kBlock, n - b);
+    xb.head(len) = x.segment(b, len).array() - mx;
+    // y's window for this block: y(b + k_lo) .. y(b + len - 1 + k_hi), clipped to 0..n-1.
+    const Eigen::Index y_first = b + k_lo;
+    const Eigen::Index lo = std::max<Eigen::Index>(0, y_first);
+    const Eigen::Index hi = std::min<Eigen::Index>(n, b + len + k_hi);
+    if (hi > lo) yb.segment(lo - y_first, hi - lo) = y.segment(lo, hi - lo).array() - my;
+    for (int k = k_lo; k <= k_hi; ++k) {
+      // t in [b, b + len) with 0 <= t + k < n.
+      const Eigen::Index t0 = std::max<Eigen::Index>(b, -k);
+      const Eigen::Index t1 = std::min<Eigen::Index>(b + len, n - k);
+      if (t1 <= t0) continue;
+      out[k - k_lo] += xb.segment(t0 - b, t1 - t0).dot(yb.segment(t0 + k - y_first, t1 - t0));
+    }
+  }
+}
+
 }  // namespace
 
 std::string to_string(InitialCondition ic) {
@@ -104,13 +135,15 @@ ResidualTest residual_test(const Eigen::Ref<const Eigen::VectorXd>& e_all,
   r.samples = static_cast<int>(n);
   r.max_lag = o.max_lag;
   r.confidence = o.confidence;
-  const Eigen::VectorXd e = e_all.tail(n).array() - e_all.tail(n).mean();
-  const double ee = e.squaredNorm();
+  const auto e = e_all.tail(n);
+  const double me = e.mean();
   const int m = o.max_lag;
   r.bound = normal_quantile(0.5 + o.confidence / 2.0) / std::sqrt(static_cast<double>(n));
   r.autocorrelation.resize(m + 1);
+  centered_lagged_products(e, me, e, me, 0, m, r.autocorrelation.data());
+  const double ee = r.autocorrelation(0);
   for (int k = 0; k <= m; ++k) {
-    r.autocorrelation(k) = ee > 0.0 ? e.head(n - k).dot(e.tail(n - k)) / ee : (k == 0 ? 1.0 : 0.0);
+    r.autocorrelation(k) = ee > 0.0 ? r.autocorrelation(k) / ee : (k == 0 ? 1.0 : 0.0);
   }
   double q = 0.0;
   for (int k = 1; k <= m; ++k) {
@@ -122,18 +155,16 @@ ResidualTest residual_test(const Eigen::Ref<const Eigen::VectorXd>& e_all,
   r.ljung_box_threshold = chi_square_quantile(o.confidence, m);
   r.white = r.ljung_box_statistic <= r.ljung_box_threshold;
   if (u_all.size() != 0) {
-    const Eigen::VectorXd u = u_all.tail(n).array() - u_all.tail(n).mean();
-    const double uu = u.squaredNorm();
-    r.cross_correlation.setZero(2 * m + 1);
+    const auto u = u_all.tail(n);
+    const double mu = u.mean();
+    const double uu = (u.array() - mu).matrix().squaredNorm();
+    r.cross_correlation.resize(2 * m + 1);
+    // r_ue(k) = sum_t u(t) e(t + k), k = -m..m.
+    centered_lagged_products(u, mu, e, me, -m, m, r.cross_correlation.data());
     const double scale = std::sqrt(uu * ee);
     double s = 0.0;
     for (int k = -m; k <= m; ++k) {
-      // r_ue(k) = sum_t u(t) e(t + k).
-      const Eigen::Index len = n - std::abs(k);
-      const double v =
-          scale > 0.0
-              ? (k >= 0 ? u.head(len).dot(e.tail(len)) : u.tail(len).dot(e.head(len))) / scale
-              : 0.0;
+      const double v = scale > 0.0 ? r.cross_correlation(k + m) / scale : 0.0;
       r.cross_correlation(k + m) = v;
       s += v * v;
       if (std::abs(v) > r.bound) ++r.cross_correlation_violations;

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <vector>
+
 #include "flexid/model/lsim.hpp"
 #include "flexid_test/matrix_compare.hpp"
 #include "ident_test_support.hpp"
@@ -41,6 +43,55 @@ TEST(ResidualTest, WhiteNoiseIsWhiteAndColouredNoiseIsNot) {
   const ResidualTest r = residual_test(leak, u);
   EXPECT_FALSE(r.independent);
   EXPECT_GT(std::abs(r.cross_correlation(r.max_lag + 1)), r.bound);
+}
+
+// The correlations are the textbook sums, in long double, of the centered signals: every lag,
+// on lengths that end mid-block, with skipped samples, offsets far above the spread, and a
+// max_lag longer than the blocks the products are summed in.
+TEST(ResidualTest, CorrelationsAreTheCenteredLaggedSumsAtEveryLag) {
+  struct Case {
+    int samples, skip, max_lag;
+  };
+  for (const Case c : {Case{1000, 0, 25}, Case{2049, 7, 40}, Case{1500, 3, 700}}) {
+    const Eigen::VectorXd e = sim::gaussian(c.samples, 0.3, 91).array() + 5.0;
+    Eigen::VectorXd u = sim::gaussian(c.samples, 1.0, 92).array() - 40.0;
+    u.tail(c.samples - 1) += 0.5 * e.head(c.samples - 1);  // a real cross-correlation
+    ResidualTestOptions o;
+    o.max_lag = c.max_lag;
+    o.skip_samples = c.skip;
+    const ResidualTest r = residual_test(e, u, o);
+    const int n = c.samples - c.skip;
+    std::vector<long double> ec(n), uc(n);
+    long double me = 0, mu = 0;
+    for (int t = 0; t < n; ++t) {
+      me += e(c.skip + t);
+      mu += u(c.skip + t);
+    }
+    me /= n;
+    mu /= n;
+    for (int t = 0; t < n; ++t) {
+      ec[t] = e(c.skip + t) - me;
+      uc[t] = u(c.skip + t) - mu;
+    }
+    const auto sum = [&](const std::vector<long double>& x, const std::vector<long double>& y,
+                         int k) {
+      long double acc = 0;
+      for (int t = std::max(0, -k); t < std::min(n, n - k); ++t) acc += x[t] * y[t + k];
+      return acc;
+    };
+    const long double ee = sum(ec, ec, 0), uu = sum(uc, uc, 0);
+    ASSERT_EQ(r.autocorrelation.size(), c.max_lag + 1);
+    ASSERT_EQ(r.cross_correlation.size(), 2 * c.max_lag + 1);
+    for (int k = 0; k <= c.max_lag; ++k) {
+      EXPECT_NEAR(r.autocorrelation(k), static_cast<double>(sum(ec, ec, k) / ee), 1e-13)
+          << c.samples << " samples, lag " << k;
+    }
+    for (int k = -c.max_lag; k <= c.max_lag; ++k) {
+      EXPECT_NEAR(r.cross_correlation(k + c.max_lag),
+                  static_cast<double>(sum(uc, ec, k) / std::sqrt(uu * ee)), 1e-13)
+          << c.samples << " samples, lag " << k;
+    }
+  }
 }
 
 TEST(Predict, KStepPredictionOfAnAutoregressionIsAPowerOfItsPole) {
