@@ -75,6 +75,9 @@ class Rls {
     f_.setZero(parameters);
     v_.setZero(parameters);
     k_.setZero(parameters);
+    alpha_.setZero(parameters);
+    inv_alpha_.setZero(parameters);
+    inv_lambda_ = 1.0 / options.forgetting_factor;
     error_.setZero(outputs);
     loss_.setZero(outputs);
     trace_ = parameters * options.initial_covariance;
@@ -109,14 +112,20 @@ class Rls {
     // U D U^T = P - P phi phi^T P / (lambda + phi^T P phi); dividing D by lambda gives RLS.
     f_.noalias() = u_.transpose() * phi;
     v_ = d_.cwiseProduct(f_);
-    double alpha = lambda + v_(0) * f_(0);
-    d_(0) *= lambda / alpha;
+    // alpha_j = lambda + sum_{i <= j} v_i f_i, all of them first (a chain of additions), then
+    // their reciprocals, which do not wait on one another: the update below only multiplies.
+    // Its divisions, each on the chain through alpha, were a third of an update at n = 7.
+    double alpha = lambda;
+    for (int j = 0; j < n; ++j) {
+      alpha += v_(j) * f_(j);
+      alpha_(j) = alpha;
+    }
+    inv_alpha_ = alpha_.cwiseInverse();
+    d_(0) *= lambda * inv_alpha_(0);
     k_(0) = v_(0);
     for (int j = 1; j < n; ++j) {
-      const double beta = alpha;
-      alpha += v_(j) * f_(j);
-      const double p = -f_(j) / beta;
-      d_(j) *= beta / alpha;
+      const double p = -f_(j) * inv_alpha_(j - 1);
+      d_(j) *= alpha_(j - 1) * inv_alpha_(j);
       for (int i = 0; i < j; ++i) {
         const double uij = u_(i, j);
         u_(i, j) = uij + k_(i) * p;
@@ -124,11 +133,12 @@ class Rls {
       }
       k_(j) = v_(j);
     }
+    const double inv_alpha = inv_alpha_(n - 1);
     // k_ / alpha is the gain K = P phi / (lambda + phi^T P phi).
-    theta_.noalias() += (k_ / alpha) * error_.transpose();
-    if (lambda < 1.0) d_ /= lambda;
+    theta_.noalias() += (k_ * inv_alpha) * error_.transpose();
+    if (lambda < 1.0) d_ *= inv_lambda_;
     // Weighted residual sum: V(t) = lambda V(t-1) + e_prior^2 lambda / alpha (exact for LS).
-    loss_ = lambda * loss_ + (lambda / alpha) * error_.cwiseAbs2();
+    loss_ = lambda * loss_ + (lambda * inv_alpha) * error_.cwiseAbs2();
     effective_samples_ = lambda * effective_samples_ + 1.0;
     ++updates_;
     // P+ = (P - k k^T / alpha) / lambda with k = P phi (old P): trace(P+) in O(n) instead of
@@ -139,7 +149,8 @@ class Rls {
       trace_ = covariance_trace();
       since_trace_sync_ = 0;
     } else {
-      trace_ = std::max(0.0, (trace_ - k_.squaredNorm() / alpha) / lambda);
+      trace_ = std::max(0.0, trace_ - k_.squaredNorm() * inv_alpha);
+      if (lambda < 1.0) trace_ *= inv_lambda_;
     }
     if (options_.reset_below_trace > 0.0 && trace_ < options_.reset_below_trace) {
       reset_covariance();
@@ -216,6 +227,8 @@ class Rls {
   Parameters theta_;
   Covariance u_;
   Regressor d_, f_, v_, k_;
+  Regressor alpha_, inv_alpha_;  ///< update()'s alpha_j and 1 / alpha_j
+  double inv_lambda_ = 1.0;      ///< 1 / forgetting_factor
   Output error_, loss_;
   double effective_samples_ = 0.0;
   long long updates_ = 0, frozen_updates_ = 0, resets_ = 0;
