@@ -99,6 +99,71 @@ void bernstein_basis(const Eigen::Ref<const Eigen::VectorXd>& binom, double tau,
   for (Eigen::Index i = 0; i <= d; ++i, v *= tau) out(i) *= binom(i) * v;
 }
 
+// Four samples at a time: each column's two chains of products (powers of 1 - tau, of tau) wait
+// on the previous multiplication, and four independent columns fill the pipeline that one
+// leaves idle. The arithmetic per column is bernstein_basis's, in the same order.
+void bernstein_basis_columns(const Eigen::Ref<const Eigen::VectorXd>& binom, Eigen::Index first,
+                             double ts, double tf, Eigen::Ref<Eigen::MatrixXd> out) {
+  const Eigen::Index d = out.rows() - 1, cols = out.cols();
+  Eigen::Index c = 0;
+  for (; c + 4 <= cols; c += 4) {
+    double tau[4], s[4], v[4];
+    for (int l = 0; l < 4; ++l) {
+      tau[l] = static_cast<double>(first + c + l) * ts / tf;
+      s[l] = 1.0 - tau[l];
+      v[l] = 1.0;
+    }
+    for (Eigen::Index i = d; i >= 0; --i) {
+      for (int l = 0; l < 4; ++l) {
+        out(i, c + l) = v[l];
+        v[l] *= s[l];
+      }
+    }
+    for (int l = 0; l < 4; ++l) v[l] = 1.0;
+    for (Eigen::Index i = 0; i <= d; ++i) {
+      for (int l = 0; l < 4; ++l) {
+        out(i, c + l) *= binom(i) * v[l];
+        v[l] *= tau[l];
+      }
+    }
+  }
+  for (; c < cols; ++c) {
+    bernstein_basis(binom, static_cast<double>(first + c) * ts / tf, out.col(c));
+  }
+}
+
+void bernstein_values(const Eigen::VectorXd& w, Eigen::Index first, double ts, double tf,
+                      Eigen::Ref<Eigen::VectorXd> values) {
+  if (w.size() == 0) {
+    values.setZero();
+    return;
+  }
+  constexpr Eigen::Index kBlock = 256;
+  const Eigen::VectorXd binom = binomial_row(static_cast<int>(w.size()) - 1);
+  Eigen::MatrixXd basis(w.size(), std::min<Eigen::Index>(kBlock, values.size()));
+  for (Eigen::Index b = 0; b < values.size(); b += kBlock) {
+    const Eigen::Index len = std::min(kBlock, values.size() - b);
+    bernstein_basis_columns(binom, first + b, ts, tf, basis.leftCols(len));
+    for (Eigen::Index c = 0; c < len; ++c) values(b + c) = w.dot(basis.col(c));
+  }
+}
+
+void monomial_values(const Eigen::VectorXd& coefficients, Eigen::Index first, double ts, double tf,
+                     Eigen::Ref<Eigen::VectorXd> values) {
+  const Eigen::Index n = values.size(), top = coefficients.size() - 1;
+  Eigen::Index c = 0;
+  // Horner's rule on four samples at once (poly_asc's order of operations in each).
+  for (; c + 4 <= n; c += 4) {
+    double x[4], acc[4] = {0.0, 0.0, 0.0, 0.0};
+    for (int l = 0; l < 4; ++l) x[l] = static_cast<double>(first + c + l) * ts / tf;
+    for (Eigen::Index k = top; k >= 0; --k) {
+      for (int l = 0; l < 4; ++l) acc[l] = acc[l] * x[l] + coefficients(k);
+    }
+    for (int l = 0; l < 4; ++l) values(c + l) = acc[l];
+  }
+  for (; c < n; ++c) values(c) = poly_asc(coefficients, static_cast<double>(first + c) * ts / tf);
+}
+
 // Row j: the j-th derivative at tau = 0 (at_end: tau = 1) of the Bernstein polynomial of degree
 // p - 1 as a functional of its control points: d!/(d-j)! times the j-th forward (backward)
 // difference of the first (last) j + 1 points.

@@ -26,6 +26,17 @@ Eigen::VectorXd bernstein_derivative(const Eigen::VectorXd& b, int j);
 /// (binom: the d + 1 binomial coefficients C(d, i)).
 void bernstein_basis(const Eigen::Ref<const Eigen::VectorXd>& binom, double tau,
                      Eigen::Ref<Eigen::VectorXd> out);
+/// bernstein_basis at consecutive samples: column c at tau = (first + c) ts / tf (the same
+/// values, bit for bit), four columns at a time.
+void bernstein_basis_columns(const Eigen::Ref<const Eigen::VectorXd>& binom, Eigen::Index first,
+                             double ts, double tf, Eigen::Ref<Eigen::MatrixXd> out);
+/// values(c) = the polynomial with Bernstein control points w (empty: 0) at
+/// tau = (first + c) ts / tf, each value w . basis as one sample at a time gives it.
+void bernstein_values(const Eigen::VectorXd& w, Eigen::Index first, double ts, double tf,
+                      Eigen::Ref<Eigen::VectorXd> values);
+/// values(c) = poly_asc(coefficients, (first + c) ts / tf), four samples at a time.
+void monomial_values(const Eigen::VectorXd& coefficients, Eigen::Index first, double ts, double tf,
+                     Eigen::Ref<Eigen::VectorXd> values);
 Eigen::VectorXd binomial_row(int degree);
 
 /// Particular solution of the zero dynamics x_a' = A x_a + L y for a polynomial y(tau) with

@@ -33,23 +33,19 @@ Eigen::VectorXd InversionPlan::tabulate_output(double ts, double t_end, int deri
   }
   const Eigen::Index n = static_cast<Eigen::Index>(std::floor(t_end / ts + 1e-9)) + 1;
   Eigen::VectorXd out(n);
-  const Eigen::VectorXd w = output_control_points.size() > 0
-                                ? bernstein_differences(output_control_points, derivative)
-                                : Eigen::VectorXd();
-  const Eigen::VectorXd binom =
-      detail::binomial_row(std::max<int>(static_cast<int>(w.size()) - 1, 0));
-  Eigen::VectorXd basis(std::max<Eigen::Index>(w.size(), 1));
-  const double scale = 1.0 / std::pow(tf_s, derivative);
+  // The samples inside (0, tf) in one block evaluation (bernstein_values), the rest by output().
+  Eigen::Index inside_end = 1;
+  while (inside_end < n && inside_end * ts < tf_s) ++inside_end;
+  const Eigen::Index inside = output_control_points.size() > 0 ? inside_end - 1 : 0;
+  if (inside > 0) {
+    const double scale = 1.0 / std::pow(tf_s, derivative);
+    const Eigen::VectorXd w = bernstein_differences(output_control_points, derivative);
+    detail::bernstein_values(w, 1, ts, tf_s, out.segment(1, inside));
+    out.segment(1, inside) *= scale;
+  }
   for (Eigen::Index i = 0; i < n; ++i) {
-    const double t = i * ts;
-    if (t <= 0 || t >= tf_s || output_control_points.size() == 0) {
-      out(i) = output(t, derivative);
-    } else if (w.size() == 0) {
-      out(i) = 0.0;
-    } else {
-      detail::bernstein_basis(binom, t / tf_s, basis);
-      out(i) = w.dot(basis) * scale;
-    }
+    if (i >= 1 && i <= inside) continue;
+    out(i) = output(i * ts, derivative);
   }
   return out;
 }
@@ -104,21 +100,20 @@ Eigen::VectorXd InversionPlan::tabulate_input(double ts, double t_end) const {
   Eigen::VectorXd z0 = stable_state_at_0;
   bool post_started = false;
   Eigen::VectorXd z1, tmp(k);  // tmp: products without a temporary per sample
-  const Eigen::Index pc = particular_control_points.size();
-  const Eigen::VectorXd binom =
-      detail::binomial_row(static_cast<int>(std::max<Eigen::Index>(pc - 1, 0)));
-  Eigen::VectorXd basis(std::max<Eigen::Index>(pc, 1));
+  // The particular solution at every sample with tau <= 1, in one block evaluation (four
+  // samples at a time) before the loop, which adds the stable transients.
+  Eigen::Index during = 0;
+  while (during < n && static_cast<double>(during) * ts / tf_s <= 1.0) ++during;
+  if (particular_control_points.size() > 0) {
+    detail::bernstein_values(particular_control_points, 0, ts, tf_s, out.head(during));
+  } else {
+    detail::monomial_values(particular_coefficients_normalized, 0, ts, tf_s, out.head(during));
+  }
   for (Eigen::Index i = 0; i < n; ++i) {
     const double t = i * ts, tau = t / tf_s;
     if (tau <= 1.0 || !held) {
       if (tau <= 1.0) {
-        double u;
-        if (pc > 0) {
-          detail::bernstein_basis(binom, tau, basis);
-          u = particular_control_points.dot(basis);
-        } else {
-          u = poly_asc(particular_coefficients_normalized, tau);
-        }
+        double u = out(i);
         if (k > 0) {
           u += stable_basis.row(0).dot(z0);
           tmp.noalias() = phi * z0;

@@ -161,7 +161,7 @@ PlannedTrajectory planned_core(const InversionPlan& plan, const model::LinearMod
   for (int k0 = 0; k0 < samples; k0 += kChunk) {
     const int len = std::min(kChunk, samples - k0);
     const int during = std::clamp(k1 - k0, 0, len);  // samples of this chunk with k < k1
-    for (int i = 0; i < during; ++i) detail::bernstein_basis(binom, (k0 + i) * ts / tf, pw.col(i));
+    detail::bernstein_basis_columns(binom, k0, ts, tf, pw.leftCols(during));
     auto yc = y.leftCols(len);
     yc.bottomLeftCorner(r, during).noalias() = chain * pw.leftCols(during);
     yc.bottomRightCorner(r, len - during).setZero();

@@ -167,6 +167,43 @@ TEST(StableInversion, ManyModePlansInSpecialCoordinatesTrackTheirOwnModelFromRes
   }
 }
 
+// The tables (evaluated four samples at a time) are the plan at every sample: output and its
+// derivatives against output(t) (de Casteljau, another algorithm), input against input(t), on
+// sample counts that leave a remainder of four and run past tf; for a plan on monomials (the
+// IST transfer function) and one on control points (special coordinates).
+TEST(InversionPlanTables, EqualThePlanEvaluatedAtEverySample) {
+  InversionTask ist_task;
+  ist_task.tf_s = 2.7;
+  ist_task.yf = -0.35;
+  const model::FlexibleLinkModel beam(model::preset("ist-rig"), 8);
+  InversionTask beam_task;
+  beam_task.tf_s = 1.5;
+  beam_task.yf = 0.3;
+  const InversionPlan plans[] = {
+      plan_stable_inversion(ist_tip(), ist_task),
+      plan_stable_inversion(beam.modal_state_space({model::OutputChannel::kTip}, 5).model,
+                            beam_task)};
+  EXPECT_EQ(plans[0].particular_control_points.size(), 0);
+  EXPECT_GT(plans[1].particular_control_points.size(), 0);
+  for (const InversionPlan& plan : plans) {
+    const double ts = 7e-4, t_end = plan.tf_s + 0.4003;
+    const Eigen::VectorXd u = plan.tabulate_input(ts, t_end);
+    const double u_scale = u.cwiseAbs().maxCoeff();
+    for (Eigen::Index i = 0; i < u.size(); ++i) {
+      ASSERT_NEAR(u(i), plan.input(static_cast<double>(i) * ts), 1e-10 * u_scale) << "sample " << i;
+    }
+    for (int k = 0; k <= 2; ++k) {
+      const Eigen::VectorXd y = plan.tabulate_output(ts, t_end, k);
+      ASSERT_EQ(y.size(), u.size());
+      const double y_scale = std::max(1e-12, y.cwiseAbs().maxCoeff());
+      for (Eigen::Index i = 0; i < y.size(); ++i) {
+        ASSERT_NEAR(y(i), plan.output(static_cast<double>(i) * ts, k), 1e-10 * y_scale)
+            << "derivative " << k << ", sample " << i;
+      }
+    }
+  }
+}
+
 TEST(StableInversion, ImaginaryAxisZerosAreCancelled) {
   // Zeros +-2j (e.g. a collocated absorber): u must not ring at 2 rad/s.
   model::TransferFunction tf{Eigen::Vector3d(1, 0, 4),
