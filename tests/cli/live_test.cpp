@@ -88,7 +88,10 @@ TEST(RigLiveView, FoxgloveClientAndThePageSeeTheRunAndMcapHoldsEverySample) {
   const std::string printed = dir.file("served.txt");
   nlohmann::json b;
   {
-    ServedRun run(kExcite + "--backend sim --duration 6 --mcap " + dir.file("run.mcap") +
+    // 10 s: the 2 s window of the clients lies inside the run even when node and Chromium
+    // start slowly beside another browser test (in CI a 6 s run left 1 s of the window: 5
+    // status messages).
+    ServedRun run(kExcite + "--backend sim --duration 10 --mcap " + dir.file("run.mcap") +
                       " --out " + dir.file("served.csv"),
                   printed);
     ASSERT_FALSE(run.url.empty()) << slurp(printed);
@@ -159,7 +162,9 @@ TEST(RigLiveView, ThePageReconnectsToTheNextRunOnTheSameAddressAndStartsOver) {
   std::thread watcher;
   std::string address;
   {
-    ServedRun first(kExcite + "--backend sim --duration 2 --out " + dir.file("one.csv"),
+    // 6 s: Chromium has to start and load the page while this run is still served (under the
+    // suite's load its start alone can take seconds).
+    ServedRun first(kExcite + "--backend sim --duration 6 --out " + dir.file("one.csv"),
                     dir.file("one.txt"));
     ASSERT_FALSE(first.url.empty()) << slurp(dir.file("one.txt"));
     const std::size_t host = first.url.find("//") + 2;
