@@ -18,8 +18,11 @@ endfunction()
 
 # flexid_add_test(NAME SOURCES ... DEPS ... [LABELS ...]) registers one GoogleTest binary; every
 # TEST in it becomes a ctest test.
+# LOCKED FILTER LOCK: the tests matching the gtest filter FILTER take the ctest RESOURCE_LOCK
+# LOCK, so that no two of them run at once under ctest -j (the live-view tests each run a paced
+# rig and a browser, and count what arrives in a window of time).
 function(flexid_add_test name)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS;LABELS;LOCKED" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} flexid_test_support GTest::gtest GTest::gtest_main)
   # Test code only sets up data and checks results (the libraries it calls keep the Release
@@ -32,10 +35,26 @@ function(flexid_add_test name)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
-  gtest_discover_tests(${name}
-    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
-    PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}"
-    DISCOVERY_TIMEOUT 60)
+  if(ARG_LOCKED)
+    list(GET ARG_LOCKED 0 locked_filter)
+    list(GET ARG_LOCKED 1 lock)
+    gtest_discover_tests(${name}
+      WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+      TEST_FILTER "-${locked_filter}"
+      PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}"
+      DISCOVERY_TIMEOUT 60)
+    gtest_discover_tests(${name}
+      WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+      TEST_FILTER "${locked_filter}"
+      # LABELS last: an empty value would shift the pairs after it.
+      PROPERTIES TIMEOUT ${ARG_TIMEOUT} RESOURCE_LOCK ${lock} LABELS "${ARG_LABELS}"
+      DISCOVERY_TIMEOUT 60)
+  else()
+    gtest_discover_tests(${name}
+      WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+      PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}"
+      DISCOVERY_TIMEOUT 60)
+  endif()
 endfunction()
 
 # flexid_add_benchmark(NAME SOURCES ... DEPS ...)

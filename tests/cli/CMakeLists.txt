@@ -1,7 +1,7 @@
 # End-to-end tests that run the flexid executable.
 file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 flexid_add_test(test_cli SOURCES ${sources} DEPS flexid::datasets flexid::model flexid::ident flexid::control
-  nlohmann_json::nlohmann_json TIMEOUT 300)
+  nlohmann_json::nlohmann_json TIMEOUT 300 LOCKED "RigLiveView.*" live_view)
 add_dependencies(test_cli flexid)
 # The report tests drive Chromium with tests/report/browser_check.cjs and report/web's npm packages.
 target_compile_definitions(test_cli PRIVATE FLEXID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

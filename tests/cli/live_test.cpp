@@ -88,14 +88,13 @@ TEST(RigLiveView, FoxgloveClientAndThePageSeeTheRunAndMcapHoldsEverySample) {
   const std::string printed = dir.file("served.txt");
   nlohmann::json b;
   {
-    // 10 s: the 2 s window of the clients lies inside the run even when node and Chromium
-    // start slowly beside another browser test (in CI a 6 s run left 1 s of the window: 5
-    // status messages).
+    // 10 s: the clients' 4 s window lies inside the run even when node and Chromium start
+    // slowly.
     ServedRun run(kExcite + "--backend sim --duration 10 --mcap " + dir.file("run.mcap") +
                       " --out " + dir.file("served.csv"),
                   printed);
     ASSERT_FALSE(run.url.empty()) << slurp(printed);
-    b = node_json("'" + kSource + "/tests/live/live_check.cjs' " + run.url + " --window 2");
+    b = node_json("'" + kSource + "/tests/live/live_check.cjs' " + run.url + " --window 4");
   }
   const std::string text = slurp(printed);
   ASSERT_TRUE(b.contains("foxglove")) << b.dump() << text;
@@ -111,7 +110,8 @@ TEST(RigLiveView, FoxgloveClientAndThePageSeeTheRunAndMcapHoldsEverySample) {
     EXPECT_EQ(t["schemaEncoding"], "jsonschema");
   }
   EXPECT_EQ(topics, (std::vector<std::string>{"/rig/signals", "/rig/status", "/rig/rls"}));
-  // 2 s of a 200 Hz topic and a 5 Hz one (the window may straddle the start or the end).
+  // 4 s of a 200 Hz topic and a 5 Hz one; the bounds allow for 3 s of the window lost to a slow
+  // start (in CI, beside another browser test, a 2 s window held 5 status messages).
   EXPECT_GT(fox["counts"].value("/rig/signals", 0), 200) << fox["counts"].dump();
   EXPECT_GT(fox["counts"].value("/rig/status", 0), 5);
   EXPECT_GE(fox["counts"].value("/rig/rls", 0), 1);
