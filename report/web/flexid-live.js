@@ -71,14 +71,18 @@
           points: { show: false }, value: (uu, v) => fmt(v),
         }))),
       }, [[]].concat(cols.map(() => [])), div);
-      new ResizeObserver(() => u.setSize({ width: width(), height: 260 })).observe(div);
-      state.plots.push({ spec, uplot: u, cols });
+      const resize = new ResizeObserver(() => u.setSize({ width: width(), height: 260 }));
+      resize.observe(div);
+      state.plots.push({ spec, uplot: u, cols, resize });
     }
   }
 
   // A new run: its columns may differ (another controller), so the plots are made again.
   function startOver() {
-    for (const p of state.plots) p.uplot.destroy();
+    for (const p of state.plots) {
+      p.resize.disconnect();  // before destroy: a resize must not reach a destroyed plot
+      p.uplot.destroy();
+    }
     $('plots').replaceChildren();
     state.plots = [];
     state.columns = null;
