@@ -120,14 +120,17 @@ McapWriter::McapWriter(const std::string& path, bool overwrite, std::string_view
 
 McapWriter::~McapWriter() = default;  // AtomicFileWriter removes an uncommitted temporary
 
-void McapWriter::record(std::uint8_t opcode, std::string_view content) {
+void McapWriter::record(std::uint8_t opcode, std::string_view content, std::string_view tail) {
   if (closed_) throw std::logic_error(path_ + ": MCAP writer already closed");
   const std::size_t at = buffer_.size();
-  put_record(buffer_, opcode, content);
+  buffer_ += static_cast<char>(opcode);
+  put<std::uint64_t>(buffer_, content.size() + tail.size());
+  buffer_.append(content);
+  buffer_.append(tail);
   const std::string_view written = std::string_view(buffer_).substr(at);
   if (in_data_section_) data_crc_ = crc_update(data_crc_, written);
   if (in_summary_) summary_crc_ = crc_update(summary_crc_, written);
-  offset_ += 9 + content.size();
+  offset_ += 9 + content.size() + tail.size();
   if (buffer_.size() >= (1u << 16)) flush_buffer();
 }
 
@@ -157,18 +160,16 @@ void McapWriter::flush_chunk() {
     records = compressed_;
     compression = "zstd";
   }
-  std::string c;
-  c.reserve(records.size() + 64);
+  std::string c;  // the fields before the records, which follow as the record's tail
   put<std::uint64_t>(c, chunk_start_);
   put<std::uint64_t>(c, chunk_end_);
   put<std::uint64_t>(c, chunk_.size());
   put<std::uint32_t>(c, crc_update(0, chunk_));
   put_string(c, compression);
   put<std::uint64_t>(c, records.size());
-  c.append(records);
-  ChunkIndexRecord index{chunk_start_, chunk_end_, offset_,        9 + c.size(),
+  ChunkIndexRecord index{chunk_start_, chunk_end_, offset_,        9 + c.size() + records.size(),
                          {},           0,          records.size(), chunk_.size()};
-  record(kChunk, c);
+  record(kChunk, c, records);
   // Each channel's (log time, offset in the uncompressed records) pairs, right after the chunk.
   const std::uint64_t indexes_start = offset_;
   for (const auto& [channel, entries] : chunk_messages_) {

@@ -88,8 +88,9 @@ class McapWriter {
   struct Compressor;  ///< zstd's compression context (RAII), reused for every chunk.
 
   /// One record into the file (through buffer_), counted in the data-section CRC before the
-  /// data end and in the summary CRC after it.
-  void record(std::uint8_t opcode, std::string_view content);
+  /// data end and in the summary CRC after it. Its content is `content` then `tail` (a chunk's
+  /// records, appended once rather than copied into the content first).
+  void record(std::uint8_t opcode, std::string_view content, std::string_view tail = {});
   /// One record into the open chunk's uncompressed records.
   void chunk_record(std::uint8_t opcode, std::string_view content);
   void flush_chunk();
